@@ -1,0 +1,30 @@
+"""fuzzyquad: fuzzy-backstepping control of a planar quadruped robot.
+
+Implements and verifies Shakourzadeh & Farrokhi, "Fuzzy-backstepping control of
+quadruped robots": a nine-link sagittal model with contacts, impacts and geared DC
+motors, and the tools around it.
+
+>>> import fuzzyquad as fq
+>>> robot = fq.load_robot("paper")
+>>> round(robot.total_mass, 6)
+54.0
+"""
+
+from . import model
+from .errors import (
+    ConfigError,
+    FuzzyquadError,
+    InputError,
+    ReachError,
+    SingularContactError,
+    SingularContactWarning,
+)
+from .params import Contact, Links, Motors, Robot, load_robot, preset_names, robot_from_dict
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "model", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",
+    "Contact", "FuzzyquadError", "ConfigError", "InputError", "ReachError",
+    "SingularContactError", "SingularContactWarning", "__version__",
+]

@@ -1,0 +1,83 @@
+"""Small dense linear algebra for the compiled kernels (n <= 11).
+
+LAPACK through ``np.linalg`` costs about a microsecond per call in allocation and
+dispatch, more than the arithmetic of an 11 x 11 Cholesky factorization; these
+hand-written loops keep a full constrained-dynamics evaluation within a few
+microseconds. They are exercised against numpy in the tests.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+__all__ = ["cholesky", "chol_solve", "pinv_solve_sym"]
+
+
+@nb.njit(cache=True)
+def cholesky(A, n, L, rtol):
+    """Lower Cholesky factor of the leading n x n block of ``A`` into ``L``.
+
+    Returns False when a pivot falls below ``rtol`` times the largest diagonal entry
+    (the matrix is singular or not positive definite to that tolerance).
+    """
+    dmax = 0.0
+    for i in range(n):
+        if A[i, i] > dmax:
+            dmax = A[i, i]
+    tol = rtol * dmax
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not (s > tol):
+            return False
+        ljj = np.sqrt(s)
+        L[j, j] = ljj
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for k in range(j):
+                t -= L[i, k] * L[j, k]
+            L[i, j] = t / ljj
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@nb.njit(cache=True)
+def chol_solve(L, n, B, ncol):
+    """Solve ``(L L^T) X = B`` in place for the first ``ncol`` columns of ``B`` (n x ncol)."""
+    for c in range(ncol):
+        for i in range(n):
+            s = B[i, c]
+            for k in range(i):
+                s -= L[i, k] * B[k, c]
+            B[i, c] = s / L[i, i]
+        for i in range(n - 1, -1, -1):
+            s = B[i, c]
+            for k in range(i + 1, n):
+                s -= L[k, i] * B[k, c]
+            B[i, c] = s / L[i, i]
+
+
+@nb.njit(cache=True)
+def pinv_solve_sym(A, n, b, rtol):
+    """Minimum-norm least-squares solution of ``A x = b`` for symmetric PSD ``A`` (n x n).
+
+    Eigenvalues below ``rtol`` times the largest are treated as zero. Returns
+    ``(x, rank)``. Used only on the rare rank-deficient path.
+    """
+    vals, vecs = np.linalg.eigh(np.ascontiguousarray(A[:n, :n]))
+    cut = rtol * max(vals.max(), 0.0)
+    x = np.zeros(n)
+    rank = 0
+    for k in range(n):
+        if vals[k] > cut:
+            rank += 1
+            coef = 0.0
+            for i in range(n):
+                coef += vecs[i, k] * b[i]
+            coef /= vals[k]
+            for i in range(n):
+                x[i] += coef * vecs[i, k]
+    return x, rank

@@ -1,0 +1,526 @@
+"""Lagrangian dynamics, geared DC motors, contact constraints and plastic impacts.
+
+Equations of motion (eqs 2-8, 14-15 with the motor model of DESIGN.md 1)::
+
+    (M(q) + S^T N^2 J_m S) qdd + h(q, qd) = S^T (N K_T / R_a) v - S^T N^2 (B_m + K_T K_E / R_a) S qd
+                                            + Q_ext + J_c(q)^T lambda
+    J_c qdd + Jdot_c qd = -alpha J_c qd - beta (p_c - p_c*)     (contact feet, Baumgarte)
+
+``M`` and ``h = C(q, qd) qd + G(q)`` come from the Lagrangian (3) of the nine links;
+with the affine point representation of :mod:`.layout` they are, for the angle block,
+``M_ij = W_ij d_i'.d_j' + I_i delta_ij`` and ``h_i = -sum_j W_ij (d_i'.d_j) thdot_j^2 +
+g w_i d_i'_y``. The touchdown (eq 9) is the plastic impact
+``qd+ = qd- - Mt^-1 J^T (J Mt^-1 J^T)^-1 J qd-`` with every foot that is on the ground
+after the impact, ``Mt`` the total inertia including the rotors.
+
+The ``*_k`` kernels are compiled with numba and callable from other jitted code; the
+functions without suffix validate their inputs and form the public API.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numba as nb
+import numpy as np
+
+from .._linalg import chol_solve, cholesky, pinv_solve_sym
+from ..errors import InputError, SingularContactError, SingularContactWarning
+from .kinematics import (
+    as_state,
+    center_of_mass_k,
+    directions_k,
+    point_bias_k,
+    point_jacobian_k,
+    point_k,
+)
+from .layout import FOOT, N_Q, stance_mask
+
+__all__ = [
+    "mass_matrix",
+    "bias_forces",
+    "motor_torques",
+    "motor_generalized_force",
+    "body_torque",
+    "forward_dynamics",
+    "impact",
+    "kinetic_energy",
+    "potential_energy",
+    "STATUS_OK",
+    "STATUS_RANK_DEFICIENT",
+    "STATUS_NOT_SPD",
+]
+
+STATUS_OK = 0
+#: The contact Jacobian lost rank (e.g. straight legs); minimum-norm forces were used.
+STATUS_RANK_DEFICIENT = 1
+#: The inertia matrix was not positive definite (cannot happen for valid parameters).
+STATUS_NOT_SPD = 2
+
+#: Relative pivot tolerance below which the contact Schur complement counts as singular.
+CONTACT_RTOL = 1e-9
+
+
+# ----------------------------------------------------------------------------- kernels
+@nb.njit(cache=True)
+def mass_matrix_k(A, dp, M):
+    """M(q) of the nine links (11, 11), no rotor armature."""
+    for i in range(N_Q):
+        for j in range(N_Q):
+            M[i, j] = 0.0
+    M[0, 0] = A.mtot
+    M[1, 1] = A.mtot
+    for j in range(9):
+        M[0, 2 + j] = A.w[j] * dp[j, 0]
+        M[2 + j, 0] = M[0, 2 + j]
+        M[1, 2 + j] = A.w[j] * dp[j, 1]
+        M[2 + j, 1] = M[1, 2 + j]
+        for i in range(j):
+            m = A.W[i, j] * (dp[i, 0] * dp[j, 0] + dp[i, 1] * dp[j, 1])
+            M[2 + i, 2 + j] = m
+            M[2 + j, 2 + i] = m
+        M[2 + j, 2 + j] = A.W[j, j] + A.inertia[j]
+
+
+@nb.njit(cache=True)
+def bias_k(A, d, dp, qd, h):
+    """h(q, qd) = C qd + G (11,), no motor terms."""
+    hx = 0.0
+    hy = A.mtot * A.g
+    for j in range(9):
+        w2 = qd[2 + j] * qd[2 + j]
+        hx -= A.w[j] * d[j, 0] * w2
+        hy -= A.w[j] * d[j, 1] * w2
+    h[0] = hx
+    h[1] = hy
+    for i in range(9):
+        s = A.g * A.w[i] * dp[i, 1]
+        for j in range(9):
+            if j != i:
+                s -= A.W[i, j] * (dp[i, 0] * d[j, 0] + dp[i, 1] * d[j, 1]) * qd[2 + j] * qd[2 + j]
+        h[2 + i] = s
+
+
+@nb.njit(cache=True)
+def applied_force_k(A, qd, v, qext, out):
+    """Motor (voltage, viscous and back-EMF damping) plus external generalized force (11,)."""
+    for i in range(N_Q):
+        out[i] = qext[i]
+    for m in range(8):
+        vm = v[m]
+        if A.saturate:
+            vm = min(max(vm, -A.v_max), A.v_max)
+        for i in range(N_Q):
+            out[i] += A.gain_q[i, m] * vm
+    for i in range(N_Q):
+        s = 0.0
+        for j in range(N_Q):
+            s += A.damping[i, j] * qd[j]
+        out[i] -= s
+
+
+@nb.njit(cache=True)
+def _contact_rows(A, mask, dp, d, qd, J, gamma):
+    """Stack the Jacobians and ``-Jdot qd`` of the feet in ``mask``; return the row count."""
+    r = 0
+    for m in range(4):
+        if mask[m]:
+            point_jacobian_k(A.C, FOOT[m], dp, J, r)
+            point_bias_k(A.C, FOOT[m], d, qd, gamma, r)
+            gamma[r] = -gamma[r]
+            gamma[r + 1] = -gamma[r + 1]
+            r += 2
+    return r
+
+
+@nb.njit(cache=True)
+def _schur_solve(J, X, nc, b, lam):
+    """Solve ``(J X) lam = b`` (``J X`` = J Mt^-1 J^T, SPD or PSD); return the status."""
+    G = np.empty((nc, nc))
+    for i in range(nc):
+        for j in range(nc):
+            s = 0.0
+            for k in range(N_Q):
+                s += J[i, k] * X[k, j]
+            G[i, j] = s
+    for i in range(nc):  # symmetrize round-off
+        for j in range(i):
+            s = 0.5 * (G[i, j] + G[j, i])
+            G[i, j] = s
+            G[j, i] = s
+    Lg = np.empty((nc, nc))
+    if cholesky(G, nc, Lg, CONTACT_RTOL):
+        B = np.empty((nc, 1))
+        for i in range(nc):
+            B[i, 0] = b[i]
+        chol_solve(Lg, nc, B, 1)
+        for i in range(nc):
+            lam[i] = B[i, 0]
+        return STATUS_OK
+    x, _rank = pinv_solve_sym(G, nc, b, CONTACT_RTOL)
+    for i in range(nc):
+        lam[i] = x[i]
+    return STATUS_RANK_DEFICIENT
+
+
+@nb.njit(cache=True)
+def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, forces):
+    """Constrained forward dynamics (KKT by the Schur complement).
+
+    Parameters
+    ----------
+    A : ModelArrays
+    q, qd : (11,) state; v : (8,) voltages; mask : (4,) bool stance
+    qext : (11,) external generalized force
+    footholds : (4, 2) ground points of the stance feet (used when ``beta != 0``)
+    alpha, beta : Baumgarte gains on the constraint velocity and position (1/s, 1/s^2)
+    qdd : (11,) out; forces : (4, 2) out, ground force on each foot (zero off the ground)
+
+    Returns
+    -------
+    int
+        ``STATUS_OK``, ``STATUS_RANK_DEFICIENT`` (minimum-norm forces used) or
+        ``STATUS_NOT_SPD``.
+    """
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    directions_k(A.dirs, q, d, dp)
+    M = np.empty((N_Q, N_Q))
+    mass_matrix_k(A, dp, M)
+    for i in range(N_Q):
+        for j in range(N_Q):
+            M[i, j] += A.armature[i, j]
+    h = np.empty(N_Q)
+    bias_k(A, d, dp, qd, h)
+    Q = np.empty(N_Q)
+    applied_force_k(A, qd, v, qext, Q)
+    J = np.empty((8, N_Q))
+    gamma = np.empty(8)
+    nc = _contact_rows(A, mask, dp, d, qd, J, gamma)
+    L = np.empty((N_Q, N_Q))
+    for m in range(4):
+        forces[m, 0] = 0.0
+        forces[m, 1] = 0.0
+    if not cholesky(M, N_Q, L, 1e-14):
+        for i in range(N_Q):
+            qdd[i] = 0.0
+        return STATUS_NOT_SPD
+    B = np.empty((N_Q, nc + 1))
+    for i in range(N_Q):
+        B[i, 0] = Q[i] - h[i]
+        for r in range(nc):
+            B[i, 1 + r] = J[r, i]
+    chol_solve(L, N_Q, B, nc + 1)
+    for i in range(N_Q):
+        qdd[i] = B[i, 0]
+    if nc == 0:
+        return STATUS_OK
+    X = B[:, 1:]
+    b = np.empty(nc)
+    p = np.empty(2)
+    r = 0
+    for m in range(4):
+        if mask[m]:
+            if beta != 0.0:
+                point_k(A.C, FOOT[m], q, d, p)
+            for c in range(2):
+                s = gamma[r + c]
+                jv = 0.0
+                for k in range(N_Q):
+                    s -= J[r + c, k] * B[k, 0]
+                    jv += J[r + c, k] * qd[k]
+                s -= alpha * jv
+                if beta != 0.0:
+                    s -= beta * (p[c] - footholds[m, c])
+                b[r + c] = s
+            r += 2
+    lam = np.empty(nc)
+    status = _schur_solve(J, X, nc, b, lam)
+    for i in range(N_Q):
+        s = qdd[i]
+        for r in range(nc):
+            s += X[i, r] * lam[r]
+        qdd[i] = s
+    r = 0
+    for m in range(4):
+        if mask[m]:
+            forces[m, 0] = lam[r]
+            forces[m, 1] = lam[r + 1]
+            r += 2
+    return status
+
+
+@nb.njit(cache=True)
+def impact_k(A, q, qd, mask, qd_plus, impulses):
+    """Plastic impact (eq 9) onto the feet in ``mask``; returns the status as above."""
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    directions_k(A.dirs, q, d, dp)
+    M = np.empty((N_Q, N_Q))
+    mass_matrix_k(A, dp, M)
+    for i in range(N_Q):
+        for j in range(N_Q):
+            M[i, j] += A.armature[i, j]
+    J = np.empty((8, N_Q))
+    gamma = np.empty(8)
+    nc = _contact_rows(A, mask, dp, d, qd, J, gamma)
+    for m in range(4):
+        impulses[m, 0] = 0.0
+        impulses[m, 1] = 0.0
+    for i in range(N_Q):
+        qd_plus[i] = qd[i]
+    if nc == 0:
+        return STATUS_OK
+    L = np.empty((N_Q, N_Q))
+    if not cholesky(M, N_Q, L, 1e-14):
+        return STATUS_NOT_SPD
+    X = np.empty((N_Q, nc))
+    for i in range(N_Q):
+        for r in range(nc):
+            X[i, r] = J[r, i]
+    chol_solve(L, N_Q, X, nc)
+    b = np.empty(nc)
+    for r in range(nc):
+        s = 0.0
+        for k in range(N_Q):
+            s -= J[r, k] * qd[k]
+        b[r] = s
+    lam = np.empty(nc)
+    status = _schur_solve(J, X, nc, b, lam)
+    for i in range(N_Q):
+        s = qd[i]
+        for r in range(nc):
+            s += X[i, r] * lam[r]
+        qd_plus[i] = s
+    r = 0
+    for m in range(4):
+        if mask[m]:
+            impulses[m, 0] = lam[r]
+            impulses[m, 1] = lam[r + 1]
+            r += 2
+    return status
+
+
+@nb.njit(cache=True)
+def energy_k(A, q, qd, with_armature):
+    """(kinetic, potential) energy; potential is ``g sum m_k y_k`` (eq 3)."""
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    directions_k(A.dirs, q, d, dp)
+    M = np.empty((N_Q, N_Q))
+    mass_matrix_k(A, dp, M)
+    ke = 0.0
+    for i in range(N_Q):
+        for j in range(N_Q):
+            m = M[i, j] + (A.armature[i, j] if with_armature else 0.0)
+            ke += 0.5 * qd[i] * m * qd[j]
+    c = np.empty(2)
+    center_of_mass_k(A, d, c)
+    pe = A.mtot * A.g * (q[1] + c[1])
+    return ke, pe
+
+
+# ----------------------------------------------------------------------------- API
+def _dirs(robot, q):
+    A = robot.arrays
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    directions_k(A.dirs, q, d, dp)
+    return A, d, dp
+
+
+def mass_matrix(robot, q, *, armature: bool = False) -> np.ndarray:
+    """Inertia matrix M(q) (11, 11) of the nine links, eqs (3)-(5).
+
+    Parameters
+    ----------
+    armature : bool
+        Add the rotors' reflected inertia ``S^T N^2 J_m S`` (default False, as in
+        DESIGN.md 8: the plain link inertia).
+    """
+    q = as_state(q, "q")
+    A, _, dp = _dirs(robot, q)
+    M = np.empty((N_Q, N_Q))
+    mass_matrix_k(A, dp, M)
+    return M + A.armature if armature else M
+
+
+def bias_forces(robot, q, qd) -> np.ndarray:
+    """h(q, qd) = C(q, qd) qd + G(q) (11,), eq (5); no motor terms."""
+    q = as_state(q, "q")
+    qd = as_state(qd, "qd")
+    A, d, dp = _dirs(robot, q)
+    h = np.empty(N_Q)
+    bias_k(A, d, dp, qd, h)
+    return h
+
+
+def _voltages(v) -> np.ndarray:
+    try:
+        arr = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"voltages: expected 8 numbers, got {v!r}") from None
+    if arr.shape != (8,):
+        raise InputError(f"voltages: expected shape (8,) (hip/knee of A, B, C, D), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"voltages[{int(np.flatnonzero(~np.isfinite(arr))[0])}]: must be finite")
+    return np.ascontiguousarray(arr)
+
+
+def motor_torques(robot, qd, voltages) -> np.ndarray:
+    """Joint torques of the eight motors, without the armature term (eq 11-13, DESIGN.md 1).
+
+    ``tau = N K_T / R_a v - N^2 (B_m + K_T K_E / R_a) r_dot`` with ``r_dot = S qd``;
+    the armature ``N^2 J_m r_ddot`` is part of the inertia. Voltages are clipped to
+    ``+-V_t`` when the robot's motors saturate.
+    """
+    qd = as_state(qd, "qd")
+    v = _voltages(voltages)
+    A = robot.arrays
+    if A.saturate:
+        v = np.clip(v, -A.v_max, A.v_max)
+    return A.gain * v - np.asarray(robot.motors.damping) * (A.S @ qd)
+
+
+def motor_currents(robot, qd, voltages) -> np.ndarray:
+    """Armature currents (8,), eq (11): ``i = (v - K_E N r_dot) / R_a``."""
+    qd = as_state(qd, "qd")
+    v = _voltages(voltages)
+    A = robot.arrays
+    if A.saturate:
+        v = np.clip(v, -A.v_max, A.v_max)
+    m = robot.motors
+    omega = np.asarray(m.gear_ratio) * (A.S @ qd)
+    return (v - np.asarray(m.K_E) * omega) / np.asarray(m.R_a)
+
+
+def motor_generalized_force(robot, qd, voltages) -> np.ndarray:
+    """``S^T tau`` (11,): the motors' generalized force, without the armature term."""
+    return robot.arrays.S.T @ motor_torques(robot, qd, voltages)
+
+
+def body_torque(torque: float) -> np.ndarray:
+    """Generalized force (11,) of a pure torque on the body (link 9), counter-clockwise positive."""
+    torque = float(torque)
+    if not np.isfinite(torque):
+        raise InputError(f"torque: must be finite, got {torque!r}")
+    out = np.zeros(N_Q)
+    out[10] = torque
+    return out
+
+
+def _external(external) -> np.ndarray:
+    if external is None:
+        return np.zeros(N_Q)
+    return as_state(external, "external")
+
+
+def _footholds(footholds) -> np.ndarray:
+    arr = np.asarray(footholds, dtype=float)
+    if arr.shape != (4, 2) or not np.all(np.isfinite(arr)):
+        raise InputError(f"footholds: expected a finite (4, 2) array, got shape {arr.shape}")
+    return np.ascontiguousarray(arr)
+
+
+def _report(status: int, singular: str, what: str) -> None:
+    if status == STATUS_NOT_SPD:
+        raise SingularContactError(f"{what}: the inertia matrix is not positive definite")
+    if status == STATUS_RANK_DEFICIENT:
+        msg = (f"{what}: the contact constraints are rank deficient (a straight leg?); "
+               "minimum-norm contact forces were used")
+        if singular == "raise":
+            raise SingularContactError(msg)
+        if singular == "warn":
+            warnings.warn(msg, SingularContactWarning, stacklevel=3)
+
+
+def _singular_mode(singular: str) -> str:
+    if singular not in ("warn", "raise", "ignore"):
+        raise InputError(f"singular: expected 'warn', 'raise' or 'ignore', got {singular!r}")
+    return singular
+
+
+def forward_dynamics(robot, q, qd, voltages, stance, external=None, *, footholds=None,
+                     baumgarte=(0.0, 0.0), singular: str = "warn", return_status: bool = False):
+    """Constrained forward dynamics: accelerations and contact forces (eqs 7-8, 15).
+
+    Parameters
+    ----------
+    robot : Robot
+    q, qd : array_like (11,)
+    voltages : array_like (8,)
+        Motor voltages, hip/knee of A, B, C, D.
+    stance : str or (4,) bool
+        Feet on the ground, e.g. ``"ABCD"`` (support) or ``"BCD"`` (A swings).
+    external : array_like (11,), optional
+        External generalized force (see :func:`body_torque`).
+    footholds : array_like (4, 2), optional
+        Ground points of the stance feet, for the Baumgarte position term.
+    baumgarte : (alpha, beta)
+        Drift control ``J qdd + Jdot qd = -alpha J qd - beta (p - p*)``; ``(0, 0)``
+        (default) is the exact index-1 constraint.
+    singular : {"warn", "raise", "ignore"}
+        What to do when the contact constraints lose rank (straight legs): the
+        minimum-norm contact forces are used, with a warning, an error, or silently.
+    return_status : bool
+        Also return the kernel's status code.
+
+    Returns
+    -------
+    qdd : ndarray (11,)
+    forces : ndarray (4, 2)
+        Ground reaction force on each foot, zero rows for feet off the ground.
+    status : int, only with ``return_status``
+    """
+    q = as_state(q, "q")
+    qd = as_state(qd, "qd")
+    v = _voltages(voltages)
+    mask = stance_mask(stance)
+    singular = _singular_mode(singular)
+    alpha, beta = (float(x) for x in baumgarte)
+    if beta != 0.0 and footholds is None:
+        raise InputError("footholds: required when the Baumgarte position gain beta is non-zero")
+    fh = np.zeros((4, 2)) if footholds is None else _footholds(footholds)
+    qdd = np.empty(N_Q)
+    forces = np.empty((4, 2))
+    status = forward_dynamics_k(robot.arrays, q, qd, v, mask, _external(external), fh,
+                                alpha, beta, qdd, forces)
+    _report(status, singular, "forward_dynamics")
+    return (qdd, forces, status) if return_status else (qdd, forces)
+
+
+def impact(robot, q, qd, stance_after, *, singular: str = "warn", return_status: bool = False):
+    """Plastic impact at touchdown (eq 9): velocities after, and the ground impulses.
+
+    Every foot in ``stance_after`` (the landing foot and the feet already down) ends
+    with zero velocity. The rotors' inertia takes part in the impact.
+
+    Returns
+    -------
+    qd_plus : ndarray (11,)
+    impulses : ndarray (4, 2)
+        Impulse of the ground on each foot (N s), zero rows off the ground.
+    status : int, only with ``return_status``
+    """
+    q = as_state(q, "q")
+    qd = as_state(qd, "qd")
+    mask = stance_mask(stance_after)
+    singular = _singular_mode(singular)
+    qd_plus = np.empty(N_Q)
+    impulses = np.empty((4, 2))
+    status = impact_k(robot.arrays, q, qd, mask, qd_plus, impulses)
+    _report(status, singular, "impact")
+    return (qd_plus, impulses, status) if return_status else (qd_plus, impulses)
+
+
+def kinetic_energy(robot, q, qd, *, armature: bool = True) -> float:
+    """Kinetic energy ``qd^T Mt qd / 2`` of links and (by default) rotors, J."""
+    ke, _ = energy_k(robot.arrays, as_state(q, "q"), as_state(qd, "qd"), armature)
+    return float(ke)
+
+
+def potential_energy(robot, q) -> float:
+    """Gravitational potential energy ``g sum m_k y_k`` (eq 3), J."""
+    q = as_state(q, "q")
+    _, pe = energy_k(robot.arrays, q, np.zeros(N_Q), False)
+    return float(pe)

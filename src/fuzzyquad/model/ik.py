@@ -1,0 +1,166 @@
+"""Two-link inverse kinematics of one leg, with analytic rates and accelerations.
+
+Knee-bend convention: by default every knee lies *in front of* (at larger x than) the
+line from its hip to its foot (``knee="front"``), as in a walking prototype that kept the
+hip-foot distance below 0.95 of the leg length; ``knee="back"`` gives the mirror pose.
+
+A leg's angles are the paper's absolute angles ``(thigh, shank)``: ``(th2, th1)`` for A,
+``(th3, th4)`` for B, ``(th6, th5)`` for C, ``(th7, th8)`` for D.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ..errors import InputError, ReachError
+from .kinematics import leg_index
+from .layout import ANGLE_SIGN, LEG_LINKS, LEGS
+
+__all__ = ["leg_ik", "leg_fk", "leg_angle_indices"]
+
+
+@nb.njit(cache=True)
+def leg_ik_k(lt, ls, sign, rx, ry, knee_front, out):
+    """Angles (thigh, shank) from the foot position relative to the hip.
+
+    ``sign`` is +1 for legs B, C, D and -1 for leg A (clockwise angles). Returns
+    False when the target is out of reach (``out`` untouched).
+    """
+    dist2 = rx * rx + ry * ry
+    dist = math.sqrt(dist2)
+    if not (abs(lt - ls) < dist < lt + ls):
+        return False
+    beta = math.atan2(rx, -ry)  # direction of hip->foot, from straight down, ccw positive
+    cg = (lt * lt + dist2 - ls * ls) / (2.0 * lt * dist)
+    gamma = math.acos(min(1.0, max(-1.0, cg)))
+    thigh = beta + gamma if knee_front else beta - gamma
+    kx = rx - lt * math.sin(thigh)
+    ky = ry + lt * math.cos(thigh)
+    shank = math.atan2(kx, -ky)
+    out[0] = sign * thigh
+    out[1] = sign * shank
+    return True
+
+
+@nb.njit(cache=True)
+def leg_jacobian_k(lt, ls, sign, th, Jl):
+    """d(foot - hip)/d(thigh, shank) at the paper's angles ``th`` (2,), into ``Jl`` (2, 2)."""
+    a = sign * th[0]
+    b = sign * th[1]
+    Jl[0, 0] = sign * lt * math.cos(a)
+    Jl[1, 0] = sign * lt * math.sin(a)
+    Jl[0, 1] = sign * ls * math.cos(b)
+    Jl[1, 1] = sign * ls * math.sin(b)
+
+
+@nb.njit(cache=True)
+def leg_rates_k(lt, ls, sign, th, rd, rdd, thd, thdd):
+    """Joint rates and accelerations from the relative foot velocity and acceleration.
+
+    Solves ``Jl thd = rd`` and ``Jl thdd = rdd - Jldot thd`` by Cramer's rule; the leg is
+    assumed non-singular (the caller checked reach).
+    """
+    Jl = np.empty((2, 2))
+    leg_jacobian_k(lt, ls, sign, th, Jl)
+    det = Jl[0, 0] * Jl[1, 1] - Jl[0, 1] * Jl[1, 0]
+    thd[0] = (rd[0] * Jl[1, 1] - rd[1] * Jl[0, 1]) / det
+    thd[1] = (Jl[0, 0] * rd[1] - Jl[1, 0] * rd[0]) / det
+    # Jldot thd: the columns rotate, d/dt (cos a, sin a) = a_dot (-sin a, cos a)
+    a = sign * th[0]
+    b = sign * th[1]
+    ad = sign * thd[0]
+    bd = sign * thd[1]
+    cx = -sign * (lt * math.sin(a) * ad * thd[0] + ls * math.sin(b) * bd * thd[1])
+    cy = sign * (lt * math.cos(a) * ad * thd[0] + ls * math.cos(b) * bd * thd[1])
+    ex = rdd[0] - cx
+    ey = rdd[1] - cy
+    thdd[0] = (ex * Jl[1, 1] - ey * Jl[0, 1]) / det
+    thdd[1] = (Jl[0, 0] * ey - Jl[1, 0] * ex) / det
+
+
+def leg_angle_indices(leg: str) -> tuple[int, int]:
+    """Indices into ``q`` of the (thigh, shank) angles of a leg."""
+    thigh, shank, _ = LEG_LINKS[LEGS[leg_index(leg)]]
+    return 2 + thigh, 2 + shank
+
+
+def _leg_numbers(robot, leg: str):
+    thigh, shank, _ = LEG_LINKS[LEGS[leg_index(leg)]]
+    length = robot.links.length
+    return length[thigh], length[shank], float(ANGLE_SIGN[thigh])
+
+
+def _point(p, name):
+    arr = np.asarray(p, dtype=float)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"{name}: expected a finite (x, y) pair, got {p!r}")
+    return arr
+
+
+def leg_ik(robot, leg: str, hip, foot, *, knee: str = "front", hip_velocity=None,
+           foot_velocity=None, hip_acceleration=None, foot_acceleration=None):
+    """Inverse kinematics of one leg.
+
+    Parameters
+    ----------
+    robot : Robot
+    leg : {"A", "B", "C", "D"}
+    hip, foot : (2,) positions of the leg's hip and foot in the world.
+    knee : {"front", "back"}
+        Which side of the hip-foot line the knee takes.
+    hip_velocity, foot_velocity, hip_acceleration, foot_acceleration : (2,), optional
+        Give both velocities for the joint rates, and also both accelerations for the
+        joint accelerations (exact, by differentiating the constraint, not by
+        finite differences).
+
+    Returns
+    -------
+    angles : ndarray (2,)
+        (thigh, shank) in the paper's absolute convention.
+    rates, accelerations : ndarray (2,), when requested.
+
+    Raises
+    ------
+    ReachError
+        When the hip-foot distance is not strictly between ``|l_thigh - l_shank|`` and
+        ``l_thigh + l_shank`` (fully stretched or folded legs have no unique,
+        differentiable solution).
+    """
+    if knee not in ("front", "back"):
+        raise InputError(f"knee: expected 'front' or 'back', got {knee!r}")
+    lt, ls, sign = _leg_numbers(robot, leg)
+    r = _point(foot, "foot") - _point(hip, "hip")
+    out = np.empty(2)
+    if not leg_ik_k(lt, ls, sign, r[0], r[1], knee == "front", out):
+        dist = float(np.hypot(*r))
+        raise ReachError(
+            f"leg {leg.upper()}: foot at distance {dist:.6g} m from the hip is out of reach; "
+            f"the leg reaches strictly between {abs(lt - ls):.6g} m and {lt + ls:.6g} m"
+        )
+    if hip_velocity is None and foot_velocity is None:
+        return out
+    if hip_velocity is None or foot_velocity is None:
+        raise InputError("leg_ik: give both hip_velocity and foot_velocity, or neither")
+    rd = _point(foot_velocity, "foot_velocity") - _point(hip_velocity, "hip_velocity")
+    want_acc = hip_acceleration is not None or foot_acceleration is not None
+    if want_acc and (hip_acceleration is None or foot_acceleration is None):
+        raise InputError("leg_ik: give both hip_acceleration and foot_acceleration, or neither")
+    rdd = (_point(foot_acceleration, "foot_acceleration") - _point(hip_acceleration, "hip_acceleration")
+           if want_acc else np.zeros(2))
+    thd = np.empty(2)
+    thdd = np.empty(2)
+    leg_rates_k(lt, ls, sign, out, rd, rdd, thd, thdd)
+    return (out, thd, thdd) if want_acc else (out, thd)
+
+
+def leg_fk(robot, leg: str, hip, angles) -> tuple[np.ndarray, np.ndarray]:
+    """Knee and foot positions of one leg from its hip position and (thigh, shank) angles."""
+    lt, ls, sign = _leg_numbers(robot, leg)
+    hip = _point(hip, "hip")
+    a, b = (sign * float(x) for x in _point(angles, "angles"))
+    knee = hip + lt * np.array([math.sin(a), -math.cos(a)])
+    foot = knee + ls * np.array([math.sin(b), -math.cos(b)])
+    return knee, foot

@@ -1,0 +1,207 @@
+"""Forward kinematics: points, foot Jacobians, their ``Jdot qdot`` terms, centre of mass.
+
+The compiled kernels (suffix ``_k``) take the robot's :class:`~.layout.ModelArrays` and
+can be called from other jitted code; the plain functions validate their inputs and are
+the public API. See :mod:`fuzzyquad.model.layout` for the coordinates.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from ..errors import InputError
+from .layout import COM, FOOT, FRONT_HIP, KNEE, LEGS, N_POINTS, N_Q, REAR_HIP
+
+__all__ = [
+    "points",
+    "foot_positions",
+    "foot_velocities",
+    "foot_jacobians",
+    "foot_bias",
+    "center_of_mass",
+    "joint_positions",
+    "link_com_positions",
+]
+
+
+# ----------------------------------------------------------------------------- kernels
+@nb.njit(cache=True)
+def directions_k(dirs, q, d, dp):
+    """Link directions ``d_j(th_j)`` and their derivatives ``d_j'`` into (9, 2) arrays."""
+    for j in range(9):
+        c = np.cos(q[2 + j])
+        s = np.sin(q[2 + j])
+        a, b, cc, e = dirs[j, 0], dirs[j, 1], dirs[j, 2], dirs[j, 3]
+        d[j, 0] = a * c + b * s
+        d[j, 1] = cc * c + e * s
+        dp[j, 0] = -a * s + b * c
+        dp[j, 1] = -cc * s + e * c
+
+
+@nb.njit(cache=True)
+def point_k(C, p, q, d, out):
+    """Position of point ``p`` (a row of ``C``) into ``out`` (2,)."""
+    x = q[0]
+    y = q[1]
+    for j in range(9):
+        x += C[p, j] * d[j, 0]
+        y += C[p, j] * d[j, 1]
+    out[0] = x
+    out[1] = y
+
+
+@nb.njit(cache=True)
+def point_jacobian_k(C, p, dp, J, row):
+    """Rows ``row, row+1`` of ``J`` (.., 11) := Jacobian of point ``p``."""
+    J[row, 0] = 1.0
+    J[row, 1] = 0.0
+    J[row + 1, 0] = 0.0
+    J[row + 1, 1] = 1.0
+    for j in range(9):
+        J[row, 2 + j] = C[p, j] * dp[j, 0]
+        J[row + 1, 2 + j] = C[p, j] * dp[j, 1]
+
+
+@nb.njit(cache=True)
+def point_bias_k(C, p, d, qd, out, row):
+    """``Jdot qdot`` of point ``p`` into ``out[row:row+2]``: ``-sum_j C_pj d_j thdot_j^2``."""
+    bx = 0.0
+    by = 0.0
+    for j in range(9):
+        w2 = qd[2 + j] * qd[2 + j]
+        bx -= C[p, j] * d[j, 0] * w2
+        by -= C[p, j] * d[j, 1] * w2
+    out[row] = bx
+    out[row + 1] = by
+
+
+@nb.njit(cache=True)
+def point_velocity_k(C, p, dp, qd, out):
+    """Velocity of point ``p`` into ``out`` (2,)."""
+    vx = qd[0]
+    vy = qd[1]
+    for j in range(9):
+        vx += C[p, j] * dp[j, 0] * qd[2 + j]
+        vy += C[p, j] * dp[j, 1] * qd[2 + j]
+    out[0] = vx
+    out[1] = vy
+
+
+@nb.njit(cache=True)
+def center_of_mass_k(A, d, out):
+    """Whole-robot CoM (eq 1) relative to... absolute, given the rear hip in ``q``: offset part only.
+
+    Returns the offset ``sum_j w_j d_j / m`` into ``out``; add ``(x_h, y_h)``.
+    """
+    x = 0.0
+    y = 0.0
+    for j in range(9):
+        x += A.w[j] * d[j, 0]
+        y += A.w[j] * d[j, 1]
+    out[0] = x / A.mtot
+    out[1] = y / A.mtot
+
+
+# ----------------------------------------------------------------------------- API helpers
+def as_state(x, name: str = "q") -> np.ndarray:
+    """Validate a generalized coordinate or velocity vector: shape (11,), finite."""
+    try:
+        arr = np.asarray(x, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected {N_Q} numbers, got {x!r}") from None
+    if arr.shape != (N_Q,):
+        raise InputError(f"{name}: expected shape ({N_Q},) (x_h, y_h, th1..th9), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise InputError(f"{name}[{bad}]: must be finite, got {arr[bad]!r}")
+    return np.ascontiguousarray(arr)
+
+
+def _dirs(robot, q):
+    A = robot.arrays
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    directions_k(A.dirs, q, d, dp)
+    return A, d, dp
+
+
+def points(robot, q) -> dict[str, np.ndarray]:
+    """All named points at configuration ``q``.
+
+    Returns
+    -------
+    dict
+        ``"foot"`` (4, 2), ``"knee"`` (4, 2) in leg order A, B, C, D; ``"rear_hip"``,
+        ``"front_hip"`` (2,); ``"com"`` (9, 2), the link CoMs of links 1..9.
+    """
+    q = as_state(q, "q")
+    A, d, _ = _dirs(robot, q)
+    P = np.empty((N_POINTS, 2))
+    for p in range(N_POINTS):
+        point_k(A.C, p, q, d, P[p])
+    return {
+        "foot": P[list(FOOT)],
+        "knee": P[list(KNEE)],
+        "rear_hip": P[REAR_HIP],
+        "front_hip": P[FRONT_HIP],
+        "com": P[list(COM)],
+    }
+
+
+def foot_positions(robot, q) -> np.ndarray:
+    """Foot positions (4, 2), legs A, B, C, D."""
+    return points(robot, q)["foot"]
+
+
+def joint_positions(robot, q) -> dict[str, np.ndarray]:
+    """Hips and knees: ``{"rear_hip", "front_hip"}`` (2,) and ``"knee"`` (4, 2)."""
+    p = points(robot, q)
+    return {k: p[k] for k in ("rear_hip", "front_hip", "knee")}
+
+
+def link_com_positions(robot, q) -> np.ndarray:
+    """Centres of mass of links 1..9, (9, 2) (the paper's Appendix)."""
+    return points(robot, q)["com"]
+
+
+def foot_jacobians(robot, q) -> np.ndarray:
+    """Foot Jacobians ``d p_f / d q``, (4, 2, 11)."""
+    q = as_state(q, "q")
+    A, _, dp = _dirs(robot, q)
+    J = np.empty((8, N_Q))
+    for m in range(4):
+        point_jacobian_k(A.C, FOOT[m], dp, J, 2 * m)
+    return J.reshape(4, 2, N_Q)
+
+
+def foot_bias(robot, q, qd) -> np.ndarray:
+    """The velocity-product term ``Jdot qdot`` of each foot, (4, 2)."""
+    q = as_state(q, "q")
+    qd = as_state(qd, "qd")
+    A, d, _ = _dirs(robot, q)
+    out = np.empty(8)
+    for m in range(4):
+        point_bias_k(A.C, FOOT[m], d, qd, out, 2 * m)
+    return out.reshape(4, 2)
+
+
+def foot_velocities(robot, q, qd) -> np.ndarray:
+    """Foot velocities (4, 2)."""
+    return foot_jacobians(robot, q) @ as_state(qd, "qd")
+
+
+def center_of_mass(robot, q) -> np.ndarray:
+    """Whole-robot centre of mass (2,), eq (1)."""
+    q = as_state(q, "q")
+    A, d, _ = _dirs(robot, q)
+    out = np.empty(2)
+    center_of_mass_k(A, d, out)
+    return out + q[:2]
+
+
+def leg_index(leg: str) -> int:
+    """0..3 for 'A'..'D'."""
+    if not isinstance(leg, str) or leg.upper() not in LEGS or len(leg) != 1:
+        raise InputError(f"leg: expected one of A, B, C, D, got {leg!r}")
+    return LEGS.index(leg.upper())

@@ -1,0 +1,478 @@
+"""Robot parameters: frozen, typed, validated at construction, loaded from TOML presets.
+
+A preset is a TOML file with the tables ``[links]`` (paper Table 5), ``[motor]``
+(paper Table 1) and ``[contact]``, plus ``name``, ``gravity`` and an optional
+``description``. A user file may start from a shipped preset with ``base = "paper"``
+and give only the values it changes::
+
+    base = "paper"
+    [links]
+    mass = [3, 7, 3, 7, 3, 7, 7, 7, 14]   # a heavier body
+
+Every value is checked when the objects are built, from a file or from code: a
+missing or unknown key, a wrong type, a NaN, a non-positive mass or length, an
+inconsistent gear ratio each raise one :class:`~fuzzyquad.errors.ConfigError`
+that names the file and the field.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+from .errors import ConfigError
+
+__all__ = [
+    "Links",
+    "Motors",
+    "Contact",
+    "Robot",
+    "load_robot",
+    "preset_names",
+    "N_LINKS",
+    "N_MOTORS",
+]
+
+N_LINKS = 9
+N_MOTORS = 8
+_TOP_LEVEL = ("name", "description", "gravity", "links", "motor", "contact")
+
+
+# ----------------------------------------------------------------------------- checks
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: must be finite, got {value!r}")
+    return value
+
+
+def _vector(value: Any, n: int, where: str, *, broadcast: bool = False) -> tuple[float, ...]:
+    if isinstance(value, (str, bytes, Mapping)):
+        raise ConfigError(
+            f"{where}: expected {'one number or ' if broadcast else ''}a list of {n} numbers, "
+            f"got {type(value).__name__} {value!r}"
+        )
+    if broadcast and not isinstance(value, (list, tuple)) and not hasattr(value, "__len__"):
+        return (_number(value, where),) * n
+    try:
+        items = list(value)
+    except TypeError:
+        raise ConfigError(
+            f"{where}: expected a list of {n} numbers"
+            + (" or one number" if broadcast else "")
+            + f", got {type(value).__name__} {value!r}"
+        ) from None
+    if len(items) != n:
+        raise ConfigError(f"{where}: expected {n} values, got {len(items)}")
+    return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(items))
+
+
+def _check(values: tuple[float, ...] | float, where: str, *, low: float, strict: bool,
+           high: float | None = None) -> None:
+    seq = values if isinstance(values, tuple) else (values,)
+    for i, v in enumerate(seq):
+        name = f"{where}[{i}]" if isinstance(values, tuple) else where
+        bad_low = v <= low if strict else v < low
+        if bad_low:
+            raise ConfigError(f"{name}: must be {'>' if strict else '>='} {low:g}, got {v:g}")
+        if high is not None and v > high:
+            raise ConfigError(f"{name}: must be <= {high:g}, got {v:g}")
+
+
+def _set(obj: Any, name: str, value: Any) -> None:
+    object.__setattr__(obj, name, value)
+
+
+# ----------------------------------------------------------------------------- tables
+@dataclass(frozen=True)
+class Links:
+    """The nine links (paper Table 5), indexed as in the paper: entry ``i`` is link ``i + 1``.
+
+    Parameters
+    ----------
+    mass : tuple of 9 float
+        Link masses in kg (> 0).
+    length : tuple of 9 float
+        Link lengths in m (> 0). Link 9 is the body, from rear hip to front hip.
+    inertia : tuple of 9 float, optional
+        Moments of inertia about each link's CoM in kg m^2 (>= 0). Default: uniform
+        rods, ``m l^2 / 12``.
+    com : tuple of 9 float, optional
+        Position of each CoM along its link, as a fraction of the length measured from
+        the joint nearer the body (the hip for thighs, the knee for shanks, the rear hip
+        for the body), in [0, 1]. Default 0.5 (uniform rods).
+    """
+
+    mass: tuple[float, ...]
+    length: tuple[float, ...]
+    inertia: tuple[float, ...] | None = None
+    com: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        mass = _vector(self.mass, N_LINKS, "links.mass")
+        length = _vector(self.length, N_LINKS, "links.length")
+        _check(mass, "links.mass", low=0.0, strict=True)
+        _check(length, "links.length", low=0.0, strict=True)
+        if self.inertia is None:
+            inertia = tuple(m * l * l / 12.0 for m, l in zip(mass, length))
+        else:
+            inertia = _vector(self.inertia, N_LINKS, "links.inertia")
+            _check(inertia, "links.inertia", low=0.0, strict=False)
+        com = (0.5,) * N_LINKS if self.com is None else _vector(self.com, N_LINKS, "links.com")
+        _check(com, "links.com", low=0.0, strict=False, high=1.0)
+        for name, value in (("mass", mass), ("length", length), ("inertia", inertia), ("com", com)):
+            _set(self, name, value)
+
+    @property
+    def total_mass(self) -> float:
+        """Sum of the nine link masses in kg."""
+        return float(sum(self.mass))
+
+
+@dataclass(frozen=True)
+class Motors:
+    """The eight geared DC servomotors (paper Table 1, eqs 10-13).
+
+    Each electrical or mechanical value is one number for all motors or a list of eight,
+    in the motor order hip A, knee A, hip B, knee B, hip C, knee C, hip D, knee D.
+
+    Parameters
+    ----------
+    R_a : armature resistance in ohm (> 0).
+    K_E : back-EMF constant in V s/rad (>= 0).
+    K_T : torque constant in N m/A (> 0).
+    B_m : viscous friction at the rotor in N m s/rad (>= 0).
+    J_m : rotor inertia in kg m^2 (>= 0). The ``paper`` preset reads Table 1's 0.51 as
+        kg cm^2, i.e. 0.51e-4 kg m^2 (see docs/paper-map.md).
+    gear_ratio : N, motor turns per joint turn (>= 1): motor angle = N x joint angle.
+    V_t : rated (and, when ``saturate``, maximum) terminal voltage in V (> 0).
+    saturate : clip the voltages to +-V_t before they reach the motors.
+    W : optional, the paper's notation for the gear, joint/motor angle, as ``"1:10"`` or
+        ``0.1``; when given it must equal ``1 / gear_ratio`` for every motor.
+    """
+
+    R_a: tuple[float, ...] | float
+    K_E: tuple[float, ...] | float
+    K_T: tuple[float, ...] | float
+    B_m: tuple[float, ...] | float
+    J_m: tuple[float, ...] | float
+    gear_ratio: tuple[float, ...] | float
+    V_t: float
+    saturate: bool = False
+    W: str | float | None = None
+
+    def __post_init__(self) -> None:
+        for name, strict in (("R_a", True), ("K_E", False), ("K_T", True), ("B_m", False),
+                             ("J_m", False), ("gear_ratio", True)):
+            values = _vector(getattr(self, name), N_MOTORS, f"motor.{name}", broadcast=True)
+            _check(values, f"motor.{name}", low=0.0, strict=strict)
+            _set(self, name, values)
+        for i, n in enumerate(self.gear_ratio):
+            if n < 1.0:
+                raise ConfigError(
+                    f"motor.gear_ratio[{i}]: a servo gear reduces speed, so N = motor/joint "
+                    f"turns must be >= 1, got {n:g}"
+                )
+        _set(self, "V_t", _number(self.V_t, "motor.V_t"))
+        _check(self.V_t, "motor.V_t", low=0.0, strict=True)
+        if not isinstance(self.saturate, bool):
+            raise ConfigError(f"motor.saturate: expected true or false, got {self.saturate!r}")
+        if self.W is not None:
+            w = _parse_ratio(self.W, "motor.W")
+            for i, n in enumerate(self.gear_ratio):
+                if abs(w * n - 1.0) > 1e-9:
+                    raise ConfigError(
+                        f"motor.W: inconsistent gear ratio: W = {self.W!r} means N = {1 / w:g}, "
+                        f"but motor.gear_ratio[{i}] = {n:g}"
+                    )
+
+    @property
+    def armature(self) -> tuple[float, ...]:
+        """Reflected rotor inertia ``N^2 J_m`` on each joint, kg m^2."""
+        return tuple(n * n * j for n, j in zip(self.gear_ratio, self.J_m))
+
+    @property
+    def damping(self) -> tuple[float, ...]:
+        """Joint damping ``N^2 (B_m + K_T K_E / R_a)`` (viscous + back-EMF), N m s/rad."""
+        return tuple(n * n * (b + kt * ke / r) for n, b, kt, ke, r in
+                     zip(self.gear_ratio, self.B_m, self.K_T, self.K_E, self.R_a))
+
+    @property
+    def gain(self) -> tuple[float, ...]:
+        """Stall torque per volt at the joint, ``N K_T / R_a``, N m/V."""
+        return tuple(n * kt / r for n, kt, r in zip(self.gear_ratio, self.K_T, self.R_a))
+
+
+def _parse_ratio(value: Any, where: str) -> float:
+    if isinstance(value, str):
+        parts = value.split(":")
+        try:
+            a, b = (float(p) for p in parts)
+        except ValueError:
+            raise ConfigError(f"{where}: expected 'joint:motor' such as '1:10', got {value!r}") from None
+        if not (a > 0 and b > 0):
+            raise ConfigError(f"{where}: both sides of {value!r} must be > 0")
+        return a / b
+    w = _number(value, where)
+    _check(w, where, low=0.0, strict=True)
+    return w
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Ground contact: point feet, plastic impacts, Coulomb friction for the checks.
+
+    Parameters
+    ----------
+    friction : Coulomb coefficient mu used by the unilateral checks (> 0).
+    """
+
+    friction: float = 0.8
+
+    def __post_init__(self) -> None:
+        _set(self, "friction", _number(self.friction, "contact.friction"))
+        _check(self.friction, "contact.friction", low=0.0, strict=True)
+
+
+@dataclass(frozen=True)
+class Robot:
+    """All physical parameters of the planar quadruped.
+
+    Build one with :func:`load_robot` (a preset name or a TOML path) or from code; both
+    validate every field. Instances are immutable, hashable by identity, and picklable.
+    Use :meth:`with_overrides` for a changed copy.
+
+    Parameters
+    ----------
+    name : str
+    gravity : float
+        g in m/s^2 (>= 0; 0 switches gravity off).
+    links, motors, contact : Links, Motors, Contact
+    description : str
+    source : str
+        Where the parameters came from (a preset name or a path); informational.
+    """
+
+    name: str
+    gravity: float
+    links: Links
+    motors: Motors
+    contact: Contact = field(default_factory=Contact)
+    description: str = ""
+    source: str = "<code>"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigError(f"name: expected a non-empty string, got {self.name!r}")
+        if not isinstance(self.description, str):
+            raise ConfigError(f"description: expected a string, got {self.description!r}")
+        _set(self, "gravity", _number(self.gravity, "gravity"))
+        _check(self.gravity, "gravity", low=0.0, strict=False)
+        for name, cls in (("links", Links), ("motors", Motors), ("contact", Contact)):
+            if not isinstance(getattr(self, name), cls):
+                raise ConfigError(f"{name}: expected a {cls.__name__}, got {getattr(self, name)!r}")
+
+    def __hash__(self) -> int:
+        return id(self)
+
+    @property
+    def total_mass(self) -> float:
+        """Total mass of the nine links in kg (rotors are inside the links)."""
+        return self.links.total_mass
+
+    @functools.cached_property
+    def arrays(self):
+        """The packed numerical model used by the compiled kernels (see :mod:`fuzzyquad.model.layout`)."""
+        from .model.layout import pack  # local: params sits below model in the layering
+
+        return pack(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (TOML/JSON serializable) that :func:`robot_from_dict` reads back."""
+        def table(obj: Any) -> dict[str, Any]:
+            out = {}
+            for f in dataclasses.fields(obj):
+                v = getattr(obj, f.name)
+                if v is None:
+                    continue
+                out[f.name] = list(v) if isinstance(v, tuple) else v
+            return out
+
+        return {
+            "name": self.name,
+            "description": self.description,
+            "gravity": self.gravity,
+            "links": table(self.links),
+            "motor": table(self.motors),
+            "contact": table(self.contact),
+        }
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "Robot":
+        """A validated copy with some values changed.
+
+        Parameters
+        ----------
+        overrides : mapping
+            Nested tables (``{"motor": {"J_m": 0.51}}``) or dotted keys
+            (``{"motor.J_m": 0.51, "links.mass": [...]}``), in the file's vocabulary.
+        """
+        data = _merge(self.to_dict(), _undot(overrides, "<overrides>"), "<overrides>")
+        return robot_from_dict(data, source=f"{self.source} + overrides")
+
+
+# ----------------------------------------------------------------------------- loading
+def preset_names() -> list[str]:
+    """Names of the presets shipped with the package."""
+    folder = resources.files("fuzzyquad") / "presets"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def _read_toml(source: str | Path) -> tuple[dict[str, Any], str]:
+    """Read a preset by name or a file by path; return (data, label for messages)."""
+    text: str
+    if isinstance(source, Path) or any(ch in str(source) for ch in "/\\") or str(source).endswith(".toml"):
+        path = Path(source)
+        label = str(path)
+        if not path.is_file():
+            raise ConfigError(f"{label}: no such parameter file")
+        text = path.read_text(encoding="utf-8")
+    else:
+        name = str(source)
+        if name not in preset_names():
+            raise ConfigError(f"unknown preset {name!r}; shipped presets: {', '.join(preset_names())}")
+        label = f"{name}.toml"
+        text = (resources.files("fuzzyquad") / "presets" / label).read_text(encoding="utf-8")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{label}: not valid TOML: {exc}") from None
+    return data, label
+
+
+def _undot(mapping: Mapping[str, Any], label: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in mapping.items():
+        parts = str(key).split(".")
+        node = out
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{label}: {key}: {p} is not a table")
+        if isinstance(value, Mapping):
+            node[parts[-1]] = _undot(value, label)
+        else:
+            node[parts[-1]] = value
+    return out
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any], label: str, prefix: str = "") -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        where = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            if key in out and not isinstance(out[key], dict):
+                raise ConfigError(f"{label}: {where}: expected a value, got a table")
+            out[key] = _merge(out.get(key, {}), value, label, where + ".")
+        else:
+            if isinstance(out.get(key), dict):
+                raise ConfigError(f"{label}: {where}: expected a table [{where}], got {value!r}")
+            out[key] = value
+    return out
+
+
+def _build(cls: type, table: Any, section: str) -> Any:
+    if not isinstance(table, Mapping):
+        raise ConfigError(f"{section}: expected a table [{section}], got {table!r}")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(table) - names)
+    if unknown:
+        raise ConfigError(f"{section}.{unknown[0]}: unknown key (known: {', '.join(sorted(names))})")
+    required = [f.name for f in dataclasses.fields(cls)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    missing = [n for n in required if n not in table]
+    if missing:
+        raise ConfigError(f"{section}.{missing[0]}: missing required key")
+    return cls(**table)
+
+
+def robot_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Robot:
+    """Build a :class:`Robot` from the nested-dict form of a preset (see :meth:`Robot.to_dict`).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``source`` and the offending field.
+    """
+    try:
+        unknown = sorted(set(data) - set(_TOP_LEVEL))
+        if unknown:
+            raise ConfigError(f"{unknown[0]}: unknown key (known: {', '.join(_TOP_LEVEL)})")
+        for key in ("name", "gravity", "links", "motor"):
+            if key not in data:
+                raise ConfigError(f"{key}: missing required key")
+        return Robot(
+            name=data["name"],
+            gravity=data["gravity"],
+            links=_build(Links, data["links"], "links"),
+            motors=_build(Motors, data["motor"], "motor"),
+            contact=_build(Contact, data.get("contact", {}), "contact"),
+            description=data.get("description", ""),
+            source=source,
+        )
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def load_robot(source: str | Path = "paper", overrides: Mapping[str, Any] | None = None) -> Robot:
+    """Load robot parameters from a shipped preset or a TOML file.
+
+    Parameters
+    ----------
+    source : str or Path
+        A preset name (``"paper"``, ``"paper-literal"``, see :func:`preset_names`) or a
+        path to a TOML file. A file may hold ``base = "<preset or path>"`` and only the
+        values it changes.
+    overrides : mapping, optional
+        Values to change after loading, as for :meth:`Robot.with_overrides`.
+
+    Returns
+    -------
+    Robot
+
+    Raises
+    ------
+    ConfigError
+        One error that names the file and the field (missing, unknown, wrong type,
+        NaN, out of range, inconsistent).
+    """
+    data, label = _resolve(source, seen=())
+    if overrides:
+        data = _merge(data, _undot(overrides, "<overrides>"), "<overrides>")
+        label = f"{label} + overrides"
+    return robot_from_dict(data, source=label)
+
+
+def _resolve(source: str | Path, seen: tuple[str, ...]) -> tuple[dict[str, Any], str]:
+    data, label = _read_toml(source)
+    if "base" not in data:
+        return data, label
+    base = data.pop("base")
+    if not isinstance(base, str):
+        raise ConfigError(f"{label}: base: expected a preset name or a path, got {base!r}")
+    if base in seen or len(seen) > 8:
+        raise ConfigError(f"{label}: base: circular chain of base files: {' -> '.join(seen + (base,))}")
+    if ("/" in base or base.endswith(".toml")) and not Path(base).is_absolute() and isinstance(source, (str, Path)):
+        candidate = Path(source).parent / base
+        if candidate.is_file():
+            base = str(candidate)
+    base_data, base_label = _resolve(base, seen + (str(source),))
+    return _merge(base_data, data, label), label
