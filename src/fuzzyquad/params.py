@@ -173,8 +173,10 @@ class Motors:
     def __post_init__(self) -> None:
         for name, strict in (("R_a", True), ("K_E", False), ("K_T", True), ("B_m", False),
                              ("J_m", False), ("gear_ratio", True)):
-            values = _vector(getattr(self, name), N_MOTORS, f"motor.{name}", broadcast=True)
-            _check(values, f"motor.{name}", low=0.0, strict=strict)
+            raw = getattr(self, name)
+            values = _vector(raw, N_MOTORS, f"motor.{name}", broadcast=True)
+            scalar = not isinstance(raw, (list, tuple)) and not hasattr(raw, "__len__")
+            _check(values[0] if scalar else values, f"motor.{name}", low=0.0, strict=strict)
             _set(self, name, values)
         for i, n in enumerate(self.gear_ratio):
             if n < 1.0:

@@ -1,0 +1,286 @@
+"""Dynamics: conservation laws, constrained dynamics, statics, singular contacts, impacts."""
+
+from __future__ import annotations
+
+import warnings
+
+import numba as nb
+import numpy as np
+import pytest
+
+import fuzzyquad as fq
+from conftest import null_space, random_state
+from fuzzyquad.model.dynamics import energy_k, forward_dynamics_k
+
+M = fq.model
+STANCES = ["ABCD", "BCD", "ACD", "ABD", "ABC", "AB", "CD", "A", ""]
+
+
+def test_mass_matrix_symmetric_positive_definite(robot, literal_robot, rng):
+    for r in (robot, literal_robot):
+        for _ in range(50):
+            q, _ = random_state(r, rng, spread=1.5)
+            for armature in (False, True):
+                Mq = M.mass_matrix(r, q, armature=armature)
+                np.testing.assert_array_equal(Mq, Mq.T)
+                assert np.linalg.eigvalsh(Mq).min() > 1e-6
+
+
+def test_gravity_is_gradient_of_potential(robot, rng):
+    q, _ = random_state(robot, rng)
+    G = M.bias_forces(robot, q, np.zeros(11))
+    eps = 1e-6
+    grad = [(M.potential_energy(robot, q + eps * e) - M.potential_energy(robot, q - eps * e)) / (2 * eps)
+            for e in np.eye(11)]
+    np.testing.assert_allclose(G, grad, atol=1e-6)
+
+
+def test_bias_is_lagrangian_velocity_terms(robot, rng):
+    """h - G = Mdot qd - d/dq (qd^T M qd / 2), from the Lagrangian (4), by differences."""
+    q, qd = random_state(robot, rng)
+    eps = 1e-6
+    Mdot = (M.mass_matrix(robot, q + eps * qd) - M.mass_matrix(robot, q - eps * qd)) / (2 * eps)
+    dK = [(qd @ M.mass_matrix(robot, q + eps * e) @ qd - qd @ M.mass_matrix(robot, q - eps * e) @ qd) / (4 * eps)
+          for e in np.eye(11)]
+    h = M.bias_forces(robot, q, qd) - M.bias_forces(robot, q, np.zeros(11))
+    np.testing.assert_allclose(h, Mdot @ qd - np.array(dK), atol=1e-6)
+
+
+@nb.njit(cache=True)
+def _rk4_free(A, q, qd, v, qext, dt, steps, every):
+    """Free flight (no contacts) by classical RK4; energy (ke + pe) every ``every`` steps."""
+    n = q.size
+    mask = np.zeros(4, dtype=np.bool_)
+    fh = np.zeros((4, 2))
+    forces = np.empty((4, 2))
+    out = np.empty((steps // every + 1, 2 * n + 1))
+    x = np.concatenate((q, qd))
+    k = np.empty((4, 2 * n))
+    a = np.empty(n)
+    row = 0
+    for s in range(steps + 1):
+        if s % every == 0:
+            ke, pe = energy_k(A, x[:n], x[n:], True)
+            out[row, : 2 * n] = x
+            out[row, 2 * n] = ke + pe
+            row += 1
+        if s == steps:
+            break
+        for stage in range(4):
+            xs = x.copy()
+            if stage > 0:
+                c = 0.5 if stage < 3 else 1.0
+                xs += c * dt * k[stage - 1]
+            forward_dynamics_k(A, xs[:n], xs[n:], v, mask, qext, fh, 0.0, 0.0, a, forces)
+            k[stage, :n] = xs[n:]
+            k[stage, n:] = a
+        x += dt / 6.0 * (k[0] + 2 * k[1] + 2 * k[2] + k[3])
+    return out
+
+
+def test_free_flight_conserves_energy(robot, rng):
+    """No damping, no voltage, no contacts: total energy is constant (RK4, dt = 1e-4 s, 2 s)."""
+    r = robot.with_overrides({"motor.B_m": 0.0, "motor.K_E": 0.0})
+    q, qd = random_state(r, rng, speed=2.0)
+    traj = _rk4_free(r.arrays, q, qd, np.zeros(8), np.zeros(11), 1e-4, 20000, 100)
+    E = traj[:, -1]
+    ke0 = M.kinetic_energy(r, q, qd)
+    drift = np.abs(E - E[0]).max() / ke0
+    assert ke0 > 10.0  # a real motion
+    assert np.ptp(traj[:, 2:11]) > 1.0  # the links swung
+    assert drift < 1e-6, drift
+
+
+def test_damping_dissipates(robot, rng):
+    q, qd = random_state(robot, rng, speed=2.0)
+    traj = _rk4_free(robot.arrays, q, qd, np.zeros(8), np.zeros(11), 1e-4, 5000, 500)
+    assert np.all(np.diff(traj[:, -1]) < 0)
+
+
+def _momenta(robot, q, qd):
+    coms = M.link_com_positions(robot, q)
+    eps = 1e-7
+    vel = (M.link_com_positions(robot, q + eps * qd) - M.link_com_positions(robot, q - eps * qd)) / (2 * eps)
+    m = np.array(robot.links.mass)
+    p = m @ vel
+    sign = np.array([-1, -1, 1, 1, 1, 1, 1, 1, 1.0])  # leg A's angles are clockwise
+    omega = sign * qd[2:]
+    L = np.sum(m * (coms[:, 0] * vel[:, 1] - coms[:, 1] * vel[:, 0])) + np.sum(np.array(robot.links.inertia) * omega)
+    return p, L
+
+
+def test_zero_gravity_conserves_momentum(robot, rng):
+    """Gravity off: motor torques (voltages, damping, rotors) are internal, so linear and
+    angular momentum of the links are conserved."""
+    r = robot.with_overrides({"gravity": 0.0})
+    q, qd = random_state(r, rng, speed=2.0)
+    v = rng.uniform(-20, 20, size=8)
+    traj = _rk4_free(r.arrays, q, qd, v, np.zeros(11), 1e-4, 10000, 1000)
+    p0, L0 = _momenta(r, q, qd)
+    assert np.abs(p0).max() > 1.0 and abs(L0) > 1.0
+    for row in traj:
+        p, L = _momenta(r, row[:11], row[11:22])
+        np.testing.assert_allclose(p, p0, atol=1e-6 * np.abs(p0).max())
+        assert abs(L - L0) < 1e-6 * abs(L0)
+    assert np.ptp(traj[:, 2:11]) > 0.5
+
+
+def _com_acceleration(robot, q, qd, qdd):
+    m = np.array(robot.links.mass)
+    eps = 1e-5
+    # second derivative of the CoM along the trajectory q(t) = q + qd t + qdd t^2 / 2
+    c = lambda t: M.center_of_mass(robot, q + qd * t + 0.5 * qdd * t * t)
+    return (c(eps) - 2 * c(0.0) + c(-eps)) / eps**2
+
+
+@pytest.mark.parametrize("stance", STANCES)
+def test_constraint_and_momentum_balance(robot, rng, stance):
+    for _ in range(5):
+        q, qd = random_state(robot, rng)
+        v = rng.uniform(-30, 30, size=8)
+        tau = rng.uniform(-50, 50)
+        qdd, F = M.forward_dynamics(robot, q, qd, v, stance, M.body_torque(tau))
+        mask = M.stance_mask(stance)
+        J = M.foot_jacobians(robot, q)
+        resid = np.einsum("fij,j->fi", J, qdd) + M.foot_bias(robot, q, qd)
+        assert np.abs(resid[mask]).max(initial=0) < 1e-10
+        assert np.all(F[~mask] == 0.0)
+        # Newton for the whole robot: sum of contact forces + weight = m * CoM acceleration
+        weight = np.array([0.0, -robot.total_mass * robot.gravity])
+        ma = robot.total_mass * _com_acceleration(robot, q, qd, qdd)
+        np.testing.assert_allclose(F.sum(axis=0) + weight, ma, atol=1e-9 + 1e-6 * np.abs(ma).max())
+
+
+def test_momentum_balance_exact_with_jacobian_of_com(robot, rng):
+    """The same balance to 1e-9 with an exact CoM acceleration (link accelerations by J and Jdot)."""
+    from fuzzyquad.model.kinematics import directions_k, point_bias_k, point_jacobian_k
+    from fuzzyquad.model.layout import COM
+
+    A = robot.arrays
+    for stance in ("ABCD", "BCD", "AC"):
+        q, qd = random_state(robot, rng)
+        v = rng.uniform(-30, 30, size=8)
+        qdd, F = M.forward_dynamics(robot, q, qd, v, stance)
+        d, dp = np.empty((9, 2)), np.empty((9, 2))
+        directions_k(A.dirs, q, d, dp)
+        ma = np.zeros(2)
+        for k, p in enumerate(COM):
+            Jk = np.empty((2, 11))
+            b = np.empty(2)
+            point_jacobian_k(A.C, p, dp, Jk, 0)
+            point_bias_k(A.C, p, d, qd, b, 0)
+            ma += A.mass[k] * (Jk @ qdd + b)
+        np.testing.assert_allclose(F.sum(axis=0) + [0, -robot.total_mass * robot.gravity], ma, atol=1e-9)
+
+
+def test_holding_voltages_hold_a_bent_knee_pose(robot):
+    q = M.standing_pose(robot, 1.05, foot_offsets=(0.05, -0.1, 0.08, -0.02))
+    v, F_static = M.holding_voltages(robot, q)
+    qdd, F = M.forward_dynamics(robot, q, np.zeros(11), v, "ABCD")
+    assert np.abs(qdd).max() < 1e-9
+    np.testing.assert_allclose(F.sum(axis=0), [0.0, robot.total_mass * robot.gravity], atol=1e-9)
+    assert np.all(F[:, 1] > 0)  # the ground pushes
+    assert 0 < np.abs(v).max() < 100
+
+
+def test_straight_legs_are_detected_not_nan(robot, rng):
+    q = np.zeros(11)
+    q[1] = 1.2  # four straight vertical legs: the 8 foot constraints have rank 6
+    qd = np.zeros(11)
+    v = rng.uniform(-5, 5, size=8)
+    with pytest.warns(fq.SingularContactWarning, match="rank deficient"):
+        qdd, F = M.forward_dynamics(robot, q, qd, v, "ABCD")
+    assert np.all(np.isfinite(qdd)) and np.all(np.isfinite(F))
+    J = M.foot_jacobians(robot, q).reshape(8, 11)
+    assert np.abs(J @ qdd + M.foot_bias(robot, q, qd).ravel()).max() < 1e-9
+    np.testing.assert_allclose(F.sum(axis=0)[1], robot.total_mass * robot.gravity, rtol=1e-9)
+    with pytest.raises(fq.SingularContactError):
+        M.forward_dynamics(robot, q, qd, v, "ABCD", singular="raise")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, _, status = M.forward_dynamics(robot, q, qd, v, "ABCD", singular="ignore", return_status=True)
+    assert status == M.STATUS_RANK_DEFICIENT
+    qd_plus, imp, status = M.impact(robot, q, rng.normal(size=11), "ABCD", singular="ignore", return_status=True)
+    assert status == M.STATUS_RANK_DEFICIENT and np.all(np.isfinite(qd_plus))
+    assert np.abs(J @ qd_plus).max() < 1e-9
+
+
+def test_baumgarte_pulls_feet_back(robot):
+    q = M.standing_pose(robot, 1.05)
+    feet = M.foot_positions(robot, q)
+    q_off = q.copy()
+    q_off[1] += 1e-3  # lift the robot: feet 1 mm above their footholds
+    v, _ = M.holding_voltages(robot, q)
+    qdd, _ = M.forward_dynamics(robot, q_off, np.zeros(11), v, "ABCD", footholds=feet, baumgarte=(20.0, 100.0))
+    acc_feet = M.foot_jacobians(robot, q_off) @ qdd
+    np.testing.assert_allclose(acc_feet[:, 1], -100.0 * 1e-3, atol=1e-9)
+    with pytest.raises(fq.InputError, match="footholds"):
+        M.forward_dynamics(robot, q, np.zeros(11), v, "ABCD", baumgarte=(0, 1))
+
+
+def touchdown_state(robot, rng, landing="A"):
+    """Feet other than `landing` on the ground and at rest; the landing foot moves down."""
+    q = M.standing_pose(robot, 1.05, foot_offsets=(0.15, -0.1, 0.1, -0.05))
+    q[2:] += 0.05 * rng.uniform(-1, 1, size=9)  # off the exact stance, for generality
+    stance = "".join(l for l in "ABCD" if l != landing)
+    J = M.foot_jacobians(robot, q)[M.stance_mask(stance)].reshape(-1, 11)
+    N = null_space(J)
+    qd = N @ rng.normal(size=N.shape[1])
+    k = "ABCD".index(landing)
+    Jl = M.foot_jacobians(robot, q)[k]
+    # make sure the landing foot comes down
+    qd = qd - (0.3 + Jl[1] @ qd) * (N @ np.linalg.lstsq(Jl[1:2] @ N, [1.0], rcond=None)[0])
+    assert Jl[1] @ qd < 0
+    return q, qd, stance
+
+
+@pytest.mark.parametrize("landing", "ABCD")
+def test_impact_is_plastic_and_matches_eq_9(robot, literal_robot, rng, landing):
+    for r in (robot, literal_robot):
+        q, qd, _ = touchdown_state(r, rng, landing)
+        qd_plus, imp = M.impact(r, q, qd, "ABCD")
+        # every foot on the ground after the impact is at rest
+        np.testing.assert_allclose(M.foot_velocities(r, q, qd_plus), 0.0, atol=1e-12)
+        # kinetic energy (links and rotors) does not increase
+        assert M.kinetic_energy(r, q, qd_plus) <= M.kinetic_energy(r, q, qd) + 1e-12
+        # eq (9) written out directly with numpy's inverse
+        Mt = M.mass_matrix(r, q, armature=True)
+        J = M.foot_jacobians(r, q).reshape(8, 11)
+        Minv = np.linalg.inv(Mt)
+        eq9 = qd + Minv @ J.T @ np.linalg.inv(J @ Minv @ J.T) @ (-J @ qd)
+        np.testing.assert_allclose(qd_plus, eq9, atol=1e-10)
+        # impulse balance: Mt (qd+ - qd-) = J^T Lambda
+        np.testing.assert_allclose(Mt @ (qd_plus - qd), J.T @ imp.ravel(), atol=1e-9)
+
+
+def test_impact_without_contacts_changes_nothing(robot, rng):
+    q, qd = random_state(robot, rng)
+    qd_plus, imp = M.impact(robot, q, qd, "")
+    np.testing.assert_array_equal(qd_plus, qd)
+    assert not imp.any()
+
+
+def test_motor_model(robot, rng):
+    """tau = N K_T/R_a v - N^2 (B_m + K_T K_E/R_a) r_dot; i = (v - K_E N r_dot)/R_a (eqs 10-11)."""
+    q, qd = random_state(robot, rng)
+    v = rng.uniform(-48, 48, size=8)
+    rdot = M.selection_matrix() @ qd
+    N, KT, KE, R, B = 10.0, 0.48, 0.28, 5.3, 64e-4
+    i = (v - KE * N * rdot) / R
+    np.testing.assert_allclose(M.motor_currents(robot, qd, v), i, rtol=1e-13)
+    # torque at the joint = N * (K_T i - B_m * motor speed)
+    np.testing.assert_allclose(M.motor_torques(robot, qd, v), N * (KT * i - B * N * rdot), rtol=1e-12, atol=1e-12)
+    sat = robot.with_overrides({"motor.saturate": True})
+    np.testing.assert_allclose(M.motor_torques(sat, np.zeros(11), np.full(8, 100.0)), N * KT / R * 48.0)
+
+
+def test_forward_dynamics_input_errors(robot):
+    q = M.standing_pose(robot)
+    with pytest.raises(fq.InputError, match="stance: unknown leg 'E'"):
+        M.forward_dynamics(robot, q, np.zeros(11), np.zeros(8), "ABE")
+    with pytest.raises(fq.InputError, match=r"voltages: expected shape \(8,\)"):
+        M.forward_dynamics(robot, q, np.zeros(11), np.zeros(9), "ABCD")
+    with pytest.raises(fq.InputError, match=r"voltages\[2\]: must be finite"):
+        M.forward_dynamics(robot, q, np.zeros(11), [0, 0, np.nan, 0, 0, 0, 0, 0], "ABCD")
+    with pytest.raises(fq.InputError, match="singular"):
+        M.forward_dynamics(robot, q, np.zeros(11), np.zeros(8), "ABCD", singular="maybe")

@@ -1,0 +1,80 @@
+"""Two-link inverse kinematics: round trip with forward kinematics, reach, exact rates."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fuzzyquad as fq
+
+M = fq.model
+
+
+def random_targets(robot, leg, rng, n=50):
+    lt, ls = 0.5, 0.7  # thigh and shank of every leg in Table 5
+    for _ in range(n):
+        hip = rng.uniform(-1, 1, size=2) + [0, 1.0]
+        dist = rng.uniform(abs(lt - ls) + 1e-3, lt + ls - 1e-3)
+        ang = rng.uniform(-np.pi, np.pi)
+        yield hip, hip + dist * np.array([np.sin(ang), -np.cos(ang)])
+
+
+@pytest.mark.parametrize("leg", "ABCD")
+@pytest.mark.parametrize("knee", ["front", "back"])
+def test_round_trip(robot, rng, leg, knee):
+    for hip, foot in random_targets(robot, leg, rng):
+        angles = M.leg_ik(robot, leg, hip, foot, knee=knee)
+        knee_pos, foot_fk = M.leg_fk(robot, leg, hip, angles)
+        np.testing.assert_allclose(foot_fk, foot, rtol=0, atol=1e-12)
+        # knee side: cross product of (foot - hip) and (knee - hip)
+        r, k = foot - hip, knee_pos - hip
+        side = r[0] * k[1] - r[1] * k[0]
+        assert (side > 0) == (knee == "front") or abs(side) < 1e-12
+
+
+def test_ik_agrees_with_whole_robot_kinematics(robot):
+    q = M.standing_pose(robot, 1.07, rear_hip_x=0.3, pitch=0.05, foot_offsets=(0.1, -0.15, 0.12, -0.05))
+    feet = M.foot_positions(robot, q)
+    np.testing.assert_allclose(feet[:, 1], 0.0, atol=1e-12)
+    l9 = robot.links.length[8]
+    np.testing.assert_allclose(feet[:, 0], [0.4, 0.15, 0.3 + l9 * np.cos(0.05) + 0.12, 0.3 + l9 * np.cos(0.05) - 0.05],
+                               atol=1e-12)
+    knees = M.joint_positions(robot, q)["knee"]
+    hips = [q[:2], q[:2], M.joint_positions(robot, q)["front_hip"], M.joint_positions(robot, q)["front_hip"]]
+    for m in range(4):  # knees in front of the hip-foot line (the default)
+        r, k = feet[m] - hips[m], knees[m] - hips[m]
+        assert r[0] * k[1] - r[1] * k[0] > 0
+
+
+@pytest.mark.parametrize("dist", [1.2, 1.3, 0.2, 0.1, 0.0])
+def test_out_of_reach_raises(robot, dist):
+    with pytest.raises(fq.ReachError, match="leg B: foot at distance .* out of reach"):
+        M.leg_ik(robot, "B", (0.0, 1.0), (0.0, 1.0 - dist))
+
+
+def test_bad_arguments(robot):
+    with pytest.raises(fq.InputError, match="leg"):
+        M.leg_ik(robot, "E", (0, 1), (0, 0.1))
+    with pytest.raises(fq.InputError, match="foot"):
+        M.leg_ik(robot, "A", (0, 1), (np.nan, 0.1))
+    with pytest.raises(fq.InputError, match="knee"):
+        M.leg_ik(robot, "A", (0, 1), (0, 0.1), knee="up")
+
+
+@pytest.mark.parametrize("leg", "ABCD")
+def test_rates_and_accelerations_are_exact(robot, leg):
+    # a smooth relative path; references by central differences of the angles
+    def path(t):
+        hip = np.array([0.3 * t, 1.05 + 0.02 * np.sin(3 * t)])
+        foot = np.array([0.2 * np.sin(2 * t), 0.05 * (1 - np.cos(2 * t))])
+        return hip, foot
+
+    t, eps = 0.4, 1e-4
+    (h0, f0), (hm, fm), (hp, fp) = path(t), path(t - eps), path(t + eps)
+    vel = lambda a, b: (b - a) / (2 * eps)
+    acc = lambda a, m, b: (b - 2 * m + a) / eps**2
+    th, thd, thdd = M.leg_ik(robot, leg, h0, f0, hip_velocity=vel(hm, hp), foot_velocity=vel(fm, fp),
+                             hip_acceleration=acc(hm, h0, hp), foot_acceleration=acc(fm, f0, fp))
+    thm, thp = M.leg_ik(robot, leg, hm, fm), M.leg_ik(robot, leg, hp, fp)
+    np.testing.assert_allclose(thd, (thp - thm) / (2 * eps), atol=1e-6)
+    np.testing.assert_allclose(thdd, (thp - 2 * th + thm) / eps**2, atol=1e-4)

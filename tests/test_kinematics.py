@@ -1,0 +1,107 @@
+"""Kinematics against the paper's Appendix, finite differences and eq (1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fuzzyquad as fq
+from conftest import random_state
+
+M = fq.model
+
+
+def paper_appendix_coms(robot, th):
+    """Link CoMs 1-4 and 9 as printed in the paper's Appendix (foot A at the origin)."""
+    l = robot.links.length
+    d = [x / 2 for x in l]
+    s = np.sin(th)
+    c = np.cos(th)
+    return {
+        1: (d[0] * s[0], d[0] * c[0]),
+        2: (l[0] * s[0] + d[1] * s[1], l[0] * c[0] + d[1] * c[1]),
+        3: (l[0] * s[0] + l[1] * s[1] + (l[2] - d[2]) * s[2], l[0] * c[0] + l[1] * c[1] - (l[2] - d[2]) * c[2]),
+        4: (l[0] * s[0] + l[1] * s[1] + l[2] * s[2] + (l[3] - d[3]) * s[3],
+            l[0] * c[0] + l[1] * c[1] - l[2] * c[2] - (l[3] - d[3]) * c[3]),
+        # the Appendix's x_C9 = l1 s1 + l2 s2 + l9 c9 puts the body CoM at the front hip;
+        # with d9 = l9 / 2 it is the midpoint (a typo there, see docs/paper-map.md)
+        9: (l[0] * s[0] + l[1] * s[1] + d[8] * np.cos(th[8]), l[0] * c[0] + l[1] * c[1] + d[8] * np.sin(th[8])),
+    }
+
+
+def pin_foot_a_at_origin(robot, th):
+    """q with the given angles and foot A at (0, 0): the paper's 9-DoF coordinates."""
+    q = np.concatenate([[0.0, 0.0], th])
+    foot = M.foot_positions(robot, q)[0]
+    q[:2] -= foot
+    return q
+
+
+def test_link_coms_match_paper_appendix(robot, rng):
+    for _ in range(10):
+        th = rng.uniform(-0.8, 0.8, size=9)
+        q = pin_foot_a_at_origin(robot, th)
+        coms = M.link_com_positions(robot, q)
+        for link, ref in paper_appendix_coms(robot, th).items():
+            np.testing.assert_allclose(coms[link - 1], ref, rtol=0, atol=1e-14)
+
+
+def test_constraint_6_rows_with_typos_fixed(robot, rng):
+    """Eq (6) (support phase, foot A pinned) once its typos are fixed, in our coordinates."""
+    l = robot.links.length
+    th = rng.uniform(-0.8, 0.8, size=9)
+    q = pin_foot_a_at_origin(robot, th)
+    s, c = np.sin(th), np.cos(th)
+    feet = M.foot_positions(robot, q)
+    hip_y = l[0] * c[0] + l[1] * c[1]
+    hip_x = l[0] * s[0] + l[1] * s[1]
+    # rows 1, 2, 6: heights of feet C, D, B
+    np.testing.assert_allclose(feet[2, 1], hip_y + l[8] * s[8] - l[5] * c[5] - l[4] * c[4], atol=1e-14)
+    np.testing.assert_allclose(feet[3, 1], hip_y + l[8] * s[8] - l[6] * c[6] - l[7] * c[7], atol=1e-14)
+    np.testing.assert_allclose(feet[1, 1], hip_y - l[2] * c[2] - l[3] * c[3], atol=1e-14)
+    # rows 3, 4, 5: horizontal positions of feet C, D, B (L_13, L_14, L_12)
+    np.testing.assert_allclose(feet[2, 0], hip_x + l[8] * c[8] + l[5] * s[5] + l[4] * s[4], atol=1e-14)
+    np.testing.assert_allclose(feet[3, 0], hip_x + l[8] * c[8] + l[6] * s[6] + l[7] * s[7], atol=1e-14)
+    np.testing.assert_allclose(feet[1, 0], hip_x + l[2] * s[2] + l[3] * s[3], atol=1e-14)
+
+
+def test_zero_angles_stand_straight(robot):
+    q = np.zeros(11)
+    q[1] = 1.2
+    feet = M.foot_positions(robot, q)
+    np.testing.assert_allclose(feet, [[0, 0], [0, 0], [1, 0], [1, 0]], atol=1e-15)
+    np.testing.assert_allclose(M.selection_matrix() @ q, 0.0)
+
+
+def test_jacobians_match_central_differences(robot, rng):
+    q, qd = random_state(robot, rng)
+    J = M.foot_jacobians(robot, q)
+    eps = 1e-6
+    for k in range(11):
+        dq = np.zeros(11)
+        dq[k] = eps
+        fd = (M.foot_positions(robot, q + dq) - M.foot_positions(robot, q - dq)) / (2 * eps)
+        np.testing.assert_allclose(J[:, :, k], fd, atol=1e-9)  # central differences: O(eps^2)
+
+
+def test_jdot_qdot_matches_time_derivative_of_jacobian(robot, rng):
+    q, qd = random_state(robot, rng)
+    eps = 1e-6
+    Jdot = (M.foot_jacobians(robot, q + eps * qd) - M.foot_jacobians(robot, q - eps * qd)) / (2 * eps)
+    np.testing.assert_allclose(M.foot_bias(robot, q, qd), Jdot @ qd, atol=1e-7)
+
+
+def test_center_of_mass_is_eq_1(robot, rng):
+    q, _ = random_state(robot, rng)
+    coms = M.link_com_positions(robot, q)
+    m = np.array(robot.links.mass)
+    np.testing.assert_allclose(M.center_of_mass(robot, q), m @ coms / m.sum(), atol=1e-14)
+
+
+def test_bad_state_is_rejected(robot):
+    with pytest.raises(fq.InputError, match=r"q: expected shape \(11,\)"):
+        M.foot_positions(robot, np.zeros(9))
+    q = np.zeros(11)
+    q[4] = np.nan
+    with pytest.raises(fq.InputError, match=r"q\[4\]: must be finite"):
+        M.foot_jacobians(robot, q)
