@@ -1,0 +1,119 @@
+"""Benchmarks that print JSON: medians of repeated runs, never timed tests.
+
+Usage::
+
+    python -m fuzzyquad.bench model [--repeats 7] [--calls 20000]
+
+``model`` times the compiled constrained forward dynamics (M, h, J, Jdot qdot, motor
+forces and the KKT solve) and the impact map, called from jitted code over a set of
+states (the cost inside a compiled simulation loop), and the same through the Python
+API (validation and dispatch included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import time
+
+import numba as nb
+import numpy as np
+
+__all__ = ["bench_model", "main"]
+
+
+@nb.njit(cache=True)
+def _loop_fd(A, Q, QD, V, mask, qext, fh, qdd, forces):
+    acc = 0.0
+    for k in range(Q.shape[0]):
+        forward_dynamics_k(A, Q[k], QD[k], V[k], mask, qext, fh, 20.0, 100.0, qdd, forces)
+        acc += qdd[0]
+    return acc
+
+
+@nb.njit(cache=True)
+def _loop_impact(A, Q, QD, mask, qdp, imp):
+    acc = 0.0
+    for k in range(Q.shape[0]):
+        impact_k(A, Q[k], QD[k], mask, qdp, imp)
+        acc += qdp[0]
+    return acc
+
+
+from .model.dynamics import forward_dynamics_k, impact_k  # noqa: E402  (used by the kernels above)
+
+
+def _states(robot, n, seed=0):
+    from .model import standing_pose
+
+    rng = np.random.default_rng(seed)
+    q0 = standing_pose(robot, 1.05, foot_offsets=(0.1, -0.1, 0.1, -0.1))
+    Q = q0 + 0.05 * rng.uniform(-1, 1, size=(n, 11))
+    QD = rng.normal(size=(n, 11))
+    V = rng.uniform(-40, 40, size=(n, 8))
+    return Q, QD, V
+
+
+def _median_us(fn, calls, repeats):
+    fn()  # compile / warm up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) / calls * 1e6)
+    return statistics.median(times), min(times), max(times)
+
+
+def bench_model(preset: str = "paper", calls: int = 20000, repeats: int = 7) -> dict:
+    """Microseconds per evaluation, median (and min, max) over ``repeats`` runs of ``calls`` calls."""
+    from . import model
+    from .params import load_robot
+
+    robot = load_robot(preset)
+    A = robot.arrays
+    Q, QD, V = _states(robot, calls)
+    qext = np.zeros(11)
+    fh = model.foot_positions(robot, Q[0])
+    qdd, forces, qdp, imp = np.empty(11), np.empty((4, 2)), np.empty(11), np.empty((4, 2))
+    out = {"benchmark": "model", "preset": preset, "calls_per_run": calls, "repeats": repeats,
+           "unit": "microseconds per evaluation", "results": {}}
+    res = out["results"]
+    for stance in ("ABCD", "BCD", ""):
+        mask = model.stance_mask(stance)
+        med, lo, hi = _median_us(lambda: _loop_fd(A, Q, QD, V, mask, qext, fh, qdd, forces), calls, repeats)
+        res[f"forward_dynamics_jit[{stance or 'none'}]"] = {"median": med, "min": lo, "max": hi}
+    for stance in ("ABCD", "ABD"):
+        mask = model.stance_mask(stance)
+        med, lo, hi = _median_us(lambda: _loop_impact(A, Q, QD, mask, qdp, imp), calls, repeats)
+        res[f"impact_jit[{stance}]"] = {"median": med, "min": lo, "max": hi}
+    n_py = max(calls // 10, 100)
+
+    def py_fd():
+        for k in range(n_py):
+            model.forward_dynamics(robot, Q[k], QD[k], V[k], "ABCD")
+
+    med, lo, hi = _median_us(py_fd, n_py, repeats)
+    res["forward_dynamics_python_api[ABCD]"] = {"median": med, "min": lo, "max": hi}
+    out["machine"] = {"python": sys.version.split()[0], "numba": nb.__version__, "numpy": np.__version__,
+                      "platform": platform.platform(), "processor": platform.machine()}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m fuzzyquad.bench", description="benchmarks (JSON)")
+    parser.add_argument("which", choices=["model"], help="what to time")
+    parser.add_argument("--preset", default="paper")
+    parser.add_argument("--calls", type=int, default=20000)
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args(argv)
+    if args.calls < 1 or args.repeats < 1:
+        parser.error("--calls and --repeats must be >= 1")
+    print(json.dumps(bench_model(args.preset, args.calls, args.repeats), indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
