@@ -43,6 +43,8 @@ __all__ = [
 N_LINKS = 9
 N_MOTORS = 8
 _TOP_LEVEL = ("name", "description", "gravity", "links", "motor", "contact")
+#: Tables of the same file read by :mod:`fuzzyquad.config` (walking), not by the robot.
+_WALKING = ("gait", "fuzzy", "control", "simulation")
 
 
 # ----------------------------------------------------------------------------- checks
@@ -415,9 +417,9 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Robot
         Naming ``source`` and the offending field.
     """
     try:
-        unknown = sorted(set(data) - set(_TOP_LEVEL))
+        unknown = sorted(set(data) - set(_TOP_LEVEL) - set(_WALKING))
         if unknown:
-            raise ConfigError(f"{unknown[0]}: unknown key (known: {', '.join(_TOP_LEVEL)})")
+            raise ConfigError(f"{unknown[0]}: unknown key (known: {', '.join(_TOP_LEVEL + _WALKING)})")
         for key in ("name", "gravity", "links", "motor"):
             if key not in data:
                 raise ConfigError(f"{key}: missing required key")
@@ -456,11 +458,9 @@ def load_robot(source: str | Path = "paper", overrides: Mapping[str, Any] | None
         One error that names the file and the field (missing, unknown, wrong type,
         NaN, out of range, inconsistent).
     """
-    data, label = _resolve(source, seen=())
-    if overrides:
-        data = _merge(data, _undot(overrides, "<overrides>"), "<overrides>")
-        label = f"{label} + overrides"
-    return robot_from_dict(data, source=label)
+    from .config import load_config  # the whole file is validated, walking tables too
+
+    return load_config(source, overrides).robot
 
 
 def _resolve(source: str | Path, seen: tuple[str, ...]) -> tuple[dict[str, Any], str]:
