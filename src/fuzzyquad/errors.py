@@ -14,6 +14,7 @@ __all__ = [
     "ReachError",
     "SingularContactError",
     "SingularContactWarning",
+    "SimulationFailed",
 ]
 
 
@@ -43,3 +44,14 @@ class SingularContactError(FuzzyquadError, ArithmeticError):
 
 class SingularContactWarning(RuntimeWarning):
     """The contact constraints lost rank; the pseudo-inverse (minimum-norm forces) was used."""
+
+
+class SimulationFailed(FuzzyquadError, RuntimeError):
+    """A run ended with a failure status and the caller asked for an exception.
+
+    ``exc.result`` holds the :class:`~fuzzyquad.result.SimulationResult` up to the failure.
+    """
+
+    def __init__(self, message, result):
+        super().__init__(message)
+        self.result = result

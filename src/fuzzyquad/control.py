@@ -1,0 +1,374 @@
+"""Backstepping and fuzzy-backstepping controllers (Sect. 4, eqs 29-42).
+
+Per angle (DESIGN.md 4)::
+
+    z1 = th - th_d,  alpha = -k1 z1 + th_d_dot,  z2 = th_dot - alpha
+    a* = alpha_dot - k2 z2            (+ optionally -z1, the cross term of eq 41)
+
+with ``alpha_dot = -k1 (th_dot - th_d_dot) + th_d_ddot`` (the gains are held over a
+sample). Eq (40) is inverse dynamics through the motor model; with feet on the ground
+and eight motors the accelerations must also keep the stance feet still, so the
+voltages are found by constraint-consistent inverse dynamics on the controller's
+(nominal) model:
+
+1. ``qdd = qdd_p + N u`` spans the accelerations that keep the stance feet at rest:
+   the free coordinates are the rear hip, the body angle and the swing leg's two
+   angles; each stance leg follows from its 2 x 2 leg Jacobian.
+2. ``u`` fits the nine angles' accelerations to ``a*`` in least squares.
+3. ``N^T (Mt qdd + h + D qd) = N^T B v`` fixes ``v`` up to its null space ``Z`` (5
+   dimensions in support, 3 in a swing), which holds the internal forces.
+4. The internal forces are chosen by a QP: minimal ``|v|`` subject to
+   ``F_n >= F_min`` and ``|F_t| <= margin mu F_n`` at each stance foot (or the
+   minimum-norm voltages, as the paper would have it).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from ._linalg import chol_solve, cholesky
+from .fuzzy import FuzzyBank, fuzzy_gains_k
+from .model.dynamics import bias_k, mass_matrix_k
+from .model.kinematics import directions_k, point_bias_k, point_jacobian_k, point_k
+from .model.layout import FOOT, N_Q
+from .qp import QP_OK, min_norm_qp_k
+
+__all__ = ["Backstepping", "FuzzyBackstepping", "Controller", "CTRL_OK", "CTRL_QP_FAILED",
+           "CTRL_SINGULAR"]
+
+CTRL_OK = 0
+#: The QP had no solution (the motion needs a pulling or slipping foot); minimum-norm used.
+CTRL_QP_FAILED = 1
+#: A leg Jacobian or the voltage map lost rank; voltages set to zero.
+CTRL_SINGULAR = 2
+
+
+class ControlArrays(NamedTuple):
+    fuzzy: bool
+    k1: np.ndarray          # (9,) fixed gains (unused when fuzzy)
+    k2: np.ndarray
+    cross_term: bool
+    qp: bool
+    f_min: float
+    mu: float               # friction coefficient the QP respects (margin included)
+    thigh: np.ndarray       # (4,) q indices of the legs' angles
+    shank: np.ndarray
+
+
+@nb.njit(cache=True)
+def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam):
+    """Voltages (8,) from the measured state; fills the gains and the planned contact forces.
+
+    ``A`` is the controller's (nominal) model. Returns a ``CTRL_*`` status.
+    """
+    z1 = np.empty(9)
+    z1d = np.empty(9)
+    for i in range(9):
+        z1[i] = q[2 + i] - th_d[i]
+        z1d[i] = qd[2 + i] - thd_d[i]
+    if C.fuzzy:
+        fuzzy_gains_k(F, z1, z1d, k1, k2)
+    else:
+        for i in range(9):
+            k1[i] = C.k1[i]
+            k2[i] = C.k2[i]
+    astar = np.empty(9)
+    for i in range(9):
+        z2 = z1d[i] + k1[i] * z1[i]
+        astar[i] = thdd_d[i] - k1[i] * z1d[i] - k2[i] * z2
+        if C.cross_term:
+            astar[i] -= z1[i]
+
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    directions_k(A.dirs, q, d, dp)
+    M = np.empty((N_Q, N_Q))
+    mass_matrix_k(A, dp, M)
+    h = np.empty(N_Q)
+    bias_k(A, d, dp, qd, h)
+
+    # free coordinates: x_h, y_h, th9 and the swing legs' angles
+    free = np.empty(N_Q, dtype=np.int64)
+    free[0], free[1], free[2] = 0, 1, 10
+    nf = 3
+    for m in range(4):
+        if not mask[m]:
+            free[nf] = C.thigh[m]
+            free[nf + 1] = C.shank[m]
+            nf += 2
+    if nf > 8:  # fewer than two feet down: eight motors cannot place the body
+        return CTRL_SINGULAR
+    N = np.zeros((N_Q, nf))
+    qdd = np.zeros(N_Q)
+    for c in range(nf):
+        N[free[c], c] = 1.0
+    Jf = np.empty((2, N_Q))
+    bf = np.empty(2)
+    nc = 0
+    J = np.empty((8, N_Q))
+    for m in range(4):
+        if not mask[m]:
+            continue
+        point_jacobian_k(A.C, FOOT[m], dp, Jf, 0)
+        point_bias_k(A.C, FOOT[m], d, qd, bf, 0)
+        for r in range(2):
+            for k in range(N_Q):
+                J[nc + r, k] = Jf[r, k]
+        nc += 2
+        it, js = C.thigh[m], C.shank[m]
+        a11, a12, a21, a22 = Jf[0, it], Jf[0, js], Jf[1, it], Jf[1, js]
+        det = a11 * a22 - a12 * a21
+        if abs(det) < 1e-9:
+            return CTRL_SINGULAR
+        for c in range(nf):
+            fc = free[c]
+            r0, r1 = -Jf[0, fc], -Jf[1, fc]
+            N[it, c] = (r0 * a22 - a12 * r1) / det
+            N[js, c] = (a11 * r1 - a21 * r0) / det
+        r0, r1 = -bf[0], -bf[1]
+        qdd[it] = (r0 * a22 - a12 * r1) / det
+        qdd[js] = (a11 * r1 - a21 * r0) / det
+
+    # least squares fit of the angles' accelerations: (E^T E) u = E^T (a* - E qdd_p)
+    H = np.zeros((nf, nf))
+    g = np.zeros((nf, 1))
+    for a in range(nf):
+        for b in range(nf):
+            s = 0.0
+            for i in range(9):
+                s += N[2 + i, a] * N[2 + i, b]
+            H[a, b] = s
+        s = 0.0
+        for i in range(9):
+            s += N[2 + i, a] * (astar[i] - qdd[2 + i])
+        g[a, 0] = s
+    L = np.empty((nf, nf))
+    if not cholesky(H, nf, L, 1e-12):
+        return CTRL_SINGULAR
+    chol_solve(L, nf, g, 1)
+    for k in range(N_Q):
+        s = qdd[k]
+        for c in range(nf):
+            s += N[k, c] * g[c, 0]
+        qdd[k] = s
+
+    # required generalized force of the motors and the ground
+    tau = np.empty(N_Q)
+    for i in range(N_Q):
+        s = h[i]
+        for j in range(N_Q):
+            s += (M[i, j] + A.armature[i, j]) * qdd[j] + A.damping[i, j] * qd[j]
+        tau[i] = s
+    P = np.empty((nf, 8))
+    rhs = np.empty(nf)
+    for c in range(nf):
+        s = 0.0
+        for i in range(N_Q):
+            s += N[i, c] * tau[i]
+        rhs[c] = s
+        for mo in range(8):
+            s = 0.0
+            for i in range(N_Q):
+                s += N[i, c] * A.gain_q[i, mo]
+            P[c, mo] = s
+    U, sv, Vt = np.linalg.svd(P)
+    if sv[nf - 1] < 1e-9 * sv[0]:
+        return CTRL_SINGULAR
+    for mo in range(8):
+        v[mo] = 0.0
+    for c in range(nf):
+        coef = 0.0
+        for r in range(nf):
+            coef += U[r, c] * rhs[r]
+        coef /= sv[c]
+        for mo in range(8):
+            v[mo] += coef * Vt[c, mo]
+    for m in range(4):
+        lam[m, 0] = 0.0
+        lam[m, 1] = 0.0
+    status = CTRL_OK
+    if nc == 0:
+        return status
+    # contact forces as an affine function of the null-space coordinates w:
+    # lam = (J J^T)^-1 J (tau - B v_p - B Z w)
+    nz = 8 - nf
+    JJ = np.empty((nc, nc))
+    for a in range(nc):
+        for b in range(nc):
+            s = 0.0
+            for k in range(N_Q):
+                s += J[a, k] * J[b, k]
+            JJ[a, b] = s
+    LJ = np.empty((nc, nc))
+    if not cholesky(JJ, nc, LJ, 1e-12):
+        return CTRL_SINGULAR
+    R = np.empty((nc, 1 + nz))  # column 0: lam_p; columns 1..: d lam / d w
+    for a in range(nc):
+        s0 = 0.0
+        for k in range(N_Q):
+            bv = 0.0
+            for mo in range(8):
+                bv += A.gain_q[k, mo] * v[mo]
+            s0 += J[a, k] * (tau[k] - bv)
+        R[a, 0] = s0
+        for z in range(nz):
+            s = 0.0
+            for k in range(N_Q):
+                bz = 0.0
+                for mo in range(8):
+                    bz += A.gain_q[k, mo] * Vt[nf + z, mo]
+                s -= J[a, k] * bz
+            R[a, 1 + z] = s
+    chol_solve(LJ, nc, R, 1 + nz)
+    w = np.zeros(nz)
+    if C.qp and nz > 0:
+        ncons = 3 * (nc // 2)
+        Cq = np.empty((ncons, nz))
+        dq = np.empty(ncons)
+        row = 0
+        for f in range(nc // 2):
+            ix, iy = 2 * f, 2 * f + 1
+            # F_n >= F_min
+            for z in range(nz):
+                Cq[row, z] = R[iy, 1 + z]
+            dq[row] = C.f_min - R[iy, 0]
+            row += 1
+            # mu F_n - F_t >= 0 and mu F_n + F_t >= 0
+            for sgn in (-1.0, 1.0):
+                for z in range(nz):
+                    Cq[row, z] = C.mu * R[iy, 1 + z] + sgn * R[ix, 1 + z]
+                dq[row] = -(C.mu * R[iy, 0] + sgn * R[ix, 0])
+                row += 1
+        if min_norm_qp_k(Cq, dq, ncons, nz, w, 1e-9) != QP_OK:
+            for z in range(nz):
+                w[z] = 0.0
+            status = CTRL_QP_FAILED
+    for z in range(nz):
+        for mo in range(8):
+            v[mo] += w[z] * Vt[nf + z, mo]
+    f = 0
+    for m in range(4):
+        if mask[m]:
+            for c in range(2):
+                s = R[2 * f + c, 0]
+                for z in range(nz):
+                    s += R[2 * f + c, 1 + z] * w[z]
+                lam[m, c] = s
+            f += 1
+    return status
+
+
+@nb.njit(cache=True)
+def reconstruct_base_k(A, th, thd, mask, footholds, q, qd):
+    """Leg odometry: the rear hip from measured angles through the first stance foot.
+
+    Fills ``q``, ``qd`` (11,) from the angles (9,) and their rates; returns False when
+    no foot is on the ground.
+    """
+    for i in range(9):
+        q[2 + i] = th[i]
+        qd[2 + i] = thd[i]
+    f = -1
+    for m in range(4):
+        if mask[m]:
+            f = m
+            break
+    if f < 0:
+        return False
+    q[0] = 0.0
+    q[1] = 0.0
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    directions_k(A.dirs, q, d, dp)
+    p = np.empty(2)
+    point_k(A.C, FOOT[f], q, d, p)
+    q[0] = footholds[f, 0] - p[0]
+    q[1] = footholds[f, 1] - p[1]
+    Jf = np.empty((2, N_Q))
+    point_jacobian_k(A.C, FOOT[f], dp, Jf, 0)
+    for c in range(2):
+        s = 0.0
+        for j in range(9):
+            s += Jf[c, 2 + j] * thd[j]
+        qd[c] = -s
+    return True
+
+
+class Controller:
+    """Common part of the two controllers: the nominal model and the realization settings.
+
+    Parameters
+    ----------
+    robot : Robot
+        The controller's (nominal) model.
+    config : Config, optional
+        Gait, fuzzy and control settings; default: those of the ``paper`` preset with
+        this robot.
+    """
+
+    uses_fuzzy = False
+    name = "controller"
+
+    def __init__(self, robot, config=None, **control_overrides):
+        from .config import Config, load_config
+        from .model.layout import LEG_LINKS, LEGS
+
+        if config is None:
+            base = load_config("paper")
+            config = Config(robot=robot, gait=base.gait, fuzzy=base.fuzzy, control=base.control,
+                            simulation=base.simulation)
+        if control_overrides:
+            config = config.with_overrides({f"control.{k}": v for k, v in control_overrides.items()})
+        self.robot = robot
+        self.config = config
+        self.params = config.control
+        self.fuzzy = FuzzyBank(config.fuzzy)
+        k1_0, k2_0 = self.fuzzy.gains_at_zero()
+        c = self.params
+        self.k1 = np.array(c.k1) if c.k1 is not None else k1_0
+        self.k2 = np.array(c.k2) if c.k2 is not None else k2_0
+        self.arrays = ControlArrays(
+            fuzzy=self.uses_fuzzy, k1=self.k1, k2=self.k2, cross_term=c.cross_term,
+            qp=c.internal_forces == "qp", f_min=c.min_normal_force,
+            mu=c.friction_margin * robot.contact.friction,
+            thigh=np.array([2 + LEG_LINKS[leg][0] for leg in LEGS], dtype=np.int64),
+            shank=np.array([2 + LEG_LINKS[leg][1] for leg in LEGS], dtype=np.int64),
+        )
+
+    def __call__(self, q, qd, stance, theta_d, theta_d_dot, theta_d_ddot):
+        """One control step from Python: ``(voltages, k1, k2, planned_forces, status)``."""
+        from .model.kinematics import as_state
+        from .model.layout import stance_mask
+
+        v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
+        args = [np.ascontiguousarray(x, dtype=float) for x in (theta_d, theta_d_dot, theta_d_ddot)]
+        status = control_k(self.robot.arrays, self.arrays, self.fuzzy.arrays, as_state(q, "q"),
+                           as_state(qd, "qd"), stance_mask(stance), *args, v, k1, k2, lam)
+        return v, k1, k2, lam, status
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(robot={self.robot.name!r})"
+
+
+class FuzzyBackstepping(Controller):
+    """Backstepping whose gains k1, k2 are scheduled by the 18 fuzzy systems (eq 42).
+
+    ``ctrl.fuzzy`` is the :class:`~fuzzyquad.fuzzy.FuzzyBank`.
+    """
+
+    uses_fuzzy = True
+    name = "fuzzy"
+
+
+class Backstepping(Controller):
+    """Fixed-gain backstepping, the paper's "backstepping alone" baseline.
+
+    Gains ``ctrl.k1``, ``ctrl.k2`` (9,): ``control.k1``/``k2`` of the config, by default
+    what the fuzzy bank gives at zero error.
+    """
+
+    uses_fuzzy = False
+    name = "backstepping"

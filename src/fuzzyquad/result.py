@@ -1,0 +1,220 @@
+"""The immutable result of a run: time series, events, status, and the parameters behind it.
+
+Saved as a folder-free pair of files: ``NAME.npz`` (arrays, read with
+``allow_pickle=False``) and ``NAME.json`` (status, events, parameters, summary), both
+written atomically; :meth:`SimulationResult.to_csv` exports the time series.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["SimulationResult", "load_result"]
+
+_ARRAYS = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "currents", "torques",
+           "k1", "k2", "forces", "stance", "zmp", "support", "feet")
+MOTOR_NAMES = ("hip_A", "knee_A", "hip_B", "knee_B", "hip_C", "knee_C", "hip_D", "knee_D")
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Everything a run produced. Arrays are read-only; ``n`` is the number of control samples.
+
+    Attributes
+    ----------
+    t : (n,) sample times, s
+    q, qd : (n, 11) state at each sample
+    theta_desired, theta_desired_dot : (n, 9) the plan
+    voltages : (n, 8) commanded (held over the sample); currents, torques (n, 8) at the
+        sample (torques without the rotor-inertia term)
+    k1, k2 : (n, 9) gains in use
+    forces : (n, 4, 2) ground force on the feet A, B, C, D (zero off the ground)
+    stance : (n, 4) bool
+    zmp : (n,) x of the centre of pressure of the ground forces
+    support : (n, 2) [min x, max x] of the stance feet
+    feet : (n, 4, 2) foot positions
+    events : tuple of dicts with ``time``, ``kind``, ``leg`` and ``value``
+    status : "ok" or a failure name; ``ok`` is True when it is "ok"
+    controller, scenario, seed, params, perturbations : what produced it
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    theta_desired: np.ndarray
+    theta_desired_dot: np.ndarray
+    voltages: np.ndarray
+    currents: np.ndarray
+    torques: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    forces: np.ndarray
+    stance: np.ndarray
+    zmp: np.ndarray
+    support: np.ndarray
+    feet: np.ndarray
+    events: tuple
+    status: str
+    controller: str
+    scenario: str
+    seed: int
+    params: dict
+    perturbations: tuple = ()
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in _ARRAYS:
+            arr = np.array(getattr(self, name))
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    @property
+    def theta(self) -> np.ndarray:
+        """(n, 9) the nine angles."""
+        return self.q[:, 2:]
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """(n, 9) th - th_d."""
+        return self.q[:, 2:] - self.theta_desired
+
+    def events_of(self, kind: str) -> list[dict]:
+        return [e for e in self.events if e["kind"] == kind]
+
+    def center_of_mass(self) -> np.ndarray:
+        """(n, 2) whole-robot CoM."""
+        return np.asarray(self.meta["com"])
+
+    def summary(self) -> dict[str, Any]:
+        """Scalar figures of the run (JSON-serializable)."""
+        err = self.tracking_error
+        n = self.t.size
+        stance = self.stance
+        fn = self.forces[:, :, 1]
+        fn_stance = np.where(stance, fn, np.inf)
+        kinds: dict[str, int] = {}
+        for e in self.events:
+            kinds[e["kind"]] = kinds.get(e["kind"], 0) + 1
+        com = self.center_of_mass()
+        td = self.events_of("touchdown")
+        out = {
+            "status": self.status,
+            "controller": self.controller,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "duration_s": float(self.t[-1]) if n else 0.0,
+            "samples": int(n),
+            "com_x_start_m": float(com[0, 0]) if n else None,
+            "com_x_end_m": float(com[-1, 0]) if n else None,
+            "touchdowns": len(td),
+            "touchdown_order": "".join(e["leg"] for e in td[:8]),
+            "rms_tracking_error_rad": dict(zip([f"th{i}" for i in range(1, 10)], np.sqrt(np.mean(err**2, axis=0)).tolist())),
+            "max_tracking_error_rad": float(np.abs(err).max()) if n else None,
+            "min_normal_force_N": float(fn_stance.min()) if n else None,
+            "max_friction_ratio": float(np.max(np.where(stance & (fn > 0), np.abs(self.forces[:, :, 0]) / np.where(fn > 0, fn, 1), 0.0))) if n else None,
+            "peak_voltage_V": dict(zip(MOTOR_NAMES, np.abs(self.voltages).max(axis=0).tolist())),
+            "rms_voltage_V": dict(zip(MOTOR_NAMES, np.sqrt(np.mean(self.voltages**2, axis=0)).tolist())),
+            "peak_current_A": dict(zip(MOTOR_NAMES, np.abs(self.currents).max(axis=0).tolist())),
+            "rms_current_A": dict(zip(MOTOR_NAMES, np.sqrt(np.mean(self.currents**2, axis=0)).tolist())),
+            "events": kinds,
+            "max_pulling_impulse_Ns": float(min([e["value"] for e in self.events_of("pulling_impulse")], default=0.0)),
+            "zmp_margin_min_m": float(np.min(np.minimum(self.zmp - self.support[:, 0], self.support[:, 1] - self.zmp))) if n else None,
+        }
+        out.update(self.meta.get("extra_summary", {}))
+        return out
+
+    # ------------------------------------------------------------------ files
+    def save(self, path) -> tuple[Path, Path]:
+        """Write ``path.npz`` and ``path.json`` atomically; returns both paths."""
+        path = Path(path)
+        if path.suffix in (".npz", ".json"):
+            path = path.with_suffix("")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {name: getattr(self, name) for name in _ARRAYS}
+        arrays["com"] = self.center_of_mass()
+        npz = _atomic(path.with_suffix(".npz"), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
+        meta = {
+            "format": "fuzzyquad-result-1",
+            "status": self.status, "controller": self.controller, "scenario": self.scenario,
+            "seed": self.seed, "params": self.params, "events": list(self.events),
+            "perturbations": [dict(p) for p in self.perturbations],
+            "meta": {k: v for k, v in self.meta.items() if k not in ("com",)},
+            "summary": self.summary(),
+        }
+        js = _atomic(path.with_suffix(".json"), lambda fh: fh.write(json.dumps(meta, indent=1, default=_json_default)))
+        return npz, js
+
+    def to_csv(self, path) -> Path:
+        """Time series as CSV: t, q (11), qd (11), theta_d (9), voltages (8), k1, k2 (9), forces (8), stance (4)."""
+        cols = ["t"] + [f"q_{n}" for n in _QN] + [f"qd_{n}" for n in _QN] + [f"theta_d_{i}" for i in range(1, 10)]
+        cols += [f"v_{m}" for m in MOTOR_NAMES] + [f"k1_{i}" for i in range(1, 10)] + [f"k2_{i}" for i in range(1, 10)]
+        cols += [f"F{c}_{leg}" for leg in "ABCD" for c in "xy"] + [f"stance_{leg}" for leg in "ABCD"]
+        data = np.column_stack([self.t, self.q, self.qd, self.theta_desired, self.voltages, self.k1, self.k2,
+                                self.forces.reshape(-1, 8), self.stance.astype(float)])
+        return _atomic(Path(path), lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments=""))
+
+    def plot(self, what: str = "tracking", ax=None):
+        """Plot a view of the run (see :mod:`fuzzyquad.plots`); returns the figure."""
+        from . import plots
+
+        return plots.plot_result(self, what, ax=ax)
+
+
+_QN = ("x_h", "y_h") + tuple(f"th{i}" for i in range(1, 10))
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serializable: {type(x).__name__}")
+
+
+def _atomic(path: Path, write, binary: bool = False) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def load_result(path) -> SimulationResult:
+    """Read a result written by :meth:`SimulationResult.save` (no pickle involved)."""
+    path = Path(path)
+    if path.suffix in (".npz", ".json"):
+        path = path.with_suffix("")
+    try:
+        meta = json.loads(path.with_suffix(".json").read_text())
+        with np.load(path.with_suffix(".npz"), allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except FileNotFoundError as exc:
+        raise InputError(f"{path}: no saved result ({exc.filename} missing)") from None
+    if meta.get("format") != "fuzzyquad-result-1":
+        raise InputError(f"{path}: not a fuzzyquad result file")
+    extra = dict(meta.get("meta", {}))
+    extra["com"] = arrays.pop("com")
+    return SimulationResult(
+        **{k: arrays[k] for k in _ARRAYS}, events=tuple(meta["events"]), status=meta["status"],
+        controller=meta["controller"], scenario=meta["scenario"], seed=meta["seed"], params=meta["params"],
+        perturbations=tuple(meta.get("perturbations", ())), meta=extra)

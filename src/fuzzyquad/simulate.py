@@ -1,0 +1,586 @@
+"""Hybrid simulation of the walking robot: one entry point, :func:`simulate`.
+
+The plant (true parameters) runs under a controller (nominal parameters) sampled at
+``control.sample_time`` with a zero-order hold. Between samples the constrained
+dynamics of the stance feet are integrated by RK4 (``simulation.substeps`` steps per
+sample), each step followed by a projection onto the contact constraints (positions by
+Gauss-Newton, velocities by the plastic projection). Touchdowns are located inside the
+step by bisection on the swing foot's height, followed by the plastic impact (eq 9)
+with every foot down; lift-offs happen at the sample where the support phase ends.
+
+The loop is compiled; the Python driver splits a run into segments at the times where a
+perturbation changes the plant or the external torque, so any number of perturbations
+costs nothing inside the loop.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from .control import CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
+from .gait import (
+    PHASE_SUPPORT,
+    PHASE_SWING,
+    PS_KIND,
+    PS_LEG,
+    PS_T0,
+    desired_k,
+    start_support_k,
+    start_swing_k,
+)
+from .model.dynamics import STATUS_OK, forward_dynamics_k, impact_k
+from .model.kinematics import directions_k, point_jacobian_k, point_k
+from .model.layout import FOOT, FRONT_HIP, KNEE, N_Q
+
+__all__ = ["simulate", "STATUS_NAMES", "EVENT_NAMES"]
+
+# run status codes
+ST_OK, ST_FELL, ST_SLIPPED, ST_DIVERGED, ST_TRACKING, ST_UNREACHABLE = 0, 1, 2, 3, 4, 5
+STATUS_NAMES = ("ok", "fell", "slipped", "diverged", "tracking_lost", "unreachable")
+# event kinds
+EV_LIFTOFF, EV_TOUCHDOWN, EV_PULL, EV_FRICTION, EV_PULL_IMPULSE, EV_QP, EV_SINGULAR, EV_FAILURE = range(8)
+EVENT_NAMES = ("liftoff", "touchdown", "pulling_force", "friction_exceeded", "pulling_impulse",
+               "qp_infeasible", "contacts_singular", "failure")
+
+
+class SimArrays(NamedTuple):
+    dt: float
+    nsub: int
+    tracking_bound: float
+    fall_height: float
+    slip_time: float
+    max_rate: float
+    mu: float             # the plant's friction coefficient (checks)
+    arm_height: float
+    T_m: float
+
+
+class Buffers(NamedTuple):
+    """Outputs of the compiled loop, one row per control sample."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    theta_d: np.ndarray
+    theta_d_dot: np.ndarray
+    v: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    forces: np.ndarray
+    stance: np.ndarray
+    ev_t: np.ndarray
+    ev_kind: np.ndarray
+    ev_leg: np.ndarray
+    ev_val: np.ndarray
+    counters: np.ndarray  # [n_events, n_recorded_rows]
+
+
+class RunState(NamedTuple):
+    """Everything the loop carries from one segment to the next."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    mask: np.ndarray
+    footholds: np.ndarray
+    ps: np.ndarray
+    misc: np.ndarray      # [armed, slip timer A..D (4), pull run flags A..D (4), friction run flags (4)]
+
+
+# ----------------------------------------------------------------------------- kernels
+@nb.njit(cache=True)
+def _event(B, t, kind, leg, val):
+    n = B.counters[0]
+    if n < B.ev_t.shape[0]:
+        B.ev_t[n] = t
+        B.ev_kind[n] = kind
+        B.ev_leg[n] = leg
+        B.ev_val[n] = val
+    B.counters[0] = n + 1
+
+
+@nb.njit(cache=True)
+def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
+    """Put the stance feet back on their footholds (positions) and at rest (velocities)."""
+    nc = 0
+    for m in range(4):
+        if mask[m]:
+            nc += 2
+    if nc == 0:
+        return STATUS_OK
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    J = np.empty((nc, N_Q))
+    phi = np.empty(nc)
+    p = np.empty(2)
+    for _ in range(2):
+        directions_k(P.dirs, q, d, dp)
+        r = 0
+        for m in range(4):
+            if mask[m]:
+                point_k(P.C, FOOT[m], q, d, p)
+                point_jacobian_k(P.C, FOOT[m], dp, J, r)
+                phi[r] = p[0] - footholds[m, 0]
+                phi[r + 1] = p[1] - footholds[m, 1]
+                r += 2
+        # dq = -J^T (J J^T)^-1 phi
+        JJ = J @ J.T
+        y = np.linalg.solve(JJ, phi)
+        q -= J.T @ y
+    status = impact_k(P, q, qd, mask, tmp_qd, tmp_imp)
+    qd[:] = tmp_qd
+    return status
+
+
+@nb.njit(cache=True)
+def _rk4_k(P, q, qd, v, mask, qext, fh, h, qn, qdn):
+    n = N_Q
+    k1q = qd.copy()
+    a = np.empty(n)
+    forces = np.empty((4, 2))
+    st = forward_dynamics_k(P, q, qd, v, mask, qext, fh, 0.0, 0.0, a, forces)
+    k1v = a.copy()
+    q2 = q + 0.5 * h * k1q
+    qd2 = qd + 0.5 * h * k1v
+    st = max(st, forward_dynamics_k(P, q2, qd2, v, mask, qext, fh, 0.0, 0.0, a, forces))
+    k2q = qd2
+    k2v = a.copy()
+    q3 = q + 0.5 * h * k2q
+    qd3 = qd + 0.5 * h * k2v
+    st = max(st, forward_dynamics_k(P, q3, qd3, v, mask, qext, fh, 0.0, 0.0, a, forces))
+    k3q = qd3
+    k3v = a.copy()
+    q4 = q + h * k3q
+    qd4 = qd + h * k3v
+    st = max(st, forward_dynamics_k(P, q4, qd4, v, mask, qext, fh, 0.0, 0.0, a, forces))
+    for i in range(n):
+        qn[i] = q[i] + h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + qd4[i])
+        qdn[i] = qd[i] + h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + a[i])
+    return st
+
+
+@nb.njit(cache=True)
+def _foot_y(P, q, leg):
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    directions_k(P.dirs, q, d, dp)
+    p = np.empty(2)
+    point_k(P.C, FOOT[leg], q, d, p)
+    return p[0], p[1]
+
+
+@nb.njit(cache=True)
+def _touchdown(P, G, S, R, B, t, leg):
+    """Plastic impact of ``leg`` at time ``t``; re-anchor its foothold; start the support phase."""
+    q, qd, mask, fh, ps = R.q, R.qd, R.mask, R.footholds, R.ps
+    x, _ = _foot_y(P, q, leg)
+    fh[leg, 0] = x
+    fh[leg, 1] = 0.0
+    mask[leg] = True
+    qdp = np.empty(N_Q)
+    imp = np.empty((4, 2))
+    st = impact_k(P, q, qd, mask, qdp, imp)
+    qd[:] = qdp
+    _event(B, t, EV_TOUCHDOWN, leg, imp[leg, 1])
+    if st != STATUS_OK:
+        _event(B, t, EV_SINGULAR, leg, float(st))
+    for m in range(4):
+        if mask[m] and m != leg and imp[m, 1] < 0.0:
+            _event(B, t, EV_PULL_IMPULSE, m, imp[m, 1])
+    start_support_k(G, ps, t, q[0], qd[0], fh)
+    R.misc[0] = 0.0  # disarm
+
+
+@nb.njit(cache=True)
+def _integrate_sample(P, G, S, R, B, v, qext, t0):
+    """Advance the plant over one control sample, with touchdowns located inside it."""
+    h = S.dt / S.nsub
+    qn = np.empty(N_Q)
+    qdn = np.empty(N_Q)
+    tmp_qd = np.empty(N_Q)
+    tmp_imp = np.empty((4, 2))
+    worst = STATUS_OK
+    for s in range(S.nsub):
+        t_sub = t0 + s * h
+        remaining = h
+        for _attempt in range(3):  # at most a touchdown per substep in practice
+            st = _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, remaining, qn, qdn)
+            worst = max(worst, st)
+            leg = int(R.ps[PS_LEG]) if R.ps[PS_KIND] == PHASE_SWING else -1
+            hit = False
+            if leg >= 0:
+                _, y = _foot_y(P, qn, leg)
+                if R.misc[0] == 0.0 and (y > G.arm_height or t_sub + remaining - R.ps[PS_T0] > S.T_m):
+                    R.misc[0] = 1.0
+                hit = y <= 0.0 and (R.misc[0] == 1.0 or y < -1e-4)
+            if not hit:
+                R.q[:] = qn
+                R.qd[:] = qdn
+                break
+            # bisection on the step fraction for the touchdown
+            lo, hi = 0.0, 1.0
+            for _ in range(48):
+                mid = 0.5 * (lo + hi)
+                _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, mid * remaining, qn, qdn)
+                _, y = _foot_y(P, qn, leg)
+                if y > 0.0:
+                    lo = mid
+                else:
+                    hi = mid
+                if (hi - lo) * remaining < 1e-13:
+                    break
+            _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, hi * remaining, qn, qdn)
+            R.q[:] = qn
+            R.qd[:] = qdn
+            t_td = t_sub + hi * remaining
+            _touchdown(P, G, S, R, B, t_td, leg)
+            t_sub = t_td
+            remaining = (1.0 - hi) * remaining
+            if remaining <= 1e-15:
+                break
+        st = _project_k(P, R.q, R.qd, R.mask, R.footholds, tmp_qd, tmp_imp)
+        worst = max(worst, st)
+    return worst
+
+
+@nb.njit(cache=True)
+def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
+    """Samples ``k0 .. k1_end - 1`` of a run; returns a status code (``ST_*``)."""
+    th_d = np.empty(9)
+    thd_d = np.empty(9)
+    thdd_d = np.empty(9)
+    thm = np.empty(9)
+    thdm = np.empty(9)
+    qm = np.empty(N_Q)
+    qdm = np.empty(N_Q)
+    v = np.empty(8)
+    kk1 = np.empty(9)
+    kk2 = np.empty(9)
+    lam = np.empty((4, 2))
+    acc = np.empty(N_Q)
+    forces = np.empty((4, 2))
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    p = np.empty(2)
+    for k in range(k0, k1_end):
+        t = k * S.dt
+        # planned lift-off at the end of a support phase
+        if R.ps[PS_KIND] == PHASE_SUPPORT and t - R.ps[PS_T0] >= G.T_sup - 1e-9:
+            leg = start_swing_k(G, R.ps, t, R.footholds)
+            R.mask[leg] = False
+            R.misc[0] = 0.0
+            _event(B, t, EV_LIFTOFF, leg, 0.0)
+        ok = desired_k(G, R.ps, t, R.footholds, th_d, thd_d, thdd_d)
+        for i in range(9):
+            thm[i] = R.q[2 + i] + noise[k, i]
+            thdm[i] = R.qd[2 + i] + noise[k, 9 + i]
+        if ok:
+            reconstruct_base_k(A, thm, thdm, R.mask, R.footholds, qm, qdm)
+            cst = control_k(A, C, F, qm, qdm, R.mask, th_d, thd_d, thdd_d, v, kk1, kk2, lam)
+            if cst == CTRL_QP_FAILED:
+                _event(B, t, EV_QP, -1, 0.0)
+            elif cst == CTRL_SINGULAR:
+                v[:] = 0.0
+                _event(B, t, EV_SINGULAR, -1, 0.0)
+        else:
+            v[:] = 0.0
+        # record the sample
+        fst = forward_dynamics_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, 0.0, 0.0, acc, forces)
+        row = B.counters[1]
+        B.t[row] = t
+        B.q[row] = R.q
+        B.qd[row] = R.qd
+        B.theta_d[row] = th_d
+        B.theta_d_dot[row] = thd_d
+        B.v[row] = v
+        B.k1[row] = kk1
+        B.k2[row] = kk2
+        B.forces[row] = forces
+        B.stance[row] = R.mask
+        B.counters[1] = row + 1
+        if not ok:
+            _event(B, t, EV_FAILURE, -1, ST_UNREACHABLE)
+            return ST_UNREACHABLE
+        # checks of the recorded state
+        for i in range(N_Q):
+            if not math.isfinite(R.q[i]) or not math.isfinite(R.qd[i]) or abs(R.qd[i]) > S.max_rate:
+                _event(B, t, EV_FAILURE, -1, ST_DIVERGED)
+                return ST_DIVERGED
+        if fst != STATUS_OK:
+            _event(B, t, EV_SINGULAR, -1, float(fst))
+        directions_k(P.dirs, R.q, d, dp)
+        point_k(P.C, FRONT_HIP, R.q, d, p)
+        low = min(R.q[1], p[1])
+        for m in range(4):
+            point_k(P.C, KNEE[m], R.q, d, p)
+            low = min(low, p[1] + S.fall_height)  # a knee on the ground counts as a fall
+        if low < S.fall_height:
+            _event(B, t, EV_FAILURE, -1, ST_FELL)
+            return ST_FELL
+        err = 0.0
+        for i in range(9):
+            err = max(err, abs(R.q[2 + i] - th_d[i]))
+        if err > S.tracking_bound:
+            _event(B, t, EV_FAILURE, -1, ST_TRACKING)
+            return ST_TRACKING
+        for m in range(4):
+            fn = forces[m, 1]
+            ft = abs(forces[m, 0])
+            if R.mask[m] and fn < 0.0:
+                if R.misc[5 + m] == 0.0:
+                    _event(B, t, EV_PULL, m, fn)
+                    R.misc[5 + m] = float(B.counters[0])  # 1 + index of the event
+                else:
+                    e = int(R.misc[5 + m]) - 1
+                    if e < B.ev_val.shape[0]:
+                        B.ev_val[e] = min(B.ev_val[e], fn)
+            else:
+                R.misc[5 + m] = 0.0
+            if R.mask[m] and ft > S.mu * max(fn, 0.0):
+                ratio = ft / fn if fn > 0.0 else np.inf
+                if R.misc[9 + m] == 0.0:
+                    _event(B, t, EV_FRICTION, m, ratio)
+                    R.misc[9 + m] = float(B.counters[0])
+                else:
+                    e = int(R.misc[9 + m]) - 1
+                    if e < B.ev_val.shape[0]:
+                        B.ev_val[e] = max(B.ev_val[e], ratio)
+                R.misc[1 + m] += S.dt
+                if R.misc[1 + m] >= S.slip_time - 1e-12:
+                    _event(B, t, EV_FAILURE, m, ST_SLIPPED)
+                    return ST_SLIPPED
+            else:
+                R.misc[9 + m] = 0.0
+                R.misc[1 + m] = 0.0
+        _integrate_sample(P, G, S, R, B, v, qext, t)
+    return ST_OK
+
+
+@nb.njit(cache=True)
+def _points_batch_k(A, Q, feet, com):
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    c = np.empty(2)
+    from_k = 0
+    for k in range(Q.shape[0]):
+        directions_k(A.dirs, Q[k], d, dp)
+        for m in range(4):
+            point_k(A.C, FOOT[m], Q[k], d, feet[k, m])
+        x = 0.0
+        y = 0.0
+        for j in range(9):
+            x += A.w[j] * d[j, 0]
+            y += A.w[j] * d[j, 1]
+        com[k, 0] = Q[k, 0] + x / A.mtot
+        com[k, 1] = Q[k, 1] + y / A.mtot
+    return from_k
+
+
+# ----------------------------------------------------------------------------- Python driver
+def _config(config):
+    from .config import Config, load_config
+
+    if isinstance(config, Config):
+        return config
+    return load_config(config)
+
+
+def _controller(controller, config):
+    from .control import Backstepping, Controller, FuzzyBackstepping
+
+    if isinstance(controller, Controller):
+        return controller
+    if controller in ("fuzzy", "fuzzy-backstepping"):
+        return FuzzyBackstepping(config.robot, config)
+    if controller in ("backstepping", "fixed"):
+        return Backstepping(config.robot, config)
+    from .errors import InputError
+
+    raise InputError(f"controller: expected 'fuzzy', 'backstepping' or a Controller, got {controller!r}")
+
+
+def _describe(p) -> dict:
+    import dataclasses
+
+    return {"type": type(p).__name__, **dataclasses.asdict(p)}
+
+
+def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturbations=(), seed: int = 0, *,
+             plant=None, scenario: str = "custom", progress: bool = False, raise_on_failure: bool = False,
+             max_events: int = 20000):
+    """Run the hybrid closed loop and return a :class:`~fuzzyquad.result.SimulationResult`.
+
+    Parameters
+    ----------
+    config : Config, preset name or TOML path
+        Robot (the controller's nominal model), gait, fuzzy bank, control, simulation.
+    controller : "fuzzy", "backstepping" or a :class:`~fuzzyquad.control.Controller`
+    duration : float
+        Simulated time, s.
+    perturbations : sequence of MassChange, TorquePulse, SensorNoise
+        Applied to the plant or the measurements; times are rounded to the sample grid.
+    seed : int
+        Seeds the measurement noise; the same seed gives bit-identical results.
+    plant : Robot, optional
+        The true robot; default the nominal one (``config.robot``).
+    scenario : str
+        A name stored with the result.
+    progress : bool
+        Show a tqdm progress bar.
+    raise_on_failure : bool
+        Raise :class:`~fuzzyquad.errors.SimulationFailed` (carrying the result) instead of
+        returning a result whose status is a failure.
+
+    Returns
+    -------
+    SimulationResult
+        Status ``"ok"`` or the failure (``fell``, ``slipped``, ``diverged``,
+        ``tracking_lost``, ``unreachable``); everything up to the failure is kept.
+    """
+    from .errors import InputError, SimulationFailed
+    from .gait import PS_SIZE, GaitPlan
+    from .result import SimulationResult
+    from .scenario import MassChange, SensorNoise, TorquePulse
+
+    cfg = _config(config)
+    ctrl = _controller(controller, cfg)
+    nominal = ctrl.robot
+    plant0 = nominal if plant is None else plant
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise InputError(f"duration: expected a number of seconds, got {duration!r}") from None
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"duration: must be a positive number of seconds, got {duration!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
+    perturbations = tuple(perturbations)
+    for p in perturbations:
+        if not isinstance(p, (MassChange, TorquePulse, SensorNoise)):
+            raise InputError(f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}")
+    dt = cfg.control.sample_time
+    n = int(round(duration / dt))
+    plan = GaitPlan(nominal, cfg.gait)
+    S = SimArrays(dt=dt, nsub=cfg.simulation.substeps, tracking_bound=cfg.simulation.tracking_bound,
+                  fall_height=cfg.simulation.fall_height, slip_time=cfg.simulation.slip_time,
+                  max_rate=cfg.simulation.max_rate, mu=plant0.contact.friction,
+                  arm_height=plan.arrays.arm_height, T_m=cfg.gait.apex_time)
+
+    # noise, drawn up front from the seed
+    noise = np.zeros((n + 1, 18))
+    level = sum(p.level for p in perturbations if isinstance(p, SensorNoise))
+    sigma = (0.0, 0.0)
+    if level > 0:
+        cyc = plan.nominal(cfg.gait.cycle_time * 2, dt)
+        tail = cyc["t"] >= cfg.gait.cycle_time  # one cycle after the start-up
+        sigma = (level * float(np.sqrt(np.mean(cyc["theta"][tail] ** 2))),
+                 level * float(np.sqrt(np.mean(cyc["theta_dot"][tail] ** 2))))
+        z = np.random.default_rng(seed).standard_normal((n + 1, 18))
+        noise[:, :9] = sigma[0] * z[:, :9]
+        noise[:, 9:] = sigma[1] * z[:, 9:]
+
+    # segment boundaries (sample indices) where the plant or the external torque changes
+    def k_of(time):
+        return min(max(int(round(time / dt)), 0), n + 1)
+
+    cuts = {0, n + 1}
+    for p in perturbations:
+        if isinstance(p, MassChange):
+            cuts.add(k_of(p.time))
+        elif isinstance(p, TorquePulse):
+            cuts.update((k_of(p.start), k_of(p.start + p.duration)))
+    chunk = max(1, int(round(0.5 / dt)))
+    cuts.update(range(0, n + 1, chunk))
+    cuts = sorted(c for c in cuts if 0 <= c <= n + 1)
+
+    # initial state
+    q0, fh = plan.initial_state()
+    R = RunState(q=q0.copy(), qd=np.zeros(N_Q), mask=np.ones(4, dtype=np.bool_), footholds=fh.copy(),
+                 ps=plan.initial_plan_state(q0, fh), misc=np.zeros(13))
+    _project_k(plant0.arrays, R.q, R.qd, R.mask, R.footholds, np.empty(N_Q), np.empty((4, 2)))
+    rows = n + 1
+    B = Buffers(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
+                theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), v=np.zeros((rows, 8)),
+                k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
+                stance=np.zeros((rows, 4), dtype=np.bool_), ev_t=np.zeros(max_events),
+                ev_kind=np.zeros(max_events, dtype=np.int64), ev_leg=np.zeros(max_events, dtype=np.int64),
+                ev_val=np.zeros(max_events), counters=np.zeros(2, dtype=np.int64))
+
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=round(duration, 6), unit="s", desc=f"{ctrl.name} {scenario}", leave=False)
+    status = ST_OK
+    plants = {}
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        t_a = a * dt
+        changes = tuple(p for p in perturbations if isinstance(p, MassChange) and k_of(p.time) <= a)
+        if changes not in plants:
+            robot = plant0
+            for p in changes:
+                robot = p.apply(robot)
+            plants[changes] = robot
+        qext = np.zeros(N_Q)
+        for p in perturbations:
+            if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration):
+                qext[10] += p.torque
+        status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays,
+                               ctrl.fuzzy.arrays, S, qext, noise, a, b, R, B)
+        if bar is not None:
+            bar.update(round(min(b, n) * dt - t_a, 6))
+        if status != ST_OK:
+            break
+    if bar is not None:
+        bar.close()
+
+    m = int(B.counters[1])
+    ne = min(int(B.counters[0]), max_events)
+    legs = "ABCD"
+    events = tuple(
+        {"time": float(B.ev_t[i]), "kind": EVENT_NAMES[B.ev_kind[i]],
+         "leg": legs[B.ev_leg[i]] if B.ev_leg[i] >= 0 else None,
+         "value": (STATUS_NAMES[int(B.ev_val[i])] if B.ev_kind[i] == EV_FAILURE else float(B.ev_val[i]))}
+        for i in range(ne))
+    q, qd, v = B.q[:m], B.qd[:m], B.v[:m]
+    # motor currents and torques at each sample, on the plant in force then
+    A = plant0.arrays
+    mo = plant0.motors
+    rdot = qd @ A.S.T
+    v_applied = np.clip(v, -mo.V_t, mo.V_t) if mo.saturate else v
+    currents = (v_applied - np.asarray(mo.K_E) * np.asarray(mo.gear_ratio) * rdot) / np.asarray(mo.R_a)
+    torques = np.asarray(mo.gain) * v_applied - np.asarray(mo.damping) * rdot
+    feet = np.zeros((m, 4, 2))
+    com = np.zeros((m, 2))
+    _points_batch_k(plant0.arrays, np.ascontiguousarray(q), feet, com)
+    forces = B.forces[:m]
+    stance = B.stance[:m]
+    fn = np.where(stance, forces[:, :, 1], 0.0)
+    total = fn.sum(axis=1)
+    zmp = np.where(total > 0, (fn * feet[:, :, 0]).sum(axis=1) / np.where(total > 0, total, 1.0), np.nan)
+    fx = np.where(stance, feet[:, :, 0], np.nan)
+    support = np.column_stack([np.nanmin(fx, axis=1), np.nanmax(fx, axis=1)])
+    result = SimulationResult(
+        t=B.t[:m], q=q, qd=qd, theta_desired=B.theta_d[:m], theta_desired_dot=B.theta_d_dot[:m],
+        voltages=v, currents=currents, torques=torques, k1=B.k1[:m], k2=B.k2[:m], forces=forces,
+        stance=stance, zmp=zmp, support=support, feet=feet, events=events, status=STATUS_NAMES[status],
+        controller=ctrl.name, scenario=scenario, seed=int(seed), params=cfg.to_dict(),
+        perturbations=tuple(_describe(p) for p in perturbations),
+        meta={"com": com, "noise_sigma": {"theta_rad": sigma[0], "theta_dot_rad_s": sigma[1]},
+              "events_dropped": int(B.counters[0]) - ne, "plant": plant0.to_dict(),
+              "sample_time": dt, "requested_duration": duration})
+    if raise_on_failure and not result.ok:
+        raise SimulationFailed(f"simulation ended with status {result.status!r} at t = {result.t[-1]:.4f} s",
+                               result)
+    return result
+
+
+def run_scenario(name: str, controller: str = "fuzzy", duration: float = 20.0, seed: int = 0, *,
+                 config="paper", **kwargs):
+    """Run one of the paper's named scenarios (:data:`fuzzyquad.scenario.SCENARIOS`)."""
+    from .scenario import scenario as lookup
+
+    return simulate(config, controller, duration, lookup(name), seed, scenario=name, **kwargs)
