@@ -11,12 +11,18 @@ motors, and the tools around it.
 """
 
 from . import model
+from .config import Config, load_config
+from .control import Backstepping, FuzzyBackstepping
+from .result import SimulationResult, load_result
+from .scenario import SCENARIOS, MassChange, SensorNoise, TorquePulse
+from .simulate import run_scenario, simulate
 from .errors import (
     ConfigError,
     FuzzyquadError,
     InputError,
     ReachError,
     SingularContactError,
+    SimulationFailed,
     SingularContactWarning,
 )
 from .params import Contact, Links, Motors, Robot, load_robot, preset_names, robot_from_dict
@@ -26,5 +32,7 @@ __version__ = "0.1.0"
 __all__ = [
     "model", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",
     "Contact", "FuzzyquadError", "ConfigError", "InputError", "ReachError",
-    "SingularContactError", "SingularContactWarning", "__version__",
+    "SingularContactError", "SingularContactWarning", "SimulationFailed", "__version__",
+    "Config", "load_config", "FuzzyBackstepping", "Backstepping", "simulate", "run_scenario",
+    "SimulationResult", "load_result", "SCENARIOS", "MassChange", "TorquePulse", "SensorNoise",
 ]

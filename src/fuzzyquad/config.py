@@ -202,7 +202,8 @@ class Simulation:
     tracking_bound : |th - th_d| above this (rad) ends the run as ``tracking_lost``.
     fall_height : a hip below this height (m) ends the run as ``fell``.
     slip_time : the friction cone violated at a stance foot for this long (s) ends the
-        run as ``slipped``; shorter violations are events.
+        run as ``slipped``, a pulling (negative) normal force as ``foot_lifted``;
+        shorter violations are events.
     max_rate : a generalized velocity above this (m/s or rad/s) ends the run as ``diverged``.
     """
 

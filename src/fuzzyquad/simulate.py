@@ -39,8 +39,8 @@ from .model.layout import FOOT, FRONT_HIP, KNEE, N_Q
 __all__ = ["simulate", "STATUS_NAMES", "EVENT_NAMES"]
 
 # run status codes
-ST_OK, ST_FELL, ST_SLIPPED, ST_DIVERGED, ST_TRACKING, ST_UNREACHABLE = 0, 1, 2, 3, 4, 5
-STATUS_NAMES = ("ok", "fell", "slipped", "diverged", "tracking_lost", "unreachable")
+ST_OK, ST_FELL, ST_SLIPPED, ST_DIVERGED, ST_TRACKING, ST_UNREACHABLE, ST_LIFTED = 0, 1, 2, 3, 4, 5, 6
+STATUS_NAMES = ("ok", "fell", "slipped", "diverged", "tracking_lost", "unreachable", "foot_lifted")
 # event kinds
 EV_LIFTOFF, EV_TOUCHDOWN, EV_PULL, EV_FRICTION, EV_PULL_IMPULSE, EV_QP, EV_SINGULAR, EV_FAILURE = range(8)
 EVENT_NAMES = ("liftoff", "touchdown", "pulling_force", "friction_exceeded", "pulling_impulse",
@@ -87,7 +87,7 @@ class RunState(NamedTuple):
     mask: np.ndarray
     footholds: np.ndarray
     ps: np.ndarray
-    misc: np.ndarray      # [armed, slip timer A..D (4), pull run flags A..D (4), friction run flags (4)]
+    misc: np.ndarray      # [armed, slip timers (4), pull run flags (4), friction run flags (4), pull timers (4)]
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -330,6 +330,10 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
             fn = forces[m, 1]
             ft = abs(forces[m, 0])
             if R.mask[m] and fn < 0.0:
+                R.misc[13 + m] += S.dt
+                if R.misc[13 + m] >= S.slip_time - 1e-12:
+                    _event(B, t, EV_FAILURE, m, ST_LIFTED)
+                    return ST_LIFTED
                 if R.misc[5 + m] == 0.0:
                     _event(B, t, EV_PULL, m, fn)
                     R.misc[5 + m] = float(B.counters[0])  # 1 + index of the event
@@ -339,8 +343,9 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
                         B.ev_val[e] = min(B.ev_val[e], fn)
             else:
                 R.misc[5 + m] = 0.0
-            if R.mask[m] and ft > S.mu * max(fn, 0.0):
-                ratio = ft / fn if fn > 0.0 else np.inf
+                R.misc[13 + m] = 0.0
+            if R.mask[m] and fn > 0.0 and ft > S.mu * fn:
+                ratio = ft / fn
                 if R.misc[9 + m] == 0.0:
                     _event(B, t, EV_FRICTION, m, ratio)
                     R.misc[9 + m] = float(B.counters[0])
@@ -499,7 +504,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     # initial state
     q0, fh = plan.initial_state()
     R = RunState(q=q0.copy(), qd=np.zeros(N_Q), mask=np.ones(4, dtype=np.bool_), footholds=fh.copy(),
-                 ps=plan.initial_plan_state(q0, fh), misc=np.zeros(13))
+                 ps=plan.initial_plan_state(q0, fh), misc=np.zeros(17))
     _project_k(plant0.arrays, R.q, R.qd, R.mask, R.footholds, np.empty(N_Q), np.empty((4, 2)))
     rows = n + 1
     B = Buffers(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),

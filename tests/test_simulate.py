@@ -1,0 +1,261 @@
+"""The hybrid closed loop: the nominal walk, both controllers, touchdowns, failures, determinism."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import fuzzyquad as fq
+from fuzzyquad.config import load_config
+from fuzzyquad.result import load_result
+from fuzzyquad.scenario import MassChange, SensorNoise, TorquePulse
+from fuzzyquad.simulate import STATUS_NAMES, simulate
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config("paper")
+
+
+@pytest.fixture(scope="module")
+def fuzzy_walk(cfg):
+    return simulate(cfg, "fuzzy", 20.0, scenario="nominal")
+
+
+@pytest.fixture(scope="module")
+def fixed_walk(cfg):
+    return simulate(cfg, "backstepping", 20.0, scenario="nominal")
+
+
+def stance_drift(result):
+    """Largest movement of a foot during any of its stance intervals, m."""
+    worst = 0.0
+    for m in range(4):
+        s = result.stance[:, m].astype(int)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], s, [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            seg = result.feet[a:b, m]
+            worst = max(worst, np.abs(seg - seg[0]).max())
+    return worst
+
+
+def check_walk(r, cfg):
+    assert r.status == "ok"
+    assert r.t[-1] == pytest.approx(20.0)
+    # the CoM advances every gait cycle (by about S_L: the body moves S_L per cycle)
+    com_x = r.center_of_mass()[:, 0]
+    T = cfg.gait.cycle_time
+    marks = np.searchsorted(r.t, np.arange(0.0, 20.0, T))
+    steps = np.diff(com_x[marks])
+    assert np.all(steps > 0.5 * cfg.gait.step_length), steps
+    # each foot takes its step in the paper's order: A, C, B, D, ...
+    td = "".join(e["leg"] for e in r.events_of("touchdown"))
+    assert len(td) >= 20 and td == ("ACBD" * 10)[: len(td)]
+    # tracking (the issue's bound: RMS below 1e-2 rad for every angle)
+    rms = np.sqrt(np.mean(r.tracking_error**2, axis=0))
+    assert np.all(rms < 1e-2), rms
+    # the ground never pulls during the continuous phases; stance feet stay put
+    assert r.events_of("pulling_force") == []
+    assert r.events_of("friction_exceeded") == []
+    assert stance_drift(r) < 1e-8
+    fn = np.where(r.stance, r.forces[:, :, 1], np.inf)
+    assert fn.min() >= cfg.control.min_normal_force - 1e-6
+    # pulling impulses at impacts are recorded with their size, not clipped
+    for e in r.events_of("pulling_impulse"):
+        assert e["value"] < 0 and e["leg"] in "ABCD"
+
+
+def test_nominal_fuzzy_walk(fuzzy_walk, cfg):
+    check_walk(fuzzy_walk, cfg)
+
+
+def test_nominal_fixed_gain_walk(fixed_walk, fuzzy_walk, cfg):
+    """The paper: 'almost the same performance' without perturbations."""
+    check_walk(fixed_walk, cfg)
+    a, b = fuzzy_walk.center_of_mass()[-1, 0], fixed_walk.center_of_mass()[-1, 0]
+    assert abs(a - b) < 1e-3
+    np.testing.assert_allclose(fixed_walk.k1, np.broadcast_to(fixed_walk.k1[0], fixed_walk.k1.shape))
+
+
+def test_fuzzy_gains_adapt(fuzzy_walk):
+    k1 = fuzzy_walk.k1
+    # the gains move with the tracking error (Fig 6), within [y_small, y_big] x Table 4
+    assert np.ptp(k1[:, 7]) > 0
+    assert np.all(k1 <= np.array(fq.config.TABLE4_K1) + 1e-9)
+
+
+def test_touchdowns_close_to_plan(fuzzy_walk, cfg):
+    lo = [e["time"] for e in fuzzy_walk.events_of("liftoff")]
+    td = [e["time"] for e in fuzzy_walk.events_of("touchdown")]
+    late = np.array(td) - np.array(lo[: len(td)]) - cfg.gait.swing_time
+    assert np.abs(late).max() < 2e-3, late  # the foot lands within 2 ms of T_s
+
+
+def test_summary_reports_motor_figures(fuzzy_walk):
+    s = fuzzy_walk.summary()
+    json.dumps(s)  # serializable
+    for key in ("peak_voltage_V", "rms_voltage_V", "peak_current_A", "rms_current_A"):
+        assert set(s[key]) == set(fq.model.MOTOR_NAMES)
+        assert all(np.isfinite(v) and v > 0 for v in s[key].values())
+    # consistency: current from the motor equation at the recorded sample
+    r = fuzzy_walk
+    k = 1234
+    np.testing.assert_allclose(r.currents[k], fq.model.motor_currents(fq.load_robot("paper"), r.qd[k], r.voltages[k]))
+
+
+def test_min_norm_internal_forces_pull_on_the_ground(cfg):
+    """DESIGN.md 4: the minimum-norm voltages make feet pull; the QP (default) does not."""
+    r = simulate(cfg.with_overrides({"control.internal_forces": "min_norm"}), "fuzzy", 6.0)
+    assert len(r.events_of("pulling_force")) + len(r.events_of("friction_exceeded")) > 0
+
+
+def test_integration_converges(cfg):
+    a = simulate(cfg, "fuzzy", 2.0)
+    b = simulate(cfg.with_overrides({"simulation.substeps": 8}), "fuzzy", 2.0)
+    assert a.ok and b.ok
+    assert np.abs(a.q - b.q).max() < 1e-6
+
+
+def test_early_late_and_grazing_touchdowns(cfg):
+    """Early (a plant shank 2 mm longer than the controller's model reaches the ground
+    first), late (2 mm shorter: the foot keeps descending at v_td) and grazing (v_td = 0)
+    touchdowns: all land, are re-anchored where they land, and the robot walks on."""
+    lengths = list(cfg.robot.links.length)
+    for delta, sign in ((+0.002, -1), (-0.002, +1)):
+        L = lengths.copy()
+        L[3] += delta  # shank of leg B
+        plant = cfg.robot.with_overrides({"links.length": L})
+        r = simulate(cfg, "fuzzy", 7.0, plant=plant)
+        assert r.ok
+        lo = {e["leg"]: [] for e in r.events_of("liftoff")}
+        for e in r.events_of("liftoff"):
+            lo[e["leg"]].append(e["time"])
+        tdB = [e["time"] for e in r.events_of("touchdown") if e["leg"] == "B"]
+        late = np.array(tdB) - np.array(lo["B"][: len(tdB)]) - cfg.gait.swing_time
+        assert np.all(sign * late > 0.004), late  # early or late by more than 4 ms
+        assert stance_drift(r) < 1e-8
+    g = simulate(cfg.with_overrides({"gait.touchdown_speed": 0.0}), "fuzzy", 7.0)
+    assert g.ok and len(g.events_of("touchdown")) >= 7
+    # each landing foot is re-anchored where it landed: its position right after = the foothold
+    for e in g.events_of("touchdown"):
+        k = np.searchsorted(g.t, e["time"])
+        m = "ABCD".index(e["leg"])
+        assert abs(g.feet[k, m, 1]) < 1e-9
+
+
+def test_determinism_and_seeds(cfg):
+    noise = (SensorNoise(0.08),)
+    a = simulate(cfg, "fuzzy", 1.5, noise, seed=3)
+    b = simulate(cfg, "fuzzy", 1.5, noise, seed=3)
+    c = simulate(cfg, "fuzzy", 1.5, noise, seed=4)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.voltages, b.voltages)
+    assert not np.array_equal(a.q, c.q)
+    assert a.meta["noise_sigma"]["theta_rad"] > 0
+
+
+def test_mass_increase_is_reported(cfg):
+    """Body mass x1.4 from t = 3 s, controller on the nominal model: whatever happens is reported."""
+    r = simulate(cfg, "fuzzy", 20.0, (MassChange(3.0, 1.4),), scenario="mass-40")
+    s = r.summary()
+    assert s["status"] in STATUS_NAMES
+    assert r.t[-1] > 3.0
+    assert np.isfinite(s["max_tracking_error_rad"]) and np.isfinite(s["min_normal_force_N"])
+    # the plant really changed: more weight on the ground after t = 3 s
+    k = np.searchsorted(r.t, 3.5)
+    total = np.where(r.stance[k], r.forces[k, :, 1], 0).sum()
+    assert total > 54.0 * 9.81 + 0.3 * 10 * 9.81
+
+
+# ---------------------------------------------------------------- failures
+# Each failure is provoked on its own: where another criterion would end the run first,
+# the test switches that criterion off through the configuration (a bound of 100 rad,
+# a slip time of 100 s).
+NO_SLIP = {"simulation.slip_time": 100.0}
+
+
+def test_status_fell(cfg):
+    weak = cfg.with_overrides({"simulation.tracking_bound": 100.0, **NO_SLIP})
+    plant = cfg.robot.with_overrides({"motor.saturate": True, "motor.V_t": 1.0})
+    r = simulate(weak, "fuzzy", 5.0, plant=plant)
+    assert r.status == "fell"
+    assert r.events[-1]["kind"] == "failure" and r.events[-1]["value"] == "fell"
+    assert r.t.size > 10  # what was computed is kept
+
+
+def test_status_slipped(cfg):
+    plant = cfg.robot.with_overrides({"contact.friction": 0.05})
+    r = simulate(cfg, "fuzzy", 5.0, plant=plant)
+    assert r.status == "slipped"
+    assert r.events_of("friction_exceeded")
+
+
+def test_status_diverged(cfg):
+    wild = cfg.with_overrides({"control.k1": 1e5, "control.k2": 1e4, "simulation.tracking_bound": 100.0})
+    r = simulate(wild, "backstepping", 2.0)
+    assert r.status == "diverged"
+
+
+def test_status_tracking_lost(cfg):
+    push = (TorquePulse(1.0, 0.3, -10000.0),)
+    r = simulate(cfg.with_overrides(NO_SLIP), "fuzzy", 5.0, push)
+    assert r.status == "tracking_lost"
+    r = simulate(cfg.with_overrides({"simulation.tracking_bound": 1e-7}), "fuzzy", 2.0)
+    assert r.status == "tracking_lost"
+
+
+def test_status_unreachable(cfg):
+    """A tall gait (hip at 1.16 m: the legs near full stretch) walks unperturbed, but after a
+    backward push the re-planned hip path takes a foot out of reach."""
+    tall = cfg.with_overrides({"gait.hip_height": 1.16, **NO_SLIP})
+    assert simulate(tall, "fuzzy", 5.0).ok
+    r = simulate(tall, "fuzzy", 5.0, (TorquePulse(1.0, 0.3, -1000.0),))
+    assert r.status == "unreachable"
+
+
+def test_status_foot_lifted(cfg):
+    """A hard push makes a stance foot pull on the ground for longer than slip_time."""
+    r = simulate(cfg, "fuzzy", 5.0, (TorquePulse(1.0, 0.3, 1000.0),))
+    assert r.status == "foot_lifted"
+    pulls = r.events_of("pulling_force")
+    assert pulls and pulls[-1]["value"] < 0
+
+
+def test_raise_on_failure(cfg):
+    with pytest.raises(fq.SimulationFailed) as info:
+        simulate(cfg.with_overrides({"simulation.tracking_bound": 1e-7}), "fuzzy", 1.0, raise_on_failure=True)
+    assert info.value.result.status == "tracking_lost"
+
+
+def test_bad_arguments(cfg):
+    with pytest.raises(fq.InputError, match="controller"):
+        simulate(cfg, "pid", 1.0)
+    with pytest.raises(fq.InputError, match="duration"):
+        simulate(cfg, "fuzzy", -1.0)
+    with pytest.raises(fq.InputError, match="perturbations"):
+        simulate(cfg, "fuzzy", 1.0, ("push",))
+    with pytest.raises(fq.InputError, match="MassChange.factor"):
+        MassChange(1.0, -2.0)
+    with pytest.raises(fq.InputError, match="scenario"):
+        fq.run_scenario("mass-99")
+
+
+# ---------------------------------------------------------------- files
+def test_save_load_and_csv(cfg, tmp_path):
+    r = simulate(cfg, "fuzzy", 1.0, (TorquePulse(0.5, 0.1, 20.0),), seed=7, scenario="custom")
+    npz, js = r.save(tmp_path / "run")
+    back = load_result(tmp_path / "run")
+    np.testing.assert_array_equal(back.q, r.q)
+    np.testing.assert_array_equal(back.forces, r.forces)
+    assert back.events == r.events and back.status == r.status and back.seed == 7
+    assert back.params == json.loads(json.dumps(r.params))
+    assert back.summary() == json.loads(json.dumps(r.summary()))
+    csv = r.to_csv(tmp_path / "run.csv")
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    assert data.shape == (r.t.size, 1 + 11 + 11 + 9 + 8 + 9 + 9 + 8 + 4)
+    np.testing.assert_allclose(data[:, 0], r.t)
+    assert not list(tmp_path.glob("*.tmp"))
+    with pytest.raises(fq.InputError, match="no saved result"):
+        load_result(tmp_path / "missing")
