@@ -2,6 +2,8 @@
 
 Subcommands:
 
+* ``walk``: the main job for now: the nominal 20 s walk (or a named scenario) with both
+  controllers; writes results, a summary and the paper's Figs 6, 7, 8a, 8b to a folder.
 * ``demo``: load a preset and print the robot's key numbers (mass, mass-matrix
   condition number, standing-pose foot positions); ``--json`` for scripts.
 * ``export``: write the robot as MJCF or URDF.
@@ -75,9 +77,59 @@ def cmd_export(args) -> dict:
     return {"written": str(path)}
 
 
+def cmd_walk(args) -> dict:
+    from pathlib import Path
+
+    from .plots import save_walk_figures
+    from .scenario import scenario as lookup
+    from .simulate import simulate
+
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    perturbations = lookup(args.scenario)
+    results = []
+    for name in args.controllers:
+        r = simulate(args.preset, name, args.duration, perturbations, args.seed, scenario=args.scenario,
+                     progress=not args.json and not args.quiet)
+        stem = out / f"{args.scenario}_{name}"
+        r.save(stem)
+        r.to_csv(stem.with_suffix(".csv"))
+        results.append(r)
+    figures = save_walk_figures(results, out)
+    summary = {"scenario": args.scenario, "preset": args.preset, "duration_s": args.duration, "seed": args.seed,
+               "output": str(out), "figures": [str(f) for f in figures],
+               "runs": {r.controller: r.summary() for r in results}}
+    (out / f"{args.scenario}_summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def _print_walk(res: dict) -> None:
+    print(f"scenario {res['scenario']} ({res['duration_s']} s, preset {res['preset']}), results in {res['output']}/")
+    for name, s in res["runs"].items():
+        rms = max(s["rms_tracking_error_rad"].values())
+        print(f"  {name:13s}: status {s['status']}, simulated {s['duration_s']:.3f} s, CoM x "
+              f"{s['com_x_start_m']:.3f} -> {s['com_x_end_m']:.3f} m, {s['touchdowns']} touchdowns "
+              f"({s['touchdown_order']}...), worst RMS tracking error {rms:.2e} rad, "
+              f"min normal force {s['min_normal_force_N']:.1f} N")
+        print("    peak voltage (V): " + ", ".join(f"{k} {v:.0f}" for k, v in s["peak_voltage_V"].items()))
+        print("    peak current (A): " + ", ".join(f"{k} {v:.1f}" for k, v in s["peak_current_A"].items()))
+    print("  figures: " + ", ".join(f.split("/")[-1] for f in res["figures"]))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fuzzyquad", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
+    walk = sub.add_parser("walk", help="walk with both controllers and write results and figures")
+    walk.add_argument("--scenario", default="nominal", help="a named scenario (default: nominal)")
+    walk.add_argument("--duration", type=float, default=20.0, help="simulated time, s (default 20)")
+    walk.add_argument("--preset", default="paper", help="preset name or TOML path (default: paper)")
+    walk.add_argument("--controllers", type=lambda s: s.split(","), default=["fuzzy", "backstepping"],
+                      help="comma-separated: fuzzy,backstepping")
+    walk.add_argument("--seed", type=int, default=0)
+    walk.add_argument("--output", default="fuzzyquad-output", help="output folder (default: fuzzyquad-output)")
+    walk.add_argument("--quiet", action="store_true", help="no progress bar")
+    walk.add_argument("--json", action="store_true", help="print the summary as JSON")
+    walk.set_defaults(func=cmd_walk, show=_print_walk)
     demo = sub.add_parser("demo", help="print the robot's key numbers for a preset")
     demo.add_argument("--preset", default="paper", help="preset name or TOML path (default: paper)")
     demo.add_argument("--height", type=float, default=1.05, help="rear hip height of the standing pose, m")
