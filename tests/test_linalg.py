@@ -32,3 +32,16 @@ def test_pinv_gives_minimum_norm_solution(rng):
     x, rank = pinv_solve_sym(A, 6, b, 1e-9)
     assert rank == 4
     np.testing.assert_allclose(x, np.linalg.pinv(A) @ b, atol=1e-10)
+
+
+@pytest.mark.parametrize("m, n", [(8, 3), (8, 5), (6, 6), (11, 1)])
+def test_householder_qr(rng, m, n):
+    from fuzzyquad._linalg import householder_qr
+
+    A = rng.normal(size=(m, n))
+    Q, R = np.empty((m, m)), np.empty((n, n))
+    householder_qr(A, m, n, Q, R)
+    np.testing.assert_allclose(Q.T @ Q, np.eye(m), atol=1e-13)
+    np.testing.assert_allclose(Q[:, :n] @ R, A, atol=1e-13)
+    np.testing.assert_allclose(np.tril(R, -1), 0.0)
+    np.testing.assert_allclose(A.T @ Q[:, n:], 0.0, atol=1e-13)

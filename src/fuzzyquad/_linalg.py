@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["cholesky", "chol_solve", "pinv_solve_sym"]
+__all__ = ["cholesky", "chol_solve", "pinv_solve_sym", "householder_qr"]
 
 
 @nb.njit(cache=True)
@@ -81,3 +81,53 @@ def pinv_solve_sym(A, n, b, rtol):
             for i in range(n):
                 x[i] += coef * vecs[i, k]
     return x, rank
+
+
+@nb.njit(cache=True)
+def householder_qr(A, m, n, Q, R):
+    """Full QR of the m x n block of ``A`` (m >= n) by Householder reflections.
+
+    ``Q`` (m x m) orthogonal and ``R`` (n x n) upper triangular with ``A = Q[:, :n] R``;
+    ``Q[:, n:]`` spans the orthogonal complement of the columns of ``A``.
+    """
+    W = np.empty((m, n))
+    for i in range(m):
+        for j in range(n):
+            W[i, j] = A[i, j]
+    for i in range(m):
+        for j in range(m):
+            Q[i, j] = 1.0 if i == j else 0.0
+    v = np.empty(m)
+    for k in range(n):
+        norm = 0.0
+        for i in range(k, m):
+            norm += W[i, k] * W[i, k]
+        norm = np.sqrt(norm)
+        if norm == 0.0:
+            continue
+        alpha = -norm if W[k, k] >= 0.0 else norm
+        vnorm2 = 0.0
+        for i in range(k, m):
+            v[i] = W[i, k]
+        v[k] -= alpha
+        for i in range(k, m):
+            vnorm2 += v[i] * v[i]
+        if vnorm2 == 0.0:
+            continue
+        for j in range(k, n):  # W <- (I - 2 v v^T / |v|^2) W
+            s = 0.0
+            for i in range(k, m):
+                s += v[i] * W[i, j]
+            s *= 2.0 / vnorm2
+            for i in range(k, m):
+                W[i, j] -= s * v[i]
+        for i in range(m):  # Q <- Q (I - 2 v v^T / |v|^2)
+            s = 0.0
+            for j in range(k, m):
+                s += Q[i, j] * v[j]
+            s *= 2.0 / vnorm2
+            for j in range(k, m):
+                Q[i, j] -= s * v[j]
+    for i in range(n):
+        for j in range(n):
+            R[i, j] = W[i, j] if j >= i else 0.0

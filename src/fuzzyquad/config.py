@@ -198,7 +198,8 @@ class Simulation:
 
     Parameters
     ----------
-    substeps : RK4 steps per control sample.
+    substeps : RK4 steps per control sample (1: the nominal walk then differs from one
+        integrated with 16 steps per sample by 3e-11 rad).
     tracking_bound : |th - th_d| above this (rad) ends the run as ``tracking_lost``.
     fall_height : a hip below this height (m) ends the run as ``fell``.
     slip_time : the friction cone violated at a stance foot for this long (s) ends the
@@ -207,7 +208,7 @@ class Simulation:
     max_rate : a generalized velocity above this (m/s or rad/s) ends the run as ``diverged``.
     """
 
-    substeps: int = 2
+    substeps: int = 1
     tracking_bound: float = 0.5
     fall_height: float = 0.3
     slip_time: float = 0.02

@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ._linalg import chol_solve, cholesky
+from ._linalg import chol_solve, cholesky, householder_qr
 from .fuzzy import FuzzyBank, fuzzy_gains_k
 from .model.dynamics import bias_k, mass_matrix_k
 from .model.kinematics import directions_k, point_bias_k, point_jacobian_k, point_k
@@ -174,18 +174,29 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam):
             for i in range(N_Q):
                 s += N[i, c] * A.gain_q[i, mo]
             P[c, mo] = s
-    U, sv, Vt = np.linalg.svd(P)
-    if sv[nf - 1] < 1e-9 * sv[0]:
-        return CTRL_SINGULAR
-    for mo in range(8):
-        v[mo] = 0.0
+    # P^T = Q R: the minimum-norm solution is Q1 R^-T rhs, the null space of P is Q2
+    Qf = np.empty((8, 8))
+    Rf = np.empty((nf, nf))
+    Pt = np.ascontiguousarray(P.T)
+    householder_qr(Pt, 8, nf, Qf, Rf)
+    rmax = 0.0
     for c in range(nf):
-        coef = 0.0
-        for r in range(nf):
-            coef += U[r, c] * rhs[r]
-        coef /= sv[c]
-        for mo in range(8):
-            v[mo] += coef * Vt[c, mo]
+        rmax = max(rmax, abs(Rf[c, c]))
+    y = np.empty(nf)
+    for c in range(nf):  # forward substitution with R^T
+        if abs(Rf[c, c]) < 1e-9 * rmax:
+            return CTRL_SINGULAR
+        s = rhs[c]
+        for r in range(c):
+            s -= Rf[r, c] * y[r]
+        y[c] = s / Rf[c, c]
+    for mo in range(8):
+        s = 0.0
+        for c in range(nf):
+            s += Qf[mo, c] * y[c]
+        v[mo] = s
+    # rows of Vt below nf: the null-space directions (as rows, like an SVD's V^T)
+    Vt = np.ascontiguousarray(Qf.T)
     for m in range(4):
         lam[m, 0] = 0.0
         lam[m, 1] = 0.0

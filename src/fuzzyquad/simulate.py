@@ -21,6 +21,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ._linalg import chol_solve, cholesky
 from .control import CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
 from .gait import (
     PHASE_SUPPORT,
@@ -104,7 +105,13 @@ def _event(B, t, kind, leg, val):
 
 @nb.njit(cache=True)
 def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
-    """Put the stance feet back on their footholds (positions) and at rest (velocities)."""
+    """Put the stance feet back on their footholds (positions) and at rest (velocities).
+
+    Positions: Gauss-Newton steps ``dq = -J^T (J J^T)^-1 phi`` until the residual is below
+    1e-14 m (usually none is needed: RK4 keeps the feet within ~1e-15 m over a sample).
+    Velocities: the plastic projection (the impact map onto the same feet), which takes
+    out the constraint-violating part in the inertia metric.
+    """
     nc = 0
     for m in range(4):
         if mask[m]:
@@ -114,34 +121,56 @@ def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
     d = np.empty((9, 2))
     dp = np.empty((9, 2))
     J = np.empty((nc, N_Q))
-    phi = np.empty(nc)
+    phi = np.empty((nc, 1))
+    JJ = np.empty((nc, nc))
+    L = np.empty((nc, nc))
     p = np.empty(2)
-    for _ in range(2):
+    for _ in range(3):
         directions_k(P.dirs, q, d, dp)
         r = 0
+        worst = 0.0
         for m in range(4):
             if mask[m]:
                 point_k(P.C, FOOT[m], q, d, p)
-                point_jacobian_k(P.C, FOOT[m], dp, J, r)
-                phi[r] = p[0] - footholds[m, 0]
-                phi[r + 1] = p[1] - footholds[m, 1]
+                phi[r, 0] = p[0] - footholds[m, 0]
+                phi[r + 1, 0] = p[1] - footholds[m, 1]
+                worst = max(worst, abs(phi[r, 0]), abs(phi[r + 1, 0]))
                 r += 2
-        # dq = -J^T (J J^T)^-1 phi
-        JJ = J @ J.T
-        y = np.linalg.solve(JJ, phi)
-        q -= J.T @ y
+        if worst < 1e-14:
+            break
+        r = 0
+        for m in range(4):
+            if mask[m]:
+                point_jacobian_k(P.C, FOOT[m], dp, J, r)
+                r += 2
+        for a in range(nc):
+            for b in range(nc):
+                s = 0.0
+                for k in range(N_Q):
+                    s += J[a, k] * J[b, k]
+                JJ[a, b] = s
+        if not cholesky(JJ, nc, L, 1e-12):
+            break
+        chol_solve(L, nc, phi, 1)
+        for k in range(N_Q):
+            s = 0.0
+            for a in range(nc):
+                s += J[a, k] * phi[a, 0]
+            q[k] -= s
     status = impact_k(P, q, qd, mask, tmp_qd, tmp_imp)
     qd[:] = tmp_qd
     return status
 
 
 @nb.njit(cache=True)
-def _rk4_k(P, q, qd, v, mask, qext, fh, h, qn, qdn):
+def _rk4_k(P, q, qd, v, mask, qext, fh, h, qn, qdn, forces0):
+    """One classical RK4 step of the constrained dynamics; ``forces0`` gets the contact
+    forces at the start of the step."""
     n = N_Q
     k1q = qd.copy()
     a = np.empty(n)
     forces = np.empty((4, 2))
-    st = forward_dynamics_k(P, q, qd, v, mask, qext, fh, 0.0, 0.0, a, forces)
+    st = forward_dynamics_k(P, q, qd, v, mask, qext, fh, 0.0, 0.0, a, forces0)
     k1v = a.copy()
     q2 = q + 0.5 * h * k1q
     qd2 = qd + 0.5 * h * k1v
@@ -195,19 +224,25 @@ def _touchdown(P, G, S, R, B, t, leg):
 
 
 @nb.njit(cache=True)
-def _integrate_sample(P, G, S, R, B, v, qext, t0):
-    """Advance the plant over one control sample, with touchdowns located inside it."""
+def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0):
+    """Advance the plant over one control sample, with touchdowns located inside it.
+
+    ``forces0`` gets the contact forces at the start of the sample.
+    """
     h = S.dt / S.nsub
     qn = np.empty(N_Q)
     qdn = np.empty(N_Q)
     tmp_qd = np.empty(N_Q)
     tmp_imp = np.empty((4, 2))
+    tmp_f = np.empty((4, 2))
     worst = STATUS_OK
     for s in range(S.nsub):
         t_sub = t0 + s * h
         remaining = h
         for _attempt in range(3):  # at most a touchdown per substep in practice
-            st = _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, remaining, qn, qdn)
+            st = _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, remaining, qn, qdn, tmp_f)
+            if s == 0 and _attempt == 0:
+                forces0[:, :] = tmp_f
             worst = max(worst, st)
             leg = int(R.ps[PS_LEG]) if R.ps[PS_KIND] == PHASE_SWING else -1
             hit = False
@@ -224,7 +259,7 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0):
             lo, hi = 0.0, 1.0
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
-                _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, mid * remaining, qn, qdn)
+                _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, mid * remaining, qn, qdn, tmp_f)
                 _, y = _foot_y(P, qn, leg)
                 if y > 0.0:
                     lo = mid
@@ -232,7 +267,7 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0):
                     hi = mid
                 if (hi - lo) * remaining < 1e-13:
                     break
-            _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, hi * remaining, qn, qdn)
+            _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, hi * remaining, qn, qdn, tmp_f)
             R.q[:] = qn
             R.qd[:] = qdn
             t_td = t_sub + hi * remaining
@@ -260,8 +295,8 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
     kk1 = np.empty(9)
     kk2 = np.empty(9)
     lam = np.empty((4, 2))
-    acc = np.empty(N_Q)
     forces = np.empty((4, 2))
+    acc = np.empty(N_Q)
     d = np.empty((9, 2))
     dp = np.empty((9, 2))
     p = np.empty(2)
@@ -287,8 +322,7 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
                 _event(B, t, EV_SINGULAR, -1, 0.0)
         else:
             v[:] = 0.0
-        # record the sample
-        fst = forward_dynamics_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, 0.0, 0.0, acc, forces)
+        # record the sample (its contact forces come from the first stage of the step below)
         row = B.counters[1]
         B.t[row] = t
         B.q[row] = R.q
@@ -298,7 +332,6 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
         B.v[row] = v
         B.k1[row] = kk1
         B.k2[row] = kk2
-        B.forces[row] = forces
         B.stance[row] = R.mask
         B.counters[1] = row + 1
         if not ok:
@@ -309,8 +342,6 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
             if not math.isfinite(R.q[i]) or not math.isfinite(R.qd[i]) or abs(R.qd[i]) > S.max_rate:
                 _event(B, t, EV_FAILURE, -1, ST_DIVERGED)
                 return ST_DIVERGED
-        if fst != STATUS_OK:
-            _event(B, t, EV_SINGULAR, -1, float(fst))
         directions_k(P.dirs, R.q, d, dp)
         point_k(P.C, FRONT_HIP, R.q, d, p)
         low = min(R.q[1], p[1])
@@ -318,18 +349,25 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
             point_k(P.C, KNEE[m], R.q, d, p)
             low = min(low, p[1] + S.fall_height)  # a knee on the ground counts as a fall
         if low < S.fall_height:
+            forward_dynamics_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, 0.0, 0.0, acc, B.forces[row])
             _event(B, t, EV_FAILURE, -1, ST_FELL)
             return ST_FELL
         err = 0.0
         for i in range(9):
             err = max(err, abs(R.q[2 + i] - th_d[i]))
         if err > S.tracking_bound:
+            forward_dynamics_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, 0.0, 0.0, acc, B.forces[row])
             _event(B, t, EV_FAILURE, -1, ST_TRACKING)
             return ST_TRACKING
+        stance_now = R.mask.copy()
+        fst = _integrate_sample(P, G, S, R, B, v, qext, t, forces)
+        B.forces[row] = forces
+        if fst != STATUS_OK:
+            _event(B, t, EV_SINGULAR, -1, float(fst))
         for m in range(4):
             fn = forces[m, 1]
             ft = abs(forces[m, 0])
-            if R.mask[m] and fn < 0.0:
+            if stance_now[m] and fn < 0.0:
                 R.misc[13 + m] += S.dt
                 if R.misc[13 + m] >= S.slip_time - 1e-12:
                     _event(B, t, EV_FAILURE, m, ST_LIFTED)
@@ -344,7 +382,7 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
             else:
                 R.misc[5 + m] = 0.0
                 R.misc[13 + m] = 0.0
-            if R.mask[m] and fn > 0.0 and ft > S.mu * fn:
+            if stance_now[m] and fn > 0.0 and ft > S.mu * fn:
                 ratio = ft / fn
                 if R.misc[9 + m] == 0.0:
                     _event(B, t, EV_FRICTION, m, ratio)
@@ -360,7 +398,6 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
             else:
                 R.misc[9 + m] = 0.0
                 R.misc[1 + m] = 0.0
-        _integrate_sample(P, G, S, R, B, v, qext, t)
     return ST_OK
 
 
