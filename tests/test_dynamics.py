@@ -284,3 +284,21 @@ def test_forward_dynamics_input_errors(robot):
         M.forward_dynamics(robot, q, np.zeros(11), [0, 0, np.nan, 0, 0, 0, 0, 0], "ABCD")
     with pytest.raises(fq.InputError, match="singular"):
         M.forward_dynamics(robot, q, np.zeros(11), np.zeros(8), "ABCD", singular="maybe")
+
+
+@pytest.mark.parametrize("stance", STANCES)
+def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
+    """The simulator's reduced-coordinate dynamics against the KKT system, 1e-10."""
+    from fuzzyquad.model.dynamics import dyn_work, reduced_dynamics_k
+
+    mask = M.stance_mask(stance)
+    for r in (robot, literal_robot):
+        for _ in range(5):
+            q, qd = random_state(r, rng)
+            v = rng.uniform(-30, 30, size=8)
+            ext = M.body_torque(rng.uniform(-100, 100))
+            qdd_ref, F_ref = M.forward_dynamics(r, q, qd, v, stance, ext)
+            qdd, F = np.empty(11), np.empty((4, 2))
+            assert reduced_dynamics_k(r.arrays, q, qd, v, mask, ext, qdd, F, True, dyn_work()) == M.STATUS_OK
+            np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-10 * max(1.0, np.abs(qdd_ref).max()))
+            np.testing.assert_allclose(F, F_ref, rtol=0, atol=1e-9 * max(1.0, np.abs(F_ref).max()))

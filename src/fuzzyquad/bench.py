@@ -3,6 +3,7 @@
 Usage::
 
     python -m fuzzyquad.bench model [--repeats 7] [--calls 20000]
+    python -m fuzzyquad.bench walk [--repeats 5] [--duration 20] [--controller fuzzy]
 
 ``model`` times the compiled constrained forward dynamics (M, h, J, Jdot qdot, motor
 forces and the KKT solve) and the impact map, called from jitted code over a set of
@@ -22,7 +23,7 @@ import time
 import numba as nb
 import numpy as np
 
-__all__ = ["bench_model", "main"]
+__all__ = ["bench_model", "bench_walk", "main"]
 
 
 @nb.njit(cache=True)
@@ -102,16 +103,55 @@ def bench_model(preset: str = "paper", calls: int = 20000, repeats: int = 7) -> 
     return out
 
 
+def bench_walk(preset: str = "paper", duration: float = 20.0, repeats: int = 5, controller: str = "fuzzy") -> dict:
+    """Wall time and real-time factor of the nominal walk, median over ``repeats`` runs.
+
+    The first call (numba compilation or cache loading) is timed separately and not
+    counted. One core: the loop is single-threaded.
+    """
+    from .config import load_config
+    from .simulate import simulate
+
+    cfg = load_config(preset)
+    t0 = time.perf_counter()
+    simulate(cfg, controller, 0.05)
+    first = time.perf_counter() - t0
+    walls = []
+    status = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = simulate(cfg, controller, duration)
+        walls.append(time.perf_counter() - t0)
+        status = r.status
+    med = statistics.median(walls)
+    return {
+        "benchmark": "walk", "preset": preset, "controller": controller, "simulated_s": duration,
+        "repeats": repeats, "status": status, "wall_s": {"median": med, "min": min(walls), "max": max(walls)},
+        "real_time_factor": {"median": duration / med, "min": duration / max(walls), "max": duration / min(walls)},
+        "microseconds_per_control_sample": med / (duration / cfg.control.sample_time) * 1e6,
+        "first_call_s": first,
+        "machine": {"python": sys.version.split()[0], "numba": nb.__version__, "numpy": np.__version__,
+                    "platform": platform.platform(), "processor": platform.machine()},
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fuzzyquad.bench", description="benchmarks (JSON)")
-    parser.add_argument("which", choices=["model"], help="what to time")
+    parser.add_argument("which", choices=["model", "walk"], help="what to time")
     parser.add_argument("--preset", default="paper")
-    parser.add_argument("--calls", type=int, default=20000)
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--calls", type=int, default=20000, help="model: calls per run")
+    parser.add_argument("--repeats", type=int, default=None, help="runs (default: 7 for model, 5 for walk)")
+    parser.add_argument("--duration", type=float, default=20.0, help="walk: simulated seconds")
+    parser.add_argument("--controller", default="fuzzy", choices=["fuzzy", "backstepping"])
     args = parser.parse_args(argv)
-    if args.calls < 1 or args.repeats < 1:
-        parser.error("--calls and --repeats must be >= 1")
-    print(json.dumps(bench_model(args.preset, args.calls, args.repeats), indent=2))
+    repeats = args.repeats or (7 if args.which == "model" else 5)
+    if args.calls < 1 or repeats < 1 or not args.duration > 0:
+        parser.error("--calls, --repeats and --duration must be positive")
+    if args.which == "model":
+        out = bench_model(args.preset, args.calls, repeats)
+    else:
+        out = bench_walk(args.preset, args.duration, repeats, args.controller)
+    print(json.dumps(out, indent=2))
     return 0
 
 

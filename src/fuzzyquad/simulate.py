@@ -33,8 +33,8 @@ from .gait import (
     start_support_k,
     start_swing_k,
 )
-from .model.dynamics import STATUS_OK, forward_dynamics_k, impact_k
-from .model.kinematics import directions_k, point_jacobian_k, point_k
+from .model.dynamics import STATUS_OK, dyn_work, forward_dynamics_k, impact_k, reduced_dynamics_k
+from .model.kinematics import directions_k, point_jacobian_k, point_k, point_velocity_k
 from .model.layout import FOOT, FRONT_HIP, KNEE, N_Q
 
 __all__ = ["simulate", "STATUS_NAMES", "EVENT_NAMES"]
@@ -109,8 +109,9 @@ def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
 
     Positions: Gauss-Newton steps ``dq = -J^T (J J^T)^-1 phi`` until the residual is below
     1e-14 m (usually none is needed: RK4 keeps the feet within ~1e-15 m over a sample).
-    Velocities: the plastic projection (the impact map onto the same feet), which takes
-    out the constraint-violating part in the inertia metric.
+    Velocities: when a stance foot moves faster than 1e-12 m/s, the plastic projection
+    (the impact map onto the same feet), which takes out the constraint-violating part in
+    the inertia metric.
     """
     nc = 0
     for m in range(4):
@@ -157,37 +158,45 @@ def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
             for a in range(nc):
                 s += J[a, k] * phi[a, 0]
             q[k] -= s
+    # velocities: project only when the stance feet move by more than 1e-12 m/s
+    directions_k(P.dirs, q, d, dp)
+    vmax = 0.0
+    for m in range(4):
+        if mask[m]:
+            point_velocity_k(P.C, FOOT[m], dp, qd, p)
+            vmax = max(vmax, abs(p[0]), abs(p[1]))
+    if vmax < 1e-12:
+        return STATUS_OK
     status = impact_k(P, q, qd, mask, tmp_qd, tmp_imp)
     qd[:] = tmp_qd
     return status
 
 
 @nb.njit(cache=True)
-def _rk4_k(P, q, qd, v, mask, qext, fh, h, qn, qdn, forces0):
+def _rk4_k(P, q, qd, v, mask, qext, fh, h, qn, qdn, forces0, W, K):
     """One classical RK4 step of the constrained dynamics; ``forces0`` gets the contact
-    forces at the start of the step."""
+    forces at the start of the step. ``W`` is a DynWork, ``K`` a (9, 11) scratch array."""
     n = N_Q
-    k1q = qd.copy()
-    a = np.empty(n)
-    forces = np.empty((4, 2))
-    st = forward_dynamics_k(P, q, qd, v, mask, qext, fh, 0.0, 0.0, a, forces0)
-    k1v = a.copy()
-    q2 = q + 0.5 * h * k1q
-    qd2 = qd + 0.5 * h * k1v
-    st = max(st, forward_dynamics_k(P, q2, qd2, v, mask, qext, fh, 0.0, 0.0, a, forces))
-    k2q = qd2
-    k2v = a.copy()
-    q3 = q + 0.5 * h * k2q
-    qd3 = qd + 0.5 * h * k2v
-    st = max(st, forward_dynamics_k(P, q3, qd3, v, mask, qext, fh, 0.0, 0.0, a, forces))
-    k3q = qd3
-    k3v = a.copy()
-    q4 = q + h * k3q
-    qd4 = qd + h * k3v
-    st = max(st, forward_dynamics_k(P, q4, qd4, v, mask, qext, fh, 0.0, 0.0, a, forces))
+    a1, a2, a3, a4 = K[0], K[1], K[2], K[3]
+    q2, qd2, q3, qd3, q4 = K[4], K[5], K[6], K[7], K[8]
+    qd4 = qn  # qn is written last; use it as scratch for the fourth stage's velocity
+    forces = forces0  # untouched by the calls that do not want forces
+    st = reduced_dynamics_k(P, q, qd, v, mask, qext, a1, forces0, True, W)
     for i in range(n):
-        qn[i] = q[i] + h / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + qd4[i])
-        qdn[i] = qd[i] + h / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + a[i])
+        q2[i] = q[i] + 0.5 * h * qd[i]
+        qd2[i] = qd[i] + 0.5 * h * a1[i]
+    st = max(st, reduced_dynamics_k(P, q2, qd2, v, mask, qext, a2, forces, False, W))
+    for i in range(n):
+        q3[i] = q[i] + 0.5 * h * qd2[i]
+        qd3[i] = qd[i] + 0.5 * h * a2[i]
+    st = max(st, reduced_dynamics_k(P, q3, qd3, v, mask, qext, a3, forces, False, W))
+    for i in range(n):
+        q4[i] = q[i] + h * qd3[i]
+        qd4[i] = qd[i] + h * a3[i]
+    st = max(st, reduced_dynamics_k(P, q4, qd4, v, mask, qext, a4, forces, False, W))
+    for i in range(n):
+        qn[i] = q[i] + h / 6.0 * (qd[i] + 2.0 * qd2[i] + 2.0 * qd3[i] + qd4[i])
+        qdn[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
     return st
 
 
@@ -224,10 +233,11 @@ def _touchdown(P, G, S, R, B, t, leg):
 
 
 @nb.njit(cache=True)
-def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0):
+def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0, W, K):
     """Advance the plant over one control sample, with touchdowns located inside it.
 
-    ``forces0`` gets the contact forces at the start of the sample.
+    ``forces0`` gets the contact forces at the start of the sample; ``W``, ``K`` are
+    scratch arrays (see :func:`_rk4_k`).
     """
     h = S.dt / S.nsub
     qn = np.empty(N_Q)
@@ -240,7 +250,7 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0):
         t_sub = t0 + s * h
         remaining = h
         for _attempt in range(3):  # at most a touchdown per substep in practice
-            st = _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, remaining, qn, qdn, tmp_f)
+            st = _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, remaining, qn, qdn, tmp_f, W, K)
             if s == 0 and _attempt == 0:
                 forces0[:, :] = tmp_f
             worst = max(worst, st)
@@ -259,7 +269,7 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0):
             lo, hi = 0.0, 1.0
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
-                _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, mid * remaining, qn, qdn, tmp_f)
+                _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, mid * remaining, qn, qdn, tmp_f, W, K)
                 _, y = _foot_y(P, qn, leg)
                 if y > 0.0:
                     lo = mid
@@ -267,7 +277,7 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0):
                     hi = mid
                 if (hi - lo) * remaining < 1e-13:
                     break
-            _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, hi * remaining, qn, qdn, tmp_f)
+            _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, hi * remaining, qn, qdn, tmp_f, W, K)
             R.q[:] = qn
             R.qd[:] = qdn
             t_td = t_sub + hi * remaining
@@ -282,8 +292,12 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0):
 
 
 @nb.njit(cache=True)
-def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
-    """Samples ``k0 .. k1_end - 1`` of a run; returns a status code (``ST_*``)."""
+def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W):
+    """Samples ``k0 .. k1_end - 1`` of a run; returns a status code (``ST_*``).
+
+    ``W`` is a :class:`~fuzzyquad.model.dynamics.DynWork` for the plant's dynamics.
+    """
+    K = np.empty((9, N_Q))
     th_d = np.empty(9)
     thd_d = np.empty(9)
     thdd_d = np.empty(9)
@@ -360,7 +374,7 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B):
             _event(B, t, EV_FAILURE, -1, ST_TRACKING)
             return ST_TRACKING
         stance_now = R.mask.copy()
-        fst = _integrate_sample(P, G, S, R, B, v, qext, t, forces)
+        fst = _integrate_sample(P, G, S, R, B, v, qext, t, forces, W, K)
         B.forces[row] = forces
         if fst != STATUS_OK:
             _event(B, t, EV_SINGULAR, -1, float(fst))
@@ -558,6 +572,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         bar = tqdm(total=round(duration, 6), unit="s", desc=f"{ctrl.name} {scenario}", leave=False)
     status = ST_OK
     plants = {}
+    work = dyn_work()
     for a, b in zip(cuts[:-1], cuts[1:]):
         t_a = a * dt
         changes = tuple(p for p in perturbations if isinstance(p, MassChange) and k_of(p.time) <= a)
@@ -571,7 +586,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
             if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration):
                 qext[10] += p.torque
         status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays,
-                               ctrl.fuzzy.arrays, S, qext, noise, a, b, R, B)
+                               ctrl.fuzzy.arrays, S, qext, noise, a, b, R, B, work)
         if bar is not None:
             bar.update(round(min(b, n) * dt - t_a, 6))
         if status != ST_OK:

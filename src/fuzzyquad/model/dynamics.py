@@ -20,6 +20,7 @@ functions without suffix validate their inputs and form the public API.
 from __future__ import annotations
 
 import warnings
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -34,7 +35,7 @@ from .kinematics import (
     point_jacobian_k,
     point_k,
 )
-from .layout import FOOT, N_Q, stance_mask
+from .layout import FOOT, N_Q, SHANK_Q, THIGH_Q, stance_mask
 
 __all__ = [
     "mass_matrix",
@@ -248,6 +249,191 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
             forces[m, 1] = lam[r + 1]
             r += 2
     return status
+
+
+@nb.njit(cache=True)
+def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
+    """Accelerations that keep the feet in ``mask`` at rest: ``qdd = qdd_p + N u``.
+
+    The free coordinates are ``x_h``, ``y_h``, ``th9`` and the two angles of every leg in
+    the air; each stance leg's angles follow from its 2 x 2 leg Jacobian, so
+    ``J qdd + Jdot qd = 0`` holds exactly for every ``u``. Fills ``N`` (11 x nf, zero
+    elsewhere), ``qdd_p`` (11,) and the stacked foot Jacobians ``J`` (rows 0..2 nstance-1);
+    returns ``nf``, or -1 when a stance leg is singular (straight).
+    """
+    nf = 3
+    for m in range(4):
+        if not mask[m]:
+            nf += 2
+    for k in range(N_Q):
+        qdd_p[k] = 0.0
+        for c in range(nf):
+            N[k, c] = 0.0
+    N[0, 0] = 1.0
+    N[1, 1] = 1.0
+    N[10, 2] = 1.0
+    c = 3
+    for m in range(4):
+        if not mask[m]:
+            N[THIGH_Q[m], c] = 1.0
+            N[SHANK_Q[m], c + 1] = 1.0
+            c += 2
+    r = 0
+    for m in range(4):
+        if not mask[m]:
+            continue
+        point_jacobian_k(A.C, FOOT[m], dp, J, r)
+        point_bias_k(A.C, FOOT[m], d, qd, qdd_p, 0)  # qdd_p[0:2] is scratch until the end
+        b0 = qdd_p[0]
+        b1 = qdd_p[1]
+        qdd_p[0] = 0.0
+        qdd_p[1] = 0.0
+        it = THIGH_Q[m]
+        js = SHANK_Q[m]
+        a11, a12, a21, a22 = J[r, it], J[r, js], J[r + 1, it], J[r + 1, js]
+        det = a11 * a22 - a12 * a21
+        if abs(det) < 1e-9:
+            return -1
+        # the stance foot's velocity from the free coordinates: base, body angle (front legs)
+        for c in range(3):
+            fc = 0 if c == 0 else (1 if c == 1 else 10)
+            r0 = -J[r, fc]
+            r1 = -J[r + 1, fc]
+            N[it, c] = (r0 * a22 - a12 * r1) / det
+            N[js, c] = (a11 * r1 - a21 * r0) / det
+        r0 = -b0
+        r1 = -b1
+        qdd_p[it] = (r0 * a22 - a12 * r1) / det
+        qdd_p[js] = (a11 * r1 - a21 * r0) / det
+        r += 2
+    return nf
+
+
+class DynWork(NamedTuple):
+    """Scratch arrays of :func:`reduced_dynamics_k`, allocated once per run (an allocation
+    costs about as much as a tenth of the whole evaluation)."""
+
+    d: np.ndarray
+    dp: np.ndarray
+    N: np.ndarray
+    qdd_p: np.ndarray
+    J: np.ndarray
+    M: np.ndarray
+    h: np.ndarray
+    Q: np.ndarray
+    b: np.ndarray
+    MN: np.ndarray
+    Mr: np.ndarray
+    br: np.ndarray
+    L: np.ndarray
+    res: np.ndarray
+    JJ: np.ndarray
+
+
+def dyn_work() -> DynWork:
+    """A fresh :class:`DynWork`."""
+    n = N_Q
+    return DynWork(d=np.empty((9, 2)), dp=np.empty((9, 2)), N=np.empty((n, n)), qdd_p=np.empty(n),
+                   J=np.empty((8, n)), M=np.empty((n, n)), h=np.empty(n), Q=np.empty(n), b=np.empty(n),
+                   MN=np.empty((n, n)), Mr=np.empty((n, n)), br=np.empty((n, 1)), L=np.empty((n, n)),
+                   res=np.empty((8, 1)), JJ=np.empty((8, 8)))
+
+
+@nb.njit(cache=True)
+def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
+    """Constrained forward dynamics in the coordinates of :func:`constraint_basis_k`.
+
+    Solves ``(N^T Mt N) u = N^T (Q - h - Mt qdd_p)``: the same accelerations as the KKT
+    system of :func:`forward_dynamics_k` (tested to 1e-10), at about half the cost. The
+    contact forces are computed (and ``forces`` written) only when ``want_forces``. Falls back to the KKT
+    system (and its rank-deficient path) when a stance leg is straight. ``W`` is a
+    :class:`DynWork`.
+    """
+    d, dp, N, qdd_p, J, M, h, Q = W.d, W.dp, W.N, W.qdd_p, W.J, W.M, W.h, W.Q
+    directions_k(A.dirs, q, d, dp)
+    nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J)
+    if nf < 0:
+        return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
+    mass_matrix_k(A, dp, M)
+    bias_k(A, d, dp, qd, h)
+    applied_force_k(A, qd, v, qext, Q)
+    # b = Q - h - Mt qdd_p ; MN = Mt N (N is sparse: skip its zeros)
+    b = W.b
+    MN = W.MN
+    for i in range(N_Q):
+        s = Q[i] - h[i]
+        for k in range(N_Q):
+            mt = M[i, k] + A.armature[i, k]
+            M[i, k] = mt
+            if qdd_p[k] != 0.0:
+                s -= mt * qdd_p[k]
+        b[i] = s
+        for c in range(nf):
+            MN[i, c] = 0.0
+    for k in range(N_Q):
+        for c in range(nf):
+            nkc = N[k, c]
+            if nkc != 0.0:
+                for i in range(N_Q):
+                    MN[i, c] += M[i, k] * nkc
+    Mr = W.Mr
+    br = W.br
+    for a in range(nf):
+        for c in range(a, nf):
+            s = 0.0
+            for k in range(N_Q):
+                if N[k, a] != 0.0:
+                    s += N[k, a] * MN[k, c]
+            Mr[a, c] = s
+            Mr[c, a] = s
+        s = 0.0
+        for k in range(N_Q):
+            if N[k, a] != 0.0:
+                s += N[k, a] * b[k]
+        br[a, 0] = s
+    if not cholesky(Mr, nf, W.L, 1e-14):
+        return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
+    chol_solve(W.L, nf, br, 1)
+    for k in range(N_Q):
+        s = qdd_p[k]
+        for c in range(nf):
+            s += N[k, c] * br[c, 0]
+        qdd[k] = s
+    if not want_forces:
+        return STATUS_OK
+    for m in range(4):
+        forces[m, 0] = 0.0
+        forces[m, 1] = 0.0
+    # J^T lambda = Mt qdd + h - Q  ->  lambda = (J J^T)^-1 J (Mt qdd + h - Q)
+    nc = 2 * (4 - (nf - 3) // 2)
+    if nc == 0:
+        return STATUS_OK
+    for i in range(N_Q):
+        s = h[i] - Q[i]
+        for k in range(N_Q):
+            s += M[i, k] * qdd[k]
+        b[i] = s
+    JJ = W.JJ
+    rhs = W.res
+    for a in range(nc):
+        for c in range(nc):
+            s = 0.0
+            for k in range(N_Q):
+                s += J[a, k] * J[c, k]
+            JJ[a, c] = s
+        s = 0.0
+        for k in range(N_Q):
+            s += J[a, k] * b[k]
+        rhs[a, 0] = s
+    cholesky(JJ, nc, W.L, 0.0)
+    chol_solve(W.L, nc, rhs, 1)
+    r = 0
+    for m in range(4):
+        if mask[m]:
+            forces[m, 0] = rhs[r, 0]
+            forces[m, 1] = rhs[r + 1, 0]
+            r += 2
+    return STATUS_OK
 
 
 @nb.njit(cache=True)

@@ -51,6 +51,9 @@ N_Q = 11
 LEGS = "ABCD"
 #: (thigh link index, shank link index, hip at front?) per leg, 0-based link indices.
 LEG_LINKS = {"A": (1, 0, False), "B": (2, 3, False), "C": (5, 4, True), "D": (6, 7, True)}
+#: q indices of each leg's thigh and shank angles, legs A, B, C, D.
+THIGH_Q = tuple(2 + LEG_LINKS[leg][0] for leg in "ABCD")
+SHANK_Q = tuple(2 + LEG_LINKS[leg][1] for leg in "ABCD")
 #: Direction coefficients (a, b, c, e) of d(th) = (a cos th + b sin th, c cos th + e sin th).
 _DIR_A = (0.0, -1.0, -1.0, 0.0)
 _DIR_LEG = (0.0, 1.0, -1.0, 0.0)
