@@ -7,12 +7,18 @@
 * :class:`SensorNoise`: white Gaussian noise on the measured angles and rates.
 
 **Noise level (the paper's "SNR").** For ``level = p`` the noise added at every control
-sample to each measured angle has standard deviation ``sigma_th = p * RMS(th_d)`` and to
-each measured rate ``sigma_thd = p * RMS(th_d_dot)``, where the RMS is taken over all
-nine angles and one cycle of the nominal planned gait (``fuzzyquad.gait.GaitPlan``).
-So ``noise-8`` is a noise whose RMS is 8% of the RMS of the signal it corrupts, the same
-for every angle; samples are independent (white at the sample rate) and drawn from the
-run's seed.
+sample to each measured angle is Gaussian with standard deviation
+
+    sigma_th  = p * sqrt(mean_i var_t(th_d,i))
+    sigma_thd = p * sqrt(mean_i var_t(th_d_dot,i))
+
+where ``var_t`` is the variance over one cycle of the nominal planned gait
+(``fuzzyquad.gait.GaitPlan``) and the mean runs over the nine angles. So ``noise-8`` is a
+noise whose RMS is 8% of the RMS of the *motion* it corrupts, the same for every angle.
+The signal is taken about its mean because the paper's absolute angles have arbitrary
+zeros (a leg angle of 0.5 rad is an offset, not information about the motion); a level
+defined on the raw RMS would change with the angle convention. Samples are independent
+(white at the sample rate) and drawn from the run's seed.
 """
 
 from __future__ import annotations

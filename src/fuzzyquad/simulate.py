@@ -46,6 +46,9 @@ STATUS_NAMES = ("ok", "fell", "slipped", "diverged", "tracking_lost", "unreachab
 EV_LIFTOFF, EV_TOUCHDOWN, EV_PULL, EV_FRICTION, EV_PULL_IMPULSE, EV_QP, EV_SINGULAR, EV_FAILURE = range(8)
 EVENT_NAMES = ("liftoff", "touchdown", "pulling_force", "friction_exceeded", "pulling_impulse",
                "qp_infeasible", "contacts_singular", "failure")
+# Events "pulling_force", "friction_exceeded" and "qp_infeasible" stand for a run of
+# consecutive samples: their time is the run's start, their value the most negative
+# normal force, the largest |F_t|/F_n, or the number of samples.
 
 
 class SimArrays(NamedTuple):
@@ -88,7 +91,7 @@ class RunState(NamedTuple):
     mask: np.ndarray
     footholds: np.ndarray
     ps: np.ndarray
-    misc: np.ndarray      # [armed, slip timers (4), pull run flags (4), friction run flags (4), pull timers (4)]
+    misc: np.ndarray      # [armed, slip timers (4), pull runs (4), friction runs (4), pull timers (4), QP run]
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -329,9 +332,18 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W):
         if ok:
             reconstruct_base_k(A, thm, thdm, R.mask, R.footholds, qm, qdm)
             cst = control_k(A, C, F, qm, qdm, R.mask, th_d, thd_d, thdd_d, v, kk1, kk2, lam)
+            # a run of samples whose QP had no solution is one event, its value the run's length
             if cst == CTRL_QP_FAILED:
-                _event(B, t, EV_QP, -1, 0.0)
-            elif cst == CTRL_SINGULAR:
+                if R.misc[17] == 0.0:
+                    _event(B, t, EV_QP, -1, 1.0)
+                    R.misc[17] = float(B.counters[0])
+                else:
+                    e = int(R.misc[17]) - 1
+                    if e < B.ev_val.shape[0]:
+                        B.ev_val[e] += 1.0
+            else:
+                R.misc[17] = 0.0
+            if cst == CTRL_SINGULAR:
                 v[:] = 0.0
                 _event(B, t, EV_SINGULAR, -1, 0.0)
         else:
@@ -466,7 +478,7 @@ def _describe(p) -> dict:
 
 def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturbations=(), seed: int = 0, *,
              plant=None, scenario: str = "custom", progress: bool = False, raise_on_failure: bool = False,
-             max_events: int = 20000):
+             max_events: int = 100000):
     """Run the hybrid closed loop and return a :class:`~fuzzyquad.result.SimulationResult`.
 
     Parameters
@@ -532,8 +544,9 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     if level > 0:
         cyc = plan.nominal(cfg.gait.cycle_time * 2, dt)
         tail = cyc["t"] >= cfg.gait.cycle_time  # one cycle after the start-up
-        sigma = (level * float(np.sqrt(np.mean(cyc["theta"][tail] ** 2))),
-                 level * float(np.sqrt(np.mean(cyc["theta_dot"][tail] ** 2))))
+        # RMS of the motion about its mean, over the nine angles (fuzzyquad.scenario)
+        sigma = (level * float(np.sqrt(np.mean(np.var(cyc["theta"][tail], axis=0)))),
+                 level * float(np.sqrt(np.mean(np.var(cyc["theta_dot"][tail], axis=0)))))
         z = np.random.default_rng(seed).standard_normal((n + 1, 18))
         noise[:, :9] = sigma[0] * z[:, :9]
         noise[:, 9:] = sigma[1] * z[:, 9:]
@@ -555,7 +568,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     # initial state
     q0, fh = plan.initial_state()
     R = RunState(q=q0.copy(), qd=np.zeros(N_Q), mask=np.ones(4, dtype=np.bool_), footholds=fh.copy(),
-                 ps=plan.initial_plan_state(q0, fh), misc=np.zeros(17))
+                 ps=plan.initial_plan_state(q0, fh), misc=np.zeros(18))
     _project_k(plant0.arrays, R.q, R.qd, R.mask, R.footholds, np.empty(N_Q), np.empty((4, 2)))
     rows = n + 1
     B = Buffers(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
