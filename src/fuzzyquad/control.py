@@ -31,7 +31,7 @@ import numpy as np
 
 from ._linalg import chol_solve, cholesky, householder_qr
 from .fuzzy import FuzzyBank, fuzzy_gains_k
-from .model.dynamics import bias_k, mass_matrix_k
+from .model.dynamics import bias_k, constraint_basis_k, mass_matrix_k
 from .model.kinematics import directions_k, point_bias_k, point_jacobian_k, point_k
 from .model.layout import FOOT, N_Q
 from .qp import QP_OK, min_norm_qp_k
@@ -58,14 +58,54 @@ class ControlArrays(NamedTuple):
     shank: np.ndarray
 
 
+class CtrlWork(NamedTuple):
+    """Scratch arrays of :func:`control_k`, allocated once per run."""
+
+    z1: np.ndarray
+    z1d: np.ndarray
+    astar: np.ndarray
+    d: np.ndarray
+    dp: np.ndarray
+    M: np.ndarray
+    h: np.ndarray
+    N: np.ndarray
+    qdd: np.ndarray
+    J: np.ndarray
+    H: np.ndarray
+    g: np.ndarray
+    L: np.ndarray
+    tau: np.ndarray
+    Pt: np.ndarray
+    rhs: np.ndarray
+    Qf: np.ndarray
+    Rf: np.ndarray
+    y: np.ndarray
+    JJ: np.ndarray
+    LJ: np.ndarray
+    R: np.ndarray
+    w: np.ndarray
+    Cq: np.ndarray
+    dq: np.ndarray
+
+
+def ctrl_work() -> CtrlWork:
+    """A fresh :class:`CtrlWork`."""
+    n = N_Q
+    e = np.empty
+    return CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), M=e((n, n)), h=e(n),
+                    N=e((n, n)), qdd=e(n), J=e((8, n)), H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
+                    Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), y=e(n), JJ=e((8, 8)), LJ=e((8, 8)),
+                    R=e((8, 9)), w=e(8), Cq=e((12, 8)), dq=e(12))
+
+
 @nb.njit(cache=True)
-def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam):
+def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
     """Voltages (8,) from the measured state; fills the gains and the planned contact forces.
 
-    ``A`` is the controller's (nominal) model. Returns a ``CTRL_*`` status.
+    ``A`` is the controller's (nominal) model, ``W`` a :class:`CtrlWork`. Returns a
+    ``CTRL_*`` status.
     """
-    z1 = np.empty(9)
-    z1d = np.empty(9)
+    z1, z1d, astar = W.z1, W.z1d, W.astar
     for i in range(9):
         z1[i] = q[2 + i] - th_d[i]
         z1d[i] = qd[2 + i] - thd_d[i]
@@ -75,77 +115,35 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam):
         for i in range(9):
             k1[i] = C.k1[i]
             k2[i] = C.k2[i]
-    astar = np.empty(9)
     for i in range(9):
         z2 = z1d[i] + k1[i] * z1[i]
         astar[i] = thdd_d[i] - k1[i] * z1d[i] - k2[i] * z2
         if C.cross_term:
             astar[i] -= z1[i]
 
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
+    d, dp, M, h, N, qdd, J = W.d, W.dp, W.M, W.h, W.N, W.qdd, W.J
     directions_k(A.dirs, q, d, dp)
-    M = np.empty((N_Q, N_Q))
     mass_matrix_k(A, dp, M)
-    h = np.empty(N_Q)
     bias_k(A, d, dp, qd, h)
-
-    # free coordinates: x_h, y_h, th9 and the swing legs' angles
-    free = np.empty(N_Q, dtype=np.int64)
-    free[0], free[1], free[2] = 0, 1, 10
-    nf = 3
-    for m in range(4):
-        if not mask[m]:
-            free[nf] = C.thigh[m]
-            free[nf + 1] = C.shank[m]
-            nf += 2
-    if nf > 8:  # fewer than two feet down: eight motors cannot place the body
+    # accelerations that keep the stance feet still: qdd = qdd_p + N u
+    nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd, J)
+    if nf < 0 or nf > 8:  # a straight stance leg, or too few feet down for eight motors
         return CTRL_SINGULAR
-    N = np.zeros((N_Q, nf))
-    qdd = np.zeros(N_Q)
-    for c in range(nf):
-        N[free[c], c] = 1.0
-    Jf = np.empty((2, N_Q))
-    bf = np.empty(2)
-    nc = 0
-    J = np.empty((8, N_Q))
-    for m in range(4):
-        if not mask[m]:
-            continue
-        point_jacobian_k(A.C, FOOT[m], dp, Jf, 0)
-        point_bias_k(A.C, FOOT[m], d, qd, bf, 0)
-        for r in range(2):
-            for k in range(N_Q):
-                J[nc + r, k] = Jf[r, k]
-        nc += 2
-        it, js = C.thigh[m], C.shank[m]
-        a11, a12, a21, a22 = Jf[0, it], Jf[0, js], Jf[1, it], Jf[1, js]
-        det = a11 * a22 - a12 * a21
-        if abs(det) < 1e-9:
-            return CTRL_SINGULAR
-        for c in range(nf):
-            fc = free[c]
-            r0, r1 = -Jf[0, fc], -Jf[1, fc]
-            N[it, c] = (r0 * a22 - a12 * r1) / det
-            N[js, c] = (a11 * r1 - a21 * r0) / det
-        r0, r1 = -bf[0], -bf[1]
-        qdd[it] = (r0 * a22 - a12 * r1) / det
-        qdd[js] = (a11 * r1 - a21 * r0) / det
+    nc = 2 * (4 - (nf - 3) // 2)
 
     # least squares fit of the angles' accelerations: (E^T E) u = E^T (a* - E qdd_p)
-    H = np.zeros((nf, nf))
-    g = np.zeros((nf, 1))
+    H, g, L = W.H, W.g, W.L
     for a in range(nf):
-        for b in range(nf):
+        for b in range(a, nf):
             s = 0.0
             for i in range(9):
                 s += N[2 + i, a] * N[2 + i, b]
             H[a, b] = s
+            H[b, a] = s
         s = 0.0
         for i in range(9):
             s += N[2 + i, a] * (astar[i] - qdd[2 + i])
         g[a, 0] = s
-    L = np.empty((nf, nf))
     if not cholesky(H, nf, L, 1e-12):
         return CTRL_SINGULAR
     chol_solve(L, nf, g, 1)
@@ -156,14 +154,14 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam):
         qdd[k] = s
 
     # required generalized force of the motors and the ground
-    tau = np.empty(N_Q)
+    tau = W.tau
     for i in range(N_Q):
         s = h[i]
         for j in range(N_Q):
             s += (M[i, j] + A.armature[i, j]) * qdd[j] + A.damping[i, j] * qd[j]
         tau[i] = s
-    P = np.empty((nf, 8))
-    rhs = np.empty(nf)
+    # P = N^T B (nf x 8), stored transposed; rhs = N^T tau
+    Pt, rhs = W.Pt, W.rhs
     for c in range(nf):
         s = 0.0
         for i in range(N_Q):
@@ -173,16 +171,13 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam):
             s = 0.0
             for i in range(N_Q):
                 s += N[i, c] * A.gain_q[i, mo]
-            P[c, mo] = s
+            Pt[mo, c] = s
     # P^T = Q R: the minimum-norm solution is Q1 R^-T rhs, the null space of P is Q2
-    Qf = np.empty((8, 8))
-    Rf = np.empty((nf, nf))
-    Pt = np.ascontiguousarray(P.T)
+    Qf, Rf, y = W.Qf, W.Rf, W.y
     householder_qr(Pt, 8, nf, Qf, Rf)
     rmax = 0.0
     for c in range(nf):
         rmax = max(rmax, abs(Rf[c, c]))
-    y = np.empty(nf)
     for c in range(nf):  # forward substitution with R^T
         if abs(Rf[c, c]) < 1e-9 * rmax:
             return CTRL_SINGULAR
@@ -195,50 +190,54 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam):
         for c in range(nf):
             s += Qf[mo, c] * y[c]
         v[mo] = s
-    # rows of Vt below nf: the null-space directions (as rows, like an SVD's V^T)
-    Vt = np.ascontiguousarray(Qf.T)
     for m in range(4):
         lam[m, 0] = 0.0
         lam[m, 1] = 0.0
     status = CTRL_OK
     if nc == 0:
         return status
-    # contact forces as an affine function of the null-space coordinates w:
-    # lam = (J J^T)^-1 J (tau - B v_p - B Z w)
+    # contact forces as an affine function of the null-space coordinates w (columns
+    # nf.. of Qf): lam = (J J^T)^-1 J (tau - B v_p - B Z w)
     nz = 8 - nf
-    JJ = np.empty((nc, nc))
+    JJ, LJ, R = W.JJ, W.LJ, W.R
     for a in range(nc):
-        for b in range(nc):
+        for b in range(a, nc):
             s = 0.0
             for k in range(N_Q):
                 s += J[a, k] * J[b, k]
             JJ[a, b] = s
-    LJ = np.empty((nc, nc))
+            JJ[b, a] = s
     if not cholesky(JJ, nc, LJ, 1e-12):
         return CTRL_SINGULAR
-    R = np.empty((nc, 1 + nz))  # column 0: lam_p; columns 1..: d lam / d w
+    # tau - B v_p and B Z, once (W.tau and W.H are free again by now)
+    Bz = W.H
+    for k in range(N_Q):
+        bv = 0.0
+        for mo in range(8):
+            bv += A.gain_q[k, mo] * v[mo]
+        tau[k] -= bv
+        for z in range(nz):
+            s = 0.0
+            for mo in range(8):
+                s += A.gain_q[k, mo] * Qf[mo, nf + z]
+            Bz[k, z] = s
     for a in range(nc):
         s0 = 0.0
         for k in range(N_Q):
-            bv = 0.0
-            for mo in range(8):
-                bv += A.gain_q[k, mo] * v[mo]
-            s0 += J[a, k] * (tau[k] - bv)
+            s0 += J[a, k] * tau[k]
         R[a, 0] = s0
         for z in range(nz):
             s = 0.0
             for k in range(N_Q):
-                bz = 0.0
-                for mo in range(8):
-                    bz += A.gain_q[k, mo] * Vt[nf + z, mo]
-                s -= J[a, k] * bz
+                s -= J[a, k] * Bz[k, z]
             R[a, 1 + z] = s
     chol_solve(LJ, nc, R, 1 + nz)
-    w = np.zeros(nz)
+    w = W.w
+    for z in range(nz):
+        w[z] = 0.0
     if C.qp and nz > 0:
         ncons = 3 * (nc // 2)
-        Cq = np.empty((ncons, nz))
-        dq = np.empty(ncons)
+        Cq, dq = W.Cq, W.dq
         row = 0
         for f in range(nc // 2):
             ix, iy = 2 * f, 2 * f + 1
@@ -259,7 +258,7 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam):
             status = CTRL_QP_FAILED
     for z in range(nz):
         for mo in range(8):
-            v[mo] += w[z] * Vt[nf + z, mo]
+            v[mo] += w[z] * Qf[mo, nf + z]
     f = 0
     for m in range(4):
         if mask[m]:
@@ -357,7 +356,7 @@ class Controller:
         v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
         args = [np.ascontiguousarray(x, dtype=float) for x in (theta_d, theta_d_dot, theta_d_ddot)]
         status = control_k(self.robot.arrays, self.arrays, self.fuzzy.arrays, as_state(q, "q"),
-                           as_state(qd, "qd"), stance_mask(stance), *args, v, k1, k2, lam)
+                           as_state(qd, "qd"), stance_mask(stance), *args, v, k1, k2, lam, ctrl_work())
         return v, k1, k2, lam, status
 
     def __repr__(self) -> str:

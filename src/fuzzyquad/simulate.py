@@ -22,7 +22,7 @@ import numba as nb
 import numpy as np
 
 from ._linalg import chol_solve, cholesky
-from .control import CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
+from .control import CTRL_QP_FAILED, CTRL_SINGULAR, control_k, ctrl_work, reconstruct_base_k
 from .gait import (
     PHASE_SUPPORT,
     PHASE_SWING,
@@ -295,10 +295,11 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0, W, K):
 
 
 @nb.njit(cache=True)
-def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W):
+def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
     """Samples ``k0 .. k1_end - 1`` of a run; returns a status code (``ST_*``).
 
-    ``W`` is a :class:`~fuzzyquad.model.dynamics.DynWork` for the plant's dynamics.
+    ``W`` is a :class:`~fuzzyquad.model.dynamics.DynWork` for the plant's dynamics, ``CW``
+    a :class:`~fuzzyquad.control.CtrlWork` for the controller.
     """
     K = np.empty((9, N_Q))
     th_d = np.empty(9)
@@ -331,7 +332,7 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W):
             thdm[i] = R.qd[2 + i] + noise[k, 9 + i]
         if ok:
             reconstruct_base_k(A, thm, thdm, R.mask, R.footholds, qm, qdm)
-            cst = control_k(A, C, F, qm, qdm, R.mask, th_d, thd_d, thdd_d, v, kk1, kk2, lam)
+            cst = control_k(A, C, F, qm, qdm, R.mask, th_d, thd_d, thdd_d, v, kk1, kk2, lam, CW)
             # a run of samples whose QP had no solution is one event, its value the run's length
             if cst == CTRL_QP_FAILED:
                 if R.misc[17] == 0.0:
@@ -586,6 +587,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     status = ST_OK
     plants = {}
     work = dyn_work()
+    cwork = ctrl_work()
     for a, b in zip(cuts[:-1], cuts[1:]):
         t_a = a * dt
         changes = tuple(p for p in perturbations if isinstance(p, MassChange) and k_of(p.time) <= a)
@@ -599,7 +601,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
             if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration):
                 qext[10] += p.torque
         status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays,
-                               ctrl.fuzzy.arrays, S, qext, noise, a, b, R, B, work)
+                               ctrl.fuzzy.arrays, S, qext, noise, a, b, R, B, work, cwork)
         if bar is not None:
             bar.update(round(min(b, n) * dt - t_a, 6))
         if status != ST_OK:
