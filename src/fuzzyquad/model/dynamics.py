@@ -28,6 +28,7 @@ import numpy as np
 from .._linalg import chol_solve, cholesky, pinv_solve_sym
 from ..errors import InputError, SingularContactError, SingularContactWarning
 from .kinematics import (
+    _dirs,
     as_state,
     center_of_mass_k,
     directions_k,
@@ -165,6 +166,29 @@ def _schur_solve(J, X, nc, b, lam):
 
 
 @nb.njit(cache=True)
+def _multipliers_k(J, X, nc, b, mask, base, out, per_foot):
+    """Solve ``(J X) lam = b``, set ``out = base + X lam`` and scatter ``lam`` to the feet.
+
+    Shared by the forward dynamics (accelerations, forces) and the impact (velocities,
+    impulses); ``out`` may be ``base``. Returns the status of the solve.
+    """
+    lam = np.empty(nc)
+    status = _schur_solve(J, X, nc, b, lam)
+    for i in range(N_Q):
+        s = base[i]
+        for r in range(nc):
+            s += X[i, r] * lam[r]
+        out[i] = s
+    r = 0
+    for m in range(4):
+        if mask[m]:
+            per_foot[m, 0] = lam[r]
+            per_foot[m, 1] = lam[r + 1]
+            r += 2
+    return status
+
+
+@nb.njit(cache=True)
 def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, forces):
     """Constrained forward dynamics (KKT by the Schur complement).
 
@@ -235,20 +259,7 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
                     s -= beta * (p[c] - footholds[m, c])
                 b[r + c] = s
             r += 2
-    lam = np.empty(nc)
-    status = _schur_solve(J, X, nc, b, lam)
-    for i in range(N_Q):
-        s = qdd[i]
-        for r in range(nc):
-            s += X[i, r] * lam[r]
-        qdd[i] = s
-    r = 0
-    for m in range(4):
-        if mask[m]:
-            forces[m, 0] = lam[r]
-            forces[m, 1] = lam[r + 1]
-            r += 2
-    return status
+    return _multipliers_k(J, X, nc, b, mask, qdd, qdd, forces)
 
 
 @nb.njit(cache=True)
@@ -471,20 +482,7 @@ def impact_k(A, q, qd, mask, qd_plus, impulses):
         for k in range(N_Q):
             s -= J[r, k] * qd[k]
         b[r] = s
-    lam = np.empty(nc)
-    status = _schur_solve(J, X, nc, b, lam)
-    for i in range(N_Q):
-        s = qd[i]
-        for r in range(nc):
-            s += X[i, r] * lam[r]
-        qd_plus[i] = s
-    r = 0
-    for m in range(4):
-        if mask[m]:
-            impulses[m, 0] = lam[r]
-            impulses[m, 1] = lam[r + 1]
-            r += 2
-    return status
+    return _multipliers_k(J, X, nc, b, mask, qd, qd_plus, impulses)
 
 
 @nb.njit(cache=True)
@@ -507,14 +505,6 @@ def energy_k(A, q, qd, with_armature):
 
 
 # ----------------------------------------------------------------------------- API
-def _dirs(robot, q):
-    A = robot.arrays
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
-    directions_k(A.dirs, q, d, dp)
-    return A, d, dp
-
-
 def mass_matrix(robot, q, *, armature: bool = False) -> np.ndarray:
     """Inertia matrix M(q) (11, 11) of the nine links, eqs (3)-(5).
 
