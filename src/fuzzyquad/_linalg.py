@@ -14,7 +14,7 @@ import numpy as np
 __all__ = ["cholesky", "chol_solve", "pinv_solve_sym", "householder_qr"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def cholesky(A, n, L, rtol):
     """Lower Cholesky factor of the leading n x n block of ``A`` into ``L``.
 
@@ -44,7 +44,7 @@ def cholesky(A, n, L, rtol):
     return True
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def chol_solve(L, n, B, ncol):
     """Solve ``(L L^T) X = B`` in place for the first ``ncol`` columns of ``B`` (n x ncol)."""
     for c in range(ncol):
@@ -60,7 +60,7 @@ def chol_solve(L, n, B, ncol):
             B[i, c] = s / L[i, i]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def pinv_solve_sym(A, n, b, rtol):
     """Minimum-norm least-squares solution of ``A x = b`` for symmetric PSD ``A`` (n x n).
 
@@ -83,7 +83,7 @@ def pinv_solve_sym(A, n, b, rtol):
     return x, rank
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def householder_qr(A, m, n, Q, R):
     """Full QR of the m x n block of ``A`` (m >= n) by Householder reflections.
 

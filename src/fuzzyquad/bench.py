@@ -26,7 +26,7 @@ import numpy as np
 __all__ = ["bench_model", "bench_walk", "main"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _loop_fd(A, Q, QD, V, mask, qext, fh, qdd, forces):
     acc = 0.0
     for k in range(Q.shape[0]):
@@ -35,7 +35,7 @@ def _loop_fd(A, Q, QD, V, mask, qext, fh, qdd, forces):
     return acc
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _loop_impact(A, Q, QD, mask, qdp, imp):
     acc = 0.0
     for k in range(Q.shape[0]):

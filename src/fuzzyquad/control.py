@@ -98,7 +98,7 @@ def ctrl_work() -> CtrlWork:
                     R=e((8, 9)), w=e(8), Cq=e((12, 8)), dq=e(12))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
     """Voltages (8,) from the measured state; fills the gains and the planned contact forces.
 
@@ -271,7 +271,7 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
     return status
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def reconstruct_base_k(A, th, thd, mask, footholds, q, qd):
     """Leg odometry: the rear hip from measured angles through the first stance foot.
 

@@ -21,7 +21,7 @@ QP_INFEASIBLE = 1
 QP_MAXITER = 2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def min_norm_qp_k(C, d, m, n, w, tol):
     """Solve ``min |w|^2 / 2 s.t. C[:m, :n] w >= d[:m]`` into ``w`` (n,); return a status."""
     for i in range(n):

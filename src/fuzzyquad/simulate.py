@@ -95,7 +95,7 @@ class RunState(NamedTuple):
 
 
 # ----------------------------------------------------------------------------- kernels
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _event(B, t, kind, leg, val):
     n = B.counters[0]
     if n < B.ev_t.shape[0]:
@@ -106,7 +106,7 @@ def _event(B, t, kind, leg, val):
     B.counters[0] = n + 1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
     """Put the stance feet back on their footholds (positions) and at rest (velocities).
 
@@ -175,7 +175,7 @@ def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
     return status
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _rk4_k(P, q, qd, v, mask, qext, fh, h, qn, qdn, forces0, W, K):
     """One classical RK4 step of the constrained dynamics; ``forces0`` gets the contact
     forces at the start of the step. ``W`` is a DynWork, ``K`` a (9, 11) scratch array."""
@@ -203,7 +203,7 @@ def _rk4_k(P, q, qd, v, mask, qext, fh, h, qn, qdn, forces0, W, K):
     return st
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _foot_y(P, q, leg):
     d = np.empty((9, 2))
     dp = np.empty((9, 2))
@@ -213,7 +213,7 @@ def _foot_y(P, q, leg):
     return p[0], p[1]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _touchdown(P, G, S, R, B, t, leg):
     """Plastic impact of ``leg`` at time ``t``; re-anchor its foothold; start the support phase."""
     q, qd, mask, fh, ps = R.q, R.qd, R.mask, R.footholds, R.ps
@@ -235,7 +235,7 @@ def _touchdown(P, G, S, R, B, t, leg):
     R.misc[0] = 0.0  # disarm
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0, W, K):
     """Advance the plant over one control sample, with touchdowns located inside it.
 
@@ -294,7 +294,7 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0, W, K):
     return worst
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
     """Samples ``k0 .. k1_end - 1`` of a run; returns a status code (``ST_*``).
 
@@ -428,7 +428,7 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
     return ST_OK
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _points_batch_k(A, Q, feet, com):
     d = np.empty((9, 2))
     dp = np.empty((9, 2))

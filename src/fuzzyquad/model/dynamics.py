@@ -64,7 +64,7 @@ CONTACT_RTOL = 1e-9
 
 
 # ----------------------------------------------------------------------------- kernels
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def mass_matrix_k(A, dp, M):
     """M(q) of the nine links (11, 11), no rotor armature."""
     for i in range(N_Q):
@@ -84,7 +84,7 @@ def mass_matrix_k(A, dp, M):
         M[2 + j, 2 + j] = A.W[j, j] + A.inertia[j]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def bias_k(A, d, dp, qd, h):
     """h(q, qd) = C qd + G (11,), no motor terms."""
     hx = 0.0
@@ -103,7 +103,7 @@ def bias_k(A, d, dp, qd, h):
         h[2 + i] = s
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def applied_force_k(A, qd, v, qext, out):
     """Motor (voltage, viscous and back-EMF damping) plus external generalized force (11,)."""
     for i in range(N_Q):
@@ -121,7 +121,7 @@ def applied_force_k(A, qd, v, qext, out):
         out[i] -= s
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _contact_rows(A, mask, dp, d, qd, J, gamma):
     """Stack the Jacobians and ``-Jdot qd`` of the feet in ``mask``; return the row count."""
     r = 0
@@ -135,7 +135,7 @@ def _contact_rows(A, mask, dp, d, qd, J, gamma):
     return r
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _schur_solve(J, X, nc, b, lam):
     """Solve ``(J X) lam = b`` (``J X`` = J Mt^-1 J^T, SPD or PSD); return the status."""
     G = np.empty((nc, nc))
@@ -165,7 +165,7 @@ def _schur_solve(J, X, nc, b, lam):
     return STATUS_RANK_DEFICIENT
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _multipliers_k(J, X, nc, b, mask, base, out, per_foot):
     """Solve ``(J X) lam = b``, set ``out = base + X lam`` and scatter ``lam`` to the feet.
 
@@ -188,7 +188,7 @@ def _multipliers_k(J, X, nc, b, mask, base, out, per_foot):
     return status
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, forces):
     """Constrained forward dynamics (KKT by the Schur complement).
 
@@ -262,7 +262,7 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
     return _multipliers_k(J, X, nc, b, mask, qdd, qdd, forces)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
     """Accelerations that keep the feet in ``mask`` at rest: ``qdd = qdd_p + N u``.
 
@@ -350,7 +350,7 @@ def dyn_work() -> DynWork:
                    res=np.empty((8, 1)), JJ=np.empty((8, 8)))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
     """Constrained forward dynamics in the coordinates of :func:`constraint_basis_k`.
 
@@ -447,7 +447,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
     return STATUS_OK
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def impact_k(A, q, qd, mask, qd_plus, impulses):
     """Plastic impact (eq 9) onto the feet in ``mask``; returns the status as above."""
     d = np.empty((9, 2))
@@ -485,7 +485,7 @@ def impact_k(A, q, qd, mask, qd_plus, impulses):
     return _multipliers_k(J, X, nc, b, mask, qd, qd_plus, impulses)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def energy_k(A, q, qd, with_armature):
     """(kinetic, potential) energy; potential is ``g sum m_k y_k`` (eq 3)."""
     d = np.empty((9, 2))

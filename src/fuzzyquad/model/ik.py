@@ -22,7 +22,7 @@ from .layout import ANGLE_SIGN, LEG_LINKS, LEGS
 __all__ = ["leg_ik", "leg_fk", "leg_angle_indices"]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def leg_ik_k(lt, ls, sign, rx, ry, knee_front, out):
     """Angles (thigh, shank) from the foot position relative to the hip.
 
@@ -45,7 +45,7 @@ def leg_ik_k(lt, ls, sign, rx, ry, knee_front, out):
     return True
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def leg_jacobian_k(lt, ls, sign, th, Jl):
     """d(foot - hip)/d(thigh, shank) at the paper's angles ``th`` (2,), into ``Jl`` (2, 2)."""
     a = sign * th[0]
@@ -56,7 +56,7 @@ def leg_jacobian_k(lt, ls, sign, th, Jl):
     Jl[1, 1] = sign * ls * math.sin(b)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def leg_rates_k(lt, ls, sign, th, rd, rdd, thd, thdd):
     """Joint rates and accelerations from the relative foot velocity and acceleration.
 

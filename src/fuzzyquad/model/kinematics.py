@@ -26,7 +26,7 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------- kernels
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def directions_k(dirs, q, d, dp):
     """Link directions ``d_j(th_j)`` and their derivatives ``d_j'`` into (9, 2) arrays."""
     for j in range(9):
@@ -39,7 +39,7 @@ def directions_k(dirs, q, d, dp):
         dp[j, 1] = -cc * s + e * c
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def point_k(C, p, q, d, out):
     """Position of point ``p`` (a row of ``C``) into ``out`` (2,)."""
     x = q[0]
@@ -51,7 +51,7 @@ def point_k(C, p, q, d, out):
     out[1] = y
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def point_jacobian_k(C, p, dp, J, row):
     """Rows ``row, row+1`` of ``J`` (.., 11) := Jacobian of point ``p``."""
     J[row, 0] = 1.0
@@ -63,7 +63,7 @@ def point_jacobian_k(C, p, dp, J, row):
         J[row + 1, 2 + j] = C[p, j] * dp[j, 1]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def point_bias_k(C, p, d, qd, out, row):
     """``Jdot qdot`` of point ``p`` into ``out[row:row+2]``: ``-sum_j C_pj d_j thdot_j^2``."""
     bx = 0.0
@@ -76,7 +76,7 @@ def point_bias_k(C, p, d, qd, out, row):
     out[row + 1] = by
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def point_velocity_k(C, p, dp, qd, out):
     """Velocity of point ``p`` into ``out`` (2,)."""
     vx = qd[0]
@@ -88,7 +88,7 @@ def point_velocity_k(C, p, dp, qd, out):
     out[1] = vy
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def center_of_mass_k(A, d, out):
     """Whole-robot CoM (eq 1) relative to... absolute, given the rear hip in ``q``: offset part only.
 
