@@ -153,7 +153,16 @@ def test_determinism_and_seeds(cfg):
     np.testing.assert_array_equal(a.q, b.q)
     np.testing.assert_array_equal(a.voltages, b.voltages)
     assert not np.array_equal(a.q, c.q)
-    assert a.meta["noise_sigma"]["theta_rad"] > 0
+    # the noise level's definition (fuzzyquad.scenario): 8% of the RMS of the planned
+    # motion about its mean, over the nine angles and one cycle after the start-up
+    from fuzzyquad.gait import GaitPlan
+
+    T = cfg.gait.cycle_time
+    nom = GaitPlan(cfg.robot, cfg.gait).nominal(2 * T, cfg.control.sample_time)
+    tail = nom["t"] >= T
+    rms_motion = np.sqrt(np.mean(np.var(nom["theta"][tail], axis=0)))
+    assert a.meta["noise_sigma"]["theta_rad"] == pytest.approx(0.08 * rms_motion, rel=1e-12)
+    assert 0.003 < a.meta["noise_sigma"]["theta_rad"] < 0.01
 
 
 def test_mass_increase_is_reported(cfg):
