@@ -105,20 +105,21 @@ def bias_k(A, d, dp, qd, h):
 
 @nb.njit(cache=True, error_model="numpy")
 def applied_force_k(A, qd, v, qext, out):
-    """Motor (voltage, viscous and back-EMF damping) plus external generalized force (11,)."""
+    """Motor (voltage, viscous and back-EMF damping) plus external generalized force (11,).
+
+    ``S^T (gain v - damp S qd) + qext``, using that each row of ``S`` has two entries.
+    """
     for i in range(N_Q):
         out[i] = qext[i]
     for m in range(8):
         vm = v[m]
         if A.saturate:
             vm = min(max(vm, -A.v_max), A.v_max)
-        for i in range(N_Q):
-            out[i] += A.gain_q[i, m] * vm
-    for i in range(N_Q):
-        s = 0.0
-        for j in range(N_Q):
-            s += A.damping[i, j] * qd[j]
-        out[i] -= s
+        c0, c1 = A.S_col[m, 0], A.S_col[m, 1]
+        s0, s1 = A.S_val[m, 0], A.S_val[m, 1]
+        tau = A.gain[m] * vm - A.damp_m[m] * (s0 * qd[c0] + s1 * qd[c1])
+        out[c0] += s0 * tau
+        out[c1] += s1 * tau
 
 
 @nb.njit(cache=True, error_model="numpy")

@@ -91,6 +91,9 @@ class ModelArrays(NamedTuple):
     gain_q: np.ndarray    # (11, 8) S^T diag(gain): generalized force per volt
     v_max: float          # V_t
     saturate: bool
+    S_col: np.ndarray     # (8, 2) the two q indices each motor acts on (S has two entries a row)
+    S_val: np.ndarray     # (8, 2) their coefficients
+    damp_m: np.ndarray    # (8,) N^2 (B_m + K_T K_E / R_a) per motor
 
 
 def selection_matrix() -> np.ndarray:
@@ -143,11 +146,14 @@ def pack(robot) -> ModelArrays:
     armature = S.T @ np.diag(motors.armature) @ S
     damping = S.T @ np.diag(motors.damping) @ S
     gain = np.array(motors.gain)
+    S_col = np.array([np.flatnonzero(row) for row in S], dtype=np.int64)
+    S_val = np.array([row[np.flatnonzero(row)] for row in S])
     arrays = ModelArrays(
         g=float(robot.gravity), mtot=float(mass.sum()), mass=mass,
         inertia=np.array(links.inertia), length=length, dirs=dirs, C=C, W=W, w=w, S=S,
         armature=armature, damping=damping, gain=gain, gain_q=S.T * gain[None, :],
-        v_max=float(motors.V_t), saturate=bool(motors.saturate),
+        v_max=float(motors.V_t), saturate=bool(motors.saturate), S_col=S_col, S_val=S_val,
+        damp_m=np.array(motors.damping),
     )
     for a in arrays:
         if isinstance(a, np.ndarray):
