@@ -39,7 +39,8 @@ class SimulationResult:
     k1, k2 : (n, 9) gains in use
     forces : (n, 4, 2) ground force on the feet A, B, C, D (zero off the ground)
     stance : (n, 4) bool
-    zmp : (n,) x of the centre of pressure of the ground forces
+    zmp : (n,) x of the centre of pressure of the ground forces (NaN where their normal
+        components sum to zero or less: no centre of pressure exists)
     support : (n, 2) [min x, max x] of the stance feet
     feet : (n, 4, 2) foot positions
     events : tuple of dicts with ``time``, ``kind``, ``leg`` and ``value``
@@ -132,7 +133,8 @@ class SimulationResult:
             "rms_current_A": dict(zip(MOTOR_NAMES, np.sqrt(np.mean(self.currents**2, axis=0)).tolist())),
             "events": kinds,
             "max_pulling_impulse_Ns": float(min([e["value"] for e in self.events_of("pulling_impulse")], default=0.0)),
-            "zmp_margin_min_m": float(np.min(np.minimum(self.zmp - self.support[:, 0], self.support[:, 1] - self.zmp))) if n else None,
+            "zmp_margin_min_m": _nanmin(np.minimum(self.zmp - self.support[:, 0], self.support[:, 1] - self.zmp)),
+            "zmp_undefined_samples": int(np.count_nonzero(~np.isfinite(self.zmp))),
         }
         out.update(self.meta.get("extra_summary", {}))
         return out
@@ -172,6 +174,13 @@ class SimulationResult:
         from . import plots
 
         return plots.plot_result(self, what, ax=ax)
+
+
+def _nanmin(x) -> float | None:
+    """Smallest finite value, or None when there is none (e.g. the ZMP where the ground pulls)."""
+    x = np.asarray(x, dtype=float)
+    finite = x[np.isfinite(x)]
+    return float(finite.min()) if finite.size else None
 
 
 _QN = ("x_h", "y_h") + tuple(f"th{i}" for i in range(1, 10))
