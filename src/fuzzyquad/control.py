@@ -158,8 +158,14 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
     for i in range(N_Q):
         s = h[i]
         for j in range(N_Q):
-            s += (M[i, j] + A.armature[i, j]) * qdd[j] + A.damping[i, j] * qd[j]
+            s += (M[i, j] + A.armature[i, j]) * qdd[j]
         tau[i] = s
+    for mo in range(8):  # + S^T diag(damping) S qd, through the two entries of each row of S
+        c0, c1 = A.S_col[mo, 0], A.S_col[mo, 1]
+        s0, s1 = A.S_val[mo, 0], A.S_val[mo, 1]
+        t = A.damp_m[mo] * (s0 * qd[c0] + s1 * qd[c1])
+        tau[c0] += s0 * t
+        tau[c1] += s1 * t
     # P = N^T B (nf x 8), stored transposed; rhs = N^T tau
     Pt, rhs = W.Pt, W.rhs
     for c in range(nf):
@@ -167,11 +173,8 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
         for i in range(N_Q):
             s += N[i, c] * tau[i]
         rhs[c] = s
-        for mo in range(8):
-            s = 0.0
-            for i in range(N_Q):
-                s += N[i, c] * A.gain_q[i, mo]
-            Pt[mo, c] = s
+        for mo in range(8):  # B = S^T diag(gain): two entries a column
+            Pt[mo, c] = A.gain[mo] * (A.S_val[mo, 0] * N[A.S_col[mo, 0], c] + A.S_val[mo, 1] * N[A.S_col[mo, 1], c])
     # P^T = Q R: the minimum-norm solution is Q1 R^-T rhs, the null space of P is Q2
     Qf, Rf, y = W.Qf, W.Rf, W.y
     householder_qr(Pt, 8, nf, Qf, Rf)
@@ -212,15 +215,15 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
     # tau - B v_p and B Z, once (W.tau and W.H are free again by now)
     Bz = W.H
     for k in range(N_Q):
-        bv = 0.0
-        for mo in range(8):
-            bv += A.gain_q[k, mo] * v[mo]
-        tau[k] -= bv
         for z in range(nz):
-            s = 0.0
-            for mo in range(8):
-                s += A.gain_q[k, mo] * Qf[mo, nf + z]
-            Bz[k, z] = s
+            Bz[k, z] = 0.0
+    for mo in range(8):  # B = S^T diag(gain): two entries a column
+        for e in range(2):
+            k = A.S_col[mo, e]
+            bg = A.S_val[mo, e] * A.gain[mo]
+            tau[k] -= bg * v[mo]
+            for z in range(nz):
+                Bz[k, z] += bg * Qf[mo, nf + z]
     for a in range(nc):
         s0 = 0.0
         for k in range(N_Q):

@@ -430,10 +430,9 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
 
 @nb.njit(cache=True, error_model="numpy")
 def _points_batch_k(A, Q, feet, com):
+    """Feet (n, 4, 2) and whole-robot CoM (n, 2) for the configurations ``Q`` (n, 11)."""
     d = np.empty((9, 2))
     dp = np.empty((9, 2))
-    c = np.empty(2)
-    from_k = 0
     for k in range(Q.shape[0]):
         directions_k(A.dirs, Q[k], d, dp)
         for m in range(4):
@@ -445,7 +444,6 @@ def _points_batch_k(A, Q, feet, com):
             y += A.w[j] * d[j, 1]
         com[k, 0] = Q[k, 0] + x / A.mtot
         com[k, 1] = Q[k, 1] + y / A.mtot
-    return from_k
 
 
 # ----------------------------------------------------------------------------- Python driver

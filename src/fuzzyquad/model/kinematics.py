@@ -90,10 +90,7 @@ def point_velocity_k(C, p, dp, qd, out):
 
 @nb.njit(cache=True, error_model="numpy")
 def center_of_mass_k(A, d, out):
-    """Whole-robot CoM (eq 1) relative to... absolute, given the rear hip in ``q``: offset part only.
-
-    Returns the offset ``sum_j w_j d_j / m`` into ``out``; add ``(x_h, y_h)``.
-    """
+    """Offset of the whole-robot CoM (eq 1) from the rear hip, ``sum_j w_j d_j / m``, into ``out``."""
     x = 0.0
     y = 0.0
     for j in range(9):
