@@ -126,7 +126,6 @@ def test_zero_gravity_conserves_momentum(robot, rng):
 
 
 def _com_acceleration(robot, q, qd, qdd):
-    m = np.array(robot.links.mass)
     eps = 1e-5
     # second derivative of the CoM along the trajectory q(t) = q + qd t + qdd t^2 / 2
     c = lambda t: M.center_of_mass(robot, q + qd * t + 0.5 * qdd * t * t)

@@ -5,13 +5,13 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 import numpy as np
+import mujoco  # a test dependency: missing it is a failure, not a skip
 import pytest
 
 import fuzzyquad as fq
 from conftest import random_state
 from fuzzyquad.model.export import export_coordinates, to_mjcf, to_urdf, write_model
 
-mujoco = pytest.importorskip("mujoco")
 M = fq.model
 T = export_coordinates()
 

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import simpful  # a test dependency: missing it is a failure, not a skip
 import pytest
 
 import fuzzyquad as fq
 from fuzzyquad.config import Fuzzy, TABLE4_K1, TABLE4_K2
 from fuzzyquad.fuzzy import RULES_K1, RULES_K2, SET_NAMES, FuzzyBank
 
-simpful = pytest.importorskip("simpful")
 
 
 def simpful_system(xmax_e, xmax_d, y_small, y_big, rules):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fuzzyquad as fq
-from fuzzyquad.config import Gait, load_config
+from fuzzyquad.config import load_config
 from fuzzyquad.gait import GaitPlan, cubic_eval_k, hermite_k
 
 

@@ -144,3 +144,14 @@ def test_bad_sources(tmp_path):
     with pytest.raises(fq.ConfigError, match=r"overrides.*motor\.J_m: must be >= 0"):
         fq.load_robot("paper", overrides={"motor.J_m": -1.0})
     assert math.isfinite(fq.load_robot("paper", overrides={"gravity": 0}).gravity)
+
+
+def test_overrides_recompute_derived_inertia(robot):
+    """The rod inertia m l^2 / 12 follows a changed mass or length, as a TOML file with
+    base = "paper" does; an inertia given explicitly is kept."""
+    heavy = robot.with_overrides({"links.mass": [3, 7, 3, 7, 3, 7, 7, 7, 20]})
+    assert heavy.links.inertia[8] == pytest.approx(20 * 1.0 / 12, rel=1e-15)
+    long = fq.load_robot("paper", overrides={"links.length": [0.7, 0.5, 0.5, 1.2, 0.7, 0.5, 0.5, 0.7, 1.0]})
+    assert long.links.inertia[3] == pytest.approx(7 * 1.2**2 / 12, rel=1e-15)
+    given = robot.with_overrides({"links.inertia": [0.5] * 9}).with_overrides({"links.mass": [1.0] * 9})
+    assert given.links.inertia == (0.5,) * 9

@@ -1,12 +1,11 @@
 """The in-loop QP against the quadprog library (Goldfarb-Idnani in C) and its KKT conditions."""
 
 import numpy as np
-import pytest
+import quadprog  # a test dependency: missing it is a failure, not a skip
 from scipy.optimize import nnls
 
 from fuzzyquad.qp import QP_INFEASIBLE, QP_OK, min_norm_qp
 
-quadprog = pytest.importorskip("quadprog")
 
 
 def test_matches_quadprog_and_satisfies_kkt(rng):

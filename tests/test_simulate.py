@@ -11,7 +11,7 @@ import fuzzyquad as fq
 from fuzzyquad.config import load_config
 from fuzzyquad.result import load_result
 from fuzzyquad.scenario import MassChange, SensorNoise, TorquePulse
-from fuzzyquad.simulate import STATUS_NAMES, simulate
+from fuzzyquad.simulate import simulate
 
 
 @pytest.fixture(scope="module")
@@ -80,10 +80,12 @@ def test_nominal_fixed_gain_walk(fixed_walk, fuzzy_walk, cfg):
 
 
 def test_fuzzy_gains_adapt(fuzzy_walk):
-    k1 = fuzzy_walk.k1
+    k1, k2 = fuzzy_walk.k1, fuzzy_walk.k2
     # the gains move with the tracking error (Fig 6), within [y_small, y_big] x Table 4
-    assert np.ptp(k1[:, 7]) > 0
-    assert np.all(k1 <= np.array(fq.config.TABLE4_K1) + 1e-9)
+    assert np.ptp(k1[:, 7]) > 0 and np.ptp(k2[:, 7]) > 0
+    for k, kmax in ((k1, fq.config.TABLE4_K1), (k2, fq.config.TABLE4_K2)):
+        assert np.all(k <= 1.0 * np.array(kmax) + 1e-9)
+        assert np.all(k >= 0.5 * np.array(kmax) - 1e-9)
 
 
 def test_touchdowns_close_to_plan(fuzzy_walk, cfg):
@@ -138,6 +140,14 @@ def test_early_late_and_grazing_touchdowns(cfg):
         assert stance_drift(r) < 1e-8
     g = simulate(cfg.with_overrides({"gait.touchdown_speed": 0.0}), "fuzzy", 7.0)
     assert g.ok and len(g.events_of("touchdown")) >= 7
+    # grazing: the feet arrive with (almost) no vertical speed, so they land softly and on time
+    ref = simulate(cfg, "fuzzy", 7.0)
+    soft = max(e["value"] for e in g.events_of("touchdown"))
+    firm = min(e["value"] for e in ref.events_of("touchdown"))
+    assert soft < firm
+    lo = [e["time"] for e in g.events_of("liftoff")]
+    td = [e["time"] for e in g.events_of("touchdown")]
+    assert np.abs(np.array(td) - np.array(lo[: len(td)]) - cfg.gait.swing_time).max() < 5e-3
     # each landing foot is re-anchored where it landed: its position right after = the foothold
     for e in g.events_of("touchdown"):
         k = np.searchsorted(g.t, e["time"])
@@ -169,9 +179,12 @@ def test_mass_increase_is_reported(cfg):
     """Body mass x1.4 from t = 3 s, controller on the nominal model: whatever happens is reported."""
     r = simulate(cfg, "fuzzy", 20.0, (MassChange(3.0, 1.4),), scenario="mass-40")
     s = r.summary()
-    assert s["status"] in STATUS_NAMES
-    assert r.t[-1] > 3.0
-    assert np.isfinite(s["max_tracking_error_rad"]) and np.isfinite(s["min_normal_force_N"])
+    assert r.t[-1] > 3.0 and (s["status"] != "ok" or r.t[-1] == pytest.approx(20.0))
+    # the reported figures are those of the recorded run
+    assert s["max_tracking_error_rad"] == pytest.approx(np.nanmax(np.abs(r.tracking_error)), rel=1e-12)
+    assert s["min_normal_force_N"] == pytest.approx(np.where(r.stance, r.forces[:, :, 1], np.inf).min(), rel=1e-12)
+    print(f"mass x1.4: status {s['status']}, max tracking error {s['max_tracking_error_rad']:.3g} rad, "
+          f"min normal force {s['min_normal_force_N']:.3g} N")
     # the plant really changed: more weight on the ground after t = 3 s
     k = np.searchsorted(r.t, 3.5)
     total = np.where(r.stance[k], r.forces[k, :, 1], 0).sum()
@@ -268,3 +281,46 @@ def test_save_load_and_csv(cfg, tmp_path):
     assert not list(tmp_path.glob("*.tmp"))
     with pytest.raises(fq.InputError, match="no saved result"):
         load_result(tmp_path / "missing")
+
+
+# ---------------------------------------------------------------- robustness of the loop
+def test_nan_state_ends_as_diverged_with_either_controller(cfg):
+    """A plant state that leaves the envelope (here an absurd push) must end the run as
+    'diverged' before the controller or the fuzzy bank see it."""
+    for ctrl in ("fuzzy", "backstepping"):
+        r = simulate(cfg, ctrl, 0.3, (TorquePulse(0.1, 0.05, 1e300),))
+        assert r.status == "diverged"
+        assert r.events[-1]["value"] == "diverged"
+
+
+def test_two_noises_add_in_quadrature(cfg):
+    one = simulate(cfg, "fuzzy", 0.05, (SensorNoise(0.1),))
+    two = simulate(cfg, "fuzzy", 0.05, (SensorNoise(0.06), SensorNoise(0.08)))
+    assert two.meta["noise_sigma"]["theta_rad"] == pytest.approx(one.meta["noise_sigma"]["theta_rad"], rel=1e-12)
+
+
+def test_bad_plant_and_buffer(cfg):
+    with pytest.raises(fq.InputError, match="plant"):
+        simulate(cfg, "fuzzy", 0.1, plant="paper")
+    with pytest.raises(fq.InputError, match="max_events"):
+        simulate(cfg, "fuzzy", 0.1, max_events=-1)
+    with pytest.raises(fq.ConfigError, match="robot"):
+        fq.Config(robot="paper")
+    with pytest.raises(fq.InputError, match="MassChange.link"):
+        MassChange(1.0, 1.2, link=True)
+
+
+def test_saved_names_keep_their_dots_and_a_normal_mode(cfg, tmp_path):
+    import os
+    import stat
+
+    a = simulate(cfg, "fuzzy", 0.05, (MassChange(0.0, 1.40),), scenario="a")
+    b = simulate(cfg, "fuzzy", 0.05, (MassChange(0.0, 1.42),), scenario="b")
+    a.save(tmp_path / "mass-1.40_fuzzy")
+    b.save(tmp_path / "mass-1.42_fuzzy.npz")
+    assert load_result(tmp_path / "mass-1.40_fuzzy").scenario == "a"
+    assert load_result(tmp_path / "mass-1.42_fuzzy").scenario == "b"
+    umask = os.umask(0)
+    os.umask(umask)
+    mode = stat.S_IMODE(os.stat(tmp_path / "mass-1.40_fuzzy.json").st_mode)
+    assert mode == 0o666 & ~umask

@@ -81,6 +81,7 @@ def cmd_walk(args) -> dict:
     from pathlib import Path
 
     from .plots import save_walk_figures
+    from .result import write_atomic
     from .scenario import scenario as lookup
     from .simulate import simulate
 
@@ -99,7 +100,7 @@ def cmd_walk(args) -> dict:
     summary = {"scenario": args.scenario, "preset": args.preset, "duration_s": args.duration, "seed": args.seed,
                "output": str(out), "figures": [str(f) for f in figures],
                "runs": {r.controller: r.summary() for r in results}}
-    (out / f"{args.scenario}_summary.json").write_text(json.dumps(summary, indent=2))
+    write_atomic(out / f"{args.scenario}_summary.json", json.dumps(summary, indent=2))
     return summary
 
 
@@ -150,6 +151,9 @@ def main(argv: list[str] | None = None) -> int:
         result = args.func(args)
     except FuzzyquadError as exc:
         print(f"fuzzyquad: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"fuzzyquad: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(result, indent=2))

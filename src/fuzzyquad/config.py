@@ -234,6 +234,13 @@ class Config:
     control: Control = field(default_factory=Control)
     simulation: Simulation = field(default_factory=Simulation)
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot, Robot):
+            raise ConfigError(f"robot: expected a Robot (fq.load_robot(...)), got {self.robot!r}")
+        for name, cls in _SECTIONS.items():
+            if not isinstance(getattr(self, name), cls):
+                raise ConfigError(f"{name}: expected a {cls.__name__}, got {getattr(self, name)!r}")
+
     def __hash__(self) -> int:
         return id(self)
 

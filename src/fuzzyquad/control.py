@@ -32,7 +32,7 @@ import numpy as np
 from ._linalg import chol_solve, cholesky, householder_qr
 from .fuzzy import FuzzyBank, fuzzy_gains_k
 from .model.dynamics import bias_k, constraint_basis_k, mass_matrix_k
-from .model.kinematics import directions_k, point_bias_k, point_jacobian_k, point_k
+from .model.kinematics import directions_k, point_jacobian_k, point_k
 from .model.layout import FOOT, N_Q
 from .qp import QP_OK, min_norm_qp_k
 

@@ -60,7 +60,7 @@ class FuzzyArrays(NamedTuple):
 def _locate(x, xmax):
     """Index of the left active set and the membership of the right one."""
     u = (x + xmax) / (xmax / 3.0)
-    if u <= 0.0:
+    if not u > 0.0:  # also NaN: never an index out of the rule table
         return 0, 0.0
     if u >= 6.0:
         return 5, 1.0

@@ -10,8 +10,10 @@ hip follows a cubic in x in each phase (eqs 22-23, 25-28) at constant height ``H
 (eq 24); the body is level (th9_d = 0).
 
 Every plan is relative to the actual footholds, and the clock of a support phase
-restarts at each touchdown from the measured hip state, so the closed loop is
-autonomous: translation by a whole number of cycles is a symmetry (DESIGN.md 6).
+restarts at each touchdown from the robot's hip state right after the impact, so the
+closed loop is autonomous: translation by a whole number of cycles is a symmetry
+(DESIGN.md 6). The planner reads the true hip state and the true landing point (an
+idealisation: sensor noise enters the feedback law, not the planner).
 
 Hip targets: in the nominal periodic gait the body moves at ``v = S_L / T_cycle`` and,
 at every touchdown, the mean of the four feet relative to their hips is ``c_td``; so
@@ -30,7 +32,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .model.ik import leg_ik_k, leg_rates_k
-from .model.layout import ANGLE_SIGN, LEG_LINKS, LEGS, N_Q
+from .model.layout import ANGLE_SIGN, LEG_LINKS, LEGS
 
 __all__ = ["GaitPlan", "PHASE_SUPPORT", "PHASE_SWING"]
 

@@ -311,11 +311,16 @@ class Robot:
                 out[f.name] = list(v) if isinstance(v, tuple) else v
             return out
 
+        links = table(self.links)
+        # derived defaults stay derived: a later change of mass or length recomputes them
+        rods = [m * l * l / 12.0 for m, l in zip(self.links.mass, self.links.length)]
+        if all(abs(i - r) <= 1e-15 * max(r, 1.0) for i, r in zip(self.links.inertia, rods)):
+            links.pop("inertia")
         return {
             "name": self.name,
             "description": self.description,
             "gravity": self.gravity,
-            "links": table(self.links),
+            "links": links,
             "motor": table(self.motors),
             "contact": table(self.contact),
         }

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 
 __all__ = ["plot_result", "plot_tracking", "plot_gains", "plot_com", "plot_feet", "plot_zmp", "save_walk_figures"]
 

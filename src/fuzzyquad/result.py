@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["SimulationResult", "load_result"]
+__all__ = ["SimulationResult", "load_result", "write_atomic"]
 
 _ARRAYS = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "currents", "torques",
            "k1", "k2", "forces", "stance", "zmp", "support", "feet")
@@ -142,13 +142,11 @@ class SimulationResult:
     # ------------------------------------------------------------------ files
     def save(self, path) -> tuple[Path, Path]:
         """Write ``path.npz`` and ``path.json`` atomically; returns both paths."""
-        path = Path(path)
-        if path.suffix in (".npz", ".json"):
-            path = path.with_suffix("")
+        path = _stem(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {name: getattr(self, name) for name in _ARRAYS}
         arrays["com"] = self.center_of_mass()
-        npz = _atomic(path.with_suffix(".npz"), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
+        npz = _atomic(_with(path, ".npz"), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
         meta = {
             "format": "fuzzyquad-result-1",
             "status": self.status, "controller": self.controller, "scenario": self.scenario,
@@ -157,7 +155,7 @@ class SimulationResult:
             "meta": {k: v for k, v in self.meta.items() if k not in ("com",)},
             "summary": self.summary(),
         }
-        js = _atomic(path.with_suffix(".json"), lambda fh: fh.write(json.dumps(meta, indent=1, default=_json_default)))
+        js = _atomic(_with(path, ".json"), lambda fh: fh.write(json.dumps(meta, indent=1, default=_json_default)))
         return npz, js
 
     def to_csv(self, path) -> Path:
@@ -194,12 +192,26 @@ def _json_default(x):
     raise TypeError(f"not JSON serializable: {type(x).__name__}")
 
 
+def _stem(path) -> Path:
+    """The common stem of NAME.npz and NAME.json (dots inside NAME are kept)."""
+    path = Path(path)
+    return path.with_name(path.name[: -len(path.suffix)]) if path.suffix in (".npz", ".json") else path
+
+
+def _with(stem: Path, suffix: str) -> Path:
+    return stem.parent / (stem.name + suffix)
+
+
 def _atomic(path: Path, write, binary: bool = False) -> Path:
+    """Write through a temporary file in the same folder, then rename (never half a file)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
         with os.fdopen(fd, "wb" if binary else "w") as fh:
             write(fh)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; give it a normal file's mode
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -210,12 +222,10 @@ def _atomic(path: Path, write, binary: bool = False) -> Path:
 
 def load_result(path) -> SimulationResult:
     """Read a result written by :meth:`SimulationResult.save` (no pickle involved)."""
-    path = Path(path)
-    if path.suffix in (".npz", ".json"):
-        path = path.with_suffix("")
+    path = _stem(path)
     try:
-        meta = json.loads(path.with_suffix(".json").read_text())
-        with np.load(path.with_suffix(".npz"), allow_pickle=False) as z:
+        meta = json.loads(_with(path, ".json").read_text())
+        with np.load(_with(path, ".npz"), allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except FileNotFoundError as exc:
         raise InputError(f"{path}: no saved result ({exc.filename} missing)") from None
@@ -227,3 +237,8 @@ def load_result(path) -> SimulationResult:
         **{k: arrays[k] for k in _ARRAYS}, events=tuple(meta["events"]), status=meta["status"],
         controller=meta["controller"], scenario=meta["scenario"], seed=meta["seed"], params=meta["params"],
         perturbations=tuple(meta.get("perturbations", ())), meta=extra)
+
+
+def write_atomic(path, text: str) -> Path:
+    """Write a text file atomically (temporary file, then rename)."""
+    return _atomic(Path(path), lambda fh: fh.write(text))

@@ -56,7 +56,7 @@ class MassChange:
     def __post_init__(self):
         object.__setattr__(self, "time", _finite("MassChange.time", self.time, nonneg=True))
         object.__setattr__(self, "factor", _finite("MassChange.factor", self.factor, positive=True))
-        if not isinstance(self.link, int) or not 1 <= self.link <= 9:
+        if isinstance(self.link, bool) or not isinstance(self.link, int) or not 1 <= self.link <= 9:
             raise InputError(f"MassChange.link: expected 1..9, got {self.link!r}")
 
     def apply(self, robot):

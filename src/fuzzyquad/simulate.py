@@ -16,6 +16,7 @@ costs nothing inside the loop.
 from __future__ import annotations
 
 import math
+import warnings
 from typing import NamedTuple
 
 import numba as nb
@@ -33,7 +34,7 @@ from .gait import (
     start_support_k,
     start_swing_k,
 )
-from .model.dynamics import STATUS_OK, dyn_work, forward_dynamics_k, impact_k, reduced_dynamics_k
+from .model.dynamics import STATUS_OK, STATUS_RANK_DEFICIENT, dyn_work, forward_dynamics_k, impact_k, reduced_dynamics_k
 from .model.kinematics import directions_k, point_jacobian_k, point_k, point_velocity_k
 from .model.layout import FOOT, FRONT_HIP, KNEE, N_Q
 
@@ -43,9 +44,10 @@ __all__ = ["simulate", "STATUS_NAMES", "EVENT_NAMES"]
 ST_OK, ST_FELL, ST_SLIPPED, ST_DIVERGED, ST_TRACKING, ST_UNREACHABLE, ST_LIFTED = 0, 1, 2, 3, 4, 5, 6
 STATUS_NAMES = ("ok", "fell", "slipped", "diverged", "tracking_lost", "unreachable", "foot_lifted")
 # event kinds
-EV_LIFTOFF, EV_TOUCHDOWN, EV_PULL, EV_FRICTION, EV_PULL_IMPULSE, EV_QP, EV_SINGULAR, EV_FAILURE = range(8)
+(EV_LIFTOFF, EV_TOUCHDOWN, EV_PULL, EV_FRICTION, EV_PULL_IMPULSE, EV_QP, EV_SINGULAR, EV_FAILURE,
+ EV_IMPULSE_FRICTION) = range(9)
 EVENT_NAMES = ("liftoff", "touchdown", "pulling_force", "friction_exceeded", "pulling_impulse",
-               "qp_infeasible", "contacts_singular", "failure")
+               "qp_infeasible", "contacts_singular", "failure", "impulse_friction_exceeded")
 # Events "pulling_force", "friction_exceeded" and "qp_infeasible" stand for a run of
 # consecutive samples: their time is the run's start, their value the most negative
 # normal force, the largest |F_t|/F_n, or the number of samples.
@@ -154,7 +156,7 @@ def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
                     s += J[a, k] * J[b, k]
                 JJ[a, b] = s
         if not cholesky(JJ, nc, L, 1e-12):
-            break
+            return STATUS_RANK_DEFICIENT  # a straight stance leg: reported as an event
         chol_solve(L, nc, phi, 1)
         for k in range(N_Q):
             s = 0.0
@@ -229,8 +231,12 @@ def _touchdown(P, G, S, R, B, t, leg):
     if st != STATUS_OK:
         _event(B, t, EV_SINGULAR, leg, float(st))
     for m in range(4):
-        if mask[m] and m != leg and imp[m, 1] < 0.0:
+        if not mask[m]:
+            continue
+        if imp[m, 1] < 0.0:
             _event(B, t, EV_PULL_IMPULSE, m, imp[m, 1])
+        elif abs(imp[m, 0]) > S.mu * imp[m, 1]:
+            _event(B, t, EV_IMPULSE_FRICTION, m, abs(imp[m, 0]) / imp[m, 1] if imp[m, 1] > 0.0 else np.inf)
     start_support_k(G, ps, t, q[0], qd[0], fh)
     R.misc[0] = 0.0  # disarm
 
@@ -326,11 +332,16 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
             R.mask[leg] = False
             R.misc[0] = 0.0
             _event(B, t, EV_LIFTOFF, leg, 0.0)
-        ok = desired_k(G, R.ps, t, R.footholds, th_d, thd_d, thdd_d)
-        for i in range(9):
-            thm[i] = R.q[2 + i] + noise[k, i]
-            thdm[i] = R.qd[2 + i] + noise[k, 9 + i]
+        # a state that left the envelope ends the run before anything uses it
+        finite = True
+        for i in range(N_Q):
+            if not math.isfinite(R.q[i]) or not math.isfinite(R.qd[i]) or abs(R.qd[i]) > S.max_rate:
+                finite = False
+        ok = finite and desired_k(G, R.ps, t, R.footholds, th_d, thd_d, thdd_d)
         if ok:
+            for i in range(9):
+                thm[i] = R.q[2 + i] + noise[k, i]
+                thdm[i] = R.qd[2 + i] + noise[k, 9 + i]
             reconstruct_base_k(A, thm, thdm, R.mask, R.footholds, qm, qdm)
             cst = control_k(A, C, F, qm, qdm, R.mask, th_d, thd_d, thdd_d, v, kk1, kk2, lam, CW)
             # a run of samples whose QP had no solution is one event, its value the run's length
@@ -348,6 +359,11 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
                 v[:] = 0.0
                 _event(B, t, EV_SINGULAR, -1, 0.0)
         else:
+            # no plan (out of reach) or no valid state: nothing made-up goes into the record
+            th_d[:] = np.nan
+            thd_d[:] = np.nan
+            kk1[:] = np.nan
+            kk2[:] = np.nan
             v[:] = 0.0
         # record the sample (its contact forces come from the first stage of the step below)
         row = B.counters[1]
@@ -360,15 +376,15 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
         B.k1[row] = kk1
         B.k2[row] = kk2
         B.stance[row] = R.mask
+        B.forces[row] = 0.0
         B.counters[1] = row + 1
+        if not finite:
+            _event(B, t, EV_FAILURE, -1, ST_DIVERGED)
+            return ST_DIVERGED
         if not ok:
             _event(B, t, EV_FAILURE, -1, ST_UNREACHABLE)
             return ST_UNREACHABLE
         # checks of the recorded state
-        for i in range(N_Q):
-            if not math.isfinite(R.q[i]) or not math.isfinite(R.qd[i]) or abs(R.qd[i]) > S.max_rate:
-                _event(B, t, EV_FAILURE, -1, ST_DIVERGED)
-                return ST_DIVERGED
         directions_k(P.dirs, R.q, d, dp)
         point_k(P.C, FRONT_HIP, R.q, d, p)
         low = min(R.q[1], p[1])
@@ -504,18 +520,25 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     Returns
     -------
     SimulationResult
-        Status ``"ok"`` or the failure (``fell``, ``slipped``, ``diverged``,
-        ``tracking_lost``, ``unreachable``); everything up to the failure is kept.
+        Status ``"ok"`` or the failure (``fell``, ``slipped``, ``foot_lifted``,
+        ``diverged``, ``tracking_lost``, ``unreachable``); everything up to the failure
+        is kept.
     """
     from .errors import InputError, SimulationFailed
-    from .gait import PS_SIZE, GaitPlan
+    from .gait import GaitPlan
     from .result import SimulationResult
     from .scenario import MassChange, SensorNoise, TorquePulse
+
+    from .params import Robot
 
     cfg = _config(config)
     ctrl = _controller(controller, cfg)
     nominal = ctrl.robot
+    if plant is not None and not isinstance(plant, Robot):
+        raise InputError(f"plant: expected a Robot (e.g. fq.load_robot(...)) or None, got {plant!r}")
     plant0 = nominal if plant is None else plant
+    if isinstance(max_events, bool) or not isinstance(max_events, (int, np.integer)) or max_events < 1:
+        raise InputError(f"max_events: expected a positive integer, got {max_events!r}")
     try:
         duration = float(duration)
     except (TypeError, ValueError):
@@ -538,7 +561,8 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
 
     # noise, drawn up front from the seed
     noise = np.zeros((n + 1, 18))
-    level = sum(p.level for p in perturbations if isinstance(p, SensorNoise))
+    # independent noises add in quadrature
+    level = math.sqrt(sum(p.level**2 for p in perturbations if isinstance(p, SensorNoise)))
     sigma = (0.0, 0.0)
     if level > 0:
         cyc = plan.nominal(cfg.gait.cycle_time * 2, dt)
@@ -632,7 +656,9 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     total = fn.sum(axis=1)
     zmp = np.where(total > 0, (fn * feet[:, :, 0]).sum(axis=1) / np.where(total > 0, total, 1.0), np.nan)
     fx = np.where(stance, feet[:, :, 0], np.nan)
-    support = np.column_stack([np.nanmin(fx, axis=1), np.nanmax(fx, axis=1)])
+    with warnings.catch_warnings():  # rows without a finite stance foot stay NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        support = np.column_stack([np.nanmin(fx, axis=1), np.nanmax(fx, axis=1)])
     result = SimulationResult(
         t=B.t[:m], q=q, qd=qd, theta_desired=B.theta_d[:m], theta_desired_dot=B.theta_d_dot[:m],
         voltages=v, currents=currents, torques=torques, k1=B.k1[:m], k2=B.k2[:m], forces=forces,
