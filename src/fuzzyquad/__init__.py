@@ -15,7 +15,7 @@ from .config import Config, load_config
 from .control import Backstepping, FuzzyBackstepping
 from .result import SimulationResult, load_result
 from .scenario import SCENARIOS, MassChange, SensorNoise, TorquePulse
-from .simulate import run_scenario, simulate
+from .simulation import run_scenario, simulate
 from .errors import (
     ConfigError,
     FuzzyquadError,

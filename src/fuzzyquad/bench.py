@@ -110,7 +110,7 @@ def bench_walk(preset: str = "paper", duration: float = 20.0, repeats: int = 5, 
     counted. One core: the loop is single-threaded.
     """
     from .config import load_config
-    from .simulate import simulate
+    from .simulation import simulate
 
     cfg = load_config(preset)
     t0 = time.perf_counter()

@@ -83,7 +83,7 @@ def cmd_walk(args) -> dict:
     from .plots import save_walk_figures
     from .result import write_atomic
     from .scenario import scenario as lookup
-    from .simulate import simulate
+    from .simulation import simulate
 
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,7 @@ import fuzzyquad as fq
 from fuzzyquad.config import load_config
 from fuzzyquad.result import load_result
 from fuzzyquad.scenario import MassChange, SensorNoise, TorquePulse
-from fuzzyquad.simulate import simulate
+from fuzzyquad.simulation import simulate
 
 
 @pytest.fixture(scope="module")
