@@ -30,6 +30,7 @@ import numba as nb
 import numpy as np
 
 from ._linalg import chol_solve, cholesky, householder_qr
+from ._records import as_record
 from .fuzzy import FuzzyBank, fuzzy_gains_k
 from .model.dynamics import bias_k, constraint_basis_k, mass_matrix_k
 from .model.kinematics import directions_k, point_jacobian_k, point_k
@@ -92,10 +93,10 @@ def ctrl_work() -> CtrlWork:
     """A fresh :class:`CtrlWork`."""
     n = N_Q
     e = np.empty
-    return CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), M=e((n, n)), h=e(n),
+    return as_record(CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), M=e((n, n)), h=e(n),
                     N=e((n, n)), qdd=e(n), J=e((8, n)), H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
                     Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), y=e(n), JJ=e((8, 8)), LJ=e((8, 8)),
-                    R=e((8, 9)), w=e(8), Cq=e((12, 8)), dq=e(12))
+                    R=e((8, 9)), w=e(8), Cq=e((12, 8)), dq=e(12)), readonly=False)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -343,13 +344,13 @@ class Controller:
         c = self.params
         self.k1 = np.array(c.k1) if c.k1 is not None else k1_0
         self.k2 = np.array(c.k2) if c.k2 is not None else k2_0
-        self.arrays = ControlArrays(
+        self.arrays = as_record(ControlArrays(
             fuzzy=self.uses_fuzzy, k1=self.k1, k2=self.k2, cross_term=c.cross_term,
             qp=c.internal_forces == "qp", f_min=c.min_normal_force,
             mu=c.friction_margin * robot.contact.friction,
             thigh=np.array([2 + LEG_LINKS[leg][0] for leg in LEGS], dtype=np.int64),
             shank=np.array([2 + LEG_LINKS[leg][1] for leg in LEGS], dtype=np.int64),
-        )
+        ), readonly=True)
 
     def __call__(self, q, qd, stance, theta_d, theta_d_dot, theta_d_ddot):
         """One control step from Python: ``(voltages, k1, k2, planned_forces, status)``."""

@@ -16,6 +16,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ._records import as_record
 from .errors import InputError
 
 __all__ = ["FuzzyBank", "RULES_K1", "RULES_K2", "SET_NAMES"]
@@ -104,8 +105,8 @@ class FuzzyBank:
         self.y_big = float(params.y_big)
         self.k1_max = np.array(params.k1_max)
         self.k2_max = np.array(params.k2_max)
-        self.arrays = FuzzyArrays(self.e_max, self.edot_max, np.array([self.y_small, self.y_big]),
-                                  self.k1_max, self.k2_max, RULES_K1, RULES_K2)
+        self.arrays = as_record(FuzzyArrays(self.e_max, self.edot_max, np.array([self.y_small, self.y_big]),
+                                            self.k1_max, self.k2_max, RULES_K1, RULES_K2), readonly=True)
 
     def gains(self, e, edot) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate the bank: ``e``, ``edot`` (9,) -> ``k1``, ``k2`` (9,)."""

@@ -30,6 +30,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from ._records import as_record
 from .errors import ConfigError
 from .model.ik import leg_ik_k, leg_rates_k
 from .model.layout import ANGLE_SIGN, LEG_LINKS, LEGS
@@ -246,7 +247,7 @@ class GaitPlan:
         order = np.array([LEGS.index(c) for c in g.order], dtype=np.int64)
         thigh = np.array([2 + LEG_LINKS[leg][0] for leg in LEGS], dtype=np.int64)
         shank = np.array([2 + LEG_LINKS[leg][1] for leg in LEGS], dtype=np.int64)
-        self.arrays = GaitArrays(
+        self.arrays = as_record(GaitArrays(
             S_L=g.step_length, T_s=Ts, T_sup=g.support_time, H_h=g.hip_height, v=v,
             v_desc=g.touchdown_speed if g.touchdown_speed > 0 else g.late_descent_speed,
             c_td=c_td, quintic=quintic, order=order,
@@ -254,7 +255,7 @@ class GaitPlan:
             lt=np.array([L[i - 2] for i in thigh]), ls=np.array([L[i - 2] for i in shank]),
             sign=np.array([ANGLE_SIGN[i - 2] for i in thigh]), knee_front=g.knee == "front",
             arm_height=min(1e-3, 0.1 * g.apex_height),
-        )
+        ), readonly=True)
         self._check()
 
     # --- the paper's polynomials, for inspection and tests

@@ -26,6 +26,7 @@ import numba as nb
 import numpy as np
 
 from .._linalg import chol_solve, cholesky, pinv_solve_sym
+from .._records import as_record
 from ..errors import InputError, SingularContactError, SingularContactWarning
 from .kinematics import (
     _dirs,
@@ -345,10 +346,10 @@ class DynWork(NamedTuple):
 def dyn_work() -> DynWork:
     """A fresh :class:`DynWork`."""
     n = N_Q
-    return DynWork(d=np.empty((9, 2)), dp=np.empty((9, 2)), N=np.empty((n, n)), qdd_p=np.empty(n),
+    return as_record(DynWork(d=np.empty((9, 2)), dp=np.empty((9, 2)), N=np.empty((n, n)), qdd_p=np.empty(n),
                    J=np.empty((8, n)), M=np.empty((n, n)), h=np.empty(n), Q=np.empty(n), b=np.empty(n),
                    MN=np.empty((n, n)), Mr=np.empty((n, n)), br=np.empty((n, 1)), L=np.empty((n, n)),
-                   res=np.empty((8, 1)), JJ=np.empty((8, 8)))
+                   res=np.empty((8, 1)), JJ=np.empty((8, 8))), readonly=False)
 
 
 @nb.njit(cache=True, error_model="numpy")

@@ -30,6 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._records import as_record
+
 __all__ = [
     "LEGS",
     "N_Q",
@@ -155,10 +157,7 @@ def pack(robot) -> ModelArrays:
         v_max=float(motors.V_t), saturate=bool(motors.saturate), S_col=S_col, S_val=S_val,
         damp_m=np.array(motors.damping),
     )
-    for a in arrays:
-        if isinstance(a, np.ndarray):
-            a.setflags(write=False)
-    return arrays
+    return as_record(arrays, readonly=True)
 
 
 def stance_mask(stance) -> np.ndarray:
