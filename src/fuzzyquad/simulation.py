@@ -23,6 +23,7 @@ import numba as nb
 import numpy as np
 
 from ._linalg import chol_solve, cholesky
+from ._records import as_record
 from .control import CTRL_QP_FAILED, CTRL_SINGULAR, control_k, ctrl_work, reconstruct_base_k
 from .gait import (
     PHASE_SUPPORT,
@@ -78,19 +79,23 @@ class Buffers(NamedTuple):
     k2: np.ndarray
     forces: np.ndarray
     stance: np.ndarray
-    ev_t: np.ndarray
-    ev_kind: np.ndarray
-    ev_leg: np.ndarray
-    ev_val: np.ndarray
+
+
+class Events(NamedTuple):
+    """The event buffer and the loop's counters (a record: it is passed at every sample)."""
+
+    t: np.ndarray
+    kind: np.ndarray
+    leg: np.ndarray
+    val: np.ndarray
     counters: np.ndarray  # [n_events, n_recorded_rows]
 
 
 class RunState(NamedTuple):
-    """Everything the loop carries from one segment to the next."""
+    """Everything the loop carries from one segment to the next (with the stance mask)."""
 
     q: np.ndarray
     qd: np.ndarray
-    mask: np.ndarray
     footholds: np.ndarray
     ps: np.ndarray
     misc: np.ndarray      # [armed, slip timers (4), pull runs (4), friction runs (4), pull timers (4), QP run]
@@ -98,14 +103,14 @@ class RunState(NamedTuple):
 
 # ----------------------------------------------------------------------------- kernels
 @nb.njit(cache=True, error_model="numpy")
-def _event(B, t, kind, leg, val):
-    n = B.counters[0]
-    if n < B.ev_t.shape[0]:
-        B.ev_t[n] = t
-        B.ev_kind[n] = kind
-        B.ev_leg[n] = leg
-        B.ev_val[n] = val
-    B.counters[0] = n + 1
+def _event(E, t, kind, leg, val):
+    n = E.counters[0]
+    if n < E.t.shape[0]:
+        E.t[n] = t
+        E.kind[n] = kind
+        E.leg[n] = leg
+        E.val[n] = val
+    E.counters[0] = n + 1
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -216,9 +221,9 @@ def _foot_y(P, q, leg):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _touchdown(P, G, S, R, B, t, leg):
+def _touchdown(P, G, S, R, mask, E, t, leg):
     """Plastic impact of ``leg`` at time ``t``; re-anchor its foothold; start the support phase."""
-    q, qd, mask, fh, ps = R.q, R.qd, R.mask, R.footholds, R.ps
+    q, qd, fh, ps = R.q, R.qd, R.footholds, R.ps
     x, _ = _foot_y(P, q, leg)
     fh[leg, 0] = x
     fh[leg, 1] = 0.0
@@ -227,22 +232,22 @@ def _touchdown(P, G, S, R, B, t, leg):
     imp = np.empty((4, 2))
     st = impact_k(P, q, qd, mask, qdp, imp)
     qd[:] = qdp
-    _event(B, t, EV_TOUCHDOWN, leg, imp[leg, 1])
+    _event(E, t, EV_TOUCHDOWN, leg, imp[leg, 1])
     if st != STATUS_OK:
-        _event(B, t, EV_SINGULAR, leg, float(st))
+        _event(E, t, EV_SINGULAR, leg, float(st))
     for m in range(4):
         if not mask[m]:
             continue
         if imp[m, 1] < 0.0:
-            _event(B, t, EV_PULL_IMPULSE, m, imp[m, 1])
+            _event(E, t, EV_PULL_IMPULSE, m, imp[m, 1])
         elif abs(imp[m, 0]) > S.mu * imp[m, 1]:
-            _event(B, t, EV_IMPULSE_FRICTION, m, abs(imp[m, 0]) / imp[m, 1] if imp[m, 1] > 0.0 else np.inf)
+            _event(E, t, EV_IMPULSE_FRICTION, m, abs(imp[m, 0]) / imp[m, 1] if imp[m, 1] > 0.0 else np.inf)
     start_support_k(G, ps, t, q[0], qd[0], fh)
     R.misc[0] = 0.0  # disarm
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0, W, K):
+def _integrate_sample(P, G, S, R, mask, E, v, qext, t0, forces0, W, K):
     """Advance the plant over one control sample, with touchdowns located inside it.
 
     ``forces0`` gets the contact forces at the start of the sample; ``W``, ``K`` are
@@ -259,7 +264,7 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0, W, K):
         t_sub = t0 + s * h
         remaining = h
         for _attempt in range(3):  # at most a touchdown per substep in practice
-            st = _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, remaining, qn, qdn, tmp_f, W, K)
+            st = _rk4_k(P, R.q, R.qd, v, mask, qext, R.footholds, remaining, qn, qdn, tmp_f, W, K)
             if s == 0 and _attempt == 0:
                 forces0[:, :] = tmp_f
             worst = max(worst, st)
@@ -278,7 +283,7 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0, W, K):
             lo, hi = 0.0, 1.0
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
-                _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, mid * remaining, qn, qdn, tmp_f, W, K)
+                _rk4_k(P, R.q, R.qd, v, mask, qext, R.footholds, mid * remaining, qn, qdn, tmp_f, W, K)
                 _, y = _foot_y(P, qn, leg)
                 if y > 0.0:
                     lo = mid
@@ -286,26 +291,27 @@ def _integrate_sample(P, G, S, R, B, v, qext, t0, forces0, W, K):
                     hi = mid
                 if (hi - lo) * remaining < 1e-13:
                     break
-            _rk4_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, hi * remaining, qn, qdn, tmp_f, W, K)
+            _rk4_k(P, R.q, R.qd, v, mask, qext, R.footholds, hi * remaining, qn, qdn, tmp_f, W, K)
             R.q[:] = qn
             R.qd[:] = qdn
             t_td = t_sub + hi * remaining
-            _touchdown(P, G, S, R, B, t_td, leg)
+            _touchdown(P, G, S, R, mask, E, t_td, leg)
             t_sub = t_td
             remaining = (1.0 - hi) * remaining
             if remaining <= 1e-15:
                 break
-        st = _project_k(P, R.q, R.qd, R.mask, R.footholds, tmp_qd, tmp_imp)
+        st = _project_k(P, R.q, R.qd, mask, R.footholds, tmp_qd, tmp_imp)
         worst = max(worst, st)
     return worst
 
 
 @nb.njit(cache=True, error_model="numpy")
-def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
+def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, mask, B, E, W, CW):
     """Samples ``k0 .. k1_end - 1`` of a run; returns a status code (``ST_*``).
 
-    ``W`` is a :class:`~fuzzyquad.model.dynamics.DynWork` for the plant's dynamics, ``CW``
-    a :class:`~fuzzyquad.control.CtrlWork` for the controller.
+    ``B`` holds the time series, ``E`` the events and counters, ``W`` is a
+    :class:`~fuzzyquad.model.dynamics.DynWork` for the plant's dynamics, ``CW`` a
+    :class:`~fuzzyquad.control.CtrlWork` for the controller.
     """
     K = np.empty((9, N_Q))
     th_d = np.empty(9)
@@ -329,9 +335,9 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
         # planned lift-off at the end of a support phase
         if R.ps[PS_KIND] == PHASE_SUPPORT and t - R.ps[PS_T0] >= G.T_sup - 1e-9:
             leg = start_swing_k(G, R.ps, t, R.footholds)
-            R.mask[leg] = False
+            mask[leg] = False
             R.misc[0] = 0.0
-            _event(B, t, EV_LIFTOFF, leg, 0.0)
+            _event(E, t, EV_LIFTOFF, leg, 0.0)
         # a state that left the envelope ends the run before anything uses it
         finite = True
         for i in range(N_Q):
@@ -342,22 +348,22 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
             for i in range(9):
                 thm[i] = R.q[2 + i] + noise[k, i]
                 thdm[i] = R.qd[2 + i] + noise[k, 9 + i]
-            reconstruct_base_k(A, thm, thdm, R.mask, R.footholds, qm, qdm)
-            cst = control_k(A, C, F, qm, qdm, R.mask, th_d, thd_d, thdd_d, v, kk1, kk2, lam, CW)
+            reconstruct_base_k(A, thm, thdm, mask, R.footholds, qm, qdm)
+            cst = control_k(A, C, F, qm, qdm, mask, th_d, thd_d, thdd_d, v, kk1, kk2, lam, CW)
             # a run of samples whose QP had no solution is one event, its value the run's length
             if cst == CTRL_QP_FAILED:
                 if R.misc[17] == 0.0:
-                    _event(B, t, EV_QP, -1, 1.0)
-                    R.misc[17] = float(B.counters[0])
+                    _event(E, t, EV_QP, -1, 1.0)
+                    R.misc[17] = float(E.counters[0])
                 else:
                     e = int(R.misc[17]) - 1
-                    if e < B.ev_val.shape[0]:
-                        B.ev_val[e] += 1.0
+                    if e < E.val.shape[0]:
+                        E.val[e] += 1.0
             else:
                 R.misc[17] = 0.0
             if cst == CTRL_SINGULAR:
                 v[:] = 0.0
-                _event(B, t, EV_SINGULAR, -1, 0.0)
+                _event(E, t, EV_SINGULAR, -1, 0.0)
         else:
             # no plan (out of reach) or no valid state: nothing made-up goes into the record
             th_d[:] = np.nan
@@ -366,7 +372,7 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
             kk2[:] = np.nan
             v[:] = 0.0
         # record the sample (its contact forces come from the first stage of the step below)
-        row = B.counters[1]
+        row = E.counters[1]
         B.t[row] = t
         B.q[row] = R.q
         B.qd[row] = R.qd
@@ -375,14 +381,14 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
         B.v[row] = v
         B.k1[row] = kk1
         B.k2[row] = kk2
-        B.stance[row] = R.mask
+        B.stance[row] = mask
         B.forces[row] = 0.0
-        B.counters[1] = row + 1
+        E.counters[1] = row + 1
         if not finite:
-            _event(B, t, EV_FAILURE, -1, ST_DIVERGED)
+            _event(E, t, EV_FAILURE, -1, ST_DIVERGED)
             return ST_DIVERGED
         if not ok:
-            _event(B, t, EV_FAILURE, -1, ST_UNREACHABLE)
+            _event(E, t, EV_FAILURE, -1, ST_UNREACHABLE)
             return ST_UNREACHABLE
         # checks of the recorded state
         directions_k(P.dirs, R.q, d, dp)
@@ -392,51 +398,51 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, B, W, CW):
             point_k(P.C, KNEE[m], R.q, d, p)
             low = min(low, p[1] + S.fall_height)  # a knee on the ground counts as a fall
         if low < S.fall_height:
-            forward_dynamics_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, 0.0, 0.0, acc, B.forces[row])
-            _event(B, t, EV_FAILURE, -1, ST_FELL)
+            forward_dynamics_k(P, R.q, R.qd, v, mask, qext, R.footholds, 0.0, 0.0, acc, B.forces[row])
+            _event(E, t, EV_FAILURE, -1, ST_FELL)
             return ST_FELL
         err = 0.0
         for i in range(9):
             err = max(err, abs(R.q[2 + i] - th_d[i]))
         if err > S.tracking_bound:
-            forward_dynamics_k(P, R.q, R.qd, v, R.mask, qext, R.footholds, 0.0, 0.0, acc, B.forces[row])
-            _event(B, t, EV_FAILURE, -1, ST_TRACKING)
+            forward_dynamics_k(P, R.q, R.qd, v, mask, qext, R.footholds, 0.0, 0.0, acc, B.forces[row])
+            _event(E, t, EV_FAILURE, -1, ST_TRACKING)
             return ST_TRACKING
-        stance_now = R.mask.copy()
-        fst = _integrate_sample(P, G, S, R, B, v, qext, t, forces, W, K)
+        stance_now = mask.copy()
+        fst = _integrate_sample(P, G, S, R, mask, E, v, qext, t, forces, W, K)
         B.forces[row] = forces
         if fst != STATUS_OK:
-            _event(B, t, EV_SINGULAR, -1, float(fst))
+            _event(E, t, EV_SINGULAR, -1, float(fst))
         for m in range(4):
             fn = forces[m, 1]
             ft = abs(forces[m, 0])
             if stance_now[m] and fn < 0.0:
                 R.misc[13 + m] += S.dt
                 if R.misc[13 + m] >= S.slip_time - 1e-12:
-                    _event(B, t, EV_FAILURE, m, ST_LIFTED)
+                    _event(E, t, EV_FAILURE, m, ST_LIFTED)
                     return ST_LIFTED
                 if R.misc[5 + m] == 0.0:
-                    _event(B, t, EV_PULL, m, fn)
-                    R.misc[5 + m] = float(B.counters[0])  # 1 + index of the event
+                    _event(E, t, EV_PULL, m, fn)
+                    R.misc[5 + m] = float(E.counters[0])  # 1 + index of the event
                 else:
                     e = int(R.misc[5 + m]) - 1
-                    if e < B.ev_val.shape[0]:
-                        B.ev_val[e] = min(B.ev_val[e], fn)
+                    if e < E.val.shape[0]:
+                        E.val[e] = min(E.val[e], fn)
             else:
                 R.misc[5 + m] = 0.0
                 R.misc[13 + m] = 0.0
             if stance_now[m] and fn > 0.0 and ft > S.mu * fn:
                 ratio = ft / fn
                 if R.misc[9 + m] == 0.0:
-                    _event(B, t, EV_FRICTION, m, ratio)
-                    R.misc[9 + m] = float(B.counters[0])
+                    _event(E, t, EV_FRICTION, m, ratio)
+                    R.misc[9 + m] = float(E.counters[0])
                 else:
                     e = int(R.misc[9 + m]) - 1
-                    if e < B.ev_val.shape[0]:
-                        B.ev_val[e] = max(B.ev_val[e], ratio)
+                    if e < E.val.shape[0]:
+                        E.val[e] = max(E.val[e], ratio)
                 R.misc[1 + m] += S.dt
                 if R.misc[1 + m] >= S.slip_time - 1e-12:
-                    _event(B, t, EV_FAILURE, m, ST_SLIPPED)
+                    _event(E, t, EV_FAILURE, m, ST_SLIPPED)
                     return ST_SLIPPED
             else:
                 R.misc[9 + m] = 0.0
@@ -590,16 +596,18 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
 
     # initial state
     q0, fh = plan.initial_state()
-    R = RunState(q=q0.copy(), qd=np.zeros(N_Q), mask=np.ones(4, dtype=np.bool_), footholds=fh.copy(),
-                 ps=plan.initial_plan_state(q0, fh), misc=np.zeros(18))
-    _project_k(plant0.arrays, R.q, R.qd, R.mask, R.footholds, np.empty(N_Q), np.empty((4, 2)))
+    R = as_record(RunState(q=q0.copy(), qd=np.zeros(N_Q), footholds=fh.copy(),
+                           ps=plan.initial_plan_state(q0, fh), misc=np.zeros(18)), readonly=False)
+    mask = np.ones(4, dtype=np.bool_)  # the stance; separate, as numba records hold no bool arrays
+    _project_k(plant0.arrays, R.q, R.qd, mask, R.footholds, np.empty(N_Q), np.empty((4, 2)))
     rows = n + 1
     B = Buffers(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
                 theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), v=np.zeros((rows, 8)),
                 k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
-                stance=np.zeros((rows, 4), dtype=np.bool_), ev_t=np.zeros(max_events),
-                ev_kind=np.zeros(max_events, dtype=np.int64), ev_leg=np.zeros(max_events, dtype=np.int64),
-                ev_val=np.zeros(max_events), counters=np.zeros(2, dtype=np.int64))
+                stance=np.zeros((rows, 4), dtype=np.bool_))
+    E = as_record(Events(t=np.zeros(max_events), kind=np.zeros(max_events, dtype=np.int64),
+                         leg=np.zeros(max_events, dtype=np.int64), val=np.zeros(max_events),
+                         counters=np.zeros(2, dtype=np.int64)), readonly=False)
 
     bar = None
     if progress:
@@ -623,7 +631,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
             if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration):
                 qext[10] += p.torque
         status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays,
-                               ctrl.fuzzy.arrays, S, qext, noise, a, b, R, B, work, cwork)
+                               ctrl.fuzzy.arrays, S, qext, noise, a, b, R, mask, B, E, work, cwork)
         if bar is not None:
             bar.update(round(min(b, n) * dt - t_a, 6))
         if status != ST_OK:
@@ -631,13 +639,13 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     if bar is not None:
         bar.close()
 
-    m = int(B.counters[1])
-    ne = min(int(B.counters[0]), max_events)
+    m = int(E.counters[1])
+    ne = min(int(E.counters[0]), max_events)
     legs = "ABCD"
     events = tuple(
-        {"time": float(B.ev_t[i]), "kind": EVENT_NAMES[B.ev_kind[i]],
-         "leg": legs[B.ev_leg[i]] if B.ev_leg[i] >= 0 else None,
-         "value": (STATUS_NAMES[int(B.ev_val[i])] if B.ev_kind[i] == EV_FAILURE else float(B.ev_val[i]))}
+        {"time": float(E.t[i]), "kind": EVENT_NAMES[E.kind[i]],
+         "leg": legs[E.leg[i]] if E.leg[i] >= 0 else None,
+         "value": (STATUS_NAMES[int(E.val[i])] if E.kind[i] == EV_FAILURE else float(E.val[i]))}
         for i in range(ne))
     q, qd, v = B.q[:m], B.qd[:m], B.v[:m]
     # motor currents and torques at each sample, on the plant in force then
@@ -666,7 +674,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         controller=ctrl.name, scenario=scenario, seed=int(seed), params=cfg.to_dict(),
         perturbations=tuple(_describe(p) for p in perturbations),
         meta={"com": com, "noise_sigma": {"theta_rad": sigma[0], "theta_dot_rad_s": sigma[1]},
-              "events_dropped": int(B.counters[0]) - ne, "plant": plant0.to_dict(),
+              "events_dropped": int(E.counters[0]) - ne, "plant": plant0.to_dict(),
               "sample_time": dt, "requested_duration": duration})
     if raise_on_failure and not result.ok:
         raise SimulationFailed(f"simulation ended with status {result.status!r} at t = {result.t[-1]:.4f} s",
