@@ -101,6 +101,32 @@ class RunState(NamedTuple):
     misc: np.ndarray      # [armed, slip timers (4), pull runs (4), friction runs (4), pull timers (4), QP run]
 
 
+class SimWork(NamedTuple):
+    """Scratch arrays of the loop's helpers, allocated once per run (a record)."""
+
+    d: np.ndarray
+    dp: np.ndarray
+    p: np.ndarray
+    J: np.ndarray
+    phi: np.ndarray
+    JJ: np.ndarray
+    L: np.ndarray
+    qn: np.ndarray
+    qdn: np.ndarray
+    tmp_qd: np.ndarray
+    tmp_imp: np.ndarray
+    tmp_f: np.ndarray
+    K: np.ndarray
+
+
+def sim_work():
+    """A fresh :class:`SimWork` record."""
+    e = np.empty
+    return as_record(SimWork(d=e((9, 2)), dp=e((9, 2)), p=e(2), J=e((8, N_Q)), phi=e((8, 1)), JJ=e((8, 8)),
+                             L=e((8, 8)), qn=e(N_Q), qdn=e(N_Q), tmp_qd=e(N_Q), tmp_imp=e((4, 2)),
+                             tmp_f=e((4, 2)), K=e((9, N_Q))), readonly=False)
+
+
 # ----------------------------------------------------------------------------- kernels
 @nb.njit(cache=True, error_model="numpy")
 def _event(E, t, kind, leg, val):
@@ -114,14 +140,14 @@ def _event(E, t, kind, leg, val):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
+def _project_k(P, q, qd, mask, footholds, SW):
     """Put the stance feet back on their footholds (positions) and at rest (velocities).
 
     Positions: Gauss-Newton steps ``dq = -J^T (J J^T)^-1 phi`` until the residual is below
     1e-14 m (usually none is needed: RK4 keeps the feet within ~1e-15 m over a sample).
     Velocities: when a stance foot moves faster than 1e-12 m/s, the plastic projection
     (the impact map onto the same feet), which takes out the constraint-violating part in
-    the inertia metric.
+    the inertia metric. ``SW`` is a :class:`SimWork`.
     """
     nc = 0
     for m in range(4):
@@ -129,13 +155,7 @@ def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
             nc += 2
     if nc == 0:
         return STATUS_OK
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
-    J = np.empty((nc, N_Q))
-    phi = np.empty((nc, 1))
-    JJ = np.empty((nc, nc))
-    L = np.empty((nc, nc))
-    p = np.empty(2)
+    d, dp, J, phi, JJ, L, p = SW.d, SW.dp, SW.J, SW.phi, SW.JJ, SW.L, SW.p
     for _ in range(3):
         directions_k(P.dirs, q, d, dp)
         r = 0
@@ -177,8 +197,8 @@ def _project_k(P, q, qd, mask, footholds, tmp_qd, tmp_imp):
             vmax = max(vmax, abs(p[0]), abs(p[1]))
     if vmax < 1e-12:
         return STATUS_OK
-    status = impact_k(P, q, qd, mask, tmp_qd, tmp_imp)
-    qd[:] = tmp_qd
+    status = impact_k(P, q, qd, mask, SW.tmp_qd, SW.tmp_imp)
+    qd[:] = SW.tmp_qd
     return status
 
 
@@ -211,20 +231,17 @@ def _rk4_k(P, q, qd, v, mask, qext, fh, h, qn, qdn, forces0, W, K):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _foot_y(P, q, leg):
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
-    directions_k(P.dirs, q, d, dp)
-    p = np.empty(2)
-    point_k(P.C, FOOT[leg], q, d, p)
-    return p[0], p[1]
+def _foot_y(P, q, leg, SW):
+    directions_k(P.dirs, q, SW.d, SW.dp)
+    point_k(P.C, FOOT[leg], q, SW.d, SW.p)
+    return SW.p[0], SW.p[1]
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _touchdown(P, G, S, R, mask, E, t, leg):
+def _touchdown(P, G, S, R, mask, E, t, leg, SW):
     """Plastic impact of ``leg`` at time ``t``; re-anchor its foothold; start the support phase."""
     q, qd, fh, ps = R.q, R.qd, R.footholds, R.ps
-    x, _ = _foot_y(P, q, leg)
+    x, _ = _foot_y(P, q, leg, SW)
     fh[leg, 0] = x
     fh[leg, 1] = 0.0
     mask[leg] = True
@@ -247,18 +264,14 @@ def _touchdown(P, G, S, R, mask, E, t, leg):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _integrate_sample(P, G, S, R, mask, E, v, qext, t0, forces0, W, K):
+def _integrate_sample(P, G, S, R, mask, E, v, qext, t0, forces0, W, SW):
     """Advance the plant over one control sample, with touchdowns located inside it.
 
-    ``forces0`` gets the contact forces at the start of the sample; ``W``, ``K`` are
-    scratch arrays (see :func:`_rk4_k`).
+    ``forces0`` gets the contact forces at the start of the sample; ``W`` (DynWork) and
+    ``SW`` (SimWork) are scratch.
     """
     h = S.dt / S.nsub
-    qn = np.empty(N_Q)
-    qdn = np.empty(N_Q)
-    tmp_qd = np.empty(N_Q)
-    tmp_imp = np.empty((4, 2))
-    tmp_f = np.empty((4, 2))
+    qn, qdn, tmp_f, K = SW.qn, SW.qdn, SW.tmp_f, SW.K
     worst = STATUS_OK
     for s in range(S.nsub):
         t_sub = t0 + s * h
@@ -271,7 +284,7 @@ def _integrate_sample(P, G, S, R, mask, E, v, qext, t0, forces0, W, K):
             leg = int(R.ps[PS_LEG]) if R.ps[PS_KIND] == PHASE_SWING else -1
             hit = False
             if leg >= 0:
-                _, y = _foot_y(P, qn, leg)
+                _, y = _foot_y(P, qn, leg, SW)
                 if R.misc[0] == 0.0 and (y > G.arm_height or t_sub + remaining - R.ps[PS_T0] > S.T_m):
                     R.misc[0] = 1.0
                 hit = y <= 0.0 and (R.misc[0] == 1.0 or y < -1e-4)
@@ -284,7 +297,7 @@ def _integrate_sample(P, G, S, R, mask, E, v, qext, t0, forces0, W, K):
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
                 _rk4_k(P, R.q, R.qd, v, mask, qext, R.footholds, mid * remaining, qn, qdn, tmp_f, W, K)
-                _, y = _foot_y(P, qn, leg)
+                _, y = _foot_y(P, qn, leg, SW)
                 if y > 0.0:
                     lo = mid
                 else:
@@ -295,25 +308,27 @@ def _integrate_sample(P, G, S, R, mask, E, v, qext, t0, forces0, W, K):
             R.q[:] = qn
             R.qd[:] = qdn
             t_td = t_sub + hi * remaining
-            _touchdown(P, G, S, R, mask, E, t_td, leg)
+            _touchdown(P, G, S, R, mask, E, t_td, leg, SW)
             t_sub = t_td
             remaining = (1.0 - hi) * remaining
             if remaining <= 1e-15:
                 break
-        st = _project_k(P, R.q, R.qd, mask, R.footholds, tmp_qd, tmp_imp)
+        st = _project_k(P, R.q, R.qd, mask, R.footholds, SW)
         worst = max(worst, st)
     return worst
 
 
 @nb.njit(cache=True, error_model="numpy")
-def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, mask, B, E, W, CW):
+def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, mask, B, E, W, CW, SW):
     """Samples ``k0 .. k1_end - 1`` of a run; returns a status code (``ST_*``).
 
     ``B`` holds the time series, ``E`` the events and counters, ``W`` is a
     :class:`~fuzzyquad.model.dynamics.DynWork` for the plant's dynamics, ``CW`` a
     :class:`~fuzzyquad.control.CtrlWork` for the controller.
     """
-    K = np.empty((9, N_Q))
+    # the buffers' arrays, taken out of their tuple once (not at every sample)
+    Bt, Bq, Bqd, Bth, Bthd, Bv, Bk1, Bk2, Bf, Bst = (B.t, B.q, B.qd, B.theta_d, B.theta_d_dot, B.v, B.k1,
+                                                     B.k2, B.forces, B.stance)
     th_d = np.empty(9)
     thd_d = np.empty(9)
     thdd_d = np.empty(9)
@@ -373,16 +388,16 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, mask, B, E, W, C
             v[:] = 0.0
         # record the sample (its contact forces come from the first stage of the step below)
         row = E.counters[1]
-        B.t[row] = t
-        B.q[row] = R.q
-        B.qd[row] = R.qd
-        B.theta_d[row] = th_d
-        B.theta_d_dot[row] = thd_d
-        B.v[row] = v
-        B.k1[row] = kk1
-        B.k2[row] = kk2
-        B.stance[row] = mask
-        B.forces[row] = 0.0
+        Bt[row] = t
+        Bq[row] = R.q
+        Bqd[row] = R.qd
+        Bth[row] = th_d
+        Bthd[row] = thd_d
+        Bv[row] = v
+        Bk1[row] = kk1
+        Bk2[row] = kk2
+        Bst[row] = mask
+        Bf[row] = 0.0
         E.counters[1] = row + 1
         if not finite:
             _event(E, t, EV_FAILURE, -1, ST_DIVERGED)
@@ -398,19 +413,19 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, mask, B, E, W, C
             point_k(P.C, KNEE[m], R.q, d, p)
             low = min(low, p[1] + S.fall_height)  # a knee on the ground counts as a fall
         if low < S.fall_height:
-            forward_dynamics_k(P, R.q, R.qd, v, mask, qext, R.footholds, 0.0, 0.0, acc, B.forces[row])
+            forward_dynamics_k(P, R.q, R.qd, v, mask, qext, R.footholds, 0.0, 0.0, acc, Bf[row])
             _event(E, t, EV_FAILURE, -1, ST_FELL)
             return ST_FELL
         err = 0.0
         for i in range(9):
             err = max(err, abs(R.q[2 + i] - th_d[i]))
         if err > S.tracking_bound:
-            forward_dynamics_k(P, R.q, R.qd, v, mask, qext, R.footholds, 0.0, 0.0, acc, B.forces[row])
+            forward_dynamics_k(P, R.q, R.qd, v, mask, qext, R.footholds, 0.0, 0.0, acc, Bf[row])
             _event(E, t, EV_FAILURE, -1, ST_TRACKING)
             return ST_TRACKING
         stance_now = mask.copy()
-        fst = _integrate_sample(P, G, S, R, mask, E, v, qext, t, forces, W, K)
-        B.forces[row] = forces
+        fst = _integrate_sample(P, G, S, R, mask, E, v, qext, t, forces, W, SW)
+        Bf[row] = forces
         if fst != STATUS_OK:
             _event(E, t, EV_SINGULAR, -1, float(fst))
         for m in range(4):
@@ -599,7 +614,8 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     R = as_record(RunState(q=q0.copy(), qd=np.zeros(N_Q), footholds=fh.copy(),
                            ps=plan.initial_plan_state(q0, fh), misc=np.zeros(18)), readonly=False)
     mask = np.ones(4, dtype=np.bool_)  # the stance; separate, as numba records hold no bool arrays
-    _project_k(plant0.arrays, R.q, R.qd, mask, R.footholds, np.empty(N_Q), np.empty((4, 2)))
+    swork = sim_work()
+    _project_k(plant0.arrays, R.q, R.qd, mask, R.footholds, swork)
     rows = n + 1
     B = Buffers(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
                 theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), v=np.zeros((rows, 8)),
@@ -631,7 +647,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
             if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration):
                 qext[10] += p.torque
         status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays,
-                               ctrl.fuzzy.arrays, S, qext, noise, a, b, R, mask, B, E, work, cwork)
+                               ctrl.fuzzy.arrays, S, qext, noise, a, b, R, mask, B, E, work, cwork, swork)
         if bar is not None:
             bar.update(round(min(b, n) * dt - t_a, 6))
         if status != ST_OK:
