@@ -267,6 +267,8 @@ def test_bad_arguments(cfg):
 # ---------------------------------------------------------------- files
 def test_save_load_and_csv(cfg, tmp_path):
     r = simulate(cfg, "fuzzy", 1.0, (TorquePulse(0.5, 0.1, 20.0),), seed=7, scenario="custom")
+    with pytest.raises(ValueError):
+        r.q[0, 0] = 1.0  # results are immutable
     npz, js = r.save(tmp_path / "run")
     back = load_result(tmp_path / "run")
     np.testing.assert_array_equal(back.q, r.q)

@@ -73,8 +73,9 @@ class SimulationResult:
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self):
+        # read-only views, not copies: a result holds about 16 MB per 20 s of walking
         for name in _ARRAYS:
-            arr = np.array(getattr(self, name))
+            arr = np.asarray(getattr(self, name)).view()
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 

@@ -15,6 +15,7 @@ costs nothing inside the loop.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from typing import NamedTuple
@@ -484,6 +485,14 @@ def _points_batch_k(A, Q, feet, com):
 
 
 # ----------------------------------------------------------------------------- Python driver
+@functools.lru_cache(maxsize=16)
+def _gait_plan(robot, gait):
+    """The checked gait plan of a robot (robots hash by identity, gaits by value)."""
+    from .gait import GaitPlan
+
+    return GaitPlan(robot, gait)
+
+
 def _config(config):
     from .config import Config, load_config
 
@@ -546,7 +555,6 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         is kept.
     """
     from .errors import InputError, SimulationFailed
-    from .gait import GaitPlan
     from .result import SimulationResult
     from .scenario import MassChange, SensorNoise, TorquePulse
 
@@ -574,7 +582,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
             raise InputError(f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}")
     dt = cfg.control.sample_time
     n = int(round(duration / dt))
-    plan = GaitPlan(nominal, cfg.gait)
+    plan = _gait_plan(nominal, cfg.gait)
     S = SimArrays(dt=dt, nsub=cfg.simulation.substeps, tracking_bound=cfg.simulation.tracking_bound,
                   fall_height=cfg.simulation.fall_height, slip_time=cfg.simulation.slip_time,
                   max_rate=cfg.simulation.max_rate, mu=plant0.contact.friction,
@@ -605,8 +613,8 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
             cuts.add(k_of(p.time))
         elif isinstance(p, TorquePulse):
             cuts.update((k_of(p.start), k_of(p.start + p.duration)))
-    chunk = max(1, int(round(0.5 / dt)))
-    cuts.update(range(0, n + 1, chunk))
+    if progress:  # the bar moves every half second of simulated time (each call costs ~1 ms)
+        cuts.update(range(0, n + 1, max(1, int(round(0.5 / dt)))))
     cuts = sorted(c for c in cuts if 0 <= c <= n + 1)
 
     # initial state
