@@ -124,6 +124,20 @@ def applied_force_k(A, qd, v, qext, out):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _total_inertia_k(A, q):
+    """Link directions (d, d') and the total inertia ``Mt = M + S^T N^2 J_m S`` at ``q``."""
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    directions_k(A.dirs, q, d, dp)
+    M = np.empty((N_Q, N_Q))
+    mass_matrix_k(A, dp, M)
+    for i in range(N_Q):
+        for j in range(N_Q):
+            M[i, j] += A.armature[i, j]
+    return d, dp, M
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _contact_rows(A, mask, dp, d, qd, J, gamma):
     """Stack the Jacobians and ``-Jdot qd`` of the feet in ``mask``; return the row count."""
     r = 0
@@ -209,14 +223,7 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
         ``STATUS_OK``, ``STATUS_RANK_DEFICIENT`` (minimum-norm forces used) or
         ``STATUS_NOT_SPD``.
     """
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
-    directions_k(A.dirs, q, d, dp)
-    M = np.empty((N_Q, N_Q))
-    mass_matrix_k(A, dp, M)
-    for i in range(N_Q):
-        for j in range(N_Q):
-            M[i, j] += A.armature[i, j]
+    d, dp, M = _total_inertia_k(A, q)
     h = np.empty(N_Q)
     bias_k(A, d, dp, qd, h)
     Q = np.empty(N_Q)
@@ -452,14 +459,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
 @nb.njit(cache=True, error_model="numpy")
 def impact_k(A, q, qd, mask, qd_plus, impulses):
     """Plastic impact (eq 9) onto the feet in ``mask``; returns the status as above."""
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
-    directions_k(A.dirs, q, d, dp)
-    M = np.empty((N_Q, N_Q))
-    mass_matrix_k(A, dp, M)
-    for i in range(N_Q):
-        for j in range(N_Q):
-            M[i, j] += A.armature[i, j]
+    d, dp, M = _total_inertia_k(A, q)
     J = np.empty((8, N_Q))
     gamma = np.empty(8)
     nc = _contact_rows(A, mask, dp, d, qd, J, gamma)
