@@ -40,7 +40,7 @@ def test_householder_qr(rng, m, n):
 
     A = rng.normal(size=(m, n))
     Q, R = np.empty((m, m)), np.empty((n, n))
-    householder_qr(A, m, n, Q, R)
+    householder_qr(A, m, n, Q, R, np.empty((m, n)), np.empty(m))
     np.testing.assert_allclose(Q.T @ Q, np.eye(m), atol=1e-13)
     np.testing.assert_allclose(Q[:, :n] @ R, A, atol=1e-13)
     np.testing.assert_allclose(np.tril(R, -1), 0.0)

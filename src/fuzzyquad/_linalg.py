@@ -84,20 +84,19 @@ def pinv_solve_sym(A, n, b, rtol):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def householder_qr(A, m, n, Q, R):
+def householder_qr(A, m, n, Q, R, W, v):
     """Full QR of the m x n block of ``A`` (m >= n) by Householder reflections.
 
     ``Q`` (m x m) orthogonal and ``R`` (n x n) upper triangular with ``A = Q[:, :n] R``;
-    ``Q[:, n:]`` spans the orthogonal complement of the columns of ``A``.
+    ``Q[:, n:]`` spans the orthogonal complement of the columns of ``A``. ``W`` (>= m x n)
+    and ``v`` (>= m) are scratch.
     """
-    W = np.empty((m, n))
     for i in range(m):
         for j in range(n):
             W[i, j] = A[i, j]
     for i in range(m):
         for j in range(m):
             Q[i, j] = 1.0 if i == j else 0.0
-    v = np.empty(m)
     for k in range(n):
         norm = 0.0
         for i in range(k, m):

@@ -87,6 +87,16 @@ class CtrlWork(NamedTuple):
     w: np.ndarray
     Cq: np.ndarray
     dq: np.ndarray
+    hW: np.ndarray      # Householder scratch
+    hv: np.ndarray
+    qa: np.ndarray      # QP scratch
+    qu: np.ndarray
+    qG: np.ndarray
+    qL: np.ndarray
+    qr: np.ndarray
+    qz: np.ndarray
+    p2: np.ndarray      # leg odometry scratch
+    Jf: np.ndarray
 
 
 def ctrl_work() -> CtrlWork:
@@ -96,7 +106,9 @@ def ctrl_work() -> CtrlWork:
     return as_record(CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), M=e((n, n)), h=e(n),
                     N=e((n, n)), qdd=e(n), J=e((8, n)), H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
                     Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), y=e(n), JJ=e((8, 8)), LJ=e((8, 8)),
-                    R=e((8, 9)), w=e(8), Cq=e((12, 8)), dq=e(12)), readonly=False)
+                    R=e((8, 9)), w=e(8), Cq=e((12, 8)), dq=e(12), hW=e((8, n)), hv=e(8),
+                    qa=np.zeros(8, dtype=np.int64), qu=e(12), qG=e((8, 8)), qL=e((8, 8)), qr=e((8, 1)),
+                    qz=e(8), p2=e(2), Jf=e((2, n))), readonly=False)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -178,7 +190,7 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
             Pt[mo, c] = A.gain[mo] * (A.S_val[mo, 0] * N[A.S_col[mo, 0], c] + A.S_val[mo, 1] * N[A.S_col[mo, 1], c])
     # P^T = Q R: the minimum-norm solution is Q1 R^-T rhs, the null space of P is Q2
     Qf, Rf, y = W.Qf, W.Rf, W.y
-    householder_qr(Pt, 8, nf, Qf, Rf)
+    householder_qr(Pt, 8, nf, Qf, Rf, W.hW, W.hv)
     rmax = 0.0
     for c in range(nf):
         rmax = max(rmax, abs(Rf[c, c]))
@@ -256,7 +268,7 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
                     Cq[row, z] = C.mu * R[iy, 1 + z] + sgn * R[ix, 1 + z]
                 dq[row] = -(C.mu * R[iy, 0] + sgn * R[ix, 0])
                 row += 1
-        if min_norm_qp_k(Cq, dq, ncons, nz, w, 1e-9) != QP_OK:
+        if min_norm_qp_k(Cq, dq, ncons, nz, w, 1e-9, W.qa, W.qu, W.qG, W.qL, W.qr, W.qz) != QP_OK:
             for z in range(nz):
                 w[z] = 0.0
             status = CTRL_QP_FAILED
@@ -276,11 +288,11 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def reconstruct_base_k(A, th, thd, mask, footholds, q, qd):
+def reconstruct_base_k(A, th, thd, mask, footholds, q, qd, W):
     """Leg odometry: the rear hip from measured angles through the first stance foot.
 
     Fills ``q``, ``qd`` (11,) from the angles (9,) and their rates; returns False when
-    no foot is on the ground.
+    no foot is on the ground. ``W`` is a :class:`CtrlWork` (scratch).
     """
     for i in range(9):
         q[2 + i] = th[i]
@@ -294,14 +306,11 @@ def reconstruct_base_k(A, th, thd, mask, footholds, q, qd):
         return False
     q[0] = 0.0
     q[1] = 0.0
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
+    d, dp, p, Jf = W.d, W.dp, W.p2, W.Jf
     directions_k(A.dirs, q, d, dp)
-    p = np.empty(2)
     point_k(A.C, FOOT[f], q, d, p)
     q[0] = footholds[f, 0] - p[0]
     q[1] = footholds[f, 1] - p[1]
-    Jf = np.empty((2, N_Q))
     point_jacobian_k(A.C, FOOT[f], dp, Jf, 0)
     for c in range(2):
         s = 0.0

@@ -144,16 +144,15 @@ def start_swing_k(G, ps, t, footholds):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def desired_k(G, ps, t, footholds, th, thd, thdd):
-    """Desired angles, rates, accelerations (9,) at time ``t``; False if a leg is out of reach."""
+def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
+    """Desired angles, rates, accelerations (9,) at time ``t``; False if a leg is out of reach.
+
+    ``tmp`` is a (5, 2) scratch array.
+    """
     tau = t - ps[PS_T0]
     xh, vh, ah = cubic_eval_k(ps[PS_HIP:PS_HIP + 5], tau)
     swing = int(ps[PS_LEG]) if ps[PS_KIND] == PHASE_SWING else -1
-    ang = np.empty(2)
-    rd = np.empty(2)
-    rdd = np.empty(2)
-    rate = np.empty(2)
-    acc = np.empty(2)
+    ang, rd, rdd, rate, acc = tmp[0], tmp[1], tmp[2], tmp[3], tmp[4]
     for m in range(4):
         hx = xh + G.hip_offset[m]
         if m == swing:
@@ -191,6 +190,7 @@ def nominal_run_k(G, ps, footholds, times, th, thd, thdd, stance, hip):
     samples filled before a leg went out of reach.
     """
     n = times.shape[0]
+    tmp = np.empty((5, 2))
     for k in range(n):
         t = times[k]
         # phase transitions at planned times, at most two per sample
@@ -204,7 +204,7 @@ def nominal_run_k(G, ps, footholds, times, th, thd, thdd, stance, hip):
                 footholds[leg, 0] = ps[PS_X0] + G.S_L
                 x, v, _ = cubic_eval_k(ps[PS_HIP:PS_HIP + 5], G.T_s)
                 start_support_k(G, ps, t_td, x, v, footholds)
-        if not desired_k(G, ps, t, footholds, th[k], thd[k], thdd[k]):
+        if not desired_k(G, ps, t, footholds, th[k], thd[k], thdd[k], tmp):
             return k
         swing = int(ps[PS_LEG]) if ps[PS_KIND] == PHASE_SWING else -1
         for m in range(4):

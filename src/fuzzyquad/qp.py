@@ -22,17 +22,17 @@ QP_MAXITER = 2
 
 
 @nb.njit(cache=True, error_model="numpy")
-def min_norm_qp_k(C, d, m, n, w, tol):
-    """Solve ``min |w|^2 / 2 s.t. C[:m, :n] w >= d[:m]`` into ``w`` (n,); return a status."""
+def min_norm_qp_k(C, d, m, n, w, tol, active, u, Gm, Lg, r, z):
+    """Solve ``min |w|^2 / 2 s.t. C[:m, :n] w >= d[:m]`` into ``w`` (n,); return a status.
+
+    Scratch: ``active`` (>= n, int), ``u`` (>= m), ``Gm``, ``Lg`` (>= n x n), ``r``
+    (>= n x 1), ``z`` (>= n).
+    """
     for i in range(n):
         w[i] = 0.0
-    active = np.empty(n, dtype=np.int64)
-    u = np.zeros(m)
+    for i in range(m):
+        u[i] = 0.0
     nact = 0
-    Gm = np.empty((n, n))
-    Lg = np.empty((n, n))
-    r = np.empty((n, 1))
-    z = np.empty(n)
     for _outer in range(4 * m + 10):
         p = -1
         smin = -tol
@@ -108,6 +108,8 @@ def min_norm_qp(C, d, tol: float = 1e-10):
     """Python entry point: ``(w, status)`` for ``min |w|^2 / 2 s.t. C w >= d``."""
     C = np.ascontiguousarray(C, dtype=float)
     d = np.ascontiguousarray(d, dtype=float)
-    w = np.empty(C.shape[1])
-    status = min_norm_qp_k(C, d, C.shape[0], C.shape[1], w, tol)
+    m, n = C.shape
+    w = np.empty(n)
+    status = min_norm_qp_k(C, d, m, n, w, tol, np.empty(n, dtype=np.int64), np.empty(m), np.empty((n, n)),
+                           np.empty((n, n)), np.empty((n, 1)), np.empty(n))
     return w, status

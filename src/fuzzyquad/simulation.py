@@ -333,6 +333,7 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, mask, B, E, W, C
     th_d = np.empty(9)
     thd_d = np.empty(9)
     thdd_d = np.empty(9)
+    leg_tmp = np.empty((5, 2))
     thm = np.empty(9)
     thdm = np.empty(9)
     qm = np.empty(N_Q)
@@ -359,12 +360,12 @@ def run_segment_k(P, A, G, C, F, S, qext, noise, k0, k1_end, R, mask, B, E, W, C
         for i in range(N_Q):
             if not math.isfinite(R.q[i]) or not math.isfinite(R.qd[i]) or abs(R.qd[i]) > S.max_rate:
                 finite = False
-        ok = finite and desired_k(G, R.ps, t, R.footholds, th_d, thd_d, thdd_d)
+        ok = finite and desired_k(G, R.ps, t, R.footholds, th_d, thd_d, thdd_d, leg_tmp)
         if ok:
             for i in range(9):
                 thm[i] = R.q[2 + i] + noise[k, i]
                 thdm[i] = R.qd[2 + i] + noise[k, 9 + i]
-            reconstruct_base_k(A, thm, thdm, mask, R.footholds, qm, qdm)
+            reconstruct_base_k(A, thm, thdm, mask, R.footholds, qm, qdm, CW)
             cst = control_k(A, C, F, qm, qdm, mask, th_d, thd_d, thdd_d, v, kk1, kk2, lam, CW)
             # a run of samples whose QP had no solution is one event, its value the run's length
             if cst == CTRL_QP_FAILED:

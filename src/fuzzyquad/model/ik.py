@@ -46,39 +46,31 @@ def leg_ik_k(lt, ls, sign, rx, ry, knee_front, out):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def leg_jacobian_k(lt, ls, sign, th, Jl):
-    """d(foot - hip)/d(thigh, shank) at the paper's angles ``th`` (2,), into ``Jl`` (2, 2)."""
-    a = sign * th[0]
-    b = sign * th[1]
-    Jl[0, 0] = sign * lt * math.cos(a)
-    Jl[1, 0] = sign * lt * math.sin(a)
-    Jl[0, 1] = sign * ls * math.cos(b)
-    Jl[1, 1] = sign * ls * math.sin(b)
-
-
-@nb.njit(cache=True, error_model="numpy")
 def leg_rates_k(lt, ls, sign, th, rd, rdd, thd, thdd):
     """Joint rates and accelerations from the relative foot velocity and acceleration.
 
     Solves ``Jl thd = rd`` and ``Jl thdd = rdd - Jldot thd`` by Cramer's rule; the leg is
     assumed non-singular (the caller checked reach).
     """
-    Jl = np.empty((2, 2))
-    leg_jacobian_k(lt, ls, sign, th, Jl)
-    det = Jl[0, 0] * Jl[1, 1] - Jl[0, 1] * Jl[1, 0]
-    thd[0] = (rd[0] * Jl[1, 1] - rd[1] * Jl[0, 1]) / det
-    thd[1] = (Jl[0, 0] * rd[1] - Jl[1, 0] * rd[0]) / det
-    # Jldot thd: the columns rotate, d/dt (cos a, sin a) = a_dot (-sin a, cos a)
     a = sign * th[0]
     b = sign * th[1]
+    # the leg Jacobian d(foot - hip)/d(thigh, shank), as scalars
+    j00 = sign * lt * math.cos(a)
+    j10 = sign * lt * math.sin(a)
+    j01 = sign * ls * math.cos(b)
+    j11 = sign * ls * math.sin(b)
+    det = j00 * j11 - j01 * j10
+    thd[0] = (rd[0] * j11 - rd[1] * j01) / det
+    thd[1] = (j00 * rd[1] - j10 * rd[0]) / det
+    # Jldot thd: the columns rotate, d/dt (cos a, sin a) = a_dot (-sin a, cos a)
     ad = sign * thd[0]
     bd = sign * thd[1]
     cx = -sign * (lt * math.sin(a) * ad * thd[0] + ls * math.sin(b) * bd * thd[1])
     cy = sign * (lt * math.cos(a) * ad * thd[0] + ls * math.cos(b) * bd * thd[1])
     ex = rdd[0] - cx
     ey = rdd[1] - cy
-    thdd[0] = (ex * Jl[1, 1] - ey * Jl[0, 1]) / det
-    thdd[1] = (Jl[0, 0] * ey - Jl[1, 0] * ex) / det
+    thdd[0] = (ex * j11 - ey * j01) / det
+    thdd[1] = (j00 * ey - j10 * ex) / det
 
 
 def leg_angle_indices(leg: str) -> tuple[int, int]:
