@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["cholesky", "chol_solve", "pinv_solve_sym", "householder_qr"]
+__all__ = ["cholesky", "chol_solve", "pinv_solve_sym", "householder_qr", "gram"]
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -42,6 +42,18 @@ def cholesky(A, n, L, rtol):
         for i in range(j):
             L[i, j] = 0.0
     return True
+
+
+@nb.njit(cache=True, error_model="numpy")
+def gram(J, nr, ncol, G):
+    """``G[:nr, :nr] = J[:nr, :ncol] J[:nr, :ncol]^T`` (symmetric, computed once per pair)."""
+    for a in range(nr):
+        for b in range(a, nr):
+            s = 0.0
+            for k in range(ncol):
+                s += J[a, k] * J[b, k]
+            G[a, b] = s
+            G[b, a] = s
 
 
 @nb.njit(cache=True, error_model="numpy")

@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ._linalg import chol_solve, cholesky, householder_qr
+from ._linalg import chol_solve, cholesky, gram, householder_qr
 from ._records import as_record
 from .fuzzy import FuzzyBank, fuzzy_gains_k
 from .model.dynamics import bias_k, constraint_basis_k, mass_matrix_k
@@ -216,13 +216,7 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
     # nf.. of Qf): lam = (J J^T)^-1 J (tau - B v_p - B Z w)
     nz = 8 - nf
     JJ, LJ, R = W.JJ, W.LJ, W.R
-    for a in range(nc):
-        for b in range(a, nc):
-            s = 0.0
-            for k in range(N_Q):
-                s += J[a, k] * J[b, k]
-            JJ[a, b] = s
-            JJ[b, a] = s
+    gram(J, nc, N_Q, JJ)
     if not cholesky(JJ, nc, LJ, 1e-12):
         return CTRL_SINGULAR
     # tau - B v_p and B Z, once (W.tau and W.H are free again by now)

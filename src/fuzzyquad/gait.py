@@ -55,7 +55,6 @@ class GaitArrays(NamedTuple):
     quintic: np.ndarray  # (6,) y(t) = sum b_k t^k
     order: np.ndarray    # (4,) leg indices in swing order
     hip_offset: np.ndarray  # (4,) x of each leg's hip relative to the rear hip (level body)
-    l9: float
     thigh: np.ndarray    # (4,) q index of each leg's thigh angle
     shank: np.ndarray    # (4,) q index of each leg's shank angle
     lt: np.ndarray       # (4,) thigh lengths
@@ -251,7 +250,7 @@ class GaitPlan:
             S_L=g.step_length, T_s=Ts, T_sup=g.support_time, H_h=g.hip_height, v=v,
             v_desc=g.touchdown_speed if g.touchdown_speed > 0 else g.late_descent_speed,
             c_td=c_td, quintic=quintic, order=order,
-            hip_offset=np.array([0.0, 0.0, L[8], L[8]]), l9=L[8], thigh=thigh, shank=shank,
+            hip_offset=np.array([0.0, 0.0, L[8], L[8]]), thigh=thigh, shank=shank,
             lt=np.array([L[i - 2] for i in thigh]), ls=np.array([L[i - 2] for i in shank]),
             sign=np.array([ANGLE_SIGN[i - 2] for i in thigh]), knee_front=g.knee == "front",
             arm_height=min(1e-3, 0.1 * g.apex_height),

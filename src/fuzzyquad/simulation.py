@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ._linalg import chol_solve, cholesky
+from ._linalg import chol_solve, cholesky, gram
 from ._records import as_record
 from .control import CTRL_QP_FAILED, CTRL_SINGULAR, control_k, ctrl_work, reconstruct_base_k
 from .gait import (
@@ -175,12 +175,7 @@ def _project_k(P, q, qd, mask, footholds, SW):
             if mask[m]:
                 point_jacobian_k(P.C, FOOT[m], dp, J, r)
                 r += 2
-        for a in range(nc):
-            for b in range(nc):
-                s = 0.0
-                for k in range(N_Q):
-                    s += J[a, k] * J[b, k]
-                JJ[a, b] = s
+        gram(J, nc, N_Q, JJ)
         if not cholesky(JJ, nc, L, 1e-12):
             return STATUS_RANK_DEFICIENT  # a straight stance leg: reported as an event
         chol_solve(L, nc, phi, 1)

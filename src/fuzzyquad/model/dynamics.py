@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from .._linalg import chol_solve, cholesky, pinv_solve_sym
+from .._linalg import chol_solve, cholesky, gram, pinv_solve_sym
 from .._records import as_record
 from ..errors import InputError, SingularContactError, SingularContactWarning
 from .kinematics import (
@@ -435,12 +435,8 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
         b[i] = s
     JJ = W.JJ
     rhs = W.res
+    gram(J, nc, N_Q, JJ)
     for a in range(nc):
-        for c in range(nc):
-            s = 0.0
-            for k in range(N_Q):
-                s += J[a, k] * J[c, k]
-            JJ[a, c] = s
         s = 0.0
         for k in range(N_Q):
             s += J[a, k] * b[k]

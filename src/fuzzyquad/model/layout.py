@@ -88,7 +88,6 @@ class ModelArrays(NamedTuple):
     w: np.ndarray         # (9,)   sum_k m_k C_kj
     S: np.ndarray         # (8, 11) relative joint angles r = S q
     armature: np.ndarray  # (11, 11) S^T diag(N^2 J_m) S
-    damping: np.ndarray   # (11, 11) S^T diag(N^2 (B_m + K_T K_E / R_a)) S
     gain: np.ndarray      # (8,) N K_T / R_a, joint torque per volt
     gain_q: np.ndarray    # (11, 8) S^T diag(gain): generalized force per volt
     v_max: float          # V_t
@@ -146,14 +145,13 @@ def pack(robot) -> ModelArrays:
     dirs = np.array([_DIR_A, _DIR_A] + [_DIR_LEG] * 6 + [_DIR_BODY])
     S = selection_matrix()
     armature = S.T @ np.diag(motors.armature) @ S
-    damping = S.T @ np.diag(motors.damping) @ S
     gain = np.array(motors.gain)
     S_col = np.array([np.flatnonzero(row) for row in S], dtype=np.int64)
     S_val = np.array([row[np.flatnonzero(row)] for row in S])
     arrays = ModelArrays(
         g=float(robot.gravity), mtot=float(mass.sum()), mass=mass,
         inertia=np.array(links.inertia), length=length, dirs=dirs, C=C, W=W, w=w, S=S,
-        armature=armature, damping=damping, gain=gain, gain_q=S.T * gain[None, :],
+        armature=armature, gain=gain, gain_q=S.T * gain[None, :],
         v_max=float(motors.V_t), saturate=bool(motors.saturate), S_col=S_col, S_val=S_val,
         damp_m=np.array(motors.damping),
     )
