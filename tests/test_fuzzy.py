@@ -8,7 +8,7 @@ import pytest
 
 import fuzzyquad as fq
 from fuzzyquad.config import Fuzzy, TABLE4_K1, TABLE4_K2
-from fuzzyquad.fuzzy import RULES_K1, RULES_K2, SET_NAMES, FuzzyBank
+from fuzzyquad.control.fuzzy import RULES_K1, RULES_K2, SET_NAMES, FuzzyBank
 
 
 

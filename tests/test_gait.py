@@ -7,7 +7,7 @@ import pytest
 
 import fuzzyquad as fq
 from fuzzyquad.config import load_config
-from fuzzyquad.gait import GaitPlan, cubic_eval_k, hermite_k
+from fuzzyquad.control.gait import GaitPlan, cubic_eval_k, hermite_k
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ import numpy as np
 import quadprog  # a test dependency: missing it is a failure, not a skip
 from scipy.optimize import nnls
 
-from fuzzyquad.qp import QP_INFEASIBLE, QP_OK, min_norm_qp
+from fuzzyquad.control.qp import QP_INFEASIBLE, QP_OK, min_norm_qp
 
 
 

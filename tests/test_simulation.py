@@ -9,9 +9,9 @@ import pytest
 
 import fuzzyquad as fq
 from fuzzyquad.config import load_config
-from fuzzyquad.result import load_result
-from fuzzyquad.scenario import MassChange, SensorNoise, TorquePulse
-from fuzzyquad.simulation import simulate
+from fuzzyquad.sim.result import load_result
+from fuzzyquad.sim.scenario import MassChange, SensorNoise, TorquePulse
+from fuzzyquad.sim import simulate
 
 
 @pytest.fixture(scope="module")
@@ -165,7 +165,7 @@ def test_determinism_and_seeds(cfg):
     assert not np.array_equal(a.q, c.q)
     # the noise level's definition (fuzzyquad.scenario): 8% of the RMS of the planned
     # motion about its mean, over the nine angles and one cycle after the start-up
-    from fuzzyquad.gait import GaitPlan
+    from fuzzyquad.control.gait import GaitPlan
 
     T = cfg.gait.cycle_time
     nom = GaitPlan(cfg.robot, cfg.gait).nominal(2 * T, cfg.control.sample_time)
@@ -195,7 +195,7 @@ def test_mass_increase_is_reported(cfg):
 # Each failure is provoked on its own: where another criterion would end the run first,
 # the test switches that criterion off through the configuration (a bound of 100 rad,
 # a slip time of 100 s).
-NO_SLIP = {"simulation.slip_time": 100.0}
+NO_SLIP = {"simulation.violation_window": 1.0, "simulation.violation_time": 0.999, "simulation.impulse_time": 100.0}
 
 
 def test_status_fell(cfg):

@@ -10,12 +10,11 @@ motors, and the tools around it.
 54.0
 """
 
-from . import model
-from .config import Config, load_config
+from . import control, model, sim
+from ._validate import preset_names
+from .config import Config, load_config, load_robot
 from .control import Backstepping, FuzzyBackstepping
-from .result import SimulationResult, load_result
-from .scenario import SCENARIOS, MassChange, SensorNoise, TorquePulse
-from .simulation import run_scenario, simulate
+from .sim import SCENARIOS, MassChange, SensorNoise, SimulationResult, TorquePulse, load_result, run_scenario, simulate
 from .errors import (
     ConfigError,
     FuzzyquadError,
@@ -25,12 +24,12 @@ from .errors import (
     SimulationFailed,
     SingularContactWarning,
 )
-from .params import Contact, Links, Motors, Robot, load_robot, preset_names, robot_from_dict
+from .params import Contact, Links, Motors, Robot, robot_from_dict
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "model", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",
+    "model", "control", "sim", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",
     "Contact", "FuzzyquadError", "ConfigError", "InputError", "ReachError",
     "SingularContactError", "SingularContactWarning", "SimulationFailed", "__version__",
     "Config", "load_config", "FuzzyBackstepping", "Backstepping", "simulate", "run_scenario",

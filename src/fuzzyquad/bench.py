@@ -71,7 +71,7 @@ def _median_us(fn, calls, repeats):
 def bench_model(preset: str = "paper", calls: int = 20000, repeats: int = 7) -> dict:
     """Microseconds per evaluation, median (and min, max) over ``repeats`` runs of ``calls`` calls."""
     from . import model
-    from .params import load_robot
+    from .config import load_robot
 
     robot = load_robot(preset)
     A = robot.arrays
@@ -110,7 +110,7 @@ def bench_walk(preset: str = "paper", duration: float = 20.0, repeats: int = 5, 
     counted. One core: the loop is single-threaded.
     """
     from .config import load_config
-    from .simulation import simulate
+    from .sim import simulate
 
     cfg = load_config(preset)
     t0 = time.perf_counter()

@@ -7,6 +7,10 @@ Subcommands:
 * ``demo``: load a preset and print the robot's key numbers (mass, mass-matrix
   condition number, standing-pose foot positions); ``--json`` for scripts.
 * ``export``: write the robot as MJCF or URDF.
+
+Every command takes ``--config PRESET_OR_TOML`` (``--preset`` is an alias). Exit codes:
+0 success, 1 a run ended with a failure status (its results are still written), 2 bad
+input (a malformed preset, an unknown scenario, an unreadable file).
 """
 
 from __future__ import annotations
@@ -17,15 +21,19 @@ import sys
 
 import numpy as np
 
-from .errors import FuzzyquadError
+from .errors import FuzzyquadError, InputError
 
-__all__ = ["main"]
+__all__ = ["main", "EXIT_OK", "EXIT_RUN_FAILED", "EXIT_BAD_INPUT"]
+
+EXIT_OK = 0
+EXIT_RUN_FAILED = 1
+EXIT_BAD_INPUT = 2
 
 
 def _robot(args):
-    from .params import load_robot
+    from .config import load_robot
 
-    return load_robot(args.preset)
+    return load_robot(args.config)
 
 
 def cmd_demo(args) -> dict:
@@ -38,6 +46,7 @@ def cmd_demo(args) -> dict:
     v, forces = model.holding_voltages(robot, q)
     return {
         "preset": robot.name,
+        "config": args.config,
         "source": robot.source,
         "total_mass_kg": robot.total_mass,
         "standing_pose": {
@@ -80,32 +89,39 @@ def cmd_export(args) -> dict:
 def cmd_walk(args) -> dict:
     from pathlib import Path
 
-    from .plots import save_walk_figures
-    from .result import write_atomic
-    from .scenario import scenario as lookup
-    from .simulation import simulate
+    from .config import load_config
+    from .report.figures import save_walk_figures
+    from .sim import simulate
+    from .sim.result import write_atomic
+    from .sim.scenario import scenario as lookup
 
+    cfg = load_config(args.config)  # bad input fails here, before anything runs
+    sc = lookup(args.scenario)
+    for name in args.controllers:
+        if name not in ("fuzzy", "backstepping"):
+            raise InputError(f"--controllers: expected fuzzy and/or backstepping, got {name!r}")
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    perturbations = lookup(args.scenario)
     results = []
     for name in args.controllers:
-        r = simulate(args.preset, name, args.duration, perturbations, args.seed, scenario=args.scenario,
+        r = simulate(cfg, name, args.duration, sc.perturbations, args.seed, scenario=args.scenario,
                      progress=not args.json and not args.quiet)
         stem = out / f"{args.scenario}_{name}"
         r.save(stem)
-        r.to_csv(stem.with_suffix(".csv"))
+        if args.csv:
+            r.to_csv(stem.with_suffix(".csv"))
         results.append(r)
-    figures = save_walk_figures(results, out)
-    summary = {"scenario": args.scenario, "preset": args.preset, "duration_s": args.duration, "seed": args.seed,
+    figures = save_walk_figures(results, out, prefix=f"{args.scenario}_")
+    summary = {"scenario": args.scenario, "config": args.config, "duration_s": args.duration, "seed": args.seed,
                "output": str(out), "figures": [str(f) for f in figures],
-               "runs": {r.controller: r.summary() for r in results}}
+               "runs": {r.controller: r.summary() for r in results},
+               "failed": [r.controller for r in results if not r.ok]}
     write_atomic(out / f"{args.scenario}_summary.json", json.dumps(summary, indent=2))
     return summary
 
 
 def _print_walk(res: dict) -> None:
-    print(f"scenario {res['scenario']} ({res['duration_s']} s, preset {res['preset']}), results in {res['output']}/")
+    print(f"scenario {res['scenario']} ({res['duration_s']} s, config {res['config']}), results in {res['output']}/")
     for name, s in res["runs"].items():
         rms = max(s["rms_tracking_error_rad"].values())
         print(f"  {name:13s}: status {s['status']}, simulated {s['duration_s']:.3f} s, CoM x "
@@ -115,6 +131,13 @@ def _print_walk(res: dict) -> None:
         print("    peak voltage (V): " + ", ".join(f"{k} {v:.0f}" for k, v in s["peak_voltage_V"].items()))
         print("    peak current (A): " + ", ".join(f"{k} {v:.1f}" for k, v in s["peak_current_A"].items()))
     print("  figures: " + ", ".join(f.split("/")[-1] for f in res["figures"]))
+    if res["failed"]:
+        print(f"  FAILED: {', '.join(res['failed'])} (see the events in the results)")
+
+
+def _config_option(parser) -> None:
+    parser.add_argument("--config", "--preset", dest="config", default="paper", metavar="PRESET_OR_TOML",
+                        help="a preset name or a TOML file (default: paper; --preset is an alias)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -123,22 +146,23 @@ def build_parser() -> argparse.ArgumentParser:
     walk = sub.add_parser("walk", help="walk with both controllers and write results and figures")
     walk.add_argument("--scenario", default="nominal", help="a named scenario (default: nominal)")
     walk.add_argument("--duration", type=float, default=20.0, help="simulated time, s (default 20)")
-    walk.add_argument("--preset", default="paper", help="preset name or TOML path (default: paper)")
+    _config_option(walk)
     walk.add_argument("--controllers", type=lambda s: s.split(","), default=["fuzzy", "backstepping"],
                       help="comma-separated: fuzzy,backstepping")
     walk.add_argument("--seed", type=int, default=0)
     walk.add_argument("--output", default="fuzzyquad-output", help="output folder (default: fuzzyquad-output)")
+    walk.add_argument("--csv", action="store_true", help="also write each run's time series as CSV")
     walk.add_argument("--quiet", action="store_true", help="no progress bar")
     walk.add_argument("--json", action="store_true", help="print the summary as JSON")
     walk.set_defaults(func=cmd_walk, show=_print_walk)
     demo = sub.add_parser("demo", help="print the robot's key numbers for a preset")
-    demo.add_argument("--preset", default="paper", help="preset name or TOML path (default: paper)")
+    _config_option(demo)
     demo.add_argument("--height", type=float, default=1.05, help="rear hip height of the standing pose, m")
     demo.add_argument("--json", action="store_true", help="print JSON")
     demo.set_defaults(func=cmd_demo, show=_print_demo)
     export = sub.add_parser("export", help="write the robot as MJCF (.xml) or URDF (.urdf)")
     export.add_argument("output", help="output file; the format follows the suffix")
-    export.add_argument("--preset", default="paper")
+    _config_option(export)
     export.add_argument("--format", choices=("mjcf", "urdf"), default=None)
     export.add_argument("--json", action="store_true")
     export.set_defaults(func=cmd_export, show=lambda r: print(f"wrote {r['written']}"))
@@ -146,17 +170,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (see the module docstring)."""
     args = build_parser().parse_args(argv)
     try:
         result = args.func(args)
     except FuzzyquadError as exc:
         print(f"fuzzyquad: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except OSError as exc:
         print(f"fuzzyquad: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         args.show(result)
-    return 0
+    if result.get("failed"):
+        print(f"fuzzyquad: run failed: {', '.join(result['failed'])}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    return EXIT_OK

@@ -8,25 +8,17 @@ These tables sit in the same TOML file as the robot (``[gait]``, ``[fuzzy]``,
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Mapping
 
 from .errors import ConfigError
-from .params import (
-    N_LINKS,
-    Robot,
-    _build,
-    _check,
-    _merge,
-    _number,
-    _resolve,
-    _set,
-    _undot,
-    _vector,
-    robot_from_dict,
-)
+from ._validate import build, check, merge, number, resolve, set_field, undot, vector
+from .params import N_LINKS, Robot, robot_from_dict
 
-__all__ = ["Gait", "Fuzzy", "Control", "Simulation", "Config", "load_config", "TABLE4_K1", "TABLE4_K2"]
+__all__ = ["load_robot", "load_config", "Config", "Gait", "Fuzzy", "Control", "Simulation", "MAX_WINDOW_SAMPLES",
+           "TABLE4_K1", "TABLE4_K2"]
 
 #: Table 4: maxima of k1_i and k2_i, i = 1..9.
 TABLE4_K1 = (300.0, 160.0, 160.0, 300.0, 300.0, 160.0, 160.0, 300.0, 180.0)
@@ -34,9 +26,9 @@ TABLE4_K2 = (50.0, 40.0, 35.0, 44.0, 50.0, 40.0, 40.0, 50.0, 10.0)
 
 
 def _pos(obj, section, name, strict=True):
-    v = _number(getattr(obj, name), f"{section}.{name}")
-    _check(v, f"{section}.{name}", low=0.0, strict=strict)
-    _set(obj, name, v)
+    v = number(getattr(obj, name), f"{section}.{name}")
+    check(v, f"{section}.{name}", low=0.0, strict=strict)
+    set_field(obj, name, v)
     return v
 
 
@@ -93,17 +85,17 @@ class Gait:
                      "late_descent_speed"):
             _pos(self, s, name)
         _pos(self, s, "touchdown_speed", strict=False)
-        _set(self, "stance_center", _number(self.stance_center, "gait.stance_center"))
-        _set(self, "start_com_x", _number(self.start_com_x, "gait.start_com_x"))
+        set_field(self, "stance_center", number(self.stance_center, "gait.stance_center"))
+        set_field(self, "start_com_x", number(self.start_com_x, "gait.start_com_x"))
         if self.apex_time is None:
-            _set(self, "apex_time", self.swing_time / 2)
+            set_field(self, "apex_time", self.swing_time / 2)
         t_m = _pos(self, s, "apex_time")
         if not t_m < self.swing_time:
             raise ConfigError(f"gait.apex_time: must be inside the swing (< swing_time = {self.swing_time:g}), got {t_m:g}")
         _choice(self, s, "knee", ("front", "back"))
         if not isinstance(self.order, str) or sorted(self.order.upper()) != list("ABCD"):
             raise ConfigError(f"gait.order: expected the four legs once each, such as 'ACBD', got {self.order!r}")
-        _set(self, "order", self.order.upper())
+        set_field(self, "order", self.order.upper())
 
     @property
     def cycle_time(self) -> float:
@@ -139,9 +131,9 @@ class Fuzzy:
 
     def __post_init__(self) -> None:
         for name in ("e_max", "edot_max", "k1_max", "k2_max"):
-            v = _vector(getattr(self, name), N_LINKS, f"fuzzy.{name}", broadcast=True)
-            _check(v, f"fuzzy.{name}", low=0.0, strict=True)
-            _set(self, name, v)
+            v = vector(getattr(self, name), N_LINKS, f"fuzzy.{name}", broadcast=True)
+            check(v, f"fuzzy.{name}", low=0.0, strict=True)
+            set_field(self, name, v)
         ys = _pos(self, "fuzzy", "y_small", strict=False)
         yb = _pos(self, "fuzzy", "y_big", strict=False)
         if yb > 1.0:
@@ -187,38 +179,56 @@ class Control:
             raise ConfigError(f"control.friction_margin: must be <= 1, got {m:g}")
         for name in ("k1", "k2"):
             if getattr(self, name) is not None:
-                v = _vector(getattr(self, name), N_LINKS, f"control.{name}", broadcast=True)
-                _check(v, f"control.{name}", low=0.0, strict=True)
-                _set(self, name, v)
+                v = vector(getattr(self, name), N_LINKS, f"control.{name}", broadcast=True)
+                check(v, f"control.{name}", low=0.0, strict=True)
+                set_field(self, name, v)
+
+
+#: Most samples a sliding window of the verdict rules may span (its ring buffer is fixed).
+MAX_WINDOW_SAMPLES = 4096
 
 
 @dataclass(frozen=True)
 class Simulation:
     """Integration and failure criteria of the hybrid simulation.
 
+    The rules are spelled out in :mod:`fuzzyquad.sim.status`.
+
     Parameters
     ----------
     substeps : RK4 steps per control sample (1: the nominal walk then differs from one
         integrated with 16 steps per sample by 3e-11 rad).
     tracking_bound : |th - th_d| above this (rad) ends the run as ``tracking_lost``.
-    fall_height : a hip below this height (m) ends the run as ``fell``.
-    slip_time : the friction cone violated at a stance foot for this long (s) ends the
-        run as ``slipped``, a pulling (negative) normal force as ``foot_lifted``;
-        shorter violations are events.
+    fall_height : a hip or knee below this height (m) ends the run as ``fell``.
+    violation_time, violation_window : a stance foot that the ground pulls on, or holds
+        outside the friction cone, in samples adding up to more than ``violation_time``
+        within any ``violation_window`` (s) ends the run as ``foot_lifted`` or
+        ``slipped``; the controller's fallbacks (no QP solution, singular inverse
+        dynamics) likewise as ``control_failed``. Defaults 5 ms in 50 ms.
+    impulse_time : a touchdown whose pulling impulse on a stance foot exceeds that foot's
+        weight share times this (s) ends the run as ``foot_lifted`` (a tangential impulse
+        beyond the cone by as much as ``slipped``). Default 1 ms, one control sample.
     max_rate : a generalized velocity above this (m/s or rad/s) ends the run as ``diverged``.
     """
 
     substeps: int = 1
     tracking_bound: float = 0.5
     fall_height: float = 0.3
-    slip_time: float = 0.02
+    violation_time: float = 0.005
+    violation_window: float = 0.05
+    impulse_time: float = 0.001
     max_rate: float = 100.0
 
     def __post_init__(self) -> None:
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
             raise ConfigError(f"simulation.substeps: expected an integer >= 1, got {self.substeps!r}")
-        for name in ("tracking_bound", "fall_height", "slip_time", "max_rate"):
+        for name in ("tracking_bound", "fall_height", "violation_window", "max_rate"):
             _pos(self, "simulation", name)
+        for name in ("violation_time", "impulse_time"):
+            _pos(self, "simulation", name, strict=False)
+        if self.violation_time >= self.violation_window:
+            raise ConfigError(f"simulation.violation_time: must be shorter than violation_window = "
+                              f"{self.violation_window:g} s, got {self.violation_time:g}")
 
 
 _SECTIONS = {"gait": Gait, "fuzzy": Fuzzy, "control": Control, "simulation": Simulation}
@@ -240,9 +250,20 @@ class Config:
         for name, cls in _SECTIONS.items():
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {getattr(self, name)!r}")
+        n = self.window_samples
+        if n > MAX_WINDOW_SAMPLES:
+            raise ConfigError(f"simulation.violation_window: spans {n} control samples, at most "
+                              f"{MAX_WINDOW_SAMPLES} allowed (a longer window or a shorter control.sample_time)")
 
-    def __hash__(self) -> int:
-        return id(self)
+    @property
+    def window_samples(self) -> int:
+        """Control samples in the verdicts' sliding window (at least 1)."""
+        return max(1, int(round(self.simulation.violation_window / self.control.sample_time)))
+
+    @property
+    def allowed_samples(self) -> int:
+        """Violating samples allowed in a window."""
+        return int(math.floor(self.simulation.violation_time / self.control.sample_time + 1e-9))
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict, the file's vocabulary (TOML/JSON serializable)."""
@@ -255,7 +276,7 @@ class Config:
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
         """A validated copy with some values changed (nested tables or dotted keys)."""
-        data = _merge(self.to_dict(), _undot(overrides, "<overrides>"), "<overrides>")
+        data = merge(self.to_dict(), undot(overrides, "<overrides>"), "<overrides>")
         return config_from_dict(data, source=f"{self.robot.source} + overrides")
 
 
@@ -266,7 +287,7 @@ def config_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Conf
     parts = {}
     try:
         for name, cls in _SECTIONS.items():
-            parts[name] = _build(cls, data.get(name, {}), name)
+            parts[name] = build(cls, data.get(name, {}), name)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
     return Config(robot=robot, **parts)
@@ -280,9 +301,34 @@ def load_config(source="paper", overrides: Mapping[str, Any] | None = None) -> C
     ConfigError
         Naming the file and the field.
     """
-    data, label = _resolve(source, seen=())
+    data, label = resolve(source, seen=())
     if overrides:
-        data = _merge(data, _undot(overrides, "<overrides>"), "<overrides>")
+        data = merge(data, undot(overrides, "<overrides>"), "<overrides>")
         label = f"{label} + overrides"
     return config_from_dict(data, source=label)
 
+
+def load_robot(source: str | Path = "paper", overrides: Mapping[str, Any] | None = None) -> Robot:
+    """Load robot parameters from a shipped preset or a TOML file.
+
+    Parameters
+    ----------
+    source : str or Path
+        A preset name (``"paper"``, ``"paper-literal"``, see :func:`preset_names`) or a
+        path to a TOML file. A file may hold ``base = "<preset or path>"`` and only the
+        values it changes.
+    overrides : mapping, optional
+        Values to change after loading, as for :meth:`Robot.with_overrides`.
+
+    Returns
+    -------
+    Robot
+
+    Raises
+    ------
+    ConfigError
+        One error that names the file and the field (missing, unknown, wrong type,
+        NaN, out of range, inconsistent).
+    """
+    # the whole file is validated, walking tables too
+    return load_config(source, overrides).robot

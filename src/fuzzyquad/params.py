@@ -17,16 +17,12 @@ that names the file and the field.
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import functools
-import math
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
 from typing import Any, Mapping
 
+from ._validate import build, check, merge, number, set_field, undot, vector
 from .errors import ConfigError
 
 __all__ = [
@@ -34,8 +30,6 @@ __all__ = [
     "Motors",
     "Contact",
     "Robot",
-    "load_robot",
-    "preset_names",
     "N_LINKS",
     "N_MOTORS",
 ]
@@ -45,53 +39,6 @@ N_MOTORS = 8
 _TOP_LEVEL = ("name", "description", "gravity", "links", "motor", "contact")
 #: Tables of the same file read by :mod:`fuzzyquad.config` (walking), not by the robot.
 _WALKING = ("gait", "fuzzy", "control", "simulation")
-
-
-# ----------------------------------------------------------------------------- checks
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(f"{where}: must be finite, got {value!r}")
-    return value
-
-
-def _vector(value: Any, n: int, where: str, *, broadcast: bool = False) -> tuple[float, ...]:
-    if isinstance(value, (str, bytes, Mapping)):
-        raise ConfigError(
-            f"{where}: expected {'one number or ' if broadcast else ''}a list of {n} numbers, "
-            f"got {type(value).__name__} {value!r}"
-        )
-    if broadcast and not isinstance(value, (list, tuple)) and not hasattr(value, "__len__"):
-        return (_number(value, where),) * n
-    try:
-        items = list(value)
-    except TypeError:
-        raise ConfigError(
-            f"{where}: expected a list of {n} numbers"
-            + (" or one number" if broadcast else "")
-            + f", got {type(value).__name__} {value!r}"
-        ) from None
-    if len(items) != n:
-        raise ConfigError(f"{where}: expected {n} values, got {len(items)}")
-    return tuple(_number(v, f"{where}[{i}]") for i, v in enumerate(items))
-
-
-def _check(values: tuple[float, ...] | float, where: str, *, low: float, strict: bool,
-           high: float | None = None) -> None:
-    seq = values if isinstance(values, tuple) else (values,)
-    for i, v in enumerate(seq):
-        name = f"{where}[{i}]" if isinstance(values, tuple) else where
-        bad_low = v <= low if strict else v < low
-        if bad_low:
-            raise ConfigError(f"{name}: must be {'>' if strict else '>='} {low:g}, got {v:g}")
-        if high is not None and v > high:
-            raise ConfigError(f"{name}: must be <= {high:g}, got {v:g}")
-
-
-def _set(obj: Any, name: str, value: Any) -> None:
-    object.__setattr__(obj, name, value)
 
 
 # ----------------------------------------------------------------------------- tables
@@ -120,19 +67,19 @@ class Links:
     com: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
-        mass = _vector(self.mass, N_LINKS, "links.mass")
-        length = _vector(self.length, N_LINKS, "links.length")
-        _check(mass, "links.mass", low=0.0, strict=True)
-        _check(length, "links.length", low=0.0, strict=True)
+        mass = vector(self.mass, N_LINKS, "links.mass")
+        length = vector(self.length, N_LINKS, "links.length")
+        check(mass, "links.mass", low=0.0, strict=True)
+        check(length, "links.length", low=0.0, strict=True)
         if self.inertia is None:
             inertia = tuple(m * l * l / 12.0 for m, l in zip(mass, length))
         else:
-            inertia = _vector(self.inertia, N_LINKS, "links.inertia")
-            _check(inertia, "links.inertia", low=0.0, strict=False)
-        com = (0.5,) * N_LINKS if self.com is None else _vector(self.com, N_LINKS, "links.com")
-        _check(com, "links.com", low=0.0, strict=False, high=1.0)
+            inertia = vector(self.inertia, N_LINKS, "links.inertia")
+            check(inertia, "links.inertia", low=0.0, strict=False)
+        com = (0.5,) * N_LINKS if self.com is None else vector(self.com, N_LINKS, "links.com")
+        check(com, "links.com", low=0.0, strict=False, high=1.0)
         for name, value in (("mass", mass), ("length", length), ("inertia", inertia), ("com", com)):
-            _set(self, name, value)
+            set_field(self, name, value)
 
     @property
     def total_mass(self) -> float:
@@ -176,18 +123,18 @@ class Motors:
         for name, strict in (("R_a", True), ("K_E", False), ("K_T", True), ("B_m", False),
                              ("J_m", False), ("gear_ratio", True)):
             raw = getattr(self, name)
-            values = _vector(raw, N_MOTORS, f"motor.{name}", broadcast=True)
+            values = vector(raw, N_MOTORS, f"motor.{name}", broadcast=True)
             scalar = not isinstance(raw, (list, tuple)) and not hasattr(raw, "__len__")
-            _check(values[0] if scalar else values, f"motor.{name}", low=0.0, strict=strict)
-            _set(self, name, values)
+            check(values[0] if scalar else values, f"motor.{name}", low=0.0, strict=strict)
+            set_field(self, name, values)
         for i, n in enumerate(self.gear_ratio):
             if n < 1.0:
                 raise ConfigError(
                     f"motor.gear_ratio[{i}]: a servo gear reduces speed, so N = motor/joint "
                     f"turns must be >= 1, got {n:g}"
                 )
-        _set(self, "V_t", _number(self.V_t, "motor.V_t"))
-        _check(self.V_t, "motor.V_t", low=0.0, strict=True)
+        set_field(self, "V_t", number(self.V_t, "motor.V_t"))
+        check(self.V_t, "motor.V_t", low=0.0, strict=True)
         if not isinstance(self.saturate, bool):
             raise ConfigError(f"motor.saturate: expected true or false, got {self.saturate!r}")
         if self.W is not None:
@@ -226,8 +173,8 @@ def _parse_ratio(value: Any, where: str) -> float:
         if not (a > 0 and b > 0):
             raise ConfigError(f"{where}: both sides of {value!r} must be > 0")
         return a / b
-    w = _number(value, where)
-    _check(w, where, low=0.0, strict=True)
+    w = number(value, where)
+    check(w, where, low=0.0, strict=True)
     return w
 
 
@@ -243,8 +190,8 @@ class Contact:
     friction: float = 0.8
 
     def __post_init__(self) -> None:
-        _set(self, "friction", _number(self.friction, "contact.friction"))
-        _check(self.friction, "contact.friction", low=0.0, strict=True)
+        set_field(self, "friction", number(self.friction, "contact.friction"))
+        check(self.friction, "contact.friction", low=0.0, strict=True)
 
 
 @dataclass(frozen=True)
@@ -252,7 +199,7 @@ class Robot:
     """All physical parameters of the planar quadruped.
 
     Build one with :func:`load_robot` (a preset name or a TOML path) or from code; both
-    validate every field. Instances are immutable, hashable by identity, and picklable.
+    validate every field. Instances are immutable, compare and hash by value, and are picklable.
     Use :meth:`with_overrides` for a changed copy.
 
     Parameters
@@ -279,14 +226,11 @@ class Robot:
             raise ConfigError(f"name: expected a non-empty string, got {self.name!r}")
         if not isinstance(self.description, str):
             raise ConfigError(f"description: expected a string, got {self.description!r}")
-        _set(self, "gravity", _number(self.gravity, "gravity"))
-        _check(self.gravity, "gravity", low=0.0, strict=False)
+        set_field(self, "gravity", number(self.gravity, "gravity"))
+        check(self.gravity, "gravity", low=0.0, strict=False)
         for name, cls in (("links", Links), ("motors", Motors), ("contact", Contact)):
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {getattr(self, name)!r}")
-
-    def __hash__(self) -> int:
-        return id(self)
 
     @property
     def total_mass(self) -> float:
@@ -334,83 +278,8 @@ class Robot:
             Nested tables (``{"motor": {"J_m": 0.51}}``) or dotted keys
             (``{"motor.J_m": 0.51, "links.mass": [...]}``), in the file's vocabulary.
         """
-        data = _merge(self.to_dict(), _undot(overrides, "<overrides>"), "<overrides>")
+        data = merge(self.to_dict(), undot(overrides, "<overrides>"), "<overrides>")
         return robot_from_dict(data, source=f"{self.source} + overrides")
-
-
-# ----------------------------------------------------------------------------- loading
-def preset_names() -> list[str]:
-    """Names of the presets shipped with the package."""
-    folder = resources.files("fuzzyquad") / "presets"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
-
-
-def _read_toml(source: str | Path) -> tuple[dict[str, Any], str]:
-    """Read a preset by name or a file by path; return (data, label for messages)."""
-    text: str
-    if isinstance(source, Path) or any(ch in str(source) for ch in "/\\") or str(source).endswith(".toml"):
-        path = Path(source)
-        label = str(path)
-        if not path.is_file():
-            raise ConfigError(f"{label}: no such parameter file")
-        text = path.read_text(encoding="utf-8")
-    else:
-        name = str(source)
-        if name not in preset_names():
-            raise ConfigError(f"unknown preset {name!r}; shipped presets: {', '.join(preset_names())}")
-        label = f"{name}.toml"
-        text = (resources.files("fuzzyquad") / "presets" / label).read_text(encoding="utf-8")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{label}: not valid TOML: {exc}") from None
-    return data, label
-
-
-def _undot(mapping: Mapping[str, Any], label: str) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in mapping.items():
-        parts = str(key).split(".")
-        node = out
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-            if not isinstance(node, dict):
-                raise ConfigError(f"{label}: {key}: {p} is not a table")
-        if isinstance(value, Mapping):
-            node[parts[-1]] = _undot(value, label)
-        else:
-            node[parts[-1]] = value
-    return out
-
-
-def _merge(base: dict[str, Any], over: Mapping[str, Any], label: str, prefix: str = "") -> dict[str, Any]:
-    out = copy.deepcopy(base)
-    for key, value in over.items():
-        where = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            if key in out and not isinstance(out[key], dict):
-                raise ConfigError(f"{label}: {where}: expected a value, got a table")
-            out[key] = _merge(out.get(key, {}), value, label, where + ".")
-        else:
-            if isinstance(out.get(key), dict):
-                raise ConfigError(f"{label}: {where}: expected a table [{where}], got {value!r}")
-            out[key] = value
-    return out
-
-
-def _build(cls: type, table: Any, section: str) -> Any:
-    if not isinstance(table, Mapping):
-        raise ConfigError(f"{section}: expected a table [{section}], got {table!r}")
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(table) - names)
-    if unknown:
-        raise ConfigError(f"{section}.{unknown[0]}: unknown key (known: {', '.join(sorted(names))})")
-    required = [f.name for f in dataclasses.fields(cls)
-                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
-    missing = [n for n in required if n not in table]
-    if missing:
-        raise ConfigError(f"{section}.{missing[0]}: missing required key")
-    return cls(**table)
 
 
 def robot_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Robot:
@@ -431,55 +300,12 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Robot
         return Robot(
             name=data["name"],
             gravity=data["gravity"],
-            links=_build(Links, data["links"], "links"),
-            motors=_build(Motors, data["motor"], "motor"),
-            contact=_build(Contact, data.get("contact", {}), "contact"),
+            links=build(Links, data["links"], "links"),
+            motors=build(Motors, data["motor"], "motor"),
+            contact=build(Contact, data.get("contact", {}), "contact"),
             description=data.get("description", ""),
             source=source,
         )
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
 
-
-def load_robot(source: str | Path = "paper", overrides: Mapping[str, Any] | None = None) -> Robot:
-    """Load robot parameters from a shipped preset or a TOML file.
-
-    Parameters
-    ----------
-    source : str or Path
-        A preset name (``"paper"``, ``"paper-literal"``, see :func:`preset_names`) or a
-        path to a TOML file. A file may hold ``base = "<preset or path>"`` and only the
-        values it changes.
-    overrides : mapping, optional
-        Values to change after loading, as for :meth:`Robot.with_overrides`.
-
-    Returns
-    -------
-    Robot
-
-    Raises
-    ------
-    ConfigError
-        One error that names the file and the field (missing, unknown, wrong type,
-        NaN, out of range, inconsistent).
-    """
-    from .config import load_config  # the whole file is validated, walking tables too
-
-    return load_config(source, overrides).robot
-
-
-def _resolve(source: str | Path, seen: tuple[str, ...]) -> tuple[dict[str, Any], str]:
-    data, label = _read_toml(source)
-    if "base" not in data:
-        return data, label
-    base = data.pop("base")
-    if not isinstance(base, str):
-        raise ConfigError(f"{label}: base: expected a preset name or a path, got {base!r}")
-    if base in seen or len(seen) > 8:
-        raise ConfigError(f"{label}: base: circular chain of base files: {' -> '.join(seen + (base,))}")
-    if ("/" in base or base.endswith(".toml")) and not Path(base).is_absolute() and isinstance(source, (str, Path)):
-        candidate = Path(source).parent / base
-        if candidate.is_file():
-            base = str(candidate)
-    base_data, base_label = _resolve(base, seen + (str(source),))
-    return _merge(base_data, data, label), label

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from .._linalg import chol_solve, cholesky, gram, pinv_solve_sym
+from .._linalg import chol_solve, cholesky, pinv_solve_sym
 from .._records import as_record
 from ..errors import InputError, SingularContactError, SingularContactWarning
 from .kinematics import (
@@ -43,6 +43,7 @@ __all__ = [
     "mass_matrix",
     "bias_forces",
     "motor_torques",
+    "motor_outputs",
     "motor_generalized_force",
     "body_torque",
     "forward_dynamics",
@@ -346,8 +347,6 @@ class DynWork(NamedTuple):
     Mr: np.ndarray
     br: np.ndarray
     L: np.ndarray
-    res: np.ndarray
-    JJ: np.ndarray
 
 
 def dyn_work() -> DynWork:
@@ -355,8 +354,7 @@ def dyn_work() -> DynWork:
     n = N_Q
     return as_record(DynWork(d=np.empty((9, 2)), dp=np.empty((9, 2)), N=np.empty((n, n)), qdd_p=np.empty(n),
                    J=np.empty((8, n)), M=np.empty((n, n)), h=np.empty(n), Q=np.empty(n), b=np.empty(n),
-                   MN=np.empty((n, n)), Mr=np.empty((n, n)), br=np.empty((n, 1)), L=np.empty((n, n)),
-                   res=np.empty((8, 1)), JJ=np.empty((8, 8))), readonly=False)
+                   MN=np.empty((n, n)), Mr=np.empty((n, n)), br=np.empty((n, 1)), L=np.empty((n, n))), readonly=False)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -424,31 +422,25 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
     for m in range(4):
         forces[m, 0] = 0.0
         forces[m, 1] = 0.0
-    # J^T lambda = Mt qdd + h - Q  ->  lambda = (J J^T)^-1 J (Mt qdd + h - Q)
-    nc = 2 * (4 - (nf - 3) // 2)
-    if nc == 0:
-        return STATUS_OK
-    for i in range(N_Q):
-        s = h[i] - Q[i]
-        for k in range(N_Q):
-            s += M[i, k] * qdd[k]
-        b[i] = s
-    JJ = W.JJ
-    rhs = W.res
-    gram(J, nc, N_Q, JJ)
-    for a in range(nc):
-        s = 0.0
-        for k in range(N_Q):
-            s += J[a, k] * b[k]
-        rhs[a, 0] = s
-    cholesky(JJ, nc, W.L, 0.0)
-    chol_solve(W.L, nc, rhs, 1)
+    # J^T lambda = Mt qdd + h - Q. A stance leg's two angles appear in no other foot's
+    # Jacobian, so their two rows give that foot's force from its 2 x 2 leg Jacobian
+    # (exact: the right-hand side lies in the range of J^T by construction of qdd).
     r = 0
     for m in range(4):
-        if mask[m]:
-            forces[m, 0] = rhs[r, 0]
-            forces[m, 1] = rhs[r + 1, 0]
-            r += 2
+        if not mask[m]:
+            continue
+        it = THIGH_Q[m]
+        js = SHANK_Q[m]
+        b_it = h[it] - Q[it]
+        b_js = h[js] - Q[js]
+        for k in range(N_Q):
+            b_it += M[it, k] * qdd[k]
+            b_js += M[js, k] * qdd[k]
+        a11, a12, a21, a22 = J[r, it], J[r, js], J[r + 1, it], J[r + 1, js]
+        det = a11 * a22 - a21 * a12
+        forces[m, 0] = (b_it * a22 - a21 * b_js) / det
+        forces[m, 1] = (a11 * b_js - a12 * b_it) / det
+        r += 2
     return STATUS_OK
 
 
@@ -541,31 +533,39 @@ def _voltages(v) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def motor_torques(robot, qd, voltages) -> np.ndarray:
-    """Joint torques of the eight motors, without the armature term (eq 11-13, DESIGN.md 1).
+def motor_outputs(robot, qd, voltages) -> tuple[np.ndarray, np.ndarray]:
+    """Joint torques and armature currents of the eight motors, for one state or many.
 
-    ``tau = N K_T / R_a v - N^2 (B_m + K_T K_E / R_a) r_dot`` with ``r_dot = S qd``;
-    the armature ``N^2 J_m r_ddot`` is part of the inertia. Voltages are clipped to
-    ``+-V_t`` when the robot's motors saturate.
+    The motor formulas written once (eqs 10-13 with the reflected model of
+    docs/paper-map.md): with ``r_dot = S qd`` and the voltages clipped to ``+-V_t`` when
+    the motors saturate, ``tau = N K_T / R_a v - N^2 (B_m + K_T K_E / R_a) r_dot`` (the
+    armature ``N^2 J_m r_ddot`` is part of the inertia) and ``i = (v - K_E N r_dot) / R_a``.
+    ``qd`` (..., 11) and ``voltages`` (..., 8) are not validated here.
     """
-    qd = as_state(qd, "qd")
-    v = _voltages(voltages)
     A = robot.arrays
+    m = robot.motors
+    v = np.asarray(voltages, dtype=float)
     if A.saturate:
         v = np.clip(v, -A.v_max, A.v_max)
-    return A.gain * v - np.asarray(robot.motors.damping) * (A.S @ qd)
+    rdot = np.asarray(qd, dtype=float) @ A.S.T
+    torques = A.gain * v - np.asarray(m.damping) * rdot
+    currents = (v - np.asarray(m.K_E) * np.asarray(m.gear_ratio) * rdot) / np.asarray(m.R_a)
+    return torques, currents
+
+
+def motor_torques(robot, qd, voltages) -> np.ndarray:
+    """Joint torques (8,) of the eight motors, without the armature term (eqs 11-13).
+
+    ``tau = N K_T / R_a v - N^2 (B_m + K_T K_E / R_a) r_dot`` with ``r_dot = S qd``;
+    voltages are clipped to ``+-V_t`` when the robot's motors saturate (see
+    :func:`motor_outputs`).
+    """
+    return motor_outputs(robot, as_state(qd, "qd"), _voltages(voltages))[0]
 
 
 def motor_currents(robot, qd, voltages) -> np.ndarray:
     """Armature currents (8,), eq (11): ``i = (v - K_E N r_dot) / R_a``."""
-    qd = as_state(qd, "qd")
-    v = _voltages(voltages)
-    A = robot.arrays
-    if A.saturate:
-        v = np.clip(v, -A.v_max, A.v_max)
-    m = robot.motors
-    omega = np.asarray(m.gear_ratio) * (A.S @ qd)
-    return (v - np.asarray(m.K_E) * omega) / np.asarray(m.R_a)
+    return motor_outputs(robot, as_state(qd, "qd"), _voltages(voltages))[1]
 
 
 def motor_generalized_force(robot, qd, voltages) -> np.ndarray:

@@ -10,19 +10,20 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
+from ..model.layout import MOTOR_NAMES
 
 __all__ = ["SimulationResult", "load_result", "write_atomic"]
 
 _ARRAYS = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "currents", "torques",
            "k1", "k2", "forces", "stance", "zmp", "support", "feet")
-MOTOR_NAMES = ("hip_A", "knee_A", "hip_B", "knee_B", "hip_C", "knee_C", "hip_D", "knee_D")
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,13 +167,21 @@ class SimulationResult:
         cols += [f"F{c}_{leg}" for leg in "ABCD" for c in "xy"] + [f"stance_{leg}" for leg in "ABCD"]
         data = np.column_stack([self.t, self.q, self.qd, self.theta_desired, self.voltages, self.k1, self.k2,
                                 self.forces.reshape(-1, 8), self.stance.astype(float)])
-        return _atomic(Path(path), lambda fh: np.savetxt(fh, data, delimiter=",", header=",".join(cols), comments=""))
+        # nine significant digits (what a reader of a table needs; the .npz keeps every
+        # bit), the stance flags as 0/1
+        fmt = ["%.9g"] * (data.shape[1] - 4) + ["%d"] * 4
+        return _atomic(Path(path), lambda fh: np.savetxt(fh, data, delimiter=",", fmt=fmt, header=",".join(cols),
+                                                         comments=""))
 
     def plot(self, what: str = "tracking", ax=None):
-        """Plot a view of the run (see :mod:`fuzzyquad.plots`); returns the figure."""
-        from . import plots
+        """Plot a view of the run (see :mod:`fuzzyquad.report.figures`); returns the figure.
 
-        return plots.plot_result(self, what, ax=ax)
+        A convenience that calls the report layer when used (as python-control's
+        ``TimeResponseData.plot``); nothing in the simulation layer imports it.
+        """
+        from ..report import figures
+
+        return figures.plot_result(self, what, ax=ax)
 
 
 def _nanmin(x) -> float | None:
@@ -222,16 +231,34 @@ def _atomic(path: Path, write, binary: bool = False) -> Path:
 
 
 def load_result(path) -> SimulationResult:
-    """Read a result written by :meth:`SimulationResult.save` (no pickle involved)."""
+    """Read a result written by :meth:`SimulationResult.save` (no pickle involved).
+
+    Raises
+    ------
+    InputError
+        When a file is missing, or is not a whole fuzzyquad result (corrupt, truncated,
+        from another program, or with arrays of the wrong shape), naming the file.
+    """
     path = _stem(path)
+    js, npz = _with(path, ".json"), _with(path, ".npz")
     try:
-        meta = json.loads(_with(path, ".json").read_text())
-        with np.load(_with(path, ".npz"), allow_pickle=False) as z:
+        meta = json.loads(js.read_text(encoding="utf-8"))
+        with np.load(npz, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except FileNotFoundError as exc:
         raise InputError(f"{path}: no saved result ({exc.filename} missing)") from None
-    if meta.get("format") != "fuzzyquad-result-1":
-        raise InputError(f"{path}: not a fuzzyquad result file")
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not a readable fuzzyquad result ({type(exc).__name__}: {exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != "fuzzyquad-result-1":
+        raise InputError(f"{js}: not a fuzzyquad result file (no format 'fuzzyquad-result-1')")
+    missing = [k for k in _ARRAYS + ("com",) if k not in arrays]
+    missing += [k for k in ("events", "status", "controller", "scenario", "seed", "params") if k not in meta]
+    if missing:
+        raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
+    n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
+    for k in _ARRAYS + ("com",):
+        if arrays[k].ndim == 0 or arrays[k].shape[0] != n:
+            raise InputError(f"{npz}: {k}: expected {n} rows like t, got shape {arrays[k].shape}")
     extra = dict(meta.get("meta", {}))
     extra["com"] = arrays.pop("com")
     return SimulationResult(

@@ -30,10 +30,10 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ._records import as_record
-from .errors import ConfigError
-from .model.ik import leg_ik_k, leg_rates_k
-from .model.layout import ANGLE_SIGN, LEG_LINKS, LEGS
+from .._records import as_record
+from ..errors import ConfigError
+from ..model.ik import leg_ik_k, leg_rates_k
+from ..model.layout import ANGLE_SIGN, LEGS, SHANK_Q, THIGH_Q
 
 __all__ = ["GaitPlan", "PHASE_SUPPORT", "PHASE_SWING"]
 
@@ -55,8 +55,6 @@ class GaitArrays(NamedTuple):
     quintic: np.ndarray  # (6,) y(t) = sum b_k t^k
     order: np.ndarray    # (4,) leg indices in swing order
     hip_offset: np.ndarray  # (4,) x of each leg's hip relative to the rear hip (level body)
-    thigh: np.ndarray    # (4,) q index of each leg's thigh angle
-    shank: np.ndarray    # (4,) q index of each leg's shank angle
     lt: np.ndarray       # (4,) thigh lengths
     ls: np.ndarray       # (4,) shank lengths
     sign: np.ndarray     # (4,) +1, or -1 for leg A's clockwise angles
@@ -165,7 +163,7 @@ def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
         rdd[0] = fxdd - ah
         rdd[1] = fydd
         leg_rates_k(G.lt[m], G.ls[m], G.sign[m], ang, rd, rdd, rate, acc)
-        i, j = G.thigh[m] - 2, G.shank[m] - 2
+        i, j = THIGH_Q[m] - 2, SHANK_Q[m] - 2
         th[i], th[j] = ang[0], ang[1]
         thd[i], thd[j] = rate[0], rate[1]
         thdd[i], thdd[j] = acc[0], acc[1]
@@ -244,15 +242,13 @@ class GaitPlan:
         rhs = [0.0, 0.0, 0.0, -g.touchdown_speed, g.apex_height, 0.0]
         quintic = np.linalg.solve(np.array(rows), np.array(rhs))
         order = np.array([LEGS.index(c) for c in g.order], dtype=np.int64)
-        thigh = np.array([2 + LEG_LINKS[leg][0] for leg in LEGS], dtype=np.int64)
-        shank = np.array([2 + LEG_LINKS[leg][1] for leg in LEGS], dtype=np.int64)
         self.arrays = as_record(GaitArrays(
             S_L=g.step_length, T_s=Ts, T_sup=g.support_time, H_h=g.hip_height, v=v,
             v_desc=g.touchdown_speed if g.touchdown_speed > 0 else g.late_descent_speed,
             c_td=c_td, quintic=quintic, order=order,
-            hip_offset=np.array([0.0, 0.0, L[8], L[8]]), thigh=thigh, shank=shank,
-            lt=np.array([L[i - 2] for i in thigh]), ls=np.array([L[i - 2] for i in shank]),
-            sign=np.array([ANGLE_SIGN[i - 2] for i in thigh]), knee_front=g.knee == "front",
+            hip_offset=np.array([0.0, 0.0, L[8], L[8]]),
+            lt=np.array([L[i - 2] for i in THIGH_Q]), ls=np.array([L[i - 2] for i in SHANK_Q]),
+            sign=np.array([ANGLE_SIGN[i - 2] for i in THIGH_Q]), knee_front=g.knee == "front",
             arm_height=min(1e-3, 0.1 * g.apex_height),
         ), readonly=True)
         self._check()
@@ -272,7 +268,7 @@ class GaitPlan:
         q0 : (11,)
         footholds : (4, 2)
         """
-        from .model import center_of_mass, foot_positions, standing_pose
+        from ..model import center_of_mass, foot_positions, standing_pose
 
         G = self.arrays
         rel = np.zeros(4)

@@ -1,4 +1,4 @@
-"""Perturbations of a run, as data, and the paper's named scenarios (DESIGN.md 7).
+"""Perturbations of a run, as data, and the paper's named scenarios (Sect. 6).
 
 * :class:`MassChange`: a link's mass (and, as for a uniform rod, its inertia) multiplied
   by a factor from a time on, in the plant only; the controller keeps the nominal model.
@@ -13,7 +13,7 @@ sample to each measured angle is Gaussian with standard deviation
     sigma_thd = p * sqrt(mean_i var_t(th_d_dot,i))
 
 where ``var_t`` is the variance over one cycle of the nominal planned gait
-(``fuzzyquad.gait.GaitPlan``) and the mean runs over the nine angles. So ``noise-8`` is a
+(``fuzzyquad.control.GaitPlan``) and the mean runs over the nine angles. So ``noise-8`` is a
 noise whose RMS is 8% of the RMS of the *motion* it corrupts, the same for every angle.
 The signal is taken about its mean because the paper's absolute angles have arbitrary
 zeros (a leg angle of 0.5 rad is an offset, not information about the motion); a level
@@ -26,9 +26,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .errors import InputError
+from ..errors import InputError
 
-__all__ = ["MassChange", "TorquePulse", "SensorNoise", "SCENARIOS", "scenario"]
+__all__ = ["MassChange", "TorquePulse", "SensorNoise", "Scenario", "SCENARIOS", "scenario"]
 
 
 def _finite(name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -93,22 +93,43 @@ class SensorNoise:
         object.__setattr__(self, "level", _finite("SensorNoise.level", self.level, nonneg=True))
 
 
-#: The paper's experiments (Sect. 6): name -> (controller default, perturbations, paper figure).
-SCENARIOS = {
-    "nominal": ((), "Figs 6-12"),
-    "mass-40": ((MassChange(3.0, 1.40),), "Fig 13"),
-    "mass-42": ((MassChange(3.0, 1.42),), "Fig 14"),
-    "push-200": ((TorquePulse(3.0, 0.15, 200.0),), "Fig 15"),
-    "push-210": ((TorquePulse(3.0, 0.15, 210.0),), "Fig 16"),
-    "noise-8": ((SensorNoise(0.08),), "Fig 18"),
-    "baseline-mass-10": ((MassChange(3.0, 1.10),), "Fig 19a"),
-    "baseline-push-50": ((TorquePulse(2.0, 0.15, 50.0),), "Fig 19b"),
-    "baseline-noise-8": ((SensorNoise(0.08),), "Fig 19c"),
-}
+@dataclass(frozen=True)
+class Scenario:
+    """One of the paper's experiments (Sect. 6).
+
+    ``controller`` is the controller the paper ran it with, ``paper_outcome`` what the
+    paper reports for that controller: ``"walks"`` or ``"fails"``.
+    """
+
+    name: str
+    perturbations: tuple
+    controller: str
+    figure: str
+    paper_outcome: str
+    description: str
 
 
-def scenario(name: str) -> tuple:
-    """The perturbations of a named scenario."""
+#: The paper's experiments (Sect. 6), by name.
+SCENARIOS = {s.name: s for s in (
+    Scenario("nominal", (), "fuzzy", "Figs 6-12", "walks", "20 s walk, no perturbation"),
+    Scenario("mass-40", (MassChange(3.0, 1.40),), "fuzzy", "Fig 13", "walks", "body mass x1.40 from t = 3 s"),
+    Scenario("mass-42", (MassChange(3.0, 1.42),), "fuzzy", "Fig 14", "fails", "body mass x1.42 from t = 3 s"),
+    Scenario("push-200", (TorquePulse(3.0, 0.15, 200.0),), "fuzzy", "Fig 15", "walks",
+             "200 N m on the body for 0.15 s from t = 3 s"),
+    Scenario("push-210", (TorquePulse(3.0, 0.15, 210.0),), "fuzzy", "Fig 16", "fails",
+             "210 N m on the body for 0.15 s from t = 3 s"),
+    Scenario("noise-8", (SensorNoise(0.08),), "fuzzy", "Fig 18", "walks", "8% white noise on the measurements"),
+    Scenario("baseline-mass-10", (MassChange(3.0, 1.10),), "backstepping", "Fig 19a", "fails",
+             "fixed gains, body mass x1.10 from t = 3 s"),
+    Scenario("baseline-push-50", (TorquePulse(2.0, 0.15, 50.0),), "backstepping", "Fig 19b", "fails",
+             "fixed gains, 50 N m for 0.15 s from t = 2 s"),
+    Scenario("baseline-noise-8", (SensorNoise(0.08),), "backstepping", "Fig 19c", "fails",
+             "fixed gains, 8% white noise on the measurements"),
+)}
+
+
+def scenario(name: str) -> Scenario:
+    """The named :class:`Scenario`; an unknown name raises :class:`~fuzzyquad.errors.InputError`."""
     if name not in SCENARIOS:
         raise InputError(f"scenario: unknown {name!r}; known: {', '.join(SCENARIOS)}")
-    return SCENARIOS[name][0]
+    return SCENARIOS[name]

@@ -122,15 +122,19 @@ _VIEWS = {"tracking": lambda r, fig: plot_tracking([r], fig=fig), "gains": lambd
 def plot_result(result, what: str = "tracking", ax=None):
     """One view of a result: ``tracking``, ``gains``, ``com``, ``feet`` or ``zmp``."""
     if what not in _VIEWS:
-        from .errors import InputError
+        from ..errors import InputError
 
         raise InputError(f"what: expected one of {', '.join(_VIEWS)}, got {what!r}")
     fig = ax.figure if ax is not None else None
     return _VIEWS[what](result, fig)
 
 
-def save_walk_figures(results, folder) -> list[Path]:
-    """Write Figs 6, 7, 8a, 8b (and the ZMP) for a set of runs of the same scenario as PNG."""
+def save_walk_figures(results, folder, prefix: str = "") -> list[Path]:
+    """Write Figs 6, 7, 8a, 8b (and the ZMP) for a set of runs of the same scenario as PNG.
+
+    File names start with ``prefix`` (e.g. the scenario and an underscore), so that
+    the figures of several scenarios can share a folder.
+    """
     plt = _plt()
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -140,7 +144,7 @@ def save_walk_figures(results, folder) -> list[Path]:
             ("fig8a_com_x.png", plot_com(results)), ("fig8b_feet_x.png", plot_feet(results[0]))]
     figs += [(f"zmp_{r.controller}.png", plot_zmp(r)) for r in results]
     for name, fig in figs:
-        path = folder / name
+        path = folder / f"{prefix}{name}"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         out.append(path)

@@ -7,8 +7,8 @@ import pytest
 
 import fuzzyquad as fq
 from fuzzyquad.config import TABLE4_K1, TABLE4_K2
-from fuzzyquad.control import CTRL_OK
-from fuzzyquad.gait import GaitPlan
+from fuzzyquad.control.backstepping import CTRL_OK
+from fuzzyquad.control.gait import GaitPlan
 from fuzzyquad.model.dynamics import constraint_basis_k
 from fuzzyquad.model.kinematics import directions_k
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._linalg import chol_solve, cholesky
+from .._linalg import chol_solve, cholesky
 
 __all__ = ["min_norm_qp", "QP_OK", "QP_INFEASIBLE", "QP_MAXITER"]
 

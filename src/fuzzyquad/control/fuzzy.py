@@ -16,8 +16,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ._records import as_record
-from .errors import InputError
+from .._records import as_record
+from ..errors import InputError
 
 __all__ = ["FuzzyBank", "RULES_K1", "RULES_K2", "SET_NAMES"]
 

@@ -29,12 +29,12 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ._linalg import chol_solve, cholesky, gram, householder_qr
-from ._records import as_record
+from .._linalg import chol_solve, cholesky, gram, householder_qr
+from .._records import as_record
 from .fuzzy import FuzzyBank, fuzzy_gains_k
-from .model.dynamics import bias_k, constraint_basis_k, mass_matrix_k
-from .model.kinematics import directions_k, point_jacobian_k, point_k
-from .model.layout import FOOT, N_Q
+from ..model.dynamics import bias_k, constraint_basis_k, mass_matrix_k
+from ..model.kinematics import directions_k, point_jacobian_k, point_k
+from ..model.layout import FOOT, N_Q
 from .qp import QP_OK, min_norm_qp_k
 
 __all__ = ["Backstepping", "FuzzyBackstepping", "Controller", "CTRL_OK", "CTRL_QP_FAILED",
@@ -55,8 +55,6 @@ class ControlArrays(NamedTuple):
     qp: bool
     f_min: float
     mu: float               # friction coefficient the QP respects (margin included)
-    thigh: np.ndarray       # (4,) q indices of the legs' angles
-    shank: np.ndarray
 
 
 class CtrlWork(NamedTuple):
@@ -330,8 +328,7 @@ class Controller:
     name = "controller"
 
     def __init__(self, robot, config=None, **control_overrides):
-        from .config import Config, load_config
-        from .model.layout import LEG_LINKS, LEGS
+        from ..config import Config, load_config
 
         if config is None:
             base = load_config("paper")
@@ -351,14 +348,12 @@ class Controller:
             fuzzy=self.uses_fuzzy, k1=self.k1, k2=self.k2, cross_term=c.cross_term,
             qp=c.internal_forces == "qp", f_min=c.min_normal_force,
             mu=c.friction_margin * robot.contact.friction,
-            thigh=np.array([2 + LEG_LINKS[leg][0] for leg in LEGS], dtype=np.int64),
-            shank=np.array([2 + LEG_LINKS[leg][1] for leg in LEGS], dtype=np.int64),
         ), readonly=True)
 
     def __call__(self, q, qd, stance, theta_d, theta_d_dot, theta_d_ddot):
         """One control step from Python: ``(voltages, k1, k2, planned_forces, status)``."""
-        from .model.kinematics import as_state
-        from .model.layout import stance_mask
+        from ..model.kinematics import as_state
+        from ..model.layout import stance_mask
 
         v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
         args = [np.ascontiguousarray(x, dtype=float) for x in (theta_d, theta_d_dot, theta_d_ddot)]

@@ -1,0 +1,273 @@
+"""One entry point for a run, :func:`simulate`, and the named scenarios, :func:`run_scenario`.
+
+The Python side only validates the inputs, draws the noise from the seed, splits the run
+into segments at the samples where a perturbation changes the plant or the external
+torque, calls the compiled loop (:mod:`fuzzyquad.sim.loop`) on each, and turns its
+buffers into an immutable :class:`~fuzzyquad.sim.result.SimulationResult`, every
+derived quantity computed with the plant in force at each sample.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import warnings
+
+import numpy as np
+
+from .._records import as_record
+from ..config import Config, load_config
+from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, ctrl_work
+from ..control.gait import GaitPlan
+from ..errors import InputError, SimulationFailed
+from ..model.dynamics import dyn_work, motor_outputs
+from ..model.layout import N_Q
+from ..params import Robot
+from .loop import Limits, Output, events_buffer, points_batch_k, project_k, run_segment_k, run_state, sim_work
+from .result import SimulationResult
+from .scenario import MassChange, SensorNoise, TorquePulse, scenario as lookup
+from .status import EV_FAILURE, EVENT_NAMES, ST_OK, STATUS_NAMES
+
+__all__ = ["simulate", "run_scenario"]
+
+_PERTURBATIONS = (MassChange, TorquePulse, SensorNoise)
+
+
+@functools.lru_cache(maxsize=16)
+def _gait_plan(robot, gait):
+    """The checked gait plan of a robot and gait (both hash by value)."""
+    return GaitPlan(robot, gait)
+
+
+def _config(config) -> Config:
+    return config if isinstance(config, Config) else load_config(config)
+
+
+def _controller(controller, config) -> Controller:
+    if isinstance(controller, Controller):
+        return controller
+    if controller in ("fuzzy", "fuzzy-backstepping"):
+        return FuzzyBackstepping(config.robot, config)
+    if controller in ("backstepping", "fixed"):
+        return Backstepping(config.robot, config)
+    raise InputError(f"controller: expected 'fuzzy', 'backstepping' or a Controller, got {controller!r}")
+
+
+def _describe(p) -> dict:
+    return {"type": type(p).__name__, **dataclasses.asdict(p)}
+
+
+def _check_arguments(duration, perturbations, seed, plant, max_events):
+    if plant is not None and not isinstance(plant, Robot):
+        raise InputError(f"plant: expected a Robot (e.g. fq.load_robot(...)) or None, got {plant!r}")
+    if isinstance(max_events, bool) or not isinstance(max_events, (int, np.integer)) or max_events < 1:
+        raise InputError(f"max_events: expected a positive integer, got {max_events!r}")
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise InputError(f"duration: expected a number of seconds, got {duration!r}") from None
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"duration: must be a positive number of seconds, got {duration!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
+    perturbations = tuple(perturbations)
+    for p in perturbations:
+        if not isinstance(p, _PERTURBATIONS):
+            raise InputError(f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}")
+    return duration, perturbations
+
+
+def _noise(cfg, plan, perturbations, n, seed):
+    """Measurement noise (n + 1, 18) drawn up front from the seed, and its two sigmas.
+
+    Independent noises add in quadrature; the level's definition is in
+    :mod:`fuzzyquad.sim.scenario`.
+    """
+    noise = np.zeros((n + 1, 18))
+    level = math.sqrt(sum(p.level**2 for p in perturbations if isinstance(p, SensorNoise)))
+    if level == 0:
+        return noise, (0.0, 0.0)
+    dt = cfg.control.sample_time
+    cycle = plan.nominal(cfg.gait.cycle_time * 2, dt)
+    tail = cycle["t"] >= cfg.gait.cycle_time  # one cycle after the start-up
+    sigma = (level * float(np.sqrt(np.mean(np.var(cycle["theta"][tail], axis=0)))),
+             level * float(np.sqrt(np.mean(np.var(cycle["theta_dot"][tail], axis=0)))))
+    z = np.random.default_rng(seed).standard_normal((n + 1, 18))
+    noise[:, :9] = sigma[0] * z[:, :9]
+    noise[:, 9:] = sigma[1] * z[:, 9:]
+    return noise, sigma
+
+
+def _segments(perturbations, dt, n, progress):
+    """Sample indices where the plant or the external torque changes (and progress marks)."""
+    def k_of(time):
+        return min(max(int(round(time / dt)), 0), n + 1)
+
+    cuts = {0, n + 1}
+    for p in perturbations:
+        if isinstance(p, MassChange):
+            cuts.add(k_of(p.time))
+        elif isinstance(p, TorquePulse):
+            cuts.update((k_of(p.start), k_of(p.start + p.duration)))
+    if progress:  # the bar moves every half second of simulated time (each call costs ~1 ms)
+        cuts.update(range(0, n + 1, max(1, int(round(0.5 / dt)))))
+    cuts = sorted(c for c in cuts if 0 <= c <= n + 1)
+    segments = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        changes = tuple(p for p in perturbations if isinstance(p, MassChange) and k_of(p.time) <= a)
+        torque = sum(p.torque for p in perturbations
+                     if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration))
+        segments.append((a, b, changes, torque))
+    return segments
+
+
+def _derived(rows, plants_by_row, q, qd, v, forces, stance):
+    """Currents, torques, feet, CoM, ZMP and support, each row with its own plant."""
+    m = q.shape[0]
+    currents = np.zeros((m, 8))
+    torques = np.zeros((m, 8))
+    feet = np.zeros((m, 4, 2))
+    com = np.zeros((m, 2))
+    for (a, b), robot in zip(rows, plants_by_row):
+        b = min(b, m)
+        if a >= b:
+            continue
+        torques[a:b], currents[a:b] = motor_outputs(robot, qd[a:b], v[a:b])
+        points_batch_k(robot.arrays, np.ascontiguousarray(q[a:b]), feet[a:b], com[a:b])
+    fn = np.where(stance, forces[:, :, 1], 0.0)
+    total = fn.sum(axis=1)
+    zmp = np.where(total > 0, (fn * feet[:, :, 0]).sum(axis=1) / np.where(total > 0, total, 1.0), np.nan)
+    fx = np.where(stance, feet[:, :, 0], np.nan)
+    with warnings.catch_warnings():  # rows without a finite stance foot stay NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        support = np.column_stack([np.nanmin(fx, axis=1), np.nanmax(fx, axis=1)])
+    return currents, torques, feet, com, zmp, support
+
+
+def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturbations=(), seed: int = 0, *,
+             plant=None, scenario: str = "custom", progress: bool = False, raise_on_failure: bool = False,
+             max_events: int = 100000) -> SimulationResult:
+    """Run the hybrid closed loop and return a :class:`~fuzzyquad.sim.result.SimulationResult`.
+
+    Parameters
+    ----------
+    config : Config, preset name or TOML path
+        Robot (the controller's nominal model), gait, fuzzy bank, control, simulation.
+    controller : "fuzzy", "backstepping" or a :class:`~fuzzyquad.control.Controller`
+    duration : float
+        Simulated time, s.
+    perturbations : sequence of MassChange, TorquePulse, SensorNoise
+        Applied to the plant or the measurements; times are rounded to the sample grid.
+    seed : int
+        Seeds the measurement noise; the same seed gives bit-identical results.
+    plant : Robot, optional
+        The true robot; default the nominal one (``config.robot``).
+    scenario : str
+        A name stored with the result.
+    progress : bool
+        Show a tqdm progress bar.
+    raise_on_failure : bool
+        Raise :class:`~fuzzyquad.errors.SimulationFailed` (carrying the result) instead of
+        returning a result whose status is a failure.
+    max_events : int
+        Capacity of the event buffer; events past it are counted
+        (``result.meta["events_dropped"]``).
+
+    Returns
+    -------
+    SimulationResult
+        Status ``"ok"`` or a failure (``fell``, ``slipped``, ``foot_lifted``,
+        ``diverged``, ``tracking_lost``, ``unreachable``, ``control_failed``; the rules
+        are in :mod:`fuzzyquad.sim.status`); everything up to the failure is kept.
+    """
+    cfg = _config(config)
+    ctrl = _controller(controller, cfg)
+    duration, perturbations = _check_arguments(duration, perturbations, seed, plant, max_events)
+    nominal = ctrl.robot
+    plant0 = nominal if plant is None else plant
+    dt = cfg.control.sample_time
+    n = int(round(duration / dt))
+    plan = _gait_plan(nominal, cfg.gait)
+    sim = cfg.simulation
+    limits = as_record(Limits(dt=dt, substeps=sim.substeps, tracking_bound=sim.tracking_bound, fall_height=sim.fall_height,
+                    max_rate=sim.max_rate, mu=plant0.contact.friction, arm_height=plan.arrays.arm_height,
+                    apex_time=cfg.gait.apex_time, n_window=cfg.window_samples, n_allowed=cfg.allowed_samples,
+                    impulse_time=sim.impulse_time), readonly=True)
+    noise, sigma = _noise(cfg, plan, perturbations, n, seed)
+
+    q0, footholds = plan.initial_state()
+    state = run_state(q0, footholds, plan.initial_plan_state(q0, footholds), limits.n_window)
+    stance = np.ones(4, dtype=np.bool_)
+    sim_ws = sim_work()
+    project_k(plant0.arrays, state.q, state.qd, stance, state.footholds, sim_ws)
+    rows = n + 1
+    out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)), theta_d=np.zeros((rows, 9)),
+                 theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)), k1=np.zeros((rows, 9)),
+                 k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)), stance=np.zeros((rows, 4), dtype=np.bool_))
+    events = events_buffer(max_events)
+
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=round(duration, 6), unit="s", desc=f"{ctrl.name} {scenario}", leave=False)
+    status = ST_OK
+    plants = {}
+    segment_rows, segment_plants = [], []
+    dyn_ws, ctrl_ws = dyn_work(), ctrl_work()
+    for a, b, changes, torque in _segments(perturbations, dt, n, progress):
+        if changes not in plants:
+            robot = plant0
+            for p in changes:
+                robot = p.apply(robot)
+            plants[changes] = robot
+        external = np.zeros(N_Q)
+        external[10] = torque
+        segment_rows.append((a, b))
+        segment_plants.append(plants[changes])
+        status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays, ctrl.fuzzy.arrays,
+                               limits, external, noise, a, b, state, stance, out, events, dyn_ws,
+                               ctrl_ws, sim_ws)
+        if bar is not None:
+            bar.update(round(min(b, n) * dt - a * dt, 6))
+        if status != ST_OK:
+            break
+    if bar is not None:
+        bar.close()
+
+    m = int(events.counters[1])
+    kept = min(int(events.counters[0]), max_events)
+    event_list = tuple(
+        {"time": float(events.t[i]), "kind": EVENT_NAMES[events.kind[i]],
+         "leg": "ABCD"[events.leg[i]] if events.leg[i] >= 0 else None,
+         "value": (STATUS_NAMES[int(events.val[i])] if events.kind[i] == EV_FAILURE else float(events.val[i]))}
+        for i in range(kept))
+    q, qd, v, forces, stance_rec = out.q[:m], out.qd[:m], out.voltages[:m], out.forces[:m], out.stance[:m]
+    currents, torques, feet, com, zmp, support = _derived(segment_rows, segment_plants, q, qd, v, forces, stance_rec)
+    result = SimulationResult(
+        t=out.t[:m], q=q, qd=qd, theta_desired=out.theta_d[:m], theta_desired_dot=out.theta_d_dot[:m],
+        voltages=v, currents=currents, torques=torques, k1=out.k1[:m], k2=out.k2[:m], forces=forces,
+        stance=stance_rec, zmp=zmp, support=support, feet=feet, events=event_list, status=STATUS_NAMES[status],
+        controller=ctrl.name, scenario=scenario, seed=int(seed), params=cfg.to_dict(),
+        perturbations=tuple(_describe(p) for p in perturbations),
+        meta={"com": com, "noise_sigma": {"theta_rad": sigma[0], "theta_dot_rad_s": sigma[1]},
+              "events_dropped": int(events.counters[0]) - kept, "plant": plant0.to_dict(),
+              "sample_time": dt, "requested_duration": duration})
+    if raise_on_failure and not result.ok:
+        raise SimulationFailed(f"simulation ended with status {result.status!r} at t = {result.t[-1]:.4f} s",
+                               result)
+    return result
+
+
+def run_scenario(name: str, controller=None, duration: float = 20.0, seed: int = 0, *,
+                 config="paper", **kwargs) -> SimulationResult:
+    """Run one of the paper's named scenarios (:data:`fuzzyquad.sim.scenario.SCENARIOS`).
+
+    ``controller`` defaults to the one the paper ran the scenario with (fuzzy, or
+    fixed-gain backstepping for the ``baseline-*`` scenarios); ``kwargs`` go to
+    :func:`simulate`.
+    """
+    sc = lookup(name)
+    return simulate(config, sc.controller if controller is None else controller, duration, sc.perturbations,
+                    seed, scenario=name, **kwargs)

@@ -1,0 +1,633 @@
+"""The compiled closed loop: one control sample after another, with contacts and impacts.
+
+The plant (true parameters) runs under a controller (nominal parameters) sampled at
+``control.sample_time`` with a zero-order hold. Between samples the constrained
+dynamics of the stance feet are integrated by RK4 (``simulation.substeps`` steps per
+sample), each step followed by a projection onto the contact constraints (positions by
+Gauss-Newton, velocities by the plastic projection). Touchdowns are located inside the
+step by bisection on the swing foot's height, followed by the plastic impact (eq 9)
+with every foot down; lift-offs happen at the sample where the support phase ends.
+The verdict rules are in :mod:`fuzzyquad.sim.status`.
+
+Names of the kernels' arguments (one meaning each, here and in the driver):
+
+============  ==========================================================================
+``plant``     ModelArrays of the true robot (:mod:`fuzzyquad.model.layout`)
+``nominal``   ModelArrays of the controller's model
+``gait``      GaitArrays of the planner (:mod:`fuzzyquad.control.gait`)
+``ctrl``      ControlArrays of the controller (:mod:`fuzzyquad.control.backstepping`)
+``fuzzy``     FuzzyArrays of the gain scheduler (:mod:`fuzzyquad.control.fuzzy`)
+``limits``    :class:`Limits`: sample time, substeps, failure criteria
+``state``     :class:`RunState`: everything carried from one sample to the next
+``stance``    (4,) bool, the feet on the ground (apart: records hold no bool arrays)
+``out``       :class:`Output`: the time series, one row per sample
+``events``    :class:`Events`: the event buffer and the counters
+``dyn_ws``    DynWork, scratch of the plant's dynamics
+``ctrl_ws``   CtrlWork, scratch of the controller
+``sim_ws``    :class:`SimWork`, scratch of this module
+============  ==========================================================================
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from .._linalg import chol_solve, cholesky, gram
+from .._records import as_record
+from ..config import MAX_WINDOW_SAMPLES
+from ..control.backstepping import CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
+from ..control.gait import PHASE_SUPPORT, PHASE_SWING, PS_KIND, PS_LEG, PS_SIZE, PS_T0, desired_k, start_support_k, start_swing_k
+from ..model.dynamics import STATUS_NOT_SPD, STATUS_OK, STATUS_RANK_DEFICIENT, forward_dynamics_k, impact_k, reduced_dynamics_k
+from ..model.kinematics import directions_k, point_jacobian_k, point_k, point_velocity_k
+from ..model.layout import FOOT, FRONT_HIP, KNEE, N_Q
+from .status import (
+    EV_CONTACTS_SINGULAR,
+    EV_CONTROL_SINGULAR,
+    EV_FAILURE,
+    EV_FRICTION,
+    EV_IMPULSE_FRICTION,
+    EV_LIFTOFF,
+    EV_PULL,
+    EV_PULL_IMPULSE,
+    EV_QP,
+    EV_TOUCHDOWN,
+    FLAG_CONE,
+    FLAG_PULL,
+    MERGE_COUNT,
+    MERGE_MAX,
+    MERGE_MIN,
+    N_SLOTS,
+    SLOT_CONE,
+    SLOT_PULL,
+    SLOT_QP,
+    SLOT_SINGULAR,
+    ST_CONTROL,
+    ST_DIVERGED,
+    ST_FELL,
+    ST_LIFTED,
+    ST_OK,
+    ST_SLIPPED,
+    ST_TRACKING,
+    ST_UNREACHABLE,
+    add_event_k,
+    run_event_k,
+    window_push_k,
+)
+
+__all__ = ["Limits", "Output", "Events", "RunState", "SimWork", "run_segment_k", "WINDOW_CAPACITY"]
+
+#: Most samples a sliding window can hold (the ring buffers have a fixed size so that
+#: every run shares one compiled loop).
+WINDOW_CAPACITY = MAX_WINDOW_SAMPLES
+#: Rows of the sliding windows: the four feet, then the controller.
+CONTROL_ROW = 4
+
+
+class Limits(NamedTuple):
+    """Sample time, integration and failure criteria of a run (a record)."""
+
+    dt: float
+    substeps: int
+    tracking_bound: float
+    fall_height: float
+    max_rate: float
+    mu: float               # the plant's friction coefficient (checks)
+    arm_height: float       # a swing foot must rise above this before a touchdown counts
+    apex_time: float        # ... or the swing must have lasted this long
+    n_window: int           # samples in the sliding window
+    n_allowed: int          # violating samples allowed in a window
+    impulse_time: float     # s: the pulling impulse allowed is the weight share times this
+
+
+class Output(NamedTuple):
+    """The time series, one row per control sample (a tuple: its shapes vary by run)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    theta_d: np.ndarray
+    theta_d_dot: np.ndarray
+    voltages: np.ndarray
+    k1: np.ndarray
+    k2: np.ndarray
+    forces: np.ndarray
+    stance: np.ndarray
+
+
+class Events(NamedTuple):
+    """The event buffer and the loop's counters (a record: it is passed at every sample)."""
+
+    t: np.ndarray
+    kind: np.ndarray
+    leg: np.ndarray
+    val: np.ndarray
+    counters: np.ndarray  # [events added (also past the buffer's end), rows recorded]
+
+
+class RunState(NamedTuple):
+    """Everything the loop carries from one sample (and segment) to the next (a record)."""
+
+    q: np.ndarray               # (11,) plant state
+    qd: np.ndarray
+    footholds: np.ndarray       # (4, 2) ground points of the feet
+    plan: np.ndarray            # (PS_SIZE,) the planner's phase state (fuzzyquad.control.gait)
+    armed: int                  # the swing foot has risen: a touchdown may count
+    window_flags: np.ndarray    # (5, WINDOW_CAPACITY) int8 flags, rows: feet A..D, controller
+    window_counts: np.ndarray   # (5, 3) samples in the window with a pull, a cone, any flag
+    open_event: np.ndarray      # (N_SLOTS,) 1 + index of the open run event of each slot, or 0
+    impact_failure: int         # a status code set by a touchdown whose impulses fail
+    impact_failure_leg: int
+
+
+class SimWork(NamedTuple):
+    """Scratch arrays of this module, allocated once per run (a record)."""
+
+    d: np.ndarray
+    dp: np.ndarray
+    p: np.ndarray
+    J: np.ndarray
+    phi: np.ndarray
+    JJ: np.ndarray
+    L: np.ndarray
+    q_new: np.ndarray
+    qd_new: np.ndarray
+    qd_plus: np.ndarray
+    impulses: np.ndarray
+    stage: np.ndarray           # (9, 11) RK4 stages
+    stage_forces: np.ndarray    # (4, 2)
+    forces0: np.ndarray         # (4, 2) contact forces at the start of the sample
+    step_fn_min: np.ndarray     # (4,) per foot over the stages of one RK4 step
+    step_ratio_max: np.ndarray
+    sample_fn_min: np.ndarray   # (4,) per foot over the accepted steps of a sample
+    sample_ratio_max: np.ndarray
+    theta_d: np.ndarray         # (9,) the plan at the sample
+    theta_d_dot: np.ndarray
+    theta_d_ddot: np.ndarray
+    ik_tmp: np.ndarray          # (5, 2)
+    theta_meas: np.ndarray      # (9,) measured angles and rates
+    theta_dot_meas: np.ndarray
+    q_meas: np.ndarray          # (11,) the controller's state estimate
+    qd_meas: np.ndarray
+    voltages: np.ndarray        # (8,)
+    k1: np.ndarray              # (9,)
+    k2: np.ndarray
+    planned_forces: np.ndarray  # (4, 2)
+    qdd: np.ndarray             # (11,)
+
+
+def run_state(q0, footholds, plan, n_window: int) -> np.record:
+    """A fresh :class:`RunState` record."""
+    if not 1 <= n_window <= WINDOW_CAPACITY:
+        raise ValueError(f"n_window: expected 1..{WINDOW_CAPACITY}, got {n_window}")
+    return as_record(RunState(
+        q=np.array(q0, dtype=float), qd=np.zeros(N_Q), footholds=np.array(footholds, dtype=float),
+        plan=np.array(plan, dtype=float), armed=0, window_flags=np.zeros((5, WINDOW_CAPACITY), dtype=np.int8),
+        window_counts=np.zeros((5, 3), dtype=np.int64), open_event=np.zeros(N_SLOTS, dtype=np.int64),
+        impact_failure=0, impact_failure_leg=-1), readonly=False)
+
+
+def sim_work() -> np.record:
+    """A fresh :class:`SimWork` record."""
+    e = np.empty
+    return as_record(SimWork(
+        d=e((9, 2)), dp=e((9, 2)), p=e(2), J=e((8, N_Q)), phi=e((8, 1)), JJ=e((8, 8)), L=e((8, 8)),
+        q_new=e(N_Q), qd_new=e(N_Q), qd_plus=e(N_Q), impulses=e((4, 2)), stage=e((9, N_Q)),
+        stage_forces=e((4, 2)), forces0=e((4, 2)), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
+        sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((5, 2)),
+        theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
+        planned_forces=e((4, 2)), qdd=e(N_Q)), readonly=False)
+
+
+def events_buffer(capacity: int) -> np.record:
+    """A fresh :class:`Events` record for ``capacity`` events."""
+    return as_record(Events(t=np.zeros(capacity), kind=np.zeros(capacity, dtype=np.int64),
+                            leg=np.zeros(capacity, dtype=np.int64), val=np.zeros(capacity),
+                            counters=np.zeros(2, dtype=np.int64)), readonly=False)
+
+
+# ----------------------------------------------------------------------------- integration
+@nb.njit(cache=True, error_model="numpy")
+def project_k(plant, q, qd, stance, footholds, sim_ws):
+    """Put the stance feet back on their footholds (positions) and at rest (velocities).
+
+    Positions: Gauss-Newton steps ``dq = -J^T (J J^T)^-1 phi`` until the residual is below
+    1e-14 m (usually none is needed: RK4 keeps the feet within ~1e-15 m over a sample).
+    Velocities: when a stance foot moves faster than 1e-12 m/s, the plastic projection
+    (the impact map onto the same feet), which takes out the constraint-violating part in
+    the inertia metric.
+    """
+    nc = 0
+    for m in range(4):
+        if stance[m]:
+            nc += 2
+    if nc == 0:
+        return STATUS_OK
+    d, dp, J, phi, JJ, L, p = sim_ws.d, sim_ws.dp, sim_ws.J, sim_ws.phi, sim_ws.JJ, sim_ws.L, sim_ws.p
+    for _ in range(3):
+        directions_k(plant.dirs, q, d, dp)
+        r = 0
+        worst = 0.0
+        for m in range(4):
+            if stance[m]:
+                point_k(plant.C, FOOT[m], q, d, p)
+                phi[r, 0] = p[0] - footholds[m, 0]
+                phi[r + 1, 0] = p[1] - footholds[m, 1]
+                worst = max(worst, abs(phi[r, 0]), abs(phi[r + 1, 0]))
+                r += 2
+        if worst < 1e-14:
+            break
+        r = 0
+        for m in range(4):
+            if stance[m]:
+                point_jacobian_k(plant.C, FOOT[m], dp, J, r)
+                r += 2
+        gram(J, nc, N_Q, JJ)
+        if not cholesky(JJ, nc, L, 1e-12):
+            return STATUS_RANK_DEFICIENT  # a straight stance leg: reported as an event
+        chol_solve(L, nc, phi, 1)
+        for k in range(N_Q):
+            s = 0.0
+            for a in range(nc):
+                s += J[a, k] * phi[a, 0]
+            q[k] -= s
+    # velocities: project only when the stance feet move by more than 1e-12 m/s
+    directions_k(plant.dirs, q, d, dp)
+    vmax = 0.0
+    for m in range(4):
+        if stance[m]:
+            point_velocity_k(plant.C, FOOT[m], dp, qd, p)
+            vmax = max(vmax, abs(p[0]), abs(p[1]))
+    if vmax < 1e-12:
+        return STATUS_OK
+    status = impact_k(plant, q, qd, stance, sim_ws.qd_plus, sim_ws.impulses)
+    qd[:] = sim_ws.qd_plus
+    return status
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _stage_k(plant, q, qd, v, stance, external, qdd, dyn_ws, sim_ws):
+    """One RK4 stage: accelerations, and the contact forces folded into the step's extrema."""
+    forces = sim_ws.stage_forces
+    status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, dyn_ws)
+    for m in range(4):
+        if stance[m]:
+            fn = forces[m, 1]
+            sim_ws.step_fn_min[m] = min(sim_ws.step_fn_min[m], fn)
+            if fn > 0.0:
+                sim_ws.step_ratio_max[m] = max(sim_ws.step_ratio_max[m], abs(forces[m, 0]) / fn)
+    return status
+
+
+@nb.njit(cache=True, error_model="numpy")
+def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, keep_forces):
+    """One classical RK4 step of the constrained dynamics into ``sim_ws.q_new``, ``qd_new``.
+
+    With ``keep_forces``, ``sim_ws.forces0`` gets the contact forces at the start of the
+    step. ``sim_ws.step_fn_min`` and
+    ``step_fn_min`` / ``step_ratio_max`` the smallest normal force and the largest
+    ``|F_t|/F_n`` of each stance foot over the four stages. Returns the worst status.
+    """
+    n = N_Q
+    K = sim_ws.stage
+    a1, a2, a3, a4 = K[0], K[1], K[2], K[3]
+    q2, qd2, q3, qd3, q4 = K[4], K[5], K[6], K[7], K[8]
+    q_new, qd_new = sim_ws.q_new, sim_ws.qd_new
+    qd4 = q_new  # q_new is written last; it holds the fourth stage's velocity until then
+    for m in range(4):
+        sim_ws.step_fn_min[m] = np.inf
+        sim_ws.step_ratio_max[m] = 0.0
+    status = _stage_k(plant, q, qd, v, stance, external, a1, dyn_ws, sim_ws)
+    if keep_forces:
+        sim_ws.forces0[:, :] = sim_ws.stage_forces
+    for i in range(n):
+        q2[i] = q[i] + 0.5 * h * qd[i]
+        qd2[i] = qd[i] + 0.5 * h * a1[i]
+    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, dyn_ws, sim_ws))
+    for i in range(n):
+        q3[i] = q[i] + 0.5 * h * qd2[i]
+        qd3[i] = qd[i] + 0.5 * h * a2[i]
+    status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, dyn_ws, sim_ws))
+    for i in range(n):
+        q4[i] = q[i] + h * qd3[i]
+        qd4[i] = qd[i] + h * a3[i]
+    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, dyn_ws, sim_ws))
+    for i in range(n):
+        q_new[i] = q[i] + h / 6.0 * (qd[i] + 2.0 * qd2[i] + 2.0 * qd3[i] + qd4[i])
+        qd_new[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+    return status
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _accept_step_k(state, sim_ws):
+    """Take the step just computed; fold its force extrema into the sample's."""
+    state.q[:] = sim_ws.q_new
+    state.qd[:] = sim_ws.qd_new
+    for m in range(4):
+        sim_ws.sample_fn_min[m] = min(sim_ws.sample_fn_min[m], sim_ws.step_fn_min[m])
+        sim_ws.sample_ratio_max[m] = max(sim_ws.sample_ratio_max[m], sim_ws.step_ratio_max[m])
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _foot_position_k(plant, q, leg, sim_ws):
+    directions_k(plant.dirs, q, sim_ws.d, sim_ws.dp)
+    point_k(plant.C, FOOT[leg], q, sim_ws.d, sim_ws.p)
+    return sim_ws.p[0], sim_ws.p[1]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
+    """Plastic impact of ``leg`` at ``t``, with its impulse checks; re-anchor; start the support.
+
+    Every pulling impulse is an event with its size; one beyond the foot's weight share
+    times ``limits.impulse_time`` (or a tangential impulse beyond the cone by as much)
+    sets ``state.impact_failure`` (rules in :mod:`fuzzyquad.sim.status`).
+    """
+    q, qd, footholds = state.q, state.qd, state.footholds
+    x, _ = _foot_position_k(plant, q, leg, sim_ws)
+    footholds[leg, 0] = x
+    footholds[leg, 1] = 0.0
+    stance[leg] = True
+    impulses = sim_ws.impulses
+    status = impact_k(plant, q, qd, stance, sim_ws.qd_plus, impulses)
+    qd[:] = sim_ws.qd_plus
+    add_event_k(events, t, EV_TOUCHDOWN, leg, impulses[leg, 1])
+    if status != STATUS_OK:
+        add_event_k(events, t, EV_CONTACTS_SINGULAR, leg, float(status))
+    n_stance = 0
+    for m in range(4):
+        if stance[m]:
+            n_stance += 1
+    allowed = plant.mtot * plant.g / n_stance * limits.impulse_time
+    for m in range(4):
+        if not stance[m]:
+            continue
+        pn, pt = impulses[m, 1], abs(impulses[m, 0])
+        if pn < 0.0:
+            add_event_k(events, t, EV_PULL_IMPULSE, m, pn)
+            if -pn > allowed and state.impact_failure == ST_OK:
+                state.impact_failure = ST_LIFTED
+                state.impact_failure_leg = m
+        elif pt > limits.mu * pn:
+            add_event_k(events, t, EV_IMPULSE_FRICTION, m, pt / pn if pn > 0.0 else np.inf)
+            if pt - limits.mu * pn > allowed and state.impact_failure == ST_OK:
+                state.impact_failure = ST_SLIPPED
+                state.impact_failure_leg = m
+    start_support_k(gait, state.plan, t, q[0], qd[0], footholds)
+    state.armed = 0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, t0, dyn_ws, sim_ws):
+    """Advance the plant over one control sample, with touchdowns located inside it.
+
+    ``sim_ws.forces0`` gets the contact forces at the start of the sample, and
+    ``sample_fn_min`` / ``sample_ratio_max`` the extrema over every stage of the
+    accepted steps. Returns the worst dynamics status.
+    """
+    h = limits.dt / limits.substeps
+    for m in range(4):
+        sim_ws.sample_fn_min[m] = np.inf
+        sim_ws.sample_ratio_max[m] = 0.0
+    worst = STATUS_OK
+    for s in range(limits.substeps):
+        t_sub = t0 + s * h
+        remaining = h
+        for attempt in range(3):  # at most a touchdown per substep in practice
+            status = rk4_step_k(plant, state.q, state.qd, v, stance, external, remaining, dyn_ws, sim_ws,
+                                s == 0 and attempt == 0)
+            worst = max(worst, status)
+            leg = int(state.plan[PS_LEG]) if state.plan[PS_KIND] == PHASE_SWING else -1
+            hit = False
+            if leg >= 0:
+                _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws)
+                if state.armed == 0 and (y > limits.arm_height
+                                         or t_sub + remaining - state.plan[PS_T0] > limits.apex_time):
+                    state.armed = 1
+                hit = y <= 0.0 and (state.armed == 1 or y < -1e-4)
+            if not hit:
+                _accept_step_k(state, sim_ws)
+                break
+            # bisection on the step fraction for the touchdown
+            lo, hi = 0.0, 1.0
+            for _ in range(48):
+                mid = 0.5 * (lo + hi)
+                rk4_step_k(plant, state.q, state.qd, v, stance, external, mid * remaining, dyn_ws, sim_ws, False)
+                _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws)
+                if y > 0.0:
+                    lo = mid
+                else:
+                    hi = mid
+                if (hi - lo) * remaining < 1e-13:
+                    break
+            worst = max(worst, rk4_step_k(plant, state.q, state.qd, v, stance, external, hi * remaining,
+                                          dyn_ws, sim_ws, False))
+            _accept_step_k(state, sim_ws)
+            t_touchdown = t_sub + hi * remaining
+            touchdown_k(plant, gait, limits, state, stance, events, t_touchdown, leg, sim_ws)
+            t_sub = t_touchdown
+            remaining = (1.0 - hi) * remaining
+            if remaining <= 1e-15:
+                break
+        worst = max(worst, project_k(plant, state.q, state.qd, stance, state.footholds, sim_ws))
+    return worst
+
+
+# ----------------------------------------------------------------------------- one sample
+@nb.njit(cache=True, error_model="numpy")
+def _planned_liftoff_k(gait, state, stance, events, t):
+    """Lift-off of the next leg when the support phase ends."""
+    if state.plan[PS_KIND] == PHASE_SUPPORT and t - state.plan[PS_T0] >= gait.T_sup - 1e-9:
+        leg = start_swing_k(gait, state.plan, t, state.footholds)
+        stance[leg] = False
+        state.armed = 0
+        add_event_k(events, t, EV_LIFTOFF, leg, 0.0)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _state_valid_k(state, limits):
+    """A finite state with every rate below ``max_rate``."""
+    for i in range(N_Q):
+        if not math.isfinite(state.q[i]) or not math.isfinite(state.qd[i]) or abs(state.qd[i]) > limits.max_rate:
+            return False
+    return True
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws):
+    """Measure (with noise), estimate the base by leg odometry, and compute the voltages."""
+    for i in range(9):
+        sim_ws.theta_meas[i] = state.q[2 + i] + noise[k, i]
+        sim_ws.theta_dot_meas[i] = state.qd[2 + i] + noise[k, 9 + i]
+    reconstruct_base_k(nominal, sim_ws.theta_meas, sim_ws.theta_dot_meas, stance, state.footholds,
+                       sim_ws.q_meas, sim_ws.qd_meas, ctrl_ws)
+    status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas, sim_ws.qd_meas, stance, sim_ws.theta_d,
+                       sim_ws.theta_d_dot, sim_ws.theta_d_ddot, sim_ws.voltages, sim_ws.k1, sim_ws.k2,
+                       sim_ws.planned_forces, ctrl_ws)
+    if status == CTRL_SINGULAR:
+        sim_ws.voltages[:] = 0.0
+    return status
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _no_command_k(sim_ws):
+    """No plan (out of reach) or no valid state: nothing made-up goes into the record."""
+    sim_ws.theta_d[:] = np.nan
+    sim_ws.theta_d_dot[:] = np.nan
+    sim_ws.k1[:] = np.nan
+    sim_ws.k2[:] = np.nan
+    sim_ws.voltages[:] = 0.0
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
+              out_stance, events, t, state, stance, sim_ws):
+    """Write the sample's row (its forces come after the integration); return the row."""
+    row = events.counters[1]
+    out_t[row] = t
+    out_q[row] = state.q
+    out_qd[row] = state.qd
+    out_theta_d[row] = sim_ws.theta_d
+    out_theta_d_dot[row] = sim_ws.theta_d_dot
+    out_voltages[row] = sim_ws.voltages
+    out_k1[row] = sim_ws.k1
+    out_k2[row] = sim_ws.k2
+    out_stance[row] = stance
+    out_forces[row] = 0.0
+    events.counters[1] = row + 1
+    return row
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _motion_status_k(plant, limits, state, sim_ws):
+    """``fell`` (hip, front hip or a knee below ``fall_height``), ``tracking_lost``, or ok."""
+    d, dp, p = sim_ws.d, sim_ws.dp, sim_ws.p
+    directions_k(plant.dirs, state.q, d, dp)
+    point_k(plant.C, FRONT_HIP, state.q, d, p)
+    low = min(state.q[1], p[1])
+    for m in range(4):
+        point_k(plant.C, KNEE[m], state.q, d, p)
+        low = min(low, p[1] + limits.fall_height)  # a knee on the ground counts as a fall
+    if low < limits.fall_height:
+        return ST_FELL
+    err = 0.0
+    for i in range(9):
+        err = max(err, abs(state.q[2 + i] - sim_ws.theta_d[i]))
+    if err > limits.tracking_bound:
+        return ST_TRACKING
+    return ST_OK
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _control_verdict_k(limits, state, events, k, t, control_status):
+    """Events for the controller's fallbacks and the sliding-window rule on them."""
+    failed_qp = control_status == CTRL_QP_FAILED
+    singular = control_status == CTRL_SINGULAR
+    run_event_k(events, state.open_event, SLOT_QP, failed_qp, t, EV_QP, -1, 0.0, MERGE_COUNT)
+    run_event_k(events, state.open_event, SLOT_SINGULAR, singular, t, EV_CONTROL_SINGULAR, -1, 0.0, MERGE_COUNT)
+    flag = FLAG_PULL if (failed_qp or singular) else 0
+    if window_push_k(state.window_flags[:, :limits.n_window], state.window_counts, CONTROL_ROW, k, flag) \
+            > limits.n_allowed:
+        return ST_CONTROL
+    return ST_OK
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _contact_verdict_k(limits, state, events, k, t, sim_ws):
+    """Events for pulling and slipping feet and the sliding-window rule on them.
+
+    Returns ``(status, leg)``.
+    """
+    for m in range(4):
+        fn = sim_ws.sample_fn_min[m]
+        ratio = sim_ws.sample_ratio_max[m]
+        pull = fn < 0.0
+        cone = (not pull) and ratio > limits.mu
+        run_event_k(events, state.open_event, SLOT_PULL + m, pull, t, EV_PULL, m, fn, MERGE_MIN)
+        run_event_k(events, state.open_event, SLOT_CONE + m, cone, t, EV_FRICTION, m, ratio, MERGE_MAX)
+        flag = (FLAG_PULL if pull else 0) | (FLAG_CONE if cone else 0)
+        if window_push_k(state.window_flags[:, :limits.n_window], state.window_counts, m, k, flag) \
+                > limits.n_allowed:
+            counts = state.window_counts[m]
+            return (ST_LIFTED if counts[0] >= counts[1] else ST_SLIPPED), m
+    return ST_OK, -1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _fail_k(events, t, status, leg):
+    add_event_k(events, t, EV_FAILURE, leg, status)
+    return status
+
+
+@nb.njit(cache=True, error_model="numpy")
+def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_start, k_end, state, stance,
+                  out, events, dyn_ws, ctrl_ws, sim_ws):
+    """Samples ``k_start .. k_end - 1`` of a run; returns a status code (``ST_*``).
+
+    Each sample: lift-off if the support phase ends; check the state; plan and control;
+    record; check the motion and the controller; integrate to the next sample; check
+    the contacts. A failure is an event and ends the segment with its status.
+    """
+    # the output arrays, taken out of their tuple once (not at every sample)
+    (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
+     out_stance) = out
+    for k in range(k_start, k_end):
+        t = k * limits.dt
+        _planned_liftoff_k(gait, state, stance, events, t)
+        valid = _state_valid_k(state, limits)
+        planned = valid and desired_k(gait, state.plan, t, state.footholds, sim_ws.theta_d, sim_ws.theta_d_dot,
+                                      sim_ws.theta_d_ddot, sim_ws.ik_tmp)
+        control_status = 0
+        if planned:
+            control_status = _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws)
+        else:
+            _no_command_k(sim_ws)
+        row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2,
+                        out_forces, out_stance, events, t, state, stance, sim_ws)
+        if not valid:
+            return _fail_k(events, t, ST_DIVERGED, -1)
+        if not planned:
+            return _fail_k(events, t, ST_UNREACHABLE, -1)
+        status = _motion_status_k(plant, limits, state, sim_ws)
+        if status == ST_OK:
+            status = _control_verdict_k(limits, state, events, k, t, control_status)
+        if status != ST_OK:
+            # the forces at the failing state, for the record
+            forward_dynamics_k(plant, state.q, state.qd, sim_ws.voltages, stance, external, state.footholds,
+                               0.0, 0.0, sim_ws.qdd, out_forces[row])
+            return _fail_k(events, t, status, -1)
+        dynamics = integrate_sample_k(plant, gait, limits, state, stance, events, sim_ws.voltages, external, t,
+                                      dyn_ws, sim_ws)
+        out_forces[row] = sim_ws.forces0
+        if dynamics == STATUS_NOT_SPD:
+            return _fail_k(events, t, ST_DIVERGED, -1)
+        if dynamics == STATUS_RANK_DEFICIENT:
+            add_event_k(events, t, EV_CONTACTS_SINGULAR, -1, float(dynamics))
+        if state.impact_failure != ST_OK:
+            return _fail_k(events, t, state.impact_failure, state.impact_failure_leg)
+        status, leg = _contact_verdict_k(limits, state, events, k, t, sim_ws)
+        if status != ST_OK:
+            return _fail_k(events, t, status, leg)
+    return ST_OK
+
+
+@nb.njit(cache=True, error_model="numpy")
+def points_batch_k(model, configurations, feet, com):
+    """Feet (n, 4, 2) and whole-robot CoM (n, 2) for ``configurations`` (n, 11)."""
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    for k in range(configurations.shape[0]):
+        q = configurations[k]
+        directions_k(model.dirs, q, d, dp)
+        for m in range(4):
+            point_k(model.C, FOOT[m], q, d, feet[k, m])
+        x = 0.0
+        y = 0.0
+        for j in range(9):
+            x += model.w[j] * d[j, 0]
+            y += model.w[j] * d[j, 1]
+        com[k, 0] = q[0] + x / model.mtot
+        com[k, 1] = q[1] + y / model.mtot

@@ -1,0 +1,126 @@
+"""Run statuses, event kinds and the rules that turn violations into a verdict.
+
+A run is ``ok`` only if it stayed physically plausible throughout. The contacts of the
+native engine are bilateral constraints, so the ground *can* pull on a foot or hold it
+beyond its friction cone; the loop checks this at every RK4 stage of every accepted
+step and at every impact, and these rules decide when it ends the run:
+
+* **Sliding window on the feet.** A sample counts against a stance foot when, at any of
+  its integration stages, the ground pulls on it (``F_n < 0``) or holds it outside the
+  friction cone (``|F_t| > mu F_n``). A foot fails when more than ``violation_time``
+  (default 5 ms) of such samples fall in any window of ``violation_window`` (default
+  50 ms): ``foot_lifted`` when most of them pulled, ``slipped`` otherwise. The window
+  slides; a clean sample does not reset it, and pulling and slipping add up.
+* **Impulses.** At a touchdown (the plastic impact with every foot down) a stance foot
+  would lift if the ground had to pull on it with an impulse larger than its share of
+  the weight supplies in ``impulse_time`` (default 1 ms, one control sample):
+  ``-p_n > (m g / n_stance) * impulse_time`` ends the run as ``foot_lifted``; a
+  tangential impulse exceeding the cone by as much, ``|p_t| - mu p_n``, as ``slipped``.
+  Smaller pulling impulses are events with their size.
+* **The controller's fallbacks.** A sample whose internal-force QP had no solution
+  (minimum-norm voltages used) or whose inverse dynamics was singular (zero voltages)
+  counts against the controller in the same sliding window; more than
+  ``violation_time`` of them in ``violation_window`` is ``control_failed``.
+* **Numerics.** A non-finite state, a rate above ``max_rate`` or an inertia matrix that
+  is not positive definite is ``diverged``.
+* **Motion.** The hip, the front hip or a knee below ``fall_height`` is ``fell``; a
+  tracking error above ``tracking_bound`` is ``tracking_lost``; a plan out of the legs'
+  reach is ``unreachable``.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+
+__all__ = ["STATUS_NAMES", "EVENT_NAMES", "FAILURE_STATUSES"]
+
+# run statuses (index = code)
+(ST_OK, ST_FELL, ST_SLIPPED, ST_DIVERGED, ST_TRACKING, ST_UNREACHABLE, ST_LIFTED,
+ ST_CONTROL) = range(8)
+STATUS_NAMES = ("ok", "fell", "slipped", "diverged", "tracking_lost", "unreachable", "foot_lifted",
+                "control_failed")
+FAILURE_STATUSES = STATUS_NAMES[1:]
+
+# event kinds (index = code)
+(EV_LIFTOFF, EV_TOUCHDOWN, EV_PULL, EV_FRICTION, EV_PULL_IMPULSE, EV_QP, EV_CONTACTS_SINGULAR,
+ EV_FAILURE, EV_IMPULSE_FRICTION, EV_CONTROL_SINGULAR) = range(10)
+EVENT_NAMES = ("liftoff", "touchdown", "pulling_force", "friction_exceeded", "pulling_impulse",
+               "qp_infeasible", "contacts_singular", "failure", "impulse_friction_exceeded",
+               "control_singular")
+# "pulling_force", "friction_exceeded", "qp_infeasible" and "control_singular" stand for a
+# run of consecutive samples: their time is the run's start, their value the most negative
+# normal force, the largest |F_t|/F_n, or the number of samples.
+
+# flags of one sample in a sliding window
+FLAG_PULL = 1
+FLAG_CONE = 2
+
+# slots of the open event runs (RunState.open_event): pull A..D, cone A..D, QP, singular
+SLOT_PULL, SLOT_CONE, SLOT_QP, SLOT_SINGULAR = 0, 4, 8, 9
+N_SLOTS = 10
+# how a run of samples merges into its event's value
+MERGE_MIN, MERGE_MAX, MERGE_COUNT = 0, 1, 2
+
+
+@nb.njit(cache=True, error_model="numpy")
+def add_event_k(events, t, kind, leg, value):
+    """Append an event; past the buffer's end it is only counted."""
+    n = events.counters[0]
+    if n < events.t.shape[0]:
+        events.t[n] = t
+        events.kind[n] = kind
+        events.leg[n] = leg
+        events.val[n] = value
+    events.counters[0] = n + 1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def run_event_k(events, open_event, slot, active, t, kind, leg, value, merge):
+    """One event per run of consecutive samples in which a condition holds.
+
+    ``open_event[slot]`` is 1 + the index of the run's event, or 0 when no run is open.
+    While ``active``, the first sample opens the event and later ones merge ``value``
+    into it (minimum, maximum or a sample count); an inactive sample closes the run.
+    """
+    if not active:
+        open_event[slot] = 0
+        return
+    if open_event[slot] == 0:
+        add_event_k(events, t, kind, leg, 1.0 if merge == MERGE_COUNT else value)
+        open_event[slot] = events.counters[0]
+        return
+    e = open_event[slot] - 1
+    if e < events.val.shape[0]:
+        if merge == MERGE_MIN:
+            events.val[e] = min(events.val[e], value)
+        elif merge == MERGE_MAX:
+            events.val[e] = max(events.val[e], value)
+        else:
+            events.val[e] += 1.0
+
+
+@nb.njit(cache=True, error_model="numpy")
+def window_push_k(flags, counts, row, k, new_flags):
+    """Slide the window of ``row`` by one sample (sample index ``k``) holding ``new_flags``.
+
+    ``flags`` (rows, n_window) holds the bit flags of the last ``n_window`` samples of
+    every row, ``counts`` (rows, 3) the number of samples in the window with a pull flag,
+    a cone flag and any flag. The window is a ring indexed by ``k % n_window``: a
+    sample's flags leave it exactly ``n_window`` samples later.
+    """
+    pos = k % flags.shape[1]
+    old = flags[row, pos]
+    if old & FLAG_PULL:
+        counts[row, 0] -= 1
+    if old & FLAG_CONE:
+        counts[row, 1] -= 1
+    if old != 0:
+        counts[row, 2] -= 1
+    flags[row, pos] = new_flags
+    if new_flags & FLAG_PULL:
+        counts[row, 0] += 1
+    if new_flags & FLAG_CONE:
+        counts[row, 1] += 1
+    if new_flags != 0:
+        counts[row, 2] += 1
+    return counts[row, 2]
