@@ -16,11 +16,11 @@ def test_paper_preset_is_table_5_and_table_1(robot):
     assert robot.links.mass == (3.0, 7.0, 3.0, 7.0, 3.0, 7.0, 7.0, 7.0, 10.0)
     assert robot.links.length == (0.7, 0.5, 0.5, 0.7, 0.7, 0.5, 0.5, 0.7, 1.0)
     assert robot.total_mass == pytest.approx(54.0, abs=1e-12)
-    # uniform rods: I = m l^2 / 12, CoM at mid length (DESIGN.md 1)
+    # uniform rods: I = m l^2 / 12, CoM at mid length (docs/paper-map.md)
     assert robot.links.inertia[8] == pytest.approx(10.0 * 1.0 / 12.0, rel=1e-15)
     assert robot.links.com == (0.5,) * 9
     m = robot.motors
-    # Table 1, with J_m read as 0.51 kg cm^2 (DESIGN.md 1)
+    # Table 1, with J_m read as 0.51 kg cm^2 (docs/paper-map.md)
     assert m.R_a == (5.3,) * 8 and m.K_E == (0.28,) * 8 and m.K_T == (0.48,) * 8
     assert m.B_m == (64e-4,) * 8 and m.J_m == (0.51e-4,) * 8
     assert m.gear_ratio == (10.0,) * 8 and m.V_t == 48.0 and m.saturate is False

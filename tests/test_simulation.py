@@ -42,29 +42,46 @@ def stance_drift(result):
 
 
 def check_walk(r, cfg):
+    """The nominal walk, against figures measured on it (each bound states its margin)."""
     assert r.status == "ok"
     assert r.t[-1] == pytest.approx(20.0)
-    # the CoM advances every gait cycle (by about S_L: the body moves S_L per cycle)
+    # the CoM advances S_L = 0.3 m every gait cycle (measured 0.2999983-0.2999984 m;
+    # bound 2e-5 m, about 10x the deviation)
     com_x = r.center_of_mass()[:, 0]
     T = cfg.gait.cycle_time
     marks = np.searchsorted(r.t, np.arange(0.0, 20.0, T))
     steps = np.diff(com_x[marks])
-    assert np.all(steps > 0.5 * cfg.gait.step_length), steps
+    np.testing.assert_allclose(steps, cfg.gait.step_length, atol=2e-5)
     # each foot takes its step in the paper's order: A, C, B, D, ...
     td = "".join(e["leg"] for e in r.events_of("touchdown"))
-    assert len(td) >= 20 and td == ("ACBD" * 10)[: len(td)]
-    # tracking (the issue's bound: RMS below 1e-2 rad for every angle)
+    assert len(td) == 23 and td == ("ACBD" * 10)[: len(td)]
+    # tracking: worst RMS 6.47e-6 rad, worst absolute 3.46e-5 rad (bounds 3x)
     rms = np.sqrt(np.mean(r.tracking_error**2, axis=0))
-    assert np.all(rms < 1e-2), rms
-    # the ground never pulls during the continuous phases; stance feet stay put
-    assert r.events_of("pulling_force") == []
-    assert r.events_of("friction_exceeded") == []
-    assert stance_drift(r) < 1e-8
+    assert rms.max() < 2e-5, rms
+    assert np.abs(r.tracking_error).max() < 1e-4
+    # stance feet stay put (measured 1.0e-14 m; bound 10x)
+    assert stance_drift(r) < 1e-13
+    # the recorded forces: every normal force at least the QP's F_min (5 N; the smallest is
+    # 20.72 N) and the friction ratio at most the QP's bound 0.9 mu = 0.72 (reached)
     fn = np.where(r.stance, r.forces[:, :, 1], np.inf)
-    assert fn.min() >= cfg.control.min_normal_force - 1e-6
-    # pulling impulses at impacts are recorded with their size, not clipped
-    for e in r.events_of("pulling_impulse"):
-        assert e["value"] < 0 and e["leg"] in "ABCD"
+    assert fn.min() == pytest.approx(20.72, abs=0.05)
+    ratio = np.where(r.stance, np.abs(r.forces[:, :, 0]) / np.where(r.stance, r.forces[:, :, 1], 1.0), 0.0)
+    assert ratio.max() <= cfg.control.friction_margin * cfg.robot.contact.friction + 1e-9
+    assert r.events_of("friction_exceeded") == []
+    # the ground pulls in exactly one place: on the landing foot, for the rest of the sample
+    # in which it lands (the zero-order hold keeps the swing voltages until the next
+    # sample), -24 to -43 N; one sample is within the verdict's 5 ms per 50 ms
+    pulls, lands = r.events_of("pulling_force"), r.events_of("touchdown")
+    assert len(pulls) == len(lands)
+    for pull, land in zip(pulls, lands):
+        assert pull["leg"] == land["leg"]
+        assert pull["time"] == pytest.approx(np.floor(land["time"] / 1e-3 + 1e-9) * 1e-3, abs=1e-12)
+        assert -50.0 < pull["value"] < -20.0
+    # pulling impulses at the impacts are recorded with their size: at most 0.0124 N s,
+    # a tenth of the 0.132 N s that fails a run (weight share 132 N times 1 ms)
+    impulses = [e["value"] for e in r.events_of("pulling_impulse")]
+    assert len(impulses) == 3 * len(lands) and max(impulses) < 0
+    assert min(impulses) == pytest.approx(-0.0124, abs=5e-4)
 
 
 def test_nominal_fuzzy_walk(fuzzy_walk, cfg):
@@ -72,10 +89,11 @@ def test_nominal_fuzzy_walk(fuzzy_walk, cfg):
 
 
 def test_nominal_fixed_gain_walk(fixed_walk, fuzzy_walk, cfg):
-    """The paper: 'almost the same performance' without perturbations."""
+    """The paper: 'almost the same performance' without perturbations (final CoM x of the
+    two runs measured 8e-10 m apart; bound 1e-8 m)."""
     check_walk(fixed_walk, cfg)
     a, b = fuzzy_walk.center_of_mass()[-1, 0], fixed_walk.center_of_mass()[-1, 0]
-    assert abs(a - b) < 1e-3
+    assert abs(a - b) < 1e-8
     np.testing.assert_allclose(fixed_walk.k1, np.broadcast_to(fixed_walk.k1[0], fixed_walk.k1.shape))
 
 
@@ -92,7 +110,8 @@ def test_touchdowns_close_to_plan(fuzzy_walk, cfg):
     lo = [e["time"] for e in fuzzy_walk.events_of("liftoff")]
     td = [e["time"] for e in fuzzy_walk.events_of("touchdown")]
     late = np.array(td) - np.array(lo[: len(td)]) - cfg.gait.swing_time
-    assert np.abs(late).max() < 2e-3, late  # the foot lands within 2 ms of T_s
+    # measured: every foot lands 0.17-0.21 ms before T_s (bound 0.3 ms)
+    assert np.all((late < 0) & (late > -3e-4)), late
 
 
 def test_summary_reports_motor_figures(fuzzy_walk):
@@ -107,17 +126,22 @@ def test_summary_reports_motor_figures(fuzzy_walk):
     np.testing.assert_allclose(r.currents[k], fq.model.motor_currents(fq.load_robot("paper"), r.qd[k], r.voltages[k]))
 
 
-def test_min_norm_internal_forces_pull_on_the_ground(cfg):
-    """DESIGN.md 4: the minimum-norm voltages make feet pull; the QP (default) does not."""
+def test_min_norm_internal_forces_fail_on_a_real_floor(cfg):
+    """The minimum-norm voltages (the paper-literal option) leave the friction cone at the
+    first four-foot support of the second swing: the run ends as slipped (measured at
+    1.418 s, foot B); the QP (default) walks the whole 20 s (the nominal tests)."""
     r = simulate(cfg.with_overrides({"control.internal_forces": "min_norm"}), "fuzzy", 6.0)
-    assert len(r.events_of("pulling_force")) + len(r.events_of("friction_exceeded")) > 0
+    assert r.status == "slipped"
+    assert r.events[-1]["leg"] == "B" and r.t[-1] == pytest.approx(1.418, abs=0.01)
+    assert r.events_of("friction_exceeded")
 
 
 def test_integration_converges(cfg):
     a = simulate(cfg, "fuzzy", 2.0)
     b = simulate(cfg.with_overrides({"simulation.substeps": 8}), "fuzzy", 2.0)
     assert a.ok and b.ok
-    assert np.abs(a.q - b.q).max() < 1e-6
+    # measured 2.6e-11 (the figure the Simulation docstring gives); bound 4x
+    assert np.abs(a.q - b.q).max() < 1e-10
 
 
 def test_early_late_and_grazing_touchdowns(cfg):
@@ -175,20 +199,32 @@ def test_determinism_and_seeds(cfg):
     assert 0.003 < a.meta["noise_sigma"]["theta_rad"] < 0.01
 
 
-def test_mass_increase_is_reported(cfg):
-    """Body mass x1.4 from t = 3 s, controller on the nominal model: whatever happens is reported."""
-    r = simulate(cfg, "fuzzy", 20.0, (MassChange(3.0, 1.4),), scenario="mass-40")
+def test_mass_increase(cfg, fuzzy_walk):
+    """Body mass x1.4 from t = 3 s in the plant only (the controller keeps the nominal
+    model): it walks on with a tracking error 40x the nominal one but bounded (measured
+    1.40e-3 rad against 3.5e-5), and every derived quantity uses the plant in force."""
+    heavy = MassChange(3.0, 1.4)
+    r = simulate(cfg, "fuzzy", 20.0, (heavy,), scenario="mass-40")
+    assert r.status == "ok"
+    worst = np.abs(r.tracking_error).max()
+    assert worst > 10 * np.abs(fuzzy_walk.tracking_error).max()
+    assert worst == pytest.approx(1.40e-3, rel=0.05)
     s = r.summary()
-    assert r.t[-1] > 3.0 and (s["status"] != "ok" or r.t[-1] == pytest.approx(20.0))
-    # the reported figures are those of the recorded run
-    assert s["max_tracking_error_rad"] == pytest.approx(np.nanmax(np.abs(r.tracking_error)), rel=1e-12)
-    assert s["min_normal_force_N"] == pytest.approx(np.where(r.stance, r.forces[:, :, 1], np.inf).min(), rel=1e-12)
-    print(f"mass x1.4: status {s['status']}, max tracking error {s['max_tracking_error_rad']:.3g} rad, "
-          f"min normal force {s['min_normal_force_N']:.3g} N")
-    # the plant really changed: more weight on the ground after t = 3 s
-    k = np.searchsorted(r.t, 3.5)
-    total = np.where(r.stance[k], r.forces[k, :, 1], 0).sum()
-    assert total > 54.0 * 9.81 + 0.3 * 10 * 9.81
+    assert s["max_tracking_error_rad"] == pytest.approx(worst, rel=1e-12)
+    # the CoM of the record is the plant's: nominal before 3 s, the heavy robot after
+    plant = heavy.apply(cfg.robot)
+    for k in (100, 2999, 3000, 3001, 12345, r.t.size - 1):
+        robot = cfg.robot if r.t[k] < 3.0 - 1e-9 else plant
+        np.testing.assert_allclose(r.center_of_mass()[k], fq.model.center_of_mass(robot, r.q[k]), atol=1e-9)
+    assert s["com_x_end_m"] == pytest.approx(fq.model.center_of_mass(plant, r.q[-1])[0], abs=1e-9)
+    # the ground carries the heavier robot: normal forces sum to (m + 4 kg) g on average
+    # over a cycle (the body accelerates little), within 2%
+    late = r.t > 10.0
+    total = np.where(r.stance[late], r.forces[late, :, 1], 0).sum(axis=1).mean()
+    assert total == pytest.approx((54.0 + 4.0) * 9.81, rel=0.02)
+    # and the currents are the plant's motors' at the recorded state
+    k = 5000
+    np.testing.assert_allclose(r.currents[k], fq.model.motor_currents(plant, r.qd[k], r.voltages[k]), rtol=1e-12)
 
 
 # ---------------------------------------------------------------- failures
@@ -326,3 +362,22 @@ def test_saved_names_keep_their_dots_and_a_normal_mode(cfg, tmp_path):
     os.umask(umask)
     mode = stat.S_IMODE(os.stat(tmp_path / "mass-1.40_fuzzy.json").st_mode)
     assert mode == 0o666 & ~umask
+
+
+# ---------------------------------------------------------------- regression
+def test_nominal_walk_matches_the_stored_reference(fuzzy_walk, fixed_walk):
+    """Both nominal walks against tests/data/nominal_reference.npz, recorded (every 10th
+    sample) before the loop was restructured into named steps and checked at every RK4
+    stage: trajectories and voltages unchanged to 1e-12 (measured: bit-identical), the
+    same touchdown times; the recorded forces come from a leg-wise solve now instead of
+    the Gram matrix of all feet, measured 1.3e-12 N apart (bound 1e-10 N on ~260 N)."""
+    from pathlib import Path
+
+    ref = np.load(Path(__file__).parent / "data" / "nominal_reference.npz")
+    for r in (fuzzy_walk, fixed_walk):
+        name = r.controller
+        for key, tol in (("q", 1e-12), ("qd", 1e-12), ("voltages", 1e-12), ("forces", 1e-10)):
+            got = {"q": r.q, "qd": r.qd, "voltages": r.voltages, "forces": r.forces}[key][::10]
+            np.testing.assert_allclose(got, ref[f"{name}_{key}"], rtol=0, atol=tol, err_msg=f"{name} {key}")
+        touchdowns = [e["time"] for e in r.events_of("touchdown")]
+        np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-12)

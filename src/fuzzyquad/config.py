@@ -56,7 +56,7 @@ class Gait:
     apex_height : H_m, foot clearance at ``apex_time``.
     apex_time : T_m, time of the apex within the swing; default ``swing_time / 2``.
     hip_height : H_h, height of both hips (eq 24); the body is level.
-    touchdown_speed : v_td, downward foot speed planned at T_s (eq 19 has 0; DESIGN.md 3).
+    touchdown_speed : v_td, downward foot speed planned at T_s (eq 19 has 0; docs/paper-map.md).
     late_descent_speed : speed at which a foot still up after T_s keeps descending
         (used when ``touchdown_speed`` is 0).
     stance_center : mean position of a stance foot relative to its hip, averaged over
@@ -153,7 +153,7 @@ class Control:
         term that makes eq (41) exact; eq (40) as printed has none and relies on
         ``4 k1 k2 > 1``. Default False (as printed).
     internal_forces : "qp" (minimal voltages subject to a minimum normal force and the
-        friction cone, DESIGN.md 4) or "min_norm" (the minimum-norm voltages).
+        friction cone, docs/paper-map.md) or "min_norm" (the minimum-norm voltages).
     min_normal_force : F_min of the QP, N.
     friction_margin : the QP keeps ``|F_t| <= friction_margin * mu * F_n``.
     k1, k2 : fixed gains (9 each, or one number) for :class:`~fuzzyquad.control.Backstepping`;

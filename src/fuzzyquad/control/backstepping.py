@@ -1,6 +1,6 @@
 """Backstepping and fuzzy-backstepping controllers (Sect. 4, eqs 29-42).
 
-Per angle (DESIGN.md 4)::
+Per angle::
 
     z1 = th - th_d,  alpha = -k1 z1 + th_d_dot,  z2 = th_dot - alpha
     a* = alpha_dot - k2 z2            (+ optionally -z1, the cross term of eq 41)
@@ -37,8 +37,8 @@ from ..model.kinematics import directions_k, point_jacobian_k, point_k
 from ..model.layout import FOOT, N_Q
 from .qp import QP_OK, min_norm_qp_k
 
-__all__ = ["Backstepping", "FuzzyBackstepping", "Controller", "CTRL_OK", "CTRL_QP_FAILED",
-           "CTRL_SINGULAR"]
+__all__ = ["Backstepping", "FuzzyBackstepping", "Controller", "CTRL_OK", "CTRL_QP_FAILED", "CTRL_SINGULAR",
+           "control_k", "reconstruct_base_k", "ctrl_work"]
 
 CTRL_OK = 0
 #: The QP had no solution (the motion needs a pulling or slipping foot); minimum-norm used.
@@ -110,40 +110,47 @@ def ctrl_work() -> CtrlWork:
 
 
 @nb.njit(cache=True, error_model="numpy")
-def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
-    """Voltages (8,) from the measured state; fills the gains and the planned contact forces.
+def desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl_ws):
+    """Gains (fuzzy, eq 42, or fixed) and the backstepping acceleration ``a*`` (eqs 29-40).
 
-    ``A`` is the controller's (nominal) model, ``W`` a :class:`CtrlWork`. Returns a
-    ``CTRL_*`` status.
+    Fills ``k1``, ``k2`` and ``ctrl_ws.astar`` (9,).
     """
-    z1, z1d, astar = W.z1, W.z1d, W.astar
+    z1, z1d, astar = ctrl_ws.z1, ctrl_ws.z1d, ctrl_ws.astar
     for i in range(9):
         z1[i] = q[2 + i] - th_d[i]
         z1d[i] = qd[2 + i] - thd_d[i]
-    if C.fuzzy:
-        fuzzy_gains_k(F, z1, z1d, k1, k2)
+    if ctrl.fuzzy:
+        fuzzy_gains_k(fuzzy, z1, z1d, k1, k2)
     else:
         for i in range(9):
-            k1[i] = C.k1[i]
-            k2[i] = C.k2[i]
+            k1[i] = ctrl.k1[i]
+            k2[i] = ctrl.k2[i]
     for i in range(9):
         z2 = z1d[i] + k1[i] * z1[i]
         astar[i] = thdd_d[i] - k1[i] * z1d[i] - k2[i] * z2
-        if C.cross_term:
+        if ctrl.cross_term:
             astar[i] -= z1[i]
 
-    d, dp, M, h, N, qdd, J = W.d, W.dp, W.M, W.h, W.N, W.qdd, W.J
-    directions_k(A.dirs, q, d, dp)
-    mass_matrix_k(A, dp, M)
-    bias_k(A, d, dp, qd, h)
-    # accelerations that keep the stance feet still: qdd = qdd_p + N u
-    nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd, J)
-    if nf < 0 or nf > 8:  # a straight stance leg, or too few feet down for eight motors
-        return CTRL_SINGULAR
-    nc = 2 * (4 - (nf - 3) // 2)
 
+@nb.njit(cache=True, error_model="numpy")
+def fit_accelerations_k(nominal, stance, q, qd, ctrl_ws):
+    """Accelerations ``qdd = qdd_p + N u`` that keep the stance feet still and fit ``a*``.
+
+    ``u`` is the least-squares fit of the nine angles' accelerations to ``a*``; fills
+    ``ctrl_ws.qdd`` (and M, h, N, J of the nominal model). Returns ``nf``, the number of
+    free coordinates, or -1 when the fit is singular (a straight stance leg, or too few
+    feet down for eight motors).
+    """
+    d, dp, M, h, N, qdd, J = ctrl_ws.d, ctrl_ws.dp, ctrl_ws.M, ctrl_ws.h, ctrl_ws.N, ctrl_ws.qdd, ctrl_ws.J
+    astar = ctrl_ws.astar
+    directions_k(nominal.dirs, q, d, dp)
+    mass_matrix_k(nominal, dp, M)
+    bias_k(nominal, d, dp, qd, h)
+    nf = constraint_basis_k(nominal, stance, d, dp, qd, N, qdd, J)
+    if nf < 0 or nf > 8:
+        return -1
     # least squares fit of the angles' accelerations: (E^T E) u = E^T (a* - E qdd_p)
-    H, g, L = W.H, W.g, W.L
+    H, g, L = ctrl_ws.H, ctrl_ws.g, ctrl_ws.L
     for a in range(nf):
         for b in range(a, nf):
             s = 0.0
@@ -156,45 +163,60 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
             s += N[2 + i, a] * (astar[i] - qdd[2 + i])
         g[a, 0] = s
     if not cholesky(H, nf, L, 1e-12):
-        return CTRL_SINGULAR
+        return -1
     chol_solve(L, nf, g, 1)
     for k in range(N_Q):
         s = qdd[k]
         for c in range(nf):
             s += N[k, c] * g[c, 0]
         qdd[k] = s
+    return nf
 
-    # required generalized force of the motors and the ground
-    tau = W.tau
+
+@nb.njit(cache=True, error_model="numpy")
+def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
+    """The minimum-norm voltages that realize ``ctrl_ws.qdd``: ``N^T B v = N^T tau``.
+
+    ``tau = Mt qdd + h + D qd`` is the generalized force the motors and the ground must
+    supply. Leaves ``P^T = Q R`` in ``ctrl_ws.Qf``, ``Rf`` (the columns ``nf..7`` of
+    ``Qf`` span the null space of the voltage map, the internal forces). Returns False
+    when the voltage map is singular.
+    """
+    M, h, N, qdd = ctrl_ws.M, ctrl_ws.h, ctrl_ws.N, ctrl_ws.qdd
+    tau = ctrl_ws.tau
     for i in range(N_Q):
         s = h[i]
         for j in range(N_Q):
-            s += (M[i, j] + A.armature[i, j]) * qdd[j]
+            s += (M[i, j] + nominal.armature[i, j]) * qdd[j]
         tau[i] = s
     for mo in range(8):  # + S^T diag(damping) S qd, through the two entries of each row of S
-        c0, c1 = A.S_col[mo, 0], A.S_col[mo, 1]
-        s0, s1 = A.S_val[mo, 0], A.S_val[mo, 1]
-        t = A.damp_m[mo] * (s0 * qd[c0] + s1 * qd[c1])
+        c0, c1 = nominal.S_col[mo, 0], nominal.S_col[mo, 1]
+        s0, s1 = nominal.S_val[mo, 0], nominal.S_val[mo, 1]
+        t = nominal.damp_m[mo] * (s0 * qd[c0] + s1 * qd[c1])
         tau[c0] += s0 * t
         tau[c1] += s1 * t
     # P = N^T B (nf x 8), stored transposed; rhs = N^T tau
-    Pt, rhs = W.Pt, W.rhs
+    Pt, rhs = ctrl_ws.Pt, ctrl_ws.rhs
     for c in range(nf):
         s = 0.0
         for i in range(N_Q):
             s += N[i, c] * tau[i]
         rhs[c] = s
         for mo in range(8):  # B = S^T diag(gain): two entries a column
-            Pt[mo, c] = A.gain[mo] * (A.S_val[mo, 0] * N[A.S_col[mo, 0], c] + A.S_val[mo, 1] * N[A.S_col[mo, 1], c])
+            Pt[mo, c] = nominal.gain[mo] * (nominal.S_val[mo, 0] * N[nominal.S_col[mo, 0], c]
+                                            + nominal.S_val[mo, 1] * N[nominal.S_col[mo, 1], c])
     # P^T = Q R: the minimum-norm solution is Q1 R^-T rhs, the null space of P is Q2
-    Qf, Rf, y = W.Qf, W.Rf, W.y
-    householder_qr(Pt, 8, nf, Qf, Rf, W.hW, W.hv)
+    Qf, Rf, y = ctrl_ws.Qf, ctrl_ws.Rf, ctrl_ws.y
+    householder_qr(Pt, 8, nf, Qf, Rf, ctrl_ws.hW, ctrl_ws.hv)
     rmax = 0.0
     for c in range(nf):
-        rmax = max(rmax, abs(Rf[c, c]))
+        if abs(Rf[c, c]) > rmax:
+            rmax = abs(Rf[c, c])
+    if not rmax > 0.0:  # a voltage map of zeros (or NaN) realizes nothing
+        return False
     for c in range(nf):  # forward substitution with R^T
-        if abs(Rf[c, c]) < 1e-9 * rmax:
-            return CTRL_SINGULAR
+        if not abs(Rf[c, c]) > 1e-9 * rmax:  # written so that a NaN pivot counts as singular
+            return False
         s = rhs[c]
         for r in range(c):
             s -= Rf[r, c] * y[r]
@@ -204,28 +226,41 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
         for c in range(nf):
             s += Qf[mo, c] * y[c]
         v[mo] = s
+    return True
+
+
+@nb.njit(cache=True, error_model="numpy")
+def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
+    """Choose the internal forces: add the null-space voltages of the QP to ``v``.
+
+    The contact forces are affine in the null-space coordinates ``w`` (columns ``nf..``
+    of ``Qf``): ``lam = (J J^T)^-1 J (tau - B v_p - B Z w)``. The QP (minimal ``|w|``,
+    i.e. minimal ``|v|``, subject to ``F_n >= F_min`` and ``|F_t| <= mu F_n`` at each
+    stance foot) picks ``w``; with ``internal_forces = "min_norm"``, ``w = 0``. Fills the
+    planned forces ``lam`` (4, 2); returns ``CTRL_OK``, ``CTRL_QP_FAILED`` (no solution:
+    ``w = 0`` is used) or ``CTRL_SINGULAR``.
+    """
     for m in range(4):
         lam[m, 0] = 0.0
         lam[m, 1] = 0.0
-    status = CTRL_OK
+    nc = 2 * (4 - (nf - 3) // 2)
     if nc == 0:
-        return status
-    # contact forces as an affine function of the null-space coordinates w (columns
-    # nf.. of Qf): lam = (J J^T)^-1 J (tau - B v_p - B Z w)
+        return CTRL_OK
+    J, tau, Qf = ctrl_ws.J, ctrl_ws.tau, ctrl_ws.Qf
     nz = 8 - nf
-    JJ, LJ, R = W.JJ, W.LJ, W.R
+    JJ, LJ, R = ctrl_ws.JJ, ctrl_ws.LJ, ctrl_ws.R
     gram(J, nc, N_Q, JJ)
     if not cholesky(JJ, nc, LJ, 1e-12):
         return CTRL_SINGULAR
-    # tau - B v_p and B Z, once (W.tau and W.H are free again by now)
-    Bz = W.H
+    # tau - B v_p and B Z, once (ctrl_ws.H is free again by now)
+    Bz = ctrl_ws.H
     for k in range(N_Q):
         for z in range(nz):
             Bz[k, z] = 0.0
     for mo in range(8):  # B = S^T diag(gain): two entries a column
         for e in range(2):
-            k = A.S_col[mo, e]
-            bg = A.S_val[mo, e] * A.gain[mo]
+            k = nominal.S_col[mo, e]
+            bg = nominal.S_val[mo, e] * nominal.gain[mo]
             tau[k] -= bg * v[mo]
             for z in range(nz):
                 Bz[k, z] += bg * Qf[mo, nf + z]
@@ -240,27 +275,29 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
                 s -= J[a, k] * Bz[k, z]
             R[a, 1 + z] = s
     chol_solve(LJ, nc, R, 1 + nz)
-    w = W.w
+    w = ctrl_ws.w
     for z in range(nz):
         w[z] = 0.0
-    if C.qp and nz > 0:
+    status = CTRL_OK
+    if ctrl.qp and nz > 0:
         ncons = 3 * (nc // 2)
-        Cq, dq = W.Cq, W.dq
+        Cq, dq = ctrl_ws.Cq, ctrl_ws.dq
         row = 0
         for f in range(nc // 2):
             ix, iy = 2 * f, 2 * f + 1
             # F_n >= F_min
             for z in range(nz):
                 Cq[row, z] = R[iy, 1 + z]
-            dq[row] = C.f_min - R[iy, 0]
+            dq[row] = ctrl.f_min - R[iy, 0]
             row += 1
             # mu F_n - F_t >= 0 and mu F_n + F_t >= 0
             for sgn in (-1.0, 1.0):
                 for z in range(nz):
-                    Cq[row, z] = C.mu * R[iy, 1 + z] + sgn * R[ix, 1 + z]
-                dq[row] = -(C.mu * R[iy, 0] + sgn * R[ix, 0])
+                    Cq[row, z] = ctrl.mu * R[iy, 1 + z] + sgn * R[ix, 1 + z]
+                dq[row] = -(ctrl.mu * R[iy, 0] + sgn * R[ix, 0])
                 row += 1
-        if min_norm_qp_k(Cq, dq, ncons, nz, w, 1e-9, W.qa, W.qu, W.qG, W.qL, W.qr, W.qz) != QP_OK:
+        if min_norm_qp_k(Cq, dq, ncons, nz, w, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG, ctrl_ws.qL, ctrl_ws.qr,
+                         ctrl_ws.qz) != QP_OK:
             for z in range(nz):
                 w[z] = 0.0
             status = CTRL_QP_FAILED
@@ -269,7 +306,7 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
             v[mo] += w[z] * Qf[mo, nf + z]
     f = 0
     for m in range(4):
-        if mask[m]:
+        if stance[m]:
             for c in range(2):
                 s = R[2 * f + c, 0]
                 for z in range(nz):
@@ -280,30 +317,47 @@ def control_k(A, C, F, q, qd, mask, th_d, thd_d, thdd_d, v, k1, k2, lam, W):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def reconstruct_base_k(A, th, thd, mask, footholds, q, qd, W):
+def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k2, lam, ctrl_ws):
+    """Voltages (8,) from the measured state; fills the gains and the planned contact forces.
+
+    The four steps of the module docstring: ``a*``, the acceleration fit, the
+    minimum-norm voltages, the internal forces. ``nominal`` is the controller's model.
+    Returns a ``CTRL_*`` status.
+    """
+    desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl_ws)
+    nf = fit_accelerations_k(nominal, stance, q, qd, ctrl_ws)
+    if nf < 0:
+        return CTRL_SINGULAR
+    if not minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
+        return CTRL_SINGULAR
+    return internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def reconstruct_base_k(nominal, th, thd, stance, footholds, q, qd, ctrl_ws):
     """Leg odometry: the rear hip from measured angles through the first stance foot.
 
     Fills ``q``, ``qd`` (11,) from the angles (9,) and their rates; returns False when
-    no foot is on the ground. ``W`` is a :class:`CtrlWork` (scratch).
+    no foot is on the ground. ``ctrl_ws`` is a :class:`CtrlWork` (scratch).
     """
     for i in range(9):
         q[2 + i] = th[i]
         qd[2 + i] = thd[i]
     f = -1
     for m in range(4):
-        if mask[m]:
+        if stance[m]:
             f = m
             break
     if f < 0:
         return False
     q[0] = 0.0
     q[1] = 0.0
-    d, dp, p, Jf = W.d, W.dp, W.p2, W.Jf
-    directions_k(A.dirs, q, d, dp)
-    point_k(A.C, FOOT[f], q, d, p)
+    d, dp, p, Jf = ctrl_ws.d, ctrl_ws.dp, ctrl_ws.p2, ctrl_ws.Jf
+    directions_k(nominal.dirs, q, d, dp)
+    point_k(nominal.C, FOOT[f], q, d, p)
     q[0] = footholds[f, 0] - p[0]
     q[1] = footholds[f, 1] - p[1]
-    point_jacobian_k(A.C, FOOT[f], dp, Jf, 0)
+    point_jacobian_k(nominal.C, FOOT[f], dp, Jf, 0)
     for c in range(2):
         s = 0.0
         for j in range(9):

@@ -3,7 +3,7 @@
 The crawl swings the legs in the order A, C, B, D (left back, left front, right back,
 right front), with a four-feet support phase of ``T_sup`` before each swing. A swing
 foot follows a cubic in x (eqs 16, 19, 21) and a quintic in y (eqs 17-20) from its
-foothold to ``S_L`` further, with ``y_dot(T_s) = -v_td`` instead of 0 (DESIGN.md 3): a
+foothold to ``S_L`` further, with ``y_dot(T_s) = -v_td`` instead of 0 (docs/paper-map.md): a
 foot still up at ``T_s`` keeps descending at that speed until it touches, one that
 touches early lands at once, and the foothold is re-anchored where it landed. The rear
 hip follows a cubic in x in each phase (eqs 22-23, 25-28) at constant height ``H_h``
@@ -12,7 +12,7 @@ hip follows a cubic in x in each phase (eqs 22-23, 25-28) at constant height ``H
 Every plan is relative to the actual footholds, and the clock of a support phase
 restarts at each touchdown from the robot's hip state right after the impact, so the
 closed loop is autonomous: translation by a whole number of cycles is a symmetry
-(DESIGN.md 6). The planner reads the true hip state and the true landing point (an
+(docs/paper-map.md). The planner reads the true hip state and the true landing point (an
 idealisation: sensor noise enters the feedback law, not the planner).
 
 Hip targets: in the nominal periodic gait the body moves at ``v = S_L / T_cycle`` and,

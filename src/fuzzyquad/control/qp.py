@@ -4,7 +4,7 @@
 solved exactly by the dual active-set method of Goldfarb and Idnani (Math. Prog. 27,
 1983) specialised to an identity Hessian. It runs inside the compiled control loop at
 every sample, where calling out to a general solver is not possible; it is tested
-against scipy's SLSQP.
+against quadprog (tests/test_qp.py).
 """
 
 from __future__ import annotations
@@ -14,11 +14,17 @@ import numpy as np
 
 from .._linalg import chol_solve, cholesky
 
-__all__ = ["min_norm_qp", "QP_OK", "QP_INFEASIBLE", "QP_MAXITER"]
+__all__ = ["min_norm_qp", "QP_OK", "QP_INFEASIBLE", "QP_MAXITER", "QP_DEGENERATE"]
 
 QP_OK = 0
+#: Proven infeasible: a violated constraint whose normal is a non-positive combination of
+#: the active ones (the dual step is unbounded).
 QP_INFEASIBLE = 1
 QP_MAXITER = 2
+#: The active normals became numerically dependent (their Gram matrix lost rank): no
+#: verdict on feasibility. The method adds a constraint only when its normal is
+#: independent of the active ones, so this takes round-off at the 1e-14 level.
+QP_DEGENERATE = 3
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -60,7 +66,7 @@ def min_norm_qp_k(C, d, m, n, w, tol, active, u, Gm, Lg, r, z):
                         s += C[active[a], k] * C[p, k]
                     r[a, 0] = s
                 if not cholesky(Gm, nact, Lg, 1e-14):
-                    return QP_INFEASIBLE
+                    return QP_DEGENERATE
                 chol_solve(Lg, nact, r, 1)
             for k in range(n):
                 s = C[p, k]

@@ -1,6 +1,6 @@
 """Lagrangian dynamics, geared DC motors, contact constraints and plastic impacts.
 
-Equations of motion (eqs 2-8, 14-15 with the motor model of DESIGN.md 1)::
+Equations of motion (eqs 2-8, 14-15 with the reflected motor model of docs/paper-map.md)::
 
     (M(q) + S^T N^2 J_m S) qdd + h(q, qd) = S^T (N K_T / R_a) v - S^T N^2 (B_m + K_T K_E / R_a) S qd
                                             + Q_ext + J_c(q)^T lambda
@@ -502,7 +502,7 @@ def mass_matrix(robot, q, *, armature: bool = False) -> np.ndarray:
     ----------
     armature : bool
         Add the rotors' reflected inertia ``S^T N^2 J_m S`` (default False, as in
-        DESIGN.md 8: the plain link inertia).
+        the plain link inertia of the public interface).
     """
     q = as_state(q, "q")
     A, _, dp = _dirs(robot, q)

@@ -1,6 +1,6 @@
 """Topology of the planar quadruped and its packing into arrays for the compiled kernels.
 
-Coordinates (DESIGN.md 1): ``q = (x_h, y_h, th1, ..., th9)``, ``(x_h, y_h)`` the rear hip,
+Coordinates (docs/design.md): ``q = (x_h, y_h, th1, ..., th9)``, ``(x_h, y_h)`` the rear hip,
 ``th_i`` the paper's absolute link angles. Every point of interest ``p`` (a foot, a knee,
 the front hip, a link's centre of mass) is affine in the unit directions of the links::
 

@@ -1,0 +1,161 @@
+"""The verdict rules (fuzzyquad.sim.status): each rule provoked, and the 1% check over every scenario."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fuzzyquad as fq
+from fuzzyquad.sim.status import FLAG_CONE, FLAG_PULL, MERGE_COUNT, MERGE_MIN, run_event_k, window_push_k
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return fq.load_config("paper")
+
+
+def violating_fraction(r):
+    """Fraction of the recorded samples in which a stance foot's force pulls or leaves the cone."""
+    mu = r.params["contact"]["friction"]
+    fn, ft = r.forces[:, :, 1], np.abs(r.forces[:, :, 0])
+    bad = r.stance & ((fn < 0) | (ft > mu * fn))
+    return bad.any(axis=1).mean()
+
+
+# ---------------------------------------------------------------- the window itself
+def test_window_counts_samples_that_are_not_consecutive():
+    """Every other sample violating: the old consecutive-only timers never fired; the window
+    sees 6 violating samples among the first 11 and exceeds 5 allowed there."""
+    n_window, allowed = 50, 5
+    flags = np.zeros((1, n_window), dtype=np.int8)
+    counts = np.zeros((1, 3), dtype=np.int64)
+    first_failure = None
+    for k in range(200):
+        flag = FLAG_PULL if k % 2 == 0 else 0
+        if window_push_k(flags, counts, 0, k, flag) > allowed and first_failure is None:
+            first_failure = k
+    assert first_failure == 10
+    # a pull and a cone violation add up (they no longer reset each other)
+    flags[:] = 0
+    counts[:] = 0
+    for k in range(6):
+        n = window_push_k(flags, counts, 0, k, FLAG_PULL if k % 2 else FLAG_CONE)
+    assert n == 6 and counts[0, 0] == 3 and counts[0, 1] == 3
+
+
+def test_window_forgets_after_its_length():
+    """Five violations, then 50 clean samples: the window is empty again; a sixth violation
+    within the window would have failed."""
+    flags = np.zeros((1, 50), dtype=np.int8)
+    counts = np.zeros((1, 3), dtype=np.int64)
+    for k in range(5):
+        window_push_k(flags, counts, 0, k, FLAG_PULL)
+    assert counts[0, 2] == 5
+    for k in range(5, 55):
+        window_push_k(flags, counts, 0, k, 0)
+    assert counts[0].tolist() == [0, 0, 0]
+
+
+def test_run_events_merge_a_run_of_samples():
+    from fuzzyquad.sim.loop import events_buffer
+
+    events = events_buffer(10)
+    open_event = np.zeros(2, dtype=np.int64)
+    for t, active, value in ((0.0, True, -1.0), (0.001, True, -3.0), (0.002, True, -2.0), (0.003, False, 0.0),
+                             (0.004, True, -0.5)):
+        run_event_k(events, open_event, 0, active, t, 2, 1, value, MERGE_MIN)
+        run_event_k(events, open_event, 1, active, t, 5, -1, value, MERGE_COUNT)
+    n = events.counters[0]
+    got = sorted(zip(events.kind[:n].tolist(), events.t[:n].tolist(), events.val[:n].tolist()))
+    assert got == [(2, 0.0, -3.0), (2, 0.004, -0.5), (5, 0.0, 3.0), (5, 0.004, 1.0)]
+
+
+# ---------------------------------------------------------------- each rule, in a run
+def test_intermittent_violations_accumulate(cfg):
+    """1% sensor noise: isolated one-sample QP failures and force violations (0.5% of the
+    samples, never two in a row); 6 s walk ok with the default 5 ms per 50 ms. Allow only
+    2 ms per 50 ms and the same run (same seed) ends as control_failed, on failures that
+    are separate runs of samples, which consecutive-only timers could not see."""
+    noise = (fq.SensorNoise(0.01),)
+    r = fq.simulate(cfg, "fuzzy", 6.0, noise, seed=0)
+    assert r.ok
+    assert 0.001 < violating_fraction(r) < 0.01
+    assert max(e["value"] for e in r.events_of("qp_infeasible")) <= 2
+    strict = fq.simulate(cfg.with_overrides({"simulation.violation_time": 0.002}), "fuzzy", 6.0, noise, seed=0)
+    assert strict.status == "control_failed"
+    end = strict.t[-1]
+    recent = [e for e in strict.events_of("qp_infeasible") if e["time"] > end - 0.05]
+    assert len(recent) >= 2 and sum(e["value"] for e in recent) == 3
+
+
+def test_pulling_impulse_at_touchdown_fails_the_run(cfg):
+    """Feet landing at 1 m/s (gait.touchdown_speed): the first impact (foot A, 0.85 s)
+    pulls on foot B with 0.168 N s, beyond its weight share (132 N) times 1 ms = 0.132 N s.
+    At 0.5 m/s the largest is 0.123 N s and the walk goes on."""
+    fast = fq.simulate(cfg.with_overrides({"gait.touchdown_speed": 1.0}), "fuzzy", 3.0)
+    assert fast.status == "foot_lifted"
+    assert fast.t[-1] == pytest.approx(0.85, abs=0.002)
+    failing = fast.events[-1]
+    assert failing["kind"] == "failure" and failing["value"] == "foot_lifted"
+    at_impact = [e for e in fast.events_of("pulling_impulse") if e["time"] == pytest.approx(fast.t[-1], abs=1e-3)]
+    culprit = [e for e in at_impact if e["leg"] == failing["leg"]]
+    assert culprit and culprit[0]["value"] < -54.0 * 9.81 / 4 * 1e-3
+    slower = fq.simulate(cfg.with_overrides({"gait.touchdown_speed": 0.5}), "fuzzy", 3.0)
+    assert slower.ok
+    assert -0.132 < min(e["value"] for e in slower.events_of("pulling_impulse")) < -0.1
+
+
+def test_sustained_qp_failure_is_control_failed(cfg):
+    """F_min = 200 N at each foot cannot hold with three feet under a 530 N robot: the QP
+    has no solution from the first sample, and the sixth failing sample ends the run."""
+    r = fq.simulate(cfg.with_overrides({"control.min_normal_force": 200.0}), "fuzzy", 1.0)
+    assert r.status == "control_failed"
+    assert r.t[-1] == pytest.approx(0.005, abs=1e-12)
+    assert r.events_of("qp_infeasible")[0]["time"] == 0.0
+
+
+def _with_arrays(robot, **fields):
+    """A copy of ``robot`` whose packed kernel arrays have some fields changed: the only way
+    to reach states that valid parameters exclude (checked numerics, not physics)."""
+    copy = robot.with_overrides({})
+    arrays = np.rec.array(np.array([robot.arrays], dtype=robot.arrays.dtype))[0]
+    for name, value in fields.items():
+        arrays[name] = value
+    copy.__dict__["arrays"] = arrays  # the cached property's slot
+    return copy
+
+
+def test_singular_control_is_control_failed(cfg):
+    """A controller whose model has no motor gain cannot map accelerations to voltages:
+    every sample is singular (zero volts), and the sixth ends the run."""
+    nominal = _with_arrays(cfg.robot, gain=np.zeros(8))
+    ctrl = fq.FuzzyBackstepping(nominal, cfg)
+    r = fq.simulate(cfg, ctrl, 1.0, plant=cfg.robot)
+    assert r.status == "control_failed"
+    assert r.t[-1] == pytest.approx(0.005, abs=1e-12)
+    assert r.events_of("control_singular")[0]["value"] == 6
+    assert np.all(r.voltages == 0.0)
+
+
+def test_inertia_not_positive_definite_is_diverged(cfg):
+    """A plant whose body inertia is negative has no positive definite inertia matrix: the
+    first integration step ends the run as diverged."""
+    plant = _with_arrays(cfg.robot, inertia=np.r_[cfg.robot.arrays.inertia[:8], -1e3])
+    r = fq.simulate(cfg, "fuzzy", 1.0, plant=plant)
+    assert r.status == "diverged"
+    assert r.t[-1] == 0.0
+
+
+def test_every_ok_scenario_holds_on_a_real_floor(cfg):
+    """Over every shipped scenario and both controllers: a run called ok has recorded forces
+    that pull or leave the cone in at most 1% of its samples (measured: 0 in every ok run,
+    the landing foot's pull comes after the recorded first stage of its sample)."""
+    statuses = {}
+    for name in fq.SCENARIOS:
+        for controller in ("fuzzy", "backstepping"):
+            r = fq.run_scenario(name, controller, 20.0)
+            statuses[name, controller] = r.status
+            if r.ok:
+                assert violating_fraction(r) <= 0.01, (name, controller)
+    # and at least the unperturbed walk is ok with both
+    assert statuses["nominal", "fuzzy"] == statuses["nominal", "backstepping"] == "ok"
