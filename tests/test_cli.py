@@ -7,6 +7,8 @@ import sys
 import numpy as np
 import pytest
 
+import fuzzyquad as fq
+
 from fuzzyquad.cli import main
 
 
@@ -31,3 +33,62 @@ def test_export_and_errors(tmp_path, capsys):
     assert (tmp_path / "r.xml").read_text().startswith("<mujoco")
     assert main(["demo", "--preset", "nope"]) == 2
     assert "unknown preset 'nope'" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- walk: the main job
+def _size(folder):
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def test_walk_writes_compact_results_and_exits_zero(tmp_path, capsys):
+    """The README's main job: both controllers, 20 s, the results (npz + json), a summary
+    and the figures, all prefixed by the scenario; no CSV by default; under 30 MB
+    (measured 18 MB: the recorded arrays only, the derived ones are recomputed on loading)."""
+    out = tmp_path / "out"
+    assert main(["walk", "--output", str(out), "--quiet"]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    for stem in ("nominal_fuzzy", "nominal_backstepping"):
+        assert f"{stem}.npz" in names and f"{stem}.json" in names
+    assert "nominal_summary.json" in names
+    assert not [n for n in names if n.endswith(".csv")]
+    figures = [n for n in names if n.endswith(".png")]
+    assert len(figures) == 6 and all(n.startswith("nominal_") for n in figures)
+    assert _size(out) < 30e6
+    summary = json.loads((out / "nominal_summary.json").read_text())
+    assert summary["failed"] == [] and summary["runs"]["fuzzy"]["status"] == "ok"
+    assert "status ok" in capsys.readouterr().out
+
+
+def test_walk_on_a_failing_configuration_exits_nonzero(tmp_path, capsys):
+    """A TOML config whose run fails (minimum-norm internal forces slip at 1.4 s): exit code
+    1, the failing results still written, the failure named on stderr; --csv writes the
+    time series with nine significant digits and the stance as 0/1."""
+    toml = tmp_path / "min-norm.toml"
+    toml.write_text('base = "paper"\nname = "min-norm"\n[control]\ninternal_forces = "min_norm"\n')
+    out = tmp_path / "out"
+    code = main(["walk", "--config", str(toml), "--duration", "2", "--controllers", "fuzzy", "--csv",
+                 "--output", str(out), "--quiet"])
+    assert code == 1
+    captured = capsys.readouterr()
+    assert "run failed: fuzzy" in captured.err and "FAILED" in captured.out
+    r = fq.load_result(out / "nominal_fuzzy")
+    assert r.status == "slipped" and r.t[-1] < 2.0
+    header, first = (out / "nominal_fuzzy.csv").read_text().splitlines()[:2]
+    cols = header.split(",")
+    values = first.split(",")
+    assert cols[-4:] == ["stance_A", "stance_B", "stance_C", "stance_D"] and values[-4:] == ["1", "1", "1", "1"]
+    digits = [v.lstrip("-").split("e")[0].replace(".", "").lstrip("0") for v in values[:-4]]
+    assert max(len(d) for d in digits) == 9  # %.9g
+
+
+def test_config_option_and_its_alias(tmp_path, capsys):
+    assert main(["demo", "--config", "paper-literal", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["config"] == "paper-literal"
+    assert main(["demo", "--preset", "paper-literal", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["config"] == "paper-literal"
+    bad = tmp_path / "bad.toml"
+    bad.write_text('base = "paper"\n[simulation]\nviolation_time = -1\n')
+    assert main(["walk", "--config", str(bad), "--output", str(tmp_path / "o")]) == 2
+    assert "simulation.violation_time" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()  # rejected before anything ran
+    assert main(["walk", "--scenario", "mass-99", "--output", str(tmp_path / "o")]) == 2

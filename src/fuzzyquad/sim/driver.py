@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import warnings
 
 import numpy as np
 
@@ -21,10 +20,11 @@ from ..config import Config, load_config
 from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, ctrl_work
 from ..control.gait import GaitPlan
 from ..errors import InputError, SimulationFailed
-from ..model.dynamics import dyn_work, motor_outputs
+from ..model.dynamics import dyn_work
 from ..model.layout import N_Q
 from ..params import Robot
-from .loop import Limits, Output, events_buffer, points_batch_k, project_k, run_segment_k, run_state, sim_work
+from .derived import derived_quantities, plant_segments, sample_index
+from .loop import Limits, Output, events_buffer, project_k, run_segment_k, run_state, sim_work
 from .result import SimulationResult
 from .scenario import MassChange, SensorNoise, TorquePulse, scenario as lookup
 from .status import EV_FAILURE, EVENT_NAMES, ST_OK, STATUS_NAMES
@@ -102,7 +102,7 @@ def _noise(cfg, plan, perturbations, n, seed):
 def _segments(perturbations, dt, n, progress):
     """Sample indices where the plant or the external torque changes (and progress marks)."""
     def k_of(time):
-        return min(max(int(round(time / dt)), 0), n + 1)
+        return sample_index(time, dt, n)
 
     cuts = {0, n + 1}
     for p in perturbations:
@@ -120,29 +120,6 @@ def _segments(perturbations, dt, n, progress):
                      if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration))
         segments.append((a, b, changes, torque))
     return segments
-
-
-def _derived(rows, plants_by_row, q, qd, v, forces, stance):
-    """Currents, torques, feet, CoM, ZMP and support, each row with its own plant."""
-    m = q.shape[0]
-    currents = np.zeros((m, 8))
-    torques = np.zeros((m, 8))
-    feet = np.zeros((m, 4, 2))
-    com = np.zeros((m, 2))
-    for (a, b), robot in zip(rows, plants_by_row):
-        b = min(b, m)
-        if a >= b:
-            continue
-        torques[a:b], currents[a:b] = motor_outputs(robot, qd[a:b], v[a:b])
-        points_batch_k(robot.arrays, np.ascontiguousarray(q[a:b]), feet[a:b], com[a:b])
-    fn = np.where(stance, forces[:, :, 1], 0.0)
-    total = fn.sum(axis=1)
-    zmp = np.where(total > 0, (fn * feet[:, :, 0]).sum(axis=1) / np.where(total > 0, total, 1.0), np.nan)
-    fx = np.where(stance, feet[:, :, 0], np.nan)
-    with warnings.catch_warnings():  # rows without a finite stance foot stay NaN
-        warnings.simplefilter("ignore", RuntimeWarning)
-        support = np.column_stack([np.nanmin(fx, axis=1), np.nanmax(fx, axis=1)])
-    return currents, torques, feet, com, zmp, support
 
 
 def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturbations=(), seed: int = 0, *,
@@ -214,7 +191,6 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         bar = tqdm(total=round(duration, 6), unit="s", desc=f"{ctrl.name} {scenario}", leave=False)
     status = ST_OK
     plants = {}
-    segment_rows, segment_plants = [], []
     dyn_ws, ctrl_ws = dyn_work(), ctrl_work()
     for a, b, changes, torque in _segments(perturbations, dt, n, progress):
         if changes not in plants:
@@ -224,8 +200,6 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
             plants[changes] = robot
         external = np.zeros(N_Q)
         external[10] = torque
-        segment_rows.append((a, b))
-        segment_plants.append(plants[changes])
         status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays, ctrl.fuzzy.arrays,
                                limits, external, noise, a, b, state, stance, out, events, dyn_ws,
                                ctrl_ws, sim_ws)
@@ -244,11 +218,12 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
          "value": (STATUS_NAMES[int(events.val[i])] if events.kind[i] == EV_FAILURE else float(events.val[i]))}
         for i in range(kept))
     q, qd, v, forces, stance_rec = out.q[:m], out.qd[:m], out.voltages[:m], out.forces[:m], out.stance[:m]
-    currents, torques, feet, com, zmp, support = _derived(segment_rows, segment_plants, q, qd, v, forces, stance_rec)
+    derived = derived_quantities(plant_segments(plant0, perturbations, dt, n), q, qd, v, forces, stance_rec)
+    com = derived.pop("com")
     result = SimulationResult(
         t=out.t[:m], q=q, qd=qd, theta_desired=out.theta_d[:m], theta_desired_dot=out.theta_d_dot[:m],
-        voltages=v, currents=currents, torques=torques, k1=out.k1[:m], k2=out.k2[:m], forces=forces,
-        stance=stance_rec, zmp=zmp, support=support, feet=feet, events=event_list, status=STATUS_NAMES[status],
+        voltages=v, k1=out.k1[:m], k2=out.k2[:m], forces=forces, stance=stance_rec, **derived,
+        events=event_list, status=STATUS_NAMES[status],
         controller=ctrl.name, scenario=scenario, seed=int(seed), params=cfg.to_dict(),
         perturbations=tuple(_describe(p) for p in perturbations),
         meta={"com": com, "noise_sigma": {"theta_rad": sigma[0], "theta_dot_rad_s": sigma[1]},

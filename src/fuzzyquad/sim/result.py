@@ -1,8 +1,9 @@
 """The immutable result of a run: time series, events, status, and the parameters behind it.
 
-Saved as a folder-free pair of files: ``NAME.npz`` (arrays, read with
-``allow_pickle=False``) and ``NAME.json`` (status, events, parameters, summary), both
-written atomically; :meth:`SimulationResult.to_csv` exports the time series.
+Saved as a folder-free pair of files: ``NAME.npz`` (the recorded arrays, compressed, read
+with ``allow_pickle=False``) and ``NAME.json`` (status, events, parameters, summary), both
+written atomically; the derived arrays (currents, torques, feet, CoM, ZMP, support) are
+recomputed on loading. :meth:`SimulationResult.to_csv` exports the time series.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ __all__ = ["SimulationResult", "load_result", "write_atomic"]
 
 _ARRAYS = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "currents", "torques",
            "k1", "k2", "forces", "stance", "zmp", "support", "feet")
+#: What a result file stores; the rest is recomputed on loading (fuzzyquad.sim.derived).
+_STORED = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "k1", "k2", "forces", "stance")
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,8 +149,7 @@ class SimulationResult:
         """Write ``path.npz`` and ``path.json`` atomically; returns both paths."""
         path = _stem(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {name: getattr(self, name) for name in _ARRAYS}
-        arrays["com"] = self.center_of_mass()
+        arrays = {name: getattr(self, name) for name in _STORED}
         npz = _atomic(_with(path, ".npz"), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
         meta = {
             "format": "fuzzyquad-result-1",
@@ -251,20 +253,39 @@ def load_result(path) -> SimulationResult:
         raise InputError(f"{path}: not a readable fuzzyquad result ({type(exc).__name__}: {exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != "fuzzyquad-result-1":
         raise InputError(f"{js}: not a fuzzyquad result file (no format 'fuzzyquad-result-1')")
-    missing = [k for k in _ARRAYS + ("com",) if k not in arrays]
-    missing += [k for k in ("events", "status", "controller", "scenario", "seed", "params") if k not in meta]
+    missing = [k for k in _STORED if k not in arrays]
+    missing += [k for k in ("events", "status", "controller", "scenario", "seed", "params", "meta") if k not in meta]
     if missing:
         raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
     n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
-    for k in _ARRAYS + ("com",):
+    for k in _STORED:
         if arrays[k].ndim == 0 or arrays[k].shape[0] != n:
             raise InputError(f"{npz}: {k}: expected {n} rows like t, got shape {arrays[k].shape}")
-    extra = dict(meta.get("meta", {}))
-    extra["com"] = arrays.pop("com")
+    extra = dict(meta["meta"])
+    try:
+        derived = _recompute(arrays, extra, meta.get("perturbations", ()))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"{js}: cannot rebuild the plant of this result: {exc}") from None
+    extra["com"] = derived.pop("com")
     return SimulationResult(
-        **{k: arrays[k] for k in _ARRAYS}, events=tuple(meta["events"]), status=meta["status"],
+        **{k: arrays[k] for k in _STORED}, **derived, events=tuple(meta["events"]), status=meta["status"],
         controller=meta["controller"], scenario=meta["scenario"], seed=meta["seed"], params=meta["params"],
         perturbations=tuple(meta.get("perturbations", ())), meta=extra)
+
+
+def _recompute(arrays, meta, perturbations) -> dict:
+    """The derived arrays of a loaded result, from its plant and its mass changes."""
+    from ..params import robot_from_dict
+    from .derived import derived_quantities, plant_segments
+    from .scenario import MassChange
+
+    plant = robot_from_dict(meta["plant"], source="saved result")
+    changes = [MassChange(p["time"], p["factor"], p.get("link", 9)) for p in perturbations
+               if p.get("type") == "MassChange"]
+    dt = float(meta["sample_time"])
+    n = int(round(float(meta["requested_duration"]) / dt))
+    return derived_quantities(plant_segments(plant, changes, dt, n), arrays["q"], arrays["qd"], arrays["voltages"],
+                              arrays["forces"], arrays["stance"])
 
 
 def write_atomic(path, text: str) -> Path:
