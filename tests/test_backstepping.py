@@ -29,12 +29,31 @@ def test_interface(robot):
     assert 0 <= ctrl.fuzzy.y_small < ctrl.fuzzy.y_big <= 1
     np.testing.assert_array_equal(ctrl.fuzzy.k1_max, TABLE4_K1)
     np.testing.assert_array_equal(ctrl.fuzzy.k2_max, TABLE4_K2)
-    k1, k2 = ctrl.fuzzy.gains(np.zeros(9), np.zeros(9))
+    # default fixed gains: the bank at zero error, where only rule ZO/ZO fires (k1 B, k2 S),
+    # in closed form y_big k1_max, y_small k2_max (docs/paper-map.md); measured 0
     base = fq.Backstepping(robot)
-    np.testing.assert_array_equal(base.k1, k1)  # default fixed gains: the bank at zero error
-    np.testing.assert_array_equal(base.k2, k2)
+    np.testing.assert_allclose(base.k1, ctrl.fuzzy.y_big * np.array(TABLE4_K1), rtol=1e-15)
+    np.testing.assert_allclose(base.k2, ctrl.fuzzy.y_small * np.array(TABLE4_K2), rtol=1e-15)
     custom = fq.Backstepping(robot, k1=50.0, k2=[10.0] * 9)
     assert np.all(custom.k1 == 50.0) and np.all(custom.k2 == 10.0)
+
+
+def consistent_state(cfg, nom, k, stance, rng):
+    """The planned pose at sample k with velocities that keep the stance feet still, off
+    the plan by tracking errors of the size seen in a walk; also the constraint basis."""
+    robot = cfg.robot
+    assert "".join(l for l, s in zip("ABCD", nom["stance"][k]) if s) == stance
+    mask = M.stance_mask(stance)
+    qm = np.concatenate([[nom["hip_x"][k], cfg.gait.hip_height], nom["theta"][k]])
+    d, dp = np.empty((9, 2)), np.empty((9, 2))
+    directions_k(robot.arrays.dirs, qm, d, dp)
+    N, qdd_p, Jb = np.empty((11, 11)), np.empty(11), np.empty((8, 11))
+    nf = constraint_basis_k(robot.arrays, mask, d, dp, np.zeros(11), N, qdd_p, Jb)
+    hip_v = (nom["hip_x"][k + 1] - nom["hip_x"][k - 1]) / 2e-3
+    qd_plan = np.concatenate([[hip_v, 0.0], nom["theta_dot"][k]])
+    u = np.linalg.lstsq(N[:, :nf], qd_plan, rcond=None)[0]
+    qdm = N[:, :nf] @ (u + 5e-4 * rng.normal(size=nf))
+    return qm, qdm, mask, d, dp
 
 
 @pytest.mark.parametrize("k, stance", [(100, "ABCD"), (400, "BCD"), (1300, "ABD")])
@@ -44,44 +63,56 @@ def test_voltages_realize_the_desired_motion(setup, rng, k, stance):
     controller's planned ones, which satisfy the QP's constraints."""
     cfg, plan, nom = setup
     robot = cfg.robot
-    assert "".join(l for l, s in zip("ABCD", nom["stance"][k]) if s) == stance
-    mask = M.stance_mask(stance)
-    qm = np.concatenate([[nom["hip_x"][k], cfg.gait.hip_height], nom["theta"][k]])
-    # a consistent state off the plan: velocities that keep the stance feet still
-    d, dp = np.empty((9, 2)), np.empty((9, 2))
-    directions_k(robot.arrays.dirs, qm, d, dp)
-    N, qdd_p, Jb = np.empty((11, 11)), np.empty(11), np.empty((8, 11))
-    nf = constraint_basis_k(robot.arrays, mask, d, dp, np.zeros(11), N, qdd_p, Jb)
-    hip_v = (nom["hip_x"][k + 1] - nom["hip_x"][k - 1]) / 2e-3
-    qd_plan = np.concatenate([[hip_v, 0.0], nom["theta_dot"][k]])
-    u = np.linalg.lstsq(N[:, :nf], qd_plan, rcond=None)[0]
-    qdm = N[:, :nf] @ (u + 5e-4 * rng.normal(size=nf))  # tracking errors of the size seen in a walk
+    qm, qdm, mask, d, dp = consistent_state(cfg, nom, k, stance, rng)
     ctrl = fq.FuzzyBackstepping(robot, cfg)
     v, k1, k2, lam, status = ctrl(qm, qdm, stance, nom["theta"][k], nom["theta_dot"][k], nom["theta_ddot"][k])
     assert status == CTRL_OK
     qdd, F = M.forward_dynamics(robot, qm, qdm, v, stance)
     J = M.foot_jacobians(robot, qm)[mask].reshape(-1, 11)
-    np.testing.assert_allclose(J @ qdd + M.foot_bias(robot, qm, qdm)[mask].ravel(), 0.0, atol=1e-9)
-    np.testing.assert_allclose(F, lam, atol=1e-7 * np.abs(lam).max())
+    # measured 2.7e-14; bound 7x
+    np.testing.assert_allclose(J @ qdd + M.foot_bias(robot, qm, qdm)[mask].ravel(), 0.0, atol=2e-13)
+    # measured 3.5e-15 |lam| (|lam| up to 340 N); bound 9x
+    np.testing.assert_allclose(F, lam, rtol=0, atol=3e-14 * np.abs(lam).max())
+    # the QP's constraints (requirements; the slack 1e-11 N covers the plant-vs-plan force
+    # mismatch above, at most 1.2e-12 N; measured margins >= 27 N and 3.4 N: not active here)
     mu = cfg.control.friction_margin * robot.contact.friction
-    assert np.all(F[mask, 1] >= cfg.control.min_normal_force - 1e-7)
-    assert np.all(np.abs(F[mask, 0]) <= mu * F[mask, 1] + 1e-7)
+    assert np.all(F[mask, 1] >= cfg.control.min_normal_force - 1e-11)
+    assert np.all(np.abs(F[mask, 0]) <= mu * F[mask, 1] + 1e-11)
     # a* as the controller defines it, and the fit: the residual is orthogonal to the feasible set
     z1 = qm[2:] - nom["theta"][k]
     z1d = qdm[2:] - nom["theta_dot"][k]
     astar = nom["theta_ddot"][k] - k1 * z1d - k2 * (z1d + k1 * z1)
+    N, qdd_p, Jb = np.empty((11, 11)), np.empty(11), np.empty((8, 11))
     nf = constraint_basis_k(robot.arrays, mask, d, dp, qdm, N, qdd_p, Jb)
     E = N[2:, :nf]
-    np.testing.assert_allclose(E.T @ (qdd[2:] - astar), 0.0, atol=1e-7 * np.abs(astar).max())
+    # measured 1.7e-13 |a*| (|a*| from 0.83 to 5.5); bound 6x
+    np.testing.assert_allclose(E.T @ (qdd[2:] - astar), 0.0, atol=1e-12 * np.abs(astar).max())
 
 
-def test_min_norm_option_gives_smaller_voltages(setup):
+def test_min_norm_option_gives_smaller_voltages(setup, rng):
+    """Where the QP's constraints bind, it buys the minimum normal force with internal
+    forces (larger voltages) without changing the motion; "min_norm" does not.
+
+    At k = 1300 (stance ABD) the minimum-norm voltages leave 32.5 N on the lightest foot, so
+    a minimum normal force of 60 N makes the QP act. (The earlier version of this test used
+    qd = 0 at k = 400, where the QP is infeasible and falls back to the minimum-norm
+    voltages: it compared min_norm with itself.)"""
     cfg, plan, nom = setup
     robot = cfg.robot
-    k = 400
-    q = np.concatenate([[nom["hip_x"][k], cfg.gait.hip_height], nom["theta"][k]])
-    stance = "".join(l for l, s in zip("ABCD", nom["stance"][k]) if s)
-    args = (q, np.zeros(11), stance, nom["theta"][k], nom["theta_dot"][k], nom["theta_ddot"][k])
-    v_qp = fq.FuzzyBackstepping(robot, cfg)(*args)[0]
-    v_mn = fq.FuzzyBackstepping(robot, cfg, internal_forces="min_norm")(*args)[0]
-    assert np.linalg.norm(v_mn) <= np.linalg.norm(v_qp) + 1e-9
+    k, stance = 1300, "ABD"
+    c = cfg.with_overrides({"control.min_normal_force": 60.0})
+    qm, qdm, mask, _, _ = consistent_state(c, nom, k, stance, rng)
+    args = (qm, qdm, stance, nom["theta"][k], nom["theta_dot"][k], nom["theta_ddot"][k])
+    v_qp, _, _, lam_qp, st_qp = fq.FuzzyBackstepping(robot, c)(*args)
+    v_mn, _, _, lam_mn, st_mn = fq.FuzzyBackstepping(robot, c, internal_forces="min_norm")(*args)
+    assert st_qp == CTRL_OK and st_mn == CTRL_OK
+    assert lam_mn[mask, 1].min() < 40.0  # measured 32.5 N: min_norm violates F_min, the QP must act
+    assert lam_qp[mask, 1].min() >= 60.0 - 2e-12  # measured 60 - 2.5e-13 N (active); slack 8x
+    # the minimum-norm voltages are the smaller (measured 102.41 V vs 103.09 V)
+    assert np.linalg.norm(v_mn) < np.linalg.norm(v_qp) - 0.1
+    # internal forces do not change the motion: measured 2.8e-14; bound 10x
+    qdd_qp, F_qp = M.forward_dynamics(robot, qm, qdm, v_qp, stance)
+    qdd_mn, _ = M.forward_dynamics(robot, qm, qdm, v_mn, stance)
+    np.testing.assert_allclose(qdd_qp, qdd_mn, rtol=0, atol=3e-13)
+    # and the plant's forces are the QP's: measured 1.0e-15 |lam|; bound 8x
+    np.testing.assert_allclose(F_qp, lam_qp, rtol=0, atol=8e-15 * np.abs(lam_qp).max())

@@ -23,7 +23,8 @@ def test_mass_matrix_symmetric_positive_definite(robot, literal_robot, rng):
             for armature in (False, True):
                 Mq = M.mass_matrix(r, q, armature=armature)
                 np.testing.assert_array_equal(Mq, Mq.T)
-                assert np.linalg.eigvalsh(Mq).min() > 1e-6
+                # measured min eigenvalue 0.196 (links), 0.211 (with rotors); bound 10x below
+                assert np.linalg.eigvalsh(Mq).min() > 0.02
 
 
 def test_gravity_is_gradient_of_potential(robot, rng):
@@ -32,7 +33,8 @@ def test_gravity_is_gradient_of_potential(robot, rng):
     eps = 1e-6
     grad = [(M.potential_energy(robot, q + eps * e) - M.potential_energy(robot, q - eps * e)) / (2 * eps)
             for e in np.eye(11)]
-    np.testing.assert_allclose(G, grad, atol=1e-6)
+    # measured 2.7e-8 (round-off of the differences, |G| ~ 500); bound 7.5x
+    np.testing.assert_allclose(G, grad, rtol=0, atol=2e-7)
 
 
 def test_bias_is_lagrangian_velocity_terms(robot, rng):
@@ -43,7 +45,8 @@ def test_bias_is_lagrangian_velocity_terms(robot, rng):
     dK = [(qd @ M.mass_matrix(robot, q + eps * e) @ qd - qd @ M.mass_matrix(robot, q - eps * e) @ qd) / (4 * eps)
           for e in np.eye(11)]
     h = M.bias_forces(robot, q, qd) - M.bias_forces(robot, q, np.zeros(11))
-    np.testing.assert_allclose(h, Mdot @ qd - np.array(dK), atol=1e-6)
+    # measured 6.4e-9 (|h| ~ 34); bound 8x
+    np.testing.assert_allclose(h, Mdot @ qd - np.array(dK), rtol=0, atol=5e-8)
 
 
 @nb.njit(cache=True)
@@ -88,7 +91,7 @@ def test_free_flight_conserves_energy(robot, rng):
     drift = np.abs(E - E[0]).max() / ke0
     assert ke0 > 10.0  # a real motion
     assert np.ptp(traj[:, 2:11]) > 1.0  # the links swung
-    assert drift < 1e-6, drift
+    assert drift < 4e-12, drift  # measured 3.8e-13 (RK4, dt = 1e-4 s); bound 10x
 
 
 def test_damping_dissipates(robot, rng):
@@ -120,16 +123,21 @@ def test_zero_gravity_conserves_momentum(robot, rng):
     assert np.abs(p0).max() > 1.0 and abs(L0) > 1.0
     for row in traj:
         p, L = _momenta(r, row[:11], row[11:22])
-        np.testing.assert_allclose(p, p0, atol=1e-6 * np.abs(p0).max())
-        assert abs(L - L0) < 1e-6 * abs(L0)
+        # measured 1.1e-9 |p0| and 4.4e-9 |L0| (the difference quotients in _momenta); bounds 9x, 7x
+        np.testing.assert_allclose(p, p0, rtol=0, atol=1e-8 * np.abs(p0).max())
+        assert abs(L - L0) < 3e-8 * abs(L0)
     assert np.ptp(traj[:, 2:11]) > 0.5
 
 
 def _com_acceleration(robot, q, qd, qdd):
-    eps = 1e-5
-    # second derivative of the CoM along the trajectory q(t) = q + qd t + qdd t^2 / 2
+    """Second derivative of the CoM along q(t) = q + qd t + qdd t^2 / 2 at t = 0, by central
+    second differences with Richardson extrapolation (steps 1e-3 and 5e-4): O(eps^4)
+    truncation and round-off ~1e-16 / eps^2, so about 2e-9 m/s^2. (A single second
+    difference at 1e-5, used before, has round-off ~1e-5 m/s^2, ~5e-4 N on the robot.)"""
     c = lambda t: M.center_of_mass(robot, q + qd * t + 0.5 * qdd * t * t)
-    return (c(eps) - 2 * c(0.0) + c(-eps)) / eps**2
+    d2 = lambda eps: (c(eps) - 2 * c(0.0) + c(-eps)) / eps**2
+    eps = 1e-3
+    return (4 * d2(eps / 2) - d2(eps)) / 3
 
 
 @pytest.mark.parametrize("stance", STANCES)
@@ -142,16 +150,17 @@ def test_constraint_and_momentum_balance(robot, rng, stance):
         mask = M.stance_mask(stance)
         J = M.foot_jacobians(robot, q)
         resid = np.einsum("fij,j->fi", J, qdd) + M.foot_bias(robot, q, qd)
-        assert np.abs(resid[mask]).max(initial=0) < 1e-10
-        assert np.all(F[~mask] == 0.0)
+        assert np.abs(resid[mask]).max(initial=0) < 4e-13  # measured 4.1e-14; bound 10x
         # Newton for the whole robot: sum of contact forces + weight = m * CoM acceleration
+        # (over all four feet, so it also catches a force on a swinging foot)
         weight = np.array([0.0, -robot.total_mass * robot.gravity])
         ma = robot.total_mass * _com_acceleration(robot, q, qd, qdd)
-        np.testing.assert_allclose(F.sum(axis=0) + weight, ma, atol=1e-9 + 1e-6 * np.abs(ma).max())
+        # measured 1.1e-7 N (|ma| up to 570 N; the differences' round-off); bound 9x
+        np.testing.assert_allclose(F.sum(axis=0) + weight, ma, rtol=0, atol=1e-6)
 
 
 def test_momentum_balance_exact_with_jacobian_of_com(robot, rng):
-    """The same balance to 1e-9 with an exact CoM acceleration (link accelerations by J and Jdot)."""
+    """The same balance to round-off with an exact CoM acceleration (link accelerations by J and Jdot)."""
     from fuzzyquad.model.kinematics import directions_k, point_bias_k, point_jacobian_k
     from fuzzyquad.model.layout import COM
 
@@ -169,17 +178,19 @@ def test_momentum_balance_exact_with_jacobian_of_com(robot, rng):
             point_jacobian_k(A.C, p, dp, Jk, 0)
             point_bias_k(A.C, p, d, qd, b, 0)
             ma += A.mass[k] * (Jk @ qdd + b)
-        np.testing.assert_allclose(F.sum(axis=0) + [0, -robot.total_mass * robot.gravity], ma, atol=1e-9)
+        # measured 7.1e-14 N (|ma| up to 460 N); bound 7x
+        np.testing.assert_allclose(F.sum(axis=0) + [0, -robot.total_mass * robot.gravity], ma, rtol=0, atol=5e-13)
 
 
 def test_holding_voltages_hold_a_bent_knee_pose(robot):
     q = M.standing_pose(robot, 1.05, foot_offsets=(0.05, -0.1, 0.08, -0.02))
     v, F_static = M.holding_voltages(robot, q)
     qdd, F = M.forward_dynamics(robot, q, np.zeros(11), v, "ABCD")
-    assert np.abs(qdd).max() < 1e-9
-    np.testing.assert_allclose(F.sum(axis=0), [0.0, robot.total_mass * robot.gravity], atol=1e-9)
+    assert np.abs(qdd).max() < 5e-13  # measured 5.7e-14; bound 9x
+    # measured 1.5e-13 N (weight 530 N); bound 7x
+    np.testing.assert_allclose(F.sum(axis=0), [0.0, robot.total_mass * robot.gravity], rtol=0, atol=1e-12)
     assert np.all(F[:, 1] > 0)  # the ground pushes
-    assert 0 < np.abs(v).max() < 100
+    assert 0 < np.abs(v).max() < robot.motors.V_t  # within the supply (measured 44.2 V of 48 V)
 
 
 def test_straight_legs_are_detected_not_nan(robot, rng):
@@ -191,8 +202,9 @@ def test_straight_legs_are_detected_not_nan(robot, rng):
         qdd, F = M.forward_dynamics(robot, q, qd, v, "ABCD")
     assert np.all(np.isfinite(qdd)) and np.all(np.isfinite(F))
     J = M.foot_jacobians(robot, q).reshape(8, 11)
-    assert np.abs(J @ qdd + M.foot_bias(robot, q, qd).ravel()).max() < 1e-9
-    np.testing.assert_allclose(F.sum(axis=0)[1], robot.total_mass * robot.gravity, rtol=1e-9)
+    assert np.abs(J @ qdd + M.foot_bias(robot, q, qd).ravel()).max() < 1e-13  # measured 1.4e-14; bound 7x
+    # measured 0 (bit-identical); bound a few ulp of 530 N
+    np.testing.assert_allclose(F.sum(axis=0)[1], robot.total_mass * robot.gravity, rtol=1e-15)
     with pytest.raises(fq.SingularContactError):
         M.forward_dynamics(robot, q, qd, v, "ABCD", singular="raise")
     with warnings.catch_warnings():
@@ -201,7 +213,7 @@ def test_straight_legs_are_detected_not_nan(robot, rng):
     assert status == M.STATUS_RANK_DEFICIENT
     qd_plus, imp, status = M.impact(robot, q, rng.normal(size=11), "ABCD", singular="ignore", return_status=True)
     assert status == M.STATUS_RANK_DEFICIENT and np.all(np.isfinite(qd_plus))
-    assert np.abs(J @ qd_plus).max() < 1e-9
+    assert np.abs(J @ qd_plus).max() < 3e-14  # measured 3.1e-15; bound 10x
 
 
 def test_baumgarte_pulls_feet_back(robot):
@@ -212,7 +224,7 @@ def test_baumgarte_pulls_feet_back(robot):
     v, _ = M.holding_voltages(robot, q)
     qdd, _ = M.forward_dynamics(robot, q_off, np.zeros(11), v, "ABCD", footholds=feet, baumgarte=(20.0, 100.0))
     acc_feet = M.foot_jacobians(robot, q_off) @ qdd
-    np.testing.assert_allclose(acc_feet[:, 1], -100.0 * 1e-3, atol=1e-9)
+    np.testing.assert_allclose(acc_feet[:, 1], -100.0 * 1e-3, rtol=0, atol=2e-13)  # measured 2.2e-14; bound 9x
     with pytest.raises(fq.InputError, match="footholds"):
         M.forward_dynamics(robot, q, np.zeros(11), v, "ABCD", baumgarte=(0, 1))
 
@@ -239,17 +251,22 @@ def test_impact_is_plastic_and_matches_eq_9(robot, literal_robot, rng, landing):
         q, qd, _ = touchdown_state(r, rng, landing)
         qd_plus, imp = M.impact(r, q, qd, "ABCD")
         # every foot on the ground after the impact is at rest
-        np.testing.assert_allclose(M.foot_velocities(r, q, qd_plus), 0.0, atol=1e-12)
-        # kinetic energy (links and rotors) does not increase
-        assert M.kinetic_energy(r, q, qd_plus) <= M.kinetic_energy(r, q, qd) + 1e-12
-        # eq (9) written out directly with numpy's inverse
+        np.testing.assert_allclose(M.foot_velocities(r, q, qd_plus), 0.0, atol=1e-14)  # measured 1.6e-15; bound 6x
         Mt = M.mass_matrix(r, q, armature=True)
+        # kinetic energy (links and rotors) is lost, by Carnot's theorem for a plastic impact:
+        # KE- - KE+ = (qd- - qd+)^T Mt (qd- - qd+) / 2 > 0 (the landing foot moves down)
+        loss = M.kinetic_energy(r, q, qd) - M.kinetic_energy(r, q, qd_plus)
+        jump = qd - qd_plus
+        assert loss > 0
+        assert loss == pytest.approx(0.5 * jump @ Mt @ jump, rel=1e-13)  # measured 1.1e-14; bound 9x
+        # eq (9) written out directly with numpy's inverse
         J = M.foot_jacobians(r, q).reshape(8, 11)
         Minv = np.linalg.inv(Mt)
         eq9 = qd + Minv @ J.T @ np.linalg.inv(J @ Minv @ J.T) @ (-J @ qd)
-        np.testing.assert_allclose(qd_plus, eq9, atol=1e-10)
+        np.testing.assert_allclose(qd_plus, eq9, rtol=0, atol=3e-14)  # measured 3.2e-15 (|qd+| ~ 1); bound 9x
         # impulse balance: Mt (qd+ - qd-) = J^T Lambda
-        np.testing.assert_allclose(Mt @ (qd_plus - qd), J.T @ imp.ravel(), atol=1e-9)
+        # measured 1.3e-13 (|J^T Lambda| up to 47); bound 8x
+        np.testing.assert_allclose(Mt @ (qd_plus - qd), J.T @ imp.ravel(), rtol=0, atol=1e-12)
 
 
 def test_impact_without_contacts_changes_nothing(robot, rng):
@@ -266,11 +283,14 @@ def test_motor_model(robot, rng):
     rdot = M.selection_matrix() @ qd
     N, KT, KE, R, B = 10.0, 0.48, 0.28, 5.3, 64e-4
     i = (v - KE * N * rdot) / R
-    np.testing.assert_allclose(M.motor_currents(robot, qd, v), i, rtol=1e-13)
+    # measured 0 (bit-identical, |i| up to 9); bound a few ulp
+    np.testing.assert_allclose(M.motor_currents(robot, qd, v), i, rtol=1e-15, atol=1e-15)
     # torque at the joint = N * (K_T i - B_m * motor speed)
-    np.testing.assert_allclose(M.motor_torques(robot, qd, v), N * (KT * i - B * N * rdot), rtol=1e-12, atol=1e-12)
+    # measured 7.1e-15 (|tau| up to 45); bound 7x
+    np.testing.assert_allclose(M.motor_torques(robot, qd, v), N * (KT * i - B * N * rdot), rtol=0, atol=5e-14)
     sat = robot.with_overrides({"motor.saturate": True})
-    np.testing.assert_allclose(M.motor_torques(sat, np.zeros(11), np.full(8, 100.0)), N * KT / R * 48.0)
+    # measured 0 (bit-identical); bound a few ulp of 43.5 N m
+    np.testing.assert_allclose(M.motor_torques(sat, np.zeros(11), np.full(8, 100.0)), N * KT / R * 48.0, rtol=1e-15)
 
 
 def test_forward_dynamics_input_errors(robot):
@@ -287,7 +307,7 @@ def test_forward_dynamics_input_errors(robot):
 
 @pytest.mark.parametrize("stance", STANCES)
 def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
-    """The simulator's reduced-coordinate dynamics against the KKT system, 1e-10."""
+    """The simulator's reduced-coordinate dynamics against the KKT system, to round-off."""
     from fuzzyquad.model.dynamics import dyn_work, reduced_dynamics_k
 
     mask = M.stance_mask(stance)
@@ -299,5 +319,6 @@ def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
             qdd_ref, F_ref = M.forward_dynamics(r, q, qd, v, stance, ext)
             qdd, F = np.empty(11), np.empty((4, 2))
             assert reduced_dynamics_k(r.arrays, q, qd, v, mask, ext, qdd, F, True, dyn_work()) == M.STATUS_OK
-            np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-10 * max(1.0, np.abs(qdd_ref).max()))
-            np.testing.assert_allclose(F, F_ref, rtol=0, atol=1e-9 * max(1.0, np.abs(F_ref).max()))
+            # measured 1.6e-14 and 3.4e-14 of the scale; bounds 6x, 9x
+            np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
+            np.testing.assert_allclose(F, F_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(F_ref).max()))

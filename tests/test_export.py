@@ -40,11 +40,12 @@ def test_mass_matrix_and_bias_match_mujoco(robot, rng):
     m0, m1 = mj_model(robot, armature=False), mj_model(robot)
     for _ in range(20):
         q, qd = random_state(robot, rng, spread=1.0, speed=2.0)
+        # measured 2.1e-14 (|M| up to 54), 2.3e-13 (|h| up to 920), 2.1e-14; bounds 9x-10x
         _, Mmj, hmj = mj_eval(m0, q, qd)
-        np.testing.assert_allclose(M.mass_matrix(robot, q), Mmj, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(M.bias_forces(robot, q, qd), hmj, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(M.mass_matrix(robot, q), Mmj, rtol=0, atol=2e-13)
+        np.testing.assert_allclose(M.bias_forces(robot, q, qd), hmj, rtol=0, atol=2e-12)
         _, Mmj1, _ = mj_eval(m1, q, qd)
-        np.testing.assert_allclose(M.mass_matrix(robot, q, armature=True), Mmj1, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(M.mass_matrix(robot, q, armature=True), Mmj1, rtol=0, atol=2e-13)
 
 
 @pytest.mark.parametrize("preset", ["paper", "paper-literal"])
@@ -56,10 +57,12 @@ def test_motor_model_and_free_dynamics_match_mujoco(rng, preset):
         q, qd = random_state(robot, rng, spread=1.0, speed=2.0)
         v = rng.uniform(-48, 48, size=8)
         d, _, _ = mj_eval(m, q, qd, ctrl=v)
+        # measured 0 (|force| up to 96); bound a few ulp
         np.testing.assert_allclose(M.motor_generalized_force(robot, qd, v),
-                                   T.T @ (d.qfrc_actuator + d.qfrc_passive), rtol=0, atol=1e-9)
+                                   T.T @ (d.qfrc_actuator + d.qfrc_passive), rtol=0, atol=1e-13)
         qdd, _ = M.forward_dynamics(robot, q, qd, v, "")
-        np.testing.assert_allclose(T @ qdd, d.qacc, rtol=1e-9, atol=1e-9)
+        # measured 7.5e-13 (|qdd| up to 370); bound 7x
+        np.testing.assert_allclose(T @ qdd, d.qacc, rtol=0, atol=5e-12)
 
 
 def test_feet_match_mujoco_sites(robot, rng):
@@ -68,8 +71,9 @@ def test_feet_match_mujoco_sites(robot, rng):
         q, _ = random_state(robot, rng, spread=1.0)
         d, _, _ = mj_eval(m, q, np.zeros(11))
         feet = np.array([d.site(f"foot_{leg}").xpos[[0, 2]] for leg in "ABCD"])
-        np.testing.assert_allclose(feet, M.foot_positions(robot, q), atol=1e-12)
-        np.testing.assert_allclose(d.subtree_com[1][[0, 2]], M.center_of_mass(robot, q), atol=1e-12)
+        # measured 4.4e-16 and 2.2e-16; bounds 7x, 9x
+        np.testing.assert_allclose(feet, M.foot_positions(robot, q), rtol=0, atol=3e-15)
+        np.testing.assert_allclose(d.subtree_com[1][[0, 2]], M.center_of_mass(robot, q), rtol=0, atol=2e-15)
 
 
 def test_urdf_loads_in_mujoco_with_same_dynamics(robot, rng):
@@ -84,7 +88,7 @@ def test_urdf_loads_in_mujoco_with_same_dynamics(robot, rng):
     dof = [m.jnt_dofadr[m.joint(n).id] for n in names]  # map MuJoCo's order to ours
     P = np.zeros((11, 11))
     P[dof, np.arange(11)] = 1.0
-    assert np.isclose(m.body_mass.sum(), robot.total_mass)
+    assert m.body_mass.sum() == pytest.approx(robot.total_mass, rel=1e-15)  # measured 0
     for _ in range(10):
         q, qd = random_state(robot, rng, spread=1.0, speed=2.0)
         d = mujoco.MjData(m)
@@ -94,8 +98,9 @@ def test_urdf_loads_in_mujoco_with_same_dynamics(robot, rng):
         Mf = np.zeros((11, 11))
         mujoco.mj_fullM(m, d, Mf)
         TP = P @ T
-        np.testing.assert_allclose(TP.T @ Mf @ TP, M.mass_matrix(robot, q), atol=1e-9)
-        np.testing.assert_allclose(TP.T @ d.qfrc_bias, M.bias_forces(robot, q, qd), atol=1e-9)
+        # measured 2.1e-14 (|M| up to 54) and 2.3e-13 (|h| up to 640); bounds 9x
+        np.testing.assert_allclose(TP.T @ Mf @ TP, M.mass_matrix(robot, q), rtol=0, atol=2e-13)
+        np.testing.assert_allclose(TP.T @ d.qfrc_bias, M.bias_forces(robot, q, qd), rtol=0, atol=2e-12)
 
 
 def test_mjcf_feet_touch_the_floor_in_the_standing_keyframe(robot):
@@ -110,7 +115,7 @@ def test_mjcf_feet_touch_the_floor_in_the_standing_keyframe(robot):
     mujoco.mj_forward(m, d)
     touching = sorted(m.geom(int(c.geom[1])).name for c in d.contact[: d.ncon])
     assert touching == ["foot_A", "foot_B", "foot_C", "foot_D"]
-    np.testing.assert_allclose([c.dist for c in d.contact[: d.ncon]], -1e-3, atol=1e-12)
+    np.testing.assert_allclose([c.dist for c in d.contact[: d.ncon]], -1e-3, rtol=0, atol=1e-15)  # measured 9.5e-17
 
 
 def test_written_files(robot, tmp_path):

@@ -51,14 +51,16 @@ def test_rule_tables_are_tables_2_and_3():
 def test_gains_at_zero_error():
     bank = FuzzyBank(Fuzzy())
     k1, k2 = bank.gains_at_zero()
-    np.testing.assert_allclose(k1, np.array(TABLE4_K1) * 1.0)  # ZO/ZO -> k1 B, y_big = 1
-    np.testing.assert_allclose(k2, np.array(TABLE4_K2) * 0.5)  # ZO/ZO -> k2 S, y_small = 0.5
+    # measured 0 (one rule fires, with weight 1); bound a few ulp
+    np.testing.assert_allclose(k1, np.array(TABLE4_K1) * 1.0, rtol=1e-15)  # ZO/ZO -> k1 B, y_big = 1
+    np.testing.assert_allclose(k2, np.array(TABLE4_K2) * 0.5, rtol=1e-15)  # ZO/ZO -> k2 S, y_small = 0.5
 
 
 def test_memberships_partition_of_unity():
     bank = FuzzyBank(Fuzzy())
     for x in np.linspace(-0.3, 0.3, 61):
         mu = bank.memberships(x, 0.1)
+        # measured 0; bound at the float64 floor
         assert mu.sum() == pytest.approx(1.0, abs=1e-15) and np.all(mu >= 0) and np.count_nonzero(mu) <= 2
 
 
@@ -81,7 +83,7 @@ def test_bank_matches_simpful_on_a_grid():
                     FS.set_variable("edot", ed[i])
                     ref = FS.Sugeno_inference(["k"])["k"] * kmax[i]
                     worst = max(worst, abs(k[i] - ref))
-    assert worst < 1e-12, worst
+    assert worst < 1e-12, worst  # measured 1.4e-13 (gains up to 270); bound 7x
 
 
 def test_bad_inputs():

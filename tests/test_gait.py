@@ -24,14 +24,16 @@ def test_swing_foot_boundary_conditions(plan, cfg):
     g = cfg.gait
     x0 = 0.37
     x, y, xd, yd, xdd, ydd = plan.swing_foot(x0, [0.0, g.apex_time, g.swing_time])
+    # measured errors: 3.2e-16 (y, ydot at the ends), 1.8e-15 (touchdown speed), 0 (xdot),
+    # 2.7e-16 (apex), 5.6e-17 (x); bounds 6x-9x, or 1e-15, the float64 floor for O(1) values
     # (18) y(0) = y(T_s) = 0; (19) ydot(0) = 0, ydot(T_s) = -v_td (documented deviation), xdot = 0 at both ends
-    np.testing.assert_allclose([y[0], y[2], yd[0]], 0.0, atol=1e-12)
-    assert yd[2] == pytest.approx(-g.touchdown_speed, abs=1e-12)
-    np.testing.assert_allclose([xd[0], xd[2]], 0.0, atol=1e-12)
+    np.testing.assert_allclose([y[0], y[2], yd[0]], 0.0, atol=2e-15)
+    assert yd[2] == pytest.approx(-g.touchdown_speed, abs=1e-14)
+    np.testing.assert_allclose([xd[0], xd[2]], 0.0, atol=1e-15)
     # (20) apex H_m at T_m with zero vertical speed
-    assert y[1] == pytest.approx(g.apex_height, abs=1e-12) and yd[1] == pytest.approx(0.0, abs=1e-12)
+    assert y[1] == pytest.approx(g.apex_height, abs=2e-15) and yd[1] == pytest.approx(0.0, abs=2e-15)
     # (21) x from -S_L/2 to +S_L/2 about the swing's midpoint
-    assert x[2] - x[0] == pytest.approx(g.step_length, abs=1e-12) and x[0] == pytest.approx(x0, abs=1e-15)
+    assert x[2] - x[0] == pytest.approx(g.step_length, abs=1e-15) and x[0] == pytest.approx(x0, abs=1e-15)
 
 
 def test_swing_foot_derivatives_are_analytic(plan):
@@ -39,17 +41,19 @@ def test_swing_foot_derivatives_are_analytic(plan):
     eps = 1e-6
     p = plan.swing_foot(0.0, tau)
     pp, pm = plan.swing_foot(0.0, tau + eps), plan.swing_foot(0.0, tau - eps)
-    np.testing.assert_allclose(p[2:4], (pp[0:2] - pm[0:2]) / (2 * eps), atol=1e-7)
-    np.testing.assert_allclose(p[4:6], (pp[2:4] - pm[2:4]) / (2 * eps), atol=1e-6)
+    # central differences at eps = 1e-6 (round-off dominated): measured 5.2e-11 and 7.0e-10; bounds 10x, 7x
+    np.testing.assert_allclose(p[2:4], (pp[0:2] - pm[0:2]) / (2 * eps), rtol=0, atol=5e-10)
+    np.testing.assert_allclose(p[4:6], (pp[2:4] - pm[2:4]) / (2 * eps), rtol=0, atol=5e-9)
 
 
 def test_hermite_cubic_boundary_conditions():
     c = np.empty(5)
     hermite_k(0.2, -0.1, 0.7, 0.3, 0.85, c)
-    assert cubic_eval_k(c, 0.0)[:2] == pytest.approx((0.2, -0.1), abs=1e-12)
-    assert cubic_eval_k(c, 0.85)[:2] == pytest.approx((0.7, 0.3), abs=1e-12)
+    # measured 0, 2.8e-16, 2.8e-16; bound 2e-15 (7x)
+    assert cubic_eval_k(c, 0.0)[:2] == pytest.approx((0.2, -0.1), abs=2e-15)
+    assert cubic_eval_k(c, 0.85)[:2] == pytest.approx((0.7, 0.3), abs=2e-15)
     # beyond its end the plan continues at its end speed (late touchdown)
-    assert cubic_eval_k(c, 1.0)[:2] == pytest.approx((0.7 + 0.3 * 0.15, 0.3), abs=1e-12)
+    assert cubic_eval_k(c, 1.0)[:2] == pytest.approx((0.7 + 0.3 * 0.15, 0.3), abs=2e-15)
 
 
 def test_hip_path_continuity_and_repeatability(plan, cfg):
@@ -58,11 +62,13 @@ def test_hip_path_continuity_and_repeatability(plan, cfg):
     nom = plan.nominal(3 * cfg.gait.cycle_time, 1e-4)
     x = nom["hip_x"]
     v = np.gradient(x, nom["t"])
-    assert np.abs(np.diff(x)).max() < 1e-4 * plan.arrays.v * 2  # no jumps
+    # no jumps: a sample advances at most twice the nominal v dt (measured 1.33 v dt), and the
+    # velocity changes by < 1e-3 m/s a sample (measured 1.4e-4; bound 7x)
+    assert np.abs(np.diff(x)).max() < 1e-4 * plan.arrays.v * 2
     assert np.abs(np.diff(v)).max() < 1e-3
     T = cfg.gait.cycle_time
     k1, k2 = (np.searchsorted(nom["t"], T * m) for m in (1, 2))
-    assert x[k2] - x[k1] == pytest.approx(cfg.gait.step_length, abs=1e-9)
+    assert x[k2] - x[k1] == pytest.approx(cfg.gait.step_length, abs=2e-15)  # measured 1.7e-16; bound 10x
 
 
 def test_desired_angles_satisfy_stance_constraints(plan, cfg):
@@ -75,15 +81,15 @@ def test_desired_angles_satisfy_stance_constraints(plan, cfg):
         q = np.concatenate([[nom["hip_x"][k], cfg.gait.hip_height], nom["theta"][k]])
         feet = fq.model.foot_positions(robot, q)
         st = nom["stance"][k]
-        assert np.all(np.abs(feet[st, 1]) < 1e-10)
+        assert np.all(np.abs(feet[st, 1]) < 2e-15)  # measured 2.8e-16; bound 7x
         if k == 0:
-            np.testing.assert_allclose(feet[:, 0], footholds[:, 0], atol=1e-10)
+            np.testing.assert_allclose(feet[:, 0], footholds[:, 0], rtol=0, atol=1e-15)  # measured 5.6e-17
         # stance feet do not move while down: compare with the previous planned sample
         if k:
             q_prev = np.concatenate([[nom["hip_x"][k - 7], cfg.gait.hip_height], nom["theta"][k - 7]])
             both = st & nom["stance"][k - 7]
             worst = max(worst, np.abs(feet[both] - fq.model.foot_positions(robot, q_prev)[both]).max(initial=0))
-    assert worst < 1e-10
+    assert worst < 4e-15  # measured 4.4e-16; bound 9x
 
 
 def test_desired_rates_and_accelerations_are_exact(plan, cfg):
@@ -94,15 +100,30 @@ def test_desired_rates_and_accelerations_are_exact(plan, cfg):
     fd_rate = (th[2:] - th[:-2]) / (2 * dt)
     fd_acc = (thd[2:] - thd[:-2]) / (2 * dt)
     smooth = np.all(nom["stance"][2:] == nom["stance"][:-2], axis=1)  # skip the phase switches
-    np.testing.assert_allclose(thd[inner][smooth], fd_rate[smooth], atol=1e-6)
-    np.testing.assert_allclose(thdd[inner][smooth], fd_acc[smooth], atol=1e-4)
+    # central differences at dt = 1e-5: measured 3.0e-9 (rates) and 1.6e-8 (accelerations); bounds 7x, 6x
+    np.testing.assert_allclose(thd[inner][smooth], fd_rate[smooth], rtol=0, atol=2e-8)
+    np.testing.assert_allclose(thdd[inner][smooth], fd_acc[smooth], rtol=0, atol=1e-7)
 
 
 def test_initial_state(plan, cfg):
+    """Standing with the CoM at x = 0.4 m (Fig 8a), the body level at the hip height, the
+    feet on the ground and, relative to their hips, S_L / 4 apart in the crawl's order
+    (the last to land the most forward). Checked through the forward kinematics, not
+    through the quantities initial_state sets directly (its hip shift is computed from
+    center_of_mass, its footholds are foot_positions with y = 0)."""
+    robot = cfg.robot
     q0, fh = plan.initial_state()
-    assert fq.model.center_of_mass(cfg.robot, q0)[0] == pytest.approx(0.4, abs=1e-12)  # Fig 8a
-    np.testing.assert_allclose(fq.model.foot_positions(cfg.robot, q0), fh, atol=1e-12)
-    assert q0[1] == cfg.gait.hip_height and q0[10] == 0.0
+    m = np.array(robot.links.mass)
+    com = m @ fq.model.link_com_positions(robot, q0) / m.sum()  # eq (1) from the link CoMs
+    assert com[0] == pytest.approx(0.4, abs=1e-15)  # measured 1.1e-16; bound at the float64 floor
+    front_hip = fq.model.joint_positions(robot, q0)["front_hip"]
+    assert front_hip[1] == pytest.approx(cfg.gait.hip_height, abs=1e-15)  # measured 0
+    feet = fq.model.foot_positions(robot, q0)
+    np.testing.assert_allclose(feet[:, 1], 0.0, atol=1e-15)  # measured 1.1e-16
+    hips_x = np.array([q0[0], q0[0], front_hip[0], front_hip[0]])
+    order = ["ABCD".index(leg) for leg in cfg.gait.order]
+    spacing = np.diff((feet[:, 0] - hips_x)[order])
+    np.testing.assert_allclose(spacing, cfg.gait.step_length / 4, rtol=0, atol=1e-15)  # measured 6.9e-17
 
 
 def test_gait_order_is_the_papers(plan, cfg):

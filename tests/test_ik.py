@@ -25,20 +25,21 @@ def test_round_trip(robot, rng, leg, knee):
     for hip, foot in random_targets(robot, leg, rng):
         angles = M.leg_ik(robot, leg, hip, foot, knee=knee)
         knee_pos, foot_fk = M.leg_fk(robot, leg, hip, angles)
-        np.testing.assert_allclose(foot_fk, foot, rtol=0, atol=1e-12)
-        # knee side: cross product of (foot - hip) and (knee - hip)
+        np.testing.assert_allclose(foot_fk, foot, rtol=0, atol=3e-15)  # measured 3.3e-16 (|foot| ~ 2); bound 9x
+        # knee side: cross product of (foot - hip) and (knee - hip); the targets stay 1 mm
+        # inside the reach, so the knee is never on the line (measured min |side| 0.072)
         r, k = foot - hip, knee_pos - hip
         side = r[0] * k[1] - r[1] * k[0]
-        assert (side > 0) == (knee == "front") or abs(side) < 1e-12
+        assert (side > 0) == (knee == "front")
 
 
 def test_ik_agrees_with_whole_robot_kinematics(robot):
     q = M.standing_pose(robot, 1.07, rear_hip_x=0.3, pitch=0.05, foot_offsets=(0.1, -0.15, 0.12, -0.05))
     feet = M.foot_positions(robot, q)
-    np.testing.assert_allclose(feet[:, 1], 0.0, atol=1e-12)
+    np.testing.assert_allclose(feet[:, 1], 0.0, atol=1e-15)  # measured 1.1e-16; bound 9x
     l9 = robot.links.length[8]
     np.testing.assert_allclose(feet[:, 0], [0.4, 0.15, 0.3 + l9 * np.cos(0.05) + 0.12, 0.3 + l9 * np.cos(0.05) - 0.05],
-                               atol=1e-12)
+                               rtol=0, atol=1e-15)  # measured 2.8e-17; bound at the float64 floor
     knees = M.joint_positions(robot, q)["knee"]
     hips = [q[:2], q[:2], M.joint_positions(robot, q)["front_hip"], M.joint_positions(robot, q)["front_hip"]]
     for m in range(4):  # knees in front of the hip-foot line (the default)
@@ -76,5 +77,7 @@ def test_rates_and_accelerations_are_exact(robot, leg):
     th, thd, thdd = M.leg_ik(robot, leg, h0, f0, hip_velocity=vel(hm, hp), foot_velocity=vel(fm, fp),
                              hip_acceleration=acc(hm, h0, hp), foot_acceleration=acc(fm, f0, fp))
     thm, thp = M.leg_ik(robot, leg, hm, fm), M.leg_ik(robot, leg, hp, fp)
-    np.testing.assert_allclose(thd, (thp - thm) / (2 * eps), atol=1e-6)
-    np.testing.assert_allclose(thdd, (thp - 2 * th + thm) / eps**2, atol=1e-4)
+    # differences with eps = 1e-4: measured 7.5e-10 (rates) and 1.7e-8 (accelerations, round-off
+    # ~1e-16 / eps^2); bounds 7x, 9x
+    np.testing.assert_allclose(thd, (thp - thm) / (2 * eps), rtol=0, atol=5e-9)
+    np.testing.assert_allclose(thdd, (thp - 2 * th + thm) / eps**2, rtol=0, atol=1.5e-7)

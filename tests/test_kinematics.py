@@ -43,7 +43,7 @@ def test_link_coms_match_paper_appendix(robot, rng):
         q = pin_foot_a_at_origin(robot, th)
         coms = M.link_com_positions(robot, q)
         for link, ref in paper_appendix_coms(robot, th).items():
-            np.testing.assert_allclose(coms[link - 1], ref, rtol=0, atol=1e-14)
+            np.testing.assert_allclose(coms[link - 1], ref, rtol=0, atol=1e-15)  # measured 1.1e-16; bound 9x
 
 
 def test_constraint_6_rows_with_typos_fixed(robot, rng):
@@ -55,21 +55,22 @@ def test_constraint_6_rows_with_typos_fixed(robot, rng):
     feet = M.foot_positions(robot, q)
     hip_y = l[0] * c[0] + l[1] * c[1]
     hip_x = l[0] * s[0] + l[1] * s[1]
+    # measured <= 1.1e-16 on all six rows (O(1) values); bound 1e-15, the float64 floor
     # rows 1, 2, 6: heights of feet C, D, B
-    np.testing.assert_allclose(feet[2, 1], hip_y + l[8] * s[8] - l[5] * c[5] - l[4] * c[4], atol=1e-14)
-    np.testing.assert_allclose(feet[3, 1], hip_y + l[8] * s[8] - l[6] * c[6] - l[7] * c[7], atol=1e-14)
-    np.testing.assert_allclose(feet[1, 1], hip_y - l[2] * c[2] - l[3] * c[3], atol=1e-14)
+    np.testing.assert_allclose(feet[2, 1], hip_y + l[8] * s[8] - l[5] * c[5] - l[4] * c[4], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(feet[3, 1], hip_y + l[8] * s[8] - l[6] * c[6] - l[7] * c[7], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(feet[1, 1], hip_y - l[2] * c[2] - l[3] * c[3], rtol=0, atol=1e-15)
     # rows 3, 4, 5: horizontal positions of feet C, D, B (L_13, L_14, L_12)
-    np.testing.assert_allclose(feet[2, 0], hip_x + l[8] * c[8] + l[5] * s[5] + l[4] * s[4], atol=1e-14)
-    np.testing.assert_allclose(feet[3, 0], hip_x + l[8] * c[8] + l[6] * s[6] + l[7] * s[7], atol=1e-14)
-    np.testing.assert_allclose(feet[1, 0], hip_x + l[2] * s[2] + l[3] * s[3], atol=1e-14)
+    np.testing.assert_allclose(feet[2, 0], hip_x + l[8] * c[8] + l[5] * s[5] + l[4] * s[4], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(feet[3, 0], hip_x + l[8] * c[8] + l[6] * s[6] + l[7] * s[7], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(feet[1, 0], hip_x + l[2] * s[2] + l[3] * s[3], rtol=0, atol=1e-15)
 
 
 def test_zero_angles_stand_straight(robot):
     q = np.zeros(11)
     q[1] = 1.2
     feet = M.foot_positions(robot, q)
-    np.testing.assert_allclose(feet, [[0, 0], [0, 0], [1, 0], [1, 0]], atol=1e-15)
+    np.testing.assert_allclose(feet, [[0, 0], [0, 0], [1, 0], [1, 0]], rtol=0, atol=1e-15)  # measured 0
     np.testing.assert_allclose(M.selection_matrix() @ q, 0.0)
 
 
@@ -81,21 +82,23 @@ def test_jacobians_match_central_differences(robot, rng):
         dq = np.zeros(11)
         dq[k] = eps
         fd = (M.foot_positions(robot, q + dq) - M.foot_positions(robot, q - dq)) / (2 * eps)
-        np.testing.assert_allclose(J[:, :, k], fd, atol=1e-9)  # central differences: O(eps^2)
+        # central differences, O(eps^2) + round-off: measured 8.8e-11; bound 6x
+        np.testing.assert_allclose(J[:, :, k], fd, rtol=0, atol=5e-10)
 
 
 def test_jdot_qdot_matches_time_derivative_of_jacobian(robot, rng):
     q, qd = random_state(robot, rng)
     eps = 1e-6
     Jdot = (M.foot_jacobians(robot, q + eps * qd) - M.foot_jacobians(robot, q - eps * qd)) / (2 * eps)
-    np.testing.assert_allclose(M.foot_bias(robot, q, qd), Jdot @ qd, atol=1e-7)
+    np.testing.assert_allclose(M.foot_bias(robot, q, qd), Jdot @ qd, rtol=0, atol=5e-10)  # measured 5.5e-11; bound 9x
 
 
 def test_center_of_mass_is_eq_1(robot, rng):
     q, _ = random_state(robot, rng)
     coms = M.link_com_positions(robot, q)
     m = np.array(robot.links.mass)
-    np.testing.assert_allclose(M.center_of_mass(robot, q), m @ coms / m.sum(), atol=1e-14)
+    # two code paths (link points vs the precomputed weights of center_of_mass_k): measured 1.1e-16; bound 9x
+    np.testing.assert_allclose(M.center_of_mass(robot, q), m @ coms / m.sum(), rtol=0, atol=1e-15)
 
 
 def test_bad_state_is_rejected(robot):

@@ -15,7 +15,7 @@ def test_paper_preset_is_table_5_and_table_1(robot):
     # Table 5 of the paper, as printed
     assert robot.links.mass == (3.0, 7.0, 3.0, 7.0, 3.0, 7.0, 7.0, 7.0, 10.0)
     assert robot.links.length == (0.7, 0.5, 0.5, 0.7, 0.7, 0.5, 0.5, 0.7, 1.0)
-    assert robot.total_mass == pytest.approx(54.0, abs=1e-12)
+    assert robot.total_mass == pytest.approx(54.0, rel=1e-15)  # measured 0 (exact sum)
     # uniform rods: I = m l^2 / 12, CoM at mid length (docs/paper-map.md)
     assert robot.links.inertia[8] == pytest.approx(10.0 * 1.0 / 12.0, rel=1e-15)
     assert robot.links.com == (0.5,) * 9
@@ -24,14 +24,15 @@ def test_paper_preset_is_table_5_and_table_1(robot):
     assert m.R_a == (5.3,) * 8 and m.K_E == (0.28,) * 8 and m.K_T == (0.48,) * 8
     assert m.B_m == (64e-4,) * 8 and m.J_m == (0.51e-4,) * 8
     assert m.gear_ratio == (10.0,) * 8 and m.V_t == 48.0 and m.saturate is False
-    assert m.armature[0] == pytest.approx(100 * 0.51e-4, rel=1e-12)
-    assert m.damping[0] == pytest.approx(100 * (64e-4 + 0.48 * 0.28 / 5.3), rel=1e-12)
-    assert m.gain[0] == pytest.approx(10 * 0.48 / 5.3, rel=1e-12)
+    # the derived motor constants (eqs 10-11 reflected through the gear): measured 0; bounds a few ulp
+    assert m.armature[0] == pytest.approx(100 * 0.51e-4, rel=1e-15)
+    assert m.damping[0] == pytest.approx(100 * (64e-4 + 0.48 * 0.28 / 5.3), rel=1e-15)
+    assert m.gain[0] == pytest.approx(10 * 0.48 / 5.3, rel=1e-15)
 
 
 def test_paper_literal_keeps_printed_rotor_inertia(literal_robot, robot):
     assert literal_robot.motors.J_m == (0.51,) * 8
-    assert literal_robot.motors.armature[3] == pytest.approx(51.0, rel=1e-12)
+    assert literal_robot.motors.armature[3] == pytest.approx(51.0, rel=1e-15)  # measured 0
     assert literal_robot.links == robot.links
 
 
@@ -129,7 +130,7 @@ def test_malformed_presets_name_file_and_field(tmp_path, what, change, field):
 def test_the_unbroken_template_loads(tmp_path):
     path = tmp_path / "ok.toml"
     path.write_text(PAPER)
-    assert fq.load_robot(path).total_mass == pytest.approx(54.0)
+    assert fq.load_robot(path).total_mass == pytest.approx(54.0, rel=1e-15)  # measured 0
 
 
 def test_bad_sources(tmp_path):
