@@ -19,7 +19,7 @@ SRC = Path(fq.__file__).parent
 #: Layer of each top-level module or subpackage (lower numbers sit below).
 LAYERS = {
     "errors": 0, "_validate": 0, "_records": 0, "_linalg": 0,
-    "params": 1, "config": 2, "model": 3, "control": 4, "sim": 5,
+    "params": 1, "config": 2, "model": 3, "control": 4, "sim": 5, "stability": 6,
     "report": 7, "cli": 8, "bench": 8, "__main__": 9, "__init__": 9,
 }
 #: Upward imports made on purpose, inside a function, with the reason.
@@ -55,6 +55,7 @@ def test_layers_import_only_downwards():
     for path in SRC.rglob("*.py"):
         rel = path.relative_to(SRC).with_suffix("").parts
         owner = rel[0]
+        assert owner in LAYERS, f"{owner}: a new module or package needs its place in LAYERS"
         for target in _imports(path):
             seen.add((owner, target))
             if target not in LAYERS or target == owner:

@@ -266,8 +266,10 @@ def test_status_tracking_lost(cfg):
 
 def test_status_unreachable(cfg):
     """A tall gait (hip at 1.16 m: the legs near full stretch) walks unperturbed, but after a
-    backward push the re-planned hip path takes a foot out of reach."""
-    tall = cfg.with_overrides({"gait.hip_height": 1.16, **NO_SLIP})
+    backward push the re-planned hip path takes a foot out of reach. (With the default
+    foot placement by the pattern the same push is absorbed: the landing points follow
+    the feet, not the last foothold; the literal rule shows the failure.)"""
+    tall = cfg.with_overrides({"gait.hip_height": 1.16, "gait.foot_placement": "previous", **NO_SLIP})
     assert simulate(tall, "fuzzy", 5.0).ok
     r = simulate(tall, "fuzzy", 5.0, (TorquePulse(1.0, 0.3, -1000.0),))
     assert r.status == "unreachable"
@@ -365,18 +367,23 @@ def test_saved_names_keep_their_dots_and_a_normal_mode(cfg, tmp_path):
 
 
 # ---------------------------------------------------------------- regression
-def test_nominal_walk_matches_the_stored_reference(fuzzy_walk, fixed_walk):
+def test_nominal_walk_matches_the_stored_reference(cfg):
     """Both nominal walks against tests/data/nominal_reference.npz, recorded (every 10th
     sample) before the loop was restructured into named steps and checked at every RK4
-    stage: trajectories and voltages unchanged to 1e-12 (measured: bit-identical), the
-    same touchdown times; the recorded forces come from a leg-wise solve now instead of
-    the Gram matrix of all feet, measured 1.3e-12 N apart (bound 1e-10 N on ~260 N)."""
+    stage (the restructured loop reproduced it bit for bit). The reference predates the
+    foot-placement rule, so it is compared with ``gait.foot_placement = "previous"``, the
+    rule it had: trajectories unchanged to 1e-12 rad (measured 1.9e-14: the landing point
+    is now computed as ``x0 + S_L`` and the step as its difference with ``x0``, one
+    rounding), voltages to 5e-9 V of ~100 V (measured 9.1e-10), the same touchdown times;
+    the recorded forces come from a leg-wise solve instead of the Gram matrix of all feet
+    (bound 1e-8 N on ~260 N)."""
     from pathlib import Path
 
     ref = np.load(Path(__file__).parent / "data" / "nominal_reference.npz")
-    for r in (fuzzy_walk, fixed_walk):
-        name = r.controller
-        for key, tol in (("q", 1e-12), ("qd", 1e-12), ("voltages", 1e-12), ("forces", 1e-10)):
+    previous = cfg.with_overrides({"gait.foot_placement": "previous"})
+    for name in ("fuzzy", "backstepping"):
+        r = simulate(previous, name, 20.0)
+        for key, tol in (("q", 1e-12), ("qd", 1e-12), ("voltages", 5e-9), ("forces", 1e-8)):
             got = {"q": r.q, "qd": r.qd, "voltages": r.voltages, "forces": r.forces}[key][::10]
             np.testing.assert_allclose(got, ref[f"{name}_{key}"], rtol=0, atol=tol, err_msg=f"{name} {key}")
         touchdowns = [e["time"] for e in r.events_of("touchdown")]

@@ -16,6 +16,7 @@ from .config import Config, load_config, load_robot
 from .control import Backstepping, FuzzyBackstepping
 from .sim import SCENARIOS, MassChange, SensorNoise, SimulationResult, TorquePulse, load_result, run_scenario, simulate
 from .errors import (
+    AnalysisError,
     ConfigError,
     FuzzyquadError,
     InputError,
@@ -31,7 +32,7 @@ __version__ = "0.1.0"
 __all__ = [
     "model", "control", "sim", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",
     "Contact", "FuzzyquadError", "ConfigError", "InputError", "ReachError",
-    "SingularContactError", "SingularContactWarning", "SimulationFailed", "__version__",
+    "SingularContactError", "SingularContactWarning", "SimulationFailed", "AnalysisError", "__version__",
     "Config", "load_config", "FuzzyBackstepping", "Backstepping", "simulate", "run_scenario",
     "SimulationResult", "load_result", "SCENARIOS", "MassChange", "TorquePulse", "SensorNoise",
 ]

@@ -64,6 +64,13 @@ class Gait:
     knee : "front" or "back", the knee-bend convention of the inverse kinematics.
     start_com_x : x of the whole-robot CoM in the initial standing pose (Fig 8a: 0.4).
     order : the swing order, the paper's left back, left front, right back, right front.
+    foot_placement : where a swing foot lands. "pattern" (default): where the nominal
+        pattern puts it relative to the mean of the four footholds at lift-off (the feet
+        S_L/4 apart; on the nominal gait this is exactly one S_L past its last foothold),
+        so that a disturbed spacing of the feet returns to the pattern. "previous": one
+        S_L past its last foothold, the literal reading of eq (21); the spacing of the feet
+        is then not regulated, and the stride map has three eigenvalues at 1
+        (docs/stability.md).
     """
 
     step_length: float = 0.3
@@ -78,6 +85,7 @@ class Gait:
     knee: str = "front"
     start_com_x: float = 0.4
     order: str = "ACBD"
+    foot_placement: str = "pattern"
 
     def __post_init__(self) -> None:
         s = "gait"
@@ -93,6 +101,7 @@ class Gait:
         if not t_m < self.swing_time:
             raise ConfigError(f"gait.apex_time: must be inside the swing (< swing_time = {self.swing_time:g}), got {t_m:g}")
         _choice(self, s, "knee", ("front", "back"))
+        _choice(self, s, "foot_placement", ("pattern", "previous"))
         if not isinstance(self.order, str) or sorted(self.order.upper()) != list("ABCD"):
             raise ConfigError(f"gait.order: expected the four legs once each, such as 'ACBD', got {self.order!r}")
         set_field(self, "order", self.order.upper())

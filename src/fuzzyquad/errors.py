@@ -15,6 +15,7 @@ __all__ = [
     "SingularContactError",
     "SingularContactWarning",
     "SimulationFailed",
+    "AnalysisError",
 ]
 
 
@@ -55,3 +56,8 @@ class SimulationFailed(FuzzyquadError, RuntimeError):
     def __init__(self, message, result):
         super().__init__(message)
         self.result = result
+
+
+class AnalysisError(FuzzyquadError, RuntimeError):
+    """An analysis could not be carried out: a map that cannot be evaluated (it raised,
+    returned a non-finite value, or its run failed) or a fixed point that was not found."""

@@ -3,7 +3,7 @@
 The crawl swings the legs in the order A, C, B, D (left back, left front, right back,
 right front), with a four-feet support phase of ``T_sup`` before each swing. A swing
 foot follows a cubic in x (eqs 16, 19, 21) and a quintic in y (eqs 17-20) from its
-foothold to ``S_L`` further, with ``y_dot(T_s) = -v_td`` instead of 0 (docs/paper-map.md): a
+foothold to its landing point, with ``y_dot(T_s) = -v_td`` instead of 0 (docs/paper-map.md): a
 foot still up at ``T_s`` keeps descending at that speed until it touches, one that
 touches early lands at once, and the foothold is re-anchored where it landed. The rear
 hip follows a cubic in x in each phase (eqs 22-23, 25-28) at constant height ``H_h``
@@ -40,8 +40,8 @@ __all__ = ["GaitPlan", "PHASE_SUPPORT", "PHASE_SWING"]
 PHASE_SUPPORT = 0
 PHASE_SWING = 1
 # plan-state layout (a float array the compiled loop carries)
-PS_KIND, PS_LEG, PS_T0, PS_NEXT, PS_HIP, PS_X0, PS_DUR = 0, 1, 2, 3, 4, 9, 10
-PS_SIZE = 11
+PS_KIND, PS_LEG, PS_T0, PS_NEXT, PS_HIP, PS_X0, PS_DUR, PS_XL = 0, 1, 2, 3, 4, 9, 10, 11
+PS_SIZE = 12
 
 
 class GaitArrays(NamedTuple):
@@ -59,6 +59,7 @@ class GaitArrays(NamedTuple):
     ls: np.ndarray       # (4,) shank lengths
     sign: np.ndarray     # (4,) +1, or -1 for leg A's clockwise angles
     knee_front: bool
+    placement_pattern: bool  # land by the foot pattern (True) or one S_L past the last foothold
     arm_height: float    # a swing foot must rise above this before a touchdown counts
 
 
@@ -88,19 +89,21 @@ def cubic_eval_k(c, tau):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def swing_foot_k(G, x0, tau):
-    """Swing foot (x, y) position, velocity, acceleration at time ``tau`` after lift-off."""
+def swing_foot_k(G, x0, x_land, tau):
+    """Swing foot (x, y) position, velocity, acceleration at time ``tau`` after lift-off,
+    from the foothold ``x0`` to the landing point ``x_land`` (eqs 16-21)."""
     if tau <= G.T_s:
         s = tau / G.T_s
-        x = x0 + G.S_L * s * s * (3.0 - 2.0 * s)
-        xd = G.S_L * 6.0 * s * (1.0 - s) / G.T_s
-        xdd = G.S_L * (6.0 - 12.0 * s) / (G.T_s * G.T_s)
+        step = x_land - x0
+        x = x0 + step * s * s * (3.0 - 2.0 * s)
+        xd = step * 6.0 * s * (1.0 - s) / G.T_s
+        xdd = step * (6.0 - 12.0 * s) / (G.T_s * G.T_s)
         b = G.quintic
         y = b[0] + tau * (b[1] + tau * (b[2] + tau * (b[3] + tau * (b[4] + tau * b[5]))))
         yd = b[1] + tau * (2 * b[2] + tau * (3 * b[3] + tau * (4 * b[4] + tau * 5 * b[5])))
         ydd = 2 * b[2] + tau * (6 * b[3] + tau * (12 * b[4] + tau * 20 * b[5]))
         return x, y, xd, yd, xdd, ydd
-    return x0 + G.S_L, -G.v_desc * (tau - G.T_s), 0.0, -G.v_desc, 0.0, 0.0
+    return x_land, -G.v_desc * (tau - G.T_s), 0.0, -G.v_desc, 0.0, 0.0
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -136,6 +139,12 @@ def start_swing_k(G, ps, t, footholds):
     ps[PS_T0] = t
     ps[PS_DUR] = G.T_s
     ps[PS_X0] = footholds[leg, 0]
+    if G.placement_pattern:
+        # where the nominal pattern puts this foot relative to the mean of the footholds:
+        # the rearmost of four feet S_L/4 apart (at -3/8 S_L) moves to the front (+5/8 S_L)
+        ps[PS_XL] = mean_offset_k(G, footholds) + G.hip_offset[leg] + 0.625 * G.S_L
+    else:
+        ps[PS_XL] = footholds[leg, 0] + G.S_L
     hermite_k(x, v, target, G.v, G.T_s, ps[PS_HIP:PS_HIP + 5])
     return leg
 
@@ -153,7 +162,7 @@ def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
     for m in range(4):
         hx = xh + G.hip_offset[m]
         if m == swing:
-            fx, fy, fxd, fyd, fxdd, fydd = swing_foot_k(G, ps[PS_X0], tau)
+            fx, fy, fxd, fyd, fxdd, fydd = swing_foot_k(G, ps[PS_X0], ps[PS_XL], tau)
         else:
             fx, fy, fxd, fyd, fxdd, fydd = footholds[m, 0], footholds[m, 1], 0.0, 0.0, 0.0, 0.0
         if not leg_ik_k(G.lt[m], G.ls[m], G.sign[m], fx - hx, fy - G.H_h, G.knee_front, ang):
@@ -198,7 +207,7 @@ def nominal_run_k(G, ps, footholds, times, th, thd, thdd, stance, hip):
             elif ps[PS_KIND] == PHASE_SWING and tau >= G.T_s - 1e-12:
                 leg = int(ps[PS_LEG])
                 t_td = ps[PS_T0] + G.T_s
-                footholds[leg, 0] = ps[PS_X0] + G.S_L
+                footholds[leg, 0] = ps[PS_XL]
                 x, v, _ = cubic_eval_k(ps[PS_HIP:PS_HIP + 5], G.T_s)
                 start_support_k(G, ps, t_td, x, v, footholds)
         if not desired_k(G, ps, t, footholds, th[k], thd[k], thdd[k], tmp):
@@ -248,16 +257,18 @@ class GaitPlan:
             c_td=c_td, quintic=quintic, order=order,
             hip_offset=np.array([0.0, 0.0, L[8], L[8]]),
             lt=np.array([L[i - 2] for i in THIGH_Q]), ls=np.array([L[i - 2] for i in SHANK_Q]),
-            sign=np.array([ANGLE_SIGN[i - 2] for i in THIGH_Q]), knee_front=g.knee == "front",
+            sign=np.array([ANGLE_SIGN[i - 2] for i in THIGH_Q]), knee_front=g.knee == "front", placement_pattern=g.foot_placement == "pattern",
             arm_height=min(1e-3, 0.1 * g.apex_height),
         ), readonly=True)
         self._check()
 
     # --- the paper's polynomials, for inspection and tests
-    def swing_foot(self, x0: float, tau):
-        """Swing foot (x, y, xd, yd, xdd, ydd) at times ``tau`` after lift-off from ``x0``."""
+    def swing_foot(self, x0: float, tau, x_land: float | None = None):
+        """Swing foot (x, y, xd, yd, xdd, ydd) at times ``tau`` after lift-off from ``x0``
+        to ``x_land`` (default ``x0 + S_L``, the nominal step)."""
         tau = np.atleast_1d(np.asarray(tau, dtype=float))
-        return np.array([swing_foot_k(self.arrays, float(x0), float(t)) for t in tau]).T
+        x_land = float(x0) + self.gait.step_length if x_land is None else float(x_land)
+        return np.array([swing_foot_k(self.arrays, float(x0), x_land, float(t)) for t in tau]).T
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """The start: standing at rest, feet where the nominal gait has them at D's touchdown,

@@ -362,7 +362,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
     """Constrained forward dynamics in the coordinates of :func:`constraint_basis_k`.
 
     Solves ``(N^T Mt N) u = N^T (Q - h - Mt qdd_p)``: the same accelerations as the KKT
-    system of :func:`forward_dynamics_k` (tested to 1e-10), at about half the cost. The
+    system of :func:`forward_dynamics_k` (tested to 1e-13 of the scale), at about half the cost. The
     contact forces are computed (and ``forces`` written) only when ``want_forces``. Falls back to the KKT
     system (and its rank-deficient path) when a stance leg is straight. ``W`` is a
     :class:`DynWork`.

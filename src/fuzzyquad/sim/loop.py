@@ -141,6 +141,9 @@ class RunState(NamedTuple):
     open_event: np.ndarray      # (N_SLOTS,) 1 + index of the open run event of each slot, or 0
     impact_failure: int         # a status code set by a touchdown whose impulses fail
     impact_failure_leg: int
+    stop_leg: int               # end the run just after this leg's next touchdown (-1: never)
+    stopped: int                # 1 once it has landed: the state is the one just after the impact
+    touchdown_time: float       # of the last touchdown
 
 
 class SimWork(NamedTuple):
@@ -179,15 +182,17 @@ class SimWork(NamedTuple):
     qdd: np.ndarray             # (11,)
 
 
-def run_state(q0, footholds, plan, n_window: int) -> np.record:
-    """A fresh :class:`RunState` record."""
+def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) -> np.record:
+    """A fresh :class:`RunState` record (at rest unless ``qd0`` is given)."""
     if not 1 <= n_window <= WINDOW_CAPACITY:
         raise ValueError(f"n_window: expected 1..{WINDOW_CAPACITY}, got {n_window}")
     return as_record(RunState(
-        q=np.array(q0, dtype=float), qd=np.zeros(N_Q), footholds=np.array(footholds, dtype=float),
+        q=np.array(q0, dtype=float), qd=np.zeros(N_Q) if qd0 is None else np.array(qd0, dtype=float),
+        footholds=np.array(footholds, dtype=float),
         plan=np.array(plan, dtype=float), armed=0, window_flags=np.zeros((5, WINDOW_CAPACITY), dtype=np.int8),
         window_counts=np.zeros((5, 3), dtype=np.int64), open_event=np.zeros(N_SLOTS, dtype=np.int64),
-        impact_failure=0, impact_failure_leg=-1), readonly=False)
+        impact_failure=0, impact_failure_leg=-1, stop_leg=stop_leg, stopped=0, touchdown_time=np.nan),
+        readonly=False)
 
 
 def sim_work() -> np.record:
@@ -378,6 +383,9 @@ def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
                 state.impact_failure_leg = m
     start_support_k(gait, state.plan, t, q[0], qd[0], footholds)
     state.armed = 0
+    state.touchdown_time = t
+    if leg == state.stop_leg:
+        state.stopped = 1
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -428,6 +436,8 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             _accept_step_k(state, sim_ws)
             t_touchdown = t_sub + hi * remaining
             touchdown_k(plant, gait, limits, state, stance, events, t_touchdown, leg, sim_ws)
+            if state.stopped == 1:
+                return worst  # the section: just after the impact
             t_sub = t_touchdown
             remaining = (1.0 - hi) * remaining
             if remaining <= 1e-15:
@@ -569,7 +579,9 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
 
     Each sample: lift-off if the support phase ends; check the state; plan and control;
     record; check the motion and the controller; integrate to the next sample; check
-    the contacts. A failure is an event and ends the segment with its status.
+    the contacts. A failure is an event and ends the segment with its status. With
+    ``state.stop_leg`` set, the segment also ends just after that leg's touchdown
+    (``state.stopped``), the state being the one just after the impact.
     """
     # the output arrays, taken out of their tuple once (not at every sample)
     (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
@@ -611,6 +623,8 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
         status, leg = _contact_verdict_k(limits, state, events, k, t, sim_ws)
         if status != ST_OK:
             return _fail_k(events, t, status, leg)
+        if state.stopped == 1:
+            return ST_OK
     return ST_OK
 
 

@@ -1,0 +1,10 @@
+"""Stability: Poincare return maps (generic and the gait's stride map), fixed points and
+eigenvalues (Sect. 5, eqs 43-54), ZMP, and robustness margins.
+
+Data flow: parameters -> model -> control -> simulation -> **stability** -> report. The
+generic tools (:func:`return_map`, :func:`analyze`) work on any hybrid system or map.
+"""
+
+from .poincare import PoincareAnalysis, ReturnMap, analyze, central_jacobian, regression_jacobian, return_map
+
+__all__ = ["return_map", "ReturnMap", "analyze", "PoincareAnalysis", "central_jacobian", "regression_jacobian"]

@@ -1,0 +1,195 @@
+"""The gait's stride map: one gait cycle of the closed loop, on the admissible states.
+
+The section is the instant just after the touchdown of the last leg in the gait order
+(D in the crawl A, C, B, D): all four feet are on the ground and at rest. There the
+closed loop has no other memory: the planner restarts its support phase from the hip
+state and the footholds, the fuzzy gains depend on the current error only, and the
+controller's sample clock is restarted at the section (a digital controller whose clock
+ran on would carry the phase of the touchdown within a sample and the voltage held
+since the last sample as two more states; restarting it makes the map a function of the
+mechanical state alone; docs/paper-map.md).
+
+**Coordinates (dimension 9).** With four feet pinned, the eleven coordinates ``q`` have
+three degrees of freedom for given footholds, and the footholds add three more (their
+spacing; the common translation is removed); the velocities that keep the feet at rest
+have three. So::
+
+    x = (x_h - x_A, y_h, th9, x_B - x_A, x_C - x_A, x_D - x_A, xd_h, yd_h, thd9)
+
+the rear hip relative to foot A, its height, the body pitch, feet B, C, D relative to
+foot A, and the rear hip's and the body's rates. The legs' angles and rates follow by
+inverse kinematics (knees as in the gait). Every ``x`` is admissible, and every
+admissible state has one ``x``: perturbations never leave the set on which the gait lives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._records import as_record
+from ..config import Config, load_config
+from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, ctrl_work
+from ..control.gait import GaitPlan, start_support_k
+from ..errors import AnalysisError, InputError, ReachError
+from ..model.dynamics import dyn_work
+from ..model.ik import leg_ik
+from ..model.layout import LEGS, N_Q, SHANK_Q, THIGH_Q
+from ..params import Robot
+from ..sim.loop import Limits, Output, events_buffer, run_segment_k, run_state, sim_work
+from ..sim.status import ST_OK, STATUS_NAMES
+
+__all__ = ["StrideMap", "COORDINATES"]
+
+#: Names of the section coordinates.
+COORDINATES = ("x_h - x_A", "y_h", "th9", "x_B - x_A", "x_C - x_A", "x_D - x_A", "xd_h", "yd_h", "thd9")
+
+
+def _config(config) -> Config:
+    return config if isinstance(config, Config) else load_config(config)
+
+
+def _controller(controller, cfg) -> Controller:
+    if isinstance(controller, Controller):
+        return controller
+    if controller in ("fuzzy", "fuzzy-backstepping"):
+        return FuzzyBackstepping(cfg.robot, cfg)
+    if controller in ("backstepping", "fixed"):
+        return Backstepping(cfg.robot, cfg)
+    raise InputError(f"controller: expected 'fuzzy', 'backstepping' or a Controller, got {controller!r}")
+
+
+class StrideMap:
+    """The Poincare map of the walking closed loop (plant + digital controller + planner).
+
+    Parameters
+    ----------
+    config : Config, preset name or TOML path
+    controller : "fuzzy", "backstepping" or a Controller
+    plant : Robot, optional
+        The true robot (default the nominal one): a persistent model error such as a
+        heavier body gives the perturbed gait's map.
+    max_cycles : float
+        A cycle that has not ended after this many nominal cycle times is an error.
+
+    ``P = StrideMap(...)``; ``P(x)`` runs one compiled gait cycle from the section
+    state ``x`` (:data:`COORDINATES`) to the same touchdown one cycle later and returns
+    its section coordinates, translation removed. A cycle that fails (a failure status,
+    a leg out of reach) raises :class:`~fuzzyquad.errors.AnalysisError`.
+    """
+
+    dimension = len(COORDINATES)
+    coordinates = COORDINATES
+
+    def __init__(self, config="paper", controller="fuzzy", *, plant=None, max_cycles: float = 1.5):
+        self.config = cfg = _config(config)
+        self.controller = ctrl = _controller(controller, cfg)
+        if plant is not None and not isinstance(plant, Robot):
+            raise InputError(f"plant: expected a Robot or None, got {plant!r}")
+        if not (isinstance(max_cycles, (int, float)) and 1.0 < max_cycles < 100.0):
+            raise InputError(f"max_cycles: expected a number in (1, 100), got {max_cycles!r}")
+        self.nominal = ctrl.robot
+        self.plant = self.nominal if plant is None else plant
+        self.plan = GaitPlan(self.nominal, cfg.gait)
+        self.last_leg = int(self.plan.arrays.order[-1])
+        dt = cfg.control.sample_time
+        self.n_max = int(round(max_cycles * cfg.gait.cycle_time / dt))
+        sim = cfg.simulation
+        self._limits = as_record(Limits(
+            dt=dt, substeps=sim.substeps, tracking_bound=sim.tracking_bound, fall_height=sim.fall_height,
+            max_rate=sim.max_rate, mu=self.plant.contact.friction, arm_height=self.plan.arrays.arm_height,
+            apex_time=cfg.gait.apex_time, n_window=cfg.window_samples, n_allowed=cfg.allowed_samples,
+            impulse_time=sim.impulse_time), readonly=True)
+        rows = self.n_max + 1
+        self._out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
+                           theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)),
+                           k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
+                           stance=np.zeros((rows, 4), dtype=np.bool_))
+        self._noise = np.zeros((rows, 18))
+        self._external = np.zeros(N_Q)
+        self._dyn_ws, self._ctrl_ws, self._sim_ws = dyn_work(), ctrl_work(), sim_work()
+        self.evaluations = 0
+        self.last_cycle_time = np.nan
+        self._knee = cfg.gait.knee
+
+    # ------------------------------------------------------------------ coordinates
+    def state(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q, qd, footholds)`` of the section coordinates ``x`` (foot A at x = 0)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.dimension,) or not np.all(np.isfinite(x)):
+            raise InputError(f"x: expected {self.dimension} finite section coordinates, got {x!r}")
+        robot = self.nominal
+        xh, yh, th9, xb, xc, xd, vx, vy, w9 = x
+        footholds = np.array([[0.0, 0.0], [xb, 0.0], [xc, 0.0], [xd, 0.0]])
+        l9 = robot.links.length[8]
+        rear = np.array([xh, yh])
+        front = rear + l9 * np.array([np.cos(th9), np.sin(th9)])
+        v_rear = np.array([vx, vy])
+        v_front = v_rear + l9 * w9 * np.array([-np.sin(th9), np.cos(th9)])
+        q = np.zeros(N_Q)
+        qd = np.zeros(N_Q)
+        q[:2], q[10] = rear, th9
+        qd[:2], qd[10] = v_rear, w9
+        for m, leg in enumerate(LEGS):
+            hip, v_hip = (rear, v_rear) if m < 2 else (front, v_front)
+            try:
+                angles, rates = leg_ik(robot, leg, hip, footholds[m], knee=self._knee, hip_velocity=v_hip,
+                                       foot_velocity=(0.0, 0.0))
+            except ReachError as exc:
+                raise AnalysisError(f"stride map: section state out of the legs' reach: {exc}") from None
+            q[THIGH_Q[m]], q[SHANK_Q[m]] = angles
+            qd[THIGH_Q[m]], qd[SHANK_Q[m]] = rates
+        return q, qd, footholds
+
+    def coordinates_of(self, q, qd, footholds) -> np.ndarray:
+        """Section coordinates of a state with all four feet down (translation removed)."""
+        xa = footholds[0, 0]
+        return np.array([q[0] - xa, q[1], q[10], footholds[1, 0] - xa, footholds[2, 0] - xa,
+                         footholds[3, 0] - xa, qd[0], qd[1], qd[10]])
+
+    # ------------------------------------------------------------------ the map
+    def _cycle(self, x):
+        q, qd, footholds = self.state(x)
+        plan = np.zeros_like(self.plan.initial_plan_state(q, footholds))
+        start_support_k(self.plan.arrays, plan, 0.0, float(q[0]), float(qd[0]), footholds)
+        st = run_state(q, footholds, plan, self._limits.n_window, qd0=qd, stop_leg=self.last_leg)
+        stance = np.ones(4, dtype=np.bool_)
+        events = events_buffer(256)
+        status = run_segment_k(self.plant.arrays, self.nominal.arrays, self.plan.arrays, self.controller.arrays,
+                               self.controller.fuzzy.arrays, self._limits, self._external, self._noise, 0,
+                               self.n_max, st, stance, self._out, events, self._dyn_ws, self._ctrl_ws,
+                               self._sim_ws)
+        self.evaluations += 1
+        rows = int(events.counters[1])
+        if status != ST_OK:
+            raise AnalysisError(f"stride map: the cycle ended as {STATUS_NAMES[status]} at "
+                                f"t = {self._out.t[max(rows - 1, 0)]:.4f} s")
+        if not st.stopped:
+            raise AnalysisError(f"stride map: leg {LEGS[self.last_leg]} did not land within "
+                                f"{self.n_max * self._limits.dt:.3f} s")
+        return st, rows
+
+    def __call__(self, x) -> np.ndarray:
+        st, _ = self._cycle(x)
+        self.last_cycle_time = float(st.touchdown_time)
+        return self.coordinates_of(st.q, st.qd, st.footholds)
+
+    def trajectory(self, x) -> dict:
+        """One cycle from ``x``, sample by sample: ``t``, ``q``, ``qd`` (copies), and the
+        cycle's duration ``T``."""
+        st, rows = self._cycle(x)
+        return {"t": self._out.t[:rows].copy(), "q": self._out.q[:rows].copy(), "qd": self._out.qd[:rows].copy(),
+                "T": float(st.touchdown_time)}
+
+    def initial_guess(self, cycles: int = 3) -> np.ndarray:
+        """The section state after ``cycles`` cycles of the walk from the standing start
+        (which is itself a section state: feet where the nominal gait has them at the last
+        leg's touchdown, at rest)."""
+        q0, footholds = self.plan.initial_state()
+        x = self.coordinates_of(q0, np.zeros(N_Q), footholds)
+        for _ in range(cycles):
+            x = self(x)
+        return x
+
+    def __repr__(self) -> str:
+        return (f"StrideMap(controller={self.controller.name!r}, plant={self.plant.name!r}, "
+                f"dimension={self.dimension})")
