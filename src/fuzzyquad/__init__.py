@@ -10,7 +10,7 @@ motors, and the tools around it.
 54.0
 """
 
-from . import control, model, sim
+from . import control, model, sim, stability
 from ._validate import preset_names
 from .config import Config, load_config, load_robot
 from .control import Backstepping, FuzzyBackstepping
@@ -30,7 +30,7 @@ from .params import Contact, Links, Motors, Robot, robot_from_dict
 __version__ = "0.1.0"
 
 __all__ = [
-    "model", "control", "sim", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",
+    "model", "control", "sim", "stability", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",
     "Contact", "FuzzyquadError", "ConfigError", "InputError", "ReachError",
     "SingularContactError", "SingularContactWarning", "SimulationFailed", "AnalysisError", "__version__",
     "Config", "load_config", "FuzzyBackstepping", "Backstepping", "simulate", "run_scenario",
