@@ -23,7 +23,7 @@ from ..errors import InputError, SimulationFailed
 from ..model.dynamics import dyn_work
 from ..model.layout import N_Q
 from ..params import Robot
-from .derived import derived_quantities, plant_segments, sample_index
+from .derived import derived_quantities, external_torques, plant_segments, sample_index
 from .loop import Limits, Output, events_buffer, project_k, run_segment_k, run_state, sim_work
 from .result import SimulationResult
 from .scenario import MassChange, SensorNoise, TorquePulse, scenario as lookup
@@ -181,7 +181,8 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     rows = n + 1
     out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)), theta_d=np.zeros((rows, 9)),
                  theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)), k1=np.zeros((rows, 9)),
-                 k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)), stance=np.zeros((rows, 4), dtype=np.bool_))
+                 k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)), stance=np.zeros((rows, 4), dtype=np.bool_),
+                 accelerations=np.zeros((rows, N_Q)))
     events = events_buffer(max_events)
 
     bar = None
@@ -218,11 +219,14 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
          "value": (STATUS_NAMES[int(events.val[i])] if events.kind[i] == EV_FAILURE else float(events.val[i]))}
         for i in range(kept))
     q, qd, v, forces, stance_rec = out.q[:m], out.qd[:m], out.voltages[:m], out.forces[:m], out.stance[:m]
-    derived = derived_quantities(plant_segments(plant0, perturbations, dt, n), q, qd, v, forces, stance_rec)
+    accelerations = out.accelerations[:m]
+    derived = derived_quantities(plant_segments(plant0, perturbations, dt, n), q, qd, v, forces, stance_rec,
+                                 accelerations, external_torques(perturbations, dt, n, m))
     com = derived.pop("com")
     result = SimulationResult(
         t=out.t[:m], q=q, qd=qd, theta_desired=out.theta_d[:m], theta_desired_dot=out.theta_d_dot[:m],
-        voltages=v, k1=out.k1[:m], k2=out.k2[:m], forces=forces, stance=stance_rec, **derived,
+        voltages=v, k1=out.k1[:m], k2=out.k2[:m], forces=forces, stance=stance_rec, accelerations=accelerations,
+        **derived,
         events=event_list, status=STATUS_NAMES[status],
         controller=ctrl.name, scenario=scenario, seed=int(seed), params=cfg.to_dict(),
         perturbations=tuple(_describe(p) for p in perturbations),

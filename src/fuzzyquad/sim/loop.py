@@ -116,6 +116,7 @@ class Output(NamedTuple):
     k2: np.ndarray
     forces: np.ndarray
     stance: np.ndarray
+    accelerations: np.ndarray   # (rows, 11) at the sample's start, with its forces
 
 
 class Events(NamedTuple):
@@ -163,6 +164,7 @@ class SimWork(NamedTuple):
     stage: np.ndarray           # (9, 11) RK4 stages
     stage_forces: np.ndarray    # (4, 2)
     forces0: np.ndarray         # (4, 2) contact forces at the start of the sample
+    qdd0: np.ndarray            # (11,) accelerations at the start of the sample
     step_fn_min: np.ndarray     # (4,) per foot over the stages of one RK4 step
     step_ratio_max: np.ndarray
     sample_fn_min: np.ndarray   # (4,) per foot over the accepted steps of a sample
@@ -179,7 +181,6 @@ class SimWork(NamedTuple):
     k1: np.ndarray              # (9,)
     k2: np.ndarray
     planned_forces: np.ndarray  # (4, 2)
-    qdd: np.ndarray             # (11,)
 
 
 def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) -> np.record:
@@ -201,10 +202,10 @@ def sim_work() -> np.record:
     return as_record(SimWork(
         d=e((9, 2)), dp=e((9, 2)), p=e(2), J=e((8, N_Q)), phi=e((8, 1)), JJ=e((8, 8)), L=e((8, 8)),
         q_new=e(N_Q), qd_new=e(N_Q), qd_plus=e(N_Q), impulses=e((4, 2)), stage=e((9, N_Q)),
-        stage_forces=e((4, 2)), forces0=e((4, 2)), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
+        stage_forces=e((4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
         sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((5, 2)),
         theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
-        planned_forces=e((4, 2)), qdd=e(N_Q)), readonly=False)
+        planned_forces=e((4, 2))), readonly=False)
 
 
 def events_buffer(capacity: int) -> np.record:
@@ -291,8 +292,8 @@ def _stage_k(plant, q, qd, v, stance, external, qdd, dyn_ws, sim_ws):
 def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, keep_forces):
     """One classical RK4 step of the constrained dynamics into ``sim_ws.q_new``, ``qd_new``.
 
-    With ``keep_forces``, ``sim_ws.forces0`` gets the contact forces at the start of the
-    step. ``sim_ws.step_fn_min`` and
+    With ``keep_forces``, ``sim_ws.forces0`` and ``qdd0`` get the contact forces and the
+    accelerations at the start of the step. ``sim_ws.step_fn_min`` and
     ``step_fn_min`` / ``step_ratio_max`` the smallest normal force and the largest
     ``|F_t|/F_n`` of each stance foot over the four stages. Returns the worst status.
     """
@@ -308,6 +309,7 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, keep_forces
     status = _stage_k(plant, q, qd, v, stance, external, a1, dyn_ws, sim_ws)
     if keep_forces:
         sim_ws.forces0[:, :] = sim_ws.stage_forces
+        sim_ws.qdd0[:] = a1
     for i in range(n):
         q2[i] = q[i] + 0.5 * h * qd[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
@@ -585,7 +587,7 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
     """
     # the output arrays, taken out of their tuple once (not at every sample)
     (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
-     out_stance) = out
+     out_stance, out_accelerations) = out
     for k in range(k_start, k_end):
         t = k * limits.dt
         _planned_liftoff_k(gait, state, stance, events, t)
@@ -599,6 +601,7 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
             _no_command_k(sim_ws)
         row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2,
                         out_forces, out_stance, events, t, state, stance, sim_ws)
+        out_accelerations[row] = np.nan  # until the dynamics of this sample are evaluated
         if not valid:
             return _fail_k(events, t, ST_DIVERGED, -1)
         if not planned:
@@ -609,11 +612,12 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
         if status != ST_OK:
             # the forces at the failing state, for the record
             forward_dynamics_k(plant, state.q, state.qd, sim_ws.voltages, stance, external, state.footholds,
-                               0.0, 0.0, sim_ws.qdd, out_forces[row])
+                               0.0, 0.0, out_accelerations[row], out_forces[row])
             return _fail_k(events, t, status, -1)
         dynamics = integrate_sample_k(plant, gait, limits, state, stance, events, sim_ws.voltages, external, t,
                                       dyn_ws, sim_ws)
         out_forces[row] = sim_ws.forces0
+        out_accelerations[row] = sim_ws.qdd0
         if dynamics == STATUS_NOT_SPD:
             return _fail_k(events, t, ST_DIVERGED, -1)
         if dynamics == STATUS_RANK_DEFICIENT:

@@ -24,9 +24,10 @@ from ..model.layout import MOTOR_NAMES
 __all__ = ["SimulationResult", "load_result", "write_atomic"]
 
 _ARRAYS = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "currents", "torques",
-           "k1", "k2", "forces", "stance", "zmp", "support", "feet")
+           "k1", "k2", "forces", "stance", "accelerations", "zmp", "zmp_multibody", "support", "feet")
 #: What a result file stores; the rest is recomputed on loading (fuzzyquad.sim.derived).
-_STORED = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "k1", "k2", "forces", "stance")
+_STORED = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "k1", "k2", "forces", "stance",
+           "accelerations")
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,8 +44,12 @@ class SimulationResult:
     k1, k2 : (n, 9) gains in use
     forces : (n, 4, 2) ground force on the feet A, B, C, D (zero off the ground)
     stance : (n, 4) bool
+    accelerations : (n, 11) the plant's accelerations at the start of each sample (where
+        ``forces`` are)
     zmp : (n,) x of the centre of pressure of the ground forces (NaN where their normal
         components sum to zero or less: no centre of pressure exists)
+    zmp_multibody : (n,) x of the ZMP from the links' motion and the external torque
+        (:mod:`fuzzyquad.model.zmp`); equal to ``zmp`` up to round-off
     support : (n, 2) [min x, max x] of the stance feet
     feet : (n, 4, 2) foot positions
     events : tuple of dicts with ``time``, ``kind``, ``leg`` and ``value``
@@ -64,7 +69,9 @@ class SimulationResult:
     k2: np.ndarray
     forces: np.ndarray
     stance: np.ndarray
+    accelerations: np.ndarray
     zmp: np.ndarray
+    zmp_multibody: np.ndarray
     support: np.ndarray
     feet: np.ndarray
     events: tuple
@@ -276,16 +283,19 @@ def load_result(path) -> SimulationResult:
 def _recompute(arrays, meta, perturbations) -> dict:
     """The derived arrays of a loaded result, from its plant and its mass changes."""
     from ..params import robot_from_dict
-    from .derived import derived_quantities, plant_segments
-    from .scenario import MassChange
+    from .derived import derived_quantities, external_torques, plant_segments
+    from .scenario import MassChange, TorquePulse
 
     plant = robot_from_dict(meta["plant"], source="saved result")
     changes = [MassChange(p["time"], p["factor"], p.get("link", 9)) for p in perturbations
                if p.get("type") == "MassChange"]
+    pushes = [TorquePulse(p["start"], p["duration"], p["torque"]) for p in perturbations
+              if p.get("type") == "TorquePulse"]
     dt = float(meta["sample_time"])
     n = int(round(float(meta["requested_duration"]) / dt))
     return derived_quantities(plant_segments(plant, changes, dt, n), arrays["q"], arrays["qd"], arrays["voltages"],
-                              arrays["forces"], arrays["stance"])
+                              arrays["forces"], arrays["stance"], arrays["accelerations"],
+                              external_torques(pushes, dt, n, arrays["t"].shape[0]))
 
 
 def write_atomic(path, text: str) -> Path:

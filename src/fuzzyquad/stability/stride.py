@@ -103,7 +103,7 @@ class StrideMap:
         self._out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
                            theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)),
                            k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
-                           stance=np.zeros((rows, 4), dtype=np.bool_))
+                           stance=np.zeros((rows, 4), dtype=np.bool_), accelerations=np.zeros((rows, N_Q)))
         self._noise = np.zeros((rows, 18))
         self._external = np.zeros(N_Q)
         self._dyn_ws, self._ctrl_ws, self._sim_ws = dyn_work(), ctrl_work(), sim_work()

@@ -1,0 +1,75 @@
+"""The zero-moment point by two routes (Sect. 5 and 6: Figs 13, 15, 18b, 19).
+
+* The **centre of pressure** of the ground forces: ``x_cop = sum_f F_n,f x_f / sum_f F_n,f``
+  over the stance feet (point feet on the ground y = 0).
+* The **multibody formula** from the links' motion: with link CoM positions ``(x_i, y_i)``,
+  accelerations ``(xdd_i, ydd_i)``, angular accelerations ``alpha_i`` (counter-clockwise),
+  masses ``m_i``, inertias ``I_i``, gravity ``g`` and a pure external torque ``tau`` on the
+  body, the moment balance about the point ``(p, 0)`` where the ground's moment vanishes::
+
+      p = (sum_i m_i x_i (ydd_i + g) - sum_i m_i y_i xdd_i + sum_i I_i alpha_i - tau)
+          / sum_i m_i (ydd_i + g)
+
+  The rotors' reflected inertia acts between a link and its parent (an internal torque
+  pair), so it does not enter.
+
+Both describe the same point when the accelerations are the ones the ground forces
+produce (a test checks it to 1e-8 over whole runs); the first needs the forces, the
+second only the motion.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from .kinematics import as_state, directions_k, point_k
+from .layout import ANGLE_SIGN, COM
+
+__all__ = ["zmp_multibody", "zmp_multibody_batch_k", "center_of_pressure"]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def zmp_multibody_batch_k(model, configurations, rates, accelerations, external_torque, out):
+    """Multibody ZMP x (n,) for states (n, 11) and accelerations (n, 11); ``external_torque``
+    (n,) on the body. NaN where the total vertical force ``sum m (ydd + g)`` is not positive."""
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    p = np.empty(2)
+    for k in range(configurations.shape[0]):
+        q, qd, qdd = configurations[k], rates[k], accelerations[k]
+        directions_k(model.dirs, q, d, dp)
+        num = -external_torque[k]
+        den = 0.0
+        for i in range(9):
+            point_k(model.C, COM[i], q, d, p)
+            ax = qdd[0]
+            ay = qdd[1]
+            for j in range(9):
+                c = model.C[COM[i], j]
+                if c != 0.0:
+                    w2 = qd[2 + j] * qd[2 + j]
+                    ax += c * (dp[j, 0] * qdd[2 + j] - d[j, 0] * w2)
+                    ay += c * (dp[j, 1] * qdd[2 + j] - d[j, 1] * w2)
+            m = model.mass[i]
+            num += m * p[0] * (ay + model.g) - m * p[1] * ax + model.inertia[i] * ANGLE_SIGN[i] * qdd[2 + i]
+            den += m * (ay + model.g)
+        out[k] = num / den if den > 0.0 else np.nan
+
+
+def zmp_multibody(robot, q, qd, qdd, external_torque: float = 0.0) -> float:
+    """The multibody ZMP x (m) of one state and its accelerations (see the module docstring)."""
+    q, qd, qdd = as_state(q, "q"), as_state(qd, "qd"), as_state(qdd, "qdd")
+    out = np.empty(1)
+    zmp_multibody_batch_k(robot.arrays, q[None], qd[None], qdd[None], np.array([float(external_torque)]), out)
+    return float(out[0])
+
+
+def center_of_pressure(feet, forces, stance) -> np.ndarray:
+    """Centre of pressure x (n,) of the ground forces: feet (n, 4, 2), forces (n, 4, 2),
+    stance (n, 4) bool; NaN where the normal forces sum to zero or less."""
+    feet, forces, stance = np.asarray(feet), np.asarray(forces), np.asarray(stance, dtype=bool)
+    fn = np.where(stance, forces[..., 1], 0.0)
+    total = fn.sum(axis=-1)
+    safe = np.where(total > 0, total, 1.0)
+    return np.where(total > 0, (fn * feet[..., 0]).sum(axis=-1) / safe, np.nan)
