@@ -92,3 +92,28 @@ def test_config_option_and_its_alias(tmp_path, capsys):
     assert "simulation.violation_time" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()  # rejected before anything ran
     assert main(["walk", "--scenario", "mass-99", "--output", str(tmp_path / "o")]) == 2
+
+
+# ---------------------------------------------------------------- stability commands
+def test_poincare_json(capsys):
+    assert main(["poincare", "--json", "--controller", "backstepping"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    for key in ("dimension", "fixed_point", "fixed_point_residual", "eigenvalues", "spectral_radius",
+                "jacobian_max_rel_diff", "fd_step_sweep"):
+        assert key in res, key
+    assert res["dimension"] == 9 and len(res["eigenvalues"]) == 9 and len(res["eigenvalues"][0]) == 2
+    assert res["fixed_point_residual"] < 1e-8 and res["spectral_radius"] == pytest.approx(0.1703, abs=1e-3)
+    assert len(res["fd_step_sweep"]) >= 4
+
+
+def test_margin_json(capsys):
+    """The margins of fixed-gain backstepping (measured: mass 5.40 / 5.41, push 285 / 289
+    N m, noise 0.0078 / 0.0117)."""
+    assert main(["margin", "--json", "--controller", "backstepping"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["controller"] == "backstepping" and res["config"] == "paper"
+    for kind in ("mass", "push", "noise"):
+        m = res[kind]
+        assert set(m) >= {"survived", "failed", "tolerance", "reason", "bound_reached"}
+        assert m["failed"] - m["survived"] <= m["tolerance"]
+    assert 5.0 < res["mass"]["survived"] < 6.0 and 250 < res["push"]["survived"] < 300

@@ -7,6 +7,8 @@ Subcommands:
 * ``demo``: load a preset and print the robot's key numbers (mass, mass-matrix
   condition number, standing-pose foot positions); ``--json`` for scripts.
 * ``export``: write the robot as MJCF or URDF.
+* ``poincare``: the gait's stride map, its fixed point, Jacobians and eigenvalues.
+* ``margin``: the mass, push and noise margins of a controller, by bisection.
 
 Every command takes ``--config PRESET_OR_TOML`` (``--preset`` is an alias). Exit codes:
 0 success, 1 a run ended with a failure status (its results are still written), 2 bad
@@ -135,6 +137,68 @@ def _print_walk(res: dict) -> None:
         print(f"  FAILED: {', '.join(res['failed'])} (see the events in the results)")
 
 
+def cmd_poincare(args) -> dict:
+    from .config import load_config
+    from .sim import MassChange
+    from .stability import StrideMap, analyze
+
+    cfg = load_config(args.config)
+    plant = MassChange(0.0, 1.0 + args.mass).apply(cfg.robot) if args.mass else None
+    bar = _bar(args, "stride map evaluations")
+    P = StrideMap(cfg, args.controller, plant=plant)
+    x0 = P.initial_guess()
+    an = analyze(P, x0, step=args.step, callback=None if bar is None else (lambda n: bar.update(1)))
+    if bar is not None:
+        bar.close()
+    P(an.fixed_point)
+    out = {"controller": args.controller, "config": args.config, "body_mass_increase": args.mass,
+           "coordinates": list(P.coordinates), **an.to_dict(), "cycle_time_s": P.last_cycle_time}
+    return out
+
+
+def _print_poincare(res: dict) -> None:
+    print(f"stride map of {res['controller']} on {res['config']} (body mass +{res['body_mass_increase']:.0%}): "
+          f"dimension {res['dimension']}, cycle {res['cycle_time_s']:.4f} s")
+    print(f"  fixed point (residual {res['fixed_point_residual']:.2e}): "
+          + ", ".join(f"{n} {v:+.6f}" for n, v in zip(res["coordinates"], res["fixed_point"])))
+    print("  eigenvalues: " + ", ".join(f"{re:+.4f}{im:+.4f}j" for re, im in res["eigenvalues"]))
+    print(f"  spectral radius {res['spectral_radius']:.6f} ({'stable' if res['stable'] else 'NOT stable'}); "
+          f"Jacobians (central differences vs regression) differ by {res['jacobian_max_rel_diff']:.1e}")
+    print("  step sweep: " + ", ".join(f"{h:.0e}: {r:.6f}" for h, r in res["fd_step_sweep"]))
+
+
+def cmd_margin(args) -> dict:
+    from .config import load_config
+    from .stability import margins
+
+    cfg = load_config(args.config)
+    m = margins(cfg, args.controller, duration=args.duration, verbose=not args.json or args.verbose)
+    out = m.to_dict()
+    out["config"] = args.config
+    return out
+
+
+def _print_margin(res: dict) -> None:
+    print(f"margins of {res['controller']} on {res['config']}:")
+    for kind in ("mass", "push", "noise"):
+        m = res[kind]
+        if m["bound_reached"]:
+            print(f"  {kind:5s}: survives the search bound {m['bound']:g} ({m['unit']})")
+        elif m["survived"] is None:
+            print(f"  {kind:5s}: fails without perturbation ({m['reason']})")
+        else:
+            print(f"  {kind:5s}: survives {m['survived']:.4g}, fails {m['failed']:.4g} ({m['unit']}; "
+                  f"{m['reason']})")
+
+
+def _bar(args, unit):
+    if args.json or getattr(args, "quiet", False):
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(unit=" " + unit, file=sys.stderr, leave=False)
+
+
 def _config_option(parser) -> None:
     parser.add_argument("--config", "--preset", dest="config", default="paper", metavar="PRESET_OR_TOML",
                         help="a preset name or a TOML file (default: paper; --preset is an alias)")
@@ -166,6 +230,22 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--format", choices=("mjcf", "urdf"), default=None)
     export.add_argument("--json", action="store_true")
     export.set_defaults(func=cmd_export, show=lambda r: print(f"wrote {r['written']}"))
+    poincare = sub.add_parser("poincare", help="the gait's stride map: fixed point, Jacobians, eigenvalues")
+    poincare.add_argument("--controller", choices=("fuzzy", "backstepping"), default="fuzzy")
+    _config_option(poincare)
+    poincare.add_argument("--mass", type=float, default=0.0,
+                          help="body mass increase of the plant, as a fraction (a persistent change; default 0)")
+    poincare.add_argument("--step", type=float, default=1e-6, help="central-difference step (default 1e-6)")
+    poincare.add_argument("--quiet", action="store_true", help="no progress bar")
+    poincare.add_argument("--json", action="store_true", help="print the analysis as JSON")
+    poincare.set_defaults(func=cmd_poincare, show=_print_poincare)
+    margin = sub.add_parser("margin", help="mass, push and noise margins of a controller, by bisection")
+    margin.add_argument("--controller", choices=("fuzzy", "backstepping"), default="fuzzy")
+    _config_option(margin)
+    margin.add_argument("--duration", type=float, default=20.0, help="each run's length, s (default 20)")
+    margin.add_argument("--verbose", action="store_true", help="print each trial to stderr, also with --json")
+    margin.add_argument("--json", action="store_true", help="print the margins as JSON")
+    margin.set_defaults(func=cmd_margin, show=_print_margin)
     return parser
 
 

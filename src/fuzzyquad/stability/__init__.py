@@ -7,6 +7,7 @@ generic tools (:func:`return_map`, :func:`analyze`) work on any hybrid system or
 
 from .poincare import PoincareAnalysis, ReturnMap, analyze, central_jacobian, regression_jacobian, return_map
 from .stride import COORDINATES, StrideMap
+from .margins import Margin, Margins, margins, survives
 
 __all__ = ["return_map", "ReturnMap", "analyze", "PoincareAnalysis", "central_jacobian", "regression_jacobian",
-           "StrideMap", "COORDINATES"]
+           "StrideMap", "COORDINATES", "survives", "margins", "Margin", "Margins"]

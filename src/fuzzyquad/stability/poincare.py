@@ -119,7 +119,8 @@ class PoincareAnalysis:
     residual : max |P(x*) - x*|
     jacobian : (n, n) A by central differences (eq 54) at ``step``
     jacobian_regression : (n, n) A by a least-squares fit of P's response to random
-        perturbations of size ``regression_step`` (the second, independent estimate)
+        perturbations of size ``regression_step`` (the second, independent estimate), or
+        None when it was not asked for
     jacobian_max_rel_diff : max |A_fd - A_reg| / max |A_fd|
     eigenvalues : (n,) complex, of ``jacobian``, by decreasing modulus
     spectral_radius : max |lambda|; the fixed point is stable iff it is below 1
@@ -131,7 +132,7 @@ class PoincareAnalysis:
     fixed_point: np.ndarray
     residual: float
     jacobian: np.ndarray
-    jacobian_regression: np.ndarray
+    jacobian_regression: np.ndarray | None
     jacobian_max_rel_diff: float
     eigenvalues: np.ndarray
     spectral_radius: float
@@ -159,7 +160,7 @@ class PoincareAnalysis:
             "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues],
             "spectral_radius": self.spectral_radius,
             "stable": self.stable,
-            "jacobian_max_rel_diff": self.jacobian_max_rel_diff,
+            "jacobian_max_rel_diff": None if math.isnan(self.jacobian_max_rel_diff) else self.jacobian_max_rel_diff,
             "fd_step_sweep": [[float(h), float(r)] for h, r in self.fd_step_sweep],
             "step": self.step,
             "regression_step": self.regression_step,
@@ -184,11 +185,13 @@ def _vector(x, name) -> np.ndarray:
 class _Counted:
     """``P`` with its output checked (shape, finiteness) and its calls counted."""
 
-    def __init__(self, P, n):
-        self.P, self.n, self.calls = P, n, 0
+    def __init__(self, P, n, callback=None):
+        self.P, self.n, self.calls, self.callback = P, n, 0, callback
 
     def __call__(self, x):
         self.calls += 1
+        if self.callback is not None:
+            self.callback(self.calls)
         try:
             y = self.P(np.array(x, dtype=float))
         except (InputError, AnalysisError):
@@ -275,7 +278,8 @@ def _newton(P, x0, tol, max_iter, step):
 
 
 def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samples=None, sweep=None,
-            tol: float = 1e-10, max_iter: int = 30, seed: int = 0, newton: bool = True) -> PoincareAnalysis:
+            tol: float = 1e-10, max_iter: int = 30, seed: int = 0, newton: bool = True,
+            second_jacobian: bool = True, callback: Callable | None = None) -> PoincareAnalysis:
     """Fixed point, Jacobians, eigenvalues and step sweep of a map ``P: R^n -> R^n``.
 
     Parameters
@@ -297,6 +301,11 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
         Newton stops when ``max |P(x) - x| <= tol``.
     newton : bool
         False: analyze at ``x0`` as given (no fixed-point search).
+    second_jacobian : bool
+        False: skip the regression Jacobian (``jacobian_regression`` is None and
+        ``jacobian_max_rel_diff`` NaN), for a quick verdict.
+    callback : callable, optional
+        Called with the number of evaluations of ``P`` so far, before each (progress).
 
     Raises
     ------
@@ -327,7 +336,7 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
     factors = (0.01, 0.1, 1.0, 10.0, 100.0) if sweep is None else tuple(sweep)
     if len(factors) < 1 or any(not (f > 0 and math.isfinite(f)) for f in factors):
         raise InputError(f"sweep: expected positive step factors, got {sweep!r}")
-    Pc = _Counted(P, n)
+    Pc = _Counted(P, n, callback)
     del steps
 
     if newton:
@@ -339,8 +348,11 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
         x, iterations = x0, 0
         residual = float(np.max(np.abs(Pc(x) - x)))
     A = central_jacobian(Pc, x, step)
-    B = regression_jacobian(Pc, x, regression_step, samples, seed)
-    diff = float(np.max(np.abs(A - B)) / max(np.max(np.abs(A)), 1e-300))
+    if second_jacobian:
+        B = regression_jacobian(Pc, x, regression_step, samples, seed)
+        diff = float(np.max(np.abs(A - B)) / max(np.max(np.abs(A)), 1e-300))
+    else:
+        B, diff = None, float("nan")
     eig = np.linalg.eigvals(A)
     eig = eig[np.argsort(-np.abs(eig), kind="stable")]
     rho = float(np.max(np.abs(eig)))

@@ -1,0 +1,226 @@
+"""Robustness margins (Sect. 6): how much body mass, push and sensor noise a gait survives.
+
+**The criterion** (:func:`survives`): a 20 s run of the perturbed closed loop ends with no
+failure status (the verdict rules of :mod:`fuzzyquad.sim.status`), and, for a persistent
+change (the body mass), the perturbed gait's stride map has a fixed point whose spectral
+radius is below 1. The perturbations, as in the paper's scenarios:
+
+* ``mass``: the body (link 9) mass and inertia multiplied by ``1 + value`` from t = 3 s,
+  in the plant only (the controller keeps the nominal model);
+* ``push``: a torque of ``value`` N m on the body for 0.15 s from t = 3 s;
+* ``noise``: white sensor noise at the level ``value`` (:mod:`fuzzyquad.sim.scenario`),
+  from the run's seed.
+
+**The search** (:func:`margins`): for each quantity, the search bound is tried first
+(``bound_reached`` when it survives); otherwise bisection between the largest value
+known to survive (0 to start) and the smallest known to fail, until they are within the
+tolerance. Bisection assumes one boundary: a quantity that fails, survives and fails
+again as it grows reports one of its boundaries. The three searches run in parallel
+processes on the local cores.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+
+from ..config import Config, load_config
+from ..errors import AnalysisError, InputError
+from ..sim import MassChange, SensorNoise, TorquePulse, simulate
+from .poincare import analyze
+from .stride import StrideMap
+
+__all__ = ["KINDS", "TOLERANCES", "BOUNDS", "perturbations_of", "survives", "Margin", "Margins", "margins"]
+
+KINDS = ("mass", "push", "noise")
+#: Default bisection tolerances (the issue's): fraction of body mass, N m, noise level.
+TOLERANCES = {"mass": 0.01, "push": 5.0, "noise": 0.005}
+#: Default search bounds: +1000% body mass (11x), 1000 N m, 50% noise.
+BOUNDS = {"mass": 10.0, "push": 1000.0, "noise": 0.5}
+UNITS = {"mass": "fraction of the body mass", "push": "N m", "noise": "fraction (noise level)"}
+PERTURBATION_TIME = 3.0
+PUSH_DURATION = 0.15
+
+
+def _config(config) -> Config:
+    return config if isinstance(config, Config) else load_config(config)
+
+
+def _kind(kind) -> str:
+    if kind not in KINDS:
+        raise InputError(f"kind: expected one of {', '.join(KINDS)}, got {kind!r}")
+    return kind
+
+
+def _value(name, value, *, positive=False) -> float:
+    if isinstance(value, bool):
+        raise InputError(f"{name}: expected a number, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(x) or x < 0 or (positive and x == 0):
+        raise InputError(f"{name}: expected a finite number {'> 0' if positive else '>= 0'}, got {value!r}")
+    return x
+
+
+def perturbations_of(kind: str, value: float) -> tuple:
+    """The perturbations of ``kind`` at ``value`` (see the module docstring)."""
+    kind, value = _kind(kind), _value("value", value)
+    if kind == "mass":
+        return (MassChange(PERTURBATION_TIME, 1.0 + value),)
+    if kind == "push":
+        return (TorquePulse(PERTURBATION_TIME, PUSH_DURATION, value),) if value > 0 else ()
+    return (SensorNoise(value),)
+
+
+def survives(config, controller, kind: str, value: float, *, duration: float = 20.0, seed: int = 0):
+    """Whether the gait survives ``kind`` at ``value``: ``(bool, reason)``.
+
+    Parameters
+    ----------
+    config : Config, preset name or TOML path
+    controller : "fuzzy" or "backstepping"
+    kind : "mass", "push" or "noise"
+    value : float
+        Fractional mass increase, torque in N m, or noise level.
+    duration, seed : the run's length (s) and noise seed.
+
+    Returns
+    -------
+    (bool, str)
+        True when the run ends ``ok`` and, for a mass change, the perturbed gait's stride
+        map has a fixed point with spectral radius below 1; the reason names the status
+        and time of a failure, or the spectral radius.
+    """
+    cfg = _config(config)
+    kind, value = _kind(kind), _value("value", value)
+    if controller not in ("fuzzy", "backstepping"):
+        raise InputError(f"controller: expected 'fuzzy' or 'backstepping', got {controller!r}")
+    run = simulate(cfg, controller, duration, perturbations_of(kind, value), seed)
+    if not run.ok:
+        return False, f"{run.status} at t = {run.t[-1]:.3f} s"
+    if kind != "mass":
+        return True, f"ok for {duration:g} s"
+    plant = MassChange(0.0, 1.0 + value).apply(cfg.robot)
+    try:
+        P = StrideMap(cfg, controller, plant=plant)
+        an = analyze(P, P.initial_guess(), sweep=(1.0,), second_jacobian=False)
+    except AnalysisError as exc:
+        return False, f"no fixed point of the perturbed gait ({exc})"
+    if not an.spectral_radius < 1.0:
+        return False, f"ok for {duration:g} s, but the perturbed gait's spectral radius is {an.spectral_radius:.4f}"
+    return True, f"ok for {duration:g} s; perturbed gait's spectral radius {an.spectral_radius:.4f}"
+
+
+@dataclass(frozen=True)
+class Margin:
+    """The result of one margin search.
+
+    ``survived`` the largest value found to survive (None if even 0 failed), ``failed``
+    the smallest found to fail (None when nothing failed up to ``bound``:
+    ``bound_reached``), ``tolerance`` the bracket's width, ``reason`` why ``failed``
+    failed (or why the bound survived), ``evaluations`` the runs made.
+    """
+
+    kind: str
+    survived: float | None
+    failed: float | None
+    tolerance: float
+    reason: str
+    bound_reached: bool
+    bound: float
+    evaluations: int
+    unit: str
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Margins:
+    """The three margins of a controller on a configuration."""
+
+    controller: str
+    config: str
+    mass: Margin
+    push: Margin
+    noise: Margin
+
+    def to_dict(self) -> dict:
+        return {"controller": self.controller, "config": self.config,
+                **{k: getattr(self, k).to_dict() for k in KINDS}}
+
+
+def _search(config, controller, kind, tolerance, bound, duration, seed, verbose) -> Margin:
+    evaluations = 0
+
+    def trial(value):
+        nonlocal evaluations
+        evaluations += 1
+        ok, reason = survives(config, controller, kind, value, duration=duration, seed=seed)
+        if verbose:
+            print(f"margin {controller} {kind} {value:.6g}: {'survives' if ok else 'fails'} ({reason})",
+                  file=sys.stderr, flush=True)
+        return ok, reason
+
+    ok, reason = trial(bound)
+    if ok:
+        return Margin(kind, bound, None, tolerance, reason, True, bound, evaluations, UNITS[kind])
+    ok0, reason0 = trial(0.0)
+    if not ok0:
+        return Margin(kind, None, 0.0, tolerance, reason0, False, bound, evaluations, UNITS[kind])
+    lo, hi = 0.0, bound
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        ok, why = trial(mid)
+        if ok:
+            lo = mid
+        else:
+            hi, reason = mid, why
+    return Margin(kind, lo, hi, tolerance, reason, False, bound, evaluations, UNITS[kind])
+
+
+def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, duration: float = 20.0,
+            seed: int = 0, workers: int | None = None, verbose: bool = False) -> Margins:
+    """Bracket the mass, push and noise margins of ``controller`` by bisection.
+
+    Parameters
+    ----------
+    config : Config, preset name or TOML path
+    controller : "fuzzy" or "backstepping"
+    tolerance : dict, optional
+        Bracket width per kind; defaults :data:`TOLERANCES` (0.01, 5 N m, 0.005).
+    bounds : dict, optional
+        Search bound per kind; defaults :data:`BOUNDS`.
+    duration, seed : each run's length and noise seed.
+    workers : int, optional
+        Processes for the three searches (default: the local cores, at most 3; 1 runs
+        them in this process).
+    verbose : print each trial to stderr.
+    """
+    cfg = _config(config)
+    if controller not in ("fuzzy", "backstepping"):
+        raise InputError(f"controller: expected 'fuzzy' or 'backstepping', got {controller!r}")
+    tol = dict(TOLERANCES)
+    for k, v in (tolerance or {}).items():
+        tol[_kind(k)] = _value(f"tolerance[{k!r}]", v, positive=True)
+    bnd = dict(BOUNDS)
+    for k, v in (bounds or {}).items():
+        bnd[_kind(k)] = _value(f"bounds[{k!r}]", v, positive=True)
+    duration = _value("duration", duration, positive=True)
+    if workers is None:
+        workers = min(len(KINDS), os.cpu_count() or 1)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers: expected a positive integer, got {workers!r}")
+    args = [(cfg, controller, k, tol[k], bnd[k], duration, seed, verbose) for k in KINDS]
+    if workers == 1:
+        found = [_search(*a) for a in args]
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            found = list(pool.map(_search, *zip(*args)))
+    label = cfg.robot.source if isinstance(config, Config) else str(config)
+    return Margins(controller, label, *found)

@@ -1,0 +1,52 @@
+"""Robustness margins (fuzzyquad.stability.margins): the criterion, the bisection, bad input."""
+
+from __future__ import annotations
+
+import pytest
+
+import fuzzyquad as fq
+from fuzzyquad.stability import margins, survives
+
+
+def test_survives_names_its_reason():
+    """+40% body mass: the run is ok and the perturbed gait's stride map has a fixed point
+    with spectral radius 0.1702 (measured); a 300 N m push makes a foot slip or lift
+    within 30 ms of its start (measured: slipped at 3.016-3.027 s for 280-375 N m)."""
+    ok, reason = survives("paper", "fuzzy", "mass", 0.40)
+    assert ok and "spectral radius 0.170" in reason
+    ok, reason = survives("paper", "fuzzy", "push", 300.0)
+    assert not ok and ("slipped" in reason or "foot_lifted" in reason)
+    assert float(reason.split("t = ")[1].split(" s")[0]) == pytest.approx(3.02, abs=0.02)
+
+
+def test_bisection_brackets_the_boundary():
+    """A coarse search (wide tolerances) brackets the boundaries a fine search finds
+    (fuzzy, measured with the default tolerances: push 269.5 / 273.4 N m, noise
+    0.0078 / 0.0117); the mass search stops at a bound that survives."""
+    m = margins("paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=2)
+    assert m.mass.bound_reached and m.mass.failed is None and m.mass.survived == 1.0
+    for margin, boundary in ((m.push, 270.0), (m.noise, 0.01)):
+        assert not margin.bound_reached
+        assert margin.failed - margin.survived <= margin.tolerance
+        assert margin.survived <= boundary <= margin.failed
+        assert margin.reason
+    d = m.to_dict()
+    assert set(d) == {"controller", "config", "mass", "push", "noise"}
+    assert set(d["push"]) >= {"survived", "failed", "tolerance", "reason", "bound_reached"}
+
+
+def test_bad_input_names_the_argument():
+    with pytest.raises(fq.InputError, match="kind"):
+        survives("paper", "fuzzy", "wind", 1.0)
+    with pytest.raises(fq.InputError, match="value"):
+        survives("paper", "fuzzy", "mass", -0.1)
+    with pytest.raises(fq.InputError, match="controller"):
+        survives("paper", "pid", "mass", 0.1)
+    with pytest.raises(fq.InputError, match="tolerance"):
+        margins("paper", "fuzzy", tolerance={"push": -5.0})
+    with pytest.raises(fq.InputError, match="kind"):
+        margins("paper", "fuzzy", tolerance={"wind": 5.0})
+    with pytest.raises(fq.InputError, match="bounds"):
+        margins("paper", "fuzzy", bounds={"mass": float("nan")})
+    with pytest.raises(fq.InputError, match="workers"):
+        margins("paper", "fuzzy", workers=0)
