@@ -15,3 +15,12 @@ def test_scenarios_page_is_up_to_date():
     page = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(page)
     assert page.render() == (DOCS / "scenarios.md").read_text()
+
+
+def test_stability_page_is_up_to_date():
+    """docs/stability.md (the analyses and both controllers' margins, about 35 s) equals a
+    fresh generation; regenerate with python docs/stability.py."""
+    spec = importlib.util.spec_from_file_location("stability_page", DOCS / "stability.py")
+    page = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(page)
+    assert page.render(with_figures=False) == (DOCS / "stability.md").read_text()

@@ -135,22 +135,68 @@ def bench_walk(preset: str = "paper", duration: float = 20.0, repeats: int = 5, 
     }
 
 
+def _machine() -> dict:
+    import os
+
+    return {"python": sys.version.split()[0], "numba": nb.__version__, "numpy": np.__version__,
+            "platform": platform.platform(), "processor": platform.machine(), "cores": os.cpu_count()}
+
+
+def bench_stability(preset: str = "paper", repeats: int = 3, controller: str = "fuzzy") -> dict:
+    """Wall times of the stability tools, medians over ``repeats`` runs after a warm-up.
+
+    ``stride_map_s``: one evaluation of the stride map (one compiled gait cycle);
+    ``poincare_s``: a full analysis (fixed point from the initial guess, the central and
+    regression Jacobians, the step sweep over five steps); ``margins_s``: the three margin
+    searches of one controller (bisection to the default tolerances, in parallel
+    processes on the local cores, process start included).
+    """
+    from .stability import StrideMap, analyze, margins
+
+    P = StrideMap(preset, controller)
+    x0 = P.initial_guess()
+    analyze(P, x0, sweep=(1.0,), second_jacobian=False)  # warm-up: compile or load the kernels
+    stride, poincare, margin, evaluations = [], [], [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(20):
+            P(x0)
+        stride.append((time.perf_counter() - t0) / 20)
+        t0 = time.perf_counter()
+        an = analyze(P, x0)
+        poincare.append(time.perf_counter() - t0)
+        evaluations = an.evaluations
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        m = margins(preset, controller)
+        margin.append(time.perf_counter() - t0)
+    return {
+        "benchmark": "stability", "preset": preset, "controller": controller, "repeats": repeats,
+        "stride_map_s": statistics.median(stride), "poincare_s": statistics.median(poincare),
+        "poincare_evaluations": evaluations, "margins_s": statistics.median(margin),
+        "margin_evaluations": {k: getattr(m, k).evaluations for k in ("mass", "push", "noise")},
+        "spectral_radius": an.spectral_radius, "machine": _machine(),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fuzzyquad.bench", description="benchmarks (JSON)")
-    parser.add_argument("which", choices=["model", "walk"], help="what to time")
+    parser.add_argument("which", choices=["model", "walk", "stability"], help="what to time")
     parser.add_argument("--preset", default="paper")
     parser.add_argument("--calls", type=int, default=20000, help="model: calls per run")
     parser.add_argument("--repeats", type=int, default=None, help="runs (default: 7 for model, 5 for walk)")
     parser.add_argument("--duration", type=float, default=20.0, help="walk: simulated seconds")
     parser.add_argument("--controller", default="fuzzy", choices=["fuzzy", "backstepping"])
     args = parser.parse_args(argv)
-    repeats = args.repeats or (7 if args.which == "model" else 5)
+    repeats = args.repeats or {"model": 7, "walk": 5, "stability": 3}[args.which]
     if args.calls < 1 or repeats < 1 or not args.duration > 0:
         parser.error("--calls, --repeats and --duration must be positive")
     if args.which == "model":
         out = bench_model(args.preset, args.calls, repeats)
-    else:
+    elif args.which == "walk":
         out = bench_walk(args.preset, args.duration, repeats, args.controller)
+    else:
+        out = bench_stability(args.preset, repeats, args.controller)
     print(json.dumps(out, indent=2))
     return 0
 

@@ -40,11 +40,13 @@ def _gait_plan(robot, gait):
     return GaitPlan(robot, gait)
 
 
-def _config(config) -> Config:
+def resolve_config(config) -> Config:
+    """A :class:`~fuzzyquad.config.Config` from itself, a preset name or a TOML path."""
     return config if isinstance(config, Config) else load_config(config)
 
 
-def _controller(controller, config) -> Controller:
+def resolve_controller(controller, config) -> Controller:
+    """A controller from itself or its name (``"fuzzy"``, ``"backstepping"``) on ``config``."""
     if isinstance(controller, Controller):
         return controller
     if controller in ("fuzzy", "fuzzy-backstepping"):
@@ -52,6 +54,16 @@ def _controller(controller, config) -> Controller:
     if controller in ("backstepping", "fixed"):
         return Backstepping(config.robot, config)
     raise InputError(f"controller: expected 'fuzzy', 'backstepping' or a Controller, got {controller!r}")
+
+
+def limits_record(cfg: Config, plant: Robot, plan: GaitPlan):
+    """The loop's :class:`~fuzzyquad.sim.loop.Limits` (a read-only record) for a run."""
+    sim = cfg.simulation
+    return as_record(Limits(
+        dt=cfg.control.sample_time, substeps=sim.substeps, tracking_bound=sim.tracking_bound,
+        fall_height=sim.fall_height, max_rate=sim.max_rate, mu=plant.contact.friction,
+        arm_height=plan.arrays.arm_height, apex_time=cfg.gait.apex_time, n_window=cfg.window_samples,
+        n_allowed=cfg.allowed_samples, impulse_time=sim.impulse_time), readonly=True)
 
 
 def _describe(p) -> dict:
@@ -158,19 +170,15 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         ``diverged``, ``tracking_lost``, ``unreachable``, ``control_failed``; the rules
         are in :mod:`fuzzyquad.sim.status`); everything up to the failure is kept.
     """
-    cfg = _config(config)
-    ctrl = _controller(controller, cfg)
+    cfg = resolve_config(config)
+    ctrl = resolve_controller(controller, cfg)
     duration, perturbations = _check_arguments(duration, perturbations, seed, plant, max_events)
     nominal = ctrl.robot
     plant0 = nominal if plant is None else plant
     dt = cfg.control.sample_time
     n = int(round(duration / dt))
     plan = _gait_plan(nominal, cfg.gait)
-    sim = cfg.simulation
-    limits = as_record(Limits(dt=dt, substeps=sim.substeps, tracking_bound=sim.tracking_bound, fall_height=sim.fall_height,
-                    max_rate=sim.max_rate, mu=plant0.contact.friction, arm_height=plan.arrays.arm_height,
-                    apex_time=cfg.gait.apex_time, n_window=cfg.window_samples, n_allowed=cfg.allowed_samples,
-                    impulse_time=sim.impulse_time), readonly=True)
+    limits = limits_record(cfg, plant0, plan)
     noise, sigma = _noise(cfg, plan, perturbations, n, seed)
 
     q0, footholds = plan.initial_state()

@@ -40,7 +40,7 @@ from .._linalg import chol_solve, cholesky, gram
 from .._records import as_record
 from ..config import MAX_WINDOW_SAMPLES
 from ..control.backstepping import CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
-from ..control.gait import PHASE_SUPPORT, PHASE_SWING, PS_KIND, PS_LEG, PS_SIZE, PS_T0, desired_k, start_support_k, start_swing_k
+from ..control.gait import PHASE_SUPPORT, PHASE_SWING, PS_KIND, PS_LEG, PS_T0, desired_k, start_support_k, start_swing_k
 from ..model.dynamics import STATUS_NOT_SPD, STATUS_OK, STATUS_RANK_DEFICIENT, forward_dynamics_k, impact_k, reduced_dynamics_k
 from ..model.kinematics import directions_k, point_jacobian_k, point_k, point_velocity_k
 from ..model.layout import FOOT, FRONT_HIP, KNEE, N_Q

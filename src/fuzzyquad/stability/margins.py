@@ -27,9 +27,10 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 
-from ..config import Config, load_config
+from ..config import Config
 from ..errors import AnalysisError, InputError
 from ..sim import MassChange, SensorNoise, TorquePulse, simulate
+from ..sim.driver import resolve_config
 from .poincare import analyze
 from .stride import StrideMap
 
@@ -40,13 +41,9 @@ KINDS = ("mass", "push", "noise")
 TOLERANCES = {"mass": 0.01, "push": 5.0, "noise": 0.005}
 #: Default search bounds: +1000% body mass (11x), 1000 N m, 50% noise.
 BOUNDS = {"mass": 10.0, "push": 1000.0, "noise": 0.5}
-UNITS = {"mass": "fraction of the body mass", "push": "N m", "noise": "fraction (noise level)"}
+UNITS = {"mass": "fractional increase", "push": "N m", "noise": "level"}
 PERTURBATION_TIME = 3.0
 PUSH_DURATION = 0.15
-
-
-def _config(config) -> Config:
-    return config if isinstance(config, Config) else load_config(config)
 
 
 def _kind(kind) -> str:
@@ -96,7 +93,7 @@ def survives(config, controller, kind: str, value: float, *, duration: float = 2
         map has a fixed point with spectral radius below 1; the reason names the status
         and time of a failure, or the spectral radius.
     """
-    cfg = _config(config)
+    cfg = resolve_config(config)
     kind, value = _kind(kind), _value("value", value)
     if controller not in ("fuzzy", "backstepping"):
         raise InputError(f"controller: expected 'fuzzy' or 'backstepping', got {controller!r}")
@@ -202,7 +199,7 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
         them in this process).
     verbose : print each trial to stderr.
     """
-    cfg = _config(config)
+    cfg = resolve_config(config)
     if controller not in ("fuzzy", "backstepping"):
         raise InputError(f"controller: expected 'fuzzy' or 'backstepping', got {controller!r}")
     tol = dict(TOLERANCES)

@@ -26,36 +26,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._records import as_record
-from ..config import Config, load_config
-from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, ctrl_work
+from ..control.backstepping import ctrl_work
 from ..control.gait import GaitPlan, start_support_k
 from ..errors import AnalysisError, InputError, ReachError
 from ..model.dynamics import dyn_work
 from ..model.ik import leg_ik
 from ..model.layout import LEGS, N_Q, SHANK_Q, THIGH_Q
 from ..params import Robot
-from ..sim.loop import Limits, Output, events_buffer, run_segment_k, run_state, sim_work
+from ..sim.driver import limits_record, resolve_config, resolve_controller
+from ..sim.loop import Output, events_buffer, run_segment_k, run_state, sim_work
 from ..sim.status import ST_OK, STATUS_NAMES
 
 __all__ = ["StrideMap", "COORDINATES"]
 
 #: Names of the section coordinates.
 COORDINATES = ("x_h - x_A", "y_h", "th9", "x_B - x_A", "x_C - x_A", "x_D - x_A", "xd_h", "yd_h", "thd9")
-
-
-def _config(config) -> Config:
-    return config if isinstance(config, Config) else load_config(config)
-
-
-def _controller(controller, cfg) -> Controller:
-    if isinstance(controller, Controller):
-        return controller
-    if controller in ("fuzzy", "fuzzy-backstepping"):
-        return FuzzyBackstepping(cfg.robot, cfg)
-    if controller in ("backstepping", "fixed"):
-        return Backstepping(cfg.robot, cfg)
-    raise InputError(f"controller: expected 'fuzzy', 'backstepping' or a Controller, got {controller!r}")
 
 
 class StrideMap:
@@ -81,8 +66,8 @@ class StrideMap:
     coordinates = COORDINATES
 
     def __init__(self, config="paper", controller="fuzzy", *, plant=None, max_cycles: float = 1.5):
-        self.config = cfg = _config(config)
-        self.controller = ctrl = _controller(controller, cfg)
+        self.config = cfg = resolve_config(config)
+        self.controller = ctrl = resolve_controller(controller, cfg)
         if plant is not None and not isinstance(plant, Robot):
             raise InputError(f"plant: expected a Robot or None, got {plant!r}")
         if not (isinstance(max_cycles, (int, float)) and 1.0 < max_cycles < 100.0):
@@ -91,14 +76,8 @@ class StrideMap:
         self.plant = self.nominal if plant is None else plant
         self.plan = GaitPlan(self.nominal, cfg.gait)
         self.last_leg = int(self.plan.arrays.order[-1])
-        dt = cfg.control.sample_time
-        self.n_max = int(round(max_cycles * cfg.gait.cycle_time / dt))
-        sim = cfg.simulation
-        self._limits = as_record(Limits(
-            dt=dt, substeps=sim.substeps, tracking_bound=sim.tracking_bound, fall_height=sim.fall_height,
-            max_rate=sim.max_rate, mu=self.plant.contact.friction, arm_height=self.plan.arrays.arm_height,
-            apex_time=cfg.gait.apex_time, n_window=cfg.window_samples, n_allowed=cfg.allowed_samples,
-            impulse_time=sim.impulse_time), readonly=True)
+        self.n_max = int(round(max_cycles * cfg.gait.cycle_time / cfg.control.sample_time))
+        self._limits = limits_record(cfg, self.plant, self.plan)
         rows = self.n_max + 1
         self._out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
                            theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)),
