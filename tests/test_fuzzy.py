@@ -92,3 +92,22 @@ def test_bad_inputs():
         bank.gains(np.zeros(8), np.zeros(9))
     with pytest.raises(fq.ConfigError, match="y_small"):
         Fuzzy(y_small=0.9, y_big=0.5)
+
+
+def test_zero_error_rate_gives_the_fixed_gains():
+    """Tables 2-3: in the column edot = ZO, k1 is B and k2 is S for every e. So at edot = 0
+    the bank returns exactly y_big k1_max and y_small k2_max (the fixed gains of the
+    baseline) whatever the error, inside and beyond the input range (docs/paper-map.md,
+    Tables 2-3). The gains differ only while the error moves."""
+    bank = FuzzyBank(Fuzzy())
+    fixed_k1 = bank.y_big * np.array(TABLE4_K1)
+    fixed_k2 = bank.y_small * np.array(TABLE4_K2)
+    rng = np.random.default_rng(11)
+    for e in [np.zeros(9), np.full(9, 0.03), np.full(9, -0.07), rng.uniform(-0.3, 0.3, size=9), np.full(9, 5.0)]:
+        k1, k2 = bank.gains(e, np.zeros(9))
+        np.testing.assert_array_equal(k1, fixed_k1)
+        np.testing.assert_array_equal(k2, fixed_k2)
+    # not a triviality of the bank: with a non-zero rate the same errors change the gains
+    k1, k2 = bank.gains(np.full(9, 0.02), np.full(9, 0.5))
+    np.testing.assert_allclose(k1, 0.65 * np.array(TABLE4_K1), rtol=1e-15)  # measured 195 of 300 for th1
+    assert np.all(k2 > fixed_k2)
