@@ -533,24 +533,38 @@ def _voltages(v) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
+@nb.njit(cache=True, error_model="numpy")
+def motor_outputs_k(A, qd, voltages, torques, currents):
+    """Joint torques and armature currents (n, 8) of the motors for rates (n, 11) and
+    voltages (n, 8): the motor formulas of :func:`motor_outputs`, written once."""
+    for k in range(qd.shape[0]):
+        for m in range(8):
+            v = voltages[k, m]
+            if A.saturate:
+                v = min(max(v, -A.v_max), A.v_max)
+            rdot = A.S_val[m, 0] * qd[k, A.S_col[m, 0]] + A.S_val[m, 1] * qd[k, A.S_col[m, 1]]
+            torques[k, m] = A.gain[m] * v - A.damp_m[m] * rdot
+            currents[k, m] = (v - A.back_emf[m] * rdot) / A.resistance[m]
+
+
 def motor_outputs(robot, qd, voltages) -> tuple[np.ndarray, np.ndarray]:
     """Joint torques and armature currents of the eight motors, for one state or many.
 
-    The motor formulas written once (eqs 10-13 with the reflected model of
-    docs/paper-map.md): with ``r_dot = S qd`` and the voltages clipped to ``+-V_t`` when
-    the motors saturate, ``tau = N K_T / R_a v - N^2 (B_m + K_T K_E / R_a) r_dot`` (the
-    armature ``N^2 J_m r_ddot`` is part of the inertia) and ``i = (v - K_E N r_dot) / R_a``.
+    With ``r_dot = S qd`` and the voltages clipped to ``+-V_t`` when the motors saturate
+    (eqs 10-13 with the reflected model of docs/paper-map.md):
+    ``tau = N K_T / R_a v - N^2 (B_m + K_T K_E / R_a) r_dot`` (the armature
+    ``N^2 J_m r_ddot`` is part of the inertia) and ``i = (v - K_E N r_dot) / R_a``.
     ``qd`` (..., 11) and ``voltages`` (..., 8) are not validated here.
     """
-    A = robot.arrays
-    m = robot.motors
+    qd = np.asarray(qd, dtype=float)
     v = np.asarray(voltages, dtype=float)
-    if A.saturate:
-        v = np.clip(v, -A.v_max, A.v_max)
-    rdot = np.asarray(qd, dtype=float) @ A.S.T
-    torques = A.gain * v - np.asarray(m.damping) * rdot
-    currents = (v - np.asarray(m.K_E) * np.asarray(m.gear_ratio) * rdot) / np.asarray(m.R_a)
-    return torques, currents
+    rates = np.ascontiguousarray(qd.reshape(-1, N_Q))
+    volts = np.ascontiguousarray(v.reshape(-1, 8))
+    torques = np.empty_like(volts)
+    currents = np.empty_like(volts)
+    motor_outputs_k(robot.arrays, rates, volts, torques, currents)
+    shape = np.broadcast_shapes(qd.shape[:-1], v.shape[:-1]) + (8,)
+    return torques.reshape(shape), currents.reshape(shape)
 
 
 def motor_torques(robot, qd, voltages) -> np.ndarray:

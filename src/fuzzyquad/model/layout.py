@@ -95,6 +95,8 @@ class ModelArrays(NamedTuple):
     S_col: np.ndarray     # (8, 2) the two q indices each motor acts on (S has two entries a row)
     S_val: np.ndarray     # (8, 2) their coefficients
     damp_m: np.ndarray    # (8,) N^2 (B_m + K_T K_E / R_a) per motor
+    back_emf: np.ndarray  # (8,) K_E N: volts per rad/s of the joint
+    resistance: np.ndarray  # (8,) R_a
 
 
 def selection_matrix() -> np.ndarray:
@@ -154,6 +156,7 @@ def pack(robot) -> ModelArrays:
         armature=armature, gain=gain, gain_q=S.T * gain[None, :],
         v_max=float(motors.V_t), saturate=bool(motors.saturate), S_col=S_col, S_val=S_val,
         damp_m=np.array(motors.damping),
+        back_emf=np.array(motors.K_E) * np.array(motors.gear_ratio), resistance=np.array(motors.R_a),
     )
     return as_record(arrays, readonly=True)
 

@@ -26,35 +26,41 @@ import numpy as np
 from .kinematics import as_state, directions_k, point_k
 from .layout import ANGLE_SIGN, COM
 
-__all__ = ["zmp_multibody", "zmp_multibody_batch_k", "center_of_pressure"]
+__all__ = ["zmp_multibody", "zmp_multibody_k", "zmp_multibody_batch_k", "center_of_pressure"]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def zmp_multibody_k(model, q, qd, qdd, external_torque, d, dp, p):
+    """Multibody ZMP x of one state, with its link directions ``d``, ``dp`` already
+    computed (``p`` (2,) scratch). NaN where ``sum m (ydd + g)`` is not positive."""
+    num = -external_torque
+    den = 0.0
+    for i in range(9):
+        point_k(model.C, COM[i], q, d, p)
+        ax = qdd[0]
+        ay = qdd[1]
+        for j in range(9):
+            c = model.C[COM[i], j]
+            if c != 0.0:
+                w2 = qd[2 + j] * qd[2 + j]
+                ax += c * (dp[j, 0] * qdd[2 + j] - d[j, 0] * w2)
+                ay += c * (dp[j, 1] * qdd[2 + j] - d[j, 1] * w2)
+        m = model.mass[i]
+        num += m * p[0] * (ay + model.g) - m * p[1] * ax + model.inertia[i] * ANGLE_SIGN[i] * qdd[2 + i]
+        den += m * (ay + model.g)
+    return num / den if den > 0.0 else np.nan
 
 
 @nb.njit(cache=True, error_model="numpy")
 def zmp_multibody_batch_k(model, configurations, rates, accelerations, external_torque, out):
     """Multibody ZMP x (n,) for states (n, 11) and accelerations (n, 11); ``external_torque``
-    (n,) on the body. NaN where the total vertical force ``sum m (ydd + g)`` is not positive."""
+    (n,) on the body."""
     d = np.empty((9, 2))
     dp = np.empty((9, 2))
     p = np.empty(2)
     for k in range(configurations.shape[0]):
-        q, qd, qdd = configurations[k], rates[k], accelerations[k]
-        directions_k(model.dirs, q, d, dp)
-        num = -external_torque[k]
-        den = 0.0
-        for i in range(9):
-            point_k(model.C, COM[i], q, d, p)
-            ax = qdd[0]
-            ay = qdd[1]
-            for j in range(9):
-                c = model.C[COM[i], j]
-                if c != 0.0:
-                    w2 = qd[2 + j] * qd[2 + j]
-                    ax += c * (dp[j, 0] * qdd[2 + j] - d[j, 0] * w2)
-                    ay += c * (dp[j, 1] * qdd[2 + j] - d[j, 1] * w2)
-            m = model.mass[i]
-            num += m * p[0] * (ay + model.g) - m * p[1] * ax + model.inertia[i] * ANGLE_SIGN[i] * qdd[2 + i]
-            den += m * (ay + model.g)
-        out[k] = num / den if den > 0.0 else np.nan
+        directions_k(model.dirs, configurations[k], d, dp)
+        out[k] = zmp_multibody_k(model, configurations[k], rates[k], accelerations[k], external_torque[k], d, dp, p)
 
 
 def zmp_multibody(robot, q, qd, qdd, external_torque: float = 0.0) -> float:

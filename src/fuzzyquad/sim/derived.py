@@ -8,13 +8,13 @@ same code as at the end of a run (so a loaded result equals the one saved, bit f
 
 from __future__ import annotations
 
-import warnings
-
+import numba as nb
 import numpy as np
 
 from ..model.dynamics import motor_outputs
-from ..model.zmp import center_of_pressure, zmp_multibody_batch_k
-from .loop import points_batch_k
+from ..model.kinematics import directions_k, point_k
+from ..model.layout import FOOT
+from ..model.zmp import zmp_multibody_k
 from .scenario import MassChange, TorquePulse
 
 __all__ = ["sample_index", "plant_segments", "external_torques", "derived_quantities", "DERIVED"]
@@ -52,6 +52,39 @@ def external_torques(perturbations, dt: float, n: int, rows: int) -> np.ndarray:
     return tau
 
 
+@nb.njit(cache=True, error_model="numpy")
+def _geometry_batch_k(model, q, qd, qdd, torque, forces, stance, feet, com, zmp, zmp_mb, support):
+    """Feet, CoM, both ZMPs and the support interval of rows of one plant, the link
+    directions computed once per row."""
+    d = np.empty((9, 2))
+    dp = np.empty((9, 2))
+    p = np.empty(2)
+    for k in range(q.shape[0]):
+        directions_k(model.dirs, q[k], d, dp)
+        x = 0.0
+        y = 0.0
+        for j in range(9):
+            x += model.w[j] * d[j, 0]
+            y += model.w[j] * d[j, 1]
+        com[k, 0] = q[k, 0] + x / model.mtot
+        com[k, 1] = q[k, 1] + y / model.mtot
+        total = 0.0
+        moment = 0.0
+        lo = np.inf
+        hi = -np.inf
+        for m in range(4):
+            point_k(model.C, FOOT[m], q[k], d, feet[k, m])
+            if stance[k, m]:
+                total += forces[k, m, 1]
+                moment += forces[k, m, 1] * feet[k, m, 0]
+                lo = min(lo, feet[k, m, 0])
+                hi = max(hi, feet[k, m, 0])
+        zmp[k] = moment / total if total > 0.0 else np.nan
+        support[k, 0] = lo if lo <= hi else np.nan
+        support[k, 1] = hi if lo <= hi else np.nan
+        zmp_mb[k] = zmp_multibody_k(model, q[k], qd[k], qdd[k], torque[k], d, dp, p)
+
+
 def derived_quantities(segments, q, qd, voltages, forces, stance, accelerations, torque) -> dict:
     """The :data:`DERIVED` arrays for the recorded rows, each row with its own plant.
 
@@ -59,24 +92,14 @@ def derived_quantities(segments, q, qd, voltages, forces, stance, accelerations,
     sample, where the recorded forces are.
     """
     m = q.shape[0]
-    currents = np.zeros((m, 8))
-    torques = np.zeros((m, 8))
-    feet = np.zeros((m, 4, 2))
-    com = np.zeros((m, 2))
-    zmp_mb = np.zeros(m)
+    out = {"currents": np.zeros((m, 8)), "torques": np.zeros((m, 8)), "feet": np.zeros((m, 4, 2)),
+           "com": np.zeros((m, 2)), "zmp": np.zeros(m), "zmp_multibody": np.zeros(m), "support": np.zeros((m, 2))}
+    arrays = [np.ascontiguousarray(x) for x in (q, qd, accelerations, torque, forces, stance)]
     for (a, b), robot in segments:
         b = min(b, m)
         if a >= b:
             continue
-        torques[a:b], currents[a:b] = motor_outputs(robot, qd[a:b], voltages[a:b])
-        points_batch_k(robot.arrays, np.ascontiguousarray(q[a:b]), feet[a:b], com[a:b])
-        zmp_multibody_batch_k(robot.arrays, np.ascontiguousarray(q[a:b]), np.ascontiguousarray(qd[a:b]),
-                              np.ascontiguousarray(accelerations[a:b]), np.ascontiguousarray(torque[a:b]),
-                              zmp_mb[a:b])
-    zmp = center_of_pressure(feet, forces, stance)
-    fx = np.where(stance, feet[:, :, 0], np.nan)
-    with warnings.catch_warnings():  # rows without a finite stance foot stay NaN
-        warnings.simplefilter("ignore", RuntimeWarning)
-        support = np.column_stack([np.nanmin(fx, axis=1), np.nanmax(fx, axis=1)])
-    return {"currents": currents, "torques": torques, "feet": feet, "com": com, "zmp": zmp,
-            "zmp_multibody": zmp_mb, "support": support}
+        out["torques"][a:b], out["currents"][a:b] = motor_outputs(robot, qd[a:b], voltages[a:b])
+        _geometry_batch_k(robot.arrays, *(x[a:b] for x in arrays), out["feet"][a:b], out["com"][a:b],
+                          out["zmp"][a:b], out["zmp_multibody"][a:b], out["support"][a:b])
+    return out

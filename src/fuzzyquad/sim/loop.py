@@ -630,22 +630,3 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
         if state.stopped == 1:
             return ST_OK
     return ST_OK
-
-
-@nb.njit(cache=True, error_model="numpy")
-def points_batch_k(model, configurations, feet, com):
-    """Feet (n, 4, 2) and whole-robot CoM (n, 2) for ``configurations`` (n, 11)."""
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
-    for k in range(configurations.shape[0]):
-        q = configurations[k]
-        directions_k(model.dirs, q, d, dp)
-        for m in range(4):
-            point_k(model.C, FOOT[m], q, d, feet[k, m])
-        x = 0.0
-        y = 0.0
-        for j in range(9):
-            x += model.w[j] * d[j, 0]
-            y += model.w[j] * d[j, 1]
-        com[k, 0] = q[0] + x / model.mtot
-        com[k, 1] = q[1] + y / model.mtot
