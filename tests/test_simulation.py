@@ -276,7 +276,7 @@ def test_status_unreachable(cfg):
 
 
 def test_status_foot_lifted(cfg):
-    """A hard push makes a stance foot pull on the ground for longer than slip_time."""
+    """A hard push makes a stance foot pull on the ground for more than 5 ms of 50 ms."""
     r = simulate(cfg, "fuzzy", 5.0, (TorquePulse(1.0, 0.3, 1000.0),))
     assert r.status == "foot_lifted"
     pulls = r.events_of("pulling_force")
