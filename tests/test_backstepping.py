@@ -116,3 +116,71 @@ def test_min_norm_option_gives_smaller_voltages(setup, rng):
     np.testing.assert_allclose(qdd_qp, qdd_mn, rtol=0, atol=3e-13)
     # and the plant's forces are the QP's: measured 1.0e-15 |lam|; bound 8x
     np.testing.assert_allclose(F_qp, lam_qp, rtol=0, atol=8e-15 * np.abs(lam_qp).max())
+
+
+# ---------------------------------------------------------------- voltage limits
+def _affine_in_voltages(robot, q, qd, stance):
+    """qdd(v) and the ground forces lam(v) of the model, affine in v, as (value at 0,
+    derivative): built from forward_dynamics (an independent path from the controller's)."""
+    qdd0, lam0 = M.forward_dynamics(robot, q, qd, np.zeros(8), stance)
+    dq, dl = np.zeros((11, 8)), np.zeros((4, 2, 8))
+    for i in range(8):
+        e = np.zeros(8)
+        e[i] = 1.0
+        qdd, lam = M.forward_dynamics(robot, q, qd, e, stance)
+        dq[:, i], dl[:, :, i] = qdd - qdd0, lam - lam0
+    return qdd0, dq, lam0, dl
+
+
+@pytest.mark.parametrize("k, stance", [(100, "ABCD"), (400, "BCD"), (1300, "ABD")])
+def test_voltage_aware_controller_solves_the_relaxed_qp(setup, rng, k, stance):
+    """With the rating at 25 V (so that the limit binds: the unlimited voltages reach
+    38-77 V at these samples), the controller's voltages are those of the relaxed QP
+    solved independently with quadprog from forward_dynamics' affine maps: within the
+    box, F_n >= F_min, inside the cone, and the closest fit of a* (the QP's optimality:
+    same voltages to 1e-6 V, measured 2e-9)."""
+    quadprog = pytest.importorskip("quadprog")
+    cfg, _, nom = setup
+    robot = cfg.robot.with_overrides({"motor.V_t": 25.0})
+    aware = cfg.with_overrides({"control.voltage_aware": True, "motor.V_t": 25.0})
+    ctrl = fq.Backstepping(aware.robot, aware)
+    q, qd, mask, _, _ = consistent_state(cfg, nom, k, stance, rng)
+    th_d, thd_d, thdd_d = nom["theta"][k], nom["theta_dot"][k], nom["theta_ddot"][k]
+    v, _, _, lam, status = ctrl(q, qd, stance, th_d, thd_d, thdd_d)
+    from fuzzyquad.control.backstepping import CTRL_LIMITED
+
+    assert status == CTRL_LIMITED
+    assert np.all(np.abs(v) <= 25.0)
+    # the reference: min 1/2 |E qdd(v) - a*|^2 + eps/2 |v|^2 subject to the same constraints
+    z1, z1d = q[2:] - th_d, qd[2:] - thd_d
+    astar = thdd_d - ctrl.k1 * z1d - ctrl.k2 * (z1d + ctrl.k1 * z1)
+    qdd0, dq, lam0, dl = _affine_in_voltages(robot, q, qd, stance)
+    G = dq[2:]
+    r0 = qdd0[2:] - astar
+    eps = cfg.control.relax_weight * np.trace(G.T @ G) / 8
+    H = G.T @ G + eps * np.eye(8)
+    f = G.T @ r0
+    rows, rhs = [], []
+    mu = cfg.control.friction_margin * robot.contact.friction
+    for m in np.flatnonzero(mask):
+        rows += [dl[m, 1], mu * dl[m, 1] - dl[m, 0], mu * dl[m, 1] + dl[m, 0]]
+        rhs += [cfg.control.min_normal_force - lam0[m, 1], -(mu * lam0[m, 1] - lam0[m, 0]),
+                -(mu * lam0[m, 1] + lam0[m, 0])]
+    rows += list(np.eye(8)) + list(-np.eye(8))
+    rhs += [-25.0] * 16
+    ref = quadprog.solve_qp(H, -f, np.array(rows).T, np.array(rhs), 0)[0]
+    np.testing.assert_allclose(v, ref, atol=1e-6)
+    fn = lam0[mask, 1] + dl[mask, 1] @ v
+    assert np.all(fn >= cfg.control.min_normal_force - 1e-9)
+
+
+def test_voltage_limit_far_away_changes_nothing(setup, rng):
+    """A limit that never binds (10 kV) leaves the voltages bit-identical."""
+    cfg, _, nom = setup
+    q, qd, _, _, _ = consistent_state(cfg, nom, 400, "BCD", rng)
+    args = (q, qd, "BCD", nom["theta"][400], nom["theta_dot"][400], nom["theta_ddot"][400])
+    free = fq.Backstepping(cfg.robot, cfg)(*args)
+    far = cfg.with_overrides({"control.voltage_aware": True, "motor.V_t": 1e4})
+    limited = fq.Backstepping(far.robot, far)(*args)
+    np.testing.assert_array_equal(free[0], limited[0])
+    assert free[4] == limited[4] == CTRL_OK

@@ -83,3 +83,32 @@ def test_degenerate_problems_are_solved_not_called_infeasible(rng):
         else:
             np.testing.assert_allclose(w, ref, atol=1e-8)
     assert compared > 500
+
+
+def test_box_constraints_and_infeasible_problems_against_quadprog(rng):
+    """The controller's QP with the voltage box: contact-like rows plus |v0 + Z w| <= V.
+    Feasible problems agree with quadprog (atol 1e-8); infeasible ones (a box too tight
+    for the contact rows) are reported as such, where quadprog says 'constraints are
+    inconsistent' (both outcomes occur among these 400)."""
+    feasible = infeasible = 0
+    for trial in range(400):
+        n = int(rng.integers(3, 6))
+        contact = rng.normal(size=(3 * int(rng.integers(3, 5)), n))
+        d_contact = contact @ rng.normal(size=n) - rng.uniform(0, 1, size=contact.shape[0])
+        Z = np.linalg.qr(rng.normal(size=(8, n)))[0]
+        v0 = rng.normal(size=8) * 30.0
+        V = rng.uniform(10.0, 60.0)
+        C = np.vstack([contact, Z, -Z])
+        d = np.concatenate([d_contact, -V - v0, -V + v0])
+        w, status = min_norm_qp(C, d)
+        try:
+            ref = quadprog.solve_qp(np.eye(n), np.zeros(n), C.T.copy(), d, 0)[0]
+        except ValueError:
+            assert status == QP_INFEASIBLE, trial
+            infeasible += 1
+            continue
+        assert status == QP_OK, trial
+        np.testing.assert_allclose(w, ref, atol=1e-8)
+        assert np.all(np.abs(v0 + Z @ w) <= V + 1e-8)
+        feasible += 1
+    assert feasible > 50 and infeasible > 50

@@ -165,6 +165,12 @@ class Control:
         friction cone, docs/paper-map.md) or "min_norm" (the minimum-norm voltages).
     min_normal_force : F_min of the QP, N.
     friction_margin : the QP keeps ``|F_t| <= friction_margin * mu * F_n``.
+    voltage_aware : the internal-force QP keeps every motor within ``motor.V_t`` (needs
+        ``internal_forces = "qp"``); when no voltages within the rating realize the
+        backstepping accelerations, the tracking is relaxed in least squares, the contact
+        constraints kept (an ``actuator_limited`` event). Default False.
+    relax_weight : in that relaxed problem, the weight of the voltages' norm against the
+        tracking, relative to the tracking's mean curvature (small: it only breaks ties).
     k1, k2 : fixed gains (9 each, or one number) for :class:`~fuzzyquad.control.Backstepping`;
         default: what the fuzzy bank gives at zero error, ``y_big k1_max`` and
         ``y_small k2_max``.
@@ -175,6 +181,8 @@ class Control:
     internal_forces: str = "qp"
     min_normal_force: float = 5.0
     friction_margin: float = 0.9
+    voltage_aware: bool = False
+    relax_weight: float = 1e-6
     k1: tuple[float, ...] | float | None = None
     k2: tuple[float, ...] | float | None = None
 
@@ -182,6 +190,10 @@ class Control:
         _pos(self, "control", "sample_time")
         _flag(self, "control", "cross_term")
         _choice(self, "control", "internal_forces", ("qp", "min_norm"))
+        _flag(self, "control", "voltage_aware")
+        _pos(self, "control", "relax_weight")
+        if self.voltage_aware and self.internal_forces != "qp":
+            raise ConfigError("control.voltage_aware: needs internal_forces = \"qp\" (the limits are QP constraints)")
         _pos(self, "control", "min_normal_force", strict=False)
         m = _pos(self, "control", "friction_margin")
         if m > 1.0:

@@ -37,7 +37,7 @@ from ..model.kinematics import directions_k, point_jacobian_k, point_k
 from ..model.layout import FOOT, N_Q
 from .qp import QP_OK, min_norm_qp_k
 
-__all__ = ["Backstepping", "FuzzyBackstepping", "Controller", "CTRL_OK", "CTRL_QP_FAILED", "CTRL_SINGULAR",
+__all__ = ["Backstepping", "FuzzyBackstepping", "Controller", "CTRL_OK", "CTRL_QP_FAILED", "CTRL_SINGULAR", "CTRL_LIMITED",
            "control_k", "reconstruct_base_k", "ctrl_work"]
 
 CTRL_OK = 0
@@ -45,6 +45,13 @@ CTRL_OK = 0
 CTRL_QP_FAILED = 1
 #: A leg Jacobian or the voltage map lost rank; voltages set to zero.
 CTRL_SINGULAR = 2
+#: No voltages within the rating realize a* exactly: the tracking was relaxed (a least-squares
+#: compromise) while the voltage limits, the minimum normal force and the friction cone hold.
+CTRL_LIMITED = 3
+
+
+#: Most QP constraints: 3 per stance foot (4 feet) and 2 per motor (the voltage box).
+N_CONS = 3 * 4 + 2 * 8
 
 
 class ControlArrays(NamedTuple):
@@ -55,6 +62,8 @@ class ControlArrays(NamedTuple):
     qp: bool
     f_min: float
     mu: float               # friction coefficient the QP respects (margin included)
+    v_limit: float          # |v_i| <= v_limit in the QP (inf: no limit)
+    relax_weight: float     # weight of |v|^2 against the tracking in the relaxed QP
 
 
 class CtrlWork(NamedTuple):
@@ -95,6 +104,18 @@ class CtrlWork(NamedTuple):
     qz: np.ndarray
     p2: np.ndarray      # leg odometry scratch
     Jf: np.ndarray
+    MtN: np.ndarray     # relaxed QP scratch (voltage limits)
+    Mr: np.ndarray
+    Lr: np.ndarray
+    X: np.ndarray
+    Sq: np.ndarray
+    Lam: np.ndarray
+    Hv: np.ndarray
+    Lv: np.ndarray
+    fv: np.ndarray
+    Cv: np.ndarray
+    dv: np.ndarray
+    v0: np.ndarray
 
 
 def ctrl_work() -> CtrlWork:
@@ -104,9 +125,11 @@ def ctrl_work() -> CtrlWork:
     return as_record(CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), M=e((n, n)), h=e(n),
                     N=e((n, n)), qdd=e(n), J=e((8, n)), H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
                     Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), y=e(n), JJ=e((8, 8)), LJ=e((8, 8)),
-                    R=e((8, 9)), w=e(8), Cq=e((12, 8)), dq=e(12), hW=e((8, n)), hv=e(8),
-                    qa=np.zeros(8, dtype=np.int64), qu=e(12), qG=e((8, 8)), qL=e((8, 8)), qr=e((8, 1)),
-                    qz=e(8), p2=e(2), Jf=e((2, n))), readonly=False)
+                    R=e((8, 9)), w=e(8), Cq=e((N_CONS, 8)), dq=e(N_CONS), hW=e((8, n)), hv=e(8),
+                    qa=np.zeros(8, dtype=np.int64), qu=e(N_CONS), qG=e((8, 8)), qL=e((8, 8)), qr=e((8, 1)),
+                    qz=e(8), p2=e(2), Jf=e((2, n)), MtN=e((n, 8)), Mr=e((8, 8)), Lr=e((8, 8)), X=e((8, 8)),
+                    Sq=e((n, 8)), Lam=e((8, 8)), Hv=e((8, 8)), Lv=e((8, 8)), fv=e((8, 1)), Cv=e((N_CONS, 8)),
+                    dv=e(N_CONS), v0=e(8)), readonly=False)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -230,6 +253,161 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _lower_solve(L, n, b, x):
+    """x = L^-1 b for the lower-triangular n x n block of L."""
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * x[k]
+        x[i] = s / L[i, i]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
+    """Voltages within the rating when none realizes a* exactly: a least-squares compromise.
+
+    On entry ``v`` holds the minimum-norm voltages ``v_p`` that realize the fitted
+    accelerations and ``ctrl_ws.R[:, 0]`` the contact forces they give. For voltages
+    ``v = v_p + d`` the nominal model's constrained accelerations and contact forces are
+    affine in ``d``: ``qdd = qdd_fit + S_q d``, ``lam = lam_p + Lam d``. The QP
+
+        min 1/2 |E S_q d + (E qdd_fit - a*)|^2 + eps/2 |v_p + d|^2
+        s.t. |v_p + d| <= V_t,  F_n >= F_min,  |F_t| <= mu F_n
+
+    trades the tracking of the nine angles (in least squares) for the limits, never the
+    ground's ability only to push; ``eps`` (``relax_weight`` times the mean curvature)
+    picks the smallest voltages among equally good fits. Returns ``CTRL_LIMITED``, or
+    ``CTRL_QP_FAILED`` when even the relaxed problem has no solution (the minimum-norm
+    voltages, clipped to the rating, are used).
+    """
+    M, N, J, qdd, Pt, astar = ctrl_ws.M, ctrl_ws.N, ctrl_ws.J, ctrl_ws.qdd, ctrl_ws.Pt, ctrl_ws.astar
+    MtN, Mr, Lr, X, Sq, Lam = ctrl_ws.MtN, ctrl_ws.Mr, ctrl_ws.Lr, ctrl_ws.X, ctrl_ws.Sq, ctrl_ws.Lam
+    Hv, Lv, fv, Cv, dv, v0, R = ctrl_ws.Hv, ctrl_ws.Lv, ctrl_ws.fv, ctrl_ws.Cv, ctrl_ws.dv, ctrl_ws.v0, ctrl_ws.R
+    for mo in range(8):
+        v0[mo] = v[mo]
+    # accelerations per volt: S_q = N (N^T Mt N)^-1 N^T B
+    for i in range(N_Q):
+        for c in range(nf):
+            s = 0.0
+            for k in range(N_Q):
+                if N[k, c] != 0.0:
+                    s += (M[i, k] + nominal.armature[i, k]) * N[k, c]
+            MtN[i, c] = s
+    for a in range(nf):
+        for c in range(nf):
+            s = 0.0
+            for k in range(N_Q):
+                s += N[k, a] * MtN[k, c]
+            Mr[a, c] = s
+    if not cholesky(Mr, nf, Lr, 1e-12):
+        return _clipped_k(ctrl, v)
+    for a in range(nf):
+        for mo in range(8):
+            X[a, mo] = Pt[mo, a]
+    chol_solve(Lr, nf, X, 8)
+    for i in range(N_Q):
+        for mo in range(8):
+            s = 0.0
+            for a in range(nf):
+                s += N[i, a] * X[a, mo]
+            Sq[i, mo] = s
+    # contact forces per volt: Lam = (J J^T)^-1 J (Mt S_q - B)
+    for a in range(nc):
+        for mo in range(8):
+            s = 0.0
+            for k in range(N_Q):
+                t = 0.0
+                for c in range(nf):
+                    t += MtN[k, c] * X[c, mo]
+                s += J[a, k] * t
+            for e in range(2):  # - J B: B = S^T diag(gain), two entries a column
+                k = nominal.S_col[mo, e]
+                s -= J[a, k] * nominal.S_val[mo, e] * nominal.gain[mo]
+            Lam[a, mo] = s
+    chol_solve(ctrl_ws.LJ, nc, Lam, 8)
+    # the objective 1/2 d^T H d + f^T d
+    trace = 0.0
+    for a in range(8):
+        for b in range(a, 8):
+            s = 0.0
+            for i in range(9):
+                s += Sq[2 + i, a] * Sq[2 + i, b]
+            Hv[a, b] = s
+            Hv[b, a] = s
+        trace += Hv[a, a]
+    eps = ctrl.relax_weight * trace / 8.0
+    for a in range(8):
+        Hv[a, a] += eps
+        s = eps * v0[a]
+        for i in range(9):
+            s += Sq[2 + i, a] * (qdd[2 + i] - astar[i])
+        fv[a, 0] = -s
+    if not cholesky(Hv, 8, Lv, 1e-14):
+        return _clipped_k(ctrl, v)
+    chol_solve(Lv, 8, fv, 1)  # fv := d*, the unconstrained minimizer
+    # constraints C d >= b as (C L^-T) y >= b - C d*, with d = d* + L^-T y
+    row = 0
+    for f in range(nc // 2):
+        ix, iy = 2 * f, 2 * f + 1
+        for kind in range(3):
+            sgn = 0.0 if kind == 0 else (-1.0 if kind == 1 else 1.0)
+            cn = 1.0 if kind == 0 else ctrl.mu
+            b = (ctrl.f_min if kind == 0 else 0.0) - (cn * R[iy, 0] + sgn * R[ix, 0])
+            for mo in range(8):
+                ctrl_ws.qz[mo] = cn * Lam[iy, mo] + sgn * Lam[ix, mo]
+            _store_row_k(Lv, ctrl_ws.qz, fv, b, Cv, dv, row, ctrl_ws.y)
+            row += 1
+    for mo in range(8):
+        for sgn in (1.0, -1.0):
+            for k in range(8):
+                ctrl_ws.qz[k] = sgn if k == mo else 0.0
+            _store_row_k(Lv, ctrl_ws.qz, fv, -ctrl.v_limit - sgn * v0[mo], Cv, dv, row, ctrl_ws.y)
+            row += 1
+    y = ctrl_ws.w
+    if min_norm_qp_k(Cv, dv, row, 8, y, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG, ctrl_ws.qL, ctrl_ws.qr,
+                     ctrl_ws.qz) != QP_OK:
+        return _clipped_k(ctrl, v)
+    # d = d* + L^-T y (back substitution)
+    d = ctrl_ws.y
+    for i in range(7, -1, -1):
+        s = y[i]
+        for k in range(i + 1, 8):
+            s -= Lv[k, i] * d[k]
+        d[i] = s / Lv[i, i]
+    for mo in range(8):
+        d[mo] += fv[mo, 0]
+        v[mo] = v0[mo] + d[mo]
+    f = 0
+    for m in range(4):
+        if stance[m]:
+            for c in range(2):
+                s = R[2 * f + c, 0]
+                for mo in range(8):
+                    s += Lam[2 * f + c, mo] * d[mo]
+                lam[m, c] = s
+            f += 1
+    return CTRL_LIMITED
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _store_row_k(Lv, c, dstar, b, Cv, dv, row, scratch):
+    """Row ``row`` of the transformed constraints: ``(L^-1 c)^T y >= b - c . d*``."""
+    _lower_solve(Lv, 8, c, scratch)
+    s = b
+    for k in range(8):
+        Cv[row, k] = scratch[k]
+        s -= c[k] * dstar[k, 0]
+    dv[row] = s
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _clipped_k(ctrl, v):
+    for mo in range(8):
+        v[mo] = min(max(v[mo], -ctrl.v_limit), ctrl.v_limit)
+    return CTRL_QP_FAILED
+
+
+@nb.njit(cache=True, error_model="numpy")
 def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
     """Choose the internal forces: add the null-space voltages of the QP to ``v``.
 
@@ -280,7 +458,6 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
         w[z] = 0.0
     status = CTRL_OK
     if ctrl.qp and nz > 0:
-        ncons = 3 * (nc // 2)
         Cq, dq = ctrl_ws.Cq, ctrl_ws.dq
         row = 0
         for f in range(nc // 2):
@@ -296,8 +473,18 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
                     Cq[row, z] = ctrl.mu * R[iy, 1 + z] + sgn * R[ix, 1 + z]
                 dq[row] = -(ctrl.mu * R[iy, 0] + sgn * R[ix, 0])
                 row += 1
-        if min_norm_qp_k(Cq, dq, ncons, nz, w, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG, ctrl_ws.qL, ctrl_ws.qr,
+        limited = ctrl.v_limit < np.inf
+        if limited:  # |v_p + Z w| <= V_t, motor by motor
+            for mo in range(8):
+                for sgn in (1.0, -1.0):
+                    for z in range(nz):
+                        Cq[row, z] = sgn * Qf[mo, nf + z]
+                    dq[row] = -ctrl.v_limit - sgn * v[mo]
+                    row += 1
+        if min_norm_qp_k(Cq, dq, row, nz, w, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG, ctrl_ws.qL, ctrl_ws.qr,
                          ctrl_ws.qz) != QP_OK:
+            if limited:
+                return limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws)
             for z in range(nz):
                 w[z] = 0.0
             status = CTRL_QP_FAILED
@@ -330,7 +517,11 @@ def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k
         return CTRL_SINGULAR
     if not minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
         return CTRL_SINGULAR
-    return internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws)
+    status = internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws)
+    if ctrl.v_limit < np.inf:  # the QP holds the box to its tolerance (1e-9 V): commanded exactly within
+        for mo in range(8):
+            v[mo] = min(max(v[mo], -ctrl.v_limit), ctrl.v_limit)
+    return status
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -402,6 +593,7 @@ class Controller:
             fuzzy=self.uses_fuzzy, k1=self.k1, k2=self.k2, cross_term=c.cross_term,
             qp=c.internal_forces == "qp", f_min=c.min_normal_force,
             mu=c.friction_margin * robot.contact.friction,
+            v_limit=float(robot.motors.V_t) if c.voltage_aware else np.inf, relax_weight=c.relax_weight,
         ), readonly=True)
 
     def __call__(self, q, qd, stance, theta_d, theta_d_dot, theta_d_ddot):

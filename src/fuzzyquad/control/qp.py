@@ -88,7 +88,9 @@ def min_norm_qp_k(C, d, m, n, w, tol, active, u, Gm, Lg, r, z):
                     if ratio < t1:
                         t1 = ratio
                         drop = a
-            t2 = -sp / znp if znp > 1e-12 * nn else np.inf
+            # a full step adds p to the active set: only while it has room (n independent
+            # normals at most; a numerically dependent p takes the partial step)
+            t2 = -sp / znp if (znp > 1e-12 * nn and nact < n) else np.inf
             t = min(t1, t2)
             if t == np.inf:
                 return QP_INFEASIBLE

@@ -39,12 +39,13 @@ import numpy as np
 from .._linalg import chol_solve, cholesky, gram
 from .._records import as_record
 from ..config import MAX_WINDOW_SAMPLES
-from ..control.backstepping import CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
+from ..control.backstepping import CTRL_LIMITED, CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
 from ..control.gait import PHASE_SUPPORT, PHASE_SWING, PS_KIND, PS_LEG, PS_T0, desired_k, start_support_k, start_swing_k
 from ..model.dynamics import STATUS_NOT_SPD, STATUS_OK, STATUS_RANK_DEFICIENT, forward_dynamics_k, impact_k, reduced_dynamics_k
 from ..model.kinematics import directions_k, point_jacobian_k, point_k, point_velocity_k
 from ..model.layout import FOOT, FRONT_HIP, KNEE, N_Q
 from .status import (
+    EV_ACTUATOR_LIMITED,
     EV_CONTACTS_SINGULAR,
     EV_CONTROL_SINGULAR,
     EV_FAILURE,
@@ -62,6 +63,7 @@ from .status import (
     MERGE_MIN,
     N_SLOTS,
     SLOT_CONE,
+    SLOT_LIMITED,
     SLOT_PULL,
     SLOT_QP,
     SLOT_SINGULAR,
@@ -540,6 +542,8 @@ def _control_verdict_k(limits, state, events, k, t, control_status):
     singular = control_status == CTRL_SINGULAR
     run_event_k(events, state.open_event, SLOT_QP, failed_qp, t, EV_QP, -1, 0.0, MERGE_COUNT)
     run_event_k(events, state.open_event, SLOT_SINGULAR, singular, t, EV_CONTROL_SINGULAR, -1, 0.0, MERGE_COUNT)
+    run_event_k(events, state.open_event, SLOT_LIMITED, control_status == CTRL_LIMITED, t, EV_ACTUATOR_LIMITED, -1,
+                0.0, MERGE_COUNT)
     flag = FLAG_PULL if (failed_qp or singular) else 0
     if window_push_k(state.window_flags[:, :limits.n_window], state.window_counts, CONTROL_ROW, k, flag) \
             > limits.n_allowed:

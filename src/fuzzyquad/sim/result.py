@@ -144,12 +144,23 @@ class SimulationResult:
             "peak_current_A": dict(zip(MOTOR_NAMES, np.abs(self.currents).max(axis=0).tolist())),
             "rms_current_A": dict(zip(MOTOR_NAMES, np.sqrt(np.mean(self.currents**2, axis=0)).tolist())),
             "events": kinds,
+            "actuator_limited_s": float(sum(e["value"] for e in self.events_of("actuator_limited"))
+                                        * self.meta.get("sample_time", 1e-3)),
+            "time_at_voltage_limit_s": self._time_at_voltage_limit(),
             "max_pulling_impulse_Ns": float(min([e["value"] for e in self.events_of("pulling_impulse")], default=0.0)),
             "zmp_margin_min_m": _nanmin(np.minimum(self.zmp - self.support[:, 0], self.support[:, 1] - self.zmp)),
             "zmp_undefined_samples": int(np.count_nonzero(~np.isfinite(self.zmp))),
         }
         out.update(self.meta.get("extra_summary", {}))
         return out
+
+    def _time_at_voltage_limit(self) -> float:
+        """Time (s) with a commanded voltage at or beyond the motors' V_t."""
+        v_t = np.asarray(self.meta.get("plant", {}).get("motor", {}).get("V_t", np.inf), dtype=float)
+        dt = self.meta.get("sample_time", 1e-3)
+        if self.t.size == 0:
+            return 0.0
+        return float(np.count_nonzero(np.any(np.abs(self.voltages) >= v_t * (1 - 1e-9), axis=1)) * dt)
 
     # ------------------------------------------------------------------ files
     def save(self, path) -> tuple[Path, Path]:

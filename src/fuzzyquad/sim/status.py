@@ -43,21 +43,23 @@ FAILURE_STATUSES = STATUS_NAMES[1:]
 
 # event kinds (index = code)
 (EV_LIFTOFF, EV_TOUCHDOWN, EV_PULL, EV_FRICTION, EV_PULL_IMPULSE, EV_QP, EV_CONTACTS_SINGULAR,
- EV_FAILURE, EV_IMPULSE_FRICTION, EV_CONTROL_SINGULAR) = range(10)
+ EV_FAILURE, EV_IMPULSE_FRICTION, EV_CONTROL_SINGULAR, EV_ACTUATOR_LIMITED) = range(11)
 EVENT_NAMES = ("liftoff", "touchdown", "pulling_force", "friction_exceeded", "pulling_impulse",
                "qp_infeasible", "contacts_singular", "failure", "impulse_friction_exceeded",
-               "control_singular")
-# "pulling_force", "friction_exceeded", "qp_infeasible" and "control_singular" stand for a
-# run of consecutive samples: their time is the run's start, their value the most negative
-# normal force, the largest |F_t|/F_n, or the number of samples.
+               "control_singular", "actuator_limited")
+# "pulling_force", "friction_exceeded", "qp_infeasible", "control_singular" and
+# "actuator_limited" stand for a run of consecutive samples: their time is the run's start,
+# their value the most negative normal force, the largest |F_t|/F_n, or the number of
+# samples (for "actuator_limited": samples in which the voltage-aware controller relaxed
+# the tracking to stay within the motors' rating; not a failure).
 
 # flags of one sample in a sliding window
 FLAG_PULL = 1
 FLAG_CONE = 2
 
-# slots of the open event runs (RunState.open_event): pull A..D, cone A..D, QP, singular
-SLOT_PULL, SLOT_CONE, SLOT_QP, SLOT_SINGULAR = 0, 4, 8, 9
-N_SLOTS = 10
+# slots of the open event runs (RunState.open_event): pull A..D, cone A..D, QP, singular, limited
+SLOT_PULL, SLOT_CONE, SLOT_QP, SLOT_SINGULAR, SLOT_LIMITED = 0, 4, 8, 9, 10
+N_SLOTS = 11
 # how a run of samples merges into its event's value
 MERGE_MIN, MERGE_MAX, MERGE_COUNT = 0, 1, 2
 

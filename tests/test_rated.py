@@ -1,0 +1,72 @@
+"""The `rated` preset: Table 1's motors held to 48 V, the voltage-aware controller, the
+gait of the documented search (docs/rated_gait.py, docs/motors.md)."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fuzzyquad as fq
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+@pytest.mark.parametrize("controller", ["fuzzy", "backstepping"])
+def test_rated_walk_stays_within_the_rating(controller):
+    """20 s, status ok; every commanded voltage within +-48 V and so every applied one
+    (the plant clips at 48 V: applied = commanded); the CoM advances S_L = 0.3 m per
+    6.8 s cycle (measured 0.3000012-0.3000016; bound 1e-4); worst tracking error 9.6e-5 rad
+    (bound 3e-4)."""
+    cfg = fq.load_config("rated")
+    assert cfg.robot.motors.saturate and cfg.control.voltage_aware
+    r = fq.simulate(cfg, controller, 20.0)
+    assert r.status == "ok"
+    assert np.all(np.abs(r.voltages) <= 48.0)
+    applied = np.clip(r.voltages, -48.0, 48.0)
+    np.testing.assert_array_equal(applied, r.voltages)
+    com = r.center_of_mass()[:, 0]
+    marks = np.searchsorted(r.t, np.arange(0.0, 20.0, cfg.gait.cycle_time))
+    np.testing.assert_allclose(np.diff(com[marks]), 0.3, atol=1e-4)
+    assert np.abs(r.tracking_error).max() < 3e-4
+
+
+def test_the_voltage_aware_controller_rescues_a_saturated_gait():
+    """The `paper` gait asks for up to 102 V. With the plant clipping at 48 V and an unaware
+    controller it fails within a second (measured: tracking_lost at 0.91 s / slipped at
+    0.77 s); aware of the limit, it walks 5.7 s before the tracking is lost, with the
+    limiter active (actuator_limited events) and every commanded voltage within 48 V."""
+    saturated = fq.load_config("paper", overrides={"motor.saturate": True})
+    unaware = fq.simulate(saturated, "fuzzy", 8.0)
+    aware = fq.simulate(saturated.with_overrides({"control.voltage_aware": True}), "fuzzy", 8.0)
+    assert not unaware.ok and unaware.t[-1] < 1.5
+    assert aware.t[-1] > 4 * unaware.t[-1]
+    assert aware.events_of("actuator_limited") and aware.summary()["actuator_limited_s"] > 1.0
+    assert np.all(np.abs(aware.voltages) <= 48.0)
+
+
+def test_the_search_reproduces_its_chosen_row():
+    """The row of the chosen gait in docs/motors.md, recomputed by docs/rated_gait.py's own
+    evaluation (the whole search, 384 gaits, takes about 2 minutes: python docs/rated_gait.py)."""
+    spec = importlib.util.spec_from_file_location("rated_gait", DOCS / "rated_gait.py")
+    search = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(search)
+    text = (DOCS / "motors.md").read_text()
+    row = next(line for line in text.splitlines() if line.endswith("| **chosen** |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    gait = {"knee": cells[0], "hip_height": float(cells[1]), "step_length": float(cells[2]),
+            "swing_time": float(cells[3]), "support_time": float(cells[4]), "touchdown_speed": float(cells[5]),
+            **search.FIXED}
+    fresh = search.evaluate(gait)
+    assert fresh["status"] == cells[9] == "ok"
+    assert f"{fresh['speed']:.4f}" == cells[6] and f"{fresh['peak_unlimited']:.1f}" == cells[7]
+    assert f"{fresh['limited_s']:.3f}" == cells[8]
+    # and the preset is that gait
+    g = fq.load_config("rated").gait
+    assert (g.knee, g.hip_height, g.step_length, g.swing_time, g.support_time, g.touchdown_speed) == (
+        gait["knee"], gait["hip_height"], gait["step_length"], gait["swing_time"], gait["support_time"],
+        gait["touchdown_speed"])
+    assert re.search(r"No gait meets the rule", text)
