@@ -15,6 +15,7 @@ import numpy as np
 import fuzzyquad as fq
 
 CONTROLLERS = ("fuzzy", "backstepping")
+PRESETS = ("paper", "rated")
 DURATION = 20.0
 
 HEAD = """# The paper's scenarios in this model
@@ -40,14 +41,23 @@ other controller), our status and when the run ended, worst RMS and worst absolu
 tracking error over the nine angles (rad), the smallest recorded normal force on a
 stance foot (N), the smallest ZMP margin to the support interval (m, where a centre of
 pressure exists), the largest peak voltage of the eight motors (V), and the number of
+the time with a commanded voltage at the 48 V rating and the time the voltage-aware
+controller relaxed its tracking to stay within it (s; `rated` only), and the number of
 event runs with a pulling foot, a foot outside the cone, and no feasible QP.
 
-| scenario | controller | paper | status | ended (s) | RMS err | max err | min F_n | ZMP margin | peak V | pulling | friction | QP infeasible |
-| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |
+Two presets: `paper` (the paper's robot with unsaturated motors and our default gait) and
+`rated` (the motors saturate at 48 V, the controller keeps its voltages within them, and
+the gait is the one of the documented search in `docs/rated_gait.py`, slower: a 6.8 s
+cycle instead of 3.4 s).
+"""
+
+TABLE_HEAD = """
+| scenario | controller | paper | status | ended (s) | RMS err | max err | min F_n | ZMP margin | peak V | at limit (s) | limited (s) | pulling | friction | QP infeasible |
+| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |
 """
 
 
-def run_all():
+def run_all(preset="paper"):
     """``{(scenario, controller): summary}``; a run shared by two scenarios is run once."""
     done = {}
     out = {}
@@ -55,7 +65,7 @@ def run_all():
         for ctrl in CONTROLLERS:
             key = (sc.perturbations, ctrl)
             if key not in done:
-                r = fq.run_scenario(name, ctrl, DURATION, seed=0)
+                r = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset)
                 summary = r.summary()
                 summary["pulls_only_at_landings"] = _pulls_only_at_landings(r)
                 done[key] = (name, summary)
@@ -85,7 +95,8 @@ def table(runs) -> str:
             f"| {name} | {ctrl} | {paper} | {status} | {s['duration_s']:.3f} | "
             f"{max(s['rms_tracking_error_rad'].values()):.2e} | {s['max_tracking_error_rad']:.2e} | "
             f"{_fmt(s['min_normal_force_N'], '.1f')} | {_fmt(s['zmp_margin_min_m'], '.3f')} | "
-            f"{max(s['peak_voltage_V'].values()):.0f} | {ev.get('pulling_force', 0)} | "
+            f"{max(s['peak_voltage_V'].values()):.0f} | {s['time_at_voltage_limit_s']:.3f} | "
+            f"{s['actuator_limited_s']:.3f} | {ev.get('pulling_force', 0)} | "
             f"{ev.get('friction_exceeded', 0)} | {ev.get('qp_infeasible', 0)} |")
     return "\n".join(rows) + "\n"
 
@@ -161,8 +172,11 @@ def findings(runs) -> str:
 
 
 def render() -> str:
-    runs = run_all()
-    return HEAD.format(duration=DURATION) + table(runs) + findings(runs)
+    out = HEAD.format(duration=DURATION)
+    for preset in PRESETS:
+        runs = run_all(preset)
+        out += f"\n## `{preset}`\n" + TABLE_HEAD + table(runs) + findings(runs)
+    return out
 
 
 def main(argv=None) -> None:

@@ -110,6 +110,7 @@ def render(with_figures=True) -> str:
     walker = simplest_walker()
     an = analyses()
     found = {ctrl: margins("paper", ctrl) for ctrl in CONTROLLERS}
+    rated = {ctrl: margins("rated", ctrl) for ctrl in CONTROLLERS}
     runs = {name: fq.run_scenario(name, "fuzzy", 20.0) for name in ("nominal", "mass-40", "push-200")}
     if with_figures:
         figures(an, runs)
@@ -231,6 +232,27 @@ def render(with_figures=True) -> str:
           "controller soon finds no voltages that keep every foot pushing inside its cone (`control_failed`). "
           "Neither controller filters its measurements; the paper's 'reduces the measurement noise' is not "
           "seen.", ""]
+    L += ["## Margins of the `rated` robot", "",
+          "The same searches on the `rated` preset: motors saturating at 48 V, the voltage-aware controller, "
+          "and the gait of the documented search (docs/motors.md: knees behind, hip at 1.15 m, a 6.8 s "
+          "cycle).", "",
+          "| controller | quantity | survived | failed | reason at the failing value |", "| --- | --- | ---: | ---: | --- |"]
+    for ctrl in CONTROLLERS:
+        for kind in ("mass", "push", "noise"):
+            g = getattr(rated[ctrl], kind)
+            failed = "none up to the bound" if g.bound_reached else f"{g.failed:.4g}"
+            survived = "-" if g.survived is None else f"{g.survived:.4g}"
+            L.append(f"| {ctrl} | {kind} ({g.unit}) | {survived} | {failed} | {g.reason} |")
+    rf, rb = rated["fuzzy"], rated["backstepping"]
+    L += ["", f"- Held to its rating the robot carries less: +{rf.mass.survived:.0%} (fuzzy) and "
+          f"+{rb.mass.survived:.0%} (fixed gains) of body mass against +{fm.mass.survived:.0%} and "
+          f"+{bm.mass.survived:.0%} unlimited, and pushes of {rf.push.survived:.0f} and {rb.push.survived:.0f} "
+          "N m. Both stay beyond the paper's +40% and 200 N m, and again the two controllers are within a "
+          "few bisection steps of each other.",
+          f"- The noise margin is larger ({rf.noise.survived:.1%} and {rb.noise.survived:.1%}) for a reason "
+          "to keep in mind: the noise level is a fraction of the planned motion's RMS "
+          "(`fuzzyquad/sim/scenario.py`), and this gait moves half as fast, so the same level is a smaller "
+          "noise in radians.", ""]
     L += ["## Figures", "",
           "Phase planes of theta1 and theta4 of the nominal fuzzy walk, the first cycle dashed (Fig 11):", "",
           "![phase planes](figures/stability_phase_planes.png)", "",
