@@ -37,7 +37,10 @@ than that. The paper's own verdicts come from Poincare eigenvalues and the ZMP, 
 this page does not compute (`fuzzyquad poincare`, `fuzzyquad margin` do).
 
 Columns: the paper's outcome for the controller it used (walks / fails; "-" for the
-other controller), our status and when the run ended, worst RMS and worst absolute
+other controller), our status and when the run ended, the same on MuJoCo as the plant
+(`engine="mujoco"`: unilateral soft contacts with friction cones, so a foot the ground
+would have to pull lifts off and one beyond its cone slides; the other columns are the
+native run's), worst RMS and worst absolute
 tracking error over the nine angles (rad), the smallest recorded normal force on a
 stance foot (N), the smallest ZMP margin to the support interval (m, where a centre of
 pressure exists), the largest peak voltage of the eight motors (V), and the number of
@@ -52,8 +55,8 @@ cycle instead of 3.4 s).
 """
 
 TABLE_HEAD = """
-| scenario | controller | paper | status | ended (s) | RMS err | max err | min F_n | ZMP margin | peak V | at limit (s) | limited (s) | pulling | friction | QP infeasible |
-| --- | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |
+| scenario | controller | paper | status | ended (s) | MuJoCo | ended (s) | RMS err | max err | min F_n | ZMP margin | peak V | at limit (s) | limited (s) | pulling | friction | QP infeasible |
+| --- | --- | --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |
 """
 
 
@@ -68,6 +71,10 @@ def run_all(preset="paper"):
                 r = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset)
                 summary = r.summary()
                 summary["pulls_only_at_landings"] = _pulls_only_at_landings(r)
+                mj = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset, engine="mujoco")
+                summary["mujoco"] = {"status": mj.status, "ended": float(mj.t[-1]),
+                                     "max_err": float(np.nanmax(np.abs(mj.tracking_error))),
+                                     "com_x_end": float(mj.center_of_mass()[-1, 0])}
                 done[key] = (name, summary)
             out[name, ctrl] = done[key]
     return out
@@ -91,8 +98,9 @@ def table(runs) -> str:
         ev = s["events"]
         paper = sc.paper_outcome if ctrl == sc.controller else "-"
         status = s["status"] if first == name else f"{s['status']} (the run of {first})"
+        mj = s["mujoco"]
         rows.append(
-            f"| {name} | {ctrl} | {paper} | {status} | {s['duration_s']:.3f} | "
+            f"| {name} | {ctrl} | {paper} | {status} | {s['duration_s']:.3f} | {mj['status']} | {mj['ended']:.3f} | "
             f"{max(s['rms_tracking_error_rad'].values()):.2e} | {s['max_tracking_error_rad']:.2e} | "
             f"{_fmt(s['min_normal_force_N'], '.1f')} | {_fmt(s['zmp_margin_min_m'], '.3f')} | "
             f"{max(s['peak_voltage_V'].values()):.0f} | {s['time_at_voltage_limit_s']:.3f} | "
@@ -158,7 +166,33 @@ def findings(runs) -> str:
                  f"that landed within the same control sample ({most:.2f} such events per touchdown at most): the "
                  f"zero-order hold keeps the swing voltages until the next sample, and for that fraction of a "
                  f"millisecond the ground would pull; one sample is within the verdict's 5 ms per 50 ms.")
-    # 7. runs that failed: when and why
+    # 7. the two engines' verdicts
+    same = [k for k, (first, r) in runs.items() if first == k[0] and r["status"] == r["mujoco"]["status"]]
+    differ = [(k, r) for k, (first, r) in runs.items() if first == k[0] and r["status"] != r["mujoco"]["status"]]
+    total = len(same) + len(differ)
+    a, b = s["nominal", "fuzzy"], s["nominal", "fuzzy"]["mujoco"]
+    lines.append(f"- The two engines give the same status in {len(same)} of {total} runs. Nominal walk on MuJoCo "
+                 f"(fuzzy): {b['status']}, worst tracking error {b['max_err']:.2e} rad against "
+                 f"{a['max_tracking_error_rad']:.2e} native, final CoM x {b['com_x_end']:.4f} m against "
+                 f"{a['com_x_end_m']:.4f} m.")
+    why = {("ok", "foot_lifted"): "the native engine's feet were pulled on for less than its 5 ms allowance; "
+                                  "on MuJoCo's unilateral contacts such a foot lifts, and stayed off",
+           ("ok", "slipped"): "a foot the native cone check let pass slid more than 5 mm on MuJoCo",
+           ("ok", "control_failed"): "on MuJoCo's soft contacts the state drifts from the controller's rigid "
+                                     "model until no voltages keep the feet inside their cones",
+           ("control_failed", "ok"): "the native contact forces left the controller no feasible QP; MuJoCo's "
+                                     "soft contacts kept the measured state within reach",
+           ("slipped", "control_failed"): "both fail; on MuJoCo the controller's QP ran out first",
+           ("slipped", "ok"): "the native engine fails a foot whose force leaves the friction cone in more "
+                              "than 5 ms of 50 ms; on MuJoCo, whose cone lets such a foot slide, it slid less "
+                              "than the 5 mm that counts as a slip there: a difference of criterion as much as "
+                              "of physics"}
+    for (name, ctrl), r in differ:
+        pair = (r["status"], r["mujoco"]["status"])
+        reason = why.get(pair, "the engines' contacts differ (rigid and checked, against soft and unilateral)")
+        lines.append(f"- {name}, {ctrl}: native {pair[0]}, MuJoCo {pair[1]} at {r['mujoco']['ended']:.3f} s: "
+                     f"{reason}.")
+    # 8. runs that failed: when and why
     for (name, ctrl), (first, r) in runs.items():
         if first != name or _walks(r):
             continue

@@ -107,14 +107,15 @@ def cmd_walk(args) -> dict:
     results = []
     for name in args.controllers:
         r = simulate(cfg, name, args.duration, sc.perturbations, args.seed, scenario=args.scenario,
-                     progress=not args.json and not args.quiet)
+                     progress=not args.json and not args.quiet, engine=args.engine)
         stem = out / f"{args.scenario}_{name}"
         r.save(stem)
         if args.csv:
             r.to_csv(stem.with_suffix(".csv"))
         results.append(r)
     figures = save_walk_figures(results, out, prefix=f"{args.scenario}_")
-    summary = {"scenario": args.scenario, "config": args.config, "duration_s": args.duration, "seed": args.seed,
+    summary = {"scenario": args.scenario, "config": args.config, "engine": args.engine, "duration_s": args.duration,
+               "seed": args.seed,
                "output": str(out), "figures": [str(f) for f in figures],
                "runs": {r.controller: r.summary() for r in results},
                "failed": [r.controller for r in results if not r.ok]}
@@ -215,6 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
                       help="comma-separated: fuzzy,backstepping")
     walk.add_argument("--seed", type=int, default=0)
     walk.add_argument("--output", default="fuzzyquad-output", help="output folder (default: fuzzyquad-output)")
+    walk.add_argument("--engine", choices=("native", "mujoco"), default="native",
+                      help="the plant: the native engine or MuJoCo on the exported model (default native)")
     walk.add_argument("--csv", action="store_true", help="also write each run's time series as CSV")
     walk.add_argument("--quiet", action="store_true", help="no progress bar")
     walk.add_argument("--json", action="store_true", help="print the summary as JSON")

@@ -64,25 +64,39 @@ def _legs(robot):
         yield leg, front, thigh, shank
 
 
-def to_mjcf(robot, *, pose=None) -> str:
+def to_mjcf(robot, *, pose=None, foot_radius: float = FOOT_RADIUS, timestep: float = 0.0005,
+            integrator: str = "implicitfast", cone: str | None = None, impratio: float | None = None,
+            solref=None, solimp=None) -> str:
     """MJCF text of the robot (MuJoCo 2.3+).
 
     Parameters
     ----------
     pose : array_like (11,), optional
         A configuration ``q`` stored as the keyframe ``"pose"`` (e.g. a standing pose).
+        The keyframe puts the feet's *sphere centres* where the model's feet are: lift it
+        by ``foot_radius`` (the model's ``y_h`` + radius) to stand on the floor.
+    foot_radius : float
+        Radius of the foot spheres, m (their centres are the model's foot points).
+    timestep, integrator, cone, impratio : MuJoCo ``<option>`` settings.
+    solref, solimp : sequences for the feet's contacts (MuJoCo's defaults when None).
     """
     L = robot.links
     mo = robot.motors
     arm = mo.armature
     damp = mo.damping
     gain = mo.gain
+    contact_attrs = ""
+    if solref is not None:
+        contact_attrs += f' solref="{" ".join(_f(x) for x in solref)}"'
+    if solimp is not None:
+        contact_attrs += f' solimp="{" ".join(_f(x) for x in solimp)}"'
     rgba = {"body": "0.3 0.3 0.8 1", "A": "0.8 0.3 0.3 1", "B": "0.3 0.7 0.3 1",
             "C": "0.8 0.5 0.2 1", "D": "0.2 0.6 0.7 1"}
     out = [
         f'<mujoco model={quoteattr("fuzzyquad-" + robot.name)}>',
         '  <compiler angle="radian" inertiafromgeom="false"/>',
-        f'  <option gravity="0 0 {_f(-robot.gravity)}" timestep="0.0005" integrator="implicitfast"/>',
+        f'  <option gravity="0 0 {_f(-robot.gravity)}" timestep="{_f(timestep)}" integrator="{integrator}"'
+        + (f' cone="{cone}"' if cone else "") + (f' impratio="{_f(impratio)}"' if impratio else "") + '/>',
         '  <default>',
         '    <geom contype="0" conaffinity="0" condim="3"/>',
         '    <joint limited="false"/>',
@@ -125,8 +139,8 @@ def to_mjcf(robot, *, pose=None) -> str:
         pad = ind + "    "
         out += [
             f'{pad}<site name="foot_{leg}" pos="0 0 {_f(-ls)}" size="0.01"/>',
-            f'{pad}<geom name="foot_{leg}" type="sphere" pos="0 0 {_f(-ls)}" size="{FOOT_RADIUS}" '
-            f'contype="1" conaffinity="0" friction="{_f(robot.contact.friction)} 0.005 0.0001" '
+            f'{pad}<geom name="foot_{leg}" type="sphere" pos="0 0 {_f(-ls)}" size="{_f(foot_radius)}" '
+            f'contype="1" conaffinity="0" friction="{_f(robot.contact.friction)} 0.005 0.0001"{contact_attrs} '
             f'rgba="{rgba[leg]}"/>',
             f'{ind}  </body>',
             f'{ind}</body>',

@@ -134,9 +134,31 @@ def _segments(perturbations, dt, n, progress):
     return segments
 
 
+def _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, limits, noise, state, stance, out,
+                events, dyn_ws, ctrl_ws, sim_ws, bar) -> int:
+    """The native engine: the compiled loop, segment by segment."""
+    status = ST_OK
+    plants = {}
+    for a, b, changes, torque in _segments(perturbations, dt, n, progress):
+        if changes not in plants:
+            robot = plant0
+            for p in changes:
+                robot = p.apply(robot)
+            plants[changes] = robot
+        external = np.zeros(N_Q)
+        external[10] = torque
+        status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays, ctrl.fuzzy.arrays,
+                               limits, external, noise, a, b, state, stance, out, events, dyn_ws, ctrl_ws, sim_ws)
+        if bar is not None:
+            bar.update(round(min(b, n) * dt - a * dt, 6))
+        if status != ST_OK:
+            break
+    return status
+
+
 def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturbations=(), seed: int = 0, *,
              plant=None, scenario: str = "custom", progress: bool = False, raise_on_failure: bool = False,
-             max_events: int = 100000) -> SimulationResult:
+             max_events: int = 100000, engine: str = "native", mujoco_options=None) -> SimulationResult:
     """Run the hybrid closed loop and return a :class:`~fuzzyquad.sim.result.SimulationResult`.
 
     Parameters
@@ -162,6 +184,12 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     max_events : int
         Capacity of the event buffer; events past it are counted
         (``result.meta["events_dropped"]``).
+    engine : "native" or "mujoco"
+        The plant: the native compiled engine (rigid contacts held as constraints, their
+        forces checked) or MuJoCo on the exported MJCF (soft unilateral contacts with
+        friction cones; :mod:`fuzzyquad.sim.mujoco_engine`, needs the ``mujoco`` extra).
+    mujoco_options : MujocoOptions, optional
+        Contact and integration settings of the MuJoCo plant.
 
     Returns
     -------
@@ -172,6 +200,8 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     """
     cfg = resolve_config(config)
     ctrl = resolve_controller(controller, cfg)
+    if engine not in ("native", "mujoco"):
+        raise InputError(f"engine: expected 'native' or 'mujoco', got {engine!r}")
     duration, perturbations = _check_arguments(duration, perturbations, seed, plant, max_events)
     nominal = ctrl.robot
     plant0 = nominal if plant is None else plant
@@ -199,23 +229,15 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
 
         bar = tqdm(total=round(duration, 6), unit="s", desc=f"{ctrl.name} {scenario}", leave=False)
     status = ST_OK
-    plants = {}
     dyn_ws, ctrl_ws = dyn_work(), ctrl_work()
-    for a, b, changes, torque in _segments(perturbations, dt, n, progress):
-        if changes not in plants:
-            robot = plant0
-            for p in changes:
-                robot = p.apply(robot)
-            plants[changes] = robot
-        external = np.zeros(N_Q)
-        external[10] = torque
-        status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays, ctrl.fuzzy.arrays,
-                               limits, external, noise, a, b, state, stance, out, events, dyn_ws,
-                               ctrl_ws, sim_ws)
-        if bar is not None:
-            bar.update(round(min(b, n) * dt - a * dt, 6))
-        if status != ST_OK:
-            break
+    if engine == "mujoco":
+        from .mujoco_engine import run_mujoco
+
+        status = run_mujoco(cfg, ctrl, nominal, plant0, plan, limits, perturbations, noise, n, state, stance, out,
+                            events, ctrl_ws, sim_ws, mujoco_options, bar, dt)
+    else:
+        status = _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, limits, noise, state,
+                             stance, out, events, dyn_ws, ctrl_ws, sim_ws, bar)
     if bar is not None:
         bar.close()
 
@@ -240,7 +262,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         perturbations=tuple(_describe(p) for p in perturbations),
         meta={"com": com, "noise_sigma": {"theta_rad": sigma[0], "theta_dot_rad_s": sigma[1]},
               "events_dropped": int(events.counters[0]) - kept, "plant": plant0.to_dict(),
-              "sample_time": dt, "requested_duration": duration})
+              "sample_time": dt, "requested_duration": duration, "engine": engine})
     if raise_on_failure and not result.ok:
         raise SimulationFailed(f"simulation ended with status {result.status!r} at t = {result.t[-1]:.4f} s",
                                result)

@@ -634,3 +634,75 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
         if state.stopped == 1:
             return ST_OK
     return ST_OK
+
+
+# ----------------------------------------------------------------------------- another plant
+@nb.njit(cache=True, error_model="numpy")
+def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state, stance, out, events, ctrl_ws,
+                     sim_ws):
+    """The controller's half of one sample, for a plant integrated elsewhere (MuJoCo).
+
+    The same steps as :func:`run_segment_k` up to the integration: lift-off, state check,
+    plan and control, record, motion check, controller verdict. ``plant`` is the model of
+    the true robot (for the fall check). Returns ``(status, row)``; the voltages are in
+    ``sim_ws.voltages``.
+    """
+    (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
+     out_stance, out_accelerations) = out
+    t = k * limits.dt
+    _planned_liftoff_k(gait, state, stance, events, t)
+    valid = _state_valid_k(state, limits)
+    planned = valid and desired_k(gait, state.plan, t, state.footholds, sim_ws.theta_d, sim_ws.theta_d_dot,
+                                  sim_ws.theta_d_ddot, sim_ws.ik_tmp)
+    control_status = 0
+    if planned:
+        control_status = _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws)
+    else:
+        _no_command_k(sim_ws)
+    row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
+                    out_stance, events, t, state, stance, sim_ws)
+    out_accelerations[row] = np.nan
+    if not valid:
+        return _fail_k(events, t, ST_DIVERGED, -1), row
+    if not planned:
+        return _fail_k(events, t, ST_UNREACHABLE, -1), row
+    status = _motion_status_k(plant, limits, state, sim_ws)
+    if status == ST_OK:
+        status = _control_verdict_k(limits, state, events, k, t, control_status)
+    if status != ST_OK:
+        return _fail_k(events, t, status, -1), row
+    return ST_OK, row
+
+
+@nb.njit(cache=True, error_model="numpy")
+def external_touchdown_k(gait, state, stance, events, t, leg, x, value):
+    """A touchdown found by another plant at ``t``: re-anchor the foothold at ``x`` and start
+    the support phase from the hip state (no impact map: that plant made the impact)."""
+    state.footholds[leg, 0] = x
+    state.footholds[leg, 1] = 0.0
+    stance[leg] = True
+    add_event_k(events, t, EV_TOUCHDOWN, leg, value)
+    start_support_k(gait, state.plan, t, state.q[0], state.qd[0], state.footholds)
+    state.armed = 0
+    state.touchdown_time = t
+    if leg == state.stop_leg:
+        state.stopped = 1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def external_contact_verdict_k(limits, state, events, k, t, stance, normal, tangential, drift, slip_distance):
+    """Contact verdict for a plant with unilateral contacts: a stance foot without ground
+    force counts as lifted in the sliding window (``foot_lifted``); one that has slid more
+    than ``slip_distance`` from its foothold is ``slipped`` at once. Returns (status, leg)."""
+    for m in range(4):
+        lifted = stance[m] and not normal[m] > 0.0
+        ratio = tangential[m] / normal[m] if normal[m] > 0.0 else 0.0
+        run_event_k(events, state.open_event, SLOT_PULL + m, lifted, t, EV_PULL, m, 0.0, MERGE_MIN)
+        flag = FLAG_PULL if lifted else 0
+        if window_push_k(state.window_flags[:, :limits.n_window], state.window_counts, m, k, flag) \
+                > limits.n_allowed:
+            return ST_LIFTED, m
+        if stance[m] and drift[m] > slip_distance:
+            run_event_k(events, state.open_event, SLOT_CONE + m, True, t, EV_FRICTION, m, ratio, MERGE_MAX)
+            return ST_SLIPPED, m
+    return ST_OK, -1

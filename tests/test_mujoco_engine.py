@@ -1,0 +1,55 @@
+"""MuJoCo as the second plant (fuzzyquad.sim.mujoco_engine): the nominal walk beside the
+native engine, and each MuJoCo-side failure status provoked."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fuzzyquad as fq
+
+pytest.importorskip("mujoco")  # part of the test extra: installed by .ci/run
+
+CFG = fq.load_config("paper")
+
+
+@pytest.fixture(scope="module", params=["fuzzy", "backstepping"])
+def walks(request):
+    return (fq.simulate(CFG, request.param, 20.0, engine="mujoco"), fq.simulate(CFG, request.param, 20.0))
+
+
+def test_nominal_walk_agrees_with_the_native_engine(walks):
+    """20 s, status ok on both engines, the same 23 touchdowns in the order ACBD; on MuJoCo's
+    soft contacts the worst tracking error is 0.91 mrad against 0.035 native (bound 1.5 mrad)
+    and the CoM path stays within 12.8 mm of the native one (bound 20 mm); the ground
+    carries the robot's weight (mean normal force 529.9 N = 54 kg x g to 0.1%)."""
+    mj, native = walks
+    assert mj.status == native.status == "ok" and mj.t[-1] == pytest.approx(20.0)
+    assert mj.meta["engine"] == "mujoco"
+    lands = "".join(e["leg"] for e in mj.events_of("touchdown"))
+    assert lands == "".join(e["leg"] for e in native.events_of("touchdown"))
+    assert np.nanmax(np.abs(mj.tracking_error)) < 1.5e-3
+    assert np.abs(mj.center_of_mass()[:, 0] - native.center_of_mass()[:, 0]).max() < 0.02
+    assert mj.forces[1000:, :, 1].sum(axis=1).mean() == pytest.approx(54.0 * 9.81, rel=1e-3)
+
+
+@pytest.mark.parametrize("name, config, kwargs, status", [
+    ("a 400 N m push lifts a stance foot", CFG, dict(perturbations=(fq.TorquePulse(3.0, 0.15, 400.0),)),
+     "foot_lifted"),
+    ("friction 0.05: a foot slides", CFG, dict(plant=CFG.robot.with_overrides({"contact.friction": 0.05})),
+     "slipped"),
+    ("1 V motors, every other criterion relaxed: the robot falls",
+     CFG.with_overrides({"simulation.tracking_bound": 100.0, "simulation.violation_window": 1.0,
+                         "simulation.violation_time": 0.999}),
+     dict(plant=CFG.robot.with_overrides({"motor.saturate": True, "motor.V_t": 1.0})), "fell"),
+    ("8% noise", CFG, dict(perturbations=(fq.SensorNoise(0.08),)), "control_failed"),
+])
+def test_failure_statuses(name, config, kwargs, status):
+    r = fq.simulate(config, "fuzzy", 5.0, engine="mujoco", **kwargs)
+    assert r.status == status, name
+    assert r.events[-1]["kind"] == "failure" and r.events[-1]["value"] == status
+
+
+def test_bad_engine():
+    with pytest.raises(fq.InputError, match="engine"):
+        fq.simulate(CFG, "fuzzy", 0.1, engine="bullet")
