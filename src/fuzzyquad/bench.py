@@ -179,24 +179,53 @@ def bench_stability(preset: str = "paper", repeats: int = 3, controller: str = "
     }
 
 
+def bench_plants(repeats: int = 3, controller: str = "fuzzy") -> dict:
+    """Real-time factors of the nominal 20 s walk on three plants, interleaved in one run:
+    the native engine on `paper` (the reference), the native engine on `rated` (voltage
+    limits in the QP and the plant), and MuJoCo as the plant on `paper`."""
+    from .sim import simulate
+
+    cases = {"native_paper": ("paper", "native"), "native_rated": ("rated", "native"),
+             "mujoco_paper": ("paper", "mujoco")}
+    for preset, engine in cases.values():
+        simulate(preset, controller, 0.05, engine=engine)  # warm-up
+    walls = {k: [] for k in cases}
+    status = {}
+    for _ in range(repeats):
+        for name, (preset, engine) in cases.items():
+            t0 = time.perf_counter()
+            r = simulate(preset, controller, 20.0, engine=engine)
+            walls[name].append(time.perf_counter() - t0)
+            status[name] = r.status
+    out = {"benchmark": "plants", "controller": controller, "simulated_s": 20.0, "repeats": repeats}
+    for name in cases:
+        med = statistics.median(walls[name])
+        out[name] = {"wall_s": med, "real_time_factor": 20.0 / med, "status": status[name]}
+    out["native_over_mujoco"] = out["native_paper"]["real_time_factor"] / out["mujoco_paper"]["real_time_factor"]
+    out["machine"] = _machine()
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fuzzyquad.bench", description="benchmarks (JSON)")
-    parser.add_argument("which", choices=["model", "walk", "stability"], help="what to time")
+    parser.add_argument("which", choices=["model", "walk", "stability", "plants"], help="what to time")
     parser.add_argument("--preset", default="paper")
     parser.add_argument("--calls", type=int, default=20000, help="model: calls per run")
     parser.add_argument("--repeats", type=int, default=None, help="runs (default: 7 for model, 5 for walk)")
     parser.add_argument("--duration", type=float, default=20.0, help="walk: simulated seconds")
     parser.add_argument("--controller", default="fuzzy", choices=["fuzzy", "backstepping"])
     args = parser.parse_args(argv)
-    repeats = args.repeats or {"model": 7, "walk": 5, "stability": 3}[args.which]
+    repeats = args.repeats or {"model": 7, "walk": 5, "stability": 3, "plants": 3}[args.which]
     if args.calls < 1 or repeats < 1 or not args.duration > 0:
         parser.error("--calls, --repeats and --duration must be positive")
     if args.which == "model":
         out = bench_model(args.preset, args.calls, repeats)
     elif args.which == "walk":
         out = bench_walk(args.preset, args.duration, repeats, args.controller)
-    else:
+    elif args.which == "stability":
         out = bench_stability(args.preset, repeats, args.controller)
+    else:
+        out = bench_plants(repeats, args.controller)
     print(json.dumps(out, indent=2))
     return 0
 
