@@ -192,6 +192,41 @@ def _print_margin(res: dict) -> None:
                   f"{m['reason']})")
 
 
+def cmd_reproduce(args) -> dict:
+    from .report.reproduce import reproduce
+
+    res = reproduce(args.out, quick=args.quick, force=args.force, quiet=args.json)
+    failed = [k for k, s in res["scenarios"].items() if s["status"] != "ok"]
+    return {"out": args.out, "index": f"{args.out}/index.html", "wall_s": res["wall_s"], "cache": res["cache"],
+            "figures": len(res["figures"]), "scenarios": len(res["scenarios"]), "failed_runs": failed}
+
+
+def _print_reproduce(res: dict) -> None:
+    print(f"report in {res['index']} ({res['figures']} figures, {res['scenarios']} scenario runs, "
+          f"{res['cache']['reused']} reused and {res['cache']['computed']} computed, {res['wall_s']:.0f} s)")
+    if res["failed_runs"]:
+        print(f"  runs that ended with a failure status (results, not errors): {len(res['failed_runs'])}")
+
+
+def cmd_animate(args) -> dict:
+    from .report.animation import animate
+    from .sim.result import load_result
+
+    r = load_result(args.result)
+    files = animate(r, args.output or str(args.result).removesuffix(".npz").removesuffix(".json") + ".gif",
+                    fps=args.fps)
+    return {"written": [str(f) for f in files]}
+
+
+def cmd_view(args) -> dict:
+    from .report.viewer import write_viewer
+    from .sim.result import load_result
+
+    r = load_result(args.result)
+    path = write_viewer(r, args.output or str(args.result).removesuffix(".npz").removesuffix(".json") + ".html")
+    return {"written": [str(path)]}
+
+
 def _bar(args, unit):
     if args.json or getattr(args, "quiet", False):
         return None
@@ -249,6 +284,23 @@ def build_parser() -> argparse.ArgumentParser:
     margin.add_argument("--verbose", action="store_true", help="print each trial to stderr, also with --json")
     margin.add_argument("--json", action="store_true", help="print the margins as JSON")
     margin.set_defaults(func=cmd_margin, show=_print_margin)
+    rep = sub.add_parser("reproduce", help="the paper's study in one run: a report with every figure")
+    rep.add_argument("--out", default="fuzzyquad-report", help="output folder (default: fuzzyquad-report)")
+    rep.add_argument("--quick", action="store_true", help="short runs, no margins, no MuJoCo (a smoke test)")
+    rep.add_argument("--force", action="store_true", help="recompute everything (ignore the cache)")
+    rep.add_argument("--json", action="store_true", help="print a summary as JSON")
+    rep.set_defaults(func=cmd_reproduce, show=_print_reproduce)
+    anim = sub.add_parser("animate", help="a saved result as a GIF (and MP4 with ffmpeg), paper Figs 10, 17")
+    anim.add_argument("result", help="a saved result (NAME, NAME.npz or NAME.json)")
+    anim.add_argument("--output", default=None, help="the .gif to write (default: beside the result)")
+    anim.add_argument("--fps", type=float, default=10.0, help="frames per simulated second (default 10)")
+    anim.add_argument("--json", action="store_true")
+    anim.set_defaults(func=cmd_animate, show=lambda r: print("wrote " + ", ".join(r["written"])))
+    view = sub.add_parser("view", help="a saved result as a self-contained HTML viewer")
+    view.add_argument("result", help="a saved result (NAME, NAME.npz or NAME.json)")
+    view.add_argument("--output", default=None, help="the .html to write (default: beside the result)")
+    view.add_argument("--json", action="store_true")
+    view.set_defaults(func=cmd_view, show=lambda r: print("wrote " + ", ".join(r["written"])))
     return parser
 
 

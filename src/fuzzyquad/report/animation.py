@@ -1,0 +1,98 @@
+"""The walk as an animation (paper Figs 10 and 17): a side view and a 3-D view with the left
+and right legs apart; the moment a run fails drawn in red. GIF by Pillow, MP4 when ffmpeg
+is on the PATH (``fuzzyquad animate RESULT``)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..model.kinematics import points
+from ..params import robot_from_dict
+from .figures import LEG_COLORS, _plt
+
+__all__ = ["animate", "frame_indices"]
+
+#: Lateral position (m) of each leg in the 3-D view: left legs A, C at +0.25, right B, D at -0.25.
+_SIDE = {"A": 0.25, "B": -0.25, "C": 0.25, "D": -0.25}
+_HIPS = {"A": "rear_hip", "B": "rear_hip", "C": "front_hip", "D": "front_hip"}
+
+
+def frame_indices(result, fps: float) -> np.ndarray:
+    """Sample indices of the frames at ``fps`` frames per simulated second (the last included)."""
+    dt = result.meta.get("sample_time", 1e-3)
+    step = max(1, int(round(1.0 / (fps * dt))))
+    idx = np.arange(0, result.t.size, step)
+    return idx if idx[-1] == result.t.size - 1 else np.append(idx, result.t.size - 1)
+
+
+def _draw(fig, robot, result, k, failed_frame):
+    fig.clf()
+    side = fig.add_subplot(1, 2, 1)
+    d3 = fig.add_subplot(1, 2, 2, projection="3d")
+    p = points(robot, result.q[k])
+    red = failed_frame
+    cx = result.center_of_mass()[k, 0]
+    side.plot([p["rear_hip"][0], p["front_hip"][0]], [p["rear_hip"][1], p["front_hip"][1]],
+              color="red" if red else "tab:purple", lw=4)
+    for m, leg in enumerate("ABCD"):
+        hip = p[_HIPS[leg]]
+        xs = [hip[0], p["knee"][m, 0], p["foot"][m, 0]]
+        ys = [hip[1], p["knee"][m, 1], p["foot"][m, 1]]
+        c = "red" if red else LEG_COLORS[leg]
+        side.plot(xs, ys, color=c, lw=2.5, marker="o", ms=3)
+        d3.plot(xs, [_SIDE[leg]] * 3, ys, color=c, lw=2.5)
+    for y in (0.25, -0.25):
+        d3.plot([p["rear_hip"][0], p["front_hip"][0]], [y, y], [p["rear_hip"][1], p["front_hip"][1]],
+                color="red" if red else "tab:purple", lw=3)
+    side.axhline(0, color="k", lw=1)
+    side.set_xlim(cx - 1.5, cx + 1.5)
+    side.set_ylim(-0.1, 1.6)
+    side.set_aspect("equal")
+    side.set_title(f"t = {result.t[k]:.2f} s" + ("  FAILED: " + result.status if red else ""), fontsize=10,
+                   color="red" if red else "k")
+    d3.set_xlim(cx - 1.2, cx + 1.2)
+    d3.set_ylim(-0.8, 0.8)
+    d3.set_zlim(0, 1.4)
+    d3.set_xlabel("x")
+    d3.set_zlabel("y")
+    d3.set_title("3-D view, left and right legs apart (paper Figs 10, 17)", fontsize=9)
+
+
+def animate(result, path, *, fps: float = 10.0, mp4: bool = True) -> list[Path]:
+    """Write ``path`` (a .gif) and, with ffmpeg present and ``mp4``, the same as .mp4.
+
+    Returns the files written. One frame per ``1 / fps`` s of simulated time, played at
+    ``fps`` frames per second (real time).
+    """
+    from PIL import Image
+
+    plt = _plt()
+    robot = robot_from_dict(result.meta["plant"], source="result")
+    path = Path(path).with_suffix(".gif")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    idx = frame_indices(result, fps)
+    fig = plt.figure(figsize=(9, 3.6), dpi=70)
+    images = []
+    for j, k in enumerate(idx):
+        _draw(fig, robot, result, k, failed_frame=(not result.ok and j == len(idx) - 1))
+        fig.canvas.draw()
+        images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]).convert("P", palette=Image.ADAPTIVE))
+    plt.close(fig)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    written = [path]
+    ffmpeg = shutil.which("ffmpeg")
+    if mp4 and ffmpeg:
+        mp4_path = path.with_suffix(".mp4")
+        with tempfile.TemporaryDirectory() as tmp:
+            for j, im in enumerate(images):
+                im.convert("RGB").save(Path(tmp) / f"f{j:05d}.png")
+            subprocess.run([ffmpeg, "-y", "-loglevel", "error", "-framerate", str(fps), "-i",
+                            str(Path(tmp) / "f%05d.png"), "-pix_fmt", "yuv420p", "-vf",
+                            "pad=ceil(iw/2)*2:ceil(ih/2)*2", str(mp4_path)], check=True)
+        written.append(mp4_path)
+    return written

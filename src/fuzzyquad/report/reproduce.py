@@ -1,0 +1,312 @@
+"""``fuzzyquad reproduce``: the paper's study in one run, into a self-contained report.
+
+Stages (a progress bar each, on stderr): the scenarios of Sect. 6 with both controllers
+on `paper` (and `rated`, and the MuJoCo verdicts on `paper`); the Poincare analyses
+(nominal, +42% body mass; a push is transient and leaves the map unchanged); the margins
+of both controllers on `paper` and `rated`; the figures; ``index.html``, ``results.json``
+and ``results.csv``.
+
+**Cache.** Every run and analysis is stored under ``DIR/cache`` by a hash of its full
+configuration (parameters, controller, perturbations, seed, duration, engine, package
+version): a rerun reuses what it finds (it says so in the log) and a changed parameter
+reruns only what it touches. A cache file that cannot be read, or whose stored key is not
+its name's, is recomputed, never trusted. ``force`` recomputes everything.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..config import load_config
+from ..errors import InputError
+from ..sim import SCENARIOS, load_result, simulate
+from ..sim.result import write_atomic
+from ..stability import StrideMap, analyze, margins
+
+__all__ = ["reproduce", "cache_key"]
+
+CONTROLLERS = ("fuzzy", "backstepping")
+
+
+def cache_key(kind: str, **parts) -> str:
+    """A hash of everything that determines a computation (and the package version)."""
+    blob = json.dumps({"kind": kind, "version": __version__, **parts}, sort_keys=True, default=_jsonable)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def _jsonable(x):
+    if dataclasses.is_dataclass(x):
+        return {"type": type(x).__name__, **dataclasses.asdict(x)}
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serializable: {type(x).__name__}")
+
+
+class _Log:
+    def __init__(self, quiet):
+        self.quiet = quiet
+        self.lines = []
+
+    def __call__(self, msg):
+        self.lines.append(msg)
+        if not self.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+
+class Cache:
+    """Runs (result files) and analyses (JSON) under a folder, keyed by :func:`cache_key`."""
+
+    def __init__(self, folder: Path, force: bool, log):
+        self.folder = folder
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.force, self.log = force, log
+        self.hits = self.misses = 0
+
+    def run(self, label, key, compute):
+        stem = self.folder / f"run-{key}"
+        if not self.force and stem.with_suffix(".json").exists():
+            try:
+                r = load_result(stem)
+                if r.meta.get("cache_key") == key:
+                    self.hits += 1
+                    self.log(f"reused {label} ({stem.name})")
+                    return r
+                self.log(f"cache {stem.name}: foreign key, recomputing {label}")
+            except InputError as exc:
+                self.log(f"cache {stem.name}: unreadable ({exc}), recomputing {label}")
+        self.misses += 1
+        r = compute()
+        r.meta["cache_key"] = key
+        r.save(stem)
+        self.log(f"computed {label}")
+        return r
+
+    def json(self, label, key, compute):
+        path = self.folder / f"{label.split()[0]}-{key}.json"
+        if not self.force and path.exists():
+            try:
+                stored = json.loads(path.read_text())
+                if stored.get("cache_key") == key:
+                    self.hits += 1
+                    self.log(f"reused {label} ({path.name})")
+                    return stored["value"]
+                self.log(f"cache {path.name}: foreign key, recomputing {label}")
+            except (ValueError, OSError) as exc:
+                self.log(f"cache {path.name}: unreadable ({exc}), recomputing {label}")
+        self.misses += 1
+        value = compute()
+        write_atomic(path, json.dumps({"cache_key": key, "value": value}, default=_jsonable))
+        self.log(f"computed {label}")
+        return value
+
+
+def _bar(total, desc, quiet):
+    if quiet:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, file=sys.stderr, leave=False)
+
+
+def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = False, quiet: bool = False,
+              mujoco: bool = True) -> dict:
+    """Run the whole study into ``out``; returns the numbers written to ``results.json``.
+
+    ``quick`` shortens every run to 4 s and skips the margins and MuJoCo (a smoke test).
+    """
+    from . import html as report_html
+
+    t_start = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    log = _Log(quiet)
+    cache = Cache(out / "cache", force, log)
+    duration = 4.0 if quick else 20.0
+    presets = ("paper",) if quick else ("paper", "rated")
+    results = {"version": __version__, "quick": quick, "duration_s": duration, "scenarios": {}, "poincare": {},
+               "margins": {}, "mujoco": {}}
+    runs = {}
+    # ---------------------------------------------------------------- scenarios
+    jobs = [(p, name, c) for p in presets for name in SCENARIOS for c in CONTROLLERS]
+    bar = _bar(len(jobs), "scenarios", quiet)
+    for preset, name, ctrl in jobs:
+        cfg = load_config(preset)
+        sc = SCENARIOS[name]
+        key = cache_key("run", config=cfg.to_dict(), controller=ctrl, perturbations=sc.perturbations, seed=0,
+                        duration=duration, engine="native")
+        r = cache.run(f"{preset} {name} {ctrl}", key,
+                      lambda: simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name))
+        runs[preset, name, ctrl] = r
+        s = r.summary()
+        results["scenarios"][f"{preset}/{name}/{ctrl}"] = {
+            "preset": preset, "scenario": name, "controller": ctrl, "status": s["status"],
+            "ended_s": s["duration_s"], "paper_outcome": sc.paper_outcome if ctrl == sc.controller else None,
+            "max_tracking_error_rad": s["max_tracking_error_rad"], "min_normal_force_N": s["min_normal_force_N"],
+            "zmp_margin_min_m": s["zmp_margin_min_m"], "peak_voltage_V": max(s["peak_voltage_V"].values()),
+            "com_x_end_m": s["com_x_end_m"]}
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    if mujoco and not quick:
+        jobs = [(name, c) for name in SCENARIOS for c in CONTROLLERS]
+        bar = _bar(len(jobs), "MuJoCo verdicts", quiet)
+        cfg = load_config("paper")
+        for name, ctrl in jobs:
+            sc = SCENARIOS[name]
+            key = cache_key("mujoco-verdict", config=cfg.to_dict(), controller=ctrl, perturbations=sc.perturbations,
+                            seed=0, duration=duration)
+
+            def verdict(name=name, ctrl=ctrl, sc=sc):
+                r = simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name, engine="mujoco")
+                return {"status": r.status, "ended_s": float(r.t[-1]),
+                        "max_tracking_error_rad": float(np.nanmax(np.abs(r.tracking_error)))}
+
+            results["mujoco"][f"paper/{name}/{ctrl}"] = cache.json(f"mujoco {name} {ctrl}", key, verdict)
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+    # ---------------------------------------------------------------- Poincare
+    cases = [(ctrl, m) for ctrl in CONTROLLERS for m in (0.0, 0.42)]
+    bar = _bar(len(cases), "Poincare analyses", quiet)
+    for ctrl, m in cases:
+        cfg = load_config("paper")
+        key = cache_key("poincare", config=cfg.to_dict(), controller=ctrl, mass=m)
+
+        def poincare(ctrl=ctrl, m=m, cfg=cfg):
+            from ..sim import MassChange
+
+            plant = MassChange(0.0, 1.0 + m).apply(cfg.robot) if m else None
+            P = StrideMap(cfg, ctrl, plant=plant)
+            return analyze(P, P.initial_guess()).to_dict()
+
+        results["poincare"][f"paper/{ctrl}/mass+{m:g}"] = cache.json(f"poincare {ctrl} {m:g}", key, poincare)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    # ---------------------------------------------------------------- margins
+    if not quick:
+        jobs = [(p, c) for p in ("paper", "rated") for c in CONTROLLERS]
+        bar = _bar(len(jobs), "margins", quiet)
+        for preset, ctrl in jobs:
+            cfg = load_config(preset)
+            key = cache_key("margins", config=cfg.to_dict(), controller=ctrl)
+            results["margins"][f"{preset}/{ctrl}"] = cache.json(
+                f"margins {preset} {ctrl}", key, lambda cfg=cfg, ctrl=ctrl, preset=preset: {
+                    **margins(cfg, ctrl).to_dict(), "config": preset})
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+    # ---------------------------------------------------------------- figures and pages
+    figures = _figures(out, runs, results, quiet)
+    results["figures"] = figures
+    results["cache"] = {"reused": cache.hits, "computed": cache.misses}
+    results["wall_s"] = time.perf_counter() - t_start
+    write_atomic(out / "results.json", json.dumps(results, indent=1, default=_jsonable))
+    write_atomic(out / "results.csv", _csv(results))
+    write_atomic(out / "index.html", report_html.render(results, runs))
+    (out / "log.txt").write_text("\n".join(log.lines) + "\n")
+    return results
+
+
+def _csv(results) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["kind", "preset", "scenario", "controller", "quantity", "value"])
+    for key, row in results["scenarios"].items():
+        for q in ("status", "ended_s", "max_tracking_error_rad", "min_normal_force_N", "peak_voltage_V",
+                  "com_x_end_m"):
+            w.writerow(["scenario", row["preset"], row["scenario"], row["controller"], q, row[q]])
+    for key, p in results["poincare"].items():
+        preset, ctrl, mass = key.split("/")
+        w.writerow(["poincare", preset, mass, ctrl, "spectral_radius", p["spectral_radius"]])
+    for key, m in results["margins"].items():
+        preset, ctrl = key.split("/")
+        for kind in ("mass", "push", "noise"):
+            w.writerow(["margin", preset, kind, ctrl, "survived", m[kind]["survived"]])
+            w.writerow(["margin", preset, kind, ctrl, "failed", m[kind]["failed"]])
+    return buf.getvalue()
+
+
+def _figures(out: Path, runs, results, quiet) -> dict:
+    """Every figure as PNG beside index.html; returns {name: (file, caption)}."""
+    from ..control import FuzzyBank, GaitPlan
+    from ..stability import StrideMap  # noqa: F401  (the analyses are already in results)
+    from . import figures as F
+    from . import paper_figures as PF
+    from . import stability as S
+
+    plt = F._plt()
+    cfg = load_config("paper")
+    robot = cfg.robot
+    nominal = [runs["paper", "nominal", c] for c in CONTROLLERS]
+    made = {}
+
+    def save(name, fig, caption):
+        fig.savefig(out / f"{name}.png", dpi=80)
+        plt.close(fig)
+        made[name] = {"file": f"{name}.png", "caption": caption}
+
+    bar = _bar(16, "figures", quiet)
+
+    def tick():
+        if bar is not None:
+            bar.update(1)
+
+    save("fig02_robot_phases", PF.plot_robot_phases(robot, nominal[0]),
+         "Fig 2: the robot in support, swing and just after an impact (nominal fuzzy walk)."); tick()
+    ax = PF.plot_foot_path(GaitPlan(robot, cfg.gait))
+    save("fig03_foot_path", ax.figure, "Fig 3: the planned path of a swing foot (eqs 16-21)."); tick()
+    save("fig05_memberships", PF.plot_memberships(FuzzyBank(cfg.fuzzy)),
+         "Fig 5 (not printed in the paper): the membership functions in use."); tick()
+    save("fig06_gains", F.plot_gains(nominal), "Fig 6: k18 and k28 of both controllers, nominal walk."); tick()
+    save("fig07_tracking", F.plot_tracking(nominal), "Fig 7: tracking of th3-th6, nominal walk."); tick()
+    save("fig08a_com", F.plot_com(nominal), "Fig 8a: horizontal position of the CoM."); tick()
+    save("fig08b_feet", F.plot_feet(nominal[0]), "Fig 8b: the feet along x."); tick()
+    save("fig09_angular_velocities", PF.plot_angular_velocities(nominal[0]), "Fig 9: angular velocities."); tick()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for ax, angle in zip(axes, (1, 4)):
+        S.plot_phase_plane(nominal[0], angle, ax)
+    fig.tight_layout()
+    save("fig11_phase_planes", fig, "Fig 11: phase planes of th1 and th4, the first cycle dashed."); tick()
+    for name, key, title in (("fig12_eigenvalues", "paper/fuzzy/mass+0", "nominal gait (paper Fig. 12)"),
+                             ("fig14_eigenvalues_mass42", "paper/fuzzy/mass+0.42", "+42% body mass (paper Fig. 14)")):
+        eig = np.array([complex(re, im) for re, im in results["poincare"][key]["eigenvalues"]])
+        ax = S.plot_eigenvalues(eig, title=f"Stride-map eigenvalues, {title}")
+        save(name, ax.figure, f"{title}: eigenvalues of the stride map with the unit circle; the paper's nominal "
+                              "list as squares."); tick()
+    ax = S.plot_eigenvalues(np.array([complex(re, im) for re, im in
+                                      results["poincare"]["paper/fuzzy/mass+0"]["eigenvalues"]]),
+                            title="Stride-map eigenvalues after a 210 N m push (paper Fig. 16)")
+    save("fig16_eigenvalues_push210", ax.figure, "Fig 16: a push is transient: the gait's map and its eigenvalues "
+                                                  "are the nominal ones (the walk returns to the same fixed point)."); tick()
+    for name, scen, fig_no in (("fig13_zmp_mass40", "mass-40", 13), ("fig15_zmp_push200", "push-200", 15)):
+        ax = S.plot_zmp_support(runs["paper", scen, "fuzzy"])
+        save(name, ax.figure, f"Fig {fig_no}: ZMP by its two routes with the support interval, {scen}, fuzzy."); tick()
+    save("fig18_noise", PF.plot_noise(runs["paper", "noise-8", "fuzzy"]),
+         "Fig 18: th1 tracking and the ZMP under 8% sensor noise, fuzzy."); tick()
+    save("fig19_baseline", PF.plot_baseline([runs["paper", n, "backstepping"] for n in
+                                             ("baseline-mass-10", "baseline-push-50", "baseline-noise-8")]),
+         "Fig 19: fixed-gain backstepping under +10% mass, 50 N m and 8% noise."); tick()
+    if results["margins"]:
+        m = {tuple(k.split("/")): v for k, v in results["margins"].items()}
+        save("margins", PF.plot_margins(m), "Margins of both controllers on both presets beside the paper's "
+                                            "numbers (bars: survived here; triangles: the paper).")
+    if bar is not None:
+        bar.close()
+    return made
