@@ -1,0 +1,136 @@
+"""The report (fuzzyquad.report): reproduce --quick end to end, its cache, the figures,
+the animation, and the pages in a real headless browser."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fuzzyquad as fq
+from fuzzyquad.report.reproduce import reproduce
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    return out, reproduce(out, quick=True, quiet=True)
+
+
+def test_report_files_and_figures(report):
+    out, res = report
+    for name in ("index.html", "results.json", "results.csv", "log.txt"):
+        assert (out / name).stat().st_size > 0
+    expected = {"fig02_robot_phases", "fig03_foot_path", "fig05_memberships", "fig06_gains", "fig07_tracking",
+                "fig08a_com", "fig08b_feet", "fig09_angular_velocities", "fig11_phase_planes", "fig12_eigenvalues",
+                "fig13_zmp_mass40", "fig14_eigenvalues_mass42", "fig15_zmp_push200", "fig16_eigenvalues_push210",
+                "fig18_noise", "fig19_baseline"}
+    assert expected <= set(res["figures"])
+    for f in res["figures"].values():
+        assert (out / f["file"]).stat().st_size > 10_000  # a drawn PNG, not an empty canvas
+    page = (out / "index.html").read_text()
+    assert "http://" not in page and "https://" not in page  # nothing from the network
+
+
+def test_numbers_in_the_page_equal_results_json_and_a_fresh_computation(report):
+    out, res = report
+    stored = json.loads((out / "results.json").read_text())
+    page = (out / "index.html").read_text()
+    for key, s in stored["scenarios"].items():
+        assert f"{s['max_tracking_error_rad']:.3g}" in page and s["status"] in page
+    p = stored["poincare"]["paper/fuzzy/mass+0"]
+    assert f"{p['spectral_radius']:.6f}" in page
+    # results.json against a fresh computation, outside the cache
+    fresh = fq.run_scenario("mass-40", "fuzzy", 4.0).summary()
+    assert stored["scenarios"]["paper/mass-40/fuzzy"]["max_tracking_error_rad"] == fresh["max_tracking_error_rad"]
+    assert stored["scenarios"]["paper/mass-40/fuzzy"]["status"] == fresh["status"]
+    P = fq.stability.StrideMap("paper", "fuzzy")
+    an = fq.stability.analyze(P, P.initial_guess())
+    assert p["spectral_radius"] == pytest.approx(an.spectral_radius, abs=1e-12)
+
+
+def test_rerun_reuses_and_a_corrupt_or_foreign_cache_is_recomputed(report):
+    out, res = report
+    again = reproduce(out, quick=True, quiet=True)
+    assert again["cache"] == {"reused": res["cache"]["computed"] + res["cache"]["reused"], "computed": 0}
+    assert again["scenarios"] == res["scenarios"] and again["poincare"] == res["poincare"]
+    cache = out / "cache"
+    run = sorted(cache.glob("run-*.npz"))[0]
+    run.write_bytes(run.read_bytes()[:100])  # truncated
+    poincare = sorted(cache.glob("poincare-*.json"))[0]
+    doc = json.loads(poincare.read_text())
+    doc["cache_key"] = "0" * 20  # foreign
+    poincare.write_text(json.dumps(doc))
+    third = reproduce(out, quick=True, quiet=True)
+    assert third["cache"]["computed"] == 2
+    assert third["scenarios"] == res["scenarios"] and third["poincare"] == res["poincare"]
+    log = (out / "log.txt").read_text()
+    assert "unreadable" in log and "foreign key" in log
+
+
+def test_animation_frames(tmp_path):
+    from PIL import Image
+
+    from fuzzyquad.report.animation import animate, frame_indices
+
+    r = fq.simulate("paper", "fuzzy", 1.0, (fq.TorquePulse(0.5, 0.2, 3000.0),))  # fails: the last frame red
+    assert not r.ok
+    files = animate(r, tmp_path / "walk.gif", fps=20.0)
+    with Image.open(files[0]) as im:
+        assert im.n_frames == len(frame_indices(r, 20.0))
+    if len(files) > 1:  # ffmpeg present
+        import subprocess
+
+        probe = subprocess.run(["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
+                                "stream=nb_read_frames", "-of", "csv=p=0", str(files[1])],
+                               capture_output=True, text=True, check=True)
+        assert int(probe.stdout.strip()) == len(frame_indices(r, 20.0))
+
+
+def _browser():
+    """Playwright driving Debian's chromium; missing: a failure under CI=true, else a skip."""
+    need = os.environ.get("CI") == "true"
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        sync_playwright = None
+    if chromium is None or sync_playwright is None:
+        msg = "browser tests need Debian's chromium (apt-get install chromium) and playwright (the test extra)"
+        if need:
+            pytest.fail(msg)
+        pytest.skip(msg)
+    return sync_playwright, chromium
+
+
+def test_pages_in_a_headless_browser(report, tmp_path):
+    sync_playwright, chromium = _browser()
+    out, res = report
+    r = fq.load_result(sorted((out / "cache").glob("run-*.json"))[0])
+    from fuzzyquad.report.viewer import write_viewer
+
+    viewer = write_viewer(r, tmp_path / "viewer.html")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1100, "height": 900})
+        errors, requests = [], []
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.on("request", lambda q: requests.append(q.url))
+        page.goto((out / "index.html").as_uri())
+        page.wait_for_load_state("load")
+        sizes = page.eval_on_selector_all("img", "els => els.map(e => [e.complete, e.naturalWidth, e.naturalHeight])")
+        assert len(sizes) == len(res["figures"]) and all(c and w > 100 and h > 100 for c, w, h in sizes)
+        page.goto(viewer.as_uri())
+        first = page.screenshot()
+        page.eval_on_selector("#slider", "el => { el.value = el.max; el.dispatchEvent(new Event('input')); }")
+        last = page.screenshot()
+        assert first != last  # the slider moved the robot
+        assert "t = 0.000 s" not in page.inner_text("#info")
+        browser.close()
+    assert errors == []
+    assert all(u.startswith("file://") for u in requests), requests
