@@ -32,6 +32,11 @@ def test_report_files_and_figures(report):
     assert expected <= set(res["figures"])
     for f in res["figures"].values():
         assert (out / f["file"]).stat().st_size > 10_000  # a drawn PNG, not an empty canvas
+    assert {"fig10_walk", "fig17_failure"} <= set(res["animations"])
+    assert res["animations"]["fig17_failure"]["status"] != "ok"  # Fig 17's analogue is a failing run
+    assert len(res["viewers"]) == 18 and all((out / v).stat().st_size > 0 for v in res["viewers"].values())
+    total = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
+    assert total < 50e6  # the issue's bound for the full report; quick measured 7.5 MB
     page = (out / "index.html").read_text()
     assert "http://" not in page and "https://" not in page  # nothing from the network
 
@@ -124,7 +129,8 @@ def test_pages_in_a_headless_browser(report, tmp_path):
         page.goto((out / "index.html").as_uri())
         page.wait_for_load_state("load")
         sizes = page.eval_on_selector_all("img", "els => els.map(e => [e.complete, e.naturalWidth, e.naturalHeight])")
-        assert len(sizes) == len(res["figures"]) and all(c and w > 100 and h > 100 for c, w, h in sizes)
+        assert len(sizes) == len(res["figures"]) + len(res["animations"])
+        assert all(c and w > 100 and h > 100 for c, w, h in sizes)
         page.goto(viewer.as_uri())
         first = page.screenshot()
         page.eval_on_selector("#slider", "el => { el.value = el.max; el.dispatchEvent(new Event('input')); }")

@@ -24,7 +24,7 @@ _HIPS = {"A": "rear_hip", "B": "rear_hip", "C": "front_hip", "D": "front_hip"}
 
 def frame_indices(result, fps: float) -> np.ndarray:
     """Sample indices of the frames at ``fps`` frames per simulated second (the last included)."""
-    dt = result.meta.get("sample_time", 1e-3)
+    dt = float(np.median(np.diff(result.t))) if result.t.size > 1 else result.meta.get("sample_time", 1e-3)
     step = max(1, int(round(1.0 / (fps * dt))))
     idx = np.arange(0, result.t.size, step)
     return idx if idx[-1] == result.t.size - 1 else np.append(idx, result.t.size - 1)

@@ -133,6 +133,21 @@ def render(results, runs=None) -> str:
                 rows.append((key, kind, _fmt(g["survived"], ".4g"), "none to the bound" if g["bound_reached"]
                              else _fmt(g["failed"], ".4g"), g["reason"]))
         parts.append(_table(("preset/controller", "quantity", "survived", "failed", "reason"), rows))
+    if results.get("animations"):
+        parts.append("<h2>Animations (Figs 10, 17)</h2>")
+        for name, a in results["animations"].items():
+            gif = next(f for f in a["files"] if f.endswith(".gif"))
+            what = ("the nominal fuzzy walk (Fig 10)" if name.startswith("fig10") else
+                    f"a 300 N m push beyond the margin, {a['status']} at {a['ended_s']:.3f} s, the last frame red "
+                    "(an analogue of Fig 17)")
+            parts.append(f"<figure><img src='{html.escape(gif)}' alt='{html.escape(name)}'>"
+                         f"<figcaption>{html.escape(what)}</figcaption></figure>")
+    if results.get("viewers"):
+        parts.append("<h2>Viewers</h2><p>Each run in the browser (time slider, play, speed; forces, ZMP, support, "
+                     "tracking errors and voltages):</p><ul>")
+        for key, path in results["viewers"].items():
+            parts.append(f"<li><a href='{html.escape(path)}'>{html.escape(key)}</a></li>")
+        parts.append("</ul>")
     parts.append("<h2>Figures</h2>")
     for name, f in results["figures"].items():
         parts.append(f"<figure><img src='{html.escape(f['file'])}' alt='{html.escape(name)}'>"

@@ -74,24 +74,29 @@ class Cache:
         self.force, self.log = force, log
         self.hits = self.misses = 0
 
-    def run(self, label, key, compute):
+    def run(self, label, key, compute, keep_every: int = 10):
+        """A run's summary (exact) and a copy with every ``keep_every``-th sample (for the
+        figures and viewers), from the cache or computed; only the copy is stored."""
         stem = self.folder / f"run-{key}"
         if not self.force and stem.with_suffix(".json").exists():
             try:
                 r = load_result(stem)
-                if r.meta.get("cache_key") == key:
+                if r.meta.get("cache_key") == key and "full_summary" in r.meta:
                     self.hits += 1
                     self.log(f"reused {label} ({stem.name})")
-                    return r
+                    return r.meta["full_summary"], r
                 self.log(f"cache {stem.name}: foreign key, recomputing {label}")
             except InputError as exc:
                 self.log(f"cache {stem.name}: unreadable ({exc}), recomputing {label}")
         self.misses += 1
-        r = compute()
+        full = compute()
+        summary = json.loads(json.dumps(full.summary(), default=_jsonable))
+        r = full.every(keep_every)
         r.meta["cache_key"] = key
+        r.meta["full_summary"] = summary
         r.save(stem)
         self.log(f"computed {label}")
-        return r
+        return summary, load_result(stem)  # exactly what a rerun gets
 
     def json(self, label, key, compute):
         path = self.folder / f"{label.split()[0]}-{key}.json"
@@ -146,10 +151,9 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
         sc = SCENARIOS[name]
         key = cache_key("run", config=cfg.to_dict(), controller=ctrl, perturbations=sc.perturbations, seed=0,
                         duration=duration, engine="native")
-        r = cache.run(f"{preset} {name} {ctrl}", key,
-                      lambda: simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name))
+        s, r = cache.run(f"{preset} {name} {ctrl}", key,
+                         lambda: simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name))
         runs[preset, name, ctrl] = r
-        s = r.summary()
         results["scenarios"][f"{preset}/{name}/{ctrl}"] = {
             "preset": preset, "scenario": name, "controller": ctrl, "status": s["status"],
             "ended_s": s["duration_s"], "paper_outcome": sc.paper_outcome if ctrl == sc.controller else None,
@@ -215,6 +219,8 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     # ---------------------------------------------------------------- figures and pages
     figures = _figures(out, runs, results, quiet)
     results["figures"] = figures
+    results["viewers"] = _viewers(out, runs)
+    results["animations"] = _animations(out, runs, cache, duration, quiet)
     results["cache"] = {"reused": cache.hits, "computed": cache.misses}
     results["wall_s"] = time.perf_counter() - t_start
     write_atomic(out / "results.json", json.dumps(results, indent=1, default=_jsonable))
@@ -222,6 +228,40 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     write_atomic(out / "index.html", report_html.render(results, runs))
     (out / "log.txt").write_text("\n".join(log.lines) + "\n")
     return results
+
+
+def _viewers(out: Path, runs) -> dict:
+    """One browser viewer per scenario run of the `paper` preset."""
+    from .viewer import write_viewer
+
+    folder = out / "viewer"
+    folder.mkdir(exist_ok=True)
+    made = {}
+    for (preset, name, ctrl), r in runs.items():
+        if preset != "paper":
+            continue
+        path = write_viewer(r, folder / f"{name}_{ctrl}.html", fps=25.0)
+        made[f"{preset}/{name}/{ctrl}"] = str(path.relative_to(out))
+    return made
+
+
+def _animations(out: Path, runs, cache, duration, quiet) -> dict:
+    """Fig 10 (the nominal walk) and an analogue of Fig 17 (a run that fails: a 300 N m push,
+    beyond the margin), as GIFs (and MP4 with ffmpeg)."""
+    from ..sim import TorquePulse
+    from .animation import animate
+
+    cfg = load_config("paper")
+    push = (TorquePulse(min(3.0, duration / 2), 0.15, 300.0),)
+    key = cache_key("run", config=cfg.to_dict(), controller="fuzzy", perturbations=push, seed=0,
+                    duration=duration, engine="native")
+    _, failing = cache.run("paper push-300 fuzzy", key, lambda: simulate(cfg, "fuzzy", duration, push, 0,
+                                                                         scenario="push-300"), keep_every=1)
+    made = {}
+    for name, r, fps in (("fig10_walk", runs["paper", "nominal", "fuzzy"], 5.0), ("fig17_failure", failing, 10.0)):
+        files = animate(r, out / f"{name}.gif", fps=fps)
+        made[name] = {"files": [f.name for f in files], "status": r.status, "ended_s": float(r.t[-1])}
+    return made
 
 
 def _csv(results) -> str:

@@ -72,7 +72,7 @@ draw(0);
 
 def _frames(result, fps: float) -> dict:
     robot = robot_from_dict(result.meta["plant"], source="result")
-    dt = result.meta.get("sample_time", 1e-3)
+    dt = float(np.median(np.diff(result.t))) if result.t.size > 1 else result.meta.get("sample_time", 1e-3)
     step = max(1, int(round(1.0 / (fps * dt))))
     idx = np.arange(0, result.t.size, step)
     if idx[-1] != result.t.size - 1:

@@ -8,6 +8,7 @@ recomputed on loading. :meth:`SimulationResult.to_csv` exports the time series.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import tempfile
@@ -154,6 +155,19 @@ class SimulationResult:
         out.update(self.meta.get("extra_summary", {}))
         return out
 
+    def every(self, step: int) -> "SimulationResult":
+        """A lighter copy with every ``step``-th sample (and the last): for figures, viewers and
+        caches. Its ``summary()`` describes the kept samples; ``meta["decimated"]`` is ``step``."""
+        if isinstance(step, bool) or not isinstance(step, int) or step < 1:
+            raise InputError(f"step: expected a positive integer, got {step!r}")
+        idx = np.arange(0, self.t.size, step)
+        if self.t.size and idx[-1] != self.t.size - 1:
+            idx = np.append(idx, self.t.size - 1)
+        meta = dict(self.meta)
+        meta["com"] = self.center_of_mass()[idx]
+        meta["decimated"] = step * int(meta.get("decimated", 1))
+        return dataclasses.replace(self, **{name: getattr(self, name)[idx] for name in _ARRAYS}, meta=meta)
+
     def _time_at_voltage_limit(self) -> float:
         """Time (s) with a commanded voltage at or beyond the motors' V_t."""
         v_t = np.asarray(self.meta.get("plant", {}).get("motor", {}).get("V_t", np.inf), dtype=float)
@@ -167,7 +181,11 @@ class SimulationResult:
         """Write ``path.npz`` and ``path.json`` atomically; returns both paths."""
         path = _stem(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {name: getattr(self, name) for name in _STORED}
+        # a decimated result keeps its derived arrays: they cannot be recomputed from its rows
+        names = _ARRAYS if self.meta.get("decimated", 1) > 1 else _STORED
+        arrays = {name: getattr(self, name) for name in names}
+        if self.meta.get("decimated", 1) > 1:
+            arrays["com"] = self.center_of_mass()
         npz = _atomic(_with(path, ".npz"), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
         meta = {
             "format": "fuzzyquad-result-1",
@@ -280,11 +298,18 @@ def load_result(path) -> SimulationResult:
         if arrays[k].ndim == 0 or arrays[k].shape[0] != n:
             raise InputError(f"{npz}: {k}: expected {n} rows like t, got shape {arrays[k].shape}")
     extra = dict(meta["meta"])
-    try:
-        derived = _recompute(arrays, extra, meta.get("perturbations", ()))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(f"{js}: cannot rebuild the plant of this result: {exc}") from None
-    extra["com"] = derived.pop("com")
+    if extra.get("decimated", 1) > 1:
+        missing = [k for k in _ARRAYS + ("com",) if k not in arrays]
+        if missing:
+            raise InputError(f"{path}: incomplete decimated result: {missing[0]} missing")
+        derived = {k: arrays[k] for k in _ARRAYS if k not in _STORED}
+        extra["com"] = arrays["com"]
+    else:
+        try:
+            derived = _recompute(arrays, extra, meta.get("perturbations", ()))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{js}: cannot rebuild the plant of this result: {exc}") from None
+        extra["com"] = derived.pop("com")
     return SimulationResult(
         **{k: arrays[k] for k in _STORED}, **derived, events=tuple(meta["events"]), status=meta["status"],
         controller=meta["controller"], scenario=meta["scenario"], seed=meta["seed"], params=meta["params"],
