@@ -108,6 +108,8 @@ def render(results, runs=None) -> str:
         rows.append((v["claim"], v["verdict"], v["why"]))
     parts.append(_table(("claim", "verdict", "why"), rows))
     parts.append("<h2>Scenarios (Sect. 6)</h2>")
+    if results.get("mujoco_unavailable"):
+        parts.append(f"<p>MuJoCo verdicts: not available ({html.escape(results['mujoco_unavailable'])}).</p>")
     rows = []
     for key, s in results["scenarios"].items():
         mj = results["mujoco"].get(key, {})

@@ -165,6 +165,13 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     if bar is not None:
         bar.close()
     if mujoco and not quick:
+        try:
+            import mujoco as _mujoco  # noqa: F401  (an optional extra)
+        except ImportError:
+            mujoco = False
+            results["mujoco_unavailable"] = 'MuJoCo is not installed: pip install "fuzzyquad[mujoco]"'
+            log("MuJoCo verdicts skipped: " + results["mujoco_unavailable"])
+    if mujoco and not quick:
         jobs = [(name, c) for name in SCENARIOS for c in CONTROLLERS]
         bar = _bar(len(jobs), "MuJoCo verdicts", quiet)
         cfg = load_config("paper")
