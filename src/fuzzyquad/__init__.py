@@ -27,7 +27,7 @@ from .errors import (
 )
 from .params import Contact, Links, Motors, Robot, robot_from_dict
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 __all__ = [
     "model", "control", "sim", "stability", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",

@@ -57,7 +57,7 @@ def verdicts(results) -> list[dict]:
             if survived is not None:
                 out.append({"claim": f"Fuzzy survives {survived * scale:g}{'%' if scale == 100 else ' N m'} ({kind}).",
                             "verdict": _v(ours["survived"] is not None and ours["survived"] >= survived),
-                            "why": f"Ours survives {ours['survived']:.4g} and fails {ours['failed']} "
+                            "why": f"Ours survives {ours['survived']:.4g} and fails {_fmt(ours['failed'], '.4g')} "
                                    f"({ours['reason']})."})
             if failed is not None:
                 out.append({"claim": f"Fuzzy fails at {failed * scale:g}{'%' if scale == 100 else ' N m'} ({kind}).",

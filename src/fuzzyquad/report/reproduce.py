@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..config import load_config
 from ..errors import InputError
 from ..sim import SCENARIOS, load_result, simulate
@@ -151,8 +151,10 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
         sc = SCENARIOS[name]
         key = cache_key("run", config=cfg.to_dict(), controller=ctrl, perturbations=sc.perturbations, seed=0,
                         duration=duration, engine="native")
+        # the paper's runs feed figures and viewers (every 20th sample: 50 Hz); the rated ones only numbers
         s, r = cache.run(f"{preset} {name} {ctrl}", key,
-                         lambda: simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name))
+                         lambda: simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name),
+                         keep_every=20 if preset == "paper" else 200)
         runs[preset, name, ctrl] = r
         results["scenarios"][f"{preset}/{name}/{ctrl}"] = {
             "preset": preset, "scenario": name, "controller": ctrl, "status": s["status"],
@@ -247,7 +249,7 @@ def _viewers(out: Path, runs) -> dict:
     for (preset, name, ctrl), r in runs.items():
         if preset != "paper":
             continue
-        path = write_viewer(r, folder / f"{name}_{ctrl}.html", fps=25.0)
+        path = write_viewer(r, folder / f"{name}_{ctrl}.html", fps=25.0)  # 50 Hz records: every other row
         made[f"{preset}/{name}/{ctrl}"] = str(path.relative_to(out))
     return made
 
@@ -293,7 +295,6 @@ def _csv(results) -> str:
 def _figures(out: Path, runs, results, quiet) -> dict:
     """Every figure as PNG beside index.html; returns {name: (file, caption)}."""
     from ..control import FuzzyBank, GaitPlan
-    from ..stability import StrideMap  # noqa: F401  (the analyses are already in results)
     from . import figures as F
     from . import paper_figures as PF
     from . import stability as S
