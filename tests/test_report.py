@@ -6,9 +6,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from pathlib import Path
 
-import numpy as np
 import pytest
 
 import fuzzyquad as fq

@@ -167,9 +167,9 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     if bar is not None:
         bar.close()
     if mujoco and not quick:
-        try:
-            import mujoco as _mujoco  # noqa: F401  (an optional extra)
-        except ImportError:
+        import importlib.util
+
+        if importlib.util.find_spec("mujoco") is None:  # an optional extra
             mujoco = False
             results["mujoco_unavailable"] = 'MuJoCo is not installed: pip install "fuzzyquad[mujoco]"'
             log("MuJoCo verdicts skipped: " + results["mujoco_unavailable"])
