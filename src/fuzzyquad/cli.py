@@ -227,6 +227,19 @@ def cmd_view(args) -> dict:
     return {"written": [str(path)]}
 
 
+def cmd_sweep(args) -> dict:
+    from .sweep import load_spec, run_sweep, sweep_status
+
+    if args.status:
+        return sweep_status(args.status)
+    if not args.spec:
+        raise InputError("sweep: give a SPEC.toml to run, or --status DIR")
+    spec = load_spec(args.spec)  # a malformed spec fails here, before any case runs
+    out = args.out or f"sweep-{spec.name}"
+    counts = run_sweep(spec, out, workers=args.workers, progress=not args.json)
+    return {"out": out, **counts, **sweep_status(out)}
+
+
 def _bar(args, unit):
     if args.json or getattr(args, "quiet", False):
         return None
@@ -284,6 +297,13 @@ def build_parser() -> argparse.ArgumentParser:
     margin.add_argument("--verbose", action="store_true", help="print each trial to stderr, also with --json")
     margin.add_argument("--json", action="store_true", help="print the margins as JSON")
     margin.set_defaults(func=cmd_margin, show=_print_margin)
+    sweep = sub.add_parser("sweep", help="run a sweep spec (TOML) on local cores, resumable; or --status DIR")
+    sweep.add_argument("spec", nargs="?", help="the sweep spec (TOML)")
+    sweep.add_argument("--out", default=None, help="output folder (default: sweep-NAME)")
+    sweep.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    sweep.add_argument("--status", default=None, metavar="DIR", help="summarize a sweep folder and exit")
+    sweep.add_argument("--json", action="store_true")
+    sweep.set_defaults(func=cmd_sweep, show=lambda r: print(json.dumps(r, indent=1)))
     rep = sub.add_parser("reproduce", help="the paper's study in one run: a report with every figure")
     rep.add_argument("--out", default="fuzzyquad-report", help="output folder (default: fuzzyquad-report)")
     rep.add_argument("--quick", action="store_true", help="short runs, no margins, no MuJoCo (a smoke test)")

@@ -1,0 +1,95 @@
+"""Sweeps (fuzzyquad.sweep): specs checked before anything runs, cases resumable, tables."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import fuzzyquad as fq
+from fuzzyquad.sweep import load_spec, read_rows, run_case, run_sweep, spec_from_dict, sweep_status
+
+pytest.importorskip("pyarrow")  # the sweep extra; in the test extra
+
+SMALL = {"name": "small", "config": "paper", "controllers": ["fuzzy", "backstepping"], "duration": 1.0,
+         "seeds": 2, "measures": ["status", "max_tracking_error_rad", "peak_voltage_V"],
+         "perturbation": {"kind": "noise", "values": [0.0, 0.005]},
+         "parameters": {"gait.touchdown_speed": [0.02, 0.05]}}
+
+
+def _rows(out):
+    return sorted(({k: v for k, v in r.items() if k != "wall_s"} for r in read_rows(out)),
+                  key=lambda r: r["case_id"])
+
+
+def test_local_sweep_is_the_same_on_one_and_two_workers_and_resumes(tmp_path):
+    spec = spec_from_dict(SMALL)
+    assert len(spec.cases()) == 2 * 2 * 2 * 2  # controllers x values x parameter x seeds
+    one = run_sweep(spec, tmp_path / "one", workers=1, progress=False)
+    two = run_sweep(spec, tmp_path / "two", workers=2, progress=False)
+    assert one["ran"] == two["ran"] == 16
+    assert _rows(tmp_path / "one") == _rows(tmp_path / "two")  # row for row, wall times aside
+    # an interrupted sweep: three rows missing; the rerun runs exactly those, no duplicate
+    parts = sorted((tmp_path / "two" / "parts").glob("*.json"))
+    for p in parts[:3]:
+        p.unlink()
+    again = run_sweep(spec, tmp_path / "two", workers=2, progress=False)
+    assert again["ran"] == 3 and again["reused"] == 13
+    assert _rows(tmp_path / "two") == _rows(tmp_path / "one")
+    # a changed spec reuses every case whose id is unchanged
+    bigger = spec_from_dict({**SMALL, "seeds": 3})
+    grown = run_sweep(bigger, tmp_path / "two", workers=2, progress=False)
+    assert grown["reused"] == 16 and grown["ran"] == 8
+    status = sweep_status(tmp_path / "two")
+    assert status["done"] == 24 and status["missing"] == 0
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(tmp_path / "two" / "table.parquet")
+    assert table.num_rows == 24 and "param:gait.touchdown_speed" in table.column_names
+    assert (tmp_path / "two" / "table.csv").exists()
+
+
+def test_a_case_that_raises_is_a_row():
+    case = spec_from_dict({**SMALL, "seeds": 1}).cases()[0]
+    row = run_case({**case, "config": "no-such-preset"})
+    assert row["status"] == "error" and "unknown preset" in row["message"]
+
+
+BAD = [
+    ({"speed": 1}, "speed: unknown key"),
+    ({"parameters": {"gait.no_such": [1.0]}}, "parameters.gait.no_such"),
+    ({"parameters": {"gait.step_length": []}}, "empty list"),
+    ({"parameters": {"gait.step_length": "0.3"}}, "expected a list"),
+    ({"parameters": {"gait.step_length": [-0.3]}}, "rejected"),
+    ({"seeds": 0}, "seeds"),
+    ({"controllers": ["pid"]}, "controllers"),
+    ({"measures": ["speed"]}, "unknown measure"),
+    ({"perturbation": {"kind": "wind", "values": [1.0]}}, "perturbation.kind"),
+    ({"perturbation": {"kind": "mass", "values": [-0.1]}}, "must be >= 0"),
+    ({"perturbation": {"kind": "mass", "values": {"linspace": [0, 1, 0]}}}, "count"),
+    ({"config": "no-such-preset"}, "config"),
+    ({"duration": -1.0}, "duration"),
+    ({"overrides": {"motor.R_a": -1.0}}, "overrides"),
+]
+
+
+@pytest.mark.parametrize("change, message", BAD, ids=[m for _, m in BAD])
+def test_malformed_specs_are_rejected_before_any_case_runs(change, message, tmp_path):
+    with pytest.raises(fq.ConfigError, match=message):
+        spec_from_dict({**SMALL, **change})
+
+
+def test_spec_file_and_cli(tmp_path, capsys):
+    from fuzzyquad.cli import main
+
+    path = tmp_path / "s.toml"
+    path.write_text('name = "tiny"\nduration = 0.5\n[perturbation]\nkind = "push"\nvalues = [0.0, 10.0]\n')
+    assert load_spec(path).values == (0.0, 10.0)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["cases"] == 2 and res["done"] == 2
+    assert main(["sweep", "--status", str(tmp_path / "o"), "--json"]) == 0
+    bad = tmp_path / "bad.toml"
+    bad.write_text('seeds = 0\n')
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "b")]) == 2
+    assert not (tmp_path / "b").exists()
