@@ -93,3 +93,16 @@ def test_spec_file_and_cli(tmp_path, capsys):
     bad.write_text('seeds = 0\n')
     assert main(["sweep", str(bad), "--out", str(tmp_path / "b")]) == 2
     assert not (tmp_path / "b").exists()
+
+
+def test_dask_local_cluster_gives_the_same_table(tmp_path):
+    """Two Dask workers on loopback (a LocalCluster the test starts and stops): the same rows
+    as the local processes, row for row, wall times aside."""
+    distributed = pytest.importorskip("dask.distributed")  # the sweep extra; in the test extra
+    spec = spec_from_dict({**SMALL, "seeds": 1})
+    run_sweep(spec, tmp_path / "local", workers=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                                  processes=True) as cluster:
+        counts = run_sweep(spec, tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
+    assert counts["ran"] == len(spec.cases())
+    assert _rows(tmp_path / "dask") == _rows(tmp_path / "local")

@@ -236,7 +236,7 @@ def cmd_sweep(args) -> dict:
         raise InputError("sweep: give a SPEC.toml to run, or --status DIR")
     spec = load_spec(args.spec)  # a malformed spec fails here, before any case runs
     out = args.out or f"sweep-{spec.name}"
-    counts = run_sweep(spec, out, workers=args.workers, progress=not args.json)
+    counts = run_sweep(spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler)
     return {"out": out, **counts, **sweep_status(out)}
 
 
@@ -301,6 +301,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("spec", nargs="?", help="the sweep spec (TOML)")
     sweep.add_argument("--out", default=None, help="output folder (default: sweep-NAME)")
     sweep.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    sweep.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                       help="run the cases on a Dask distributed cluster (the sweep extra)")
     sweep.add_argument("--status", default=None, metavar="DIR", help="summarize a sweep folder and exit")
     sweep.add_argument("--json", action="store_true")
     sweep.set_defaults(func=cmd_sweep, show=lambda r: print(json.dumps(r, indent=1)))

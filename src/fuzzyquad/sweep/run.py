@@ -83,10 +83,13 @@ def _part(folder: Path, case_id: str) -> Path:
     return folder / "parts" / f"{case_id}.json"
 
 
-def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: bool = True) -> dict:
+def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: bool = True,
+              scheduler: str | None = None) -> dict:
     """Run the cases of ``spec`` that ``out`` has no row for; returns counts.
 
     ``workers``: local processes (default: all cores; 1 runs in this process).
+    ``scheduler``: the address of a Dask distributed scheduler (``tcp://host:port``, the
+    ``sweep`` extra): the cases run on its workers instead, rows written here as they come.
     """
     out = Path(out)
     (out / "parts").mkdir(parents=True, exist_ok=True)
@@ -113,7 +116,16 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
             bar.update(1)
             bar.set_postfix(failed=failed)
 
-    if workers == 1:
+    if scheduler is not None:
+        try:
+            from dask.distributed import Client, as_completed as dask_completed
+        except ImportError:
+            raise InputError('--scheduler needs dask: pip install "fuzzyquad[sweep]"') from None
+        with Client(scheduler) as client:
+            futures = [client.submit(run_case, c, key=f"case-{c['case_id']}", pure=False) for c in todo]
+            for fut in dask_completed(futures):
+                done(fut.result())
+    elif workers == 1:
         for c in todo:
             done(run_case(c))
     else:
