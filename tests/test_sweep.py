@@ -106,3 +106,62 @@ def test_dask_local_cluster_gives_the_same_table(tmp_path):
         counts = run_sweep(spec, tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
     assert counts["ran"] == len(spec.cases())
     assert _rows(tmp_path / "dask") == _rows(tmp_path / "local")
+
+
+def test_a_killed_worker_is_retried_and_a_case_that_always_kills_is_lost(tmp_path, monkeypatch):
+    """A worker process that dies (os._exit) breaks the pool; its unfinished cases run again
+    on a fresh one. A case that kills its worker every time is recorded as lost after the
+    retries; every other case has exactly one row."""
+    import os
+
+    import fuzzyquad.sweep.run as sweep_run
+
+    spec = spec_from_dict({**SMALL, "seeds": 1})
+    cases = spec.cases()
+    victim, doomed = cases[0]["case_id"], cases[1]["case_id"]
+    marker = tmp_path / "died-once"
+    real = sweep_run.run_case
+
+    def fragile(case):
+        if case["case_id"] == victim and not marker.exists():
+            marker.write_text("x")
+            os._exit(1)  # the worker dies once on this case
+        if case["case_id"] == doomed:
+            os._exit(1)  # and always on this one
+        return real(case)
+
+    monkeypatch.setattr(sweep_run, "run_case", fragile)  # inherited by the forked workers
+    run_sweep(spec, tmp_path / "out", workers=2, progress=False, max_retries=2)
+    rows = {r["case_id"]: r for r in read_rows(tmp_path / "out")}
+    assert set(rows) == {c["case_id"] for c in cases}  # no case missing, none twice
+    assert rows[victim]["status"] == "ok"
+    assert rows[doomed]["status"] == "lost" and "died 3 times" in rows[doomed]["message"]
+
+
+def test_a_killed_driver_resumes_without_duplicates(tmp_path):
+    """SIGKILL the sweep command part way; the same command again completes the sweep with
+    every case exactly once."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "s.toml"
+    path.write_text('name = "k"\nduration = 2.0\nseeds = 6\ncontrollers = ["fuzzy", "backstepping"]\n'
+                    '[perturbation]\nkind = "noise"\nvalues = [0.0, 0.002]\n')
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "fuzzyquad", "sweep", str(path), "--out", str(out), "--workers", "2", "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("parts/*.json"))) < 4:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers
+    proc.wait()
+    partial = len(list((out / "parts").glob("*.json")))
+    assert 0 < partial < 24
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    status = sweep_status(out)
+    assert status["done"] == 24 and status["missing"] == 0
+    ids = [p.stem for p in (out / "parts").glob("*.json")]
+    assert len(ids) == len(set(ids)) == 24

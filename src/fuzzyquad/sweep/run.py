@@ -79,17 +79,58 @@ def _spectral_radius(cfg, case) -> float | None:
         return None
 
 
+def _in_worker(case):
+    # looked up at call time, in the worker: what the worker's module holds
+    return run_case(case)
+
+
+#: How often a case whose worker died is retried before it is recorded as lost.
+MAX_RETRIES = 2
+
+
+def _run_local(todo, workers, done, max_retries):
+    """Cases on a pool of local processes. A worker that dies breaks the pool; the cases it
+    left unfinished then run one by one, each in a fresh process, so that a death is the
+    fault of the case that caused it: that case is retried ``max_retries`` times, then
+    recorded as lost."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    finished = set()
+    try:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for fut in as_completed([pool.submit(_in_worker, c) for c in todo]):
+                row = fut.result()
+                finished.add(row["case_id"])
+                done(row)
+    except BrokenProcessPool:
+        pass
+    for c in (c for c in todo if c["case_id"] not in finished):
+        for attempt in range(1, max_retries + 2):
+            try:
+                with ProcessPoolExecutor(max_workers=1) as pool:
+                    done(pool.submit(_in_worker, c).result())
+                break
+            except BrokenProcessPool:
+                if attempt > max_retries:
+                    done({"case_id": c["case_id"], "controller": c["controller"], "kind": c["kind"],
+                          "value": c["value"], "seed": c["seed"], "duration": c["duration"], "version": __version__,
+                          **{f"param:{k}": v for k, v in sorted(c["parameters"].items())}, "status": "lost",
+                          "message": f"its worker process died {attempt} times", "wall_s": None})
+
+
 def _part(folder: Path, case_id: str) -> Path:
     return folder / "parts" / f"{case_id}.json"
 
 
 def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: bool = True,
-              scheduler: str | None = None) -> dict:
+              scheduler: str | None = None, max_retries: int = MAX_RETRIES) -> dict:
     """Run the cases of ``spec`` that ``out`` has no row for; returns counts.
 
     ``workers``: local processes (default: all cores; 1 runs in this process).
     ``scheduler``: the address of a Dask distributed scheduler (``tcp://host:port``, the
     ``sweep`` extra): the cases run on its workers instead, rows written here as they come.
+    ``max_retries``: a case whose worker process dies is run again this many times, then
+    recorded with status ``"lost"``.
     """
     out = Path(out)
     (out / "parts").mkdir(parents=True, exist_ok=True)
@@ -129,9 +170,7 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
         for c in todo:
             done(run_case(c))
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for fut in as_completed([pool.submit(run_case, c) for c in todo]):
-                done(fut.result())
+        _run_local(todo, workers, done, max_retries)
     if bar is not None:
         bar.close()
     write_table(out, [c["case_id"] for c in cases])
