@@ -50,3 +50,18 @@ def test_bad_input_names_the_argument():
         margins("paper", "fuzzy", bounds={"mass": float("nan")})
     with pytest.raises(fq.InputError, match="workers"):
         margins("paper", "fuzzy", workers=0)
+    # a run that ends before the perturbation acts would say nothing
+    with pytest.raises(fq.InputError, match="duration: must exceed 3.15"):
+        survives("paper", "fuzzy", "push", 1000.0, duration=2.5)
+    with pytest.raises(fq.InputError, match="duration"):
+        margins("paper", "fuzzy", duration=3.0)
+
+
+def test_report_verdicts_when_even_zero_fails():
+    """A margin whose unperturbed run already fails (survived None) is still reported."""
+    from fuzzyquad.report.html import verdicts
+
+    bad = {k: {"survived": None, "failed": 0.0, "bound_reached": False, "reason": "fell at t = 1 s"}
+           for k in ("mass", "push", "noise")}
+    out = verdicts({"poincare": {}, "margins": {"paper/fuzzy": bad, "paper/backstepping": bad}})
+    assert out and all(v["verdict"] in ("reproduced", "not reproduced") for v in out)

@@ -20,8 +20,8 @@ def walks(request):
 
 def test_nominal_walk_agrees_with_the_native_engine(walks):
     """20 s, status ok on both engines, the same 23 touchdowns in the order ACBD; on MuJoCo's
-    soft contacts the worst tracking error is 0.91 mrad against 0.035 native (bound 1.5 mrad)
-    and the CoM path stays within 12.8 mm of the native one (bound 20 mm); the ground
+    soft contacts the worst tracking error is 0.89 mrad against 0.035 native (bound 1.5 mrad)
+    and the CoM path stays within 12.7 mm of the native one (bound 20 mm); the ground
     carries the robot's weight (mean normal force 529.9 N = 54 kg x g to 0.1%)."""
     mj, native = walks
     assert mj.status == native.status == "ok" and mj.t[-1] == pytest.approx(20.0)
@@ -48,6 +48,18 @@ def test_failure_statuses(name, config, kwargs, status):
     r = fq.simulate(config, "fuzzy", 5.0, engine="mujoco", **kwargs)
     assert r.status == status, name
     assert r.events[-1]["kind"] == "failure" and r.events[-1]["value"] == status
+
+
+def test_two_mass_changes_at_one_sample():
+    r = fq.simulate(CFG, "fuzzy", 0.3, [fq.MassChange(0.1, 1.2, 9), fq.MassChange(0.1, 1.1, 2)], engine="mujoco")
+    assert r.ok
+
+
+def test_no_spurious_lift_at_the_start():
+    """The feet start exactly at floor level; the soft contacts engage within the first step,
+    which is not a lifted foot."""
+    r = fq.simulate(CFG, "fuzzy", 0.2, engine="mujoco")
+    assert [e for e in r.events_of("pulling_force") if e["time"] == 0.0] == []
 
 
 def test_bad_engine():

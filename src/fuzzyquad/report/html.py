@@ -57,17 +57,17 @@ def verdicts(results) -> list[dict]:
             if survived is not None:
                 out.append({"claim": f"Fuzzy survives {survived * scale:g}{'%' if scale == 100 else ' N m'} ({kind}).",
                             "verdict": _v(ours["survived"] is not None and ours["survived"] >= survived),
-                            "why": f"Ours survives {ours['survived']:.4g} and fails {_fmt(ours['failed'], '.4g')} "
+                            "why": f"Ours survives {_fmt(ours['survived'], '.4g')} and fails {_fmt(ours['failed'], '.4g')} "
                                    f"({ours['reason']})."})
             if failed is not None:
                 out.append({"claim": f"Fuzzy fails at {failed * scale:g}{'%' if scale == 100 else ' N m'} ({kind}).",
                             "verdict": _v(ours["failed"] is not None and ours["failed"] <= failed),
-                            "why": f"Ours survives {ours['survived']:.4g}" + (
+                            "why": f"Ours survives {_fmt(ours['survived'], '.4g')}" + (
                                 " up to the search bound." if ours["bound_reached"] else f", fails {ours['failed']:.4g}.")})
             fb = PAPER_MARGINS["backstepping"][kind][1]
             out.append({"claim": f"Fixed gains fail at {fb * scale:g}{'%' if scale == 100 else ' N m'} ({kind}).",
                         "verdict": _v(b[kind]["failed"] is not None and b[kind]["failed"] <= fb),
-                        "why": f"Ours survive {b[kind]['survived']:.4g}" + (
+                        "why": f"Ours survive {_fmt(b[kind]['survived'], '.4g')}" + (
                             " up to the search bound." if b[kind]["bound_reached"] else
                             f", fail {b[kind]['failed']:.4g} ({b[kind]['reason']}).")})
     else:

@@ -150,7 +150,7 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
         cfg = load_config(preset)
         sc = SCENARIOS[name]
         key = cache_key("run", config=cfg.to_dict(), controller=ctrl, perturbations=sc.perturbations, seed=0,
-                        duration=duration, engine="native")
+                        duration=duration, engine="native", scenario=name)
         # the paper's runs feed figures and viewers (every 20th sample: 50 Hz); the rated ones only numbers
         s, r = cache.run(f"{preset} {name} {ctrl}", key,
                          lambda: simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name),
@@ -174,13 +174,18 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
             results["mujoco_unavailable"] = 'MuJoCo is not installed: pip install "fuzzyquad[mujoco]"'
             log("MuJoCo verdicts skipped: " + results["mujoco_unavailable"])
     if mujoco and not quick:
+        from importlib.metadata import version
+
+        from ..sim.mujoco_engine import MujocoOptions
+
+        mujoco_version = version("mujoco")
         jobs = [(name, c) for name in SCENARIOS for c in CONTROLLERS]
         bar = _bar(len(jobs), "MuJoCo verdicts", quiet)
         cfg = load_config("paper")
         for name, ctrl in jobs:
             sc = SCENARIOS[name]
             key = cache_key("mujoco-verdict", config=cfg.to_dict(), controller=ctrl, perturbations=sc.perturbations,
-                            seed=0, duration=duration)
+                            seed=0, duration=duration, options=MujocoOptions(), mujoco=mujoco_version)
 
             def verdict(name=name, ctrl=ctrl, sc=sc):
                 r = simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name, engine="mujoco")

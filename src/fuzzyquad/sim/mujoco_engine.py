@@ -117,7 +117,7 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
     def k_of(time):
         return min(max(int(round(time / dt)), 0), n + 1)
 
-    changes = sorted((k_of(p.time), p) for p in perturbations if isinstance(p, MassChange))
+    changes = sorted(((k_of(p.time), p) for p in perturbations if isinstance(p, MassChange)), key=lambda c: c[0])
     pushes = [(k_of(p.start), k_of(p.start + p.duration), p.torque) for p in perturbations
               if isinstance(p, TorquePulse)]
     qext = np.zeros(N_Q)
@@ -165,6 +165,7 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
                 out.forces[row, :, 0] = fx
                 out.forces[row, :, 1] = normal
                 out.accelerations[row] = T_inv @ data.qacc
+        mujoco.mj_kinematics(model, data)  # mj_step leaves the positions of the step's start
         q = T_inv @ (data.qpos - lift)
         state.q[:] = q
         state.qd[:] = T_inv @ data.qvel
@@ -184,6 +185,8 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
                 external_touchdown_k(plan.arrays, state, stance, events, t_next, leg, x, 0.0)
         for m in range(4):
             drift[m] = abs(data.site_xpos[m][0] - state.footholds[m, 0]) if stance[m] else 0.0
+        if k == 0:  # the feet start exactly at floor level: the soft contacts engage within the first step
+            normal[:] = np.where(normal > 0.0, normal, 1.0)
         status, leg = external_contact_verdict_k(limits, state, events, k, k * dt, stance, normal, tangential,
                                                  drift, SLIP_DISTANCE)
         if status != ST_OK:

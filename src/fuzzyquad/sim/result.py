@@ -174,7 +174,9 @@ class SimulationResult:
         dt = self.meta.get("sample_time", 1e-3)
         if self.t.size == 0:
             return 0.0
-        return float(np.count_nonzero(np.any(np.abs(self.voltages) >= v_t * (1 - 1e-9), axis=1)) * dt)
+        # a decimated result's rows stand for meta["decimated"] samples each
+        rows = np.count_nonzero(np.any(np.abs(self.voltages) >= v_t * (1 - 1e-9), axis=1))
+        return float(rows * dt * self.meta.get("decimated", 1))
 
     # ------------------------------------------------------------------ files
     def save(self, path) -> tuple[Path, Path]:

@@ -95,6 +95,9 @@ def survives(config, controller, kind: str, value: float, *, duration: float = 2
     """
     cfg = resolve_config(config)
     kind, value = _kind(kind), _value("value", value)
+    needed = {"mass": PERTURBATION_TIME, "push": PERTURBATION_TIME + PUSH_DURATION, "noise": 0.0}[kind]
+    if not _value("duration", duration, positive=True) > needed:
+        raise InputError(f"duration: must exceed {needed:g} s, when the {kind} perturbation has acted; got {duration!r}")
     if controller not in ("fuzzy", "backstepping"):
         raise InputError(f"controller: expected 'fuzzy' or 'backstepping', got {controller!r}")
     run = simulate(cfg, controller, duration, perturbations_of(kind, value), seed)
@@ -209,6 +212,9 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
     for k, v in (bounds or {}).items():
         bnd[_kind(k)] = _value(f"bounds[{k!r}]", v, positive=True)
     duration = _value("duration", duration, positive=True)
+    if not duration > PERTURBATION_TIME + PUSH_DURATION:
+        raise InputError(f"duration: must exceed {PERTURBATION_TIME + PUSH_DURATION:g} s (the perturbations act "
+                         f"from t = {PERTURBATION_TIME:g} s), got {duration!r}")
     if workers is None:
         workers = min(len(KINDS), os.cpu_count() or 1)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:

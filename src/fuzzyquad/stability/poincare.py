@@ -328,8 +328,9 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 0:
         raise InputError(f"max_iter: expected an integer >= 0, got {max_iter!r}")
     regression_step = 3.0 * np.asarray(step, dtype=float) if regression_step is None else regression_step
-    if np.any(np.asarray(regression_step, dtype=float) <= 0):
-        raise InputError(f"regression_step: expected positive step(s), got {regression_step!r}")
+    rs = np.asarray(regression_step, dtype=float)
+    if rs.shape not in ((), (n,)) or not np.all(np.isfinite(rs)) or np.any(rs <= 0):
+        raise InputError(f"regression_step: expected one positive finite step or {n} of them, got {regression_step!r}")
     samples = 2 * n if regression_samples is None else regression_samples
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < n:
         raise InputError(f"regression_samples: expected an integer >= the dimension {n}, got {samples!r}")
