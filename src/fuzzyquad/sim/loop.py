@@ -573,6 +573,22 @@ def _contact_verdict_k(limits, state, events, k, t, sim_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, stance, events, ctrl_ws, sim_ws):
+    """The sample's start: lift-off if the support ends, the state check, the plan and the
+    voltages (or no command). Returns ``(valid, planned, control status)``."""
+    _planned_liftoff_k(gait, state, stance, events, t)
+    valid = _state_valid_k(state, limits)
+    planned = valid and desired_k(gait, state.plan, t, state.footholds, sim_ws.theta_d, sim_ws.theta_d_dot,
+                                  sim_ws.theta_d_ddot, sim_ws.ik_tmp)
+    control_status = 0
+    if planned:
+        control_status = _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws)
+    else:
+        _no_command_k(sim_ws)
+    return valid, planned, control_status
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _fail_k(events, t, status, leg):
     add_event_k(events, t, EV_FAILURE, leg, status)
     return status
@@ -594,15 +610,8 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
      out_stance, out_accelerations) = out
     for k in range(k_start, k_end):
         t = k * limits.dt
-        _planned_liftoff_k(gait, state, stance, events, t)
-        valid = _state_valid_k(state, limits)
-        planned = valid and desired_k(gait, state.plan, t, state.footholds, sim_ws.theta_d, sim_ws.theta_d_dot,
-                                      sim_ws.theta_d_ddot, sim_ws.ik_tmp)
-        control_status = 0
-        if planned:
-            control_status = _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws)
-        else:
-            _no_command_k(sim_ws)
+        valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
+                                                             stance, events, ctrl_ws, sim_ws)
         row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2,
                         out_forces, out_stance, events, t, state, stance, sim_ws)
         out_accelerations[row] = np.nan  # until the dynamics of this sample are evaluated
@@ -650,15 +659,8 @@ def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state,
     (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
      out_stance, out_accelerations) = out
     t = k * limits.dt
-    _planned_liftoff_k(gait, state, stance, events, t)
-    valid = _state_valid_k(state, limits)
-    planned = valid and desired_k(gait, state.plan, t, state.footholds, sim_ws.theta_d, sim_ws.theta_d_dot,
-                                  sim_ws.theta_d_ddot, sim_ws.ik_tmp)
-    control_status = 0
-    if planned:
-        control_status = _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws)
-    else:
-        _no_command_k(sim_ws)
+    valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
+                                                         stance, events, ctrl_ws, sim_ws)
     row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
                     out_stance, events, t, state, stance, sim_ws)
     out_accelerations[row] = np.nan
