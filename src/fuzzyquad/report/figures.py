@@ -98,14 +98,20 @@ def plot_feet(result, fig=None):
     return fig
 
 
+def draw_zmp_band(ax, result, keep=slice(None), label="ZMP"):
+    """The support interval as a band and the ZMP (centre of pressure) over it."""
+    t = result.t[keep]
+    ax.fill_between(t, result.support[keep, 0], result.support[keep, 1], color="tab:red", alpha=0.15,
+                    label="support interval")
+    ax.plot(t, result.zmp[keep], lw=0.9, label=label)
+
+
 def plot_zmp(result, fig=None):
     """ZMP (centre of pressure) and the support interval (paper Figs 13, 15, 18b, 19)."""
     plt = _plt()
     fig = fig or plt.figure(figsize=(8, 4))
     ax = fig.subplots()
-    ax.fill_between(result.t, result.support[:, 0], result.support[:, 1], color="tab:red", alpha=0.15,
-                    label="support interval")
-    ax.plot(result.t, result.zmp, lw=0.9, label="ZMP")
+    draw_zmp_band(ax, result)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("x (m)")
     ax.grid(alpha=0.3)

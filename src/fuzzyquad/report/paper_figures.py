@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.kinematics import points
-from .figures import LEG_COLORS, _label, _plt
+from .figures import LEG_COLORS, _label, _plt, draw_zmp_band
 from .paper import PAPER_MARGINS
 
 __all__ = ["draw_robot", "plot_robot_phases", "plot_foot_path", "plot_memberships", "plot_angular_velocities",
@@ -128,9 +128,7 @@ def plot_noise(result, fig=None):
     a.set_ylabel("theta1 (rad)")
     a.legend(fontsize=8)
     a.grid(alpha=0.3)
-    b.fill_between(result.t, result.support[:, 0], result.support[:, 1], color="tab:red", alpha=0.15,
-                   label="support interval")
-    b.plot(result.t, result.zmp, lw=0.8, label="ZMP")
+    draw_zmp_band(b, result)
     b.set_xlabel("time (s)")
     b.set_ylabel("x (m)")
     b.legend(fontsize=8)
@@ -147,8 +145,7 @@ def plot_baseline(results, fig=None):
     fig = fig or plt.figure(figsize=(10, 2.6 * len(results)))
     axes = fig.subplots(len(results), 1, squeeze=False)[:, 0]
     for ax, r in zip(axes, results):
-        ax.fill_between(r.t, r.support[:, 0], r.support[:, 1], color="tab:red", alpha=0.15, label="support")
-        ax.plot(r.t, r.zmp, lw=0.8, label="ZMP")
+        draw_zmp_band(ax, r)
         ax.set_ylabel("x (m)")
         ax.set_title(f"{r.scenario}: {r.status} (ended {r.t[-1]:.2f} s)", fontsize=9)
         ax.grid(alpha=0.3)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .figures import _label, _plt
+from .figures import _label, _plt, draw_zmp_band
 from .paper import PAPER_EIGENVALUES
 
 __all__ = ["plot_eigenvalues", "plot_phase_plane", "plot_zmp_support"]
@@ -68,9 +68,7 @@ def plot_zmp_support(result, ax=None, *, window=None, title=None):
     ax = _axes(ax, figsize=(8, 4))
     t = result.t
     keep = np.ones(t.size, bool) if window is None else (t >= window[0]) & (t <= window[1])
-    ax.fill_between(t[keep], result.support[keep, 0], result.support[keep, 1], color="tab:red", alpha=0.15,
-                    label="support interval")
-    ax.plot(t[keep], result.zmp[keep], lw=0.9, label="ZMP (centre of pressure)")
+    draw_zmp_band(ax, result, keep, label="ZMP (centre of pressure)")
     ax.plot(t[keep], result.zmp_multibody[keep], "--", lw=0.7, label="ZMP (multibody formula)")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("x (m)")
