@@ -70,6 +70,15 @@ BAD = [
     ({"config": "no-such-preset"}, "config"),
     ({"duration": -1.0}, "duration"),
     ({"overrides": {"motor.R_a": -1.0}}, "overrides"),
+    ({"perturbation": {"wind": [1.0]}}, "perturbation.wind: unknown perturbation"),
+    ({"perturbation": {"mass": [0.1, 0.1]}}, "listed twice"),
+    ({"perturbation": {"kind": "none", "values": [1.0]}}, "takes no values"),
+    ({"measures": ["status", "push_margin"]}, "searches its own perturbation"),
+    ({"measures": ["push_margin"], "perturbation": {"kind": "none"}, "duration": 2.0}, "longer than 3.15 s"),
+    ({"baseline": ["fuzzy"]}, "also in controllers"),
+    ({"config": ["paper", "paper"]}, "listed twice"),
+    ({"config": ["paper", 3]}, "config"),
+    ({"parameters": {"fuzzy.y_small": [0.5, 0.9], "fuzzy.y_big": [0.8]}}, "combination"),
 ]
 
 
@@ -131,8 +140,11 @@ def test_a_killed_worker_is_retried_and_a_case_that_always_kills_is_lost(tmp_pat
         return real(case)
 
     monkeypatch.setattr(sweep_run, "run_case", fragile)  # inherited by the forked workers
-    run_sweep(spec, tmp_path / "out", workers=2, progress=False, max_retries=2)
+    counts = run_sweep(spec, tmp_path / "out", workers=2, progress=False, max_retries=2)
     rows = {r["case_id"]: r for r in read_rows(tmp_path / "out")}
+    # the victim once and the doomed case twice, at least; an innocent case that was running
+    # beside them when the pool broke is retried too, depending on the timing
+    assert counts["retried_in_this_run"] >= 3
     assert set(rows) == {c["case_id"] for c in cases}  # no case missing, none twice
     assert rows[victim]["status"] == "ok"
     assert rows[doomed]["status"] == "lost" and "died 3 times" in rows[doomed]["message"]
@@ -165,3 +177,67 @@ def test_a_killed_driver_resumes_without_duplicates(tmp_path):
     assert status["done"] == 24 and status["missing"] == 0
     ids = [p.stem for p in (out / "parts").glob("*.json")]
     assert len(ids) == len(set(ids)) == 24
+
+
+def test_perturbation_grid_config_axis_and_baseline(tmp_path):
+    """Several perturbation kinds form a grid, a list of configs is an axis, and a baseline
+    controller runs once per config, perturbation and seed, without the parameter grid."""
+    spec = spec_from_dict({"name": "g", "config": ["paper", "rated"], "controllers": ["fuzzy"],
+                           "baseline": ["backstepping"], "duration": 0.3, "overrides": {"gait.apex_height": 0.06},
+                           "parameters": {"gait.touchdown_speed": [0.02, 0.05]},
+                           "perturbation": {"mass": [0.0, 1.0], "push": {"linspace": [0.0, 50.0, 2]}}})
+    cases = spec.cases()
+    assert len(cases) == 2 * (2 * 1 + 1) * 4  # configs x (grid x controllers + baseline) x perturbations
+    assert len({c["case_id"] for c in cases}) == len(cases)
+    base = [c for c in cases if c["baseline"]]
+    assert len(base) == 8 and all(c["parameters"] == {"gait.apex_height": 0.06} for c in base)
+    assert {tuple(sorted(c["perturbation"].items())) for c in cases} == {
+        (("mass", m), ("push", p)) for m in (0.0, 1.0) for p in (0.0, 50.0)}
+    counts = run_sweep(spec, tmp_path / "o", workers=1, progress=False)
+    assert counts["ran"] == 24 and counts["errors_in_this_run"] == 0
+    rows = read_rows(tmp_path / "o")
+    assert {r["config"] for r in rows} == {"paper", "rated"}
+    assert {"perturbation:mass", "perturbation:push", "baseline"} <= set(rows[0])
+
+
+def test_case_id_follows_the_configuration_not_the_file_name(tmp_path):
+    """The id hashes the resolved configuration: editing a config file changes it."""
+    path = tmp_path / "c.toml"
+    path.write_text('base = "paper"\n[gait]\napex_height = 0.05\n')
+    first = spec_from_dict({**SMALL, "config": str(path)}).cases()
+    path.write_text('base = "paper"\n[gait]\napex_height = 0.06\n')
+    second = spec_from_dict({**SMALL, "config": str(path)}).cases()
+    assert not {c["case_id"] for c in first} & {c["case_id"] for c in second}
+
+
+def test_a_margin_measure_is_a_bracket_that_holds():
+    """push_margin is the bisection's largest surviving torque and push_margin_fails the
+    smallest failing one: rerunning both with fuzzyquad.stability.survives confirms them,
+    and the bracket is within the 5 N m tolerance."""
+    from fuzzyquad.stability.margins import TOLERANCES, survives
+
+    spec = spec_from_dict({"config": "paper", "controllers": ["fuzzy"], "duration": 4.0,
+                           "measures": ["status", "push_margin"]})
+    row = run_case(spec.cases()[0])
+    assert row["status"] == "ok", row["message"]
+    lo, hi = row["push_margin"], row["push_margin_fails"]
+    assert 0 < hi - lo <= TOLERANCES["push"]
+    assert survives("paper", "fuzzy", "push", lo, duration=4.0)[0]
+    assert not survives("paper", "fuzzy", "push", hi, duration=4.0)[0]
+
+
+def test_wilson_interval_against_its_closed_form():
+    """Wilson (1927): centre (k + z^2/2)/(n + z^2), half-width z sqrt(k(n-k)/n + z^2/4)/(n + z^2);
+    for k = 0 the upper end is z^2/(n + z^2) = 0.0713 at n = 50."""
+    import math
+
+    from fuzzyquad.sweep.summary import wilson_interval
+
+    z = 1.959963984540054
+    for k, n in ((0, 50), (8, 10), (37, 50), (50, 50)):
+        centre = (k + z * z / 2) / (n + z * z)
+        half = z * math.sqrt(k * (n - k) / n + z * z / 4) / (n + z * z)
+        assert wilson_interval(k, n) == pytest.approx((centre - half, centre + half), abs=1e-12)
+    assert wilson_interval(0, 50)[1] == pytest.approx(z * z / (50 + z * z), abs=1e-12)
+    with pytest.raises(fq.InputError, match="trials"):
+        wilson_interval(0, 0)

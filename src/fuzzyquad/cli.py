@@ -9,6 +9,11 @@ Subcommands:
 * ``export``: write the robot as MJCF or URDF.
 * ``poincare``: the gait's stride map, its fixed point, Jacobians and eigenvalues.
 * ``margin``: the mass, push and noise margins of a controller, by bisection.
+* ``reproduce``, ``animate``, ``view``: the paper's study as a report; a saved result as a
+  GIF or an HTML viewer.
+* ``sweep``: a sweep spec's cases on local cores or a Dask cluster, resumable (exit 1
+  when a case raised or was lost; cases that fail physically are results);
+  ``sweep-plot``: its heat maps and survival curves.
 
 Every command takes ``--config PRESET_OR_TOML`` (``--preset`` is an alias). Exit codes:
 0 success, 1 a run ended with a failure status (its results are still written), 2 bad
@@ -237,7 +242,17 @@ def cmd_sweep(args) -> dict:
     spec = load_spec(args.spec)  # a malformed spec fails here, before any case runs
     out = args.out or f"sweep-{spec.name}"
     counts = run_sweep(spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler)
-    return {"out": out, **counts, **sweep_status(out)}
+    status = sweep_status(out)
+    # a case that fails physically is a result; one that raised or was lost is not
+    broken = [f"{n} {s}" for s, n in status["by_status"].items() if s in ("error", "lost")]
+    return {"out": out, **counts, **status, **({"failed": broken} if broken else {})}
+
+
+def cmd_sweep_plot(args) -> dict:
+    from .report.sweep_plots import plot_sweep
+
+    files = plot_sweep(args.dir, args.out, x=args.x, y=args.y, measure=args.measure, curves=args.curves)
+    return {"written": [str(f) for f in files]}
 
 
 def _bar(args, unit):
@@ -306,6 +321,15 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--status", default=None, metavar="DIR", help="summarize a sweep folder and exit")
     sweep.add_argument("--json", action="store_true")
     sweep.set_defaults(func=cmd_sweep, show=lambda r: print(json.dumps(r, indent=1)))
+    splot = sub.add_parser("sweep-plot", help="heat maps and survival curves (Wilson intervals) of a sweep folder")
+    splot.add_argument("dir", help="the sweep folder")
+    splot.add_argument("--out", default=None, help="output folder (default: DIR/plots)")
+    splot.add_argument("--x", default=None, help="axis along x (default: the first swept axis)")
+    splot.add_argument("--y", default=None, help="axis along y (default: the next swept axis)")
+    splot.add_argument("--measure", default=None, help="only this measure (default: survival and every measure)")
+    splot.add_argument("--curves", action="store_true", help="survival curves over --x even with several axes")
+    splot.add_argument("--json", action="store_true")
+    splot.set_defaults(func=cmd_sweep_plot, show=lambda r: print("wrote " + ", ".join(r["written"])))
     rep = sub.add_parser("reproduce", help="the paper's study in one run: a report with every figure")
     rep.add_argument("--out", default="fuzzyquad-report", help="output folder (default: fuzzyquad-report)")
     rep.add_argument("--quick", action="store_true", help="short runs, no margins, no MuJoCo (a smoke test)")

@@ -25,25 +25,37 @@ from pathlib import Path
 from .._version import __version__
 from ..errors import InputError
 from ..sim.result import write_atomic
-from .spec import SweepSpec
+from .spec import MARGIN_MEASURES, SweepSpec
 
-__all__ = ["run_case", "run_sweep", "read_rows", "write_table", "sweep_status"]
+__all__ = ["run_case", "run_sweep", "read_rows", "write_table", "sweep_status", "spec_record"]
+
+
+def _row_head(case: dict) -> dict:
+    """The columns that say which case a row is: config, controller, perturbation, seed, ..."""
+    return {"case_id": case["case_id"], "config": case["config"], "controller": case["controller"],
+            "baseline": case["baseline"], **{f"perturbation:{k}": v for k, v in case["perturbation"].items()},
+            "seed": case["seed"], "duration": case["duration"], "version": __version__,
+            **{f"param:{k}": v for k, v in sorted(case["parameters"].items())}}
 
 
 def run_case(case: dict) -> dict:
     """One case's row: every parameter, the status and the measures, the wall time, the
-    version. A case that raises is a row with status ``"error"`` and the message."""
+    version. A case that raises is a row with status ``"error"`` and the message.
+
+    With margin measures, the status is that of the unperturbed run and each
+    ``KIND_margin`` the largest value its bisection found to survive (``KIND_margin_fails``
+    the smallest found to fail; None when the bound survived or zero failed).
+    """
     from ..config import load_config
     from ..sim import simulate
     from ..stability.margins import perturbations_of
 
-    row = {"case_id": case["case_id"], "controller": case["controller"], "kind": case["kind"],
-           "value": case["value"], "seed": case["seed"], "duration": case["duration"], "version": __version__,
-           **{f"param:{k}": v for k, v in sorted(case["parameters"].items())}}
+    row = _row_head(case)
     t0 = time.perf_counter()
     try:
         cfg = load_config(case["config"], overrides=case["parameters"] or None)
-        perturbations = () if case["kind"] == "none" else perturbations_of(case["kind"], case["value"])
+        perturbations = tuple(p for kind, value in case["perturbation"].items()
+                              for p in perturbations_of(kind, value))
         r = simulate(cfg, case["controller"], case["duration"], perturbations, case["seed"])
         s = r.summary()
         row["status"] = r.status
@@ -55,6 +67,8 @@ def run_case(case: dict) -> dict:
                 row[m] = max(s[m].values())
             elif m == "spectral_radius":
                 row[m] = _spectral_radius(cfg, case)
+            elif m in MARGIN_MEASURES:
+                row[m], row[f"{m}_fails"] = _margin(cfg, case, m.removesuffix("_margin"))
             else:
                 row[m] = s[m]
     except Exception as exc:  # noqa: BLE001 - a case never stops the sweep; its message is kept
@@ -65,13 +79,24 @@ def run_case(case: dict) -> dict:
     return row
 
 
+def _margin(cfg, case, kind):
+    """One margin's bisection on the case's configuration (the defaults of
+    :mod:`fuzzyquad.stability.margins`), in this process."""
+    from ..stability.margins import BOUNDS, TOLERANCES, _search
+
+    found = _search(cfg, case["controller"], kind, TOLERANCES[kind], BOUNDS[kind], case["duration"], case["seed"],
+                    False)
+    return found.survived, found.failed
+
+
 def _spectral_radius(cfg, case) -> float | None:
     """The stride map's spectral radius of the case's gait (with its persistent mass change)."""
     from ..errors import AnalysisError
     from ..sim import MassChange
     from ..stability import StrideMap, analyze
 
-    plant = MassChange(0.0, 1.0 + case["value"]).apply(cfg.robot) if case["kind"] == "mass" else None
+    mass = case["perturbation"].get("mass", 0.0)
+    plant = MassChange(0.0, 1.0 + mass).apply(cfg.robot) if mass else None
     try:
         P = StrideMap(cfg, case["controller"], plant=plant)
         return analyze(P, P.initial_guess(), sweep=(1.0,), second_jacobian=False).spectral_radius
@@ -79,43 +104,72 @@ def _spectral_radius(cfg, case) -> float | None:
         return None
 
 
-def _in_worker(case):
-    # looked up at call time, in the worker: what the worker's module holds
-    return run_case(case)
+def _in_worker(case, flags):
+    """Run a case in a pool worker, with a flag file while it runs: when the worker dies,
+    the flags left behind name the cases that were running."""
+    flag = Path(flags) / case["case_id"]
+    flag.touch()
+    row = run_case(case)  # looked up at call time, in the worker: what the worker's module holds
+    flag.unlink(missing_ok=True)
+    return row
 
 
 #: How often a case whose worker died is retried before it is recorded as lost.
 MAX_RETRIES = 2
 
 
-def _run_local(todo, workers, done, max_retries):
-    """Cases on a pool of local processes. A worker that dies breaks the pool; the cases it
-    left unfinished then run one by one, each in a fresh process, so that a death is the
-    fault of the case that caused it: that case is retried ``max_retries`` times, then
-    recorded as lost."""
+def _run_local(todo, workers, done, retried, max_retries, flags: Path):
+    """Cases on a pool of local processes. A worker that dies breaks the pool; the cases
+    that were running then (their flag files are left) are retried one at a time, each in
+    a fresh process, so that a death is the fault of the case that caused it: such a case
+    is retried ``max_retries`` times, then recorded as lost. The other unfinished cases go
+    back to a new pool."""
     from concurrent.futures.process import BrokenProcessPool
 
-    finished = set()
-    try:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for fut in as_completed([pool.submit(_in_worker, c) for c in todo]):
-                row = fut.result()
-                finished.add(row["case_id"])
-                done(row)
-    except BrokenProcessPool:
-        pass
-    for c in (c for c in todo if c["case_id"] not in finished):
-        for attempt in range(1, max_retries + 2):
-            try:
-                with ProcessPoolExecutor(max_workers=1) as pool:
-                    done(pool.submit(_in_worker, c).result())
-                break
-            except BrokenProcessPool:
-                if attempt > max_retries:
-                    done({"case_id": c["case_id"], "controller": c["controller"], "kind": c["kind"],
-                          "value": c["value"], "seed": c["seed"], "duration": c["duration"], "version": __version__,
-                          **{f"param:{k}": v for k, v in sorted(c["parameters"].items())}, "status": "lost",
-                          "message": f"its worker process died {attempt} times", "wall_s": None})
+    flags.mkdir(parents=True, exist_ok=True)
+    for f in flags.iterdir():  # flags of an earlier, killed driver
+        f.unlink()
+    remaining = {c["case_id"]: c for c in todo}
+    while remaining:
+        try:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                for fut in as_completed([pool.submit(_in_worker, c, str(flags)) for c in remaining.values()]):
+                    row = fut.result()
+                    del remaining[row["case_id"]]
+                    done(row)
+        except BrokenProcessPool:
+            pass
+        suspects = [remaining[f.name] for f in flags.iterdir() if f.name in remaining]
+        for f in flags.iterdir():
+            f.unlink()
+        if remaining and not suspects:  # died before any flag was written: everyone is a suspect
+            suspects = list(remaining.values())
+        for c in suspects:
+            if max_retries < 1:
+                done({**_row_head(c), "status": "lost", "message": "its worker process died", "wall_s": None})
+            for attempt in range(1, max_retries + 1):
+                retried(c)
+                try:
+                    with ProcessPoolExecutor(max_workers=1) as pool:
+                        done(pool.submit(_in_worker, c, str(flags)).result())
+                    break
+                except BrokenProcessPool:
+                    if attempt == max_retries:
+                        done({**_row_head(c), "status": "lost",
+                              "message": f"its worker process died {attempt + 1} times", "wall_s": None})
+            (flags / c["case_id"]).unlink(missing_ok=True)
+            del remaining[c["case_id"]]
+
+
+def spec_record(spec: SweepSpec, cases: list[dict]) -> dict:
+    """What ``DIR/spec.json`` holds: the spec's axes and case ids (for plots and ``--status``;
+    rows of cases that a changed spec no longer has stay on disk but are not counted)."""
+    return {"source": spec.source, "name": spec.name, "cases": len(cases),
+            "case_ids": [c["case_id"] for c in cases], "configs": list(spec.configs),
+            "controllers": list(spec.controllers), "baseline": list(spec.baseline), "seeds": spec.seeds,
+            "duration": spec.duration, "measures": list(spec.measures),
+            "perturbation": {k: list(v) for k, v in spec.perturbation},
+            "parameters": {k: list(v) for k, v in spec.parameters}}
 
 
 def _part(folder: Path, case_id: str) -> Path:
@@ -134,9 +188,8 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
     """
     out = Path(out)
     (out / "parts").mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "spec.json", json.dumps({"source": spec.source, "name": spec.name, "cases": len(spec.cases())},
-                                               indent=1))
     cases = spec.cases()
+    write_atomic(out / "spec.json", json.dumps(spec_record(spec, cases), indent=1))
     todo = [c for c in cases if not _part(out, c["case_id"]).exists()]
     workers = workers or os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -147,15 +200,23 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
 
         bar = tqdm(total=len(cases), initial=len(cases) - len(todo), desc=f"sweep {spec.name}", unit="case",
                    file=sys.stderr)
-    failed = 0
+    counts = {"failed": 0, "errors": 0, "retried": 0}
+
+    def show():
+        if bar is not None:
+            bar.set_postfix(counts, refresh=False)
 
     def done(row):
-        nonlocal failed
         write_atomic(_part(out, row["case_id"]), json.dumps(row))
-        failed += row["status"] != "ok"
+        counts["failed"] += row["status"] != "ok"
+        counts["errors"] += row["status"] in ("error", "lost")
         if bar is not None:
+            show()
             bar.update(1)
-            bar.set_postfix(failed=failed)
+
+    def retried(case):
+        counts["retried"] += 1
+        show()
 
     if scheduler is not None:
         try:
@@ -163,18 +224,25 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
         except ImportError:
             raise InputError('--scheduler needs dask: pip install "fuzzyquad[sweep]"') from None
         with Client(scheduler) as client:
-            futures = [client.submit(run_case, c, key=f"case-{c['case_id']}", pure=False) for c in todo]
+            futures = {client.submit(run_case, c, key=f"case-{c['case_id']}", pure=False): c for c in todo}
             for fut in dask_completed(futures):
-                done(fut.result())
+                try:
+                    row = fut.result()
+                except Exception as exc:  # noqa: BLE001 - Dask gave up on it (KilledWorker, ...)
+                    row = {**_row_head(futures[fut]), "status": "lost", "message": f"{type(exc).__name__}: {exc}",
+                           "wall_s": None}
+                done(row)
     elif workers == 1:
         for c in todo:
             done(run_case(c))
     else:
-        _run_local(todo, workers, done, max_retries)
+        _run_local(todo, workers, done, retried, max_retries, out / "running")
     if bar is not None:
         bar.close()
     write_table(out, [c["case_id"] for c in cases])
-    return {"cases": len(cases), "ran": len(todo), "reused": len(cases) - len(todo), "failed_in_this_run": failed}
+    return {"cases": len(cases), "ran": len(todo), "reused": len(cases) - len(todo),
+            "failed_in_this_run": counts["failed"], "errors_in_this_run": counts["errors"],
+            "retried_in_this_run": counts["retried"]}
 
 
 def read_rows(out, case_ids=None) -> list[dict]:
@@ -219,7 +287,7 @@ def sweep_status(out) -> dict:
     if not (out / "spec.json").exists():
         raise InputError(f"{out}: not a sweep folder (no spec.json)")
     spec = json.loads((out / "spec.json").read_text())
-    rows = read_rows(out)
+    rows = read_rows(out, spec.get("case_ids"))
     by_status: dict[str, int] = {}
     for r in rows:
         by_status[r["status"]] = by_status.get(r["status"], 0) + 1

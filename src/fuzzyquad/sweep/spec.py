@@ -2,8 +2,9 @@
 
 Example (``examples/`` has more)::
 
-    config = "paper"                 # a preset or a TOML path
+    config = "paper"                 # a preset or a TOML path, or a list of them (an axis)
     controllers = ["fuzzy", "backstepping"]
+    baseline = []                    # controllers run once, without the [parameters] grid
     duration = 20.0
     seeds = 1                        # seeds 0 .. seeds-1 per case
     measures = ["status", "max_tracking_error_rad", "peak_voltage_V", "min_normal_force_N"]
@@ -11,14 +12,22 @@ Example (``examples/`` has more)::
     [overrides]                      # applied to every case
     "gait.touchdown_speed" = 0.05
 
-    [perturbation]
-    kind = "mass"                    # none, mass, push or noise (as fuzzyquad.stability.margins)
-    values = [0.0, 0.2, 0.4]         # or {linspace = [a, b, n]} or {logspace = [a, b, n]}
+    [perturbation]                   # one kind: kind = "mass", values = [...]; or a grid:
+    mass = [0.0, 0.2, 0.4]           # fractional body-mass increase from t = 3 s
+    push = {linspace = [0, 200, 5]}  # N m for 0.15 s from t = 3 s; or {logspace = [a, b, n]}
 
     [parameters]                     # any parameter path of the config, swept as a grid
     "fuzzy.e_max" = {logspace = [-3, -1, 3]}
 
-Every case is one run; its id is a hash of its full configuration and seed.
+The perturbations are those of :mod:`fuzzyquad.stability.margins` (``mass``, ``push``,
+``noise``); several kinds in one case act together. The measures ``mass_margin``,
+``push_margin`` and ``noise_margin`` run that margin's bisection on the case's
+configuration (the largest value found to survive, and ``*_fails`` the smallest found to
+fail); they search their own perturbation, so they go with no ``[perturbation]``.
+
+Every case is one run (or one margin search); its id is a hash of its full configuration
+(the resolved config, not its file name), controller, perturbation, seed, duration,
+measures and the package version.
 """
 
 from __future__ import annotations
@@ -36,14 +45,17 @@ import numpy as np
 from ..config import load_config
 from ..errors import ConfigError, InputError
 
-__all__ = ["SweepSpec", "load_spec", "spec_from_dict", "MEASURES", "KINDS"]
+__all__ = ["SweepSpec", "load_spec", "spec_from_dict", "case_id", "MEASURES", "KINDS", "MARGIN_MEASURES"]
 
-KINDS = ("none", "mass", "push", "noise")
-#: Measures a case can report (scalars of the run's summary, and two analyses).
+KINDS = ("mass", "push", "noise")
+CONTROLLERS = ("fuzzy", "backstepping")
+#: Measures that run a margin search (:func:`fuzzyquad.stability.margins.margins`' bisection).
+MARGIN_MEASURES = ("mass_margin", "push_margin", "noise_margin")
+#: Measures a case can report (scalars of the run's summary, two analyses, the margins).
 MEASURES = ("status", "duration_s", "max_tracking_error_rad", "min_normal_force_N", "zmp_margin_min_m",
-            "peak_voltage_V", "actuator_limited_s", "spectral_radius")
-_KEYS = ("config", "controllers", "duration", "seeds", "measures", "overrides", "perturbation", "parameters",
-         "name", "description")
+            "peak_voltage_V", "actuator_limited_s", "spectral_radius") + MARGIN_MEASURES
+_KEYS = ("config", "controllers", "baseline", "duration", "seeds", "measures", "overrides", "perturbation",
+         "parameters", "name", "description")
 
 
 @dataclass(frozen=True)
@@ -51,43 +63,61 @@ class SweepSpec:
     """A validated sweep (see the module docstring)."""
 
     name: str
-    config: str
-    controllers: tuple
+    configs: tuple          # preset names or TOML paths
+    controllers: tuple      # run over the [parameters] grid
+    baseline: tuple         # run once per config, perturbation and seed, without the grid
     duration: float
     seeds: int
     measures: tuple
     overrides: tuple        # ((path, value), ...)
-    kind: str
-    values: tuple
+    perturbation: tuple     # ((kind, (v1, v2, ...)), ...), kinds in KINDS order
     parameters: tuple       # ((path, (v1, v2, ...)), ...)
     source: str = "<dict>"
 
+    @property
+    def values(self) -> tuple:
+        """The values of the one perturbation kind (``(0.0,)`` for none)."""
+        if len(self.perturbation) > 1:
+            raise InputError("values: this spec perturbs several kinds; see .perturbation")
+        return self.perturbation[0][1] if self.perturbation else (0.0,)
+
     def cases(self) -> list[dict]:
-        """Every case: controller x perturbation value x parameter grid x seed."""
+        """Every case: config x parameter grid x controller x perturbation grid x seed, then
+        the baseline controllers without the parameter grid."""
         names = [p for p, _ in self.parameters]
-        grids = [vals for _, vals in self.parameters] or [()]
+        grid = list(itertools.product(*[vals for _, vals in self.parameters]))
+        kinds = [k for k, _ in self.perturbation]
+        perturbations = [dict(zip(kinds, combo))
+                         for combo in itertools.product(*[vals for _, vals in self.perturbation])]
         out = []
-        combos = itertools.product(*grids) if self.parameters else [()]
-        for combo in combos:
-            params = dict(self.overrides)
-            params.update(dict(zip(names, combo)))
-            for ctrl in self.controllers:
-                for value in self.values:
-                    for seed in range(self.seeds):
-                        case = {"config": self.config, "controller": ctrl, "kind": self.kind, "value": value,
-                                "seed": seed, "duration": self.duration, "parameters": params,
-                                "measures": list(self.measures)}
-                        case["case_id"] = case_id(case)
-                        out.append(case)
+
+        def add(config, resolved, controller, params, baseline):
+            for pert in perturbations:
+                for seed in range(self.seeds):
+                    case = {"config": config, "controller": controller, "baseline": baseline,
+                            "perturbation": pert, "seed": seed, "duration": self.duration, "parameters": params,
+                            "measures": list(self.measures)}
+                    case["case_id"] = case_id(case, resolved)
+                    out.append(case)
+
+        for config in self.configs:
+            resolved = load_config(config).to_dict()
+            for combo in grid:
+                params = dict(self.overrides) | dict(zip(names, combo))
+                for controller in self.controllers:
+                    add(config, resolved, controller, params, False)
+            for controller in self.baseline:
+                add(config, resolved, controller, dict(self.overrides), True)
         return out
 
 
-def case_id(case: dict) -> str:
-    """A hash of everything that determines a case's run (and the package version)."""
+def case_id(case: dict, resolved: dict) -> str:
+    """A hash of everything that determines a case's row: the resolved base configuration
+    (``resolved``, its ``to_dict()``), the case's fields and the package version."""
     from .._version import __version__
 
-    blob = json.dumps({k: case[k] for k in ("config", "controller", "kind", "value", "seed", "duration",
-                                             "parameters", "measures")} | {"version": __version__},
+    blob = json.dumps({k: case[k] for k in ("controller", "perturbation", "seed", "duration", "parameters",
+                                             "measures")} | {"config": resolved, "version": __version__},
                       sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -122,7 +152,52 @@ def _values(source, where, spec) -> tuple:
         _fail(source, where, f"expected a list of values, got {spec!r}")
     if not spec:
         _fail(source, where, "empty list of values")
+    if len({repr(v) for v in spec}) != len(spec):
+        _fail(source, where, f"a value is listed twice: {spec!r}")
     return tuple(spec)
+
+
+def _controllers(source, where, value, *, allow_empty) -> tuple:
+    if not isinstance(value, list) or (not value and not allow_empty) or any(c not in CONTROLLERS for c in value):
+        _fail(source, where, f"expected a {'' if allow_empty else 'non-empty '}list of 'fuzzy' and 'backstepping', "
+                             f"got {value!r}")
+    if len(set(value)) != len(value):
+        _fail(source, where, f"a controller is listed twice: {value!r}")
+    return tuple(value)
+
+
+def _perturbation(source, pert) -> tuple:
+    """``{kind, values}``, ``{kind = "none"}`` or ``{mass = [...], push = [...], ...}``."""
+    if not isinstance(pert, dict):
+        _fail(source, "perturbation", f"expected a table, got {pert!r}")
+    if "kind" in pert or "values" in pert:
+        if set(pert) - {"kind", "values"}:
+            _fail(source, "perturbation", f"give kind and values, or one list per kind, not both: {pert!r}")
+        kind = pert.get("kind", "none")
+        if kind == "none":
+            if "values" in pert:
+                _fail(source, "perturbation.values", "kind 'none' takes no values")
+            return ()
+        if kind not in KINDS:
+            _fail(source, "perturbation.kind", f"expected none, {', '.join(KINDS)}, got {kind!r}")
+        pert, single = {kind: pert.get("values")}, True
+    else:
+        single = False
+    unknown = sorted(set(pert) - set(KINDS))
+    if unknown:
+        _fail(source, f"perturbation.{unknown[0]}", f"unknown perturbation (known: {', '.join(KINDS)})")
+    out = []
+    for kind in KINDS:
+        if kind not in pert:
+            continue
+        where = "perturbation.values" if single else f"perturbation.{kind}"
+        vals = _values(source, where, pert[kind])
+        for v in vals:
+            _number(source, where, v)
+            if v < 0:
+                _fail(source, where, f"must be >= 0, got {v!r}")
+        out.append((kind, tuple(float(v) for v in vals)))
+    return tuple(out)
 
 
 def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
@@ -136,13 +211,17 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
     unknown = sorted(set(data) - set(_KEYS))
     if unknown:
         _fail(source, unknown[0], f"unknown key (known: {', '.join(_KEYS)})")
-    config = data.get("config", "paper")
-    if not isinstance(config, str):
-        _fail(source, "config", f"expected a preset name or a TOML path, got {config!r}")
-    controllers = data.get("controllers", ["fuzzy"])
-    if not isinstance(controllers, list) or not controllers or any(c not in ("fuzzy", "backstepping")
-                                                                    for c in controllers):
-        _fail(source, "controllers", f"expected a non-empty list of 'fuzzy' and 'backstepping', got {controllers!r}")
+    configs = data.get("config", "paper")
+    configs = [configs] if isinstance(configs, str) else configs
+    if not isinstance(configs, list) or not configs or not all(isinstance(c, str) for c in configs):
+        _fail(source, "config", f"expected a preset name or a TOML path, or a list of them, got {configs!r}")
+    if len(set(configs)) != len(configs):
+        _fail(source, "config", f"a config is listed twice: {configs!r}")
+    controllers = _controllers(source, "controllers", data.get("controllers", ["fuzzy"]), allow_empty=False)
+    baseline = _controllers(source, "baseline", data.get("baseline", []), allow_empty=True)
+    both = sorted(set(controllers) & set(baseline))
+    if both:
+        _fail(source, "baseline", f"{both[0]!r} is also in controllers (a baseline runs without the grid)")
     duration = _number(source, "duration", data.get("duration", 20.0), positive=True)
     seeds = data.get("seeds", 1)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
@@ -156,48 +235,53 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
     overrides = data.get("overrides", {})
     if not isinstance(overrides, dict):
         _fail(source, "overrides", f"expected a table of parameter paths, got {overrides!r}")
-    pert = data.get("perturbation", {"kind": "none"})
-    if not isinstance(pert, dict) or set(pert) - {"kind", "values"}:
-        _fail(source, "perturbation", f"expected a table with kind and values, got {pert!r}")
-    kind = pert.get("kind", "none")
-    if kind not in KINDS:
-        _fail(source, "perturbation.kind", f"expected one of {', '.join(KINDS)}, got {kind!r}")
-    if kind == "none":
-        values = (0.0,)
-    else:
-        values = _values(source, "perturbation.values", pert.get("values"))
-        for v in values:
-            _number(source, "perturbation.values", v)
-            if v < 0:
-                _fail(source, "perturbation.values", f"must be >= 0, got {v!r}")
+    perturbation = _perturbation(source, data.get("perturbation", {"kind": "none"}))
+    if perturbation and any(m in MARGIN_MEASURES for m in measures):
+        _fail(source, "measures", "a margin measure searches its own perturbation: give no [perturbation]")
+    if any(m in MARGIN_MEASURES for m in measures):
+        from ..stability.margins import PERTURBATION_TIME, PUSH_DURATION
+
+        if not duration > PERTURBATION_TIME + PUSH_DURATION:
+            _fail(source, "duration", f"a margin needs runs longer than {PERTURBATION_TIME + PUSH_DURATION:g} s "
+                                      f"(perturbations act from t = {PERTURBATION_TIME:g} s), got {duration!r}")
     params = data.get("parameters", {})
     if not isinstance(params, dict):
         _fail(source, "parameters", f"expected a table of parameter paths, got {params!r}")
     parameters = tuple((path, _values(source, f"parameters.{path}", v)) for path, v in params.items())
     # build each distinct configuration once: unknown paths and rejected values fail here
-    try:
-        base = load_config(config)
-    except ConfigError as exc:
-        _fail(source, "config", str(exc))
-    checked = set()
-    for path, vals in parameters:
-        for v in vals:
-            if (path, repr(v)) in checked:
-                continue
-            checked.add((path, repr(v)))
-            try:
-                base.with_overrides({**overrides, path: v})
-            except (ConfigError, InputError) as exc:
-                _fail(source, f"parameters.{path}", f"value {v!r} rejected: {exc}")
-    if overrides:
+    for config in configs:
         try:
-            base.with_overrides(overrides)
-        except (ConfigError, InputError) as exc:
-            _fail(source, "overrides", str(exc))
-    return SweepSpec(name=str(data.get("name", Path(source).stem)), config=config, controllers=tuple(controllers),
-                     duration=duration, seeds=seeds, measures=tuple(measures),
-                     overrides=tuple(sorted(overrides.items())), kind=kind, values=tuple(float(v) for v in values),
-                     parameters=parameters, source=source)
+            base = load_config(config)
+        except ConfigError as exc:
+            _fail(source, "config", str(exc))
+        if overrides:
+            try:
+                base.with_overrides(overrides)
+            except (ConfigError, InputError) as exc:
+                _fail(source, "overrides", str(exc))
+        checked = set()
+        for path, vals in parameters:
+            for v in vals:
+                if (path, repr(v)) in checked:
+                    continue
+                checked.add((path, repr(v)))
+                try:
+                    base.with_overrides({**overrides, path: v})
+                except (ConfigError, InputError) as exc:
+                    _fail(source, f"parameters.{path}", f"value {v!r} rejected on {config}: {exc}")
+        # values valid one at a time can still clash together (y_small < y_big): the grid
+        names = [p for p, _ in parameters]
+        for combo in itertools.product(*[vals for _, vals in parameters]):
+            if len(combo) > 1:
+                try:
+                    base.with_overrides({**overrides, **dict(zip(names, combo))})
+                except (ConfigError, InputError) as exc:
+                    _fail(source, "parameters", f"the combination {dict(zip(names, combo))} is rejected on "
+                                                f"{config}: {exc}")
+    return SweepSpec(name=str(data.get("name", Path(source).stem)), configs=tuple(configs),
+                     controllers=controllers, baseline=baseline, duration=duration, seeds=seeds,
+                     measures=tuple(measures), overrides=tuple(sorted(overrides.items())),
+                     perturbation=perturbation, parameters=parameters, source=source)
 
 
 def load_spec(path) -> SweepSpec:
