@@ -70,3 +70,16 @@ def test_the_search_reproduces_its_chosen_row():
         gait["knee"], gait["hip_height"], gait["step_length"], gait["swing_time"], gait["support_time"],
         gait["touchdown_speed"])
     assert re.search(r"No gait meets the rule", text)
+
+
+def test_a_ground_the_controller_cannot_meet_is_not_blamed_on_the_rating():
+    """F_min = 200 N at each foot cannot hold under a 530 N robot with three or four feet
+    down, whatever the voltages: the voltage-aware controller must report that as a QP
+    failure (control_failed, as the unlimited controller does after 5 ms), not as time at
+    the voltage limit. Before the cause was checked, 63 ms of this run counted as
+    actuator_limited."""
+    cfg = fq.load_config("rated", overrides={"control.min_normal_force": 200.0})
+    r = fq.simulate(cfg, "fuzzy", 2.0)
+    assert r.status == "control_failed"
+    assert r.summary()["actuator_limited_s"] == 0.0
+    assert r.events_of("qp_infeasible") and not r.events_of("actuator_limited")

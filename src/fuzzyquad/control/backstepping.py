@@ -481,10 +481,16 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
                         Cq[row, z] = sgn * Qf[mo, nf + z]
                     dq[row] = -ctrl.v_limit - sgn * v[mo]
                     row += 1
+        contact_rows = 3 * (nc // 2)
         if min_norm_qp_k(Cq, dq, row, nz, w, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG, ctrl_ws.qL, ctrl_ws.qr,
                          ctrl_ws.qz) != QP_OK:
             if limited:
-                return limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws)
+                # the relaxed problem gives the voltages either way; the verdict names the cause:
+                # the rating (the contact rows alone are solvable) or the ground (they are not)
+                ground = min_norm_qp_k(Cq, dq, contact_rows, nz, w, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG,
+                                       ctrl_ws.qL, ctrl_ws.qr, ctrl_ws.qz) != QP_OK
+                status = limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws)
+                return CTRL_QP_FAILED if ground else status
             for z in range(nz):
                 w[z] = 0.0
             status = CTRL_QP_FAILED
