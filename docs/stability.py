@@ -249,20 +249,207 @@ def render(with_figures=True) -> str:
           f"+{bm.mass.survived:.0%} unlimited, and pushes of {rf.push.survived:.0f} and {rb.push.survived:.0f} "
           "N m. Both stay beyond the paper's +40% and 200 N m, and again the two controllers are within a "
           "few bisection steps of each other.",
-          f"- The noise margin is larger ({rf.noise.survived:.1%} and {rb.noise.survived:.1%}) for a reason "
-          "to keep in mind: the noise level is a fraction of the planned motion's RMS "
-          "(`fuzzyquad/sim/scenario.py`), and this gait moves half as fast, so the same level is a smaller "
-          "noise in radians.", ""]
+          (f"- The noise margin is larger ({rf.noise.survived:.1%} and {rb.noise.survived:.1%}) for a reason "
+           "to keep in mind: the noise level is a fraction of the planned motion's RMS "
+           "(`fuzzyquad/sim/scenario.py`), and this gait moves half as fast, so the same level is a smaller "
+           "noise in radians." if min(rf.noise.survived, rb.noise.survived) > max(fm.noise.survived, bm.noise.survived)
+           + fm.noise.tolerance else
+           f"- The noise margins ({rf.noise.survived:.2%} and {rb.noise.survived:.2%}) are within a bisection step "
+           f"or two of the unlimited robot's ({fm.noise.survived:.2%}, {bm.noise.survived:.2%}), although the "
+           "noise level is a fraction of the planned motion's RMS (`fuzzyquad/sim/scenario.py`) and this gait "
+           "moves half as fast: what ends a noisy run is again a ground the controller cannot meet "
+           "(`control_failed`), not the rating."), ""]
     L += ["## Figures", "",
           "Phase planes of theta1 and theta4 of the nominal fuzzy walk, the first cycle dashed (Fig 11):", "",
           "![phase planes](figures/stability_phase_planes.png)", "",
           "ZMP by its two routes (centre of pressure, multibody formula: they coincide) with the support "
           "interval, +40% body mass and a 200 N m push, fuzzy (Figs 13, 15):", "",
           "![ZMP](figures/stability_zmp.png)", ""]
+    L += render_sweeps()
     return "\n".join(L)
 
 
+# ------------------------------------------------------------------ the shipped sweeps
+SWEEPS = {"mass-push": ("config", "controller", "baseline", "perturbation:mass", "perturbation:push", "seed", "status"),
+          "noise-monte-carlo": ("config", "controller", "baseline", "perturbation:noise", "seed", "status"),
+          "membership-ranges": ("config", "controller", "baseline", "param:fuzzy.e_max", "param:fuzzy.edot_max",
+                                "param:fuzzy.y_small", "param:fuzzy.y_big", "status", "push_margin",
+                                "push_margin_fails", "noise_margin", "noise_margin_fails", "wall_s")}
+
+
+FIGURES = {"mass-push": ["survival"], "noise-monte-carlo": ["survival"],
+           "membership-ranges": ["push_margin", "noise_margin"]}
+
+
+def _sweep_csv(name):
+    return HERE / "data" / f"sweep-{name}.csv"
+
+
+def import_sweeps(folder) -> None:
+    """Copy the shipped studies' tables (the columns the page uses) from a folder holding
+    ``sweep-NAME/`` of each (``fuzzyquad sweep examples/NAME.toml``), and their figures."""
+    import csv
+
+    from fuzzyquad.report.sweep_plots import plot_sweep
+    from fuzzyquad.sweep.summary import load_sweep
+
+    (HERE / "data").mkdir(exist_ok=True)
+    for name, columns in SWEEPS.items():
+        table = load_sweep(Path(folder) / f"sweep-{name}")
+        rows = sorted(table.rows, key=lambda r: tuple(str(r.get(c)) for c in columns))
+        with open(_sweep_csv(name), "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(columns)
+            for r in rows:
+                w.writerow(["" if r.get(c) is None else (repr(r[c]) if isinstance(r[c], float) else r[c])
+                            for c in columns])
+        for measure in FIGURES[name]:
+            for f in plot_sweep(table.folder, HERE / "figures", measure=measure):
+                f.rename(HERE / "figures" / f"sweep-{name}-{f.name}")
+
+
+def _read_sweep(name):
+    import csv
+
+    def value(c, v):
+        if v == "":
+            return None
+        if c in ("config", "controller", "status"):
+            return v
+        if c == "baseline":
+            return v == "True"
+        return float(v)
+
+    with open(_sweep_csv(name), newline="") as fh:
+        rows = list(csv.reader(fh))
+    return [{c: value(c, v) for c, v in zip(rows[0], r)} for r in rows[1:]]
+
+
+def render_sweeps() -> list[str]:
+    """The section on the three shipped studies, from their committed tables."""
+    from fuzzyquad.sweep.summary import wilson_interval
+
+    L = ["## Sweeps: where each controller survives", "",
+         "The three studies of `examples/` (`fuzzyquad sweep examples/NAME.toml`, then "
+         "`python docs/stability.py --import-sweeps DIR` copies their tables to `docs/data/` and their "
+         "figures here). A case survives when its 20 s run ends `ok`.", ""]
+    # mass x push
+    rows = _read_sweep("mass-push")
+    L += ["### Body mass x push (`examples/sweep-mass-push.toml`)", "",
+          "| robot | controller | cells ok | largest push survived at +0% mass (N m) | largest mass survived "
+          "without a push | cells that fail below a surviving cell |", "| --- | --- | ---: | ---: | ---: | ---: |"]
+    for config in ("paper", "rated"):
+        for ctrl in CONTROLLERS:
+            sel = [r for r in rows if r["config"] == config and r["controller"] == ctrl]
+            ok = {(r["perturbation:mass"], r["perturbation:push"]) for r in sel if r["status"] == "ok"}
+            cells = {(r["perturbation:mass"], r["perturbation:push"]) for r in sel}
+            push0 = max((p for m, p in ok if m == 0.0), default=None)
+            mass0 = max((m for m, p in ok if p == 0.0), default=None)
+            # a failing cell with a surviving one at a larger value of either perturbation, the other equal
+            holes = sum(1 for (m, p) in cells - ok
+                        if any((m2 == m and p2 > p) or (p2 == p and m2 > m) for m2, p2 in ok))
+            L.append(f"| {config} | {ctrl} | {len(ok)} of {len(cells)} | {push0:g} | +{mass0:.0%} | {holes} |")
+    L += ["", "![mass x push](figures/sweep-mass-push-survival-mass-push.png)", ""]
+    # noise Monte Carlo
+    rows = _read_sweep("noise-monte-carlo")
+    levels = sorted({r["perturbation:noise"] for r in rows})
+    L += ["### Sensor noise over seeds (`examples/noise-monte-carlo.toml`)", "",
+          "Fraction of runs that end ok, with its 95% Wilson interval:", "",
+          "| noise level | " + " | ".join(CONTROLLERS) + " |", "| ---: | " + " | ".join("---:" for _ in CONTROLLERS) + " |"]
+    for lv in levels:
+        cells = []
+        for ctrl in CONTROLLERS:
+            sel = [r for r in rows if r["controller"] == ctrl and r["perturbation:noise"] == lv]
+            k = sum(r["status"] == "ok" for r in sel)
+            lo, hi = wilson_interval(k, len(sel))
+            cells.append(f"{k}/{len(sel)} [{lo:.2f}, {hi:.2f}]")
+        L.append(f"| {lv:.2%} | " + " | ".join(cells) + " |")
+    L += ["", "![noise](figures/sweep-noise-monte-carlo-survival-noise.png)", ""]
+    L += render_membership()
+    return L
+
+
+def render_membership() -> list[str]:
+    """Do any membership ranges give fuzzy-backstepping a larger margin than fixed gains?"""
+    from fuzzyquad.stability.margins import TOLERANCES
+
+    rows = _read_sweep("membership-ranges")
+    keys = ("param:fuzzy.e_max", "param:fuzzy.edot_max", "param:fuzzy.y_small", "param:fuzzy.y_big")
+    levels = {(r[keys[2]], r[keys[3]]): r for r in rows if r["baseline"]}  # fixed gains per output level
+    base = levels[(0.5, 1.0)]
+    fuzzy = [r for r in rows if not r["baseline"]]
+    default = next(r for r in fuzzy if tuple(r[k] for k in keys) == (0.1, 1.0, 0.5, 1.0))
+
+    def where(r):
+        return (f"e_max {r[keys[0]]:g} rad, edot_max {r[keys[1]]:g} rad/s, y_small {r[keys[2]]:g}, "
+                f"y_big {r[keys[3]]:g}")
+
+    def matched(r):
+        return levels[(r[keys[2]], r[keys[3]])]
+
+    L = ["### Membership ranges against fixed gains (`examples/membership-ranges.toml`)", "",
+         "The study the paper's missing Fig 5 calls for, on the `rated` robot: e_max from 0.01 to 1 rad and "
+         "edot_max from 0.1 to 10 rad/s (five values each, log-spaced, the defaults in the middle), y_small "
+         "0.25 or 0.5, y_big 0.75 or 1.0: "
+         f"{len(fuzzy)} settings of fuzzy-backstepping, each with its push and noise margins searched by "
+         "bisection. Fixed-gain backstepping runs with the gains the bank gives at zero error, k1 = y_big "
+         "k1_max and k2 = y_small k2_max, once per (y_small, y_big): the default gains at (0.5, 1.0), and "
+         "fixed gains of the same level as each fuzzy setting.", "",
+         "| margin | fixed, default gains | fuzzy, default ranges | fuzzy, best | the best setting | fuzzy "
+         "better than the default fixed gains | fuzzy better than fixed gains of its own level | worst fuzzy |",
+         "| --- | ---: | ---: | ---: | --- | ---: | ---: | ---: |"]
+    answers = []
+    for kind, unit, fmt in (("push", "N m", "{:.1f}"), ("noise", "level", "{:.2%}")):
+        col, tol = f"{kind}_margin", TOLERANCES[kind]
+        vals = [r for r in fuzzy if r[col] is not None]
+        best = max(vals, key=lambda r: r[col])
+        worst = min(vals, key=lambda r: r[col])
+        better = [r for r in vals if r[col] > base[col] + tol]
+        own = [r for r in vals if r[col] > matched(r)[col] + tol]
+        L.append(f"| {kind} ({unit}) | {fmt.format(base[col])} | {fmt.format(default[col])} | "
+                 f"{fmt.format(best[col])} | {where(best)} | {len(better)} of {len(fuzzy)} | "
+                 f"{len(own)} of {len(fuzzy)} | {fmt.format(worst[col])} |")
+        answers.append((kind, fmt, col, best, better, own))
+    L += ["", "Fixed gains at each output level:", "", "| y_small | y_big | k1 | k2 | push margin (N m) | noise margin |",
+          "| ---: | ---: | --- | --- | ---: | ---: |"]
+    for (ys, yb), r in sorted(levels.items()):
+        L.append(f"| {ys:g} | {yb:g} | {yb:g} k1_max | {ys:g} k2_max | {r['push_margin']:.1f} | "
+                 f"{r['noise_margin']:.2%} |")
+    L += ["", "The answer:", ""]
+    for kind, fmt, col, best, better, own in answers:
+        b, m = base[col], matched(best)[col]
+        if better:
+            head = (f"- {kind}: {len(better)} of {len(fuzzy)} settings beat the default fixed gains by more than "
+                    f"the bisection tolerance; the best ({where(best)}) survives {fmt.format(best[col])} against "
+                    f"{fmt.format(b)} ({(best[col] - b) / b:+.0%}).")
+        else:
+            head = (f"- {kind}: no setting beats the default fixed gains by more than the bisection tolerance "
+                    f"(the best, {where(best)}, survives {fmt.format(best[col])} against {fmt.format(b)}).")
+        if own:
+            tail = (f" Against fixed gains of the same level, {len(own)} of {len(fuzzy)} settings still win: "
+                    "the scheduling itself helps there.")
+        elif better:
+            tail = (f" But fixed gains of the same level survive {fmt.format(m)}, and no fuzzy setting beats the "
+                    "fixed gains of its own level: what helps is the gain level (the output centres), not the "
+                    "scheduling.")
+        else:
+            tail = " Nor does any beat the fixed gains of its own level."
+        L.append(head + tail)
+    wall = sum(r["wall_s"] for r in rows if r["wall_s"] is not None)
+    L += ["", f"The study's cases took {wall / 60:.0f} minutes of wall time in all ({len(rows)} cases, two "
+          "workers). Push margin of each "
+          "setting (rows: y_small, y_big; the title gives the fixed gains of the same level):", "",
+          "![push margins](figures/sweep-membership-ranges-push_margin-fuzzy.e_max-fuzzy.edot_max.png)", "",
+          "Noise margin of each setting:", "",
+          "![noise margins](figures/sweep-membership-ranges-noise_margin-fuzzy.e_max-fuzzy.edot_max.png)", ""]
+    return L
+
+
 def main(argv=None) -> None:
+    argv = list(argv or [])
+    if argv[:1] == ["--import-sweeps"]:
+        import_sweeps(argv[1])
+        argv = argv[2:]
     out = Path(argv[0]) if argv else HERE / "stability.md"
     out.write_text(render())
 

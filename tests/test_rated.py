@@ -34,17 +34,19 @@ def test_rated_walk_stays_within_the_rating(controller):
     assert np.abs(r.tracking_error).max() < 3e-4
 
 
-def test_the_voltage_aware_controller_rescues_a_saturated_gait():
-    """The `paper` gait asks for up to 102 V. With the plant clipping at 48 V and an unaware
-    controller it fails within a second (measured: tracking_lost at 0.91 s / slipped at
-    0.77 s); aware of the limit, it walks 5.7 s before the tracking is lost, with the
-    limiter active (actuator_limited events) and every commanded voltage within 48 V."""
+def test_the_voltage_aware_controller_only_delays_the_end_of_a_saturated_gait():
+    """The `paper` gait asks for up to 102 V. With the plant clipping at 48 V, an unaware
+    controller fails at 0.706 s; aware of the limit it lasts 1.256 s (both control_failed,
+    the ground asked to pull), with the limiter active for 98 ms and every commanded
+    voltage within 48 V. (Before a QP failure caused by the ground was told from one caused
+    by the rating, the aware run counted such samples as time at the limit and lasted 5.7 s.)"""
     saturated = fq.load_config("paper", overrides={"motor.saturate": True})
     unaware = fq.simulate(saturated, "fuzzy", 8.0)
     aware = fq.simulate(saturated.with_overrides({"control.voltage_aware": True}), "fuzzy", 8.0)
-    assert not unaware.ok and unaware.t[-1] < 1.5
-    assert aware.t[-1] > 4 * unaware.t[-1]
-    assert aware.events_of("actuator_limited") and aware.summary()["actuator_limited_s"] > 1.0
+    assert unaware.status == aware.status == "control_failed"
+    assert unaware.t[-1] == pytest.approx(0.706, abs=0.02)
+    assert aware.t[-1] == pytest.approx(1.256, abs=0.05)
+    assert aware.events_of("actuator_limited") and 0.05 < aware.summary()["actuator_limited_s"] < 0.2
     assert np.all(np.abs(aware.voltages) <= 48.0)
 
 

@@ -79,6 +79,9 @@ BAD = [
     ({"config": ["paper", "paper"]}, "listed twice"),
     ({"config": ["paper", 3]}, "config"),
     ({"parameters": {"fuzzy.y_small": [0.5, 0.9], "fuzzy.y_big": [0.8]}}, "combination"),
+    ({"baseline": ["backstepping"], "controllers": ["fuzzy"], "baseline_parameters": ["fuzzy.e_max"]},
+     "baseline_parameters: expected a list of paths of \\[parameters\\]"),
+    ({"baseline_parameters": ["gait.touchdown_speed"]}, "without baseline controllers"),
 ]
 
 
@@ -193,6 +196,12 @@ def test_perturbation_grid_config_axis_and_baseline(tmp_path):
     assert len(base) == 8 and all(c["parameters"] == {"gait.apex_height": 0.06} for c in base)
     assert {tuple(sorted(c["perturbation"].items())) for c in cases} == {
         (("mass", m), ("push", p)) for m in (0.0, 1.0) for p in (0.0, 50.0)}
+    levels = spec_from_dict({"controllers": ["fuzzy"], "baseline": ["backstepping"],
+                             "baseline_parameters": ["fuzzy.y_small"],
+                             "parameters": {"fuzzy.e_max": [0.05, 0.1, 0.2], "fuzzy.y_small": [0.25, 0.5]}}).cases()
+    # the baseline over y_small only: 3 x 2 fuzzy cases and 2 fixed-gain ones
+    assert sorted(c["parameters"]["fuzzy.y_small"] for c in levels if c["baseline"]) == [0.25, 0.5]
+    assert len(levels) == 8 and all("fuzzy.e_max" not in c["parameters"] for c in levels if c["baseline"])
     counts = run_sweep(spec, tmp_path / "o", workers=1, progress=False)
     assert counts["ran"] == 24 and counts["errors_in_this_run"] == 0
     rows = read_rows(tmp_path / "o")

@@ -326,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     splot.add_argument("--out", default=None, help="output folder (default: DIR/plots)")
     splot.add_argument("--x", default=None, help="axis along x (default: the first swept axis)")
     splot.add_argument("--y", default=None, help="axis along y (default: the next swept axis)")
-    splot.add_argument("--measure", default=None, help="only this measure (default: survival and every measure)")
+    splot.add_argument("--measure", default=None, help="only this measure, or 'survival' (default: survival and every measure)")
     splot.add_argument("--curves", action="store_true", help="survival curves over --x even with several axes")
     splot.add_argument("--json", action="store_true")
     splot.set_defaults(func=cmd_sweep_plot, show=lambda r: print("wrote " + ", ".join(r["written"])))

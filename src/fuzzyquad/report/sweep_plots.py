@@ -3,7 +3,8 @@
 Heat maps show, per controller side by side (one row per value of any further axis), the
 survival fraction over seeds or the median of a measure; a baseline controller (run
 without the parameter grid) is drawn as its own panel when the axes are perturbations or
-configs, and otherwise as a line on the colour bar with its value in the title. Survival
+configs, and otherwise by its value in each panel's title (and a line on the colour bar
+when it has one value). Survival
 curves show the fraction of ok runs against one axis with its 95% Wilson interval over
 the seeds (:func:`fuzzyquad.sweep.summary.wilson_interval`).
 """
@@ -93,8 +94,8 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
                 title += "\n" + ", ".join(f"{_name(a)} = {_fmt(v)}" for a, v in facet.items())
             if not on_grid and table.baseline and measure is not None:
                 for b in table.baseline:
-                    where = {a: v for a, v in facet.items() if not a.startswith("param:")}
-                    cell = next(iter(table.cells(b, [], measure, baseline=True, where=where).values()), None)
+                    cell = next(iter(table.cells(b, [], measure, baseline=True,
+                                                 where=table.baseline_where(facet)).values()), None)
                     if cell is not None and cell.value is not None:
                         title += f"\n{LABELS.get(b, b)}: {cell.value:.4g}"
             ax.set_title(title, fontsize=8)
@@ -102,9 +103,9 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
     cbar.set_label("survival fraction" if measure is None else measure)
     if not on_grid and measure is not None:
         for b in table.baseline:
-            for cell in table.cells(b, [], measure, baseline=True).values():
-                if cell.value is not None and vmin <= cell.value <= vmax:
-                    cbar.ax.axhline(cell.value, color="k", lw=1.5)
+            cells = list(table.cells(b, [], measure, baseline=True).values())
+            if len(cells) == 1 and cells[0].value is not None and vmin <= cells[0].value <= vmax:
+                cbar.ax.axhline(cells[0].value, color="k", lw=1.5)  # one baseline value: a line
     return fig
 
 
@@ -119,7 +120,7 @@ def plot_survival_curves(table: SweepTable, x: str, fig=None):
     ax = fig.subplots()
     for facet in _facets(table, [x]):
         for controller, baseline in [(c, False) for c in table.controllers] + [(c, True) for c in table.baseline]:
-            where = facet if not baseline else {a: v for a, v in facet.items() if not a.startswith("param:")}
+            where = table.baseline_where(facet) if baseline else facet
             cells = table.cells(controller, [x], None, baseline=baseline, where=where)
             pts = [(i, xs.index(k[0]), c) for i, (k, c) in enumerate(cells.items()) if k[0] in xs]
             pts.sort(key=lambda p: p[1])
@@ -151,7 +152,7 @@ def plot_sweep(folder, out=None, *, x: str | None = None, y: str | None = None,
     """Draw a sweep folder's figures into ``out`` (default ``FOLDER/plots``); returns the files.
 
     With two or more axes: heat maps over ``x`` and ``y`` (default: the first two axes) of
-    survival and of each measure (or only ``measure``). With one axis, or ``curves``:
+    survival and of each measure (or only ``measure``; ``"survival"`` for survival only). With one axis, or ``curves``:
     survival curves over ``x`` (default: the first axis), one line per controller and per
     value of the other axes. Axis names are table columns
     (``perturbation:mass``, ``param:fuzzy.e_max``, ``config``); a bare name (``mass``,
@@ -174,7 +175,7 @@ def plot_sweep(folder, out=None, *, x: str | None = None, y: str | None = None,
     axes = table.axes
     if not axes:
         raise InputError(f"{folder}: nothing is swept (one value of every perturbation, parameter and config)")
-    if measure is not None and measure not in table.measures():
+    if measure is not None and measure != "survival" and measure not in table.measures():
         raise InputError(f"measure: {measure!r} was not measured in this sweep "
                          f"(measured: {', '.join(table.measures()) or 'status only'})")
     files = []
@@ -191,7 +192,7 @@ def plot_sweep(folder, out=None, *, x: str | None = None, y: str | None = None,
         return files
     x = x or next(a for a in axes if a != y)
     y = y or next(a for a in axes if a != x)
-    measures = [measure] if measure else [None] + table.measures()
+    measures = [None] if measure == "survival" else [measure] if measure else [None] + table.measures()
     for m in measures:
         save(plot_heatmap(table, x, y, m), f"{m or 'survival'}-{_name(x)}-{_name(y)}.png")
     return files

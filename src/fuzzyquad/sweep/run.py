@@ -166,7 +166,8 @@ def spec_record(spec: SweepSpec, cases: list[dict]) -> dict:
     rows of cases that a changed spec no longer has stay on disk but are not counted)."""
     return {"source": spec.source, "name": spec.name, "cases": len(cases),
             "case_ids": [c["case_id"] for c in cases], "configs": list(spec.configs),
-            "controllers": list(spec.controllers), "baseline": list(spec.baseline), "seeds": spec.seeds,
+            "controllers": list(spec.controllers), "baseline": list(spec.baseline),
+            "baseline_parameters": list(spec.baseline_parameters), "seeds": spec.seeds,
             "duration": spec.duration, "measures": list(spec.measures),
             "perturbation": {k: list(v) for k, v in spec.perturbation},
             "parameters": {k: list(v) for k, v in spec.parameters}}

@@ -4,7 +4,8 @@ Example (``examples/`` has more)::
 
     config = "paper"                 # a preset or a TOML path, or a list of them (an axis)
     controllers = ["fuzzy", "backstepping"]
-    baseline = []                    # controllers run once, without the [parameters] grid
+    baseline = []                    # controllers run without the [parameters] grid ...
+    baseline_parameters = []         # ... except over these of its paths
     duration = 20.0
     seeds = 1                        # seeds 0 .. seeds-1 per case
     measures = ["status", "max_tracking_error_rad", "peak_voltage_V", "min_normal_force_N"]
@@ -54,7 +55,8 @@ MARGIN_MEASURES = ("mass_margin", "push_margin", "noise_margin")
 #: Measures a case can report (scalars of the run's summary, two analyses, the margins).
 MEASURES = ("status", "duration_s", "max_tracking_error_rad", "min_normal_force_N", "zmp_margin_min_m",
             "peak_voltage_V", "actuator_limited_s", "spectral_radius") + MARGIN_MEASURES
-_KEYS = ("config", "controllers", "baseline", "duration", "seeds", "measures", "overrides", "perturbation",
+_KEYS = ("config", "controllers", "baseline", "baseline_parameters", "duration", "seeds", "measures", "overrides",
+         "perturbation",
          "parameters", "name", "description")
 
 
@@ -65,7 +67,8 @@ class SweepSpec:
     name: str
     configs: tuple          # preset names or TOML paths
     controllers: tuple      # run over the [parameters] grid
-    baseline: tuple         # run once per config, perturbation and seed, without the grid
+    baseline: tuple         # run once per config, perturbation and seed, without the grid ...
+    baseline_parameters: tuple  # ... except over these paths of it
     duration: float
     seeds: int
     measures: tuple
@@ -83,7 +86,7 @@ class SweepSpec:
 
     def cases(self) -> list[dict]:
         """Every case: config x parameter grid x controller x perturbation grid x seed, then
-        the baseline controllers without the parameter grid."""
+        the baseline controllers over the grid of ``baseline_parameters`` only."""
         names = [p for p, _ in self.parameters]
         grid = list(itertools.product(*[vals for _, vals in self.parameters]))
         kinds = [k for k, _ in self.perturbation]
@@ -106,8 +109,11 @@ class SweepSpec:
                 params = dict(self.overrides) | dict(zip(names, combo))
                 for controller in self.controllers:
                     add(config, resolved, controller, params, False)
-            for controller in self.baseline:
-                add(config, resolved, controller, dict(self.overrides), True)
+            sub = [(p, vals) for p, vals in self.parameters if p in self.baseline_parameters]
+            for combo in itertools.product(*[vals for _, vals in sub]):
+                params = dict(self.overrides) | dict(zip([p for p, _ in sub], combo))
+                for controller in self.baseline:
+                    add(config, resolved, controller, params, True)
         return out
 
 
@@ -248,6 +254,11 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
     if not isinstance(params, dict):
         _fail(source, "parameters", f"expected a table of parameter paths, got {params!r}")
     parameters = tuple((path, _values(source, f"parameters.{path}", v)) for path, v in params.items())
+    baseline_parameters = data.get("baseline_parameters", [])
+    if not isinstance(baseline_parameters, list) or any(p not in params for p in baseline_parameters):
+        _fail(source, "baseline_parameters", f"expected a list of paths of [parameters], got {baseline_parameters!r}")
+    if baseline_parameters and not baseline:
+        _fail(source, "baseline_parameters", "given without baseline controllers")
     # build each distinct configuration once: unknown paths and rejected values fail here
     for config in configs:
         try:
@@ -279,7 +290,8 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
                     _fail(source, "parameters", f"the combination {dict(zip(names, combo))} is rejected on "
                                                 f"{config}: {exc}")
     return SweepSpec(name=str(data.get("name", Path(source).stem)), configs=tuple(configs),
-                     controllers=controllers, baseline=baseline, duration=duration, seeds=seeds,
+                     controllers=controllers, baseline=baseline,
+                     baseline_parameters=tuple(p for p in params if p in baseline_parameters), duration=duration, seeds=seeds,
                      measures=tuple(measures), overrides=tuple(sorted(overrides.items())),
                      perturbation=perturbation, parameters=parameters, source=source)
 

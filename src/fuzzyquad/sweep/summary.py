@@ -83,6 +83,12 @@ class SweepTable:
             raise InputError(f"axis: {axis!r} is not a column of this sweep (axes: {', '.join(self.axes) or 'none'})")
         return list(table[name])
 
+    def baseline_where(self, facet: dict) -> dict:
+        """The part of ``facet`` (column -> value) that the baseline rows have: no parameter
+        of the grid but those in ``baseline_parameters``."""
+        keep = {f"param:{p}" for p in self.record.get("baseline_parameters", [])}
+        return {a: v for a, v in facet.items() if not a.startswith("param:") or a in keep}
+
     def measures(self) -> list[str]:
         return [m for m in self.record["measures"] if m != "status"]
 
