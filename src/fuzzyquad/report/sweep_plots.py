@@ -87,7 +87,7 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
             if len(xs) * len(ys) <= 225:
                 for (iy, ix), v in np.ndenumerate(grid):
                     if np.isfinite(v):
-                        ax.text(ix, iy, f"{v:.2g}", ha="center", va="center", fontsize=6,
+                        ax.text(ix, iy, f"{v:.3g}", ha="center", va="center", fontsize=6,
                                 color="white" if (v - vmin) < 0.4 * (vmax - vmin) else "black")
             title = LABELS.get(controller, controller) + (" (baseline)" if baseline else "")
             if facet:
@@ -101,7 +101,7 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
             ax.set_title(title, fontsize=8)
     cbar = fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8)
     cbar.set_label("survival fraction" if measure is None else measure)
-    if not on_grid and measure is not None:
+    if not on_grid and measure is not None and not table.record.get("baseline_parameters"):
         for b in table.baseline:
             cells = list(table.cells(b, [], measure, baseline=True).values())
             if len(cells) == 1 and cells[0].value is not None and vmin <= cells[0].value <= vmax:
