@@ -4,6 +4,9 @@ Subcommands:
 
 * ``walk``: the main job for now: the nominal 20 s walk (or a named scenario) with both
   controllers; writes results, a summary and the paper's Figs 6, 7, 8a, 8b to a folder.
+* ``simulate``: one named scenario with one controller; prints its summary (status and key
+  measures) and writes nothing unless ``--out`` is given.
+* ``bench``: the benchmark suite on this machine (:func:`fuzzyquad.bench.run_suite`).
 * ``demo``: load a preset and print the robot's key numbers (mass, mass-matrix
   condition number, standing-pose foot positions); ``--json`` for scripts.
 * ``export``: write the robot as MJCF or URDF.
@@ -36,6 +39,65 @@ def _robot(args):
     from .config import load_robot
 
     return load_robot(args.config)
+
+
+def cmd_simulate(args) -> dict:
+    from pathlib import Path
+
+    from .config import load_config
+    from .sim import simulate
+    from .sim.scenario import scenario as lookup
+
+    cfg = load_config(args.config)  # bad input fails here, before anything runs
+    sc = lookup(args.scenario)
+    if args.figures and not args.out:
+        raise InputError("--figures: needs --out DIR (where to write them)")
+    controller = args.controller or sc.controller
+    r = simulate(cfg, controller, args.duration, sc.perturbations, args.seed, scenario=args.scenario,
+                 engine=args.engine)
+    s = r.summary()
+    res = {"scenario": args.scenario, "config": args.config, "engine": args.engine, "controller": r.controller,
+           "duration_s": args.duration, "seed": args.seed, "status": s["status"], "ended_s": s["duration_s"],
+           "summary": s, "written": [], "failed": [] if r.ok else [r.controller]}
+    if args.out:
+        from .sim.result import write_atomic
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        stem = out / f"{args.scenario}_{r.controller}"
+        r.save(stem)
+        res["written"] += [str(stem.with_suffix(".npz")), str(stem.with_suffix(".json"))]
+        if args.figures:
+            from .report.figures import save_walk_figures
+
+            res["written"] += [str(f) for f in save_walk_figures([r], out, prefix=f"{args.scenario}_")]
+        write_atomic(out / f"{args.scenario}_{r.controller}_summary.json", json.dumps(res, indent=2))
+    return res
+
+
+def _print_simulate(res: dict) -> None:
+    s = res["summary"]
+    rms = max(s["rms_tracking_error_rad"].values())
+    print(f"{res['scenario']} with {res['controller']} ({res['engine']} engine, config {res['config']}): "
+          f"status {res['status']} after {res['ended_s']:.3f} of {res['duration_s']:g} s")
+    print(f"  CoM x {s['com_x_start_m']:.3f} -> {s['com_x_end_m']:.3f} m, {s['touchdowns']} touchdowns, "
+          f"worst RMS tracking error {rms:.2e} rad, max {s['max_tracking_error_rad']:.2e} rad")
+    print(f"  min normal force {s['min_normal_force_N']:.1f} N, peak voltage "
+          f"{max(s['peak_voltage_V'].values()):.1f} V, peak current {max(s['peak_current_A'].values()):.1f} A")
+    if res["written"]:
+        print("  wrote " + ", ".join(res["written"]))
+
+
+def cmd_bench(args) -> dict:
+    from .bench import run_suite
+
+    return run_suite(quick=args.quick, progress=not args.json)
+
+
+def _print_bench(res: dict) -> None:
+    from .bench import format_suite
+
+    print(format_suite(res))
 
 
 def cmd_demo(args) -> dict:
@@ -270,6 +332,25 @@ def build_parser() -> argparse.ArgumentParser:
     walk.add_argument("--quiet", action="store_true", help="no progress bar")
     walk.add_argument("--json", action="store_true", help="print the summary as JSON")
     walk.set_defaults(func=cmd_walk, show=_print_walk)
+    simulate = sub.add_parser("simulate", help="run one named scenario and print its summary (no figures)")
+    simulate.add_argument("scenario", help="a named scenario, e.g. nominal, mass-40, push-200")
+    simulate.add_argument("--controller", choices=("fuzzy", "backstepping"), default=None,
+                          help="default: the scenario's own (fuzzy; backstepping for baseline-*)")
+    simulate.add_argument("--duration", type=float, default=20.0, help="simulated time, s (default 20)")
+    _config_option(simulate)
+    simulate.add_argument("--seed", type=int, default=0)
+    simulate.add_argument("--engine", choices=("native", "mujoco"), default="native",
+                          help="the plant: the native engine or MuJoCo on the exported model (default native)")
+    simulate.add_argument("--out", default=None, metavar="DIR",
+                          help="also write the result (NAME.npz, NAME.json) and the summary to DIR")
+    simulate.add_argument("--figures", action="store_true", help="with --out: also write the walk's figures")
+    simulate.add_argument("--json", action="store_true", help="print the summary as JSON")
+    simulate.set_defaults(func=cmd_simulate, show=_print_simulate)
+    bench = sub.add_parser("bench", help="the benchmark suite on this machine: speed, memory, start-up, targets")
+    bench.add_argument("--quick", action="store_true",
+                       help="skip the stability tools, the sweeps and reproduce (reported as null)")
+    bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    bench.set_defaults(func=cmd_bench, show=_print_bench)
     demo = sub.add_parser("demo", help="print the robot's key numbers for a preset")
     _config_option(demo)
     demo.add_argument("--height", type=float, default=1.05, help="rear hip height of the standing pose, m")
