@@ -108,7 +108,7 @@ def bench_model(preset: str = "paper", calls: int = 20000, repeats: int = 7) -> 
         mask = model.stance_mask(stance)
         med, lo, hi = _median_us(lambda: _loop_impact(A, Q, QD, mask, qdp, imp), calls, repeats)
         res[f"impact_jit[{stance}]"] = {"median": med, "min": lo, "max": hi}
-    n_py = max(calls // 10, 100)
+    n_py = min(calls, max(calls // 10, 100))  # at most the states there are
 
     def py_fd():
         for k in range(n_py):
