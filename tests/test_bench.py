@@ -56,9 +56,9 @@ def test_cli_bench_json_quick(monkeypatch, capsys, quick_result):
     """``fuzzyquad bench --json --quick`` prints the suite's result (the suite replaced by the
     tiny one above: the wiring, not the measurement)."""
     calls = []
-    monkeypatch.setattr(bench, "run_suite", lambda quick, progress: calls.append((quick, progress)) or quick_result)
+    monkeypatch.setattr(bench, "run_suite", lambda quick, preset, progress: calls.append((quick, preset, progress)) or quick_result)
     assert main(["bench", "--json", "--quick"]) == 0
-    assert calls == [(True, False)]
+    assert calls == [(True, "paper", False)]
     assert set(REQUIRED_KEYS) <= set(json.loads(capsys.readouterr().out))
     assert main(["bench", "--quick"]) == 0
     assert "targets" in capsys.readouterr().out

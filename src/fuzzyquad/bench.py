@@ -843,7 +843,9 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
     sizes : SuiteSizes, optional
         Repeats and sizes (default: the documented suite; 3 repeats with ``quick``).
     preset : str
-        The configuration of the walks, the kernels and the stability tools.
+        A preset name or a TOML file: the configuration of the walks, the kernels and the
+        stability tools (the sweeps, ``reproduce`` and the start-up run their own,
+        ``paper``).
     progress : bool
         Name each part on stderr as it starts.
 
@@ -874,7 +876,8 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
     res: dict = {k: None for k in REQUIRED_KEYS}
     notes: dict = {}
     res.update({"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                "command": "fuzzyquad bench" + (" --quick" if quick else ""), "quick": quick,
+                "command": "fuzzyquad bench" + (" --quick" if quick else "")
+                + (f" --config {preset}" if preset != "paper" else ""), "quick": quick,
                 "machine": _suite_machine(), "load_average": {"start": list(os.getloadavg())},
                 "settings": dataclasses.asdict(sizes) | {"preset": preset}})
     cfg = load_config(preset)

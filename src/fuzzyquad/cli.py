@@ -91,7 +91,7 @@ def _print_simulate(res: dict) -> None:
 def cmd_bench(args) -> dict:
     from .bench import run_suite
 
-    return run_suite(quick=args.quick, progress=not args.json)
+    return run_suite(quick=args.quick, preset=args.config, progress=not args.json)
 
 
 def _print_bench(res: dict) -> None:
@@ -349,6 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="the benchmark suite on this machine: speed, memory, start-up, targets")
     bench.add_argument("--quick", action="store_true",
                        help="skip the stability tools, the sweeps and reproduce (reported as null)")
+    _config_option(bench)
     bench.add_argument("--json", action="store_true", help="print the figures as JSON")
     bench.set_defaults(func=cmd_bench, show=_print_bench)
     demo = sub.add_parser("demo", help="print the robot's key numbers for a preset")
