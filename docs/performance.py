@@ -227,6 +227,9 @@ def render(data: dict) -> str:
     L += [f"| **compiled loop** | **{r['loop_us_per_sample']:.2f}** | 100% |",
           f"| after the loop, in Python: the result's derived arrays (not part of the loop) | "
           f"{b['python_side_us_per_sample']:.2f} | |", "",
+          f"A real-time factor of 250 leaves {1e6 * r['sample_time_s'] / 250:.0f} µs for each "
+          f"{r['sample_time_s'] * 1e3:g} ms sample, the compiled loop and the Python side together; they take "
+          f"{r['loop_us_per_sample']:.2f} + {b['python_side_us_per_sample']:.2f} µs here. "
           f"The fuzzy bank is {b['fuzzy_share_of_controller_step']:.0%} of the controller step. The sum is an "
           "estimate: the kernels run here over a spread of states, inside the loop over consecutive ones "
           "(warmer caches, other branches of the QP), so the rest can absorb a few tenths of a microsecond "
