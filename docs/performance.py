@@ -82,6 +82,8 @@ def figure(sc: dict, path: Path) -> None:
     from fuzzyquad.report.figures import _plt
 
     plt = _plt()
+    from matplotlib.ticker import NullFormatter
+
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2))
     panels = (("duration", "simulated duration of the walk (s)", "nominal walk, fuzzy, 1 substep"),
               ("substeps", "RK4 substeps per 1 ms sample", "20 s nominal walk"),
@@ -92,6 +94,9 @@ def figure(sc: dict, path: Path) -> None:
         y = np.array([r["wall_s"] for r in rows])
         ax.loglog(x, y, "o-", label="measured (median)")
         ax.loglog(x, y[-1] * x / x[-1], "--", color="grey", label="slope 1 (proportional)")
+        ax.set_xticks(x)
+        ax.set_xticklabels([f"{v:g}" for v in x])
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_xlabel(xlabel)
         ax.set_ylabel("wall time (s)")
         ax.set_title(f"{title}\nlog-log slope {_slope(rows, 1 if key != 'substeps' else 0):.2f}", fontsize=10)
@@ -119,6 +124,7 @@ def render(data: dict) -> str:
     v = m["versions"]
     la = r["load_average"]
     b = r["breakdown"]
+    ws, ms = r["walk_spread_s"], r.get("mujoco_walk_spread_s") or {"n": 0, "min": 0, "max": 0, "median": 1}
     L = ["# Performance", "",
          "Regenerate this page, its figure and the raw figures (`docs/performance.json`) with one command:", "",
          "```bash", "python docs/performance.py", "```", "",
@@ -127,16 +133,26 @@ def render(data: dict) -> str:
          "`fuzzyquad bench` alone prints the same suite as a table (`--json` for scripts, `--quick` skips the "
          "stability tools, the sweeps and `reproduce`); the older per-topic benchmarks "
          "(`python -m fuzzyquad.bench model|walk|stability|plants`) still run.", "",
+         "After editing a kernel, delete the on-disk numba cache first (`find src/fuzzyquad -name '*.nb[ic]' "
+         "-delete`): it does not notice a change in a callee kernel of another module, so the benchmark "
+         "wrappers and the loop could run the kernels as they were.", "",
          f"Measured {r['date']} on {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), "
          f"{m['platform']}; Python {v['python']}, numpy {v['numpy']}, numba {v['numba']} (llvmlite "
          f"{v['llvmlite']}), MuJoCo {v['mujoco']}, Dask {v['dask']}, fuzzyquad {v['fuzzyquad']}.", "",
          f"**The machine was shared**: other work ran on its two cores during the measurement (load average "
          f"{la['start'][0]:.1f} at the start of the suite, {la['end'][0]:.1f} at its end; 2.0 would mean both "
-         "cores busy). Every timing is a median of repeated runs after a warm-up, the runs of different "
-         "benchmarks interleaved so that a burst of load hits all of them alike; the spreads (min, max) are "
-         "in `docs/performance.json`. Single runs varied by tens of percent; ratios measured in the same run "
-         "(the speed-up over MuJoCo, the sweep ratios) are steadier than absolute times. These are the figures "
-         "before the kernels are optimized; the page is meant to be regenerated after.", ""]
+         f"cores busy). Every timing is a median of repeated runs after a warm-up, the runs of different "
+         f"benchmarks interleaved so that a burst of load hits all of them alike; the spreads (min, max) are "
+         f"in `docs/performance.json`. Single runs varied: the {ws['n']} native walks took {ws['min']:.3f} to "
+         f"{ws['max']:.3f} s ({(ws['max'] - ws['min']) / ws['median']:.0%} of their median), the MuJoCo ones "
+         f"{ms['min']:.2f} to {ms['max']:.2f} s ({(ms['max'] - ms['min']) / ms['median']:.0%}). "
+         "These are the figures before the kernels are optimized; the page is meant to be regenerated after.",
+         ""]
+    if la["start"][0] >= m["cores"] or la["end"][0] >= m["cores"]:
+        L += [f"With a load average above the {m['cores']} cores, a second worker process cannot have a core "
+              "of its own for the whole sweep: the two-worker figures (and the ratio of two workers over one) "
+              "understate what an idle machine gives. Rerun on an idle machine for the targets that compare "
+              "worker counts.", ""]
     # ---------------------------------------------------------------- targets
     L += ["## Targets", "", "| figure | measured | target | met |", "| --- | --- | --- | --- |"]
     for t in r["targets"]:
@@ -261,7 +277,12 @@ def render(data: dict) -> str:
           f"- Sweep cases: slope {_slope(c, 1):.2f}. A sweep's cost is its cases' walks shared over the "
           f"workers, plus a fixed part (starting the pool, each worker loading the kernels, writing the table): "
           f"{c[0]['wall_s']:.2f} s for {c[0]['x']} cases, {c[-1]['wall_s'] / c[-1]['x']:.3f} s per case at "
-          f"{c[-1]['x']}.", ""]
+          f"{c[-1]['x']}."]
+    if r.get("sweep_cases_per_s_2") and c[-1]["x"] == r.get("sweep_cases"):
+        L.append(f"- The {c[-1]['x']}-case sweep on two processes took {c[-1]['wall_s']:.1f} s here and "
+                 f"{r['sweep_cases'] / r['sweep_cases_per_s_2']:.1f} s in the suite above, minutes earlier: "
+                 "the same work, on a shared machine.")
+    L.append("")
     return "\n".join(L) + "\n"
 
 
