@@ -118,6 +118,39 @@ def _f(v, digits=3):
     return f"{v:.{digits}g}"
 
 
+def profile(r: dict, b: dict | None) -> list[str]:
+    """The section on where a control sample's microseconds go (from the suite's breakdown)."""
+    if b is None:
+        return ["## Where the microseconds of a control sample go", "",
+                f"Not measured: {r['notes'].get('loop_us_per_sample', 'the loop time is missing')}.", ""]
+    L = []
+    us = b["us_per_sample"]
+    L += ["## Where the microseconds of a control sample go", "",
+          "From the kernels above, for the nominal 20 s walk (1 kHz control, "
+          f"{r['substeps']} RK4 substep per sample, {r['touchdowns']} touchdowns in {r['samples']} samples); "
+          "the rest is the measured loop time minus the parts. The other profile, from a profiler, is "
+          "`docs/profile-notes.md` (written with the kernel optimizations).", "",
+          "| part | µs per sample | share of the loop |", "| --- | --- | --- |"]
+    names = {"controller_step": "controller step (fuzzy bank, backstepping, inverse dynamics, QP)",
+             "rk4_dynamics": f"RK4: {4 * r['substeps']} constrained dynamics evaluations",
+             "touchdowns": "touchdowns: locating each by bisection (~36 RK4 steps) and the impact map",
+             "rest": "the rest: planner and inverse kinematics, base reconstruction, projection onto the "
+                     "contacts, verdicts, recording"}
+    for k, val in us.items():
+        L.append(f"| {names[k]} | {val:.2f} | {b['fraction'][k]:.0%} |")
+    L += [f"| **compiled loop** | **{r['loop_us_per_sample']:.2f}** | 100% |",
+          f"| after the loop, in Python: the result's derived arrays (not part of the loop) | "
+          f"{b['python_side_us_per_sample']:.2f} | |", "",
+          f"A real-time factor of 250 leaves {1e6 * r['sample_time_s'] / 250:.0f} µs for each "
+          f"{r['sample_time_s'] * 1e3:g} ms sample, the compiled loop and the Python side together; they take "
+          f"{r['loop_us_per_sample']:.2f} + {b['python_side_us_per_sample']:.2f} µs here. "
+          f"The fuzzy bank is {b['fuzzy_share_of_controller_step']:.0%} of the controller step. The split is an "
+          "estimate: the kernels are timed here over states spread over the walk, while the loop calls them on "
+          "consecutive states (the caches and the QP's active sets may differ), and the rest, a difference, "
+          "also takes up any such discrepancy.", ""]
+    return L
+
+
 def render(data: dict) -> str:
     r, sc = data["suite"], data["scaling"]
     m = r["machine"]
@@ -226,30 +259,7 @@ def render(data: dict) -> str:
           "never read or written; the folder is removed afterwards. Both include the interpreter's start, the "
           "imports and the walk.", ""]
     # ---------------------------------------------------------------- profile
-    us = b["us_per_sample"]
-    L += ["## Where the microseconds of a control sample go", "",
-          "From the kernels above, for the nominal 20 s walk (1 kHz control, "
-          f"{r['substeps']} RK4 substep per sample, {r['touchdowns']} touchdowns in {r['samples']} samples); "
-          "the rest is the measured loop time minus the parts. The other profile, from a profiler, is "
-          "`docs/profile-notes.md` (written with the kernel optimizations).", "",
-          "| part | µs per sample | share of the loop |", "| --- | --- | --- |"]
-    names = {"controller_step": "controller step (fuzzy bank, backstepping, inverse dynamics, QP)",
-             "rk4_dynamics": f"RK4: {4 * r['substeps']} constrained dynamics evaluations",
-             "touchdowns": "touchdowns: locating each by bisection (~36 RK4 steps) and the impact map",
-             "rest": "the rest: planner and inverse kinematics, base reconstruction, projection onto the "
-                     "contacts, verdicts, recording"}
-    for k, val in us.items():
-        L.append(f"| {names[k]} | {val:.2f} | {b['fraction'][k]:.0%} |")
-    L += [f"| **compiled loop** | **{r['loop_us_per_sample']:.2f}** | 100% |",
-          f"| after the loop, in Python: the result's derived arrays (not part of the loop) | "
-          f"{b['python_side_us_per_sample']:.2f} | |", "",
-          f"A real-time factor of 250 leaves {1e6 * r['sample_time_s'] / 250:.0f} µs for each "
-          f"{r['sample_time_s'] * 1e3:g} ms sample, the compiled loop and the Python side together; they take "
-          f"{r['loop_us_per_sample']:.2f} + {b['python_side_us_per_sample']:.2f} µs here. "
-          f"The fuzzy bank is {b['fuzzy_share_of_controller_step']:.0%} of the controller step. The sum is an "
-          "estimate: the kernels run here over a spread of states, inside the loop over consecutive ones "
-          "(warmer caches, other branches of the QP), so the rest can absorb a few tenths of a microsecond "
-          "either way.", ""]
+    L += profile(r, b)
     # ---------------------------------------------------------------- scaling
     L += ["## How the cost grows", "",
           "![wall time against duration, substeps and sweep cases](figures/performance_scaling.png)", "",
@@ -269,7 +279,7 @@ def render(data: dict) -> str:
         L.append("")
     d, s, c = sc["duration"], sc["substeps"], sc["cases"]
     L += [f"- Duration: slope {_slope(d, 1):.2f}. The cost of a walk is proportional to its length, after a "
-          f"fixed part (set-up, the first result arrays) that is visible at 1 s: {d[0]['wall_s']:.3g} s for "
+          f"fixed part per call (the set-up of the run) that shows at 1 s: {d[0]['wall_s']:.3g} s for "
           f"1 s against {d[-1]['wall_s'] / d[-1]['x']:.3g} s per simulated second at {d[-1]['x']:g} s.",
           f"- Substeps: slope {_slope(s):.2f}. Each substep adds four dynamics evaluations and a projection; the "
           f"controller, the planner and the recording stay once per sample, so the cost grows less than in "

@@ -566,7 +566,7 @@ def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
     from .sim import driver, simulate
 
     loop_s = []
-    real = driver.run_segment_k
+    real = getattr(driver, "run_segment_k", None)  # the compiled loop, timed around each call
 
     def timed_segment(*args):
         t0 = time.perf_counter()
@@ -579,13 +579,15 @@ def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
 
     def native():
         loop_s.append(0.0)
-        driver.run_segment_k = timed_segment
+        if real is not None:
+            driver.run_segment_k = timed_segment
         try:
             t0 = time.perf_counter()
             last["native"] = simulate(cfg, "fuzzy", sizes.walk_duration)
             return time.perf_counter() - t0
         finally:
-            driver.run_segment_k = real
+            if real is not None:
+                driver.run_segment_k = real
 
     def on_mujoco():
         t0 = time.perf_counter()
@@ -602,11 +604,12 @@ def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
     n_samples = r.t.size - 1
     wall = _median(times["native"])
     out = {"walk_wall_s": wall, "walk_rtf": sizes.walk_duration / wall, "walk_status": r.status,
-           "walk_spread_s": _spread(times["native"]), "loop_s": _median(loop_s),
-           "loop_us_per_sample": _median(loop_s) / n_samples * 1e6,
-           "python_side_s": _median([w - lp for w, lp in zip(times["native"], loop_s)]),
-           "touchdowns": r.summary()["touchdowns"], "samples": n_samples,
+           "walk_spread_s": _spread(times["native"]), "loop_s": None, "loop_us_per_sample": None,
+           "python_side_s": None, "touchdowns": r.summary()["touchdowns"], "samples": n_samples,
            "sample_time_s": cfg.control.sample_time, "substeps": cfg.simulation.substeps, "result": r}
+    if real is not None and all(x > 0 for x in loop_s):
+        out.update({"loop_s": _median(loop_s), "loop_us_per_sample": _median(loop_s) / n_samples * 1e6,
+                    "python_side_s": _median([w - lp for w, lp in zip(times["native"], loop_s)])})
     if mujoco:
         mw = _median(times["mujoco"])
         rtf_each = [sizes.walk_duration / a / (sizes.mujoco_duration / b)
@@ -892,6 +895,9 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
     say("kernels: dynamics, impact, controller step, fuzzy bank")
     res.update(bench_kernels(result, cfg.robot, resolve_controller("fuzzy", cfg), sizes.calls, sizes.repeats))
     res["breakdown"] = _breakdown(res)
+    if res["loop_us_per_sample"] is None:
+        notes["loop_us_per_sample"] = ("the compiled loop is not called as sim.driver.run_segment_k: the loop's "
+                                       "share (and the breakdown) not measured")
     say("peak memory of the walk in a fresh process")
     res.update(bench_walk_memory(sizes.walk_duration))
     if quick:
