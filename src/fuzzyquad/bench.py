@@ -333,6 +333,7 @@ class SuiteSizes:
 TARGETS = (
     ("walk_rtf", ">=", 250.0, "real-time factor of the nominal 20 s walk"),
     ("speedup_vs_mujoco", ">=", 2.5, "native walk over the MuJoCo-plant walk, same run"),
+    ("speedup_vs_mujoco_floor", ">=", 2.5, "native walk over mj_step + the controller step alone (a floor)"),
     ("cold_start_s", "<", 20.0, "first `fuzzyquad simulate nominal`, empty numba cache"),
     ("warm_start_s", "<", 2.0, "a later `fuzzyquad simulate nominal`, filled cache"),
     ("poincare_s", "<", 2.0, "a full Poincare analysis"),
@@ -349,9 +350,11 @@ REQUIRED_KEYS = (
     "loop_us_per_sample", "stride_map_s", "poincare_s", "margin_s", "sweep_cases_per_s", "sweep_cases_per_s_1",
     "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1", "sweep_dask_over_local",
     "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb", "cold_start_s", "warm_start_s",
+    "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor",
 )
 
-_UNITS = {"walk_rtf": "x", "mujoco_walk_rtf": "x", "speedup_vs_mujoco": "x", "sweep_speedup_2_over_1": "x",
+_UNITS = {"walk_rtf": "x", "mujoco_walk_rtf": "x", "speedup_vs_mujoco": "x", "mujoco_floor_rtf": "x",
+          "speedup_vs_mujoco_floor": "x", "sweep_speedup_2_over_1": "x",
           "sweep_dask_over_local": "x", "sweep_cases_per_s": "cases/s", "sweep_cases_per_s_1": "cases/s",
           "sweep_cases_per_s_2": "cases/s", "sweep_cases_per_s_dask": "cases/s"}
 
@@ -557,6 +560,44 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
                                for k, t in times.items()}
     out["four_feet_fraction"] = float(np.mean(S["stance"].all(axis=1)))
     return out
+
+
+def bench_mujoco_step(result, robot, calls: int, repeats: int) -> dict:
+    """The floor of any MuJoCo-as-plant loop: ``mj_step`` on the exported MJCF (the
+    ``engine="mujoco"`` options: 1 ms steps, elliptic cones) from ``calls`` states of the
+    walk, each with its voltages written to ``ctrl`` and the state written back as a loop
+    would read it, from Python as a user would call it. ``mujoco_step_us`` per step;
+    with the controller step added (``controller_step_us``) it bounds from below what a
+    1 kHz loop of this controller on MuJoCo costs, without any of the verdict bookkeeping
+    of the ``engine="mujoco"`` path."""
+    import mujoco
+
+    from .model.export import export_coordinates, to_mjcf
+    from .sim.mujoco_engine import MujocoOptions
+
+    opt = MujocoOptions()
+    model = mujoco.MjModel.from_xml_string(to_mjcf(robot, foot_radius=opt.foot_radius, timestep=opt.timestep,
+                                                   integrator=opt.integrator, cone=opt.cone,
+                                                   impratio=opt.impratio, solref=opt.solref))
+    data = mujoco.MjData(model)
+    S = _walk_states(result, calls)
+    T = export_coordinates()
+    lift = np.zeros(11)
+    lift[1] = opt.foot_radius
+    qpos = np.ascontiguousarray(S["q"] @ T.T + lift)
+    qvel = np.ascontiguousarray(S["qd"] @ T.T)
+    volts = S["v"]
+
+    def steps():
+        for k in range(calls):
+            data.qpos[:] = qpos[k]
+            data.qvel[:] = qvel[k]
+            data.ctrl[:] = volts[k]
+            mujoco.mj_step(model, data)
+
+    steps()
+    times = _interleaved({"mujoco_step_us": steps}, repeats)
+    return {"mujoco_step_us": _median(times["mujoco_step_us"]) / calls * 1e6}
 
 
 def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
@@ -894,6 +935,16 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
     res.update(walks)
     say("kernels: dynamics, impact, controller step, fuzzy bank")
     res.update(bench_kernels(result, cfg.robot, resolve_controller("fuzzy", cfg), sizes.calls, sizes.repeats))
+    if mujoco:
+        say("MuJoCo: mj_step alone from the walk's states (the floor of a MuJoCo-plant loop)")
+        res.update(bench_mujoco_step(result, cfg.robot, sizes.calls, sizes.repeats))
+        floor_us = res["mujoco_step_us"] + res["controller_step_us"]
+        res["mujoco_floor_rtf"] = 1e3 / floor_us
+        res["speedup_vs_mujoco_floor"] = res["walk_rtf"] / res["mujoco_floor_rtf"]
+    else:
+        for k in ("mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor"):
+            notes[k] = 'MuJoCo is not installed (pip install "fuzzyquad[mujoco]")'
+            res[k] = None
     res["breakdown"] = _breakdown(res)
     if res["loop_us_per_sample"] is None:
         notes["loop_us_per_sample"] = ("the compiled loop is not called as sim.driver.run_segment_k: the loop's "
@@ -950,7 +1001,7 @@ def format_suite(res: dict) -> str:
          ("dynamics_us", "dynamics_kkt_us", "impact_us", "controller_step_us", "fuzzy_us", "loop_us_per_sample")),
         ("the nominal walk (fuzzy-backstepping)",
          ("walk_wall_s", "walk_rtf", "walk_peak_mb", "walk_tracemalloc_peak_mb", "mujoco_walk_wall_s",
-          "mujoco_walk_rtf", "speedup_vs_mujoco")),
+          "mujoco_walk_rtf", "speedup_vs_mujoco", "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor")),
         ("stability", ("stride_map_s", "poincare_s", "margin_s")),
         ("sweeps", ("sweep_cases_per_s", "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask",
                     "sweep_speedup_2_over_1", "sweep_dask_over_local")),
