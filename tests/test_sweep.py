@@ -250,3 +250,32 @@ def test_wilson_interval_against_its_closed_form():
     assert wilson_interval(0, 50)[1] == pytest.approx(z * z / (50 + z * z), abs=1e-12)
     with pytest.raises(fq.InputError, match="trials"):
         wilson_interval(0, 0)
+
+
+def test_ctrl_c_stops_the_sweep_at_once_and_the_same_command_resumes(tmp_path):
+    """SIGINT to the sweep's process group (what Ctrl-C sends): the command exits 130 soon,
+    with the queued cases dropped and every finished row kept; the same command then runs
+    only the rest. (SIGINT is reset to its default in the child: a shell's background job
+    would otherwise inherit it ignored.)"""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    path = tmp_path / "s.toml"
+    path.write_text('name = "c"\nduration = 20.0\nseeds = 30\n[perturbation]\nkind = "noise"\nvalues = [0.0]\n')
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "fuzzyquad", "sweep", str(path), "--out", str(out), "--workers", "2", "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("parts/*.json"))) < 3:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    done = len(list((out / "parts").glob("*.json")))
+    assert 3 <= done < 30 and f"{done} of 30 cases done" in err and "resumes" in err
+    again = subprocess.run(cmd, check=True, capture_output=True, text=True)
+    assert json.loads(again.stdout)["ran"] == 30 - done and sweep_status(out)["done"] == 30

@@ -20,7 +20,8 @@ Subcommands:
 
 Every command takes ``--config PRESET_OR_TOML`` (``--preset`` is an alias). Exit codes:
 0 success, 1 a run ended with a failure status (its results are still written), 2 bad
-input (a malformed preset, an unknown scenario, an unreadable file).
+input (a malformed preset, an unknown scenario, an unreadable file), 130 a sweep stopped
+by Ctrl-C (what it finished is kept; the same command resumes).
 """
 
 from __future__ import annotations
@@ -38,6 +39,11 @@ __all__ = ["main", "EXIT_OK", "EXIT_RUN_FAILED", "EXIT_BAD_INPUT"]
 EXIT_OK = 0
 EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report a command stopped by Ctrl-C
+
+
+class Interrupted(Exception):
+    """A command stopped by Ctrl-C after saving what it had; the message says how to go on."""
 
 
 def _robot(args):
@@ -303,7 +309,12 @@ def cmd_sweep(args) -> dict:
         raise InputError("sweep: give a SPEC.toml to run, or --status DIR")
     spec = load_spec(args.spec)  # a malformed spec fails here, before any case runs
     out = args.out or f"sweep-{spec.name}"
-    counts = run_sweep(spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler)
+    try:
+        counts = run_sweep(spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler)
+    except KeyboardInterrupt:
+        left = sweep_status(out)
+        raise Interrupted(f"sweep interrupted with {left['done']} of {left['cases']} cases done (in {out}); "
+                          "the same command resumes it") from None
     status = sweep_status(out)
     # a case that fails physically is a result; one that raised or was lost is not
     broken = [f"{n} {s}" for s, n in status["by_status"].items() if s in ("error", "lost")]
@@ -437,6 +448,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         result = args.func(args)
+    except Interrupted as exc:
+        print(f"fuzzyquad: {exc}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except FuzzyquadError as exc:
         print(f"fuzzyquad: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

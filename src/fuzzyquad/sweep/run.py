@@ -131,14 +131,20 @@ def _run_local(todo, workers, done, retried, max_retries, flags: Path):
         f.unlink()
     remaining = {c["case_id"]: c for c in todo}
     while remaining:
+        pool = ProcessPoolExecutor(max_workers=workers)
         try:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
-                for fut in as_completed([pool.submit(_in_worker, c, str(flags)) for c in remaining.values()]):
-                    row = fut.result()
-                    del remaining[row["case_id"]]
-                    done(row)
+            for fut in as_completed([pool.submit(_in_worker, c, str(flags)) for c in remaining.values()]):
+                row = fut.result()
+                del remaining[row["case_id"]]
+                done(row)
         except BrokenProcessPool:
             pass
+        except KeyboardInterrupt:
+            # Ctrl-C: drop the queued cases at once (the running ones end with their own
+            # interrupt, or finish unrecorded); every row written so far stays
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
         suspects = [remaining[f.name] for f in flags.iterdir() if f.name in remaining]
         for f in flags.iterdir():
             f.unlink()
