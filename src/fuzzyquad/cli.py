@@ -268,7 +268,9 @@ def _print_margin(res: dict) -> None:
 def cmd_reproduce(args) -> dict:
     from .report.reproduce import reproduce
 
-    res = reproduce(args.out, quick=args.quick, force=args.force, quiet=args.json)
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers: expected a positive integer, got {args.workers}")
+    res = reproduce(args.out, quick=args.quick, force=args.force, quiet=args.json, workers=args.workers)
     failed = [k for k, s in res["scenarios"].items() if s["status"] != "ok"]
     return {"out": args.out, "index": f"{args.out}/index.html", "wall_s": res["wall_s"], "cache": res["cache"],
             "figures": len(res["figures"]), "scenarios": len(res["scenarios"]), "failed_runs": failed}
@@ -427,6 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="fuzzyquad-report", help="output folder (default: fuzzyquad-report)")
     rep.add_argument("--quick", action="store_true", help="short runs, no margins, no MuJoCo (a smoke test)")
     rep.add_argument("--force", action="store_true", help="recompute everything (ignore the cache)")
+    rep.add_argument("--workers", type=int, default=None, help="processes for the analyses (default: all cores)")
     rep.add_argument("--json", action="store_true", help="print a summary as JSON")
     rep.set_defaults(func=cmd_reproduce, show=_print_reproduce)
     anim = sub.add_parser("animate", help="a saved result as a GIF (and MP4 with ffmpeg), paper Figs 10, 17")

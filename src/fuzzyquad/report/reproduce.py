@@ -20,6 +20,7 @@ import dataclasses
 import hashlib
 import io
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -31,7 +32,8 @@ from ..config import load_config
 from ..errors import InputError
 from ..sim import SCENARIOS, load_result, simulate
 from ..sim.result import write_atomic
-from ..stability import StrideMap, analyze, margins
+from ..stability import StrideMap, analyze
+from ..stability.margins import BOUNDS, KINDS as MARGIN_KINDS, TOLERANCES, _search
 
 __all__ = ["reproduce", "cache_key"]
 
@@ -73,6 +75,7 @@ class Cache:
         self.folder.mkdir(parents=True, exist_ok=True)
         self.force, self.log = force, log
         self.hits = self.misses = 0
+        self.fresh: set[str] = set()  # keys computed in this run
 
     def run(self, label, key, compute, keep_every: int = 10):
         """A run's summary (exact) and a copy with every ``keep_every``-th sample (for the
@@ -98,23 +101,87 @@ class Cache:
         self.log(f"computed {label}")
         return summary, load_result(stem)  # exactly what a rerun gets
 
+    def _json_path(self, label, key) -> Path:
+        return self.folder / f"{label.split()[0]}-{key}.json"
+
+    def _stored(self, label, key):
+        """The stored value (wrapped in a 1-tuple), or None when it must be computed."""
+        path = self._json_path(label, key)
+        if self.force or not path.exists():
+            return None
+        try:
+            stored = json.loads(path.read_text())
+        except (ValueError, OSError) as exc:
+            self.log(f"cache {path.name}: unreadable ({exc}), recomputing {label}")
+            return None
+        if stored.get("cache_key") != key:
+            self.log(f"cache {path.name}: foreign key, recomputing {label}")
+            return None
+        return (stored["value"],)
+
+    def prefetch(self, jobs, workers: int, quiet: bool) -> None:
+        """Compute the analyses ``jobs`` (label, key, function, args: picklable) that the
+        cache lacks on ``workers`` processes, longest first as listed, and store them; the
+        calls of :meth:`json` that follow find them (and count them as computed)."""
+        todo = [j for j in jobs if j[1] not in self.fresh and self._stored(j[0], j[1]) is None]
+        if not todo:
+            return
+        bar = _bar(len(todo), "analyses", quiet)
+        if workers > 1 and len(todo) > 1:
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            with ProcessPoolExecutor(max_workers=min(workers, len(todo))) as pool:
+                futures = {pool.submit(fn, *args): (label, key) for label, key, fn, args in todo}
+                for fut in as_completed(futures):
+                    self._store(*futures[fut], fut.result())
+                    if bar is not None:
+                        bar.update(1)
+        else:
+            for label, key, fn, args in todo:
+                self._store(label, key, fn(*args))
+                if bar is not None:
+                    bar.update(1)
+        if bar is not None:
+            bar.close()
+
+    def _store(self, label, key, value):
+        write_atomic(self._json_path(label, key), json.dumps({"cache_key": key, "value": value}, default=_jsonable))
+        self.fresh.add(key)
+        self.log(f"computed {label}")
+
     def json(self, label, key, compute):
-        path = self.folder / f"{label.split()[0]}-{key}.json"
-        if not self.force and path.exists():
-            try:
-                stored = json.loads(path.read_text())
-                if stored.get("cache_key") == key:
-                    self.hits += 1
-                    self.log(f"reused {label} ({path.name})")
-                    return stored["value"]
-                self.log(f"cache {path.name}: foreign key, recomputing {label}")
-            except (ValueError, OSError) as exc:
-                self.log(f"cache {path.name}: unreadable ({exc}), recomputing {label}")
+        """An analysis's value (JSON), from the cache or computed."""
+        if key in self.fresh:  # computed by prefetch in this run
+            self.misses += 1
+            return json.loads(self._json_path(label, key).read_text())["value"]
+        stored = self._stored(label, key)
+        if stored is not None:
+            self.hits += 1
+            self.log(f"reused {label} ({self._json_path(label, key).name})")
+            return stored[0]
         self.misses += 1
         value = compute()
-        write_atomic(path, json.dumps({"cache_key": key, "value": value}, default=_jsonable))
-        self.log(f"computed {label}")
+        self._store(label, key, value)
         return value
+
+
+def _mujoco_verdict(cfg, ctrl, name, duration) -> dict:
+    r = simulate(cfg, ctrl, duration, SCENARIOS[name].perturbations, 0, scenario=name, engine="mujoco")
+    return {"status": r.status, "ended_s": float(r.t[-1]),
+            "max_tracking_error_rad": float(np.nanmax(np.abs(r.tracking_error)))}
+
+
+def _poincare(cfg, ctrl, m) -> dict:
+    from ..sim import MassChange
+
+    plant = MassChange(0.0, 1.0 + m).apply(cfg.robot) if m else None
+    P = StrideMap(cfg, ctrl, plant=plant)
+    return analyze(P, P.initial_guess()).to_dict()
+
+
+def _margin_search(cfg, ctrl, kind) -> dict:
+    """One margin's bisection with the defaults of :func:`fuzzyquad.stability.margins`."""
+    return _search(cfg, ctrl, kind, TOLERANCES[kind], BOUNDS[kind], 20.0, 0, False).to_dict()
 
 
 def _bar(total, desc, quiet):
@@ -126,10 +193,12 @@ def _bar(total, desc, quiet):
 
 
 def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = False, quiet: bool = False,
-              mujoco: bool = True) -> dict:
+              mujoco: bool = True, workers: int | None = None) -> dict:
     """Run the whole study into ``out``; returns the numbers written to ``results.json``.
 
     ``quick`` shortens every run to 4 s and skips the margins and MuJoCo (a smoke test).
+    ``workers``: processes for the analyses (MuJoCo verdicts, Poincare analyses, the twelve
+    margin searches), default all local cores; 1 computes them in this process.
     """
     from . import html as report_html
 
@@ -143,6 +212,8 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     results = {"version": __version__, "quick": quick, "duration_s": duration, "scenarios": {}, "poincare": {},
                "margins": {}, "mujoco": {}}
     runs = {}
+    analyses = []  # (label, cache key, function, arguments): computed together on the local cores
+    workers = (os.cpu_count() or 1) if workers is None else workers
     # ---------------------------------------------------------------- scenarios
     jobs = [(p, name, c) for p in presets for name in SCENARIOS for c in CONTROLLERS]
     bar = _bar(len(jobs), "scenarios", quiet)
@@ -179,57 +250,42 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
         from ..sim.mujoco_engine import MujocoOptions
 
         mujoco_version = version("mujoco")
-        jobs = [(name, c) for name in SCENARIOS for c in CONTROLLERS]
-        bar = _bar(len(jobs), "MuJoCo verdicts", quiet)
         cfg = load_config("paper")
-        for name, ctrl in jobs:
-            sc = SCENARIOS[name]
-            key = cache_key("mujoco-verdict", config=cfg.to_dict(), controller=ctrl, perturbations=sc.perturbations,
-                            seed=0, duration=duration, options=MujocoOptions(), mujoco=mujoco_version)
-
-            def verdict(name=name, ctrl=ctrl, sc=sc):
-                r = simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name, engine="mujoco")
-                return {"status": r.status, "ended_s": float(r.t[-1]),
-                        "max_tracking_error_rad": float(np.nanmax(np.abs(r.tracking_error)))}
-
-            results["mujoco"][f"paper/{name}/{ctrl}"] = cache.json(f"mujoco {name} {ctrl}", key, verdict)
-            if bar is not None:
-                bar.update(1)
-        if bar is not None:
-            bar.close()
+        jobs = [(name, c) for name in SCENARIOS for c in CONTROLLERS]
+        keys = {(name, ctrl): cache_key("mujoco-verdict", config=cfg.to_dict(), controller=ctrl,
+                                        perturbations=SCENARIOS[name].perturbations, seed=0, duration=duration,
+                                        options=MujocoOptions(), mujoco=mujoco_version) for name, ctrl in jobs}
+        analyses += [(f"mujoco {name} {ctrl}", keys[name, ctrl], _mujoco_verdict, (cfg, ctrl, name, duration))
+                     for name, ctrl in jobs]
     # ---------------------------------------------------------------- Poincare
     cases = [(ctrl, m) for ctrl in CONTROLLERS for m in (0.0, 0.42)]
-    bar = _bar(len(cases), "Poincare analyses", quiet)
-    for ctrl, m in cases:
-        cfg = load_config("paper")
-        key = cache_key("poincare", config=cfg.to_dict(), controller=ctrl, mass=m)
-
-        def poincare(ctrl=ctrl, m=m, cfg=cfg):
-            from ..sim import MassChange
-
-            plant = MassChange(0.0, 1.0 + m).apply(cfg.robot) if m else None
-            P = StrideMap(cfg, ctrl, plant=plant)
-            return analyze(P, P.initial_guess()).to_dict()
-
-        results["poincare"][f"paper/{ctrl}/mass+{m:g}"] = cache.json(f"poincare {ctrl} {m:g}", key, poincare)
-        if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
+    paper = load_config("paper")
+    poincare_keys = {(ctrl, m): cache_key("poincare", config=paper.to_dict(), controller=ctrl, mass=m)
+                     for ctrl, m in cases}
+    analyses += [(f"poincare {ctrl} {m:g}", poincare_keys[ctrl, m], _poincare, (paper, ctrl, m)) for ctrl, m in cases]
     # ---------------------------------------------------------------- margins
-    if not quick:
-        jobs = [(p, c) for p in ("paper", "rated") for c in CONTROLLERS]
-        bar = _bar(len(jobs), "margins", quiet)
-        for preset, ctrl in jobs:
-            cfg = load_config(preset)
-            key = cache_key("margins", config=cfg.to_dict(), controller=ctrl)
-            results["margins"][f"{preset}/{ctrl}"] = cache.json(
-                f"margins {preset} {ctrl}", key, lambda cfg=cfg, ctrl=ctrl, preset=preset: {
-                    **margins(cfg, ctrl).to_dict(), "config": preset})
-            if bar is not None:
-                bar.update(1)
-        if bar is not None:
-            bar.close()
+    searches = [(p, c, k) for p in ("paper", "rated") for c in CONTROLLERS for k in MARGIN_KINDS] if not quick else []
+    margin_keys = {(p, c, k): cache_key("margin-search", config=load_config(p).to_dict(), controller=c, quantity=k,
+                                        tolerance=TOLERANCES[k], bound=BOUNDS[k], duration=20.0, seed=0)
+                   for p, c, k in searches}
+    # the mass searches (with their stride maps) are the longest: first, so that the pool packs well
+    analyses = [(f"margin {p} {c} {k}", margin_keys[p, c, k], _margin_search, (load_config(p), c, k))
+                for p, c, k in sorted(searches, key=lambda j: j[2] != "mass")] + analyses
+    cache.prefetch(analyses, workers, quiet)
+    if mujoco and not quick:
+        for name, ctrl in jobs:
+            results["mujoco"][f"paper/{name}/{ctrl}"] = cache.json(
+                f"mujoco {name} {ctrl}", keys[name, ctrl], lambda name=name, ctrl=ctrl: _mujoco_verdict(
+                    cfg, ctrl, name, duration))
+    for ctrl, m in cases:
+        results["poincare"][f"paper/{ctrl}/mass+{m:g}"] = cache.json(
+            f"poincare {ctrl} {m:g}", poincare_keys[ctrl, m], lambda ctrl=ctrl, m=m: _poincare(paper, ctrl, m))
+    for preset in ("paper", "rated") if not quick else ():
+        for ctrl in CONTROLLERS:
+            results["margins"][f"{preset}/{ctrl}"] = {"controller": ctrl, "config": preset, **{
+                k: cache.json(f"margin {preset} {ctrl} {k}", margin_keys[preset, ctrl, k],
+                              lambda k=k, ctrl=ctrl, preset=preset: _margin_search(load_config(preset), ctrl, k))
+                for k in MARGIN_KINDS}}
     # ---------------------------------------------------------------- figures and pages
     figures = _figures(out, runs, results, quiet)
     results["figures"] = figures
