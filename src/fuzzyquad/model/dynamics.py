@@ -347,6 +347,8 @@ class DynWork(NamedTuple):
     Mr: np.ndarray
     br: np.ndarray
     L: np.ndarray
+    free_q: np.ndarray      # (11,) int: the q index of each free coordinate (column of N)
+    stance_q: np.ndarray    # (8,) int: the q indices of the stance legs' angles, leg by leg
 
 
 def dyn_work() -> DynWork:
@@ -354,7 +356,13 @@ def dyn_work() -> DynWork:
     n = N_Q
     return as_record(DynWork(d=np.empty((9, 2)), dp=np.empty((9, 2)), N=np.empty((n, n)), qdd_p=np.empty(n),
                    J=np.empty((8, n)), M=np.empty((n, n)), h=np.empty(n), Q=np.empty(n), b=np.empty(n),
-                   MN=np.empty((n, n)), Mr=np.empty((n, n)), br=np.empty((n, 1)), L=np.empty((n, n))), readonly=False)
+                   MN=np.empty((n, n)), Mr=np.empty((n, n)), br=np.empty((n, 1)), L=np.empty((n, n)),
+                   free_q=np.zeros(n, dtype=np.int64), stance_q=np.zeros(8, dtype=np.int64)), readonly=False)
+
+
+#: Columns of the constraint basis that are dense (the base x, y and the body angle);
+#: the others are unit vectors on a swing leg's angles.
+N_BASE_COLUMNS = 3
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -362,12 +370,16 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
     """Constrained forward dynamics in the coordinates of :func:`constraint_basis_k`.
 
     Solves ``(N^T Mt N) u = N^T (Q - h - Mt qdd_p)``: the same accelerations as the KKT
-    system of :func:`forward_dynamics_k` (tested to 1e-13 of the scale), at about half the cost. The
-    contact forces are computed (and ``forces`` written) only when ``want_forces``. Falls back to the KKT
-    system (and its rank-deficient path) when a stance leg is straight. ``W`` is a
-    :class:`DynWork`.
+    system of :func:`forward_dynamics_k` (tested to 1e-13 of the scale), at about a
+    quarter of the cost. The products with ``N`` use its leg-wise structure: a column of
+    a free coordinate holds a 1 at that coordinate and, for the three base columns only,
+    the stance legs' angles (two rows a leg); a stance leg's angles are no free
+    coordinate. The contact forces are computed (and ``forces`` written) only when
+    ``want_forces``. Falls back to the KKT system (and its rank-deficient path) when a
+    stance leg is straight. ``W`` is a :class:`DynWork`.
     """
     d, dp, N, qdd_p, J, M, h, Q = W.d, W.dp, W.N, W.qdd_p, W.J, W.M, W.h, W.Q
+    free_q, stance_q = W.free_q, W.stance_q
     directions_k(A.dirs, q, d, dp)
     nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J)
     if nf < 0:
@@ -375,48 +387,71 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
     mass_matrix_k(A, dp, M)
     bias_k(A, d, dp, qd, h)
     applied_force_k(A, qd, v, qext, Q)
-    # b = Q - h - Mt qdd_p ; MN = Mt N (N is sparse: skip its zeros)
+    # the free coordinates in the column order of constraint_basis_k, the stance angles
+    free_q[0] = 0
+    free_q[1] = 1
+    free_q[2] = 10
+    c = N_BASE_COLUMNS
+    ns = 0
+    for m in range(4):
+        if mask[m]:
+            stance_q[ns] = THIGH_Q[m]
+            stance_q[ns + 1] = SHANK_Q[m]
+            ns += 2
+        else:
+            free_q[c] = THIGH_Q[m]
+            free_q[c + 1] = SHANK_Q[m]
+            c += 2
+    # Mt = M + armature (into M); b = Q - h - Mt qdd_p (qdd_p is zero off the stance angles)
     b = W.b
-    MN = W.MN
     for i in range(N_Q):
-        s = Q[i] - h[i]
         for k in range(N_Q):
-            mt = M[i, k] + A.armature[i, k]
-            M[i, k] = mt
-            if qdd_p[k] != 0.0:
-                s -= mt * qdd_p[k]
+            M[i, k] += A.armature[i, k]
+        s = Q[i] - h[i]
+        for e in range(ns):
+            s -= M[i, stance_q[e]] * qdd_p[stance_q[e]]
         b[i] = s
-        for c in range(nf):
-            MN[i, c] = 0.0
-    for k in range(N_Q):
-        for c in range(nf):
-            nkc = N[k, c]
-            if nkc != 0.0:
+    # MN = Mt N, column by column
+    MN = W.MN
+    for c in range(nf):
+        fc = free_q[c]
+        for i in range(N_Q):
+            MN[i, c] = M[i, fc]
+        if c < N_BASE_COLUMNS:
+            for e in range(ns):
+                sq = stance_q[e]
+                nkc = N[sq, c]
                 for i in range(N_Q):
-                    MN[i, c] += M[i, k] * nkc
+                    MN[i, c] += M[i, sq] * nkc
+    # Mr = N^T Mt N (symmetric), br = N^T b
     Mr = W.Mr
     br = W.br
     for a in range(nf):
+        fa = free_q[a]
         for c in range(a, nf):
-            s = 0.0
-            for k in range(N_Q):
-                if N[k, a] != 0.0:
-                    s += N[k, a] * MN[k, c]
+            s = MN[fa, c]
+            if a < N_BASE_COLUMNS:
+                for e in range(ns):
+                    s += N[stance_q[e], a] * MN[stance_q[e], c]
             Mr[a, c] = s
             Mr[c, a] = s
-        s = 0.0
-        for k in range(N_Q):
-            if N[k, a] != 0.0:
-                s += N[k, a] * b[k]
+        s = b[fa]
+        if a < N_BASE_COLUMNS:
+            for e in range(ns):
+                s += N[stance_q[e], a] * b[stance_q[e]]
         br[a, 0] = s
     if not cholesky(Mr, nf, W.L, 1e-14):
         return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
     chol_solve(W.L, nf, br, 1)
-    for k in range(N_Q):
-        s = qdd_p[k]
-        for c in range(nf):
-            s += N[k, c] * br[c, 0]
-        qdd[k] = s
+    # qdd = qdd_p + N u: the free coordinates are u, the stance angles follow the base
+    for c in range(nf):
+        qdd[free_q[c]] = br[c, 0]
+    for e in range(ns):
+        sq = stance_q[e]
+        s = qdd_p[sq]
+        for c in range(N_BASE_COLUMNS):
+            s += N[sq, c] * br[c, 0]
+        qdd[sq] = s
     if not want_forces:
         return STATUS_OK
     for m in range(4):

@@ -163,8 +163,8 @@ class SimWork(NamedTuple):
     qd_new: np.ndarray
     qd_plus: np.ndarray
     impulses: np.ndarray
-    stage: np.ndarray           # (9, 11) RK4 stages
-    stage_forces: np.ndarray    # (4, 2)
+    stage: np.ndarray           # (12, 11) RK4 stages: accelerations, then states
+    stage_forces: np.ndarray    # (4, 4, 2) contact forces of the RK4 stages
     forces0: np.ndarray         # (4, 2) contact forces at the start of the sample
     qdd0: np.ndarray            # (11,) accelerations at the start of the sample
     step_fn_min: np.ndarray     # (4,) per foot over the stages of one RK4 step
@@ -203,8 +203,8 @@ def sim_work() -> np.record:
     e = np.empty
     return as_record(SimWork(
         d=e((9, 2)), dp=e((9, 2)), p=e(2), J=e((8, N_Q)), phi=e((8, 1)), JJ=e((8, 8)), L=e((8, 8)),
-        q_new=e(N_Q), qd_new=e(N_Q), qd_plus=e(N_Q), impulses=e((4, 2)), stage=e((9, N_Q)),
-        stage_forces=e((4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
+        q_new=e(N_Q), qd_new=e(N_Q), qd_plus=e(N_Q), impulses=e((4, 2)), stage=e((12, N_Q)),
+        stage_forces=e((4, 4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
         sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((5, 2)),
         theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
         planned_forces=e((4, 2))), readonly=False)
@@ -277,9 +277,8 @@ def project_k(plant, q, qd, stance, footholds, sim_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _stage_k(plant, q, qd, v, stance, external, qdd, dyn_ws, sim_ws):
-    """One RK4 stage: accelerations, and the contact forces folded into the step's extrema."""
-    forces = sim_ws.stage_forces
+def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws):
+    """One RK4 stage: accelerations and contact forces, these folded into the step's extrema."""
     status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, dyn_ws)
     for m in range(4):
         if stance[m]:
@@ -291,39 +290,43 @@ def _stage_k(plant, q, qd, v, stance, external, qdd, dyn_ws, sim_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, keep_forces):
+def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     """One classical RK4 step of the constrained dynamics into ``sim_ws.q_new``, ``qd_new``.
 
-    With ``keep_forces``, ``sim_ws.forces0`` and ``qdd0`` get the contact forces and the
-    accelerations at the start of the step. ``sim_ws.step_fn_min`` and
-    ``step_fn_min`` / ``step_ratio_max`` the smallest normal force and the largest
-    ``|F_t|/F_n`` of each stance foot over the four stages. Returns the worst status.
+    The accelerations and contact forces of the four stages are left in the rows of
+    ``sim_ws.stage`` and ``sim_ws.stage_forces`` (the first: those at the start of the
+    step); ``sim_ws.step_fn_min`` and ``step_ratio_max`` get the smallest normal force
+    and the largest ``|F_t|/F_n`` of each stance foot over the stages. Returns the worst
+    status.
+
+    Every stage reads its state from a row of ``sim_ws.stage`` (the first one a copy of
+    ``q``, ``qd``): the stages then share one compiled specialization of the dynamics.
     """
     n = N_Q
     K = sim_ws.stage
     a1, a2, a3, a4 = K[0], K[1], K[2], K[3]
-    q2, qd2, q3, qd3, q4 = K[4], K[5], K[6], K[7], K[8]
+    q1, qd1, q2, qd2, q3, qd3, q4, qd4 = K[4], K[5], K[6], K[7], K[8], K[9], K[10], K[11]
     q_new, qd_new = sim_ws.q_new, sim_ws.qd_new
-    qd4 = q_new  # q_new is written last; it holds the fourth stage's velocity until then
     for m in range(4):
         sim_ws.step_fn_min[m] = np.inf
         sim_ws.step_ratio_max[m] = 0.0
-    status = _stage_k(plant, q, qd, v, stance, external, a1, dyn_ws, sim_ws)
-    if keep_forces:
-        sim_ws.forces0[:, :] = sim_ws.stage_forces
-        sim_ws.qdd0[:] = a1
+    for i in range(n):
+        q1[i] = q[i]
+        qd1[i] = qd[i]
+    F = sim_ws.stage_forces
+    status = _stage_k(plant, q1, qd1, v, stance, external, a1, F[0], dyn_ws, sim_ws)
     for i in range(n):
         q2[i] = q[i] + 0.5 * h * qd[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
-    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, dyn_ws, sim_ws))
+    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, F[1], dyn_ws, sim_ws))
     for i in range(n):
         q3[i] = q[i] + 0.5 * h * qd2[i]
         qd3[i] = qd[i] + 0.5 * h * a2[i]
-    status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, dyn_ws, sim_ws))
+    status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, F[2], dyn_ws, sim_ws))
     for i in range(n):
         q4[i] = q[i] + h * qd3[i]
         qd4[i] = qd[i] + h * a3[i]
-    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, dyn_ws, sim_ws))
+    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, F[3], dyn_ws, sim_ws))
     for i in range(n):
         q_new[i] = q[i] + h / 6.0 * (qd[i] + 2.0 * qd2[i] + 2.0 * qd3[i] + qd4[i])
         qd_new[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
@@ -331,10 +334,22 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, keep_forces
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _keep_start_k(sim_ws):
+    """The contact forces and accelerations at the start of the step just computed, kept
+    as those of the sample (``sim_ws.forces0``, ``qdd0``)."""
+    for m in range(4):
+        sim_ws.forces0[m, 0] = sim_ws.stage_forces[0, m, 0]
+        sim_ws.forces0[m, 1] = sim_ws.stage_forces[0, m, 1]
+    for i in range(N_Q):
+        sim_ws.qdd0[i] = sim_ws.stage[0, i]
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _accept_step_k(state, sim_ws):
     """Take the step just computed; fold its force extrema into the sample's."""
-    state.q[:] = sim_ws.q_new
-    state.qd[:] = sim_ws.qd_new
+    for i in range(N_Q):
+        state.q[i] = sim_ws.q_new[i]
+        state.qd[i] = sim_ws.qd_new[i]
     for m in range(4):
         sim_ws.sample_fn_min[m] = min(sim_ws.sample_fn_min[m], sim_ws.step_fn_min[m])
         sim_ws.sample_ratio_max[m] = max(sim_ws.sample_ratio_max[m], sim_ws.step_ratio_max[m])
@@ -409,8 +424,9 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
         t_sub = t0 + s * h
         remaining = h
         for attempt in range(3):  # at most a touchdown per substep in practice
-            status = rk4_step_k(plant, state.q, state.qd, v, stance, external, remaining, dyn_ws, sim_ws,
-                                s == 0 and attempt == 0)
+            status = rk4_step_k(plant, state.q, state.qd, v, stance, external, remaining, dyn_ws, sim_ws)
+            if s == 0 and attempt == 0:
+                _keep_start_k(sim_ws)
             worst = max(worst, status)
             leg = int(state.plan[PS_LEG]) if state.plan[PS_KIND] == PHASE_SWING else -1
             hit = False
@@ -427,7 +443,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             lo, hi = 0.0, 1.0
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
-                rk4_step_k(plant, state.q, state.qd, v, stance, external, mid * remaining, dyn_ws, sim_ws, False)
+                rk4_step_k(plant, state.q, state.qd, v, stance, external, mid * remaining, dyn_ws, sim_ws)
                 _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws)
                 if y > 0.0:
                     lo = mid
@@ -436,7 +452,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                 if (hi - lo) * remaining < 1e-13:
                     break
             worst = max(worst, rk4_step_k(plant, state.q, state.qd, v, stance, external, hi * remaining,
-                                          dyn_ws, sim_ws, False))
+                                          dyn_ws, sim_ws))
             _accept_step_k(state, sim_ws)
             t_touchdown = t_sub + hi * remaining
             touchdown_k(plant, gait, limits, state, stance, events, t_touchdown, leg, sim_ws)
@@ -498,21 +514,40 @@ def _no_command_k(sim_ws):
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
-              out_stance, events, t, state, stance, sim_ws):
-    """Write the sample's row (its forces come after the integration); return the row."""
+              out_stance, out_accelerations, events, t, state, stance, sim_ws):
+    """Write the sample's row (its forces and accelerations, NaN until the dynamics of
+    the sample are evaluated, come after the integration); return the row."""
+    # element loops: a row assignment (out_q[row] = state.q) goes through numba's general
+    # broadcasting setitem, which cost a tenth of the sample
     row = events.counters[1]
     out_t[row] = t
-    out_q[row] = state.q
-    out_qd[row] = state.qd
-    out_theta_d[row] = sim_ws.theta_d
-    out_theta_d_dot[row] = sim_ws.theta_d_dot
-    out_voltages[row] = sim_ws.voltages
-    out_k1[row] = sim_ws.k1
-    out_k2[row] = sim_ws.k2
-    out_stance[row] = stance
-    out_forces[row] = 0.0
+    for i in range(N_Q):
+        out_q[row, i] = state.q[i]
+        out_qd[row, i] = state.qd[i]
+        out_accelerations[row, i] = np.nan
+    for i in range(9):
+        out_theta_d[row, i] = sim_ws.theta_d[i]
+        out_theta_d_dot[row, i] = sim_ws.theta_d_dot[i]
+        out_k1[row, i] = sim_ws.k1[i]
+        out_k2[row, i] = sim_ws.k2[i]
+    for mo in range(8):
+        out_voltages[row, mo] = sim_ws.voltages[mo]
+    for m in range(4):
+        out_stance[row, m] = stance[m]
+        out_forces[row, m, 0] = 0.0
+        out_forces[row, m, 1] = 0.0
     events.counters[1] = row + 1
     return row
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _record_dynamics_k(out_forces, out_accelerations, row, forces, qdd):
+    """The contact forces and accelerations of row ``row`` (element loops, as above)."""
+    for m in range(4):
+        out_forces[row, m, 0] = forces[m, 0]
+        out_forces[row, m, 1] = forces[m, 1]
+    for i in range(N_Q):
+        out_accelerations[row, i] = qdd[i]
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -613,8 +648,7 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
         valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
                                                              stance, events, ctrl_ws, sim_ws)
         row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2,
-                        out_forces, out_stance, events, t, state, stance, sim_ws)
-        out_accelerations[row] = np.nan  # until the dynamics of this sample are evaluated
+                        out_forces, out_stance, out_accelerations, events, t, state, stance, sim_ws)
         if not valid:
             return _fail_k(events, t, ST_DIVERGED, -1)
         if not planned:
@@ -629,8 +663,7 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
             return _fail_k(events, t, status, -1)
         dynamics = integrate_sample_k(plant, gait, limits, state, stance, events, sim_ws.voltages, external, t,
                                       dyn_ws, sim_ws)
-        out_forces[row] = sim_ws.forces0
-        out_accelerations[row] = sim_ws.qdd0
+        _record_dynamics_k(out_forces, out_accelerations, row, sim_ws.forces0, sim_ws.qdd0)
         if dynamics == STATUS_NOT_SPD:
             return _fail_k(events, t, ST_DIVERGED, -1)
         if dynamics == STATUS_RANK_DEFICIENT:
@@ -662,8 +695,7 @@ def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state,
     valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
                                                          stance, events, ctrl_ws, sim_ws)
     row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
-                    out_stance, events, t, state, stance, sim_ws)
-    out_accelerations[row] = np.nan
+                    out_stance, out_accelerations, events, t, state, stance, sim_ws)
     if not valid:
         return _fail_k(events, t, ST_DIVERGED, -1), row
     if not planned:
