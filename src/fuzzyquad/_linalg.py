@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["cholesky", "chol_solve", "pinv_solve_sym", "householder_qr", "gram"]
+__all__ = ["cholesky", "chol_solve", "symmetric_eigen", "pinv_solve_sym", "householder_qr", "gram"]
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -73,14 +73,74 @@ def chol_solve(L, n, B, ncol):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def symmetric_eigen(A, n, vals, vecs, work):
+    """Eigenvalues ``vals`` (n,) and orthonormal eigenvectors (the columns of ``vecs``,
+    n x n) of the symmetric leading n x n block of ``A``, by cyclic Jacobi rotations.
+
+    ``work`` (>= n x n) is scratch. Sweeps stop when the off-diagonal part is below
+    1e-15 of the norm of ``A`` (within round-off of LAPACK's ``eigh``, which numba would
+    compile with its error handling into every kernel that can reach this path, several
+    seconds of the first compilation). The eigenvalues are not sorted.
+    """
+    D = work
+    total = 0.0
+    for i in range(n):
+        for j in range(n):
+            D[i, j] = A[i, j]
+            vecs[i, j] = 1.0 if i == j else 0.0
+            total += A[i, j] * A[i, j]
+    for _sweep in range(60):
+        off = 0.0
+        for i in range(n):
+            for j in range(i + 1, n):
+                off += D[i, j] * D[i, j]
+        if not off > 1e-30 * total:  # also a zero matrix (and a NaN: no sweep helps)
+            break
+        for p in range(n - 1):
+            for r in range(p + 1, n):
+                apr = D[p, r]
+                if apr == 0.0:
+                    continue
+                # the rotation that zeroes D[p, r] (Golub and Van Loan, Algorithm 8.4.2)
+                theta = (D[r, r] - D[p, p]) / (2.0 * apr)
+                t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):
+                    dkp = D[k, p]
+                    dkr = D[k, r]
+                    D[k, p] = c * dkp - s * dkr
+                    D[k, r] = s * dkp + c * dkr
+                for k in range(n):
+                    dpk = D[p, k]
+                    drk = D[r, k]
+                    D[p, k] = c * dpk - s * drk
+                    D[r, k] = s * dpk + c * drk
+                for k in range(n):
+                    vkp = vecs[k, p]
+                    vkr = vecs[k, r]
+                    vecs[k, p] = c * vkp - s * vkr
+                    vecs[k, r] = s * vkp + c * vkr
+    for i in range(n):
+        vals[i] = D[i, i]
+
+
+@nb.njit(cache=True, error_model="numpy")
 def pinv_solve_sym(A, n, b, rtol):
     """Minimum-norm least-squares solution of ``A x = b`` for symmetric PSD ``A`` (n x n).
 
     Eigenvalues below ``rtol`` times the largest are treated as zero. Returns
     ``(x, rank)``. Used only on the rare rank-deficient path.
     """
-    vals, vecs = np.linalg.eigh(np.ascontiguousarray(A[:n, :n]))
-    cut = rtol * max(vals.max(), 0.0)
+    vals = np.empty(n)
+    vecs = np.empty((n, n))
+    symmetric_eigen(A, n, vals, vecs, np.empty((n, n)))
+    vmax = 0.0
+    for k in range(n):
+        vmax = max(vmax, vals[k])
+    cut = rtol * vmax
     x = np.zeros(n)
     rank = 0
     for k in range(n):

@@ -29,12 +29,12 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from .._linalg import chol_solve, cholesky, gram, householder_qr
+from .._linalg import chol_solve, cholesky, householder_qr
 from .._records import as_record
 from .fuzzy import FuzzyBank, fuzzy_gains_k
 from ..model.dynamics import bias_k, constraint_basis_k, mass_matrix_k
-from ..model.kinematics import directions_k, point_jacobian_k, point_k
-from ..model.layout import FOOT, N_Q
+from ..model.kinematics import directions_k, foot_gram_k, point_jacobian_k, point_k, stance_legs_k
+from ..model.layout import FOOT, FOOT_COLUMNS, N_Q
 from .qp import QP_OK, min_norm_qp_k
 
 __all__ = ["Backstepping", "FuzzyBackstepping", "Controller", "CTRL_OK", "CTRL_QP_FAILED", "CTRL_SINGULAR", "CTRL_LIMITED",
@@ -116,6 +116,7 @@ class CtrlWork(NamedTuple):
     Cv: np.ndarray
     dv: np.ndarray
     v0: np.ndarray
+    legs: np.ndarray    # (4,) int: the stance legs in order (rows 2 f, 2 f + 1 of J are leg legs[f])
 
 
 def ctrl_work() -> CtrlWork:
@@ -129,7 +130,7 @@ def ctrl_work() -> CtrlWork:
                     qa=np.zeros(8, dtype=np.int64), qu=e(N_CONS), qG=e((8, 8)), qL=e((8, 8)), qr=e((8, 1)),
                     qz=e(8), p2=e(2), Jf=e((2, n)), MtN=e((n, 8)), Mr=e((8, 8)), Lr=e((8, 8)), X=e((8, 8)),
                     Sq=e((n, 8)), Lam=e((8, 8)), Hv=e((8, 8)), Lv=e((8, 8)), fv=e((8, 1)), Cv=e((N_CONS, 8)),
-                    dv=e(N_CONS), v0=e(8)), readonly=False)
+                    dv=e(N_CONS), v0=e(8), legs=np.zeros(4, dtype=np.int64)), readonly=False)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -426,8 +427,9 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
         return CTRL_OK
     J, tau, Qf = ctrl_ws.J, ctrl_ws.tau, ctrl_ws.Qf
     nz = 8 - nf
-    JJ, LJ, R = ctrl_ws.JJ, ctrl_ws.LJ, ctrl_ws.R
-    gram(J, nc, N_Q, JJ)
+    JJ, LJ, R, legs = ctrl_ws.JJ, ctrl_ws.LJ, ctrl_ws.R, ctrl_ws.legs
+    stance_legs_k(stance, legs)
+    foot_gram_k(J, legs, nc, JJ)
     if not cholesky(JJ, nc, LJ, 1e-12):
         return CTRL_SINGULAR
     # tau - B v_p and B Z, once (ctrl_ws.H is free again by now)
@@ -442,14 +444,17 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
             tau[k] -= bg * v[mo]
             for z in range(nz):
                 Bz[k, z] += bg * Qf[mo, nf + z]
-    for a in range(nc):
+    for a in range(nc):  # over the five non-zero columns of the row (as foot_gram_k)
+        m = legs[a // 2]
         s0 = 0.0
-        for k in range(N_Q):
+        for e in range(5):
+            k = FOOT_COLUMNS[m, e]
             s0 += J[a, k] * tau[k]
         R[a, 0] = s0
         for z in range(nz):
             s = 0.0
-            for k in range(N_Q):
+            for e in range(5):
+                k = FOOT_COLUMNS[m, e]
                 s -= J[a, k] * Bz[k, z]
             R[a, 1 + z] = s
     chol_solve(LJ, nc, R, 1 + nz)

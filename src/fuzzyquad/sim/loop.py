@@ -219,6 +219,22 @@ def events_buffer(capacity: int) -> np.record:
 
 # ----------------------------------------------------------------------------- integration
 @nb.njit(cache=True, error_model="numpy")
+def _copy_k(source, target):
+    """``target[:] = source`` for vectors, element by element: numba's slice assignment
+    from an array brings in its shape-mismatch message (string formatting), about a
+    tenth of the first compilation of the loop."""
+    for i in range(source.shape[0]):
+        target[i] = source[i]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _fill_k(target, value):
+    """``target[:] = value`` for a vector, element by element (as :func:`_copy_k`)."""
+    for i in range(target.shape[0]):
+        target[i] = value
+
+
+@nb.njit(cache=True, error_model="numpy")
 def project_k(plant, q, qd, stance, footholds, sim_ws):
     """Put the stance feet back on their footholds (positions) and at rest (velocities).
 
@@ -272,7 +288,7 @@ def project_k(plant, q, qd, stance, footholds, sim_ws):
     if vmax < 1e-12:
         return STATUS_OK
     status = impact_k(plant, q, qd, stance, sim_ws.qd_plus, sim_ws.impulses)
-    qd[:] = sim_ws.qd_plus
+    _copy_k(sim_ws.qd_plus, qd)
     return status
 
 
@@ -377,7 +393,7 @@ def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
     stance[leg] = True
     impulses = sim_ws.impulses
     status = impact_k(plant, q, qd, stance, sim_ws.qd_plus, impulses)
-    qd[:] = sim_ws.qd_plus
+    _copy_k(sim_ws.qd_plus, qd)
     add_event_k(events, t, EV_TOUCHDOWN, leg, impulses[leg, 1])
     if status != STATUS_OK:
         add_event_k(events, t, EV_CONTACTS_SINGULAR, leg, float(status))
@@ -498,18 +514,18 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_
                        sim_ws.theta_d_dot, sim_ws.theta_d_ddot, sim_ws.voltages, sim_ws.k1, sim_ws.k2,
                        sim_ws.planned_forces, ctrl_ws)
     if status == CTRL_SINGULAR:
-        sim_ws.voltages[:] = 0.0
+        _fill_k(sim_ws.voltages, 0.0)
     return status
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _no_command_k(sim_ws):
     """No plan (out of reach) or no valid state: nothing made-up goes into the record."""
-    sim_ws.theta_d[:] = np.nan
-    sim_ws.theta_d_dot[:] = np.nan
-    sim_ws.k1[:] = np.nan
-    sim_ws.k2[:] = np.nan
-    sim_ws.voltages[:] = 0.0
+    _fill_k(sim_ws.theta_d, np.nan)
+    _fill_k(sim_ws.theta_d_dot, np.nan)
+    _fill_k(sim_ws.k1, np.nan)
+    _fill_k(sim_ws.k2, np.nan)
+    _fill_k(sim_ws.voltages, 0.0)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
