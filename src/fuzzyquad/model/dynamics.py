@@ -37,7 +37,7 @@ from .kinematics import (
     point_jacobian_k,
     point_k,
 )
-from .layout import FOOT, N_Q, SHANK_Q, THIGH_Q, stance_mask
+from .layout import FOOT, LINK_COUPLING, LINK_COUPLING_COUNT, N_Q, SHANK_Q, THIGH_Q, stance_mask
 
 __all__ = [
     "mass_matrix",
@@ -68,7 +68,12 @@ CONTACT_RTOL = 1e-9
 # ----------------------------------------------------------------------------- kernels
 @nb.njit(cache=True, error_model="numpy")
 def mass_matrix_k(A, dp, M):
-    """M(q) of the nine links (11, 11), no rotor armature."""
+    """M(q) of the nine links (11, 11), no rotor armature.
+
+    The angle block ``M_ij = W_ij d_i'.d_j' + I_i delta_ij`` (eq 5) is computed only
+    where ``W_ij`` is non-zero (:data:`~.layout.LINK_COUPLING`: a leg's links, the body
+    and the front legs).
+    """
     for i in range(N_Q):
         for j in range(N_Q):
             M[i, j] = 0.0
@@ -79,16 +84,19 @@ def mass_matrix_k(A, dp, M):
         M[2 + j, 0] = M[0, 2 + j]
         M[1, 2 + j] = A.w[j] * dp[j, 1]
         M[2 + j, 1] = M[1, 2 + j]
-        for i in range(j):
-            m = A.W[i, j] * (dp[i, 0] * dp[j, 0] + dp[i, 1] * dp[j, 1])
-            M[2 + i, 2 + j] = m
-            M[2 + j, 2 + i] = m
+        for e in range(LINK_COUPLING_COUNT[j]):  # the pairs with W[i, j] != 0 (the rest stay 0)
+            i = LINK_COUPLING[j, e]
+            if i < j:
+                m = A.W[i, j] * (dp[i, 0] * dp[j, 0] + dp[i, 1] * dp[j, 1])
+                M[2 + i, 2 + j] = m
+                M[2 + j, 2 + i] = m
         M[2 + j, 2 + j] = A.W[j, j] + A.inertia[j]
 
 
 @nb.njit(cache=True, error_model="numpy")
 def bias_k(A, d, dp, qd, h):
-    """h(q, qd) = C qd + G (11,), no motor terms."""
+    """h(q, qd) = C qd + G (11,), no motor terms (eq 5; the angle rows over the links
+    coupled in ``W`` only, as in :func:`mass_matrix_k`)."""
     hx = 0.0
     hy = A.mtot * A.g
     for j in range(9):
@@ -99,7 +107,8 @@ def bias_k(A, d, dp, qd, h):
     h[1] = hy
     for i in range(9):
         s = A.g * A.w[i] * dp[i, 1]
-        for j in range(9):
+        for e in range(LINK_COUPLING_COUNT[i]):  # ascending, as over all nine: the same sum
+            j = LINK_COUPLING[i, e]
             if j != i:
                 s -= A.W[i, j] * (dp[i, 0] * d[j, 0] + dp[i, 1] * d[j, 1]) * qd[2 + j] * qd[2 + j]
         h[2 + i] = s

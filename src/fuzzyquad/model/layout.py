@@ -62,6 +62,30 @@ SHANK_Q = tuple(2 + LEG_LINKS[leg][1] for leg in "ABCD")
 #: exact zeros).
 FOOT_COLUMNS = np.array([sorted((0, 1, THIGH_Q[m], SHANK_Q[m], 10)) for m in range(4)], dtype=np.int64)
 FOOT_COLUMNS.setflags(write=False)
+#: For each link, the links it is coupled with in ``W`` (itself included), ascending,
+#: padded with -1: the links of its leg, and the body for a front leg; the body with
+#: itself and the front legs' links. ``W[i, j]`` is exactly zero for every other pair
+#: (no link's centre of mass depends on both), so sums over these links equal the sums
+#: over all nine bit for bit.
+def _link_coupling() -> tuple[np.ndarray, np.ndarray]:
+    body = 8
+    partners = {j: {j} for j in range(9)}
+    for thigh, shank, front in LEG_LINKS.values():
+        for link in (thigh, shank):
+            partners[link].update((thigh, shank))
+            if front:
+                partners[link].add(body)
+                partners[body].add(link)
+    count = np.array([len(partners[j]) for j in range(9)], dtype=np.int64)
+    table = np.full((9, int(count.max())), -1, dtype=np.int64)
+    for j in range(9):
+        table[j, :count[j]] = sorted(partners[j])
+    return table, count
+
+
+LINK_COUPLING, LINK_COUPLING_COUNT = _link_coupling()
+LINK_COUPLING.setflags(write=False)
+LINK_COUPLING_COUNT.setflags(write=False)
 #: Direction coefficients (a, b, c, e) of d(th) = (a cos th + b sin th, c cos th + e sin th).
 _DIR_A = (0.0, -1.0, -1.0, 0.0)
 _DIR_LEG = (0.0, 1.0, -1.0, 0.0)
