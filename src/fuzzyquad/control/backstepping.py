@@ -52,6 +52,9 @@ CTRL_LIMITED = 3
 
 #: Most QP constraints: 3 per stance foot (4 feet) and 2 per motor (the voltage box).
 N_CONS = 3 * 4 + 2 * 8
+# The QP's sizes are passed as np.int64 values. numba types a literal integer
+# argument (``row = 0``, ``8``) as its own type and compiles the callee for it as well as
+# for int64: four copies of the QP in the first compilation instead of one.
 
 
 class ControlArrays(NamedTuple):
@@ -347,7 +350,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
         return _clipped_k(ctrl, v)
     chol_solve(Lv, 8, fv, 1)  # fv := d*, the unconstrained minimizer
     # constraints C d >= b as (C L^-T) y >= b - C d*, with d = d* + L^-T y
-    row = 0
+    row = np.int64(0)  # not a literal (the note below N_CONS)
     for f in range(nc // 2):
         ix, iy = 2 * f, 2 * f + 1
         for kind in range(3):
@@ -365,7 +368,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
             _store_row_k(Lv, ctrl_ws.qz, fv, -ctrl.v_limit - sgn * v0[mo], Cv, dv, row, ctrl_ws.y)
             row += 1
     y = ctrl_ws.w
-    if min_norm_qp_k(Cv, dv, row, 8, y, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG, ctrl_ws.qL, ctrl_ws.qr,
+    if min_norm_qp_k(Cv, dv, row, np.int64(8), y, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG, ctrl_ws.qL, ctrl_ws.qr,
                      ctrl_ws.qz) != QP_OK:
         return _clipped_k(ctrl, v)
     # d = d* + L^-T y (back substitution)
@@ -464,7 +467,7 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
     status = CTRL_OK
     if ctrl.qp and nz > 0:
         Cq, dq = ctrl_ws.Cq, ctrl_ws.dq
-        row = 0
+        row = np.int64(0)  # not a literal (the note below N_CONS)
         for f in range(nc // 2):
             ix, iy = 2 * f, 2 * f + 1
             # F_n >= F_min

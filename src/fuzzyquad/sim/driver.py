@@ -215,7 +215,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     state = run_state(q0, footholds, plan.initial_plan_state(q0, footholds), limits.n_window)
     stance = np.ones(4, dtype=np.bool_)
     sim_ws = sim_work()
-    project_k(plant0.arrays, state.q, state.qd, stance, state.footholds, sim_ws)
+    project_k(plant0.arrays, state, stance, sim_ws)
     rows = n + 1
     out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)), theta_d=np.zeros((rows, 9)),
                  theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)), k1=np.zeros((rows, 9)),

@@ -235,7 +235,7 @@ def _fill_k(target, value):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def project_k(plant, q, qd, stance, footholds, sim_ws):
+def project_k(plant, state, stance, sim_ws):
     """Put the stance feet back on their footholds (positions) and at rest (velocities).
 
     Positions: Gauss-Newton steps ``dq = -J^T (J J^T)^-1 phi`` until the residual is below
@@ -243,7 +243,11 @@ def project_k(plant, q, qd, stance, footholds, sim_ws):
     Velocities: when a stance foot moves faster than 1e-12 m/s, the plastic projection
     (the impact map onto the same feet), which takes out the constraint-violating part in
     the inertia metric.
+
+    Takes the whole ``state`` (its ``q``, ``qd``, ``footholds``): the driver's call before
+    the first sample and the loop's then share one compiled specialization.
     """
+    q, qd, footholds = state.q, state.qd, state.footholds
     nc = 0
     for m in range(4):
         if stance[m]:
@@ -478,7 +482,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             remaining = (1.0 - hi) * remaining
             if remaining <= 1e-15:
                 break
-        worst = max(worst, project_k(plant, state.q, state.qd, stance, state.footholds, sim_ws))
+        worst = max(worst, project_k(plant, state, stance, sim_ws))
     return worst
 
 
@@ -640,6 +644,22 @@ def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, 
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_ws):
+    """The accelerations and contact forces at the state where the run fails, for the record
+    (the KKT system, eqs 7-8, without Baumgarte terms).
+
+    The state goes through two rows of ``sim_ws.stage`` and the footholds (unused without
+    Baumgarte terms) are zeros: the same argument types as the fallback of the reduced
+    dynamics, so both share one compiled :func:`forward_dynamics_k`.
+    """
+    q, qd = sim_ws.stage[4], sim_ws.stage[5]
+    for i in range(N_Q):
+        q[i] = state.q[i]
+        qd[i] = state.qd[i]
+    forward_dynamics_k(plant, q, qd, sim_ws.voltages, stance, external, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _fail_k(events, t, status, leg):
     add_event_k(events, t, EV_FAILURE, leg, status)
     return status
@@ -673,9 +693,8 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
         if status == ST_OK:
             status = _control_verdict_k(limits, state, events, k, t, control_status)
         if status != ST_OK:
-            # the forces at the failing state, for the record
-            forward_dynamics_k(plant, state.q, state.qd, sim_ws.voltages, stance, external, state.footholds,
-                               0.0, 0.0, out_accelerations[row], out_forces[row])
+            _failing_state_dynamics_k(plant, state, stance, external, out_accelerations[row], out_forces[row],
+                                      sim_ws)
             return _fail_k(events, t, status, -1)
         dynamics = integrate_sample_k(plant, gait, limits, state, stance, events, sim_ws.voltages, external, t,
                                       dyn_ws, sim_ws)
