@@ -380,7 +380,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
 
     Solves ``(N^T Mt N) u = N^T (Q - h - Mt qdd_p)``: the same accelerations as the KKT
     system of :func:`forward_dynamics_k` (tested to 1e-13 of the scale), at about a
-    quarter of the cost. The products with ``N`` use its leg-wise structure: a column of
+    third of the cost. The products with ``N`` use its leg-wise structure: a column of
     a free coordinate holds a 1 at that coordinate and, for the three base columns only,
     the stance legs' angles (two rows a leg); a stance leg's angles are no free
     coordinate. The contact forces are computed (and ``forces`` written) only when

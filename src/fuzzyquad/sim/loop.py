@@ -333,20 +333,20 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     for i in range(n):
         q1[i] = q[i]
         qd1[i] = qd[i]
-    F = sim_ws.stage_forces
-    status = _stage_k(plant, q1, qd1, v, stance, external, a1, F[0], dyn_ws, sim_ws)
+    stage_forces = sim_ws.stage_forces
+    status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws)
     for i in range(n):
         q2[i] = q[i] + 0.5 * h * qd[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
-    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, F[1], dyn_ws, sim_ws))
+    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws))
     for i in range(n):
         q3[i] = q[i] + 0.5 * h * qd2[i]
         qd3[i] = qd[i] + 0.5 * h * a2[i]
-    status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, F[2], dyn_ws, sim_ws))
+    status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, stage_forces[2], dyn_ws, sim_ws))
     for i in range(n):
         q4[i] = q[i] + h * qd3[i]
         qd4[i] = qd[i] + h * a3[i]
-    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, F[3], dyn_ws, sim_ws))
+    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws))
     for i in range(n):
         q_new[i] = q[i] + h / 6.0 * (qd[i] + 2.0 * qd2[i] + 2.0 * qd3[i] + qd4[i])
         qd_new[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
@@ -538,7 +538,7 @@ def _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, 
     """Write the sample's row (its forces and accelerations, NaN until the dynamics of
     the sample are evaluated, come after the integration); return the row."""
     # element loops: a row assignment (out_q[row] = state.q) goes through numba's general
-    # broadcasting setitem, which cost a tenth of the sample
+    # broadcasting setitem: the row took 3 % of a sample, the element loops a third of that
     row = events.counters[1]
     out_t[row] = t
     for i in range(N_Q):
