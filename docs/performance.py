@@ -172,14 +172,19 @@ def render(data: dict) -> str:
          f"Measured {r['date']} on {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), "
          f"{m['platform']}; Python {v['python']}, numpy {v['numpy']}, numba {v['numba']} (llvmlite "
          f"{v['llvmlite']}), MuJoCo {v['mujoco']}, Dask {v['dask']}, fuzzyquad {v['fuzzyquad']}.", "",
-         f"**The machine was shared**: other work ran on its two cores during the measurement (load average "
-         f"{la['start'][0]:.1f} at the start of the suite, {la['end'][0]:.1f} at its end; 2.0 would mean both "
+         (f"**The machine was shared**: other work ran on its two cores during the measurement (load average "
+          if max(la["start"][0], la["end"][0]) > 1.2 else "No other work was started during the measurement (load average ")
+         + f"{la['start'][0]:.1f} at the start of the suite, {la['end'][0]:.1f} at its end; 2.0 would mean both "
          f"cores busy). Every timing is a median of repeated runs after a warm-up, the runs of different "
          f"benchmarks interleaved so that a burst of load hits all of them alike; the spreads (min, max) are "
          f"in `docs/performance.json`. Single runs varied: the {ws['n']} native walks took {ws['min']:.3f} to "
          f"{ws['max']:.3f} s ({(ws['max'] - ws['min']) / ws['median']:.0%} of their median), the MuJoCo ones "
          f"{ms['min']:.2f} to {ms['max']:.2f} s ({(ms['max'] - ms['min']) / ms['median']:.0%}). "
-         "These are the figures before the kernels are optimized; the page is meant to be regenerated after.",
+         "The kernels as measured here include the optimizations of `docs/profile-notes.md` (leg-wise "
+         "products with the constraint basis and the contact Jacobians, one compiled copy of each kernel): "
+         "paired against the code before them, the compiled loop is 1.09x faster and the first compilation "
+         "41% shorter, far from the 2x aimed at; that page says where the time of a sample is and why no "
+         "single step dominates it.",
          ""]
     if la["start"][0] >= m["cores"] or la["end"][0] >= m["cores"]:
         L += [f"With a load average above the {m['cores']} cores, a second worker process cannot have a core "
@@ -208,6 +213,9 @@ def render(data: dict) -> str:
         ("the same walk, MuJoCo as the plant (controller every 1 ms): wall time", "mujoco_walk_wall_s", "s"),
         ("  real-time factor", "mujoco_walk_rtf", ""),
         ("  native over MuJoCo (same run)", "speedup_vs_mujoco", ""),
+        ("`mj_step` alone, 1 ms, from the walk's states, ctrl and state written from Python", "mujoco_step_us", "µs"),
+        ("  the floor of a MuJoCo-plant loop: 1 ms / (`mj_step` + controller step)", "mujoco_floor_rtf", ""),
+        ("  native walk over that floor", "speedup_vs_mujoco_floor", ""),
         ("one stride-map evaluation (a gait cycle)", "stride_map_s", "s"),
         ("full Poincare analysis", "poincare_s", "s"),
         ("margin search (mass, push, noise of fuzzy-backstepping, in parallel)", "margin_s", "s"),
@@ -238,6 +246,12 @@ def render(data: dict) -> str:
           "`walk_peak_mb` is its `ru_maxrss` (from `wait4`: the interpreter, numpy, numba and the loaded "
           "kernels included), `walk_tracemalloc_peak_mb` the peak that `tracemalloc` sees during the walk "
           "itself (Python and numpy allocations: the recorded and derived arrays).",
+          "- MuJoCo: the `engine=\"mujoco\"` walk runs the verdict bookkeeping of `fuzzyquad.sim.mujoco_engine` "
+          "(contact forces, slips, touchdowns) in Python at every sample, so it is slower than a bare loop "
+          "would be; `mujoco_step_us` times `mj_step` alone on the same MJCF and options from the walk's own "
+          "states (the voltages written to `ctrl`, the state written back), and `mujoco_floor_rtf` adds the "
+          "controller step to it: no loop of this controller on MuJoCo can be faster than that floor, so "
+          "`speedup_vs_mujoco_floor` is the strict comparison.",
           f"- Stability: median of {r['settings']['stability_repeats']} interleaved rounds; a stride map is the "
           "mean of 20 evaluations; the analysis starts from the initial guess (Newton, both Jacobians, the "
           "step sweep); the margin search is `fuzzyquad.stability.margins` (what `fuzzyquad margin` runs), "
