@@ -82,6 +82,10 @@ BAD = [
     ({"baseline": ["backstepping"], "controllers": ["fuzzy"], "baseline_parameters": ["fuzzy.e_max"]},
      "baseline_parameters: expected a list of paths of \\[parameters\\]"),
     ({"baseline_parameters": ["gait.touchdown_speed"]}, "without baseline controllers"),
+    ({"perturbation": {"mass": {"linspace": [0.2, 0.2, 2]}}}, "listed twice"),
+    ({"perturbation": {"mass": [1, 1.0]}}, "listed twice"),
+    ({"parameters": {"fuzzy.k2_max": [[50.0] * 9, [40.0] * 9]}}, "expected numbers, strings or booleans"),
+    ({"perturbation": {"push": [0.0, 500.0]}, "duration": 2.0}, "would never meet them"),
 ]
 
 
@@ -95,8 +99,8 @@ def test_spec_file_and_cli(tmp_path, capsys):
     from fuzzyquad.cli import main
 
     path = tmp_path / "s.toml"
-    path.write_text('name = "tiny"\nduration = 0.5\n[perturbation]\nkind = "push"\nvalues = [0.0, 10.0]\n')
-    assert load_spec(path).values == (0.0, 10.0)
+    path.write_text('name = "tiny"\nduration = 0.5\n[perturbation]\nkind = "noise"\nvalues = [0.0, 0.001]\n')
+    assert load_spec(path).values == (0.0, 0.001)
     assert main(["sweep", str(path), "--out", str(tmp_path / "o"), "--workers", "1", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["cases"] == 2 and res["done"] == 2
@@ -186,7 +190,7 @@ def test_perturbation_grid_config_axis_and_baseline(tmp_path):
     """Several perturbation kinds form a grid, a list of configs is an axis, and a baseline
     controller runs once per config, perturbation and seed, without the parameter grid."""
     spec = spec_from_dict({"name": "g", "config": ["paper", "rated"], "controllers": ["fuzzy"],
-                           "baseline": ["backstepping"], "duration": 0.3, "overrides": {"gait.apex_height": 0.06},
+                           "baseline": ["backstepping"], "duration": 3.2, "overrides": {"gait.apex_height": 0.06},
                            "parameters": {"gait.touchdown_speed": [0.02, 0.05]},
                            "perturbation": {"mass": [0.0, 1.0], "push": {"linspace": [0.0, 50.0, 2]}}})
     cases = spec.cases()

@@ -74,7 +74,7 @@ def test_bad_axes_and_measures_are_named():
 def test_sweep_plot_command_on_a_sweep_folder(tmp_path, capsys):
     from fuzzyquad.cli import main
 
-    spec = spec_from_dict({"name": "p", "controllers": ["fuzzy", "backstepping"], "duration": 0.3,
+    spec = spec_from_dict({"name": "p", "controllers": ["fuzzy", "backstepping"], "duration": 3.2,
                            "perturbation": {"mass": [0.0, 0.5], "push": [0.0, 10.0]}})
     run_sweep(spec, tmp_path / "s", workers=1, progress=False)
     assert main(["sweep-plot", str(tmp_path / "s"), "--json"]) == 0
@@ -84,3 +84,20 @@ def test_sweep_plot_command_on_a_sweep_folder(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["written"][0].endswith("survival-push.png")
     assert main(["sweep-plot", str(tmp_path / "s"), "--x", "speed"]) == 2
     assert main(["sweep-plot", str(tmp_path / "nothing")]) == 2
+
+
+def test_baseline_panels_and_error_rows():
+    """A baseline run without the parameter grid still fills its panel when a grid
+    parameter is a facet; rows that raised are left out of the survival fractions."""
+    rows = [{"case_id": f"{c}{e}{m}{p}", "config": "paper", "controller": c, "baseline": c == "backstepping",
+             "perturbation:mass": m, "perturbation:push": p, "seed": 0,
+             **({"param:fuzzy.e_max": e} if c == "fuzzy" else {}),
+             "status": "error" if (c, m, p) == ("fuzzy", 1.0, 0.0) else "ok"}
+            for c, es in (("fuzzy", (0.05, 0.1)), ("backstepping", (None,))) for e in es for m in MASS for p in PUSH]
+    record = {"configs": ["paper"], "controllers": ["fuzzy"], "baseline": ["backstepping"], "seeds": 1,
+              "measures": ["status"], "perturbation": {"mass": MASS, "push": PUSH},
+              "parameters": {"fuzzy.e_max": [0.05, 0.1]}, "baseline_parameters": []}
+    fig = plot_heatmap(SweepTable(rows, record), "perturbation:mass", "perturbation:push")
+    fuzzy, base = (np.asarray(ax.images[0].get_array()) for ax in fig.axes[:2])
+    assert np.array_equal(base, np.ones((3, 2)))  # the baseline panel of the first facet is full
+    assert np.isnan(fuzzy[0, 1]) and np.nansum(fuzzy) == 5  # the error cell is empty, not a failure

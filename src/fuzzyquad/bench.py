@@ -727,10 +727,14 @@ def bench_stability_tools(preset: str, repeats: int) -> dict:
 def _sweep_spec(cases: int, duration: float, name: str):
     from .sweep import spec_from_dict
 
+    from .stability.margins import PERTURBATION_TIME
+
+    # body mass +0 to +30% from t = 3 s; runs too short to meet it (warm-ups, tests) vary the noise instead
+    pert = {"kind": "mass", "values": {"linspace": [0.0, 0.3, int(cases)]}} if duration > PERTURBATION_TIME else \
+        {"kind": "noise", "values": {"linspace": [0.0, 0.003, int(cases)]}}
     return spec_from_dict({"name": name, "config": "paper", "controllers": ["fuzzy"], "duration": float(duration),
                            "seeds": 1, "measures": ["status", "max_tracking_error_rad", "peak_voltage_V"],
-                           "perturbation": {"kind": "mass", "values": {"linspace": [0.0, 0.3, int(cases)]}}},
-                          source="fuzzyquad bench")
+                           "perturbation": pert}, source="fuzzyquad bench")
 
 
 def time_sweep(spec, workers=None, scheduler=None) -> float:

@@ -314,7 +314,10 @@ def cmd_sweep(args) -> dict:
     try:
         counts = run_sweep(spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler)
     except KeyboardInterrupt:
-        left = sweep_status(out)
+        try:
+            left = sweep_status(out)
+        except InputError:  # stopped before the folder was laid out
+            left = {"done": 0, "cases": len(spec.cases())}
         raise Interrupted(f"sweep interrupted with {left['done']} of {left['cases']} cases done (in {out}); "
                           "the same command resumes it") from None
     status = sweep_status(out)

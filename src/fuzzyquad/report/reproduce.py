@@ -123,7 +123,8 @@ class Cache:
         """Compute the analyses ``jobs`` (label, key, function, args: picklable) that the
         cache lacks on ``workers`` processes, longest first as listed, and store them; the
         calls of :meth:`json` that follow find them (and count them as computed)."""
-        todo = [j for j in jobs if j[1] not in self.fresh and self._stored(j[0], j[1]) is None]
+        unique = {j[1]: j for j in reversed(jobs)}  # two jobs with one key (same computation): once
+        todo = [j for j in jobs if unique[j[1]] is j and j[1] not in self.fresh and self._stored(j[0], j[1]) is None]
         if not todo:
             return
         bar = _bar(len(todo), "analyses", quiet)

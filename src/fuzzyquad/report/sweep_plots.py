@@ -61,7 +61,8 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
     for facet in facets:
         row = []
         for controller, baseline in panels:
-            cells = table.cells(controller, [y, x], measure, baseline=baseline, where=facet)
+            cells = table.cells(controller, [y, x], measure, baseline=baseline,
+                                where=table.baseline_where(facet) if baseline else facet)
             grid = np.full((len(ys), len(xs)), np.nan)
             for (vy, vx), cell in cells.items():
                 if vy in ys and vx in xs:
@@ -101,7 +102,7 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
             ax.set_title(title, fontsize=8)
     cbar = fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8)
     cbar.set_label("survival fraction" if measure is None else measure)
-    if not on_grid and measure is not None and not table.record.get("baseline_parameters"):
+    if not on_grid and measure is not None and len(facets) == 1 and not table.record.get("baseline_parameters"):
         for b in table.baseline:
             cells = list(table.cells(b, [], measure, baseline=True).values())
             if len(cells) == 1 and cells[0].value is not None and vmin <= cells[0].value <= vmax:

@@ -198,7 +198,7 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
     cases = spec.cases()
     write_atomic(out / "spec.json", json.dumps(spec_record(spec, cases), indent=1))
     todo = [c for c in cases if not _part(out, c["case_id"]).exists()]
-    workers = workers or os.cpu_count() or 1
+    workers = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers: expected a positive integer, got {workers!r}")
     bar = None

@@ -119,11 +119,13 @@ class SweepSpec:
 
 def case_id(case: dict, resolved: dict) -> str:
     """A hash of everything that determines a case's row: the resolved base configuration
-    (``resolved``, its ``to_dict()``), the case's fields and the package version."""
+    (``resolved``, its ``to_dict()``), the case's fields (the config's name and the baseline
+    flag too: they are columns of the row) and the package version."""
     from .._version import __version__
 
-    blob = json.dumps({k: case[k] for k in ("controller", "perturbation", "seed", "duration", "parameters",
-                                             "measures")} | {"config": resolved, "version": __version__},
+    blob = json.dumps({k: case[k] for k in ("config", "controller", "baseline", "perturbation", "seed", "duration",
+                                             "parameters", "measures")}
+                      | {"resolved": resolved, "version": __version__},
                       sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -153,14 +155,23 @@ def _values(source, where, spec) -> tuple:
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             _fail(source, where, f"{kind}: count must be a positive integer, got {n!r}")
         vals = np.linspace(a, b, n) if kind == "linspace" else np.logspace(a, b, n)
-        return tuple(float(v) for v in vals)
+        return _distinct(source, where, tuple(float(v) for v in vals))
     if not isinstance(spec, list):
         _fail(source, where, f"expected a list of values, got {spec!r}")
     if not spec:
         _fail(source, where, "empty list of values")
-    if len({repr(v) for v in spec}) != len(spec):
-        _fail(source, where, f"a value is listed twice: {spec!r}")
-    return tuple(spec)
+    for v in spec:
+        if not isinstance(v, (bool, int, float, str)):
+            _fail(source, where, f"expected numbers, strings or booleans, got {v!r}")
+    return _distinct(source, where, tuple(spec))
+
+
+def _distinct(source, where, values: tuple) -> tuple:
+    """``values``, unless one is listed twice (1 and 1.0 are the same case)."""
+    keys = [float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v for v in values]
+    if len(set(map(repr, keys))) != len(keys):
+        _fail(source, where, f"a value is listed twice: {list(values)!r}")
+    return values
 
 
 def _controllers(source, where, value, *, allow_empty) -> tuple:
@@ -244,9 +255,13 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
     perturbation = _perturbation(source, data.get("perturbation", {"kind": "none"}))
     if perturbation and any(m in MARGIN_MEASURES for m in measures):
         _fail(source, "measures", "a margin measure searches its own perturbation: give no [perturbation]")
-    if any(m in MARGIN_MEASURES for m in measures):
-        from ..stability.margins import PERTURBATION_TIME, PUSH_DURATION
+    from ..stability.margins import PERTURBATION_TIME, PUSH_DURATION
 
+    kinds = {k for k, _ in perturbation}
+    if kinds & {"mass", "push"} and not duration > PERTURBATION_TIME + PUSH_DURATION * ("push" in kinds):
+        _fail(source, "duration", f"the mass and push perturbations act from t = {PERTURBATION_TIME:g} s: runs of "
+                                  f"{duration:g} s would never meet them")
+    if any(m in MARGIN_MEASURES for m in measures):
         if not duration > PERTURBATION_TIME + PUSH_DURATION:
             _fail(source, "duration", f"a margin needs runs longer than {PERTURBATION_TIME + PUSH_DURATION:g} s "
                                       f"(perturbations act from t = {PERTURBATION_TIME:g} s), got {duration!r}")
@@ -289,11 +304,12 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
                 except (ConfigError, InputError) as exc:
                     _fail(source, "parameters", f"the combination {dict(zip(names, combo))} is rejected on "
                                                 f"{config}: {exc}")
-    return SweepSpec(name=str(data.get("name", Path(source).stem)), configs=tuple(configs),
+    spec = SweepSpec(name=str(data.get("name", Path(source).stem)), configs=tuple(configs),
                      controllers=controllers, baseline=baseline,
                      baseline_parameters=tuple(p for p in params if p in baseline_parameters), duration=duration, seeds=seeds,
                      measures=tuple(measures), overrides=tuple(sorted(overrides.items())),
                      perturbation=perturbation, parameters=parameters, source=source)
+    return spec
 
 
 def load_spec(path) -> SweepSpec:

@@ -33,8 +33,9 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
 
 @dataclass(frozen=True)
 class Cell:
-    """One grid point of one controller: the rows there (over seeds), how many are ok, and
-    the measure's median over the ok-or-not rows that have it."""
+    """One grid point of one controller: the rows there (over seeds; rows of cases that
+    raised or were lost left out), how many are ok, and the measure's median over the rows
+    that have it."""
 
     key: tuple
     rows: int
@@ -108,6 +109,10 @@ class SweepTable:
             groups.setdefault(tuple(r.get(c) for c in by), []).append(r)
         out = {}
         for key, rows in groups.items():
+            # a case that raised or whose worker died says nothing about survival
+            rows = [r for r in rows if r["status"] not in ("error", "lost")]
+            if not rows:
+                continue
             ok = sum(r["status"] == "ok" for r in rows)
             vals = sorted(v for r in rows if (v := r.get(measure)) is not None and math.isfinite(v)) \
                 if measure else []
