@@ -348,7 +348,9 @@ def render_sweeps() -> list[str]:
             # a failing cell with a surviving one at a larger value of either perturbation, the other equal
             holes = sum(1 for (m, p) in cells - ok
                         if any((m2 == m and p2 > p) or (p2 == p and m2 > m) for m2, p2 in ok))
-            L.append(f"| {config} | {ctrl} | {len(ok)} of {len(cells)} | {push0:g} | +{mass0:.0%} | {holes} |")
+            push0 = "-" if push0 is None else f"{push0:g}"
+            mass0 = "-" if mass0 is None else f"+{mass0:.0%}"
+            L.append(f"| {config} | {ctrl} | {len(ok)} of {len(cells)} | {push0} | {mass0} | {holes} |")
     L += ["", "![mass x push](figures/sweep-mass-push-survival-mass-push.png)", ""]
     # noise Monte Carlo
     rows = _read_sweep("noise-monte-carlo")
@@ -448,6 +450,8 @@ def render_membership() -> list[str]:
 def main(argv=None) -> None:
     argv = list(argv or [])
     if argv[:1] == ["--import-sweeps"]:
+        if len(argv) < 2:
+            sys.exit("usage: python docs/stability.py [--import-sweeps FOLDER] [OUT.md]")
         import_sweeps(argv[1])
         argv = argv[2:]
     out = Path(argv[0]) if argv else HERE / "stability.md"

@@ -3,8 +3,8 @@
 Heat maps show, per controller side by side (one row per value of any further axis), the
 survival fraction over seeds or the median of a measure; a baseline controller (run
 without the parameter grid) is drawn as its own panel when the axes are perturbations or
-configs, and otherwise by its value in each panel's title (and a line on the colour bar
-when it has one value). Survival
+configs, and otherwise, for a measure, by its value in each panel's title (and a line on
+the colour bar when there is one facet). Survival
 curves show the fraction of ok runs against one axis with its 95% Wilson interval over
 the seeds (:func:`fuzzyquad.sweep.summary.wilson_interval`).
 """
@@ -188,6 +188,8 @@ def plot_sweep(folder, out=None, *, x: str | None = None, y: str | None = None,
         files.append(path)
 
     if len(axes) == 1 or curves:
+        if measure not in (None, "survival"):
+            raise InputError(f"measure: survival curves show survival only; {measure!r} needs two axes (heat maps)")
         x = x or axes[0]
         save(plot_survival_curves(table, x), f"survival-{_name(x)}.png")
         return files

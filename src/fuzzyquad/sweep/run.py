@@ -42,9 +42,10 @@ def run_case(case: dict) -> dict:
     """One case's row: every parameter, the status and the measures, the wall time, the
     version. A case that raises is a row with status ``"error"`` and the message.
 
-    With margin measures, the status is that of the unperturbed run and each
-    ``KIND_margin`` the largest value its bisection found to survive (``KIND_margin_fails``
-    the smallest found to fail; None when the bound survived or zero failed).
+    With margin measures, the status is that of the unperturbed run, ``KIND_margin`` the
+    largest value its bisection found to survive (None when even zero failed) and
+    ``KIND_margin_fails`` the smallest found to fail (None when the bound survived; 0.0
+    when zero failed).
     """
     from ..config import load_config
     from ..sim import simulate
