@@ -247,15 +247,6 @@ def _states_kkt(A, Q, QD, V, S, qext, FH, qdd, forces):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _states_impact(A, Q, QD, mask, qdp, imp):
-    acc = 0.0
-    for k in range(Q.shape[0]):
-        impact_k(A, Q[k], QD[k], mask, qdp, imp)
-        acc += qdp[0]
-    return acc
-
-
-@nb.njit(cache=True, error_model="numpy")
 def _states_control(nominal, ctrl, fuzzy, Q, QD, S, TH, THD, THDD, v, k1, k2, lam, ws):
     acc = 0.0
     for k in range(Q.shape[0]):
@@ -546,7 +537,7 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
     fns = {
         "dynamics_us": lambda: _states_reduced(A, S["q"], S["qd"], S["v"], S["stance"], qext, qdd, forces, W),
         "dynamics_kkt_us": lambda: _states_kkt(A, S["q"], S["qd"], S["v"], S["stance"], qext, FH, qdd, forces),
-        "impact_us": lambda: _states_impact(A, S["q"], S["qd"], all_feet, qdp, imp),
+        "impact_us": lambda: _loop_impact(A, S["q"], S["qd"], all_feet, qdp, imp),
         "controller_step_us": lambda: _states_control(controller.robot.arrays, controller.arrays,
                                                       controller.fuzzy.arrays, S["q"], S["qd"], S["stance"],
                                                       S["th_d"], S["thd_d"], S["thdd_d"], v, k1, k2, lam, ws),

@@ -27,7 +27,7 @@ from ..errors import InputError
 from ..sim.result import write_atomic
 from .spec import MARGIN_MEASURES, SweepSpec
 
-__all__ = ["run_case", "run_sweep", "read_rows", "write_table", "sweep_status", "spec_record"]
+__all__ = ["run_case", "run_sweep", "read_rows", "read_record", "write_table", "sweep_status", "spec_record"]
 
 
 def _row_head(case: dict) -> dict:
@@ -289,12 +289,17 @@ def write_table(out, case_ids=None) -> Path:
     return path
 
 
+def read_record(out) -> dict:
+    """A sweep folder's ``spec.json`` (:func:`spec_record`)."""
+    path = Path(out) / "spec.json"
+    if not path.exists():
+        raise InputError(f"{out}: not a sweep folder (no spec.json)")
+    return json.loads(path.read_text())
+
+
 def sweep_status(out) -> dict:
     """A summary of a sweep on disk: cases expected, done, by status."""
-    out = Path(out)
-    if not (out / "spec.json").exists():
-        raise InputError(f"{out}: not a sweep folder (no spec.json)")
-    spec = json.loads((out / "spec.json").read_text())
+    spec = read_record(out)
     rows = read_rows(out, spec.get("case_ids"))
     by_status: dict[str, int] = {}
     for r in rows:

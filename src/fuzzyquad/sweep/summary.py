@@ -9,13 +9,13 @@ the spec; the seeds are repetitions, not an axis.
 
 from __future__ import annotations
 
-import json
 import math
+import statistics
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
-from .run import read_rows
+from .run import read_record, read_rows
 
 __all__ = ["SweepTable", "load_sweep", "wilson_interval", "Cell"]
 
@@ -114,12 +114,8 @@ class SweepTable:
             if not rows:
                 continue
             ok = sum(r["status"] == "ok" for r in rows)
-            vals = sorted(v for r in rows if (v := r.get(measure)) is not None and math.isfinite(v)) \
-                if measure else []
-            median = None
-            if vals:
-                mid = len(vals) // 2
-                median = vals[mid] if len(vals) % 2 else 0.5 * (vals[mid - 1] + vals[mid])
+            vals = [v for r in rows if (v := r.get(measure)) is not None and math.isfinite(v)] if measure else []
+            median = statistics.median(vals) if vals else None
             low, high = wilson_interval(ok, len(rows))
             out[key] = Cell(key, len(rows), ok, median, low, high)
         return out
@@ -128,9 +124,7 @@ class SweepTable:
 def load_sweep(folder) -> SweepTable:
     """A sweep folder's rows and spec record (``spec.json``)."""
     folder = Path(folder)
-    if not (folder / "spec.json").exists():
-        raise InputError(f"{folder}: not a sweep folder (no spec.json)")
-    record = json.loads((folder / "spec.json").read_text())
+    record = read_record(folder)
     if "perturbation" not in record:
         raise InputError(f"{folder}: spec.json is from an older version of fuzzyquad; rerun the sweep")
     rows = read_rows(folder, record.get("case_ids"))
