@@ -115,3 +115,40 @@ def test_failures_and_bad_input():
         P(x)
     with pytest.raises(fq.InputError, match="controller"):
         StrideMap("paper", "pid")
+
+
+def test_map_many_on_threads_equals_the_sequential_calls():
+    """Cycles side by side on two threads (each with its own arrays) give the sequential
+    results bit for bit, and the first failing point raises after the batch has run."""
+    seq = StrideMap("paper", "fuzzy", workers=1)
+    par = StrideMap("paper", "fuzzy", workers=2)
+    x0 = seq.initial_guess()
+    xs = [x0 + 1e-4 * k * np.eye(9)[k % 9] for k in range(5)]
+    expected = [seq(x) for x in xs]
+    got = par.map_many(xs)
+    assert len(got) == 5 and par.evaluations == 5
+    for a, b in zip(expected, got):
+        assert np.array_equal(a, b)
+    assert par.last_cycle_time == seq.last_cycle_time
+    bad = x0.copy()
+    bad[1] = 5.0  # the hip 5 m high: no leg reaches its foothold
+    with pytest.raises(fq.errors.AnalysisError, match="reach"):
+        par.map_many([x0, bad, x0])
+
+
+def test_analysis_on_threads_equals_the_sequential_one():
+    """The whole analysis (Newton, both Jacobians, the step sweep) with its stride maps
+    on two threads equals the one-thread analysis exactly."""
+    a = analyze(StrideMap("paper", "fuzzy", workers=1), StrideMap("paper", "fuzzy").initial_guess(),
+                sweep=(1.0, 10.0))
+    P = StrideMap("paper", "fuzzy", workers=2)
+    b = analyze(P, P.initial_guess(), sweep=(1.0, 10.0))
+    assert a.evaluations == b.evaluations
+    for name in ("fixed_point", "jacobian", "jacobian_regression"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.fd_step_sweep == b.fd_step_sweep
+
+
+def test_workers_is_checked():
+    with pytest.raises(fq.errors.InputError, match="workers"):
+        StrideMap("paper", "fuzzy", workers=0)

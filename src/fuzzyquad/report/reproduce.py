@@ -176,7 +176,7 @@ def _poincare(cfg, ctrl, m) -> dict:
     from ..sim import MassChange
 
     plant = MassChange(0.0, 1.0 + m).apply(cfg.robot) if m else None
-    P = StrideMap(cfg, ctrl, plant=plant)
+    P = StrideMap(cfg, ctrl, plant=plant, workers=1)  # the jobs share the cores as processes
     return analyze(P, P.initial_guess()).to_dict()
 
 

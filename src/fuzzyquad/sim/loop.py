@@ -665,7 +665,7 @@ def _fail_k(events, t, status, leg):
     return status
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", nogil=True)  # nogil: stride maps run side by side on threads
 def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_start, k_end, state, stance,
                   out, events, dyn_ws, ctrl_ws, sim_ws):
     """Samples ``k_start .. k_end - 1`` of a run; returns a status code (``ST_*``).

@@ -189,21 +189,39 @@ class _Counted:
         self.P, self.n, self.calls, self.callback = P, n, 0, callback
 
     def __call__(self, x):
-        self.calls += 1
-        if self.callback is not None:
-            self.callback(self.calls)
+        return self.map_many([x])[0]
+
+    def map_many(self, xs):
+        """``[P(x) for x in xs]``, through ``P.map_many`` when the map has one (it may run
+        them side by side), each output checked."""
+        xs = [np.array(x, dtype=float) for x in xs]
+        for _ in xs:
+            self.calls += 1
+            if self.callback is not None:
+                self.callback(self.calls)
+        many = getattr(self.P, "map_many", None)
         try:
-            y = self.P(np.array(x, dtype=float))
+            ys = many(xs) if many is not None and len(xs) > 1 else [self.P(x) for x in xs]
         except (InputError, AnalysisError):
             raise
         except Exception as exc:  # noqa: BLE001 - a user's map: name it, keep the cause
             raise AnalysisError(f"P: raised {type(exc).__name__}: {exc}") from exc
-        y = np.asarray(y, dtype=float)
-        if y.shape != (self.n,):
-            raise InputError(f"P: must return shape ({self.n},) like x0, returned {y.shape}")
-        if not np.all(np.isfinite(y)):
-            raise AnalysisError(f"P: returned a non-finite value at x = {np.asarray(x).tolist()}")
-        return y
+        out = []
+        for x, y in zip(xs, ys):
+            y = np.asarray(y, dtype=float)
+            if y.shape != (self.n,):
+                raise InputError(f"P: must return shape ({self.n},) like x0, returned {y.shape}")
+            if not np.all(np.isfinite(y)):
+                raise AnalysisError(f"P: returned a non-finite value at x = {x.tolist()}")
+            out.append(y)
+        return out
+
+
+def _map_all(P, xs) -> list:
+    """``[P(x) for x in xs]``, in one batch when ``P`` has ``map_many`` (a
+    :class:`~fuzzyquad.stability.StrideMap` runs a batch on several threads)."""
+    many = getattr(P, "map_many", None)
+    return list(many(xs)) if many is not None else [P(x) for x in xs]
 
 
 def central_jacobian(P, x, step) -> np.ndarray:
@@ -211,11 +229,15 @@ def central_jacobian(P, x, step) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     n = x.size
     h = np.broadcast_to(np.asarray(step, dtype=float), (n,))
-    A = np.empty((n, n))
+    points = []
     for i in range(n):
         e = np.zeros(n)
         e[i] = h[i]
-        A[:, i] = (P(x + e) - P(x - e)) / (2.0 * h[i])
+        points += [x + e, x - e]
+    ys = _map_all(P, points)
+    A = np.empty((n, n))
+    for i in range(n):
+        A[:, i] = (ys[2 * i] - ys[2 * i + 1]) / (2.0 * h[i])
     return A
 
 
@@ -234,7 +256,8 @@ def regression_jacobian(P, x, step, samples: int, seed: int = 0) -> np.ndarray:
     h = np.broadcast_to(np.asarray(step, dtype=float), (n,))
     rng = np.random.default_rng(seed)
     D = rng.standard_normal((samples, n)) * h
-    Y = np.array([(P(x + d) - P(x - d)) / 2.0 for d in D])
+    ys = _map_all(P, [p for d in D for p in (x + d, x - d)])
+    Y = np.array([(ys[2 * k] - ys[2 * k + 1]) / 2.0 for k in range(samples)])
     At, *_ = np.linalg.lstsq(D, Y, rcond=None)
     return At.T
 

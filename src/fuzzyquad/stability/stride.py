@@ -24,6 +24,10 @@ admissible state has one ``x``: perturbations never leave the set on which the g
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple
+
 import numpy as np
 
 from ..control.backstepping import ctrl_work
@@ -38,6 +42,24 @@ from ..sim.loop import Output, events_buffer, run_segment_k, run_state, sim_work
 from ..sim.status import ST_OK, STATUS_NAMES
 
 __all__ = ["StrideMap", "COORDINATES"]
+
+
+class _Lane(NamedTuple):
+    """The arrays one gait cycle writes: one lane per thread of :meth:`StrideMap.map_many`."""
+
+    out: Output
+    noise: np.ndarray
+    external: np.ndarray
+    dyn_ws: np.record
+    ctrl_ws: np.record
+    sim_ws: np.record
+
+
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        return os.cpu_count() or 1
 
 #: Names of the section coordinates.
 COORDINATES = ("x_h - x_A", "y_h", "th9", "x_B - x_A", "x_C - x_A", "x_D - x_A", "xd_h", "yd_h", "thd9")
@@ -55,6 +77,9 @@ class StrideMap:
         heavier body gives the perturbed gait's map.
     max_cycles : float
         A cycle that has not ended after this many nominal cycle times is an error.
+    workers : int, optional
+        Threads of :meth:`map_many` (the compiled cycle runs without the GIL); default
+        the usable cores. Use 1 inside processes that already share the cores.
 
     ``P = StrideMap(...)``; ``P(x)`` runs one compiled gait cycle from the section
     state ``x`` (:data:`COORDINATES`) to the same touchdown one cycle later and returns
@@ -65,30 +90,35 @@ class StrideMap:
     dimension = len(COORDINATES)
     coordinates = COORDINATES
 
-    def __init__(self, config="paper", controller="fuzzy", *, plant=None, max_cycles: float = 1.5):
+    def __init__(self, config="paper", controller="fuzzy", *, plant=None, max_cycles: float = 1.5,
+                 workers: int | None = None):
         self.config = cfg = resolve_config(config)
         self.controller = ctrl = resolve_controller(controller, cfg)
         if plant is not None and not isinstance(plant, Robot):
             raise InputError(f"plant: expected a Robot or None, got {plant!r}")
         if not (isinstance(max_cycles, (int, float)) and 1.0 < max_cycles < 100.0):
             raise InputError(f"max_cycles: expected a number in (1, 100), got {max_cycles!r}")
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+            raise InputError(f"workers: expected an integer >= 1 or None, got {workers!r}")
+        self.workers = _usable_cores() if workers is None else workers
         self.nominal = ctrl.robot
         self.plant = self.nominal if plant is None else plant
         self.plan = GaitPlan(self.nominal, cfg.gait)
         self.last_leg = int(self.plan.arrays.order[-1])
         self.n_max = int(round(max_cycles * cfg.gait.cycle_time / cfg.control.sample_time))
         self._limits = limits_record(cfg, self.plant, self.plan)
-        rows = self.n_max + 1
-        self._out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
-                           theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)),
-                           k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
-                           stance=np.zeros((rows, 4), dtype=np.bool_), accelerations=np.zeros((rows, N_Q)))
-        self._noise = np.zeros((rows, 18))
-        self._external = np.zeros(N_Q)
-        self._dyn_ws, self._ctrl_ws, self._sim_ws = dyn_work(), ctrl_work(), sim_work()
+        self._lanes = [self._lane()]
         self.evaluations = 0
         self.last_cycle_time = np.nan
         self._knee = cfg.gait.knee
+
+    def _lane(self) -> _Lane:
+        rows = self.n_max + 1
+        out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
+                     theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)),
+                     k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
+                     stance=np.zeros((rows, 4), dtype=np.bool_), accelerations=np.zeros((rows, N_Q)))
+        return _Lane(out, np.zeros((rows, 18)), np.zeros(N_Q), dyn_work(), ctrl_work(), sim_work())
 
     # ------------------------------------------------------------------ coordinates
     def state(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -126,7 +156,7 @@ class StrideMap:
                          footholds[3, 0] - xa, qd[0], qd[1], qd[10]])
 
     # ------------------------------------------------------------------ the map
-    def _cycle(self, x):
+    def _cycle(self, x, lane: _Lane):
         q, qd, footholds = self.state(x)
         plan = np.zeros_like(self.plan.initial_plan_state(q, footholds))
         start_support_k(self.plan.arrays, plan, 0.0, float(q[0]), float(qd[0]), footholds)
@@ -134,29 +164,66 @@ class StrideMap:
         stance = np.ones(4, dtype=np.bool_)
         events = events_buffer(256)
         status = run_segment_k(self.plant.arrays, self.nominal.arrays, self.plan.arrays, self.controller.arrays,
-                               self.controller.fuzzy.arrays, self._limits, self._external, self._noise, 0,
-                               self.n_max, st, stance, self._out, events, self._dyn_ws, self._ctrl_ws,
-                               self._sim_ws)
-        self.evaluations += 1
+                               self.controller.fuzzy.arrays, self._limits, lane.external, lane.noise, 0,
+                               self.n_max, st, stance, lane.out, events, lane.dyn_ws, lane.ctrl_ws, lane.sim_ws)
         rows = int(events.counters[1])
         if status != ST_OK:
             raise AnalysisError(f"stride map: the cycle ended as {STATUS_NAMES[status]} at "
-                                f"t = {self._out.t[max(rows - 1, 0)]:.4f} s")
+                                f"t = {lane.out.t[max(rows - 1, 0)]:.4f} s")
         if not st.stopped:
             raise AnalysisError(f"stride map: leg {LEGS[self.last_leg]} did not land within "
                                 f"{self.n_max * self._limits.dt:.3f} s")
         return st, rows
 
     def __call__(self, x) -> np.ndarray:
-        st, _ = self._cycle(x)
+        self.evaluations += 1
+        st, _ = self._cycle(x, self._lanes[0])
         self.last_cycle_time = float(st.touchdown_time)
         return self.coordinates_of(st.q, st.qd, st.footholds)
+
+    def map_many(self, xs) -> list[np.ndarray]:
+        """``[P(x) for x in xs]``, the cycles run side by side on :attr:`workers` threads.
+
+        Each thread has its own arrays and takes a contiguous share of ``xs``, so the
+        results are those of the sequential calls, bit for bit. The first failing ``x``
+        (in the order of ``xs``) raises its :class:`~fuzzyquad.errors.AnalysisError`
+        after all cycles have run. ``last_cycle_time`` is that of the last ``x``.
+        """
+        xs = list(xs)
+        threads = min(self.workers, len(xs))
+        if threads <= 1:
+            return [self(x) for x in xs]
+        while len(self._lanes) < threads:
+            self._lanes.append(self._lane())
+        bounds = [round(i * len(xs) / threads) for i in range(threads + 1)]
+
+        def run(i):
+            lane, results = self._lanes[i], []
+            for x in xs[bounds[i]:bounds[i + 1]]:
+                try:
+                    st, _ = self._cycle(x, lane)
+                    results.append((self.coordinates_of(st.q, st.qd, st.footholds), float(st.touchdown_time)))
+                except AnalysisError as exc:
+                    results.append(exc)
+            return results
+
+        with ThreadPoolExecutor(threads) as pool:
+            shares = list(pool.map(run, range(threads)))
+        self.evaluations += len(xs)
+        flat = [r for share in shares for r in share]
+        for r in flat:
+            if isinstance(r, AnalysisError):
+                raise r
+        self.last_cycle_time = flat[-1][1]
+        return [y for y, _ in flat]
 
     def trajectory(self, x) -> dict:
         """One cycle from ``x``, sample by sample: ``t``, ``q``, ``qd`` (copies), and the
         cycle's duration ``T``."""
-        st, rows = self._cycle(x)
-        return {"t": self._out.t[:rows].copy(), "q": self._out.q[:rows].copy(), "qd": self._out.qd[:rows].copy(),
+        self.evaluations += 1
+        lane = self._lanes[0]
+        st, rows = self._cycle(x, lane)
+        return {"t": lane.out.t[:rows].copy(), "q": lane.out.q[:rows].copy(), "qd": lane.out.qd[:rows].copy(),
                 "T": float(st.touchdown_time)}
 
     def initial_guess(self, cycles: int = 3) -> np.ndarray:

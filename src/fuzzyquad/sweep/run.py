@@ -99,7 +99,7 @@ def _spectral_radius(cfg, case) -> float | None:
     mass = case["perturbation"].get("mass", 0.0)
     plant = MassChange(0.0, 1.0 + mass).apply(cfg.robot) if mass else None
     try:
-        P = StrideMap(cfg, case["controller"], plant=plant)
+        P = StrideMap(cfg, case["controller"], plant=plant, workers=1)  # cases share the cores as processes
         return analyze(P, P.initial_guess(), sweep=(1.0,), second_jacobian=False).spectral_radius
     except AnalysisError:
         return None
