@@ -318,7 +318,7 @@ def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
             ext = M.body_torque(rng.uniform(-100, 100))
             qdd_ref, F_ref = M.forward_dynamics(r, q, qd, v, stance, ext)
             qdd, F = np.empty(11), np.empty((4, 2))
-            assert reduced_dynamics_k(r.arrays, q, qd, v, mask, ext, qdd, F, True, dyn_work()) == M.STATUS_OK
+            assert reduced_dynamics_k(r.arrays, q, qd, v, mask, ext, qdd, F, True, False, dyn_work()) == M.STATUS_OK
             # measured 1.6e-14 and 3.4e-14 of the scale; bounds 6x, 9x
             np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
             np.testing.assert_allclose(F, F_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(F_ref).max()))

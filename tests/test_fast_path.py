@@ -57,9 +57,13 @@ def test_reduced_dynamics_equal_kkt_along_the_walk(robot, walks):
         q, qd, v = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.voltages))
         stance = np.ascontiguousarray(r.stance[k])
         qdd_ref, forces_ref = M.forward_dynamics(robot, q, qd, v, stance)
-        assert M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd, forces, True, ws) == M.STATUS_OK
+        assert M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd, forces, True, False, ws) == M.STATUS_OK
         np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
         np.testing.assert_allclose(forces, forces_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(forces_ref).max()))
+        # the directions of q are now in ws: the loop's first RK4 stage reuses them, bit for bit
+        qdd_known, forces_known = np.empty(N_Q), np.empty((4, 2))
+        M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd_known, forces_known, True, True, ws)
+        assert np.array_equal(qdd_known, qdd) and np.array_equal(forces_known, forces)
 
 
 @pytest.mark.parametrize("stance", ["ABCD", "BCD", "ACD", "ABD", "ABC", "AC", "BD", "D"])

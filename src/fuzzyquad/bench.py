@@ -232,7 +232,7 @@ def bench_plants(repeats: int = 3, controller: str = "fuzzy") -> dict:
 def _states_reduced(A, Q, QD, V, S, qext, qdd, forces, W):
     acc = 0.0
     for k in range(Q.shape[0]):
-        reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, W)
+        reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, False, W)
         acc += qdd[0]
     return acc
 

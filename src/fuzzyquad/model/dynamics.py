@@ -375,7 +375,7 @@ N_BASE_COLUMNS = 3
 
 
 @nb.njit(cache=True, error_model="numpy")
-def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
+def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_directions, W):
     """Constrained forward dynamics in the coordinates of :func:`constraint_basis_k`.
 
     Solves ``(N^T Mt N) u = N^T (Q - h - Mt qdd_p)``: the same accelerations as the KKT
@@ -385,11 +385,13 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, W):
     the stance legs' angles (two rows a leg); a stance leg's angles are no free
     coordinate. The contact forces are computed (and ``forces`` written) only when
     ``want_forces``. Falls back to the KKT system (and its rank-deficient path) when a
-    stance leg is straight. ``W`` is a :class:`DynWork`.
+    stance leg is straight. ``W`` is a :class:`DynWork`; with ``known_directions``,
+    ``W.d``, ``W.dp`` already hold the link directions of ``q``.
     """
     d, dp, N, qdd_p, J, M, h, Q = W.d, W.dp, W.N, W.qdd_p, W.J, W.M, W.h, W.Q
     free_q, stance_q = W.free_q, W.stance_q
-    directions_k(A.dirs, q, d, dp)
+    if not known_directions:
+        directions_k(A.dirs, q, d, dp)
     nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J)
     if nf < 0:
         return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)

@@ -149,6 +149,10 @@ class RunState(NamedTuple):
     touchdown_time: float       # of the last touchdown
 
 
+#: ``SimWork.dirs_of``: whose link directions ``SimWork.d``, ``dp`` hold.
+DIRS_UNKNOWN, DIRS_STATE, DIRS_NEW = 0, 1, 2
+
+
 class SimWork(NamedTuple):
     """Scratch arrays of this module, allocated once per run (a record)."""
 
@@ -183,6 +187,10 @@ class SimWork(NamedTuple):
     k1: np.ndarray              # (9,)
     k2: np.ndarray
     planned_forces: np.ndarray  # (4, 2)
+    # what d, dp hold the link directions of: DIRS_UNKNOWN, DIRS_STATE (state.q) or DIRS_NEW
+    # (q_new). The directions of the state after a sample are needed five times (swing-foot
+    # height, projection, motion check, the next step's first stage): computed once.
+    dirs_of: int
 
 
 def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) -> np.record:
@@ -207,7 +215,7 @@ def sim_work() -> np.record:
         stage_forces=e((4, 4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
         sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((5, 2)),
         theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
-        planned_forces=e((4, 2))), readonly=False)
+        planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN), readonly=False)
 
 
 def events_buffer(capacity: int) -> np.record:
@@ -256,7 +264,9 @@ def project_k(plant, state, stance, sim_ws):
         return STATUS_OK
     d, dp, J, phi, JJ, L, p = sim_ws.d, sim_ws.dp, sim_ws.J, sim_ws.phi, sim_ws.JJ, sim_ws.L, sim_ws.p
     for _ in range(3):
-        directions_k(plant.dirs, q, d, dp)
+        if sim_ws.dirs_of != DIRS_STATE:
+            directions_k(plant.dirs, q, d, dp)
+            sim_ws.dirs_of = DIRS_STATE
         r = 0
         worst = 0.0
         for m in range(4):
@@ -282,8 +292,11 @@ def project_k(plant, state, stance, sim_ws):
             for a in range(nc):
                 s += J[a, k] * phi[a, 0]
             q[k] -= s
+        sim_ws.dirs_of = DIRS_UNKNOWN
     # velocities: project only when the stance feet move by more than 1e-12 m/s
-    directions_k(plant.dirs, q, d, dp)
+    if sim_ws.dirs_of != DIRS_STATE:
+        directions_k(plant.dirs, q, d, dp)
+        sim_ws.dirs_of = DIRS_STATE
     vmax = 0.0
     for m in range(4):
         if stance[m]:
@@ -297,9 +310,9 @@ def project_k(plant, state, stance, sim_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws):
+def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, known_directions):
     """One RK4 stage: accelerations and contact forces, these folded into the step's extrema."""
-    status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, dyn_ws)
+    status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, known_directions, dyn_ws)
     for m in range(4):
         if stance[m]:
             fn = forces[m, 1]
@@ -310,7 +323,7 @@ def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
+def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, start_is_state):
     """One classical RK4 step of the constrained dynamics into ``sim_ws.q_new``, ``qd_new``.
 
     The accelerations and contact forces of the four stages are left in the rows of
@@ -321,6 +334,7 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
 
     Every stage reads its state from a row of ``sim_ws.stage`` (the first one a copy of
     ``q``, ``qd``): the stages then share one compiled specialization of the dynamics.
+    ``start_is_state``: ``q`` is ``state.q``, whose directions ``sim_ws`` may hold.
     """
     n = N_Q
     K = sim_ws.stage
@@ -334,19 +348,32 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
         q1[i] = q[i]
         qd1[i] = qd[i]
     stage_forces = sim_ws.stage_forces
-    status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws)
+    # the first stage is at the step's start: its directions may be known already
+    known = start_is_state and sim_ws.dirs_of == DIRS_STATE
+    if known:
+        for j in range(9):
+            dyn_ws.d[j, 0] = sim_ws.d[j, 0]
+            dyn_ws.d[j, 1] = sim_ws.d[j, 1]
+            dyn_ws.dp[j, 0] = sim_ws.dp[j, 0]
+            dyn_ws.dp[j, 1] = sim_ws.dp[j, 1]
+    if sim_ws.dirs_of == DIRS_NEW:
+        sim_ws.dirs_of = DIRS_UNKNOWN  # q_new is about to change
+    status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known)
     for i in range(n):
         q2[i] = q[i] + 0.5 * h * qd[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
-    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws))
+    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws,
+                                      False))
     for i in range(n):
         q3[i] = q[i] + 0.5 * h * qd2[i]
         qd3[i] = qd[i] + 0.5 * h * a2[i]
-    status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, stage_forces[2], dyn_ws, sim_ws))
+    status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, stage_forces[2], dyn_ws, sim_ws,
+                                      False))
     for i in range(n):
         q4[i] = q[i] + h * qd3[i]
         qd4[i] = qd[i] + h * a3[i]
-    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws))
+    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws,
+                                      False))
     for i in range(n):
         q_new[i] = q[i] + h / 6.0 * (qd[i] + 2.0 * qd2[i] + 2.0 * qd3[i] + qd4[i])
         qd_new[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
@@ -367,6 +394,7 @@ def _keep_start_k(sim_ws):
 @nb.njit(cache=True, error_model="numpy")
 def _accept_step_k(state, sim_ws):
     """Take the step just computed; fold its force extrema into the sample's."""
+    sim_ws.dirs_of = DIRS_STATE if sim_ws.dirs_of == DIRS_NEW else DIRS_UNKNOWN
     for i in range(N_Q):
         state.q[i] = sim_ws.q_new[i]
         state.qd[i] = sim_ws.qd_new[i]
@@ -376,8 +404,11 @@ def _accept_step_k(state, sim_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _foot_position_k(plant, q, leg, sim_ws):
-    directions_k(plant.dirs, q, sim_ws.d, sim_ws.dp)
+def _foot_position_k(plant, q, leg, sim_ws, dirs_of):
+    """Position of ``leg``'s foot; ``dirs_of`` names ``q`` (``DIRS_STATE`` or ``DIRS_NEW``)."""
+    if sim_ws.dirs_of != dirs_of:
+        directions_k(plant.dirs, q, sim_ws.d, sim_ws.dp)
+        sim_ws.dirs_of = dirs_of
     point_k(plant.C, FOOT[leg], q, sim_ws.d, sim_ws.p)
     return sim_ws.p[0], sim_ws.p[1]
 
@@ -391,7 +422,7 @@ def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
     sets ``state.impact_failure`` (rules in :mod:`fuzzyquad.sim.status`).
     """
     q, qd, footholds = state.q, state.qd, state.footholds
-    x, _ = _foot_position_k(plant, q, leg, sim_ws)
+    x, _ = _foot_position_k(plant, q, leg, sim_ws, DIRS_STATE)
     footholds[leg, 0] = x
     footholds[leg, 1] = 0.0
     stance[leg] = True
@@ -444,14 +475,14 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
         t_sub = t0 + s * h
         remaining = h
         for attempt in range(3):  # at most a touchdown per substep in practice
-            status = rk4_step_k(plant, state.q, state.qd, v, stance, external, remaining, dyn_ws, sim_ws)
+            status = rk4_step_k(plant, state.q, state.qd, v, stance, external, remaining, dyn_ws, sim_ws, True)
             if s == 0 and attempt == 0:
                 _keep_start_k(sim_ws)
             worst = max(worst, status)
             leg = int(state.plan[PS_LEG]) if state.plan[PS_KIND] == PHASE_SWING else -1
             hit = False
             if leg >= 0:
-                _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws)
+                _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws, DIRS_NEW)
                 if state.armed == 0 and (y > limits.arm_height
                                          or t_sub + remaining - state.plan[PS_T0] > limits.apex_time):
                     state.armed = 1
@@ -463,8 +494,8 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             lo, hi = 0.0, 1.0
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
-                rk4_step_k(plant, state.q, state.qd, v, stance, external, mid * remaining, dyn_ws, sim_ws)
-                _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws)
+                rk4_step_k(plant, state.q, state.qd, v, stance, external, mid * remaining, dyn_ws, sim_ws, True)
+                _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws, DIRS_NEW)
                 if y > 0.0:
                     lo = mid
                 else:
@@ -472,7 +503,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                 if (hi - lo) * remaining < 1e-13:
                     break
             worst = max(worst, rk4_step_k(plant, state.q, state.qd, v, stance, external, hi * remaining,
-                                          dyn_ws, sim_ws))
+                                          dyn_ws, sim_ws, True))
             _accept_step_k(state, sim_ws)
             t_touchdown = t_sub + hi * remaining
             touchdown_k(plant, gait, limits, state, stance, events, t_touchdown, leg, sim_ws)
@@ -574,7 +605,9 @@ def _record_dynamics_k(out_forces, out_accelerations, row, forces, qdd):
 def _motion_status_k(plant, limits, state, sim_ws):
     """``fell`` (hip, front hip or a knee below ``fall_height``), ``tracking_lost``, or ok."""
     d, dp, p = sim_ws.d, sim_ws.dp, sim_ws.p
-    directions_k(plant.dirs, state.q, d, dp)
+    if sim_ws.dirs_of != DIRS_STATE:
+        directions_k(plant.dirs, state.q, d, dp)
+        sim_ws.dirs_of = DIRS_STATE
     point_k(plant.C, FRONT_HIP, state.q, d, p)
     low = min(state.q[1], p[1])
     for m in range(4):
@@ -679,6 +712,7 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
     # the output arrays, taken out of their tuple once (not at every sample)
     (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
      out_stance, out_accelerations) = out
+    sim_ws.dirs_of = DIRS_UNKNOWN  # the state may have been set from outside
     for k in range(k_start, k_end):
         t = k * limits.dt
         valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
@@ -726,6 +760,7 @@ def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state,
     """
     (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
      out_stance, out_accelerations) = out
+    sim_ws.dirs_of = DIRS_UNKNOWN  # the other plant has moved the state
     t = k * limits.dt
     valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
                                                          stance, events, ctrl_ws, sim_ws)
