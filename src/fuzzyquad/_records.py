@@ -33,7 +33,7 @@ def as_record(values: NamedTuple, *, readonly: bool) -> np.record:
             fields.append((name, np.int64))
         else:
             fields.append((name, np.float64))
-    arr = np.rec.array(np.zeros(1, dtype=np.dtype(fields)))
+    arr = np.zeros(1, dtype=np.dtype(fields)).view(np.recarray)  # a view: np.rec.array would copy
     for name, value in zip(values._fields, values):
         arr[0][name] = value
     if readonly:

@@ -243,11 +243,12 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
 
     m = int(events.counters[1])
     kept = min(int(events.counters[0]), max_events)
+    # the buffer's fields read once (a record's field access is a slow numpy call)
+    times, kinds, legs, values = (getattr(events, f)[:kept].tolist() for f in ("t", "kind", "leg", "val"))
     event_list = tuple(
-        {"time": float(events.t[i]), "kind": EVENT_NAMES[events.kind[i]],
-         "leg": "ABCD"[events.leg[i]] if events.leg[i] >= 0 else None,
-         "value": (STATUS_NAMES[int(events.val[i])] if events.kind[i] == EV_FAILURE else float(events.val[i]))}
-        for i in range(kept))
+        {"time": t, "kind": EVENT_NAMES[kind], "leg": "ABCD"[leg] if leg >= 0 else None,
+         "value": STATUS_NAMES[int(value)] if kind == EV_FAILURE else value}
+        for t, kind, leg, value in zip(times, kinds, legs, values))
     q, qd, v, forces, stance_rec = out.q[:m], out.qd[:m], out.voltages[:m], out.forces[:m], out.stance[:m]
     accelerations = out.accelerations[:m]
     derived = derived_quantities(plant_segments(plant0, perturbations, dt, n), q, qd, v, forces, stance_rec,

@@ -219,10 +219,16 @@ def sim_work() -> np.record:
 
 
 def events_buffer(capacity: int) -> np.record:
-    """A fresh :class:`Events` record for ``capacity`` events."""
-    return as_record(Events(t=np.zeros(capacity), kind=np.zeros(capacity, dtype=np.int64),
-                            leg=np.zeros(capacity, dtype=np.int64), val=np.zeros(capacity),
-                            counters=np.zeros(2, dtype=np.int64)), readonly=False)
+    """A fresh :class:`Events` record for ``capacity`` events (zeros).
+
+    The fields and dtypes of ``as_record(Events(...))``, allocated as zeros directly: the
+    default buffer of :func:`~fuzzyquad.sim.simulate` holds 100 000 events (3 MB), which
+    ``as_record`` would fill by copying arrays of zeros.
+    """
+    fields = [("t", np.float64), ("kind", np.int64), ("leg", np.int64), ("val", np.float64)]
+    dtype = np.dtype([(name, dt, (capacity,)) for name, dt in fields] + [("counters", np.int64, (2,))])
+    assert dtype.names == Events._fields
+    return np.zeros(1, dtype=dtype).view(np.recarray)[0]
 
 
 # ----------------------------------------------------------------------------- integration
