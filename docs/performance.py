@@ -180,11 +180,15 @@ def render(data: dict) -> str:
          f"in `docs/performance.json`. Single runs varied: the {ws['n']} native walks took {ws['min']:.3f} to "
          f"{ws['max']:.3f} s ({(ws['max'] - ws['min']) / ws['median']:.0%} of their median), the MuJoCo ones "
          f"{ms['min']:.2f} to {ms['max']:.2f} s ({(ms['max'] - ms['min']) / ms['median']:.0%}). "
-         "The kernels as measured here include the optimizations of `docs/profile-notes.md` (leg-wise "
-         "products with the constraint basis and the contact Jacobians, one compiled copy of each kernel): "
-         "paired against the code before them, the compiled loop is 1.09x faster and the first compilation "
-         "41% shorter, far from the 2x aimed at; that page says where the time of a sample is and why no "
-         "single step dominates it.",
+         "The kernels as measured here include the optimizations of `docs/profile-notes.md`: leg-wise "
+         "products with the constraint basis and the contact Jacobians and one compiled copy of each kernel "
+         "(paired against the code before them: the loop 1.09x faster, the first compilation 41% shorter), "
+         "then the link directions of the state after a sample computed once instead of five times (1.04x "
+         "more, in interleaved pairs) and fewer copies on the Python side of `simulate`. That is far from "
+         "the 2x aimed at; that page says where the time of a sample is, why no single step dominates it, "
+         "and where the first compilation's time goes. The Poincare analysis runs the stride maps of each "
+         "Jacobian side by side on threads (the compiled cycle releases the GIL), with the same results bit "
+         "for bit as on one thread.",
          ""]
     if la["start"][0] >= m["cores"] or la["end"][0] >= m["cores"]:
         L += [f"With a load average above the {m['cores']} cores, a second worker process cannot have a core "
@@ -217,7 +221,8 @@ def render(data: dict) -> str:
         ("  the floor of a MuJoCo-plant loop: 1 ms / (`mj_step` + controller step)", "mujoco_floor_rtf", ""),
         ("  native walk over that floor", "speedup_vs_mujoco_floor", ""),
         ("one stride-map evaluation (a gait cycle)", "stride_map_s", "s"),
-        ("full Poincare analysis", "poincare_s", "s"),
+        (f"full Poincare analysis, stride maps on {r.get('poincare_threads')} threads", "poincare_s", "s"),
+        ("  the same on one thread", "poincare_one_thread_s", "s"),
         ("margin search (mass, push, noise of fuzzy-backstepping, in parallel)", "margin_s", "s"),
         (f"sweep of {r.get('sweep_cases')} 20 s walks, all local cores", "sweep_cases_per_s", "cases/s"),
         ("  on 1 local process", "sweep_cases_per_s_1", "cases/s"),

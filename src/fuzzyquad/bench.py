@@ -338,7 +338,8 @@ TARGETS = (
 REQUIRED_KEYS = (
     "walk_rtf", "walk_wall_s", "walk_peak_mb", "walk_tracemalloc_peak_mb", "mujoco_walk_rtf", "mujoco_walk_wall_s",
     "speedup_vs_mujoco", "dynamics_us", "dynamics_kkt_us", "impact_us", "controller_step_us", "fuzzy_us",
-    "loop_us_per_sample", "stride_map_s", "poincare_s", "margin_s", "sweep_cases_per_s", "sweep_cases_per_s_1",
+    "loop_us_per_sample", "stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s", "sweep_cases_per_s",
+    "sweep_cases_per_s_1",
     "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1", "sweep_dask_over_local",
     "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb", "cold_start_s", "warm_start_s",
     "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor",
@@ -685,16 +686,19 @@ def bench_stability_tools(preset: str, repeats: int) -> dict:
 
     ``stride_map_s``: one evaluation (one compiled gait cycle, median of 20 per round);
     ``poincare_s``: :func:`~fuzzyquad.stability.analyze` from the initial guess (fixed
-    point, both Jacobians, the step sweep); ``margin_s``: :func:`~fuzzyquad.stability.margins`
+    point, both Jacobians, the step sweep), the stride maps of each Jacobian side by side
+    on the usable cores (threads), and ``poincare_one_thread_s`` the same on one thread;
+    ``margin_s``: :func:`~fuzzyquad.stability.margins`
     of fuzzy-backstepping, what ``fuzzyquad margin`` runs: the mass, push and noise
     bisections in parallel processes on the local cores, process start included.
     """
     from .stability import StrideMap, analyze, margins
 
     P = StrideMap(preset, "fuzzy")
+    P1 = StrideMap(preset, "fuzzy", workers=1)
     x0 = P.initial_guess()
     analyze(P, x0, sweep=(1.0,), second_jacobian=False)  # warm-up
-    info = {}
+    info = {"poincare_threads": P.workers}
 
     def stride():
         t0 = time.perf_counter()
@@ -705,11 +709,15 @@ def bench_stability_tools(preset: str, repeats: int) -> dict:
     def poincare():
         info["poincare_evaluations"] = analyze(P, x0).evaluations
 
+    def poincare_one_thread():
+        analyze(P1, x0)
+
     def margin():
         m = margins(preset, "fuzzy")
         info["margin_evaluations"] = {k: getattr(m, k).evaluations for k in ("mass", "push", "noise")}
 
-    times = _interleaved({"stride_map_s": stride, "poincare_s": poincare, "margin_s": margin}, repeats,
+    times = _interleaved({"stride_map_s": stride, "poincare_s": poincare, "poincare_one_thread_s": poincare_one_thread,
+                          "margin_s": margin}, repeats,
                          self_timed=("stride_map_s",))
     return {**{k: _median(t) for k, t in times.items()}, **info,
             "stability_spread_s": {k: _spread(t) for k, t in times.items()}}
@@ -947,8 +955,9 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
     say("peak memory of the walk in a fresh process")
     res.update(bench_walk_memory(sizes.walk_duration))
     if quick:
-        for k in ("stride_map_s", "poincare_s", "margin_s", "sweep_cases_per_s", "sweep_cases_per_s_1",
-                  "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1", "sweep_dask_over_local",
+        for k in ("stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s", "sweep_cases_per_s",
+                  "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1",
+                  "sweep_dask_over_local",
                   "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb"):
             notes[k] = "skipped with --quick"
     else:
@@ -997,7 +1006,7 @@ def format_suite(res: dict) -> str:
         ("the nominal walk (fuzzy-backstepping)",
          ("walk_wall_s", "walk_rtf", "walk_peak_mb", "walk_tracemalloc_peak_mb", "mujoco_walk_wall_s",
           "mujoco_walk_rtf", "speedup_vs_mujoco", "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor")),
-        ("stability", ("stride_map_s", "poincare_s", "margin_s")),
+        ("stability", ("stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s")),
         ("sweeps", ("sweep_cases_per_s", "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask",
                     "sweep_speedup_2_over_1", "sweep_dask_over_local")),
         ("reproduce", ("reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb")),

@@ -107,7 +107,7 @@ def survives(config, controller, kind: str, value: float, *, duration: float = 2
         return True, f"ok for {duration:g} s"
     plant = MassChange(0.0, 1.0 + value).apply(cfg.robot)
     try:
-        P = StrideMap(cfg, controller, plant=plant)
+        P = StrideMap(cfg, controller, plant=plant, workers=1)  # the searches share the cores as processes
         an = analyze(P, P.initial_guess(), sweep=(1.0,), second_jacobian=False)
     except AnalysisError as exc:
         return False, f"no fixed point of the perturbed gait ({exc})"
