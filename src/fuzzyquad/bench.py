@@ -250,7 +250,7 @@ def _states_kkt(A, Q, QD, V, S, qext, FH, qdd, forces):
 def _states_control(nominal, ctrl, fuzzy, Q, QD, S, TH, THD, THDD, v, k1, k2, lam, ws):
     acc = 0.0
     for k in range(Q.shape[0]):
-        control_k(nominal, ctrl, fuzzy, Q[k], QD[k], S[k], TH[k], THD[k], THDD[k], v, k1, k2, lam, ws)
+        control_k(nominal, ctrl, fuzzy, Q[k], QD[k], S[k], TH[k], THD[k], THDD[k], v, k1, k2, lam, False, ws)
         acc += v[0]
     return acc
 

@@ -160,17 +160,19 @@ def desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl
 
 
 @nb.njit(cache=True, error_model="numpy")
-def fit_accelerations_k(nominal, stance, q, qd, ctrl_ws):
+def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws):
     """Accelerations ``qdd = qdd_p + N u`` that keep the stance feet still and fit ``a*``.
 
     ``u`` is the least-squares fit of the nine angles' accelerations to ``a*``; fills
     ``ctrl_ws.qdd`` (and M, h, N, J of the nominal model). Returns ``nf``, the number of
     free coordinates, or -1 when the fit is singular (a straight stance leg, or too few
-    feet down for eight motors).
+    feet down for eight motors). With ``known_directions``, ``ctrl_ws.d``, ``dp`` hold the
+    link directions of ``q`` already (they depend on its nine angles only).
     """
     d, dp, M, h, N, qdd, J = ctrl_ws.d, ctrl_ws.dp, ctrl_ws.M, ctrl_ws.h, ctrl_ws.N, ctrl_ws.qdd, ctrl_ws.J
     astar = ctrl_ws.astar
-    directions_k(nominal.dirs, q, d, dp)
+    if not known_directions:
+        directions_k(nominal.dirs, q, d, dp)
     mass_matrix_k(nominal, dp, M)
     bias_k(nominal, d, dp, qd, h)
     nf = constraint_basis_k(nominal, stance, d, dp, qd, N, qdd, J)
@@ -518,15 +520,15 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k2, lam, ctrl_ws):
+def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k2, lam, known_directions, ctrl_ws):
     """Voltages (8,) from the measured state; fills the gains and the planned contact forces.
 
     The four steps of the module docstring: ``a*``, the acceleration fit, the
-    minimum-norm voltages, the internal forces. ``nominal`` is the controller's model.
-    Returns a ``CTRL_*`` status.
+    minimum-norm voltages, the internal forces. ``nominal`` is the controller's model;
+    ``known_directions`` as in :func:`fit_accelerations_k`. Returns a ``CTRL_*`` status.
     """
     desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl_ws)
-    nf = fit_accelerations_k(nominal, stance, q, qd, ctrl_ws)
+    nf = fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws)
     if nf < 0:
         return CTRL_SINGULAR
     if not minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
@@ -543,7 +545,8 @@ def reconstruct_base_k(nominal, th, thd, stance, footholds, q, qd, ctrl_ws):
     """Leg odometry: the rear hip from measured angles through the first stance foot.
 
     Fills ``q``, ``qd`` (11,) from the angles (9,) and their rates; returns False when
-    no foot is on the ground. ``ctrl_ws`` is a :class:`CtrlWork` (scratch).
+    no foot is on the ground. ``ctrl_ws`` is a :class:`CtrlWork` (scratch); when True,
+    ``ctrl_ws.d``, ``dp`` hold the link directions of ``q``.
     """
     for i in range(9):
         q[2 + i] = th[i]
@@ -618,7 +621,7 @@ class Controller:
         v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
         args = [np.ascontiguousarray(x, dtype=float) for x in (theta_d, theta_d_dot, theta_d_ddot)]
         status = control_k(self.robot.arrays, self.arrays, self.fuzzy.arrays, as_state(q, "q"),
-                           as_state(qd, "qd"), stance_mask(stance), *args, v, k1, k2, lam, ctrl_work())
+                           as_state(qd, "qd"), stance_mask(stance), *args, v, k1, k2, lam, False, ctrl_work())
         return v, k1, k2, lam, status
 
     def __repr__(self) -> str:

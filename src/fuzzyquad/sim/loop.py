@@ -549,11 +549,11 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_
     for i in range(9):
         sim_ws.theta_meas[i] = state.q[2 + i] + noise[k, i]
         sim_ws.theta_dot_meas[i] = state.qd[2 + i] + noise[k, 9 + i]
-    reconstruct_base_k(nominal, sim_ws.theta_meas, sim_ws.theta_dot_meas, stance, state.footholds,
-                       sim_ws.q_meas, sim_ws.qd_meas, ctrl_ws)
+    known = reconstruct_base_k(nominal, sim_ws.theta_meas, sim_ws.theta_dot_meas, stance, state.footholds,
+                               sim_ws.q_meas, sim_ws.qd_meas, ctrl_ws)  # True: the directions of q_meas are known
     status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas, sim_ws.qd_meas, stance, sim_ws.theta_d,
                        sim_ws.theta_d_dot, sim_ws.theta_d_ddot, sim_ws.voltages, sim_ws.k1, sim_ws.k2,
-                       sim_ws.planned_forces, ctrl_ws)
+                       sim_ws.planned_forces, known, ctrl_ws)
     if status == CTRL_SINGULAR:
         _fill_k(sim_ws.voltages, 0.0)
     return status
