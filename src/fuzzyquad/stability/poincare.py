@@ -308,7 +308,9 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
     Parameters
     ----------
     P : callable
-        ``P(x) -> (n,)``; any map (a :class:`ReturnMap`, a stride map, a lambda).
+        ``P(x) -> (n,)``; any map (a :class:`ReturnMap`, a stride map, a lambda). A map
+        with a ``map_many(xs) -> list`` method gets the points of each Jacobian as one
+        batch (a :class:`~fuzzyquad.stability.StrideMap` runs them on threads).
     x0 : (n,) array
         Initial guess of the fixed point.
     step : float or (n,)
