@@ -255,8 +255,10 @@ def render(data: dict) -> str:
           "(contact forces, slips, touchdowns) in Python at every sample, so it is slower than a bare loop "
           "would be; `mujoco_step_us` times `mj_step` alone on the same MJCF and options from the walk's own "
           "states (the voltages written to `ctrl`, the state written back), and `mujoco_floor_rtf` adds the "
-          "controller step to it: no loop of this controller on MuJoCo can be faster than that floor, so "
-          "`speedup_vs_mujoco_floor` is the strict comparison.",
+          "controller step (`control_k` over the same states) to it: no loop of this controller on MuJoCo can "
+          "be faster than that floor, so `speedup_vs_mujoco_floor` is the strict comparison. Both are timed in "
+          "rounds with a native walk between them, and the ratio is the median of the rounds' ratios, so that "
+          "a slow phase of the machine hits both sides alike (per round in `docs/performance.json`).",
           f"- Stability: median of {r['settings']['stability_repeats']} interleaved rounds; a stride map is the "
           "mean of 20 evaluations; the analysis starts from the initial guess (Newton, both Jacobians, the "
           "step sweep); the margin search is `fuzzyquad.stability.margins` (what `fuzzyquad margin` runs), "

@@ -44,6 +44,10 @@ def test_quick_suite_has_every_key_finite_and_positive_or_null_with_a_note(quick
     assert [t["key"] for t in res["targets"]] == [t[0] for t in TARGETS]
     for t in res["targets"]:
         assert t["met"] is None if t["value"] is None else t["met"] in (True, False)
+    # the floor: its parts timed in the same rounds as a native walk, the ratio per round
+    assert res["mujoco_floor_rtf"] == pytest.approx(1e3 / (res["mujoco_step_us"] + res["floor_controller_us"]))
+    assert len(res["speedup_vs_mujoco_floor_per_round"]) == TINY.repeats
+    assert res["speedup_vs_mujoco_floor"] == pytest.approx(sorted(res["speedup_vs_mujoco_floor_per_round"])[0])
     parts = res["breakdown"]["us_per_sample"]
     assert set(parts) == {"controller_step", "rk4_dynamics", "touchdowns", "rest"}
     assert sum(parts.values()) == pytest.approx(res["loop_us_per_sample"])

@@ -554,14 +554,11 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
     return out
 
 
-def bench_mujoco_step(result, robot, calls: int, repeats: int) -> dict:
-    """The floor of any MuJoCo-as-plant loop: ``mj_step`` on the exported MJCF (the
-    ``engine="mujoco"`` options: 1 ms steps, elliptic cones) from ``calls`` states of the
-    walk, each with its voltages written to ``ctrl`` and the state written back as a loop
-    would read it, from Python as a user would call it. ``mujoco_step_us`` per step;
-    with the controller step added (``controller_step_us``) it bounds from below what a
-    1 kHz loop of this controller on MuJoCo costs, without any of the verdict bookkeeping
-    of the ``engine="mujoco"`` path."""
+def _mujoco_steps(result, robot, calls: int):
+    """A callable that runs ``mj_step`` on the exported MJCF (the ``engine="mujoco"``
+    options: 1 ms steps, elliptic cones) from ``calls`` states of the walk, each with its
+    voltages written to ``ctrl`` and the state written back as a loop would read it, from
+    Python as a user would call it."""
     import mujoco
 
     from .model.export import export_coordinates, to_mjcf
@@ -588,8 +585,45 @@ def bench_mujoco_step(result, robot, calls: int, repeats: int) -> dict:
             mujoco.mj_step(model, data)
 
     steps()
-    times = _interleaved({"mujoco_step_us": steps}, repeats)
-    return {"mujoco_step_us": _median(times["mujoco_step_us"]) / calls * 1e6}
+    return steps
+
+
+def bench_mujoco_floor(cfg, result, duration: float, calls: int, repeats: int) -> dict:
+    """The floor of any MuJoCo-as-plant loop of this controller, and the native walk over it.
+
+    Each round times the native walk of ``duration`` s (``simulate``, as ``walk_rtf``), ``mj_step`` from
+    ``calls`` states of the walk (:func:`_mujoco_steps`) and the controller step from the
+    same states, one after the other, so that a slow phase of the machine hits all three.
+    ``mujoco_step_us`` and ``floor_controller_us`` are the medians per call;
+    ``mujoco_floor_rtf`` is ``1 ms / (mj_step + controller step)``, what a 1 kHz loop of
+    this controller on MuJoCo could reach without any of the verdict bookkeeping of the
+    ``engine="mujoco"`` path; ``speedup_vs_mujoco_floor`` is the median over the rounds
+    of the native walk's real-time factor over that round's floor.
+    """
+    from .sim import simulate
+    from .sim.driver import resolve_controller
+
+    controller = resolve_controller("fuzzy", cfg)
+    steps = _mujoco_steps(result, cfg.robot, calls)
+    S = _walk_states(result, calls)
+    v, k1, k2, lam, ws = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2)), ctrl_work()
+
+    def control():
+        _states_control(controller.robot.arrays, controller.arrays, controller.fuzzy.arrays, S["q"], S["qd"],
+                        S["stance"], S["th_d"], S["thd_d"], S["thdd_d"], v, k1, k2, lam, ws)
+
+    def walk():
+        simulate(cfg, "fuzzy", duration)
+
+    control()
+    times = _interleaved({"walk": walk, "mj_step": steps, "control": control}, repeats)
+    per_round = [(duration / w) / (1e3 / ((m + c) / calls * 1e6))
+                 for w, m, c in zip(times["walk"], times["mj_step"], times["control"])]
+    step_us = _median(times["mj_step"]) / calls * 1e6
+    control_us = _median(times["control"]) / calls * 1e6
+    return {"mujoco_step_us": step_us, "floor_controller_us": control_us,
+            "mujoco_floor_rtf": 1e3 / (step_us + control_us), "speedup_vs_mujoco_floor": _median(per_round),
+            "speedup_vs_mujoco_floor_per_round": per_round, "floor_walk_rtf": duration / _median(times["walk"])}
 
 
 def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
@@ -939,11 +973,9 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
     say("kernels: dynamics, impact, controller step, fuzzy bank")
     res.update(bench_kernels(result, cfg.robot, resolve_controller("fuzzy", cfg), sizes.calls, sizes.repeats))
     if mujoco:
-        say("MuJoCo: mj_step alone from the walk's states (the floor of a MuJoCo-plant loop)")
-        res.update(bench_mujoco_step(result, cfg.robot, sizes.calls, sizes.repeats))
-        floor_us = res["mujoco_step_us"] + res["controller_step_us"]
-        res["mujoco_floor_rtf"] = 1e3 / floor_us
-        res["speedup_vs_mujoco_floor"] = res["walk_rtf"] / res["mujoco_floor_rtf"]
+        say("MuJoCo: mj_step and the controller step from the walk's states, between native walks (the floor "
+            "of a MuJoCo-plant loop)")
+        res.update(bench_mujoco_floor(cfg, result, sizes.walk_duration, sizes.calls, sizes.repeats))
     else:
         for k in ("mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor"):
             notes[k] = 'MuJoCo is not installed (pip install "fuzzyquad[mujoco]")'
