@@ -172,10 +172,11 @@ def render(data: dict) -> str:
          f"Measured {r['date']} on {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), "
          f"{m['platform']}; Python {v['python']}, numpy {v['numpy']}, numba {v['numba']} (llvmlite "
          f"{v['llvmlite']}), MuJoCo {v['mujoco']}, Dask {v['dask']}, fuzzyquad {v['fuzzyquad']}.", "",
-         (f"**The machine was shared**: other work ran on its two cores during the measurement (load average "
-          if max(la["start"][0], la["end"][0]) > 1.2 else "No other work was started during the measurement (load average ")
-         + f"{la['start'][0]:.1f} at the start of the suite, {la['end'][0]:.1f} at its end; 2.0 would mean both "
-         f"cores busy). Every timing is a median of repeated runs after a warm-up, the runs of different "
+         (f"**The machine was shared**: other work ran on its two cores when the measurement started (load "
+          "average " if la["start"][0] > 1.2 else "No other work was started during the measurement (load average ")
+         + f"{la['start'][0]:.1f} at the start of the suite, {la['end'][0]:.1f} at its end, raised by its own "
+         f"sweeps on two processes; 2.0 would mean both cores busy). The machine is a virtual one: its speed "
+         f"varies from minute to minute with what else its host runs. Every timing is a median of repeated runs after a warm-up, the runs of different "
          f"benchmarks interleaved so that a burst of load hits all of them alike; the spreads (min, max) are "
          f"in `docs/performance.json`. Single runs varied: the {ws['n']} native walks took {ws['min']:.3f} to "
          f"{ws['max']:.3f} s ({(ws['max'] - ws['min']) / ws['median']:.0%} of their median), the MuJoCo ones "
