@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import fuzzyquad as fq
+from fuzzyquad.errors import InputError
 from fuzzyquad.stability import analyze, return_map
 
 SLOPE = 0.009
@@ -111,3 +112,37 @@ def test_bad_inputs_name_the_argument():
     never = return_map(walker_flow, lambda t, x: -1.0, walker_reset, max_time=1.0)
     with pytest.raises(fq.AnalysisError, match="not crossed"):
         never(np.array([0.2, -0.2, 0.4, 0.0]))
+
+
+def test_a_map_with_map_many_gets_batches_and_the_same_analysis():
+    """A map with ``map_many`` is handed each Jacobian's points as one batch (2n central
+    points, 2 x samples regression points) and gives the analysis of the plain map; one
+    that returns too few results is named."""
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(5, 5)) * 0.3
+    xs = rng.normal(size=5)
+
+    def P(x):
+        d = x - xs
+        return xs + A @ d + 0.1 * d * d
+
+    class Batched:
+        def __init__(self, short=False):
+            self.batches, self.short = [], short
+
+        def __call__(self, x):
+            return P(x)
+
+        def map_many(self, points):
+            self.batches.append(len(points))
+            out = [P(x) for x in points]
+            return out[:-1] if self.short else out
+
+    B = Batched()
+    plain, batched = analyze(P, xs + 0.01, step=1e-5), analyze(B, xs + 0.01, step=1e-5)
+    assert np.array_equal(plain.jacobian, batched.jacobian)
+    assert np.array_equal(plain.jacobian_regression, batched.jacobian_regression)
+    assert plain.evaluations == batched.evaluations
+    assert 10 in B.batches and 20 in B.batches  # central (2 x 5) and regression (2 x 2 x 5)
+    with pytest.raises(InputError, match="returned 9 results for 10 points"):
+        analyze(Batched(short=True), xs + 0.01, step=1e-5)

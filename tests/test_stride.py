@@ -134,6 +134,13 @@ def test_map_many_on_threads_equals_the_sequential_calls():
     bad[1] = 5.0  # the hip 5 m high: no leg reaches its foothold
     with pytest.raises(fq.errors.AnalysisError, match="reach"):
         par.map_many([x0, bad, x0])
+    # the first failure in the order of the points wins, whatever the thread that met it
+    nan = x0.copy()
+    nan[0] = np.nan
+    with pytest.raises(fq.errors.AnalysisError, match="reach"):
+        par.map_many([bad, x0, nan, x0])
+    with pytest.raises(fq.errors.InputError, match="finite"):
+        par.map_many([nan, x0, bad, x0])
 
 
 def test_analysis_on_threads_equals_the_sequential_one():

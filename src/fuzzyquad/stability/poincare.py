@@ -206,6 +206,9 @@ class _Counted:
             raise
         except Exception as exc:  # noqa: BLE001 - a user's map: name it, keep the cause
             raise AnalysisError(f"P: raised {type(exc).__name__}: {exc}") from exc
+        ys = list(ys)
+        if len(ys) != len(xs):
+            raise InputError(f"P.map_many: returned {len(ys)} results for {len(xs)} points")
         out = []
         for x, y in zip(xs, ys):
             y = np.asarray(y, dtype=float)

@@ -186,8 +186,11 @@ class StrideMap:
 
         Each thread has its own arrays and takes a contiguous share of ``xs``, so the
         results are those of the sequential calls, bit for bit. The first failing ``x``
-        (in the order of ``xs``) raises its :class:`~fuzzyquad.errors.AnalysisError`
-        after all cycles have run. ``last_cycle_time`` is that of the last ``x``.
+        (in the order of ``xs``) raises its error (an
+        :class:`~fuzzyquad.errors.AnalysisError` for a cycle that failed, an
+        :class:`~fuzzyquad.errors.InputError` for a malformed ``x``) after all cycles have
+        run; :attr:`evaluations` counts every cycle run. ``last_cycle_time`` is that of
+        the last ``x``.
         """
         xs = list(xs)
         threads = min(self.workers, len(xs))
@@ -203,7 +206,7 @@ class StrideMap:
                 try:
                     st, _ = self._cycle(x, lane)
                     results.append((self.coordinates_of(st.q, st.qd, st.footholds), float(st.touchdown_time)))
-                except AnalysisError as exc:
+                except Exception as exc:  # noqa: BLE001 - raised below, in the order of xs
                     results.append(exc)
             return results
 
@@ -212,7 +215,7 @@ class StrideMap:
         self.evaluations += len(xs)
         flat = [r for share in shares for r in share]
         for r in flat:
-            if isinstance(r, AnalysisError):
+            if isinstance(r, Exception):
                 raise r
         self.last_cycle_time = flat[-1][1]
         return [y for y, _ in flat]
