@@ -63,9 +63,8 @@ def test_simplest_walker_reproduces_the_published_fixed_point(walker):
     assert an.fd_step_sweep[0][0] == pytest.approx(1e-8) and an.fd_step_sweep[-1][0] == pytest.approx(1e-4)
 
 
-def test_analyze_on_a_map_with_known_linearization():
-    """P(x) = x* + A (x - x*) + a quadratic term: the fixed point is x*, the Jacobian A
-    (to the step's truncation error, the central difference cancels the quadratic term)."""
+def quadratic_map():
+    """``(P, A, x*)``: P(x) = x* + A (x - x*) + a quadratic term, A and x* random (seed 5)."""
     rng = np.random.default_rng(5)
     A = rng.normal(size=(5, 5)) * 0.3
     xs = rng.normal(size=5)
@@ -74,6 +73,13 @@ def test_analyze_on_a_map_with_known_linearization():
         d = x - xs
         return xs + A @ d + 0.1 * d * d
 
+    return P, A, xs
+
+
+def test_analyze_on_a_map_with_known_linearization():
+    """P(x) = x* + A (x - x*) + a quadratic term: the fixed point is x*, the Jacobian A
+    (to the step's truncation error, the central difference cancels the quadratic term)."""
+    P, A, xs = quadratic_map()
     an = analyze(P, xs + 0.01, step=1e-5)
     np.testing.assert_allclose(an.fixed_point, xs, atol=1e-12)
     np.testing.assert_allclose(an.jacobian, A, atol=1e-9)
@@ -118,13 +124,7 @@ def test_a_map_with_map_many_gets_batches_and_the_same_analysis():
     """A map with ``map_many`` is handed each Jacobian's points as one batch (2n central
     points, 2 x samples regression points) and gives the analysis of the plain map; one
     that returns too few results is named."""
-    rng = np.random.default_rng(5)
-    A = rng.normal(size=(5, 5)) * 0.3
-    xs = rng.normal(size=5)
-
-    def P(x):
-        d = x - xs
-        return xs + A @ d + 0.1 * d * d
+    P, _, xs = quadratic_map()
 
     class Batched:
         def __init__(self, short=False):
