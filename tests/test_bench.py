@@ -5,6 +5,7 @@ against a threshold here (speed is measured by ``fuzzyquad bench``, not by tests
 import json
 import math
 import os
+import statistics
 import subprocess
 import sys
 
@@ -47,7 +48,7 @@ def test_quick_suite_has_every_key_finite_and_positive_or_null_with_a_note(quick
     # the floor: its parts timed in the same rounds as a native walk, the ratio per round
     assert res["mujoco_floor_rtf"] == pytest.approx(1e3 / (res["mujoco_step_us"] + res["floor_controller_us"]))
     assert len(res["speedup_vs_mujoco_floor_per_round"]) == TINY.repeats
-    assert res["speedup_vs_mujoco_floor"] == pytest.approx(sorted(res["speedup_vs_mujoco_floor_per_round"])[0])
+    assert res["speedup_vs_mujoco_floor"] == pytest.approx(statistics.median(res["speedup_vs_mujoco_floor_per_round"]))
     parts = res["breakdown"]["us_per_sample"]
     assert set(parts) == {"controller_step", "rk4_dynamics", "touchdowns", "rest"}
     assert sum(parts.values()) == pytest.approx(res["loop_us_per_sample"])

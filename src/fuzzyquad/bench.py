@@ -38,6 +38,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
+from ._cores import usable_cores
 from .errors import InputError
 
 __all__ = ["bench_model", "bench_walk", "bench_stability", "bench_plants", "run_suite", "format_suite",
@@ -339,8 +340,7 @@ REQUIRED_KEYS = (
     "walk_rtf", "walk_wall_s", "walk_peak_mb", "walk_tracemalloc_peak_mb", "mujoco_walk_rtf", "mujoco_walk_wall_s",
     "speedup_vs_mujoco", "dynamics_us", "dynamics_kkt_us", "impact_us", "controller_step_us", "fuzzy_us",
     "loop_us_per_sample", "stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s", "sweep_cases_per_s",
-    "sweep_cases_per_s_1",
-    "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1", "sweep_dask_over_local",
+    "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1", "sweep_dask_over_local",
     "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb", "cold_start_s", "warm_start_s",
     "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor",
 )
@@ -381,11 +381,7 @@ def _suite_machine() -> dict:
             versions[name] = version(name)
         except PackageNotFoundError:
             versions[name] = None
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:
-        usable = os.cpu_count()
-    return {"cpu": _cpu_model(), "cores": os.cpu_count(), "usable_cores": usable, "platform": platform.platform(),
+    return {"cpu": _cpu_model(), "cores": os.cpu_count(), "usable_cores": usable_cores(), "platform": platform.platform(),
             "machine": platform.machine(), "versions": versions}
 
 
@@ -591,9 +587,10 @@ def _mujoco_steps(result, robot, calls: int):
 def bench_mujoco_floor(cfg, result, duration: float, calls: int, repeats: int) -> dict:
     """The floor of any MuJoCo-as-plant loop of this controller, and the native walk over it.
 
-    Each round times the native walk of ``duration`` s (``simulate``, as ``walk_rtf``), ``mj_step`` from
-    ``calls`` states of the walk (:func:`_mujoco_steps`) and the controller step from the
-    same states, one after the other, so that a slow phase of the machine hits all three.
+    Each round times the native walk of ``duration`` s (``simulate``, as ``walk_rtf``),
+    ``mj_step`` from ``calls`` states of the walk (:func:`_mujoco_steps`) and the controller
+    step from the same states, one after the other, so that a slow phase of the machine
+    hits all three.
     ``mujoco_step_us`` and ``floor_controller_us`` are the medians per call;
     ``mujoco_floor_rtf`` is ``1 ms / (mj_step + controller step)``, what a 1 kHz loop of
     this controller on MuJoCo could reach without any of the verdict bookkeeping of the
@@ -989,8 +986,7 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
     if quick:
         for k in ("stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s", "sweep_cases_per_s",
                   "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1",
-                  "sweep_dask_over_local",
-                  "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb"):
+                  "sweep_dask_over_local", "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb"):
             notes[k] = "skipped with --quick"
     else:
         say("stability: stride map, Poincare analysis, margin search")

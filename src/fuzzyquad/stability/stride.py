@@ -24,12 +24,12 @@ admissible state has one ``x``: perturbations never leave the set on which the g
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
 
+from .._cores import usable_cores
 from ..control.backstepping import ctrl_work
 from ..control.gait import GaitPlan, start_support_k
 from ..errors import AnalysisError, InputError, ReachError
@@ -53,13 +53,6 @@ class _Lane(NamedTuple):
     dyn_ws: np.record
     ctrl_ws: np.record
     sim_ws: np.record
-
-
-def _usable_cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on every platform
-        return os.cpu_count() or 1
 
 #: Names of the section coordinates.
 COORDINATES = ("x_h - x_A", "y_h", "th9", "x_B - x_A", "x_C - x_A", "x_D - x_A", "xd_h", "yd_h", "thd9")
@@ -100,7 +93,7 @@ class StrideMap:
             raise InputError(f"max_cycles: expected a number in (1, 100), got {max_cycles!r}")
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
             raise InputError(f"workers: expected an integer >= 1 or None, got {workers!r}")
-        self.workers = _usable_cores() if workers is None else workers
+        self.workers = usable_cores() if workers is None else workers
         self.nominal = ctrl.robot
         self.plant = self.nominal if plant is None else plant
         self.plan = GaitPlan(self.nominal, cfg.gait)
