@@ -121,9 +121,9 @@ def test_bad_inputs_name_the_argument():
 
 
 def test_a_map_with_map_many_gets_batches_and_the_same_analysis():
-    """A map with ``map_many`` is handed each Jacobian's points as one batch (2n central
-    points, 2 x samples regression points) and gives the analysis of the plain map; one
-    that returns too few results is named."""
+    """A map with ``map_many`` is handed each Jacobian's points as one batch (Newton's
+    forward differences with P(x0): n + 1, central: 2n, regression: 2 x samples) and gives
+    the analysis of the plain map; one that returns too few results is named."""
     P, _, xs = quadratic_map()
 
     class Batched:
@@ -143,6 +143,7 @@ def test_a_map_with_map_many_gets_batches_and_the_same_analysis():
     assert np.array_equal(plain.jacobian, batched.jacobian)
     assert np.array_equal(plain.jacobian_regression, batched.jacobian_regression)
     assert plain.evaluations == batched.evaluations
+    assert B.batches[0] == 6  # Newton's first Jacobian: x0 and x0 + h e_i, i = 1..5
     assert 10 in B.batches and 20 in B.batches  # central (2 x 5) and regression (2 x 2 x 5)
-    with pytest.raises(InputError, match="returned 9 results for 10 points"):
+    with pytest.raises(InputError, match="returned 5 results for 6 points"):
         analyze(Batched(short=True), xs + 0.01, step=1e-5)

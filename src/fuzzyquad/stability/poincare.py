@@ -265,25 +265,50 @@ def regression_jacobian(P, x, step, samples: int, seed: int = 0) -> np.ndarray:
     return At.T
 
 
+def _forward_jacobian(P, x, step, Px=None):
+    """``(A, P(x))`` with column i of ``A`` ``(P(x + h e_i) - P(x)) / h``, the points in
+    one batch (with ``x`` itself unless ``Px`` is given): Newton's Jacobian, which only
+    has to point downhill, at ``n`` or ``n + 1`` evaluations instead of eq (54)'s ``2 n``."""
+    n = x.size
+    h = np.broadcast_to(np.asarray(step, dtype=float), (n,))
+    points = [] if Px is not None else [x]
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = h[i]
+        points.append(x + e)
+    ys = _map_all(P, points)
+    if Px is None:
+        Px, ys = ys[0], ys[1:]
+    A = np.empty((n, n))
+    for i in range(n):
+        A[:, i] = (ys[i] - Px) / h[i]
+    return A, Px
+
+
 def _newton(P, x0, tol, max_iter, step):
     """Damped Newton on ``F(x) = P(x) - x``, reusing its Jacobian while it makes progress.
 
-    The Jacobian (central differences) costs ``2 n`` evaluations, a step one to a few: a
-    Jacobian is kept while each step at least halves ``max |F|`` and refreshed otherwise;
-    a step is halved until ``max |F|`` decreases. Returns ``(x, max |F|, iterations)``.
+    The Jacobian (forward differences, :func:`_forward_jacobian`) costs ``n``
+    evaluations, a step one to a few: a Jacobian is kept while each step at least halves
+    ``max |F|`` and refreshed otherwise; a step is halved until ``max |F|`` decreases.
+    The first Jacobian's points and ``P(x0)`` run as one batch. Returns
+    ``(x, max |F|, iterations)``.
     """
     x = x0.copy()
-    F = P(x) - x
+    A, Px = _forward_jacobian(P, x, step)
+    F = Px - x
     norm = float(np.max(np.abs(F)))
-    A, fresh, iterations = None, False, 0
+    fresh, iterations = True, 0
     while norm > tol and iterations < max_iter:
         if A is None:
-            A, fresh = central_jacobian(P, x, step), True
+            A, _ = _forward_jacobian(P, x, step, Px=Px)
+            fresh = True
         dx = np.linalg.lstsq(A - np.eye(x.size), -F, rcond=None)[0]
         lam, accepted = 1.0, False
         for _ in range(12):
             x_new = x + lam * dx
-            F_new = P(x_new) - x_new
+            Px_new = P(x_new)
+            F_new = Px_new - x_new
             norm_new = float(np.max(np.abs(F_new)))
             if norm_new < norm:
                 accepted = True
@@ -299,7 +324,7 @@ def _newton(P, x0, tol, max_iter, step):
             A = None
         else:
             fresh = False
-        x, F, norm = x_new, F_new, norm_new
+        x, Px, F, norm = x_new, Px_new, F_new, norm_new
     return x, norm, iterations
 
 

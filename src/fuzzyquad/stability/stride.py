@@ -24,6 +24,7 @@ admissible state has one ``x``: perturbations never leave the set on which the g
 
 from __future__ import annotations
 
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
@@ -177,9 +178,10 @@ class StrideMap:
     def map_many(self, xs) -> list[np.ndarray]:
         """``[P(x) for x in xs]``, the cycles run side by side on :attr:`workers` threads.
 
-        Each thread has its own arrays and takes a contiguous share of ``xs``, so the
-        results are those of the sequential calls, bit for bit. The first failing ``x``
-        (in the order of ``xs``) raises its error (an
+        Each thread has its own arrays and takes the next ``x`` not yet taken (a thread
+        slowed by the machine takes fewer); a cycle's result does not depend on the
+        arrays' history, so the results are those of the sequential calls, bit for bit.
+        The first failing ``x`` (in the order of ``xs``) raises its error (an
         :class:`~fuzzyquad.errors.AnalysisError` for a cycle that failed, an
         :class:`~fuzzyquad.errors.InputError` for a malformed ``x``) after all cycles have
         run; :attr:`evaluations` counts every cycle run. ``last_cycle_time`` is that of
@@ -191,27 +193,30 @@ class StrideMap:
             return [self(x) for x in xs]
         while len(self._lanes) < threads:
             self._lanes.append(self._lane())
-        bounds = [round(i * len(xs) / threads) for i in range(threads + 1)]
+        results: list = [None] * len(xs)
+        taken = iter(range(len(xs)))
+        lock = threading.Lock()
 
-        def run(i):
-            lane, results = self._lanes[i], []
-            for x in xs[bounds[i]:bounds[i + 1]]:
+        def run(lane):
+            while True:
+                with lock:
+                    i = next(taken, None)
+                if i is None:
+                    return
                 try:
-                    st, _ = self._cycle(x, lane)
-                    results.append((self.coordinates_of(st.q, st.qd, st.footholds), float(st.touchdown_time)))
+                    st, _ = self._cycle(xs[i], lane)
+                    results[i] = (self.coordinates_of(st.q, st.qd, st.footholds), float(st.touchdown_time))
                 except Exception as exc:  # noqa: BLE001 - raised below, in the order of xs
-                    results.append(exc)
-            return results
+                    results[i] = exc
 
         with ThreadPoolExecutor(threads) as pool:
-            shares = list(pool.map(run, range(threads)))
+            list(pool.map(run, self._lanes[:threads]))
         self.evaluations += len(xs)
-        flat = [r for share in shares for r in share]
-        for r in flat:
+        for r in results:
             if isinstance(r, Exception):
                 raise r
-        self.last_cycle_time = flat[-1][1]
-        return [y for y, _ in flat]
+        self.last_cycle_time = results[-1][1]
+        return [y for y, _ in results]
 
     def trajectory(self, x) -> dict:
         """One cycle from ``x``, sample by sample: ``t``, ``q``, ``qd`` (copies), and the
