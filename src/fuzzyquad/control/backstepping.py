@@ -193,7 +193,7 @@ def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws):
         g[a, 0] = s
     if not cholesky(H, nf, L, 1e-12):
         return -1
-    chol_solve(L, nf, g, 1)
+    chol_solve(L, nf, g, np.int64(1))
     for k in range(N_Q):
         s = qdd[k]
         for c in range(nf):
@@ -310,7 +310,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
     for a in range(nf):
         for mo in range(8):
             X[a, mo] = Pt[mo, a]
-    chol_solve(Lr, nf, X, 8)
+    chol_solve(Lr, nf, X, np.int64(8))
     for i in range(N_Q):
         for mo in range(8):
             s = 0.0
@@ -330,7 +330,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
                 k = nominal.S_col[mo, e]
                 s -= J[a, k] * nominal.S_val[mo, e] * nominal.gain[mo]
             Lam[a, mo] = s
-    chol_solve(ctrl_ws.LJ, nc, Lam, 8)
+    chol_solve(ctrl_ws.LJ, nc, Lam, np.int64(8))
     # the objective 1/2 d^T H d + f^T d
     trace = 0.0
     for a in range(8):
@@ -348,9 +348,9 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
         for i in range(9):
             s += Sq[2 + i, a] * (qdd[2 + i] - astar[i])
         fv[a, 0] = -s
-    if not cholesky(Hv, 8, Lv, 1e-14):
+    if not cholesky(Hv, np.int64(8), Lv, 1e-14):
         return _clipped_k(ctrl, v)
-    chol_solve(Lv, 8, fv, 1)  # fv := d*, the unconstrained minimizer
+    chol_solve(Lv, np.int64(8), fv, np.int64(1))  # fv := d*, the unconstrained minimizer
     # constraints C d >= b as (C L^-T) y >= b - C d*, with d = d* + L^-T y
     row = np.int64(0)  # not a literal (the note below N_CONS)
     for f in range(nc // 2):

@@ -38,7 +38,7 @@ def min_norm_qp_k(C, d, m, n, w, tol, active, u, Gm, Lg, r, z):
         w[i] = 0.0
     for i in range(m):
         u[i] = 0.0
-    nact = 0
+    nact = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
     for _outer in range(4 * m + 10):
         p = -1
         smin = -tol
@@ -67,7 +67,7 @@ def min_norm_qp_k(C, d, m, n, w, tol, active, u, Gm, Lg, r, z):
                     r[a, 0] = s
                 if not cholesky(Gm, nact, Lg, 1e-14):
                     return QP_DEGENERATE
-                chol_solve(Lg, nact, r, 1)
+                chol_solve(Lg, nact, r, np.int64(1))
             for k in range(n):
                 s = C[p, k]
                 for a in range(nact):

@@ -150,7 +150,7 @@ def _total_inertia_k(A, q):
 @nb.njit(cache=True, error_model="numpy")
 def _contact_rows(A, mask, dp, d, qd, J, gamma):
     """Stack the Jacobians and ``-Jdot qd`` of the feet in ``mask``; return the row count."""
-    r = 0
+    r = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
     for m in range(4):
         if mask[m]:
             point_jacobian_k(A.C, FOOT[m], dp, J, r)
@@ -181,7 +181,7 @@ def _schur_solve(J, X, nc, b, lam):
         B = np.empty((nc, 1))
         for i in range(nc):
             B[i, 0] = b[i]
-        chol_solve(Lg, nc, B, 1)
+        chol_solve(Lg, nc, B, np.int64(1))
         for i in range(nc):
             lam[i] = B[i, 0]
         return STATUS_OK
@@ -245,7 +245,7 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
     for m in range(4):
         forces[m, 0] = 0.0
         forces[m, 1] = 0.0
-    if not cholesky(M, N_Q, L, 1e-14):
+    if not cholesky(M, np.int64(N_Q), L, 1e-14):
         for i in range(N_Q):
             qdd[i] = 0.0
         return STATUS_NOT_SPD
@@ -254,7 +254,7 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
         B[i, 0] = Q[i] - h[i]
         for r in range(nc):
             B[i, 1 + r] = J[r, i]
-    chol_solve(L, N_Q, B, nc + 1)
+    chol_solve(L, np.int64(N_Q), B, nc + 1)
     for i in range(N_Q):
         qdd[i] = B[i, 0]
     if nc == 0:
@@ -308,12 +308,12 @@ def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
             N[THIGH_Q[m], c] = 1.0
             N[SHANK_Q[m], c + 1] = 1.0
             c += 2
-    r = 0
+    r = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
     for m in range(4):
         if not mask[m]:
             continue
         point_jacobian_k(A.C, FOOT[m], dp, J, r)
-        point_bias_k(A.C, FOOT[m], d, qd, qdd_p, 0)  # qdd_p[0:2] is scratch until the end
+        point_bias_k(A.C, FOOT[m], d, qd, qdd_p, np.int64(0))  # qdd_p[0:2] is scratch until the end
         b0 = qdd_p[0]
         b1 = qdd_p[1]
         qdd_p[0] = 0.0
@@ -453,7 +453,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
         br[a, 0] = s
     if not cholesky(Mr, nf, W.L, 1e-14):
         return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
-    chol_solve(W.L, nf, br, 1)
+    chol_solve(W.L, nf, br, np.int64(1))
     # qdd = qdd_p + N u: the free coordinates are u, the stance angles follow the base
     for c in range(nf):
         qdd[free_q[c]] = br[c, 0]
@@ -505,13 +505,13 @@ def impact_k(A, q, qd, mask, qd_plus, impulses):
     if nc == 0:
         return STATUS_OK
     L = np.empty((N_Q, N_Q))
-    if not cholesky(M, N_Q, L, 1e-14):
+    if not cholesky(M, np.int64(N_Q), L, 1e-14):
         return STATUS_NOT_SPD
     X = np.empty((N_Q, nc))
     for i in range(N_Q):
         for r in range(nc):
             X[i, r] = J[r, i]
-    chol_solve(L, N_Q, X, nc)
+    chol_solve(L, np.int64(N_Q), X, nc)
     b = np.empty(nc)
     for r in range(nc):
         s = 0.0

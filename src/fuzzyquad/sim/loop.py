@@ -62,6 +62,7 @@ from .status import (
     MERGE_MAX,
     MERGE_MIN,
     N_SLOTS,
+    NO_LEG,
     SLOT_CONE,
     SLOT_LIMITED,
     SLOT_PULL,
@@ -76,6 +77,7 @@ from .status import (
     ST_TRACKING,
     ST_UNREACHABLE,
     add_event_k,
+    codes,
     run_event_k,
     window_push_k,
 )
@@ -86,7 +88,7 @@ __all__ = ["Limits", "Output", "Events", "RunState", "SimWork", "run_segment_k",
 #: every run shares one compiled loop).
 WINDOW_CAPACITY = MAX_WINDOW_SAMPLES
 #: Rows of the sliding windows: the four feet, then the controller.
-CONTROL_ROW = 4
+CONTROL_ROW = np.int64(4)
 
 
 class Limits(NamedTuple):
@@ -150,7 +152,7 @@ class RunState(NamedTuple):
 
 
 #: ``SimWork.dirs_of``: whose link directions ``SimWork.d``, ``dp`` hold.
-DIRS_UNKNOWN, DIRS_STATE, DIRS_NEW = 0, 1, 2
+DIRS_UNKNOWN, DIRS_STATE, DIRS_NEW = codes(3)
 
 
 class SimWork(NamedTuple):
@@ -262,7 +264,7 @@ def project_k(plant, state, stance, sim_ws):
     the first sample and the loop's then share one compiled specialization.
     """
     q, qd, footholds = state.q, state.qd, state.footholds
-    nc = 0
+    nc = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
     for m in range(4):
         if stance[m]:
             nc += 2
@@ -273,7 +275,7 @@ def project_k(plant, state, stance, sim_ws):
         if sim_ws.dirs_of != DIRS_STATE:
             directions_k(plant.dirs, q, d, dp)
             sim_ws.dirs_of = DIRS_STATE
-        r = 0
+        r = np.int64(0)
         worst = 0.0
         for m in range(4):
             if stance[m]:
@@ -284,7 +286,7 @@ def project_k(plant, state, stance, sim_ws):
                 r += 2
         if worst < 1e-14:
             break
-        r = 0
+        r = np.int64(0)
         for m in range(4):
             if stance[m]:
                 point_jacobian_k(plant.C, FOOT[m], dp, J, r)
@@ -292,7 +294,7 @@ def project_k(plant, state, stance, sim_ws):
         gram(J, nc, N_Q, JJ)
         if not cholesky(JJ, nc, L, 1e-12):
             return STATUS_RANK_DEFICIENT  # a straight stance leg: reported as an event
-        chol_solve(L, nc, phi, 1)
+        chol_solve(L, nc, phi, np.int64(1))
         for k in range(N_Q):
             s = 0.0
             for a in range(nc):
@@ -365,21 +367,22 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, start_is_st
     if sim_ws.dirs_of == DIRS_NEW:
         sim_ws.dirs_of = DIRS_UNKNOWN  # q_new is about to change
     status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known)
+    unknown = np.bool_(False)  # not a literal False: the four stages share one specialization
     for i in range(n):
         q2[i] = q[i] + 0.5 * h * qd[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
     status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws,
-                                      False))
+                                      unknown))
     for i in range(n):
         q3[i] = q[i] + 0.5 * h * qd2[i]
         qd3[i] = qd[i] + 0.5 * h * a2[i]
     status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, stage_forces[2], dyn_ws, sim_ws,
-                                      False))
+                                      unknown))
     for i in range(n):
         q4[i] = q[i] + h * qd3[i]
         qd4[i] = qd[i] + h * a3[i]
     status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws,
-                                      False))
+                                      unknown))
     for i in range(n):
         q_new[i] = q[i] + h / 6.0 * (qd[i] + 2.0 * qd2[i] + 2.0 * qd3[i] + qd4[i])
         qd_new[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
@@ -614,7 +617,7 @@ def _motion_status_k(plant, limits, state, sim_ws):
     if sim_ws.dirs_of != DIRS_STATE:
         directions_k(plant.dirs, state.q, d, dp)
         sim_ws.dirs_of = DIRS_STATE
-    point_k(plant.C, FRONT_HIP, state.q, d, p)
+    point_k(plant.C, np.int64(FRONT_HIP), state.q, d, p)
     low = min(state.q[1], p[1])
     for m in range(4):
         point_k(plant.C, KNEE[m], state.q, d, p)
@@ -634,9 +637,9 @@ def _control_verdict_k(limits, state, events, k, t, control_status):
     """Events for the controller's fallbacks and the sliding-window rule on them."""
     failed_qp = control_status == CTRL_QP_FAILED
     singular = control_status == CTRL_SINGULAR
-    run_event_k(events, state.open_event, SLOT_QP, failed_qp, t, EV_QP, -1, 0.0, MERGE_COUNT)
-    run_event_k(events, state.open_event, SLOT_SINGULAR, singular, t, EV_CONTROL_SINGULAR, -1, 0.0, MERGE_COUNT)
-    run_event_k(events, state.open_event, SLOT_LIMITED, control_status == CTRL_LIMITED, t, EV_ACTUATOR_LIMITED, -1,
+    run_event_k(events, state.open_event, SLOT_QP, failed_qp, t, EV_QP, NO_LEG, 0.0, MERGE_COUNT)
+    run_event_k(events, state.open_event, SLOT_SINGULAR, singular, t, EV_CONTROL_SINGULAR, NO_LEG, 0.0, MERGE_COUNT)
+    run_event_k(events, state.open_event, SLOT_LIMITED, control_status == CTRL_LIMITED, t, EV_ACTUATOR_LIMITED, NO_LEG,
                 0.0, MERGE_COUNT)
     flag = FLAG_PULL if (failed_qp or singular) else 0
     if window_push_k(state.window_flags[:, :limits.n_window], state.window_counts, CONTROL_ROW, k, flag) \
@@ -700,7 +703,7 @@ def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_w
 
 @nb.njit(cache=True, error_model="numpy")
 def _fail_k(events, t, status, leg):
-    add_event_k(events, t, EV_FAILURE, leg, status)
+    add_event_k(events, t, EV_FAILURE, leg, float(status))
     return status
 
 
@@ -726,23 +729,23 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
         row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2,
                         out_forces, out_stance, out_accelerations, events, t, state, stance, sim_ws)
         if not valid:
-            return _fail_k(events, t, ST_DIVERGED, -1)
+            return _fail_k(events, t, ST_DIVERGED, NO_LEG)
         if not planned:
-            return _fail_k(events, t, ST_UNREACHABLE, -1)
+            return _fail_k(events, t, ST_UNREACHABLE, NO_LEG)
         status = _motion_status_k(plant, limits, state, sim_ws)
         if status == ST_OK:
             status = _control_verdict_k(limits, state, events, k, t, control_status)
         if status != ST_OK:
             _failing_state_dynamics_k(plant, state, stance, external, out_accelerations[row], out_forces[row],
                                       sim_ws)
-            return _fail_k(events, t, status, -1)
+            return _fail_k(events, t, status, NO_LEG)
         dynamics = integrate_sample_k(plant, gait, limits, state, stance, events, sim_ws.voltages, external, t,
                                       dyn_ws, sim_ws)
         _record_dynamics_k(out_forces, out_accelerations, row, sim_ws.forces0, sim_ws.qdd0)
         if dynamics == STATUS_NOT_SPD:
-            return _fail_k(events, t, ST_DIVERGED, -1)
+            return _fail_k(events, t, ST_DIVERGED, NO_LEG)
         if dynamics == STATUS_RANK_DEFICIENT:
-            add_event_k(events, t, EV_CONTACTS_SINGULAR, -1, float(dynamics))
+            add_event_k(events, t, EV_CONTACTS_SINGULAR, NO_LEG, float(dynamics))
         if state.impact_failure != ST_OK:
             return _fail_k(events, t, state.impact_failure, state.impact_failure_leg)
         status, leg = _contact_verdict_k(limits, state, events, k, t, sim_ws)
@@ -773,14 +776,14 @@ def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state,
     row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
                     out_stance, out_accelerations, events, t, state, stance, sim_ws)
     if not valid:
-        return _fail_k(events, t, ST_DIVERGED, -1), row
+        return _fail_k(events, t, ST_DIVERGED, NO_LEG), row
     if not planned:
-        return _fail_k(events, t, ST_UNREACHABLE, -1), row
+        return _fail_k(events, t, ST_UNREACHABLE, NO_LEG), row
     status = _motion_status_k(plant, limits, state, sim_ws)
     if status == ST_OK:
         status = _control_verdict_k(limits, state, events, k, t, control_status)
     if status != ST_OK:
-        return _fail_k(events, t, status, -1), row
+        return _fail_k(events, t, status, NO_LEG), row
     return ST_OK, row
 
 

@@ -192,7 +192,7 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
         if status != ST_OK:
             from .status import add_event_k
 
-            add_event_k(events, k * dt, EV_FAILURE, leg, status)
+            add_event_k(events, k * dt, EV_FAILURE, leg, float(status))
             break
         if bar is not None and k % step_bar == 0 and k:
             bar.update(round(step_bar * dt, 6))

@@ -31,19 +31,34 @@ step and at every impact, and these rules decide when it ends the run:
 from __future__ import annotations
 
 import numba as nb
+import numpy as np
 
 __all__ = ["STATUS_NAMES", "EVENT_NAMES", "FAILURE_STATUSES"]
 
+
+def codes(n: int) -> tuple:
+    """``n`` consecutive codes 0, 1, ... as numpy integers.
+
+    The kernels pass codes on to other kernels. numba types a global Python ``int`` as a
+    literal and compiles the callee once more for each literal value (fifteen
+    specializations of :func:`add_event_k` and five of :func:`run_event_k` in one run); a
+    numpy integer is typed ``int64``, one specialization for all. In Python they behave
+    as ints (tuple indices, dictionary keys, comparisons).
+    """
+    return tuple(np.int64(i) for i in range(n))
+
+
 # run statuses (index = code)
 (ST_OK, ST_FELL, ST_SLIPPED, ST_DIVERGED, ST_TRACKING, ST_UNREACHABLE, ST_LIFTED,
- ST_CONTROL) = range(8)
+ ST_CONTROL) = codes(8)
 STATUS_NAMES = ("ok", "fell", "slipped", "diverged", "tracking_lost", "unreachable", "foot_lifted",
                 "control_failed")
 FAILURE_STATUSES = STATUS_NAMES[1:]
 
 # event kinds (index = code)
 (EV_LIFTOFF, EV_TOUCHDOWN, EV_PULL, EV_FRICTION, EV_PULL_IMPULSE, EV_QP, EV_CONTACTS_SINGULAR,
- EV_FAILURE, EV_IMPULSE_FRICTION, EV_CONTROL_SINGULAR, EV_ACTUATOR_LIMITED) = range(11)
+ EV_FAILURE, EV_IMPULSE_FRICTION, EV_CONTROL_SINGULAR, EV_ACTUATOR_LIMITED) = codes(11)
+NO_LEG = np.int64(-1)  # the leg of an event that concerns no leg
 EVENT_NAMES = ("liftoff", "touchdown", "pulling_force", "friction_exceeded", "pulling_impulse",
                "qp_infeasible", "contacts_singular", "failure", "impulse_friction_exceeded",
                "control_singular", "actuator_limited")
@@ -58,10 +73,10 @@ FLAG_PULL = 1
 FLAG_CONE = 2
 
 # slots of the open event runs (RunState.open_event): pull A..D, cone A..D, QP, singular, limited
-SLOT_PULL, SLOT_CONE, SLOT_QP, SLOT_SINGULAR, SLOT_LIMITED = 0, 4, 8, 9, 10
+SLOT_PULL, SLOT_CONE, SLOT_QP, SLOT_SINGULAR, SLOT_LIMITED = (np.int64(i) for i in (0, 4, 8, 9, 10))
 N_SLOTS = 11
 # how a run of samples merges into its event's value
-MERGE_MIN, MERGE_MAX, MERGE_COUNT = 0, 1, 2
+MERGE_MIN, MERGE_MAX, MERGE_COUNT = codes(3)
 
 
 @nb.njit(cache=True, error_model="numpy")
