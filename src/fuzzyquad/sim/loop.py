@@ -82,11 +82,15 @@ from .status import (
     window_push_k,
 )
 
-__all__ = ["Limits", "Output", "Events", "RunState", "SimWork", "run_segment_k", "WINDOW_CAPACITY"]
+__all__ = ["Limits", "Output", "Events", "RunState", "SimWork", "run_segment_k", "WINDOW_CAPACITY", "EVENT_CAPACITY"]
 
 #: Most samples a sliding window can hold (the ring buffers have a fixed size so that
 #: every run shares one compiled loop).
 WINDOW_CAPACITY = MAX_WINDOW_SAMPLES
+#: Events an :class:`Events` buffer holds at least. The capacity is part of the buffer's
+#: dtype, and so of the compiled loop's type: every buffer up to this size gets this size,
+#: so that simulations and stride maps share one compilation of the loop.
+EVENT_CAPACITY = 100_000
 #: Rows of the sliding windows: the four feet, then the controller.
 CONTROL_ROW = np.int64(4)
 
@@ -220,13 +224,15 @@ def sim_work() -> np.record:
         planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN), readonly=False)
 
 
-def events_buffer(capacity: int) -> np.record:
-    """A fresh :class:`Events` record for ``capacity`` events (zeros).
+def events_buffer(capacity: int = EVENT_CAPACITY) -> np.record:
+    """A fresh :class:`Events` record for ``max(capacity, EVENT_CAPACITY)`` events (zeros).
 
     The fields and dtypes of ``as_record(Events(...))``, allocated as zeros directly: the
-    default buffer of :func:`~fuzzyquad.sim.simulate` holds 100 000 events (3 MB), which
-    ``as_record`` would fill by copying arrays of zeros.
+    buffer holds 100 000 events (3 MB, pages the system provides zeroed and on first
+    write), which ``as_record`` would fill by copying arrays of zeros. A larger capacity
+    compiles the loop once more for its type.
     """
+    capacity = max(int(capacity), EVENT_CAPACITY)
     fields = [("t", np.float64), ("kind", np.int64), ("leg", np.int64), ("val", np.float64)]
     dtype = np.dtype([(name, dt, (capacity,)) for name, dt in fields] + [("counters", np.int64, (2,))])
     assert dtype.names == Events._fields

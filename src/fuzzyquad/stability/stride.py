@@ -156,7 +156,7 @@ class StrideMap:
         start_support_k(self.plan.arrays, plan, 0.0, float(q[0]), float(qd[0]), footholds)
         st = run_state(q, footholds, plan, self._limits.n_window, qd0=qd, stop_leg=self.last_leg)
         stance = np.ones(4, dtype=np.bool_)
-        events = events_buffer(256)
+        events = events_buffer()  # the simulations' size: one compiled loop for both
         status = run_segment_k(self.plant.arrays, self.nominal.arrays, self.plan.arrays, self.controller.arrays,
                                self.controller.fuzzy.arrays, self._limits, lane.external, lane.noise, 0,
                                self.n_max, st, stance, lane.out, events, lane.dyn_ws, lane.ctrl_ws, lane.sim_ws)
