@@ -190,12 +190,13 @@ def render(data: dict) -> str:
          "`simulate`. That is far from "
          "the 2x aimed at; that page says where the time of a sample is, why no single step dominates it, "
          "and where the first compilation's time goes. The first compilation compiles each kernel once where "
-         "literal arguments (event codes, sizes) made numba compile several copies, and simulations and "
-         "stride maps share one compiled loop (160 -> 123 specializations, 74 -> 49 s in one pair). The "
+         "literal arguments (event codes, sizes) made numba compile several copies (for the nominal "
+         "scenario 160 -> 123 specializations, 74 -> 49 s in one pair), and simulations and stride maps "
+         "share one compiled loop (a stride map after a simulation no longer compiles the loop again). The "
          "Poincare analysis runs the stride maps of each "
          "Jacobian side by side on threads (the compiled cycle releases the GIL; each thread takes the next "
          "cycle not yet taken), with the same results bit for bit as on one thread, and its Newton step "
-         "uses a forward-difference Jacobian (137 cycles instead of 146).",
+         f"uses a forward-difference Jacobian ({r['poincare_evaluations']} cycles; 146 with a central one).",
          ""]
     if la["start"][0] >= m["cores"] or la["end"][0] >= m["cores"]:
         L += [f"With a load average above the {m['cores']} cores, a second worker process cannot have a core "

@@ -350,6 +350,18 @@ def test_bad_plant_and_buffer(cfg):
         MassChange(1.0, 1.2, link=True)
 
 
+def test_max_events_keeps_the_first_events_and_counts_the_rest(cfg, fuzzy_walk):
+    """The nominal 20 s walk has 139 events (liftoffs, touchdowns, small pulling impulses;
+    measured); with max_events = 5 the first five are kept, the same ones, and the other
+    134 are counted as dropped. The run itself is the same (the buffer's size does not
+    enter the dynamics)."""
+    assert len(fuzzy_walk.events) == 139 and fuzzy_walk.meta["events_dropped"] == 0
+    short = simulate(cfg, "fuzzy", 20.0, scenario="nominal", max_events=5)
+    assert short.events == fuzzy_walk.events[:5]
+    assert short.meta["events_dropped"] == 134
+    assert np.array_equal(short.q, fuzzy_walk.q) and short.status == fuzzy_walk.status == "ok"
+
+
 def test_saved_names_keep_their_dots_and_a_normal_mode(cfg, tmp_path):
     import os
     import stat

@@ -182,7 +182,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         Raise :class:`~fuzzyquad.errors.SimulationFailed` (carrying the result) instead of
         returning a result whose status is a failure.
     max_events : int
-        Capacity of the event buffer; events past it are counted
+        Events kept in ``result.events`` (the first ones); those past it are counted
         (``result.meta["events_dropped"]``).
     engine : "native" or "mujoco"
         The plant: the native compiled engine (rigid contacts held as constraints, their

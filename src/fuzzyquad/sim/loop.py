@@ -227,10 +227,10 @@ def sim_work() -> np.record:
 def events_buffer(capacity: int = EVENT_CAPACITY) -> np.record:
     """A fresh :class:`Events` record for ``max(capacity, EVENT_CAPACITY)`` events (zeros).
 
-    The fields and dtypes of ``as_record(Events(...))``, allocated as zeros directly: the
-    buffer holds 100 000 events (3 MB, pages the system provides zeroed and on first
-    write), which ``as_record`` would fill by copying arrays of zeros. A larger capacity
-    compiles the loop once more for its type.
+    The fields and dtypes of ``as_record(Events(...))``, allocated as zeros directly (3 MB
+    for 100 000 events, which ``as_record`` would fill by copying arrays of zeros). Only
+    the entries below ``counters[0]`` are ever read, so a buffer can be reused by
+    resetting its counters. A larger capacity compiles the loop once more for its type.
     """
     capacity = max(int(capacity), EVENT_CAPACITY)
     fields = [("t", np.float64), ("kind", np.int64), ("leg", np.int64), ("val", np.float64)]

@@ -42,8 +42,9 @@ def codes(n: int) -> tuple:
     The kernels pass codes on to other kernels. numba types a global Python ``int`` as a
     literal and compiles the callee once more for each literal value (fifteen
     specializations of :func:`add_event_k` and five of :func:`run_event_k` in one run); a
-    numpy integer is typed ``int64``, one specialization for all. In Python they behave
-    as ints (tuple indices, dictionary keys, comparisons).
+    numpy integer is typed ``int64``, one specialization for all. In Python they serve as
+    tuple indices, dictionary keys and in comparisons; they are not ``int`` instances and
+    ``json`` does not take them (``int(code)`` where a code leaves the package).
     """
     return tuple(np.int64(i) for i in range(n))
 

@@ -291,11 +291,15 @@ def _newton(P, x0, tol, max_iter, step):
     The Jacobian (forward differences, :func:`_forward_jacobian`) costs ``n``
     evaluations, a step one to a few: a Jacobian is kept while each step at least halves
     ``max |F|`` and refreshed otherwise; a step is halved until ``max |F|`` decreases.
-    The first Jacobian's points and ``P(x0)`` run as one batch. Returns
-    ``(x, max |F|, iterations)``.
+    The first Jacobian's points and ``P(x0)`` run as one batch, so an ``x0`` that already
+    meets ``tol`` costs ``n`` evaluations more than it needs (none with ``max_iter = 0``).
+    Returns ``(x, max |F|, iterations)``.
     """
     x = x0.copy()
-    A, Px = _forward_jacobian(P, x, step)
+    if max_iter == 0:
+        A, Px = None, P(x)
+    else:
+        A, Px = _forward_jacobian(P, x, step)
     F = Px - x
     norm = float(np.max(np.abs(F)))
     fresh, iterations = True, 0
@@ -342,7 +346,8 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
     x0 : (n,) array
         Initial guess of the fixed point.
     step : float or (n,)
-        Central-difference step of eq (54) (absolute, per coordinate).
+        Central-difference step of eq (54) (absolute, per coordinate); also the
+        forward-difference step of Newton's Jacobian.
     regression_step : float or (n,), optional
         Size of the random perturbations of the second Jacobian; default ``3 step``.
     regression_samples : int, optional

@@ -49,6 +49,7 @@ class _Lane(NamedTuple):
     """The arrays one gait cycle writes: one lane per thread of :meth:`StrideMap.map_many`."""
 
     out: Output
+    events: np.record
     noise: np.ndarray
     external: np.ndarray
     dyn_ws: np.record
@@ -112,7 +113,8 @@ class StrideMap:
                      theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)),
                      k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
                      stance=np.zeros((rows, 4), dtype=np.bool_), accelerations=np.zeros((rows, N_Q)))
-        return _Lane(out, np.zeros((rows, 18)), np.zeros(N_Q), dyn_work(), ctrl_work(), sim_work())
+        # the events buffer has the simulations' size, so that both share one compiled loop
+        return _Lane(out, events_buffer(), np.zeros((rows, 18)), np.zeros(N_Q), dyn_work(), ctrl_work(), sim_work())
 
     # ------------------------------------------------------------------ coordinates
     def state(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -156,7 +158,8 @@ class StrideMap:
         start_support_k(self.plan.arrays, plan, 0.0, float(q[0]), float(qd[0]), footholds)
         st = run_state(q, footholds, plan, self._limits.n_window, qd0=qd, stop_leg=self.last_leg)
         stance = np.ones(4, dtype=np.bool_)
-        events = events_buffer()  # the simulations' size: one compiled loop for both
+        events = lane.events
+        events.counters[:] = 0  # only entries below the counters are read: the buffer is as new
         status = run_segment_k(self.plant.arrays, self.nominal.arrays, self.plan.arrays, self.controller.arrays,
                                self.controller.fuzzy.arrays, self._limits, lane.external, lane.noise, 0,
                                self.n_max, st, stance, lane.out, events, lane.dyn_ws, lane.ctrl_ws, lane.sim_ws)
