@@ -560,7 +560,9 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_
         sim_ws.theta_dot_meas[i] = state.qd[2 + i] + noise[k, 9 + i]
     known = reconstruct_base_k(nominal, sim_ws.theta_meas, sim_ws.theta_dot_meas, stance, state.footholds,
                                sim_ws.q_meas, sim_ws.qd_meas, ctrl_ws)  # True: the directions of q_meas are known
-    status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas, sim_ws.qd_meas, stance, sim_ws.theta_d,
+    # q, qd as plain array views (not record fields): the controller's model kernels then have
+    # the argument types of the plant's RK4 stages, one compiled copy for both
+    status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas[:], sim_ws.qd_meas[:], stance, sim_ws.theta_d,
                        sim_ws.theta_d_dot, sim_ws.theta_d_ddot, sim_ws.voltages, sim_ws.k1, sim_ws.k2,
                        sim_ws.planned_forces, known, ctrl_ws)
     if status == CTRL_SINGULAR:
