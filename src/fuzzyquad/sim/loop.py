@@ -337,7 +337,7 @@ def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, kno
 
 
 @nb.njit(cache=True, error_model="numpy")
-def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, start_is_state):
+def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     """One classical RK4 step of the constrained dynamics into ``sim_ws.q_new``, ``qd_new``.
 
     The accelerations and contact forces of the four stages are left in the rows of
@@ -348,7 +348,7 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, start_is_st
 
     Every stage reads its state from a row of ``sim_ws.stage`` (the first one a copy of
     ``q``, ``qd``): the stages then share one compiled specialization of the dynamics.
-    ``start_is_state``: ``q`` is ``state.q``, whose directions ``sim_ws`` may hold.
+    ``q``, ``qd`` are the run state's, whose directions ``sim_ws`` may hold.
     """
     n = N_Q
     K = sim_ws.stage
@@ -363,7 +363,7 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws, start_is_st
         qd1[i] = qd[i]
     stage_forces = sim_ws.stage_forces
     # the first stage is at the step's start: its directions may be known already
-    known = start_is_state and sim_ws.dirs_of == DIRS_STATE
+    known = sim_ws.dirs_of == DIRS_STATE
     if known:
         for j in range(9):
             dyn_ws.d[j, 0] = sim_ws.d[j, 0]
@@ -490,7 +490,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
         t_sub = t0 + s * h
         remaining = h
         for attempt in range(3):  # at most a touchdown per substep in practice
-            status = rk4_step_k(plant, state.q, state.qd, v, stance, external, remaining, dyn_ws, sim_ws, True)
+            status = rk4_step_k(plant, state.q, state.qd, v, stance, external, remaining, dyn_ws, sim_ws)
             if s == 0 and attempt == 0:
                 _keep_start_k(sim_ws)
             worst = max(worst, status)
@@ -509,7 +509,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             lo, hi = 0.0, 1.0
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
-                rk4_step_k(plant, state.q, state.qd, v, stance, external, mid * remaining, dyn_ws, sim_ws, True)
+                rk4_step_k(plant, state.q, state.qd, v, stance, external, mid * remaining, dyn_ws, sim_ws)
                 _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws, DIRS_NEW)
                 if y > 0.0:
                     lo = mid
@@ -518,7 +518,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                 if (hi - lo) * remaining < 1e-13:
                     break
             worst = max(worst, rk4_step_k(plant, state.q, state.qd, v, stance, external, hi * remaining,
-                                          dyn_ws, sim_ws, True))
+                                          dyn_ws, sim_ws))
             _accept_step_k(state, sim_ws)
             t_touchdown = t_sub + hi * remaining
             touchdown_k(plant, gait, limits, state, stance, events, t_touchdown, leg, sim_ws)

@@ -232,12 +232,8 @@ def central_jacobian(P, x, step) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     n = x.size
     h = np.broadcast_to(np.asarray(step, dtype=float), (n,))
-    points = []
-    for i in range(n):
-        e = np.zeros(n)
-        e[i] = h[i]
-        points += [x + e, x - e]
-    ys = _map_all(P, points)
+    E = np.diag(h)  # row i: h_i e_i
+    ys = _map_all(P, [p for i in range(n) for p in (x + E[i], x - E[i])])
     A = np.empty((n, n))
     for i in range(n):
         A[:, i] = (ys[2 * i] - ys[2 * i + 1]) / (2.0 * h[i])
@@ -271,12 +267,8 @@ def _forward_jacobian(P, x, step, Px=None):
     has to point downhill, at ``n`` or ``n + 1`` evaluations instead of eq (54)'s ``2 n``."""
     n = x.size
     h = np.broadcast_to(np.asarray(step, dtype=float), (n,))
-    points = [] if Px is not None else [x]
-    for i in range(n):
-        e = np.zeros(n)
-        e[i] = h[i]
-        points.append(x + e)
-    ys = _map_all(P, points)
+    E = np.diag(h)  # row i: h_i e_i
+    ys = _map_all(P, ([] if Px is not None else [x]) + [x + E[i] for i in range(n)])
     if Px is None:
         Px, ys = ys[0], ys[1:]
     A = np.empty((n, n))
