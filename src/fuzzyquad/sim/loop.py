@@ -26,6 +26,11 @@ Names of the kernels' arguments (one meaning each, here and in the driver):
 ``ctrl_ws``   CtrlWork, scratch of the controller
 ``sim_ws``    :class:`SimWork`, scratch of this module
 ============  ==========================================================================
+
+The thin steps are compiled with ``inline="always"``: numba inlines them into their
+caller instead of compiling each as a function of its own. Every compiled function
+links, optimizes and emits again all that it calls, so each level fewer in the call
+chain shortens the first compilation; the machine code of the loop is the same.
 """
 
 from __future__ import annotations
@@ -323,7 +328,7 @@ def project_k(plant, state, stance, sim_ws):
     return status
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, known_directions):
     """One RK4 stage: accelerations and contact forces, these folded into the step's extrema."""
     status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, known_directions, dyn_ws)
@@ -395,7 +400,7 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     return status
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _keep_start_k(sim_ws):
     """The contact forces and accelerations at the start of the step just computed, kept
     as those of the sample (``sim_ws.forces0``, ``qdd0``)."""
@@ -406,7 +411,7 @@ def _keep_start_k(sim_ws):
         sim_ws.qdd0[i] = sim_ws.stage[0, i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _accept_step_k(state, sim_ws):
     """Take the step just computed; fold its force extrema into the sample's."""
     sim_ws.dirs_of = DIRS_STATE if sim_ws.dirs_of == DIRS_NEW else DIRS_UNKNOWN
@@ -552,7 +557,7 @@ def _state_valid_k(state, limits):
     return True
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws):
     """Measure (with noise), estimate the base by leg odometry, and compute the voltages."""
     for i in range(9):
@@ -570,7 +575,7 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_
     return status
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _no_command_k(sim_ws):
     """No plan (out of reach) or no valid state: nothing made-up goes into the record."""
     _fill_k(sim_ws.theta_d, np.nan)
@@ -677,7 +682,7 @@ def _contact_verdict_k(limits, state, events, k, t, sim_ws):
     return ST_OK, -1
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, stance, events, ctrl_ws, sim_ws):
     """The sample's start: lift-off if the support ends, the state check, the plan and the
     voltages (or no command). Returns ``(valid, planned, control status)``."""
@@ -693,7 +698,7 @@ def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, 
     return valid, planned, control_status
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_ws):
     """The accelerations and contact forces at the state where the run fails, for the record
     (the KKT system, eqs 7-8, without Baumgarte terms).
@@ -709,7 +714,7 @@ def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_w
     forward_dynamics_k(plant, q, qd, sim_ws.voltages, stance, external, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", inline="always")
 def _fail_k(events, t, status, leg):
     add_event_k(events, t, EV_FAILURE, leg, float(status))
     return status
