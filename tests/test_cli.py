@@ -117,3 +117,34 @@ def test_margin_json(capsys):
         assert set(m) >= {"survived", "failed", "tolerance", "reason", "bound_reached"}
         assert m["failed"] - m["survived"] <= m["tolerance"]
     assert 5.0 < res["mass"]["survived"] < 6.0 and 250 < res["push"]["survived"] < 300
+
+
+
+_NOTICE_SCRIPT = """
+import sys
+import numba as nb
+from fuzzyquad import cli
+cli.announce_compilation()
+cli.announce_compilation()  # registering twice must not print twice
+if sys.argv[1] == "compile":
+    @nb.njit
+    def first(x):
+        return x + 1
+
+    @nb.njit
+    def second(x):
+        return x * 2
+
+    assert first(1) == 2 and second(2) == 4
+"""
+
+
+@pytest.mark.parametrize("what, expected", [("compile", 1), ("nothing", 0)])
+def test_compilation_notice_once_per_process_and_only_when_compiling(what, expected):
+    # The first run after install compiles for about a minute with no output; numba's first
+    # compile event in a process is announced on stderr, once (two functions compiled here),
+    # and a process that compiles nothing says nothing.
+    from fuzzyquad.cli import _COMPILE_NOTICE
+
+    run = subprocess.run([sys.executable, "-c", _NOTICE_SCRIPT, what], capture_output=True, text=True, check=True)
+    assert run.stderr.count(_COMPILE_NOTICE) == expected

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -333,6 +334,40 @@ def cmd_sweep_plot(args) -> dict:
     return {"written": [str(f) for f in files]}
 
 
+_COMPILE_NOTICE = ("fuzzyquad: compiling the simulation kernels (once after install, about a minute; "
+                   "later runs load them from numba's cache)")
+_notice_pid = None
+
+
+def announce_compilation() -> None:
+    """Say once on stderr when numba starts compiling in this process.
+
+    The first run after install spends about a minute in numba's compiler before any
+    output; the notice keeps that from looking like a hang. It is printed on numba's
+    first compile event (none fires when every kernel comes from the cache), once per
+    process, and not in worker processes forked from this one.
+    """
+    global _notice_pid
+    if _notice_pid is not None:
+        return
+    from numba.core import event
+
+    _notice_pid = os.getpid()
+
+    class _Notice(event.Listener):
+        said = False
+
+        def on_start(self, ev):
+            if not self.said and os.getpid() == _notice_pid:
+                self.said = True
+                print(_COMPILE_NOTICE, file=sys.stderr, flush=True)
+
+        def on_end(self, ev):
+            pass
+
+    event.register("numba:compile", _Notice())
+
+
 def _bar(args, unit):
     if args.json or getattr(args, "quiet", False):
         return None
@@ -452,6 +487,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (see the module docstring)."""
     args = build_parser().parse_args(argv)
+    announce_compilation()
     try:
         result = args.func(args)
     except Interrupted as exc:
