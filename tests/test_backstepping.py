@@ -46,7 +46,7 @@ def consistent_state(cfg, nom, k, stance, rng):
     mask = M.stance_mask(stance)
     qm = np.concatenate([[nom["hip_x"][k], cfg.gait.hip_height], nom["theta"][k]])
     d, dp = np.empty((9, 2)), np.empty((9, 2))
-    directions_k(robot.arrays.dirs, qm, d, dp)
+    directions_k(robot.arrays, qm, d, dp)
     N, qdd_p, Jb = np.empty((11, 11)), np.empty(11), np.empty((8, 11))
     nf = constraint_basis_k(robot.arrays, mask, d, dp, np.zeros(11), N, qdd_p, Jb)
     hip_v = (nom["hip_x"][k + 1] - nom["hip_x"][k - 1]) / 2e-3

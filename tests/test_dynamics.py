@@ -170,13 +170,13 @@ def test_momentum_balance_exact_with_jacobian_of_com(robot, rng):
         v = rng.uniform(-30, 30, size=8)
         qdd, F = M.forward_dynamics(robot, q, qd, v, stance)
         d, dp = np.empty((9, 2)), np.empty((9, 2))
-        directions_k(A.dirs, q, d, dp)
+        directions_k(A, q, d, dp)
         ma = np.zeros(2)
         for k, p in enumerate(COM):
             Jk = np.empty((2, 11))
             b = np.empty(2)
-            point_jacobian_k(A.C, p, dp, Jk, 0)
-            point_bias_k(A.C, p, d, qd, b, 0)
+            point_jacobian_k(A, p, dp, Jk, 0)
+            point_bias_k(A, p, d, qd, b, 0)
             ma += A.mass[k] * (Jk @ qdd + b)
         # measured 7.1e-14 N (|ma| up to 460 N); bound 7x
         np.testing.assert_allclose(F.sum(axis=0) + [0, -robot.total_mass * robot.gravity], ma, rtol=0, atol=5e-13)

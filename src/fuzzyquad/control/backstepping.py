@@ -142,7 +142,7 @@ def desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl
 
     Fills ``k1``, ``k2`` and ``ctrl_ws.astar`` (9,).
     """
-    z1, z1d, astar = ctrl_ws.z1, ctrl_ws.z1d, ctrl_ws.astar
+    z1, z1d, astar = ctrl_ws.z1[:], ctrl_ws.z1d[:], ctrl_ws.astar[:]
     for i in range(9):
         z1[i] = q[2 + i] - th_d[i]
         z1d[i] = qd[2 + i] - thd_d[i]
@@ -169,17 +169,17 @@ def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws):
     feet down for eight motors). With ``known_directions``, ``ctrl_ws.d``, ``dp`` hold the
     link directions of ``q`` already (they depend on its nine angles only).
     """
-    d, dp, M, h, N, qdd, J = ctrl_ws.d, ctrl_ws.dp, ctrl_ws.M, ctrl_ws.h, ctrl_ws.N, ctrl_ws.qdd, ctrl_ws.J
-    astar = ctrl_ws.astar
+    d, dp, M, h, N, qdd, J = ctrl_ws.d[:], ctrl_ws.dp[:], ctrl_ws.M[:], ctrl_ws.h[:], ctrl_ws.N[:], ctrl_ws.qdd[:], ctrl_ws.J[:]
+    astar = ctrl_ws.astar[:]
     if not known_directions:
-        directions_k(nominal.dirs, q, d, dp)
+        directions_k(nominal, q, d, dp)
     mass_matrix_k(nominal, dp, M)
     bias_k(nominal, d, dp, qd, h)
     nf = constraint_basis_k(nominal, stance, d, dp, qd, N, qdd, J)
     if nf < 0 or nf > 8:
         return -1
     # least squares fit of the angles' accelerations: (E^T E) u = E^T (a* - E qdd_p)
-    H, g, L = ctrl_ws.H, ctrl_ws.g, ctrl_ws.L
+    H, g, L = ctrl_ws.H[:], ctrl_ws.g[:], ctrl_ws.L[:]
     for a in range(nf):
         for b in range(a, nf):
             s = 0.0
@@ -211,8 +211,8 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
     ``Qf`` span the null space of the voltage map, the internal forces). Returns False
     when the voltage map is singular.
     """
-    M, h, N, qdd = ctrl_ws.M, ctrl_ws.h, ctrl_ws.N, ctrl_ws.qdd
-    tau = ctrl_ws.tau
+    M, h, N, qdd = ctrl_ws.M[:], ctrl_ws.h[:], ctrl_ws.N[:], ctrl_ws.qdd[:]
+    tau = ctrl_ws.tau[:]
     for i in range(N_Q):
         s = h[i]
         for j in range(N_Q):
@@ -225,7 +225,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
         tau[c0] += s0 * t
         tau[c1] += s1 * t
     # P = N^T B (nf x 8), stored transposed; rhs = N^T tau
-    Pt, rhs = ctrl_ws.Pt, ctrl_ws.rhs
+    Pt, rhs = ctrl_ws.Pt[:], ctrl_ws.rhs[:]
     for c in range(nf):
         s = 0.0
         for i in range(N_Q):
@@ -235,7 +235,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
             Pt[mo, c] = nominal.gain[mo] * (nominal.S_val[mo, 0] * N[nominal.S_col[mo, 0], c]
                                             + nominal.S_val[mo, 1] * N[nominal.S_col[mo, 1], c])
     # P^T = Q R: the minimum-norm solution is Q1 R^-T rhs, the null space of P is Q2
-    Qf, Rf, y = ctrl_ws.Qf, ctrl_ws.Rf, ctrl_ws.y
+    Qf, Rf, y = ctrl_ws.Qf[:], ctrl_ws.Rf[:], ctrl_ws.y[:]
     householder_qr(Pt, 8, nf, Qf, Rf, ctrl_ws.hW, ctrl_ws.hv)
     rmax = 0.0
     for c in range(nf):
@@ -286,9 +286,9 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
     ``CTRL_QP_FAILED`` when even the relaxed problem has no solution (the minimum-norm
     voltages, clipped to the rating, are used).
     """
-    M, N, J, qdd, Pt, astar = ctrl_ws.M, ctrl_ws.N, ctrl_ws.J, ctrl_ws.qdd, ctrl_ws.Pt, ctrl_ws.astar
-    MtN, Mr, Lr, X, Sq, Lam = ctrl_ws.MtN, ctrl_ws.Mr, ctrl_ws.Lr, ctrl_ws.X, ctrl_ws.Sq, ctrl_ws.Lam
-    Hv, Lv, fv, Cv, dv, v0, R = ctrl_ws.Hv, ctrl_ws.Lv, ctrl_ws.fv, ctrl_ws.Cv, ctrl_ws.dv, ctrl_ws.v0, ctrl_ws.R
+    M, N, J, qdd, Pt, astar = ctrl_ws.M[:], ctrl_ws.N[:], ctrl_ws.J[:], ctrl_ws.qdd[:], ctrl_ws.Pt[:], ctrl_ws.astar[:]
+    MtN, Mr, Lr, X, Sq, Lam = ctrl_ws.MtN[:], ctrl_ws.Mr[:], ctrl_ws.Lr[:], ctrl_ws.X[:], ctrl_ws.Sq[:], ctrl_ws.Lam[:]
+    Hv, Lv, fv, Cv, dv, v0, R = ctrl_ws.Hv[:], ctrl_ws.Lv[:], ctrl_ws.fv[:], ctrl_ws.Cv[:], ctrl_ws.dv[:], ctrl_ws.v0[:], ctrl_ws.R[:]
     for mo in range(8):
         v0[mo] = v[mo]
     # accelerations per volt: S_q = N (N^T Mt N)^-1 N^T B
@@ -330,7 +330,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
                 k = nominal.S_col[mo, e]
                 s -= J[a, k] * nominal.S_val[mo, e] * nominal.gain[mo]
             Lam[a, mo] = s
-    chol_solve(ctrl_ws.LJ, nc, Lam, np.int64(8))
+    chol_solve(ctrl_ws.LJ[:], nc, Lam, np.int64(8))
     # the objective 1/2 d^T H d + f^T d
     trace = 0.0
     for a in range(8):
@@ -361,20 +361,20 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
             b = (ctrl.f_min if kind == 0 else 0.0) - (cn * R[iy, 0] + sgn * R[ix, 0])
             for mo in range(8):
                 ctrl_ws.qz[mo] = cn * Lam[iy, mo] + sgn * Lam[ix, mo]
-            _store_row_k(Lv, ctrl_ws.qz, fv, b, Cv, dv, row, ctrl_ws.y)
+            _store_row_k(Lv, ctrl_ws.qz[:], fv, b, Cv, dv, row, ctrl_ws.y)
             row += 1
     for mo in range(8):
         for sgn in (1.0, -1.0):
             for k in range(8):
                 ctrl_ws.qz[k] = sgn if k == mo else 0.0
-            _store_row_k(Lv, ctrl_ws.qz, fv, -ctrl.v_limit - sgn * v0[mo], Cv, dv, row, ctrl_ws.y)
+            _store_row_k(Lv, ctrl_ws.qz[:], fv, -ctrl.v_limit - sgn * v0[mo], Cv, dv, row, ctrl_ws.y)
             row += 1
-    y = ctrl_ws.w
-    if min_norm_qp_k(Cv, dv, row, np.int64(8), y, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG, ctrl_ws.qL, ctrl_ws.qr,
-                     ctrl_ws.qz) != QP_OK:
+    y = ctrl_ws.w[:]
+    if min_norm_qp_k(Cv, dv, row, np.int64(8), y, 1e-9, ctrl_ws.qa[:], ctrl_ws.qu[:], ctrl_ws.qG[:], ctrl_ws.qL[:], ctrl_ws.qr[:],
+                     ctrl_ws.qz[:]) != QP_OK:
         return _clipped_k(ctrl, v)
     # d = d* + L^-T y (back substitution)
-    d = ctrl_ws.y
+    d = ctrl_ws.y[:]
     for i in range(7, -1, -1):
         s = y[i]
         for k in range(i + 1, 8):
@@ -430,15 +430,15 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
     nc = 2 * (4 - (nf - 3) // 2)
     if nc == 0:
         return CTRL_OK
-    J, tau, Qf = ctrl_ws.J, ctrl_ws.tau, ctrl_ws.Qf
+    J, tau, Qf = ctrl_ws.J[:], ctrl_ws.tau[:], ctrl_ws.Qf[:]
     nz = 8 - nf
-    JJ, LJ, R, legs = ctrl_ws.JJ, ctrl_ws.LJ, ctrl_ws.R, ctrl_ws.legs
+    JJ, LJ, R, legs = ctrl_ws.JJ[:], ctrl_ws.LJ[:], ctrl_ws.R[:], ctrl_ws.legs[:]
     stance_legs_k(stance, legs)
     foot_gram_k(J, legs, nc, JJ)
     if not cholesky(JJ, nc, LJ, 1e-12):
         return CTRL_SINGULAR
     # tau - B v_p and B Z, once (ctrl_ws.H is free again by now)
-    Bz = ctrl_ws.H
+    Bz = ctrl_ws.H[:]
     for k in range(N_Q):
         for z in range(nz):
             Bz[k, z] = 0.0
@@ -463,12 +463,12 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
                 s -= J[a, k] * Bz[k, z]
             R[a, 1 + z] = s
     chol_solve(LJ, nc, R, 1 + nz)
-    w = ctrl_ws.w
+    w = ctrl_ws.w[:]
     for z in range(nz):
         w[z] = 0.0
     status = CTRL_OK
     if ctrl.qp and nz > 0:
-        Cq, dq = ctrl_ws.Cq, ctrl_ws.dq
+        Cq, dq = ctrl_ws.Cq[:], ctrl_ws.dq[:]
         row = np.int64(0)  # not a literal (the note below N_CONS)
         for f in range(nc // 2):
             ix, iy = 2 * f, 2 * f + 1
@@ -492,13 +492,13 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
                     dq[row] = -ctrl.v_limit - sgn * v[mo]
                     row += 1
         contact_rows = 3 * (nc // 2)
-        if min_norm_qp_k(Cq, dq, row, nz, w, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG, ctrl_ws.qL, ctrl_ws.qr,
-                         ctrl_ws.qz) != QP_OK:
+        if min_norm_qp_k(Cq, dq, row, nz, w, 1e-9, ctrl_ws.qa[:], ctrl_ws.qu[:], ctrl_ws.qG[:], ctrl_ws.qL[:], ctrl_ws.qr[:],
+                         ctrl_ws.qz[:]) != QP_OK:
             if limited:
                 # the relaxed problem gives the voltages either way; the verdict names the cause:
                 # the rating (the contact rows alone are solvable) or the ground (they are not)
-                ground = min_norm_qp_k(Cq, dq, contact_rows, nz, w, 1e-9, ctrl_ws.qa, ctrl_ws.qu, ctrl_ws.qG,
-                                       ctrl_ws.qL, ctrl_ws.qr, ctrl_ws.qz) != QP_OK
+                ground = min_norm_qp_k(Cq, dq, contact_rows, nz, w, 1e-9, ctrl_ws.qa[:], ctrl_ws.qu[:], ctrl_ws.qG[:],
+                                       ctrl_ws.qL[:], ctrl_ws.qr[:], ctrl_ws.qz[:]) != QP_OK
                 status = limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws)
                 return CTRL_QP_FAILED if ground else status
             for z in range(nz):
@@ -560,12 +560,12 @@ def reconstruct_base_k(nominal, th, thd, stance, footholds, q, qd, ctrl_ws):
         return False
     q[0] = 0.0
     q[1] = 0.0
-    d, dp, p, Jf = ctrl_ws.d, ctrl_ws.dp, ctrl_ws.p2, ctrl_ws.Jf
-    directions_k(nominal.dirs, q, d, dp)
-    point_k(nominal.C, FOOT[f], q, d, p)
+    d, dp, p, Jf = ctrl_ws.d[:], ctrl_ws.dp[:], ctrl_ws.p2[:], ctrl_ws.Jf[:]
+    directions_k(nominal, q, d, dp)
+    point_k(nominal, FOOT[f], q, d, p)
     q[0] = footholds[f, 0] - p[0]
     q[1] = footholds[f, 1] - p[1]
-    point_jacobian_k(nominal.C, FOOT[f], dp, Jf, 0)
+    point_jacobian_k(nominal, FOOT[f], dp, Jf, np.int64(0))
     for c in range(2):
         s = 0.0
         for j in range(9):

@@ -138,7 +138,7 @@ def _total_inertia_k(A, q):
     """Link directions (d, d') and the total inertia ``Mt = M + S^T N^2 J_m S`` at ``q``."""
     d = np.empty((9, 2))
     dp = np.empty((9, 2))
-    directions_k(A.dirs, q, d, dp)
+    directions_k(A, q, d, dp)
     M = np.empty((N_Q, N_Q))
     mass_matrix_k(A, dp, M)
     for i in range(N_Q):
@@ -153,8 +153,8 @@ def _contact_rows(A, mask, dp, d, qd, J, gamma):
     r = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
     for m in range(4):
         if mask[m]:
-            point_jacobian_k(A.C, FOOT[m], dp, J, r)
-            point_bias_k(A.C, FOOT[m], d, qd, gamma, r)
+            point_jacobian_k(A, FOOT[m], dp, J, r)
+            point_bias_k(A, FOOT[m], d, qd, gamma, r)
             gamma[r] = -gamma[r]
             gamma[r + 1] = -gamma[r + 1]
             r += 2
@@ -259,14 +259,14 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
         qdd[i] = B[i, 0]
     if nc == 0:
         return STATUS_OK
-    X = B[:, 1:]
+    X = np.ascontiguousarray(B[:, 1:])  # C order, as the impact's: one compiled _multipliers_k
     b = np.empty(nc)
     p = np.empty(2)
     r = 0
     for m in range(4):
         if mask[m]:
             if beta != 0.0:
-                point_k(A.C, FOOT[m], q, d, p)
+                point_k(A, FOOT[m], q, d, p)
             for c in range(2):
                 s = gamma[r + c]
                 jv = 0.0
@@ -312,8 +312,8 @@ def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
     for m in range(4):
         if not mask[m]:
             continue
-        point_jacobian_k(A.C, FOOT[m], dp, J, r)
-        point_bias_k(A.C, FOOT[m], d, qd, qdd_p, np.int64(0))  # qdd_p[0:2] is scratch until the end
+        point_jacobian_k(A, FOOT[m], dp, J, r)
+        point_bias_k(A, FOOT[m], d, qd, qdd_p, np.int64(0))  # qdd_p[0:2] is scratch until the end
         b0 = qdd_p[0]
         b1 = qdd_p[1]
         qdd_p[0] = 0.0
@@ -388,10 +388,10 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
     stance leg is straight. ``W`` is a :class:`DynWork`; with ``known_directions``,
     ``W.d``, ``W.dp`` already hold the link directions of ``q``.
     """
-    d, dp, N, qdd_p, J, M, h, Q = W.d, W.dp, W.N, W.qdd_p, W.J, W.M, W.h, W.Q
-    free_q, stance_q = W.free_q, W.stance_q
+    d, dp, N, qdd_p, J, M, h, Q = W.d[:], W.dp[:], W.N[:], W.qdd_p[:], W.J[:], W.M[:], W.h[:], W.Q[:]
+    free_q, stance_q = W.free_q[:], W.stance_q[:]
     if not known_directions:
-        directions_k(A.dirs, q, d, dp)
+        directions_k(A, q, d, dp)
     nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J)
     if nf < 0:
         return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
@@ -414,7 +414,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
             free_q[c + 1] = SHANK_Q[m]
             c += 2
     # Mt = M + armature (into M); b = Q - h - Mt qdd_p (qdd_p is zero off the stance angles)
-    b = W.b
+    b = W.b[:]
     for i in range(N_Q):
         for k in range(N_Q):
             M[i, k] += A.armature[i, k]
@@ -423,7 +423,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
             s -= M[i, stance_q[e]] * qdd_p[stance_q[e]]
         b[i] = s
     # MN = Mt N, column by column
-    MN = W.MN
+    MN = W.MN[:]
     for c in range(nf):
         fc = free_q[c]
         for i in range(N_Q):
@@ -435,8 +435,8 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
                 for i in range(N_Q):
                     MN[i, c] += M[i, sq] * nkc
     # Mr = N^T Mt N (symmetric), br = N^T b
-    Mr = W.Mr
-    br = W.br
+    Mr = W.Mr[:]
+    br = W.br[:]
     for a in range(nf):
         fa = free_q[a]
         for c in range(a, nf):
@@ -451,9 +451,9 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
             for e in range(ns):
                 s += N[stance_q[e], a] * b[stance_q[e]]
         br[a, 0] = s
-    if not cholesky(Mr, nf, W.L, 1e-14):
+    if not cholesky(Mr, nf, W.L[:], 1e-14):
         return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
-    chol_solve(W.L, nf, br, np.int64(1))
+    chol_solve(W.L[:], nf, br, np.int64(1))
     # qdd = qdd_p + N u: the free coordinates are u, the stance angles follow the base
     for c in range(nf):
         qdd[free_q[c]] = br[c, 0]
@@ -526,7 +526,7 @@ def energy_k(A, q, qd, with_armature):
     """(kinetic, potential) energy; potential is ``g sum m_k y_k`` (eq 3)."""
     d = np.empty((9, 2))
     dp = np.empty((9, 2))
-    directions_k(A.dirs, q, d, dp)
+    directions_k(A, q, d, dp)
     M = np.empty((N_Q, N_Q))
     mass_matrix_k(A, dp, M)
     ke = 0.0

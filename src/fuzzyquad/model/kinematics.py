@@ -27,12 +27,13 @@ __all__ = [
 
 # ----------------------------------------------------------------------------- kernels
 @nb.njit(cache=True, error_model="numpy")
-def directions_k(dirs, q, d, dp):
-    """Link directions ``d_j(th_j)`` and their derivatives ``d_j'`` into (9, 2) arrays."""
+def directions_k(A, q, d, dp):
+    """Link directions ``d_j(th_j)`` and their derivatives ``d_j'`` into (9, 2) arrays
+    (``A``: the ModelArrays, whose ``dirs`` hold each link's direction coefficients)."""
     for j in range(9):
         c = np.cos(q[2 + j])
         s = np.sin(q[2 + j])
-        a, b, cc, e = dirs[j, 0], dirs[j, 1], dirs[j, 2], dirs[j, 3]
+        a, b, cc, e = A.dirs[j, 0], A.dirs[j, 1], A.dirs[j, 2], A.dirs[j, 3]
         d[j, 0] = a * c + b * s
         d[j, 1] = cc * c + e * s
         dp[j, 0] = -a * s + b * c
@@ -40,27 +41,27 @@ def directions_k(dirs, q, d, dp):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def point_k(C, p, q, d, out):
-    """Position of point ``p`` (a row of ``C``) into ``out`` (2,)."""
+def point_k(A, p, q, d, out):
+    """Position of point ``p`` (a row of ``A.C``) into ``out`` (2,)."""
     x = q[0]
     y = q[1]
     for j in range(9):
-        x += C[p, j] * d[j, 0]
-        y += C[p, j] * d[j, 1]
+        x += A.C[p, j] * d[j, 0]
+        y += A.C[p, j] * d[j, 1]
     out[0] = x
     out[1] = y
 
 
 @nb.njit(cache=True, error_model="numpy")
-def point_jacobian_k(C, p, dp, J, row):
+def point_jacobian_k(A, p, dp, J, row):
     """Rows ``row, row+1`` of ``J`` (.., 11) := Jacobian of point ``p``."""
     J[row, 0] = 1.0
     J[row, 1] = 0.0
     J[row + 1, 0] = 0.0
     J[row + 1, 1] = 1.0
     for j in range(9):
-        J[row, 2 + j] = C[p, j] * dp[j, 0]
-        J[row + 1, 2 + j] = C[p, j] * dp[j, 1]
+        J[row, 2 + j] = A.C[p, j] * dp[j, 0]
+        J[row + 1, 2 + j] = A.C[p, j] * dp[j, 1]
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -97,26 +98,26 @@ def foot_gram_k(J, legs, nc, G):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def point_bias_k(C, p, d, qd, out, row):
+def point_bias_k(A, p, d, qd, out, row):
     """``Jdot qdot`` of point ``p`` into ``out[row:row+2]``: ``-sum_j C_pj d_j thdot_j^2``."""
     bx = 0.0
     by = 0.0
     for j in range(9):
         w2 = qd[2 + j] * qd[2 + j]
-        bx -= C[p, j] * d[j, 0] * w2
-        by -= C[p, j] * d[j, 1] * w2
+        bx -= A.C[p, j] * d[j, 0] * w2
+        by -= A.C[p, j] * d[j, 1] * w2
     out[row] = bx
     out[row + 1] = by
 
 
 @nb.njit(cache=True, error_model="numpy")
-def point_velocity_k(C, p, dp, qd, out):
+def point_velocity_k(A, p, dp, qd, out):
     """Velocity of point ``p`` into ``out`` (2,)."""
     vx = qd[0]
     vy = qd[1]
     for j in range(9):
-        vx += C[p, j] * dp[j, 0] * qd[2 + j]
-        vy += C[p, j] * dp[j, 1] * qd[2 + j]
+        vx += A.C[p, j] * dp[j, 0] * qd[2 + j]
+        vy += A.C[p, j] * dp[j, 1] * qd[2 + j]
     out[0] = vx
     out[1] = vy
 
@@ -152,7 +153,7 @@ def _dirs(robot, q):
     A = robot.arrays
     d = np.empty((9, 2))
     dp = np.empty((9, 2))
-    directions_k(A.dirs, q, d, dp)
+    directions_k(A, q, d, dp)
     return A, d, dp
 
 
@@ -169,7 +170,7 @@ def points(robot, q) -> dict[str, np.ndarray]:
     A, d, _ = _dirs(robot, q)
     P = np.empty((N_POINTS, 2))
     for p in range(N_POINTS):
-        point_k(A.C, p, q, d, P[p])
+        point_k(A, p, q, d, P[p])
     return {
         "foot": P[list(FOOT)],
         "knee": P[list(KNEE)],
@@ -201,7 +202,7 @@ def foot_jacobians(robot, q) -> np.ndarray:
     A, _, dp = _dirs(robot, q)
     J = np.empty((8, N_Q))
     for m in range(4):
-        point_jacobian_k(A.C, FOOT[m], dp, J, 2 * m)
+        point_jacobian_k(A, FOOT[m], dp, J, 2 * m)
     return J.reshape(4, 2, N_Q)
 
 
@@ -212,7 +213,7 @@ def foot_bias(robot, q, qd) -> np.ndarray:
     A, d, _ = _dirs(robot, q)
     out = np.empty(8)
     for m in range(4):
-        point_bias_k(A.C, FOOT[m], d, qd, out, 2 * m)
+        point_bias_k(A, FOOT[m], d, qd, out, 2 * m)
     return out.reshape(4, 2)
 
 

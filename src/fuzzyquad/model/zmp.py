@@ -36,7 +36,7 @@ def zmp_multibody_k(model, q, qd, qdd, external_torque, d, dp, p):
     num = -external_torque
     den = 0.0
     for i in range(9):
-        point_k(model.C, COM[i], q, d, p)
+        point_k(model, COM[i], q, d, p)
         ax = qdd[0]
         ay = qdd[1]
         for j in range(9):
@@ -59,7 +59,7 @@ def zmp_multibody_batch_k(model, configurations, rates, accelerations, external_
     dp = np.empty((9, 2))
     p = np.empty(2)
     for k in range(configurations.shape[0]):
-        directions_k(model.dirs, configurations[k], d, dp)
+        directions_k(model, configurations[k], d, dp)
         out[k] = zmp_multibody_k(model, configurations[k], rates[k], accelerations[k], external_torque[k], d, dp, p)
 
 

@@ -60,7 +60,7 @@ def _geometry_batch_k(model, q, qd, qdd, torque, forces, stance, feet, com, zmp,
     dp = np.empty((9, 2))
     p = np.empty(2)
     for k in range(q.shape[0]):
-        directions_k(model.dirs, q[k], d, dp)
+        directions_k(model, q[k], d, dp)
         x = 0.0
         y = 0.0
         for j in range(9):
@@ -73,7 +73,7 @@ def _geometry_batch_k(model, q, qd, qdd, torque, forces, stance, feet, com, zmp,
         lo = np.inf
         hi = -np.inf
         for m in range(4):
-            point_k(model.C, FOOT[m], q[k], d, feet[k, m])
+            point_k(model, FOOT[m], q[k], d, feet[k, m])
             if stance[k, m]:
                 total += forces[k, m, 1]
                 moment += forces[k, m, 1] * feet[k, m, 0]

@@ -274,23 +274,23 @@ def project_k(plant, state, stance, sim_ws):
     Takes the whole ``state`` (its ``q``, ``qd``, ``footholds``): the driver's call before
     the first sample and the loop's then share one compiled specialization.
     """
-    q, qd, footholds = state.q, state.qd, state.footholds
+    q, qd, footholds = state.q[:], state.qd[:], state.footholds[:]
     nc = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
     for m in range(4):
         if stance[m]:
             nc += 2
     if nc == 0:
         return STATUS_OK
-    d, dp, J, phi, JJ, L, p = sim_ws.d, sim_ws.dp, sim_ws.J, sim_ws.phi, sim_ws.JJ, sim_ws.L, sim_ws.p
+    d, dp, J, phi, JJ, L, p = sim_ws.d[:], sim_ws.dp[:], sim_ws.J[:], sim_ws.phi[:], sim_ws.JJ[:], sim_ws.L[:], sim_ws.p[:]
     for _ in range(3):
         if sim_ws.dirs_of != DIRS_STATE:
-            directions_k(plant.dirs, q, d, dp)
+            directions_k(plant, q, d, dp)
             sim_ws.dirs_of = DIRS_STATE
         r = np.int64(0)
         worst = 0.0
         for m in range(4):
             if stance[m]:
-                point_k(plant.C, FOOT[m], q, d, p)
+                point_k(plant, FOOT[m], q, d, p)
                 phi[r, 0] = p[0] - footholds[m, 0]
                 phi[r + 1, 0] = p[1] - footholds[m, 1]
                 worst = max(worst, abs(phi[r, 0]), abs(phi[r + 1, 0]))
@@ -300,7 +300,7 @@ def project_k(plant, state, stance, sim_ws):
         r = np.int64(0)
         for m in range(4):
             if stance[m]:
-                point_jacobian_k(plant.C, FOOT[m], dp, J, r)
+                point_jacobian_k(plant, FOOT[m], dp, J, r)
                 r += 2
         gram(J, nc, N_Q, JJ)
         if not cholesky(JJ, nc, L, 1e-12):
@@ -314,16 +314,16 @@ def project_k(plant, state, stance, sim_ws):
         sim_ws.dirs_of = DIRS_UNKNOWN
     # velocities: project only when the stance feet move by more than 1e-12 m/s
     if sim_ws.dirs_of != DIRS_STATE:
-        directions_k(plant.dirs, q, d, dp)
+        directions_k(plant, q, d, dp)
         sim_ws.dirs_of = DIRS_STATE
     vmax = 0.0
     for m in range(4):
         if stance[m]:
-            point_velocity_k(plant.C, FOOT[m], dp, qd, p)
+            point_velocity_k(plant, FOOT[m], dp, qd, p)
             vmax = max(vmax, abs(p[0]), abs(p[1]))
     if vmax < 1e-12:
         return STATUS_OK
-    status = impact_k(plant, q, qd, stance, sim_ws.qd_plus, sim_ws.impulses)
+    status = impact_k(plant, q, qd, stance, sim_ws.qd_plus[:], sim_ws.impulses[:])
     _copy_k(sim_ws.qd_plus, qd)
     return status
 
@@ -356,17 +356,17 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     ``q``, ``qd`` are the run state's, whose directions ``sim_ws`` may hold.
     """
     n = N_Q
-    K = sim_ws.stage
+    K = sim_ws.stage[:]
     a1, a2, a3, a4 = K[0], K[1], K[2], K[3]
     q1, qd1, q2, qd2, q3, qd3, q4, qd4 = K[4], K[5], K[6], K[7], K[8], K[9], K[10], K[11]
-    q_new, qd_new = sim_ws.q_new, sim_ws.qd_new
+    q_new, qd_new = sim_ws.q_new[:], sim_ws.qd_new[:]
     for m in range(4):
         sim_ws.step_fn_min[m] = np.inf
         sim_ws.step_ratio_max[m] = 0.0
     for i in range(n):
         q1[i] = q[i]
         qd1[i] = qd[i]
-    stage_forces = sim_ws.stage_forces
+    stage_forces = sim_ws.stage_forces[:]
     # the first stage is at the step's start: its directions may be known already
     known = sim_ws.dirs_of == DIRS_STATE
     if known:
@@ -427,9 +427,9 @@ def _accept_step_k(state, sim_ws):
 def _foot_position_k(plant, q, leg, sim_ws, dirs_of):
     """Position of ``leg``'s foot; ``dirs_of`` names ``q`` (``DIRS_STATE`` or ``DIRS_NEW``)."""
     if sim_ws.dirs_of != dirs_of:
-        directions_k(plant.dirs, q, sim_ws.d, sim_ws.dp)
+        directions_k(plant, q[:], sim_ws.d[:], sim_ws.dp[:])
         sim_ws.dirs_of = dirs_of
-    point_k(plant.C, FOOT[leg], q, sim_ws.d, sim_ws.p)
+    point_k(plant, FOOT[leg], q[:], sim_ws.d[:], sim_ws.p[:])
     return sim_ws.p[0], sim_ws.p[1]
 
 
@@ -441,13 +441,13 @@ def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
     times ``limits.impulse_time`` (or a tangential impulse beyond the cone by as much)
     sets ``state.impact_failure`` (rules in :mod:`fuzzyquad.sim.status`).
     """
-    q, qd, footholds = state.q, state.qd, state.footholds
+    q, qd, footholds = state.q[:], state.qd[:], state.footholds[:]
     x, _ = _foot_position_k(plant, q, leg, sim_ws, DIRS_STATE)
     footholds[leg, 0] = x
     footholds[leg, 1] = 0.0
     stance[leg] = True
-    impulses = sim_ws.impulses
-    status = impact_k(plant, q, qd, stance, sim_ws.qd_plus, impulses)
+    impulses = sim_ws.impulses[:]
+    status = impact_k(plant, q, qd, stance, sim_ws.qd_plus[:], impulses)
     _copy_k(sim_ws.qd_plus, qd)
     add_event_k(events, t, EV_TOUCHDOWN, leg, impulses[leg, 1])
     if status != STATUS_OK:
@@ -471,7 +471,7 @@ def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
             if pt - limits.mu * pn > allowed and state.impact_failure == ST_OK:
                 state.impact_failure = ST_SLIPPED
                 state.impact_failure_leg = m
-    start_support_k(gait, state.plan, t, q[0], qd[0], footholds)
+    start_support_k(gait, state.plan[:], t, q[0], qd[0], footholds)
     state.armed = 0
     state.touchdown_time = t
     if leg == state.stop_leg:
@@ -502,7 +502,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             leg = int(state.plan[PS_LEG]) if state.plan[PS_KIND] == PHASE_SWING else -1
             hit = False
             if leg >= 0:
-                _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws, DIRS_NEW)
+                _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
                 if state.armed == 0 and (y > limits.arm_height
                                          or t_sub + remaining - state.plan[PS_T0] > limits.apex_time):
                     state.armed = 1
@@ -515,7 +515,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
                 rk4_step_k(plant, state.q, state.qd, v, stance, external, mid * remaining, dyn_ws, sim_ws)
-                _, y = _foot_position_k(plant, sim_ws.q_new, leg, sim_ws, DIRS_NEW)
+                _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
                 if y > 0.0:
                     lo = mid
                 else:
@@ -542,7 +542,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
 def _planned_liftoff_k(gait, state, stance, events, t):
     """Lift-off of the next leg when the support phase ends."""
     if state.plan[PS_KIND] == PHASE_SUPPORT and t - state.plan[PS_T0] >= gait.T_sup - 1e-9:
-        leg = start_swing_k(gait, state.plan, t, state.footholds)
+        leg = start_swing_k(gait, state.plan[:], t, state.footholds[:])
         stance[leg] = False
         state.armed = 0
         add_event_k(events, t, EV_LIFTOFF, leg, 0.0)
@@ -563,26 +563,26 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_
     for i in range(9):
         sim_ws.theta_meas[i] = state.q[2 + i] + noise[k, i]
         sim_ws.theta_dot_meas[i] = state.qd[2 + i] + noise[k, 9 + i]
-    known = reconstruct_base_k(nominal, sim_ws.theta_meas, sim_ws.theta_dot_meas, stance, state.footholds,
-                               sim_ws.q_meas, sim_ws.qd_meas, ctrl_ws)  # True: the directions of q_meas are known
+    known = reconstruct_base_k(nominal, sim_ws.theta_meas[:], sim_ws.theta_dot_meas[:], stance, state.footholds[:],
+                               sim_ws.q_meas[:], sim_ws.qd_meas[:], ctrl_ws)  # True: the directions of q_meas are known
     # q, qd as plain array views (not record fields): the controller's model kernels then have
     # the argument types of the plant's RK4 stages, one compiled copy for both
-    status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas[:], sim_ws.qd_meas[:], stance, sim_ws.theta_d,
-                       sim_ws.theta_d_dot, sim_ws.theta_d_ddot, sim_ws.voltages, sim_ws.k1, sim_ws.k2,
-                       sim_ws.planned_forces, known, ctrl_ws)
+    status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas[:], sim_ws.qd_meas[:], stance, sim_ws.theta_d[:],
+                       sim_ws.theta_d_dot[:], sim_ws.theta_d_ddot[:], sim_ws.voltages[:], sim_ws.k1[:], sim_ws.k2[:],
+                       sim_ws.planned_forces[:], known, ctrl_ws)
     if status == CTRL_SINGULAR:
-        _fill_k(sim_ws.voltages, 0.0)
+        _fill_k(sim_ws.voltages[:], 0.0)
     return status
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _no_command_k(sim_ws):
     """No plan (out of reach) or no valid state: nothing made-up goes into the record."""
-    _fill_k(sim_ws.theta_d, np.nan)
-    _fill_k(sim_ws.theta_d_dot, np.nan)
-    _fill_k(sim_ws.k1, np.nan)
-    _fill_k(sim_ws.k2, np.nan)
-    _fill_k(sim_ws.voltages, 0.0)
+    _fill_k(sim_ws.theta_d[:], np.nan)
+    _fill_k(sim_ws.theta_d_dot[:], np.nan)
+    _fill_k(sim_ws.k1[:], np.nan)
+    _fill_k(sim_ws.k2[:], np.nan)
+    _fill_k(sim_ws.voltages[:], 0.0)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -626,14 +626,14 @@ def _record_dynamics_k(out_forces, out_accelerations, row, forces, qdd):
 @nb.njit(cache=True, error_model="numpy")
 def _motion_status_k(plant, limits, state, sim_ws):
     """``fell`` (hip, front hip or a knee below ``fall_height``), ``tracking_lost``, or ok."""
-    d, dp, p = sim_ws.d, sim_ws.dp, sim_ws.p
+    d, dp, p = sim_ws.d[:], sim_ws.dp[:], sim_ws.p[:]
     if sim_ws.dirs_of != DIRS_STATE:
-        directions_k(plant.dirs, state.q, d, dp)
+        directions_k(plant, state.q[:], d, dp)
         sim_ws.dirs_of = DIRS_STATE
-    point_k(plant.C, np.int64(FRONT_HIP), state.q, d, p)
+    point_k(plant, np.int64(FRONT_HIP), state.q[:], d, p)
     low = min(state.q[1], p[1])
     for m in range(4):
-        point_k(plant.C, KNEE[m], state.q, d, p)
+        point_k(plant, KNEE[m], state.q[:], d, p)
         low = min(low, p[1] + limits.fall_height)  # a knee on the ground counts as a fall
     if low < limits.fall_height:
         return ST_FELL
@@ -688,8 +688,8 @@ def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, 
     voltages (or no command). Returns ``(valid, planned, control status)``."""
     _planned_liftoff_k(gait, state, stance, events, t)
     valid = _state_valid_k(state, limits)
-    planned = valid and desired_k(gait, state.plan, t, state.footholds, sim_ws.theta_d, sim_ws.theta_d_dot,
-                                  sim_ws.theta_d_ddot, sim_ws.ik_tmp)
+    planned = valid and desired_k(gait, state.plan[:], t, state.footholds[:], sim_ws.theta_d[:],
+                                  sim_ws.theta_d_dot[:], sim_ws.theta_d_ddot[:], sim_ws.ik_tmp[:])
     control_status = 0
     if planned:
         control_status = _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws)
@@ -808,7 +808,7 @@ def external_touchdown_k(gait, state, stance, events, t, leg, x, value):
     state.footholds[leg, 1] = 0.0
     stance[leg] = True
     add_event_k(events, t, EV_TOUCHDOWN, leg, value)
-    start_support_k(gait, state.plan, t, state.q[0], state.qd[0], state.footholds)
+    start_support_k(gait, state.plan[:], t, state.q[0], state.qd[0], state.footholds[:])
     state.armed = 0
     state.touchdown_time = t
     if leg == state.stop_leg:
