@@ -119,7 +119,6 @@ def test_margin_json(capsys):
     assert 5.0 < res["mass"]["survived"] < 6.0 and 250 < res["push"]["survived"] < 300
 
 
-
 _NOTICE_SCRIPT = """
 import sys
 import numba as nb

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
 import numpy as np
@@ -334,38 +333,38 @@ def cmd_sweep_plot(args) -> dict:
     return {"written": [str(f) for f in files]}
 
 
-_COMPILE_NOTICE = ("fuzzyquad: compiling the simulation kernels (once after install, about a minute; "
+_COMPILE_NOTICE = ("fuzzyquad: compiling the simulation kernels (once after install, under a minute; "
                    "later runs load them from numba's cache)")
-_notice_pid = None
+_notice = None
 
 
 def announce_compilation() -> None:
-    """Say once on stderr when numba starts compiling in this process.
+    """Say on stderr when numba starts compiling.
 
-    The first run after install spends about a minute in numba's compiler before any
-    output; the notice keeps that from looking like a hang. It is printed on numba's
-    first compile event (none fires when every kernel comes from the cache), once per
-    process, and not in worker processes forked from this one.
+    The first run after install spends most of a minute in numba's compiler before any
+    output; the notice keeps that from looking like a hang. It is printed on the first
+    compile event of a process (none fires when every kernel comes from the cache). A
+    worker process forked before that (sweeps, margins, ``reproduce``) says it once when it
+    compiles; one forked after it does not.
     """
-    global _notice_pid
-    if _notice_pid is not None:
+    global _notice
+    if _notice is not None:
         return
     from numba.core import event
-
-    _notice_pid = os.getpid()
 
     class _Notice(event.Listener):
         said = False
 
         def on_start(self, ev):
-            if not self.said and os.getpid() == _notice_pid:
+            if not self.said:
                 self.said = True
                 print(_COMPILE_NOTICE, file=sys.stderr, flush=True)
 
         def on_end(self, ev):
             pass
 
-    event.register("numba:compile", _Notice())
+    _notice = _Notice()
+    event.register("numba:compile", _notice)
 
 
 def _bar(args, unit):
@@ -395,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     walk.add_argument("--engine", choices=("native", "mujoco"), default="native",
                       help="the plant: the native engine or MuJoCo on the exported model (default native)")
     walk.add_argument("--csv", action="store_true", help="also write each run's time series as CSV")
-    walk.add_argument("--quiet", action="store_true", help="no progress bar")
+    walk.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
     walk.add_argument("--json", action="store_true", help="print the summary as JSON")
     walk.set_defaults(func=cmd_walk, show=_print_walk)
     simulate = sub.add_parser("simulate", help="run one named scenario and print its summary (no figures)")
@@ -435,7 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     poincare.add_argument("--mass", type=float, default=0.0,
                           help="body mass increase of the plant, as a fraction (a persistent change; default 0)")
     poincare.add_argument("--step", type=float, default=1e-6, help="finite-difference step of the Jacobians (default 1e-6)")
-    poincare.add_argument("--quiet", action="store_true", help="no progress bar")
+    poincare.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
     poincare.add_argument("--json", action="store_true", help="print the analysis as JSON")
     poincare.set_defaults(func=cmd_poincare, show=_print_poincare)
     margin = sub.add_parser("margin", help="mass, push and noise margins of a controller, by bisection")
@@ -487,7 +486,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (see the module docstring)."""
     args = build_parser().parse_args(argv)
-    announce_compilation()
+    if not getattr(args, "quiet", False):
+        announce_compilation()
     try:
         result = args.func(args)
     except Interrupted as exc:

@@ -30,7 +30,7 @@ Names of the kernels' arguments (one meaning each, here and in the driver):
 The thin steps are compiled with ``inline="always"``: numba inlines them into their
 caller instead of compiling each as a function of its own. Every compiled function
 links, optimizes and emits again all that it calls, so each level fewer in the call
-chain shortens the first compilation; the machine code of the loop is the same.
+chain shortens the first compilation (the results are the same bit for bit).
 """
 
 from __future__ import annotations
@@ -378,7 +378,7 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     if sim_ws.dirs_of == DIRS_NEW:
         sim_ws.dirs_of = DIRS_UNKNOWN  # q_new is about to change
     status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known)
-    unknown = np.bool_(False)  # not a literal False: the four stages share one specialization
+    unknown = np.bool_(False)  # not a literal False: the four stages share one reduced_dynamics_k
     for i in range(n):
         q2[i] = q[i] + 0.5 * h * qd[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
