@@ -358,7 +358,9 @@ def announce_compilation() -> None:
         def on_start(self, ev):
             if not self.said:
                 self.said = True
-                print(_COMPILE_NOTICE, file=sys.stderr, flush=True)
+                from tqdm.auto import tqdm
+
+                tqdm.write(_COMPILE_NOTICE, file=sys.stderr)  # above a progress bar, not into it
 
         def on_end(self, ev):
             pass
