@@ -140,7 +140,7 @@ if sys.argv[1] == "compile":
 
 @pytest.mark.parametrize("what, expected", [("compile", 1), ("nothing", 0)])
 def test_compilation_notice_once_per_process_and_only_when_compiling(what, expected):
-    # The first run after install compiles for about a minute with no output; numba's first
+    # The first run after install compiles for tens of seconds with no output; numba's first
     # compile event in a process is announced on stderr, once (two functions compiled here),
     # and a process that compiles nothing says nothing.
     from fuzzyquad.cli import _COMPILE_NOTICE

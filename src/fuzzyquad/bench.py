@@ -340,7 +340,8 @@ REQUIRED_KEYS = (
     "walk_rtf", "walk_wall_s", "walk_peak_mb", "walk_tracemalloc_peak_mb", "mujoco_walk_rtf", "mujoco_walk_wall_s",
     "speedup_vs_mujoco", "dynamics_us", "dynamics_kkt_us", "impact_us", "controller_step_us", "fuzzy_us",
     "loop_us_per_sample", "stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s", "sweep_cases_per_s",
-    "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1", "sweep_dask_over_local",
+    "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1",
+    "sweep_dask_over_local",
     "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb", "cold_start_s", "warm_start_s",
     "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor",
 )
@@ -381,8 +382,8 @@ def _suite_machine() -> dict:
             versions[name] = version(name)
         except PackageNotFoundError:
             versions[name] = None
-    return {"cpu": _cpu_model(), "cores": os.cpu_count(), "usable_cores": usable_cores(), "platform": platform.platform(),
-            "machine": platform.machine(), "versions": versions}
+    return {"cpu": _cpu_model(), "cores": os.cpu_count(), "usable_cores": usable_cores(),
+            "platform": platform.platform(), "machine": platform.machine(), "versions": versions}
 
 
 def _median(xs):

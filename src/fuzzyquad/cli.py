@@ -435,7 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
     _config_option(poincare)
     poincare.add_argument("--mass", type=float, default=0.0,
                           help="body mass increase of the plant, as a fraction (a persistent change; default 0)")
-    poincare.add_argument("--step", type=float, default=1e-6, help="finite-difference step of the Jacobians (default 1e-6)")
+    poincare.add_argument("--step", type=float, default=1e-6,
+                          help="finite-difference step of the Jacobians (default 1e-6)")
     poincare.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
     poincare.add_argument("--json", action="store_true", help="print the analysis as JSON")
     poincare.set_defaults(func=cmd_poincare, show=_print_poincare)

@@ -169,7 +169,8 @@ def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws):
     feet down for eight motors). With ``known_directions``, ``ctrl_ws.d``, ``dp`` hold the
     link directions of ``q`` already (they depend on its nine angles only).
     """
-    d, dp, M, h, N, qdd, J = ctrl_ws.d[:], ctrl_ws.dp[:], ctrl_ws.M[:], ctrl_ws.h[:], ctrl_ws.N[:], ctrl_ws.qdd[:], ctrl_ws.J[:]
+    d, dp, M, h = ctrl_ws.d[:], ctrl_ws.dp[:], ctrl_ws.M[:], ctrl_ws.h[:]
+    N, qdd, J = ctrl_ws.N[:], ctrl_ws.qdd[:], ctrl_ws.J[:]
     astar = ctrl_ws.astar[:]
     if not known_directions:
         directions_k(nominal, q, d, dp)
@@ -288,7 +289,8 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
     """
     M, N, J, qdd, Pt, astar = ctrl_ws.M[:], ctrl_ws.N[:], ctrl_ws.J[:], ctrl_ws.qdd[:], ctrl_ws.Pt[:], ctrl_ws.astar[:]
     MtN, Mr, Lr, X, Sq, Lam = ctrl_ws.MtN[:], ctrl_ws.Mr[:], ctrl_ws.Lr[:], ctrl_ws.X[:], ctrl_ws.Sq[:], ctrl_ws.Lam[:]
-    Hv, Lv, fv, Cv, dv, v0, R = ctrl_ws.Hv[:], ctrl_ws.Lv[:], ctrl_ws.fv[:], ctrl_ws.Cv[:], ctrl_ws.dv[:], ctrl_ws.v0[:], ctrl_ws.R[:]
+    Hv, Lv, fv, Cv = ctrl_ws.Hv[:], ctrl_ws.Lv[:], ctrl_ws.fv[:], ctrl_ws.Cv[:]
+    dv, v0, R = ctrl_ws.dv[:], ctrl_ws.v0[:], ctrl_ws.R[:]
     for mo in range(8):
         v0[mo] = v[mo]
     # accelerations per volt: S_q = N (N^T Mt N)^-1 N^T B
@@ -370,8 +372,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
             _store_row_k(Lv, ctrl_ws.qz[:], fv, -ctrl.v_limit - sgn * v0[mo], Cv, dv, row, ctrl_ws.y)
             row += 1
     y = ctrl_ws.w[:]
-    if min_norm_qp_k(Cv, dv, row, np.int64(8), y, 1e-9, ctrl_ws.qa[:], ctrl_ws.qu[:], ctrl_ws.qG[:], ctrl_ws.qL[:], ctrl_ws.qr[:],
-                     ctrl_ws.qz[:]) != QP_OK:
+    if _qp_k(Cv, dv, row, np.int64(8), y, ctrl_ws) != QP_OK:
         return _clipped_k(ctrl, v)
     # d = d* + L^-T y (back substitution)
     d = ctrl_ws.y[:]
@@ -393,6 +394,14 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
                 lam[m, c] = s
             f += 1
     return CTRL_LIMITED
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _qp_k(C, d, m, n, w, ctrl_ws):
+    """:func:`~.qp.min_norm_qp_k` on the first ``m`` rows of ``C w >= d``, with its scratch
+    from ``ctrl_ws``."""
+    return min_norm_qp_k(C, d, m, n, w, 1e-9, ctrl_ws.qa[:], ctrl_ws.qu[:], ctrl_ws.qG[:], ctrl_ws.qL[:],
+                         ctrl_ws.qr[:], ctrl_ws.qz[:])
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -492,13 +501,11 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
                     dq[row] = -ctrl.v_limit - sgn * v[mo]
                     row += 1
         contact_rows = 3 * (nc // 2)
-        if min_norm_qp_k(Cq, dq, row, nz, w, 1e-9, ctrl_ws.qa[:], ctrl_ws.qu[:], ctrl_ws.qG[:], ctrl_ws.qL[:], ctrl_ws.qr[:],
-                         ctrl_ws.qz[:]) != QP_OK:
+        if _qp_k(Cq, dq, row, nz, w, ctrl_ws) != QP_OK:
             if limited:
                 # the relaxed problem gives the voltages either way; the verdict names the cause:
                 # the rating (the contact rows alone are solvable) or the ground (they are not)
-                ground = min_norm_qp_k(Cq, dq, contact_rows, nz, w, 1e-9, ctrl_ws.qa[:], ctrl_ws.qu[:], ctrl_ws.qG[:],
-                                       ctrl_ws.qL[:], ctrl_ws.qr[:], ctrl_ws.qz[:]) != QP_OK
+                ground = _qp_k(Cq, dq, contact_rows, nz, w, ctrl_ws) != QP_OK
                 status = limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws)
                 return CTRL_QP_FAILED if ground else status
             for z in range(nz):

@@ -31,6 +31,10 @@ The thin steps are compiled with ``inline="always"``: numba inlines them into th
 caller instead of compiling each as a function of its own. Every compiled function
 links, optimizes and emits again all that it calls, so each level fewer in the call
 chain shortens the first compilation (the results are the same bit for bit).
+
+Record fields go to other kernels as views (``sim_ws.d[:]``, plain C-order arrays):
+numba types a record's field by its shape, and would compile a kernel once for each
+shape and once more for the plain arrays Python passes.
 """
 
 from __future__ import annotations
@@ -281,7 +285,8 @@ def project_k(plant, state, stance, sim_ws):
             nc += 2
     if nc == 0:
         return STATUS_OK
-    d, dp, J, phi, JJ, L, p = sim_ws.d[:], sim_ws.dp[:], sim_ws.J[:], sim_ws.phi[:], sim_ws.JJ[:], sim_ws.L[:], sim_ws.p[:]
+    d, dp, J, phi = sim_ws.d[:], sim_ws.dp[:], sim_ws.J[:], sim_ws.phi[:]
+    JJ, L, p = sim_ws.JJ[:], sim_ws.L[:], sim_ws.p[:]
     for _ in range(3):
         if sim_ws.dirs_of != DIRS_STATE:
             directions_k(plant, q, d, dp)
@@ -427,9 +432,9 @@ def _accept_step_k(state, sim_ws):
 def _foot_position_k(plant, q, leg, sim_ws, dirs_of):
     """Position of ``leg``'s foot; ``dirs_of`` names ``q`` (``DIRS_STATE`` or ``DIRS_NEW``)."""
     if sim_ws.dirs_of != dirs_of:
-        directions_k(plant, q[:], sim_ws.d[:], sim_ws.dp[:])
+        directions_k(plant, q, sim_ws.d[:], sim_ws.dp[:])
         sim_ws.dirs_of = dirs_of
-    point_k(plant, FOOT[leg], q[:], sim_ws.d[:], sim_ws.p[:])
+    point_k(plant, FOOT[leg], q, sim_ws.d[:], sim_ws.p[:])
     return sim_ws.p[0], sim_ws.p[1]
 
 
@@ -563,10 +568,9 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_
     for i in range(9):
         sim_ws.theta_meas[i] = state.q[2 + i] + noise[k, i]
         sim_ws.theta_dot_meas[i] = state.qd[2 + i] + noise[k, 9 + i]
-    known = reconstruct_base_k(nominal, sim_ws.theta_meas[:], sim_ws.theta_dot_meas[:], stance, state.footholds[:],
-                               sim_ws.q_meas[:], sim_ws.qd_meas[:], ctrl_ws)  # True: the directions of q_meas are known
-    # q, qd as plain array views (not record fields): the controller's model kernels then have
-    # the argument types of the plant's RK4 stages, one compiled copy for both
+    known = reconstruct_base_k(nominal, sim_ws.theta_meas[:], sim_ws.theta_dot_meas[:], stance,
+                               state.footholds[:], sim_ws.q_meas[:], sim_ws.qd_meas[:],
+                               ctrl_ws)  # True: the directions of q_meas are known
     status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas[:], sim_ws.qd_meas[:], stance, sim_ws.theta_d[:],
                        sim_ws.theta_d_dot[:], sim_ws.theta_d_ddot[:], sim_ws.voltages[:], sim_ws.k1[:], sim_ws.k2[:],
                        sim_ws.planned_forces[:], known, ctrl_ws)
@@ -626,14 +630,14 @@ def _record_dynamics_k(out_forces, out_accelerations, row, forces, qdd):
 @nb.njit(cache=True, error_model="numpy")
 def _motion_status_k(plant, limits, state, sim_ws):
     """``fell`` (hip, front hip or a knee below ``fall_height``), ``tracking_lost``, or ok."""
-    d, dp, p = sim_ws.d[:], sim_ws.dp[:], sim_ws.p[:]
+    q, d, dp, p = state.q[:], sim_ws.d[:], sim_ws.dp[:], sim_ws.p[:]
     if sim_ws.dirs_of != DIRS_STATE:
-        directions_k(plant, state.q[:], d, dp)
+        directions_k(plant, q, d, dp)
         sim_ws.dirs_of = DIRS_STATE
-    point_k(plant, np.int64(FRONT_HIP), state.q[:], d, p)
-    low = min(state.q[1], p[1])
+    point_k(plant, np.int64(FRONT_HIP), q, d, p)
+    low = min(q[1], p[1])
     for m in range(4):
-        point_k(plant, KNEE[m], state.q[:], d, p)
+        point_k(plant, KNEE[m], q, d, p)
         low = min(low, p[1] + limits.fall_height)  # a knee on the ground counts as a fall
     if low < limits.fall_height:
         return ST_FELL
