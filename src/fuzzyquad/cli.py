@@ -355,18 +355,31 @@ def announce_compilation() -> None:
     class _Notice(event.Listener):
         said = False
 
-        def on_start(self, ev):
+        def say(self):
             if not self.said:
                 self.said = True
                 from tqdm.auto import tqdm
 
                 tqdm.write(_COMPILE_NOTICE, file=sys.stderr)  # above a progress bar, not into it
 
+        def on_start(self, ev):
+            self.say()
+
         def on_end(self, ev):
             pass
 
     _notice = _Notice()
     event.register("numba:compile", _notice)
+
+
+#: The commands that run the native compiled loop.
+_LOOP_COMMANDS = frozenset({"walk", "simulate", "bench", "poincare", "margin", "reproduce", "sweep"})
+
+
+def _runs_loop(args) -> bool:
+    """Whether a command runs the native loop (not ``sweep --status``, not the MuJoCo plant)."""
+    return (args.command in _LOOP_COMMANDS and getattr(args, "engine", "native") == "native"
+            and getattr(args, "status", None) is None)
 
 
 def _bar(args, unit):
@@ -489,8 +502,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (see the module docstring)."""
     args = build_parser().parse_args(argv)
-    if not getattr(args, "quiet", False):
+    quiet = getattr(args, "quiet", False)
+    if not quiet:
         announce_compilation()
+    if _runs_loop(args):  # the first run after install: the loop compiled in two processes
+        from .sim.precompile import precompile
+
+        precompile(on_compile=None if quiet or _notice is None else _notice.say)
     try:
         result = args.func(args)
     except Interrupted as exc:

@@ -500,7 +500,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
         t_sub = t0 + s * h
         remaining = h
         for attempt in range(3):  # at most a touchdown per substep in practice
-            status = rk4_step_k(plant, state.q, state.qd, v, stance, external, remaining, dyn_ws, sim_ws)
+            status = rk4_step_k(plant, state.q[:], state.qd[:], v, stance, external, remaining, dyn_ws, sim_ws)
             if s == 0 and attempt == 0:
                 _keep_start_k(sim_ws)
             worst = max(worst, status)
@@ -519,7 +519,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             lo, hi = 0.0, 1.0
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
-                rk4_step_k(plant, state.q, state.qd, v, stance, external, mid * remaining, dyn_ws, sim_ws)
+                rk4_step_k(plant, state.q[:], state.qd[:], v, stance, external, mid * remaining, dyn_ws, sim_ws)
                 _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
                 if y > 0.0:
                     lo = mid
@@ -527,7 +527,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                     hi = mid
                 if (hi - lo) * remaining < 1e-13:
                     break
-            worst = max(worst, rk4_step_k(plant, state.q, state.qd, v, stance, external, hi * remaining,
+            worst = max(worst, rk4_step_k(plant, state.q[:], state.qd[:], v, stance, external, hi * remaining,
                                           dyn_ws, sim_ws))
             _accept_step_k(state, sim_ws)
             t_touchdown = t_sub + hi * remaining
@@ -715,7 +715,7 @@ def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_w
     for i in range(N_Q):
         q[i] = state.q[i]
         qd[i] = state.qd[i]
-    forward_dynamics_k(plant, q, qd, sim_ws.voltages, stance, external, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
+    forward_dynamics_k(plant, q, qd, sim_ws.voltages[:], stance, external, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -756,7 +756,7 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
             _failing_state_dynamics_k(plant, state, stance, external, out_accelerations[row], out_forces[row],
                                       sim_ws)
             return _fail_k(events, t, status, NO_LEG)
-        dynamics = integrate_sample_k(plant, gait, limits, state, stance, events, sim_ws.voltages, external, t,
+        dynamics = integrate_sample_k(plant, gait, limits, state, stance, events, sim_ws.voltages[:], external, t,
                                       dyn_ws, sim_ws)
         _record_dynamics_k(out_forces, out_accelerations, row, sim_ws.forces0, sim_ws.qdd0)
         if dynamics == STATUS_NOT_SPD:

@@ -1,0 +1,98 @@
+"""The first compilation split over two processes (fuzzyquad.sim.precompile).
+
+The split only pays if each process compiles its own share: the kernels the helper and
+the main process call from Python must have the types the loop gives them, or the loop
+compiles them again. The cold test below runs the command line on an empty cache, with
+numba's compile events recorded in the main process, and then checks that a later
+process compiles nothing and walks bit for bit as this one does (code compiled in two
+processes and linked together must not mix up two functions).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import fuzzyquad as fq
+from fuzzyquad.sim import precompile as P
+
+_COLD_SCRIPT = """
+import json, sys
+from numba.core import event
+from fuzzyquad import cli
+with event.install_recorder("numba:compile") as rec:
+    code = cli.main(["simulate", "nominal", "--duration", "0.1", "--json"])
+names = sorted({ev.data["dispatcher"].py_func.__qualname__ for _, ev in rec.buffer if ev.is_start})
+print("COMPILED " + json.dumps({"code": code, "names": names}))
+"""
+
+_WARM_SCRIPT = """
+import json, sys
+import numpy as np
+from numba.core import event
+with event.install_recorder("numba:compile") as rec:
+    import fuzzyquad as fq
+    r = fq.run_scenario("nominal")
+np.save(sys.argv[1], r.q)
+print("COMPILED " + json.dumps({"status": r.status, "compiles": sum(1 for _, ev in rec.buffer if ev.is_start)}))
+"""
+
+#: Compiled by the helper (the controller and the derived quantities), never in the main
+#: process (``fuzzy_gains_k`` is compiled in both: each builds a controller, whose
+#: constructor evaluates the bank at zero).
+HELPER_KERNELS = {"control_k", "reconstruct_base_k", "internal_forces_k", "limited_voltages_k",
+                  "minimum_norm_voltages_k", "fit_accelerations_k", "min_norm_qp_k", "_geometry_batch_k",
+                  "zmp_multibody_k"}
+
+
+def _last_json(stdout: str) -> dict:
+    line = [x for x in stdout.splitlines() if x.startswith("COMPILED ")][-1]
+    return json.loads(line[len("COMPILED "):])
+
+
+@pytest.mark.skipif(not P._can_fork(), reason="the helper is forked: Linux, no other threads")
+def test_cold_command_line_compiles_in_two_processes_and_later_runs_load_it(tmp_path):
+    from fuzzyquad.cli import _COMPILE_NOTICE
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("NUMBA_DISABLE_JIT", None)
+    cold = subprocess.run([sys.executable, "-c", _COLD_SCRIPT], capture_output=True, text=True, env=env,
+                          timeout=900)
+    assert cold.returncode == 0, cold.stderr[-3000:]
+    res = _last_json(cold.stdout)
+    assert res["code"] == 0
+    names = set(res["names"])
+    # the main process's share: the projection and impact map, RK4, the loop itself
+    assert {"project_k", "impact_k", "rk4_step_k", "reduced_dynamics_k", "integrate_sample_k",
+            "run_segment_k"} <= names
+    assert names.isdisjoint(HELPER_KERNELS), sorted(names & HELPER_KERNELS)
+    assert cold.stderr.count(_COMPILE_NOTICE) == 1  # said once, by the main process, before the fork
+
+    q_file = tmp_path / "q.npy"
+    warm = subprocess.run([sys.executable, "-c", _WARM_SCRIPT, str(q_file)], capture_output=True, text=True,
+                          env=env, timeout=900)
+    assert warm.returncode == 0, warm.stderr[-3000:]
+    res = _last_json(warm.stdout)
+    assert res == {"status": "ok", "compiles": 0}
+    # the same walk as this process's, compiled in one process (or by an earlier precompile)
+    mine = fq.run_scenario("nominal")
+    assert np.array_equal(np.load(q_file), mine.q)
+
+
+def test_precompile_does_nothing_when_the_loop_is_cached():
+    fq.simulate("paper", "fuzzy", 0.01)  # the loop is in this suite's cache now
+    assert P.loop_is_cached()
+    called = []
+    out = P.precompile(on_compile=lambda: called.append(1))
+    assert out["compiled"] is False and out["processes"] == 0 and called == []
+
+
+@pytest.mark.parametrize("processes", [0, 3, True, "2"])
+def test_precompile_rejects_a_bad_process_count(processes):
+    with pytest.raises(ValueError, match="processes"):
+        P.precompile(processes)
