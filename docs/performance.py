@@ -244,6 +244,7 @@ def render(data: dict) -> str:
         ("  peak resident memory, largest process", "reproduce_peak_mb", "MiB"),
         ("  peak resident memory, whole process tree (sampled every 0.2 s)", "reproduce_tree_peak_mb", "MiB"),
         ("cold start: first `fuzzyquad simulate nominal`, empty numba cache", "cold_start_s", "s"),
+        ("  the same compiled in one process (`FUZZYQUAD_COMPILE_PROCESSES=1`)", "cold_start_one_process_s", "s"),
         ("warm start: a later one, cache filled", "warm_start_s", "s"),
     ]
     L += ["## Figures", "", "| what | key | value | unit |", "| --- | --- | --- | --- |"]
@@ -285,7 +286,11 @@ def render(data: dict) -> str:
           "- Start-up: `fuzzyquad simulate nominal --json` (a 20 s walk) in a fresh process with "
           "`NUMBA_CACHE_DIR` pointing at a new empty folder (numba honours it for `cache=True` functions: "
           f"the cold run wrote {r.get('startup_cache_files')} index files there, none into the package), so "
-          "every kernel is compiled as after a fresh install; the warm start is the median of "
+          "every kernel is compiled as after a fresh install. The command line compiles in two processes "
+          "(`fuzzyquad.sim.compilation`: a forked helper compiles the controller and the derived quantities "
+          "while the main process compiles the plant's side, and the loop then links both from the cache); "
+          "`cold_start_one_process_s` is the same command with `FUZZYQUAD_COMPILE_PROCESSES=1`, in its own "
+          "empty folder, measured just before. The warm start is the median of "
           f"{r['settings']['startup_repeats']} later processes with that folder filled. The user's own cache is "
           "never read or written; the folder is removed afterwards. Both include the interpreter's start, the "
           "imports and the walk.", ""]

@@ -37,9 +37,10 @@ def _check_keys(res, skipped):
 def test_quick_suite_has_every_key_finite_and_positive_or_null_with_a_note(quick_result):
     res = quick_result
     skipped = {k for k in REQUIRED_KEYS if k.startswith(("stride", "poincare", "margin", "sweep", "reproduce"))}
-    skipped |= {"cold_start_s", "warm_start_s"}
+    startup = {"cold_start_s", "cold_start_one_process_s", "warm_start_s"}
+    skipped |= startup
     _check_keys(res, skipped)
-    assert all(res["notes"][k] == "skipped with --quick" for k in skipped - {"cold_start_s", "warm_start_s"})
+    assert all(res["notes"][k] == "skipped with --quick" for k in skipped - startup)
     m = res["machine"]
     assert m["cpu"] and m["cores"] >= 1 and m["versions"]["numba"] and m["versions"]["fuzzyquad"]
     assert [t["key"] for t in res["targets"]] == [t[0] for t in TARGETS]
@@ -88,7 +89,7 @@ def test_startup_uses_a_private_numba_cache(tmp_path):
     res = bench.bench_startup(1, command=[sys.executable, str(mod)])
     assert res["startup_cache_files"] >= 1
     assert not (tmp_path / "__pycache__").exists()
-    assert res["cold_start_s"] > 0 and res["warm_start_s"] > 0
+    assert res["cold_start_s"] > 0 and res["cold_start_one_process_s"] > 0 and res["warm_start_s"] > 0
     after = set(os.listdir(os.environ.get("TMPDIR", "/tmp")))
     assert not [n for n in after - before if n.startswith("fuzzyquad-bench-numba-cache-")]
 

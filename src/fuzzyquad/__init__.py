@@ -14,7 +14,8 @@ from . import control, model, sim, stability
 from ._validate import preset_names
 from .config import Config, load_config, load_robot
 from .control import Backstepping, FuzzyBackstepping
-from .sim import SCENARIOS, MassChange, SensorNoise, SimulationResult, TorquePulse, load_result, run_scenario, simulate
+from .sim import (SCENARIOS, MassChange, SensorNoise, SimulationResult, TorquePulse, load_result, precompile,
+                  run_scenario, simulate)
 from .errors import (
     AnalysisError,
     ConfigError,
@@ -33,6 +34,6 @@ __all__ = [
     "model", "control", "sim", "stability", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",
     "Contact", "FuzzyquadError", "ConfigError", "InputError", "ReachError",
     "SingularContactError", "SingularContactWarning", "SimulationFailed", "AnalysisError", "__version__",
-    "Config", "load_config", "FuzzyBackstepping", "Backstepping", "simulate", "run_scenario",
+    "Config", "load_config", "FuzzyBackstepping", "Backstepping", "simulate", "run_scenario", "precompile",
     "SimulationResult", "load_result", "SCENARIOS", "MassChange", "TorquePulse", "SensorNoise",
 ]

@@ -291,9 +291,10 @@ class SuiteSizes:
     sweep_duration : float
         Simulated seconds of each sweep case.
     startup_repeats : int
-        Fresh processes timed with a filled cache (the cold start is timed once).
+        Fresh processes timed with a filled cache (each cold start is timed once).
     startup : bool
-        Time the start-up (False: ``cold_start_s``, ``warm_start_s`` are null).
+        Time the start-up (False: ``cold_start_s``, ``cold_start_one_process_s`` and
+        ``warm_start_s`` are null).
     reproduce_quick : bool
         Time ``fuzzyquad reproduce --quick`` instead of the full study (for tests only).
     """
@@ -342,8 +343,8 @@ REQUIRED_KEYS = (
     "loop_us_per_sample", "stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s", "sweep_cases_per_s",
     "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1",
     "sweep_dask_over_local",
-    "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb", "cold_start_s", "warm_start_s",
-    "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor",
+    "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb", "cold_start_s", "cold_start_one_process_s",
+    "warm_start_s", "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor",
 )
 
 _UNITS = {"walk_rtf": "x", "mujoco_walk_rtf": "x", "speedup_vs_mujoco": "x", "mujoco_floor_rtf": "x",
@@ -851,29 +852,37 @@ def bench_startup(repeats: int, command=None) -> dict:
     """Start-up of ``fuzzyquad simulate nominal`` in fresh processes.
 
     ``cold_start_s``: with ``NUMBA_CACHE_DIR`` pointing at a new empty folder, so every
-    kernel is compiled (as after a fresh install); ``warm_start_s``: median of
-    ``repeats`` later processes with that folder filled. The user's own cache (the
-    ``__pycache__`` folders of the package) is neither read nor written, and the
-    temporary folder is removed. ``startup_cache_files`` counts the index files numba
-    wrote into it (a check that it honoured the variable). ``command`` replaces the
-    command (for tests).
+    kernel is compiled (as after a fresh install; the command line splits that over two
+    processes, :mod:`fuzzyquad.sim.compilation`); ``cold_start_one_process_s``: the same
+    with ``FUZZYQUAD_COMPILE_PROCESSES=1``, in another empty folder, measured first;
+    ``warm_start_s``: median of ``repeats`` later processes with the folder filled. The
+    user's own cache (the ``__pycache__`` folders of the package) is neither read nor
+    written, and the temporary folders are removed. ``startup_cache_files`` counts the
+    index files numba wrote (a check that it honoured the variable). ``command`` replaces
+    the command (for tests).
     """
     import shutil
     import tempfile
 
+    from .sim.compilation import PROCESSES_VARIABLE
+
     cmd = command or [*_fuzzyquad_command(), "simulate", "nominal", "--json"]
-    folder = tempfile.mkdtemp(prefix="fuzzyquad-bench-numba-cache-")
+    folders = [tempfile.mkdtemp(prefix="fuzzyquad-bench-numba-cache-") for _ in range(2)]
     try:
-        env = {**os.environ, "NUMBA_CACHE_DIR": folder}
+        env = {**os.environ, "NUMBA_CACHE_DIR": folders[0], PROCESSES_VARIABLE: "1"}
         env.pop("NUMBA_DISABLE_JIT", None)
+        one = _checked(run_measured(cmd, env=env), "the cold start in one process")
+        env = {**env, "NUMBA_CACHE_DIR": folders[1]}
+        env.pop(PROCESSES_VARIABLE)
         cold = _checked(run_measured(cmd, env=env), "the cold start")
-        files = sum(1 for _ in Path(folder).rglob("*.nbi"))
+        files = sum(1 for _ in Path(folders[1]).rglob("*.nbi"))
         warm = [_checked(run_measured(cmd, env=env), "the warm start")["wall_s"] for _ in range(repeats)]
     finally:
-        shutil.rmtree(folder, ignore_errors=True)
-    return {"cold_start_s": cold["wall_s"], "warm_start_s": _median(warm), "warm_start_spread_s": _spread(warm),
-            "startup_cache_files": files, "startup_command": " ".join(Path(cmd[0]).name if i == 0 else c
-                                                                      for i, c in enumerate(cmd))}
+        for folder in folders:
+            shutil.rmtree(folder, ignore_errors=True)
+    return {"cold_start_s": cold["wall_s"], "cold_start_one_process_s": one["wall_s"], "warm_start_s": _median(warm),
+            "warm_start_spread_s": _spread(warm), "startup_cache_files": files,
+            "startup_command": " ".join(Path(cmd[0]).name if i == 0 else c for i, c in enumerate(cmd))}
 
 
 # ---------------------------------------------------------------------------- the suite
@@ -1002,7 +1011,8 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
         say("start-up: a fresh process with an empty numba cache, then with it filled")
         res.update(bench_startup(sizes.startup_repeats))
     else:
-        notes["cold_start_s"] = notes["warm_start_s"] = "start-up not measured (SuiteSizes(startup=False))"
+        for key in ("cold_start_s", "cold_start_one_process_s", "warm_start_s"):
+            notes[key] = "start-up not measured (SuiteSizes(startup=False))"
     res["targets"] = _targets(res)
     res["notes"] = notes
     res["load_average"]["end"] = list(os.getloadavg())
@@ -1039,7 +1049,8 @@ def format_suite(res: dict) -> str:
         ("sweeps", ("sweep_cases_per_s", "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask",
                     "sweep_speedup_2_over_1", "sweep_dask_over_local")),
         ("reproduce", ("reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb")),
-        ("start-up (fuzzyquad simulate nominal, fresh process)", ("cold_start_s", "warm_start_s")),
+        ("start-up (fuzzyquad simulate nominal, fresh process)", ("cold_start_s", "cold_start_one_process_s",
+                                                                  "warm_start_s")),
     )
     notes = res.get("notes", {})
     for title, keys in sections:

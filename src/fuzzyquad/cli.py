@@ -506,7 +506,7 @@ def main(argv: list[str] | None = None) -> int:
     if not quiet:
         announce_compilation()
     if _runs_loop(args):  # the first run after install: the loop compiled in two processes
-        from .sim.precompile import precompile
+        from .sim.compilation import precompile
 
         precompile(on_compile=None if quiet or _notice is None else _notice.say)
     try:

@@ -31,7 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["precompile", "loop_is_cached"]
+from ..errors import InputError
+
+__all__ = ["precompile", "loop_is_cached", "PROCESSES_VARIABLE"]
+
+#: Environment variable with the default number of compiling processes (1 or 2).
+PROCESSES_VARIABLE = "FUZZYQUAD_COMPILE_PROCESSES"
 
 #: Where a helper's numba function ids start (see :func:`_separate_function_ids`).
 _HELPER_ID_BASE = 10**12
@@ -178,14 +183,24 @@ def _can_fork() -> bool:
             and isinstance(getattr(FunctionIdentity, "_unique_ids", None), itertools.count))
 
 
+def _processes_from_environment() -> int:
+    value = os.environ.get(PROCESSES_VARIABLE, "").strip()
+    if not value:
+        return 2 if (os.cpu_count() or 1) >= 2 else 1
+    if value not in ("1", "2"):
+        raise InputError(f"{PROCESSES_VARIABLE}: expected 1 or 2, got {value!r}")
+    return int(value)
+
+
 def precompile(processes: int | None = None, *, force: bool = False, on_compile=None) -> dict:
     """Compile the closed loop's kernels into numba's cache, in two processes where possible.
 
     Parameters
     ----------
     processes : int, optional
-        1 compiles in this process alone; 2 (the default where there are two cores or
-        more) forks a helper for the RK4 step and the controller.
+        1 compiles in this process alone; 2 forks a helper for the controller. Default:
+        the environment variable ``FUZZYQUAD_COMPILE_PROCESSES`` if set, else 2 where
+        there are two cores or more.
     force : bool
         Compile (or load) even when :func:`loop_is_cached` says the cache holds the loop.
     on_compile : callable, optional
@@ -202,9 +217,9 @@ def precompile(processes: int | None = None, *, force: bool = False, on_compile=
     """
     t0 = time.perf_counter()
     if processes is None:
-        processes = 2 if (os.cpu_count() or 1) >= 2 else 1
+        processes = _processes_from_environment()
     if isinstance(processes, bool) or processes not in (1, 2):
-        raise ValueError(f"processes: expected 1 or 2, got {processes!r}")
+        raise InputError(f"processes: expected 1 or 2, got {processes!r}")
     if not force and loop_is_cached():
         return {"compiled": False, "processes": 0, "seconds": time.perf_counter() - t0}
     if on_compile is not None:

@@ -1,4 +1,4 @@
-"""The first compilation split over two processes (fuzzyquad.sim.precompile).
+"""The first compilation split over two processes (fuzzyquad.sim.compilation).
 
 The split only pays if each process compiles its own share: the kernels the helper and
 the main process call from Python must have the types the loop gives them, or the loop
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import fuzzyquad as fq
-from fuzzyquad.sim import precompile as P
+from fuzzyquad.sim import compilation as P
 
 _COLD_SCRIPT = """
 import json, sys
@@ -55,7 +55,7 @@ def _last_json(stdout: str) -> dict:
     return json.loads(line[len("COMPILED "):])
 
 
-@pytest.mark.skipif(not P._can_fork(), reason="the helper is forked: Linux, no other threads")
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the helper is forked on Linux only")
 def test_cold_command_line_compiles_in_two_processes_and_later_runs_load_it(tmp_path):
     from fuzzyquad.cli import _COMPILE_NOTICE
 
@@ -94,5 +94,12 @@ def test_precompile_does_nothing_when_the_loop_is_cached():
 
 @pytest.mark.parametrize("processes", [0, 3, True, "2"])
 def test_precompile_rejects_a_bad_process_count(processes):
-    with pytest.raises(ValueError, match="processes"):
+    with pytest.raises(fq.InputError, match="processes"):
         P.precompile(processes)
+
+
+@pytest.mark.parametrize("value", ["0", "3", "two"])
+def test_a_bad_process_count_in_the_environment_is_named(monkeypatch, value):
+    monkeypatch.setenv(P.PROCESSES_VARIABLE, value)
+    with pytest.raises(fq.InputError, match=P.PROCESSES_VARIABLE):
+        P.precompile()
