@@ -81,7 +81,8 @@ def test_every_allowed_upward_import_sits_inside_a_function():
 def test_public_names():
     for name in ("load_robot", "load_config", "simulate", "run_scenario", "FuzzyBackstepping", "Backstepping",
                  "Config", "SimulationResult", "load_result", "SCENARIOS", "MassChange", "TorquePulse",
-                 "SensorNoise", "ConfigError", "InputError", "ReachError", "SimulationFailed", "preset_names"):
+                 "SensorNoise", "ConfigError", "InputError", "ReachError", "SimulationFailed", "preset_names",
+                 "precompile"):
         assert hasattr(fq, name), name
     for name in ("mass_matrix", "bias_forces", "foot_positions", "foot_jacobians", "center_of_mass",
                  "forward_dynamics", "impact", "standing_pose", "holding_voltages", "motor_currents"):

@@ -27,7 +27,8 @@ from numba.core import event
 from fuzzyquad import cli
 with event.install_recorder("numba:compile") as rec:
     code = cli.main(["simulate", "nominal", "--duration", "0.1", "--json"])
-names = sorted({ev.data["dispatcher"].py_func.__qualname__ for _, ev in rec.buffer if ev.is_start})
+names = [ev.data["dispatcher"].py_func.__qualname__ for _, ev in rec.buffer
+         if ev.is_start and ev.data["dispatcher"].py_func.__module__.startswith("fuzzyquad")]
 print("COMPILED " + json.dumps({"code": code, "names": names}))
 """
 
@@ -71,6 +72,10 @@ def test_cold_command_line_compiles_in_two_processes_and_later_runs_load_it(tmp_
     assert {"project_k", "impact_k", "rk4_step_k", "reduced_dynamics_k", "integrate_sample_k",
             "run_segment_k"} <= names
     assert names.isdisjoint(HELPER_KERNELS), sorted(names & HELPER_KERNELS)
+    # each once: a kernel called from Python with other types than the loop's would be
+    # compiled again when the loop is (86 specializations for the nominal run in all)
+    twice = sorted(n for n in names if res["names"].count(n) > 1)
+    assert twice == []
     assert cold.stderr.count(_COMPILE_NOTICE) == 1  # said once, by the main process, before the fork
 
     q_file = tmp_path / "q.npy"
@@ -90,6 +95,43 @@ def test_precompile_does_nothing_when_the_loop_is_cached():
     called = []
     out = P.precompile(on_compile=lambda: called.append(1))
     assert out["compiled"] is False and out["processes"] == 0 and called == []
+
+
+def test_forced_precompile_on_a_filled_cache_forks_and_loads():
+    """On a filled cache the helper and this process only load kernels (about a second)."""
+    fq.simulate("paper", "fuzzy", 0.01)
+    out = P.precompile(2, force=True)
+    assert out["compiled"] is True
+    if P._can_fork():
+        assert out["processes"] == 2 and out["helper_exit"] == 0
+    else:
+        assert out["processes"] == 1 and "helper_exit" not in out
+
+
+@pytest.mark.parametrize("argv, runs", [
+    (["simulate", "nominal"], True), (["walk"], True), (["reproduce"], True), (["sweep", "spec.toml"], True),
+    (["simulate", "nominal", "--engine", "mujoco"], False), (["sweep", "--status", "folder"], False),
+    (["demo"], False), (["export", "robot.xml"], False)])
+def test_which_commands_compile_the_loop_first(argv, runs):
+    from fuzzyquad.cli import _runs_loop, build_parser
+
+    assert _runs_loop(build_parser().parse_args(argv)) is runs
+
+
+def test_command_line_names_a_bad_process_count_before_running(monkeypatch, capsys):
+    from fuzzyquad.cli import EXIT_BAD_INPUT, main
+
+    monkeypatch.setenv(P.PROCESSES_VARIABLE, "3")
+    assert main(["simulate", "nominal", "--duration", "0.01"]) == EXIT_BAD_INPUT
+    assert f"fuzzyquad: error: {P.PROCESSES_VARIABLE}: expected 1 or 2" in capsys.readouterr().err
+
+
+def test_command_line_checks_the_scenario_before_compiling(monkeypatch, capsys):
+    from fuzzyquad import cli
+
+    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    assert cli.main(["simulate", "no-such-scenario"]) == cli.EXIT_BAD_INPUT
+    assert "no-such-scenario" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("processes", [0, 3, True, "2"])

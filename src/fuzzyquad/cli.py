@@ -376,6 +376,42 @@ def announce_compilation() -> None:
 _LOOP_COMMANDS = frozenset({"walk", "simulate", "bench", "poincare", "margin", "reproduce", "sweep"})
 
 
+def _check_inputs(args) -> None:
+    """What the command checks first (preset or TOML, scenario, sweep spec), checked
+    before the first compilation, so that bad input fails at once, not after it."""
+    from .config import load_config
+
+    if getattr(args, "config", None) is not None:
+        load_config(args.config)
+    if getattr(args, "scenario", None) is not None:
+        from .sim.scenario import scenario
+
+        scenario(args.scenario)
+    if args.command == "sweep" and args.spec:
+        from .sweep import load_spec
+
+        load_spec(args.spec)
+
+
+def _compile_first(quiet: bool) -> None:
+    """The loop's kernels into numba's cache (a no-op when it holds them).
+
+    Compiling ahead only saves time: when it fails for another reason than bad input, the
+    command still runs (and compiles as it goes), and stderr says so.
+    """
+    from .sim.compilation import precompile
+
+    try:
+        precompile(on_compile=None if quiet or _notice is None else _notice.say)
+    except FuzzyquadError:
+        raise
+    except KeyboardInterrupt:
+        raise Interrupted("interrupted while compiling the kernels; nothing was run") from None
+    except Exception as exc:  # noqa: BLE001  (reported; the command compiles what it needs itself)
+        print(f"fuzzyquad: compiling ahead failed ({type(exc).__name__}: {exc}); going on without it",
+              file=sys.stderr)
+
+
 def _runs_loop(args) -> bool:
     """Whether a command runs the native loop (not ``sweep --status``, not the MuJoCo plant)."""
     return (args.command in _LOOP_COMMANDS and getattr(args, "engine", "native") == "native"
@@ -505,11 +541,10 @@ def main(argv: list[str] | None = None) -> int:
     quiet = getattr(args, "quiet", False)
     if not quiet:
         announce_compilation()
-    if _runs_loop(args):  # the first run after install: the loop compiled in two processes
-        from .sim.compilation import precompile
-
-        precompile(on_compile=None if quiet or _notice is None else _notice.say)
     try:
+        if _runs_loop(args):  # the first run after install: the loop compiled in two processes
+            _check_inputs(args)
+            _compile_first(quiet)
         result = args.func(args)
     except Interrupted as exc:
         print(f"fuzzyquad: {exc}", file=sys.stderr)
