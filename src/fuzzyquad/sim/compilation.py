@@ -82,23 +82,22 @@ class _Start:
         from ..model.dynamics import dyn_work
         from ..model.layout import N_Q
         from ..model.poses import standing_pose
-        from .driver import _gait_plan, limits_record, resolve_config, resolve_controller
-        from .loop import events_buffer, run_state, sim_work
+        from .driver import _gait_plan, resolve_config, resolve_controller, start_records
+        from .loop import sim_work
 
         cfg = resolve_config("paper")
         self.ctrl = resolve_controller("fuzzy", cfg)
         self.robot = self.ctrl.robot
         self.dt = cfg.control.sample_time
-        self.stance = np.ones(4, dtype=np.bool_)
         self.external = np.zeros(N_Q)
-        self.dyn_ws, self.ctrl_ws, self.sim_ws = dyn_work(), ctrl_work(), sim_work()
         if with_gait:
             self.plan = _gait_plan(self.robot, cfg.gait)
-            self.limits = limits_record(cfg, self.robot, self.plan)
-            q0, footholds = self.plan.initial_state()
-            self.state = run_state(q0, footholds, self.plan.initial_plan_state(q0, footholds), self.limits.n_window)
-            self.events = events_buffer()  # the capacity simulate() uses by default: the same record type
+            (self.limits, self.state, self.stance, self.events, self.dyn_ws, self.ctrl_ws,
+             self.sim_ws) = start_records(cfg, self.robot, self.plan)
+            q0 = self.state.q
         else:
+            self.stance = np.ones(4, dtype=np.bool_)
+            self.dyn_ws, self.ctrl_ws, self.sim_ws = dyn_work(), ctrl_work(), sim_work()
             q0 = standing_pose(self.robot)
         w = self.sim_ws
         w.q_meas[:], w.qd_meas[:] = q0, 0.0

@@ -24,7 +24,7 @@ from ..model.dynamics import dyn_work
 from ..model.layout import N_Q
 from ..params import Robot
 from .derived import derived_quantities, external_torques, plant_segments, sample_index
-from .loop import Limits, Output, events_buffer, project_k, run_segment_k, run_state, sim_work
+from .loop import EVENT_CAPACITY, Limits, Output, events_buffer, project_k, run_segment_k, run_state, sim_work
 from .result import SimulationResult
 from .scenario import MassChange, SensorNoise, TorquePulse, scenario as lookup
 from .status import EV_FAILURE, EVENT_NAMES, ST_OK, STATUS_NAMES
@@ -64,6 +64,20 @@ def limits_record(cfg: Config, plant: Robot, plan: GaitPlan):
         fall_height=sim.fall_height, max_rate=sim.max_rate, mu=plant.contact.friction,
         arm_height=plan.arrays.arm_height, apex_time=cfg.gait.apex_time, n_window=cfg.window_samples,
         n_allowed=cfg.allowed_samples, impulse_time=sim.impulse_time), readonly=True)
+
+
+def start_records(cfg: Config, plant: Robot, plan: GaitPlan, max_events: int = EVENT_CAPACITY):
+    """The records a run starts from: ``(limits, state, stance, events, dyn_ws, ctrl_ws, sim_ws)``.
+
+    The state is the plan's start with all four feet down (not yet projected onto the
+    contacts). :mod:`fuzzyquad.sim.compilation` builds its warm-up calls from these too,
+    which gives them a run's argument types.
+    """
+    limits = limits_record(cfg, plant, plan)
+    q0, footholds = plan.initial_state()
+    state = run_state(q0, footholds, plan.initial_plan_state(q0, footholds), limits.n_window)
+    return (limits, state, np.ones(4, dtype=np.bool_), events_buffer(max_events), dyn_work(), ctrl_work(),
+            sim_work())
 
 
 def _describe(p) -> dict:
@@ -208,20 +222,14 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     dt = cfg.control.sample_time
     n = int(round(duration / dt))
     plan = _gait_plan(nominal, cfg.gait)
-    limits = limits_record(cfg, plant0, plan)
+    limits, state, stance, events, dyn_ws, ctrl_ws, sim_ws = start_records(cfg, plant0, plan, max_events)
     noise, sigma = _noise(cfg, plan, perturbations, n, seed)
-
-    q0, footholds = plan.initial_state()
-    state = run_state(q0, footholds, plan.initial_plan_state(q0, footholds), limits.n_window)
-    stance = np.ones(4, dtype=np.bool_)
-    sim_ws = sim_work()
     project_k(plant0.arrays, state, stance, sim_ws)
     rows = n + 1
     out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)), theta_d=np.zeros((rows, 9)),
                  theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)), k1=np.zeros((rows, 9)),
                  k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)), stance=np.zeros((rows, 4), dtype=np.bool_),
                  accelerations=np.zeros((rows, N_Q)))
-    events = events_buffer(max_events)
 
     bar = None
     if progress:
@@ -229,7 +237,6 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
 
         bar = tqdm(total=round(duration, 6), unit="s", desc=f"{ctrl.name} {scenario}", leave=False)
     status = ST_OK
-    dyn_ws, ctrl_ws = dyn_work(), ctrl_work()
     if engine == "mujoco":
         from .mujoco_engine import run_mujoco
 
