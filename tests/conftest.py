@@ -1,6 +1,10 @@
-"""Shared fixtures: the paper robot, seeded random states."""
+"""Shared fixtures: the paper robot, seeded random states; optional components."""
 
 from __future__ import annotations
+
+import importlib
+import os
+import shutil
 
 import numpy as np
 import pytest
@@ -38,3 +42,28 @@ def null_space(J):
     _, s, vt = np.linalg.svd(J)
     rank = int(np.sum(s > 1e-12 * s.max()))
     return vt[rank:].T
+
+
+def missing(what: str) -> None:
+    """A test's component is missing: a failure under ``CI=true`` (CI installs everything the
+    tests use), a skip naming how to install it elsewhere."""
+    if os.environ.get("CI") == "true":
+        pytest.fail(f"missing under CI=true: {what}")
+    pytest.skip(what, allow_module_level=True)
+
+
+def require_module(name: str, install: str = "the test extra: pip install -e '.[test]'"):
+    """Import ``name`` (a test dependency) or report it as :func:`missing`."""
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        missing(f"needs the module {name} ({install})")
+
+
+def require_program(*names: str, install: str) -> str:
+    """The path of the first of ``names`` on PATH, or report it as :func:`missing`."""
+    for name in names:
+        path = shutil.which(name)
+        if path:
+            return path
+    missing(f"needs {' or '.join(names)} ({install})")

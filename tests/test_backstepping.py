@@ -11,6 +11,7 @@ from fuzzyquad.control.backstepping import CTRL_OK
 from fuzzyquad.control.gait import GaitPlan
 from fuzzyquad.model.dynamics import constraint_basis_k
 from fuzzyquad.model.kinematics import directions_k
+from conftest import require_module
 
 M = fq.model
 
@@ -139,7 +140,7 @@ def test_voltage_aware_controller_solves_the_relaxed_qp(setup, rng, k, stance):
     solved independently with quadprog from forward_dynamics' affine maps: within the
     box, F_n >= F_min, inside the cone, and the closest fit of a* (the QP's optimality:
     same voltages to 1e-6 V, measured 2e-9)."""
-    quadprog = pytest.importorskip("quadprog")
+    quadprog = require_module("quadprog")
     cfg, _, nom = setup
     robot = cfg.robot.with_overrides({"motor.V_t": 25.0})
     aware = cfg.with_overrides({"control.voltage_aware": True, "motor.V_t": 25.0})

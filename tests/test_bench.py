@@ -14,6 +14,7 @@ import pytest
 from fuzzyquad import bench
 from fuzzyquad.bench import REQUIRED_KEYS, TARGETS, SuiteSizes, format_suite, run_suite
 from fuzzyquad.cli import main
+from conftest import require_module
 
 TINY = SuiteSizes(repeats=1, walk_duration=0.5, mujoco_duration=0.2, calls=50, stability_repeats=1,
                   sweep_cases=3, sweep_repeats=1, sweep_duration=0.5, startup_repeats=1, startup=False)
@@ -71,7 +72,7 @@ def test_cli_bench_json_quick(monkeypatch, capsys, quick_result):
 
 
 def test_sweeps_with_tiny_sizes():
-    pytest.importorskip("dask.distributed")
+    require_module("dask.distributed")
     notes = {}
     res = bench.bench_sweeps(TINY, notes)
     for key in ("sweep_cases_per_s", "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask",

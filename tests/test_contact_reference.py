@@ -70,12 +70,12 @@ import numpy as np
 import pytest
 
 import fuzzyquad as fq
-from conftest import random_state
+from conftest import random_state, require_module
 from fuzzyquad.model.export import export_coordinates, to_urdf
 
-# Pinocchio (PyPI package "pin") is a test dependency and belongs in the "test" extra, next
-# to MuJoCo; unlike MuJoCo in test_export.py, a missing Pinocchio skips these tests.
-pin = pytest.importorskip("pinocchio", reason="pinocchio (PyPI 'pin', a test dependency) is not installed")
+# Pinocchio (PyPI package "pin") is a test dependency, in the "test" extra next to MuJoCo:
+# missing, these tests fail under CI=true and skip elsewhere.
+pin = require_module("pinocchio", "PyPI 'pin', in the test extra: pip install -e '.[test]'")
 
 LEGS = "ABCD"
 #: Every subset of the feet: the empty stance (free flight) and the 15 non-empty ones.

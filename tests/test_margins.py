@@ -58,10 +58,42 @@ def test_bad_input_names_the_argument():
 
 
 def test_report_verdicts_when_even_zero_fails():
-    """A margin whose unperturbed run already fails (survived None) is still reported."""
+    """A margin whose unperturbed run already fails (survived None) is still reported: the
+    paper's survival claims are not reproduced, and its failure claims (fuzzy at +42% and
+    210 N m, fixed gains at +10%, 50 N m and 8% noise) are not comparable, not "reproduced"
+    because 0 lies below the paper's failing value."""
     from fuzzyquad.report.html import verdicts
 
     bad = {k: {"survived": None, "failed": 0.0, "bound_reached": False, "reason": "fell at t = 1 s"}
            for k in ("mass", "push", "noise")}
     out = verdicts({"poincare": {}, "margins": {"paper/fuzzy": bad, "paper/backstepping": bad}})
-    assert out and all(v["verdict"] in ("reproduced", "not reproduced") for v in out)
+    by_claim = {v["claim"]: v["verdict"] for v in out}
+    assert len(by_claim) == len(out) == 8
+    for claim, verdict in by_claim.items():
+        expected = "not comparable" if " fail" in claim else "not reproduced"
+        assert verdict == expected, claim
+    assert all("fell at t = 1 s" in v["why"] for v in out if v["verdict"] == "not comparable")
+
+
+def test_report_verdicts_compare_the_margins_with_the_paper():
+    """Margins on both sides of the paper's (Sect. 6.1: fuzzy survives +40% and fails at
+    +42% body mass; fixed gains fail at +10%): each claim's verdict follows from ours."""
+    from fuzzyquad.report.html import verdicts
+
+    def margin(survived, failed, bound=False):
+        return {"survived": survived, "failed": failed, "bound_reached": bound, "reason": "fell"}
+
+    fuzzy = {"mass": margin(0.50, 0.52), "push": margin(150.0, 160.0), "noise": margin(0.2, None, bound=True)}
+    fixed = {"mass": margin(0.05, 0.07), "push": margin(80.0, 90.0), "noise": margin(0.2, None, bound=True)}
+    out = {v["claim"]: v["verdict"] for v in verdicts({"poincare": {}, "margins": {"paper/fuzzy": fuzzy,
+                                                                                   "paper/backstepping": fixed}})}
+    assert out == {
+        "Fuzzy survives 40% (mass).": "reproduced",          # 0.50 >= 0.40
+        "Fuzzy fails at 42% (mass).": "not reproduced",      # ours fails at 0.52 only
+        "Fixed gains fail at 10% (mass).": "reproduced",     # 0.07 <= 0.10
+        "Fuzzy survives 200 N m (push).": "not reproduced",  # 150 < 200
+        "Fuzzy fails at 210 N m (push).": "reproduced",      # 160 <= 210
+        "Fixed gains fail at 50 N m (push).": "not reproduced",
+        "Fuzzy survives 8% (noise).": "reproduced",
+        "Fixed gains fail at 8% (noise).": "not reproduced",  # survives up to the search bound
+    }

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import fuzzyquad as fq
+from conftest import require_module
 
-pytest.importorskip("mujoco")  # part of the test extra: installed by .ci/run
+require_module("mujoco")  # part of the test extra: installed by .ci/run
 
 CFG = fq.load_config("paper")
 

@@ -17,8 +17,8 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 @pytest.mark.parametrize("controller", ["fuzzy", "backstepping"])
 def test_rated_walk_stays_within_the_rating(controller):
-    """20 s, status ok; every commanded voltage within +-48 V and so every applied one
-    (the plant clips at 48 V: applied = commanded); the CoM advances S_L = 0.3 m per
+    """20 s, status ok; every commanded voltage within +-48 V, so the plant (which clips at
+    48 V) applies what was commanded; the CoM advances S_L = 0.3 m per
     6.8 s cycle (measured 0.3000012-0.3000016; bound 1e-4); worst tracking error 9.6e-5 rad
     (bound 3e-4)."""
     cfg = fq.load_config("rated")
@@ -26,8 +26,6 @@ def test_rated_walk_stays_within_the_rating(controller):
     r = fq.simulate(cfg, controller, 20.0)
     assert r.status == "ok"
     assert np.all(np.abs(r.voltages) <= 48.0)
-    applied = np.clip(r.voltages, -48.0, 48.0)
-    np.testing.assert_array_equal(applied, r.voltages)
     com = r.center_of_mass()[:, 0]
     marks = np.searchsorted(r.t, np.arange(0.0, 20.0, cfg.gait.cycle_time))
     np.testing.assert_allclose(np.diff(com[marks]), 0.3, atol=1e-4)

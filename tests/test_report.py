@@ -4,12 +4,11 @@ the animation, and the pages in a real headless browser."""
 from __future__ import annotations
 
 import json
-import os
-import shutil
 
 import pytest
 
 import fuzzyquad as fq
+from conftest import require_module, require_program
 from fuzzyquad.report.reproduce import reproduce
 
 
@@ -82,32 +81,34 @@ def test_animation_frames(tmp_path):
 
     r = fq.simulate("paper", "fuzzy", 1.0, (fq.TorquePulse(0.5, 0.2, 3000.0),))  # fails: the last frame red
     assert not r.ok
-    files = animate(r, tmp_path / "walk.gif", fps=20.0)
+    files = animate(r, tmp_path / "walk.gif", fps=20.0, mp4=False)
+    assert files == [tmp_path / "walk.gif"]
     with Image.open(files[0]) as im:
         assert im.n_frames == len(frame_indices(r, 20.0))
-    if len(files) > 1:  # ffmpeg present
-        import subprocess
 
-        probe = subprocess.run(["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
-                                "stream=nb_read_frames", "-of", "csv=p=0", str(files[1])],
-                               capture_output=True, text=True, check=True)
-        assert int(probe.stdout.strip()) == len(frame_indices(r, 20.0))
+
+def test_animation_mp4(tmp_path):
+    """With ffmpeg (Debian's package; .ci/run installs it) the same frames as an MP4 too."""
+    import subprocess
+
+    from fuzzyquad.report.animation import animate, frame_indices
+
+    require_program("ffmpeg", install="apt-get install ffmpeg")
+    ffprobe = require_program("ffprobe", install="apt-get install ffmpeg")
+    r = fq.simulate("paper", "fuzzy", 0.5)
+    files = animate(r, tmp_path / "walk.gif", fps=20.0)
+    assert files == [tmp_path / "walk.gif", tmp_path / "walk.mp4"]
+    probe = subprocess.run([ffprobe, "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
+                            "stream=nb_read_frames", "-of", "csv=p=0", str(files[1])],
+                           capture_output=True, text=True, check=True)
+    assert int(probe.stdout.strip()) == len(frame_indices(r, 20.0))
 
 
 def _browser():
     """Playwright driving Debian's chromium; missing: a failure under CI=true, else a skip."""
-    need = os.environ.get("CI") == "true"
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        sync_playwright = None
-    if chromium is None or sync_playwright is None:
-        msg = "browser tests need Debian's chromium (apt-get install chromium) and playwright (the test extra)"
-        if need:
-            pytest.fail(msg)
-        pytest.skip(msg)
-    return sync_playwright, chromium
+    chromium = require_program("chromium", "chromium-browser", install="apt-get install chromium")
+    sync_api = require_module("playwright.sync_api", "playwright, in the test extra: pip install -e '.[test]'")
+    return sync_api.sync_playwright, chromium
 
 
 def test_pages_in_a_headless_browser(report, tmp_path):

@@ -120,10 +120,13 @@ def test_summary_reports_motor_figures(fuzzy_walk):
     for key in ("peak_voltage_V", "rms_voltage_V", "peak_current_A", "rms_current_A"):
         assert set(s[key]) == set(fq.model.MOTOR_NAMES)
         assert all(np.isfinite(v) and v > 0 for v in s[key].values())
-    # consistency: current from the motor equation at the recorded sample
+    # the recorded currents are eq (11) with Table 1's constants, i = (v - K_E N r_dot) / R_a
+    # (K_E 0.28 V s, N 10, R_a 5.3 ohm), computed here from the record itself; measured 4.4e-16
+    # (|i| up to 19 A), bound a few ulp
     r = fuzzy_walk
-    k = 1234
-    np.testing.assert_allclose(r.currents[k], fq.model.motor_currents(fq.load_robot("paper"), r.qd[k], r.voltages[k]))
+    for k in (0, 1234, r.t.size - 1):
+        rdot = fq.model.selection_matrix() @ r.qd[k]
+        np.testing.assert_allclose(r.currents[k], (r.voltages[k] - 0.28 * 10.0 * rdot) / 5.3, rtol=0, atol=1e-14)
 
 
 def test_min_norm_internal_forces_fail_on_a_real_floor(cfg):
@@ -222,9 +225,13 @@ def test_mass_increase(cfg, fuzzy_walk):
     late = r.t > 10.0
     total = np.where(r.stance[late], r.forces[late, :, 1], 0).sum(axis=1).mean()
     assert total == pytest.approx((54.0 + 4.0) * 9.81, rel=0.02)
-    # and the currents are the plant's motors' at the recorded state
+    # and the multibody ZMP (which weighs every link's acceleration by its mass) is the heavy
+    # plant's after 3 s, not the nominal robot's (measured 0.8270 m against 0.8381 m)
+    from fuzzyquad.model.zmp import zmp_multibody
     k = 5000
-    np.testing.assert_allclose(r.currents[k], fq.model.motor_currents(plant, r.qd[k], r.voltages[k]), rtol=1e-12)
+    args = (r.q[k], r.qd[k], r.accelerations[k])
+    assert r.zmp_multibody[k] == pytest.approx(zmp_multibody(plant, *args), abs=1e-12)
+    assert abs(zmp_multibody(cfg.robot, *args) - r.zmp_multibody[k]) > 5e-3
 
 
 # ---------------------------------------------------------------- failures

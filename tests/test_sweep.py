@@ -8,8 +8,9 @@ import pytest
 
 import fuzzyquad as fq
 from fuzzyquad.sweep import load_spec, read_rows, run_case, run_sweep, spec_from_dict, sweep_status
+from conftest import require_module
 
-pytest.importorskip("pyarrow")  # the sweep extra; in the test extra
+require_module("pyarrow")  # the sweep extra; in the test extra
 
 SMALL = {"name": "small", "config": "paper", "controllers": ["fuzzy", "backstepping"], "duration": 1.0,
          "seeds": 2, "measures": ["status", "max_tracking_error_rad", "peak_voltage_V"],
@@ -114,7 +115,7 @@ def test_spec_file_and_cli(tmp_path, capsys):
 def test_dask_local_cluster_gives_the_same_table(tmp_path):
     """Two Dask workers on loopback (a LocalCluster the test starts and stops): the same rows
     as the local processes, row for row, wall times aside."""
-    distributed = pytest.importorskip("dask.distributed")  # the sweep extra; in the test extra
+    distributed = require_module("dask.distributed")  # the sweep extra; in the test extra
     spec = spec_from_dict({**SMALL, "seeds": 1})
     run_sweep(spec, tmp_path / "local", workers=2, progress=False)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,

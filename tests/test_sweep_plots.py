@@ -11,8 +11,9 @@ import fuzzyquad as fq
 from fuzzyquad.report.sweep_plots import plot_heatmap, plot_survival_curves
 from fuzzyquad.sweep import run_sweep, spec_from_dict
 from fuzzyquad.sweep.summary import SweepTable, wilson_interval
+from conftest import require_module
 
-pytest.importorskip("pyarrow")
+require_module("pyarrow")
 
 MASS, PUSH, SEEDS = [0.0, 1.0], [0.0, 10.0, 20.0], 4
 

@@ -60,20 +60,29 @@ def verdicts(results) -> list[dict]:
                             "why": f"Ours survives {_fmt(ours['survived'], '.4g')} and fails {_fmt(ours['failed'], '.4g')} "
                                    f"({ours['reason']})."})
             if failed is not None:
-                out.append({"claim": f"Fuzzy fails at {failed * scale:g}{'%' if scale == 100 else ' N m'} ({kind}).",
-                            "verdict": _v(ours["failed"] is not None and ours["failed"] <= failed),
-                            "why": f"Ours survives {_fmt(ours['survived'], '.4g')}" + (
-                                " up to the search bound." if ours["bound_reached"] else f", fails {ours['failed']:.4g}.")})
+                claim = f"Fuzzy fails at {failed * scale:g}{'%' if scale == 100 else ' N m'} ({kind})."
+                out.append(_failure_verdict(claim, ours, failed, "survives", "fails"))
             fb = PAPER_MARGINS["backstepping"][kind][1]
-            out.append({"claim": f"Fixed gains fail at {fb * scale:g}{'%' if scale == 100 else ' N m'} ({kind}).",
-                        "verdict": _v(b[kind]["failed"] is not None and b[kind]["failed"] <= fb),
-                        "why": f"Ours survive {_fmt(b[kind]['survived'], '.4g')}" + (
-                            " up to the search bound." if b[kind]["bound_reached"] else
-                            f", fail {b[kind]['failed']:.4g} ({b[kind]['reason']}).")})
+            claim = f"Fixed gains fail at {fb * scale:g}{'%' if scale == 100 else ' N m'} ({kind})."
+            out.append(_failure_verdict(claim, b[kind], fb, "survive", "fail"))
     else:
         out.append({"claim": "Robustness margins (Sect. 6.1).", "verdict": "not comparable",
                     "why": "Not computed in this run (--quick): the scenario table below gives the verdicts."})
     return out
+
+
+def _failure_verdict(claim, ours, failed, survive_word, fail_word) -> dict:
+    """The verdict on a claim that the robot fails at ``failed``: reproduced when ours fails
+    at or below it. A margin whose unperturbed run fails already (``survived`` None) says
+    nothing about where the perturbation breaks the gait: not comparable."""
+    if ours["survived"] is None:
+        return {"claim": claim, "verdict": "not comparable",
+                "why": f"Our unperturbed run fails already ({ours['reason']}): there is no margin to compare."}
+    if ours["bound_reached"]:
+        why = f"Ours {survive_word} {_fmt(ours['survived'], '.4g')} up to the search bound."
+    else:
+        why = f"Ours {survive_word} {_fmt(ours['survived'], '.4g')}, {fail_word} {ours['failed']:.4g} ({ours['reason']})."
+    return {"claim": claim, "verdict": _v(ours["failed"] is not None and ours["failed"] <= failed), "why": why}
 
 
 def _table(head, rows):
