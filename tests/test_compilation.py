@@ -14,6 +14,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -126,12 +127,66 @@ def test_command_line_names_a_bad_process_count_before_running(monkeypatch, caps
     assert f"fuzzyquad: error: {P.PROCESSES_VARIABLE}: expected 1 or 2" in capsys.readouterr().err
 
 
-def test_command_line_checks_the_scenario_before_compiling(monkeypatch, capsys):
+@pytest.mark.parametrize("argv, named", [
+    (["simulate", "no-such-scenario"], "no-such-scenario"),
+    (["simulate", "nominal", "--figures"], "--figures: needs --out"),
+    (["simulate", "nominal", "--duration", "-1"], "duration: must be a positive number"),
+    (["simulate", "nominal", "--seed", "-1"], "seed: expected a non-negative integer"),
+    (["walk", "--controllers", "fuzzy,pid"], "--controllers: expected fuzzy and/or backstepping, got 'pid'"),
+    (["margin", "--duration", "3"], "duration: must exceed 3.15 s"),
+    (["reproduce", "--workers", "0"], "--workers: expected a positive integer"),
+    (["sweep"], "give a SPEC.toml"),
+    (["sweep", "examples/sweep-mass-push.toml", "--workers", "0"], "--workers: expected a positive integer"),
+])
+def test_command_line_checks_its_input_before_compiling_or_writing(monkeypatch, tmp_path, capsys, argv, named):
+    """Bad input is one error line and exit 2, before the first compilation (which takes
+    about half a minute on an empty cache) and before any folder is made."""
     from fuzzyquad import cli
 
+    monkeypatch.chdir(Path(__file__).resolve().parents[1] if "examples/" in " ".join(argv) else tmp_path)
     monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
-    assert cli.main(["simulate", "no-such-scenario"]) == cli.EXIT_BAD_INPUT
-    assert "no-such-scenario" in capsys.readouterr().err
+    before = set(Path.cwd().iterdir())
+    assert cli.main(argv) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and named in err, err
+    assert set(Path.cwd().iterdir()) == before
+
+
+def test_command_line_names_a_missing_optional_package_before_compiling(monkeypatch, tmp_path, capsys):
+    """``--engine mujoco`` without MuJoCo and a sweep without pyarrow: exit 2 at once, saying
+    which extra to install (and the library's calls raise the same before running)."""
+    import sys
+
+    from fuzzyquad import cli
+    from fuzzyquad.sweep import load_spec, run_sweep
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco raises ImportError
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    assert cli.main(["walk", "--engine", "mujoco"]) == cli.EXIT_BAD_INPUT
+    assert 'pip install "fuzzyquad[mujoco]"' in capsys.readouterr().err
+    with pytest.raises(fq.InputError, match="mujoco"):
+        fq.simulate("paper", "fuzzy", 0.01, engine="mujoco")
+    spec = str(Path(__file__).resolve().parents[1] / "examples" / "sweep-mass-push.toml")
+    assert cli.main(["sweep", spec, "--out", "s"]) == cli.EXIT_BAD_INPUT
+    assert 'pip install "fuzzyquad[sweep]"' in capsys.readouterr().err
+    with pytest.raises(fq.InputError, match="pyarrow"):
+        run_sweep(load_spec(spec), tmp_path / "s")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_analysis_that_cannot_be_carried_out_exits_1(monkeypatch, capsys):
+    """A failed analysis (here the stride map's run, simulated by the analysis raising) is not
+    bad input: exit 1, the message on stderr."""
+    from fuzzyquad import cli, stability
+
+    def failing(*args, **kwargs):
+        raise fq.AnalysisError("analyze: the stride map's run failed: fell at t = 1.2 s")
+
+    monkeypatch.setattr(stability, "analyze", failing)
+    assert cli.main(["poincare", "--quiet"]) == cli.EXIT_RUN_FAILED
+    assert "fuzzyquad: failed: analyze: the stride map's run failed" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("processes", [0, 3, True, "2"])

@@ -793,8 +793,18 @@ def bench_sweeps(sizes: SuiteSizes, notes: dict) -> dict:
     and 2 local processes (``run_sweep(workers=...)``: 1 runs in this process, 2 starts a
     process pool, its start included), and on a two-worker Dask ``LocalCluster`` on
     loopback, started and warmed up (two cases) before the timing. Interleaved rounds."""
+    from .sweep.run import require_pyarrow
+
     spec = _sweep_spec(sizes.sweep_cases, sizes.sweep_duration, "bench")
     n = len(spec.cases())
+    try:
+        require_pyarrow()
+    except InputError as exc:  # the sweeps cannot write their table: not measured, said why
+        keys = ("sweep_cases_per_s", "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask",
+                "sweep_speedup_2_over_1", "sweep_dask_over_local")
+        notes.update({k: str(exc) for k in keys})
+        return {"sweep_cases": n, "sweep_case_duration_s": sizes.sweep_duration, **dict.fromkeys(keys),
+                "sweep_spread_s": {}}
     fns = {"1": lambda: time_sweep(spec, workers=1), "2": lambda: time_sweep(spec, workers=2)}
     cores = os.cpu_count() or 1
     if cores != 2:

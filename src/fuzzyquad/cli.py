@@ -18,10 +18,15 @@ Subcommands:
   when a case raised or was lost; cases that fail physically are results);
   ``sweep-plot``: its heat maps and survival curves.
 
-Every command takes ``--config PRESET_OR_TOML`` (``--preset`` is an alias). Exit codes:
-0 success, 1 a run ended with a failure status (its results are still written), 2 bad
-input (a malformed preset, an unknown scenario, an unreadable file), 130 a sweep stopped
-by Ctrl-C (what it finished is kept; the same command resumes).
+The commands that build a robot or run it (``walk``, ``simulate``, ``bench``, ``demo``,
+``export``, ``poincare``, ``margin``) take ``--config PRESET_OR_TOML`` (``--preset`` is an
+alias). Exit codes: 0 success; 1 a run ended with a failure status (its results are still
+written) or an analysis could not be carried out (a stride map whose run failed, a fixed
+point not found); 2 bad input (a malformed preset, an unknown scenario, an unreadable
+file, a bad option), reported before anything is compiled, run or written; 130 stopped by
+Ctrl-C (a sweep keeps what it finished; the same command resumes). ``reproduce`` exits 0
+when some of its scenario runs end with a failure status: those are results of the study
+(the paper's failing cases among them), listed in its report.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ import sys
 
 import numpy as np
 
-from .errors import FuzzyquadError, InputError
+from .errors import AnalysisError, FuzzyquadError, InputError, SimulationFailed, SingularContactError
 
 __all__ = ["main", "EXIT_OK", "EXIT_RUN_FAILED", "EXIT_BAD_INPUT"]
 
@@ -59,10 +64,8 @@ def cmd_simulate(args) -> dict:
     from .sim import simulate
     from .sim.scenario import scenario as lookup
 
-    cfg = load_config(args.config)  # bad input fails here, before anything runs
+    cfg = load_config(args.config)  # checked in _check_inputs, before anything runs
     sc = lookup(args.scenario)
-    if args.figures and not args.out:
-        raise InputError("--figures: needs --out DIR (where to write them)")
     controller = args.controller or sc.controller
     r = simulate(cfg, controller, args.duration, sc.perturbations, args.seed, scenario=args.scenario,
                  engine=args.engine)
@@ -170,11 +173,8 @@ def cmd_walk(args) -> dict:
     from .sim.result import write_atomic
     from .sim.scenario import scenario as lookup
 
-    cfg = load_config(args.config)  # bad input fails here, before anything runs
+    cfg = load_config(args.config)  # checked in _check_inputs, before anything runs
     sc = lookup(args.scenario)
-    for name in args.controllers:
-        if name not in ("fuzzy", "backstepping"):
-            raise InputError(f"--controllers: expected fuzzy and/or backstepping, got {name!r}")
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     results = []
@@ -268,8 +268,6 @@ def _print_margin(res: dict) -> None:
 def cmd_reproduce(args) -> dict:
     from .report.reproduce import reproduce
 
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers: expected a positive integer, got {args.workers}")
     res = reproduce(args.out, quick=args.quick, force=args.force, quiet=args.json, workers=args.workers)
     failed = [k for k, s in res["scenarios"].items() if s["status"] != "ok"]
     return {"out": args.out, "index": f"{args.out}/index.html", "wall_s": res["wall_s"], "cache": res["cache"],
@@ -307,9 +305,7 @@ def cmd_sweep(args) -> dict:
 
     if args.status:
         return sweep_status(args.status)
-    if not args.spec:
-        raise InputError("sweep: give a SPEC.toml to run, or --status DIR")
-    spec = load_spec(args.spec)  # a malformed spec fails here, before any case runs
+    spec = load_spec(args.spec)  # checked in _check_inputs, before any case runs
     out = args.out or f"sweep-{spec.name}"
     try:
         counts = run_sweep(spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler)
@@ -377,8 +373,9 @@ _LOOP_COMMANDS = frozenset({"walk", "simulate", "bench", "poincare", "margin", "
 
 
 def _check_inputs(args) -> None:
-    """What the command checks first (preset or TOML, scenario, sweep spec), checked
-    before the first compilation, so that bad input fails at once, not after it."""
+    """Every command's input (preset or TOML, scenario, duration and seed, option
+    combinations, worker counts, sweep spec, the optional packages it needs), checked
+    before anything is compiled, run or written, so that bad input fails at once."""
     from .config import load_config
 
     if getattr(args, "config", None) is not None:
@@ -387,10 +384,34 @@ def _check_inputs(args) -> None:
         from .sim.scenario import scenario
 
         scenario(args.scenario)
-    if args.command == "sweep" and args.spec:
+    if args.command in ("walk", "simulate"):
+        from .sim.driver import check_duration_and_seed
+
+        check_duration_and_seed(args.duration, args.seed)
+        if args.engine == "mujoco":
+            from .sim.mujoco_engine import require_mujoco
+
+            require_mujoco()
+    if args.command == "walk":
+        for name in args.controllers:
+            if name not in ("fuzzy", "backstepping"):
+                raise InputError(f"--controllers: expected fuzzy and/or backstepping, got {name!r}")
+    if args.command == "simulate" and args.figures and not args.out:
+        raise InputError("--figures: needs --out DIR (where to write them)")
+    if args.command == "margin":
+        from .stability.margins import check_margin_duration
+
+        check_margin_duration(args.duration)
+    if args.command in ("reproduce", "sweep") and args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers: expected a positive integer, got {args.workers}")
+    if args.command == "sweep" and args.status is None:
+        if not args.spec:
+            raise InputError("sweep: give a SPEC.toml to run, or --status DIR")
         from .sweep import load_spec
+        from .sweep.run import require_pyarrow
 
         load_spec(args.spec)
+        require_pyarrow()
 
 
 def _compile_first(quiet: bool) -> None:
@@ -542,13 +563,16 @@ def main(argv: list[str] | None = None) -> int:
     if not quiet:
         announce_compilation()
     try:
+        _check_inputs(args)
         if _runs_loop(args):  # the first run after install: the loop compiled in two processes
-            _check_inputs(args)
             _compile_first(quiet)
         result = args.func(args)
     except Interrupted as exc:
         print(f"fuzzyquad: {exc}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except (AnalysisError, SimulationFailed, SingularContactError) as exc:  # the input was fine
+        print(f"fuzzyquad: failed: {exc}", file=sys.stderr)
+        return EXIT_RUN_FAILED
     except FuzzyquadError as exc:
         print(f"fuzzyquad: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

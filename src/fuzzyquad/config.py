@@ -317,6 +317,20 @@ def config_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Conf
 def load_config(source="paper", overrides: Mapping[str, Any] | None = None) -> Config:
     """Load a whole preset or TOML file: robot, gait, fuzzy bank, controller, simulation.
 
+    Parameters
+    ----------
+    source : str or path
+        A preset name (``"paper"``, ``"paper-literal"``, ``"rated"``) or a TOML file, which
+        may name a ``base`` (a preset or another file) and override any of its fields.
+    overrides : mapping, optional
+        Dotted field names and values applied on top, e.g.
+        ``{"control.internal_forces": "min_norm"}``.
+
+    Returns
+    -------
+    Config
+        Frozen and validated.
+
     Raises
     ------
     ConfigError

@@ -50,7 +50,7 @@ class SingularContactWarning(RuntimeWarning):
 class SimulationFailed(FuzzyquadError, RuntimeError):
     """A run ended with a failure status and the caller asked for an exception.
 
-    ``exc.result`` holds the :class:`~fuzzyquad.result.SimulationResult` up to the failure.
+    ``exc.result`` holds the :class:`~fuzzyquad.sim.result.SimulationResult` up to the failure.
     """
 
     def __init__(self, message, result):

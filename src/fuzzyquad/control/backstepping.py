@@ -638,7 +638,7 @@ class Controller:
 class FuzzyBackstepping(Controller):
     """Backstepping whose gains k1, k2 are scheduled by the 18 fuzzy systems (eq 42).
 
-    ``ctrl.fuzzy`` is the :class:`~fuzzyquad.fuzzy.FuzzyBank`.
+    ``ctrl.fuzzy`` is the :class:`~fuzzyquad.control.fuzzy.FuzzyBank`.
     """
 
     uses_fuzzy = True

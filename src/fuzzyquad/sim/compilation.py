@@ -266,10 +266,10 @@ def precompile(processes: int | None = None, *, force: bool = False, on_compile=
     -------
     dict
         ``compiled`` (False: the cache held the loop, or numba's JIT is disabled, and
-        nothing was done), ``processes`` (1, or 2 when a helper was forked), ``seconds``
-        (wall time) and, with a helper, ``helper_exit``: its exit code (0: it cached its
-        share; otherwise, or ``None`` when it had to be stopped, this process compiled
-        what it had not).
+        nothing was done), ``processes`` (how many processes compiled: 0 when nothing
+        was done, 1, or 2 when a helper was forked), ``seconds`` (wall time) and, with a
+        helper, ``helper_exit``: its exit code (0: it cached its share; otherwise, or
+        ``None`` when it had to be stopped, this process compiled what it had not).
 
     Raises
     ------

@@ -84,11 +84,9 @@ def _describe(p) -> dict:
     return {"type": type(p).__name__, **dataclasses.asdict(p)}
 
 
-def _check_arguments(duration, perturbations, seed, plant, max_events):
-    if plant is not None and not isinstance(plant, Robot):
-        raise InputError(f"plant: expected a Robot (e.g. fq.load_robot(...)) or None, got {plant!r}")
-    if isinstance(max_events, bool) or not isinstance(max_events, (int, np.integer)) or max_events < 1:
-        raise InputError(f"max_events: expected a positive integer, got {max_events!r}")
+def check_duration_and_seed(duration, seed) -> float:
+    """``duration`` as a float; an :class:`~fuzzyquad.errors.InputError` unless it is a
+    positive finite number of seconds and ``seed`` a non-negative integer."""
     try:
         duration = float(duration)
     except (TypeError, ValueError):
@@ -97,6 +95,15 @@ def _check_arguments(duration, perturbations, seed, plant, max_events):
         raise InputError(f"duration: must be a positive number of seconds, got {duration!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
+    return duration
+
+
+def _check_arguments(duration, perturbations, seed, plant, max_events):
+    if plant is not None and not isinstance(plant, Robot):
+        raise InputError(f"plant: expected a Robot (e.g. fq.load_robot(...)) or None, got {plant!r}")
+    if isinstance(max_events, bool) or not isinstance(max_events, (int, np.integer)) or max_events < 1:
+        raise InputError(f"max_events: expected a positive integer, got {max_events!r}")
+    duration = check_duration_and_seed(duration, seed)
     perturbations = tuple(perturbations)
     for p in perturbations:
         if not isinstance(p, _PERTURBATIONS):
@@ -216,6 +223,10 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     ctrl = resolve_controller(controller, cfg)
     if engine not in ("native", "mujoco"):
         raise InputError(f"engine: expected 'native' or 'mujoco', got {engine!r}")
+    if engine == "mujoco":  # before anything is compiled or run
+        from .mujoco_engine import require_mujoco
+
+        require_mujoco()
     duration, perturbations = _check_arguments(duration, perturbations, seed, plant, max_events)
     nominal = ctrl.robot
     plant0 = nominal if plant is None else plant
@@ -281,9 +292,25 @@ def run_scenario(name: str, controller=None, duration: float = 20.0, seed: int =
                  config="paper", **kwargs) -> SimulationResult:
     """Run one of the paper's named scenarios (:data:`fuzzyquad.sim.scenario.SCENARIOS`).
 
-    ``controller`` defaults to the one the paper ran the scenario with (fuzzy, or
-    fixed-gain backstepping for the ``baseline-*`` scenarios); ``kwargs`` go to
-    :func:`simulate`.
+    Parameters
+    ----------
+    name : str
+        The scenario, e.g. ``"nominal"``, ``"mass-40"``, ``"push-200"``, ``"noise-8"``.
+    controller : {"fuzzy", "backstepping"} or Controller, optional
+        Defaults to the one the paper ran the scenario with (fuzzy, or fixed-gain
+        backstepping for the ``baseline-*`` scenarios).
+    duration : float
+        Simulated time, s.
+    seed : int
+        Seed of the measurement noise.
+    config : Config, preset name or TOML path
+    **kwargs
+        Passed on to :func:`simulate` (``plant``, ``engine``, ``progress``, ...).
+
+    Returns
+    -------
+    SimulationResult
+        As :func:`simulate`; ``result.scenario`` is ``name``.
     """
     sc = lookup(name)
     return simulate(config, sc.controller if controller is None else controller, duration, sc.perturbations,

@@ -66,7 +66,8 @@ class MujocoOptions:
             raise InputError(f"mujoco options: cone: expected 'elliptic' or 'pyramidal', got {self.cone!r}")
 
 
-def _mujoco():
+def require_mujoco():
+    """The ``mujoco`` module, or an :class:`~fuzzyquad.errors.InputError` saying how to install it."""
     try:
         import mujoco
     except ImportError:
@@ -90,7 +91,7 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
 
     Returns the status code.
     """
-    mujoco = _mujoco()
+    mujoco = require_mujoco()
     opt = options or MujocoOptions()
     substeps = max(1, int(round(dt / opt.timestep)))
     if abs(substeps * opt.timestep - dt) > 1e-12:

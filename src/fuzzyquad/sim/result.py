@@ -273,6 +273,16 @@ def _atomic(path: Path, write, binary: bool = False) -> Path:
 def load_result(path) -> SimulationResult:
     """Read a result written by :meth:`SimulationResult.save` (no pickle involved).
 
+    Parameters
+    ----------
+    path : str or path
+        ``NAME``, ``NAME.npz`` or ``NAME.json``: the pair of files ``save`` wrote.
+
+    Returns
+    -------
+    SimulationResult
+        Equal to the saved one (the derived quantities recomputed by the same code).
+
     Raises
     ------
     InputError

@@ -184,6 +184,16 @@ def _search(config, controller, kind, tolerance, bound, duration, seed, verbose)
     return Margin(kind, lo, hi, tolerance, reason, False, bound, evaluations, UNITS[kind])
 
 
+def check_margin_duration(duration) -> float:
+    """``duration`` as a float; an :class:`~fuzzyquad.errors.InputError` unless the runs
+    last beyond the push (the perturbations act from ``PERTURBATION_TIME``)."""
+    duration = _value("duration", duration, positive=True)
+    if not duration > PERTURBATION_TIME + PUSH_DURATION:
+        raise InputError(f"duration: must exceed {PERTURBATION_TIME + PUSH_DURATION:g} s (the perturbations act "
+                         f"from t = {PERTURBATION_TIME:g} s), got {duration!r}")
+    return duration
+
+
 def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, duration: float = 20.0,
             seed: int = 0, workers: int | None = None, verbose: bool = False) -> Margins:
     """Bracket the mass, push and noise margins of ``controller`` by bisection.
@@ -211,10 +221,7 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
     bnd = dict(BOUNDS)
     for k, v in (bounds or {}).items():
         bnd[_kind(k)] = _value(f"bounds[{k!r}]", v, positive=True)
-    duration = _value("duration", duration, positive=True)
-    if not duration > PERTURBATION_TIME + PUSH_DURATION:
-        raise InputError(f"duration: must exceed {PERTURBATION_TIME + PUSH_DURATION:g} s (the perturbations act "
-                         f"from t = {PERTURBATION_TIME:g} s), got {duration!r}")
+    duration = check_margin_duration(duration)
     if workers is None:
         workers = min(len(KINDS), os.cpu_count() or 1)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:

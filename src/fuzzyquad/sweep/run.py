@@ -184,6 +184,25 @@ def _part(folder: Path, case_id: str) -> Path:
     return folder / "parts" / f"{case_id}.json"
 
 
+def require_pyarrow():
+    """The ``pyarrow`` module (the sweep's table), or an :class:`~fuzzyquad.errors.InputError`
+    saying how to install it: checked before a sweep runs its first case."""
+    try:
+        import pyarrow
+    except ImportError:
+        raise InputError('sweeps write their table with pyarrow: pip install "fuzzyquad[sweep]"') from None
+    return pyarrow
+
+
+def check_workers(workers) -> int:
+    """The number of local processes (``None``: all cores); an
+    :class:`~fuzzyquad.errors.InputError` unless it is a positive integer."""
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers: expected a positive integer, got {workers!r}")
+    return workers
+
+
 def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: bool = True,
               scheduler: str | None = None, max_retries: int = MAX_RETRIES) -> dict:
     """Run the cases of ``spec`` that ``out`` has no row for; returns counts.
@@ -194,14 +213,13 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
     ``max_retries``: a case whose worker process dies is run again this many times, then
     recorded with status ``"lost"``.
     """
+    require_pyarrow()
+    workers = check_workers(workers)
     out = Path(out)
     (out / "parts").mkdir(parents=True, exist_ok=True)
     cases = spec.cases()
     write_atomic(out / "spec.json", json.dumps(spec_record(spec, cases), indent=1))
     todo = [c for c in cases if not _part(out, c["case_id"]).exists()]
-    workers = (os.cpu_count() or 1) if workers is None else workers
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers: expected a positive integer, got {workers!r}")
     bar = None
     if progress:
         from tqdm.auto import tqdm
