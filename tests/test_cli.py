@@ -19,7 +19,10 @@ def test_demo_json(capsys):
     feet = np.array(list(res["standing_pose"]["foot_positions_m"].values()))
     np.testing.assert_allclose(feet[:, 1], 0.0, atol=1e-12)  # all feet on the ground
     np.testing.assert_allclose(feet[:, 0], [0, 0, 1, 1], atol=1e-12)  # under the hips
-    assert 1.0 < res["mass_matrix_condition_number"] < 1e6
+    # cond(M) of the standing pose at 1.05 m: 231.08 links only, 224.05 with the rotors (measured
+    # with this preset; a change of the model's inertia or of the pose moves them)
+    assert res["mass_matrix_condition_number"] == pytest.approx(231.083, rel=1e-5)
+    assert res["mass_matrix_with_rotors_condition_number"] == pytest.approx(224.050, rel=1e-5)
     assert sum(res["holding_normal_forces_N"].values()) == pytest.approx(54.0 * 9.81, rel=1e-9)
 
 
@@ -107,8 +110,9 @@ def test_poincare_json(capsys):
 
 
 def test_margin_json(capsys):
-    """The margins of fixed-gain backstepping (measured: mass 5.40 / 5.41, push 285 / 289
-    N m, noise 0.0078 / 0.0117)."""
+    """The margins of fixed-gain backstepping, bracketed by bisection (deterministic; measured:
+    mass +540% / +541% (foot lifted), push 285.2 / 289.1 N m (slipped), noise 0.0078 /
+    0.0117 (control failed)), each to its tolerance."""
     assert main(["margin", "--json", "--controller", "backstepping"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["controller"] == "backstepping" and res["config"] == "paper"
@@ -116,7 +120,11 @@ def test_margin_json(capsys):
         m = res[kind]
         assert set(m) >= {"survived", "failed", "tolerance", "reason", "bound_reached"}
         assert m["failed"] - m["survived"] <= m["tolerance"]
-    assert 5.0 < res["mass"]["survived"] < 6.0 and 250 < res["push"]["survived"] < 300
+    assert res["mass"]["survived"] == pytest.approx(5.4004, abs=0.01)
+    assert res["push"]["survived"] == pytest.approx(285.16, abs=5.0)
+    assert res["noise"]["survived"] == pytest.approx(0.0078, abs=0.005)
+    assert [res[k]["reason"].split(" at ")[0] for k in ("mass", "push", "noise")] == [
+        "foot_lifted", "slipped", "control_failed"]
 
 
 _NOTICE_SCRIPT = """

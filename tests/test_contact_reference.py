@@ -51,9 +51,9 @@ export order (x_h, y_h, th9, hip_A, knee_A, ...) to Pinocchio's dof order, found
 name; accelerations map back by ``(P T)^-1``. Contact forces and impulses are world
 vectors at the feet and need no map.
 
-Tolerance: ``|ours - reference| <= 1e-9 * max(1, max |reference|)`` for each quantity
-(accelerations, forces, velocities, impulses) of each case, i.e. 1e-9 relative to the
-quantity's scale in SI units, and absolute below 1. Relative to the scale, the measured
+Tolerance: ``|ours - reference| <= 2e-13 * max(1, max |reference|)`` for each quantity
+(accelerations, forces, velocities, impulses) of each case, i.e. 2e-13 relative to the
+quantity's scale in SI units, and absolute below 1 (the suite passes at 3e-14). Relative to the scale, the measured
 maxima are at most 2.2e-14 (the test docstrings give the absolute figures too): both
 sides agree to round-off. An explicit-Jacobian KKT solve in Pinocchio
 (``pin.forwardDynamics`` with ``getFrameJacobian`` and the feet's classical
@@ -82,7 +82,7 @@ LEGS = "ABCD"
 ALL_STANCES = tuple("".join(c) for k in range(5) for c in itertools.combinations(LEGS, k))
 CONTACT_STANCES = tuple(s for s in ALL_STANCES if s)
 PRESETS = ("paper", "paper-literal")
-TOL = 1e-9
+TOL = 2e-13  # about 10x the largest measured difference, 2.2e-14 of the scale
 N_STATES = 4
 #: Rotor-free reference must differ from ours by at least this much (negative control).
 ARMATURE_EFFECT = 1e-6
@@ -271,7 +271,7 @@ def regular_states(robot, reference, rng, n, *, speed=1.0):
 
 
 def assert_matches(ours, reference, what):
-    """``|ours - reference| <= TOL * max(1, max |reference|)``: 1e-9 of the quantity's scale."""
+    """``|ours - reference| <= TOL * max(1, max |reference|)``: 2e-13 of the quantity's scale."""
     scale = max(1.0, float(np.abs(reference).max()))
     np.testing.assert_allclose(ours, reference, rtol=0, atol=TOL * scale,
                                err_msg=f"{what} (tolerance {TOL:g} x scale {scale:.3g})")

@@ -52,15 +52,27 @@ def test_failure_statuses(name, config, kwargs, status):
 
 
 def test_two_mass_changes_at_one_sample():
-    r = fq.simulate(CFG, "fuzzy", 0.3, [fq.MassChange(0.1, 1.2, 9), fq.MassChange(0.1, 1.1, 2)], engine="mujoco")
-    assert r.ok
+    """Two changes at one sample (body +20%, link 2 +10%) both reach MuJoCo's model: over
+    0.4-1 s the ground carries (54 + 2 + 0.7) / 54 = 1.0500 times the nominal walk's load
+    (measured 1.0499; 551.7 N against 525.5 N, the walk's own dynamics shaving both alike)."""
+    heavy = fq.simulate(CFG, "fuzzy", 1.0, [fq.MassChange(0.1, 1.2, 9), fq.MassChange(0.1, 1.1, 2)],
+                        engine="mujoco")
+    nominal = fq.simulate(CFG, "fuzzy", 1.0, engine="mujoco")
+    assert heavy.ok and nominal.ok
+
+    def load(r):
+        late = r.t > 0.4
+        return np.where(r.stance[late], r.forces[late, :, 1], 0.0).sum(axis=1).mean()
+
+    assert load(heavy) / load(nominal) == pytest.approx(56.7 / 54.0, rel=1e-3)
 
 
 def test_no_spurious_lift_at_the_start():
     """The feet start exactly at floor level; the soft contacts engage within the first step,
     which is not a lifted foot."""
     r = fq.simulate(CFG, "fuzzy", 0.2, engine="mujoco")
-    assert [e for e in r.events_of("pulling_force") if e["time"] == 0.0] == []
+    assert r.ok and len(r.events) == 0  # the first lift-off is at 0.25 s
+    assert np.all(r.forces[1:, :, 1] > 0.0)  # every foot carries from the second sample on (measured)
 
 
 def test_bad_engine():

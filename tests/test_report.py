@@ -3,6 +3,7 @@ the animation, and the pages in a real headless browser."""
 
 from __future__ import annotations
 
+import html
 import json
 
 import pytest
@@ -42,8 +43,12 @@ def test_numbers_in_the_page_equal_results_json_and_a_fresh_computation(report):
     out, res = report
     stored = json.loads((out / "results.json").read_text())
     page = (out / "index.html").read_text()
-    for key, s in stored["scenarios"].items():
-        assert f"{s['max_tracking_error_rad']:.3g}" in page and s["status"] in page
+    for key, s in stored["scenarios"].items():  # each scenario's row, cell by cell
+        cells = (s["preset"], s["scenario"], s["controller"], s["paper_outcome"] or "-", s["status"],
+                 f"{s['ended_s']:.3f}")
+        row = "<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells)
+        assert row in page, key
+        assert f"<td>{s['max_tracking_error_rad']:.3g}</td>" in page, key
     p = stored["poincare"]["paper/fuzzy/mass+0"]
     assert f"{p['spectral_radius']:.6f}" in page
     # results.json against a fresh computation, outside the cache

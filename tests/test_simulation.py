@@ -399,6 +399,7 @@ def test_nominal_walk_matches_the_stored_reference(cfg):
     from pathlib import Path
 
     ref = np.load(Path(__file__).parent / "data" / "nominal_reference.npz")
+    assert str(ref["commit"]).startswith("4d5f80b")  # the commit that recorded it
     previous = cfg.with_overrides({"gait.foot_placement": "previous"})
     for name in ("fuzzy", "backstepping"):
         r = simulate(previous, name, 20.0)

@@ -43,16 +43,17 @@ def test_coordinates_round_trip():
 
 
 def test_fixed_point_and_jacobians(analysis):
-    """Both controllers (measured the same to 1e-7): a fixed point with residual 2e-14
-    (bound 1e-8), the two Jacobians 7e-8 apart (bound 1e-4), the spectral radius flat to
-    1e-7 over four decades of step (bound 1e-3), the cycle 3.3998 s (4 x (0.6 + 0.25) s,
-    each foot landing 0.2 ms early)."""
+    """Both controllers (measured the same to 1e-7): a fixed point with residual 2.5e-15 and
+    2.9e-15 (bound: the analysis's Newton tolerance, 1e-10), the two Jacobians 5e-8 and 9e-8
+    apart (bound 1e-6), the spectral radius flat to 4e-8 and 8e-8 over four decades of step
+    (bound 1e-6: the step-1e-8 end is where round-off starts), the cycle 3.3998 s
+    (4 x (0.6 + 0.25) s, each foot landing 0.2 ms early)."""
     P, an = analysis
     assert an.dimension == P.dimension == 9
-    assert an.residual < 1e-8
-    assert an.jacobian_max_rel_diff < 1e-4
+    assert an.residual < 1e-10
+    assert an.jacobian_max_rel_diff < 1e-6
     radii = [r for _, r in an.fd_step_sweep]
-    assert max(radii) - min(radii) < 1e-3
+    assert max(radii) - min(radii) < 1e-6
     assert an.fd_step_sweep[-1][0] / an.fd_step_sweep[0][0] >= 1e3
     P(an.fixed_point)
     assert P.last_cycle_time == pytest.approx(3.3998, abs=1e-4)
