@@ -438,8 +438,8 @@ def render_membership() -> list[str]:
             tail = " Nor does any beat the fixed gains of its own level."
         L.append(head + tail)
     wall = sum(r["wall_s"] for r in rows if r["wall_s"] is not None)
-    L += ["", f"The study's cases took {wall / 60:.0f} minutes of wall time in all ({len(rows)} cases, two "
-          "workers). Push margin of each "
+    L += ["", f"The study's {len(rows)} cases ran for {wall / 60:.0f} minutes in all (the sum of each case's "
+          "own time; on two workers about half of that elapses). Push margin of each "
           "setting (rows: y_small, y_big; the title gives the fixed gains of the same level):", "",
           "![push margins](figures/sweep-membership-ranges-push_margin-fuzzy.e_max-fuzzy.edot_max.png)", "",
           "Noise margin of each setting:", "",
