@@ -277,10 +277,14 @@ def test_ctrl_c_stops_the_sweep_at_once_and_the_same_command_resumes(tmp_path):
     deadline = time.time() + 120
     while time.time() < deadline and len(list(out.glob("parts/*.json"))) < 3:
         time.sleep(0.05)
+    at_signal = len(list(out.glob("parts/*.json")))
     os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=600)  # a hang guard, not a speed check
     assert proc.returncode == 130
     done = len(list((out / "parts").glob("*.json")))
-    assert 3 <= done < 30 and f"{done} of 30 cases done" in err and "resumes" in err
+    # at once: at most the two cases in flight finish after the signal (each takes ~0.2 s,
+    # so the 27 or so queued ones would all finish within seconds if it were not honoured)
+    assert 3 <= at_signal <= done <= at_signal + 2
+    assert f"{done} of 30 cases done" in err and "resumes" in err
     again = subprocess.run(cmd, check=True, capture_output=True, text=True)
     assert json.loads(again.stdout)["ran"] == 30 - done and sweep_status(out)["done"] == 30
