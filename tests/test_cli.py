@@ -155,3 +155,10 @@ def test_compilation_notice_once_per_process_and_only_when_compiling(what, expec
 
     run = subprocess.run([sys.executable, "-c", _NOTICE_SCRIPT, what], capture_output=True, text=True, check=True)
     assert run.stderr.count(_COMPILE_NOTICE) == expected
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"fuzzyquad {fq.__version__}"

@@ -453,7 +453,10 @@ def _config_option(parser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from ._version import __version__
+
     parser = argparse.ArgumentParser(prog="fuzzyquad", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--version", action="version", version=f"fuzzyquad {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     walk = sub.add_parser("walk", help="walk with both controllers and write results and figures")
     walk.add_argument("--scenario", default="nominal", help="a named scenario (default: nominal)")
