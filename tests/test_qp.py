@@ -19,7 +19,7 @@ def test_matches_quadprog_and_satisfies_kkt(rng):
         assert status == QP_OK
         assert np.all(C @ w - d >= -1e-9)
         ref = quadprog.solve_qp(np.eye(n), np.zeros(n), C.T.copy(), d, 0)[0]
-        np.testing.assert_allclose(w, ref, atol=1e-8)
+        np.testing.assert_allclose(w, ref, atol=1e-11)  # measured 4.0e-15
         # optimality certificate: w = C_A^T mu with mu >= 0 on the active constraints
         act = np.abs(C @ w - d) < 1e-8
         if act.any():
@@ -81,13 +81,13 @@ def test_degenerate_problems_are_solved_not_called_infeasible(rng):
             # up to 1e-6 here): ours must be at least as close to the origin
             assert np.linalg.norm(w) <= np.linalg.norm(ref) + 1e-9
         else:
-            np.testing.assert_allclose(w, ref, atol=1e-8)
+            np.testing.assert_allclose(w, ref, atol=1e-11)  # measured 1.6e-13 (duplicate rows), 6.4e-15
     assert compared > 500
 
 
 def test_box_constraints_and_infeasible_problems_against_quadprog(rng):
     """The controller's QP with the voltage box: contact-like rows plus |v0 + Z w| <= V.
-    Feasible problems agree with quadprog (atol 1e-8); infeasible ones (a box too tight
+    Feasible problems agree with quadprog (atol 1e-11; measured 4.0e-13); infeasible ones (a box too tight
     for the contact rows) are reported as such, where quadprog says 'constraints are
     inconsistent' (both outcomes occur among these 400)."""
     feasible = infeasible = 0
@@ -108,7 +108,7 @@ def test_box_constraints_and_infeasible_problems_against_quadprog(rng):
             infeasible += 1
             continue
         assert status == QP_OK, trial
-        np.testing.assert_allclose(w, ref, atol=1e-8)
+        np.testing.assert_allclose(w, ref, atol=1e-11)
         assert np.all(np.abs(v0 + Z @ w) <= V + 1e-8)
         feasible += 1
     assert feasible > 50 and infeasible > 50
