@@ -68,6 +68,12 @@ def test_voltages_realize_the_desired_motion(setup, rng, k, stance):
     ctrl = fq.FuzzyBackstepping(robot, cfg)
     v, k1, k2, lam, status = ctrl(qm, qdm, stance, nom["theta"][k], nom["theta_dot"][k], nom["theta_ddot"][k])
     assert status == CTRL_OK
+    # the gains are the bank's at the tracking errors the controller sees (eq 42), bit for bit
+    e, edot = qm[2:] - nom["theta"][k], qdm[2:] - nom["theta_dot"][k]
+    bank_k1, bank_k2 = ctrl.fuzzy.gains(e, edot)
+    np.testing.assert_array_equal(k1, bank_k1)
+    np.testing.assert_array_equal(k2, bank_k2)
+    assert np.any(k2 != ctrl.fuzzy.gains_at_zero()[1])  # scheduled: not the gains at zero error
     qdd, F = M.forward_dynamics(robot, qm, qdm, v, stance)
     J = M.foot_jacobians(robot, qm)[mask].reshape(-1, 11)
     # measured 2.7e-14; bound 7x

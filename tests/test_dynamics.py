@@ -322,3 +322,87 @@ def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
             # measured 1.6e-14 and 3.4e-14 of the scale; bounds 6x, 9x
             np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
             np.testing.assert_allclose(F, F_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(F_ref).max()))
+
+
+@pytest.mark.parametrize("stance", ["A", "AC", "BCD"])
+def test_constrained_motion_conserves_energy(robot, rng, stance):
+    """Feet held by the contact constraints, motors off (v = 0, B_m = K_E = 0: no damping),
+    gravity on: the loop's reduced dynamics integrated by RK4 for 0.3 s keep
+    ``T + V`` to 3e-8 of the kinetic energy at h = 1 ms (measured 8.3e-11, 1.1e-8, 1.2e-9),
+    and the error is RK4's: halving h divides it by 16 (measured 15.9-16.1; bound 14-18),
+    so the continuous constrained dynamics conserve energy exactly, as the constraint
+    forces of feet at rest do no work."""
+    from fuzzyquad.model.dynamics import dyn_work, reduced_dynamics_k
+
+    free = robot.with_overrides({"motor.B_m": 0.0, "motor.K_E": 0.0})
+    mask = M.stance_mask(stance)
+    ws, qext, v = dyn_work(), np.zeros(11), np.zeros(8)
+
+    def acc(q, qd):
+        qdd, forces = np.empty(11), np.empty((4, 2))
+        assert reduced_dynamics_k(free.arrays, q, qd, v, mask, qext, qdd, forces, True, False, ws) == 0
+        return qdd
+
+    def energy(q, qd):
+        return M.kinetic_energy(free, q, qd) + M.potential_energy(free, q)
+
+    def worst_energy_error(q, qd, h, duration=0.3):
+        e0, worst = energy(q, qd), 0.0
+        for _ in range(int(round(duration / h))):
+            a1 = acc(q, qd)
+            q2, qd2 = q + h / 2 * qd, qd + h / 2 * a1
+            a2 = acc(q2, qd2)
+            q3, qd3 = q + h / 2 * qd2, qd + h / 2 * a2
+            a3 = acc(q3, qd3)
+            q4, qd4 = q + h * qd3, qd + h * a3
+            a4 = acc(q4, qd4)
+            q, qd = q + h / 6 * (qd + 2 * qd2 + 2 * qd3 + qd4), qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+            worst = max(worst, abs(energy(q, qd) - e0))
+        return worst
+
+    q, qd = random_state(free, rng)
+    N = null_space(M.foot_jacobians(free, q)[mask].reshape(-1, 11))
+    qd = N @ (N.T @ qd)  # the stance feet at rest
+    kinetic = M.kinetic_energy(free, q, qd)
+    coarse, fine = worst_energy_error(q, qd, 1e-3), worst_energy_error(q, qd, 5e-4)
+    assert coarse < 3e-8 * kinetic
+    assert 14.0 < coarse / fine < 18.0
+
+
+def test_an_impact_on_feet_at_rest_changes_nothing(robot, rng):
+    """Plastic impact, applied twice: the second finds the feet at rest already and leaves
+    the velocities as they are (measured 1.8e-15 rad/s) with no impulse (measured 2.9e-15 N s)."""
+    for stance in ("ABCD", "BCD", "AC"):
+        q, qd = random_state(robot, rng)
+        qd_plus, _ = M.impact(robot, q, qd, stance)
+        again, impulses = M.impact(robot, q, qd_plus, stance)
+        np.testing.assert_allclose(again, qd_plus, rtol=0, atol=1e-13 * max(1.0, np.abs(qd_plus).max()))
+        assert np.abs(impulses).max() < 1e-13
+
+
+def test_statics_in_closed_form(robot):
+    """Holding a bent-knee pose on feet A and C (B and D in the air), against hand statics
+    (no model code but the positions): the vertical forces by the lever rule about the CoM,
+    F_Cy = m g (x_com - x_A) / (x_C - x_A), and each airborne leg's motor torques by the
+    gravity moments about its joints, knee = m_shank g (x_shank - x_knee), hip = the sum over
+    thigh and shank of m g (x_c - x_hip) (measured to 3e-14 N and 3e-14 N m; bound 1e-10)."""
+    from fuzzyquad.model.layout import LEG_LINKS
+
+    q = M.standing_pose(robot, 1.05, foot_offsets=(0.05, -0.1, 0.08, -0.02))
+    v, forces = M.holding_voltages(robot, q, "AC")
+    qdd, _ = M.forward_dynamics(robot, q, np.zeros(11), v, "AC")
+    assert np.abs(qdd).max() < 5e-13  # it does hold (measured 5.4e-14)
+    pts, m, g = M.points(robot, q), robot.arrays.mass, robot.gravity
+    weight = robot.total_mass * g
+    x_com, x_a, x_c = M.center_of_mass(robot, q)[0], pts["foot"][0, 0], pts["foot"][2, 0]
+    f_c = weight * (x_com - x_a) / (x_c - x_a)
+    assert forces[2, 1] == pytest.approx(f_c, abs=1e-10) and forces[0, 1] == pytest.approx(weight - f_c, abs=1e-10)
+    assert np.all(forces[[1, 3]] == 0.0)
+    torques = M.motor_torques(robot, np.zeros(11), v)
+    for leg, hip in (("B", "rear_hip"), ("D", "front_hip")):
+        i = "ABCD".index(leg)
+        thigh, shank, _ = LEG_LINKS[leg]
+        knee = m[shank] * g * (pts["com"][shank, 0] - pts["knee"][i, 0])
+        hip_torque = sum(m[j] * g * (pts["com"][j, 0] - pts[hip][0]) for j in (thigh, shank))
+        assert torques[2 * i + 1] == pytest.approx(knee, abs=1e-10), leg
+        assert torques[2 * i] == pytest.approx(hip_torque, abs=1e-10), leg

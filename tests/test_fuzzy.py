@@ -1,4 +1,5 @@
-"""The fuzzy bank against an independent evaluation of eq (42) with simpful."""
+"""The fuzzy bank against an independent evaluation of eq (42) with simpful, on the rules
+transcribed from the paper's Tables 2 and 3 (not the package's own tables)."""
 
 from __future__ import annotations
 
@@ -39,13 +40,21 @@ def simpful_system(xmax_e, xmax_d, y_small, y_big, rules):
     return FS
 
 
+#: Tables 2 and 3 of the paper transcribed as printed: rows e = NB .. PB, columns
+#: edot = NB .. PB (Table 3's header is misaligned in print; its rows have seven cells).
+TABLE2_K1 = ("BBBBBBB", "SBBBBBS", "SSBBBSS", "SSSBSSS", "SSBBBSS", "SBBBBBS", "BBBBBBB")
+TABLE3_K2 = ("SSSSSSS", "BSSSSSB", "BBSSSBB", "BBBSBBB", "BBSSSBB", "BSSSSSB", "SSSSSSS")
+
+
+def printed(table) -> np.ndarray:
+    return np.array([[c == "B" for c in row] for row in table], dtype=int)
+
+
 def test_rule_tables_are_tables_2_and_3():
-    # Table 2: k1 is B on the whole first and last rows and along the diagonal band
-    assert RULES_K1[3].tolist() == [0, 0, 0, 1, 0, 0, 0]
-    assert RULES_K1[0].tolist() == [1] * 7 and RULES_K1[6].tolist() == [1] * 7
-    assert RULES_K1[1].tolist() == [0, 1, 1, 1, 1, 1, 0]
-    # Table 3 is the complement of Table 2, cell by cell, as printed
-    np.testing.assert_array_equal(RULES_K2, 1 - RULES_K1)
+    """The package's rule tables, every cell, against the transcription of the paper's."""
+    np.testing.assert_array_equal(RULES_K1, printed(TABLE2_K1))
+    np.testing.assert_array_equal(RULES_K2, printed(TABLE3_K2))
+    assert tuple(SET_NAMES) == ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
 
 
 def test_gains_at_zero_error():
@@ -69,7 +78,7 @@ def test_bank_matches_simpful_on_a_grid():
     bank = FuzzyBank(params)
     angles = [0, 1, 8]  # different ranges and Table 4 maxima
     systems = {(i, j): simpful_system(params.e_max[i], params.edot_max[i], 0.3, 0.9, r)
-               for i in angles for j, r in ((1, RULES_K1), (2, RULES_K2))}
+               for i in angles for j, r in ((1, printed(TABLE2_K1)), (2, printed(TABLE3_K2)))}
     worst = 0.0
     for u in np.linspace(-1.3, 1.3, 27):      # beyond the ranges too (saturation)
         for w in np.linspace(-1.3, 1.3, 27):

@@ -92,6 +92,33 @@ def test_perturbation_follows_the_linearization(analysis):
         assert np.abs(predicted).max() > 1e-7  # the check is not trivially small
 
 
+def test_the_body_forgets_a_perturbation_within_a_cycle(analysis):
+    """The six small eigenvalues on the map itself, not its finite differences: a 1e-3
+    perturbation with no component along the three foot-placement modes (orthogonal to
+    their left eigenvectors) comes back after one cycle as at most 1e-10 (measured
+    0.8-5e-12: shrunk by more than 1e8), while one along the real foot-placement mode
+    (eigenvalue 0.1347) comes back scaled by that eigenvalue (measured to 0.8-1.7e-7 of it;
+    bound 1e-5)."""
+    P, an = analysis
+    lam, left = np.linalg.eig(an.jacobian.T)
+    top = np.argsort(-np.abs(lam))[:3]
+    modes = np.column_stack([left[:, top].real, left[:, top].imag])
+    _, s, vt = np.linalg.svd(modes.T)
+    body = vt[int(np.sum(s > 1e-10 * s[0])):].T
+    assert body.shape == (9, 6)
+    rng = np.random.default_rng(1)
+    for _ in range(2):
+        delta = body @ rng.normal(size=6)
+        delta *= 1e-3 / np.abs(delta).max()
+        assert np.abs(P(an.fixed_point + delta) - an.fixed_point).max() < 1e-10
+    lam_r, right = np.linalg.eig(an.jacobian)
+    k = int(np.argmin(np.abs(lam_r - 0.1347)))
+    assert abs(lam_r[k].imag) < 1e-12
+    mode = right[:, k].real * 1e-4 / np.abs(right[:, k].real).max()
+    back = P(an.fixed_point + mode) - an.fixed_point
+    np.testing.assert_allclose(back, lam_r[k].real * mode, rtol=0, atol=1e-5 * 0.1347 * 1e-4)
+
+
 def test_literal_foot_placement_leaves_the_spacing_neutral():
     """With the literal rule (each foot one S_L past its last foothold) the spacing of the
     feet is never corrected: three eigenvalues at 1 (measured 1.0000031: the landing point
