@@ -129,6 +129,28 @@ def test_zero_gravity_conserves_momentum(robot, rng):
     assert np.ptp(traj[:, 2:11]) > 0.5
 
 
+def test_free_fall_momentum(robot, rng):
+    """Gravity on, no contacts, motors driven: the only external force is the weight, so
+    p_x stays, p_y falls by m g t and the angular momentum about the CoM stays (measured
+    6.8e-8 N s against |p0| = 99 and m g t up to 530 N s, 3.2e-8 against |L_c| = 27;
+    bounds 7x, 9x)."""
+    q, qd = random_state(robot, rng, speed=2.0)
+    v = rng.uniform(-20, 20, size=8)
+    traj = _rk4_free(robot.arrays, q, qd, v, np.zeros(11), 1e-4, 10000, 1000)  # a row each 0.1 s
+
+    def about_com(q, qd):
+        p, L = _momenta(robot, q, qd)
+        c = M.center_of_mass(robot, q)
+        return p, L - (c[0] * p[1] - c[1] * p[0])
+
+    p0, L0 = about_com(q, qd)
+    weight = robot.total_mass * robot.gravity
+    for i, row in enumerate(traj):
+        p, L = about_com(row[:11], row[11:22])
+        np.testing.assert_allclose(p, p0 + np.array([0.0, -weight * 0.1 * i]), rtol=0, atol=5e-7)
+        assert abs(L - L0) < 3e-7
+
+
 def _com_acceleration(robot, q, qd, qdd):
     """Second derivative of the CoM along q(t) = q + qd t + qdd t^2 / 2 at t = 0, by central
     second differences with Richardson extrapolation (steps 1e-3 and 5e-4): O(eps^4)
