@@ -162,7 +162,8 @@ def render(data: dict) -> str:
          "Regenerate this page, its figure and the raw figures (`docs/performance.json`) with one command:", "",
          "```bash", "python docs/performance.py", "```", "",
          f"(about {data['wall_s'] / 60:.0f} minutes here: the full benchmark suite, `fuzzyquad bench --json`, "
-         "then the scaling measurements). Every number below was measured by that run; none is typed in. "
+         "then the scaling measurements). Every figure of this machine below was measured by that run; the only "
+         "numbers typed in are the history of the speed-ups, marked as such, from `docs/profile-notes.md`. "
          "`fuzzyquad bench` alone prints the same suite as a table (`--json` for scripts, `--quick` skips the "
          "stability tools, the sweeps and `reproduce`); the older per-topic benchmarks "
          "(`python -m fuzzyquad.bench model|walk|stability|plants`) still run.", "",
@@ -173,17 +174,21 @@ def render(data: dict) -> str:
          f"{m['platform']}; Python {v['python']}, numpy {v['numpy']}, numba {v['numba']} (llvmlite "
          f"{v['llvmlite']}), MuJoCo {v['mujoco']}, Dask {v['dask']}, fuzzyquad {v['fuzzyquad']}.", "",
          (f"**The machine was shared**: other work ran on its two cores when the measurement started (load "
-          "average " if la["start"][0] > 1.2 else "No other work was started during the measurement (load average ")
+          "average " if la["start"][0] > 1.2 else "The load average shows no other work during the measurement (load average ")
          + f"{la['start'][0]:.1f} at the start of the suite, {la['end'][0]:.1f} at its end, raised by its own "
-         f"sweeps on two processes; 2.0 would mean both cores busy). The machine is a virtual one: its speed "
-         f"varies from minute to minute with what else its host runs. Every timing is a median of repeated runs after a warm-up, the runs of different "
-         f"benchmarks interleaved so that a burst of load hits all of them alike; the spreads (min, max) are "
+         f"sweeps on two processes; {m['cores']:.1f} would mean every core busy). The machine is a virtual one: its "
+         f"speed varies from minute to minute with what else its host runs. Every timing is a median of repeated "
+         f"runs after a warm-up, the runs of different benchmarks interleaved so that a burst of load hits all "
+         f"of them alike, except three single runs: the cold starts (a cache is empty only once), `reproduce` "
+         f"end to end and the walk's peak memory in a fresh process. The spreads (min, max) are "
          f"in `docs/performance.json`. Single runs varied: the {ws['n']} native walks took {ws['min']:.3f} to "
          f"{ws['max']:.3f} s ({(ws['max'] - ws['min']) / ws['median']:.0%} of their median), the MuJoCo ones "
          f"{ms['min']:.2f} to {ms['max']:.2f} s ({(ms['max'] - ms['min']) / ms['median']:.0%}). "
-         "The kernels as measured here include the optimizations of `docs/profile-notes.md`: leg-wise "
+         "History (figures of earlier commits, from `docs/profile-notes.md`, not of this run): the kernels "
+         "measured here include the optimizations logged there: leg-wise "
          "products with the constraint basis and the contact Jacobians and one compiled copy of each kernel "
-         "(paired against the code before them: the loop 1.09x faster, the first compilation 41% shorter), "
+         "(paired against the code before them: the loop 1.08x faster by the median of paired ratios, 1.11x "
+         "by the minima, the first compilation 41% shorter), "
          "then the link directions of the state after a sample computed once instead of five times (1.04x "
          "more, in interleaved pairs), the controller's fit reusing those of leg odometry (1.08x for both "
          "against the code before them, median of paired ratios) and fewer copies on the Python side of "
@@ -198,7 +203,8 @@ def render(data: dict) -> str:
          "Poincare analysis runs the stride maps of each "
          "Jacobian side by side on threads (the compiled cycle releases the GIL; each thread takes the next "
          "cycle not yet taken), with the same results bit for bit as on one thread, and its Newton step "
-         f"uses a forward-difference Jacobian ({r['poincare_evaluations']} cycles; 146 with a central one).",
+         f"uses a forward-difference Jacobian ({r['poincare_evaluations']} cycles in this run; 146 with the "
+         f"central one it used before).",
          ""]
     if la["start"][0] >= m["cores"] or la["end"][0] >= m["cores"]:
         L += [f"With a load average above the {m['cores']} cores, a second worker process cannot have a core "
@@ -229,7 +235,8 @@ def render(data: dict) -> str:
         ("  native over MuJoCo (same run)", "speedup_vs_mujoco", ""),
         ("`mj_step` alone, 1 ms, from the walk's states, ctrl and state written from Python", "mujoco_step_us", "µs"),
         ("  the floor of a MuJoCo-plant loop: 1 ms / (`mj_step` + controller step)", "mujoco_floor_rtf", ""),
-        ("  native walk over that floor", "speedup_vs_mujoco_floor", ""),
+        ("  native walk over that floor (median of the rounds' ratios)", "speedup_vs_mujoco_floor", ""),
+        ("  the native walk's real-time factor in those rounds", "floor_walk_rtf", ""),
         ("one stride-map evaluation (a gait cycle)", "stride_map_s", "s"),
         (f"full Poincare analysis, stride maps on {r.get('poincare_threads')} threads", "poincare_s", "s"),
         ("  the same on one thread", "poincare_one_thread_s", "s"),
@@ -269,7 +276,9 @@ def render(data: dict) -> str:
           "controller step (`control_k` over the same states) to it: no loop of this controller on MuJoCo can "
           "be faster than that floor, so `speedup_vs_mujoco_floor` is the strict comparison. Both are timed in "
           "rounds with a native walk between them, and the ratio is the median of the rounds' ratios, so that "
-          "a slow phase of the machine hits both sides alike (per round in `docs/performance.json`).",
+          "a slow phase of the machine hits both sides alike (per round in `docs/performance.json`). The "
+          "native walks of those rounds (`floor_walk_rtf`) are not the ones of `walk_rtf`, timed in other "
+          "rounds: divide `floor_walk_rtf` by `mujoco_floor_rtf`, not `walk_rtf`.",
           f"- Stability: median of {r['settings']['stability_repeats']} interleaved rounds; a stride map is the "
           "mean of 20 evaluations; the analysis starts from the initial guess (Newton, both Jacobians, the "
           "step sweep); the margin search is `fuzzyquad.stability.margins` (what `fuzzyquad margin` runs), "
@@ -282,10 +291,11 @@ def render(data: dict) -> str:
           "- `reproduce`: `fuzzyquad reproduce --out EMPTY --json` in a fresh process (no cache to reuse). "
           "`reproduce_peak_mb` is the `ru_maxrss` of `wait4`, the peak of the largest single process of its "
           "tree; the margins run in child processes, so the tree as a whole holds more: "
-          "`reproduce_tree_peak_mb` sums the resident sets of the tree, sampled from `/proc` every 0.2 s.",
+          "`reproduce_tree_peak_mb` is the memory of the whole tree with shared pages counted once (the sum "
+          "of the processes' proportional set sizes), sampled from `/proc` every 0.2 s.",
           "- Start-up: `fuzzyquad simulate nominal --json` (a 20 s walk) in a fresh process with "
           "`NUMBA_CACHE_DIR` pointing at a new empty folder (numba honours it for `cache=True` functions: "
-          f"the cold run wrote {r.get('startup_cache_files')} index files there, none into the package), so "
+          f"the cold run wrote {r.get('startup_cache_files')} index files there), so "
           "every kernel is compiled as after a fresh install. The command line compiles in two processes "
           "(`fuzzyquad.sim.compilation`: a forked helper compiles the controller and the derived quantities "
           "while the main process compiles the plant's side, and the loop then links both from the cache); "

@@ -44,6 +44,21 @@ def test_nominal_walks_match_the_run_before_the_speedup(walks):
         np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-12)
 
 
+def test_nominal_walks_match_a_finer_integration(walks):
+    """The fast path (one RK4 step per 1 ms sample) against a reference path, the same walks
+    with 16 RK4 steps per sample, over the whole 20 s: angles to 1e-10 rad (the issue asks
+    1e-9; measured 2.6e-11 for both controllers), rates to 2e-9 rad/s (measured 5.0e-10),
+    the 23 touchdowns to 3e-10 s (measured 7.5e-11)."""
+    for name, r in walks.items():
+        ref = simulate(fq.load_config("paper", {"simulation.substeps": 16}), name, 20.0)
+        assert r.status == ref.status == "ok"
+        np.testing.assert_allclose(r.q, ref.q, rtol=0, atol=1e-10, err_msg=f"{name} q")
+        np.testing.assert_allclose(r.qd, ref.qd, rtol=0, atol=2e-9, err_msg=f"{name} qd")
+        touchdowns = [[e["time"] for e in x.events_of("touchdown")] for x in (r, ref)]
+        assert len(touchdowns[0]) == 23
+        np.testing.assert_allclose(*touchdowns, rtol=0, atol=3e-10)
+
+
 def test_reduced_dynamics_equal_kkt_along_the_walk(robot, walks):
     """At every 20th recorded state of the fuzzy walk, with its stance and voltages, the
     loop's reduced dynamics against the plain KKT system (the reference formulation):

@@ -14,7 +14,12 @@ process, the stability tools, sweeps on one and two local processes and on a two
 Dask cluster, ``fuzzyquad reproduce`` end to end, and the start-up of a fresh
 ``fuzzyquad simulate nominal`` with an empty and with a filled numba cache. Every timing
 is a median over repeated runs after a warm-up, the repeats of different benchmarks
-interleaved so that a burst of load on a shared machine hits all of them alike.
+interleaved so that a burst of load on a shared machine hits all of them alike, except
+three that are single runs because each takes minutes or cannot be warmed up: the cold
+starts (an empty cache is cold only once), ``reproduce`` end to end, and the peak
+memory of a walk in a fresh process. A benchmarked walk must end ``ok`` (a run that
+fails early would be timed as a shorter one): otherwise the suite raises
+:class:`~fuzzyquad.errors.SimulationFailed`.
 
 ``model`` times the compiled constrained forward dynamics (M, h, J, Jdot qdot, motor
 forces and the KKT solve) and the impact map, called from jitted code over a set of
@@ -409,8 +414,22 @@ def _interleaved(fns: dict, repeats: int, self_timed=()) -> dict:
 
 
 # ----------------------------------------------------------------- processes and memory
+def _proportional_set_bytes(pid: int, page: int) -> int:
+    """The proportional set size of ``pid`` (its resident pages, each shared page divided
+    among the processes that share it: forked workers share their parent's), from
+    ``/proc/PID/smaps_rollup``; the resident set where that file is missing."""
+    try:
+        for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+            if line.startswith("Pss:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, IndexError, ValueError):
+        pass
+    return int(Path(f"/proc/{pid}/statm").read_text().split()[1]) * page
+
+
 def _rss_tree_bytes(root: int) -> int:
-    """Resident memory of ``root`` and all its descendants (Linux /proc; 0 elsewhere)."""
+    """Memory of ``root`` and all its descendants, shared pages counted once (the sum of
+    their proportional set sizes; Linux /proc; 0 elsewhere)."""
     children: dict[int, list[int]] = {}
     try:
         entries = os.listdir("/proc")
@@ -431,7 +450,7 @@ def _rss_tree_bytes(root: int) -> int:
         pid = todo.pop()
         todo.extend(children.get(pid, ()))
         try:
-            total += int(Path(f"/proc/{pid}/statm").read_text().split()[1]) * page
+            total += _proportional_set_bytes(pid, page)
         except (OSError, IndexError, ValueError):
             pass
     return total
@@ -447,9 +466,9 @@ def run_measured(cmd, *, env=None, cwd=None, sample_tree: bool = False) -> dict:
 
     ``peak_mb`` is the ``ru_maxrss`` that ``wait4`` reports for the child: the peak
     resident set of the largest single process of its tree (the child, or one of its
-    own children), in MiB. With ``sample_tree``, ``tree_peak_mb`` is the largest sum of
-    the resident sets of the whole tree, sampled every 0.2 s from ``/proc`` (Linux; None
-    elsewhere): it can miss a short peak.
+    own children), in MiB. With ``sample_tree``, ``tree_peak_mb`` is the largest memory of
+    the whole tree, shared pages counted once (the sum of the proportional set sizes),
+    sampled every 0.2 s from ``/proc`` (Linux; None elsewhere): it can miss a short peak.
     """
     import subprocess
     import tempfile
@@ -612,7 +631,7 @@ def bench_mujoco_floor(cfg, result, duration: float, calls: int, repeats: int) -
                         S["stance"], S["th_d"], S["thd_d"], S["thdd_d"], v, k1, k2, lam, ws)
 
     def walk():
-        simulate(cfg, "fuzzy", duration)
+        _require_ok(simulate(cfg, "fuzzy", duration))
 
     control()
     times = _interleaved({"walk": walk, "mj_step": steps, "control": control}, repeats)
@@ -623,6 +642,15 @@ def bench_mujoco_floor(cfg, result, duration: float, calls: int, repeats: int) -
     return {"mujoco_step_us": step_us, "floor_controller_us": control_us,
             "mujoco_floor_rtf": 1e3 / (step_us + control_us), "speedup_vs_mujoco_floor": _median(per_round),
             "speedup_vs_mujoco_floor_per_round": per_round, "floor_walk_rtf": duration / _median(times["walk"])}
+
+
+def _require_ok(result) -> None:
+    """A benchmarked walk that ended early would be timed as a shorter one: a failure."""
+    if not result.ok:
+        from .errors import SimulationFailed
+
+        raise SimulationFailed(f"bench: the {result.meta.get('engine', 'native')} walk with {result.controller} "
+                               f"ended as {result.status} at t = {result.t[-1]:.3f} s", result)
 
 
 def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
@@ -666,6 +694,8 @@ def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
         simulate(cfg, "fuzzy", 0.05, engine="mujoco")
         fns["mujoco"] = on_mujoco
     times = _interleaved(fns, sizes.repeats, self_timed=("native", "mujoco"))
+    for result in last.values():
+        _require_ok(result)
     r = last["native"]
     n_samples = r.t.size - 1
     wall = _median(times["native"])
@@ -692,11 +722,13 @@ import json, sys, time, tracemalloc
 import fuzzyquad as fq
 cfg = fq.load_config("paper")
 fq.simulate(cfg, "fuzzy", 0.05)
-tracemalloc.start()
+traced = sys.argv[2] == "traced"
+if traced:
+    tracemalloc.start()
 t0 = time.perf_counter()
 r = fq.simulate(cfg, "fuzzy", float(sys.argv[1]))
 wall = time.perf_counter() - t0
-_, peak = tracemalloc.get_traced_memory()
+peak = tracemalloc.get_traced_memory()[1] if traced else 0
 print(json.dumps({"status": r.status, "wall_s": wall, "tracemalloc_peak_mb": peak / 2**20}))
 """
 
@@ -707,11 +739,18 @@ def bench_walk_memory(duration: float) -> dict:
     ``walk_peak_mb``: the process's peak resident set (``ru_maxrss``; the interpreter,
     numpy, numba and the loaded kernels included); ``walk_tracemalloc_peak_mb``: the peak
     of the memory Python and numpy allocate during the walk itself (``tracemalloc``,
-    started after a warm-up call).
+    started after a warm-up call, in a second process: its traces would add to the first's
+    resident set). Single runs.
     """
-    res = _checked(run_measured([sys.executable, "-c", _WALK_MEMORY, repr(float(duration))]), "the walk")
-    inner = json.loads(res["stdout"].strip().splitlines()[-1])
-    return {"walk_peak_mb": res["peak_mb"], "walk_tracemalloc_peak_mb": inner["tracemalloc_peak_mb"]}
+    out = {}
+    for mode in ("plain", "traced"):
+        res = _checked(run_measured([sys.executable, "-c", _WALK_MEMORY, repr(float(duration)), mode]), "the walk")
+        inner = json.loads(res["stdout"].strip().splitlines()[-1])
+        if inner["status"] != "ok":
+            raise RuntimeError(f"bench: the walk in a fresh process ended as {inner['status']}")
+        out["walk_peak_mb" if mode == "plain" else "walk_tracemalloc_peak_mb"] = (
+            res["peak_mb"] if mode == "plain" else inner["tracemalloc_peak_mb"])
+    return out
 
 
 def bench_stability_tools(preset: str, repeats: int) -> dict:
@@ -806,7 +845,7 @@ def bench_sweeps(sizes: SuiteSizes, notes: dict) -> dict:
         return {"sweep_cases": n, "sweep_case_duration_s": sizes.sweep_duration, **dict.fromkeys(keys),
                 "sweep_spread_s": {}}
     fns = {"1": lambda: time_sweep(spec, workers=1), "2": lambda: time_sweep(spec, workers=2)}
-    cores = os.cpu_count() or 1
+    cores = usable_cores()
     if cores != 2:
         fns["all"] = lambda: time_sweep(spec, workers=cores)
     cluster = None
