@@ -41,7 +41,7 @@ def test_householder_qr(rng, m, n):
 
     A = rng.normal(size=(m, n))
     Q, R = np.empty((m, m)), np.empty((n, n))
-    householder_qr(A, m, n, Q, R, np.empty((m, n)), np.empty(m))
+    householder_qr(A, m, n, Q, R, np.empty((m, n)), np.empty(m), np.empty(m))
     # measured 6.7e-16, 2.2e-15 (|A| up to 2.9) and 1.2e-15; bounds 9x
     np.testing.assert_allclose(Q.T @ Q, np.eye(m), rtol=0, atol=6e-15)
     np.testing.assert_allclose(Q[:, :n] @ R, A, rtol=0, atol=2e-14)

@@ -156,12 +156,18 @@ def pinv_solve_sym(A, n, b, rtol):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def householder_qr(A, m, n, Q, R, W, v):
+def householder_qr(A, m, n, Q, R, W, v, u):
     """Full QR of the m x n block of ``A`` (m >= n) by Householder reflections.
 
     ``Q`` (m x m) orthogonal and ``R`` (n x n) upper triangular with ``A = Q[:, :n] R``;
-    ``Q[:, n:]`` spans the orthogonal complement of the columns of ``A``. ``W`` (>= m x n)
-    and ``v`` (>= m) are scratch.
+    ``Q[:, n:]`` spans the orthogonal complement of the columns of ``A``. ``W`` (>= m x n),
+    ``v`` and ``u`` (>= m) are scratch.
+
+    ``Q`` is accumulated transposed and transposed back at the end, and ``W`` is updated row
+    by row: each reflector's products ``Q v`` and ``W^T v`` are then inner loops over
+    independent entries that vectorize, where one dot product after another was a chain
+    of dependent additions. Each entry sums the same products in the same order, so
+    ``Q`` and ``R`` are the same bit for bit.
     """
     for i in range(m):
         for j in range(n):
@@ -192,13 +198,22 @@ def householder_qr(A, m, n, Q, R, W, v):
             s *= 2.0 / vnorm2
             for i in range(k, m):
                 W[i, j] -= s * v[i]
-        for i in range(m):  # Q <- Q (I - 2 v v^T / |v|^2)
-            s = 0.0
-            for j in range(k, m):
-                s += Q[i, j] * v[j]
-            s *= 2.0 / vnorm2
-            for j in range(k, m):
-                Q[i, j] -= s * v[j]
+        # Q <- Q (I - 2 v v^T / |v|^2), on Q^T (held in Q): u = Q v, then Q^T -= v u^T
+        for i in range(m):
+            u[i] = 0.0
+        for j in range(k, m):
+            vj = v[j]
+            for i in range(m):
+                u[i] += Q[j, i] * vj
+        for i in range(m):
+            u[i] *= 2.0 / vnorm2
+        for j in range(k, m):
+            vj = v[j]
+            for i in range(m):
+                Q[j, i] -= u[i] * vj
+    for i in range(m):  # back from Q^T
+        for j in range(i + 1, m):
+            Q[i, j], Q[j, i] = Q[j, i], Q[i, j]
     for i in range(n):
         for j in range(n):
             R[i, j] = W[i, j] if j >= i else 0.0

@@ -99,6 +99,7 @@ class CtrlWork(NamedTuple):
     dq: np.ndarray
     hW: np.ndarray      # Householder scratch
     hv: np.ndarray
+    hu: np.ndarray
     qa: np.ndarray      # QP scratch
     qu: np.ndarray
     qG: np.ndarray
@@ -129,7 +130,7 @@ def ctrl_work() -> CtrlWork:
     return as_record(CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), M=e((n, n)), h=e(n),
                     N=e((n, n)), qdd=e(n), J=e((8, n)), H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
                     Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), y=e(n), JJ=e((8, 8)), LJ=e((8, 8)),
-                    R=e((8, 9)), w=e(8), Cq=e((N_CONS, 8)), dq=e(N_CONS), hW=e((8, n)), hv=e(8),
+                    R=e((8, 9)), w=e(8), Cq=e((N_CONS, 8)), dq=e(N_CONS), hW=e((8, n)), hv=e(8), hu=e(8),
                     qa=np.zeros(8, dtype=np.int64), qu=e(N_CONS), qG=e((8, 8)), qL=e((8, 8)), qr=e((8, 1)),
                     qz=e(8), p2=e(2), Jf=e((2, n)), MtN=e((n, 8)), Mr=e((8, 8)), Lr=e((8, 8)), X=e((8, 8)),
                     Sq=e((n, 8)), Lam=e((8, 8)), Hv=e((8, 8)), Lv=e((8, 8)), fv=e((8, 1)), Cv=e((N_CONS, 8)),
@@ -237,7 +238,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
                                             + nominal.S_val[mo, 1] * N[nominal.S_col[mo, 1], c])
     # P^T = Q R: the minimum-norm solution is Q1 R^-T rhs, the null space of P is Q2
     Qf, Rf, y = ctrl_ws.Qf[:], ctrl_ws.Rf[:], ctrl_ws.y[:]
-    householder_qr(Pt, 8, nf, Qf, Rf, ctrl_ws.hW, ctrl_ws.hv)
+    householder_qr(Pt, 8, nf, Qf, Rf, ctrl_ws.hW, ctrl_ws.hv, ctrl_ws.hu)
     rmax = 0.0
     for c in range(nf):
         if abs(Rf[c, c]) > rmax:
