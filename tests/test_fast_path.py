@@ -2,8 +2,9 @@
 
 The speed-ups of docs/profile-notes.md (leg-wise products with the constraint basis and
 the contact Jacobians, one specialization of the RK4 stage, element-wise copies, Jacobi
-eigenvalues on the rank-deficient path) change the order of a few floating-point
-operations and nothing else; these tests hold them to that.
+eigenvalues on the rank-deficient path, the later RK4 stages' link directions turned from
+the first's) change the order of a few floating-point operations and nothing else; these
+tests hold them to that.
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ def walks():
 def test_nominal_walks_match_the_run_before_the_speedup(walks):
     """Both nominal walks against tests/data/nominal_before_speedup.npz, recorded (every
     10th sample) with commit 1b8afe7, the loop before the speed-ups: the angles to 1e-9
-    rad (measured 1.5e-14), the rates to 1e-9 rad/s (measured 3.3e-13), the touchdowns
-    to 1e-12 s (measured 1.2e-13)."""
+    rad (measured 1.3e-14), the rates to 1e-9 rad/s (measured 3.6e-13), the touchdowns
+    to 1e-12 s (measured 5.9e-14)."""
     ref = np.load(REFERENCE)
     assert str(ref["commit"]).startswith("1b8afe7")
     for name, r in walks.items():

@@ -391,9 +391,10 @@ def test_nominal_walk_matches_the_stored_reference(cfg):
     sample) before the loop was restructured into named steps and checked at every RK4
     stage (the restructured loop reproduced it bit for bit). The reference predates the
     foot-placement rule, so it is compared with ``gait.foot_placement = "previous"``, the
-    rule it had: trajectories unchanged to 1e-12 rad (measured 1.9e-14: the landing point
+    rule it had: trajectories unchanged to 1e-12 rad (measured 2.1e-14: the landing point
     is now computed as ``x0 + S_L`` and the step as its difference with ``x0``, one
-    rounding), voltages to 5e-9 V of ~100 V (measured 9.1e-10), the same touchdown times;
+    rounding; the later RK4 stages' directions turned from the first's, a rounding or two),
+    voltages to 5e-9 V of ~100 V (measured 8.3e-10), the same touchdown times;
     the recorded forces come from a leg-wise solve instead of the Gram matrix of all feet
     (bound 1e-8 N on ~260 N)."""
     from pathlib import Path

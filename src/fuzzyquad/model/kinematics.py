@@ -40,6 +40,38 @@ def directions_k(A, q, d, dp):
         dp[j, 1] = -cc * s + e * c
 
 
+#: Largest angle increment :func:`rotated_directions_k` takes by its series; there the
+#: series' truncation (the x^11 and x^12 terms) is below 1e-18, far under a rounding.
+ROTATION_LIMIT = 0.1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def rotated_directions_k(d0, dp0, delta, d, dp):
+    """Link directions at angles ``th + delta`` from those at ``th`` (``d0``, ``dp0``).
+
+    ``d_j`` is linear in ``(cos th_j, sin th_j)`` and ``d_j'`` is ``d_j`` turned by 90
+    degrees, so ``d = cos(delta) d0 + sin(delta) dp0`` and ``dp = cos(delta) dp0 -
+    sin(delta) d0``, with the cosine and sine of the small increments by their Taylor
+    series: a few products per link instead of a cosine and a sine of the angle (the
+    same directions to a rounding or two). Returns False, writing nothing, when an
+    increment exceeds :data:`ROTATION_LIMIT` (or is not finite): compute them directly.
+    """
+    for j in range(9):
+        if not abs(delta[j]) <= ROTATION_LIMIT:
+            return False
+    for j in range(9):
+        x = delta[j]
+        x2 = x * x
+        sin_x = x * (1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0) * (1.0 - x2 * (1.0 / 42.0)
+                                                                       * (1.0 - x2 * (1.0 / 72.0)))))
+        cos_x = 1.0 - x2 * 0.5 * (1.0 - x2 * (1.0 / 12.0) * (1.0 - x2 * (1.0 / 30.0) * (
+            1.0 - x2 * (1.0 / 56.0) * (1.0 - x2 * (1.0 / 90.0)))))
+        for e in range(2):
+            d[j, e] = cos_x * d0[j, e] + sin_x * dp0[j, e]
+            dp[j, e] = cos_x * dp0[j, e] - sin_x * d0[j, e]
+    return True
+
+
 @nb.njit(cache=True, error_model="numpy")
 def point_k(A, p, q, d, out):
     """Position of point ``p`` (a row of ``A.C``) into ``out`` (2,)."""

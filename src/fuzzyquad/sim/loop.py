@@ -51,7 +51,7 @@ from ..config import MAX_WINDOW_SAMPLES
 from ..control.backstepping import CTRL_LIMITED, CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
 from ..control.gait import PHASE_SUPPORT, PHASE_SWING, PS_KIND, PS_LEG, PS_T0, desired_k, start_support_k, start_swing_k
 from ..model.dynamics import STATUS_NOT_SPD, STATUS_OK, STATUS_RANK_DEFICIENT, forward_dynamics_k, impact_k, reduced_dynamics_k
-from ..model.kinematics import directions_k, point_jacobian_k, point_k, point_velocity_k
+from ..model.kinematics import directions_k, point_jacobian_k, point_k, point_velocity_k, rotated_directions_k
 from ..model.layout import FOOT, FRONT_HIP, KNEE, N_Q
 from .status import (
     EV_ACTUATOR_LIMITED,
@@ -183,6 +183,9 @@ class SimWork(NamedTuple):
     qd_plus: np.ndarray
     impulses: np.ndarray
     stage: np.ndarray           # (12, 11) RK4 stages: accelerations, then states
+    stage_d: np.ndarray         # (9, 2) link directions of the step's start, and their derivatives
+    stage_dp: np.ndarray
+    stage_delta: np.ndarray     # (9,) a stage's angles less the start's
     stage_forces: np.ndarray    # (4, 4, 2) contact forces of the RK4 stages
     forces0: np.ndarray         # (4, 2) contact forces at the start of the sample
     qdd0: np.ndarray            # (11,) accelerations at the start of the sample
@@ -226,7 +229,8 @@ def sim_work() -> np.record:
     e = np.empty
     return as_record(SimWork(
         d=e((9, 2)), dp=e((9, 2)), p=e(2), J=e((8, N_Q)), phi=e((8, 1)), JJ=e((8, 8)), L=e((8, 8)),
-        q_new=e(N_Q), qd_new=e(N_Q), qd_plus=e(N_Q), impulses=e((4, 2)), stage=e((12, N_Q)),
+        q_new=e(N_Q), qd_new=e(N_Q), qd_plus=e(N_Q), impulses=e((4, 2)), stage=e((12, N_Q)), stage_d=e((9, 2)),
+        stage_dp=e((9, 2)), stage_delta=e(9),
         stage_forces=e((4, 4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
         sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((5, 2)),
         theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
@@ -346,6 +350,17 @@ def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, kno
     return status
 
 
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _stage_directions_k(q_stage, q, dyn_ws, sim_ws):
+    """The link directions of a later RK4 stage into ``dyn_ws``, turned from the first
+    stage's (``sim_ws.stage_d``, ``stage_dp``) by the stage's angle increments; False
+    (nothing written) when an increment is too large for that: then they are computed."""
+    delta = sim_ws.stage_delta[:]
+    for j in range(9):
+        delta[j] = q_stage[2 + j] - q[2 + j]
+    return rotated_directions_k(sim_ws.stage_d[:], sim_ws.stage_dp[:], delta, dyn_ws.d[:], dyn_ws.dp[:])
+
+
 @nb.njit(cache=True, error_model="numpy")
 def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     """One classical RK4 step of the constrained dynamics into ``sim_ws.q_new``, ``qd_new``.
@@ -383,22 +398,31 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     if sim_ws.dirs_of == DIRS_NEW:
         sim_ws.dirs_of = DIRS_UNKNOWN  # q_new is about to change
     status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known)
-    unknown = np.bool_(False)  # not a literal False: the four stages share one reduced_dynamics_k
+    # the later stages' directions turned from the first's (a sine and a cosine of each
+    # angle were about a fifth of a stage)
+    for j in range(9):
+        sim_ws.stage_d[j, 0] = dyn_ws.d[j, 0]
+        sim_ws.stage_d[j, 1] = dyn_ws.d[j, 1]
+        sim_ws.stage_dp[j, 0] = dyn_ws.dp[j, 0]
+        sim_ws.stage_dp[j, 1] = dyn_ws.dp[j, 1]
     for i in range(n):
         q2[i] = q[i] + 0.5 * h * qd[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
+    turned = _stage_directions_k(q2, q, dyn_ws, sim_ws)
     status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws,
-                                      unknown))
+                                      turned))
     for i in range(n):
         q3[i] = q[i] + 0.5 * h * qd2[i]
         qd3[i] = qd[i] + 0.5 * h * a2[i]
+    turned = _stage_directions_k(q3, q, dyn_ws, sim_ws)
     status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, stage_forces[2], dyn_ws, sim_ws,
-                                      unknown))
+                                      turned))
     for i in range(n):
         q4[i] = q[i] + h * qd3[i]
         qd4[i] = qd[i] + h * a3[i]
+    turned = _stage_directions_k(q4, q, dyn_ws, sim_ws)
     status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws,
-                                      unknown))
+                                      turned))
     for i in range(n):
         q_new[i] = q[i] + h / 6.0 * (qd[i] + 2.0 * qd2[i] + 2.0 * qd3[i] + qd4[i])
         qd_new[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
