@@ -549,12 +549,13 @@ def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k
 
 
 @nb.njit(cache=True, error_model="numpy")
-def reconstruct_base_k(nominal, th, thd, stance, footholds, q, qd, ctrl_ws):
+def reconstruct_base_k(nominal, th, thd, stance, footholds, q, qd, known_directions, ctrl_ws):
     """Leg odometry: the rear hip from measured angles through the first stance foot.
 
     Fills ``q``, ``qd`` (11,) from the angles (9,) and their rates; returns False when
     no foot is on the ground. ``ctrl_ws`` is a :class:`CtrlWork` (scratch); when True,
-    ``ctrl_ws.d``, ``dp`` hold the link directions of ``q``.
+    ``ctrl_ws.d``, ``dp`` hold the link directions of ``q`` (with ``known_directions``
+    they hold them already, from the caller).
     """
     for i in range(9):
         q[2 + i] = th[i]
@@ -569,7 +570,8 @@ def reconstruct_base_k(nominal, th, thd, stance, footholds, q, qd, ctrl_ws):
     q[0] = 0.0
     q[1] = 0.0
     d, dp, p, Jf = ctrl_ws.d[:], ctrl_ws.dp[:], ctrl_ws.p2[:], ctrl_ws.Jf[:]
-    directions_k(nominal, q, d, dp)
+    if not known_directions:
+        directions_k(nominal, q, d, dp)
     point_k(nominal, FOOT[f], q, d, p)
     q[0] = footholds[f, 0] - p[0]
     q[1] = footholds[f, 1] - p[1]

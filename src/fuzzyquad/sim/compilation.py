@@ -124,7 +124,7 @@ def _controller(s: _Start) -> None:
     w = s.sim_ws
     w.theta_meas[:], w.theta_dot_meas[:] = w.q_meas[2:], 0.0
     reconstruct_base_k(s.robot.arrays, w.theta_meas, w.theta_dot_meas, s.stance, np.zeros((4, 2)), w.q_meas, w.qd_meas,
-                       s.ctrl_ws)
+                       False, s.ctrl_ws)
     control_k(s.robot.arrays, s.ctrl.arrays, s.ctrl.fuzzy.arrays, w.q_meas, w.qd_meas, s.stance, w.theta_d,
               w.theta_d_dot, w.theta_d_ddot, w.voltages, w.k1, w.k2, w.planned_forces, False, s.ctrl_ws)
 

@@ -589,11 +589,19 @@ def _state_valid_k(state, limits):
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws):
     """Measure (with noise), estimate the base by leg odometry, and compute the voltages."""
+    exact = sim_ws.dirs_of == DIRS_STATE
     for i in range(9):
         sim_ws.theta_meas[i] = state.q[2 + i] + noise[k, i]
         sim_ws.theta_dot_meas[i] = state.qd[2 + i] + noise[k, 9 + i]
+        exact = exact and sim_ws.theta_meas[i] == state.q[2 + i]
+    if exact:  # measured angles without noise: the state's directions are theirs (one direction table
+        for j in range(9):  # serves every robot, layout.ModelArrays.dirs), copied, not computed again
+            ctrl_ws.d[j, 0] = sim_ws.d[j, 0]
+            ctrl_ws.d[j, 1] = sim_ws.d[j, 1]
+            ctrl_ws.dp[j, 0] = sim_ws.dp[j, 0]
+            ctrl_ws.dp[j, 1] = sim_ws.dp[j, 1]
     known = reconstruct_base_k(nominal, sim_ws.theta_meas[:], sim_ws.theta_dot_meas[:], stance,
-                               state.footholds[:], sim_ws.q_meas[:], sim_ws.qd_meas[:],
+                               state.footholds[:], sim_ws.q_meas[:], sim_ws.qd_meas[:], exact,
                                ctrl_ws)  # True: the directions of q_meas are known
     status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas[:], sim_ws.qd_meas[:], stance, sim_ws.theta_d[:],
                        sim_ws.theta_d_dot[:], sim_ws.theta_d_ddot[:], sim_ws.voltages[:], sim_ws.k1[:], sim_ws.k2[:],
