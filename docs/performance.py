@@ -192,7 +192,9 @@ def render(data: dict) -> str:
          "then the link directions of the state after a sample computed once instead of five times (1.04x "
          "more, in interleaved pairs), the controller's fit reusing those of leg odometry (1.08x for both "
          "against the code before them, median of paired ratios) and fewer copies on the Python side of "
-         "`simulate`. That is far from "
+         "`simulate`; then the minimum-norm voltages' QR with `Q` accumulated transposed, the later RK4 "
+         "stages' link directions turned from the first stage's, and leg odometry reusing the state's "
+         "directions without noise (1.07x for the first two, paired walks). That is far from "
          "the 2x aimed at; that page says where the time of a sample is, why no single step dominates it, "
          "and where the first compilation's time goes. The first compilation compiles each kernel once, "
          "where literal arguments (event codes, sizes) and then record fields of different shapes had made "
@@ -266,9 +268,11 @@ def render(data: dict) -> str:
           f"- Walks: `fuzzyquad.simulate` (the whole call: the compiled loop and the result's derived arrays), "
           f"{r['settings']['repeats']} rounds, each a native and a MuJoCo walk, after a warm-up; the speed-up "
           "is the ratio of the two medians. Peak memory: a fresh `python -c` process that runs the walk; "
-          "`walk_peak_mb` is its `ru_maxrss` (from `wait4`: the interpreter, numpy, numba and the loaded "
-          "kernels included), `walk_tracemalloc_peak_mb` the peak that `tracemalloc` sees during the walk "
-          "itself (Python and numpy allocations: the recorded and derived arrays).",
+          "`walk_peak_mb` is its `ru_maxrss` (the interpreter, numpy, numba and the loaded kernels "
+          "included), as reported to a small launcher process that starts it (Linux counts in a child's "
+          "`ru_maxrss` the resident set of its parent before the `exec`, and the benchmark's own process is "
+          "large), `walk_tracemalloc_peak_mb` the peak that `tracemalloc` sees during the walk itself "
+          "(Python and numpy allocations: the recorded and derived arrays), in a second such process.",
           "- MuJoCo: the `engine=\"mujoco\"` walk runs the verdict bookkeeping of `fuzzyquad.sim.mujoco_engine` "
           "(contact forces, slips, touchdowns) in Python at every sample, so it is slower than a bare loop "
           "would be; `mujoco_step_us` times `mj_step` alone on the same MJCF and options from the walk's own "
@@ -289,8 +293,8 @@ def render(data: dict) -> str:
           "kernels included); Dask runs on a `LocalCluster` of two single-threaded worker processes on "
           "127.0.0.1, started and warmed up before the timing (a cluster is long-lived).",
           "- `reproduce`: `fuzzyquad reproduce --out EMPTY --json` in a fresh process (no cache to reuse). "
-          "`reproduce_peak_mb` is the `ru_maxrss` of `wait4`, the peak of the largest single process of its "
-          "tree; the margins run in child processes, so the tree as a whole holds more: "
+          "`reproduce_peak_mb` is the `ru_maxrss` of the largest single process of its tree (through the "
+          "same launcher); the margins run in child processes, so the tree as a whole holds more: "
           "`reproduce_tree_peak_mb` is the memory of the whole tree with shared pages counted once (the sum "
           "of the processes' proportional set sizes), sampled from `/proc` every 0.2 s.",
           "- Start-up: `fuzzyquad simulate nominal --json` (a 20 s walk) in a fresh process with "

@@ -461,12 +461,29 @@ def _maxrss_mib(ru) -> float:
     return ru.ru_maxrss / (2**20 if sys.platform == "darwin" else 2**10)
 
 
+#: Runs the command given after its first argument and writes the command's
+#: ``RUSAGE_CHILDREN`` peak resident set to the file named first. Linux counts in a child's
+#: ``ru_maxrss`` the resident set it had before its ``exec``, which is its parent's: a
+#: command started by the benchmark's own (large) process would report that instead of
+#: its own; started by this small launcher, its figure is its own (the launcher's few
+#: MiB being the floor).
+_LAUNCHER = """
+import resource, subprocess, sys
+code = subprocess.call(sys.argv[2:])
+with open(sys.argv[1], "w") as fh:
+    fh.write(str(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss))
+sys.exit(code if code >= 0 else 128 - code)
+"""
+
+
 def run_measured(cmd, *, env=None, cwd=None, sample_tree: bool = False) -> dict:
     """Run ``cmd`` in a fresh process; its wall time, exit code, output and peak memory.
 
-    ``peak_mb`` is the ``ru_maxrss`` that ``wait4`` reports for the child: the peak
-    resident set of the largest single process of its tree (the child, or one of its
-    own children), in MiB. With ``sample_tree``, ``tree_peak_mb`` is the largest memory of
+    ``peak_mb`` is the peak resident set of the largest single process of its tree (the
+    command, or one of its own children: ``ru_maxrss`` as ``wait4`` reports it), in MiB,
+    taken by a small launcher process that starts the command (:data:`_LAUNCHER`: a
+    child of this process would report this one's resident set). With ``sample_tree``,
+    ``tree_peak_mb`` is the largest memory of
     the whole tree, shared pages counted once (the sum of the proportional set sizes),
     sampled every 0.2 s from ``/proc`` (Linux; None elsewhere): it can miss a short peak.
     """
@@ -474,9 +491,11 @@ def run_measured(cmd, *, env=None, cwd=None, sample_tree: bool = False) -> dict:
     import tempfile
     import threading
 
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err, \
+            tempfile.NamedTemporaryFile("r", suffix=".maxrss") as maxrss:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=out, stderr=err, stdin=subprocess.DEVNULL)
+        proc = subprocess.Popen([sys.executable, "-c", _LAUNCHER, maxrss.name, *cmd], env=env, cwd=cwd, stdout=out,
+                                stderr=err, stdin=subprocess.DEVNULL)
         peak = [0]
         stop = threading.Event()
 
@@ -497,8 +516,12 @@ def run_measured(cmd, *, env=None, cwd=None, sample_tree: bool = False) -> dict:
         proc.returncode = os.waitstatus_to_exitcode(status)
         out.seek(0)
         err.seek(0)
+        try:
+            peak_mb = int(Path(maxrss.name).read_text()) / (2**20 if sys.platform == "darwin" else 2**10)
+        except ValueError:  # the launcher itself failed: its own figure is all there is
+            peak_mb = _maxrss_mib(ru)
         return {"wall_s": wall, "returncode": proc.returncode, "stdout": out.read().decode(errors="replace"),
-                "stderr": err.read().decode(errors="replace"), "peak_mb": _maxrss_mib(ru),
+                "stderr": err.read().decode(errors="replace"), "peak_mb": peak_mb,
                 "tree_peak_mb": peak[0] / 2**20 if sampler is not None else None}
 
 
