@@ -43,9 +43,9 @@ def test_coordinates_round_trip():
 
 
 def test_fixed_point_and_jacobians(analysis):
-    """Both controllers (measured the same to 1e-7): a fixed point with residual 2.5e-15 and
-    2.9e-15 (bound: the analysis's Newton tolerance, 1e-10), the two Jacobians 5e-8 and 9e-8
-    apart (bound 1e-6), the spectral radius flat to 4e-8 and 8e-8 over four decades of step
+    """Both controllers (measured the same to 1e-7): a fixed point with residual 1.8e-15 and
+    2.6e-14 (bound: the analysis's Newton tolerance, 1e-10), the two Jacobians 4e-8 and 5e-8
+    apart (bound 1e-6), the spectral radius flat to 3e-8 and 7e-8 over four decades of step
     (bound 1e-6: the step-1e-8 end is where round-off starts), the cycle 3.3998 s
     (4 x (0.6 + 0.25) s, each foot landing 0.2 ms early)."""
     P, an = analysis
