@@ -350,8 +350,8 @@ def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
 def test_constrained_motion_conserves_energy(robot, rng, stance):
     """Feet held by the contact constraints, motors off (v = 0, B_m = K_E = 0: no damping),
     gravity on: the loop's reduced dynamics integrated by RK4 for 0.3 s keep
-    ``T + V`` to 3e-8 of the kinetic energy at h = 1 ms (measured 8.3e-11, 1.1e-8, 1.2e-9),
-    and the error is RK4's: halving h divides it by 16 (measured 15.9-16.1; bound 14-18),
+    ``T + V`` to 3e-8 of the kinetic energy at h = 1 ms (measured 8.3e-11, 5.3e-10, 1.3e-8),
+    and the error is RK4's: halving h divides it by 16 (measured 16.0-16.1; bound 14-18),
     so the continuous constrained dynamics conserve energy exactly, as the constraint
     forces of feet at rest do no work."""
     from fuzzyquad.model.dynamics import dyn_work, reduced_dynamics_k

@@ -163,11 +163,11 @@ def householder_qr(A, m, n, Q, R, W, v, u):
     ``Q[:, n:]`` spans the orthogonal complement of the columns of ``A``. ``W`` (>= m x n),
     ``v`` and ``u`` (>= m) are scratch.
 
-    ``Q`` is accumulated transposed and transposed back at the end, and ``W`` is updated row
-    by row: each reflector's products ``Q v`` and ``W^T v`` are then inner loops over
-    independent entries that vectorize, where one dot product after another was a chain
-    of dependent additions. Each entry sums the same products in the same order, so
-    ``Q`` and ``R`` are the same bit for bit.
+    ``Q`` is accumulated transposed and transposed back at the end: each reflector's
+    product ``Q v`` is then an inner loop over independent entries that vectorizes, where
+    one dot product after another was a chain of dependent additions. Each entry sums the
+    same products in the same order, so ``Q`` is the same bit for bit. (``W``, with at most
+    five columns, keeps its column-by-column update: row by row was slower.)
     """
     for i in range(m):
         for j in range(n):

@@ -456,9 +456,9 @@ def _rss_tree_bytes(root: int) -> int:
     return total
 
 
-def _maxrss_mib(ru) -> float:
-    # ru_maxrss: kibibytes on Linux, bytes on macOS
-    return ru.ru_maxrss / (2**20 if sys.platform == "darwin" else 2**10)
+def _maxrss_mib(maxrss) -> float:
+    """An ``ru_maxrss`` in MiB: it is in kibibytes on Linux, in bytes on macOS."""
+    return maxrss / (2**20 if sys.platform == "darwin" else 2**10)
 
 
 #: Runs the command given after its first argument and writes the command's
@@ -517,9 +517,9 @@ def run_measured(cmd, *, env=None, cwd=None, sample_tree: bool = False) -> dict:
         out.seek(0)
         err.seek(0)
         try:
-            peak_mb = int(Path(maxrss.name).read_text()) / (2**20 if sys.platform == "darwin" else 2**10)
+            peak_mb = _maxrss_mib(int(Path(maxrss.name).read_text()))
         except ValueError:  # the launcher itself failed: its own figure is all there is
-            peak_mb = _maxrss_mib(ru)
+            peak_mb = _maxrss_mib(ru.ru_maxrss)
         return {"wall_s": wall, "returncode": proc.returncode, "stdout": out.read().decode(errors="replace"),
                 "stderr": err.read().decode(errors="replace"), "peak_mb": peak_mb,
                 "tree_peak_mb": peak[0] / 2**20 if sampler is not None else None}
@@ -765,15 +765,14 @@ def bench_walk_memory(duration: float) -> dict:
     started after a warm-up call, in a second process: its traces would add to the first's
     resident set). Single runs.
     """
-    out = {}
-    for mode in ("plain", "traced"):
+    def walk(mode):
         res = _checked(run_measured([sys.executable, "-c", _WALK_MEMORY, repr(float(duration)), mode]), "the walk")
         inner = json.loads(res["stdout"].strip().splitlines()[-1])
         if inner["status"] != "ok":
             raise RuntimeError(f"bench: the walk in a fresh process ended as {inner['status']}")
-        out["walk_peak_mb" if mode == "plain" else "walk_tracemalloc_peak_mb"] = (
-            res["peak_mb"] if mode == "plain" else inner["tracemalloc_peak_mb"])
-    return out
+        return res["peak_mb"], inner["tracemalloc_peak_mb"]
+
+    return {"walk_peak_mb": walk("plain")[0], "walk_tracemalloc_peak_mb": walk("traced")[1]}
 
 
 def bench_stability_tools(preset: str, repeats: int) -> dict:

@@ -594,8 +594,10 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_
         sim_ws.theta_meas[i] = state.q[2 + i] + noise[k, i]
         sim_ws.theta_dot_meas[i] = state.qd[2 + i] + noise[k, 9 + i]
         exact = exact and sim_ws.theta_meas[i] == state.q[2 + i]
-    if exact:  # measured angles without noise: the state's directions are theirs (one direction table
-        for j in range(9):  # serves every robot, layout.ModelArrays.dirs), copied, not computed again
+    # measured angles without noise: the state's link directions are theirs (one direction
+    # table serves every robot, layout.ModelArrays.dirs), copied instead of computed again
+    if exact:
+        for j in range(9):
             ctrl_ws.d[j, 0] = sim_ws.d[j, 0]
             ctrl_ws.d[j, 1] = sim_ws.d[j, 1]
             ctrl_ws.dp[j, 0] = sim_ws.dp[j, 0]
