@@ -340,7 +340,8 @@ def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
             ext = M.body_torque(rng.uniform(-100, 100))
             qdd_ref, F_ref = M.forward_dynamics(r, q, qd, v, stance, ext)
             qdd, F = np.empty(11), np.empty((4, 2))
-            assert reduced_dynamics_k(r.arrays, q, qd, v, mask, ext, qdd, F, True, False, dyn_work()) == M.STATUS_OK
+            status = reduced_dynamics_k(r.arrays, q, qd, v, mask, ext, qdd, F, True, False, False, dyn_work())
+            assert status == M.STATUS_OK
             # measured 1.6e-14 and 3.4e-14 of the scale; bounds 6x, 9x
             np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
             np.testing.assert_allclose(F, F_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(F_ref).max()))
@@ -362,7 +363,7 @@ def test_constrained_motion_conserves_energy(robot, rng, stance):
 
     def acc(q, qd):
         qdd, forces = np.empty(11), np.empty((4, 2))
-        assert reduced_dynamics_k(free.arrays, q, qd, v, mask, qext, qdd, forces, True, False, ws) == 0
+        assert reduced_dynamics_k(free.arrays, q, qd, v, mask, qext, qdd, forces, True, False, False, ws) == 0
         return qdd
 
     def energy(q, qd):

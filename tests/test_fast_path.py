@@ -17,9 +17,10 @@ import pytest
 import fuzzyquad as fq
 from conftest import random_state
 from fuzzyquad._linalg import gram, symmetric_eigen
+from fuzzyquad.control.backstepping import CTRL_SINGULAR, control_k, ctrl_work
 from fuzzyquad.model import dynamics as M
 from fuzzyquad.model.kinematics import foot_gram_k, stance_legs_k
-from fuzzyquad.model.layout import FOOT_COLUMNS, N_Q
+from fuzzyquad.model.layout import FOOT_COLUMNS, N_Q, same_model
 from fuzzyquad.sim import simulate
 
 REFERENCE = Path(__file__).parent / "data" / "nominal_before_speedup.npz"
@@ -73,13 +74,86 @@ def test_reduced_dynamics_equal_kkt_along_the_walk(robot, walks):
         q, qd, v = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.voltages))
         stance = np.ascontiguousarray(r.stance[k])
         qdd_ref, forces_ref = M.forward_dynamics(robot, q, qd, v, stance)
-        assert M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd, forces, True, False, ws) == M.STATUS_OK
+        status = M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd, forces, True, False, False, ws)
+        assert status == M.STATUS_OK
         np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
         np.testing.assert_allclose(forces, forces_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(forces_ref).max()))
         # the directions of q are now in ws: the loop's first RK4 stage reuses them, bit for bit
         qdd_known, forces_known = np.empty(N_Q), np.empty((4, 2))
-        M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd_known, forces_known, True, True, ws)
+        M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd_known, forces_known, True, True, False, ws)
         assert np.array_equal(qdd_known, qdd) and np.array_equal(forces_known, forces)
+
+
+def test_the_controllers_model_serves_the_first_stage(robot, walks):
+    """At every 20th recorded state of the fuzzy walk: the controller's step leaves M, h,
+    N, qdd_p and J of its model in a DynWork, and the reduced dynamics that take them from
+    there (``known_model``, what the loop's first RK4 stage does when plant and controller
+    share one model) give the accelerations and forces of a full evaluation bit for bit."""
+    r = walks["fuzzy"]
+    ctrl = fq.sim.driver.resolve_controller("fuzzy", fq.load_config("paper"))
+    ws, W = ctrl_work(), M.dyn_work()
+    v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
+    qext = np.zeros(N_Q)
+    checked = 0
+    for k in range(0, r.t.size - 1, 20):
+        q, qd, th, thd = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.theta_desired, r.theta_desired_dot))
+        stance = np.ascontiguousarray(r.stance[k])
+        status = control_k(robot.arrays, ctrl.arrays, ctrl.fuzzy.arrays, q, qd, stance, th, thd, np.zeros(9), v,
+                           k1, k2, lam, False, ws, W)
+        assert status != CTRL_SINGULAR
+        v_walk = np.ascontiguousarray(r.voltages[k])
+        qdd_full, forces_full = np.empty(N_Q), np.empty((4, 2))
+        qdd_shared, forces_shared = np.empty(N_Q), np.empty((4, 2))
+        M.reduced_dynamics_k(robot.arrays, q, qd, v_walk, stance, qext, qdd_shared, forces_shared, True, False, True,
+                             W)
+        M.reduced_dynamics_k(robot.arrays, q, qd, v_walk, stance, qext, qdd_full, forces_full, True, False, False,
+                             M.dyn_work())
+        assert np.array_equal(qdd_shared, qdd_full) and np.array_equal(forces_shared, forces_full)
+        checked += 1
+    assert checked == 1000
+
+
+def test_walks_with_and_without_the_shared_model_are_one(walks, monkeypatch):
+    """Plant and controller on one model, no noise: the loop's first RK4 stage reuses the
+    controller's M, h, N, qdd_p and J. Both nominal walks with that reuse switched off are
+    the same bit for bit (every recorded array)."""
+    monkeypatch.setattr(fq.sim.driver, "same_model", lambda a, b: False)
+    for name, r in walks.items():
+        ref = simulate("paper", name, 20.0)
+        for key in ("q", "qd", "voltages", "forces", "accelerations", "k1", "k2"):
+            assert np.array_equal(getattr(r, key), getattr(ref, key)), (name, key)
+
+
+def test_noisy_rates_keep_the_plant_on_its_own_model(monkeypatch):
+    """Exact angles but noisy rates (a noise the public API does not make: the measured
+    rates then change h and qdd_p): the first RK4 stage must not take the controller's
+    model. Run with the reuse allowed and with it switched off, 2 s at level 0.05 (the
+    noise moves the walk by 3e-4 rad): the same bit for bit."""
+    real = fq.sim.driver._noise
+
+    def rates_only(*args):
+        noise, sigma = real(*args)
+        noise[:, :9] = 0.0
+        return noise, sigma
+
+    monkeypatch.setattr(fq.sim.driver, "_noise", rates_only)
+    noisy = (fq.SensorNoise(0.05),)
+    allowed = simulate("paper", "fuzzy", 2.0, noisy)
+    monkeypatch.setattr(fq.sim.driver, "same_model", lambda a, b: False)
+    off = simulate("paper", "fuzzy", 2.0, noisy)
+    assert allowed.status == off.status == "ok"
+    assert np.abs(allowed.q - simulate("paper", "fuzzy", 2.0).q).max() > 1e-6  # the noise acted
+    for key in ("q", "qd", "voltages", "forces"):
+        assert np.array_equal(getattr(allowed, key), getattr(off, key)), key
+
+
+def test_same_model(robot):
+    """Equal ModelArrays field by field: a robot and its equal copy are; a heavier body is not."""
+    heavy = fq.MassChange(0.0, 1.1).apply(robot)
+    again = fq.MassChange(0.0, 1.0).apply(robot)
+    assert same_model(robot.arrays, robot.arrays) and same_model(robot.arrays, again.arrays)
+    assert again.arrays is not robot.arrays
+    assert not same_model(robot.arrays, heavy.arrays)
 
 
 @pytest.mark.parametrize("stance", ["ABCD", "BCD", "ACD", "ABD", "ABC", "AC", "BD", "D"])

@@ -238,7 +238,7 @@ def bench_plants(repeats: int = 3, controller: str = "fuzzy") -> dict:
 def _states_reduced(A, Q, QD, V, S, qext, qdd, forces, W):
     acc = 0.0
     for k in range(Q.shape[0]):
-        reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, False, W)
+        reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, False, False, W)
         acc += qdd[0]
     return acc
 
@@ -253,10 +253,10 @@ def _states_kkt(A, Q, QD, V, S, qext, FH, qdd, forces):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _states_control(nominal, ctrl, fuzzy, Q, QD, S, TH, THD, THDD, v, k1, k2, lam, ws):
+def _states_control(nominal, ctrl, fuzzy, Q, QD, S, TH, THD, THDD, v, k1, k2, lam, ws, model_ws):
     acc = 0.0
     for k in range(Q.shape[0]):
-        control_k(nominal, ctrl, fuzzy, Q[k], QD[k], S[k], TH[k], THD[k], THDD[k], v, k1, k2, lam, False, ws)
+        control_k(nominal, ctrl, fuzzy, Q[k], QD[k], S[k], TH[k], THD[k], THDD[k], v, k1, k2, lam, False, ws, model_ws)
         acc += v[0]
     return acc
 
@@ -581,7 +581,7 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
         "impact_us": lambda: _loop_impact(A, S["q"], S["qd"], all_feet, qdp, imp),
         "controller_step_us": lambda: _states_control(controller.robot.arrays, controller.arrays,
                                                       controller.fuzzy.arrays, S["q"], S["qd"], S["stance"],
-                                                      S["th_d"], S["thd_d"], S["thdd_d"], v, k1, k2, lam, ws),
+                                                      S["th_d"], S["thd_d"], S["thdd_d"], v, k1, k2, lam, ws, W),
         "fuzzy_us": lambda: _states_fuzzy(controller.fuzzy.arrays, S["e"], S["edot"], k1, k2),
     }
     for fn in fns.values():
@@ -647,11 +647,11 @@ def bench_mujoco_floor(cfg, result, duration: float, calls: int, repeats: int) -
     controller = resolve_controller("fuzzy", cfg)
     steps = _mujoco_steps(result, cfg.robot, calls)
     S = _walk_states(result, calls)
-    v, k1, k2, lam, ws = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2)), ctrl_work()
+    v, k1, k2, lam, ws, W = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2)), ctrl_work(), dyn_work()
 
     def control():
         _states_control(controller.robot.arrays, controller.arrays, controller.fuzzy.arrays, S["q"], S["qd"],
-                        S["stance"], S["th_d"], S["thd_d"], S["thdd_d"], v, k1, k2, lam, ws)
+                        S["stance"], S["th_d"], S["thd_d"], S["thdd_d"], v, k1, k2, lam, ws, W)
 
     def walk():
         _require_ok(simulate(cfg, "fuzzy", duration))

@@ -523,7 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep = sub.add_parser("sweep", help="run a sweep spec (TOML) on local cores, resumable; or --status DIR")
     sweep.add_argument("spec", nargs="?", help="the sweep spec (TOML)")
     sweep.add_argument("--out", default=None, help="output folder (default: sweep-NAME)")
-    sweep.add_argument("--workers", type=int, default=None, help="local processes (default: all cores)")
+    sweep.add_argument("--workers", type=int, default=None, help="local processes (default: the usable cores)")
     sweep.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                        help="run the cases on a Dask distributed cluster (the sweep extra)")
     sweep.add_argument("--status", default=None, metavar="DIR", help="summarize a sweep folder and exit")
@@ -542,7 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="fuzzyquad-report", help="output folder (default: fuzzyquad-report)")
     rep.add_argument("--quick", action="store_true", help="short runs, no margins, no MuJoCo (a smoke test)")
     rep.add_argument("--force", action="store_true", help="recompute everything (ignore the cache)")
-    rep.add_argument("--workers", type=int, default=None, help="processes for the analyses (default: all cores)")
+    rep.add_argument("--workers", type=int, default=None, help="processes for the analyses (default: the usable cores)")
     rep.add_argument("--json", action="store_true", help="print a summary as JSON")
     rep.set_defaults(func=cmd_reproduce, show=_print_reproduce)
     anim = sub.add_parser("animate", help="a saved result as a GIF (and MP4 with ffmpeg), paper Figs 10, 17")

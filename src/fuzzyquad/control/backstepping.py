@@ -32,7 +32,7 @@ import numpy as np
 from .._linalg import chol_solve, cholesky, householder_qr
 from .._records import as_record
 from .fuzzy import FuzzyBank, fuzzy_gains_k
-from ..model.dynamics import bias_k, constraint_basis_k, mass_matrix_k
+from ..model.dynamics import bias_k, constraint_basis_k, dyn_work, mass_matrix_k
 from ..model.kinematics import directions_k, foot_gram_k, point_jacobian_k, point_k, stance_legs_k
 from ..model.layout import FOOT, FOOT_COLUMNS, N_Q
 from .qp import QP_OK, min_norm_qp_k
@@ -77,11 +77,7 @@ class CtrlWork(NamedTuple):
     astar: np.ndarray
     d: np.ndarray
     dp: np.ndarray
-    M: np.ndarray
-    h: np.ndarray
-    N: np.ndarray
     qdd: np.ndarray
-    J: np.ndarray
     H: np.ndarray
     g: np.ndarray
     L: np.ndarray
@@ -127,8 +123,8 @@ def ctrl_work() -> CtrlWork:
     """A fresh :class:`CtrlWork`."""
     n = N_Q
     e = np.empty
-    return as_record(CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), M=e((n, n)), h=e(n),
-                    N=e((n, n)), qdd=e(n), J=e((8, n)), H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
+    return as_record(CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), qdd=e(n),
+                    H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
                     Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), y=e(n), JJ=e((8, 8)), LJ=e((8, 8)),
                     R=e((8, 9)), w=e(8), Cq=e((N_CONS, 8)), dq=e(N_CONS), hW=e((8, n)), hv=e(8), hu=e(8),
                     qa=np.zeros(8, dtype=np.int64), qu=e(N_CONS), qG=e((8, 8)), qL=e((8, 8)), qr=e((8, 1)),
@@ -161,23 +157,25 @@ def desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl
 
 
 @nb.njit(cache=True, error_model="numpy")
-def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws):
+def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws, model_ws):
     """Accelerations ``qdd = qdd_p + N u`` that keep the stance feet still and fit ``a*``.
 
     ``u`` is the least-squares fit of the nine angles' accelerations to ``a*``; fills
-    ``ctrl_ws.qdd`` (and M, h, N, J of the nominal model). Returns ``nf``, the number of
-    free coordinates, or -1 when the fit is singular (a straight stance leg, or too few
-    feet down for eight motors). With ``known_directions``, ``ctrl_ws.d``, ``dp`` hold the
-    link directions of ``q`` already (they depend on its nine angles only).
+    ``ctrl_ws.qdd``, and ``M``, ``h``, ``N``, ``qdd_p``, ``J`` of the nominal model in
+    ``model_ws`` (a :class:`~fuzzyquad.model.dynamics.DynWork`: the plant's dynamics can
+    take them from there when both models are one). Returns ``nf``, the number of free
+    coordinates, or -1 when the fit is singular (a straight stance leg, or too few feet
+    down for eight motors). With ``known_directions``, ``ctrl_ws.d``, ``dp`` hold the link
+    directions of ``q`` already (they depend on its nine angles only).
     """
-    d, dp, M, h = ctrl_ws.d[:], ctrl_ws.dp[:], ctrl_ws.M[:], ctrl_ws.h[:]
-    N, qdd, J = ctrl_ws.N[:], ctrl_ws.qdd[:], ctrl_ws.J[:]
+    d, dp, M, h = ctrl_ws.d[:], ctrl_ws.dp[:], model_ws.M[:], model_ws.h[:]
+    N, qdd_p, J, qdd = model_ws.N[:], model_ws.qdd_p[:], model_ws.J[:], ctrl_ws.qdd[:]
     astar = ctrl_ws.astar[:]
     if not known_directions:
         directions_k(nominal, q, d, dp)
     mass_matrix_k(nominal, dp, M)
     bias_k(nominal, d, dp, qd, h)
-    nf = constraint_basis_k(nominal, stance, d, dp, qd, N, qdd, J)
+    nf = constraint_basis_k(nominal, stance, d, dp, qd, N, qdd_p, J)
     if nf < 0 or nf > 8:
         return -1
     # least squares fit of the angles' accelerations: (E^T E) u = E^T (a* - E qdd_p)
@@ -191,13 +189,13 @@ def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws):
             H[b, a] = s
         s = 0.0
         for i in range(9):
-            s += N[2 + i, a] * (astar[i] - qdd[2 + i])
+            s += N[2 + i, a] * (astar[i] - qdd_p[2 + i])
         g[a, 0] = s
     if not cholesky(H, nf, L, 1e-12):
         return -1
     chol_solve(L, nf, g, np.int64(1))
     for k in range(N_Q):
-        s = qdd[k]
+        s = qdd_p[k]
         for c in range(nf):
             s += N[k, c] * g[c, 0]
         qdd[k] = s
@@ -205,7 +203,7 @@ def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
+def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
     """The minimum-norm voltages that realize ``ctrl_ws.qdd``: ``N^T B v = N^T tau``.
 
     ``tau = Mt qdd + h + D qd`` is the generalized force the motors and the ground must
@@ -213,7 +211,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
     ``Qf`` span the null space of the voltage map, the internal forces). Returns False
     when the voltage map is singular.
     """
-    M, h, N, qdd = ctrl_ws.M[:], ctrl_ws.h[:], ctrl_ws.N[:], ctrl_ws.qdd[:]
+    M, h, N, qdd = model_ws.M[:], model_ws.h[:], model_ws.N[:], ctrl_ws.qdd[:]
     tau = ctrl_ws.tau[:]
     for i in range(N_Q):
         s = h[i]
@@ -271,7 +269,7 @@ def _lower_solve(L, n, b, x):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
+def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws):
     """Voltages within the rating when none realizes a* exactly: a least-squares compromise.
 
     On entry ``v`` holds the minimum-norm voltages ``v_p`` that realize the fitted
@@ -288,7 +286,8 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws):
     ``CTRL_QP_FAILED`` when even the relaxed problem has no solution (the minimum-norm
     voltages, clipped to the rating, are used).
     """
-    M, N, J, qdd, Pt, astar = ctrl_ws.M[:], ctrl_ws.N[:], ctrl_ws.J[:], ctrl_ws.qdd[:], ctrl_ws.Pt[:], ctrl_ws.astar[:]
+    M, N, J = model_ws.M[:], model_ws.N[:], model_ws.J[:]
+    qdd, Pt, astar = ctrl_ws.qdd[:], ctrl_ws.Pt[:], ctrl_ws.astar[:]
     MtN, Mr, Lr, X, Sq, Lam = ctrl_ws.MtN[:], ctrl_ws.Mr[:], ctrl_ws.Lr[:], ctrl_ws.X[:], ctrl_ws.Sq[:], ctrl_ws.Lam[:]
     Hv, Lv, fv, Cv = ctrl_ws.Hv[:], ctrl_ws.Lv[:], ctrl_ws.fv[:], ctrl_ws.Cv[:]
     dv, v0, R = ctrl_ws.dv[:], ctrl_ws.v0[:], ctrl_ws.R[:]
@@ -424,7 +423,7 @@ def _clipped_k(ctrl, v):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
+def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
     """Choose the internal forces: add the null-space voltages of the QP to ``v``.
 
     The contact forces are affine in the null-space coordinates ``w`` (columns ``nf..``
@@ -440,7 +439,7 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
     nc = 2 * (4 - (nf - 3) // 2)
     if nc == 0:
         return CTRL_OK
-    J, tau, Qf = ctrl_ws.J[:], ctrl_ws.tau[:], ctrl_ws.Qf[:]
+    J, tau, Qf = model_ws.J[:], ctrl_ws.tau[:], ctrl_ws.Qf[:]
     nz = 8 - nf
     JJ, LJ, R, legs = ctrl_ws.JJ[:], ctrl_ws.LJ[:], ctrl_ws.R[:], ctrl_ws.legs[:]
     stance_legs_k(stance, legs)
@@ -507,7 +506,7 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
                 # the relaxed problem gives the voltages either way; the verdict names the cause:
                 # the rating (the contact rows alone are solvable) or the ground (they are not)
                 ground = _qp_k(Cq, dq, contact_rows, nz, w, ctrl_ws) != QP_OK
-                status = limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws)
+                status = limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
                 return CTRL_QP_FAILED if ground else status
             for z in range(nz):
                 w[z] = 0.0
@@ -528,20 +527,23 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k2, lam, known_directions, ctrl_ws):
+def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k2, lam, known_directions, ctrl_ws,
+              model_ws):
     """Voltages (8,) from the measured state; fills the gains and the planned contact forces.
 
     The four steps of the module docstring: ``a*``, the acceleration fit, the
     minimum-norm voltages, the internal forces. ``nominal`` is the controller's model;
-    ``known_directions`` as in :func:`fit_accelerations_k`. Returns a ``CTRL_*`` status.
+    ``known_directions`` and ``model_ws`` (where the nominal model's ``M``, ``h``, ``N``,
+    ``qdd_p``, ``J`` at ``q`` are left) as in :func:`fit_accelerations_k`. Returns a
+    ``CTRL_*`` status.
     """
     desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl_ws)
-    nf = fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws)
+    nf = fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws, model_ws)
     if nf < 0:
         return CTRL_SINGULAR
-    if not minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws):
+    if not minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
         return CTRL_SINGULAR
-    status = internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws)
+    status = internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws)
     if ctrl.v_limit < np.inf:  # the QP holds the box to its tolerance (1e-9 V): commanded exactly within
         for mo in range(8):
             v[mo] = min(max(v[mo], -ctrl.v_limit), ctrl.v_limit)
@@ -631,7 +633,8 @@ class Controller:
         v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
         args = [np.ascontiguousarray(x, dtype=float) for x in (theta_d, theta_d_dot, theta_d_ddot)]
         status = control_k(self.robot.arrays, self.arrays, self.fuzzy.arrays, as_state(q, "q"),
-                           as_state(qd, "qd"), stance_mask(stance), *args, v, k1, k2, lam, False, ctrl_work())
+                           as_state(qd, "qd"), stance_mask(stance), *args, v, k1, k2, lam, False, ctrl_work(),
+                           dyn_work())
         return v, k1, k2, lam, status
 
     def __repr__(self) -> str:

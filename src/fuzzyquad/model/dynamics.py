@@ -375,7 +375,7 @@ N_BASE_COLUMNS = 3
 
 
 @nb.njit(cache=True, error_model="numpy")
-def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_directions, W):
+def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_directions, known_model, W):
     """Constrained forward dynamics in the coordinates of :func:`constraint_basis_k`.
 
     Solves ``(N^T Mt N) u = N^T (Q - h - Mt qdd_p)``: the same accelerations as the KKT
@@ -386,17 +386,27 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
     coordinate. The contact forces are computed (and ``forces`` written) only when
     ``want_forces``. Falls back to the KKT system (and its rank-deficient path) when a
     stance leg is straight. ``W`` is a :class:`DynWork`; with ``known_directions``,
-    ``W.d``, ``W.dp`` already hold the link directions of ``q``.
+    ``W.d``, ``W.dp`` already hold the link directions of ``q``; with ``known_model``,
+    ``W.M`` (no armature), ``W.h``, ``W.N``, ``W.qdd_p`` and ``W.J`` hold those of this
+    model at the angles and rates of ``q``, ``qd`` for ``mask`` (a valid basis: left by
+    this kernel's parts, e.g. by the controller on the same model; none of them depends
+    on the base's position or velocity), and are not computed again.
     """
     d, dp, N, qdd_p, J, M, h, Q = W.d[:], W.dp[:], W.N[:], W.qdd_p[:], W.J[:], W.M[:], W.h[:], W.Q[:]
     free_q, stance_q = W.free_q[:], W.stance_q[:]
-    if not known_directions:
-        directions_k(A, q, d, dp)
-    nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J)
-    if nf < 0:
-        return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
-    mass_matrix_k(A, dp, M)
-    bias_k(A, d, dp, qd, h)
+    if known_model:
+        nf = 3
+        for m in range(4):
+            if not mask[m]:
+                nf += 2
+    else:
+        if not known_directions:
+            directions_k(A, q, d, dp)
+        nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J)
+        if nf < 0:
+            return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
+        mass_matrix_k(A, dp, M)
+        bias_k(A, d, dp, qd, h)
     applied_force_k(A, qd, v, qext, Q)
     # the free coordinates in the column order of constraint_basis_k, the stance angles
     free_q[0] = 0

@@ -43,6 +43,7 @@ __all__ = [
     "COM",
     "MOTOR_NAMES",
     "ModelArrays",
+    "same_model",
     "pack",
     "selection_matrix",
     "stance_mask",
@@ -189,6 +190,12 @@ def pack(robot) -> ModelArrays:
         back_emf=np.array(motors.K_E) * np.array(motors.gear_ratio), resistance=np.array(motors.R_a),
     )
     return as_record(arrays, readonly=True)
+
+
+def same_model(a, b) -> bool:
+    """Whether two :class:`ModelArrays` records hold the same numbers, field by field (bit
+    for bit): then every kernel gives the same results on either."""
+    return a is b or (a.dtype == b.dtype and all(np.array_equal(a[name], b[name]) for name in a.dtype.names))
 
 
 def stance_mask(stance) -> np.ndarray:

@@ -20,13 +20,13 @@ import dataclasses
 import hashlib
 import io
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .._cores import check_workers
 from .._version import __version__
 from ..config import load_config
 from ..errors import InputError
@@ -199,11 +199,12 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
 
     ``quick`` shortens every run to 4 s and skips the margins and MuJoCo (a smoke test).
     ``workers``: processes for the analyses (MuJoCo verdicts, Poincare analyses, the twelve
-    margin searches), default all local cores; 1 computes them in this process.
+    margin searches), default the usable local cores; 1 computes them in this process.
     """
     from . import html as report_html
 
     t_start = time.perf_counter()
+    workers = check_workers(workers)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     log = _Log(quiet)
@@ -214,7 +215,6 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
                "margins": {}, "mujoco": {}}
     runs = {}
     analyses = []  # (label, cache key, function, arguments): computed together on the local cores
-    workers = (os.cpu_count() or 1) if workers is None else workers
     # ---------------------------------------------------------------- scenarios
     jobs = [(p, name, c) for p in presets for name in SCENARIOS for c in CONTROLLERS]
     bar = _bar(len(jobs), "scenarios", quiet)

@@ -126,7 +126,7 @@ def _controller(s: _Start) -> None:
     reconstruct_base_k(s.robot.arrays, w.theta_meas, w.theta_dot_meas, s.stance, np.zeros((4, 2)), w.q_meas, w.qd_meas,
                        False, s.ctrl_ws)
     control_k(s.robot.arrays, s.ctrl.arrays, s.ctrl.fuzzy.arrays, w.q_meas, w.qd_meas, s.stance, w.theta_d,
-              w.theta_d_dot, w.theta_d_ddot, w.voltages, w.k1, w.k2, w.planned_forces, False, s.ctrl_ws)
+              w.theta_d_dot, w.theta_d_ddot, w.voltages, w.k1, w.k2, w.planned_forces, False, s.ctrl_ws, s.dyn_ws)
 
 
 def _touchdown(s: _Start) -> None:

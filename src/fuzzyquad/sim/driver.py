@@ -21,7 +21,7 @@ from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, 
 from ..control.gait import GaitPlan
 from ..errors import InputError, SimulationFailed
 from ..model.dynamics import dyn_work
-from ..model.layout import N_Q
+from ..model.layout import N_Q, same_model
 from ..params import Robot
 from .derived import derived_quantities, external_torques, plant_segments, sample_index
 from .loop import EVENT_CAPACITY, Limits, Output, events_buffer, project_k, run_segment_k, run_state, sim_work
@@ -168,6 +168,7 @@ def _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, lim
             plants[changes] = robot
         external = np.zeros(N_Q)
         external[10] = torque
+        sim_ws.share_model = int(same_model(plants[changes].arrays, nominal.arrays))
         status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays, ctrl.fuzzy.arrays,
                                limits, external, noise, a, b, state, stance, out, events, dyn_ws, ctrl_ws, sim_ws)
         if bar is not None:
@@ -252,7 +253,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         from .mujoco_engine import run_mujoco
 
         status = run_mujoco(cfg, ctrl, nominal, plant0, plan, limits, perturbations, noise, n, state, stance, out,
-                            events, ctrl_ws, sim_ws, mujoco_options, bar, dt)
+                            events, dyn_ws, ctrl_ws, sim_ws, mujoco_options, bar, dt)
     else:
         status = _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, limits, noise, state,
                              stance, out, events, dyn_ws, ctrl_ws, sim_ws, bar)

@@ -166,6 +166,8 @@ class RunState(NamedTuple):
 
 #: ``SimWork.dirs_of``: whose link directions ``SimWork.d``, ``dp`` hold.
 DIRS_UNKNOWN, DIRS_STATE, DIRS_NEW = codes(3)
+#: ``SimWork.model_of``: whether the plant's ``DynWork`` holds its model at the state.
+MODEL_UNKNOWN, MODEL_STATE = codes(2)
 
 
 class SimWork(NamedTuple):
@@ -209,6 +211,13 @@ class SimWork(NamedTuple):
     # (q_new). The directions of the state after a sample are needed five times (swing-foot
     # height, projection, motion check, the next step's first stage): computed once.
     dirs_of: int
+    # 1 when the plant's model is the controller's (ModelArrays equal field by field; set by
+    # whoever runs the loop, 0 by default): without measurement noise the controller's M,
+    # h, N, qdd_p, J are then the plant's at the sample's start (none depends on the base
+    # position or velocity, the only part of the state the controller estimates)
+    share_model: int
+    # MODEL_STATE when the plant's DynWork holds them (the controller left them there)
+    model_of: int
 
 
 def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) -> np.record:
@@ -234,7 +243,7 @@ def sim_work() -> np.record:
         stage_forces=e((4, 4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
         sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((5, 2)),
         theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
-        planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN), readonly=False)
+        planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN, share_model=0, model_of=MODEL_UNKNOWN), readonly=False)
 
 
 def events_buffer(capacity: int = EVENT_CAPACITY) -> np.record:
@@ -338,9 +347,10 @@ def project_k(plant, state, stance, sim_ws):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, known_directions):
+def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, known_directions, known_model):
     """One RK4 stage: accelerations and contact forces, these folded into the step's extrema."""
-    status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, known_directions, dyn_ws)
+    status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, known_directions, known_model,
+                                dyn_ws)
     for m in range(4):
         if stance[m]:
             fn = forces[m, 1]
@@ -397,7 +407,13 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
             dyn_ws.dp[j, 1] = sim_ws.dp[j, 1]
     if sim_ws.dirs_of == DIRS_NEW:
         sim_ws.dirs_of = DIRS_UNKNOWN  # q_new is about to change
-    status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known)
+    # ... and so may the model (the controller's, at the sample's start)
+    known_model = known and sim_ws.model_of == MODEL_STATE
+    sim_ws.model_of = MODEL_UNKNOWN  # dyn_ws is about to change
+    status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known, known_model)
+    # the later stages: False (reset above), read rather than written as a literal False,
+    # which numba would type as its own type and compile the dynamics for once more
+    known_model = sim_ws.model_of == MODEL_STATE
     # the later stages' directions turned from the first's (a sine and a cosine of each
     # angle were about a fifth of a stage)
     for j in range(9):
@@ -410,19 +426,19 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
         qd2[i] = qd[i] + 0.5 * h * a1[i]
     turned = _stage_directions_k(q2, q, dyn_ws, sim_ws)
     status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws,
-                                      turned))
+                                      turned, known_model))
     for i in range(n):
         q3[i] = q[i] + 0.5 * h * qd2[i]
         qd3[i] = qd[i] + 0.5 * h * a2[i]
     turned = _stage_directions_k(q3, q, dyn_ws, sim_ws)
     status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, stage_forces[2], dyn_ws, sim_ws,
-                                      turned))
+                                      turned, known_model))
     for i in range(n):
         q4[i] = q[i] + h * qd3[i]
         qd4[i] = qd[i] + h * a3[i]
     turned = _stage_directions_k(q4, q, dyn_ws, sim_ws)
     status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws,
-                                      turned))
+                                      turned, known_model))
     for i in range(n):
         q_new[i] = q[i] + h / 6.0 * (qd[i] + 2.0 * qd2[i] + 2.0 * qd3[i] + qd4[i])
         qd_new[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
@@ -587,13 +603,19 @@ def _state_valid_k(state, limits):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws):
-    """Measure (with noise), estimate the base by leg odometry, and compute the voltages."""
+def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_ws, sim_ws):
+    """Measure (with noise), estimate the base by leg odometry, and compute the voltages.
+
+    The controller leaves its model's ``M``, ``h``, ``N``, ``qdd_p``, ``J`` in the plant's
+    ``dyn_ws``: the first RK4 stage takes them from there when both models are one and the
+    measurement is exact (``sim_ws.share_model``)."""
     exact = sim_ws.dirs_of == DIRS_STATE
+    rates_exact = True
     for i in range(9):
         sim_ws.theta_meas[i] = state.q[2 + i] + noise[k, i]
         sim_ws.theta_dot_meas[i] = state.qd[2 + i] + noise[k, 9 + i]
         exact = exact and sim_ws.theta_meas[i] == state.q[2 + i]
+        rates_exact = rates_exact and sim_ws.theta_dot_meas[i] == state.qd[2 + i]
     # measured angles without noise: the state's link directions are theirs (one direction
     # table serves every robot, layout.ModelArrays.dirs), copied instead of computed again
     if exact:
@@ -607,7 +629,10 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_
                                ctrl_ws)  # True: the directions of q_meas are known
     status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas[:], sim_ws.qd_meas[:], stance, sim_ws.theta_d[:],
                        sim_ws.theta_d_dot[:], sim_ws.theta_d_ddot[:], sim_ws.voltages[:], sim_ws.k1[:], sim_ws.k2[:],
-                       sim_ws.planned_forces[:], known, ctrl_ws)
+                       sim_ws.planned_forces[:], known, ctrl_ws, dyn_ws)
+    # bit for bit the plant's at state.q, state.qd (the same kernels on equal inputs)
+    shared = exact and rates_exact and sim_ws.share_model == 1 and status != CTRL_SINGULAR
+    sim_ws.model_of = MODEL_STATE if shared else MODEL_UNKNOWN
     if status == CTRL_SINGULAR:
         _fill_k(sim_ws.voltages[:], 0.0)
     return status
@@ -721,7 +746,8 @@ def _contact_verdict_k(limits, state, events, k, t, sim_ws):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, stance, events, ctrl_ws, sim_ws):
+def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, stance, events, dyn_ws, ctrl_ws,
+                        sim_ws):
     """The sample's start: lift-off if the support ends, the state check, the plan and the
     voltages (or no command). Returns ``(valid, planned, control status)``."""
     _planned_liftoff_k(gait, state, stance, events, t)
@@ -730,7 +756,7 @@ def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, 
                                   sim_ws.theta_d_dot[:], sim_ws.theta_d_ddot[:], sim_ws.ik_tmp[:])
     control_status = 0
     if planned:
-        control_status = _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, ctrl_ws, sim_ws)
+        control_status = _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_ws, sim_ws)
     else:
         _no_command_k(sim_ws)
     return valid, planned, control_status
@@ -773,10 +799,11 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
     (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
      out_stance, out_accelerations) = out
     sim_ws.dirs_of = DIRS_UNKNOWN  # the state may have been set from outside
+    sim_ws.model_of = MODEL_UNKNOWN
     for k in range(k_start, k_end):
         t = k * limits.dt
         valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
-                                                             stance, events, ctrl_ws, sim_ws)
+                                                             stance, events, dyn_ws, ctrl_ws, sim_ws)
         row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2,
                         out_forces, out_stance, out_accelerations, events, t, state, stance, sim_ws)
         if not valid:
@@ -809,21 +836,21 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
 
 # ----------------------------------------------------------------------------- another plant
 @nb.njit(cache=True, error_model="numpy")
-def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state, stance, out, events, ctrl_ws,
-                     sim_ws):
+def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state, stance, out, events, dyn_ws,
+                     ctrl_ws, sim_ws):
     """The controller's half of one sample, for a plant integrated elsewhere (MuJoCo).
 
     The same steps as :func:`run_segment_k` up to the integration: lift-off, state check,
     plan and control, record, motion check, controller verdict. ``plant`` is the model of
     the true robot (for the fall check). Returns ``(status, row)``; the voltages are in
-    ``sim_ws.voltages``.
+    ``sim_ws.voltages``; ``dyn_ws`` is the controller's model scratch.
     """
     (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
      out_stance, out_accelerations) = out
     sim_ws.dirs_of = DIRS_UNKNOWN  # the other plant has moved the state
     t = k * limits.dt
     valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
-                                                         stance, events, ctrl_ws, sim_ws)
+                                                         stance, events, dyn_ws, ctrl_ws, sim_ws)
     row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
                     out_stance, out_accelerations, events, t, state, stance, sim_ws)
     if not valid:

@@ -86,7 +86,7 @@ def _link_bodies():
 
 
 def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n, state, stance, out, events,
-               ctrl_ws, sim_ws, options: MujocoOptions | None, bar, dt) -> int:
+               dyn_ws, ctrl_ws, sim_ws, options: MujocoOptions | None, bar, dt) -> int:
     """Run samples 0..n on MuJoCo; fills ``out``, ``events``, ``state`` like the native loop.
 
     Returns the status code.
@@ -135,7 +135,7 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
                 factor[p.link] *= p.factor
                 model.body_mass[b] = mass0[b] * factor[p.link]
                 model.body_inertia[b] = inertia0[b] * factor[p.link]
-        status, row = control_sample_k(*args, k, state, stance, out, events, ctrl_ws, sim_ws)
+        status, row = control_sample_k(*args, k, state, stance, out, events, dyn_ws, ctrl_ws, sim_ws)
         if status != ST_OK:
             break
         qext[10] = sum(tq for a, b, tq in pushes if a <= k < b)

@@ -22,11 +22,11 @@ processes on the local cores.
 from __future__ import annotations
 
 import math
-import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 
+from .._cores import check_workers
 from ..config import Config
 from ..errors import AnalysisError, InputError
 from ..sim import MassChange, SensorNoise, TorquePulse, simulate
@@ -222,10 +222,7 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
     for k, v in (bounds or {}).items():
         bnd[_kind(k)] = _value(f"bounds[{k!r}]", v, positive=True)
     duration = check_margin_duration(duration)
-    if workers is None:
-        workers = min(len(KINDS), os.cpu_count() or 1)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers: expected a positive integer, got {workers!r}")
+    workers = check_workers(workers, cap=len(KINDS))
     args = [(cfg, controller, k, tol[k], bnd[k], duration, seed, verbose) for k in KINDS]
     if workers == 1:
         found = [_search(*a) for a in args]

@@ -36,7 +36,7 @@ from ..control.gait import GaitPlan, start_support_k
 from ..errors import AnalysisError, InputError, ReachError
 from ..model.dynamics import dyn_work
 from ..model.ik import leg_ik
-from ..model.layout import LEGS, N_Q, SHANK_Q, THIGH_Q
+from ..model.layout import LEGS, N_Q, SHANK_Q, THIGH_Q, same_model
 from ..params import Robot
 from ..sim.driver import limits_record, resolve_config, resolve_controller
 from ..sim.loop import Output, events_buffer, run_segment_k, run_state, sim_work
@@ -114,7 +114,9 @@ class StrideMap:
                      k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
                      stance=np.zeros((rows, 4), dtype=np.bool_), accelerations=np.zeros((rows, N_Q)))
         # the events buffer has the simulations' size, so that both share one compiled loop
-        return _Lane(out, events_buffer(), np.zeros((rows, 18)), np.zeros(N_Q), dyn_work(), ctrl_work(), sim_work())
+        sim_ws = sim_work()
+        sim_ws.share_model = int(same_model(self.plant.arrays, self.nominal.arrays))
+        return _Lane(out, events_buffer(), np.zeros((rows, 18)), np.zeros(N_Q), dyn_work(), ctrl_work(), sim_ws)
 
     # ------------------------------------------------------------------ coordinates
     def state(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -22,6 +22,7 @@ import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+from .._cores import check_workers
 from .._version import __version__
 from ..errors import InputError
 from ..sim.result import write_atomic
@@ -194,20 +195,11 @@ def require_pyarrow():
     return pyarrow
 
 
-def check_workers(workers) -> int:
-    """The number of local processes (``None``: all cores); an
-    :class:`~fuzzyquad.errors.InputError` unless it is a positive integer."""
-    workers = (os.cpu_count() or 1) if workers is None else workers
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers: expected a positive integer, got {workers!r}")
-    return workers
-
-
 def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: bool = True,
               scheduler: str | None = None, max_retries: int = MAX_RETRIES) -> dict:
     """Run the cases of ``spec`` that ``out`` has no row for; returns counts.
 
-    ``workers``: local processes (default: all cores; 1 runs in this process).
+    ``workers``: local processes (default: the usable cores; 1 runs in this process).
     ``scheduler``: the address of a Dask distributed scheduler (``tcp://host:port``, the
     ``sweep`` extra): the cases run on its workers instead, rows written here as they come.
     ``max_retries``: a case whose worker process dies is run again this many times, then
