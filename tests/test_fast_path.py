@@ -16,11 +16,10 @@ import pytest
 
 import fuzzyquad as fq
 from conftest import random_state
-from fuzzyquad._linalg import gram, symmetric_eigen
+from fuzzyquad._linalg import symmetric_eigen
 from fuzzyquad.control.backstepping import CTRL_SINGULAR, control_k, ctrl_work
 from fuzzyquad.model import dynamics as M
-from fuzzyquad.model.kinematics import foot_gram_k, stance_legs_k
-from fuzzyquad.model.layout import FOOT_COLUMNS, N_Q, same_model
+from fuzzyquad.model.layout import N_Q, SHANK_Q, THIGH_Q, same_model
 from fuzzyquad.sim import simulate
 
 REFERENCE = Path(__file__).parent / "data" / "nominal_before_speedup.npz"
@@ -157,22 +156,29 @@ def test_same_model(robot):
 
 
 @pytest.mark.parametrize("stance", ["ABCD", "BCD", "ACD", "ABD", "ABC", "AC", "BD", "D"])
-def test_foot_gram_equals_the_dense_product(robot, rng, stance):
-    """The leg-wise J J^T over each foot's five columns is the dense product bit for bit,
-    and those five columns hold every non-zero of the foot's Jacobian."""
+def test_leg_forces_equal_the_least_squares_solution(robot, rng, stance):
+    """The foot forces from each stance leg's two rows of ``J^T lambda = b`` (leg_force_k,
+    what the plant's forces and the controller's internal forces use) against LAPACK's
+    least-squares solution, for ``b = J^T lambda`` in the range of ``J^T``: to 3e-14 of
+    the forces' scale (measured up to 8.1e-15 over 160 such draws). Two rows suffice because
+    a stance leg's angles have zero columns in every other foot's Jacobian (checked)."""
     mask = fq.model.stance_mask(stance)
-    q, _ = random_state(robot, rng)
-    J_all = fq.model.foot_jacobians(robot, q)
+    J_all = fq.model.foot_jacobians(robot, random_state(robot, rng)[0])
     for m in range(4):
-        off = np.setdiff1d(np.arange(N_Q), FOOT_COLUMNS[m])
-        assert np.all(J_all[m][:, off] == 0.0)
+        for other in range(4):
+            if other != m:
+                assert np.all(J_all[other][:, [THIGH_Q[m], SHANK_Q[m]]] == 0.0)
     J = np.ascontiguousarray(J_all[mask].reshape(-1, N_Q))
-    legs = np.zeros(4, dtype=np.int64)
-    nc = 2 * stance_legs_k(mask, legs)
-    dense, legwise = np.zeros((8, 8)), np.zeros((8, 8))
-    gram(J, nc, N_Q, dense)
-    foot_gram_k(J, legs, nc, legwise)
-    assert np.array_equal(legwise[:nc, :nc], dense[:nc, :nc])
+    lam = rng.normal(scale=100.0, size=J.shape[0])
+    b = J.T @ lam
+    ref = np.linalg.lstsq(J.T, b, rcond=None)[0]
+    legwise, r = [], 0
+    for m in np.flatnonzero(mask):
+        legwise += M.leg_force_k(J, r, THIGH_Q[m], SHANK_Q[m], b[THIGH_Q[m]], b[SHANK_Q[m]])
+        r += 2
+    scale = np.abs(lam).max()
+    np.testing.assert_allclose(legwise, lam, rtol=0, atol=3e-14 * scale)
+    np.testing.assert_allclose(legwise, ref, rtol=0, atol=3e-14 * scale)
 
 
 @pytest.mark.parametrize("n", [1, 3, 6, 8])

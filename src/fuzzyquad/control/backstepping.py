@@ -32,9 +32,9 @@ import numpy as np
 from .._linalg import chol_solve, cholesky, householder_qr
 from .._records import as_record
 from .fuzzy import FuzzyBank, fuzzy_gains_k
-from ..model.dynamics import bias_k, constraint_basis_k, dyn_work, mass_matrix_k
-from ..model.kinematics import directions_k, foot_gram_k, point_jacobian_k, point_k, stance_legs_k
-from ..model.layout import FOOT, FOOT_COLUMNS, N_Q
+from ..model.dynamics import bias_k, constraint_basis_k, dyn_work, leg_force_k, mass_matrix_k
+from ..model.kinematics import directions_k, point_jacobian_k, point_k
+from ..model.layout import FOOT, N_Q, SHANK_Q, THIGH_Q
 from .qp import QP_OK, min_norm_qp_k
 
 __all__ = ["Backstepping", "FuzzyBackstepping", "Controller", "CTRL_OK", "CTRL_QP_FAILED", "CTRL_SINGULAR", "CTRL_LIMITED",
@@ -87,8 +87,6 @@ class CtrlWork(NamedTuple):
     Qf: np.ndarray
     Rf: np.ndarray
     y: np.ndarray
-    JJ: np.ndarray
-    LJ: np.ndarray
     R: np.ndarray
     w: np.ndarray
     Cq: np.ndarray
@@ -116,7 +114,6 @@ class CtrlWork(NamedTuple):
     Cv: np.ndarray
     dv: np.ndarray
     v0: np.ndarray
-    legs: np.ndarray    # (4,) int: the stance legs in order (rows 2 f, 2 f + 1 of J are leg legs[f])
 
 
 def ctrl_work() -> CtrlWork:
@@ -125,12 +122,12 @@ def ctrl_work() -> CtrlWork:
     e = np.empty
     return as_record(CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), qdd=e(n),
                     H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
-                    Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), y=e(n), JJ=e((8, 8)), LJ=e((8, 8)),
+                    Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), y=e(n),
                     R=e((8, 9)), w=e(8), Cq=e((N_CONS, 8)), dq=e(N_CONS), hW=e((8, n)), hv=e(8), hu=e(8),
                     qa=np.zeros(8, dtype=np.int64), qu=e(N_CONS), qG=e((8, 8)), qL=e((8, 8)), qr=e((8, 1)),
                     qz=e(8), p2=e(2), Jf=e((2, n)), MtN=e((n, 8)), Mr=e((8, 8)), Lr=e((8, 8)), X=e((8, 8)),
                     Sq=e((n, 8)), Lam=e((8, 8)), Hv=e((8, 8)), Lv=e((8, 8)), fv=e((8, 1)), Cv=e((N_CONS, 8)),
-                    dv=e(N_CONS), v0=e(8), legs=np.zeros(4, dtype=np.int64)), readonly=False)
+                    dv=e(N_CONS), v0=e(8)), readonly=False)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -319,20 +316,27 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
             for a in range(nf):
                 s += N[i, a] * X[a, mo]
             Sq[i, mo] = s
-    # contact forces per volt: Lam = (J J^T)^-1 J (Mt S_q - B)
-    for a in range(nc):
+    # contact forces per volt: J^T Lam = Mt S_q - B (in the range of J^T: N^T Mt S_q = N^T B),
+    # foot by foot from its leg's two rows (leg_force_k)
+    r = 0
+    for m in range(4):
+        if not stance[m]:
+            continue
+        it, js = THIGH_Q[m], SHANK_Q[m]
         for mo in range(8):
-            s = 0.0
-            for k in range(N_Q):
-                t = 0.0
-                for c in range(nf):
-                    t += MtN[k, c] * X[c, mo]
-                s += J[a, k] * t
-            for e in range(2):  # - J B: B = S^T diag(gain), two entries a column
+            t_it = 0.0
+            t_js = 0.0
+            for c in range(nf):
+                t_it += MtN[it, c] * X[c, mo]
+                t_js += MtN[js, c] * X[c, mo]
+            for e in range(2):  # - B: B = S^T diag(gain), two entries a column
                 k = nominal.S_col[mo, e]
-                s -= J[a, k] * nominal.S_val[mo, e] * nominal.gain[mo]
-            Lam[a, mo] = s
-    chol_solve(ctrl_ws.LJ[:], nc, Lam, np.int64(8))
+                if k == it:
+                    t_it -= nominal.S_val[mo, e] * nominal.gain[mo]
+                elif k == js:
+                    t_js -= nominal.S_val[mo, e] * nominal.gain[mo]
+            Lam[r, mo], Lam[r + 1, mo] = leg_force_k(J, r, it, js, t_it, t_js)
+        r += 2
     # the objective 1/2 d^T H d + f^T d
     trace = 0.0
     for a in range(8):
@@ -427,11 +431,13 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
     """Choose the internal forces: add the null-space voltages of the QP to ``v``.
 
     The contact forces are affine in the null-space coordinates ``w`` (columns ``nf..``
-    of ``Qf``): ``lam = (J J^T)^-1 J (tau - B v_p - B Z w)``. The QP (minimal ``|w|``,
-    i.e. minimal ``|v|``, subject to ``F_n >= F_min`` and ``|F_t| <= mu F_n`` at each
-    stance foot) picks ``w``; with ``internal_forces = "min_norm"``, ``w = 0``. Fills the
-    planned forces ``lam`` (4, 2); returns ``CTRL_OK``, ``CTRL_QP_FAILED`` (no solution:
-    ``w = 0`` is used) or ``CTRL_SINGULAR``.
+    of ``Qf``): ``J^T lam = tau - B v_p - B Z w``, solved foot by foot from each stance
+    leg's two rows (:func:`~fuzzyquad.model.dynamics.leg_force_k`; exact, as both parts lie
+    in the range of ``J^T``: ``N^T (tau - B v_p) = 0`` and ``N^T B Z = 0``). The QP
+    (minimal ``|w|``, i.e. minimal ``|v|``, subject to ``F_n >= F_min`` and
+    ``|F_t| <= mu F_n`` at each stance foot) picks ``w``; with ``internal_forces =
+    "min_norm"``, ``w = 0``. Fills the planned forces ``lam`` (4, 2); returns ``CTRL_OK``
+    or ``CTRL_QP_FAILED`` (no solution: ``w = 0`` is used).
     """
     for m in range(4):
         lam[m, 0] = 0.0
@@ -441,11 +447,7 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
         return CTRL_OK
     J, tau, Qf = model_ws.J[:], ctrl_ws.tau[:], ctrl_ws.Qf[:]
     nz = 8 - nf
-    JJ, LJ, R, legs = ctrl_ws.JJ[:], ctrl_ws.LJ[:], ctrl_ws.R[:], ctrl_ws.legs[:]
-    stance_legs_k(stance, legs)
-    foot_gram_k(J, legs, nc, JJ)
-    if not cholesky(JJ, nc, LJ, 1e-12):
-        return CTRL_SINGULAR
+    R = ctrl_ws.R[:]
     # tau - B v_p and B Z, once (ctrl_ws.H is free again by now)
     Bz = ctrl_ws.H[:]
     for k in range(N_Q):
@@ -458,20 +460,15 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
             tau[k] -= bg * v[mo]
             for z in range(nz):
                 Bz[k, z] += bg * Qf[mo, nf + z]
-    for a in range(nc):  # over the five non-zero columns of the row (as foot_gram_k)
-        m = legs[a // 2]
-        s0 = 0.0
-        for e in range(5):
-            k = FOOT_COLUMNS[m, e]
-            s0 += J[a, k] * tau[k]
-        R[a, 0] = s0
+    r = 0  # J^T R = [tau - B v_p, -B Z], foot by foot
+    for m in range(4):
+        if not stance[m]:
+            continue
+        it, js = THIGH_Q[m], SHANK_Q[m]
+        R[r, 0], R[r + 1, 0] = leg_force_k(J, r, it, js, tau[it], tau[js])
         for z in range(nz):
-            s = 0.0
-            for e in range(5):
-                k = FOOT_COLUMNS[m, e]
-                s -= J[a, k] * Bz[k, z]
-            R[a, 1 + z] = s
-    chol_solve(LJ, nc, R, 1 + nz)
+            R[r, 1 + z], R[r + 1, 1 + z] = leg_force_k(J, r, it, js, -Bz[it, z], -Bz[js, z])
+        r += 2
     w = ctrl_ws.w[:]
     for z in range(nz):
         w[z] = 0.0

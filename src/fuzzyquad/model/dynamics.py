@@ -339,6 +339,18 @@ def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
     return nf
 
 
+@nb.njit(cache=True, error_model="numpy")
+def leg_force_k(J, r, it, js, b_it, b_js):
+    """The force ``(F_x, F_y)`` of the stance foot of rows ``r, r + 1`` of the stacked foot
+    Jacobians ``J`` that gives the generalized force ``b`` on that leg's two angles
+    (``it``, ``js``): the leg's rows of ``J^T lambda = b``. A stance leg's angles appear
+    in no other foot's Jacobian, so these two rows hold only its own foot's force; the
+    solution is exact when ``b`` lies in the range of ``J^T``."""
+    a11, a12, a21, a22 = J[r, it], J[r, js], J[r + 1, it], J[r + 1, js]
+    det = a11 * a22 - a21 * a12
+    return (b_it * a22 - a21 * b_js) / det, (a11 * b_js - a12 * b_it) / det
+
+
 class DynWork(NamedTuple):
     """Scratch arrays of :func:`reduced_dynamics_k`, allocated once per run (an allocation
     costs about as much as a tenth of the whole evaluation)."""
@@ -492,10 +504,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
         for k in range(N_Q):
             b_it += M[it, k] * qdd[k]
             b_js += M[js, k] * qdd[k]
-        a11, a12, a21, a22 = J[r, it], J[r, js], J[r + 1, it], J[r + 1, js]
-        det = a11 * a22 - a21 * a12
-        forces[m, 0] = (b_it * a22 - a21 * b_js) / det
-        forces[m, 1] = (a11 * b_js - a12 * b_it) / det
+        forces[m, 0], forces[m, 1] = leg_force_k(J, r, it, js, b_it, b_js)
         r += 2
     return STATUS_OK
 

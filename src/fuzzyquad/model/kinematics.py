@@ -11,7 +11,7 @@ import numba as nb
 import numpy as np
 
 from ..errors import InputError
-from .layout import COM, FOOT, FOOT_COLUMNS, FRONT_HIP, KNEE, LEGS, N_POINTS, N_Q, REAR_HIP
+from .layout import COM, FOOT, FRONT_HIP, KNEE, LEGS, N_POINTS, N_Q, REAR_HIP
 
 __all__ = [
     "points",
@@ -94,39 +94,6 @@ def point_jacobian_k(A, p, dp, J, row):
     for j in range(9):
         J[row, 2 + j] = A.C[p, j] * dp[j, 0]
         J[row + 1, 2 + j] = A.C[p, j] * dp[j, 1]
-
-
-@nb.njit(cache=True, error_model="numpy")
-def stance_legs_k(stance, legs):
-    """The stance legs in order into ``legs`` (4,); returns their number.
-
-    Row ``2 f`` and ``2 f + 1`` of a stacked contact Jacobian belong to leg ``legs[f]``.
-    """
-    n = 0
-    for m in range(4):
-        if stance[m]:
-            legs[n] = m
-            n += 1
-    return n
-
-
-@nb.njit(cache=True, error_model="numpy")
-def foot_gram_k(J, legs, nc, G):
-    """``G[:nc, :nc] = J J^T`` of the stacked foot Jacobians, row ``r`` of leg ``legs[r // 2]``.
-
-    The leg-wise block structure: a foot's row has five non-zero columns
-    (:data:`~.layout.FOOT_COLUMNS`), so each product takes five terms instead of eleven,
-    in the same order (the result equals the dense product bit for bit).
-    """
-    for a in range(nc):
-        m = legs[a // 2]
-        for b in range(a, nc):
-            s = 0.0
-            for e in range(5):
-                k = FOOT_COLUMNS[m, e]
-                s += J[a, k] * J[b, k]
-            G[a, b] = s
-            G[b, a] = s
 
 
 @nb.njit(cache=True, error_model="numpy")

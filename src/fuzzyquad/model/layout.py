@@ -57,12 +57,6 @@ LEG_LINKS = {"A": (1, 0, False), "B": (2, 3, False), "C": (5, 4, True), "D": (6,
 #: q indices of each leg's thigh and shank angles, legs A, B, C, D.
 THIGH_Q = tuple(2 + LEG_LINKS[leg][0] for leg in "ABCD")
 SHANK_Q = tuple(2 + LEG_LINKS[leg][1] for leg in "ABCD")
-#: The q indices a foot's position depends on, ascending (base x, y, the leg's two
-#: angles, the body angle): the only non-zero columns of its Jacobian. Sums over them
-#: in this order equal the sums over all eleven columns bit for bit (the rest are
-#: exact zeros).
-FOOT_COLUMNS = np.array([sorted((0, 1, THIGH_Q[m], SHANK_Q[m], 10)) for m in range(4)], dtype=np.int64)
-FOOT_COLUMNS.setflags(write=False)
 #: For each link, the links it is coupled with in ``W`` (itself included), ascending,
 #: padded with -1: the links of its leg, and the body for a front leg; the body with
 #: itself and the front legs' links. ``W[i, j]`` is exactly zero for every other pair
