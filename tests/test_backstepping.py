@@ -7,9 +7,9 @@ import pytest
 
 import fuzzyquad as fq
 from fuzzyquad.config import TABLE4_K1, TABLE4_K2
-from fuzzyquad.control.backstepping import CTRL_OK
+from fuzzyquad.control.backstepping import CTRL_OK, control_k, ctrl_work
 from fuzzyquad.control.gait import GaitPlan
-from fuzzyquad.model.dynamics import constraint_basis_k
+from fuzzyquad.model.dynamics import constraint_basis_k, dyn_work
 from fuzzyquad.model.kinematics import directions_k
 from conftest import require_module
 
@@ -94,6 +94,35 @@ def test_voltages_realize_the_desired_motion(setup, rng, k, stance):
     E = N[2:, :nf]
     # measured 1.7e-13 |a*| (|a*| from 0.83 to 5.5); bound 6x
     np.testing.assert_allclose(E.T @ (qdd[2:] - astar), 0.0, atol=1e-12 * np.abs(astar).max())
+
+
+@pytest.mark.parametrize("k, stance", [(100, "ABCD"), (400, "BCD"), (1300, "ABD"), (2100, "ACD")])
+def test_minimum_norm_voltages_are_the_pseudoinverse_solution(setup, rng, k, stance):
+    """The voltages of internal_forces = "min_norm" (the swing leg's two motors from its
+    2 x 2 block, the stance motors by the QR of the base rows) against LAPACK's
+    pseudoinverse of the whole voltage map P = N^T B: the same minimum-norm solution of
+    P v = P v (measured up to 1.5e-15 of |v|), and the null-space basis the internal
+    forces use is orthonormal (measured 3.3e-16), spans the null space of P (8 - nf
+    directions; |P Z| measured 3.1e-16 of |P|) and lies on the stance legs' motors only."""
+    cfg, plan, nom = setup
+    robot = cfg.robot
+    qm, qdm, mask, _, _ = consistent_state(cfg, nom, k, stance, rng)
+    ctrl = fq.FuzzyBackstepping(robot, cfg, internal_forces="min_norm")
+    ws, W = ctrl_work(), dyn_work()
+    v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
+    status = control_k(robot.arrays, ctrl.arrays, ctrl.fuzzy.arrays, qm, qdm, mask, nom["theta"][k],
+                       nom["theta_dot"][k], nom["theta_ddot"][k], v, k1, k2, lam, False, ws, W)
+    assert status == CTRL_OK
+    nf = 3 + 2 * int(np.count_nonzero(~mask))
+    P = W.N[:, :nf].T @ robot.arrays.gain_q
+    assert np.linalg.matrix_rank(P) == nf
+    np.testing.assert_allclose(v, np.linalg.pinv(P) @ (P @ v), rtol=0, atol=5e-15 * np.abs(v).max())
+    Z = ws.Qf[:, nf:]
+    np.testing.assert_allclose(Z.T @ Z, np.eye(8 - nf), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(P @ Z, 0.0, rtol=0, atol=1e-15 * np.abs(P).max())
+    swing_motors = np.flatnonzero(np.any(P[3:] != 0.0, axis=0))
+    assert swing_motors.size == nf - 3
+    assert np.all(Z[swing_motors] == 0.0)
 
 
 def test_min_norm_option_gives_smaller_voltages(setup, rng):

@@ -32,7 +32,7 @@ import numpy as np
 from .._linalg import chol_solve, cholesky, householder_qr
 from .._records import as_record
 from .fuzzy import FuzzyBank, fuzzy_gains_k
-from ..model.dynamics import bias_k, constraint_basis_k, dyn_work, leg_force_k, mass_matrix_k
+from ..model.dynamics import N_BASE_COLUMNS, bias_k, constraint_basis_k, dyn_work, leg_force_k, mass_matrix_k
 from ..model.kinematics import directions_k, point_jacobian_k, point_k
 from ..model.layout import FOOT, N_Q, SHANK_Q, THIGH_Q
 from .qp import QP_OK, min_norm_qp_k
@@ -86,6 +86,10 @@ class CtrlWork(NamedTuple):
     rhs: np.ndarray
     Qf: np.ndarray
     Rf: np.ndarray
+    Ps: np.ndarray      # (8, 3) the base rows of P over the stance legs' motors, transposed
+    Qs: np.ndarray      # (8, 8) their QR's Q
+    rb: np.ndarray      # (3,) the base rows' right-hand side less the swing motors' share
+    stm: np.ndarray     # (8,) int: the stance legs' motors, ascending
     y: np.ndarray
     R: np.ndarray
     w: np.ndarray
@@ -122,7 +126,8 @@ def ctrl_work() -> CtrlWork:
     e = np.empty
     return as_record(CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), qdd=e(n),
                     H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
-                    Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), y=e(n),
+                    Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), Ps=e((8, 3)), Qs=e((8, 8)),
+                    rb=e(3), stm=np.zeros(8, dtype=np.int64), y=e(n),
                     R=e((8, 9)), w=e(8), Cq=e((N_CONS, 8)), dq=e(N_CONS), hW=e((8, n)), hv=e(8), hu=e(8),
                     qa=np.zeros(8, dtype=np.int64), qu=e(N_CONS), qG=e((8, 8)), qL=e((8, 8)), qr=e((8, 1)),
                     qz=e(8), p2=e(2), Jf=e((2, n)), MtN=e((n, 8)), Mr=e((8, 8)), Lr=e((8, 8)), X=e((8, 8)),
@@ -204,9 +209,17 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
     """The minimum-norm voltages that realize ``ctrl_ws.qdd``: ``N^T B v = N^T tau``.
 
     ``tau = Mt qdd + h + D qd`` is the generalized force the motors and the ground must
-    supply. Leaves ``P^T = Q R`` in ``ctrl_ws.Qf``, ``Rf`` (the columns ``nf..7`` of
-    ``Qf`` span the null space of the voltage map, the internal forces). Returns False
-    when the voltage map is singular.
+    supply. Leaves in the columns ``nf..7`` of ``ctrl_ws.Qf`` an orthonormal basis of the
+    null space of the voltage map ``P = N^T B`` (the internal forces). Returns False when
+    the voltage map is singular.
+
+    A swing leg's two columns of ``N`` are unit vectors on its angles, which only its own
+    two motors move: its rows of ``P`` hold those two motors alone, whose voltages follow
+    from that 2 x 2 block. What is left is the three base rows over the stance legs'
+    motors, with the swing motors' share moved to the right-hand side: the minimum-norm
+    solution of that, by the QR of a (2 n_stance) x 3 block instead of 8 x nf, is the
+    minimum-norm solution of the whole, and the null space lies on the stance motors.
+    With four feet down this is the QR of all of ``P^T``.
     """
     M, h, N, qdd = model_ws.M[:], model_ws.h[:], model_ws.N[:], ctrl_ws.qdd[:]
     tau = ctrl_ws.tau[:]
@@ -231,27 +244,71 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
         for mo in range(8):  # B = S^T diag(gain): two entries a column
             Pt[mo, c] = nominal.gain[mo] * (nominal.S_val[mo, 0] * N[nominal.S_col[mo, 0], c]
                                             + nominal.S_val[mo, 1] * N[nominal.S_col[mo, 1], c])
-    # P^T = Q R: the minimum-norm solution is Q1 R^-T rhs, the null space of P is Q2
-    Qf, Rf, y = ctrl_ws.Qf[:], ctrl_ws.Rf[:], ctrl_ws.y[:]
-    householder_qr(Pt, 8, nf, Qf, Rf, ctrl_ws.hW, ctrl_ws.hv, ctrl_ws.hu)
+    # the stance legs' motors: those with no entry in a swing leg's rows
+    Ps, Qs, rb, stm = ctrl_ws.Ps[:], ctrl_ws.Qs[:], ctrl_ws.rb[:], ctrl_ws.stm[:]
+    ns = 0
+    for mo in range(8):
+        swing = False
+        for c in range(N_BASE_COLUMNS, nf):
+            swing = swing or Pt[mo, c] != 0.0
+        if not swing:
+            stm[ns] = mo
+            ns += 1
+    if ns != 8 - (nf - N_BASE_COLUMNS):  # not two motors a swing leg: no such robot here
+        return False
+    for i in range(N_BASE_COLUMNS):
+        rb[i] = rhs[i]
+    # each swing leg's voltages from its 2 x 2 block (its two motors, in ascending order)
+    for c in range(N_BASE_COLUMNS, nf, 2):
+        a = -1
+        b = -1
+        for mo in range(8):
+            if Pt[mo, c] != 0.0 or Pt[mo, c + 1] != 0.0:
+                if a < 0:
+                    a = mo
+                else:
+                    b = mo
+        if b < 0:
+            return False
+        det = Pt[a, c] * Pt[b, c + 1] - Pt[b, c] * Pt[a, c + 1]
+        if not abs(det) > 0.0:
+            return False
+        v[a] = (rhs[c] * Pt[b, c + 1] - Pt[b, c] * rhs[c + 1]) / det
+        v[b] = (Pt[a, c] * rhs[c + 1] - rhs[c] * Pt[a, c + 1]) / det
+        for i in range(N_BASE_COLUMNS):
+            rb[i] -= Pt[a, i] * v[a] + Pt[b, i] * v[b]
+    # the base rows over the stance motors: Ps = Q R, the minimum-norm solution Q1 R^-T rb,
+    # the null space Q2
+    for j in range(ns):
+        for i in range(N_BASE_COLUMNS):
+            Ps[j, i] = Pt[stm[j], i]
+    Rf, y = ctrl_ws.Rf[:], ctrl_ws.y[:]
+    householder_qr(Ps, ns, N_BASE_COLUMNS, Qs, Rf, ctrl_ws.hW, ctrl_ws.hv, ctrl_ws.hu)
     rmax = 0.0
-    for c in range(nf):
+    for c in range(N_BASE_COLUMNS):
         if abs(Rf[c, c]) > rmax:
             rmax = abs(Rf[c, c])
     if not rmax > 0.0:  # a voltage map of zeros (or NaN) realizes nothing
         return False
-    for c in range(nf):  # forward substitution with R^T
+    for c in range(N_BASE_COLUMNS):  # forward substitution with R^T
         if not abs(Rf[c, c]) > 1e-9 * rmax:  # written so that a NaN pivot counts as singular
             return False
-        s = rhs[c]
+        s = rb[c]
         for r in range(c):
             s -= Rf[r, c] * y[r]
         y[c] = s / Rf[c, c]
+    Qf = ctrl_ws.Qf[:]
     for mo in range(8):
+        for z in range(nf, 8):
+            Qf[mo, z] = 0.0
+    for j in range(ns):
+        mo = stm[j]
         s = 0.0
-        for c in range(nf):
-            s += Qf[mo, c] * y[c]
+        for c in range(N_BASE_COLUMNS):
+            s += Qs[j, c] * y[c]
         v[mo] = s
+        for z in range(8 - nf):
+            Qf[mo, nf + z] = Qs[j, N_BASE_COLUMNS + z]
     return True
 
 
