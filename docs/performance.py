@@ -146,10 +146,12 @@ def profile(r: dict, b: dict | None) -> list[str]:
           f"{r['loop_us_per_sample']:.2f} + {b['python_side_us_per_sample']:.2f} µs here. "
           f"The fuzzy bank is {b['fuzzy_share_of_controller_step']:.0%} of the controller step. The split is an "
           "estimate: the kernels are timed here over states spread over the walk, while the loop calls them on "
-          "consecutive states (the caches and the QP's active sets may differ), and three of the four RK4 "
+          "consecutive states (the caches and the QP's active sets may differ), three of the four RK4 "
           "stages turn the first stage's link directions instead of computing them (about a fifth of an "
-          "evaluation, `docs/profile-notes.md`), so the RK4 line overstates them; the rest, a difference, "
-          "takes up any such discrepancy.", ""]
+          "evaluation, `docs/profile-notes.md`), and the first stage takes the mass matrix, bias forces and "
+          "constraint basis the controller computed (the nominal walk: one model, no noise; about a third of "
+          "an evaluation), so the RK4 line overstates them; the rest, a difference, takes up any such "
+          "discrepancy.", ""]
     return L
 
 
