@@ -148,7 +148,7 @@ def profile(r: dict, b: dict | None) -> list[str]:
           "estimate: the kernels are timed here over states spread over the walk, while the loop calls them on "
           "consecutive states (the caches and the QP's active sets may differ), three of the four RK4 "
           "stages turn the first stage's link directions instead of computing them (about a fifth of an "
-          "evaluation, `docs/profile-notes.md`), and the first stage takes the mass matrix, bias forces and "
+          "evaluation, `docs/profile-notes.md`), and the first stage of each sample takes the mass matrix, bias forces and "
           "constraint basis the controller computed (the nominal walk: one model, no noise; about a third of "
           "an evaluation), so the RK4 line overstates them; the rest, a difference, takes up any such "
           "discrepancy.", ""]
@@ -199,7 +199,7 @@ def render(data: dict) -> str:
          "`simulate`; then the minimum-norm voltages' QR with `Q` accumulated transposed, the later RK4 "
          "stages' link directions turned from the first stage's, and leg odometry reusing the state's "
          "directions without noise (1.07x for the first two, paired walks); then, when plant and "
-         "controller share one model and nothing is measured with noise, the first RK4 stage taking the "
+         "controller share one model and nothing is measured with noise, each sample's first RK4 stage taking the "
          "mass matrix, bias forces and constraint basis the controller computed at the same angles and "
          "rates (1.03x in paired walks, bit for bit the same walk), and the controller's contact forces "
          "solved foot by foot from each stance leg's 2 x 2 Jacobian instead of the least-squares system of "
@@ -253,7 +253,7 @@ def render(data: dict) -> str:
         (f"full Poincare analysis, stride maps on {r.get('poincare_threads')} threads", "poincare_s", "s"),
         ("  the same on one thread", "poincare_one_thread_s", "s"),
         ("margin search (mass, push, noise of fuzzy-backstepping, in parallel)", "margin_s", "s"),
-        (f"sweep of {r.get('sweep_cases')} 20 s walks, all local cores", "sweep_cases_per_s", "cases/s"),
+        (f"sweep of {r.get('sweep_cases')} 20 s walks, the usable local cores", "sweep_cases_per_s", "cases/s"),
         ("  on 1 local process", "sweep_cases_per_s_1", "cases/s"),
         ("  on 2 local processes", "sweep_cases_per_s_2", "cases/s"),
         ("  on a 2-worker Dask LocalCluster (loopback)", "sweep_cases_per_s_dask", "cases/s"),

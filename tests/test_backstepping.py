@@ -78,8 +78,9 @@ def test_voltages_realize_the_desired_motion(setup, rng, k, stance):
     J = M.foot_jacobians(robot, qm)[mask].reshape(-1, 11)
     # measured 2.7e-14; bound 7x
     np.testing.assert_allclose(J @ qdd + M.foot_bias(robot, qm, qdm)[mask].ravel(), 0.0, atol=2e-13)
-    # measured 3.5e-15 |lam| (|lam| up to 340 N); bound 9x
-    np.testing.assert_allclose(F, lam, rtol=0, atol=3e-14 * np.abs(lam).max())
+    # measured 2.7e-16, 4.8e-16, 4.2e-16 |lam| at the three samples (|lam| up to 340 N; the
+    # least-squares solve over all feet before the foot-by-foot one: up to 3.5e-15); bound 4x
+    np.testing.assert_allclose(F, lam, rtol=0, atol=2e-15 * np.abs(lam).max())
     # the QP's constraints (requirements; the slack 1e-11 N covers the plant-vs-plan force
     # mismatch above, at most 1.2e-12 N; measured margins >= 27 N and 3.4 N: not active here)
     mu = cfg.control.friction_margin * robot.contact.friction
@@ -208,6 +209,11 @@ def test_voltage_aware_controller_solves_the_relaxed_qp(setup, rng, k, stance):
     np.testing.assert_allclose(v, ref, atol=1e-6)
     fn = lam0[mask, 1] + dl[mask, 1] @ v
     assert np.all(fn >= cfg.control.min_normal_force - 1e-9)
+    # the planned forces (the relaxed QP's forces per volt, foot by foot) are the plant's at
+    # these voltages: measured 1.5e-13, 1.1e-12, 6.7e-16 of |lam| at the three samples (the
+    # least-squares solve over all feet that it replaced: 5.6e-14, 2.6e-13, 1.1e-15); bound 3e-12
+    _, F = M.forward_dynamics(robot, q, qd, v, stance)
+    np.testing.assert_allclose(lam, F, rtol=0, atol=3e-12 * np.abs(F).max())
 
 
 def test_voltage_limit_far_away_changes_nothing(setup, rng):

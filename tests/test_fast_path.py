@@ -84,10 +84,13 @@ def test_reduced_dynamics_equal_kkt_along_the_walk(robot, walks):
 
 
 def test_the_controllers_model_serves_the_first_stage(robot, walks):
-    """At every 20th recorded state of the fuzzy walk: the controller's step leaves M, h,
-    N, qdd_p and J of its model in a DynWork, and the reduced dynamics that take them from
-    there (``known_model``, what the loop's first RK4 stage does when plant and controller
-    share one model) give the accelerations and forces of a full evaluation bit for bit."""
+    """At every 20th recorded state of the fuzzy walk: the controller's step, given the
+    state with its base position and velocity off by millimetres (as leg odometry's
+    estimate may be), leaves M, h, N, qdd_p and J of its model in a DynWork, and the
+    reduced dynamics at the true state that take them from there (``known_model``, what
+    the loop's first RK4 stage does when plant and controller share one model) give the
+    accelerations and forces of a full evaluation bit for bit: none of them depends on
+    the base."""
     r = walks["fuzzy"]
     ctrl = fq.sim.driver.resolve_controller("fuzzy", fq.load_config("paper"))
     ws, W = ctrl_work(), M.dyn_work()
@@ -97,8 +100,12 @@ def test_the_controllers_model_serves_the_first_stage(robot, walks):
     for k in range(0, r.t.size - 1, 20):
         q, qd, th, thd = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.theta_desired, r.theta_desired_dot))
         stance = np.ascontiguousarray(r.stance[k])
-        status = control_k(robot.arrays, ctrl.arrays, ctrl.fuzzy.arrays, q, qd, stance, th, thd, np.zeros(9), v,
-                           k1, k2, lam, False, ws, W)
+        # the controller's base as leg odometry would give it: off the state's
+        q_est, qd_est = q.copy(), qd.copy()
+        q_est[:2] += (1e-3, -2e-3)
+        qd_est[:2] += (3e-3, 1e-3)
+        status = control_k(robot.arrays, ctrl.arrays, ctrl.fuzzy.arrays, q_est, qd_est, stance, th, thd,
+                           np.zeros(9), v, k1, k2, lam, False, ws, W)
         assert status != CTRL_SINGULAR
         v_walk = np.ascontiguousarray(r.voltages[k])
         qdd_full, forces_full = np.empty(N_Q), np.empty((4, 2))
@@ -112,22 +119,49 @@ def test_the_controllers_model_serves_the_first_stage(robot, walks):
     assert checked == 1000
 
 
+def _counting_shared_stages(monkeypatch):
+    """Wrap the driver's loop call: a list that gets each run's count of first RK4 stages
+    that took the controller's model (``SimWork.shared_stages``)."""
+    counts = []
+    real = fq.sim.driver.run_segment_k
+
+    def run(*args):
+        status = real(*args)
+        counts.append(int(args[-1].shared_stages))
+        return status
+
+    monkeypatch.setattr(fq.sim.driver, "run_segment_k", run)
+    return counts
+
+
+def _same_run(a, b) -> bool:
+    """Every array of two results and their events, bit for bit."""
+    from fuzzyquad.sim.result import _ARRAYS
+
+    return all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True) for k in _ARRAYS) and a.events == b.events
+
+
 def test_walks_with_and_without_the_shared_model_are_one(walks, monkeypatch):
-    """Plant and controller on one model, no noise: the loop's first RK4 stage reuses the
-    controller's M, h, N, qdd_p and J. Both nominal walks with that reuse switched off are
-    the same bit for bit (every recorded array)."""
+    """Plant and controller on one model, no noise: the first RK4 stage of each sample
+    reuses the controller's M, h, N, qdd_p and J (counted: all 20 000 samples). Both nominal
+    walks with that reuse switched off (counted: none) are the same bit for bit, every
+    array of the result and its events."""
+    counts = _counting_shared_stages(monkeypatch)
+    for name, r in walks.items():
+        shared = simulate("paper", name, 20.0)
+        assert _same_run(shared, r) and counts[-1] == 20000
     monkeypatch.setattr(fq.sim.driver, "same_model", lambda a, b: False)
     for name, r in walks.items():
-        ref = simulate("paper", name, 20.0)
-        for key in ("q", "qd", "voltages", "forces", "accelerations", "k1", "k2"):
-            assert np.array_equal(getattr(r, key), getattr(ref, key)), (name, key)
+        off = simulate("paper", name, 20.0)
+        assert counts[-1] == 0
+        assert _same_run(off, r), name
 
 
 def test_noisy_rates_keep_the_plant_on_its_own_model(monkeypatch):
     """Exact angles but noisy rates (a noise the public API does not make: the measured
     rates then change h and qdd_p): the first RK4 stage must not take the controller's
-    model. Run with the reuse allowed and with it switched off, 2 s at level 0.05 (the
-    noise moves the walk by 3e-4 rad): the same bit for bit."""
+    model (counted: never), and the run is the one with the reuse switched off, bit for
+    bit, 2 s at level 0.05 (the noise moves the walk by 3e-4 rad)."""
     real = fq.sim.driver._noise
 
     def rates_only(*args):
@@ -135,15 +169,18 @@ def test_noisy_rates_keep_the_plant_on_its_own_model(monkeypatch):
         noise[:, :9] = 0.0
         return noise, sigma
 
+    counts = _counting_shared_stages(monkeypatch)
+    clean = simulate("paper", "fuzzy", 2.0)
+    assert counts[-1] == 2000
     monkeypatch.setattr(fq.sim.driver, "_noise", rates_only)
     noisy = (fq.SensorNoise(0.05),)
     allowed = simulate("paper", "fuzzy", 2.0, noisy)
+    assert counts[-1] == 0
     monkeypatch.setattr(fq.sim.driver, "same_model", lambda a, b: False)
     off = simulate("paper", "fuzzy", 2.0, noisy)
     assert allowed.status == off.status == "ok"
-    assert np.abs(allowed.q - simulate("paper", "fuzzy", 2.0).q).max() > 1e-6  # the noise acted
-    for key in ("q", "qd", "voltages", "forces"):
-        assert np.array_equal(getattr(allowed, key), getattr(off, key)), key
+    assert np.abs(allowed.q - clean.q).max() > 1e-6  # the noise acted
+    assert _same_run(allowed, off)
 
 
 def test_same_model(robot):

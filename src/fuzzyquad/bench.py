@@ -850,7 +850,7 @@ def time_sweep(spec, workers=None, scheduler=None) -> float:
 
 
 def bench_sweeps(sizes: SuiteSizes, notes: dict) -> dict:
-    """Cases per second of sweeps of ``sizes.sweep_cases`` walks: on all local cores, on 1
+    """Cases per second of sweeps of ``sizes.sweep_cases`` walks: on the usable local cores, on 1
     and 2 local processes (``run_sweep(workers=...)``: 1 runs in this process, 2 starts a
     process pool, its start included), and on a two-worker Dask ``LocalCluster`` on
     loopback, started and warmed up (two cases) before the timing. Interleaved rounds."""
@@ -895,7 +895,7 @@ def bench_sweeps(sizes: SuiteSizes, notes: dict) -> dict:
            "sweep_dask_over_local": rate["dask"] / rate["2"] if "dask" in rate else None,
            "sweep_spread_s": {k: _spread(t) for k, t in times.items()}}
     if cores == 2:
-        notes["sweep_cases_per_s"] = "all local cores = 2 on this machine: the same runs as sweep_cases_per_s_2"
+        notes["sweep_cases_per_s"] = "the usable cores = 2 on this machine: the same runs as sweep_cases_per_s_2"
     return out
 
 

@@ -271,7 +271,8 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
         if b < 0:
             return False
         det = Pt[a, c] * Pt[b, c + 1] - Pt[b, c] * Pt[a, c + 1]
-        if not abs(det) > 0.0:
+        scale = max(max(abs(Pt[a, c]), abs(Pt[b, c + 1])), max(abs(Pt[b, c]), abs(Pt[a, c + 1])))
+        if not abs(det) > 1e-9 * scale * scale:  # as the QR's relative pivots below (NaN: singular)
             return False
         v[a] = (rhs[c] * Pt[b, c + 1] - Pt[b, c] * rhs[c + 1]) / det
         v[b] = (Pt[a, c] * rhs[c + 1] - rhs[c] * Pt[a, c + 1]) / det
@@ -493,8 +494,10 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
     in the range of ``J^T``: ``N^T (tau - B v_p) = 0`` and ``N^T B Z = 0``). The QP
     (minimal ``|w|``, i.e. minimal ``|v|``, subject to ``F_n >= F_min`` and
     ``|F_t| <= mu F_n`` at each stance foot) picks ``w``; with ``internal_forces =
-    "min_norm"``, ``w = 0``. Fills the planned forces ``lam`` (4, 2); returns ``CTRL_OK``
-    or ``CTRL_QP_FAILED`` (no solution: ``w = 0`` is used).
+    "min_norm"``, ``w = 0``. Fills the planned forces ``lam`` (4, 2); returns ``CTRL_OK``,
+    ``CTRL_QP_FAILED`` (no solution: ``w = 0`` is used, or within the voltage rating the
+    ground's constraints alone have none) or ``CTRL_LIMITED`` (the relaxed QP of
+    :func:`limited_voltages_k`).
     """
     for m in range(4):
         lam[m, 0] = 0.0

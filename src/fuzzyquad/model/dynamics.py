@@ -345,7 +345,9 @@ def leg_force_k(J, r, it, js, b_it, b_js):
     Jacobians ``J`` that gives the generalized force ``b`` on that leg's two angles
     (``it``, ``js``): the leg's rows of ``J^T lambda = b``. A stance leg's angles appear
     in no other foot's Jacobian, so these two rows hold only its own foot's force; the
-    solution is exact when ``b`` lies in the range of ``J^T``."""
+    solution is exact when ``b`` lies in the range of ``J^T``. The leg must not be
+    straight: callers take ``J`` from :func:`constraint_basis_k`, which refuses a leg
+    Jacobian with ``|det| < 1e-9``."""
     a11, a12, a21, a22 = J[r, it], J[r, js], J[r + 1, it], J[r + 1, js]
     det = a11 * a22 - a21 * a12
     return (b_it * a22 - a21 * b_js) / det, (a11 * b_js - a12 * b_it) / det
@@ -402,7 +404,9 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
     ``W.M`` (no armature), ``W.h``, ``W.N``, ``W.qdd_p`` and ``W.J`` hold those of this
     model at the angles and rates of ``q``, ``qd`` for ``mask`` (a valid basis: left by
     this kernel's parts, e.g. by the controller on the same model; none of them depends
-    on the base's position or velocity), and are not computed again.
+    on the base's position or velocity), and are not computed again. Either way ``W.M``
+    is left holding ``Mt = M + armature`` (added in place), so a second call with
+    ``known_model`` on the same ``W`` would add the armature twice.
     """
     d, dp, N, qdd_p, J, M, h, Q = W.d[:], W.dp[:], W.N[:], W.qdd_p[:], W.J[:], W.M[:], W.h[:], W.Q[:]
     free_q, stance_q = W.free_q[:], W.stance_q[:]

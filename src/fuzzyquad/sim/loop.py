@@ -218,6 +218,9 @@ class SimWork(NamedTuple):
     share_model: int
     # MODEL_STATE when the plant's DynWork holds them (the controller left them there)
     model_of: int
+    # samples whose first RK4 stage (of the first substep) took the controller's model (a
+    # count, for the tests)
+    shared_stages: int
 
 
 def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) -> np.record:
@@ -243,7 +246,8 @@ def sim_work() -> np.record:
         stage_forces=e((4, 4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
         sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((5, 2)),
         theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
-        planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN, share_model=0, model_of=MODEL_UNKNOWN), readonly=False)
+        planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN, share_model=0, model_of=MODEL_UNKNOWN, shared_stages=0),
+        readonly=False)
 
 
 def events_buffer(capacity: int = EVENT_CAPACITY) -> np.record:
@@ -410,6 +414,8 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     # ... and so may the model (the controller's, at the sample's start)
     known_model = known and sim_ws.model_of == MODEL_STATE
     sim_ws.model_of = MODEL_UNKNOWN  # dyn_ws is about to change
+    if known_model:
+        sim_ws.shared_stages += 1
     status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known, known_model)
     # the later stages: False (reset above), read rather than written as a literal False,
     # which numba would type as its own type and compile the dynamics for once more
@@ -607,7 +613,8 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
     """Measure (with noise), estimate the base by leg odometry, and compute the voltages.
 
     The controller leaves its model's ``M``, ``h``, ``N``, ``qdd_p``, ``J`` in the plant's
-    ``dyn_ws``: the first RK4 stage takes them from there when both models are one and the
+    ``dyn_ws``: the sample's first RK4 stage (of its first substep, at the state the
+    controller saw) takes them from there when both models are one and the
     measurement is exact (``sim_ws.share_model``)."""
     exact = sim_ws.dirs_of == DIRS_STATE
     rates_exact = True

@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._cores import usable_cores
+from .._cores import check_workers
 from ..control.backstepping import ctrl_work
 from ..control.gait import GaitPlan, start_support_k
 from ..errors import AnalysisError, InputError, ReachError
@@ -93,9 +93,7 @@ class StrideMap:
             raise InputError(f"plant: expected a Robot or None, got {plant!r}")
         if not (isinstance(max_cycles, (int, float)) and 1.0 < max_cycles < 100.0):
             raise InputError(f"max_cycles: expected a number in (1, 100), got {max_cycles!r}")
-        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-            raise InputError(f"workers: expected an integer >= 1 or None, got {workers!r}")
-        self.workers = usable_cores() if workers is None else workers
+        self.workers = check_workers(workers)
         self.nominal = ctrl.robot
         self.plant = self.nominal if plant is None else plant
         self.plan = GaitPlan(self.nominal, cfg.gait)
@@ -114,9 +112,7 @@ class StrideMap:
                      k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
                      stance=np.zeros((rows, 4), dtype=np.bool_), accelerations=np.zeros((rows, N_Q)))
         # the events buffer has the simulations' size, so that both share one compiled loop
-        sim_ws = sim_work()
-        sim_ws.share_model = int(same_model(self.plant.arrays, self.nominal.arrays))
-        return _Lane(out, events_buffer(), np.zeros((rows, 18)), np.zeros(N_Q), dyn_work(), ctrl_work(), sim_ws)
+        return _Lane(out, events_buffer(), np.zeros((rows, 18)), np.zeros(N_Q), dyn_work(), ctrl_work(), sim_work())
 
     # ------------------------------------------------------------------ coordinates
     def state(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -162,6 +158,7 @@ class StrideMap:
         stance = np.ones(4, dtype=np.bool_)
         events = lane.events
         events.counters[:] = 0  # only entries below the counters are read: the buffer is as new
+        lane.sim_ws.share_model = int(same_model(self.plant.arrays, self.nominal.arrays))  # (plant is public)
         status = run_segment_k(self.plant.arrays, self.nominal.arrays, self.plan.arrays, self.controller.arrays,
                                self.controller.fuzzy.arrays, self._limits, lane.external, lane.noise, 0,
                                self.n_max, st, stance, lane.out, events, lane.dyn_ws, lane.ctrl_ws, lane.sim_ws)
