@@ -276,6 +276,17 @@ def _copy_k(source, target):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _copy_directions_k(d, dp, d_to, dp_to):
+    """Link directions (9, 2) and their derivatives into another scratch's, element by
+    element (as :func:`_copy_k`)."""
+    for j in range(9):
+        d_to[j, 0] = d[j, 0]
+        d_to[j, 1] = d[j, 1]
+        dp_to[j, 0] = dp[j, 0]
+        dp_to[j, 1] = dp[j, 1]
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _fill_k(target, value):
     """``target[:] = value`` for a vector, element by element (as :func:`_copy_k`)."""
     for i in range(target.shape[0]):
@@ -404,11 +415,7 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     # the first stage is at the step's start: its directions may be known already
     known = sim_ws.dirs_of == DIRS_STATE
     if known:
-        for j in range(9):
-            dyn_ws.d[j, 0] = sim_ws.d[j, 0]
-            dyn_ws.d[j, 1] = sim_ws.d[j, 1]
-            dyn_ws.dp[j, 0] = sim_ws.dp[j, 0]
-            dyn_ws.dp[j, 1] = sim_ws.dp[j, 1]
+        _copy_directions_k(sim_ws.d[:], sim_ws.dp[:], dyn_ws.d[:], dyn_ws.dp[:])
     if sim_ws.dirs_of == DIRS_NEW:
         sim_ws.dirs_of = DIRS_UNKNOWN  # q_new is about to change
     # ... and so may the model (the controller's, at the sample's start)
@@ -422,11 +429,7 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     known_model = sim_ws.model_of == MODEL_STATE
     # the later stages' directions turned from the first's (a sine and a cosine of each
     # angle were about a fifth of a stage)
-    for j in range(9):
-        sim_ws.stage_d[j, 0] = dyn_ws.d[j, 0]
-        sim_ws.stage_d[j, 1] = dyn_ws.d[j, 1]
-        sim_ws.stage_dp[j, 0] = dyn_ws.dp[j, 0]
-        sim_ws.stage_dp[j, 1] = dyn_ws.dp[j, 1]
+    _copy_directions_k(dyn_ws.d[:], dyn_ws.dp[:], sim_ws.stage_d[:], sim_ws.stage_dp[:])
     for i in range(n):
         q2[i] = q[i] + 0.5 * h * qd[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
@@ -626,11 +629,7 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
     # measured angles without noise: the state's link directions are theirs (one direction
     # table serves every robot, layout.ModelArrays.dirs), copied instead of computed again
     if exact:
-        for j in range(9):
-            ctrl_ws.d[j, 0] = sim_ws.d[j, 0]
-            ctrl_ws.d[j, 1] = sim_ws.d[j, 1]
-            ctrl_ws.dp[j, 0] = sim_ws.dp[j, 0]
-            ctrl_ws.dp[j, 1] = sim_ws.dp[j, 1]
+        _copy_directions_k(sim_ws.d[:], sim_ws.dp[:], ctrl_ws.d[:], ctrl_ws.dp[:])
     known = reconstruct_base_k(nominal, sim_ws.theta_meas[:], sim_ws.theta_dot_meas[:], stance,
                                state.footholds[:], sim_ws.q_meas[:], sim_ws.qd_meas[:], exact,
                                ctrl_ws)  # True: the directions of q_meas are known
