@@ -2,7 +2,7 @@
 
 Runs the benchmark suite (``fuzzyquad bench``, :func:`fuzzyquad.bench.run_suite`) and three
 scaling measurements (the cost of a walk against its duration and against the number of
-RK4 substeps per control sample, the cost of a sweep against its number of cases), then
+integration steps per control sample, the cost of a sweep against its number of cases), then
 writes the page from what it measured. Every number on the page comes from this run;
 nothing is compared with a committed value (timings differ from run to run), so no test
 checks that the page is current.
@@ -86,7 +86,7 @@ def figure(sc: dict, path: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2))
     panels = (("duration", "simulated duration of the walk (s)", "nominal walk, fuzzy, 1 substep"),
-              ("substeps", "RK4 substeps per 1 ms sample", "20 s nominal walk"),
+              ("substeps", "integration steps per 1 ms sample", "20 s nominal walk"),
               ("cases", "sweep cases (20 s walks)", "sweep on 2 local processes"))
     for ax, (key, xlabel, title) in zip(axes, panels):
         rows = sc[key]
@@ -127,13 +127,15 @@ def profile(r: dict, b: dict | None) -> list[str]:
     us = b["us_per_sample"]
     L += ["## Where the microseconds of a control sample go", "",
           "From the kernels above, for the nominal 20 s walk (1 kHz control, "
-          f"{r['substeps']} RK4 substep per sample, {r['touchdowns']} touchdowns in {r['samples']} samples); "
+          f"{r['substeps']} Runge-Kutta-Nystrom step per sample, {r['touchdowns']} touchdowns in "
+          f"{r['samples']} samples); "
           "the rest is the measured loop time minus the parts. The other profile, from a profiler, is "
           "`docs/profile-notes.md` (written with the kernel optimizations).", "",
           "| part | µs per sample | share of the loop |", "| --- | --- | --- |"]
     names = {"controller_step": "controller step (fuzzy bank, backstepping, inverse dynamics, QP)",
-             "rk4_dynamics": f"RK4: {4 * r['substeps']} constrained dynamics evaluations",
-             "touchdowns": "touchdowns: locating each by bisection (~36 RK4 steps) and the impact map",
+             "step_dynamics": f"the step's stages: {3 * r['substeps']} constrained dynamics evaluations and "
+                              f"{r['substeps']} with the angles' part known",
+             "touchdowns": "touchdowns: locating each by bisection (~36 steps) and the impact map",
              "rest": "the rest: planner and inverse kinematics, base reconstruction, projection onto the "
                      "contacts, verdicts, recording"}
     for k, val in us.items():
@@ -146,12 +148,12 @@ def profile(r: dict, b: dict | None) -> list[str]:
           f"{r['loop_us_per_sample']:.2f} + {b['python_side_us_per_sample']:.2f} µs here. "
           f"The fuzzy bank is {b['fuzzy_share_of_controller_step']:.0%} of the controller step. The split is an "
           "estimate: the kernels are timed here over states spread over the walk, while the loop calls them on "
-          "consecutive states (the caches and the QP's active sets may differ), three of the four RK4 "
-          "stages turn the first stage's link directions instead of computing them (about a fifth of an "
-          "evaluation, `docs/profile-notes.md`), and the first stage of each sample takes the mass matrix, bias forces and "
-          "constraint basis the controller computed (the nominal walk: one model, no noise; about a third of "
-          "an evaluation), so the RK4 line overstates them; the rest, a difference, takes up any such "
-          "discrepancy.", ""]
+          "consecutive states (the caches and the QP's active sets may differ), two of the four stages "
+          "turn the first stage's link directions instead of computing them (about a fifth of an "
+          "evaluation, `docs/profile-notes.md`), and the first stage of each sample takes the mass matrix, bias "
+          "forces and constraint basis the controller computed (the nominal walk: one model, no noise; about a "
+          "third of an evaluation), so the stages' line overstates them; the rest, a difference, takes up any "
+          "such discrepancy.", ""]
     return L
 
 
@@ -196,15 +198,18 @@ def render(data: dict) -> str:
          "then the link directions of the state after a sample computed once instead of five times (1.04x "
          "more, in interleaved pairs), the controller's fit reusing those of leg odometry (1.08x for both "
          "against the code before them, median of paired ratios) and fewer copies on the Python side of "
-         "`simulate`; then the minimum-norm voltages' QR with `Q` accumulated transposed, the later RK4 "
+         "`simulate`; then the minimum-norm voltages' QR with `Q` accumulated transposed, the later "
          "stages' link directions turned from the first stage's, and leg odometry reusing the state's "
          "directions without noise (1.07x for the first two, paired walks); then, when plant and "
-         "controller share one model and nothing is measured with noise, each sample's first RK4 stage taking the "
+         "controller share one model and nothing is measured with noise, each sample's first stage taking the "
          "mass matrix, bias forces and constraint basis the controller computed at the same angles and "
          "rates (1.03x in paired walks, bit for bit the same walk), and the controller's contact forces "
          "solved foot by foot from each stance leg's 2 x 2 Jacobian instead of the least-squares system of "
          "all stance feet (1.08-1.11x in paired walks), and the minimum-norm voltages with the swing leg's "
-         "two motors solved apart (a 6 x 3 QR instead of 8 x 5; 1.00-1.02x). That is far from "
+         "two motors solved apart (a 6 x 3 QR instead of 8 x 5; 1.00-1.02x); then the classical RK4 "
+         "replaced by the fourth-order Runge-Kutta-Nystrom method, whose second and third stages share "
+         "their positions, so the third reuses the angles' part of the second (about half an evaluation; "
+         "1.04x in paired walks, 4e-11 rad from a 16-step reference against RK4's 3e-11). That is far from "
          "the 2x aimed at; that page says where the time of a sample is, why no single step dominates it, "
          "and where the first compilation's time goes. The first compilation compiles each kernel once, "
          "where literal arguments (event codes, sizes) and then record fields of different shapes had made "
@@ -231,7 +236,9 @@ def render(data: dict) -> str:
     L.append("")
     # ---------------------------------------------------------------- figures
     rows = [
-        ("constrained forward dynamics, reduced coordinates (what the RK4 stages call)", "dynamics_us", "µs"),
+        ("constrained forward dynamics, reduced coordinates (what the step's stages call)", "dynamics_us", "µs"),
+        ("  the same at the angles of the evaluation before (the step's third stage)",
+         "dynamics_known_position_us", "µs"),
         ("constrained forward dynamics, full KKT system", "dynamics_kkt_us", "µs"),
         ("plastic impact map, four feet", "impact_us", "µs"),
         ("controller step: fuzzy bank, backstepping, inverse dynamics, internal-force QP",
@@ -274,7 +281,7 @@ def render(data: dict) -> str:
           f"(evenly spread over its 20 s; {r['four_feet_fraction']:.0%} with four feet down, the rest with "
           f"three), median of {r['settings']['repeats']} interleaved runs. The controller step is "
           "`control_k` as the loop calls it; the dynamics are `reduced_dynamics_k` with the contact forces "
-          "(each RK4 stage) and `forward_dynamics_k` (the KKT system, the public `model.forward_dynamics`).",
+          "(each stage of the step) and `forward_dynamics_k` (the KKT system, the public `model.forward_dynamics`).",
           f"- Walks: `fuzzyquad.simulate` (the whole call: the compiled loop and the result's derived arrays), "
           f"{r['settings']['repeats']} rounds, each a native and a MuJoCo walk, after a warm-up; the speed-up "
           "is the ratio of the two medians. Peak memory: a fresh `python -c` process that runs the walk; "
@@ -327,7 +334,7 @@ def render(data: dict) -> str:
           "the least-squares slope of the log-log points (from the second point on for the duration and the "
           "cases, where a fixed cost no longer dominates).", ""]
     tables = (("duration", "simulated duration (s)", "s/s simulated"),
-              ("substeps", "RK4 substeps per sample", "s per substep"),
+              ("substeps", "integration steps per sample", "s per substep"),
               ("cases", "sweep cases", "s per case"))
     for key, label, per in tables:
         rows_ = sc[key]

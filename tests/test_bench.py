@@ -52,7 +52,7 @@ def test_quick_suite_has_every_key_finite_and_positive_or_null_with_a_note(quick
     assert len(res["speedup_vs_mujoco_floor_per_round"]) == TINY.repeats
     assert res["speedup_vs_mujoco_floor"] == pytest.approx(statistics.median(res["speedup_vs_mujoco_floor_per_round"]))
     parts = res["breakdown"]["us_per_sample"]
-    assert set(parts) == {"controller_step", "rk4_dynamics", "touchdowns", "rest"}
+    assert set(parts) == {"controller_step", "step_dynamics", "touchdowns", "rest"}
     assert sum(parts.values()) == pytest.approx(res["loop_us_per_sample"])
     json.dumps(res)  # serializable as it is
     text = format_suite(res)

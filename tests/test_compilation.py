@@ -70,7 +70,7 @@ def test_cold_command_line_compiles_in_two_processes_and_later_runs_load_it(tmp_
     assert res["code"] == 0
     names = set(res["names"])
     # the main process's share: the projection and impact map, RK4, the loop itself
-    assert {"project_k", "impact_k", "rk4_step_k", "reduced_dynamics_k", "integrate_sample_k",
+    assert {"project_k", "impact_k", "rkn4_step_k", "reduced_dynamics_k", "integrate_sample_k",
             "run_segment_k"} <= names
     assert names.isdisjoint(HELPER_KERNELS), sorted(names & HELPER_KERNELS)
     # each once: a kernel called from Python with other types than the loop's would be

@@ -330,7 +330,7 @@ def test_forward_dynamics_input_errors(robot):
 @pytest.mark.parametrize("stance", STANCES)
 def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
     """The simulator's reduced-coordinate dynamics against the KKT system, to round-off."""
-    from fuzzyquad.model.dynamics import dyn_work, reduced_dynamics_k
+    from fuzzyquad.model.dynamics import KNOWN_NOTHING, dyn_work, reduced_dynamics_k
 
     mask = M.stance_mask(stance)
     for r in (robot, literal_robot):
@@ -340,7 +340,7 @@ def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
             ext = M.body_torque(rng.uniform(-100, 100))
             qdd_ref, F_ref = M.forward_dynamics(r, q, qd, v, stance, ext)
             qdd, F = np.empty(11), np.empty((4, 2))
-            status = reduced_dynamics_k(r.arrays, q, qd, v, mask, ext, qdd, F, True, False, False, dyn_work())
+            status = reduced_dynamics_k(r.arrays, q, qd, v, mask, ext, qdd, F, True, KNOWN_NOTHING, dyn_work())
             assert status == M.STATUS_OK
             # measured 1.6e-14 and 3.4e-14 of the scale; bounds 6x, 9x
             np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
@@ -355,7 +355,7 @@ def test_constrained_motion_conserves_energy(robot, rng, stance):
     and the error is RK4's: halving h divides it by 16 (measured 16.0-16.1; bound 14-18),
     so the continuous constrained dynamics conserve energy exactly, as the constraint
     forces of feet at rest do no work."""
-    from fuzzyquad.model.dynamics import dyn_work, reduced_dynamics_k
+    from fuzzyquad.model.dynamics import KNOWN_NOTHING, dyn_work, reduced_dynamics_k
 
     free = robot.with_overrides({"motor.B_m": 0.0, "motor.K_E": 0.0})
     mask = M.stance_mask(stance)
@@ -363,7 +363,7 @@ def test_constrained_motion_conserves_energy(robot, rng, stance):
 
     def acc(q, qd):
         qdd, forces = np.empty(11), np.empty((4, 2))
-        assert reduced_dynamics_k(free.arrays, q, qd, v, mask, qext, qdd, forces, True, False, False, ws) == 0
+        assert reduced_dynamics_k(free.arrays, q, qd, v, mask, qext, qdd, forces, True, KNOWN_NOTHING, ws) == 0
         return qdd
 
     def energy(q, qd):

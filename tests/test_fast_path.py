@@ -32,9 +32,13 @@ def walks():
 
 def test_nominal_walks_match_the_run_before_the_speedup(walks):
     """Both nominal walks against tests/data/nominal_before_speedup.npz, recorded (every
-    10th sample) with commit 1b8afe7, the loop before the speed-ups: the angles to 1e-9
-    rad (measured 1.3e-14), the rates to 1e-9 rad/s (measured 3.6e-13), the touchdowns
-    to 1e-12 s (measured 5.9e-14)."""
+    10th sample) with commit 1b8afe7, the loop before the speed-ups, which integrated
+    with the classical RK4: the angles to 1e-9 rad, the rates to 1e-9 rad/s, the
+    touchdowns to 1e-10 s. Measured 1.2e-11 rad, 1.2e-10 rad/s and 2.2e-11 s since the
+    loop integrates with the Runge-Kutta-Nystrom step, each integrator's truncation
+    error (both within 4e-11 rad of a 16-step reference, the next test); 1.3e-14 rad,
+    3.6e-13 rad/s and 5.9e-14 s before it, when the speed-ups changed only the order of
+    floating-point operations."""
     ref = np.load(REFERENCE)
     assert str(ref["commit"]).startswith("1b8afe7")
     for name, r in walks.items():
@@ -42,14 +46,15 @@ def test_nominal_walks_match_the_run_before_the_speedup(walks):
         np.testing.assert_allclose(r.q[::10], ref[f"{name}_q"], rtol=0, atol=1e-9, err_msg=f"{name} q")
         np.testing.assert_allclose(r.qd[::10], ref[f"{name}_qd"], rtol=0, atol=1e-9, err_msg=f"{name} qd")
         touchdowns = [e["time"] for e in r.events_of("touchdown")]
-        np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-10)
 
 
 def test_nominal_walks_match_a_finer_integration(walks):
-    """The fast path (one RK4 step per 1 ms sample) against a reference path, the same walks
-    with 16 RK4 steps per sample, over the whole 20 s: angles to 1e-10 rad (the issue asks
-    1e-9; measured 2.6e-11 for both controllers), rates to 2e-9 rad/s (measured 5.0e-10),
-    the 23 touchdowns to 3e-10 s (measured 7.5e-11)."""
+    """The fast path (one Runge-Kutta-Nystrom step per 1 ms sample) against a reference
+    path, the same walks with 16 steps per sample, over the whole 20 s: angles to 1e-10
+    rad (the issue asks 1e-9; measured 3.8e-11 for both controllers, 2.6e-11 with the
+    classical RK4 before), rates to 2e-9 rad/s (measured 6.2e-10), the 23 touchdowns to
+    3e-10 s (measured 9.6e-11)."""
     for name, r in walks.items():
         ref = simulate(fq.load_config("paper", {"simulation.substeps": 16}), name, 20.0)
         assert r.status == ref.status == "ok"
@@ -73,14 +78,60 @@ def test_reduced_dynamics_equal_kkt_along_the_walk(robot, walks):
         q, qd, v = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.voltages))
         stance = np.ascontiguousarray(r.stance[k])
         qdd_ref, forces_ref = M.forward_dynamics(robot, q, qd, v, stance)
-        status = M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd, forces, True, False, False, ws)
+        status = M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd, forces, True, M.KNOWN_NOTHING, ws)
         assert status == M.STATUS_OK
         np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
         np.testing.assert_allclose(forces, forces_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(forces_ref).max()))
         # the directions of q are now in ws: the loop's first RK4 stage reuses them, bit for bit
         qdd_known, forces_known = np.empty(N_Q), np.empty((4, 2))
-        M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd_known, forces_known, True, True, False, ws)
+        M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd_known, forces_known, True, M.KNOWN_DIRECTIONS,
+                             ws)
         assert np.array_equal(qdd_known, qdd) and np.array_equal(forces_known, forces)
+
+
+def test_the_step_is_fourth_order():
+    """The loop's integrator over the first 0.8 s of the nominal walk (a lift-off, no
+    touchdown), 1, 2 and 4 steps per sample against 32: halving the step divides the
+    error by 2^4 = 16 for a fourth-order method (measured 16.1 and 15.8 for the angles
+    and the rates alike; a third-order one would give 8), bounds 13-19."""
+    def run(steps):
+        return simulate(fq.load_config("paper", {"simulation.substeps": steps}), "fuzzy", 0.8)
+
+    ref = run(32)
+    err = {n: [np.abs(getattr(run(n), f) - getattr(ref, f)).max() for f in ("q", "qd")] for n in (1, 2, 4)}
+    for coarse, fine in ((1, 2), (2, 4)):
+        for i in range(2):
+            assert 13.0 < err[coarse][i] / err[fine][i] < 19.0, err
+
+
+def test_known_position_reuses_the_angles_part(robot, walks):
+    """At every 20th recorded state of the fuzzy walk: an evaluation at other rates and
+    voltages with ``KNOWN_POSITION`` after one at the same angles (what the step's third
+    stage does after its second) gives the accelerations and forces of a full evaluation
+    bit for bit, and leaves the factorization marked; on a DynWork with no factorization
+    (a fresh one, or after the KKT fallback) it computes everything but the directions."""
+    r = walks["fuzzy"]
+    qext = np.zeros(N_Q)
+    ws = M.dyn_work()
+    rng = np.random.default_rng(5)
+    out = [np.empty(N_Q), np.empty((4, 2)), np.empty(N_Q), np.empty((4, 2))]
+    for k in range(0, r.t.size, 20):
+        q, qd, v = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.voltages))
+        stance = np.ascontiguousarray(r.stance[k])
+        qd2 = qd + rng.normal(0.0, 0.05, N_Q)
+        v2 = v + rng.normal(0.0, 1.0, 8)
+        M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, out[0], out[1], True, M.KNOWN_NOTHING, ws)
+        assert ws.factored == 1
+        M.reduced_dynamics_k(robot.arrays, q, qd2, v2, stance, qext, out[0], out[1], True, M.KNOWN_POSITION, ws)
+        M.reduced_dynamics_k(robot.arrays, q, qd2, v2, stance, qext, out[2], out[3], True, M.KNOWN_NOTHING,
+                             M.dyn_work())
+        assert np.array_equal(out[0], out[2]) and np.array_equal(out[1], out[3])
+    fresh = M.dyn_work()
+    assert fresh.factored == 0
+    M.directions_k(robot.arrays, q, fresh.d, fresh.dp)
+    M.reduced_dynamics_k(robot.arrays, q, qd2, v2, stance, qext, out[0], out[1], True, M.KNOWN_POSITION, fresh)
+    assert fresh.factored == 1
+    assert np.array_equal(out[0], out[2]) and np.array_equal(out[1], out[3])
 
 
 def test_the_controllers_model_serves_the_first_stage(robot, walks):
@@ -110,9 +161,9 @@ def test_the_controllers_model_serves_the_first_stage(robot, walks):
         v_walk = np.ascontiguousarray(r.voltages[k])
         qdd_full, forces_full = np.empty(N_Q), np.empty((4, 2))
         qdd_shared, forces_shared = np.empty(N_Q), np.empty((4, 2))
-        M.reduced_dynamics_k(robot.arrays, q, qd, v_walk, stance, qext, qdd_shared, forces_shared, True, False, True,
+        M.reduced_dynamics_k(robot.arrays, q, qd, v_walk, stance, qext, qdd_shared, forces_shared, True, M.KNOWN_MODEL,
                              W)
-        M.reduced_dynamics_k(robot.arrays, q, qd, v_walk, stance, qext, qdd_full, forces_full, True, False, False,
+        M.reduced_dynamics_k(robot.arrays, q, qd, v_walk, stance, qext, qdd_full, forces_full, True, M.KNOWN_NOTHING,
                              M.dyn_work())
         assert np.array_equal(qdd_shared, qdd_full) and np.array_equal(forces_shared, forces_full)
         checked += 1

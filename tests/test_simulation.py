@@ -143,7 +143,8 @@ def test_integration_converges(cfg):
     a = simulate(cfg, "fuzzy", 2.0)
     b = simulate(cfg.with_overrides({"simulation.substeps": 8}), "fuzzy", 2.0)
     assert a.ok and b.ok
-    # measured 2.6e-11 (the figure the Simulation docstring gives); bound 4x
+    # measured 3.1e-11 (the figure the Simulation docstring gives; 2.6e-11 with the
+    # classical RK4 before the Runge-Kutta-Nystrom step); bound 3x
     assert np.abs(a.q - b.q).max() < 1e-10
 
 
@@ -391,12 +392,15 @@ def test_nominal_walk_matches_the_stored_reference(cfg):
     sample) before the loop was restructured into named steps and checked at every RK4
     stage (the restructured loop reproduced it bit for bit). The reference predates the
     foot-placement rule, so it is compared with ``gait.foot_placement = "previous"``, the
-    rule it had: trajectories unchanged to 1e-12 rad (measured 2.1e-14: the landing point
-    is now computed as ``x0 + S_L`` and the step as its difference with ``x0``, one
-    rounding; the later RK4 stages' directions turned from the first's, a rounding or two),
-    voltages to 5e-9 V of ~100 V (measured 8.3e-10), the same touchdown times;
-    the recorded forces come from a leg-wise solve instead of the Gram matrix of all feet
-    (bound 1e-8 N on ~260 N)."""
+    rule it had. The reference was integrated by the classical RK4, the loop now by the
+    Runge-Kutta-Nystrom step (both fourth order, each within 4e-11 rad of a 16-step
+    reference: tests/test_fast_path.py), so the walks differ by the two truncation
+    errors: angles to 5e-11 rad (measured 8.6e-12), rates to 5e-10 rad/s (1.2e-10),
+    voltages to 5e-8 V of ~100 V (9.4e-9), forces to 1e-7 N of ~260 N (2.7e-8), the
+    touchdowns to 1e-10 s (2.2e-11). Before that change, when only the order of
+    floating-point operations had changed (the landing point computed as ``x0 + S_L``,
+    the later stages' directions turned from the first's, the forces from a leg-wise
+    solve): 2.1e-14 rad, 8.3e-10 V and the same touchdown times."""
     from pathlib import Path
 
     ref = np.load(Path(__file__).parent / "data" / "nominal_reference.npz")
@@ -404,8 +408,8 @@ def test_nominal_walk_matches_the_stored_reference(cfg):
     previous = cfg.with_overrides({"gait.foot_placement": "previous"})
     for name in ("fuzzy", "backstepping"):
         r = simulate(previous, name, 20.0)
-        for key, tol in (("q", 1e-12), ("qd", 1e-12), ("voltages", 5e-9), ("forces", 1e-8)):
+        for key, tol in (("q", 5e-11), ("qd", 5e-10), ("voltages", 5e-8), ("forces", 1e-7)):
             got = {"q": r.q, "qd": r.qd, "voltages": r.voltages, "forces": r.forces}[key][::10]
             np.testing.assert_allclose(got, ref[f"{name}_{key}"], rtol=0, atol=tol, err_msg=f"{name} {key}")
         touchdowns = [e["time"] for e in r.events_of("touchdown")]
-        np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-10)

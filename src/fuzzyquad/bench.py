@@ -238,9 +238,27 @@ def bench_plants(repeats: int = 3, controller: str = "fuzzy") -> dict:
 def _states_reduced(A, Q, QD, V, S, qext, qdd, forces, W):
     acc = 0.0
     for k in range(Q.shape[0]):
-        reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, False, False, W)
+        reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, KNOWN_NOTHING, W)
         acc += qdd[0]
     return acc
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _states_reduced_then_rates(A, Q, QD, V, S, qext, qdd, forces, W, repeats):
+    """Each state: a full evaluation, then ``repeats`` at the same angles with
+    ``KNOWN_POSITION`` (the step's third stage after its second)."""
+    acc = 0.0
+    for k in range(Q.shape[0]):
+        reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, KNOWN_NOTHING, W)
+        for _ in range(repeats):
+            reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, KNOWN_POSITION, W)
+            acc += qdd[0]
+    return acc
+
+
+#: ``KNOWN_POSITION`` evaluations after each full one in the benchmark: the difference
+#: it is measured by is then this many evaluations long, well above the timing noise.
+_KNOWN_POSITION_REPEATS = 8
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -272,7 +290,7 @@ def _states_fuzzy(F, E, ED, k1, k2):
 
 from .control.backstepping import control_k, ctrl_work  # noqa: E402  (used by the kernels above)
 from .control.fuzzy import fuzzy_gains_k  # noqa: E402
-from .model.dynamics import dyn_work, reduced_dynamics_k  # noqa: E402
+from .model.dynamics import KNOWN_NOTHING, KNOWN_POSITION, dyn_work, reduced_dynamics_k  # noqa: E402
 
 
 @dataclasses.dataclass(frozen=True)
@@ -344,7 +362,8 @@ TARGETS = (
 #: Keys every suite result has (a number, or null with a note in ``notes``).
 REQUIRED_KEYS = (
     "walk_rtf", "walk_wall_s", "walk_peak_mb", "walk_tracemalloc_peak_mb", "mujoco_walk_rtf", "mujoco_walk_wall_s",
-    "speedup_vs_mujoco", "dynamics_us", "dynamics_kkt_us", "impact_us", "controller_step_us", "fuzzy_us",
+    "speedup_vs_mujoco", "dynamics_us", "dynamics_known_position_us", "dynamics_kkt_us", "impact_us",
+    "controller_step_us", "fuzzy_us",
     "loop_us_per_sample", "stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s", "sweep_cases_per_s",
     "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1",
     "sweep_dask_over_local",
@@ -558,8 +577,11 @@ def _walk_states(result, calls):
 def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
     """Microseconds per call of the loop's kernels over ``calls`` states of ``result``.
 
-    ``dynamics_us``: the constrained forward dynamics the RK4 stages of the loop call
+    ``dynamics_us``: the constrained forward dynamics the stages of the loop's step call
     (reduced coordinates, contact forces computed), with each state's own stance;
+    ``dynamics_known_position_us``: the same after an evaluation at the same angles
+    (``KNOWN_POSITION``, the step's third stage: the angles' part reused), timed as a
+    full evaluation and 8 of these at each state, less ``dynamics_us``, over 8;
     ``dynamics_kkt_us``: the same by the full KKT system (``forward_dynamics_k``);
     ``impact_us``: the plastic impact map onto four feet; ``controller_step_us``: the
     whole control step (fuzzy bank, backstepping, inverse dynamics, internal-force QP);
@@ -577,6 +599,8 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
     all_feet = np.ones(4, dtype=np.bool_)
     fns = {
         "dynamics_us": lambda: _states_reduced(A, S["q"], S["qd"], S["v"], S["stance"], qext, qdd, forces, W),
+        "dynamics_pair_us": lambda: _states_reduced_then_rates(A, S["q"], S["qd"], S["v"], S["stance"], qext, qdd,
+                                                               forces, W, _KNOWN_POSITION_REPEATS),
         "dynamics_kkt_us": lambda: _states_kkt(A, S["q"], S["qd"], S["v"], S["stance"], qext, FH, qdd, forces),
         "impact_us": lambda: _loop_impact(A, S["q"], S["qd"], all_feet, qdp, imp),
         "controller_step_us": lambda: _states_control(controller.robot.arrays, controller.arrays,
@@ -590,6 +614,7 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
     out = {k: _median(t) / calls * 1e6 for k, t in times.items()}
     out["kernel_spread_us"] = {k: {kk: vv / calls * 1e6 if kk != "n" else vv for kk, vv in _spread(t).items()}
                                for k, t in times.items()}
+    out["dynamics_known_position_us"] = (out.pop("dynamics_pair_us") - out["dynamics_us"]) / _KNOWN_POSITION_REPEATS
     out["four_feet_fraction"] = float(np.mean(S["stance"].all(axis=1)))
     return out
 
@@ -969,19 +994,21 @@ def _targets(res: dict) -> list[dict]:
 def _breakdown(res: dict) -> dict | None:
     """Where a control sample's microseconds go, from the component microbenchmarks.
 
-    Per sample: one controller step; ``4 * substeps`` dynamics evaluations (the RK4
-    stages); per touchdown (spread over the samples) the bisection that locates it,
-    about 36 extra RK4 steps (34 halvings of a 1 ms step to 1e-13 s, the step to the
+    Per sample: one controller step; per substep three dynamics evaluations and one
+    with the angles' part known (the Runge-Kutta-Nystrom stages); per touchdown (spread
+    over the samples) the bisection that locates it, about 36 extra steps (34 halvings
+    of a 1 ms step to 1e-13 s, the step to the
     touchdown and the rest of the substep), and one impact map; the rest (gait planner
     and inverse kinematics, base reconstruction, projection onto the contacts, verdicts,
     recording) is the measured loop time minus these.
     """
-    need = ("loop_us_per_sample", "controller_step_us", "dynamics_us", "impact_us")
+    need = ("loop_us_per_sample", "controller_step_us", "dynamics_us", "dynamics_known_position_us", "impact_us")
     if any(res.get(k) is None for k in need):
         return None
     substeps = res["substeps"]
-    per_td = 36 * 4 * res["dynamics_us"] + res["impact_us"]
-    parts = {"controller_step": res["controller_step_us"], "rk4_dynamics": 4 * substeps * res["dynamics_us"],
+    per_step = 3 * res["dynamics_us"] + res["dynamics_known_position_us"]
+    per_td = 36 * per_step + res["impact_us"]
+    parts = {"controller_step": res["controller_step_us"], "step_dynamics": substeps * per_step,
              "touchdowns": res["touchdowns"] * per_td / res["samples"]}
     parts["rest"] = res["loop_us_per_sample"] - sum(parts.values())
     total = res["loop_us_per_sample"]
@@ -1112,7 +1139,8 @@ def format_suite(res: dict) -> str:
          + "; end " + ", ".join(f"{x:.2f}" for x in res["load_average"]["end"]), ""]
     sections = (
         ("kernels (per call, over states of the nominal walk)",
-         ("dynamics_us", "dynamics_kkt_us", "impact_us", "controller_step_us", "fuzzy_us", "loop_us_per_sample")),
+         ("dynamics_us", "dynamics_known_position_us", "dynamics_kkt_us", "impact_us", "controller_step_us",
+          "fuzzy_us", "loop_us_per_sample")),
         ("the nominal walk (fuzzy-backstepping)",
          ("walk_wall_s", "walk_rtf", "walk_peak_mb", "walk_tracemalloc_peak_mb", "mujoco_walk_wall_s",
           "mujoco_walk_rtf", "speedup_vs_mujoco", "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor")),

@@ -217,8 +217,9 @@ class Simulation:
 
     Parameters
     ----------
-    substeps : RK4 steps per control sample (1: the nominal walk then differs from one
-        integrated with 16 steps per sample by 3e-11 rad).
+    substeps : integration steps (fourth-order Runge-Kutta-Nystrom) per control sample
+        (1: the nominal walk then differs from one integrated with 16 steps per sample
+        by 4e-11 rad).
     tracking_bound : |th - th_d| above this (rad) ends the run as ``tracking_lost``.
     fall_height : a hip or knee below this height (m) ends the run as ``fell``.
     violation_time, violation_window : a stance foot that the ground pulls on, or holds

@@ -289,7 +289,8 @@ def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
     the air; each stance leg's angles follow from its 2 x 2 leg Jacobian, so
     ``J qdd + Jdot qd = 0`` holds exactly for every ``u``. Fills ``N`` (11 x nf, zero
     elsewhere), ``qdd_p`` (11,) and the stacked foot Jacobians ``J`` (rows 0..2 nstance-1);
-    returns ``nf``, or -1 when a stance leg is singular (straight).
+    returns ``nf``, or -1 when a stance leg is singular (straight). ``N`` and ``J`` depend
+    on the angles only, ``qdd_p`` also on the rates (:func:`stance_accelerations_k`).
     """
     nf = 3
     for m in range(4):
@@ -340,6 +341,34 @@ def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def stance_accelerations_k(A, mask, d, qd, J, qdd_p):
+    """``qdd_p`` of :func:`constraint_basis_k` alone, at the rates ``qd``, from the foot
+    Jacobians ``J`` it left (they depend on the angles only); zero off the stance legs.
+    The same arithmetic as there, written out again: a call per leg, or this kernel
+    called from there, made the full evaluation 10-20% slower (docs/profile-notes.md)."""
+    for k in range(N_Q):
+        qdd_p[k] = 0.0
+    r = np.int64(0)
+    for m in range(4):
+        if not mask[m]:
+            continue
+        point_bias_k(A, FOOT[m], d, qd, qdd_p, np.int64(0))  # qdd_p[0:2] is scratch until the end
+        b0 = qdd_p[0]
+        b1 = qdd_p[1]
+        qdd_p[0] = 0.0
+        qdd_p[1] = 0.0
+        it = THIGH_Q[m]
+        js = SHANK_Q[m]
+        a11, a12, a21, a22 = J[r, it], J[r, js], J[r + 1, it], J[r + 1, js]
+        det = a11 * a22 - a12 * a21
+        r0 = -b0
+        r1 = -b1
+        qdd_p[it] = (r0 * a22 - a12 * r1) / det
+        qdd_p[js] = (a11 * r1 - a21 * r0) / det
+        r += 2
+
+
+@nb.njit(cache=True, error_model="numpy")
 def leg_force_k(J, r, it, js, b_it, b_js):
     """The force ``(F_x, F_y)`` of the stance foot of rows ``r, r + 1`` of the stacked foot
     Jacobians ``J`` that gives the generalized force ``b`` on that leg's two angles
@@ -372,6 +401,9 @@ class DynWork(NamedTuple):
     L: np.ndarray
     free_q: np.ndarray      # (11,) int: the q index of each free coordinate (column of N)
     stance_q: np.ndarray    # (8,) int: the q indices of the stance legs' angles, leg by leg
+    # 1 when the last call of reduced_dynamics_k on this record factored N^T Mt N into L
+    # (and left d, dp, N, J, Mt in M, MN, free_q, stance_q of its angles and stance)
+    factored: int
 
 
 def dyn_work() -> DynWork:
@@ -380,16 +412,33 @@ def dyn_work() -> DynWork:
     return as_record(DynWork(d=np.empty((9, 2)), dp=np.empty((9, 2)), N=np.empty((n, n)), qdd_p=np.empty(n),
                    J=np.empty((8, n)), M=np.empty((n, n)), h=np.empty(n), Q=np.empty(n), b=np.empty(n),
                    MN=np.empty((n, n)), Mr=np.empty((n, n)), br=np.empty((n, 1)), L=np.empty((n, n)),
-                   free_q=np.zeros(n, dtype=np.int64), stance_q=np.zeros(8, dtype=np.int64)), readonly=False)
+                   free_q=np.zeros(n, dtype=np.int64), stance_q=np.zeros(8, dtype=np.int64), factored=0),
+                     readonly=False)
 
 
 #: Columns of the constraint basis that are dense (the base x, y and the body angle);
 #: the others are unit vectors on a swing leg's angles.
 N_BASE_COLUMNS = 3
 
+# What :func:`reduced_dynamics_k` may take from its DynWork instead of computing it
+# (numpy integers: numba would compile the kernel once more for each literal Python int).
+#: Nothing: everything is computed.
+KNOWN_NOTHING = np.int64(0)
+#: ``W.d``, ``W.dp`` hold the link directions of ``q``.
+KNOWN_DIRECTIONS = np.int64(1)
+#: Also ``W.M`` (no armature), ``W.h``, ``W.N``, ``W.qdd_p``, ``W.J`` at the angles and
+#: rates of ``q``, ``qd`` for the stance (left by the controller on the same model).
+KNOWN_MODEL = np.int64(2)
+#: The last call on this DynWork was at the same angles and stance (other rates or
+#: voltages): what depends on the angles alone (directions, ``N``, ``J``, ``Mt`` and the
+#: Cholesky factor of ``N^T Mt N``) is reused; the bias forces, ``qdd_p`` and the
+#: right-hand side are computed at ``qd``. Two stages of the Runge-Kutta-Nystrom step
+#: share their positions (:func:`fuzzyquad.sim.loop.rkn4_step_k`).
+KNOWN_POSITION = np.int64(3)
+
 
 @nb.njit(cache=True, error_model="numpy")
-def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_directions, known_model, W):
+def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known, W):
     """Constrained forward dynamics in the coordinates of :func:`constraint_basis_k`.
 
     Solves ``(N^T Mt N) u = N^T (Q - h - Mt qdd_p)``: the same accelerations as the KKT
@@ -399,24 +448,26 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
     the stance legs' angles (two rows a leg); a stance leg's angles are no free
     coordinate. The contact forces are computed (and ``forces`` written) only when
     ``want_forces``. Falls back to the KKT system (and its rank-deficient path) when a
-    stance leg is straight. ``W`` is a :class:`DynWork`; with ``known_directions``,
-    ``W.d``, ``W.dp`` already hold the link directions of ``q``; with ``known_model``,
-    ``W.M`` (no armature), ``W.h``, ``W.N``, ``W.qdd_p`` and ``W.J`` hold those of this
-    model at the angles and rates of ``q``, ``qd`` for ``mask`` (a valid basis: left by
-    this kernel's parts, e.g. by the controller on the same model; none of them depends
-    on the base's position or velocity), and are not computed again. Either way ``W.M``
-    is left holding ``Mt = M + armature`` (added in place), so a second call with
-    ``known_model`` on the same ``W`` would add the armature twice.
+    stance leg is straight. ``W`` is a :class:`DynWork`; ``known`` says what it already
+    holds (:data:`KNOWN_NOTHING`, :data:`KNOWN_DIRECTIONS`, :data:`KNOWN_MODEL`,
+    :data:`KNOWN_POSITION`), which is then not computed again; with
+    :data:`KNOWN_POSITION` and no factorization left by the call before (it fell back
+    to the KKT system), everything but the directions is computed. ``W.M`` is left
+    holding ``Mt = M + armature`` (added in place), so a second call with
+    :data:`KNOWN_MODEL` on the same ``W`` would add the armature twice.
     """
+    if known == KNOWN_POSITION and W.factored == 1:
+        return _known_position_k(A, qd, v, mask, qext, qdd, forces, want_forces, W)
+    W.factored = 0
     d, dp, N, qdd_p, J, M, h, Q = W.d[:], W.dp[:], W.N[:], W.qdd_p[:], W.J[:], W.M[:], W.h[:], W.Q[:]
     free_q, stance_q = W.free_q[:], W.stance_q[:]
-    if known_model:
+    if known == KNOWN_MODEL:
         nf = 3
         for m in range(4):
             if not mask[m]:
                 nf += 2
     else:
-        if not known_directions:
+        if known == KNOWN_NOTHING:
             directions_k(A, q, d, dp)
         nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J)
         if nf < 0:
@@ -479,6 +530,47 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known_
         br[a, 0] = s
     if not cholesky(Mr, nf, W.L[:], 1e-14):
         return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
+    W.factored = 1
+    return _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _known_position_k(A, qd, v, mask, qext, qdd, forces, want_forces, W):
+    """:func:`reduced_dynamics_k` with :data:`KNOWN_POSITION`: the rates' part (bias
+    forces, ``qdd_p``, applied forces, the right-hand side) at ``qd``, the rest from ``W``."""
+    d, dp, N, qdd_p, J, M, h, Q = W.d[:], W.dp[:], W.N[:], W.qdd_p[:], W.J[:], W.M[:], W.h[:], W.Q[:]
+    free_q, stance_q, b, br = W.free_q[:], W.stance_q[:], W.b[:], W.br[:]
+    nf = np.int64(3)  # not literals: one specialization of what is called with them
+    ns = np.int64(0)
+    for m in range(4):
+        if mask[m]:
+            ns += 2
+        else:
+            nf += 2
+    bias_k(A, d, dp, qd, h)
+    stance_accelerations_k(A, mask, d, qd, J, qdd_p)
+    applied_force_k(A, qd, v, qext, Q)
+    for i in range(N_Q):
+        s = Q[i] - h[i]
+        for e in range(ns):
+            s -= M[i, stance_q[e]] * qdd_p[stance_q[e]]
+        b[i] = s
+    for a in range(nf):
+        fa = free_q[a]
+        s = b[fa]
+        if a < N_BASE_COLUMNS:
+            for e in range(ns):
+                s += N[stance_q[e], a] * b[stance_q[e]]
+        br[a, 0] = s
+    return _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W):
+    """The end of :func:`reduced_dynamics_k`: ``u`` from the factor ``W.L`` and
+    ``W.br``, the accelerations and (``want_forces``) the contact forces."""
+    N, qdd_p, J, M, h, Q = W.N[:], W.qdd_p[:], W.J[:], W.M[:], W.h[:], W.Q[:]
+    free_q, stance_q, br = W.free_q[:], W.stance_q[:], W.br[:]
     chol_solve(W.L[:], nf, br, np.int64(1))
     # qdd = qdd_p + N u: the free coordinates are u, the stance angles follow the base
     for c in range(nf):

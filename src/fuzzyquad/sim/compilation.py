@@ -9,7 +9,7 @@ chain optimizes and emits again everything it links in (docs/profile-notes.md).
 :func:`precompile` fills the cache with the work split in two. A forked helper process
 compiles the controller (``control_k`` with everything below it, and leg odometry) and
 the derived quantities, while this process compiles the gait, the projection with the
-impact map, the touchdown, the RK4 step and the sample's integration; this process then
+impact map, the touchdown, the integration step and the sample's integration; this process then
 runs two samples of the loop, which compiles ``run_segment_k`` and loads every callee
 the two processes compiled from the cache. The kernels are called from Python on scratch
 data of the paper preset (its start, or a standing pose in the helper): that gives them
@@ -112,9 +112,9 @@ def _projection(s: _Start) -> None:
 
 
 def _rk4(s: _Start) -> None:
-    from .loop import rk4_step_k
+    from .loop import rkn4_step_k
 
-    rk4_step_k(s.robot.arrays, s.state.q, s.state.qd, s.sim_ws.voltages, s.stance, s.external, s.dt, s.dyn_ws,
+    rkn4_step_k(s.robot.arrays, s.state.q, s.state.qd, s.sim_ws.voltages, s.stance, s.external, s.dt, s.dyn_ws,
                s.sim_ws)
 
 

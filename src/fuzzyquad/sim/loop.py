@@ -2,11 +2,12 @@
 
 The plant (true parameters) runs under a controller (nominal parameters) sampled at
 ``control.sample_time`` with a zero-order hold. Between samples the constrained
-dynamics of the stance feet are integrated by RK4 (``simulation.substeps`` steps per
-sample), each step followed by a projection onto the contact constraints (positions by
-Gauss-Newton, velocities by the plastic projection). Touchdowns are located inside the
-step by bisection on the swing foot's height, followed by the plastic impact (eq 9)
-with every foot down; lift-offs happen at the sample where the support phase ends.
+dynamics of the stance feet are integrated by a fourth-order Runge-Kutta-Nystrom method
+(:func:`rkn4_step_k`, ``simulation.substeps`` steps per sample), each step followed by a
+projection onto the contact constraints (positions by Gauss-Newton, velocities by the
+plastic projection). Touchdowns are located inside the step by bisection on the swing
+foot's height, followed by the plastic impact (eq 9) with every foot down; lift-offs
+happen at the sample where the support phase ends.
 The verdict rules are in :mod:`fuzzyquad.sim.status`.
 
 Names of the kernels' arguments (one meaning each, here and in the driver):
@@ -50,7 +51,18 @@ from .._records import as_record
 from ..config import MAX_WINDOW_SAMPLES
 from ..control.backstepping import CTRL_LIMITED, CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
 from ..control.gait import PHASE_SUPPORT, PHASE_SWING, PS_KIND, PS_LEG, PS_T0, desired_k, start_support_k, start_swing_k
-from ..model.dynamics import STATUS_NOT_SPD, STATUS_OK, STATUS_RANK_DEFICIENT, forward_dynamics_k, impact_k, reduced_dynamics_k
+from ..model.dynamics import (
+    KNOWN_DIRECTIONS,
+    KNOWN_MODEL,
+    KNOWN_NOTHING,
+    KNOWN_POSITION,
+    STATUS_NOT_SPD,
+    STATUS_OK,
+    STATUS_RANK_DEFICIENT,
+    forward_dynamics_k,
+    impact_k,
+    reduced_dynamics_k,
+)
 from ..model.kinematics import directions_k, point_jacobian_k, point_k, point_velocity_k, rotated_directions_k
 from ..model.layout import FOOT, FRONT_HIP, KNEE, N_Q
 from .status import (
@@ -184,14 +196,14 @@ class SimWork(NamedTuple):
     qd_new: np.ndarray
     qd_plus: np.ndarray
     impulses: np.ndarray
-    stage: np.ndarray           # (12, 11) RK4 stages: accelerations, then states
+    stage: np.ndarray           # (12, 11) the step's stages: accelerations, then states
     stage_d: np.ndarray         # (9, 2) link directions of the step's start, and their derivatives
     stage_dp: np.ndarray
     stage_delta: np.ndarray     # (9,) a stage's angles less the start's
-    stage_forces: np.ndarray    # (4, 4, 2) contact forces of the RK4 stages
+    stage_forces: np.ndarray    # (4, 4, 2) contact forces of the step's stages
     forces0: np.ndarray         # (4, 2) contact forces at the start of the sample
     qdd0: np.ndarray            # (11,) accelerations at the start of the sample
-    step_fn_min: np.ndarray     # (4,) per foot over the stages of one RK4 step
+    step_fn_min: np.ndarray     # (4,) per foot over the stages of one step
     step_ratio_max: np.ndarray
     sample_fn_min: np.ndarray   # (4,) per foot over the accepted steps of a sample
     sample_ratio_max: np.ndarray
@@ -218,7 +230,7 @@ class SimWork(NamedTuple):
     share_model: int
     # MODEL_STATE when the plant's DynWork holds them (the controller left them there)
     model_of: int
-    # samples whose first RK4 stage (of the first substep) took the controller's model (a
+    # samples whose first stage (of the first substep) took the controller's model (a
     # count, for the tests)
     shared_stages: int
 
@@ -298,7 +310,7 @@ def project_k(plant, state, stance, sim_ws):
     """Put the stance feet back on their footholds (positions) and at rest (velocities).
 
     Positions: Gauss-Newton steps ``dq = -J^T (J J^T)^-1 phi`` until the residual is below
-    1e-14 m (usually none is needed: RK4 keeps the feet within ~1e-15 m over a sample).
+    1e-14 m (usually none is needed: the step keeps the feet within ~1e-15 m over a sample).
     Velocities: when a stance foot moves faster than 1e-12 m/s, the plastic projection
     (the impact map onto the same feet), which takes out the constraint-violating part in
     the inertia metric.
@@ -362,10 +374,10 @@ def project_k(plant, state, stance, sim_ws):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, known_directions, known_model):
-    """One RK4 stage: accelerations and contact forces, these folded into the step's extrema."""
-    status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, known_directions, known_model,
-                                dyn_ws)
+def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, known):
+    """One stage of the step: accelerations and contact forces, these folded into the
+    step's extrema; ``known`` as in :func:`~fuzzyquad.model.dynamics.reduced_dynamics_k`."""
+    status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, known, dyn_ws)
     for m in range(4):
         if stance[m]:
             fn = forces[m, 1]
@@ -377,18 +389,39 @@ def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, kno
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _stage_directions_k(q_stage, q, dyn_ws, sim_ws):
-    """The link directions of a later RK4 stage into ``dyn_ws``, turned from the first
-    stage's (``sim_ws.stage_d``, ``stage_dp``) by the stage's angle increments; False
-    (nothing written) when an increment is too large for that: then they are computed."""
+    """The link directions of a later stage into ``dyn_ws``, turned from the first
+    stage's (``sim_ws.stage_d``, ``stage_dp``) by the stage's angle increments: what the
+    stage then knows (``KNOWN_DIRECTIONS``, or ``KNOWN_NOTHING`` with nothing written when
+    an increment is too large for that: then they are computed)."""
     delta = sim_ws.stage_delta[:]
     for j in range(9):
         delta[j] = q_stage[2 + j] - q[2 + j]
-    return rotated_directions_k(sim_ws.stage_d[:], sim_ws.stage_dp[:], delta, dyn_ws.d[:], dyn_ws.dp[:])
+    if rotated_directions_k(sim_ws.stage_d[:], sim_ws.stage_dp[:], delta, dyn_ws.d[:], dyn_ws.dp[:]):
+        return KNOWN_DIRECTIONS
+    return KNOWN_NOTHING
 
 
 @nb.njit(cache=True, error_model="numpy")
-def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
-    """One classical RK4 step of the constrained dynamics into ``sim_ws.q_new``, ``qd_new``.
+def rkn4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
+    """One fourth-order Runge-Kutta-Nystrom step of the constrained dynamics into
+    ``sim_ws.q_new``, ``qd_new``.
+
+    Nystrom's method for ``qdd = f(q, qd)`` (Kreyszig, *Advanced Engineering
+    Mathematics*, Sect. 21.3; fourth order for a right-hand side that depends on the
+    rates too)::
+
+        a1 = f(q, qd)
+        a2 = f(q + h/2 qd + h^2/8 a1, qd + h/2 a1)
+        a3 = f(q + h/2 qd + h^2/8 a1, qd + h/2 a2)      (the positions of a2)
+        a4 = f(q + h qd + h^2/2 a3, qd + h a3)
+        q+ = q + h qd + h^2/6 (a1 + a2 + a3),  qd+ = qd + h/6 (a1 + 2 a2 + 2 a3 + a4)
+
+    The classical RK4 of the first-order system takes four evaluations at four
+    different positions; here the second and third share theirs, so the third reuses
+    everything that depends on the angles alone (``KNOWN_POSITION``: the constraint
+    basis, the foot Jacobians, the mass matrix and the Cholesky factor of the reduced
+    one), about half of an evaluation. Both are fourth order; on the nominal walk the
+    two are within 4e-11 rad of a 16-step reference (docs/profile-notes.md).
 
     The accelerations and contact forces of the four stages are left in the rows of
     ``sim_ws.stage`` and ``sim_ws.stage_forces`` (the first: those at the start of the
@@ -413,43 +446,38 @@ def rk4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
         qd1[i] = qd[i]
     stage_forces = sim_ws.stage_forces[:]
     # the first stage is at the step's start: its directions may be known already
-    known = sim_ws.dirs_of == DIRS_STATE
-    if known:
+    known = KNOWN_NOTHING
+    if sim_ws.dirs_of == DIRS_STATE:
+        known = KNOWN_DIRECTIONS
         _copy_directions_k(sim_ws.d[:], sim_ws.dp[:], dyn_ws.d[:], dyn_ws.dp[:])
     if sim_ws.dirs_of == DIRS_NEW:
         sim_ws.dirs_of = DIRS_UNKNOWN  # q_new is about to change
     # ... and so may the model (the controller's, at the sample's start)
-    known_model = known and sim_ws.model_of == MODEL_STATE
-    sim_ws.model_of = MODEL_UNKNOWN  # dyn_ws is about to change
-    if known_model:
+    if known == KNOWN_DIRECTIONS and sim_ws.model_of == MODEL_STATE:
+        known = KNOWN_MODEL
         sim_ws.shared_stages += 1
-    status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known, known_model)
-    # the later stages: False (reset above), read rather than written as a literal False,
-    # which numba would type as its own type and compile the dynamics for once more
-    known_model = sim_ws.model_of == MODEL_STATE
+    sim_ws.model_of = MODEL_UNKNOWN  # dyn_ws is about to change
+    status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known)
     # the later stages' directions turned from the first's (a sine and a cosine of each
     # angle were about a fifth of a stage)
     _copy_directions_k(dyn_ws.d[:], dyn_ws.dp[:], sim_ws.stage_d[:], sim_ws.stage_dp[:])
     for i in range(n):
-        q2[i] = q[i] + 0.5 * h * qd[i]
+        q2[i] = q[i] + 0.5 * h * qd[i] + 0.125 * h * h * a1[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
-    turned = _stage_directions_k(q2, q, dyn_ws, sim_ws)
-    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws,
-                                      turned, known_model))
+    known = _stage_directions_k(q2, q, dyn_ws, sim_ws)
+    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws, known))
     for i in range(n):
-        q3[i] = q[i] + 0.5 * h * qd2[i]
+        q3[i] = q2[i]
         qd3[i] = qd[i] + 0.5 * h * a2[i]
-    turned = _stage_directions_k(q3, q, dyn_ws, sim_ws)
     status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, stage_forces[2], dyn_ws, sim_ws,
-                                      turned, known_model))
+                                  KNOWN_POSITION))
     for i in range(n):
-        q4[i] = q[i] + h * qd3[i]
+        q4[i] = q[i] + h * qd[i] + 0.5 * h * h * a3[i]
         qd4[i] = qd[i] + h * a3[i]
-    turned = _stage_directions_k(q4, q, dyn_ws, sim_ws)
-    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws,
-                                      turned, known_model))
+    known = _stage_directions_k(q4, q, dyn_ws, sim_ws)
+    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws, known))
     for i in range(n):
-        q_new[i] = q[i] + h / 6.0 * (qd[i] + 2.0 * qd2[i] + 2.0 * qd3[i] + qd4[i])
+        q_new[i] = q[i] + h * qd[i] + h * h / 6.0 * (a1[i] + a2[i] + a3[i])
         qd_new[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
     return status
 
@@ -549,7 +577,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
         t_sub = t0 + s * h
         remaining = h
         for attempt in range(3):  # at most a touchdown per substep in practice
-            status = rk4_step_k(plant, state.q[:], state.qd[:], v, stance, external, remaining, dyn_ws, sim_ws)
+            status = rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, remaining, dyn_ws, sim_ws)
             if s == 0 and attempt == 0:
                 _keep_start_k(sim_ws)
             worst = max(worst, status)
@@ -568,7 +596,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             lo, hi = 0.0, 1.0
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
-                rk4_step_k(plant, state.q[:], state.qd[:], v, stance, external, mid * remaining, dyn_ws, sim_ws)
+                rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, mid * remaining, dyn_ws, sim_ws)
                 _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
                 if y > 0.0:
                     lo = mid
@@ -576,7 +604,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                     hi = mid
                 if (hi - lo) * remaining < 1e-13:
                     break
-            worst = max(worst, rk4_step_k(plant, state.q[:], state.qd[:], v, stance, external, hi * remaining,
+            worst = max(worst, rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, hi * remaining,
                                           dyn_ws, sim_ws))
             _accept_step_k(state, sim_ws)
             t_touchdown = t_sub + hi * remaining
@@ -616,7 +644,7 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
     """Measure (with noise), estimate the base by leg odometry, and compute the voltages.
 
     The controller leaves its model's ``M``, ``h``, ``N``, ``qdd_p``, ``J`` in the plant's
-    ``dyn_ws``: the sample's first RK4 stage (of its first substep, at the state the
+    ``dyn_ws``: the sample's first stage (of its first substep, at the state the
     controller saw) takes them from there when both models are one and the
     measurement is exact (``sim_ws.share_model``)."""
     exact = sim_ws.dirs_of == DIRS_STATE

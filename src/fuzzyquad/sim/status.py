@@ -2,8 +2,8 @@
 
 A run is ``ok`` only if it stayed physically plausible throughout. The contacts of the
 native engine are bilateral constraints, so the ground *can* pull on a foot or hold it
-beyond its friction cone; the loop checks this at every RK4 stage of every accepted
-step and at every impact, and these rules decide when it ends the run:
+beyond its friction cone; the loop checks this at every stage of every accepted
+integration step and at every impact, and these rules decide when it ends the run:
 
 * **Sliding window on the feet.** A sample counts against a stance foot when, at any of
   its integration stages, the ground pulls on it (``F_n < 0``) or holds it outside the
