@@ -74,7 +74,8 @@ def test_cold_command_line_compiles_in_two_processes_and_later_runs_load_it(tmp_
             "run_segment_k"} <= names
     assert names.isdisjoint(HELPER_KERNELS), sorted(names & HELPER_KERNELS)
     # each once: a kernel called from Python with other types than the loop's would be
-    # compiled again when the loop is (86 specializations for the nominal run in all)
+    # compiled again when the loop is (the nominal run compiles 71 of the package's kernels,
+    # two more than with RK4: stance_accelerations_k and _known_position_k)
     twice = sorted(n for n in names if res["names"].count(n) > 1)
     assert twice == []
     assert cold.stderr.count(_COMPILE_NOTICE) == 1  # said once, by the main process, before the fork

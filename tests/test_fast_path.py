@@ -82,7 +82,7 @@ def test_reduced_dynamics_equal_kkt_along_the_walk(robot, walks):
         assert status == M.STATUS_OK
         np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
         np.testing.assert_allclose(forces, forces_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(forces_ref).max()))
-        # the directions of q are now in ws: the loop's first RK4 stage reuses them, bit for bit
+        # the directions of q are now in ws: the loop's first stage reuses them, bit for bit
         qdd_known, forces_known = np.empty(N_Q), np.empty((4, 2))
         M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd_known, forces_known, True, M.KNOWN_DIRECTIONS,
                              ws)
@@ -138,8 +138,8 @@ def test_the_controllers_model_serves_the_first_stage(robot, walks):
     """At every 20th recorded state of the fuzzy walk: the controller's step, given the
     state with its base position and velocity off by millimetres (as leg odometry's
     estimate may be), leaves M, h, N, qdd_p and J of its model in a DynWork, and the
-    reduced dynamics at the true state that take them from there (``known_model``, what
-    the loop's first RK4 stage does when plant and controller share one model) give the
+    reduced dynamics at the true state that take them from there (``KNOWN_MODEL``, what
+    the loop's first stage does when plant and controller share one model) give the
     accelerations and forces of a full evaluation bit for bit: none of them depends on
     the base."""
     r = walks["fuzzy"]
@@ -171,7 +171,7 @@ def test_the_controllers_model_serves_the_first_stage(robot, walks):
 
 
 def _counting_shared_stages(monkeypatch):
-    """Wrap the driver's loop call: a list that gets each run's count of first RK4 stages
+    """Wrap the driver's loop call: a list that gets each run's count of first stages
     that took the controller's model (``SimWork.shared_stages``)."""
     counts = []
     real = fq.sim.driver.run_segment_k
@@ -193,7 +193,7 @@ def _same_run(a, b) -> bool:
 
 
 def test_walks_with_and_without_the_shared_model_are_one(walks, monkeypatch):
-    """Plant and controller on one model, no noise: the first RK4 stage of each sample
+    """Plant and controller on one model, no noise: the first stage of each sample
     reuses the controller's M, h, N, qdd_p and J (counted: all 20 000 samples). Both nominal
     walks with that reuse switched off (counted: none) are the same bit for bit, every
     array of the result and its events."""

@@ -111,7 +111,7 @@ def test_bad_state_is_rejected(robot):
 
 
 def test_rotated_directions_equal_the_direct_ones(robot, rng):
-    """The later RK4 stages' directions, turned from the first stage's by the angle
+    """The later stages' directions, turned from the first stage's by the angle
     increments (a series for cos and sin of |delta| <= 0.1), against cos and sin of the
     angles themselves: measured 2.2e-16 over 200 random poses and increments up to the
     limit (bound 2e-15, a few roundings); an increment beyond the limit, or a NaN, is

@@ -143,8 +143,8 @@ def test_integration_converges(cfg):
     a = simulate(cfg, "fuzzy", 2.0)
     b = simulate(cfg.with_overrides({"simulation.substeps": 8}), "fuzzy", 2.0)
     assert a.ok and b.ok
-    # measured 3.1e-11 (the figure the Simulation docstring gives; 2.6e-11 with the
-    # classical RK4 before the Runge-Kutta-Nystrom step); bound 3x
+    # measured 3.1e-11 (2.6e-11 with the classical RK4 before the Runge-Kutta-Nystrom
+    # step); bound 3x
     assert np.abs(a.q - b.q).max() < 1e-10
 
 

@@ -581,7 +581,8 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
     (reduced coordinates, contact forces computed), with each state's own stance;
     ``dynamics_known_position_us``: the same after an evaluation at the same angles
     (``KNOWN_POSITION``, the step's third stage: the angles' part reused), timed as a
-    full evaluation and 8 of these at each state, less ``dynamics_us``, over 8;
+    full evaluation and 8 of these at each state (``dynamics_pair_us`` in the spreads),
+    less ``dynamics_us``, over 8;
     ``dynamics_kkt_us``: the same by the full KKT system (``forward_dynamics_k``);
     ``impact_us``: the plastic impact map onto four feet; ``controller_step_us``: the
     whole control step (fuzzy bank, backstepping, inverse dynamics, internal-force QP);

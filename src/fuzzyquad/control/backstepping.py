@@ -175,6 +175,7 @@ def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws, model
     astar = ctrl_ws.astar[:]
     if not known_directions:
         directions_k(nominal, q, d, dp)
+    model_ws.factored = 0  # M, N, J are about to change: no factorization of theirs is left
     mass_matrix_k(nominal, dp, M)
     bias_k(nominal, d, dp, qd, h)
     nf = constraint_basis_k(nominal, stance, d, dp, qd, N, qdd_p, J)

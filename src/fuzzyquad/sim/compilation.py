@@ -111,11 +111,11 @@ def _projection(s: _Start) -> None:
     project_k(s.robot.arrays, s.state, s.stance, s.sim_ws)
 
 
-def _rk4(s: _Start) -> None:
+def _step(s: _Start) -> None:
     from .loop import rkn4_step_k
 
     rkn4_step_k(s.robot.arrays, s.state.q, s.state.qd, s.sim_ws.voltages, s.stance, s.external, s.dt, s.dyn_ws,
-               s.sim_ws)
+                s.sim_ws)
 
 
 def _controller(s: _Start) -> None:
@@ -237,7 +237,7 @@ def _with_helper(out: dict) -> None:
         helper.start()
     try:
         s = _Start()
-        for step in (_projection, _touchdown, _rk4, _sample):
+        for step in (_projection, _touchdown, _step, _sample):
             step(s)
         helper.join(timeout=max(_HELPER_MIN_WAIT_S, _HELPER_PATIENCE * (time.perf_counter() - t0)))
     finally:
