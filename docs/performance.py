@@ -140,6 +140,11 @@ def profile(r: dict, b: dict | None) -> list[str]:
                      "contacts, verdicts, recording"}
     for k, val in us.items():
         L.append(f"| {names[k]} | {val:.2f} | {b['fraction'][k]:.0%} |")
+    if us["rest"] < 0:
+        # the kernels and the walks are timed in different rounds: a slow phase of the
+        # machine during one of them shows here, and the split is then not a split
+        L += [f"| **the parts add up to more than the loop**: the kernels were timed in a slower phase "
+              "of the machine than the walks (their rounds are not the same ones); rerun for a split | | |"]
     L += [f"| **compiled loop** | **{r['loop_us_per_sample']:.2f}** | 100% |",
           f"| after the loop, in Python: the result's derived arrays (not part of the loop) | "
           f"{b['python_side_us_per_sample']:.2f} | |", "",
