@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from ..control.gait import PHASE_SWING, PS_KIND, PS_LEG, PS_T0
@@ -37,7 +38,7 @@ from ..model.export import export_coordinates, to_mjcf
 from ..model.layout import LEG_LINKS, LEGS, N_Q
 from .loop import control_sample_k, external_contact_verdict_k, external_touchdown_k
 from .scenario import MassChange, TorquePulse
-from .status import EV_FAILURE, ST_OK
+from .status import EV_FAILURE, ST_OK, add_event_k
 
 __all__ = ["MujocoOptions", "run_mujoco", "SLIP_DISTANCE"]
 
@@ -73,6 +74,112 @@ def require_mujoco():
     except ImportError:
         raise InputError("engine='mujoco' needs the mujoco package: pip install \"fuzzyquad[mujoco]\"") from None
     return mujoco
+
+
+# A record argument costs numba's dispatcher about 10 us per call for a record of some
+# forty fields (it unboxes the record through a memoryview, whose format string it builds
+# from the dtype each time); a one-element array of the same record costs a fraction of a
+# microsecond. The engine calls compiled code twice a sample, so it passes each record as
+# its array (``record.base``) to these kernels, which also do the sample's arithmetic
+# that would otherwise be a dozen small numpy calls from Python.
+@nb.njit(cache=True, error_model="numpy")
+def _control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state, stance, out, events, dyn_ws,
+                      ctrl_ws, sim_ws):
+    """:func:`~fuzzyquad.sim.loop.control_sample_k` with each record as its one-element array."""
+    return control_sample_k(plant[0], nominal[0], gait[0], ctrl[0], fuzzy[0], limits[0], noise, k, state[0], stance,
+                            out, events[0], dyn_ws[0], ctrl_ws[0], sim_ws[0])
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, qacc, fx, normal, tangential,
+                   out_forces, out_accelerations, row):
+    """The ground's force on each foot (x and z, summed over its contacts) and the
+    accelerations in the model's coordinates, recorded at ``row``.
+
+    ``geom1``, ``geom2``, ``frame`` are MuJoCo's contacts (``frame``: the contact frame's
+    axes as rows, world coordinates), ``wrench`` their ``mj_contactForce`` (the force on
+    ``geom2`` from ``geom1``, in the contact frame); ``foot_of_geom`` the foot of each geom
+    (-1 for none)."""
+    for m in range(4):
+        fx[m] = 0.0
+        normal[m] = 0.0
+    for i in range(geom1.shape[0]):
+        g1, g2 = geom1[i], geom2[i]
+        if g1 != floor and g2 != floor:
+            continue
+        m = foot_of_geom[g2] if g1 == floor else foot_of_geom[g1]
+        if m < 0:
+            continue
+        sign = 1.0 if g1 == floor else -1.0  # the force on the foot
+        fx[m] += sign * (frame[i, 0] * wrench[i, 0] + frame[i, 3] * wrench[i, 1] + frame[i, 6] * wrench[i, 2])
+        normal[m] += sign * (frame[i, 2] * wrench[i, 0] + frame[i, 5] * wrench[i, 1] + frame[i, 8] * wrench[i, 2])
+    for m in range(4):
+        tangential[m] = abs(fx[m])
+        out_forces[row, m, 0] = fx[m]
+        out_forces[row, m, 1] = normal[m]
+    for i in range(N_Q):
+        a = 0.0
+        for j in range(N_Q):
+            a += T_inv[i, j] * qacc[j]
+        out_accelerations[row, i] = a
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _after_sample_k(gait, limits, state, stance, events, k, T_inv, qpos, qvel, lift, sites, geom1, geom2,
+                    foot_of_geom, foot_radius, apex_time, normal, tangential, drift):
+    """The sample's end: the state in the model's coordinates, the swing foot's
+    touchdown (its first contact once it has risen: the native engine's arming rule),
+    each stance foot's drift from its foothold, the contact verdict. Returns the status
+    (a failure is also an event)."""
+    gait, limits, state, events = gait[0], limits[0], state[0], events[0]
+    for i in range(N_Q):
+        q = 0.0
+        qd = 0.0
+        for j in range(N_Q):
+            q += T_inv[i, j] * (qpos[j] - lift[j])
+            qd += T_inv[i, j] * qvel[j]
+        state.q[i] = q
+        state.qd[i] = qd
+    t_next = (k + 1) * limits.dt
+    if state.plan[PS_KIND] == PHASE_SWING:
+        leg = int(state.plan[PS_LEG])
+        if state.armed == 0 and (sites[leg, 2] - foot_radius > gait.arm_height
+                                 or t_next - state.plan[PS_T0] > apex_time):
+            state.armed = 1
+        if state.armed == 1:
+            touching = False
+            for i in range(geom1.shape[0]):
+                touching = touching or foot_of_geom[geom1[i]] == leg or foot_of_geom[geom2[i]] == leg
+            if touching:
+                external_touchdown_k(gait, state, stance, events, t_next, leg, sites[leg, 0], 0.0)
+    for m in range(4):
+        drift[m] = abs(sites[m, 0] - state.footholds[m, 0]) if stance[m] else 0.0
+    if k == 0:  # the feet start exactly at floor level: the soft contacts engage within the first step
+        for m in range(4):
+            if not normal[m] > 0.0:
+                normal[m] = 1.0
+    t = k * limits.dt
+    status, leg = external_contact_verdict_k(limits, state, events, k, t, stance, normal, tangential, drift,
+                                             SLIP_DISTANCE)
+    if status != ST_OK:
+        add_event_k(events, t, EV_FAILURE, leg, float(status))
+    return status
+
+
+def _contact_arrays(data):
+    """The contacts' geoms and frames as contiguous arrays: MuJoCo's are strided views
+    (contiguous only for one or no contact, which would compile the kernels once more)."""
+    contacts = data.contact
+    return (np.ascontiguousarray(contacts.geom1), np.ascontiguousarray(contacts.geom2),
+            np.ascontiguousarray(contacts.frame))
+
+
+def _array_of(record) -> np.ndarray:
+    """The one-element array a record is a view into (written through, as the record)."""
+    base = record.base
+    if not (isinstance(base, np.ndarray) and base.shape == (1,) and base.dtype == record.dtype):
+        raise TypeError(f"expected a record of a one-element array, got one of {type(base).__name__}")
+    return base.view(np.ndarray)
 
 
 def _link_bodies():
@@ -122,10 +229,16 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
     pushes = [(k_of(p.start), k_of(p.start + p.duration), p.torque) for p in perturbations
               if isinstance(p, TorquePulse)]
     qext = np.zeros(N_Q)
-    c6 = np.zeros(6)
-    normal, tangential, drift = np.zeros(4), np.zeros(4), np.zeros(4)
-    contact_x = np.zeros(4)
-    args = (plant.arrays, nominal.arrays, plan.arrays, ctrl.arrays, ctrl.fuzzy.arrays, limits, noise)
+    normal, tangential, drift, fx = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
+    foot_of_geom = np.full(model.ngeom, -1, dtype=np.int64)
+    for g, m in foot_geoms.items():
+        foot_of_geom[g] = m
+    wrench = np.zeros((16, 6))
+    records = [_array_of(r) for r in (plant.arrays, nominal.arrays, plan.arrays, ctrl.arrays, ctrl.fuzzy.arrays,
+                                      limits, state, events, dyn_ws, ctrl_ws, sim_ws)]
+    plant_a, nominal_a, gait_a, ctrl_a, fuzzy_a, limits_a, state_a, events_a, dyn_a, ctrl_ws_a, sim_a = records
+    voltages = sim_ws.voltages  # a view (a record's field access is a slow Python call)
+    apex_time = float(cfg.gait.apex_time)
     step_bar = max(1, int(round(0.5 / dt)))
     status = ST_OK
     for k in range(n + 1):
@@ -135,65 +248,30 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
                 factor[p.link] *= p.factor
                 model.body_mass[b] = mass0[b] * factor[p.link]
                 model.body_inertia[b] = inertia0[b] * factor[p.link]
-        status, row = control_sample_k(*args, k, state, stance, out, events, dyn_ws, ctrl_ws, sim_ws)
+        status, row = _control_sample_k(plant_a, nominal_a, gait_a, ctrl_a, fuzzy_a, limits_a, noise, k, state_a,
+                                        stance, out, events_a, dyn_a, ctrl_ws_a, sim_a)
         if status != ST_OK:
             break
-        qext[10] = sum(tq for a, b, tq in pushes if a <= k < b)
-        data.qfrc_applied[:] = force_map @ qext
-        data.ctrl[:] = sim_ws.voltages
+        if pushes:
+            qext[10] = sum(tq for a, b, tq in pushes if a <= k < b)
+            data.qfrc_applied[:] = force_map @ qext
+        data.ctrl[:] = voltages
         for s in range(substeps):
             mujoco.mj_step(model, data)
+            if s == 0 or s == substeps - 1:  # (mj_step finds the contacts at the step's start)
+                geom1, geom2, frame = _contact_arrays(data)
             if s == 0:  # forces and accelerations of the step's start: the sample's
-                normal[:] = 0.0
-                tangential[:] = 0.0
-                fx = np.zeros(4)
-                for i in range(data.ncon):
-                    con = data.contact[i]
-                    g = con.geom1 if con.geom2 == floor else con.geom2
-                    if g not in foot_geoms or floor not in (con.geom1, con.geom2):
-                        continue
-                    m = foot_geoms[g]
-                    mujoco.mj_contactForce(model, data, i, c6)
-                    world = con.frame.reshape(3, 3).T @ c6[:3]  # on geom2 from geom1, world axes
-                    if con.geom1 == floor:  # the force on the foot
-                        f_foot = world
-                    else:
-                        f_foot = -world
-                    fx[m] += f_foot[0]
-                    normal[m] += f_foot[2]
-                    contact_x[m] = con.pos[0]
-                tangential[:] = np.abs(fx)
-                out.forces[row, :, 0] = fx
-                out.forces[row, :, 1] = normal
-                out.accelerations[row] = T_inv @ data.qacc
+                ncon = data.ncon
+                if ncon > wrench.shape[0]:
+                    wrench = np.zeros((2 * ncon, 6))
+                for i in range(ncon):
+                    mujoco.mj_contactForce(model, data, i, wrench[i])
+                _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, data.qacc, fx, normal,
+                               tangential, out.forces, out.accelerations, row)
         mujoco.mj_kinematics(model, data)  # mj_step leaves the positions of the step's start
-        q = T_inv @ (data.qpos - lift)
-        state.q[:] = q
-        state.qd[:] = T_inv @ data.qvel
-        t_next = (k + 1) * dt
-        # touchdown of the swing foot: its first contact once it has risen (native's arming)
-        if state.plan[PS_KIND] == PHASE_SWING:
-            leg = int(state.plan[PS_LEG])
-            foot_z = data.site_xpos[leg][2] - R
-            if state.armed == 0 and (foot_z > plan.arrays.arm_height
-                                     or t_next - state.plan[PS_T0] > cfg.gait.apex_time):
-                state.armed = 1
-            touching = any((con.geom1 in foot_geoms and foot_geoms[con.geom1] == leg)
-                           or (con.geom2 in foot_geoms and foot_geoms[con.geom2] == leg)
-                           for con in (data.contact[i] for i in range(data.ncon)))
-            if state.armed == 1 and touching:
-                x = data.site_xpos[leg][0]
-                external_touchdown_k(plan.arrays, state, stance, events, t_next, leg, x, 0.0)
-        for m in range(4):
-            drift[m] = abs(data.site_xpos[m][0] - state.footholds[m, 0]) if stance[m] else 0.0
-        if k == 0:  # the feet start exactly at floor level: the soft contacts engage within the first step
-            normal[:] = np.where(normal > 0.0, normal, 1.0)
-        status, leg = external_contact_verdict_k(limits, state, events, k, k * dt, stance, normal, tangential,
-                                                 drift, SLIP_DISTANCE)
+        status = _after_sample_k(gait_a, limits_a, state_a, stance, events_a, k, T_inv, data.qpos, data.qvel, lift,
+                                 data.site_xpos, geom1, geom2, foot_of_geom, R, apex_time, normal, tangential, drift)
         if status != ST_OK:
-            from .status import add_event_k
-
-            add_event_k(events, k * dt, EV_FAILURE, leg, float(status))
             break
         if bar is not None and k % step_bar == 0 and k:
             bar.update(round(step_bar * dt, 6))
