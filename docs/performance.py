@@ -128,14 +128,14 @@ def profile(r: dict, b: dict | None) -> list[str]:
     L += ["## Where the microseconds of a control sample go", "",
           "From the kernels above, for the nominal 20 s walk (1 kHz control, "
           f"{r['substeps']} Runge-Kutta-Nystrom step per sample, {r['touchdowns']} touchdowns in "
-          f"{r['samples']} samples); "
+          f"{r['samples']} samples, {r.get('touchdown_steps', 'uncounted')} steps to locate the touchdowns); "
           "the rest is the measured loop time minus the parts. The other profile, from a profiler, is "
           "`docs/profile-notes.md` (written with the kernel optimizations).", "",
           "| part | µs per sample | share of the loop |", "| --- | --- | --- |"]
     names = {"controller_step": "controller step (fuzzy bank, backstepping, inverse dynamics, QP)",
              "step_dynamics": f"the step's stages: {3 * r['substeps']} constrained dynamics evaluations and "
                               f"{r['substeps']} with the angles' part known",
-             "touchdowns": "touchdowns: locating each by bisection (~36 steps) and the impact map",
+             "touchdowns": "touchdowns: locating each inside its step (Illinois method) and the impact map",
              "rest": "the rest: planner and inverse kinematics, base reconstruction, projection onto the "
                      "contacts, verdicts, recording"}
     for k, val in us.items():
@@ -295,9 +295,10 @@ def render(data: dict) -> str:
           "`ru_maxrss` the resident set of its parent before the `exec`, and the benchmark's own process is "
           "large), `walk_tracemalloc_peak_mb` the peak that `tracemalloc` sees during the walk itself "
           "(Python and numpy allocations: the recorded and derived arrays), in a second such process.",
-          "- MuJoCo: the `engine=\"mujoco\"` walk runs the verdict bookkeeping of `fuzzyquad.sim.mujoco_engine` "
-          "(contact forces, slips, touchdowns) in Python at every sample, so it is slower than a bare loop "
-          "would be; `mujoco_step_us` times `mj_step` alone on the same MJCF and options from the walk's own "
+          "- MuJoCo: the `engine=\"mujoco\"` walk (`fuzzyquad.sim.mujoco_engine`) calls `mj_step`, "
+          "`mj_contactForce` for each contact and two compiled kernels (the controller's sample; the contact "
+          "forces, touchdowns, slips and verdicts) from a Python loop at every sample, with the verdicts' "
+          "bookkeeping that a bare loop would not have; `mujoco_step_us` times `mj_step` alone on the same MJCF and options from the walk's own "
           "states (the voltages written to `ctrl`, the state written back), and `mujoco_floor_rtf` adds the "
           "controller step (`control_k` over the same states) to it: no loop of this controller on MuJoCo can "
           "be faster than that floor, so `speedup_vs_mujoco_floor` is the strict comparison. Both are timed in "

@@ -709,6 +709,7 @@ def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
     from .sim import driver, simulate
 
     loop_s = []
+    touchdown_steps = [0]
     real = getattr(driver, "run_segment_k", None)  # the compiled loop, timed around each call
 
     def timed_segment(*args):
@@ -717,6 +718,7 @@ def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
             return real(*args)
         finally:
             loop_s[-1] += time.perf_counter() - t0
+            touchdown_steps[0] = int(args[-1].touchdown_steps)  # the walk's count so far (one SimWork)
 
     last = {}
 
@@ -751,6 +753,7 @@ def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
     out = {"walk_wall_s": wall, "walk_rtf": sizes.walk_duration / wall, "walk_status": r.status,
            "walk_spread_s": _spread(times["native"]), "loop_s": None, "loop_us_per_sample": None,
            "python_side_s": None, "touchdowns": r.summary()["touchdowns"], "samples": n_samples,
+           "touchdown_steps": touchdown_steps[0] if real is not None else None,
            "sample_time_s": cfg.control.sample_time, "substeps": cfg.simulation.substeps, "result": r}
     if real is not None and all(x > 0 for x in loop_s):
         out.update({"loop_s": _median(loop_s), "loop_us_per_sample": _median(loop_s) / n_samples * 1e6,
@@ -997,18 +1000,19 @@ def _breakdown(res: dict) -> dict | None:
 
     Per sample: one controller step; per substep three dynamics evaluations and one
     with the angles' part known (the Runge-Kutta-Nystrom stages); per touchdown (spread
-    over the samples) the bisection that locates it, about 36 extra steps (34 halvings
-    of a 1 ms step to 1e-13 s, the step to the
-    touchdown and the rest of the substep), and one impact map; the rest (gait planner
-    and inverse kinematics, base reconstruction, projection onto the contacts, verdicts,
-    recording) is the measured loop time minus these.
+    over the samples) the steps that locate it (``touchdown_steps`` of the walk, counted by
+    the loop; figures measured before the count take the bisection's 34 of then), the step
+    to the touchdown and the rest of the substep, and one impact map; the rest (gait planner and inverse
+    kinematics, base reconstruction, projection onto the contacts, verdicts, recording) is
+    the measured loop time minus these.
     """
     need = ("loop_us_per_sample", "controller_step_us", "dynamics_us", "dynamics_known_position_us", "impact_us")
     if any(res.get(k) is None for k in need):
         return None
     substeps = res["substeps"]
     per_step = 3 * res["dynamics_us"] + res["dynamics_known_position_us"]
-    per_td = 36 * per_step + res["impact_us"]
+    located = res.get("touchdown_steps")
+    per_td = (36 if not located else located / max(res["touchdowns"], 1) + 2) * per_step + res["impact_us"]
     parts = {"controller_step": res["controller_step_us"], "step_dynamics": substeps * per_step,
              "touchdowns": res["touchdowns"] * per_td / res["samples"]}
     parts["rest"] = res["loop_us_per_sample"] - sum(parts.values())

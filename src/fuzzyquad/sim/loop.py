@@ -5,8 +5,8 @@ The plant (true parameters) runs under a controller (nominal parameters) sampled
 dynamics of the stance feet are integrated by a fourth-order Runge-Kutta-Nystrom method
 (:func:`rkn4_step_k`, ``simulation.substeps`` steps per sample), each step followed by a
 projection onto the contact constraints (positions by Gauss-Newton, velocities by the
-plastic projection). Touchdowns are located inside the step by bisection on the swing
-foot's height, followed by the plastic impact (eq 9) with every foot down; lift-offs
+plastic projection). Touchdowns are located inside the step (the Illinois method on the
+step fraction, the swing foot's height bracketed to 1e-13 s), followed by the plastic impact (eq 9) with every foot down; lift-offs
 happen at the sample where the support phase ends.
 The verdict rules are in :mod:`fuzzyquad.sim.status`.
 
@@ -233,6 +233,8 @@ class SimWork(NamedTuple):
     # samples whose first stage (of the first substep) took the controller's model (a
     # count, for the tests)
     shared_stages: int
+    # steps taken to locate touchdowns within a step (a count, for the tests)
+    touchdown_steps: int
 
 
 def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) -> np.record:
@@ -258,7 +260,8 @@ def sim_work() -> np.record:
         stage_forces=e((4, 4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
         sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((5, 2)),
         theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
-        planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN, share_model=0, model_of=MODEL_UNKNOWN, shared_stages=0),
+        planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN, share_model=0, model_of=MODEL_UNKNOWN, shared_stages=0,
+        touchdown_steps=0),
         readonly=False)
 
 
@@ -592,16 +595,34 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             if not hit:
                 _accept_step_k(state, sim_ws)
                 break
-            # bisection on the step fraction for the touchdown
+            # the step fraction of the touchdown, bracketed in [lo, hi]: the foot above the
+            # ground at lo, on or below it at hi. The Illinois method (false position; when
+            # the same end moves twice in a row, the other end's height is halved, so that
+            # both ends close in): about 8 steps where bisection took about 36. Bisection
+            # when the step's start is not above the ground (a foot that has not risen).
             lo, hi = 0.0, 1.0
+            _, y_lo = _foot_position_k(plant, state.q[:], leg, sim_ws, DIRS_STATE)
+            y_hi = y
+            moved = 0  # the end the last iterate replaced: -1 lo, +1 hi
             for _ in range(48):
                 mid = 0.5 * (lo + hi)
+                if y_lo > 0.0 and y_hi <= 0.0 and y_lo - y_hi > 0.0:
+                    secant = lo + (hi - lo) * y_lo / (y_lo - y_hi)
+                    if lo < secant < hi:
+                        mid = secant
                 rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, mid * remaining, dyn_ws, sim_ws)
+                sim_ws.touchdown_steps += 1
                 _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
                 if y > 0.0:
-                    lo = mid
+                    lo, y_lo = mid, y
+                    if moved == -1:
+                        y_hi *= 0.5
+                    moved = -1
                 else:
-                    hi = mid
+                    hi, y_hi = mid, y
+                    if moved == 1:
+                        y_lo *= 0.5
+                    moved = 1
                 if (hi - lo) * remaining < 1e-13:
                     break
             worst = max(worst, rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, hi * remaining,
