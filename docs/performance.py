@@ -143,7 +143,7 @@ def profile(r: dict, b: dict | None) -> list[str]:
     if us["rest"] < 0:
         # the kernels and the walks are timed in different rounds: a slow phase of the
         # machine during one of them shows here, and the split is then not a split
-        L += [f"| **the parts add up to more than the loop**: the kernels were timed in a slower phase "
+        L += ["| **the parts add up to more than the loop**: the kernels were timed in a slower phase "
               "of the machine than the walks (their rounds are not the same ones); rerun for a split | | |"]
     L += [f"| **compiled loop** | **{r['loop_us_per_sample']:.2f}** | 100% |",
           f"| after the loop, in Python: the result's derived arrays (not part of the loop) | "
@@ -184,7 +184,7 @@ def render(data: dict) -> str:
          f"Measured {r['date']} on {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), "
          f"{m['platform']}; Python {v['python']}, numpy {v['numpy']}, numba {v['numba']} (llvmlite "
          f"{v['llvmlite']}), MuJoCo {v['mujoco']}, Dask {v['dask']}, fuzzyquad {v['fuzzyquad']}.", "",
-         (f"**The machine was shared**: other work ran on its two cores when the measurement started (load "
+         ("**The machine was shared**: other work ran on its two cores when the measurement started (load "
           "average " if la["start"][0] > 1.2 else "The load average shows no other work during the measurement (load average ")
          + f"{la['start'][0]:.1f} at the start of the suite, {la['end'][0]:.1f} at its end, raised by its own "
          f"sweeps on two processes; {m['cores']:.1f} would mean every core busy). The machine is a virtual one: its "
