@@ -82,17 +82,17 @@ def test_bad_engine():
 
 def test_two_mujoco_steps_per_sample():
     """With 0.5 ms MuJoCo steps (two per control sample: the forces are those of the first,
-    the touchdown check uses the contacts of the last), the first two touchdowns land
-    where the 1 ms walk's do to a step (measured 0.848 and 1.695 s against 0.849 and 1.697 s
-    with 1 ms steps; native 0.8498, 1.6998 s), and the ground carries the weight (531.8 N
-    measured, 54 kg x g = 529.7 N; bound 0.5%)."""
+    the touchdown check uses the contacts of the last), the first two touchdowns land at
+    0.848 and 1.695 s (measured; bound 1.5 samples), one and two samples before the 1 ms
+    walk's 0.849 and 1.697 s (native 0.8498, 1.6998 s), and the ground carries the weight
+    (531.8 N measured, 54 kg x g = 529.7 N, 0.39% above; bound 0.5%)."""
     from fuzzyquad.sim.mujoco_engine import MujocoOptions
 
     r = fq.simulate(CFG, "fuzzy", 2.0, engine="mujoco", mujoco_options=MujocoOptions(timestep=5e-4))
     assert r.ok
     lands = r.events_of("touchdown")
     assert [e["leg"] for e in lands] == ["A", "C"]
-    assert [e["time"] for e in lands] == pytest.approx([0.849, 1.697], abs=2.5e-3)
+    assert [e["time"] for e in lands] == pytest.approx([0.848, 1.695], abs=1.5e-3)
     assert r.forces[1000:, :, 1].sum(axis=1).mean() == pytest.approx(54.0 * 9.81, rel=5e-3)
     with pytest.raises(fq.InputError, match="timestep"):
         fq.simulate(CFG, "fuzzy", 0.1, engine="mujoco", mujoco_options=MujocoOptions(timestep=3e-4))

@@ -599,14 +599,16 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             # ground at lo, on or below it at hi. The Illinois method (false position; when
             # the same end moves twice in a row, the other end's height is halved, so that
             # both ends close in): about 8 steps where bisection took about 36. Bisection
-            # when the step's start is not above the ground (a foot that has not risen).
+            # when the step's start is not above the ground (a foot that has not risen),
+            # and after 20 iterates (a grazing contact, heights at round-off, where false
+            # position could close in slowly): then 47 halvings bring any bracket to 1e-13 s.
             lo, hi = 0.0, 1.0
             _, y_lo = _foot_position_k(plant, state.q[:], leg, sim_ws, DIRS_STATE)
             y_hi = y
             moved = 0  # the end the last iterate replaced: -1 lo, +1 hi
-            for _ in range(48):
+            for iterate in range(20 + 47):
                 mid = 0.5 * (lo + hi)
-                if y_lo > 0.0 and y_hi <= 0.0 and y_lo - y_hi > 0.0:
+                if iterate < 20 and y_lo > 0.0 and y_hi <= 0.0 and y_lo - y_hi > 0.0:
                     secant = lo + (hi - lo) * y_lo / (y_lo - y_hi)
                     if lo < secant < hi:
                         mid = secant

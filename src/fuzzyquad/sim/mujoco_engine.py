@@ -107,9 +107,10 @@ def _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, qacc
         g1, g2 = geom1[i], geom2[i]
         if g1 != floor and g2 != floor:
             continue
-        m = foot_of_geom[g2] if g1 == floor else foot_of_geom[g1]
-        if m < 0:
+        g = g2 if g1 == floor else g1
+        if g < 0 or foot_of_geom[g] < 0:  # (-1: a contact without a geom, e.g. a flex's)
             continue
+        m = foot_of_geom[g]
         sign = 1.0 if g1 == floor else -1.0  # the force on the foot
         fx[m] += sign * (frame[i, 0] * wrench[i, 0] + frame[i, 3] * wrench[i, 1] + frame[i, 6] * wrench[i, 2])
         normal[m] += sign * (frame[i, 2] * wrench[i, 0] + frame[i, 5] * wrench[i, 1] + frame[i, 8] * wrench[i, 2])
@@ -149,7 +150,8 @@ def _after_sample_k(gait, limits, state, stance, events, k, T_inv, qpos, qvel, l
         if state.armed == 1:
             touching = False
             for i in range(geom1.shape[0]):
-                touching = touching or foot_of_geom[geom1[i]] == leg or foot_of_geom[geom2[i]] == leg
+                for g in (geom1[i], geom2[i]):
+                    touching = touching or (g >= 0 and foot_of_geom[g] == leg)
             if touching:
                 external_touchdown_k(gait, state, stance, events, t_next, leg, sites[leg, 0], 0.0)
     for m in range(4):
