@@ -127,7 +127,7 @@ def _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, qacc
 
 @nb.njit(cache=True, error_model="numpy")
 def _after_sample_k(gait, limits, state, stance, events, k, T_inv, qpos, qvel, lift, sites, geom1, geom2,
-                    foot_of_geom, foot_radius, apex_time, normal, tangential, drift):
+                    foot_of_geom, foot_radius, normal, tangential, drift):
     """The sample's end: the state in the model's coordinates, the swing foot's
     touchdown (its first contact once it has risen: the native engine's arming rule),
     each stance foot's drift from its foothold, the contact verdict. Returns the status
@@ -144,8 +144,8 @@ def _after_sample_k(gait, limits, state, stance, events, k, T_inv, qpos, qvel, l
     t_next = (k + 1) * limits.dt
     if state.plan[PS_KIND] == PHASE_SWING:
         leg = int(state.plan[PS_LEG])
-        if state.armed == 0 and (sites[leg, 2] - foot_radius > gait.arm_height
-                                 or t_next - state.plan[PS_T0] > apex_time):
+        if state.armed == 0 and (sites[leg, 2] - foot_radius > limits.arm_height
+                                 or t_next - state.plan[PS_T0] > limits.apex_time):
             state.armed = 1
         if state.armed == 1:
             touching = False
@@ -240,7 +240,6 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
                                       limits, state, events, dyn_ws, ctrl_ws, sim_ws)]
     plant_a, nominal_a, gait_a, ctrl_a, fuzzy_a, limits_a, state_a, events_a, dyn_a, ctrl_ws_a, sim_a = records
     voltages = sim_ws.voltages  # a view (a record's field access is a slow Python call)
-    apex_time = float(cfg.gait.apex_time)
     step_bar = max(1, int(round(0.5 / dt)))
     status = ST_OK
     for k in range(n + 1):
@@ -272,7 +271,7 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
                                tangential, out.forces, out.accelerations, row)
         mujoco.mj_kinematics(model, data)  # mj_step leaves the positions of the step's start
         status = _after_sample_k(gait_a, limits_a, state_a, stance, events_a, k, T_inv, data.qpos, data.qvel, lift,
-                                 data.site_xpos, geom1, geom2, foot_of_geom, R, apex_time, normal, tangential, drift)
+                                 data.site_xpos, geom1, geom2, foot_of_geom, R, normal, tangential, drift)
         if status != ST_OK:
             break
         if bar is not None and k % step_bar == 0 and k:
