@@ -215,15 +215,16 @@ def test_walks_with_and_without_the_shared_model_are_one(walks, monkeypatch):
 def test_touchdowns_are_located_in_few_steps(walks, monkeypatch):
     """A touchdown inside a step is located by the Illinois method on the step fraction:
     the 23 touchdowns of the nominal walks take 207 (fuzzy) and 166 (backstepping) steps
-    (measured; bound 10 a touchdown), where the bisection before took about 36 each (one
+    (measured; bounds 10% above), where the bisection before took about 36 each, 828 (one
     halving per bit of a 1 ms step down to 1e-13 s). The walks are those of the fixture, bit
     for bit."""
+    measured = {"fuzzy": 207, "backstepping": 166}
     counts = _counting(monkeypatch, "touchdown_steps")
     for name, r in walks.items():
         again = simulate("paper", name, 20.0)
         assert _same_run(again, r)
         assert len(r.events_of("touchdown")) == 23
-        assert 23 <= counts[-1] <= 230, name
+        assert 23 <= counts[-1] <= 1.1 * measured[name], name
 
 
 def test_noisy_rates_keep_the_plant_on_its_own_model(monkeypatch):
