@@ -247,7 +247,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
                                             + nominal.S_val[mo, 1] * N[nominal.S_col[mo, 1], c])
     # the stance legs' motors: those with no entry in a swing leg's rows
     Ps, Qs, rb, stm = ctrl_ws.Ps[:], ctrl_ws.Qs[:], ctrl_ws.rb[:], ctrl_ws.stm[:]
-    ns = 0
+    ns = np.int64(0)  # not a literal: one specialization of the callee
     for mo in range(8):
         swing = False
         for c in range(N_BASE_COLUMNS, nf):
@@ -377,7 +377,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
             Sq[i, mo] = s
     # contact forces per volt: J^T Lam = Mt S_q - B (in the range of J^T: N^T Mt S_q = N^T B),
     # foot by foot from its leg's two rows (leg_force_k)
-    r = 0
+    r = np.int64(0)  # not a literal: one specialization of the callee
     for m in range(4):
         if not stance[m]:
             continue
@@ -521,7 +521,7 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
             tau[k] -= bg * v[mo]
             for z in range(nz):
                 Bz[k, z] += bg * Qf[mo, nf + z]
-    r = 0  # J^T R = [tau - B v_p, -B Z], foot by foot
+    r = np.int64(0)  # J^T R = [tau - B v_p, -B Z], foot by foot
     for m in range(4):
         if not stance[m]:
             continue

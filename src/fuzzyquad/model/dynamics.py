@@ -589,7 +589,7 @@ def _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W):
     # J^T lambda = Mt qdd + h - Q. A stance leg's two angles appear in no other foot's
     # Jacobian, so their two rows give that foot's force from its 2 x 2 leg Jacobian
     # (exact: the right-hand side lies in the range of J^T by construction of qdd).
-    r = 0
+    r = np.int64(0)  # not a literal: one specialization of the callee
     for m in range(4):
         if not mask[m]:
             continue
