@@ -98,6 +98,15 @@ def test_config_option_and_its_alias(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- stability commands
+@pytest.mark.parametrize("option, value", [("--step", "0"), ("--step", "nan"), ("--mass", "-1.5"), ("--mass", "inf")])
+def test_poincare_options_are_checked_before_compiling(option, value, monkeypatch, capsys):
+    import fuzzyquad.cli as cli
+
+    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    assert main(["poincare", option, value, "--quiet"]) == 2
+    assert option in capsys.readouterr().err
+
+
 def test_poincare_json(capsys):
     assert main(["poincare", "--json", "--controller", "backstepping"]) == 0
     res = json.loads(capsys.readouterr().out)

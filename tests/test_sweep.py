@@ -112,6 +112,25 @@ def test_spec_file_and_cli(tmp_path, capsys):
     assert not (tmp_path / "b").exists()
 
 
+def test_a_scheduler_without_dask_is_bad_input_before_anything_is_written(tmp_path, monkeypatch, capsys):
+    """``--scheduler`` where dask is not installed (its import made to fail): exit 2 with how
+    to install it, before the kernels are compiled or the output folder is made."""
+    import sys
+
+    import fuzzyquad.cli as cli
+
+    path = tmp_path / "s.toml"
+    path.write_text('name = "tiny"\nduration = 0.5\n[perturbation]\nkind = "noise"\nvalues = [0.0]\n')
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)  # import raises ImportError
+    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    assert cli.main(["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert 'pip install "fuzzyquad[sweep]"' in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(fq.InputError, match="--scheduler needs dask"):
+        run_sweep(spec_from_dict({**SMALL, "seeds": 1}), tmp_path / "p", progress=False, scheduler="tcp://127.0.0.1:9")
+    assert not (tmp_path / "p").exists()
+
+
 def test_dask_local_cluster_gives_the_same_table(tmp_path):
     """Two Dask workers on loopback (a LocalCluster the test starts and stops): the same rows
     as the local processes, row for row, wall times aside."""

@@ -2,8 +2,8 @@
 
 Subcommands:
 
-* ``walk``: the main job for now: the nominal 20 s walk (or a named scenario) with both
-  controllers; writes results, a summary and the paper's Figs 6, 7, 8a, 8b to a folder.
+* ``walk``: the nominal 20 s walk (or a named scenario) with both controllers; writes
+  results, a summary and the paper's Figs 6, 7, 8a, 8b to a folder.
 * ``simulate``: one named scenario with one controller; prints its summary (status and key
   measures) and writes nothing unless ``--out`` is given.
 * ``bench``: the benchmark suite on this machine (:func:`fuzzyquad.bench.run_suite`).
@@ -23,7 +23,8 @@ The commands that build a robot or run it (``walk``, ``simulate``, ``bench``, ``
 alias). Exit codes: 0 success; 1 a run ended with a failure status (its results are still
 written) or an analysis could not be carried out (a stride map whose run failed, a fixed
 point not found); 2 bad input (a malformed preset, an unknown scenario, an unreadable
-file, a bad option), reported before anything is compiled, run or written; 130 stopped by
+file, a bad option, a missing optional package), reported before anything is compiled,
+run or written; 130 stopped by
 Ctrl-C (a sweep keeps what it finished; the same command resumes). ``reproduce`` exits 0
 when some of its scenario runs end with a failure status: those are results of the study
 (the paper's failing cases among them), listed in its report.
@@ -412,6 +413,15 @@ def _check_inputs(args) -> None:
 
         load_spec(args.spec)
         require_pyarrow()
+        if args.scheduler is not None:
+            from .sweep.run import require_dask
+
+            require_dask()
+    if args.command == "poincare":
+        if not (np.isfinite(args.step) and args.step > 0):
+            raise InputError(f"--step: expected a positive finite step, got {args.step}")
+        if not (np.isfinite(args.mass) and args.mass > -1.0):
+            raise InputError(f"--mass: expected a fraction above -1 (the body's mass times 1 + MASS), got {args.mass}")
 
 
 def _compile_first(quiet: bool) -> None:
@@ -472,7 +482,7 @@ def build_parser() -> argparse.ArgumentParser:
     walk.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
     walk.add_argument("--json", action="store_true", help="print the summary as JSON")
     walk.set_defaults(func=cmd_walk, show=_print_walk)
-    simulate = sub.add_parser("simulate", help="run one named scenario and print its summary (no figures)")
+    simulate = sub.add_parser("simulate", help="run one named scenario and print its summary (figures only with --out and --figures)")
     simulate.add_argument("scenario", help="a named scenario, e.g. nominal, mass-40, push-200")
     simulate.add_argument("--controller", choices=("fuzzy", "backstepping"), default=None,
                           help="default: the scenario's own (fuzzy; backstepping for baseline-*)")

@@ -195,6 +195,16 @@ def require_pyarrow():
     return pyarrow
 
 
+def require_dask():
+    """``dask.distributed`` (the sweep extra), or an :class:`~fuzzyquad.errors.InputError`
+    saying how to install it: checked before a sweep with a scheduler writes anything."""
+    try:
+        import dask.distributed as distributed
+    except ImportError:
+        raise InputError('--scheduler needs dask: pip install "fuzzyquad[sweep]"') from None
+    return distributed
+
+
 def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: bool = True,
               scheduler: str | None = None, max_retries: int = MAX_RETRIES) -> dict:
     """Run the cases of ``spec`` that ``out`` has no row for; returns counts.
@@ -206,6 +216,7 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
     recorded with status ``"lost"``.
     """
     require_pyarrow()
+    distributed = require_dask() if scheduler is not None else None
     workers = check_workers(workers)
     out = Path(out)
     (out / "parts").mkdir(parents=True, exist_ok=True)
@@ -237,13 +248,9 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
         show()
 
     if scheduler is not None:
-        try:
-            from dask.distributed import Client, as_completed as dask_completed
-        except ImportError:
-            raise InputError('--scheduler needs dask: pip install "fuzzyquad[sweep]"') from None
-        with Client(scheduler) as client:
+        with distributed.Client(scheduler) as client:
             futures = {client.submit(run_case, c, key=f"case-{c['case_id']}", pure=False): c for c in todo}
-            for fut in dask_completed(futures):
+            for fut in distributed.as_completed(futures):
                 try:
                     row = fut.result()
                 except Exception as exc:  # noqa: BLE001 - Dask gave up on it (KilledWorker, ...)

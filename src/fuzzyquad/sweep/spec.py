@@ -27,8 +27,9 @@ configuration (the largest value found to survive, and ``*_fails`` the smallest 
 fail); they search their own perturbation, so they go with no ``[perturbation]``.
 
 Every case is one run (or one margin search); its id is a hash of its full configuration
-(the resolved config, not its file name), controller, perturbation, seed, duration,
-measures and the package version.
+(the resolved config and the config's name, which is a column of its row), the baseline
+flag, controller, perturbation, parameters, seed, duration, measures and the package
+version.
 """
 
 from __future__ import annotations
