@@ -175,7 +175,7 @@ def test_voltage_aware_controller_solves_the_relaxed_qp(setup, rng, k, stance):
     38-77 V at these samples), the controller's voltages are those of the relaxed QP
     solved independently with quadprog from forward_dynamics' affine maps: within the
     box, F_n >= F_min, inside the cone, and the closest fit of a* (the QP's optimality:
-    same voltages to 1e-6 V, measured 2e-9)."""
+    same voltages to 1e-9 V, measured 1.2e-11 to 1.4e-10)."""
     quadprog = require_module("quadprog")
     cfg, _, nom = setup
     robot = cfg.robot.with_overrides({"motor.V_t": 25.0})
@@ -206,7 +206,7 @@ def test_voltage_aware_controller_solves_the_relaxed_qp(setup, rng, k, stance):
     rows += list(np.eye(8)) + list(-np.eye(8))
     rhs += [-25.0] * 16
     ref = quadprog.solve_qp(H, -f, np.array(rows).T, np.array(rhs), 0)[0]
-    np.testing.assert_allclose(v, ref, atol=1e-6)
+    np.testing.assert_allclose(v, ref, atol=1e-9)
     fn = lam0[mask, 1] + dl[mask, 1] @ v
     assert np.all(fn >= cfg.control.min_normal_force - 1e-9)
     # the planned forces (the relaxed QP's forces per volt, foot by foot) are the plant's at

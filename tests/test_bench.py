@@ -53,7 +53,12 @@ def test_quick_suite_has_every_key_finite_and_positive_or_null_with_a_note(quick
     assert res["speedup_vs_mujoco_floor"] == pytest.approx(statistics.median(res["speedup_vs_mujoco_floor_per_round"]))
     parts = res["breakdown"]["us_per_sample"]
     assert set(parts) == {"controller_step", "step_dynamics", "touchdowns", "rest"}
-    assert sum(parts.values()) == pytest.approx(res["loop_us_per_sample"])
+    # the modelled parts as _breakdown documents them (the rest is the loop's time minus these)
+    per_step = 3 * res["dynamics_us"] + res["dynamics_known_position_us"]
+    assert parts["controller_step"] == res["controller_step_us"]
+    assert parts["step_dynamics"] == pytest.approx(res["substeps"] * per_step)
+    per_touchdown = (res["touchdown_steps"] / max(res["touchdowns"], 1) + 2) * per_step + res["impact_us"]
+    assert parts["touchdowns"] == pytest.approx(res["touchdowns"] * per_touchdown / res["samples"])
     json.dumps(res)  # serializable as it is
     text = format_suite(res)
     assert "walk_rtf" in text and "skipped with --quick" in text and "targets" in text
@@ -63,7 +68,8 @@ def test_cli_bench_json_quick(monkeypatch, capsys, quick_result):
     """``fuzzyquad bench --json --quick`` prints the suite's result (the suite replaced by the
     tiny one above: the wiring, not the measurement)."""
     calls = []
-    monkeypatch.setattr(bench, "run_suite", lambda quick, preset, progress: calls.append((quick, preset, progress)) or quick_result)
+    monkeypatch.setattr(bench, "run_suite",
+                        lambda quick, preset, progress: calls.append((quick, preset, progress)) or quick_result)
     assert main(["bench", "--json", "--quick"]) == 0
     assert calls == [(True, "paper", False)]
     assert set(REQUIRED_KEYS) <= set(json.loads(capsys.readouterr().out))

@@ -351,7 +351,8 @@ def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
 def test_constrained_motion_conserves_energy(robot, rng, stance):
     """Feet held by the contact constraints, motors off (v = 0, B_m = K_E = 0: no damping),
     gravity on: the loop's reduced dynamics integrated by RK4 for 0.3 s keep
-    ``T + V`` to 3e-8 of the kinetic energy at h = 1 ms (measured 8.3e-11, 5.3e-10, 1.3e-8),
+    ``T + V`` to 3e-10, 2e-9 and 3e-8 of the kinetic energy at h = 1 ms (measured 8.3e-11,
+    5.3e-10, 1.3e-8),
     and the error is RK4's: halving h divides it by 16 (measured 16.0-16.1; bound 14-18),
     so the continuous constrained dynamics conserve energy exactly, as the constraint
     forces of feet at rest do no work."""
@@ -388,19 +389,20 @@ def test_constrained_motion_conserves_energy(robot, rng, stance):
     qd = N @ (N.T @ qd)  # the stance feet at rest
     kinetic = M.kinetic_energy(free, q, qd)
     coarse, fine = worst_energy_error(q, qd, 1e-3), worst_energy_error(q, qd, 5e-4)
-    assert coarse < 3e-8 * kinetic
+    assert coarse < {"A": 3e-10, "AC": 2e-9, "BCD": 3e-8}[stance] * kinetic
     assert 14.0 < coarse / fine < 18.0
 
 
 def test_an_impact_on_feet_at_rest_changes_nothing(robot, rng):
     """Plastic impact, applied twice: the second finds the feet at rest already and leaves
-    the velocities as they are (measured 1.8e-15 rad/s) with no impulse (measured 2.9e-15 N s)."""
+    the velocities as they are (measured 4.6e-16 of their scale; bound 5e-15) with no impulse
+    (measured 2.9e-15 N s; bound 3e-14)."""
     for stance in ("ABCD", "BCD", "AC"):
         q, qd = random_state(robot, rng)
         qd_plus, _ = M.impact(robot, q, qd, stance)
         again, impulses = M.impact(robot, q, qd_plus, stance)
-        np.testing.assert_allclose(again, qd_plus, rtol=0, atol=1e-13 * max(1.0, np.abs(qd_plus).max()))
-        assert np.abs(impulses).max() < 1e-13
+        np.testing.assert_allclose(again, qd_plus, rtol=0, atol=5e-15 * max(1.0, np.abs(qd_plus).max()))
+        assert np.abs(impulses).max() < 3e-14
 
 
 def test_statics_in_closed_form(robot):
@@ -408,7 +410,8 @@ def test_statics_in_closed_form(robot):
     (no model code but the positions): the vertical forces by the lever rule about the CoM,
     F_Cy = m g (x_com - x_A) / (x_C - x_A), and each airborne leg's motor torques by the
     gravity moments about its joints, knee = m_shank g (x_shank - x_knee), hip = the sum over
-    thigh and shank of m g (x_c - x_hip) (measured to 3e-14 N and 3e-14 N m; bound 1e-10)."""
+    thigh and shank of m g (x_c - x_hip) (measured to 1.7e-13 N of 308 N and 2.3e-14 N m;
+    bounds 1e-12 N and 2e-13 N m)."""
     from fuzzyquad.model.layout import LEG_LINKS
 
     q = M.standing_pose(robot, 1.05, foot_offsets=(0.05, -0.1, 0.08, -0.02))
@@ -419,7 +422,7 @@ def test_statics_in_closed_form(robot):
     weight = robot.total_mass * g
     x_com, x_a, x_c = M.center_of_mass(robot, q)[0], pts["foot"][0, 0], pts["foot"][2, 0]
     f_c = weight * (x_com - x_a) / (x_c - x_a)
-    assert forces[2, 1] == pytest.approx(f_c, abs=1e-10) and forces[0, 1] == pytest.approx(weight - f_c, abs=1e-10)
+    assert forces[2, 1] == pytest.approx(f_c, abs=1e-12) and forces[0, 1] == pytest.approx(weight - f_c, abs=1e-12)
     assert np.all(forces[[1, 3]] == 0.0)
     torques = M.motor_torques(robot, np.zeros(11), v)
     for leg, hip in (("B", "rear_hip"), ("D", "front_hip")):
@@ -427,5 +430,5 @@ def test_statics_in_closed_form(robot):
         thigh, shank, _ = LEG_LINKS[leg]
         knee = m[shank] * g * (pts["com"][shank, 0] - pts["knee"][i, 0])
         hip_torque = sum(m[j] * g * (pts["com"][j, 0] - pts[hip][0]) for j in (thigh, shank))
-        assert torques[2 * i + 1] == pytest.approx(knee, abs=1e-10), leg
-        assert torques[2 * i] == pytest.approx(hip_torque, abs=1e-10), leg
+        assert torques[2 * i + 1] == pytest.approx(knee, abs=2e-13), leg
+        assert torques[2 * i] == pytest.approx(hip_torque, abs=2e-13), leg

@@ -33,8 +33,8 @@ def walks():
 def test_nominal_walks_match_the_run_before_the_speedup(walks):
     """Both nominal walks against tests/data/nominal_before_speedup.npz, recorded (every
     10th sample) with commit 1b8afe7, the loop before the speed-ups, which integrated
-    with the classical RK4: the angles to 1e-9 rad, the rates to 1e-9 rad/s, the
-    touchdowns to 1e-10 s. Measured 1.2e-11 rad, 1.2e-10 rad/s and 2.2e-11 s since the
+    with the classical RK4: the angles to 5e-11 rad, the rates to 5e-10 rad/s, the
+    touchdowns to 1e-10 s (the issue asks 1e-9 rad). Measured 1.2e-11 rad, 1.2e-10 rad/s and 2.2e-11 s since the
     loop integrates with the Runge-Kutta-Nystrom step, each integrator's truncation
     error (both within 4e-11 rad of a 16-step reference, the next test); 1.3e-14 rad,
     3.6e-13 rad/s and 5.9e-14 s before it, when the speed-ups changed only the order of
@@ -43,8 +43,8 @@ def test_nominal_walks_match_the_run_before_the_speedup(walks):
     assert str(ref["commit"]).startswith("1b8afe7")
     for name, r in walks.items():
         assert r.status == "ok"
-        np.testing.assert_allclose(r.q[::10], ref[f"{name}_q"], rtol=0, atol=1e-9, err_msg=f"{name} q")
-        np.testing.assert_allclose(r.qd[::10], ref[f"{name}_qd"], rtol=0, atol=1e-9, err_msg=f"{name} qd")
+        np.testing.assert_allclose(r.q[::10], ref[f"{name}_q"], rtol=0, atol=5e-11, err_msg=f"{name} q")
+        np.testing.assert_allclose(r.qd[::10], ref[f"{name}_qd"], rtol=0, atol=5e-10, err_msg=f"{name} qd")
         touchdowns = [e["time"] for e in r.events_of("touchdown")]
         np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-10)
 
@@ -111,7 +111,9 @@ def test_known_position_reuses_the_angles_part(robot, walks):
     """At every 20th recorded state of the fuzzy walk: an evaluation at other rates and
     voltages with ``KNOWN_POSITION`` after one at the same angles (what the step's third
     stage does after its second) gives the accelerations and forces of a full evaluation
-    bit for bit, and leaves the factorization marked; on a DynWork with no factorization
+    bit for bit, and leaves the factorization marked; it is handed angles 0.01 rad off,
+    which it must not read (a full evaluation there differs): what it returns comes from
+    the angles' part it kept; on a DynWork with no factorization
     (a fresh one, or after the KKT fallback) it computes everything but the directions."""
     r = walks["fuzzy"]
     qext = np.zeros(N_Q)
@@ -125,10 +127,16 @@ def test_known_position_reuses_the_angles_part(robot, walks):
         v2 = v + rng.normal(0.0, 1.0, 8)
         M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, out[0], out[1], True, M.KNOWN_NOTHING, ws)
         assert ws.factored == 1
-        M.reduced_dynamics_k(robot.arrays, q, qd2, v2, stance, qext, out[0], out[1], True, M.KNOWN_POSITION, ws)
+        q_off = q.copy()
+        q_off[2:] += 0.01
+        M.reduced_dynamics_k(robot.arrays, q_off, qd2, v2, stance, qext, out[0], out[1], True, M.KNOWN_POSITION, ws)
         M.reduced_dynamics_k(robot.arrays, q, qd2, v2, stance, qext, out[2], out[3], True, M.KNOWN_NOTHING,
                              M.dyn_work())
         assert np.array_equal(out[0], out[2]) and np.array_equal(out[1], out[3])
+        off = np.empty(N_Q)
+        M.reduced_dynamics_k(robot.arrays, q_off, qd2, v2, stance, qext, off, np.empty((4, 2)), True,
+                             M.KNOWN_NOTHING, M.dyn_work())
+        assert np.abs(off - out[2]).max() > 1e-6
     fresh = M.dyn_work()
     assert fresh.factored == 0
     M.directions_k(robot.arrays, q, fresh.d, fresh.dp)

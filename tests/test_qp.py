@@ -19,7 +19,7 @@ def test_matches_quadprog_and_satisfies_kkt(rng):
         assert status == QP_OK
         assert np.all(C @ w - d >= -1e-9)
         ref = quadprog.solve_qp(np.eye(n), np.zeros(n), C.T.copy(), d, 0)[0]
-        np.testing.assert_allclose(w, ref, atol=1e-11)  # measured 4.0e-15
+        np.testing.assert_allclose(w, ref, atol=4e-14)  # measured 4.0e-15
         # optimality certificate: w = C_A^T mu with mu >= 0 on the active constraints
         act = np.abs(C @ w - d) < 1e-8
         if act.any():
@@ -81,7 +81,7 @@ def test_degenerate_problems_are_solved_not_called_infeasible(rng):
             # up to 1e-6 here): ours must be at least as close to the origin
             assert np.linalg.norm(w) <= np.linalg.norm(ref) + 1e-9
         else:
-            np.testing.assert_allclose(w, ref, atol=1e-11)  # measured 1.6e-13 (duplicate rows), 6.4e-15
+            np.testing.assert_allclose(w, ref, atol=1e-12)  # measured 1.6e-13 (duplicate rows), 6.4e-15
     assert compared > 500
 
 

@@ -19,7 +19,7 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 def test_rated_walk_stays_within_the_rating(controller):
     """20 s, status ok; every commanded voltage within +-48 V, so the plant (which clips at
     48 V) applies what was commanded; the CoM advances S_L = 0.3 m per
-    6.8 s cycle (measured 0.3000012-0.3000016; bound 1e-4); worst tracking error 9.6e-5 rad
+    6.8 s cycle (measured 0.3000012-0.3000016; bound 1e-5); worst tracking error 9.6e-5 rad
     (bound 3e-4)."""
     cfg = fq.load_config("rated")
     assert cfg.robot.motors.saturate and cfg.control.voltage_aware
@@ -28,23 +28,25 @@ def test_rated_walk_stays_within_the_rating(controller):
     assert np.all(np.abs(r.voltages) <= 48.0)
     com = r.center_of_mass()[:, 0]
     marks = np.searchsorted(r.t, np.arange(0.0, 20.0, cfg.gait.cycle_time))
-    np.testing.assert_allclose(np.diff(com[marks]), 0.3, atol=1e-4)
+    np.testing.assert_allclose(np.diff(com[marks]), 0.3, atol=1e-5)
     assert np.abs(r.tracking_error).max() < 3e-4
 
 
 def test_the_voltage_aware_controller_only_delays_the_end_of_a_saturated_gait():
     """The `paper` gait asks for up to 102 V. With the plant clipping at 48 V, an unaware
     controller fails at 0.706 s; aware of the limit it lasts 1.256 s (both control_failed,
-    the ground asked to pull), with the limiter active for 98 ms and every commanded
+    the ground asked to pull; bounds two samples), with the limiter active for 98 ms (bound
+    5 ms) and every commanded
     voltage within 48 V. (Before a QP failure caused by the ground was told from one caused
     by the rating, the aware run counted such samples as time at the limit and lasted 5.7 s.)"""
     saturated = fq.load_config("paper", overrides={"motor.saturate": True})
     unaware = fq.simulate(saturated, "fuzzy", 8.0)
     aware = fq.simulate(saturated.with_overrides({"control.voltage_aware": True}), "fuzzy", 8.0)
     assert unaware.status == aware.status == "control_failed"
-    assert unaware.t[-1] == pytest.approx(0.706, abs=0.02)
-    assert aware.t[-1] == pytest.approx(1.256, abs=0.05)
-    assert aware.events_of("actuator_limited") and 0.05 < aware.summary()["actuator_limited_s"] < 0.2
+    assert unaware.t[-1] == pytest.approx(0.706, abs=0.002)
+    assert aware.t[-1] == pytest.approx(1.256, abs=0.002)
+    assert aware.events_of("actuator_limited")
+    assert aware.summary()["actuator_limited_s"] == pytest.approx(0.098, abs=0.005)
     assert np.all(np.abs(aware.voltages) <= 48.0)
 
 

@@ -95,10 +95,10 @@ def test_perturbation_follows_the_linearization(analysis):
 def test_the_body_forgets_a_perturbation_within_a_cycle(analysis):
     """The six small eigenvalues on the map itself, not its finite differences: a 1e-3
     perturbation with no component along the three foot-placement modes (orthogonal to
-    their left eigenvectors) comes back after one cycle as at most 1e-10 (measured
-    0.8-5e-12: shrunk by more than 1e8), while one along the real foot-placement mode
-    (eigenvalue 0.1347) comes back scaled by that eigenvalue (measured to 0.8-1.7e-7 of it;
-    bound 1e-5)."""
+    their left eigenvectors) comes back after one cycle as at most 3e-11 (measured
+    2.6e-13 to 8.4e-12: shrunk by more than 1e8), while one along the real foot-placement
+    mode (eigenvalue 0.1347) comes back scaled by that eigenvalue (measured to 4.1e-8 and
+    1.3e-7 of it; bound 1e-6)."""
     P, an = analysis
     lam, left = np.linalg.eig(an.jacobian.T)
     top = np.argsort(-np.abs(lam))[:3]
@@ -110,13 +110,13 @@ def test_the_body_forgets_a_perturbation_within_a_cycle(analysis):
     for _ in range(2):
         delta = body @ rng.normal(size=6)
         delta *= 1e-3 / np.abs(delta).max()
-        assert np.abs(P(an.fixed_point + delta) - an.fixed_point).max() < 1e-10
+        assert np.abs(P(an.fixed_point + delta) - an.fixed_point).max() < 3e-11
     lam_r, right = np.linalg.eig(an.jacobian)
     k = int(np.argmin(np.abs(lam_r - 0.1347)))
     assert abs(lam_r[k].imag) < 1e-12
     mode = right[:, k].real * 1e-4 / np.abs(right[:, k].real).max()
     back = P(an.fixed_point + mode) - an.fixed_point
-    np.testing.assert_allclose(back, lam_r[k].real * mode, rtol=0, atol=1e-5 * 0.1347 * 1e-4)
+    np.testing.assert_allclose(back, lam_r[k].real * mode, rtol=0, atol=1e-6 * 0.1347 * 1e-4)
 
 
 def test_literal_foot_placement_leaves_the_spacing_neutral():

@@ -15,13 +15,13 @@ from conftest import random_state
 @pytest.mark.parametrize("perturbations", [(), (fq.MassChange(1.0, 1.4),), (fq.TorquePulse(1.0, 0.15, 50.0),)],
                          ids=["nominal", "mass", "push"])
 def test_two_routes_agree_over_a_run(perturbations):
-    """Every sample of a 3 s walk: measured 1.1e-15 m apart (bound 1e-13 m; the issue asked for 1e-8),
+    """Every sample of a 3 s walk: measured 1.1e-15 m apart (bound 1e-14 m; the issue asked for 1e-8),
     also after a mass change (the formula uses the plant in force) and during a push
     (its torque enters the moment balance)."""
     r = fq.simulate("paper", "fuzzy", 3.0, perturbations)
     assert r.ok
     assert np.all(np.isfinite(r.zmp)) and np.all(np.isfinite(r.zmp_multibody))
-    assert np.abs(r.zmp - r.zmp_multibody).max() < 1e-13
+    assert np.abs(r.zmp - r.zmp_multibody).max() < 1e-14
     # the ZMP stays within the support interval in the nominal walk
     if not perturbations:
         assert np.all((r.zmp >= r.support[:, 0]) & (r.zmp <= r.support[:, 1]))
