@@ -57,11 +57,23 @@ def test_quick_suite_has_every_key_finite_and_positive_or_null_with_a_note(quick
     per_step = 3 * res["dynamics_us"] + res["dynamics_known_position_us"]
     assert parts["controller_step"] == res["controller_step_us"]
     assert parts["step_dynamics"] == pytest.approx(res["substeps"] * per_step)
-    per_touchdown = (res["touchdown_steps"] / max(res["touchdowns"], 1) + 2) * per_step + res["impact_us"]
-    assert parts["touchdowns"] == pytest.approx(res["touchdowns"] * per_touchdown / res["samples"])
     json.dumps(res)  # serializable as it is
     text = format_suite(res)
     assert "walk_rtf" in text and "skipped with --quick" in text and "targets" in text
+
+
+def test_breakdown_of_a_sample_by_hand():
+    """bench._breakdown on made-up figures, worked by hand: a step is 3 x 1.0 + 0.5 = 3.5 us;
+    each of 2 touchdowns takes its 16 / 2 = 8 locating steps, the step to it and the rest of
+    the substep (10 steps, 35 us) and an impact (3 us), 38 us each over 1000 samples, 0.076 us
+    a sample; the rest is 10 - 2 - 3.5 - 0.076 = 4.424 us."""
+    res = {"loop_us_per_sample": 10.0, "controller_step_us": 2.0, "dynamics_us": 1.0, "dynamics_known_position_us": 0.5,
+           "impact_us": 3.0, "substeps": 1, "touchdowns": 2, "touchdown_steps": 16, "samples": 1000,
+           "python_side_s": 0.002, "fuzzy_us": 0.2}
+    b = bench._breakdown(res)
+    assert b["us_per_sample"] == pytest.approx({"controller_step": 2.0, "step_dynamics": 3.5, "touchdowns": 0.076,
+                                                "rest": 4.424}, rel=1e-12)
+    assert b["python_side_us_per_sample"] == pytest.approx(2.0) and b["fuzzy_share_of_controller_step"] == 0.1
 
 
 def test_cli_bench_json_quick(monkeypatch, capsys, quick_result):

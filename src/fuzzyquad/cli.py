@@ -482,7 +482,8 @@ def build_parser() -> argparse.ArgumentParser:
     walk.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
     walk.add_argument("--json", action="store_true", help="print the summary as JSON")
     walk.set_defaults(func=cmd_walk, show=_print_walk)
-    simulate = sub.add_parser("simulate", help="run one named scenario and print its summary (figures only with --out and --figures)")
+    simulate = sub.add_parser("simulate", help="run one named scenario and print its summary "
+                                               "(figures only with --out and --figures)")
     simulate.add_argument("scenario", help="a named scenario, e.g. nominal, mass-40, push-200")
     simulate.add_argument("--controller", choices=("fuzzy", "backstepping"), default=None,
                           help="default: the scenario's own (fuzzy; backstepping for baseline-*)")

@@ -6,8 +6,9 @@ dynamics of the stance feet are integrated by a fourth-order Runge-Kutta-Nystrom
 (:func:`rkn4_step_k`, ``simulation.substeps`` steps per sample), each step followed by a
 projection onto the contact constraints (positions by Gauss-Newton, velocities by the
 plastic projection). Touchdowns are located inside the step (the Illinois method on the
-step fraction, the swing foot's height bracketed to 1e-13 s), followed by the plastic impact (eq 9) with every foot down; lift-offs
-happen at the sample where the support phase ends.
+step fraction, the swing foot's height bracketed to 1e-13 s), followed by the plastic
+impact (eq 9) with every foot down; lift-offs happen at the sample where the support
+phase ends.
 The verdict rules are in :mod:`fuzzyquad.sim.status`.
 
 Names of the kernels' arguments (one meaning each, here and in the driver):
