@@ -315,7 +315,7 @@ def render(data: dict) -> str:
           f"- Stability: median of {r['settings']['stability_repeats']} interleaved rounds; a stride map is the "
           "mean of 20 evaluations; the analysis starts from the initial guess (Newton, both Jacobians, the "
           "step sweep); the margin search is `fuzzyquad.stability.margins` (what `fuzzyquad margin` runs), "
-          "its three bisections in parallel processes, process start included.",
+          "its three bisections side by side on threads, the mass check's stride maps on the usable cores.",
           f"- Sweeps: `run_sweep` of {r.get('sweep_cases')} cases (20 s walks, body mass +0 to +30%) into a "
           f"fresh folder, median of {r['settings']['sweep_repeats']} interleaved rounds. One worker runs in the "
           "benchmark's process; two start a process pool (its start and the workers' loading of the cached "

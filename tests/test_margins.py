@@ -33,6 +33,10 @@ def test_bisection_brackets_the_boundary():
     d = m.to_dict()
     assert set(d) == {"controller", "config", "mass", "push", "noise"}
     assert set(d["push"]) >= {"survived", "failed", "tolerance", "reason", "bound_reached"}
+    # on threads (workers=2: the searches side by side, the mass check's stride maps on two
+    # threads) the same trials as one after another, so the same margins, bit for bit
+    one = margins("paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=1)
+    assert one.to_dict() == d
 
 
 def test_bad_input_names_the_argument():

@@ -172,8 +172,8 @@ def bench_stability(preset: str = "paper", repeats: int = 3, controller: str = "
     ``stride_map_s``: one evaluation of the stride map (one compiled gait cycle);
     ``poincare_s``: a full analysis (fixed point from the initial guess, the central and
     regression Jacobians, the step sweep over five steps); ``margins_s``: the three margin
-    searches of one controller (bisection to the default tolerances, in parallel
-    processes on the local cores, process start included).
+    searches of one controller (bisection to the default tolerances, side by side on
+    threads, the mass check's stride maps on the usable cores).
     """
     from .stability import StrideMap, analyze, margins
 
@@ -813,7 +813,7 @@ def bench_stability_tools(preset: str, repeats: int) -> dict:
     on the usable cores (threads), and ``poincare_one_thread_s`` the same on one thread;
     ``margin_s``: :func:`~fuzzyquad.stability.margins`
     of fuzzy-backstepping, what ``fuzzyquad margin`` runs: the mass, push and noise
-    bisections in parallel processes on the local cores, process start included.
+    bisections side by side on threads, the mass check's stride maps on the usable cores.
     """
     from .stability import StrideMap, analyze, margins
 

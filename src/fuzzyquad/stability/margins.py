@@ -15,15 +15,18 @@ radius is below 1. The perturbations, as in the paper's scenarios:
 (``bound_reached`` when it survives); otherwise bisection between the largest value
 known to survive (0 to start) and the smallest known to fail, until they are within the
 tolerance. Bisection assumes one boundary: a quantity that fails, survives and fails
-again as it grows reports one of its boundaries. The three searches run in parallel
-processes on the local cores.
+again as it grows reports one of its boundaries. The three searches run side by side on
+threads of this process, and the mass search's stride maps on threads of their own: the
+compiled loop releases the GIL and every run has its own arrays, so the results are
+those of the searches one after another, bit for bit, and no process has to start and
+load the kernels.
 """
 
 from __future__ import annotations
 
 import math
 import sys
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 
 from .._cores import check_workers
@@ -74,7 +77,8 @@ def perturbations_of(kind: str, value: float) -> tuple:
     return (SensorNoise(value),)
 
 
-def survives(config, controller, kind: str, value: float, *, duration: float = 20.0, seed: int = 0):
+def survives(config, controller, kind: str, value: float, *, duration: float = 20.0, seed: int = 0,
+             workers: int = 1):
     """Whether the gait survives ``kind`` at ``value``: ``(bool, reason)``.
 
     Parameters
@@ -85,6 +89,8 @@ def survives(config, controller, kind: str, value: float, *, duration: float = 2
     value : float
         Fractional mass increase, torque in N m, or noise level.
     duration, seed : the run's length (s) and noise seed.
+    workers : int
+        Threads of the perturbed gait's stride maps (the mass check's Poincare analysis).
 
     Returns
     -------
@@ -107,7 +113,7 @@ def survives(config, controller, kind: str, value: float, *, duration: float = 2
         return True, f"ok for {duration:g} s"
     plant = MassChange(0.0, 1.0 + value).apply(cfg.robot)
     try:
-        P = StrideMap(cfg, controller, plant=plant, workers=1)  # the searches share the cores as processes
+        P = StrideMap(cfg, controller, plant=plant, workers=workers)
         an = analyze(P, P.initial_guess(), sweep=(1.0,), second_jacobian=False)
     except AnalysisError as exc:
         return False, f"no fixed point of the perturbed gait ({exc})"
@@ -155,13 +161,13 @@ class Margins:
                 **{k: getattr(self, k).to_dict() for k in KINDS}}
 
 
-def _search(config, controller, kind, tolerance, bound, duration, seed, verbose) -> Margin:
+def _search(config, controller, kind, tolerance, bound, duration, seed, verbose, workers=1) -> Margin:
     evaluations = 0
 
     def trial(value):
         nonlocal evaluations
         evaluations += 1
-        ok, reason = survives(config, controller, kind, value, duration=duration, seed=seed)
+        ok, reason = survives(config, controller, kind, value, duration=duration, seed=seed, workers=workers)
         if verbose:
             print(f"margin {controller} {kind} {value:.6g}: {'survives' if ok else 'fails'} ({reason})",
                   file=sys.stderr, flush=True)
@@ -208,8 +214,9 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
         Search bound per kind; defaults :data:`BOUNDS`.
     duration, seed : each run's length and noise seed.
     workers : int, optional
-        Processes for the three searches (default: the local cores, at most 3; 1 runs
-        them in this process).
+        Threads: the three searches side by side, and the mass search's stride maps on
+        this many (default: the usable local cores; 1 runs the searches one after
+        another on this thread). The margins do not depend on it.
     verbose : print each trial to stderr.
     """
     cfg = resolve_config(config)
@@ -222,12 +229,16 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
     for k, v in (bounds or {}).items():
         bnd[_kind(k)] = _value(f"bounds[{k!r}]", v, positive=True)
     duration = check_margin_duration(duration)
-    workers = check_workers(workers, cap=len(KINDS))
-    args = [(cfg, controller, k, tol[k], bnd[k], duration, seed, verbose) for k in KINDS]
+    workers = check_workers(workers)
+    # the mass search is the long one (a Poincare analysis for each mass that survives:
+    # 5.9 s of the 7.0 s the three take one after another here), so its stride maps get
+    # the cores while the two short searches run beside it
+    args = [(cfg, controller, k, tol[k], bnd[k], duration, seed, verbose, workers if k == "mass" else 1)
+            for k in KINDS]
     if workers == 1:
         found = [_search(*a) for a in args]
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ThreadPoolExecutor(max_workers=len(KINDS)) as pool:
             found = list(pool.map(_search, *zip(*args)))
     label = cfg.robot.source if isinstance(config, Config) else str(config)
     return Margins(controller, label, *found)
