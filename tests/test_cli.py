@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -138,6 +139,7 @@ def test_margin_json(capsys):
 
 _NOTICE_SCRIPT = """
 import sys
+from pathlib import Path
 import numba as nb
 from fuzzyquad import cli
 cli.announce_compilation()
@@ -164,6 +166,28 @@ def test_compilation_notice_once_per_process_and_only_when_compiling(what, expec
 
     run = subprocess.run([sys.executable, "-c", _NOTICE_SCRIPT, what], capture_output=True, text=True, check=True)
     assert run.stderr.count(_COMPILE_NOTICE) == expected
+
+
+def test_simulate_out_lists_every_file_it_writes(tmp_path, capsys):
+    """simulate --out writes the result (npz + json) and the summary, and names all three."""
+    out = tmp_path / "o"
+    assert main(["simulate", "nominal", "--duration", "0.5", "--out", str(out), "--json"]) == 0
+    written = json.loads(capsys.readouterr().out)["written"]
+    assert sorted(Path(w).name for w in written) == sorted(p.name for p in out.iterdir()) == [
+        "nominal_fuzzy.json", "nominal_fuzzy.npz", "nominal_fuzzy_summary.json"]
+
+
+def test_ctrl_c_in_any_command_exits_130(monkeypatch, capsys):
+    """A KeyboardInterrupt that no command turns into its own message ends main() with
+    130 (128 + SIGINT) and a line on stderr, not a traceback."""
+    import fuzzyquad.cli as cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "cmd_demo", interrupted)
+    assert main(["demo", "--json"]) == cli.EXIT_INTERRUPTED == 130
+    assert "demo interrupted" in capsys.readouterr().err
 
 
 def test_version(capsys):

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
 import pytest
 
 import fuzzyquad as fq
-from fuzzyquad.stability import margins, survives
+from fuzzyquad.stability import StrideMap, analyze, margins, survives
+from fuzzyquad.stability.margins import perturbations_of
 
 
 def test_survives_names_its_reason():
@@ -37,6 +41,48 @@ def test_bisection_brackets_the_boundary():
     # threads) the same trials as one after another, so the same margins, bit for bit
     one = margins("paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=1)
     assert one.to_dict() == d
+
+
+def test_runs_side_by_side_on_threads_are_the_ones_made_in_turn():
+    """What margins() runs on threads: three perturbed 4 s walks (noise 0.005, a 100 N m
+    push, +30% body mass: all survive) beside a Poincare analysis of the +30% gait on two
+    threads of its own give the arrays, statuses, fixed point and eigenvalues of the same
+    calls one after another, bit for bit."""
+    cfg = fq.load_config("paper")
+    jobs = (("noise", 0.005), ("push", 100.0), ("mass", 0.3))
+
+    def walk(kind, value):
+        return fq.simulate(cfg, "fuzzy", 4.0, perturbations_of(kind, value), 0)
+
+    def analysis():
+        P = StrideMap(cfg, "fuzzy", plant=fq.MassChange(0.0, 1.3).apply(cfg.robot), workers=2)
+        return analyze(P, P.initial_guess(), sweep=(1.0,), second_jacobian=False)
+
+    in_turn = [walk(*j) for j in jobs] + [analysis()]
+    with ThreadPoolExecutor(len(jobs) + 1) as pool:
+        futures = [pool.submit(walk, *j) for j in jobs] + [pool.submit(analysis)]
+        side_by_side = [f.result() for f in futures]
+    for a, b in zip(in_turn[:3], side_by_side[:3]):
+        assert a.status == b.status == "ok"
+        for name in ("t", "q", "qd", "voltages", "forces", "accelerations", "zmp"):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+        assert a.events == b.events
+    a, b = in_turn[3], side_by_side[3]
+    assert np.array_equal(a.fixed_point, b.fixed_point) and np.array_equal(a.eigenvalues, b.eigenvalues)
+    assert a.evaluations == b.evaluations
+
+
+def test_a_stopped_search_runs_no_further_trial():
+    """margins() sets the stop event when a search fails or on Ctrl-C: the others give up
+    before their next trial instead of running on to the end of their bisection."""
+    import threading
+
+    from fuzzyquad.stability.margins import _search, _Stopped
+
+    stop = threading.Event()
+    stop.set()
+    with pytest.raises(_Stopped):
+        _search(fq.load_config("paper"), "fuzzy", "push", 5.0, 1000.0, 20.0, 0, False, stop=stop)
 
 
 def test_bad_input_names_the_argument():

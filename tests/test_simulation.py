@@ -304,6 +304,11 @@ def test_bad_arguments(cfg):
         simulate(cfg, "fuzzy", -1.0)
     with pytest.raises(fq.InputError, match="perturbations"):
         simulate(cfg, "fuzzy", 1.0, ("push",))
+    # one perturbation where a list is expected, or no sequence at all: named, not a TypeError
+    with pytest.raises(fq.InputError, match=r"the single SensorNoise\(level=0.1\): pass \[SensorNoise"):
+        simulate(cfg, "fuzzy", 1.0, fq.SensorNoise(0.1))
+    with pytest.raises(fq.InputError, match="perturbations: expected a list .* got 5"):
+        simulate(cfg, "fuzzy", 1.0, 5)
     with pytest.raises(fq.InputError, match="MassChange.factor"):
         MassChange(1.0, -2.0)
     with pytest.raises(fq.InputError, match="scenario"):

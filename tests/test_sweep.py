@@ -259,6 +259,20 @@ def test_a_margin_measure_is_a_bracket_that_holds():
     assert not survives("paper", "fuzzy", "push", hi, duration=4.0)[0]
 
 
+def test_run_measures_are_the_run_summary_values():
+    """A case's run measures are those of the run's own summary (a 1 s nominal walk: the
+    time at the 48 V rating and the time with the actuators limited, which differ: the
+    paper preset's voltages reach the rating without the controller relaxing a*)."""
+    names = ["status", "time_at_voltage_limit_s", "actuator_limited_s", "min_normal_force_N"]
+    spec = spec_from_dict({"config": "paper", "controllers": ["fuzzy"], "duration": 1.0, "measures": names})
+    row = run_case(spec.cases()[0])
+    s = fq.simulate("paper", "fuzzy", 1.0).summary()
+    assert row["status"] == s["status"] == "ok"
+    for m in names[1:]:
+        assert row[m] == s[m], m
+    assert row["time_at_voltage_limit_s"] > 0.0 == row["actuator_limited_s"]
+
+
 def test_wilson_interval_against_its_closed_form():
     """Wilson (1927): centre (k + z^2/2)/(n + z^2), half-width z sqrt(k(n-k)/n + z^2/4)/(n + z^2);
     for k = 0 the upper end is z^2/(n + z^2) = 0.0713 at n = 50."""

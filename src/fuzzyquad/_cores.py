@@ -19,8 +19,8 @@ def usable_cores() -> int:
 
 
 def check_workers(workers, cap: int | None = None) -> int:
-    """The number of local processes: ``workers``, or for ``None`` the usable cores (at
-    most ``cap``, the number of jobs there are); an
+    """The number of local workers (processes or threads): ``workers``, or for ``None``
+    the usable cores (at most ``cap``, the number of jobs there are); an
     :class:`~fuzzyquad.errors.InputError` unless it is a positive integer."""
     if workers is None:
         workers = usable_cores() if cap is None else min(cap, usable_cores())

@@ -86,7 +86,9 @@ def cmd_simulate(args) -> dict:
             from .report.figures import save_walk_figures
 
             res["written"] += [str(f) for f in save_walk_figures([r], out, prefix=f"{args.scenario}_")]
-        write_atomic(out / f"{args.scenario}_{r.controller}_summary.json", json.dumps(res, indent=2))
+        summary = out / f"{args.scenario}_{r.controller}_summary.json"
+        res["written"].append(str(summary))
+        write_atomic(summary, json.dumps(res, indent=2))
     return res
 
 
@@ -330,7 +332,7 @@ def cmd_sweep_plot(args) -> dict:
     return {"written": [str(f) for f in files]}
 
 
-_COMPILE_NOTICE = ("fuzzyquad: compiling the simulation kernels (once after install, under a minute; "
+_COMPILE_NOTICE = ("fuzzyquad: compiling the simulation kernels (once after install, about a minute; "
                    "later runs load them from numba's cache)")
 _notice = None
 
@@ -341,7 +343,7 @@ def announce_compilation() -> None:
     The first run after install spends most of a minute in numba's compiler before any
     output; the notice keeps that from looking like a hang. It is printed on the first
     compile event of a process (none fires when every kernel comes from the cache). A
-    worker process forked before that (sweeps, margins, ``reproduce``) says it once when it
+    worker process forked before that (sweeps, ``reproduce``) says it once when it
     compiles; one forked after it does not.
     """
     global _notice
@@ -583,6 +585,9 @@ def main(argv: list[str] | None = None) -> int:
         result = args.func(args)
     except Interrupted as exc:
         print(f"fuzzyquad: {exc}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:  # any other command stopped by Ctrl-C
+        print(f"fuzzyquad: {args.command} interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except (AnalysisError, SimulationFailed, SingularContactError) as exc:  # the input was fine
         print(f"fuzzyquad: failed: {exc}", file=sys.stderr)

@@ -104,7 +104,14 @@ def _check_arguments(duration, perturbations, seed, plant, max_events):
     if isinstance(max_events, bool) or not isinstance(max_events, (int, np.integer)) or max_events < 1:
         raise InputError(f"max_events: expected a positive integer, got {max_events!r}")
     duration = check_duration_and_seed(duration, seed)
-    perturbations = tuple(perturbations)
+    if isinstance(perturbations, _PERTURBATIONS):
+        raise InputError(f"perturbations: expected a list of MassChange, TorquePulse or SensorNoise, got the single "
+                         f"{perturbations!r}: pass [{type(perturbations).__name__}(...)]")
+    try:
+        perturbations = tuple(perturbations)
+    except TypeError:
+        raise InputError(f"perturbations: expected a list of MassChange, TorquePulse or SensorNoise, "
+                         f"got {perturbations!r}") from None
     for p in perturbations:
         if not isinstance(p, _PERTURBATIONS):
             raise InputError(f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}")

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 
@@ -161,16 +162,22 @@ class Margins:
                 **{k: getattr(self, k).to_dict() for k in KINDS}}
 
 
-def _search(config, controller, kind, tolerance, bound, duration, seed, verbose, workers=1) -> Margin:
+class _Stopped(Exception):
+    """A search given up because another one (or the caller) failed."""
+
+
+def _search(config, controller, kind, tolerance, bound, duration, seed, verbose, workers=1, stop=None) -> Margin:
     evaluations = 0
 
     def trial(value):
         nonlocal evaluations
+        if stop is not None and stop.is_set():
+            raise _Stopped(kind)
         evaluations += 1
         ok, reason = survives(config, controller, kind, value, duration=duration, seed=seed, workers=workers)
-        if verbose:
-            print(f"margin {controller} {kind} {value:.6g}: {'survives' if ok else 'fails'} ({reason})",
-                  file=sys.stderr, flush=True)
+        if verbose:  # one write: the searches run side by side
+            sys.stderr.write(f"margin {controller} {kind} {value:.6g}: {'survives' if ok else 'fails'} ({reason})\n")
+            sys.stderr.flush()
         return ok, reason
 
     ok, reason = trial(bound)
@@ -214,9 +221,10 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
         Search bound per kind; defaults :data:`BOUNDS`.
     duration, seed : each run's length and noise seed.
     workers : int, optional
-        Threads: the three searches side by side, and the mass search's stride maps on
-        this many (default: the usable local cores; 1 runs the searches one after
-        another on this thread). The margins do not depend on it.
+        With 2 or more, the three searches run side by side on three threads and the
+        mass search's stride maps on ``workers`` threads of their own (default: the
+        usable local cores); 1 runs the searches one after another on this thread. The
+        margins do not depend on it.
     verbose : print each trial to stderr.
     """
     cfg = resolve_config(config)
@@ -238,7 +246,15 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
     if workers == 1:
         found = [_search(*a) for a in args]
     else:
+        # on an error or Ctrl-C the other searches stop before their next trial (a thread
+        # cannot be killed: the pool's exit waits for the trials under way)
+        stop = threading.Event()
         with ThreadPoolExecutor(max_workers=len(KINDS)) as pool:
-            found = list(pool.map(_search, *zip(*args)))
+            futures = [pool.submit(_search, *a, stop=stop) for a in args]
+            try:
+                found = [f.result() for f in futures]
+            except BaseException:
+                stop.set()
+                raise
     label = cfg.robot.source if isinstance(config, Config) else str(config)
     return Margins(controller, label, *found)

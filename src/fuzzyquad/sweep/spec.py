@@ -55,7 +55,7 @@ CONTROLLERS = ("fuzzy", "backstepping")
 MARGIN_MEASURES = ("mass_margin", "push_margin", "noise_margin")
 #: Measures a case can report (scalars of the run's summary, two analyses, the margins).
 MEASURES = ("status", "duration_s", "max_tracking_error_rad", "min_normal_force_N", "zmp_margin_min_m",
-            "peak_voltage_V", "actuator_limited_s", "spectral_radius") + MARGIN_MEASURES
+            "peak_voltage_V", "time_at_voltage_limit_s", "actuator_limited_s", "spectral_radius") + MARGIN_MEASURES
 _KEYS = ("config", "controllers", "baseline", "baseline_parameters", "duration", "seeds", "measures", "overrides",
          "perturbation",
          "parameters", "name", "description")
