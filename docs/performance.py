@@ -269,7 +269,7 @@ def render(data: dict) -> str:
         ("one stride-map evaluation (a gait cycle)", "stride_map_s", "s"),
         (f"full Poincare analysis, stride maps on {r.get('poincare_threads')} threads", "poincare_s", "s"),
         ("  the same on one thread", "poincare_one_thread_s", "s"),
-        ("margin search (mass, push, noise of fuzzy-backstepping, in parallel)", "margin_s", "s"),
+        ("margin search (mass, push, noise of fuzzy-backstepping, side by side on threads)", "margin_s", "s"),
         (f"sweep of {r.get('sweep_cases')} 20 s walks, the usable local cores", "sweep_cases_per_s", "cases/s"),
         ("  on 1 local process", "sweep_cases_per_s_1", "cases/s"),
         ("  on 2 local processes", "sweep_cases_per_s_2", "cases/s"),
