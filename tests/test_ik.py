@@ -81,3 +81,32 @@ def test_rates_and_accelerations_are_exact(robot, leg):
     # ~1e-16 / eps^2); bounds 7x, 9x
     np.testing.assert_allclose(thd, (thp - thm) / (2 * eps), rtol=0, atol=5e-9)
     np.testing.assert_allclose(thdd, (thp - 2 * th + thm) / eps**2, rtol=0, atol=1.5e-7)
+
+
+def test_planner_kernel_matches_angles_then_rates(rng):
+    """leg_motion_k (the gait planner's: the rates' sines and cosines from the geometry)
+    against leg_ik_k then leg_rates_k (sines and cosines of the angles), 4000 random
+    targets of both signs and knee sides, foot velocities ~N(0, 1) m/s and accelerations
+    ~N(0, 10) m/s^2: the same angles bit for bit; rates and accelerations within 2e-14 and
+    5e-13 of max(1, |value|) (measured over 20 000 such targets: 7.2e-15 and 1.7e-13, the
+    largest at targets 1 mm inside the reach, where the leg Jacobian is nearly singular)."""
+    from fuzzyquad.model.ik import leg_ik_k, leg_motion_k, leg_rates_k
+
+    lt, ls = 0.5, 0.7
+    ang, rate, acc = np.empty(2), np.empty(2), np.empty(2)
+    ang2, rate2, acc2 = np.empty(2), np.empty(2), np.empty(2)
+    for _ in range(4000):
+        sign, front = float(rng.choice([-1.0, 1.0])), bool(rng.integers(2))
+        d, a = rng.uniform(abs(lt - ls) + 1e-3, lt + ls - 1e-3), rng.uniform(-np.pi, np.pi)
+        rx, ry = d * np.sin(a), -d * np.cos(a)
+        rd, rdd = rng.normal(size=2), 10.0 * rng.normal(size=2)
+        assert leg_motion_k(lt, ls, sign, rx, ry, rd[0], rd[1], rdd[0], rdd[1], front, ang, rate, acc)
+        assert leg_ik_k(lt, ls, sign, rx, ry, front, ang2)
+        leg_rates_k(lt, ls, sign, ang2, rd, rdd, rate2, acc2)
+        assert np.array_equal(ang, ang2)
+        assert np.max(np.abs(rate - rate2)) <= 2e-14 * max(1.0, np.max(np.abs(rate2)))
+        assert np.max(np.abs(acc - acc2)) <= 5e-13 * max(1.0, np.max(np.abs(acc2)))
+    # out of reach: False, nothing written
+    ang[:] = 7.0
+    assert not leg_motion_k(lt, ls, 1.0, 0.0, -1.3, 0.0, 0.0, 0.0, 0.0, True, ang, rate, acc)
+    assert np.all(ang == 7.0)

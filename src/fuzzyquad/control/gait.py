@@ -32,7 +32,7 @@ import numpy as np
 
 from .._records import as_record
 from ..errors import ConfigError
-from ..model.ik import leg_ik_k, leg_rates_k
+from ..model.ik import leg_motion_k
 from ..model.layout import ANGLE_SIGN, LEGS, SHANK_Q, THIGH_Q
 
 __all__ = ["GaitPlan", "PHASE_SUPPORT", "PHASE_SWING"]
@@ -153,25 +153,21 @@ def start_swing_k(G, ps, t, footholds):
 def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
     """Desired angles, rates, accelerations (9,) at time ``t``; False if a leg is out of reach.
 
-    ``tmp`` is a (5, 2) scratch array.
+    ``tmp`` is a (3, 2) scratch array.
     """
     tau = t - ps[PS_T0]
     xh, vh, ah = cubic_eval_k(ps[PS_HIP:PS_HIP + 5], tau)
     swing = int(ps[PS_LEG]) if ps[PS_KIND] == PHASE_SWING else -1
-    ang, rd, rdd, rate, acc = tmp[0], tmp[1], tmp[2], tmp[3], tmp[4]
+    ang, rate, acc = tmp[0], tmp[1], tmp[2]
     for m in range(4):
         hx = xh + G.hip_offset[m]
         if m == swing:
             fx, fy, fxd, fyd, fxdd, fydd = swing_foot_k(G, ps[PS_X0], ps[PS_XL], tau)
         else:
             fx, fy, fxd, fyd, fxdd, fydd = footholds[m, 0], footholds[m, 1], 0.0, 0.0, 0.0, 0.0
-        if not leg_ik_k(G.lt[m], G.ls[m], G.sign[m], fx - hx, fy - G.H_h, G.knee_front, ang):
+        if not leg_motion_k(G.lt[m], G.ls[m], G.sign[m], fx - hx, fy - G.H_h, fxd - vh, fyd, fxdd - ah, fydd,
+                            G.knee_front, ang, rate, acc):
             return False
-        rd[0] = fxd - vh
-        rd[1] = fyd
-        rdd[0] = fxdd - ah
-        rdd[1] = fydd
-        leg_rates_k(G.lt[m], G.ls[m], G.sign[m], ang, rd, rdd, rate, acc)
         i, j = THIGH_Q[m] - 2, SHANK_Q[m] - 2
         th[i], th[j] = ang[0], ang[1]
         thd[i], thd[j] = rate[0], rate[1]
@@ -196,7 +192,7 @@ def nominal_run_k(G, ps, footholds, times, th, thd, thdd, stance, hip):
     samples filled before a leg went out of reach.
     """
     n = times.shape[0]
-    tmp = np.empty((5, 2))
+    tmp = np.empty((3, 2))
     for k in range(n):
         t = times[k]
         # phase transitions at planned times, at most two per sample

@@ -23,23 +23,72 @@ __all__ = ["leg_ik", "leg_fk", "leg_angle_indices"]
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _leg_geometry_k(lt, ls, rx, ry, knee_front):
+    """``(reachable, thigh, shank, st, ct, ss, cs)``: a leg's angles (in the unsigned
+    convention, ccw from straight down) and their sines and cosines, for the foot at
+    ``(rx, ry)`` from the hip.
+
+    The sines and cosines come from the geometry (the thigh's direction is the hip-foot
+    direction turned by the knee's angle ``gamma``, whose cosine is the law of cosines';
+    the shank's is the knee-foot direction), not from trigonometric functions of the
+    angles: what the rates and accelerations need costs square roots, not six more sines
+    and cosines a leg.
+    """
+    dist2 = rx * rx + ry * ry
+    dist = math.sqrt(dist2)
+    if not (abs(lt - ls) < dist < lt + ls):
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    beta = math.atan2(rx, -ry)  # direction of hip->foot, from straight down, ccw positive
+    cg = min(1.0, max(-1.0, (lt * lt + dist2 - ls * ls) / (2.0 * lt * dist)))
+    sg = math.sqrt((1.0 - cg) * (1.0 + cg))
+    gamma = math.acos(cg)
+    if not knee_front:
+        sg = -sg
+    thigh = beta + gamma if knee_front else beta - gamma
+    # the thigh's direction (sin, -cos) is the unit hip->foot vector turned by +-gamma
+    ux = rx / dist
+    uy = ry / dist
+    st = ux * cg - uy * sg
+    ct = -(ux * sg + uy * cg)
+    kx = rx - lt * st  # knee -> foot
+    ky = ry + lt * ct
+    shank = math.atan2(kx, -ky)
+    return True, thigh, shank, st, ct, kx / ls, -ky / ls
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _leg_rates_k(lt, ls, sign, st, ct, ss, cs, rdx, rdy, rddx, rddy):
+    """``(thd0, thd1, thdd0, thdd1)`` from the relative foot velocity and acceleration,
+    the legs' unsigned angles given by their sines and cosines (Cramer's rule on the
+    2 x 2 leg Jacobian)."""
+    # the leg Jacobian d(foot - hip)/d(thigh, shank), as scalars
+    j00 = sign * lt * ct
+    j10 = sign * lt * st
+    j01 = sign * ls * cs
+    j11 = sign * ls * ss
+    det = j00 * j11 - j01 * j10
+    thd0 = (rdx * j11 - rdy * j01) / det
+    thd1 = (j00 * rdy - j10 * rdx) / det
+    # Jldot thd: the columns rotate, d/dt (cos a, sin a) = a_dot (-sin a, cos a)
+    ad = sign * thd0
+    bd = sign * thd1
+    cx = -sign * (lt * st * ad * thd0 + ls * ss * bd * thd1)
+    cy = sign * (lt * ct * ad * thd0 + ls * cs * bd * thd1)
+    ex = rddx - cx
+    ey = rddy - cy
+    return thd0, thd1, (ex * j11 - ey * j01) / det, (j00 * ey - j10 * ex) / det
+
+
+@nb.njit(cache=True, error_model="numpy")
 def leg_ik_k(lt, ls, sign, rx, ry, knee_front, out):
     """Angles (thigh, shank) from the foot position relative to the hip.
 
     ``sign`` is +1 for legs B, C, D and -1 for leg A (clockwise angles). Returns
     False when the target is out of reach (``out`` untouched).
     """
-    dist2 = rx * rx + ry * ry
-    dist = math.sqrt(dist2)
-    if not (abs(lt - ls) < dist < lt + ls):
+    ok, thigh, shank, _, _, _, _ = _leg_geometry_k(lt, ls, rx, ry, knee_front)
+    if not ok:
         return False
-    beta = math.atan2(rx, -ry)  # direction of hip->foot, from straight down, ccw positive
-    cg = (lt * lt + dist2 - ls * ls) / (2.0 * lt * dist)
-    gamma = math.acos(min(1.0, max(-1.0, cg)))
-    thigh = beta + gamma if knee_front else beta - gamma
-    kx = rx - lt * math.sin(thigh)
-    ky = ry + lt * math.cos(thigh)
-    shank = math.atan2(kx, -ky)
     out[0] = sign * thigh
     out[1] = sign * shank
     return True
@@ -54,23 +103,23 @@ def leg_rates_k(lt, ls, sign, th, rd, rdd, thd, thdd):
     """
     a = sign * th[0]
     b = sign * th[1]
-    # the leg Jacobian d(foot - hip)/d(thigh, shank), as scalars
-    j00 = sign * lt * math.cos(a)
-    j10 = sign * lt * math.sin(a)
-    j01 = sign * ls * math.cos(b)
-    j11 = sign * ls * math.sin(b)
-    det = j00 * j11 - j01 * j10
-    thd[0] = (rd[0] * j11 - rd[1] * j01) / det
-    thd[1] = (j00 * rd[1] - j10 * rd[0]) / det
-    # Jldot thd: the columns rotate, d/dt (cos a, sin a) = a_dot (-sin a, cos a)
-    ad = sign * thd[0]
-    bd = sign * thd[1]
-    cx = -sign * (lt * math.sin(a) * ad * thd[0] + ls * math.sin(b) * bd * thd[1])
-    cy = sign * (lt * math.cos(a) * ad * thd[0] + ls * math.cos(b) * bd * thd[1])
-    ex = rdd[0] - cx
-    ey = rdd[1] - cy
-    thdd[0] = (ex * j11 - ey * j01) / det
-    thdd[1] = (j00 * ey - j10 * ex) / det
+    thd[0], thd[1], thdd[0], thdd[1] = _leg_rates_k(lt, ls, sign, math.sin(a), math.cos(a), math.sin(b),
+                                                    math.cos(b), rd[0], rd[1], rdd[0], rdd[1])
+
+
+@nb.njit(cache=True, error_model="numpy")
+def leg_motion_k(lt, ls, sign, rx, ry, rdx, rdy, rddx, rddy, knee_front, ang, rate, acc):
+    """:func:`leg_ik_k` and :func:`leg_rates_k` in one: angles, rates and accelerations
+    from the foot's position, velocity and acceleration relative to the hip, the rates'
+    sines and cosines from the geometry (the gait planner's call, at every sample, for
+    every leg). False when out of reach (nothing written)."""
+    ok, thigh, shank, st, ct, ss, cs = _leg_geometry_k(lt, ls, rx, ry, knee_front)
+    if not ok:
+        return False
+    ang[0] = sign * thigh
+    ang[1] = sign * shank
+    rate[0], rate[1], acc[0], acc[1] = _leg_rates_k(lt, ls, sign, st, ct, ss, cs, rdx, rdy, rddx, rddy)
+    return True
 
 
 def leg_angle_indices(leg: str) -> tuple[int, int]:

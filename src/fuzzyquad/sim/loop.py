@@ -211,7 +211,7 @@ class SimWork(NamedTuple):
     theta_d: np.ndarray         # (9,) the plan at the sample
     theta_d_dot: np.ndarray
     theta_d_ddot: np.ndarray
-    ik_tmp: np.ndarray          # (5, 2)
+    ik_tmp: np.ndarray          # (3, 2)
     theta_meas: np.ndarray      # (9,) measured angles and rates
     theta_dot_meas: np.ndarray
     q_meas: np.ndarray          # (11,) the controller's state estimate
@@ -259,7 +259,7 @@ def sim_work() -> np.record:
         q_new=e(N_Q), qd_new=e(N_Q), qd_plus=e(N_Q), impulses=e((4, 2)), stage=e((12, N_Q)), stage_d=e((9, 2)),
         stage_dp=e((9, 2)), stage_delta=e(9),
         stage_forces=e((4, 4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
-        sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((5, 2)),
+        sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((3, 2)),
         theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
         planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN, share_model=0, model_of=MODEL_UNKNOWN, shared_stages=0,
         touchdown_steps=0),
