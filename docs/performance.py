@@ -216,7 +216,9 @@ def render(data: dict) -> str:
          "their positions, so the third reuses the angles' part of the second (about half an evaluation; "
          "1.04x in paired walks, 4e-11 rad from a 16-step reference against RK4's 3e-11); then touchdowns "
          "located by false position (the Illinois method) instead of bisection, 9 steps each instead of "
-         "about 36 (3% of a walk's steps). The MuJoCo-plant walk itself became 3.4-3.7x faster in the same "
+         "about 36 (3% of a walk's steps); then the gait planner's inverse kinematics with the legs' sines "
+         "and cosines from the geometry instead of six trigonometric calls a leg (the plan 0.47 µs a sample "
+         "instead of 0.70-0.77; the loop 1.01-1.04x in three-tree rounds). The MuJoCo-plant walk itself became 3.4-3.7x faster in the same "
          "round (in alternating processes; its records passed to the kernels as one-element arrays, which "
          "numba unboxes without building a memoryview's format string, and its per-sample arithmetic "
          "compiled), so `speedup_vs_mujoco` fell from 25 in the run before to what is above. That is far "
@@ -231,7 +233,9 @@ def render(data: dict) -> str:
          "Jacobian side by side on threads (the compiled cycle releases the GIL; each thread takes the next "
          "cycle not yet taken), with the same results bit for bit as on one thread, and its Newton step "
          f"uses a forward-difference Jacobian ({r['poincare_evaluations']} cycles in this run; 146 with the "
-         f"central one it used before).",
+         f"central one it used before). The margin search runs its three bisections side by side on "
+         "threads, the mass check's stride maps on the usable cores, instead of in three processes (the "
+         "same margins bit for bit; about 1.35x in three alternating pairs).",
          ""]
     if la["start"][0] >= m["cores"] or la["end"][0] >= m["cores"]:
         L += [f"With a load average above the {m['cores']} cores, a second worker process cannot have a core "
