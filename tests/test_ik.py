@@ -83,14 +83,30 @@ def test_rates_and_accelerations_are_exact(robot, leg):
     np.testing.assert_allclose(thdd, (thp - 2 * th + thm) / eps**2, rtol=0, atol=1.5e-7)
 
 
+def _angles_by_trigonometry(lt, ls, rx, ry, front):
+    """The two-link solution as the package computed it before its sines and cosines came
+    from the geometry: beta +- acos of the law of cosines, the knee by sin/cos of the thigh."""
+    import math
+
+    dist2 = rx * rx + ry * ry
+    dist = math.sqrt(dist2)
+    beta = math.atan2(rx, -ry)
+    gamma = math.acos(min(1.0, max(-1.0, (lt * lt + dist2 - ls * ls) / (2.0 * lt * dist))))
+    thigh = beta + gamma if front else beta - gamma
+    return thigh, math.atan2(rx - lt * math.sin(thigh), -(ry + lt * math.cos(thigh)))
+
+
 def test_planner_kernel_matches_angles_then_rates(rng):
     """leg_motion_k (the gait planner's: the rates' sines and cosines from the geometry)
     against leg_ik_k then leg_rates_k (sines and cosines of the angles), 4000 random
     targets of both signs and knee sides, foot velocities ~N(0, 1) m/s and accelerations
-    ~N(0, 10) m/s^2: the same angles bit for bit; rates and accelerations within 2e-14 and
-    5e-13 of max(1, |value|) (measured over 20 000 such targets: 7.2e-15 and 1.7e-13, the
-    largest at targets 1 mm inside the reach, where the leg Jacobian is nearly singular)."""
-    from fuzzyquad.model.ik import leg_ik_k, leg_motion_k, leg_rates_k
+    ~N(0, 10) m/s^2: the same angles bit for bit (one geometry serves both), and against
+    the trigonometric solution written out here the same thigh angle and the shank's within
+    3e-15 rad (measured 8.9e-16 over 20 000 targets); the geometry's sines and cosines
+    within 2e-15 of those of the angles (measured 7.5e-16); rates and accelerations within 2e-14 and 5e-13 of
+    max(1, |value|) (measured over 20 000 targets: 7.2e-15 and 1.7e-13, the largest at
+    targets 1 mm inside the reach, where the leg Jacobian is nearly singular)."""
+    from fuzzyquad.model.ik import _leg_geometry_k, leg_ik_k, leg_motion_k, leg_rates_k
 
     lt, ls = 0.5, 0.7
     ang, rate, acc = np.empty(2), np.empty(2), np.empty(2)
@@ -104,6 +120,10 @@ def test_planner_kernel_matches_angles_then_rates(rng):
         assert leg_ik_k(lt, ls, sign, rx, ry, front, ang2)
         leg_rates_k(lt, ls, sign, ang2, rd, rdd, rate2, acc2)
         assert np.array_equal(ang, ang2)
+        thigh, shank = _angles_by_trigonometry(lt, ls, rx, ry, front)
+        assert sign * ang[0] == thigh and abs(sign * ang[1] - shank) <= 3e-15
+        _, th, sh, st, ct, ss, cs = _leg_geometry_k(lt, ls, rx, ry, front)
+        assert max(abs(st - np.sin(th)), abs(ct - np.cos(th)), abs(ss - np.sin(sh)), abs(cs - np.cos(sh))) <= 2e-15
         assert np.max(np.abs(rate - rate2)) <= 2e-14 * max(1.0, np.max(np.abs(rate2)))
         assert np.max(np.abs(acc - acc2)) <= 5e-13 * max(1.0, np.max(np.abs(acc2)))
     # out of reach: False, nothing written

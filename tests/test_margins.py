@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -72,17 +73,29 @@ def test_runs_side_by_side_on_threads_are_the_ones_made_in_turn():
     assert a.evaluations == b.evaluations
 
 
-def test_a_stopped_search_runs_no_further_trial():
-    """margins() sets the stop event when a search fails or on Ctrl-C: the others give up
-    before their next trial instead of running on to the end of their bisection."""
+def test_an_error_in_one_search_stops_the_others(monkeypatch):
+    """When a search raises, margins() raises that error, and the other searches give up
+    before their next trial instead of running on to the end of their bisections (a
+    stand-in criterion: the noise search raises at once; the mass and push trials take
+    50 ms each and would run 10-12 trials each)."""
     import threading
+    import time
 
-    from fuzzyquad.stability.margins import _search, _Stopped
+    mod = sys.modules["fuzzyquad.stability.margins"]
+    trials, lock = {"mass": 0, "push": 0}, threading.Lock()
 
-    stop = threading.Event()
-    stop.set()
-    with pytest.raises(_Stopped):
-        _search(fq.load_config("paper"), "fuzzy", "push", 5.0, 1000.0, 20.0, 0, False, stop=stop)
+    def fake(config, controller, kind, value, **kw):
+        if kind == "noise":
+            raise RuntimeError("the noise criterion broke")
+        with lock:
+            trials[kind] += 1
+        time.sleep(0.05)
+        return value < 0.3 * mod.BOUNDS[kind], "stand-in"
+
+    monkeypatch.setattr(mod, "survives", fake)
+    with pytest.raises(RuntimeError, match="noise criterion broke"):
+        margins("paper", "fuzzy", workers=2)
+    assert 0 <= trials["mass"] <= 2 and 0 <= trials["push"] <= 2, trials
 
 
 def test_bad_input_names_the_argument():

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import sys
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import asdict, dataclass
 
 from .._cores import check_workers
@@ -246,15 +246,29 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
     if workers == 1:
         found = [_search(*a) for a in args]
     else:
-        # on an error or Ctrl-C the other searches stop before their next trial (a thread
-        # cannot be killed: the pool's exit waits for the trials under way)
+        # on an error in any search, or Ctrl-C, the others stop before their next trial (a
+        # thread cannot be killed: the pool's exit waits for the trials under way); the
+        # error raised is the first search's own, not a stopped search's
         stop = threading.Event()
-        with ThreadPoolExecutor(max_workers=len(KINDS)) as pool:
-            futures = [pool.submit(_search, *a, stop=stop) for a in args]
+
+        def search(*a):
             try:
-                found = [f.result() for f in futures]
+                return _search(*a, stop=stop)
             except BaseException:
                 stop.set()
                 raise
+
+        with ThreadPoolExecutor(max_workers=len(KINDS)) as pool:
+            futures = [pool.submit(search, *a) for a in args]
+            try:
+                wait(futures)
+            except BaseException:
+                stop.set()
+                raise
+        failures = [f.exception() for f in futures if f.exception() is not None]
+        for exc in failures:
+            if not isinstance(exc, _Stopped):
+                raise exc
+        found = [f.result() for f in futures]
     label = cfg.robot.source if isinstance(config, Config) else str(config)
     return Margins(controller, label, *found)
