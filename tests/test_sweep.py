@@ -270,7 +270,7 @@ def test_run_measures_are_the_run_summary_values():
     assert row["status"] == s["status"] == "ok"
     for m in names[1:]:
         assert row[m] == s[m], m
-    assert row["time_at_voltage_limit_s"] > 0.0 == row["actuator_limited_s"]
+    assert row["time_at_voltage_limit_s"] > 0.0 and row["actuator_limited_s"] == 0.0
 
 
 def test_wilson_interval_against_its_closed_form():

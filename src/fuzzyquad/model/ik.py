@@ -42,9 +42,10 @@ def _leg_geometry_k(lt, ls, rx, ry, knee_front):
     cg = min(1.0, max(-1.0, (lt * lt + dist2 - ls * ls) / (2.0 * lt * dist)))
     sg = math.sqrt((1.0 - cg) * (1.0 + cg))
     gamma = math.acos(cg)
-    if not knee_front:
+    if not knee_front:  # the mirror pose: the thigh turned the other way
         sg = -sg
-    thigh = beta + gamma if knee_front else beta - gamma
+        gamma = -gamma
+    thigh = beta + gamma
     # the thigh's direction (sin, -cos) is the unit hip->foot vector turned by +-gamma
     ux = rx / dist
     uy = ry / dist
@@ -59,7 +60,7 @@ def _leg_geometry_k(lt, ls, rx, ry, knee_front):
 @nb.njit(cache=True, error_model="numpy")
 def _leg_rates_k(lt, ls, sign, st, ct, ss, cs, rdx, rdy, rddx, rddy):
     """``(thd0, thd1, thdd0, thdd1)`` from the relative foot velocity and acceleration,
-    the legs' unsigned angles given by their sines and cosines (Cramer's rule on the
+    the leg's unsigned angles given by their sines and cosines (Cramer's rule on the
     2 x 2 leg Jacobian)."""
     # the leg Jacobian d(foot - hip)/d(thigh, shank), as scalars
     j00 = sign * lt * ct

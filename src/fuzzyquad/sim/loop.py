@@ -9,7 +9,7 @@ plastic projection). Touchdowns are located inside the step (the Illinois method
 step fraction, the swing foot's height bracketed to 1e-13 s), followed by the plastic
 impact (eq 9) with every foot down; lift-offs happen at the sample where the support
 phase ends.
-The verdict rules are in :mod:`fuzzyquad.sim.status`.
+The verdict rules are stated in :mod:`fuzzyquad.sim.status` and applied here.
 
 Names of the kernels' arguments (one meaning each, here and in the driver):
 

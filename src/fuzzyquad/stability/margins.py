@@ -265,10 +265,9 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
             except BaseException:
                 stop.set()
                 raise
-        failures = [f.exception() for f in futures if f.exception() is not None]
-        for exc in failures:
-            if not isinstance(exc, _Stopped):
-                raise exc
+        for f in futures:
+            if f.exception() is not None and not isinstance(f.exception(), _Stopped):
+                raise f.exception()
         found = [f.result() for f in futures]
     label = cfg.robot.source if isinstance(config, Config) else str(config)
     return Margins(controller, label, *found)
