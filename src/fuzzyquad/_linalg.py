@@ -8,13 +8,14 @@ microseconds. They are exercised against numpy in the tests.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
+
+from ._jit import njit
 
 __all__ = ["cholesky", "chol_solve", "symmetric_eigen", "pinv_solve_sym", "householder_qr", "gram"]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def cholesky(A, n, L, rtol):
     """Lower Cholesky factor of the leading n x n block of ``A`` into ``L``.
 
@@ -44,7 +45,7 @@ def cholesky(A, n, L, rtol):
     return True
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def gram(J, nr, ncol, G):
     """``G[:nr, :nr] = J[:nr, :ncol] J[:nr, :ncol]^T`` (symmetric, computed once per pair)."""
     for a in range(nr):
@@ -56,7 +57,7 @@ def gram(J, nr, ncol, G):
             G[b, a] = s
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def chol_solve(L, n, B, ncol):
     """Solve ``(L L^T) X = B`` in place for the first ``ncol`` columns of ``B`` (n x ncol)."""
     for c in range(ncol):
@@ -72,7 +73,7 @@ def chol_solve(L, n, B, ncol):
             B[i, c] = s / L[i, i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def symmetric_eigen(A, n, vals, vecs, work):
     """Eigenvalues ``vals`` (n,) and orthonormal eigenvectors (the columns of ``vecs``,
     n x n) of the symmetric leading n x n block of ``A``, by cyclic Jacobi rotations.
@@ -127,7 +128,7 @@ def symmetric_eigen(A, n, vals, vecs, work):
         vals[i] = D[i, i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def pinv_solve_sym(A, n, b, rtol):
     """Minimum-norm least-squares solution of ``A x = b`` for symmetric PSD ``A`` (n x n).
 
@@ -155,7 +156,7 @@ def pinv_solve_sym(A, n, b, rtol):
     return x, rank
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def householder_qr(A, m, n, Q, R, W, v, u):
     """Full QR of the m x n block of ``A`` (m >= n) by Householder reflections.
 

@@ -44,13 +44,14 @@ import numba as nb
 import numpy as np
 
 from ._cores import usable_cores
+from ._jit import njit
 from .errors import InputError
 
 __all__ = ["bench_model", "bench_walk", "bench_stability", "bench_plants", "run_suite", "format_suite",
            "SuiteSizes", "TARGETS", "REQUIRED_KEYS", "main"]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _loop_fd(A, Q, QD, V, mask, qext, fh, qdd, forces):
     acc = 0.0
     for k in range(Q.shape[0]):
@@ -59,7 +60,7 @@ def _loop_fd(A, Q, QD, V, mask, qext, fh, qdd, forces):
     return acc
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _loop_impact(A, Q, QD, mask, qdp, imp):
     acc = 0.0
     for k in range(Q.shape[0]):
@@ -234,7 +235,7 @@ def bench_plants(repeats: int = 3, controller: str = "fuzzy") -> dict:
 # They are cached on disk like every kernel; numba's cache does not notice a change in a
 # callee of another module, so after editing a kernel delete the package's *.nbi and *.nbc
 # files (docs/performance.md), or these would time the kernels as they were.
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _states_reduced(A, Q, QD, V, S, qext, qdd, forces, W):
     acc = 0.0
     for k in range(Q.shape[0]):
@@ -243,7 +244,7 @@ def _states_reduced(A, Q, QD, V, S, qext, qdd, forces, W):
     return acc
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _states_reduced_then_rates(A, Q, QD, V, S, qext, qdd, forces, W, repeats):
     """Each state: a full evaluation, then ``repeats`` at the same angles with
     ``KNOWN_POSITION`` (the step's third stage after its second)."""
@@ -261,7 +262,7 @@ def _states_reduced_then_rates(A, Q, QD, V, S, qext, qdd, forces, W, repeats):
 _KNOWN_POSITION_REPEATS = 8
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _states_kkt(A, Q, QD, V, S, qext, FH, qdd, forces):
     acc = 0.0
     for k in range(Q.shape[0]):
@@ -270,7 +271,7 @@ def _states_kkt(A, Q, QD, V, S, qext, FH, qdd, forces):
     return acc
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _states_control(nominal, ctrl, fuzzy, Q, QD, S, TH, THD, THDD, v, k1, k2, lam, ws, model_ws):
     acc = 0.0
     for k in range(Q.shape[0]):
@@ -279,7 +280,7 @@ def _states_control(nominal, ctrl, fuzzy, Q, QD, S, TH, THD, THDD, v, k1, k2, la
     return acc
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _states_fuzzy(F, E, ED, k1, k2):
     acc = 0.0
     for k in range(E.shape[0]):
@@ -956,7 +957,7 @@ def bench_startup(repeats: int, command=None) -> dict:
     processes, :mod:`fuzzyquad.sim.compilation`); ``cold_start_one_process_s``: the same
     with ``FUZZYQUAD_COMPILE_PROCESSES=1``, in another empty folder, measured first;
     ``warm_start_s``: median of ``repeats`` later processes with the folder filled. The
-    user's own cache (the ``__pycache__`` folders of the package) is neither read nor
+    user's own cache (:func:`fuzzyquad._jit.kernel_cache_dir`) is neither read nor
     written, and the temporary folders are removed. ``startup_cache_files`` counts the
     index files numba wrote (a check that it honoured the variable). ``command`` replaces
     the command (for tests).
@@ -964,6 +965,7 @@ def bench_startup(repeats: int, command=None) -> dict:
     import shutil
     import tempfile
 
+    from ._jit import CACHE_VARIABLE
     from .sim.compilation import PROCESSES_VARIABLE
 
     cmd = command or [*_fuzzyquad_command(), "simulate", "nominal", "--json"]
@@ -971,6 +973,7 @@ def bench_startup(repeats: int, command=None) -> dict:
     try:
         env = {**os.environ, "NUMBA_CACHE_DIR": folders[0], PROCESSES_VARIABLE: "1"}
         env.pop("NUMBA_DISABLE_JIT", None)
+        env.pop(CACHE_VARIABLE, None)  # it would take precedence over NUMBA_CACHE_DIR
         one = _checked(run_measured(cmd, env=env), "the cold start in one process")
         env = {**env, "NUMBA_CACHE_DIR": folders[1]}
         env.pop(PROCESSES_VARIABLE)

@@ -26,9 +26,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from .._linalg import chol_solve, cholesky, householder_qr
 from .._records import as_record
 from .fuzzy import FuzzyBank, fuzzy_gains_k
@@ -135,7 +135,7 @@ def ctrl_work() -> CtrlWork:
                     dv=e(N_CONS), v0=e(8)), readonly=False)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl_ws):
     """Gains (fuzzy, eq 42, or fixed) and the backstepping acceleration ``a*`` (eqs 29-40).
 
@@ -158,7 +158,7 @@ def desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl
             astar[i] -= z1[i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws, model_ws):
     """Accelerations ``qdd = qdd_p + N u`` that keep the stance feet still and fit ``a*``.
 
@@ -205,7 +205,7 @@ def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws, model
     return nf
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
     """The minimum-norm voltages that realize ``ctrl_ws.qdd``: ``N^T B v = N^T tau``.
 
@@ -314,7 +314,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
     return True
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _lower_solve(L, n, b, x):
     """x = L^-1 b for the lower-triangular n x n block of L."""
     for i in range(n):
@@ -324,7 +324,7 @@ def _lower_solve(L, n, b, x):
         x[i] = s / L[i, i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws):
     """Voltages within the rating when none realizes a* exactly: a least-squares compromise.
 
@@ -459,7 +459,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
     return CTRL_LIMITED
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _qp_k(C, d, m, n, w, ctrl_ws):
     """:func:`~.qp.min_norm_qp_k` on the first ``m`` rows of ``C w >= d``, with its scratch
     from ``ctrl_ws``."""
@@ -467,7 +467,7 @@ def _qp_k(C, d, m, n, w, ctrl_ws):
                          ctrl_ws.qr[:], ctrl_ws.qz[:])
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _store_row_k(Lv, c, dstar, b, Cv, dv, row, scratch):
     """Row ``row`` of the transformed constraints: ``(L^-1 c)^T y >= b - c . d*``."""
     _lower_solve(Lv, 8, c, scratch)
@@ -478,14 +478,14 @@ def _store_row_k(Lv, c, dstar, b, Cv, dv, row, scratch):
     dv[row] = s
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _clipped_k(ctrl, v):
     for mo in range(8):
         v[mo] = min(max(v[mo], -ctrl.v_limit), ctrl.v_limit)
     return CTRL_QP_FAILED
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
     """Choose the internal forces: add the null-space voltages of the QP to ``v``.
 
@@ -584,7 +584,7 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
     return status
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k2, lam, known_directions, ctrl_ws,
               model_ws):
     """Voltages (8,) from the measured state; fills the gains and the planned contact forces.
@@ -608,7 +608,7 @@ def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k
     return status
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def reconstruct_base_k(nominal, th, thd, stance, footholds, q, qd, known_directions, ctrl_ws):
     """Leg odometry: the rear hip from measured angles through the first stance foot.
 

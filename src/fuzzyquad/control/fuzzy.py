@@ -13,9 +13,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from .._records import as_record
 from ..errors import InputError
 
@@ -57,7 +57,7 @@ class FuzzyArrays(NamedTuple):
     rules2: np.ndarray    # (7, 7)
 
 
-@nb.njit(cache=True, inline="always", error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def _locate(x, xmax):
     """Index of the left active set and the membership of the right one."""
     u = (x + xmax) / (xmax / 3.0)
@@ -69,7 +69,7 @@ def _locate(x, xmax):
     return i, u - i
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def fuzzy_gains_k(F, e, edot, k1, k2):
     """k1, k2 (9,) from e, edot (9,), eq (42) times Table 4."""
     for n in range(9):

@@ -27,9 +27,9 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from .._records import as_record
 from ..errors import ConfigError
 from ..model.ik import leg_motion_k
@@ -64,7 +64,7 @@ class GaitArrays(NamedTuple):
 
 
 # ----------------------------------------------------------------------------- kernels
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def hermite_k(x0, v0, x1, v1, T, out):
     """Cubic with p(0)=x0, p'(0)=v0, p(T)=x1, p'(T)=v1 into out = (c0, c1, c2, c3, T)."""
     out[0] = x0
@@ -74,7 +74,7 @@ def hermite_k(x0, v0, x1, v1, T, out):
     out[4] = T
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def cubic_eval_k(c, tau):
     """(p, p', p'') of a :func:`hermite_k` cubic; beyond its end, continued at its end speed."""
     T = c[4]
@@ -88,7 +88,7 @@ def cubic_eval_k(c, tau):
     return p, v, a
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def swing_foot_k(G, x0, x_land, tau):
     """Swing foot (x, y) position, velocity, acceleration at time ``tau`` after lift-off,
     from the foothold ``x0`` to the landing point ``x_land`` (eqs 16-21)."""
@@ -106,7 +106,7 @@ def swing_foot_k(G, x0, x_land, tau):
     return x_land, -G.v_desc * (tau - G.T_s), 0.0, -G.v_desc, 0.0, 0.0
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def mean_offset_k(G, footholds):
     s = 0.0
     for m in range(4):
@@ -114,7 +114,7 @@ def mean_offset_k(G, footholds):
     return 0.25 * s
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def start_support_k(G, ps, t, x_h, v_h, footholds):
     """Begin a support phase at ``t`` (a touchdown, or the start) from the hip state (x_h, v_h)."""
     target = mean_offset_k(G, footholds) - G.c_td + G.v * G.T_sup
@@ -125,7 +125,7 @@ def start_support_k(G, ps, t, x_h, v_h, footholds):
     hermite_k(x_h, v_h, target, G.v, G.T_sup, ps[PS_HIP:PS_HIP + 5])
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def start_swing_k(G, ps, t, footholds):
     """Lift-off of the next leg in the order at ``t``; the hip plan continues smoothly."""
     x, v, _ = cubic_eval_k(ps[PS_HIP:PS_HIP + 5], t - ps[PS_T0])
@@ -149,7 +149,7 @@ def start_swing_k(G, ps, t, footholds):
     return leg
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
     """Desired angles, rates, accelerations (9,) at time ``t``; False if a leg is out of reach.
 
@@ -178,13 +178,13 @@ def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
     return True
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def hip_reference_k(ps, t):
     """Planned rear-hip x (position, velocity, acceleration) at ``t``."""
     return cubic_eval_k(ps[PS_HIP:PS_HIP + 5], t - ps[PS_T0])
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def nominal_run_k(G, ps, footholds, times, th, thd, thdd, stance, hip):
     """Open-loop plan over ``times`` with every touchdown exactly on time at its planned spot.
 

@@ -9,9 +9,9 @@ against quadprog (tests/test_qp.py).
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from .._linalg import chol_solve, cholesky
 
 __all__ = ["min_norm_qp", "QP_OK", "QP_INFEASIBLE", "QP_MAXITER", "QP_DEGENERATE"]
@@ -27,7 +27,7 @@ QP_MAXITER = 2
 QP_DEGENERATE = 3
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def min_norm_qp_k(C, d, m, n, w, tol, active, u, Gm, Lg, r, z):
     """Solve ``min |w|^2 / 2 s.t. C[:m, :n] w >= d[:m]`` into ``w`` (n,); return a status.
 

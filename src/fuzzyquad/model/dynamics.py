@@ -22,9 +22,9 @@ from __future__ import annotations
 import warnings
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from .._linalg import chol_solve, cholesky, pinv_solve_sym
 from .._records import as_record
 from ..errors import InputError, SingularContactError, SingularContactWarning
@@ -66,7 +66,7 @@ CONTACT_RTOL = 1e-9
 
 
 # ----------------------------------------------------------------------------- kernels
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def mass_matrix_k(A, dp, M):
     """M(q) of the nine links (11, 11), no rotor armature.
 
@@ -93,7 +93,7 @@ def mass_matrix_k(A, dp, M):
         M[2 + j, 2 + j] = A.W[j, j] + A.inertia[j]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def bias_k(A, d, dp, qd, h):
     """h(q, qd) = C qd + G (11,), no motor terms (eq 5; the angle rows over the links
     coupled in ``W`` only, as in :func:`mass_matrix_k`)."""
@@ -114,7 +114,7 @@ def bias_k(A, d, dp, qd, h):
         h[2 + i] = s
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def applied_force_k(A, qd, v, qext, out):
     """Motor (voltage, viscous and back-EMF damping) plus external generalized force (11,).
 
@@ -133,7 +133,7 @@ def applied_force_k(A, qd, v, qext, out):
         out[c1] += s1 * tau
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _total_inertia_k(A, q):
     """Link directions (d, d') and the total inertia ``Mt = M + S^T N^2 J_m S`` at ``q``."""
     d = np.empty((9, 2))
@@ -147,7 +147,7 @@ def _total_inertia_k(A, q):
     return d, dp, M
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _contact_rows(A, mask, dp, d, qd, J, gamma):
     """Stack the Jacobians and ``-Jdot qd`` of the feet in ``mask``; return the row count."""
     r = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
@@ -161,7 +161,7 @@ def _contact_rows(A, mask, dp, d, qd, J, gamma):
     return r
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _schur_solve(J, X, nc, b, lam):
     """Solve ``(J X) lam = b`` (``J X`` = J Mt^-1 J^T, SPD or PSD); return the status."""
     G = np.empty((nc, nc))
@@ -191,7 +191,7 @@ def _schur_solve(J, X, nc, b, lam):
     return STATUS_RANK_DEFICIENT
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _multipliers_k(J, X, nc, b, mask, base, out, per_foot):
     """Solve ``(J X) lam = b``, set ``out = base + X lam`` and scatter ``lam`` to the feet.
 
@@ -214,7 +214,7 @@ def _multipliers_k(J, X, nc, b, mask, base, out, per_foot):
     return status
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, forces):
     """Constrained forward dynamics (KKT by the Schur complement).
 
@@ -281,7 +281,7 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
     return _multipliers_k(J, X, nc, b, mask, qdd, qdd, forces)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
     """Accelerations that keep the feet in ``mask`` at rest: ``qdd = qdd_p + N u``.
 
@@ -340,7 +340,7 @@ def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
     return nf
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def stance_accelerations_k(A, mask, d, qd, J, qdd_p):
     """``qdd_p`` of :func:`constraint_basis_k` alone, at the rates ``qd``, from the foot
     Jacobians ``J`` it left (they depend on the angles only); zero off the stance legs.
@@ -368,7 +368,7 @@ def stance_accelerations_k(A, mask, d, qd, J, qdd_p):
         r += 2
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def leg_force_k(J, r, it, js, b_it, b_js):
     """The force ``(F_x, F_y)`` of the stance foot of rows ``r, r + 1`` of the stacked foot
     Jacobians ``J`` that gives the generalized force ``b`` on that leg's two angles
@@ -437,7 +437,7 @@ KNOWN_MODEL = np.int64(2)
 KNOWN_POSITION = np.int64(3)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known, W):
     """Constrained forward dynamics in the coordinates of :func:`constraint_basis_k`.
 
@@ -534,7 +534,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known,
     return _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _known_position_k(A, qd, v, mask, qext, qdd, forces, want_forces, W):
     """:func:`reduced_dynamics_k` with :data:`KNOWN_POSITION`: the rates' part (bias
     forces, ``qdd_p``, applied forces, the right-hand side) at ``qd``, the rest from ``W``."""
@@ -565,7 +565,7 @@ def _known_position_k(A, qd, v, mask, qext, qdd, forces, want_forces, W):
     return _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W):
     """The end of :func:`reduced_dynamics_k`: ``u`` from the factor ``W.L`` and
     ``W.br``, the accelerations and (``want_forces``) the contact forces."""
@@ -605,7 +605,7 @@ def _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W):
     return STATUS_OK
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def impact_k(A, q, qd, mask, qd_plus, impulses):
     """Plastic impact (eq 9) onto the feet in ``mask``; returns the status as above."""
     d, dp, M = _total_inertia_k(A, q)
@@ -636,7 +636,7 @@ def impact_k(A, q, qd, mask, qd_plus, impulses):
     return _multipliers_k(J, X, nc, b, mask, qd, qd_plus, impulses)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def energy_k(A, q, qd, with_armature):
     """(kinetic, potential) energy; potential is ``g sum m_k y_k`` (eq 3)."""
     d = np.empty((9, 2))
@@ -694,7 +694,7 @@ def _voltages(v) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def motor_outputs_k(A, qd, voltages, torques, currents):
     """Joint torques and armature currents (n, 8) of the motors for rates (n, 11) and
     voltages (n, 8): the motor formulas of :func:`motor_outputs`, written once."""

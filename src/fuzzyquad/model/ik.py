@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from ..errors import InputError, ReachError
 from .kinematics import leg_index
 from .layout import ANGLE_SIGN, LEG_LINKS, LEGS
@@ -22,7 +22,7 @@ from .layout import ANGLE_SIGN, LEG_LINKS, LEGS
 __all__ = ["leg_ik", "leg_fk", "leg_angle_indices"]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _leg_geometry_k(lt, ls, rx, ry, knee_front):
     """``(reachable, thigh, shank, st, ct, ss, cs)``: a leg's angles (in the unsigned
     convention, ccw from straight down) and their sines and cosines, for the foot at
@@ -57,7 +57,7 @@ def _leg_geometry_k(lt, ls, rx, ry, knee_front):
     return True, thigh, shank, st, ct, kx / ls, -ky / ls
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _leg_rates_k(lt, ls, sign, st, ct, ss, cs, rdx, rdy, rddx, rddy):
     """``(thd0, thd1, thdd0, thdd1)`` from the relative foot velocity and acceleration,
     the leg's unsigned angles given by their sines and cosines (Cramer's rule on the
@@ -80,7 +80,7 @@ def _leg_rates_k(lt, ls, sign, st, ct, ss, cs, rdx, rdy, rddx, rddy):
     return thd0, thd1, (ex * j11 - ey * j01) / det, (j00 * ey - j10 * ex) / det
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def leg_ik_k(lt, ls, sign, rx, ry, knee_front, out):
     """Angles (thigh, shank) from the foot position relative to the hip.
 
@@ -95,7 +95,7 @@ def leg_ik_k(lt, ls, sign, rx, ry, knee_front, out):
     return True
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def leg_rates_k(lt, ls, sign, th, rd, rdd, thd, thdd):
     """Joint rates and accelerations from the relative foot velocity and acceleration.
 
@@ -108,7 +108,7 @@ def leg_rates_k(lt, ls, sign, th, rd, rdd, thd, thdd):
                                                     math.cos(b), rd[0], rd[1], rdd[0], rdd[1])
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def leg_motion_k(lt, ls, sign, rx, ry, rdx, rdy, rddx, rddy, knee_front, ang, rate, acc):
     """:func:`leg_ik_k` and :func:`leg_rates_k` in one: angles, rates and accelerations
     from the foot's position, velocity and acceleration relative to the hip, the rates'

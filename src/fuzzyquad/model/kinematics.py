@@ -7,9 +7,9 @@ the public API. See :mod:`fuzzyquad.model.layout` for the coordinates.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from ..errors import InputError
 from .layout import COM, FOOT, FRONT_HIP, KNEE, LEGS, N_POINTS, N_Q, REAR_HIP
 
@@ -26,7 +26,7 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------- kernels
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def directions_k(A, q, d, dp):
     """Link directions ``d_j(th_j)`` and their derivatives ``d_j'`` into (9, 2) arrays
     (``A``: the ModelArrays, whose ``dirs`` hold each link's direction coefficients)."""
@@ -45,7 +45,7 @@ def directions_k(A, q, d, dp):
 ROTATION_LIMIT = 0.1
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def rotated_directions_k(d0, dp0, delta, d, dp):
     """Link directions at angles ``th + delta`` from those at ``th`` (``d0``, ``dp0``).
 
@@ -72,7 +72,7 @@ def rotated_directions_k(d0, dp0, delta, d, dp):
     return True
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def point_k(A, p, q, d, out):
     """Position of point ``p`` (a row of ``A.C``) into ``out`` (2,)."""
     x = q[0]
@@ -84,7 +84,7 @@ def point_k(A, p, q, d, out):
     out[1] = y
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def point_jacobian_k(A, p, dp, J, row):
     """Rows ``row, row+1`` of ``J`` (.., 11) := Jacobian of point ``p``."""
     J[row, 0] = 1.0
@@ -96,7 +96,7 @@ def point_jacobian_k(A, p, dp, J, row):
         J[row + 1, 2 + j] = A.C[p, j] * dp[j, 1]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def point_bias_k(A, p, d, qd, out, row):
     """``Jdot qdot`` of point ``p`` into ``out[row:row+2]``: ``-sum_j C_pj d_j thdot_j^2``."""
     bx = 0.0
@@ -109,7 +109,7 @@ def point_bias_k(A, p, d, qd, out, row):
     out[row + 1] = by
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def point_velocity_k(A, p, dp, qd, out):
     """Velocity of point ``p`` into ``out`` (2,)."""
     vx = qd[0]
@@ -121,7 +121,7 @@ def point_velocity_k(A, p, dp, qd, out):
     out[1] = vy
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def center_of_mass_k(A, d, out):
     """Offset of the whole-robot CoM (eq 1) from the rear hip, ``sum_j w_j d_j / m``, into ``out``."""
     x = 0.0

@@ -20,16 +20,16 @@ second only the motion.
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from .kinematics import as_state, directions_k, point_k
 from .layout import ANGLE_SIGN, COM
 
 __all__ = ["zmp_multibody", "zmp_multibody_k", "zmp_multibody_batch_k", "center_of_pressure"]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def zmp_multibody_k(model, q, qd, qdd, external_torque, d, dp, p):
     """Multibody ZMP x of one state, with its link directions ``d``, ``dp`` already
     computed (``p`` (2,) scratch). NaN where ``sum m (ydd + g)`` is not positive."""
@@ -51,7 +51,7 @@ def zmp_multibody_k(model, q, qd, qdd, external_torque, d, dp, p):
     return num / den if den > 0.0 else np.nan
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def zmp_multibody_batch_k(model, configurations, rates, accelerations, external_torque, out):
     """Multibody ZMP x (n,) for states (n, 11) and accelerations (n, 11); ``external_torque``
     (n,) on the body."""

@@ -7,8 +7,9 @@ of both controllers on `paper` and `rated`; the figures; ``index.html``, ``resul
 and ``results.csv``.
 
 **Cache.** Every run and analysis is stored under ``DIR/cache`` by a hash of its full
-configuration (parameters, controller, perturbations, seed, duration, engine, package
-version): a rerun reuses what it finds (it says so in the log) and a changed parameter
+configuration (parameters, controller, perturbations, seed, duration, engine) and of the
+code (the package's source files, the releases of numpy, scipy, numba, llvmlite and
+mujoco): a rerun reuses what it finds (it says so in the log) and a changed parameter
 reruns only what it touches. A cache file that cannot be read, or whose stored key is not
 its name's, is recomputed, never trusted. ``force`` recomputes everything.
 """
@@ -26,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._code import code_identity
 from .._cores import check_workers
 from .._version import __version__
 from ..config import load_config
@@ -41,8 +43,10 @@ CONTROLLERS = ("fuzzy", "backstepping")
 
 
 def cache_key(kind: str, **parts) -> str:
-    """A hash of everything that determines a computation (and the package version)."""
-    blob = json.dumps({"kind": kind, "version": __version__, **parts}, sort_keys=True, default=_jsonable)
+    """A hash of everything that determines a computation: ``parts`` and the code, the hash
+    of the package's source files with its libraries' releases
+    (:func:`fuzzyquad._code.code_identity`)."""
+    blob = json.dumps({"kind": kind, "code": code_identity(), **parts}, sort_keys=True, default=_jsonable)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -211,7 +215,7 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     cache = Cache(out / "cache", force, log)
     duration = 4.0 if quick else 20.0
     presets = ("paper",) if quick else ("paper", "rated")
-    results = {"version": __version__, "quick": quick, "duration_s": duration, "scenarios": {}, "poincare": {},
+    results = {"version": __version__, "code": code_identity(), "quick": quick, "duration_s": duration, "scenarios": {}, "poincare": {},
                "margins": {}, "mujoco": {}}
     runs = {}
     analyses = []  # (label, cache key, function, arguments): computed together on the local cores

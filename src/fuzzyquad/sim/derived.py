@@ -8,9 +8,9 @@ same code as at the end of a run (so a loaded result equals the one saved, bit f
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from ..model.dynamics import motor_outputs
 from ..model.kinematics import directions_k, point_k
 from ..model.layout import FOOT
@@ -52,7 +52,7 @@ def external_torques(perturbations, dt: float, n: int, rows: int) -> np.ndarray:
     return tau
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _geometry_batch_k(model, q, qd, qdd, torque, forces, stance, feet, com, zmp, zmp_mb, support):
     """Feet, CoM, both ZMPs and the support interval of rows of one plant, the link
     directions computed once per row."""

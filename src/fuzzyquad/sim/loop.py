@@ -44,9 +44,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from .._linalg import chol_solve, cholesky, gram
 from .._records import as_record
 from ..config import MAX_WINDOW_SAMPLES
@@ -282,7 +282,7 @@ def events_buffer(capacity: int = EVENT_CAPACITY) -> np.record:
 
 
 # ----------------------------------------------------------------------------- integration
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _copy_k(source, target):
     """``target[:] = source`` for vectors, element by element: numba's slice assignment
     from an array brings in its shape-mismatch message (string formatting), about a
@@ -291,7 +291,7 @@ def _copy_k(source, target):
         target[i] = source[i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _copy_directions_k(d, dp, d_to, dp_to):
     """Link directions (9, 2) and their derivatives into another scratch's, element by
     element (as :func:`_copy_k`)."""
@@ -302,14 +302,14 @@ def _copy_directions_k(d, dp, d_to, dp_to):
         dp_to[j, 1] = dp[j, 1]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _fill_k(target, value):
     """``target[:] = value`` for a vector, element by element (as :func:`_copy_k`)."""
     for i in range(target.shape[0]):
         target[i] = value
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def project_k(plant, state, stance, sim_ws):
     """Put the stance feet back on their footholds (positions) and at rest (velocities).
 
@@ -377,7 +377,7 @@ def project_k(plant, state, stance, sim_ws):
     return status
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, known):
     """One stage of the step: accelerations and contact forces, these folded into the
     step's extrema; ``known`` as in :func:`~fuzzyquad.model.dynamics.reduced_dynamics_k`."""
@@ -391,7 +391,7 @@ def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, kno
     return status
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _stage_directions_k(q_stage, q, dyn_ws, sim_ws):
     """The link directions of a later stage into ``dyn_ws``, turned from the first
     stage's (``sim_ws.stage_d``, ``stage_dp``) by the stage's angle increments: what the
@@ -405,7 +405,7 @@ def _stage_directions_k(q_stage, q, dyn_ws, sim_ws):
     return KNOWN_NOTHING
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def rkn4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     """One fourth-order Runge-Kutta-Nystrom step of the constrained dynamics into
     ``sim_ws.q_new``, ``qd_new``.
@@ -486,7 +486,7 @@ def rkn4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     return status
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _keep_start_k(sim_ws):
     """The contact forces and accelerations at the start of the step just computed, kept
     as those of the sample (``sim_ws.forces0``, ``qdd0``)."""
@@ -497,7 +497,7 @@ def _keep_start_k(sim_ws):
         sim_ws.qdd0[i] = sim_ws.stage[0, i]
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _accept_step_k(state, sim_ws):
     """Take the step just computed; fold its force extrema into the sample's."""
     sim_ws.dirs_of = DIRS_STATE if sim_ws.dirs_of == DIRS_NEW else DIRS_UNKNOWN
@@ -509,7 +509,7 @@ def _accept_step_k(state, sim_ws):
         sim_ws.sample_ratio_max[m] = max(sim_ws.sample_ratio_max[m], sim_ws.step_ratio_max[m])
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _foot_position_k(plant, q, leg, sim_ws, dirs_of):
     """Position of ``leg``'s foot; ``dirs_of`` names ``q`` (``DIRS_STATE`` or ``DIRS_NEW``)."""
     if sim_ws.dirs_of != dirs_of:
@@ -519,7 +519,7 @@ def _foot_position_k(plant, q, leg, sim_ws, dirs_of):
     return sim_ws.p[0], sim_ws.p[1]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
     """Plastic impact of ``leg`` at ``t``, with its impulse checks; re-anchor; start the support.
 
@@ -564,7 +564,7 @@ def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
         state.stopped = 1
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, t0, dyn_ws, sim_ws):
     """Advance the plant over one control sample, with touchdowns located inside it.
 
@@ -644,7 +644,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
 
 
 # ----------------------------------------------------------------------------- one sample
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _planned_liftoff_k(gait, state, stance, events, t):
     """Lift-off of the next leg when the support phase ends."""
     if state.plan[PS_KIND] == PHASE_SUPPORT and t - state.plan[PS_T0] >= gait.T_sup - 1e-9:
@@ -654,7 +654,7 @@ def _planned_liftoff_k(gait, state, stance, events, t):
         add_event_k(events, t, EV_LIFTOFF, leg, 0.0)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _state_valid_k(state, limits):
     """A finite state with every rate below ``max_rate``."""
     for i in range(N_Q):
@@ -663,7 +663,7 @@ def _state_valid_k(state, limits):
     return True
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_ws, sim_ws):
     """Measure (with noise), estimate the base by leg odometry, and compute the voltages.
 
@@ -696,7 +696,7 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
     return status
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _no_command_k(sim_ws):
     """No plan (out of reach) or no valid state: nothing made-up goes into the record."""
     _fill_k(sim_ws.theta_d[:], np.nan)
@@ -706,7 +706,7 @@ def _no_command_k(sim_ws):
     _fill_k(sim_ws.voltages[:], 0.0)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
               out_stance, out_accelerations, events, t, state, stance, sim_ws):
     """Write the sample's row (its forces and accelerations, NaN until the dynamics of
@@ -734,7 +734,7 @@ def _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, 
     return row
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _record_dynamics_k(out_forces, out_accelerations, row, forces, qdd):
     """The contact forces and accelerations of row ``row`` (element loops, as above)."""
     for m in range(4):
@@ -744,7 +744,7 @@ def _record_dynamics_k(out_forces, out_accelerations, row, forces, qdd):
         out_accelerations[row, i] = qdd[i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _motion_status_k(plant, limits, state, sim_ws):
     """``fell`` (hip, front hip or a knee below ``fall_height``), ``tracking_lost``, or ok."""
     q, d, dp, p = state.q[:], sim_ws.d[:], sim_ws.dp[:], sim_ws.p[:]
@@ -766,7 +766,7 @@ def _motion_status_k(plant, limits, state, sim_ws):
     return ST_OK
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _control_verdict_k(limits, state, events, k, t, control_status):
     """Events for the controller's fallbacks and the sliding-window rule on them."""
     failed_qp = control_status == CTRL_QP_FAILED
@@ -782,7 +782,7 @@ def _control_verdict_k(limits, state, events, k, t, control_status):
     return ST_OK
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _contact_verdict_k(limits, state, events, k, t, sim_ws):
     """Events for pulling and slipping feet and the sliding-window rule on them.
 
@@ -803,7 +803,7 @@ def _contact_verdict_k(limits, state, events, k, t, sim_ws):
     return ST_OK, -1
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, stance, events, dyn_ws, ctrl_ws,
                         sim_ws):
     """The sample's start: lift-off if the support ends, the state check, the plan and the
@@ -820,7 +820,7 @@ def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, 
     return valid, planned, control_status
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_ws):
     """The accelerations and contact forces at the state where the run fails, for the record
     (the KKT system, eqs 7-8, without Baumgarte terms).
@@ -836,13 +836,13 @@ def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_w
     forward_dynamics_k(plant, q, qd, sim_ws.voltages[:], stance, external, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _fail_k(events, t, status, leg):
     add_event_k(events, t, EV_FAILURE, leg, float(status))
     return status
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)  # nogil: stride maps run side by side on threads
+@njit(error_model="numpy", nogil=True)  # nogil: stride maps run side by side on threads
 def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_start, k_end, state, stance,
                   out, events, dyn_ws, ctrl_ws, sim_ws):
     """Samples ``k_start .. k_end - 1`` of a run; returns a status code (``ST_*``).
@@ -893,7 +893,7 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
 
 
 # ----------------------------------------------------------------------------- another plant
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state, stance, out, events, dyn_ws,
                      ctrl_ws, sim_ws):
     """The controller's half of one sample, for a plant integrated elsewhere (MuJoCo).
@@ -923,7 +923,7 @@ def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state,
     return ST_OK, row
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def external_touchdown_k(gait, state, stance, events, t, leg, x, value):
     """A touchdown found by another plant at ``t``: re-anchor the foothold at ``x`` and start
     the support phase from the hip state (no impact map: that plant made the impact)."""
@@ -938,7 +938,7 @@ def external_touchdown_k(gait, state, stance, events, t, leg, x, value):
         state.stopped = 1
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def external_contact_verdict_k(limits, state, events, k, t, stance, normal, tangential, drift, slip_distance):
     """Contact verdict for a plant with unilateral contacts: a stance foot without ground
     force counts as lifted in the sliding window (``foot_lifted``); one that has slid more

@@ -29,9 +29,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
+from .._jit import njit
 from ..control.gait import PHASE_SWING, PS_KIND, PS_LEG, PS_T0
 from ..errors import InputError
 from ..model.export import export_coordinates, to_mjcf
@@ -82,7 +82,7 @@ def require_mujoco():
 # microsecond. The engine calls compiled code twice a sample, so it passes each record as
 # its array (``record.base``) to these kernels, which also do the sample's arithmetic
 # that would otherwise be a dozen small numpy calls from Python.
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state, stance, out, events, dyn_ws,
                       ctrl_ws, sim_ws):
     """:func:`~fuzzyquad.sim.loop.control_sample_k` with each record as its one-element array."""
@@ -90,7 +90,7 @@ def _control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state
                             out, events[0], dyn_ws[0], ctrl_ws[0], sim_ws[0])
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, qacc, fx, normal, tangential,
                    out_forces, out_accelerations, row):
     """The ground's force on each foot (x and z, summed over its contacts) and the
@@ -125,7 +125,7 @@ def _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, qacc
         out_accelerations[row, i] = a
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _after_sample_k(gait, limits, state, stance, events, k, T_inv, qpos, qvel, lift, sites, geom1, geom2,
                     foot_of_geom, foot_radius, normal, tangential, drift):
     """The sample's end: the state in the model's coordinates, the swing foot's

@@ -30,8 +30,9 @@ integration step and at every impact, and these rules decide when it ends the ru
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
+
+from .._jit import njit
 
 __all__ = ["STATUS_NAMES", "EVENT_NAMES", "FAILURE_STATUSES"]
 
@@ -80,7 +81,7 @@ N_SLOTS = 11
 MERGE_MIN, MERGE_MAX, MERGE_COUNT = codes(3)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def add_event_k(events, t, kind, leg, value):
     """Append an event; past the buffer's end it is only counted."""
     n = events.counters[0]
@@ -92,7 +93,7 @@ def add_event_k(events, t, kind, leg, value):
     events.counters[0] = n + 1
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def run_event_k(events, open_event, slot, active, t, kind, leg, value, merge):
     """One event per run of consecutive samples in which a condition holds.
 
@@ -117,7 +118,7 @@ def run_event_k(events, open_event, slot, active, t, kind, leg, value, merge):
             events.val[e] += 1.0
 
 
-@nb.njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def window_push_k(flags, counts, row, k, new_flags):
     """Slide the window of ``row`` by one sample (sample index ``k``) holding ``new_flags``.
 

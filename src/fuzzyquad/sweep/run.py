@@ -22,6 +22,7 @@ import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+from .._code import source_hash
 from .._cores import check_workers
 from .._version import __version__
 from ..errors import InputError
@@ -36,6 +37,7 @@ def _row_head(case: dict) -> dict:
     return {"case_id": case["case_id"], "config": case["config"], "controller": case["controller"],
             "baseline": case["baseline"], **{f"perturbation:{k}": v for k, v in case["perturbation"].items()},
             "seed": case["seed"], "duration": case["duration"], "version": __version__,
+            "source": source_hash()[:16],
             **{f"param:{k}": v for k, v in sorted(case["parameters"].items())}}
 
 

@@ -28,8 +28,10 @@ fail); they search their own perturbation, so they go with no ``[perturbation]``
 
 Every case is one run (or one margin search); its id is a hash of its full configuration
 (the resolved config and the config's name, which is a column of its row), the baseline
-flag, controller, perturbation, parameters, seed, duration, measures and the package
-version.
+flag, controller, perturbation, parameters, seed, duration, measures, and the code: the
+hash of the package's source files with the releases of numpy, scipy, numba, llvmlite
+and mujoco (:mod:`fuzzyquad._code`). A sweep rerun after an upgrade or an edit of the
+package runs every case again.
 """
 
 from __future__ import annotations
@@ -121,12 +123,14 @@ class SweepSpec:
 def case_id(case: dict, resolved: dict) -> str:
     """A hash of everything that determines a case's row: the resolved base configuration
     (``resolved``, its ``to_dict()``), the case's fields (the config's name and the baseline
-    flag too: they are columns of the row) and the package version."""
-    from .._version import __version__
+    flag too: they are columns of the row) and the code that computes it: the hash of the
+    package's source files and the releases of its libraries
+    (:func:`fuzzyquad._code.code_identity`), so that a row of other code is never reused."""
+    from .._code import code_identity
 
     blob = json.dumps({k: case[k] for k in ("config", "controller", "baseline", "perturbation", "seed", "duration",
                                              "parameters", "measures")}
-                      | {"resolved": resolved, "version": __version__},
+                      | {"resolved": resolved, "code": code_identity()},
                       sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
