@@ -1,29 +1,109 @@
-"""The generated docs follow the model: docs/scenarios.md equals a fresh generation."""
+"""The generated docs follow the model: docs/scenarios.md and docs/stability.md against a
+fresh generation, sentence for sentence and number by number within what differs
+between machines and compiler releases (:func:`page_differences`)."""
 
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
+import pytest
+
 DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+#: A number as the pages print it: a sign, digits, decimals, an exponent; not the digits
+#: of a name such as k1, th3 or fig02.
+_NUMBER = re.compile(r"(?<![A-Za-z_.\d])[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
+#: Printed in scientific notation below this, a number is at the level of round-off or of
+#: the finite differences' noise (residuals, the eigenvalues of the body modes, the two
+#: Jacobians' difference, as the page says of them): it differs between CPUs and releases
+#: in every digit, and only its smallness is the page's claim.
+ROUND_OFF_LEVEL = 1e-5
+
+
+def _last_place(token: str) -> float:
+    """One unit in the last printed digit of ``token`` (of its mantissa, times its exponent)."""
+    mantissa, _, exponent = token.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return 10.0 ** (int(exponent or 0) - decimals)
+
+
+def page_differences(new: str, old: str) -> list[str]:
+    """Where a regenerated page differs from the committed one beyond round-off.
+
+    The text between numbers must be equal. Numbers are compared by value: within one unit
+    in their last printed digit (a value on a rounding boundary prints either way, so one
+    unit is all a printed digit can tell; a sign of a value below the printed precision,
+    -0.0000 against +0.0000, is no difference);
+    numbers printed in scientific notation below :data:`ROUND_OFF_LEVEL` must both stay
+    there; integers must be equal. Returns the differences, empty when the pages agree.
+    """
+    texts = [_NUMBER.split(page) for page in (new, old)]
+    numbers = [_NUMBER.findall(page) for page in (new, old)]
+    if texts[0] != texts[1] or len(numbers[0]) != len(numbers[1]):
+        for line_new, line_old in zip(new.splitlines() + [""] * 9999, old.splitlines()):
+            if _NUMBER.split(line_new) != _NUMBER.split(line_old):
+                return [f"text differs:\n  new: {line_new}\n  old: {line_old}"]
+        return ["text differs (lines added or removed)"]
+    out = []
+    for a, b in zip(*numbers):
+        x, y = float(a), float(b)
+        if "e" in (a + b).lower() and abs(x) < ROUND_OFF_LEVEL and abs(y) < ROUND_OFF_LEVEL:
+            continue
+        if not any(c in a + b for c in ".eE"):
+            ok = x == y
+        else:
+            ok = abs(x - y) <= max(_last_place(a), _last_place(b)) * (1 + 1e-9)
+        if not ok:
+            out.append(f"{a} (new) against {b} (committed)")
+    return out
+
+
+def _page(name: str):
+    spec = importlib.util.spec_from_file_location(f"{name}_page", DOCS / f"{name}.py")
+    page = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(page)
+    return page
 
 
 def test_scenarios_page_is_up_to_date():
     """Every number and sentence of docs/scenarios.md comes from docs/scenarios.py; if the
     model changes, regenerate it (python docs/scenarios.py)."""
-    spec = importlib.util.spec_from_file_location("scenarios_page", DOCS / "scenarios.py")
-    page = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(page)
-    assert page.render() == (DOCS / "scenarios.md").read_text()
+    differences = page_differences(_page("scenarios").render(), (DOCS / "scenarios.md").read_text())
+    assert not differences, "docs/scenarios.md is stale (python docs/scenarios.py):\n" + "\n".join(differences[:10])
 
 
 def test_stability_page_is_up_to_date():
-    """docs/stability.md (the analyses and both controllers' margins, about 35 s) equals a
-    fresh generation; regenerate with python docs/stability.py."""
-    spec = importlib.util.spec_from_file_location("stability_page", DOCS / "stability.py")
-    page = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(page)
-    assert page.render(with_figures=False) == (DOCS / "stability.md").read_text()
+    """docs/stability.md (the analyses and both controllers' margins, about 35 s) against
+    a fresh generation; regenerate with python docs/stability.py."""
+    new = _page("stability").render(with_figures=False)
+    differences = page_differences(new, (DOCS / "stability.md").read_text())
+    assert not differences, "docs/stability.md is stale (python docs/stability.py):\n" + "\n".join(differences[:10])
+
+
+@pytest.mark.parametrize(("new", "old"), [
+    ("eigenvalues -0.1901+0.5576j, -0.0000", "eigenvalues -0.1901+0.5576j, +0.0000"),  # sign below the precision
+    ("radius 0.170284", "radius 0.170285"),      # a value on a rounding boundary
+    ("the other six 8.3e-10, 1.4e-10", "the other six 2.1e-09, 6.0e-11"),  # round-off level
+    ("k1 up to 300 1/s, Fig 14", "k1 up to 300 1/s, Fig 14"),
+])
+def test_page_comparison_tolerates_round_off(new, old):
+    assert page_differences(new, old) == []
+
+
+@pytest.mark.parametrize(("new", "old"), [
+    ("radius 0.170284", "radius 0.170286"),      # two units: the model moved
+    ("survived 4.57, failed 4.58", "survived 4.55, failed 4.58"),
+    ("fails 0.42: reproduced", "fails 0.42: not reproduced"),  # a verdict
+    ("23 touchdowns", "24 touchdowns"),          # a count
+    ("differ by 2.9e-05", "differ by 2.9e-06"),  # above the round-off level: compared
+    ("the other six 8.3e-10", "the other six 8.3e-04"),
+    ("fuzzy | ok |", "fuzzy | foot_lifted |"),
+    ("+0.1533+0.0740j", "+0.1533-0.0740j"),      # a conjugate's sign
+])
+def test_page_comparison_finds_a_change(new, old):
+    assert page_differences(new, old) != []
 
 
 def test_the_committed_sweep_tables_follow_the_model():
@@ -33,7 +113,7 @@ def test_the_committed_sweep_tables_follow_the_model():
     where the seeds split, and the default membership setting's push margin."""
     from fuzzyquad.sweep import run_case
 
-    page = _stability_page()
+    page = _page("stability")
 
     def rerun(name, row, measures):
         params = {k.removeprefix("param:"): v for k, v in row.items() if k.startswith("param:")}
@@ -59,10 +139,3 @@ def test_the_committed_sweep_tables_follow_the_model():
     again = rerun("membership-ranges", {k: v for k, v in row.items() if k in (
         "config", "controller", "baseline") or k.startswith("param:")}, ["status", "push_margin"])
     assert again["push_margin"] == row["push_margin"] and again["push_margin_fails"] == row["push_margin_fails"]
-
-
-def _stability_page():
-    spec = importlib.util.spec_from_file_location("stability_page", DOCS / "stability.py")
-    page = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(page)
-    return page

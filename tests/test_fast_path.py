@@ -221,18 +221,37 @@ def test_walks_with_and_without_the_shared_model_are_one(walks, monkeypatch):
 
 
 def test_touchdowns_are_located_in_few_steps(walks, monkeypatch):
-    """A touchdown inside a step is located by the Illinois method on the step fraction:
-    the 23 touchdowns of the nominal walks take 207 (fuzzy) and 166 (backstepping) steps
-    (measured; bounds 10% above), where the bisection before took about 36 each, 828 (one
-    halving per bit of a 1 ms step down to 1e-13 s). The walks are those of the fixture, bit
-    for bit."""
-    measured = {"fuzzy": 207, "backstepping": 166}
+    """A touchdown inside a step is located by the Illinois method on the step fraction,
+    then by bisection after 20 iterates, until the bracket is under 1e-13 s. The bounds
+    follow from the method, not from one machine's count:
+
+    - Illinois converges with order 3^(1/3) = 1.44 per iterate. The foot height is smooth
+      over the 1 ms step (its curvature term a dt / 2v is about 0.1 of its slope), so the
+      first secant leaves about one digit to gain and the digits multiply by 1.44 per
+      iterate: about 7 iterates reach 1e-10 of the step. The median touchdown takes at most
+      8 (measured 6 for both controllers).
+    - Near the end the heights are v 1e-13 s, 5e-15 m at 0.05 m/s: a few units of the foot
+      height's round-off, so on some touchdowns the last iterates' sides are decided by
+      round-off, false position stalls and the 20 iterates run out; bisection then halves a
+      bracket already at that floor (at most 1e-10 s: 10 halvings). Every touchdown takes at
+      most 30 (measured 27 = 20 + 7 on one of the fuzzy walk's 23 and on three of the
+      backstepping walk's; in all 169 and 211 steps, against 207 and 166 on another machine
+      of this kind: which touchdowns meet the floor is round-off).
+
+    Bisection alone took about 36 per touchdown. The progress bar runs the loop in 0.5 s
+    segments (touchdowns are 0.85 s apart, so a segment holds at most one), which gives each
+    touchdown's count; the walks are those of the fixture, bit for bit."""
     counts = _counting(monkeypatch, "touchdown_steps")
     for name, r in walks.items():
-        again = simulate("paper", name, 20.0)
+        counts.clear()
+        again = simulate("paper", name, 20.0, progress=True)
         assert _same_run(again, r)
         assert len(r.events_of("touchdown")) == 23
-        assert 23 <= counts[-1] <= 1.1 * measured[name], name
+        steps = np.diff([0, *counts])
+        per_touchdown = steps[steps > 0]
+        assert len(per_touchdown) == 23, (name, steps)
+        assert np.median(per_touchdown) <= 8, (name, sorted(per_touchdown))
+        assert per_touchdown.max() <= 30, (name, sorted(per_touchdown))
 
 
 def test_noisy_rates_keep_the_plant_on_its_own_model(monkeypatch):

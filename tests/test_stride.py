@@ -68,12 +68,14 @@ def test_eigenvalues_are_the_foot_placement_rule(analysis):
     (0.1533 +- 0.0740 i, 0.1347) to 1e-5 (measured 2.9e-6: a foot lands a little off its
     planned point, early, and is re-anchored where it lands; the literal rule shows the
     same 3e-6 as the offset of its neutral eigenvalues from 1) and the other six are below
-    5e-8 (measured at most 1.2e-8, the step's round-off): the backstepping gains (k1 up to 300 1/s) make the body
-    forget a perturbation within one 3.4 s cycle, so all the memory of the gait is in
-    the footholds."""
+    1e-6, 1e5 below the foot-placement ones (measured at most 1.2e-8: the finite
+    differences' round-off, the map's ~1e-14 over the step 1e-6, which differs between
+    CPUs and compiler releases; the bound leaves it a factor 100): the backstepping gains
+    (k1 up to 300 1/s) make the body forget a perturbation within one 3.4 s cycle, so all
+    the memory of the gait is in the footholds."""
     _, an = analysis
     np.testing.assert_allclose(np.sort_complex(an.eigenvalues[:3]), placement_eigenvalues(), rtol=0, atol=1e-5)
-    assert np.all(np.abs(an.eigenvalues[3:]) < 5e-8)
+    assert np.all(np.abs(an.eigenvalues[3:]) < 1e-6)
     assert an.stable and an.spectral_radius == pytest.approx(0.17028, abs=1e-5)
 
 
@@ -95,8 +97,9 @@ def test_perturbation_follows_the_linearization(analysis):
 def test_the_body_forgets_a_perturbation_within_a_cycle(analysis):
     """The six small eigenvalues on the map itself, not its finite differences: a 1e-3
     perturbation with no component along the three foot-placement modes (orthogonal to
-    their left eigenvectors) comes back after one cycle as at most 3e-11 (measured
-    2.6e-13 to 8.4e-12: shrunk by more than 1e8), while one along the real foot-placement
+    their left eigenvectors) comes back after one cycle as at most 1e-9, shrunk by 1e6
+    (measured 2.6e-13 to 8.4e-12, the map's round-off, which differs between CPUs and
+    compiler releases: the bound leaves it a factor 100), while one along the real foot-placement
     mode (eigenvalue 0.1347) comes back scaled by that eigenvalue (measured to 4.1e-8 and
     1.3e-7 of it; bound 1e-6)."""
     P, an = analysis
@@ -110,7 +113,7 @@ def test_the_body_forgets_a_perturbation_within_a_cycle(analysis):
     for _ in range(2):
         delta = body @ rng.normal(size=6)
         delta *= 1e-3 / np.abs(delta).max()
-        assert np.abs(P(an.fixed_point + delta) - an.fixed_point).max() < 3e-11
+        assert np.abs(P(an.fixed_point + delta) - an.fixed_point).max() < 1e-9
     lam_r, right = np.linalg.eig(an.jacobian)
     k = int(np.argmin(np.abs(lam_r - 0.1347)))
     assert abs(lam_r[k].imag) < 1e-12
@@ -122,13 +125,13 @@ def test_the_body_forgets_a_perturbation_within_a_cycle(analysis):
 def test_literal_foot_placement_leaves_the_spacing_neutral():
     """With the literal rule (each foot one S_L past its last foothold) the spacing of the
     feet is never corrected: three eigenvalues at 1 (measured 1.0000031: the landing point
-    moves by 3e-6 of a spacing error each cycle), the six others below 5e-8 (measured
-    1.2e-8)."""
+    moves by 3e-6 of a spacing error each cycle), the six others below 1e-6 (measured
+    1.2e-8, the finite differences' round-off: see the nominal map's test)."""
     P = StrideMap(fq.load_config("paper", overrides={"gait.foot_placement": "previous"}), "fuzzy")
     x = P.initial_guess(cycles=3)
     an = analyze(P, x, step=1e-6, newton=False, sweep=(1.0,))
     np.testing.assert_allclose(np.abs(an.eigenvalues[:3]), 1.0, rtol=0, atol=1e-5)
-    assert np.all(np.abs(an.eigenvalues[3:]) < 5e-8)
+    assert np.all(np.abs(an.eigenvalues[3:]) < 1e-6)
 
 
 def test_failures_and_bad_input():
