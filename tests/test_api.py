@@ -18,7 +18,7 @@ SRC = Path(fq.__file__).parent
 
 #: Layer of each top-level module or subpackage (lower numbers sit below).
 LAYERS = {
-    "errors": 0, "_validate": 0, "_records": 0, "_linalg": 0, "_version": 0, "_cores": 0,
+    "errors": 0, "_validate": 0, "_records": 0, "_linalg": 0, "_version": 0, "_cores": 0, "_files": 0,
     "params": 1, "config": 2, "model": 3, "control": 4, "sim": 5, "stability": 6, "sweep": 6.5,
     "report": 7, "cli": 8, "bench": 8, "__main__": 9, "__init__": 9,
 }

@@ -128,3 +128,23 @@ def test_written_files(robot, tmp_path):
     with pytest.raises(fq.InputError, match="format"):
         write_model(robot, tmp_path / "robot.obj")
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_failed_write_leaves_no_temporary_file(robot, tmp_path, monkeypatch):
+    """write_model through the atomic writer: when the rename fails (the destination is a
+    folder) or Ctrl-C arrives while the data is flushed, the error propagates and the
+    folder holds no ``.tmp`` (a writer without clean-up leaves one in both) and no model file."""
+    import os
+
+    (tmp_path / "robot.xml").mkdir()
+    with pytest.raises(IsADirectoryError):
+        write_model(robot, tmp_path / "robot.xml")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.xml"]
+
+    def interrupted(fd):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "fsync", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_model(robot, tmp_path / "robot.urdf")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["robot.xml"]

@@ -75,7 +75,7 @@ def cmd_simulate(args) -> dict:
            "duration_s": args.duration, "seed": args.seed, "status": s["status"], "ended_s": s["duration_s"],
            "summary": s, "written": [], "failed": [] if r.ok else [r.controller]}
     if args.out:
-        from .sim.result import write_atomic
+        from ._files import write_atomic
 
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
@@ -170,10 +170,10 @@ def cmd_export(args) -> dict:
 def cmd_walk(args) -> dict:
     from pathlib import Path
 
+    from ._files import write_atomic
     from .config import load_config
     from .report.figures import save_walk_figures
     from .sim import simulate
-    from .sim.result import write_atomic
     from .sim.scenario import scenario as lookup
 
     cfg = load_config(args.config)  # checked in _check_inputs, before anything runs

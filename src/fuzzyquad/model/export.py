@@ -16,13 +16,12 @@ a floor plane; nothing else collides.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from .._files import write_atomic
 from .layout import LEG_LINKS, LEGS, MOTOR_NAMES, N_Q, selection_matrix
 
 __all__ = ["to_mjcf", "to_urdf", "export_coordinates", "write_model"]
@@ -230,12 +229,4 @@ def write_model(robot, path, *, fmt: str | None = None, pose=None) -> Path:
         from ..errors import InputError
 
         raise InputError(f"format: expected 'mjcf' (.xml) or 'urdf', got {fmt!r} for {path}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, text)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._files import atomic_path, write_atomic
 from ..model.kinematics import points
 from ..params import robot_from_dict
 from .figures import LEG_COLORS, _plt
@@ -83,7 +84,8 @@ def animate(result, path, *, fps: float = 10.0, mp4: bool = True) -> list[Path]:
         fig.canvas.draw()
         images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]).convert("P", palette=Image.ADAPTIVE))
     plt.close(fig)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    write_atomic(path, lambda fh: images[0].save(fh, format="GIF", save_all=True, append_images=images[1:],
+                                                 duration=int(1000 / fps), loop=0))
     written = [path]
     ffmpeg = shutil.which("ffmpeg")
     if mp4 and ffmpeg:
@@ -91,8 +93,10 @@ def animate(result, path, *, fps: float = 10.0, mp4: bool = True) -> list[Path]:
         with tempfile.TemporaryDirectory() as tmp:
             for j, im in enumerate(images):
                 im.convert("RGB").save(Path(tmp) / f"f{j:05d}.png")
-            subprocess.run([ffmpeg, "-y", "-loglevel", "error", "-framerate", str(fps), "-i",
-                            str(Path(tmp) / "f%05d.png"), "-pix_fmt", "yuv420p", "-vf",
-                            "pad=ceil(iw/2)*2:ceil(ih/2)*2", str(mp4_path)], check=True)
+            # "-f mp4": the temporary name ends in .tmp, from which ffmpeg cannot tell the format
+            with atomic_path(mp4_path) as out:
+                subprocess.run([ffmpeg, "-y", "-loglevel", "error", "-framerate", str(fps), "-i",
+                                str(Path(tmp) / "f%05d.png"), "-pix_fmt", "yuv420p", "-vf",
+                                "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-f", "mp4", str(out)], check=True)
         written.append(mp4_path)
     return written

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .._files import write_atomic
 
 __all__ = ["plot_result", "plot_tracking", "plot_gains", "plot_com", "plot_feet", "plot_zmp", "save_walk_figures"]
 
@@ -151,7 +152,7 @@ def save_walk_figures(results, folder, prefix: str = "") -> list[Path]:
     figs += [(f"zmp_{r.controller}.png", plot_zmp(r)) for r in results]
     for name, fig in figs:
         path = folder / f"{prefix}{name}"
-        fig.savefig(path, dpi=110)
+        write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
         plt.close(fig)
         out.append(path)
     return out

@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from .._cores import check_workers
+from .._files import write_atomic
 from .._version import __version__
 from ..config import load_config
 from ..errors import InputError
 from ..sim import SCENARIOS, load_result, simulate
-from ..sim.result import write_atomic
 from ..stability import StrideMap, analyze
 from ..stability.margins import BOUNDS, KINDS as MARGIN_KINDS, TOLERANCES, _search
 
@@ -297,7 +297,7 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     write_atomic(out / "results.json", json.dumps(results, indent=1, default=_jsonable))
     write_atomic(out / "results.csv", _csv(results))
     write_atomic(out / "index.html", report_html.render(results, runs))
-    (out / "log.txt").write_text("\n".join(log.lines) + "\n")
+    write_atomic(out / "log.txt", "\n".join(log.lines) + "\n")
     return results
 
 
@@ -368,7 +368,7 @@ def _figures(out: Path, runs, results, quiet) -> dict:
     made = {}
 
     def save(name, fig, caption):
-        fig.savefig(out / f"{name}.png", dpi=80)
+        write_atomic(out / f"{name}.png", lambda fh: fig.savefig(fh, format="png", dpi=80))
         plt.close(fig)
         made[name] = {"file": f"{name}.png", "caption": caption}
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._files import write_atomic
 from ..errors import InputError
 from ..sweep.summary import SweepTable, load_sweep
 from .figures import _plt
@@ -183,7 +184,7 @@ def plot_sweep(folder, out=None, *, x: str | None = None, y: str | None = None,
 
     def save(fig, name):
         path = out / name
-        fig.savefig(path, dpi=110, bbox_inches="tight")
+        write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=110, bbox_inches="tight"))
         plt.close(fig)
         files.append(path)
 

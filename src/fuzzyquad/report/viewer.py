@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .._files import write_atomic
 from ..model.kinematics import points
 from ..params import robot_from_dict
-from ..sim.result import write_atomic
 
 __all__ = ["viewer_html", "write_viewer"]
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .._files import write_atomic  # in __all__: fuzzyquad.sim.result.write_atomic stays importable
 from ..errors import InputError
 from ..model.layout import MOTOR_NAMES
 
@@ -188,7 +187,7 @@ class SimulationResult:
         arrays = {name: getattr(self, name) for name in names}
         if self.meta.get("decimated", 1) > 1:
             arrays["com"] = self.center_of_mass()
-        npz = _atomic(_with(path, ".npz"), lambda fh: np.savez_compressed(fh, **arrays), binary=True)
+        npz = write_atomic(_with(path, ".npz"), lambda fh: np.savez_compressed(fh, **arrays))
         meta = {
             "format": "fuzzyquad-result-1",
             "status": self.status, "controller": self.controller, "scenario": self.scenario,
@@ -197,7 +196,7 @@ class SimulationResult:
             "meta": {k: v for k, v in self.meta.items() if k not in ("com",)},
             "summary": self.summary(),
         }
-        js = _atomic(_with(path, ".json"), lambda fh: fh.write(json.dumps(meta, indent=1, default=_json_default)))
+        js = write_atomic(_with(path, ".json"), json.dumps(meta, indent=1, default=_json_default))
         return npz, js
 
     def to_csv(self, path) -> Path:
@@ -210,8 +209,8 @@ class SimulationResult:
         # nine significant digits (what a reader of a table needs; the .npz keeps every
         # bit), the stance flags as 0/1
         fmt = ["%.9g"] * (data.shape[1] - 4) + ["%d"] * 4
-        return _atomic(Path(path), lambda fh: np.savetxt(fh, data, delimiter=",", fmt=fmt, header=",".join(cols),
-                                                         comments=""))
+        return write_atomic(path, lambda fh: np.savetxt(fh, data, delimiter=",", fmt=fmt, header=",".join(cols),
+                                                        comments=""), text=True)
 
     def plot(self, what: str = "tracking", ax=None):
         """Plot a view of the run (see :mod:`fuzzyquad.report.figures`); returns the figure.
@@ -250,24 +249,6 @@ def _stem(path) -> Path:
 
 def _with(stem: Path, suffix: str) -> Path:
     return stem.parent / (stem.name + suffix)
-
-
-def _atomic(path: Path, write, binary: bool = False) -> Path:
-    """Write through a temporary file in the same folder, then rename (never half a file)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb" if binary else "w") as fh:
-            write(fh)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; give it a normal file's mode
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def load_result(path) -> SimulationResult:
@@ -344,8 +325,3 @@ def _recompute(arrays, meta, perturbations) -> dict:
     return derived_quantities(plant_segments(plant, changes, dt, n), arrays["q"], arrays["qd"], arrays["voltages"],
                               arrays["forces"], arrays["stance"], arrays["accelerations"],
                               external_torques(pushes, dt, n, arrays["t"].shape[0]))
-
-
-def write_atomic(path, text: str) -> Path:
-    """Write a text file atomically (temporary file, then rename)."""
-    return _atomic(Path(path), lambda fh: fh.write(text))

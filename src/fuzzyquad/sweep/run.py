@@ -15,7 +15,6 @@ unchanged.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 import traceback
@@ -23,9 +22,9 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from .._cores import check_workers
+from .._files import atomic_path, write_atomic
 from .._version import __version__
 from ..errors import InputError
-from ..sim.result import write_atomic
 from .spec import MARGIN_MEASURES, SweepSpec
 
 __all__ = ["run_case", "run_sweep", "read_rows", "read_record", "write_table", "sweep_status", "spec_record"]
@@ -296,13 +295,11 @@ def write_table(out, case_ids=None) -> Path:
     columns = sorted({k for r in rows for k in r if k != "traceback"})
     table = pa.table({c: [r.get(c) for r in rows] for c in columns}) if rows else pa.table({})
     path = Path(out) / "table.parquet"
-    tmp = path.with_suffix(".parquet.tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        pq.write_table(table, tmp)
     if rows:
-        tmp = path.with_suffix(".csv.tmp")
-        pacsv.write_csv(table, tmp)
-        os.replace(tmp, path.with_suffix(".csv"))
+        with atomic_path(path.with_suffix(".csv")) as tmp:
+            pacsv.write_csv(table, tmp)
     return path
 
 

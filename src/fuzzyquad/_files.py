@@ -1,0 +1,172 @@
+"""Writing output files atomically: a reader finds the old file or the whole new one, never a part.
+
+Every file the package writes (results, sweep rows and tables, figures, animations, the
+report's pages and log, the viewer, the exported model) goes through this module::
+
+    write_atomic(path, text_or_bytes)
+    write_atomic(path, lambda fh: np.savez_compressed(fh, **arrays))
+    with atomic_path(path) as tmp:      # for writers that want a file name
+        pq.write_table(table, tmp)
+
+The data goes to a temporary file in the destination's folder (so that the rename stays
+on one file system), is flushed and ``fsync``-ed, gets a normal file's mode, replaces the
+destination with :func:`os.replace`, and the folder is ``fsync``-ed so that the rename
+itself survives a power cut (POSIX; best effort elsewhere). On any exception, a
+``KeyboardInterrupt`` too, the temporary file is removed and the destination is left as
+it was. Temporary files are named ``NAME.<random>.tmp``: readers that glob ``*.json``
+or ``*.png`` never see them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = ["atomic_path", "write_atomic"]
+
+
+def write_atomic(path, data: str | bytes | Callable[[IO[Any]], Any], *, text: bool = False) -> Path:
+    """Write a file atomically.
+
+    Parameters
+    ----------
+    path : str or path
+        The destination; its folder is made when missing.
+    data : str, bytes or callable
+        A ``str`` is written as UTF-8 text, ``bytes`` as they are. A callable is called
+        once with the open temporary file (binary, or UTF-8 text with ``text``) and
+        writes the contents itself, e.g. ``lambda fh: fig.savefig(fh, format="png")``;
+        it must not close the file.
+    text : bool
+        For a callable: give it a text file instead of a binary one.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    TypeError
+        When ``data`` is none of the three.
+    BaseException
+        Whatever the writing raised, after the temporary file was removed (the
+        destination is untouched).
+    """
+    if isinstance(data, str):
+        write, text = (lambda fh: fh.write(data)), True
+    elif isinstance(data, (bytes, bytearray, memoryview)):
+        write, text = (lambda fh: fh.write(data)), False
+    elif callable(data):
+        write = data
+    else:
+        raise TypeError(f"data: expected str, bytes or a function of a file, got {type(data).__name__}")
+    path = Path(path)
+    fd, tmp = _temporary(path)
+    try:
+        with os.fdopen(fd, "w" if text else "wb", **({"encoding": "utf-8"} if text else {})) as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        _commit(tmp, path)
+    except BaseException:
+        _discard(tmp)
+        raise
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path) -> Iterator[Path]:
+    """A temporary file name in the folder of ``path`` that becomes ``path`` when the block ends.
+
+    For writers that take a file name rather than a file (pyarrow's ``write_table``,
+    ``write_csv``, an ffmpeg command). The file exists (empty) when the block starts; the
+    writer replaces or overwrites it. Its name ends in ``.tmp``, not in ``path``'s suffix:
+    a writer that picks its format from the suffix must be told the format.
+
+    Parameters
+    ----------
+    path : str or path
+        The destination; its folder is made when missing.
+
+    Yields
+    ------
+    Path
+        The temporary file. When the block ends normally, it is ``fsync``-ed and renamed
+        to ``path``; when the block raises, it is removed and the exception propagates.
+    """
+    path = Path(path)
+    fd, tmp = _temporary(path)
+    os.close(fd)
+    try:
+        yield tmp
+        _fsync_file(tmp)
+        _commit(tmp, path)
+    except BaseException:
+        _discard(tmp)
+        raise
+
+
+def _temporary(path: Path) -> tuple[int, Path]:
+    """A new, empty temporary file beside ``path``: its descriptor and name."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    return fd, Path(tmp)
+
+
+def _commit(tmp: Path, path: Path) -> None:
+    """Give the written temporary file its final mode and name, and make the rename durable."""
+    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes the file private (0600); give it a normal file's mode
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def _discard(tmp: Path) -> None:
+    # after a successful rename the name is gone: nothing to remove then
+    with contextlib.suppress(OSError):
+        tmp.unlink(missing_ok=True)
+
+
+def _fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Flush a folder's entries (the rename); skipped where folders cannot be opened (Windows)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems refuse fsync on a folder; the rename is done regardless
+        pass
+    finally:
+        os.close(fd)
+
+
+def _umask() -> int:
+    """The process's umask.
+
+    Read from ``/proc`` where it is there: the only portable way, setting a umask and
+    restoring it, leaves the process-wide mask at 0 for a moment, when a file another
+    thread creates would be writable by everyone.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
