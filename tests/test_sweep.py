@@ -50,6 +50,35 @@ def test_local_sweep_is_the_same_on_one_and_two_workers_and_resumes(tmp_path):
     assert (tmp_path / "two" / "table.csv").exists()
 
 
+def test_a_torn_empty_or_foreign_part_is_missing_until_the_next_run_reruns_it(tmp_path):
+    """A part file without a readable row (half of a row's JSON, an empty file, a row of
+    another case) is not a finished case: --status counts it missing, the table leaves it
+    out, and the next run_sweep runs it again (as ran, not reused) and overwrites it. The
+    rerun rows equal the first ones (the runs are deterministic), each case once."""
+    import pyarrow.parquet as pq
+
+    spec = spec_from_dict({"name": "torn", "config": "paper", "controllers": ["fuzzy"], "duration": 0.5,
+                           "seeds": 4, "measures": ["status", "max_tracking_error_rad"]})
+    out = tmp_path / "o"
+    assert run_sweep(spec, out, workers=1, progress=False)["ran"] == 4
+    first = _rows(out)
+    torn, empty, foreign, kept = (out / "parts" / f"{c['case_id']}.json" for c in spec.cases())
+    torn.write_text(torn.read_text()[: len(torn.read_text()) // 2])
+    empty.write_text("")
+    foreign.write_text(kept.read_text())  # valid JSON, but the row of another case
+    status = sweep_status(out)
+    assert status["done"] == 1 and status["missing"] == 3 and status["by_status"] == {"ok": 1}
+    assert [r["case_id"] for r in read_rows(out)] == [kept.stem]
+    again = run_sweep(spec, out, workers=1, progress=False)
+    assert again["ran"] == 3 and again["reused"] == 1
+    status = sweep_status(out)
+    assert status["done"] == 4 and status["missing"] == 0 and status["by_status"] == {"ok": 4}
+    assert _rows(out) == first
+    ids = pq.read_table(out / "table.parquet").column("case_id").to_pylist()
+    assert sorted(ids) == sorted(c["case_id"] for c in spec.cases())  # each case exactly once
+    assert sorted(p.name for p in (out / "parts").iterdir()) == sorted(f"{i}.json" for i in ids)  # no .tmp
+
+
 def test_a_case_that_raises_is_a_row():
     case = spec_from_dict({**SMALL, "seeds": 1}).cases()[0]
     row = run_case({**case, "config": "no-such-preset"})

@@ -7,9 +7,10 @@ Layout of a sweep folder::
                              file, then a rename), also for cases that failed or raised
     DIR/table.parquet        the merged table (pyarrow), DIR/table.csv its CSV export
 
-A rerun with the same folder runs only the cases that have no part file, never one twice;
-changing the spec reuses every case whose id (the hash of its configuration and seed) is
-unchanged.
+A rerun with the same folder runs only the cases that have no readable row (no part file,
+or one that is empty, torn or not that case's row: see :func:`read_part`), never one
+twice; changing the spec reuses every case whose id (the hash of its configuration and
+seed) is unchanged.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from .._version import __version__
 from ..errors import InputError
 from .spec import MARGIN_MEASURES, SweepSpec
 
-__all__ = ["run_case", "run_sweep", "read_rows", "read_record", "write_table", "sweep_status", "spec_record"]
+__all__ = ["run_case", "run_sweep", "read_rows", "read_part", "read_record", "write_table", "sweep_status",
+           "spec_record"]
 
 
 def _row_head(case: dict) -> dict:
@@ -184,6 +186,28 @@ def _part(folder: Path, case_id: str) -> Path:
     return folder / "parts" / f"{case_id}.json"
 
 
+def read_part(path) -> dict | None:
+    """The row in a part file ``parts/<case_id>.json``, or None when it holds no row to trust.
+
+    A row is a JSON object with the file's case id as ``case_id`` and a ``status``
+    string. Parts are written atomically and ``fsync``-ed, so a torn one is rare, but what
+    the writer does not control can make one: a machine that stopped on a file system that
+    does not honour ``fsync``, a copy or a sync of the folder that stopped part way, an
+    edit by hand. Whatever the reason, a file that is missing, unreadable, empty, not
+    JSON, or not this case's row counts as no row: :func:`run_sweep` runs that case again
+    and overwrites the file, and :func:`read_rows` and :func:`sweep_status` leave it out.
+    The three share this function so that they agree on which cases are done.
+    """
+    path = Path(path)
+    try:
+        row = json.loads(path.read_text(encoding="utf-8"))
+    except (ValueError, OSError):  # missing, unreadable, not UTF-8 (a ValueError), not JSON
+        return None
+    if not isinstance(row, dict) or row.get("case_id") != path.stem or not isinstance(row.get("status"), str):
+        return None
+    return row
+
+
 def require_pyarrow():
     """The ``pyarrow`` module (the sweep's table), or an :class:`~fuzzyquad.errors.InputError`
     saying how to install it: checked before a sweep runs its first case."""
@@ -206,7 +230,8 @@ def require_dask():
 
 def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: bool = True,
               scheduler: str | None = None, max_retries: int = MAX_RETRIES) -> dict:
-    """Run the cases of ``spec`` that ``out`` has no row for; returns counts.
+    """Run the cases of ``spec`` that ``out`` has no readable row for (:func:`read_part`);
+    returns counts.
 
     ``workers``: local processes (default: the usable cores; 1 runs in this process).
     ``scheduler``: the address of a Dask distributed scheduler (``tcp://host:port``, the
@@ -221,7 +246,7 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
     (out / "parts").mkdir(parents=True, exist_ok=True)
     cases = spec.cases()
     write_atomic(out / "spec.json", json.dumps(spec_record(spec, cases), indent=1))
-    todo = [c for c in cases if not _part(out, c["case_id"]).exists()]
+    todo = [c for c in cases if read_part(_part(out, c["case_id"])) is None]
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -270,19 +295,12 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
 
 
 def read_rows(out, case_ids=None) -> list[dict]:
-    """The rows on disk (for ``case_ids`` only, in that order, when given)."""
+    """The readable rows on disk (:func:`read_part`; for ``case_ids`` only, in that order,
+    when given). A part file without a readable row is left out: the next
+    :func:`run_sweep` runs its case again."""
     folder = Path(out) / "parts"
-    if case_ids is None:
-        files = sorted(folder.glob("*.json"))
-    else:
-        files = [folder / f"{c}.json" for c in case_ids if (folder / f"{c}.json").exists()]
-    rows = []
-    for f in files:
-        try:
-            rows.append(json.loads(f.read_text()))
-        except (ValueError, OSError):
-            continue  # a torn file cannot exist (atomic writes); an unreadable one is rerun
-    return rows
+    files = sorted(folder.glob("*.json")) if case_ids is None else [folder / f"{c}.json" for c in case_ids]
+    return [row for row in map(read_part, files) if row is not None]
 
 
 def write_table(out, case_ids=None) -> Path:
@@ -312,7 +330,8 @@ def read_record(out) -> dict:
 
 
 def sweep_status(out) -> dict:
-    """A summary of a sweep on disk: cases expected, done, by status."""
+    """A summary of a sweep on disk: cases expected, done (with a readable row,
+    :func:`read_part`), missing (the cases the next :func:`run_sweep` runs), by status."""
     spec = read_record(out)
     rows = read_rows(out, spec.get("case_ids"))
     by_status: dict[str, int] = {}
