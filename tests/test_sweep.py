@@ -173,6 +173,67 @@ def test_dask_local_cluster_gives_the_same_table(tmp_path):
     assert _rows(tmp_path / "dask") == _rows(tmp_path / "local")
 
 
+def test_a_dask_worker_killed_mid_case_is_rerun_and_nothing_is_duplicated(tmp_path):
+    """SIGKILL the only Dask worker process while it runs a case: its nanny starts a new
+    worker, the scheduler gives the case to it (a task may lose its worker
+    ``distributed.scheduler.allowed-failures`` times, 3 by default, before it is a
+    KilledWorker), and the sweep ends with one row per case, status "ok" for the killed
+    one, equal to those of a run without the kill (wall times aside)."""
+    import os
+    import signal
+    import threading
+    import time
+
+    import pyarrow.parquet as pq
+
+    distributed = require_module("dask.distributed")  # the sweep extra; in the test extra
+    # 20 s walks: about 0.2 s each, and the first case in a fresh worker about 1 s more
+    # (numba's cache loaded), which is when the kill lands
+    spec = spec_from_dict({"name": "kill", "config": "paper", "controllers": ["fuzzy", "backstepping"],
+                           "duration": 20.0, "measures": ["status", "max_tracking_error_rad", "peak_voltage_V"],
+                           "perturbation": {"kind": "noise", "values": [0.0, 0.002]}})
+    run_sweep(spec, tmp_path / "local", workers=1, progress=False)
+
+    def running(dask_worker):  # on the worker: its process and the tasks executing now
+        return os.getpid(), [ts.key for ts in dask_worker.state.executing]
+
+    killed, watching = {}, threading.Event()
+
+    def kill_the_first_running_case(address):
+        with distributed.Client(address) as client:
+            watching.set()
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not killed:
+                for pid, keys in client.run(running).values():
+                    if keys:
+                        os.kill(pid, signal.SIGKILL)
+                        killed.update(pid=pid, key=keys[0])
+                        break
+                time.sleep(0.01)
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                                  processes=True) as cluster:
+        killer = threading.Thread(target=kill_the_first_running_case, args=(cluster.scheduler_address,))
+        killer.start()
+        assert watching.wait(30)
+        counts = run_sweep(spec, tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
+        killer.join()
+        assert killed, "no case was seen running"
+        with distributed.Client(cluster.scheduler_address) as client:
+            pids = list(client.run(os.getpid).values())
+            story = client.story(killed["key"])
+    assert pids and killed["pid"] not in pids  # the worker was killed, and replaced
+    # the scheduler gave the killed case to a worker twice: the killed one, then the new one
+    assert sum(1 for s in story if s[0] == "scheduler" and s[3] == "processing") == 2
+    assert counts["ran"] == 4 and counts["errors_in_this_run"] == 0
+    rows = {r["case_id"]: r for r in read_rows(tmp_path / "dask")}
+    assert rows[killed["key"].removeprefix("case-")]["status"] == "ok"
+    assert _rows(tmp_path / "dask") == _rows(tmp_path / "local")
+    ids = pq.read_table(tmp_path / "dask" / "table.parquet").column("case_id").to_pylist()
+    assert sorted(ids) == sorted(rows) == sorted(c["case_id"] for c in spec.cases())  # none twice, none missing
+    assert sorted(p.name for p in (tmp_path / "dask" / "parts").iterdir()) == sorted(f"{i}.json" for i in ids)
+
+
 def test_a_killed_worker_is_retried_and_a_case_that_always_kills_is_lost(tmp_path, monkeypatch):
     """A worker process that dies (os._exit) breaks the pool; its unfinished cases run again
     on a fresh one. A case that kills its worker every time is recorded as lost after the
