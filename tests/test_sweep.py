@@ -50,6 +50,35 @@ def test_local_sweep_is_the_same_on_one_and_two_workers_and_resumes(tmp_path):
     assert (tmp_path / "two" / "table.csv").exists()
 
 
+def test_a_torn_empty_or_foreign_part_is_missing_until_the_next_run_reruns_it(tmp_path):
+    """A part file without a readable row (half of a row's JSON, an empty file, a row of
+    another case) is not a finished case: --status counts it missing, the table leaves it
+    out, and the next run_sweep runs it again (as ran, not reused) and overwrites it. The
+    rerun rows equal the first ones (the runs are deterministic), each case once."""
+    import pyarrow.parquet as pq
+
+    spec = spec_from_dict({"name": "torn", "config": "paper", "controllers": ["fuzzy"], "duration": 0.5,
+                           "seeds": 4, "measures": ["status", "max_tracking_error_rad"]})
+    out = tmp_path / "o"
+    assert run_sweep(spec, out, workers=1, progress=False)["ran"] == 4
+    first = _rows(out)
+    torn, empty, foreign, kept = (out / "parts" / f"{c['case_id']}.json" for c in spec.cases())
+    torn.write_text(torn.read_text()[: len(torn.read_text()) // 2])
+    empty.write_text("")
+    foreign.write_text(kept.read_text())  # valid JSON, but the row of another case
+    status = sweep_status(out)
+    assert status["done"] == 1 and status["missing"] == 3 and status["by_status"] == {"ok": 1}
+    assert [r["case_id"] for r in read_rows(out)] == [kept.stem]
+    again = run_sweep(spec, out, workers=1, progress=False)
+    assert again["ran"] == 3 and again["reused"] == 1
+    status = sweep_status(out)
+    assert status["done"] == 4 and status["missing"] == 0 and status["by_status"] == {"ok": 4}
+    assert _rows(out) == first
+    ids = pq.read_table(out / "table.parquet").column("case_id").to_pylist()
+    assert sorted(ids) == sorted(c["case_id"] for c in spec.cases())  # each case exactly once
+    assert sorted(p.name for p in (out / "parts").iterdir()) == sorted(f"{i}.json" for i in ids)  # no .tmp
+
+
 def test_a_case_that_raises_is_a_row():
     case = spec_from_dict({**SMALL, "seeds": 1}).cases()[0]
     row = run_case({**case, "config": "no-such-preset"})
@@ -142,6 +171,67 @@ def test_dask_local_cluster_gives_the_same_table(tmp_path):
         counts = run_sweep(spec, tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
     assert counts["ran"] == len(spec.cases())
     assert _rows(tmp_path / "dask") == _rows(tmp_path / "local")
+
+
+def test_a_dask_worker_killed_mid_case_is_rerun_and_nothing_is_duplicated(tmp_path):
+    """SIGKILL the only Dask worker process while it runs a case: its nanny starts a new
+    worker, the scheduler gives the case to it (a task may lose its worker
+    ``distributed.scheduler.allowed-failures`` times, 3 by default, before it is a
+    KilledWorker), and the sweep ends with one row per case, status "ok" for the killed
+    one, equal to those of a run without the kill (wall times aside)."""
+    import os
+    import signal
+    import threading
+    import time
+
+    import pyarrow.parquet as pq
+
+    distributed = require_module("dask.distributed")  # the sweep extra; in the test extra
+    # 20 s walks: about 0.2 s each, and the first case in a fresh worker about 1 s more
+    # (numba's cache loaded), which is when the kill lands
+    spec = spec_from_dict({"name": "kill", "config": "paper", "controllers": ["fuzzy", "backstepping"],
+                           "duration": 20.0, "measures": ["status", "max_tracking_error_rad", "peak_voltage_V"],
+                           "perturbation": {"kind": "noise", "values": [0.0, 0.002]}})
+    run_sweep(spec, tmp_path / "local", workers=1, progress=False)
+
+    def running(dask_worker):  # on the worker: its process and the tasks executing now
+        return os.getpid(), [ts.key for ts in dask_worker.state.executing]
+
+    killed, watching = {}, threading.Event()
+
+    def kill_the_first_running_case(address):
+        with distributed.Client(address) as client:
+            watching.set()
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not killed:
+                for pid, keys in client.run(running).values():
+                    if keys:
+                        os.kill(pid, signal.SIGKILL)
+                        killed.update(pid=pid, key=keys[0])
+                        break
+                time.sleep(0.01)
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                                  processes=True) as cluster:
+        killer = threading.Thread(target=kill_the_first_running_case, args=(cluster.scheduler_address,))
+        killer.start()
+        assert watching.wait(30)
+        counts = run_sweep(spec, tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
+        killer.join()
+        assert killed, "no case was seen running"
+        with distributed.Client(cluster.scheduler_address) as client:
+            pids = list(client.run(os.getpid).values())
+            story = client.story(killed["key"])
+    assert pids and killed["pid"] not in pids  # the worker was killed, and replaced
+    # the scheduler gave the killed case to a worker twice: the killed one, then the new one
+    assert sum(1 for s in story if s[0] == "scheduler" and s[3] == "processing") == 2
+    assert counts["ran"] == 4 and counts["errors_in_this_run"] == 0
+    rows = {r["case_id"]: r for r in read_rows(tmp_path / "dask")}
+    assert rows[killed["key"].removeprefix("case-")]["status"] == "ok"
+    assert _rows(tmp_path / "dask") == _rows(tmp_path / "local")
+    ids = pq.read_table(tmp_path / "dask" / "table.parquet").column("case_id").to_pylist()
+    assert sorted(ids) == sorted(rows) == sorted(c["case_id"] for c in spec.cases())  # none twice, none missing
+    assert sorted(p.name for p in (tmp_path / "dask" / "parts").iterdir()) == sorted(f"{i}.json" for i in ids)
 
 
 def test_a_killed_worker_is_retried_and_a_case_that_always_kills_is_lost(tmp_path, monkeypatch):
