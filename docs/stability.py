@@ -140,14 +140,14 @@ def render(with_figures=True) -> str:
           "directions that are not states of the walking robot: a perturbation that lifts a stance foot or",
           "sets it moving is undone by the contact (the impact and the constraint) and appears as a zero",
           "eigenvalue, never as 0.500.", "",
-          "| controller | residual | spectral radius | eigenvalues | Jacobians differ | radius over the step sweep |",
+          "| controller | residual | spectral radius | eigenvalues | Jacobians differ | radius's spread over the step sweep |",
           "| --- | ---: | ---: | --- | ---: | --- |"]
     for ctrl in CONTROLLERS:
         a = an[ctrl, 0.0][1]
         radii = [r for _, r in a.fd_step_sweep]
         L.append(f"| {ctrl} | {a.residual:.1e} | {a.spectral_radius:.6f} | "
                  f"{', '.join(_eig(z) for z in a.eigenvalues[:3])}; the other six {_mags(a.eigenvalues[3:])} | "
-                 f"{a.jacobian_max_rel_diff:.1e} | {min(radii):.7f} to {max(radii):.7f} "
+                 f"{a.jacobian_max_rel_diff:.1e} | {max(radii) - min(radii):.1e} "
                  f"(steps {a.fd_step_sweep[0][0]:.0e} to {a.fd_step_sweep[-1][0]:.0e}) |")
     closed = placement_eigenvalues()
     a = an["fuzzy", 0.0][1]

@@ -1,8 +1,8 @@
 """The first compilation of the closed loop, split over two processes.
 
 numba compiles a kernel the first time it is called and keeps its machine code in an
-on-disk cache (``__pycache__`` beside the sources, or ``NUMBA_CACHE_DIR``); later
-processes load it in about a second. The first compilation itself runs on one core:
+on-disk cache (:func:`fuzzyquad._jit.kernel_cache_dir`, a folder named by the kernels'
+sources); later processes load it in about a second. The first compilation itself runs on one core:
 35-55 s on the 2-core machine of docs/performance.md, because every level of the call
 chain optimizes and emits again everything it links in (docs/profile-notes.md).
 
