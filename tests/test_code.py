@@ -106,7 +106,9 @@ _CALLER = "import numba\nfrom callee import f\n\n@numba.njit(cache=True)\ndef g(
 def test_numba_alone_runs_a_stale_callee(tmp_path):
     """Why the kernels' folder is named by the sources: numba's own cache checks only the
     file a function is defined in, so a caller cached before its callee (in another file)
-    was edited still runs the old callee. Two plain modules, no fuzzyquad."""
+    was edited still runs the old callee. Two plain modules, no fuzzyquad. (Should a numba
+    release track callees, this fails and says so: the reason for the named folder is gone,
+    and the package's own guarantee is the test above.)"""
     (tmp_path / "callee.py").write_text(_CALLEE.format("x * 2"))
     (tmp_path / "caller.py").write_text(_CALLER)
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}

@@ -19,11 +19,25 @@ def walks(request):
     return (fq.simulate(CFG, request.param, 20.0, engine="mujoco"), fq.simulate(CFG, request.param, 20.0))
 
 
+def _weight_balance(r, start=1000):
+    """The mean recorded normal force from sample ``start`` on over what Newton's law asks of
+    it, m (g + the CoM's mean vertical acceleration), minus 1: the CoM's rates taken from
+    its recorded path, so the ratio depends on the run's physics, not on how far the
+    body happens to rise or fall in the window on one MuJoCo release."""
+    com_y = r.center_of_mass()[:, 1]
+    rate = np.gradient(com_y, r.t)
+    acceleration = (rate[-1] - rate[start]) / (r.t[-1] - r.t[start])
+    robot = CFG.robot
+    return r.forces[start:, :, 1].sum(axis=1).mean() / (robot.total_mass * (robot.gravity + acceleration)) - 1.0
+
+
 def test_nominal_walk_agrees_with_the_native_engine(walks):
     """20 s, status ok on both engines, the same 23 touchdowns in the order ACBD; on MuJoCo's
     soft contacts the worst tracking error is 0.89 mrad against 0.035 native (bound 1.5 mrad)
     and the CoM path stays within 12.7 mm of the native one (bound 20 mm); the ground
-    carries the robot's weight (mean normal force 529.9 N = 54 kg x g to 0.1%)."""
+    carries the robot's weight and its CoM's acceleration (mean normal force 529.9 N, 54 kg
+    x g = 529.7 N; Newton's law with the CoM's own acceleration closes to 3.2e-6, bound
+    1e-4: a mean over 19 000 samples of forces sampled once a millisecond)."""
     mj, native = walks
     assert mj.status == native.status == "ok" and mj.t[-1] == pytest.approx(20.0)
     assert mj.meta["engine"] == "mujoco"
@@ -31,7 +45,7 @@ def test_nominal_walk_agrees_with_the_native_engine(walks):
     assert lands == "".join(e["leg"] for e in native.events_of("touchdown"))
     assert np.nanmax(np.abs(mj.tracking_error)) < 1.5e-3
     assert np.abs(mj.center_of_mass()[:, 0] - native.center_of_mass()[:, 0]).max() < 0.02
-    assert mj.forces[1000:, :, 1].sum(axis=1).mean() == pytest.approx(54.0 * 9.81, rel=1e-3)
+    assert abs(_weight_balance(mj)) < 1e-4
 
 
 @pytest.mark.parametrize("name, config, kwargs, status", [
@@ -85,7 +99,9 @@ def test_two_mujoco_steps_per_sample():
     the touchdown check uses the contacts of the last), the first two touchdowns land at
     0.848 and 1.695 s (measured; bound 1.5 samples), one and two samples before the 1 ms
     walk's 0.849 and 1.697 s (native 0.8498, 1.6998 s), and the ground carries the weight
-    (531.8 N measured, 54 kg x g = 529.7 N, 0.39% above; bound 0.5%)."""
+    and the CoM's acceleration (531.8 N measured, 0.39% above 54 kg x g = 529.7 N, the CoM
+    rising over the window; Newton's law with its own acceleration closes to 8.6e-5, bound
+    1e-3: a mean over 1000 samples of the forces of every other MuJoCo step)."""
     from fuzzyquad.sim.mujoco_engine import MujocoOptions
 
     r = fq.simulate(CFG, "fuzzy", 2.0, engine="mujoco", mujoco_options=MujocoOptions(timestep=5e-4))
@@ -93,6 +109,6 @@ def test_two_mujoco_steps_per_sample():
     lands = r.events_of("touchdown")
     assert [e["leg"] for e in lands] == ["A", "C"]
     assert [e["time"] for e in lands] == pytest.approx([0.848, 1.695], abs=1.5e-3)
-    assert r.forces[1000:, :, 1].sum(axis=1).mean() == pytest.approx(54.0 * 9.81, rel=5e-3)
+    assert abs(_weight_balance(r)) < 1e-3
     with pytest.raises(fq.InputError, match="timestep"):
         fq.simulate(CFG, "fuzzy", 0.1, engine="mujoco", mujoco_options=MujocoOptions(timestep=3e-4))
