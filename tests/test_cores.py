@@ -37,3 +37,60 @@ def test_reproduce_rejects_bad_workers_before_writing(tmp_path):
     with pytest.raises(fq.InputError, match="workers"):
         reproduce(out, workers=0)
     assert not out.exists()
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, dead but not yet reaped by its new parent, does not)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (a pool's workers are its children, or a fork server's)."""
+    out = []
+    try:
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{task}/children") as fh:
+                out += [int(x) for x in fh.read().split()]
+    except FileNotFoundError:
+        return []
+    return out + [d for child in out for d in _descendants(child)]
+
+
+_POOL_DRIVER = """
+import time
+from fuzzyquad._cores import worker_pool
+pool = worker_pool(2)
+futures = [pool.submit(time.sleep, 300) for _ in range(4)]
+time.sleep(0.5)
+print("READY", flush=True)
+time.sleep(300)
+"""
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/task"), reason="reads the process tree from Linux's /proc")
+def test_pool_workers_end_with_a_killed_parent():
+    """SIGKILL the process that owns a worker pool while its workers are busy (a 300 s
+    sleep each): both workers end within 2 s (they poll every 0.2 s), instead of
+    sleeping on and then waiting for work forever."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-c", _POOL_DRIVER], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "READY"
+        workers = _descendants(proc.pid)
+        assert len(workers) >= 2 and all(_alive(w) for w in workers)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.05)
+        assert not any(_alive(w) for w in workers)
+    finally:
+        proc.kill()

@@ -418,3 +418,57 @@ def test_nominal_walk_matches_the_stored_reference(cfg):
             np.testing.assert_allclose(got, ref[f"{name}_{key}"], rtol=0, atol=tol, err_msg=f"{name} {key}")
         touchdowns = [e["time"] for e in r.events_of("touchdown")]
         np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-10)
+
+
+def test_the_loop_cut_into_chunks_is_the_same_run(cfg, monkeypatch):
+    """The compiled loop runs CHUNK_STEPS integration steps per call so that Ctrl-C is
+    handled within a fraction of a second; where the calls are cut changes nothing: a
+    walk with a mass change, a push and noise (6 s) in one call, in the default chunks and
+    in chunks of 7 samples, bit for bit."""
+    from fuzzyquad.sim import driver
+
+    perturbations = (MassChange(3.0, 1.3), TorquePulse(3.0, 0.15, 50.0), SensorNoise(0.002))
+    runs = []
+    for chunk in (10**9, driver.CHUNK_STEPS, 7):
+        monkeypatch.setattr(driver, "CHUNK_STEPS", chunk)
+        runs.append(simulate(cfg, "fuzzy", 6.0, perturbations, seed=3))
+    for r in runs[1:]:
+        for k in ("q", "qd", "voltages", "forces", "k1", "k2", "stance"):
+            assert np.array_equal(getattr(r, k), getattr(runs[0], k)), k
+        assert r.events == runs[0].events and r.status == runs[0].status
+
+
+_LONG_RUN = """
+import fuzzyquad as fq
+cfg = fq.load_config("paper", {"simulation.substeps": 16})
+fq.simulate(cfg, "fuzzy", 0.01)  # the kernels loaded before the clock starts
+print("START", flush=True)
+try:
+    fq.simulate(cfg, "fuzzy", 60.0)
+    print("FINISHED", flush=True)
+except KeyboardInterrupt:
+    print("STOPPED", flush=True)
+"""
+
+
+def test_a_long_run_stops_on_ctrl_c_within_a_second():
+    """A single 60 s run at 16 steps a sample (several seconds of work, one compiled call
+    before the loop was cut into chunks) gets SIGINT half a second in: it stops with
+    KeyboardInterrupt within a second (a chunk is about 30 ms of work here)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-c", _LONG_RUN], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "START"
+        time.sleep(0.5)
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        line = proc.stdout.readline().strip()
+        waited = time.monotonic() - t0
+    finally:
+        proc.kill()
+        proc.wait()
+    assert line == "STOPPED" and waited < 1.0, (line, waited)

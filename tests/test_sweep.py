@@ -411,3 +411,44 @@ def test_ctrl_c_stops_the_sweep_at_once_and_the_same_command_resumes(tmp_path):
     assert f"{done} of 30 cases done" in err and "resumes" in err
     again = subprocess.run(cmd, check=True, capture_output=True, text=True)
     assert json.loads(again.stdout)["ran"] == 30 - done and sweep_status(out)["done"] == 30
+
+
+def test_no_worker_outlives_a_killed_driver(tmp_path):
+    """SIGKILL the sweep command alone (not its process group) while both workers run
+    cases (20 s walks at 16 steps a sample, a few seconds each): the workers end within 3 s
+    (they check their parent every 0.2 s), the sweep is left incomplete, and a rerun
+    completes it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from test_cores import _alive, _descendants
+
+    if not os.path.exists("/proc/self/task"):
+        pytest.skip("reads the process tree from Linux's /proc")
+    path = tmp_path / "s.toml"
+    path.write_text('name = "w"\nduration = 20.0\nseeds = 2\ncontrollers = ["fuzzy"]\n'
+                    '[overrides]\n"simulation.substeps" = 16\n'
+                    '[perturbation]\nkind = "noise"\nvalues = [0.0, 0.001]\n')
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "fuzzyquad", "sweep", str(path), "--out", str(out), "--workers", "2", "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and len(list((out / "running").glob("*"))) < 2:
+            time.sleep(0.05)
+        workers = [w for w in _descendants(proc.pid) if _alive(w)]
+        assert len(workers) >= 2
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.05)
+        assert not any(_alive(w) for w in workers)
+    finally:
+        proc.kill()
+    assert sweep_status(out)["missing"] > 0
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    assert sweep_status(out)["missing"] == 0

@@ -1,12 +1,18 @@
-"""The cores this process may run on, and how many processes a command starts."""
+"""The cores this process may run on, and the processes a command starts on them."""
 
 from __future__ import annotations
 
 import os
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
 
 from .errors import InputError
 
-__all__ = ["usable_cores", "check_workers"]
+__all__ = ["usable_cores", "check_workers", "worker_pool", "PARENT_POLL_S"]
+
+#: How often a worker process checks that the process that started it is still there.
+PARENT_POLL_S = 0.2
 
 
 def usable_cores() -> int:
@@ -27,3 +33,31 @@ def check_workers(workers, cap: int | None = None) -> int:
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers: expected a positive integer, got {workers!r}")
     return workers
+
+
+def _exit_with_parent() -> None:
+    """Pool initializer: end this worker when the process that started it is gone.
+
+    A driver killed with SIGKILL (or one that crashed) cannot stop its workers, and a
+    worker waiting for its next case would wait forever, holding its memory. A worker is
+    re-parented when its parent dies, so a thread that sees its parent pid change ends the
+    process at once (its case, if any, is unrecorded and runs again on the next resume).
+    The parent is the driver where workers are forked or spawned, and the fork server
+    where they come from one, which exits when the driver does. A thread rather than
+    Linux's parent-death signal: that signal follows the thread that started the worker,
+    which in a pool is not always the driver's main thread.
+    """
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="fuzzyquad-parent-watch", daemon=True).start()
+
+
+def worker_pool(max_workers: int) -> ProcessPoolExecutor:
+    """A pool of local worker processes that end with this process, also when it is
+    killed (:func:`_exit_with_parent`)."""
+    return ProcessPoolExecutor(max_workers=max_workers, initializer=_exit_with_parent)

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .._code import code_identity
-from .._cores import check_workers
+from .._cores import check_workers, worker_pool
 from .._files import write_atomic
 from .._version import __version__
 from ..config import load_config
@@ -133,9 +133,9 @@ class Cache:
             return
         bar = _bar(len(todo), "analyses", quiet)
         if workers > 1 and len(todo) > 1:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
+            from concurrent.futures import as_completed
 
-            with ProcessPoolExecutor(max_workers=min(workers, len(todo))) as pool:
+            with worker_pool(min(workers, len(todo))) as pool:
                 futures = {pool.submit(fn, *args): (label, key) for label, key, fn, args in todo}
                 for fut in as_completed(futures):
                     self._store(*futures[fut], fut.result())

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._cores import usable_cores
+from .._cores import _exit_with_parent, usable_cores
 from ..errors import InputError
 
 __all__ = ["precompile", "loop_is_cached", "PROCESSES_VARIABLE"]
@@ -189,6 +189,7 @@ def _helper() -> None:
     stderr, and the parent then compiles what is missing.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent()  # a killed parent cannot stop it: it ends itself
     try:
         if not _separate_function_ids():
             os._exit(3)

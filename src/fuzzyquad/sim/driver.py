@@ -139,8 +139,17 @@ def _noise(cfg, plan, perturbations, n, seed):
     return noise, sigma
 
 
-def _segments(perturbations, dt, n, progress):
-    """Sample indices where the plant or the external torque changes (and progress marks)."""
+#: Integration steps the compiled loop takes per call (about 30 ms of work at one step a
+#: sample on the machine of docs/performance.md): Python handles Ctrl-C between calls, so
+#: a run of any length or step count stops within a fraction of a second. A call costs
+#: well under a millisecond; the cut changes nothing (the loop's state lives in its
+#: records, the same runs bit for bit: tests/test_simulation.py).
+CHUNK_STEPS = 4000
+
+
+def _segments(perturbations, dt, n, progress, substeps: int = 1):
+    """Sample indices where the plant or the external torque changes, and cuts every
+    :data:`CHUNK_STEPS` integration steps (and at the progress marks)."""
     def k_of(time):
         return sample_index(time, dt, n)
 
@@ -150,7 +159,8 @@ def _segments(perturbations, dt, n, progress):
             cuts.add(k_of(p.time))
         elif isinstance(p, TorquePulse):
             cuts.update((k_of(p.start), k_of(p.start + p.duration)))
-    if progress:  # the bar moves every half second of simulated time (each call costs ~1 ms)
+    cuts.update(range(0, n + 1, max(1, CHUNK_STEPS // substeps)))
+    if progress:  # the bar moves every half second of simulated time
         cuts.update(range(0, n + 1, max(1, int(round(0.5 / dt)))))
     cuts = sorted(c for c in cuts if 0 <= c <= n + 1)
     segments = []
@@ -163,11 +173,11 @@ def _segments(perturbations, dt, n, progress):
 
 
 def _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, limits, noise, state, stance, out,
-                events, dyn_ws, ctrl_ws, sim_ws, bar) -> int:
+                events, dyn_ws, ctrl_ws, sim_ws, bar, substeps) -> int:
     """The native engine: the compiled loop, segment by segment."""
     status = ST_OK
     plants = {}
-    for a, b, changes, torque in _segments(perturbations, dt, n, progress):
+    for a, b, changes, torque in _segments(perturbations, dt, n, progress, substeps):
         if changes not in plants:
             robot = plant0
             for p in changes:
@@ -263,7 +273,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
                             events, dyn_ws, ctrl_ws, sim_ws, mujoco_options, bar, dt)
     else:
         status = _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, limits, noise, state,
-                             stance, out, events, dyn_ws, ctrl_ws, sim_ws, bar)
+                             stance, out, events, dyn_ws, ctrl_ws, sim_ws, bar, cfg.simulation.substeps)
     if bar is not None:
         bar.close()
 

@@ -19,11 +19,11 @@ import json
 import sys
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 
 from .._code import source_hash
-from .._cores import check_workers
+from .._cores import check_workers, worker_pool
 from .._files import atomic_path, write_atomic
 from .._version import __version__
 from ..errors import InputError
@@ -136,7 +136,7 @@ def _run_local(todo, workers, done, retried, max_retries, flags: Path):
         f.unlink()
     remaining = {c["case_id"]: c for c in todo}
     while remaining:
-        pool = ProcessPoolExecutor(max_workers=workers)
+        pool = worker_pool(workers)
         try:
             for fut in as_completed([pool.submit(_in_worker, c, str(flags)) for c in remaining.values()]):
                 row = fut.result()
@@ -161,7 +161,7 @@ def _run_local(todo, workers, done, retried, max_retries, flags: Path):
             for attempt in range(1, max_retries + 1):
                 retried(c)
                 try:
-                    with ProcessPoolExecutor(max_workers=1) as pool:
+                    with worker_pool(1) as pool:
                         done(pool.submit(_in_worker, c, str(flags)).result())
                     break
                 except BrokenProcessPool:
