@@ -112,6 +112,67 @@ def test_spec_file_and_cli(tmp_path, capsys):
     assert not (tmp_path / "b").exists()
 
 
+def _tree(folder):
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("name", ["../../../../escaped2", "../up", "/tmp/abs", "a/b", ".hidden", "..", "", "x" * 65,
+                                  "tab\there", 7])
+def test_a_name_that_is_not_one_plain_folder_name_is_refused(name):
+    """The name becomes the folder sweep-NAME: separators, a leading dot (``..`` among them),
+    an empty or over-long name or a non-string would write elsewhere or nowhere sensible."""
+    with pytest.raises(fq.ConfigError, match="<dict>: name: expected 1 to 64 letters"):
+        spec_from_dict({**SMALL, "name": name})
+
+
+def test_the_name_taken_from_the_file_is_checked_too(tmp_path):
+    path = tmp_path / "my sweep.toml"  # a space: not a plain folder name
+    path.write_text("duration = 0.5\n")
+    with pytest.raises(fq.ConfigError, match="name \\(from the file name 'my sweep.toml'; give name = ...\\)"):
+        load_spec(path)
+    assert spec_from_dict({**SMALL, "name": "a" + "b" * 63}).name == "a" + "b" * 63  # 64 characters: the edge
+    assert spec_from_dict({k: v for k, v in SMALL.items() if k != "name"}).name == "unnamed"
+
+
+def test_a_traversing_name_writes_nothing_and_a_plain_one_writes_below_the_working_directory(tmp_path, monkeypatch,
+                                                                                           capsys):
+    """The tester's case: run from ``a/b``, a name climbing four levels up. One ConfigError
+    naming the field, exit 2, and no file or folder made anywhere in the tree; a plain name
+    then writes ``sweep-NAME`` in the working directory and nowhere else."""
+    from fuzzyquad.cli import main
+
+    cwd = tmp_path / "a" / "b"
+    cwd.mkdir(parents=True)
+    (cwd / "s.toml").write_text('name = "../../../../escaped2"\nduration = 0.5\n')
+    before = _tree(tmp_path)
+    monkeypatch.chdir(cwd)
+    assert main(["sweep", "s.toml", "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "s.toml: name: expected" in err and "'../../../../escaped2'" in err and err.count("\n") == 1
+    assert _tree(tmp_path) == before
+    assert not list(tmp_path.parent.glob("*escaped2"))  # the folders above the test's own
+    (cwd / "s.toml").write_text('name = "tiny.v1"\nduration = 0.05\n')
+    assert main(["sweep", "s.toml", "--workers", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["out"] == "sweep-tiny.v1"
+    made = set(_tree(tmp_path)) - set(before)
+    assert "a/b/sweep-tiny.v1" in made and all(p.startswith("a/b/sweep-tiny.v1/") for p in made - {"a/b/sweep-tiny.v1"})
+
+
+def test_an_output_folder_that_is_a_file_is_bad_input_before_any_case_runs(tmp_path, monkeypatch, capsys):
+    import fuzzyquad.cli as cli
+
+    path = tmp_path / "s.toml"
+    path.write_text('name = "tiny"\nduration = 0.5\n')
+    (tmp_path / "taken").write_text("")
+    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    for out in ("taken", "taken/deeper"):
+        assert cli.main(["sweep", str(path), "--out", str(tmp_path / out)]) == 2
+        assert f"--out: {str(tmp_path / 'taken')!r} is a file, not a folder" in capsys.readouterr().err
+    assert cli.main(["walk", "--output", str(tmp_path / "taken"), "--duration", "0.1"]) == 2
+    assert "--output: " in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml", "taken"]
+
+
 def test_a_scheduler_without_dask_is_bad_input_before_anything_is_written(tmp_path, monkeypatch, capsys):
     """``--scheduler`` where dask is not installed (its import made to fail): exit 2 with how
     to install it, before the kernels are compiled or the output folder is made."""

@@ -309,7 +309,7 @@ def cmd_sweep(args) -> dict:
     if args.status:
         return sweep_status(args.status)
     spec = load_spec(args.spec)  # checked in _check_inputs, before any case runs
-    out = args.out or f"sweep-{spec.name}"
+    out = _sweep_folder(args, spec)
     try:
         counts = run_sweep(spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler)
     except KeyboardInterrupt:
@@ -375,6 +375,29 @@ def announce_compilation() -> None:
 _LOOP_COMMANDS = frozenset({"walk", "simulate", "bench", "poincare", "margin", "reproduce", "sweep"})
 
 
+#: The output folders the commands write into, checked before anything runs.
+_FOLDER_OPTIONS = (("walk", "--output"), ("simulate", "--out"), ("reproduce", "--out"), ("sweep-plot", "--out"))
+
+
+def _sweep_folder(args, spec) -> str:
+    """Where ``sweep`` writes: ``--out``, or ``sweep-NAME`` in the working directory (the
+    spec's name is one plain path component, :data:`fuzzyquad.sweep.spec.NAME_PATTERN`)."""
+    return args.out or f"sweep-{spec.name}"
+
+
+def _check_folder(option: str, folder) -> None:
+    """An :class:`~fuzzyquad.errors.InputError` when ``folder`` exists and is not a folder, or
+    a part of its path is a file, so that the command fails before it runs, not at its end."""
+    from pathlib import Path
+
+    path = Path(folder)
+    for part in (path, *path.parents):
+        if part.exists():
+            if not part.is_dir():
+                raise InputError(f"{option}: {str(part)!r} is a file, not a folder (given {str(folder)!r})")
+            return
+
+
 def _check_inputs(args) -> None:
     """Every command's input (preset or TOML, scenario, duration and seed, option
     combinations, worker counts, sweep spec, the optional packages it needs), checked
@@ -401,6 +424,9 @@ def _check_inputs(args) -> None:
                 raise InputError(f"--controllers: expected fuzzy and/or backstepping, got {name!r}")
     if args.command == "simulate" and args.figures and not args.out:
         raise InputError("--figures: needs --out DIR (where to write them)")
+    for command, option in _FOLDER_OPTIONS:
+        if args.command == command and getattr(args, option.lstrip("-")) is not None:
+            _check_folder(option, getattr(args, option.lstrip("-")))
     if args.command == "margin":
         from .stability.margins import check_margin_duration
 
@@ -413,7 +439,7 @@ def _check_inputs(args) -> None:
         from .sweep import load_spec
         from .sweep.run import require_pyarrow
 
-        load_spec(args.spec)
+        _check_folder("--out", _sweep_folder(args, load_spec(args.spec)))
         require_pyarrow()
         if args.scheduler is not None:
             from .sweep.run import require_dask

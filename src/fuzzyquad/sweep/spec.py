@@ -2,6 +2,8 @@
 
 Example (``examples/`` has more)::
 
+    name = "mass-push"               # the default output folder is sweep-NAME: 1-64 letters,
+                                     # digits, ".", "_", "-", starting with a letter or digit
     config = "paper"                 # a preset or a TOML path, or a list of them (an axis)
     controllers = ["fuzzy", "backstepping"]
     baseline = []                    # controllers run without the [parameters] grid ...
@@ -40,6 +42,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,6 +61,9 @@ MARGIN_MEASURES = ("mass_margin", "push_margin", "noise_margin")
 #: Measures a case can report (scalars of the run's summary, two analyses, the margins).
 MEASURES = ("status", "duration_s", "max_tracking_error_rad", "min_normal_force_N", "zmp_margin_min_m",
             "peak_voltage_V", "time_at_voltage_limit_s", "actuator_limited_s", "spectral_radius") + MARGIN_MEASURES
+#: What a sweep's ``name`` may be: it names the default output folder ``sweep-NAME``, so it is
+#: one plain path component (no separator, not ``.`` or ``..``, no leading dot) of at most 64 characters.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 _KEYS = ("config", "controllers", "baseline", "baseline_parameters", "duration", "seeds", "measures", "overrides",
          "perturbation",
          "parameters", "name", "description")
@@ -179,6 +185,18 @@ def _distinct(source, where, values: tuple) -> tuple:
     return values
 
 
+def _name(source, data) -> str:
+    """The spec's ``name`` (default: the file's name without ``.toml``, ``unnamed`` for a dict
+    without a file), one path component of :data:`NAME_PATTERN`."""
+    given = "name" in data
+    name = data["name"] if given else "unnamed" if source == "<dict>" else Path(source).stem
+    if not isinstance(name, str) or NAME_PATTERN.fullmatch(name) is None:
+        where = "name" if given else f"name (from the file name {Path(source).name!r}; give name = ...)"
+        _fail(source, where, f"expected 1 to 64 letters, digits, '.', '_' or '-', starting with a letter or digit "
+                             f"(it names the folder sweep-NAME), got {name!r}")
+    return name
+
+
 def _controllers(source, where, value, *, allow_empty) -> tuple:
     if not isinstance(value, list) or (not value and not allow_empty) or any(c not in CONTROLLERS for c in value):
         _fail(source, where, f"expected a {'' if allow_empty else 'non-empty '}list of 'fuzzy' and 'backstepping', "
@@ -233,6 +251,7 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
     unknown = sorted(set(data) - set(_KEYS))
     if unknown:
         _fail(source, unknown[0], f"unknown key (known: {', '.join(_KEYS)})")
+    name = _name(source, data)
     configs = data.get("config", "paper")
     configs = [configs] if isinstance(configs, str) else configs
     if not isinstance(configs, list) or not configs or not all(isinstance(c, str) for c in configs):
@@ -309,7 +328,7 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
                 except (ConfigError, InputError) as exc:
                     _fail(source, "parameters", f"the combination {dict(zip(names, combo))} is rejected on "
                                                 f"{config}: {exc}")
-    spec = SweepSpec(name=str(data.get("name", Path(source).stem)), configs=tuple(configs),
+    spec = SweepSpec(name=name, configs=tuple(configs),
                      controllers=controllers, baseline=baseline,
                      baseline_parameters=tuple(p for p in params if p in baseline_parameters), duration=duration, seeds=seeds,
                      measures=tuple(measures), overrides=tuple(sorted(overrides.items())),
