@@ -195,3 +195,35 @@ def test_version(capsys):
         main(["--version"])
     assert exit_info.value.code == 0
     assert capsys.readouterr().out.strip() == f"fuzzyquad {fq.__version__}"
+
+
+@pytest.mark.parametrize("fps", ["-1", "0", "nan", "inf", "1e6", "100.5"])
+def test_animate_fps_is_checked_before_anything_is_read_or_drawn(fps, tmp_path, monkeypatch, capsys):
+    """A negative rate drew one frame per sample, zero divided by zero; above 100 frames per
+    simulated second a GIF cannot play them (its delays are hundredths of a second). The
+    result named does not exist: the message is about --fps, so the rate was checked first."""
+    import fuzzyquad.report.animation as animation
+
+    monkeypatch.setattr(animation, "_draw", lambda *a, **k: pytest.fail("drew a frame"))
+    assert main(["animate", str(tmp_path / "none.npz"), "--fps", fps]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fuzzyquad: error: --fps: expected frames per simulated second above 0 and at most 100")
+    assert err.count("\n") == 1
+    with pytest.raises(fq.InputError, match="^fps: expected frames"):  # the API: before the result is touched
+        animation.animate(None, tmp_path / "x.gif", fps=float(fps))
+    from fuzzyquad.report.viewer import write_viewer
+
+    with pytest.raises(fq.InputError, match="^fps: expected frames"):
+        write_viewer(None, tmp_path / "x.html", fps=float(fps))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_walk_duration_beyond_an_hour_is_bad_input(tmp_path, monkeypatch, capsys):
+    import fuzzyquad.cli as cli
+
+    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    assert main(["walk", "--duration", "1e9", "--output", str(tmp_path / "o")]) == 2
+    assert "duration: at most 3600 s" in capsys.readouterr().err
+    assert main(["simulate", "nominal", "--duration", "3601", "--config", "paper"]) == 2
+    assert "duration: at most 3600 s" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

@@ -156,3 +156,13 @@ def test_overrides_recompute_derived_inertia(robot):
     assert long.links.inertia[3] == pytest.approx(7 * 1.2**2 / 12, rel=1e-15)
     given = robot.with_overrides({"links.inertia": [0.5] * 9}).with_overrides({"links.mass": [1.0] * 9})
     assert given.links.inertia == (0.5,) * 9
+
+
+def test_substeps_are_bounded():
+    """More than 1000 integration steps per control sample cannot improve on one (already
+    within 4e-11 rad of sixteen) and would make a run unstoppably long: refused when the
+    configuration is built, the edge accepted."""
+    assert fq.load_config("paper", {"simulation.substeps": 1000}).simulation.substeps == 1000
+    for n in (1001, 100_000_000):
+        with pytest.raises(fq.ConfigError, match=rf"simulation\.substeps: at most 1000 steps .* got {n}"):
+            fq.load_config("paper", {"simulation.substeps": n})

@@ -315,6 +315,25 @@ def test_bad_arguments(cfg):
         fq.run_scenario("mass-99")
 
 
+def test_duration_is_bounded_before_anything_runs(cfg, monkeypatch):
+    """An hour of simulated time at most, and 3.6e6 control samples (every sample is
+    recorded, about 700 bytes each): refused before the loop runs, the edge accepted by the
+    check."""
+    import fuzzyquad.sim.driver as driver
+
+    monkeypatch.setattr(driver, "_run_native", lambda *a, **k: pytest.fail("ran before checking the duration"))
+    for duration in (3600.5, 1e9):
+        with pytest.raises(fq.InputError, match=r"duration: at most 3600 s of simulated time"):
+            simulate(cfg, "fuzzy", duration)
+    fine = cfg.with_overrides({"control.sample_time": 1e-4})  # ten samples per ms
+    with pytest.raises(fq.InputError, match=r"duration: 1000 s at control.sample_time = 0.0001 s is 1e\+07 samples"):
+        simulate(fine, "fuzzy", 1000.0)
+    assert driver.check_duration_and_seed(3600.0, 0, 1e-3) == 3600.0  # the edges: 3.6e6 samples
+    assert driver.check_duration_and_seed(360.0, 0, 1e-4) == 360.0
+    with pytest.raises(fq.InputError, match="duration: at most 3600 s"):
+        fq.stability.margins("paper", duration=1e9)
+
+
 # ---------------------------------------------------------------- files
 def test_save_load_and_csv(cfg, tmp_path):
     r = simulate(cfg, "fuzzy", 1.0, (TorquePulse(0.5, 0.1, 20.0),), seed=7, scenario="custom")

@@ -112,6 +112,77 @@ def test_spec_file_and_cli(tmp_path, capsys):
     assert not (tmp_path / "b").exists()
 
 
+def _no_configuration(*args, **kwargs):
+    pytest.fail("a configuration was built (or cases expanded) before the size limits were checked")
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"seeds": 100_000_000}, "seeds: at most 10000 seeds per case, got 100000000"),
+    ({"seeds": 10_001}, "seeds: at most 10000"),
+    ({"perturbation": {"noise": {"linspace": [0, 0.1, 10_000_000]}}},
+     "perturbation.noise: linspace: at most 100000 values per axis, got a count of 10000000"),
+    ({"parameters": {"fuzzy.e_max": {"logspace": [-3, -1, 100_001]}}}, "parameters.fuzzy.e_max: logspace: at most"),
+    ({"perturbation": {"noise": {"linspace": [0, 0.1, 100_000]}}, "seeds": 11, "controllers": ["fuzzy"],
+      "parameters": {}}, r"spec: 1100000 cases .* at most 1000000 allowed"),  # one past the edge below
+    ({"perturbation": {"noise": {"linspace": [0, 0.1, 1000]}, "mass": {"linspace": [0, 0.1, 1000]}}, "seeds": 1,
+      "duration": 4.0},
+     r"spec: 4000000 cases"),  # two kinds x two controllers x two parameter values
+    ({"duration": 3601.0}, "duration: at most 3600 s"),
+])
+def test_oversized_specs_are_refused_before_anything_is_built(change, message, monkeypatch):
+    """Each limit is checked on the spec's numbers alone: no configuration is built, no
+    linspace of the oversized count made, no case expanded (each would take minutes)."""
+    import numpy as np
+
+    import fuzzyquad.sweep.spec as spec_module
+
+    monkeypatch.setattr(spec_module, "load_config", _no_configuration)
+    monkeypatch.setattr(spec_module.SweepSpec, "cases", _no_configuration)
+    real_linspace = np.linspace
+    monkeypatch.setattr(np, "linspace", lambda a, b, n: real_linspace(a, b, n) if n <= 100_000 else _no_configuration())
+    with pytest.raises(fq.ConfigError, match=message):
+        spec_from_dict({**SMALL, **change})
+
+
+def test_runs_of_too_many_samples_are_refused_in_the_spec():
+    """An hour is 3.6e6 samples at 1 ms but 3.6e7 at 0.1 ms: the samples per run are counted
+    on each configuration the spec builds (after overrides, and per swept value)."""
+    with pytest.raises(fq.ConfigError, match=r"duration: 3600 s at control.sample_time = 0.0001 s is 3.6e\+07"):
+        spec_from_dict({**SMALL, "duration": 3600.0, "overrides": {"control.sample_time": 1e-4}})
+    with pytest.raises(fq.ConfigError, match=r"parameters.control.sample_time: 1000 s at control.sample_time = 0.0001"):
+        spec_from_dict({**SMALL, "duration": 1000.0, "parameters": {"control.sample_time": [1e-3, 1e-4]}})
+
+
+def test_specs_at_the_limits_are_accepted():
+    """The edges: 10000 seeds, an axis of 100000 values, exactly a million cases (counted, not
+    expanded: their ids would take minutes)."""
+    assert spec_from_dict({**SMALL, "seeds": 10_000}).seeds == 10_000
+    spec = spec_from_dict({**SMALL, "controllers": ["fuzzy"], "parameters": {}, "seeds": 10,
+                           "perturbation": {"noise": {"linspace": [0, 0.1, 100_000]}}})
+    assert spec.n_cases == 1_000_000 and len(spec.perturbation[0][1]) == 100_000  # 1 x 1 x 1 x 100000 x 10
+    assert spec_from_dict({**SMALL, "duration": 3600.0}).duration == 3600.0
+
+
+def test_the_grid_is_checked_in_combination_only_within_fields_checked_together(monkeypatch):
+    """Two sections' values cannot clash (each section checks its own fields), so a 30 x 30
+    grid over fuzzy and gait builds 60 configurations, not 900; control and simulation are
+    checked together (the verdicts' window is counted in control samples): a 4 s window is
+    4000 samples of 1 ms but 4444 of 0.9 ms, beyond the 4096 allowed, and that combination
+    is refused although each value passes alone."""
+    import fuzzyquad.config as config_module
+
+    built = []
+    real = config_module.Config.with_overrides
+    monkeypatch.setattr(config_module.Config, "with_overrides", lambda self, o: built.append(o) or real(self, o))
+    spec_from_dict({**SMALL, "parameters": {"fuzzy.e_max": [0.01 + 0.001 * i for i in range(30)],
+                                            "gait.touchdown_speed": [0.02 + 0.001 * i for i in range(30)]}})
+    assert len(built) == 30 + 30
+    with pytest.raises(fq.ConfigError, match=r"parameters: the combination .*'control.sample_time': 0.0009, "
+                                             r"'simulation.violation_window': 4.0"):
+        spec_from_dict({**SMALL, "parameters": {"control.sample_time": [1e-3, 0.9e-3],
+                                                "simulation.violation_window": [0.05, 4.0]}})
+
+
 def _tree(folder):
     return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
 
@@ -276,14 +347,17 @@ def test_perturbation_grid_config_axis_and_baseline(tmp_path):
                            "perturbation": {"mass": [0.0, 1.0], "push": {"linspace": [0.0, 50.0, 2]}}})
     cases = spec.cases()
     assert len(cases) == 2 * (2 * 1 + 1) * 4  # configs x (grid x controllers + baseline) x perturbations
+    assert spec.n_cases == len(cases)  # the count the size limit is checked on, before any case is made
     assert len({c["case_id"] for c in cases}) == len(cases)
     base = [c for c in cases if c["baseline"]]
     assert len(base) == 8 and all(c["parameters"] == {"gait.apex_height": 0.06} for c in base)
     assert {tuple(sorted(c["perturbation"].items())) for c in cases} == {
         (("mass", m), ("push", p)) for m in (0.0, 1.0) for p in (0.0, 50.0)}
-    levels = spec_from_dict({"controllers": ["fuzzy"], "baseline": ["backstepping"],
-                             "baseline_parameters": ["fuzzy.y_small"],
-                             "parameters": {"fuzzy.e_max": [0.05, 0.1, 0.2], "fuzzy.y_small": [0.25, 0.5]}}).cases()
+    levels_spec = spec_from_dict({"controllers": ["fuzzy"], "baseline": ["backstepping"],
+                                  "baseline_parameters": ["fuzzy.y_small"],
+                                  "parameters": {"fuzzy.e_max": [0.05, 0.1, 0.2], "fuzzy.y_small": [0.25, 0.5]}})
+    levels = levels_spec.cases()
+    assert levels_spec.n_cases == len(levels)
     # the baseline over y_small only: 3 x 2 fuzzy cases and 2 fixed-gain ones
     assert sorted(c["parameters"]["fuzzy.y_small"] for c in levels if c["baseline"]) == [0.25, 0.5]
     assert len(levels) == 8 and all("fuzzy.e_max" not in c["parameters"] for c in levels if c["baseline"])

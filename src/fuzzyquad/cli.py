@@ -404,8 +404,7 @@ def _check_inputs(args) -> None:
     before anything is compiled, run or written, so that bad input fails at once."""
     from .config import load_config
 
-    if getattr(args, "config", None) is not None:
-        load_config(args.config)
+    cfg = load_config(args.config) if getattr(args, "config", None) is not None else None
     if getattr(args, "scenario", None) is not None:
         from .sim.scenario import scenario
 
@@ -413,7 +412,7 @@ def _check_inputs(args) -> None:
     if args.command in ("walk", "simulate"):
         from .sim.driver import check_duration_and_seed
 
-        check_duration_and_seed(args.duration, args.seed)
+        check_duration_and_seed(args.duration, args.seed, cfg.control.sample_time)
         if args.engine == "mujoco":
             from .sim.mujoco_engine import require_mujoco
 
@@ -445,6 +444,10 @@ def _check_inputs(args) -> None:
             from .sweep.run import require_dask
 
             require_dask()
+    if args.command == "animate":
+        from .report.animation import check_fps
+
+        check_fps(args.fps, "--fps")
     if args.command == "poincare":
         if not (np.isfinite(args.step) and args.step > 0):
             raise InputError(f"--step: expected a positive finite step, got {args.step}")
@@ -587,7 +590,8 @@ def build_parser() -> argparse.ArgumentParser:
     anim = sub.add_parser("animate", help="a saved result as a GIF (and MP4 with ffmpeg), paper Figs 10, 17")
     anim.add_argument("result", help="a saved result (NAME, NAME.npz or NAME.json)")
     anim.add_argument("--output", default=None, help="the .gif to write (default: beside the result)")
-    anim.add_argument("--fps", type=float, default=10.0, help="frames per simulated second (default 10)")
+    anim.add_argument("--fps", type=float, default=10.0,
+                      help="frames per simulated second, above 0 and at most 100 (default 10)")
     anim.add_argument("--json", action="store_true")
     anim.set_defaults(func=cmd_animate, show=lambda r: print("wrote " + ", ".join(r["written"])))
     view = sub.add_parser("view", help="a saved result as a self-contained HTML viewer")

@@ -18,7 +18,7 @@ from ._validate import build, check, merge, number, resolve, set_field, undot, v
 from .params import N_LINKS, Robot, robot_from_dict
 
 __all__ = ["load_robot", "load_config", "Config", "Gait", "Fuzzy", "Control", "Simulation", "MAX_WINDOW_SAMPLES",
-           "TABLE4_K1", "TABLE4_K2"]
+           "MAX_SUBSTEPS", "TABLE4_K1", "TABLE4_K2", "validation_group"]
 
 #: Table 4: maxima of k1_i and k2_i, i = 1..9.
 TABLE4_K1 = (300.0, 160.0, 160.0, 300.0, 300.0, 160.0, 160.0, 300.0, 180.0)
@@ -207,6 +207,11 @@ class Control:
 
 #: Most samples a sliding window of the verdict rules may span (its ring buffer is fixed).
 MAX_WINDOW_SAMPLES = 4096
+#: Most integration steps per control sample. One step already agrees with sixteen (the
+#: package's fine reference) to 4e-11 rad over the nominal walk, and the fourth-order error
+#: of 1000 steps is 1e-12 of one step's; beyond that a run only gets slower (a 20 s walk
+#: takes over a minute at 1000, each added step costing it about 0.08 s), so more is a mistake.
+MAX_SUBSTEPS = 1000
 
 
 @dataclass(frozen=True)
@@ -217,9 +222,10 @@ class Simulation:
 
     Parameters
     ----------
-    substeps : integration steps (fourth-order Runge-Kutta-Nystrom) per control sample
-        (1: the nominal walk then differs from one integrated with 16 steps per sample
-        by 4e-11 rad).
+    substeps : integration steps (fourth-order Runge-Kutta-Nystrom) per control sample,
+        1 to :data:`MAX_SUBSTEPS` = 1000 (1: the nominal walk then differs from one
+        integrated with 16 steps per sample by 4e-11 rad; more than 1000 cannot improve on
+        that and only makes a run unstoppably long).
     tracking_bound : |th - th_d| above this (rad) ends the run as ``tracking_lost``.
     fall_height : a hip or knee below this height (m) ends the run as ``fell``.
     violation_time, violation_window : a stance foot that the ground pulls on, or holds
@@ -244,6 +250,9 @@ class Simulation:
     def __post_init__(self) -> None:
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
             raise ConfigError(f"simulation.substeps: expected an integer >= 1, got {self.substeps!r}")
+        if self.substeps > MAX_SUBSTEPS:
+            raise ConfigError(f"simulation.substeps: at most {MAX_SUBSTEPS} steps per control sample (one already "
+                              f"agrees with sixteen to 4e-11 rad), got {self.substeps!r}")
         for name in ("tracking_bound", "fall_height", "violation_window", "max_rate"):
             _pos(self, "simulation", name)
         for name in ("violation_time", "impulse_time"):
@@ -300,6 +309,20 @@ class Config:
         """A validated copy with some values changed (nested tables or dotted keys)."""
         data = merge(self.to_dict(), undot(overrides, "<overrides>"), "<overrides>")
         return config_from_dict(data, source=f"{self.robot.source} + overrides")
+
+
+def validation_group(path: str) -> str:
+    """Which part of a configuration's checks a dotted field ``path`` takes part in.
+
+    Fields of different groups are checked apart (each section on its own, the robot's
+    tables together, and ``control`` with ``simulation``: the verdicts' window is counted
+    in control samples), so a grid of values needs its combinations checked only within
+    a group.
+    """
+    head = path.split(".", 1)[0]
+    if head not in _SECTIONS:
+        return "robot"
+    return "control" if head == "simulation" else head
 
 
 def config_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Config:

@@ -4,6 +4,7 @@ is on the PATH (``fuzzyquad animate RESULT``)."""
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 import tempfile
@@ -11,19 +12,37 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..model.kinematics import points
 from ..params import robot_from_dict
 from .figures import LEG_COLORS, _plt
 
-__all__ = ["animate", "frame_indices"]
+__all__ = ["animate", "frame_indices", "check_fps", "MAX_FPS"]
+
+#: Most frames per simulated second of an animation or a viewer. A GIF stores each frame's
+#: delay in hundredths of a second, so a faster animation cannot play at the rate asked for,
+#: and at the default 1 ms control sample 100 frames per second already draw every tenth sample.
+MAX_FPS = 100.0
 
 #: Lateral position (m) of each leg in the 3-D view: left legs A, C at +0.25, right B, D at -0.25.
 _SIDE = {"A": 0.25, "B": -0.25, "C": 0.25, "D": -0.25}
 _HIPS = {"A": "rear_hip", "B": "rear_hip", "C": "front_hip", "D": "front_hip"}
 
 
+def check_fps(fps, where: str = "fps") -> float:
+    """``fps`` as a float; an :class:`~fuzzyquad.errors.InputError` naming ``where`` unless it
+    is a finite number of frames per simulated second in (0, :data:`MAX_FPS`]."""
+    if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)):
+        raise InputError(f"{where}: expected a number of frames per simulated second, got {fps!r}")
+    if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
+        raise InputError(f"{where}: expected frames per simulated second above 0 and at most {MAX_FPS:g} "
+                         f"(a GIF's frame delays are hundredths of a second), got {fps!r}")
+    return float(fps)
+
+
 def frame_indices(result, fps: float) -> np.ndarray:
     """Sample indices of the frames at ``fps`` frames per simulated second (the last included)."""
+    fps = check_fps(fps)
     dt = float(np.median(np.diff(result.t))) if result.t.size > 1 else result.meta.get("sample_time", 1e-3)
     step = max(1, int(round(1.0 / (fps * dt))))
     idx = np.arange(0, result.t.size, step)
@@ -67,8 +86,10 @@ def animate(result, path, *, fps: float = 10.0, mp4: bool = True) -> list[Path]:
     """Write ``path`` (a .gif) and, with ffmpeg present and ``mp4``, the same as .mp4.
 
     Returns the files written. One frame per ``1 / fps`` s of simulated time, played at
-    ``fps`` frames per second (real time).
+    ``fps`` frames per second (real time); ``fps`` is above 0 and at most :data:`MAX_FPS`
+    = 100 (an :class:`~fuzzyquad.errors.InputError` otherwise, before anything is drawn).
     """
+    fps = check_fps(fps)
     from PIL import Image
 
     plt = _plt()

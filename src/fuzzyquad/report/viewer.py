@@ -17,6 +17,7 @@ import numpy as np
 from ..model.kinematics import points
 from ..params import robot_from_dict
 from ..sim.result import write_atomic
+from .animation import check_fps
 
 __all__ = ["viewer_html", "write_viewer"]
 
@@ -71,6 +72,7 @@ draw(0);
 
 
 def _frames(result, fps: float) -> dict:
+    fps = check_fps(fps)
     robot = robot_from_dict(result.meta["plant"], source="result")
     dt = float(np.median(np.diff(result.t))) if result.t.size > 1 else result.meta.get("sample_time", 1e-3)
     step = max(1, int(round(1.0 / (fps * dt))))
@@ -94,7 +96,8 @@ def _frames(result, fps: float) -> dict:
 
 
 def viewer_html(result, fps: float = 50.0) -> str:
-    """The viewer page of a result (see the module docstring)."""
+    """The viewer page of a result (see the module docstring), ``fps`` frames per simulated
+    second, above 0 and at most :data:`fuzzyquad.report.animation.MAX_FPS` = 100."""
     data = json.dumps(_frames(result, fps), separators=(",", ":"))
     title = f"{result.scenario}, {result.controller}: {result.status}"
     return ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"

@@ -84,26 +84,44 @@ def _describe(p) -> dict:
     return {"type": type(p).__name__, **dataclasses.asdict(p)}
 
 
-def check_duration_and_seed(duration, seed) -> float:
+#: Longest run, s of simulated time. The record keeps every control sample, about 700 bytes
+#: each before the derived arrays: at the default 1 ms an hour is 3.6e6 samples, 2.5 GB,
+#: which is already far past any study here (the paper's walks last 20 s).
+MAX_DURATION = 3600.0
+#: Most control samples in a run (an hour at the default 1 ms): with a shorter
+#: ``control.sample_time`` the same duration has more samples, and the record's memory and
+#: the run's time follow the samples, not the seconds.
+MAX_SAMPLES = 3_600_000
+
+
+def check_duration_and_seed(duration, seed, sample_time: float | None = None) -> float:
     """``duration`` as a float; an :class:`~fuzzyquad.errors.InputError` unless it is a
-    positive finite number of seconds and ``seed`` a non-negative integer."""
+    positive finite number of seconds up to :data:`MAX_DURATION` (with ``sample_time``, of
+    at most :data:`MAX_SAMPLES` samples) and ``seed`` a non-negative integer."""
     try:
         duration = float(duration)
     except (TypeError, ValueError):
         raise InputError(f"duration: expected a number of seconds, got {duration!r}") from None
     if not (math.isfinite(duration) and duration > 0):
         raise InputError(f"duration: must be a positive number of seconds, got {duration!r}")
+    if duration > MAX_DURATION:
+        raise InputError(f"duration: at most {MAX_DURATION:g} s of simulated time (every sample is recorded), "
+                         f"got {duration:g}")
+    if sample_time is not None and round(duration / sample_time) > MAX_SAMPLES:
+        raise InputError(f"duration: {duration:g} s at control.sample_time = {sample_time:g} s is "
+                         f"{round(duration / sample_time):.3g} samples, at most {MAX_SAMPLES:.3g} allowed "
+                         f"(every sample is recorded)")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
     return duration
 
 
-def _check_arguments(duration, perturbations, seed, plant, max_events):
+def _check_arguments(duration, perturbations, seed, plant, max_events, sample_time):
     if plant is not None and not isinstance(plant, Robot):
         raise InputError(f"plant: expected a Robot (e.g. fq.load_robot(...)) or None, got {plant!r}")
     if isinstance(max_events, bool) or not isinstance(max_events, (int, np.integer)) or max_events < 1:
         raise InputError(f"max_events: expected a positive integer, got {max_events!r}")
-    duration = check_duration_and_seed(duration, seed)
+    duration = check_duration_and_seed(duration, seed, sample_time)
     if isinstance(perturbations, _PERTURBATIONS):
         raise InputError(f"perturbations: expected a list of MassChange, TorquePulse or SensorNoise, got the single "
                          f"{perturbations!r}: pass [{type(perturbations).__name__}(...)]")
@@ -196,7 +214,8 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         Robot (the controller's nominal model), gait, fuzzy bank, control, simulation.
     controller : "fuzzy", "backstepping" or a :class:`~fuzzyquad.control.Controller`
     duration : float
-        Simulated time, s.
+        Simulated time, s: at most :data:`MAX_DURATION` = 3600 s and :data:`MAX_SAMPLES` =
+        3.6e6 control samples (an hour at 1 ms), since every sample is recorded.
     perturbations : sequence of MassChange, TorquePulse, SensorNoise
         Applied to the plant or the measurements; times are rounded to the sample grid.
     seed : int
@@ -235,7 +254,8 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         from .mujoco_engine import require_mujoco
 
         require_mujoco()
-    duration, perturbations = _check_arguments(duration, perturbations, seed, plant, max_events)
+    duration, perturbations = _check_arguments(duration, perturbations, seed, plant, max_events,
+                                               cfg.control.sample_time)
     nominal = ctrl.robot
     plant0 = nominal if plant is None else plant
     dt = cfg.control.sample_time

@@ -199,8 +199,13 @@ def _search(config, controller, kind, tolerance, bound, duration, seed, verbose,
 
 def check_margin_duration(duration) -> float:
     """``duration`` as a float; an :class:`~fuzzyquad.errors.InputError` unless the runs
-    last beyond the push (the perturbations act from ``PERTURBATION_TIME``)."""
+    last beyond the push (the perturbations act from ``PERTURBATION_TIME``) and at most
+    :data:`fuzzyquad.sim.driver.MAX_DURATION` (3600 s, as any run)."""
+    from ..sim.driver import MAX_DURATION
+
     duration = _value("duration", duration, positive=True)
+    if duration > MAX_DURATION:
+        raise InputError(f"duration: at most {MAX_DURATION:g} s of simulated time per run, got {duration:g}")
     if not duration > PERTURBATION_TIME + PUSH_DURATION:
         raise InputError(f"duration: must exceed {PERTURBATION_TIME + PUSH_DURATION:g} s (the perturbations act "
                          f"from t = {PERTURBATION_TIME:g} s), got {duration!r}")

@@ -49,10 +49,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import load_config
+from ..config import load_config, validation_group
+from ..sim.driver import MAX_DURATION, MAX_SAMPLES
 from ..errors import ConfigError, InputError
 
-__all__ = ["SweepSpec", "load_spec", "spec_from_dict", "case_id", "MEASURES", "KINDS", "MARGIN_MEASURES"]
+__all__ = ["SweepSpec", "load_spec", "spec_from_dict", "case_id", "MEASURES", "KINDS", "MARGIN_MEASURES", "MAX_SEEDS",
+           "MAX_VALUES", "MAX_CASES", "NAME_PATTERN"]
 
 KINDS = ("mass", "push", "noise")
 CONTROLLERS = ("fuzzy", "backstepping")
@@ -61,6 +63,15 @@ MARGIN_MEASURES = ("mass_margin", "push_margin", "noise_margin")
 #: Measures a case can report (scalars of the run's summary, two analyses, the margins).
 MEASURES = ("status", "duration_s", "max_tracking_error_rad", "min_normal_force_N", "zmp_margin_min_m",
             "peak_voltage_V", "time_at_voltage_limit_s", "actuator_limited_s", "spectral_radius") + MARGIN_MEASURES
+#: Most seeds per case: 10000 already pin a survival fraction to within 1% (the 95% Wilson
+#: interval's half-width is at most 0.98 / sqrt(seeds)).
+MAX_SEEDS = 10_000
+#: Most values of one axis (a list, or the count of a linspace or logspace): far finer than
+#: any parameter or perturbation can be told apart by a run.
+MAX_VALUES = 100_000
+#: Most cases of a spec, counted before any is made: a million 20 s walks are over two days
+#: of one core, and the list of cases alone holds about a gigabyte.
+MAX_CASES = 1_000_000
 #: What a sweep's ``name`` may be: it names the default output folder ``sweep-NAME``, so it is
 #: one plain path component (no separator, not ``.`` or ``..``, no leading dot) of at most 64 characters.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
@@ -93,6 +104,12 @@ class SweepSpec:
             raise InputError("values: this spec perturbs several kinds; see .perturbation")
         return self.perturbation[0][1] if self.perturbation else (0.0,)
 
+    @property
+    def n_cases(self) -> int:
+        """How many cases :meth:`cases` makes (counted, not made)."""
+        return _count(self.configs, self.controllers, self.baseline, self.baseline_parameters, self.perturbation,
+                      self.parameters, self.seeds)
+
     def cases(self) -> list[dict]:
         """Every case: config x parameter grid x controller x perturbation grid x seed, then
         the baseline controllers over the grid of ``baseline_parameters`` only."""
@@ -124,6 +141,14 @@ class SweepSpec:
                 for controller in self.baseline:
                     add(config, resolved, controller, params, True)
         return out
+
+
+def _count(configs, controllers, baseline, baseline_parameters, perturbation, parameters, seeds) -> int:
+    """How many cases :meth:`SweepSpec.cases` makes, from the axes' lengths alone."""
+    grid = math.prod(len(vals) for _, vals in parameters)
+    sub = math.prod(len(vals) for path, vals in parameters if path in baseline_parameters)
+    return (len(configs) * (grid * len(controllers) + sub * len(baseline))
+            * math.prod(len(vals) for _, vals in perturbation) * seeds)
 
 
 def case_id(case: dict, resolved: dict) -> str:
@@ -165,12 +190,16 @@ def _values(source, where, spec) -> tuple:
         n = args[2]
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             _fail(source, where, f"{kind}: count must be a positive integer, got {n!r}")
+        if n > MAX_VALUES:
+            _fail(source, where, f"{kind}: at most {MAX_VALUES} values per axis, got a count of {n}")
         vals = np.linspace(a, b, n) if kind == "linspace" else np.logspace(a, b, n)
         return _distinct(source, where, tuple(float(v) for v in vals))
     if not isinstance(spec, list):
         _fail(source, where, f"expected a list of values, got {spec!r}")
     if not spec:
         _fail(source, where, "empty list of values")
+    if len(spec) > MAX_VALUES:
+        _fail(source, where, f"at most {MAX_VALUES} values per axis, got {len(spec)}")
     for v in spec:
         if not isinstance(v, (bool, int, float, str)):
             _fail(source, where, f"expected numbers, strings or booleans, got {v!r}")
@@ -264,9 +293,13 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
     if both:
         _fail(source, "baseline", f"{both[0]!r} is also in controllers (a baseline runs without the grid)")
     duration = _number(source, "duration", data.get("duration", 20.0), positive=True)
+    if duration > MAX_DURATION:
+        _fail(source, "duration", f"at most {MAX_DURATION:g} s of simulated time per run, got {duration:g}")
     seeds = data.get("seeds", 1)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         _fail(source, "seeds", f"expected a positive integer, got {seeds!r}")
+    if seeds > MAX_SEEDS:
+        _fail(source, "seeds", f"at most {MAX_SEEDS} seeds per case, got {seeds}")
     measures = data.get("measures", ["status", "max_tracking_error_rad"])
     if not isinstance(measures, list) or not measures:
         _fail(source, "measures", f"expected a non-empty list, got {measures!r}")
@@ -298,17 +331,32 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
         _fail(source, "baseline_parameters", f"expected a list of paths of [parameters], got {baseline_parameters!r}")
     if baseline_parameters and not baseline:
         _fail(source, "baseline_parameters", "given without baseline controllers")
+    # counted from the axes' lengths, so that an oversized spec fails before its cases or
+    # its configurations are built
+    n_cases = _count(configs, controllers, baseline, baseline_parameters, perturbation, parameters, seeds)
+    if n_cases > MAX_CASES:
+        _fail(source, "spec", f"{n_cases} cases (configs x parameter grid x controllers, plus the baseline, x "
+                              f"perturbations x seeds), at most {MAX_CASES} allowed")
+
+    def samples(cfg, where):
+        n = round(duration / cfg.control.sample_time)
+        if n > MAX_SAMPLES:
+            _fail(source, where, f"{duration:g} s at control.sample_time = {cfg.control.sample_time:g} s is "
+                                 f"{n:.3g} samples per run, at most {MAX_SAMPLES:.3g} allowed")
+
     # build each distinct configuration once: unknown paths and rejected values fail here
     for config in configs:
         try:
             base = load_config(config)
         except ConfigError as exc:
             _fail(source, "config", str(exc))
+        over = base
         if overrides:
             try:
-                base.with_overrides(overrides)
+                over = base.with_overrides(overrides)
             except (ConfigError, InputError) as exc:
                 _fail(source, "overrides", str(exc))
+        samples(over, "duration")
         checked = set()
         for path, vals in parameters:
             for v in vals:
@@ -316,13 +364,19 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
                     continue
                 checked.add((path, repr(v)))
                 try:
-                    base.with_overrides({**overrides, path: v})
+                    one = base.with_overrides({**overrides, path: v})
                 except (ConfigError, InputError) as exc:
                     _fail(source, f"parameters.{path}", f"value {v!r} rejected on {config}: {exc}")
+                samples(one, f"parameters.{path}")
         # values valid one at a time can still clash together (y_small < y_big): the grid
-        names = [p for p, _ in parameters]
-        for combo in itertools.product(*[vals for _, vals in parameters]):
-            if len(combo) > 1:
+        # of each group of fields checked together, since fields of different groups are
+        # checked apart and cannot clash (a grid over two sections costs their sum, not product)
+        groups = {}
+        for path, vals in parameters:
+            groups.setdefault(validation_group(path), []).append((path, vals))
+        for group in groups.values():
+            names = [p for p, _ in group]
+            for combo in itertools.product(*[vals for _, vals in group]) if len(group) > 1 else ():
                 try:
                     base.with_overrides({**overrides, **dict(zip(names, combo))})
                 except (ConfigError, InputError) as exc:
