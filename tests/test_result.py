@@ -71,3 +71,73 @@ def test_corrupt_truncated_and_foreign_files(heavy_run, tmp_path):
     np.savez(npz, t=np.array([object()], dtype=object))
     with pytest.raises(fq.InputError, match="not a readable fuzzyquad result"):
         fq.load_result(tmp_path / "run")
+
+
+def _kernel_state():
+    """The versions compiled so far of the kernels that rebuild a loaded result's derived
+    arrays, and the files of the kernel cache: a new specialization shows in both."""
+    from fuzzyquad._jit import kernel_cache_dir
+    from fuzzyquad.model.dynamics import motor_outputs_k
+    from fuzzyquad.sim.derived import _geometry_batch_k
+
+    files = sorted(p.name for p in kernel_cache_dir().rglob("*"))
+    return len(_geometry_batch_k.signatures), len(motor_outputs_k.signatures), files
+
+
+CRAFTED = [
+    ("q", lambda a: a[:, :3], r"q: expected shape \((\d+), 11\), got \(\1, 3\)"),  # kernels would read past it
+    ("forces", lambda a: a.reshape(-1, 8), r"forces: expected shape \((\d+), 4, 2\), got \(\1, 8\)"),
+    ("t", lambda a: a[:, None], r"t: expected shape \(n,\)"),
+    ("q", lambda a: a.astype(np.int64), "q: expected floating-point numbers \\(float64\\), got int64"),
+    ("voltages", lambda a: a.astype(np.complex128), "voltages: expected floating-point numbers"),
+    ("stance", lambda a: a.astype(np.float64), "stance: expected booleans \\(bool\\), got float64"),
+    ("stance", lambda a: a.astype(np.int8), "stance: expected booleans \\(bool\\), got int8"),
+]
+
+
+@pytest.mark.parametrize("member, change, message", CRAFTED, ids=[m for _, _, m in CRAFTED])
+def test_arrays_of_another_shape_or_type_are_refused_before_any_kernel_sees_them(heavy_run, tmp_path, member,
+                                                                                 change, message):
+    """Only each array's rows were checked: a (n, 3) q loaded and the compiled kernels read
+    past its rows; an int64 q or a float stance compiled new versions of them. Each is one
+    InputError naming the file and the member, with nothing compiled."""
+    npz, _ = _saved(heavy_run, tmp_path)
+    fq.load_result(tmp_path / "run")  # the kernels compiled (or loaded) for the saved types
+    before = _kernel_state()
+    arrays = dict(np.load(npz))
+    arrays[member] = change(arrays[member])
+    np.savez_compressed(npz, **arrays)
+    with pytest.raises(fq.InputError, match=f"run.npz: {message}"):
+        fq.load_result(tmp_path / "run")
+    assert _kernel_state() == before
+
+
+def test_narrower_floats_and_other_layouts_are_widened_to_the_saved_values(heavy_run, tmp_path):
+    """float32 values are float64 values, so a float32 q loads as exactly those values (in
+    float64); a Fortran-ordered or big-endian float64 array is the same numbers in another
+    layout. None of them compiles a new kernel version."""
+    npz, _ = _saved(heavy_run, tmp_path)
+    fq.load_result(tmp_path / "run")
+    before = _kernel_state()
+    arrays = dict(np.load(npz))
+    arrays["q"] = arrays["q"].astype(np.float32)
+    arrays["qd"] = np.asfortranarray(arrays["qd"])
+    arrays["forces"] = arrays["forces"].astype(">f8")
+    np.savez_compressed(npz, **arrays)
+    back = fq.load_result(tmp_path / "run")
+    assert back.q.dtype == np.float64 and back.q.flags.c_contiguous
+    np.testing.assert_array_equal(back.q, heavy_run.q.astype(np.float32))
+    np.testing.assert_array_equal(back.qd, heavy_run.qd)
+    np.testing.assert_array_equal(back.forces, heavy_run.forces)
+    assert back.forces.dtype == np.float64 and back.forces.dtype.isnative
+    assert _kernel_state() == before
+
+
+def test_a_decimated_result_is_checked_too(heavy_run, tmp_path):
+    light = heavy_run.every(10)
+    light.save(tmp_path / "light")
+    arrays = dict(np.load(tmp_path / "light.npz"))
+    arrays["feet"] = arrays["feet"][:, :3]
+    np.savez_compressed(tmp_path / "light.npz", **arrays)
+    with pytest.raises(fq.InputError, match=r"light.npz: feet: expected shape \(\d+, 4, 2\)"):
+        fq.load_result(tmp_path / "light")

@@ -3,7 +3,7 @@
 Saved as a folder-free pair of files: ``NAME.npz`` (the recorded arrays, compressed, read
 with ``allow_pickle=False``) and ``NAME.json`` (status, events, parameters, summary), both
 written atomically; the derived arrays (currents, torques, feet, CoM, ZMP, support) are
-recomputed on loading. :meth:`SimulationResult.to_csv` exports the time series.
+recomputed on loading, after every stored array's shape and type are checked. :meth:`SimulationResult.to_csv` exports the time series.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..model.layout import MOTOR_NAMES
+from ..model.layout import MOTOR_NAMES, N_Q
 
 __all__ = ["SimulationResult", "load_result", "write_atomic"]
 
@@ -29,6 +29,12 @@ _ARRAYS = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "cu
 #: What a result file stores; the rest is recomputed on loading (fuzzyquad.sim.derived).
 _STORED = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "k1", "k2", "forces", "stance",
            "accelerations")
+#: Each array's shape after its n rows, as :meth:`SimulationResult.save` writes it (a
+#: decimated result's derived arrays and ``com`` too). Every one is float64 but ``stance``,
+#: bool: the compiled kernels that rebuild the derived arrays index them by these shapes.
+_SHAPES = {"t": (), "q": (N_Q,), "qd": (N_Q,), "theta_desired": (9,), "theta_desired_dot": (9,), "voltages": (8,),
+           "k1": (9,), "k2": (9,), "forces": (4, 2), "stance": (4,), "accelerations": (N_Q,), "currents": (8,),
+           "torques": (8,), "zmp": (), "zmp_multibody": (), "support": (2,), "feet": (4, 2), "com": (2,)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -287,7 +293,10 @@ def load_result(path) -> SimulationResult:
     ------
     InputError
         When a file is missing, or is not a whole fuzzyquad result (corrupt, truncated,
-        from another program, or with arrays of the wrong shape), naming the file.
+        from another program, or with an array of another shape or type than ``save``
+        writes), naming the file and the array. Floating-point arrays of fewer bits
+        (float16, float32) are widened to float64, which changes no value; integers,
+        complex numbers, wider floats and a ``stance`` that is not bool are refused.
     """
     path = _stem(path)
     js, npz = _with(path, ".json"), _with(path, ".npz")
@@ -305,15 +314,18 @@ def load_result(path) -> SimulationResult:
     missing += [k for k in ("events", "status", "controller", "scenario", "seed", "params", "meta") if k not in meta]
     if missing:
         raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
-    n = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
-    for k in _STORED:
-        if arrays[k].ndim == 0 or arrays[k].shape[0] != n:
-            raise InputError(f"{npz}: {k}: expected {n} rows like t, got shape {arrays[k].shape}")
+    if arrays["t"].ndim != 1:
+        raise InputError(f"{npz}: t: expected shape (n,), got {arrays['t'].shape}")
+    n = arrays["t"].shape[0]
     extra = dict(meta["meta"])
-    if extra.get("decimated", 1) > 1:
+    decimated = extra.get("decimated", 1) > 1
+    if decimated:
         missing = [k for k in _ARRAYS + ("com",) if k not in arrays]
         if missing:
             raise InputError(f"{path}: incomplete decimated result: {missing[0]} missing")
+    for k in _ARRAYS + ("com",) if decimated else _STORED:
+        arrays[k] = _conforming(npz, k, arrays[k], n)
+    if decimated:
         derived = {k: arrays[k] for k in _ARRAYS if k not in _STORED}
         extra["com"] = arrays["com"]
     else:
@@ -326,6 +338,24 @@ def load_result(path) -> SimulationResult:
         **{k: arrays[k] for k in _STORED}, **derived, events=tuple(meta["events"]), status=meta["status"],
         controller=meta["controller"], scenario=meta["scenario"], seed=meta["seed"], params=meta["params"],
         perturbations=tuple(meta.get("perturbations", ())), meta=extra)
+
+
+def _conforming(npz, name, arr, n) -> np.ndarray:
+    """``arr`` as :data:`_SHAPES` and the dtype say (widened to float64 when that is exact,
+    C-ordered), or an :class:`~fuzzyquad.errors.InputError` naming the member: a kernel fed
+    another shape would read past its rows, and another dtype would compile a new version."""
+    shape = (n,) + _SHAPES[name]
+    if arr.shape != shape:
+        rows = f" ({n} rows like t)" if arr.ndim == 0 or arr.shape[0] != n else ""
+        raise InputError(f"{npz}: {name}: expected shape {shape}{rows}, got {arr.shape}")
+    if name == "stance":
+        if arr.dtype != np.bool_:
+            raise InputError(f"{npz}: stance: expected booleans (bool), got {arr.dtype}")
+        return np.ascontiguousarray(arr)
+    # float16 and float32 values are all float64 values; an int64 or float128 may not be
+    if arr.dtype.kind != "f" or arr.dtype.itemsize > 8:
+        raise InputError(f"{npz}: {name}: expected floating-point numbers (float64), got {arr.dtype}")
+    return np.ascontiguousarray(arr, dtype=np.float64)
 
 
 def _recompute(arrays, meta, perturbations) -> dict:
