@@ -23,8 +23,8 @@ The commands that build a robot or run it (``walk``, ``simulate``, ``bench``, ``
 alias). Exit codes: 0 success; 1 a run ended with a failure status (its results are still
 written) or an analysis could not be carried out (a stride map whose run failed, a fixed
 point not found); 2 bad input (a malformed preset, an unknown scenario, an unreadable
-file, a bad option, a missing optional package), reported before anything is compiled,
-run or written; 130 stopped by
+file, a bad option or one beyond its limit, an output folder that is a file, a missing
+optional package), reported before anything is compiled, run or written; 130 stopped by
 Ctrl-C (a sweep keeps what it finished; the same command resumes). ``reproduce`` exits 0
 when some of its scenario runs end with a failure status: those are results of the study
 (the paper's failing cases among them), listed in its report.
@@ -309,7 +309,7 @@ def cmd_sweep(args) -> dict:
     if args.status:
         return sweep_status(args.status)
     spec = load_spec(args.spec)  # checked in _check_inputs, before any case runs
-    out = args.out or f"sweep-{spec.name}"
+    out = _sweep_folder(args, spec)
     try:
         counts = run_sweep(spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler)
     except KeyboardInterrupt:
@@ -375,14 +375,36 @@ def announce_compilation() -> None:
 _LOOP_COMMANDS = frozenset({"walk", "simulate", "bench", "poincare", "margin", "reproduce", "sweep"})
 
 
+#: The output folders the commands write into, checked before anything runs.
+_FOLDER_OPTIONS = (("walk", "--output"), ("simulate", "--out"), ("reproduce", "--out"), ("sweep-plot", "--out"))
+
+
+def _sweep_folder(args, spec) -> str:
+    """Where ``sweep`` writes: ``--out``, or ``sweep-NAME`` in the working directory (the
+    spec's name is one plain path component, :data:`fuzzyquad.sweep.spec.NAME_PATTERN`)."""
+    return args.out or f"sweep-{spec.name}"
+
+
+def _check_folder(option: str, folder) -> None:
+    """An :class:`~fuzzyquad.errors.InputError` when ``folder`` exists and is not a folder, or
+    a part of its path is a file, so that the command fails before it runs, not at its end."""
+    from pathlib import Path
+
+    path = Path(folder)
+    for part in (path, *path.parents):
+        if part.exists():
+            if not part.is_dir():
+                raise InputError(f"{option}: {str(part)!r} is a file, not a folder (given {str(folder)!r})")
+            return
+
+
 def _check_inputs(args) -> None:
     """Every command's input (preset or TOML, scenario, duration and seed, option
     combinations, worker counts, sweep spec, the optional packages it needs), checked
     before anything is compiled, run or written, so that bad input fails at once."""
     from .config import load_config
 
-    if getattr(args, "config", None) is not None:
-        load_config(args.config)
+    cfg = load_config(args.config) if getattr(args, "config", None) is not None else None
     if getattr(args, "scenario", None) is not None:
         from .sim.scenario import scenario
 
@@ -390,7 +412,7 @@ def _check_inputs(args) -> None:
     if args.command in ("walk", "simulate"):
         from .sim.driver import check_duration_and_seed
 
-        check_duration_and_seed(args.duration, args.seed)
+        check_duration_and_seed(args.duration, args.seed, cfg.control.sample_time)
         if args.engine == "mujoco":
             from .sim.mujoco_engine import require_mujoco
 
@@ -401,6 +423,9 @@ def _check_inputs(args) -> None:
                 raise InputError(f"--controllers: expected fuzzy and/or backstepping, got {name!r}")
     if args.command == "simulate" and args.figures and not args.out:
         raise InputError("--figures: needs --out DIR (where to write them)")
+    for command, option in _FOLDER_OPTIONS:
+        if args.command == command and getattr(args, option.lstrip("-")) is not None:
+            _check_folder(option, getattr(args, option.lstrip("-")))
     if args.command == "margin":
         from .stability.margins import check_margin_duration
 
@@ -413,12 +438,16 @@ def _check_inputs(args) -> None:
         from .sweep import load_spec
         from .sweep.run import require_pyarrow
 
-        load_spec(args.spec)
+        _check_folder("--out", _sweep_folder(args, load_spec(args.spec)))
         require_pyarrow()
         if args.scheduler is not None:
             from .sweep.run import require_dask
 
             require_dask()
+    if args.command == "animate":
+        from .report.animation import check_fps
+
+        check_fps(args.fps, "--fps")
     if args.command == "poincare":
         if not (np.isfinite(args.step) and args.step > 0):
             raise InputError(f"--step: expected a positive finite step, got {args.step}")
@@ -561,7 +590,8 @@ def build_parser() -> argparse.ArgumentParser:
     anim = sub.add_parser("animate", help="a saved result as a GIF (and MP4 with ffmpeg), paper Figs 10, 17")
     anim.add_argument("result", help="a saved result (NAME, NAME.npz or NAME.json)")
     anim.add_argument("--output", default=None, help="the .gif to write (default: beside the result)")
-    anim.add_argument("--fps", type=float, default=10.0, help="frames per simulated second (default 10)")
+    anim.add_argument("--fps", type=float, default=10.0,
+                      help="frames per simulated second, above 0 and at most 100 (default 10)")
     anim.add_argument("--json", action="store_true")
     anim.set_defaults(func=cmd_animate, show=lambda r: print("wrote " + ", ".join(r["written"])))
     view = sub.add_parser("view", help="a saved result as a self-contained HTML viewer")
