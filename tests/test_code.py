@@ -198,3 +198,14 @@ def test_package_kernels_only_change_numba_for_themselves():
     from fuzzyquad.sim.loop import run_segment_k
 
     assert Path(run_segment_k.stats.cache_path).parent == _jit.kernel_cache_dir()
+
+
+def test_bounds_checked_kernels_have_a_folder_of_their_own(monkeypatch):
+    """numba's cache index does not record NUMBA_BOUNDSCHECK, so checked and unchecked
+    machine code must not share a folder."""
+    from numba.core import config
+
+    monkeypatch.setattr(config, "BOUNDSCHECK", 1)
+    checked = _jit._folder_name()
+    monkeypatch.setattr(config, "BOUNDSCHECK", None)
+    assert checked == _jit._folder_name() + "-boundscheck"

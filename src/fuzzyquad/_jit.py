@@ -11,7 +11,8 @@ again (about a minute). The folder is chosen once per process:
 - ``FUZZYQUAD_CACHE_DIR``, if set, else ``NUMBA_CACHE_DIR``, else the user's cache folder
   (``$XDG_CACHE_HOME`` or ``~/.cache`` on Linux, ``~/Library/Caches`` on macOS,
   ``%LOCALAPPDATA%`` on Windows), then ``fuzzyquad/numba/``;
-- inside it, ``<hash>-numba<release>-py<major><minor>``;
+- inside it, ``<hash>-numba<release>-py<major><minor>`` (``-boundscheck`` appended under
+  ``NUMBA_BOUNDSCHECK=1``, which numba's own cache does not tell apart);
 - a folder that cannot be written falls back to the temporary folder.
 
 Only the package's kernels use it: numba's global setting is restored after each
@@ -61,8 +62,11 @@ def _base() -> Path:
 
 
 def _folder_name() -> str:
+    # numba's cache index does not record NUMBA_BOUNDSCHECK: bounds-checked machine code
+    # gets a folder of its own, or a checked run could load unchecked code (and the reverse)
+    checked = "-boundscheck" if _numba_config.BOUNDSCHECK else ""
     return (f"{kernel_source_hash()[:16]}-numba{numba.__version__}"
-            f"-py{sys.version_info[0]}{sys.version_info[1]}")
+            f"-py{sys.version_info[0]}{sys.version_info[1]}{checked}")
 
 
 def _usable(folder: Path) -> bool:
