@@ -587,3 +587,26 @@ def test_no_worker_outlives_a_killed_driver(tmp_path):
     assert sweep_status(out)["missing"] > 0
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     assert sweep_status(out)["missing"] == 0
+
+
+def test_case_ids_of_an_expansion_are_those_of_case_id():
+    """cases() serializes each config's part of the ids once (4.5 us a case, a million cases
+    in 4.5 s on the machine of docs/performance.md, against 85 us when every id hashed the
+    whole resolved config); the ids are those case_id() gives each case alone, all distinct,
+    and each field changes them."""
+    from fuzzyquad.sweep.spec import case_id
+
+    spec = spec_from_dict({"name": "ids", "seeds": 3, "controllers": ["fuzzy", "backstepping"],
+                           "baseline": [], "perturbation": {"noise": [0.0, 0.001], "push": [0.0, 10.0]},
+                           "parameters": {"gait.touchdown_speed": [0.02, 0.05]}})
+    cases = spec.cases()
+    resolved = fq.load_config("paper").to_dict()
+    assert [c["case_id"] for c in cases] == [case_id(c, resolved) for c in cases]
+    assert len({c["case_id"] for c in cases}) == len(cases) == 2 * 2 * 4 * 3
+    base = cases[0]
+    for field, value in (("seed", 7), ("controller", "backstepping"), ("baseline", True), ("duration", 19.0),
+                         ("perturbation", {"noise": 0.002, "push": 0.0}), ("parameters", {}), ("config", "rated"),
+                         ("measures", ["status"])):
+        assert case_id({**base, field: value}, resolved) != base["case_id"], field
+    other = dict(resolved, name="other")
+    assert case_id(base, other) != base["case_id"]

@@ -118,28 +118,31 @@ class SweepSpec:
         kinds = [k for k, _ in self.perturbation]
         perturbations = [dict(zip(kinds, combo))
                          for combo in itertools.product(*[vals for _, vals in self.perturbation])]
+        pert_json = [_canonical(p) for p in perturbations]
         out = []
 
-        def add(config, resolved, controller, params, baseline):
-            for pert in perturbations:
+        def add(config, head, controller, params, baseline):
+            # the ids hash what the case's fields serialize to; the configuration's part and
+            # each perturbation's are serialized once, so a million cases take seconds
+            params_json = _canonical(params)
+            for pert, pj in zip(perturbations, pert_json):
                 for seed in range(self.seeds):
-                    case = {"config": config, "controller": controller, "baseline": baseline,
-                            "perturbation": pert, "seed": seed, "duration": self.duration, "parameters": params,
-                            "measures": list(self.measures)}
-                    case["case_id"] = case_id(case, resolved)
-                    out.append(case)
+                    out.append({"config": config, "controller": controller, "baseline": baseline,
+                                "perturbation": pert, "seed": seed, "duration": self.duration, "parameters": params,
+                                "measures": list(self.measures),
+                                "case_id": _case_digest(head, controller, baseline, pj, params_json, seed)})
 
         for config in self.configs:
-            resolved = load_config(config).to_dict()
+            head = _config_head(config, load_config(config).to_dict(), self.duration, self.measures)
             for combo in grid:
                 params = dict(self.overrides) | dict(zip(names, combo))
                 for controller in self.controllers:
-                    add(config, resolved, controller, params, False)
+                    add(config, head, controller, params, False)
             sub = [(p, vals) for p, vals in self.parameters if p in self.baseline_parameters]
             for combo in itertools.product(*[vals for _, vals in sub]):
                 params = dict(self.overrides) | dict(zip([p for p, _ in sub], combo))
                 for controller in self.baseline:
-                    add(config, resolved, controller, params, True)
+                    add(config, head, controller, params, True)
         return out
 
 
@@ -157,13 +160,28 @@ def case_id(case: dict, resolved: dict) -> str:
     flag too: they are columns of the row) and the code that computes it: the hash of the
     package's source files and the releases of its libraries
     (:func:`fuzzyquad._code.code_identity`), so that a row of other code is never reused."""
+    head = _config_head(case["config"], resolved, case["duration"], case["measures"])
+    return _case_digest(head, case["controller"], case["baseline"], _canonical(case["perturbation"]),
+                        _canonical(case["parameters"]), case["seed"])
+
+
+def _canonical(value) -> str:
+    return json.dumps(value, sort_keys=True)
+
+
+def _config_head(config, resolved: dict, duration, measures) -> bytes:
+    """The digest of a case's fields that a sweep's cases of one config share."""
     from .._code import code_identity
 
-    blob = json.dumps({k: case[k] for k in ("config", "controller", "baseline", "perturbation", "seed", "duration",
-                                             "parameters", "measures")}
-                      | {"resolved": resolved, "code": code_identity()},
-                      sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+    blob = _canonical({"config": config, "resolved": resolved, "code": code_identity(), "duration": duration,
+                       "measures": list(measures)})
+    return hashlib.sha256(blob.encode()).digest()
+
+
+def _case_digest(head: bytes, controller, baseline, perturbation_json: str, parameters_json: str, seed) -> str:
+    # NUL cannot occur in JSON text (it is escaped there), so the fields cannot run together
+    fields = f"\0{controller}\0{bool(baseline)}\0{perturbation_json}\0{parameters_json}\0{int(seed)}"
+    return hashlib.sha256(head + fields.encode()).hexdigest()[:16]
 
 
 def _fail(source, where, msg):
