@@ -206,13 +206,16 @@ def _same_run(a, b) -> bool:
 
 def test_walks_with_and_without_the_shared_model_are_one(walks, monkeypatch):
     """Plant and controller on one model, no noise: the first stage of each sample
-    reuses the controller's M, h, N, qdd_p and J (counted: all 20 000 samples). Both nominal
-    walks with that reuse switched off (counted: none) are the same bit for bit, every
-    array of the result and its events."""
+    reuses the controller's M, h, N, qdd_p and J (counted: every sample but the first of
+    each compiled call after the first, which computes them afresh: 20 000 less one per
+    CHUNK_STEPS samples). Both nominal walks with that reuse switched off (counted: none)
+    are the same bit for bit, every array of the result and its events."""
     counts = _counting(monkeypatch)
     for name, r in walks.items():
+        counts.clear()
         shared = simulate("paper", name, 20.0)
-        assert _same_run(shared, r) and counts[-1] == 20000
+        assert len(counts) == 6  # samples 0-20000 in calls of 4000
+        assert _same_run(shared, r) and counts[-1] == 20000 - (len(counts) - 1)
     monkeypatch.setattr(fq.sim.driver, "same_model", lambda a, b: False)
     for name, r in walks.items():
         off = simulate("paper", name, 20.0)

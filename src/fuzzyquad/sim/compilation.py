@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import signal
 import sys
 import threading
 import time
@@ -35,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._cores import _exit_with_parent, usable_cores
+from .._cores import _worker_start, usable_cores
 from ..errors import InputError
 
 __all__ = ["precompile", "loop_is_cached", "PROCESSES_VARIABLE"]
@@ -188,8 +187,7 @@ def _helper() -> None:
     Ctrl-C is the parent's to handle (it stops the helper); a failure is one line on
     stderr, and the parent then compiles what is missing.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _exit_with_parent()  # a killed parent cannot stop it: it ends itself
+    _worker_start()  # Ctrl-C ignored; a killed parent cannot stop it: it ends itself
     try:
         if not _separate_function_ids():
             os._exit(3)

@@ -144,10 +144,10 @@ def _run_local(todo, workers, done, retried, max_retries, flags: Path):
                 done(row)
         except BrokenProcessPool:
             pass
-        except KeyboardInterrupt:
-            # Ctrl-C: drop the queued cases at once (the running ones end with their own
-            # interrupt, or finish unrecorded); every row written so far stays
-            pool.shutdown(wait=False, cancel_futures=True)
+        except BaseException:
+            # Ctrl-C (or an error here): drop the queued cases and end the workers at once,
+            # their running cases unrecorded; every row written so far stays
+            pool.stop()
             raise
         pool.shutdown(wait=True)
         suspects = [remaining[f.name] for f in flags.iterdir() if f.name in remaining]
