@@ -140,7 +140,8 @@ def render(with_figures=True) -> str:
           "directions that are not states of the walking robot: a perturbation that lifts a stance foot or",
           "sets it moving is undone by the contact (the impact and the constraint) and appears as a zero",
           "eigenvalue, never as 0.500.", "",
-          "| controller | residual | spectral radius | eigenvalues | Jacobians differ | radius's spread over the step sweep |",
+          "| controller | residual | spectral radius | eigenvalues | Jacobians differ "
+          "| radius's spread over the step sweep |",
           "| --- | ---: | ---: | --- | ---: | --- |"]
     for ctrl in CONTROLLERS:
         a = an[ctrl, 0.0][1]

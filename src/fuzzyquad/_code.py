@@ -55,7 +55,8 @@ def source_hash() -> str:
 @functools.cache
 def kernel_source_hash() -> str:
     """SHA-256 of the source files a compiled kernel can depend on: the top-level modules
-    and :data:`KERNEL_LAYERS` (not the presets: data reach kernels only as arguments). numba keys its cache on each function's own file only, so
+    and :data:`KERNEL_LAYERS` (not the presets: data reach kernels only as
+    arguments). numba keys its cache on each function's own file only, so
     an edited callee in another module would leave its callers' machine code stale; a
     cache folder named by this hash cannot."""
     return _digest(_files(KERNEL_LAYERS))

@@ -215,7 +215,8 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     cache = Cache(out / "cache", force, log)
     duration = 4.0 if quick else 20.0
     presets = ("paper",) if quick else ("paper", "rated")
-    results = {"version": __version__, "code": code_identity(), "quick": quick, "duration_s": duration, "scenarios": {}, "poincare": {},
+    results = {"version": __version__, "code": code_identity(), "quick": quick, "duration_s": duration,
+               "scenarios": {}, "poincare": {},
                "margins": {}, "mujoco": {}}
     runs = {}
     analyses = []  # (label, cache key, function, arguments): computed together on the local cores

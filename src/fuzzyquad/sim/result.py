@@ -3,7 +3,8 @@
 Saved as a folder-free pair of files: ``NAME.npz`` (the recorded arrays, compressed, read
 with ``allow_pickle=False``) and ``NAME.json`` (status, events, parameters, summary), both
 written atomically; the derived arrays (currents, torques, feet, CoM, ZMP, support) are
-recomputed on loading, after every stored array's shape and type are checked. :meth:`SimulationResult.to_csv` exports the time series.
+recomputed on loading, after every stored array's shape and type are checked.
+:meth:`SimulationResult.to_csv` exports the time series.
 """
 
 from __future__ import annotations
