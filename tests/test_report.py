@@ -60,6 +60,21 @@ def test_numbers_in_the_page_equal_results_json_and_a_fresh_computation(report):
     assert p["spectral_radius"] == pytest.approx(an.spectral_radius, abs=1e-12)
 
 
+def test_results_record_the_code_that_made_them(report):
+    """results.json names the package's source hash and the releases it ran with, those of
+    this process (the report was made in it)."""
+    import numba
+    import numpy as np
+
+    from fuzzyquad import _code
+
+    out, _ = report
+    code = json.loads((out / "results.json").read_text())["code"]
+    assert code["source"] == _code.source_hash()
+    assert code["versions"]["numba"] == numba.__version__ and code["versions"]["numpy"] == np.__version__
+    assert code["versions"]["python"] and code["versions"]["fuzzyquad"] == fq.__version__
+
+
 def test_rerun_reuses_and_a_corrupt_or_foreign_cache_is_recomputed(report):
     out, res = report
     again = reproduce(out, quick=True, quiet=True)
