@@ -24,7 +24,10 @@ __all__ = ["number", "vector", "check", "set_field", "preset_names", "read_toml"
 def number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the floats (TOML's integers have no bound)
+        raise ConfigError(f"{where}: must be finite, got an integer of {value.bit_length()} bits") from None
     if not math.isfinite(value):
         raise ConfigError(f"{where}: must be finite, got {value!r}")
     return value
@@ -79,9 +82,12 @@ def read_toml(source: str | Path) -> tuple[dict[str, Any], str]:
     if isinstance(source, Path) or any(ch in str(source) for ch in "/\\") or str(source).endswith(".toml"):
         path = Path(source)
         label = str(path)
-        if not path.is_file():
-            raise ConfigError(f"{label}: no such parameter file")
-        text = path.read_text(encoding="utf-8")
+        try:
+            if not path.is_file():
+                raise ConfigError(f"{label}: no such parameter file")
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:  # a name too long, no permission, not UTF-8
+            raise ConfigError(f"{label}: cannot read the parameter file ({type(exc).__name__}: {exc})") from None
     else:
         name = str(source)
         if name not in preset_names():
@@ -90,7 +96,7 @@ def read_toml(source: str | Path) -> tuple[dict[str, Any], str]:
         text = (resources.files("fuzzyquad") / "presets" / label).read_text(encoding="utf-8")
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:  # TOMLDecodeError, or an integer of more digits than Python converts
         raise ConfigError(f"{label}: not valid TOML: {exc}") from None
     return data, label
 
@@ -130,7 +136,7 @@ def build(cls: type, table: Any, section: str) -> Any:
     if not isinstance(table, Mapping):
         raise ConfigError(f"{section}: expected a table [{section}], got {table!r}")
     names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(table) - names)
+    unknown = sorted(set(table) - names, key=str)  # a dict built in code may have keys of any type
     if unknown:
         raise ConfigError(f"{section}.{unknown[0]}: unknown key (known: {', '.join(sorted(names))})")
     required = [f.name for f in dataclasses.fields(cls)
@@ -152,7 +158,10 @@ def resolve(source: str | Path, seen: tuple[str, ...]) -> tuple[dict[str, Any], 
         raise ConfigError(f"{label}: base: circular chain of base files: {' -> '.join(seen + (base,))}")
     if ("/" in base or base.endswith(".toml")) and not Path(base).is_absolute() and isinstance(source, (str, Path)):
         candidate = Path(source).parent / base
-        if candidate.is_file():
-            base = str(candidate)
+        try:
+            if candidate.is_file():
+                base = str(candidate)
+        except OSError:  # e.g. a name too long: read_toml names the failure
+            pass
     base_data, base_label = resolve(base, seen + (str(source),))
     return merge(base_data, data, label), label

@@ -281,9 +281,11 @@ class Config:
         for name, cls in _SECTIONS.items():
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {getattr(self, name)!r}")
-        n = self.window_samples
+        # the ratio as a float first: a tiny sample_time makes it overflow (inf has no integer)
+        ratio = self.simulation.violation_window / self.control.sample_time
+        n = self.window_samples if ratio < MAX_WINDOW_SAMPLES + 1 else ratio
         if n > MAX_WINDOW_SAMPLES:
-            raise ConfigError(f"simulation.violation_window: spans {n} control samples, at most "
+            raise ConfigError(f"simulation.violation_window: spans {n:.6g} control samples, at most "
                               f"{MAX_WINDOW_SAMPLES} allowed (a longer window or a shorter control.sample_time)")
 
     @property
@@ -327,6 +329,8 @@ def validation_group(path: str) -> str:
 
 def config_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Config:
     """Build a :class:`Config` from the nested-dict form of a preset."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: expected a table of parameters, got {type(data).__name__}")
     robot_part = {k: v for k, v in data.items() if k not in _SECTIONS}
     robot = robot_from_dict(robot_part, source=source)
     parts = {}

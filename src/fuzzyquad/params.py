@@ -73,6 +73,10 @@ class Links:
         check(length, "links.length", low=0.0, strict=True)
         if self.inertia is None:
             inertia = tuple(m * l * l / 12.0 for m, l in zip(mass, length))
+            for i, v in enumerate(inertia):
+                if not v < float("inf"):  # finite mass and length whose m l^2 overflows
+                    raise ConfigError(f"links.inertia[{i}]: the uniform rod's m l^2 / 12 is not finite (mass "
+                                      f"{mass[i]:g}, length {length[i]:g}); give links.inertia")
         else:
             inertia = vector(self.inertia, N_LINKS, "links.inertia")
             check(inertia, "links.inertia", low=0.0, strict=False)
@@ -291,7 +295,9 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Robot
         Naming ``source`` and the offending field.
     """
     try:
-        unknown = sorted(set(data) - set(_TOP_LEVEL) - set(_WALKING))
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"expected a table of parameters, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(_TOP_LEVEL) - set(_WALKING), key=str)
         if unknown:
             raise ConfigError(f"{unknown[0]}: unknown key (known: {', '.join(_TOP_LEVEL + _WALKING)})")
         for key in ("name", "gravity", "links", "motor"):

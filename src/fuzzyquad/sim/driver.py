@@ -107,9 +107,10 @@ def check_duration_and_seed(duration, seed, sample_time: float | None = None) ->
     if duration > MAX_DURATION:
         raise InputError(f"duration: at most {MAX_DURATION:g} s of simulated time (every sample is recorded), "
                          f"got {duration:g}")
-    if sample_time is not None and round(duration / sample_time) > MAX_SAMPLES:
+    # compared as floats: with a subnormal sample_time the ratio is inf, which has no integer
+    if sample_time is not None and duration / sample_time >= MAX_SAMPLES + 0.5:
         raise InputError(f"duration: {duration:g} s at control.sample_time = {sample_time:g} s is "
-                         f"{round(duration / sample_time):.3g} samples, at most {MAX_SAMPLES:.3g} allowed "
+                         f"{duration / sample_time:.3g} samples, at most {MAX_SAMPLES:.3g} allowed "
                          f"(every sample is recorded)")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected a non-negative integer, got {seed!r}")

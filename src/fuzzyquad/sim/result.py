@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from .._files import write_atomic  # in __all__: fuzzyquad.sim.result.write_atomic stays importable
-from ..errors import InputError
+from ..errors import FuzzyquadError, InputError
 from ..model.layout import MOTOR_NAMES, N_Q
+from .status import EVENT_NAMES, FAILURE_STATUSES, STATUS_NAMES
 
 __all__ = ["SimulationResult", "load_result", "write_atomic"]
 
@@ -287,7 +290,12 @@ def load_result(path) -> SimulationResult:
             arrays = {k: z[k] for k in z.files}
     except FileNotFoundError as exc:
         raise InputError(f"{path}: no saved result ({exc.filename} missing)") from None
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+    # a damaged archive fails in zipfile (a bad header, a compression method or an encryption
+    # flag it does not have: NotImplementedError, RuntimeError), in zlib (a bad deflate
+    # stream) or in numpy (a bad array header, or one whose shape asks for more memory than
+    # there is); deeply nested JSON in the parser's recursion
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, UnicodeDecodeError, zlib.error, NotImplementedError,
+            RuntimeError, MemoryError) as exc:
         raise InputError(f"{path}: not a readable fuzzyquad result ({type(exc).__name__}: {exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != "fuzzyquad-result-1":
         raise InputError(f"{js}: not a fuzzyquad result file (no format 'fuzzyquad-result-1')")
@@ -295,11 +303,13 @@ def load_result(path) -> SimulationResult:
     missing += [k for k in ("events", "status", "controller", "scenario", "seed", "params", "meta") if k not in meta]
     if missing:
         raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
-    if arrays["t"].ndim != 1:
-        raise InputError(f"{npz}: t: expected shape (n,), got {arrays['t'].shape}")
+    if arrays["t"].ndim != 1 or arrays["t"].shape[0] == 0:
+        raise InputError(f"{npz}: t: expected shape (n,) with n >= 1 (a run records its start), got "
+                         f"{arrays['t'].shape}")
     n = arrays["t"].shape[0]
+    header = _checked_header(js, meta, n)
     extra = dict(meta["meta"])
-    decimated = extra.get("decimated", 1) > 1
+    decimated = header["decimated"] > 1
     if decimated:
         missing = [k for k in _ARRAYS + ("com",) if k not in arrays]
         if missing:
@@ -311,14 +321,131 @@ def load_result(path) -> SimulationResult:
         extra["com"] = arrays["com"]
     else:
         try:
-            derived = _recompute(arrays, extra, meta.get("perturbations", ()))
-        except (KeyError, TypeError, ValueError) as exc:
+            derived = _recompute(arrays, header)
+        except FuzzyquadError as exc:  # a mass change that makes the plant invalid (an infinite mass)
             raise InputError(f"{js}: cannot rebuild the plant of this result: {exc}") from None
         extra["com"] = derived.pop("com")
     return SimulationResult(
         **{k: arrays[k] for k in _STORED}, **derived, events=tuple(meta["events"]), status=meta["status"],
         controller=meta["controller"], scenario=meta["scenario"], seed=meta["seed"], params=meta["params"],
-        perturbations=tuple(meta.get("perturbations", ())), meta=extra)
+        perturbations=tuple(meta.get("perturbations", [])), meta=extra)
+
+
+#: The fields of each kind of perturbation in a result file (as :meth:`SimulationResult.save` writes them).
+_PERTURBATION_FIELDS = {"MassChange": ("time", "factor", "link"), "TorquePulse": ("start", "duration", "torque"),
+                        "SensorNoise": ("level",)}
+
+
+def _real(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _shown(x) -> str:
+    """A value for a message: its repr, cut short (a file may hold anything)."""
+    try:
+        text = repr(x)
+    except ValueError:  # an integer of more digits than Python prints
+        text = f"an integer of {x.bit_length()} bits"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _checked_header(js, meta: dict, n: int) -> dict:
+    """The fields of a result file's JSON that loading and the result's methods use, each
+    checked for its type and range before use (one :class:`~fuzzyquad.errors.InputError`
+    naming the field): the plant, the mass changes and pulses, the sample time and the
+    requested duration that rebuild the derived arrays, the events that
+    :meth:`SimulationResult.summary` counts. Returns ``decimated``, ``plant``,
+    ``perturbations`` (the objects), ``sample_time`` and ``samples`` (the run's planned
+    control samples)."""
+    from ..params import robot_from_dict
+    from .driver import MAX_DURATION, MAX_SAMPLES
+    from .scenario import MassChange, SensorNoise, TorquePulse
+
+    def bad(where, message):
+        raise InputError(f"{js}: {where}: {message}")
+
+    for key in ("status", "controller", "scenario"):
+        if not isinstance(meta[key], str):
+            bad(key, f"expected a string, got {_shown(meta[key])}")
+    if meta["status"] not in STATUS_NAMES:
+        bad("status", f"expected one of {', '.join(STATUS_NAMES)}, got {_shown(meta['status'])}")
+    seed = meta["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        bad("seed", f"expected a non-negative integer, got {_shown(seed)}")
+    if not isinstance(meta["params"], dict):
+        bad("params", f"expected a table, got {_shown(meta['params'])}")
+    if not isinstance(meta["events"], list):
+        bad("events", f"expected a list, got {_shown(meta['events'])}")
+    for i, e in enumerate(meta["events"]):
+        where = f"events[{i}]"
+        if not isinstance(e, dict) or set(e) != {"time", "kind", "leg", "value"}:
+            bad(where, f"expected a table of time, kind, leg and value, got {_shown(e)}")
+        if not _real(e["time"]):
+            bad(f"{where}.time", f"expected a number, got {_shown(e['time'])}")
+        if not isinstance(e["kind"], str) or e["kind"] not in EVENT_NAMES:
+            bad(f"{where}.kind", f"expected one of {', '.join(EVENT_NAMES)}, got {_shown(e['kind'])}")
+        if e["leg"] is not None and e["leg"] not in ("A", "B", "C", "D"):
+            bad(f"{where}.leg", f"expected A, B, C, D or null, got {_shown(e['leg'])}")
+        if e["kind"] == "failure":
+            if not isinstance(e["value"], str) or e["value"] not in FAILURE_STATUSES:
+                bad(f"{where}.value", f"expected a failure status, got {_shown(e['value'])}")
+        elif not _real(e["value"]):
+            bad(f"{where}.value", f"expected a number, got {_shown(e['value'])}")
+
+    listed = meta.get("perturbations", [])
+    if not isinstance(listed, list):
+        bad("perturbations", f"expected a list, got {_shown(listed)}")
+    kinds = {"MassChange": MassChange, "TorquePulse": TorquePulse, "SensorNoise": SensorNoise}
+    perturbations = []
+    for i, p in enumerate(listed):
+        where = f"perturbations[{i}]"
+        kind = p.get("type") if isinstance(p, dict) else None
+        if not isinstance(kind, str) or kind not in kinds:
+            bad(where, f"expected a table with type {', '.join(kinds)}, got {_shown(p)}")
+        fields = _PERTURBATION_FIELDS[kind]
+        if set(p) != {"type", *fields}:
+            bad(where, f"a {kind} has the fields {', '.join(fields)}, got {', '.join(map(str, p))}")
+        for f in fields:
+            if not _real(p[f]):
+                bad(f"{where}.{f}", f"expected a number, got {_shown(p[f])}")
+        try:
+            perturbations.append(kinds[kind](**{f: p[f] for f in fields}))
+        except InputError as exc:
+            bad(where, str(exc))
+
+    extra = meta["meta"]
+    if not isinstance(extra, dict):
+        bad("meta", f"expected a table, got {_shown(extra)}")
+    decimated = extra.get("decimated", 1)
+    if isinstance(decimated, bool) or not isinstance(decimated, int) or decimated < 1:
+        bad("meta.decimated", f"expected a positive integer (samples per row), got {_shown(decimated)}")
+    if "extra_summary" in extra and not isinstance(extra["extra_summary"], dict):
+        bad("meta.extra_summary", f"expected a table, got {_shown(extra['extra_summary'])}")
+    out = {"decimated": decimated, "perturbations": tuple(perturbations), "plant": None}
+    if "sample_time" in extra or decimated == 1:
+        dt = extra.get("sample_time")
+        if not _real(dt) or not (math.isfinite(dt) and dt > 0):
+            bad("meta.sample_time", f"expected a positive number of seconds, got {_shown(dt)}")
+        out["sample_time"] = float(dt)
+    if "plant" in extra or decimated == 1:
+        try:
+            out["plant"] = robot_from_dict(extra.get("plant"), source="plant")
+        except FuzzyquadError as exc:
+            bad("meta.plant", str(exc))
+    if decimated == 1:  # the derived arrays are rebuilt over the run's planned samples
+        duration = extra.get("requested_duration")
+        if not _real(duration) or not (math.isfinite(duration) and 0 < duration <= MAX_DURATION):
+            bad("meta.requested_duration", f"expected a positive number of seconds up to {MAX_DURATION:g}, got "
+                                           f"{_shown(duration)}")
+        samples = duration / out["sample_time"]
+        if not samples < MAX_SAMPLES + 1:
+            bad("meta.requested_duration", f"{duration:g} s at meta.sample_time = {out['sample_time']:g} s is "
+                                           f"{samples:.3g} samples, at most {MAX_SAMPLES:.3g}")
+        out["samples"] = int(round(samples))
+        if n > out["samples"] + 1:
+            bad("meta.requested_duration", f"{duration:g} s at meta.sample_time = {out['sample_time']:g} s is "
+                                           f"{out['samples']} samples, but the file records {n} (at most one more)")
+    return out
 
 
 def _conforming(npz, name, arr, n) -> np.ndarray:
@@ -339,19 +466,12 @@ def _conforming(npz, name, arr, n) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
-def _recompute(arrays, meta, perturbations) -> dict:
-    """The derived arrays of a loaded result, from its plant and its mass changes."""
-    from ..params import robot_from_dict
+def _recompute(arrays, header) -> dict:
+    """The derived arrays of a loaded result, from its (checked) plant, mass changes and pushes."""
     from .derived import derived_quantities, external_torques, plant_segments
-    from .scenario import MassChange, TorquePulse
 
-    plant = robot_from_dict(meta["plant"], source="saved result")
-    changes = [MassChange(p["time"], p["factor"], p.get("link", 9)) for p in perturbations
-               if p.get("type") == "MassChange"]
-    pushes = [TorquePulse(p["start"], p["duration"], p["torque"]) for p in perturbations
-              if p.get("type") == "TorquePulse"]
-    dt = float(meta["sample_time"])
-    n = int(round(float(meta["requested_duration"]) / dt))
-    return derived_quantities(plant_segments(plant, changes, dt, n), arrays["q"], arrays["qd"], arrays["voltages"],
-                              arrays["forces"], arrays["stance"], arrays["accelerations"],
-                              external_torques(pushes, dt, n, arrays["t"].shape[0]))
+    dt, n = header["sample_time"], header["samples"]
+    perturbations = header["perturbations"]
+    return derived_quantities(plant_segments(header["plant"], perturbations, dt, n), arrays["q"], arrays["qd"],
+                              arrays["voltages"], arrays["forces"], arrays["stance"], arrays["accelerations"],
+                              external_torques(perturbations, dt, n, arrays["t"].shape[0]))

@@ -171,6 +171,11 @@ def _fail(source, where, msg):
 
 
 def _number(source, where, x, *, positive=False):
+    if isinstance(x, int) and not isinstance(x, bool):
+        try:
+            float(x)
+        except OverflowError:  # an integer beyond the floats (TOML's integers have no bound)
+            _fail(source, where, f"expected a finite number, got an integer of {x.bit_length()} bits")
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
         _fail(source, where, f"expected a finite number, got {x!r}")
     if positive and not x > 0:
@@ -208,7 +213,10 @@ def _values(source, where, spec) -> tuple:
 
 def _distinct(source, where, values: tuple) -> tuple:
     """``values``, unless one is listed twice (1 and 1.0 are the same case)."""
-    keys = [float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v for v in values]
+    try:
+        keys = [float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v for v in values]
+    except OverflowError:  # an integer beyond the floats (TOML's integers have no bound)
+        _fail(source, where, "an integer is beyond the floating-point numbers")
     if len(set(map(repr, keys))) != len(keys):
         _fail(source, where, f"a value is listed twice: {list(values)!r}")
     return values
@@ -277,7 +285,7 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
     """
     if not isinstance(data, dict):
         _fail(source, "spec", f"expected a table, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(_KEYS))
+    unknown = sorted(set(data) - set(_KEYS), key=str)  # a dict built in code may have keys of any type
     if unknown:
         _fail(source, unknown[0], f"unknown key (known: {', '.join(_KEYS)})")
     name = _name(source, data)
@@ -339,8 +347,8 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
                               f"perturbations x seeds), at most {MAX_CASES} allowed")
 
     def samples(cfg, where):
-        n = round(duration / cfg.control.sample_time)
-        if n > MAX_SAMPLES:
+        n = duration / cfg.control.sample_time  # a float: a subnormal sample_time makes it inf
+        if n >= MAX_SAMPLES + 0.5:
             _fail(source, where, f"{duration:g} s at control.sample_time = {cfg.control.sample_time:g} s is "
                                  f"{n:.3g} samples per run, at most {MAX_SAMPLES:.3g} allowed")
 
@@ -393,10 +401,14 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
 def load_spec(path) -> SweepSpec:
     """Read and validate a sweep spec from a TOML file."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such sweep spec")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
+        if not path.is_file():
+            raise ConfigError(f"{path}: no such sweep spec")
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:  # a name too long, no permission, not UTF-8
+        raise ConfigError(f"{path}: cannot read the sweep spec ({type(exc).__name__}: {exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except ValueError as exc:  # TOMLDecodeError, or an integer of more digits than Python converts
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     return spec_from_dict(data, source=str(path))
