@@ -267,6 +267,7 @@ def touchdown_state(robot, rng, landing="A"):
     return q, qd, stance
 
 
+@pytest.mark.boundscheck
 @pytest.mark.parametrize("landing", "ABCD")
 def test_impact_is_plastic_and_matches_eq_9(robot, literal_robot, rng, landing):
     for r in (robot, literal_robot):
@@ -291,6 +292,7 @@ def test_impact_is_plastic_and_matches_eq_9(robot, literal_robot, rng, landing):
         np.testing.assert_allclose(Mt @ (qd_plus - qd), J.T @ imp.ravel(), rtol=0, atol=1e-12)
 
 
+@pytest.mark.boundscheck
 def test_impact_without_contacts_changes_nothing(robot, rng):
     q, qd = random_state(robot, rng)
     qd_plus, imp = M.impact(robot, q, qd, "")
@@ -347,6 +349,7 @@ def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
             np.testing.assert_allclose(F, F_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(F_ref).max()))
 
 
+@pytest.mark.boundscheck
 @pytest.mark.parametrize("stance", ["A", "AC", "BCD"])
 def test_constrained_motion_conserves_energy(robot, rng, stance):
     """Feet held by the contact constraints, motors off (v = 0, B_m = K_E = 0: no damping),

@@ -196,8 +196,9 @@ def test_a_damaged_preset_file_is_a_config_or_one_config_error(tmp_path_factory,
 _NUMERIC = [p for p in _paths(PAPER) if isinstance(_at(PAPER, p), (int, float)) and not isinstance(_at(PAPER, p), bool)]
 
 
+@pytest.mark.boundscheck  # corrupted values through the compiled kernels, bounds-checked in CI
 @settings(max_examples=6, **FUZZ)
-@given(path=st.sampled_from(_NUMERIC), factor=st.sampled_from([0.0, 0.5, 0.9, 1.1, 2.0, 5.0]),
+@given(path=_uniform(_NUMERIC), factor=st.sampled_from([0.0, 0.5, 0.9, 1.1, 2.0, 5.0]),
        controller=st.sampled_from(["fuzzy", "backstepping"]))
 def test_a_valid_but_unusual_preset_runs_to_a_status(path, factor, controller):
     """A field scaled (or zeroed) that the validation accepts: a 0.05 s run returns a result
@@ -405,6 +406,7 @@ def _loaded_or_input_error(folder: Path, npz: bytes, text: str):
     return result
 
 
+@pytest.mark.boundscheck  # corrupted values through the compiled kernels, bounds-checked in CI
 @settings(max_examples=150, **FUZZ)
 @given(data=st.data())
 def test_a_damaged_result_file_is_a_result_or_one_input_error(saved, tmp_path_factory, data):

@@ -81,6 +81,7 @@ def test_two_mass_changes_at_one_sample():
     assert load(heavy) / load(nominal) == pytest.approx(56.7 / 54.0, rel=1e-3)
 
 
+@pytest.mark.boundscheck
 def test_no_spurious_lift_at_the_start():
     """The feet start exactly at floor level; the soft contacts engage within the first step,
     which is not a lifted foot."""

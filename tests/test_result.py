@@ -17,6 +17,7 @@ def heavy_run():
     return fq.simulate("paper", "fuzzy", 1.0, (fq.MassChange(0.5, 1.3), fq.TorquePulse(0.2, 0.1, 30.0)), seed=2)
 
 
+@pytest.mark.boundscheck
 def test_round_trip_recomputes_the_derived_arrays_bit_for_bit(heavy_run, tmp_path):
     heavy_run.save(tmp_path / "run")
     back = fq.load_result(tmp_path / "run")
@@ -95,6 +96,7 @@ CRAFTED = [
 ]
 
 
+@pytest.mark.boundscheck
 @pytest.mark.parametrize("member, change, message", CRAFTED, ids=[m for _, _, m in CRAFTED])
 def test_arrays_of_another_shape_or_type_are_refused_before_any_kernel_sees_them(heavy_run, tmp_path, member,
                                                                                  change, message):
@@ -112,6 +114,7 @@ def test_arrays_of_another_shape_or_type_are_refused_before_any_kernel_sees_them
     assert _kernel_state() == before
 
 
+@pytest.mark.boundscheck
 def test_narrower_floats_and_other_layouts_are_widened_to_the_saved_values(heavy_run, tmp_path):
     """float32 values are float64 values, so a float32 q loads as exactly those values (in
     float64); a Fortran-ordered or big-endian float64 array is the same numbers in another
@@ -133,6 +136,7 @@ def test_narrower_floats_and_other_layouts_are_widened_to_the_saved_values(heavy
     assert _kernel_state() == before
 
 
+@pytest.mark.boundscheck
 def test_a_decimated_result_is_checked_too(heavy_run, tmp_path):
     light = heavy_run.every(10)
     light.save(tmp_path / "light")
