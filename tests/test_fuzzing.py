@@ -216,6 +216,17 @@ def test_a_valid_but_unusual_preset_runs_to_a_status(path, factor, controller):
         assert np.isfinite(result.q).all() and np.isfinite(result.voltages).all()
 
 
+def test_every_field_of_the_preset_with_every_special_value():
+    """The random corruptions above rarely hit one field with one value (a subnormal
+    control.sample_time, an integer beyond the floats in one mass): every field and list
+    item of the paper preset replaced by every special value, and deleted, one at a time
+    (about 2700 dicts, a few seconds): a Config or one ConfigError each."""
+    for path in _paths(PAPER):
+        _valid_or_config_error(lambda: config_from_dict(_mutate(PAPER, ("delete", path, None))))
+        for value in SPECIAL + [None]:
+            _valid_or_config_error(lambda: config_from_dict(_mutate(PAPER, ("replace", path, value))))
+
+
 # ----------------------------------------------------------------------------- sweep specs
 _PATHS = ["gait.step_length", "gait.swing_time", "control.sample_time", "fuzzy.e_max", "fuzzy.y_small",
           "fuzzy.y_big", "motor.V_t", "links.mass", "simulation.substeps", "gait.knee", "bogus.path", "gait", "",
@@ -291,6 +302,26 @@ def test_a_random_sweep_spec_file_is_a_sweep_spec_or_one_config_error(tmp_path_f
         assert isinstance(load_spec(path), SweepSpec)
     except fq.ConfigError:
         pass
+
+
+_SPEC = {"name": "grid", "config": ["paper", "rated"], "controllers": ["fuzzy"], "baseline": ["backstepping"],
+         "baseline_parameters": ["gait.step_length"], "duration": 4.0, "seeds": 2,
+         "measures": ["status", "duration_s"], "overrides": {"gait.touchdown_speed": 0.04},
+         "perturbation": {"mass": [0.0, 0.1], "push": {"linspace": [0, 20, 2]}},
+         "parameters": {"gait.step_length": [0.25, 0.3], "fuzzy.e_max": {"logspace": [-2, -1, 2]}},
+         "description": "a small valid grid"}
+
+
+def test_every_field_of_a_valid_spec_with_every_special_value():
+    """A small valid spec with each of its fields and list items replaced by every special
+    value, and deleted, one at a time: a SweepSpec or one ConfigError each."""
+    assert spec_from_dict(_SPEC).n_cases == 2 * (4 + 2) * 4 * 2  # configs x (grid + baseline's) x pert. x seeds
+    for path in _paths(_SPEC):
+        for change in [("delete", path, None)] + [("replace", path, v) for v in SPECIAL + [None]]:
+            try:
+                assert isinstance(spec_from_dict(_mutate(_SPEC, change)), SweepSpec)
+            except fq.ConfigError:
+                pass
 
 
 # ----------------------------------------------------------------------------- result files
@@ -421,6 +452,26 @@ def test_a_damaged_result_file_is_a_result_or_one_input_error(saved, tmp_path_fa
     assert _package_files() == before
 
 
+@pytest.mark.boundscheck
+def test_every_header_field_with_every_special_value(saved, tmp_path):
+    """Each header field that loading or the result's methods read (sample_time,
+    requested_duration, decimated, the plant and its motor and mass tables, the
+    perturbations and their fields, the events, seed, status...) replaced by every special
+    JSON value, and deleted, in both files: a result or one InputError each."""
+    specials = [math.nan, math.inf, -math.inf, -1, -1.0, 0, 0.0, 1e15, 1e300, -1e300, 5e-324, 10**400, True, None,
+                "", "1", "fell", [], {}, [1, 2], {"x": 1}]
+    for kind in ("whole", "decimated"):
+        npz, text = saved[kind]
+        tree = json.loads(text)
+        paths = [p for p in _HOT if _has(tree, p)] + [("events", 0), ("events", 0, "value"), ("events", 0, "kind"),
+                                                       ("controller",), ("params",), ("format",)]
+        for path in paths:
+            if not _has(tree, path):
+                continue
+            for change in [("delete", path, None)] + [("replace", path, v) for v in specials]:
+                _loaded_or_input_error(tmp_path, npz, json.dumps(_mutate(tree, change)))
+
+
 # ----------------------------------------------------------------------------- regressions
 def _edited(text: str, path: tuple, value) -> str:
     return json.dumps(_mutate(json.loads(text), ("replace", path, value)))
@@ -437,6 +488,10 @@ HEADER_CASES = [
     (("meta", "sample_time"), 5e-324, "meta.requested_duration: .* samples, at most"),  # OverflowError
     (("meta", "sample_time"), None, "meta.sample_time"),  # TypeError
     (("meta", "decimated"), "2", "meta.decimated: expected a positive integer"),  # TypeError in the comparison
+    (("meta", "decimated"), 10**400, "meta.decimated"),  # OverflowError in summary()
+    (("meta", "sample_time"), 10**400, "meta.sample_time"),  # OverflowError in math.isfinite
+    (("events",), [{"time": 0.0, "kind": "actuator_limited", "leg": None, "value": 10**400}],
+     r"events\[0\].value: expected a number"),  # OverflowError in summary()
     (("meta", "plant"), [[1]], "meta.plant: .*expected a table"),
     (("meta",), [1, 2], "meta: expected a table"),  # TypeError in dict()
     (("meta",), "ab", "meta: expected a table"),  # ValueError in dict()
@@ -549,7 +604,11 @@ def test_a_preset_path_too_long_for_the_system_is_a_config_error(tmp_path):
     ({"perturbation": {"kind": "mass", "values": {"linspace": [0, 10**400, 2]}}}, "expected a finite number"),
     ({"overrides": {"control.sample_time": 1e-310}}, "spans inf control samples"),  # OverflowError
     ({1: 2, "x": 3}, "1: unknown key"),  # TypeError in sorted()
-], ids=["huge duration", "huge value", "huge linspace", "subnormal sample time", "mixed keys"])
+    # these made inf (or NaN) values with an overflow warning, refused later as another field's error
+    ({"parameters": {"fuzzy.e_max": {"logspace": [-1, 1e15, 2]}}}, "logspace: 10\\^1e\\+15 is beyond"),
+    ({"parameters": {"gait.start_com_x": {"linspace": [-1e308, 1e308, 3]}}}, "linspace: the span"),
+], ids=["huge duration", "huge value", "huge linspace", "subnormal sample time", "mixed keys", "huge power",
+        "huge span"])
 def test_sweep_spec_regressions(spec, message):
     with pytest.raises(fq.ConfigError, match=message):
         spec_from_dict(spec)

@@ -337,7 +337,14 @@ _PERTURBATION_FIELDS = {"MassChange": ("time", "factor", "link"), "TorquePulse":
 
 
 def _real(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
+    """A JSON number that is a float (an integer beyond the floats is not)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    try:
+        float(x)
+    except OverflowError:
+        return False
+    return True
 
 
 def _shown(x) -> str:
@@ -417,7 +424,7 @@ def _checked_header(js, meta: dict, n: int) -> dict:
     if not isinstance(extra, dict):
         bad("meta", f"expected a table, got {_shown(extra)}")
     decimated = extra.get("decimated", 1)
-    if isinstance(decimated, bool) or not isinstance(decimated, int) or decimated < 1:
+    if isinstance(decimated, bool) or not isinstance(decimated, int) or not 1 <= decimated < 2**63:
         bad("meta.decimated", f"expected a positive integer (samples per row), got {_shown(decimated)}")
     if "extra_summary" in extra and not isinstance(extra["extra_summary"], dict):
         bad("meta.extra_summary", f"expected a table, got {_shown(extra['extra_summary'])}")

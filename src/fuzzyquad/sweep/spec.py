@@ -43,6 +43,7 @@ import itertools
 import json
 import math
 import re
+import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -197,6 +198,11 @@ def _values(source, where, spec) -> tuple:
             _fail(source, where, f"{kind}: count must be a positive integer, got {n!r}")
         if n > MAX_VALUES:
             _fail(source, where, f"{kind}: at most {MAX_VALUES} values per axis, got a count of {n}")
+        # the values are floats: a span or a power beyond them would be inf (or NaN), with a warning
+        if kind == "linspace" and not math.isfinite(b - a):
+            _fail(source, where, f"linspace: the span from {a:g} to {b:g} is beyond the floating-point numbers")
+        if kind == "logspace" and max(a, b) > math.log10(sys.float_info.max):
+            _fail(source, where, f"logspace: 10^{max(a, b):g} is beyond the floating-point numbers")
         vals = np.linspace(a, b, n) if kind == "linspace" else np.logspace(a, b, n)
         return _distinct(source, where, tuple(float(v) for v in vals))
     if not isinstance(spec, list):
