@@ -452,7 +452,6 @@ def test_a_damaged_result_file_is_a_result_or_one_input_error(saved, tmp_path_fa
     assert _package_files() == before
 
 
-@pytest.mark.boundscheck
 def test_every_header_field_with_every_special_value(saved, tmp_path):
     """Each header field that loading or the result's methods read (sample_time,
     requested_duration, decimated, the plant and its motor and mass tables, the

@@ -278,7 +278,10 @@ def load_result(path) -> SimulationResult:
     InputError
         When a file is missing, or is not a whole fuzzyquad result (corrupt, truncated,
         from another program, or with an array of another shape or type than ``save``
-        writes), naming the file and the array. Floating-point arrays of fewer bits
+        writes, or a header field of another type or range: a sample time that is not
+        positive, a requested duration that does not fit the recorded rows, a plant that is
+        not a valid robot, a malformed perturbation or event), naming the file and the
+        array or field. Floating-point arrays of fewer bits
         (float16, float32) are widened to float64, which changes no value; integers,
         complex numbers, wider floats and a ``stance`` that is not bool are refused.
     """
