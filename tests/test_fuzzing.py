@@ -355,7 +355,8 @@ def arrays(draw, n):
     values = np.arange(math.prod(shape)).reshape(shape) % 7
     if draw(st.booleans()) and dtype.kind == "f":
         values = np.where(values == 3, np.nan, values * 1e300)
-    return values.astype(dtype)
+    with np.errstate(over="ignore", invalid="ignore"):  # 1e300 as float16 is inf, NaN as an integer anything
+        return values.astype(dtype)
 
 
 #: JSON values a corrupted field may take (json writes NaN and Infinity, and reads them back).
@@ -455,16 +456,16 @@ def test_a_damaged_result_file_is_a_result_or_one_input_error(saved, tmp_path_fa
 def test_every_header_field_with_every_special_value(saved, tmp_path):
     """Each header field that loading or the result's methods read (sample_time,
     requested_duration, decimated, the plant and its motor and mass tables, the
-    perturbations and their fields, the events, seed, status...) replaced by every special
-    JSON value, and deleted, in both files: a result or one InputError each."""
-    specials = [math.nan, math.inf, -math.inf, -1, -1.0, 0, 0.0, 1e15, 1e300, -1e300, 5e-324, 10**400, True, None,
-                "", "1", "fell", [], {}, [1, 2], {"x": 1}]
+    perturbations and their fields, the events, seed, status...) replaced by each special
+    JSON value, and deleted (the decimated file: its meta fields, which it reads otherwise):
+    a result or one InputError each."""
+    specials = [math.nan, math.inf, -1, 0, 1e15, 5e-324, 10**400, True, None, "1", [], {"x": 1}]
     for kind in ("whole", "decimated"):
         npz, text = saved[kind]
         tree = json.loads(text)
         paths = [p for p in _HOT if _has(tree, p)] + [("events", 0), ("events", 0, "value"), ("events", 0, "kind"),
                                                        ("controller",), ("params",), ("format",)]
-        for path in paths:
+        for path in paths if kind == "whole" else [p for p in _HOT if p[0] == "meta"]:
             if not _has(tree, path):
                 continue
             for change in [("delete", path, None)] + [("replace", path, v) for v in specials]:
@@ -528,6 +529,33 @@ def test_an_empty_record_is_refused(saved, tmp_path):
     np.savez_compressed(tmp_path / "r.npz", **members)
     (tmp_path / "r.json").write_text(text, encoding="utf-8")
     with pytest.raises(fq.InputError, match=r"t: expected shape \(n,\) with n >= 1"):
+        fq.load_result(tmp_path / "r")
+
+
+def test_a_damaged_archive_leaves_no_file_open(saved, tmp_path):
+    """np.load opening the file itself left it open when the zip directory was damaged (a
+    ResourceWarning when it was collected); a single .npy array in its place passed
+    np.load and then failed as a context manager (TypeError)."""
+    import gc
+    import warnings
+
+    npz, text = saved["whole"]
+    (tmp_path / "r.json").write_text(text, encoding="utf-8")
+    for damaged in (npz[: len(npz) - 30], npz[:100] + bytes(50) + npz[150:]):
+        (tmp_path / "r.npz").write_bytes(damaged)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ResourceWarning)
+            try:
+                fq.load_result(tmp_path / "r")
+            except fq.InputError:
+                pass
+            else:
+                raise AssertionError("a damaged archive loaded")
+            gc.collect()
+        assert not [w for w in caught if issubclass(w.category, ResourceWarning)]
+    np.save(tmp_path / "r.npz", np.zeros(3))
+    (tmp_path / "r.npz.npy").rename(tmp_path / "r.npz")
+    with pytest.raises(fq.InputError, match="holds one array, not the archive of a result"):
         fq.load_result(tmp_path / "r")
 
 

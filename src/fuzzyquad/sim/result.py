@@ -289,8 +289,14 @@ def load_result(path) -> SimulationResult:
     js, npz = _with(path, ".json"), _with(path, ".npz")
     try:
         meta = json.loads(js.read_text(encoding="utf-8"))
-        with np.load(npz, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+        # opened here, so that it is closed when numpy fails to read the archive (a file numpy
+        # opens itself stays open when its zip directory is damaged)
+        with open(npz, "rb") as fh:
+            z = np.load(fh, allow_pickle=False)
+            if not isinstance(z, np.lib.npyio.NpzFile):  # a single .npy array
+                raise ValueError(f"{npz.name} holds one array, not the archive of a result")
+            with z:
+                arrays = {k: z[k] for k in z.files}
     except FileNotFoundError as exc:
         raise InputError(f"{path}: no saved result ({exc.filename} missing)") from None
     # a damaged archive fails in zipfile (a bad header, a compression method or an encryption
