@@ -1,4 +1,6 @@
-"""Writing output files atomically: a reader finds the old file or the whole new one, never a part.
+"""Writing output files atomically, and reading the user's text files with one clear error.
+
+A reader of a file written here finds the old file or the whole new one, never a part.
 
 Every file the package writes (results, sweep rows and tables, figures, animations, the
 report's pages and log, the viewer, the exported model) goes through this module::
@@ -15,6 +17,10 @@ itself survives a power cut (POSIX; best effort elsewhere). On any exception, a
 ``KeyboardInterrupt`` too, the temporary file is removed and the destination is left as
 it was. Temporary files are named ``NAME.<random>.tmp``: readers that glob ``*.json``
 or ``*.png`` never see them.
+
+The files a user hands in (presets, sweep specs, saved results, a sweep folder's
+``spec.json``) are read with :func:`read_user_text`, which turns a missing file, a folder,
+an unreadable file and bytes that are not UTF-8 into one error naming the file.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_path", "write_atomic"]
+__all__ = ["atomic_path", "write_atomic", "read_user_text"]
 
 
 def write_atomic(path, data: str | bytes | Callable[[IO[Any]], Any], *, text: bool = False) -> Path:
@@ -170,3 +176,46 @@ def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
+
+
+def read_user_text(path, what: str, error: type[Exception]) -> str:
+    """The UTF-8 text of a file the user gave, or one ``error`` naming the file.
+
+    Parameters
+    ----------
+    path : str or path
+        The file.
+    what : str
+        What the file should be, for the message (``"sweep spec"``, ``"parameter file"``).
+    error : type
+        The exception to raise: :class:`~fuzzyquad.errors.ConfigError` for parameter
+        files and specs, :class:`~fuzzyquad.errors.InputError` for results and sweep folders.
+
+    Returns
+    -------
+    str
+        The file's text.
+
+    Raises
+    ------
+    error
+        When the file is missing, is a folder, cannot be read (permissions, I/O), or is not
+        UTF-8 text (a binary file, or text saved in another encoding): the message names
+        the file and, for bad bytes, the first one and its offset.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise error(f"{path}: a folder, not a {what}")
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        # decoded here rather than by read_text so that the message can name the byte: the
+        # codec's own message does not say which file, and a traceback says less still
+        raise error(f"{path}: not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}); "
+                    f"a {what} must be saved as UTF-8") from None

@@ -15,6 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
+from ._files import read_user_text
 from .errors import ConfigError
 
 __all__ = ["number", "vector", "check", "set_field", "preset_names", "read_toml", "undot", "merge",
@@ -79,9 +80,7 @@ def read_toml(source: str | Path) -> tuple[dict[str, Any], str]:
     if isinstance(source, Path) or any(ch in str(source) for ch in "/\\") or str(source).endswith(".toml"):
         path = Path(source)
         label = str(path)
-        if not path.is_file():
-            raise ConfigError(f"{label}: no such parameter file")
-        text = path.read_text(encoding="utf-8")
+        text = read_user_text(path, "parameter file", ConfigError)
     else:
         name = str(source)
         if name not in preset_names():

@@ -405,14 +405,16 @@ def _check_inputs(args) -> None:
     from .config import load_config
 
     cfg = load_config(args.config) if getattr(args, "config", None) is not None else None
+    sc = None
     if getattr(args, "scenario", None) is not None:
         from .sim.scenario import scenario
 
-        scenario(args.scenario)
+        sc = scenario(args.scenario)
     if args.command in ("walk", "simulate"):
-        from .sim.driver import check_duration_and_seed
+        from .sim.driver import check_duration_and_seed, check_perturbations_act
 
-        check_duration_and_seed(args.duration, args.seed, cfg.control.sample_time)
+        duration = check_duration_and_seed(args.duration, args.seed, cfg.control.sample_time)
+        check_perturbations_act(sc.perturbations, duration, f"--duration: scenario {args.scenario}")
         if args.engine == "mujoco":
             from .sim.mujoco_engine import require_mujoco
 
@@ -436,9 +438,11 @@ def _check_inputs(args) -> None:
         if not args.spec:
             raise InputError("sweep: give a SPEC.toml to run, or --status DIR")
         from .sweep import load_spec
-        from .sweep.run import require_pyarrow
+        from .sweep.run import check_resumable, require_pyarrow
 
-        _check_folder("--out", _sweep_folder(args, load_spec(args.spec)))
+        folder = _sweep_folder(args, load_spec(args.spec))
+        _check_folder("--out", folder)
+        check_resumable(folder)
         require_pyarrow()
         if args.scheduler is not None:
             from .sweep.run import require_dask

@@ -118,6 +118,9 @@ class Cache:
         except (ValueError, OSError) as exc:
             self.log(f"cache {path.name}: unreadable ({exc}), recomputing {label}")
             return None
+        if not isinstance(stored, dict) or "value" not in stored:  # another shape: a file edited or torn
+            self.log(f"cache {path.name}: not a cache entry, recomputing {label}")
+            return None
         if stored.get("cache_key") != key:
             self.log(f"cache {path.name}: foreign key, recomputing {label}")
             return None

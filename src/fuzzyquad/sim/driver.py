@@ -133,7 +133,24 @@ def _check_arguments(duration, perturbations, seed, plant, max_events, sample_ti
     for p in perturbations:
         if not isinstance(p, _PERTURBATIONS):
             raise InputError(f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}")
+    check_perturbations_act(perturbations, duration)
     return duration, perturbations
+
+
+def check_perturbations_act(perturbations, duration: float, where: str = "perturbations") -> None:
+    """An :class:`~fuzzyquad.errors.InputError` when a :class:`MassChange` or a
+    :class:`TorquePulse` starts at or after the end of a run of ``duration`` seconds.
+
+    Such a perturbation never acts: the run would be the unperturbed one, saved and
+    summarized as if it had met the perturbation (a ``mass-40`` walk of 2 s that is the
+    nominal walk). Sensor noise acts from the start, so it always acts. ``where`` starts
+    the message (the CLI names its ``--duration`` and scenario).
+    """
+    for p in perturbations:
+        start = p.time if isinstance(p, MassChange) else p.start if isinstance(p, TorquePulse) else None
+        if start is not None and start >= duration:
+            raise InputError(f"{where}: {p!r} starts at t = {start:g} s, at or after the end of the run "
+                             f"(duration {duration:g} s): it would never act; run longer or start it earlier")
 
 
 def _noise(cfg, plan, perturbations, n, seed):

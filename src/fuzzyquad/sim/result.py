@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .._files import write_atomic  # in __all__: fuzzyquad.sim.result.write_atomic stays importable
+from .._files import read_user_text, write_atomic  # in __all__: fuzzyquad.sim.result.write_atomic stays importable
 from ..errors import InputError
 from ..model.layout import MOTOR_NAMES, N_Q
 
@@ -281,8 +281,16 @@ def load_result(path) -> SimulationResult:
     """
     path = _stem(path)
     js, npz = _with(path, ".json"), _with(path, ".npz")
+    for file in (js, npz):
+        if not file.exists():
+            raise InputError(f"{path}: no saved result ({file} missing)")
+    # read apart from the JSON parse so that a file that is not UTF-8 is named as such
+    text = read_user_text(js, "fuzzyquad result file", InputError)
     try:
-        meta = json.loads(js.read_text(encoding="utf-8"))
+        meta = json.loads(text)
+    except ValueError as exc:
+        raise InputError(f"{js}: not a readable fuzzyquad result (not JSON: {exc})") from None
+    try:
         with np.load(npz, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except FileNotFoundError as exc:

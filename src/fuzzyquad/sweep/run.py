@@ -24,13 +24,13 @@ from pathlib import Path
 
 from .._code import source_hash
 from .._cores import check_workers, worker_pool
-from .._files import atomic_path, write_atomic
+from .._files import atomic_path, read_user_text, write_atomic
 from .._version import __version__
 from ..errors import InputError
 from .spec import MARGIN_MEASURES, SweepSpec
 
-__all__ = ["run_case", "run_sweep", "read_rows", "read_part", "read_record", "write_table", "sweep_status",
-           "spec_record"]
+__all__ = ["run_case", "run_sweep", "read_rows", "read_part", "read_record", "check_resumable", "write_table",
+           "sweep_status", "spec_record"]
 
 
 def _row_head(case: dict) -> dict:
@@ -245,6 +245,7 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
     distributed = require_dask() if scheduler is not None else None
     workers = check_workers(workers)
     out = Path(out)
+    check_resumable(out)
     (out / "parts").mkdir(parents=True, exist_ok=True)
     cases = spec.cases()
     write_atomic(out / "spec.json", json.dumps(spec_record(spec, cases), indent=1))
@@ -323,19 +324,78 @@ def write_table(out, case_ids=None) -> Path:
     return path
 
 
+#: The fields of ``spec.json`` (:func:`spec_record`) and what each must be.
+_RECORD_FIELDS = {"name": str, "cases": int, "case_ids": list, "configs": list, "controllers": list,
+                  "baseline": list, "baseline_parameters": list, "seeds": int, "duration": (int, float),
+                  "measures": list, "perturbation": dict, "parameters": dict}
+
+
 def read_record(out) -> dict:
-    """A sweep folder's ``spec.json`` (:func:`spec_record`)."""
-    path = Path(out) / "spec.json"
+    """A sweep folder's ``spec.json`` (:func:`spec_record`).
+
+    Raises
+    ------
+    InputError
+        When ``out`` is not a folder or has no ``spec.json``, or when that file cannot be
+        read, is not UTF-8 JSON (truncated, edited, another program's file of that name)
+        or not a sweep record (another shape, a field missing or of another type, case
+        ids that do not match their count): one message naming the file. Unlike a part
+        file, which a resumed sweep rewrites, the record is what ``--status`` and the plots
+        trust for the cases a folder should hold, so it is never guessed at.
+    """
+    out = Path(out)
+    path = out / "spec.json"
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: a file, not a sweep folder")
     if not path.exists():
         raise InputError(f"{out}: not a sweep folder (no spec.json)")
-    return json.loads(path.read_text())
+    text = read_user_text(path, "sweep record", InputError)
+    try:
+        record = json.loads(text)
+    except ValueError as exc:
+        raise InputError(f"{path}: not a sweep record: not JSON ({exc})") from None
+    if not isinstance(record, dict):
+        raise InputError(f"{path}: not a sweep record: expected a JSON object, got {type(record).__name__}")
+    for key, kind in _RECORD_FIELDS.items():
+        if key not in record:
+            raise InputError(f"{path}: not a sweep record of this fuzzyquad: no {key!r} (an older version's, or "
+                             "another program's file)")
+        if isinstance(record[key], bool) or not isinstance(record[key], kind):
+            raise InputError(f"{path}: not a sweep record: {key} is {record[key]!r}")
+    ids = record["case_ids"]
+    if not all(isinstance(c, str) for c in ids) or len(ids) != record["cases"]:
+        raise InputError(f"{path}: not a sweep record: case_ids are not {record['cases']} case ids")
+    for key in ("configs", "controllers", "baseline", "baseline_parameters", "measures"):
+        if not all(isinstance(v, str) for v in record[key]):
+            raise InputError(f"{path}: not a sweep record: {key} is {record[key]!r}")
+    for key in ("perturbation", "parameters"):
+        if not all(isinstance(v, list) and v for v in record[key].values()):
+            raise InputError(f"{path}: not a sweep record: {key} is {record[key]!r}")
+    return record
+
+
+def check_resumable(out) -> None:
+    """An :class:`~fuzzyquad.errors.InputError` when ``out`` holds a ``spec.json`` that is
+    not a readable sweep record (:func:`read_record`).
+
+    A sweep into ``out`` rewrites that file; one that is not a sweep record may be another
+    program's, or the folder another one than meant, so it is refused, not overwritten. A
+    folder without ``spec.json`` (a new one) is fine.
+    """
+    out = Path(out)
+    if out.is_dir() and (out / "spec.json").exists():
+        try:
+            read_record(out)
+        except InputError as exc:
+            raise InputError(f"{exc}; a sweep into {out} would overwrite it: remove the file, or choose another "
+                             "--out") from None
 
 
 def sweep_status(out) -> dict:
     """A summary of a sweep on disk: cases expected, done (with a readable row,
     :func:`read_part`), missing (the cases the next :func:`run_sweep` runs), by status."""
     spec = read_record(out)
-    rows = read_rows(out, spec.get("case_ids"))
+    rows = read_rows(out, spec["case_ids"])
     by_status: dict[str, int] = {}
     for r in rows:
         by_status[r["status"]] = by_status.get(r["status"], 0) + 1

@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._files import read_user_text
 from ..config import load_config, validation_group
 from ..sim.driver import MAX_DURATION, MAX_SAMPLES
 from ..errors import ConfigError, InputError
@@ -203,7 +204,22 @@ def _values(source, where, spec) -> tuple:
     for v in spec:
         if not isinstance(v, (bool, int, float, str)):
             _fail(source, where, f"expected numbers, strings or booleans, got {v!r}")
+    # one kind of value per axis: a parameter takes numbers, strings or booleans, never a
+    # mix, and a mix is a typo (true for 1, "0.5" for 0.5) that would otherwise surface
+    # as a rejected case deep in a configuration's own message, or not at all where a
+    # field converts what it is given
+    kinds = [_kind(v) for v in spec]
+    if len(set(kinds)) > 1:
+        odd = next(v for v, k in zip(spec, kinds) if k != kinds[0])
+        # JSON spells scalars as TOML does (true, "fast"), unlike repr (True, 'fast')
+        _fail(source, where, f"values of mixed types: {json.dumps(odd)} ({_kind(odd)}) among {_kind(spec[0])}s "
+                             f"{json.dumps(spec)}; an axis takes values of one type")
     return _distinct(source, where, tuple(spec))
+
+
+def _kind(value) -> str:
+    """``"number"`` (int or float alike: 1 and 1.0 are one value), ``"boolean"`` or ``"string"``."""
+    return "boolean" if isinstance(value, bool) else "string" if isinstance(value, str) else "number"
 
 
 def _distinct(source, where, values: tuple) -> tuple:
@@ -393,10 +409,9 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
 def load_spec(path) -> SweepSpec:
     """Read and validate a sweep spec from a TOML file."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: no such sweep spec")
+    text = read_user_text(path, "sweep spec", ConfigError)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
     return spec_from_dict(data, source=str(path))

@@ -125,9 +125,7 @@ def load_sweep(folder) -> SweepTable:
     """A sweep folder's rows and spec record (``spec.json``)."""
     folder = Path(folder)
     record = read_record(folder)
-    if "perturbation" not in record:
-        raise InputError(f"{folder}: spec.json is from an older version of fuzzyquad; rerun the sweep")
-    rows = read_rows(folder, record.get("case_ids"))
+    rows = read_rows(folder, record["case_ids"])
     if not rows:
         raise InputError(f"{folder}: no finished case yet")
     return SweepTable(rows, record, folder)
