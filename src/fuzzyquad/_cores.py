@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import os
+import signal
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 
 from .errors import InputError
 
-__all__ = ["usable_cores", "check_workers", "worker_pool", "PARENT_POLL_S"]
+__all__ = ["usable_cores", "check_workers", "worker_pool", "stop_workers", "PARENT_POLL_S"]
 
 #: How often a worker process checks that the process that started it is still there.
 PARENT_POLL_S = 0.2
@@ -47,6 +48,9 @@ def _exit_with_parent() -> None:
     Linux's parent-death signal: that signal follows the thread that started the worker,
     which in a pool is not always the driver's main thread.
     """
+    # the pool stops its workers with SIGTERM, and so does stop_workers: that must end a
+    # worker, not raise the command line's SIGTERM handler that a forked worker inherits
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     parent = os.getppid()
 
     def watch():
@@ -61,3 +65,18 @@ def worker_pool(max_workers: int) -> ProcessPoolExecutor:
     """A pool of local worker processes that end with this process, also when it is
     killed (:func:`_exit_with_parent`)."""
     return ProcessPoolExecutor(max_workers=max_workers, initializer=_exit_with_parent)
+
+
+def stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Drop a pool's queued jobs and end its worker processes now, for a driver that stops.
+
+    Ctrl-C reaches the workers too (they share the terminal's process group), but SIGTERM
+    is sent to the driver alone: without this its workers would finish the jobs under way,
+    and the driver's exit would wait for them. What the workers were computing is lost,
+    which is what stopping means: a sweep records a case only when its row comes back.
+    """
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public accessor
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        if p.is_alive():
+            p.terminate()

@@ -40,16 +40,50 @@ import numpy as np
 
 from .errors import AnalysisError, FuzzyquadError, InputError, SimulationFailed, SingularContactError
 
-__all__ = ["main", "EXIT_OK", "EXIT_RUN_FAILED", "EXIT_BAD_INPUT"]
+__all__ = ["main", "EXIT_OK", "EXIT_RUN_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_TERMINATED"]
 
 EXIT_OK = 0
 EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report a command stopped by Ctrl-C
+EXIT_TERMINATED = 143  # 128 + SIGTERM, as shells report a command stopped by kill or a job scheduler
 
 
 class Interrupted(Exception):
     """A command stopped by Ctrl-C after saving what it had; the message says how to go on."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the main thread is when it arrives.
+
+    A ``KeyboardInterrupt`` so that every path that handles Ctrl-C handles it too: finally
+    blocks run, the atomic writers remove their temporary files, a sweep keeps the rows
+    it has and stops its workers. :func:`main` tells the two apart by the signal it saw.
+    """
+
+
+def _handle_sigterm(seen: list):
+    """Install the SIGTERM handler of :func:`main`; returns the previous handler, or None
+    when none was installed (not the main thread, where Python cannot set handlers).
+
+    The handler raises :class:`Terminated` once: a second SIGTERM during the clean-up is
+    ignored so that the clean-up itself is not cut short (SIGKILL still ends the process).
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        if not seen:
+            seen.append(signum)
+            raise Terminated
+
+    previous = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, handler)
+    # a handler installed from C reads as None and cannot be reinstated: the default instead
+    return signal.SIG_DFL if previous is None else previous
 
 
 def _robot(args):
@@ -448,6 +482,17 @@ def _check_inputs(args) -> None:
             from .sweep.run import require_dask
 
             require_dask()
+    if args.command == "demo" and not (np.isfinite(args.height) and args.height > 0):
+        # a hip at or below the ground still "stands" (the legs fold up to it), a NaN fails deep in the kinematics
+        raise InputError(f"--height: expected the rear hip's height above the ground, a positive number of m, "
+                         f"got {args.height}")
+    if args.command == "export":
+        from pathlib import Path
+
+        if Path(args.output).is_dir():
+            raise InputError(f"output: {args.output!r} is a folder; give a file name ending in .xml (MJCF) or "
+                             ".urdf (URDF)")
+        _check_folder("output", Path(args.output).parent)
     if args.command == "animate":
         from .report.animation import check_fps
 
@@ -607,8 +652,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code (see the module docstring)."""
+    """Run the command line; returns the exit code (see the module docstring).
+
+    SIGTERM stops a command as Ctrl-C does (:class:`Terminated`), with exit code 143;
+    the previous SIGTERM handler is back when ``main`` returns.
+    """
+    import signal
+
     args = build_parser().parse_args(argv)
+    seen: list = []
+    previous = _handle_sigterm(seen)
+    try:
+        return _run(args, seen)
+    except KeyboardInterrupt:  # while the outcome was printed, after the command's own handlers
+        print(f"fuzzyquad: {args.command} {'terminated (SIGTERM)' if seen else 'interrupted'}", file=sys.stderr)
+        return EXIT_TERMINATED if seen else EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args, seen: list) -> int:
+    """:func:`main` after the arguments are parsed; ``seen`` is not empty once SIGTERM came."""
     quiet = getattr(args, "quiet", False)
     if not quiet:
         announce_compilation()
@@ -617,9 +682,12 @@ def main(argv: list[str] | None = None) -> int:
         if _runs_loop(args):  # the first run after install: the loop compiled in two processes
             _compile_first(quiet)
         result = args.func(args)
-    except Interrupted as exc:
-        print(f"fuzzyquad: {exc}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except Interrupted as exc:  # a command's own message (what it kept, how to go on)
+        print(f"fuzzyquad: {exc}{' (SIGTERM)' if seen else ''}", file=sys.stderr)
+        return EXIT_TERMINATED if seen else EXIT_INTERRUPTED
+    except Terminated:
+        print(f"fuzzyquad: {args.command} terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:  # any other command stopped by Ctrl-C
         print(f"fuzzyquad: {args.command} interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .._code import code_identity
-from .._cores import check_workers, worker_pool
+from .._cores import check_workers, stop_workers, worker_pool
 from .._files import write_atomic
 from .._version import __version__
 from ..config import load_config
@@ -140,10 +140,14 @@ class Cache:
 
             with worker_pool(min(workers, len(todo))) as pool:
                 futures = {pool.submit(fn, *args): (label, key) for label, key, fn, args in todo}
-                for fut in as_completed(futures):
-                    self._store(*futures[fut], fut.result())
-                    if bar is not None:
-                        bar.update(1)
+                try:
+                    for fut in as_completed(futures):
+                        self._store(*futures[fut], fut.result())
+                        if bar is not None:
+                            bar.update(1)
+                except KeyboardInterrupt:  # Ctrl-C or SIGTERM: stored analyses stay, the rest is dropped
+                    stop_workers(pool)
+                    raise
         else:
             for label, key, fn, args in todo:
                 self._store(label, key, fn(*args))

@@ -189,6 +189,9 @@ def _helper() -> None:
     stderr, and the parent then compiles what is missing.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the parent stops it with SIGTERM: that must end it, not raise the command line's
+    # handler inherited through the fork (which would report a stop as a failure)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _exit_with_parent()  # a killed parent cannot stop it: it ends itself
     try:
         if not _separate_function_ids():

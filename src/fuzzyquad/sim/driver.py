@@ -97,7 +97,7 @@ MAX_SAMPLES = 3_600_000
 def check_duration_and_seed(duration, seed, sample_time: float | None = None) -> float:
     """``duration`` as a float; an :class:`~fuzzyquad.errors.InputError` unless it is a
     positive finite number of seconds up to :data:`MAX_DURATION` (with ``sample_time``, of
-    at most :data:`MAX_SAMPLES` samples) and ``seed`` a non-negative integer."""
+    at least one and at most :data:`MAX_SAMPLES` samples) and ``seed`` a non-negative integer."""
     try:
         duration = float(duration)
     except (TypeError, ValueError):
@@ -107,6 +107,9 @@ def check_duration_and_seed(duration, seed, sample_time: float | None = None) ->
     if duration > MAX_DURATION:
         raise InputError(f"duration: at most {MAX_DURATION:g} s of simulated time (every sample is recorded), "
                          f"got {duration:g}")
+    if sample_time is not None and round(duration / sample_time) < 1:
+        # a run of no control sample: its result is the start, reported as a run that went well
+        raise InputError(f"duration: at least one control sample ({sample_time:g} s), got {duration:g}")
     if sample_time is not None and round(duration / sample_time) > MAX_SAMPLES:
         raise InputError(f"duration: {duration:g} s at control.sample_time = {sample_time:g} s is "
                          f"{round(duration / sample_time):.3g} samples, at most {MAX_SAMPLES:.3g} allowed "

@@ -23,7 +23,7 @@ from concurrent.futures import as_completed
 from pathlib import Path
 
 from .._code import source_hash
-from .._cores import check_workers, worker_pool
+from .._cores import check_workers, stop_workers, worker_pool
 from .._files import atomic_path, read_user_text, write_atomic
 from .._version import __version__
 from ..errors import InputError
@@ -145,9 +145,9 @@ def _run_local(todo, workers, done, retried, max_retries, flags: Path):
         except BrokenProcessPool:
             pass
         except KeyboardInterrupt:
-            # Ctrl-C: drop the queued cases at once (the running ones end with their own
-            # interrupt, or finish unrecorded); every row written so far stays
-            pool.shutdown(wait=False, cancel_futures=True)
+            # Ctrl-C or SIGTERM: drop the queued cases and end the running ones (they are
+            # unrecorded, and run again on resume); every row written so far stays
+            stop_workers(pool)
             raise
         pool.shutdown(wait=True)
         suspects = [remaining[f.name] for f in flags.iterdir() if f.name in remaining]
