@@ -587,3 +587,48 @@ def test_no_worker_outlives_a_killed_driver(tmp_path):
     assert sweep_status(out)["missing"] > 0
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     assert sweep_status(out)["missing"] == 0
+
+
+def test_sigterm_to_the_driver_alone_stops_its_workers_and_the_sweep_resumes(tmp_path):
+    """SIGTERM reaches the sweep command only, not its workers (unlike Ctrl-C, sent to the
+    process group): the command ends its workers' cases under way (unrecorded) instead of
+    waiting for them, and exits 143 within 3 s with its interrupted-sweep line and no
+    traceback; no temporary file is left, and the same command completes the sweep. The
+    cases are 20 s walks at 16 steps a sample, a few seconds each, so waiting for them
+    would take longer."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from test_cores import _alive, _descendants
+
+    if not os.path.exists("/proc/self/task"):
+        pytest.skip("reads the process tree from Linux's /proc")
+    path = tmp_path / "s.toml"
+    path.write_text('name = "t"\nduration = 20.0\nseeds = 2\ncontrollers = ["fuzzy"]\n'
+                    '[overrides]\n"simulation.substeps" = 16\n'
+                    '[perturbation]\nkind = "noise"\nvalues = [0.0, 0.001]\n')
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "fuzzyquad", "sweep", str(path), "--out", str(out), "--workers", "2", "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and len(list((out / "running").glob("*"))) < 2:
+            time.sleep(0.05)
+        workers = [w for w in _descendants(proc.pid) if _alive(w)]
+        assert len(workers) >= 2
+        proc.send_signal(signal.SIGTERM)
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=60)  # a hang guard; the time is checked below
+        elapsed = time.monotonic() - t0
+    finally:
+        proc.kill()
+    assert proc.returncode == 143 and elapsed < 3.0
+    assert "Traceback" not in err and "cases done" in err and "(SIGTERM)" in err
+    assert not any(_alive(w) for w in workers)
+    assert not list(out.rglob("*.tmp"))
+    assert sweep_status(out)["missing"] > 0
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    assert sweep_status(out)["missing"] == 0
