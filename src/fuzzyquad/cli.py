@@ -24,8 +24,9 @@ alias). Exit codes: 0 success; 1 a run ended with a failure status (its results 
 written) or an analysis could not be carried out (a stride map whose run failed, a fixed
 point not found); 2 bad input (a malformed preset, an unknown scenario, an unreadable
 file, a bad option or one beyond its limit, an output folder that is a file, a missing
-optional package), reported before anything is compiled, run or written; 130 stopped by
-Ctrl-C (a sweep keeps what it finished; the same command resumes). ``reproduce`` exits 0
+optional package), reported before anything is compiled, run or written, as one line on
+stderr; 130 stopped by Ctrl-C (a sweep keeps what it finished; the same command
+resumes); 143 stopped by SIGTERM, handled as Ctrl-C is. ``reproduce`` exits 0
 when some of its scenario runs end with a failure status: those are results of the study
 (the paper's failing cases among them), listed in its report.
 """
