@@ -72,11 +72,16 @@ def test_rerun_reuses_and_a_corrupt_or_foreign_cache_is_recomputed(report):
     doc = json.loads(poincare.read_text())
     doc["cache_key"] = "0" * 20  # foreign
     poincare.write_text(json.dumps(doc))
+    # JSON of another shape (it raised AttributeError) and bytes that are not UTF-8: recomputed too
+    others = [p for p in sorted(cache.glob("*.json")) if not p.name.startswith("run-") and p != poincare]
+    assert len(others) >= 2
+    others[0].write_text("[1, 2]")
+    others[1].write_bytes(b"\xff\xfe")
     third = reproduce(out, quick=True, quiet=True)
-    assert third["cache"]["computed"] == 2
+    assert third["cache"]["computed"] == 4
     assert third["scenarios"] == res["scenarios"] and third["poincare"] == res["poincare"]
     log = (out / "log.txt").read_text()
-    assert "unreadable" in log and "foreign key" in log
+    assert "unreadable" in log and "foreign key" in log and "not a cache entry" in log
 
 
 def test_animation_frames(tmp_path):
