@@ -184,7 +184,10 @@ def test_a_corrupt_spec_json_is_one_error_naming_it(corrupt, message, tmp_path, 
     assert sorted(p.name for p in folder.iterdir()) == ["spec.json"]
 
 
-def test_a_folder_that_is_a_file_or_holds_a_folder_spec_json(tmp_path, capsys):
+def test_a_folder_that_is_missing_is_a_file_or_holds_a_folder_spec_json(tmp_path, capsys):
+    one_error(capsys, ["sweep", "--status", tmp_path / "none"], f"{tmp_path / 'none'}: no such sweep folder")
+    one_error(capsys, ["sweep-plot", tmp_path / "none"], f"{tmp_path / 'none'}: no such sweep folder")
+    assert not (tmp_path / "none").exists()
     file = tmp_path / "f"
     file.write_text("x")
     one_error(capsys, ["sweep", "--status", file], f"{file}: a file, not a sweep folder")

@@ -345,7 +345,9 @@ def read_record(out) -> dict:
     """
     out = Path(out)
     path = out / "spec.json"
-    if out.exists() and not out.is_dir():
+    if not out.exists():
+        raise InputError(f"{out}: no such sweep folder")
+    if not out.is_dir():
         raise InputError(f"{out}: a file, not a sweep folder")
     if not path.exists():
         raise InputError(f"{out}: not a sweep folder (no spec.json)")
