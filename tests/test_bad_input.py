@@ -322,3 +322,22 @@ def test_a_seed_that_is_not_an_integer_is_an_argparse_error(capsys):
     err = capsys.readouterr().err
     assert "Traceback" not in err
     assert err.splitlines()[-1] == "fuzzyquad simulate: error: argument --seed: invalid int value: '1.5'"
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("meta", 5, "meta is 5, expected an object"),
+    ("events", 5, "events is 5, expected an array"),
+    ("seed", "x", "seed is 'x', expected an integer"),
+    ("perturbations", [5], "perturbations holds a value that is not an object"),
+    ("meta", {"decimated": "x"}, "meta.decimated is 'x', expected a count >= 1"),
+], ids=["meta", "events", "seed", "perturbations", "decimated"])
+def test_a_result_json_with_a_field_of_another_type_is_named(field, value, message, tmp_path, capsys):
+    """An edited or foreign result file: these raised TypeError, ValueError or AttributeError
+    from deep in the loading, with a traceback and no file named."""
+    (tmp_path / "run.npz").write_bytes(b"whatever")  # the JSON is checked before the arrays are used
+    meta = {"format": "fuzzyquad-result-1", "status": "ok", "controller": "fuzzy", "scenario": "custom", "seed": 0,
+            "params": {}, "events": [], "perturbations": [], "meta": {}}
+    (tmp_path / "run.json").write_text(json.dumps({**meta, field: value}))
+    for command in ("view", "animate"):
+        one_error(capsys, [command, tmp_path / "run"], f"{tmp_path / 'run.json'}: not a fuzzyquad result file: "
+                                                       f"{message}")

@@ -290,6 +290,12 @@ def load_result(path) -> SimulationResult:
         meta = json.loads(text)
     except ValueError as exc:
         raise InputError(f"{js}: not a readable fuzzyquad result (not JSON: {exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != "fuzzyquad-result-1":
+        raise InputError(f"{js}: not a fuzzyquad result file (no format 'fuzzyquad-result-1')")
+    missing = [k for k in ("events", "status", "controller", "scenario", "seed", "params", "meta") if k not in meta]
+    if missing:
+        raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
+    _check_fields(js, meta)
     try:
         with np.load(npz, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
@@ -297,10 +303,7 @@ def load_result(path) -> SimulationResult:
         raise InputError(f"{path}: no saved result ({exc.filename} missing)") from None
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not a readable fuzzyquad result ({type(exc).__name__}: {exc})") from None
-    if not isinstance(meta, dict) or meta.get("format") != "fuzzyquad-result-1":
-        raise InputError(f"{js}: not a fuzzyquad result file (no format 'fuzzyquad-result-1')")
     missing = [k for k in _STORED if k not in arrays]
-    missing += [k for k in ("events", "status", "controller", "scenario", "seed", "params", "meta") if k not in meta]
     if missing:
         raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
     if arrays["t"].ndim != 1:
@@ -320,13 +323,35 @@ def load_result(path) -> SimulationResult:
     else:
         try:
             derived = _recompute(arrays, extra, meta.get("perturbations", ()))
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise InputError(f"{js}: cannot rebuild the plant of this result: {exc}") from None
         extra["com"] = derived.pop("com")
     return SimulationResult(
         **{k: arrays[k] for k in _STORED}, **derived, events=tuple(meta["events"]), status=meta["status"],
         controller=meta["controller"], scenario=meta["scenario"], seed=meta["seed"], params=meta["params"],
         perturbations=tuple(meta.get("perturbations", ())), meta=extra)
+
+
+#: The JSON fields of a saved result and their types (as :meth:`SimulationResult.save` writes them).
+_FIELDS = {"events": list, "status": str, "controller": str, "scenario": str, "seed": int, "params": dict,
+           "meta": dict, "perturbations": list}
+_JSON_TYPES = {list: "an array", dict: "an object", str: "a string", int: "an integer"}
+
+
+def _check_fields(js, meta: dict) -> None:
+    """An :class:`~fuzzyquad.errors.InputError` naming the first field of a result's JSON of
+    another type than ``save`` writes (an edited or foreign file): these are used as they are,
+    and one of another type would fail later, in the summary or a figure, with no file named."""
+    for key, kind in _FIELDS.items():
+        value = meta.get(key, [])
+        if isinstance(value, bool) or not isinstance(value, kind):
+            raise InputError(f"{js}: not a fuzzyquad result file: {key} is {value!r}, expected {_JSON_TYPES[kind]}")
+    for key in ("events", "perturbations"):
+        if not all(isinstance(e, dict) for e in meta.get(key, [])):
+            raise InputError(f"{js}: not a fuzzyquad result file: {key} holds a value that is not an object")
+    decimated = meta["meta"].get("decimated", 1)
+    if isinstance(decimated, bool) or not isinstance(decimated, int) or decimated < 1:
+        raise InputError(f"{js}: not a fuzzyquad result file: meta.decimated is {decimated!r}, expected a count >= 1")
 
 
 def _conforming(npz, name, arr, n) -> np.ndarray:
