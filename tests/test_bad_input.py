@@ -341,3 +341,18 @@ def test_a_result_json_with_a_field_of_another_type_is_named(field, value, messa
     for command in ("view", "animate"):
         one_error(capsys, [command, tmp_path / "run"], f"{tmp_path / 'run.json'}: not a fuzzyquad result file: "
                                                        f"{message}")
+
+
+@pytest.mark.parametrize("table, message", [
+    ("[gait]\nswing_time = 1e300", "gait.swing_time: must be <= 3600, got 1e+300"),
+    ("[gait]\nsupport_time = 3600.5", "gait.support_time: must be <= 3600, got 3600.5"),
+    ("[control]\nsample_time = 1e-300", "simulation.violation_window: spans 5e+298 control samples, at most 4096 "
+                                        "allowed (a shorter window or a longer control.sample_time)"),
+], ids=["swing-overflow", "support-beyond-an-hour", "window-of-1e298-samples"])
+def test_absurd_times_in_a_preset_are_named_with_the_file(table, message, tmp_path, capsys):
+    """A swing of 1e300 s overflowed the swing's polynomial (OverflowError, exit 1) once the run
+    began; a phase longer than the longest run (an hour) never ends in it. The window check
+    printed a 299-digit count and no file, and advised the opposite of what fixes it."""
+    path = tmp_path / "robot.toml"
+    path.write_text(f'base = "paper"\n{table}\n')
+    one_error(capsys, ["simulate", "nominal", "--config", path, "--duration", "0.1"], f"{path}: {message}")

@@ -25,9 +25,9 @@ TABLE4_K1 = (300.0, 160.0, 160.0, 300.0, 300.0, 160.0, 160.0, 300.0, 180.0)
 TABLE4_K2 = (50.0, 40.0, 35.0, 44.0, 50.0, 40.0, 40.0, 50.0, 10.0)
 
 
-def _pos(obj, section, name, strict=True):
+def _pos(obj, section, name, strict=True, high=None):
     v = number(getattr(obj, name), f"{section}.{name}")
-    check(v, f"{section}.{name}", low=0.0, strict=strict)
+    check(v, f"{section}.{name}", low=0.0, strict=strict, high=high)
     set_field(obj, name, v)
     return v
 
@@ -89,9 +89,10 @@ class Gait:
 
     def __post_init__(self) -> None:
         s = "gait"
-        for name in ("step_length", "swing_time", "support_time", "apex_height", "hip_height",
-                     "late_descent_speed"):
+        for name in ("step_length", "apex_height", "hip_height", "late_descent_speed"):
             _pos(self, s, name)
+        for name in ("swing_time", "support_time"):
+            _pos(self, s, name, high=MAX_PHASE_TIME)
         _pos(self, s, "touchdown_speed", strict=False)
         set_field(self, "stance_center", number(self.stance_center, "gait.stance_center"))
         set_field(self, "start_com_x", number(self.start_com_x, "gait.start_com_x"))
@@ -205,6 +206,9 @@ class Control:
                 set_field(self, name, v)
 
 
+#: Longest swing or support phase, s: the longest run (an hour) would not finish one
+#: longer, and the swing's polynomial in time overflows a float for phases past about 1e61 s.
+MAX_PHASE_TIME = 3600.0
 #: Most samples a sliding window of the verdict rules may span (its ring buffer is fixed).
 MAX_WINDOW_SAMPLES = 4096
 #: Most integration steps per control sample. One step already agrees with sixteen (the
@@ -283,8 +287,8 @@ class Config:
                 raise ConfigError(f"{name}: expected a {cls.__name__}, got {getattr(self, name)!r}")
         n = self.window_samples
         if n > MAX_WINDOW_SAMPLES:
-            raise ConfigError(f"simulation.violation_window: spans {n} control samples, at most "
-                              f"{MAX_WINDOW_SAMPLES} allowed (a longer window or a shorter control.sample_time)")
+            raise ConfigError(f"simulation.violation_window: spans {n:.3g} control samples, at most "
+                              f"{MAX_WINDOW_SAMPLES} allowed (a shorter window or a longer control.sample_time)")
 
     @property
     def window_samples(self) -> int:
@@ -333,9 +337,9 @@ def config_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Conf
     try:
         for name, cls in _SECTIONS.items():
             parts[name] = build(cls, data.get(name, {}), name)
+        return Config(robot=robot, **parts)  # its checks across sections name the file too
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
-    return Config(robot=robot, **parts)
 
 
 def load_config(source="paper", overrides: Mapping[str, Any] | None = None) -> Config:
