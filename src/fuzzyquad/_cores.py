@@ -10,7 +10,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from .errors import InputError
 
-__all__ = ["usable_cores", "check_workers", "worker_pool", "stop_workers", "PARENT_POLL_S"]
+__all__ = ["usable_cores", "check_workers", "worker_pool", "WorkerPool", "PARENT_POLL_S"]
 
 #: How often a worker process checks that the process that started it is still there.
 PARENT_POLL_S = 0.2
@@ -36,20 +36,25 @@ def check_workers(workers, cap: int | None = None) -> int:
     return workers
 
 
-def _exit_with_parent() -> None:
-    """Pool initializer: end this worker when the process that started it is gone.
+def _worker_start() -> None:
+    """Pool initializer: Ctrl-C is the driver's to handle, and the worker ends with it.
 
-    A driver killed with SIGKILL (or one that crashed) cannot stop its workers, and a
-    worker waiting for its next case would wait forever, holding its memory. A worker is
-    re-parented when its parent dies, so a thread that sees its parent pid change ends the
-    process at once (its case, if any, is unrecorded and runs again on the next resume).
-    The parent is the driver where workers are forked or spawned, and the fork server
-    where they come from one, which exits when the driver does. A thread rather than
-    Linux's parent-death signal: that signal follows the thread that started the worker,
-    which in a pool is not always the driver's main thread.
+    SIGINT is ignored: Ctrl-C reaches the whole process group, and a worker interrupted
+    while it hands back a result can leave the result queue's lock taken, so that the
+    driver and the other workers wait for each other forever; the driver stops its workers
+    itself (:meth:`WorkerPool.stop`). A driver killed with SIGKILL (or one that crashed)
+    cannot, and a worker waiting for its next case would wait forever, holding its memory:
+    a thread ends the worker when its parent pid changes (it is re-parented when its
+    parent dies; its case, if any, is unrecorded and runs again on the next resume). The
+    parent is the driver where workers are forked or spawned, and the fork server where
+    they come from one, which exits when the driver does. A thread rather than Linux's
+    parent-death signal: that signal follows the thread that started the worker, which in
+    a pool is not always the driver's main thread.
     """
-    # the pool stops its workers with SIGTERM, and so does stop_workers: that must end a
-    # worker, not raise the command line's SIGTERM handler that a forked worker inherits
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the driver stops its workers with SIGTERM (WorkerPool.stop, the pool itself when
+    # broken): that must end a worker, not raise the command line's SIGTERM handler that
+    # a forked worker inherits, which would print a traceback
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     parent = os.getppid()
 
@@ -61,22 +66,31 @@ def _exit_with_parent() -> None:
     threading.Thread(target=watch, name="fuzzyquad-parent-watch", daemon=True).start()
 
 
-def worker_pool(max_workers: int) -> ProcessPoolExecutor:
-    """A pool of local worker processes that end with this process, also when it is
-    killed (:func:`_exit_with_parent`)."""
-    return ProcessPoolExecutor(max_workers=max_workers, initializer=_exit_with_parent)
+class WorkerPool(ProcessPoolExecutor):
+    """Local worker processes that end with their driver (:func:`_worker_start`); on Ctrl-C
+    or any error in the block, ``with`` stops them at once instead of waiting for the
+    running jobs."""
+
+    def __init__(self, max_workers: int):
+        super().__init__(max_workers=max_workers, initializer=_worker_start)
+
+    def stop(self) -> None:
+        """Drop the queued jobs and end the workers now (their running jobs are lost)."""
+        processes = list((self._processes or {}).values())  # the pool's own table (Python 3.11-3.14)
+        self.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.terminate()
+        for process in processes:
+            process.join(timeout=5.0)
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            self.stop()
+            return False
+        return super().__exit__(exc_type, exc, tb)
 
 
-def stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Drop a pool's queued jobs and end its worker processes now, for a driver that stops.
-
-    Ctrl-C reaches the workers too (they share the terminal's process group), but SIGTERM
-    is sent to the driver alone: without this its workers would finish the jobs under way,
-    and the driver's exit would wait for them. What the workers were computing is lost,
-    which is what stopping means: a sweep records a case only when its row comes back.
-    """
-    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public accessor
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in processes:
-        if p.is_alive():
-            p.terminate()
+def worker_pool(max_workers: int) -> WorkerPool:
+    """A :class:`WorkerPool` of ``max_workers`` processes."""
+    return WorkerPool(max_workers)

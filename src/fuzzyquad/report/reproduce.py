@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .._code import code_identity
-from .._cores import check_workers, stop_workers, worker_pool
+from .._cores import check_workers, worker_pool
 from .._files import write_atomic
 from .._version import __version__
 from ..config import load_config
@@ -140,14 +140,10 @@ class Cache:
 
             with worker_pool(min(workers, len(todo))) as pool:
                 futures = {pool.submit(fn, *args): (label, key) for label, key, fn, args in todo}
-                try:
-                    for fut in as_completed(futures):
-                        self._store(*futures[fut], fut.result())
-                        if bar is not None:
-                            bar.update(1)
-                except KeyboardInterrupt:  # Ctrl-C or SIGTERM: stored analyses stay, the rest is dropped
-                    stop_workers(pool)
-                    raise
+                for fut in as_completed(futures):
+                    self._store(*futures[fut], fut.result())
+                    if bar is not None:
+                        bar.update(1)
         else:
             for label, key, fn, args in todo:
                 self._store(label, key, fn(*args))
@@ -222,7 +218,8 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     cache = Cache(out / "cache", force, log)
     duration = 4.0 if quick else 20.0
     presets = ("paper",) if quick else ("paper", "rated")
-    results = {"version": __version__, "code": code_identity(), "quick": quick, "duration_s": duration, "scenarios": {}, "poincare": {},
+    results = {"version": __version__, "code": code_identity(), "quick": quick, "duration_s": duration,
+               "scenarios": {}, "poincare": {},
                "margins": {}, "mujoco": {}}
     runs = {}
     analyses = []  # (label, cache key, function, arguments): computed together on the local cores
