@@ -63,6 +63,7 @@ def test_cold_command_line_compiles_in_two_processes_and_later_runs_load_it(tmp_
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     env.pop("NUMBA_DISABLE_JIT", None)
+    env.pop("FUZZYQUAD_CACHE_DIR", None)  # it would take precedence over NUMBA_CACHE_DIR
     cold = subprocess.run([sys.executable, "-c", _COLD_SCRIPT], capture_output=True, text=True, env=env,
                           timeout=900)
     assert cold.returncode == 0, cold.stderr[-3000:]

@@ -610,7 +610,7 @@ def test_dict_loaders_refuse_a_non_table():
 
 @pytest.mark.parametrize("text, message", [
     ("gravity = 1" + "0" * 5000, "not valid TOML"),  # ValueError: more digits than Python converts
-    (b"name = \"\xff\"", "cannot read the parameter file .*UnicodeDecodeError"),  # UnicodeDecodeError
+    (b"name = \"\xff\"", "bad.toml: not UTF-8 text"),  # UnicodeDecodeError
 ], ids=["5000-digit integer", "not UTF-8"])
 def test_unreadable_preset_files(tmp_path, text, message):
     path = tmp_path / "bad.toml"
@@ -621,7 +621,7 @@ def test_unreadable_preset_files(tmp_path, text, message):
 
 def test_a_preset_path_too_long_for_the_system_is_a_config_error(tmp_path):
     """Path.is_file raises OSError (ENAMETOOLONG) on Python 3.11 for a component over 255 bytes."""
-    with pytest.raises(fq.ConfigError, match="cannot read the parameter file"):
+    with pytest.raises(fq.ConfigError, match="cannot read the parameter file: File name too long"):
         fq.load_config(tmp_path / ("a" * 300 + ".toml"))
 
 
@@ -645,7 +645,7 @@ def test_an_unreadable_sweep_spec_is_a_config_error(tmp_path):
     from fuzzyquad.sweep.spec import load_spec
 
     (tmp_path / "s.toml").write_bytes(b"name = \"\xff\"")
-    with pytest.raises(fq.ConfigError, match="cannot read the sweep spec"):
+    with pytest.raises(fq.ConfigError, match="s.toml: not UTF-8 text"):
         load_spec(tmp_path / "s.toml")
     (tmp_path / "t.toml").write_text("seeds = 1" + "0" * 5000)
     with pytest.raises(fq.ConfigError, match="not valid TOML"):

@@ -52,6 +52,10 @@ def _worker_start() -> None:
     a pool is not always the driver's main thread.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the driver stops its workers with SIGTERM (WorkerPool.stop, the pool itself when
+    # broken): that must end a worker, not raise the command line's SIGTERM handler that
+    # a forked worker inherits, which would print a traceback
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     parent = os.getppid()
 
     def watch():

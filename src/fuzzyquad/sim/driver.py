@@ -97,7 +97,7 @@ MAX_SAMPLES = 3_600_000
 def check_duration_and_seed(duration, seed, sample_time: float | None = None) -> float:
     """``duration`` as a float; an :class:`~fuzzyquad.errors.InputError` unless it is a
     positive finite number of seconds up to :data:`MAX_DURATION` (with ``sample_time``, of
-    at most :data:`MAX_SAMPLES` samples) and ``seed`` a non-negative integer."""
+    at least one and at most :data:`MAX_SAMPLES` samples) and ``seed`` a non-negative integer."""
     try:
         duration = float(duration)
     except (TypeError, ValueError):
@@ -108,6 +108,9 @@ def check_duration_and_seed(duration, seed, sample_time: float | None = None) ->
         raise InputError(f"duration: at most {MAX_DURATION:g} s of simulated time (every sample is recorded), "
                          f"got {duration:g}")
     # compared as floats: with a subnormal sample_time the ratio is inf, which has no integer
+    if sample_time is not None and duration / sample_time < 0.5:
+        # a run of no control sample: its result is the start, reported as a run that went well
+        raise InputError(f"duration: at least one control sample ({sample_time:g} s), got {duration:g}")
     if sample_time is not None and duration / sample_time >= MAX_SAMPLES + 0.5:
         raise InputError(f"duration: {duration:g} s at control.sample_time = {sample_time:g} s is "
                          f"{duration / sample_time:.3g} samples, at most {MAX_SAMPLES:.3g} allowed "
@@ -134,7 +137,24 @@ def _check_arguments(duration, perturbations, seed, plant, max_events, sample_ti
     for p in perturbations:
         if not isinstance(p, _PERTURBATIONS):
             raise InputError(f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}")
+    check_perturbations_act(perturbations, duration)
     return duration, perturbations
+
+
+def check_perturbations_act(perturbations, duration: float, where: str = "perturbations") -> None:
+    """An :class:`~fuzzyquad.errors.InputError` when a :class:`MassChange` or a
+    :class:`TorquePulse` starts at or after the end of a run of ``duration`` seconds.
+
+    Such a perturbation never acts: the run would be the unperturbed one, saved and
+    summarized as if it had met the perturbation (a ``mass-40`` walk of 2 s that is the
+    nominal walk). Sensor noise acts from the start, so it always acts. ``where`` starts
+    the message (the CLI names its ``--duration`` and scenario).
+    """
+    for p in perturbations:
+        start = p.time if isinstance(p, MassChange) else p.start if isinstance(p, TorquePulse) else None
+        if start is not None and start >= duration:
+            raise InputError(f"{where}: {p!r} starts at t = {start:g} s, at or after the end of the run "
+                             f"(duration {duration:g} s): it would never act; run longer or start it earlier")
 
 
 def _noise(cfg, plan, perturbations, n, seed):

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .._files import write_atomic  # in __all__: fuzzyquad.sim.result.write_atomic stays importable
+from .._files import read_user_text, write_atomic  # write_atomic in __all__: stays importable from here
 from ..errors import FuzzyquadError, InputError
 from ..model.layout import MOTOR_NAMES, N_Q
 from .status import EVENT_NAMES, FAILURE_STATUSES, STATUS_NAMES
@@ -288,8 +288,22 @@ def load_result(path) -> SimulationResult:
     """
     path = _stem(path)
     js, npz = _with(path, ".json"), _with(path, ".npz")
+    for file in (js, npz):
+        if not file.exists():
+            raise InputError(f"{path}: no saved result ({file} missing)")
+    # read apart from the JSON parse so that a file that is not UTF-8 is named as such
+    text = read_user_text(js, "fuzzyquad result file", InputError)
     try:
-        meta = json.loads(js.read_text(encoding="utf-8"))
+        meta = json.loads(text)
+    except ValueError as exc:
+        raise InputError(f"{js}: not a readable fuzzyquad result (not JSON: {exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != "fuzzyquad-result-1":
+        raise InputError(f"{js}: not a fuzzyquad result file (no format 'fuzzyquad-result-1')")
+    missing = [k for k in ("events", "status", "controller", "scenario", "seed", "params", "meta") if k not in meta]
+    if missing:
+        raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
+    header = _checked_header(js, meta)  # before the archive: a bad field is named even beside a bad .npz
+    try:
         # opened here, so that it is closed when numpy fails to read the archive (a file numpy
         # opens itself stays open when its zip directory is damaged)
         with open(npz, "rb") as fh:
@@ -307,17 +321,16 @@ def load_result(path) -> SimulationResult:
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, UnicodeDecodeError, zlib.error, NotImplementedError,
             RuntimeError, MemoryError) as exc:
         raise InputError(f"{path}: not a readable fuzzyquad result ({type(exc).__name__}: {exc})") from None
-    if not isinstance(meta, dict) or meta.get("format") != "fuzzyquad-result-1":
-        raise InputError(f"{js}: not a fuzzyquad result file (no format 'fuzzyquad-result-1')")
     missing = [k for k in _STORED if k not in arrays]
-    missing += [k for k in ("events", "status", "controller", "scenario", "seed", "params", "meta") if k not in meta]
     if missing:
         raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
     if arrays["t"].ndim != 1 or arrays["t"].shape[0] == 0:
         raise InputError(f"{npz}: t: expected shape (n,) with n >= 1 (a run records its start), got "
                          f"{arrays['t'].shape}")
     n = arrays["t"].shape[0]
-    header = _checked_header(js, meta, n)
+    if header["decimated"] == 1 and n > header["samples"] + 1:
+        raise InputError(f"{js}: meta.requested_duration: {header['samples']} samples at meta.sample_time = "
+                         f"{header['sample_time']:g} s, but the file records {n} (at most one more)")
     extra = dict(meta["meta"])
     decimated = header["decimated"] > 1
     if decimated:
@@ -366,7 +379,7 @@ def _shown(x) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-def _checked_header(js, meta: dict, n: int) -> dict:
+def _checked_header(js, meta: dict) -> dict:
     """The fields of a result file's JSON that loading and the result's methods use, each
     checked for its type and range before use (one :class:`~fuzzyquad.errors.InputError`
     naming the field): the plant, the mass changes and pulses, the sample time and the
@@ -459,9 +472,6 @@ def _checked_header(js, meta: dict, n: int) -> dict:
             bad("meta.requested_duration", f"{duration:g} s at meta.sample_time = {out['sample_time']:g} s is "
                                            f"{samples:.3g} samples, at most {MAX_SAMPLES:.3g}")
         out["samples"] = int(round(samples))
-        if n > out["samples"] + 1:
-            bad("meta.requested_duration", f"{duration:g} s at meta.sample_time = {out['sample_time']:g} s is "
-                                           f"{out['samples']} samples, but the file records {n} (at most one more)")
     return out
 
 
