@@ -355,3 +355,86 @@ def test_absurd_times_in_a_preset_are_named_with_the_file(table, message, tmp_pa
     path = tmp_path / "robot.toml"
     path.write_text(f'base = "paper"\n{table}\n')
     one_error(capsys, ["simulate", "nominal", "--config", path, "--duration", "0.1"], f"{path}: {message}")
+
+
+# ---------------------------------------------------------------- more of the tester's probes
+def test_a_gear_ratio_of_infinities_is_refused():
+    """W = "inf:inf" was accepted: inf/inf is NaN, and NaN is not 'inconsistent' with any N."""
+    with pytest.raises(fq.ConfigError, match="motor.W: both sides of 'inf:inf' must be finite numbers > 0"):
+        fq.load_robot("paper", overrides={"motor.W": "inf:inf"})
+
+
+def test_base_chains(tmp_path):
+    """A chain of twelve distinct files loads (it was called circular past nine); a real
+    cycle names its files; a missing base names the file that names it and where it was
+    looked for; a relative base is looked for beside its file, not in the working
+    directory."""
+    for i in range(11):
+        (tmp_path / f"c{i}.toml").write_text(f'base = "c{i + 1}.toml"\n')
+    (tmp_path / "c11.toml").write_text('base = "paper"\nname = "end of the chain"\n')
+    assert fq.load_robot(tmp_path / "c0.toml").name == "end of the chain"
+    (tmp_path / "a.toml").write_text('base = "b.toml"\n')
+    (tmp_path / "b.toml").write_text('base = "a.toml"\n')
+    with pytest.raises(fq.ConfigError, match=r"b.toml: base: circular chain of base files: .*a.toml -> .*b.toml "
+                                             r"-> a.toml"):
+        fq.load_robot(tmp_path / "a.toml")
+    (tmp_path / "m.toml").write_text('base = "missing.toml"\n')
+    with pytest.raises(fq.ConfigError, match=r"m.toml: base: no such parameter file 'missing.toml'"):
+        fq.load_robot(tmp_path / "m.toml")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "rel.toml").write_text('base = "c11.toml"\n')  # c11.toml is one folder up
+    with pytest.raises(fq.ConfigError, match=r"rel.toml: base: no such parameter file 'c11.toml' \(looked for "):
+        fq.load_robot(tmp_path / "sub" / "rel.toml")
+    (tmp_path / "sub" / "up.toml").write_text('base = "../c11.toml"\n')
+    assert fq.load_robot(tmp_path / "sub" / "up.toml").name == "end of the chain"
+    deep = tmp_path / "deep"
+    deep.mkdir()
+    for i in range(40):
+        (deep / f"d{i}.toml").write_text(f'base = "d{i + 1}.toml"\n')
+    (deep / "d40.toml").write_text('base = "paper"\n')
+    with pytest.raises(fq.ConfigError, match="a chain of more than 32 base files"):
+        fq.load_robot(deep / "d0.toml")
+
+
+def test_a_mass_change_that_breaks_the_plant_names_the_perturbation(monkeypatch):
+    """MassChange(factor=1e308) failed part way through the run, naming the preset; now it is
+    refused before the loop starts (the loop is made to fail if it runs)."""
+    from fuzzyquad.sim import driver
+
+    monkeypatch.setattr(driver, "run_segment_k", lambda *a: pytest.fail("the loop ran"))
+    with pytest.raises(fq.InputError, match=r"perturbations: MassChange\(time=3.0, factor=1e\+308.*makes the plant "
+                                            r"invalid: .*links.mass\[8\]: must be finite"):
+        fq.simulate("paper", "fuzzy", 4.0, (fq.MassChange(3.0, 1e308),))
+
+
+def test_reach_error_prints_ends_that_differ():
+    """A thigh of 1e6 m and a shank of 1 mm: the reach's two ends printed as '1e+06 m and
+    1e+06 m'; they get as many digits as tell them apart."""
+    lengths = list(fq.load_robot("paper").links.length)
+    lengths[1], lengths[0] = 1e6, 1e-3  # leg A: thigh link 1, shank link 0 (model.layout.LEG_LINKS)
+    robot = fq.load_robot("paper", overrides={"links.length": lengths})
+    with pytest.raises(fq.ReachError, match=r"strictly between 999999\.999 m and 1000000 m"):
+        fq.model.leg_ik(robot, "A", (0.0, 1.0), (0.0, 0.0))
+
+
+def test_a_scheduler_address_is_checked_before_anything_is_written(tmp_path, capsys, monkeypatch):
+    """'not a url' raised ValueError after the sweep's folder was written; an unreachable
+    scheduler said 'error: : Timed out'. Both are one message naming the address, and no
+    folder is left: the address is checked with the other input, the connection tried
+    before the folder is made (after the kernels are loaded; Dask's connect timeout set to
+    1 s here)."""
+    from conftest import require_module
+
+    require_module("dask.distributed")
+    import dask
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "s.toml").write_text(TINY_SPEC)
+    one_error(capsys, ["sweep", "s.toml", "--scheduler", "not a url"], "--scheduler: 'not a url' is not a Dask "
+                                                                       "scheduler address")
+    monkeypatch.setattr(cli, "_compile_first", lambda quiet: None)
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        assert main(["sweep", "s.toml", "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler tcp://127.0.0.1:9: no Dask scheduler answers there" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]

@@ -143,21 +143,55 @@ def build(cls: type, table: Any, section: str) -> Any:
     return cls(**table)
 
 
-def resolve(source: str | Path, seen: tuple[str, ...]) -> tuple[dict[str, Any], str]:
+#: Longest chain of ``base = ...`` files (a file, its base, its base's base, ...).
+MAX_BASE_DEPTH = 32
+
+
+def _is_path(source: str | Path) -> bool:
+    """Whether ``source`` names a file (else a shipped preset), as :func:`read_toml` reads it."""
+    return isinstance(source, Path) or any(ch in str(source) for ch in "/\\") or str(source).endswith(".toml")
+
+
+def _identity(source: str | Path) -> str:
+    """What a chain of base files compares: the file's absolute path, or the preset's name."""
+    if not _is_path(source):
+        return f"preset {source}"
+    try:
+        return str(Path(source).resolve())
+    except OSError:  # e.g. a name too long: read_toml names the failure
+        return str(Path(source).absolute())
+
+
+def resolve(source: str | Path, seen: tuple[tuple[str, str], ...] = ()) -> tuple[dict[str, Any], str]:
+    """A parameter file with its chain of ``base`` files merged under it; returns (data, label).
+
+    A relative ``base`` path is looked for beside the file that names it (a shipped preset's
+    by its name); a missing one, a chain that comes back to a file it has read (``seen``:
+    the identities and labels so far) and a chain of more than :data:`MAX_BASE_DEPTH` files
+    are one :class:`~fuzzyquad.errors.ConfigError` naming the file that names the base.
+    """
     data, label = read_toml(source)
     if "base" not in data:
         return data, label
     base = data.pop("base")
     if not isinstance(base, str):
         raise ConfigError(f"{label}: base: expected a preset name or a path, got {base!r}")
-    if base in seen or len(seen) > 8:
-        raise ConfigError(f"{label}: base: circular chain of base files: {' -> '.join(seen + (base,))}")
-    if ("/" in base or base.endswith(".toml")) and not Path(base).is_absolute() and isinstance(source, (str, Path)):
-        candidate = Path(source).parent / base
+    here = seen + ((_identity(source), label),)
+    if _is_path(base):
+        candidate = Path(base)
+        if not candidate.is_absolute() and _is_path(source):
+            candidate = Path(source).parent / base
         try:
-            if candidate.is_file():
-                base = str(candidate)
+            found = candidate.is_file()
         except OSError:  # e.g. a name too long: read_toml names the failure
-            pass
-    base_data, base_label = resolve(base, seen + (str(source),))
+            found = True
+        if not found:
+            raise ConfigError(f"{label}: base: no such parameter file {base!r} (looked for {candidate})")
+        base = str(candidate)
+    if _identity(base) in {identity for identity, _ in here}:
+        chain = " -> ".join([lab for _, lab in here] + [Path(base).name if _is_path(base) else f"{base}.toml"])
+        raise ConfigError(f"{label}: base: circular chain of base files: {chain}")
+    if len(here) >= MAX_BASE_DEPTH:
+        raise ConfigError(f"{label}: base: a chain of more than {MAX_BASE_DEPTH} base files")
+    base_data, _ = resolve(base, here)
     return merge(base_data, data, label), label

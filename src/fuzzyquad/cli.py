@@ -480,9 +480,9 @@ def _check_inputs(args) -> None:
         check_resumable(folder)
         require_pyarrow()
         if args.scheduler is not None:
-            from .sweep.run import require_dask
+            from .sweep.run import check_scheduler
 
-            require_dask()
+            check_scheduler(args.scheduler)
     if args.command == "demo" and not (np.isfinite(args.height) and args.height > 0):
         # a hip at or below the ground still "stands" (the legs fold up to it), a NaN fails deep in the kinematics
         raise InputError(f"--height: expected the rear hip's height above the ground, a positive number of m, "

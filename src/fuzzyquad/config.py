@@ -368,7 +368,7 @@ def load_config(source="paper", overrides: Mapping[str, Any] | None = None) -> C
     ConfigError
         Naming the file and the field.
     """
-    data, label = resolve(source, seen=())
+    data, label = resolve(source)
     if overrides:
         data = merge(data, undot(overrides, "<overrides>"), "<overrides>")
         label = f"{label} + overrides"

@@ -174,8 +174,8 @@ def _parse_ratio(value: Any, where: str) -> float:
             a, b = (float(p) for p in parts)
         except ValueError:
             raise ConfigError(f"{where}: expected 'joint:motor' such as '1:10', got {value!r}") from None
-        if not (a > 0 and b > 0):
-            raise ConfigError(f"{where}: both sides of {value!r} must be > 0")
+        if not (0 < a < float("inf") and 0 < b < float("inf")):
+            raise ConfigError(f"{where}: both sides of {value!r} must be finite numbers > 0")
         return a / b
     w = number(value, where)
     check(w, where, low=0.0, strict=True)

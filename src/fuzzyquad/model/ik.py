@@ -177,10 +177,11 @@ def leg_ik(robot, leg: str, hip, foot, *, knee: str = "front", hip_velocity=None
     r = _point(foot, "foot") - _point(hip, "hip")
     out = np.empty(2)
     if not leg_ik_k(lt, ls, sign, r[0], r[1], knee == "front", out):
-        dist = float(np.hypot(*r))
-        raise ReachError(
-            f"leg {leg.upper()}: foot at distance {dist:.6g} m from the hip is out of reach; "
-            f"the leg reaches strictly between {abs(lt - ls):.6g} m and {lt + ls:.6g} m"
+        dist, low, high = float(np.hypot(*r)), abs(lt - ls), lt + ls
+        digits = next(k for k in range(6, 18) if f"{low:.{k}g}" != f"{high:.{k}g}" or k == 17)
+        raise ReachError(  # as many digits as tell the two ends apart (a thigh far longer than the shank)
+            f"leg {leg.upper()}: foot at distance {dist:.{digits}g} m from the hip is out of reach; "
+            f"the leg reaches strictly between {low:.{digits}g} m and {high:.{digits}g} m"
         )
     if hip_velocity is None and foot_velocity is None:
         return out

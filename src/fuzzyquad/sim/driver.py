@@ -19,7 +19,7 @@ from .._records import as_record
 from ..config import Config, load_config
 from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, ctrl_work
 from ..control.gait import GaitPlan
-from ..errors import InputError, SimulationFailed
+from ..errors import FuzzyquadError, InputError, SimulationFailed
 from ..model.dynamics import dyn_work
 from ..model.layout import N_Q, same_model
 from ..params import Robot
@@ -139,6 +139,18 @@ def _check_arguments(duration, perturbations, seed, plant, max_events, sample_ti
             raise InputError(f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}")
     check_perturbations_act(perturbations, duration)
     return duration, perturbations
+
+
+def _check_mass_changes(plant, perturbations) -> None:
+    """Each mass change applied to the plant before the run: one that makes it invalid (an
+    infinite mass) is an :class:`~fuzzyquad.errors.InputError` naming the perturbation,
+    not a failure part way through the run naming the preset."""
+    for p in perturbations:
+        if isinstance(p, MassChange):
+            try:
+                plant = p.apply(plant)
+            except FuzzyquadError as exc:
+                raise InputError(f"perturbations: {p!r} makes the plant invalid: {exc}") from None
 
 
 def check_perturbations_act(perturbations, duration: float, where: str = "perturbations") -> None:
@@ -289,6 +301,7 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
                                                cfg.control.sample_time)
     nominal = ctrl.robot
     plant0 = nominal if plant is None else plant
+    _check_mass_changes(plant0, perturbations)
     dt = cfg.control.sample_time
     n = int(round(duration / dt))
     plan = _gait_plan(nominal, cfg.gait)

@@ -29,8 +29,8 @@ from .._version import __version__
 from ..errors import InputError
 from .spec import MARGIN_MEASURES, SweepSpec
 
-__all__ = ["run_case", "run_sweep", "read_rows", "read_part", "read_record", "check_resumable", "write_table",
-           "sweep_status", "spec_record"]
+__all__ = ["run_case", "run_sweep", "read_rows", "read_part", "read_record", "check_resumable", "check_scheduler",
+           "write_table", "sweep_status", "spec_record"]
 
 
 def _row_head(case: dict) -> dict:
@@ -230,6 +230,33 @@ def require_dask():
     return distributed
 
 
+def check_scheduler(address: str):
+    """``dask.distributed`` after checking that ``address`` is a scheduler's address as Dask
+    parses it (``tcp://HOST:PORT``, ``HOST:PORT``, ``tls://...``, ``inproc://...``), or one
+    :class:`~fuzzyquad.errors.InputError` naming it: before a sweep writes anything."""
+    distributed = require_dask()
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls"):
+            parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"--scheduler: {address!r} is not a Dask scheduler address ({exc}); "
+                         "expected tcp://HOST:PORT") from None
+    return distributed
+
+
+def _connect(distributed, address: str):
+    """A client of the scheduler at ``address``, or one InputError naming it when none answers."""
+    try:
+        return distributed.Client(address)
+    except (OSError, TimeoutError) as exc:  # refused, unreachable, timed out
+        raise InputError(f"--scheduler {address}: no Dask scheduler answers there "
+                         f"({type(exc).__name__}: {str(exc).strip(': ') or 'no answer'})") from None
+
+
 def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: bool = True,
               scheduler: str | None = None, max_retries: int = MAX_RETRIES) -> dict:
     """Run the cases of ``spec`` that ``out`` has no readable row for (:func:`read_part`);
@@ -242,10 +269,11 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
     recorded with status ``"lost"``.
     """
     require_pyarrow()
-    distributed = require_dask() if scheduler is not None else None
     workers = check_workers(workers)
     out = Path(out)
     check_resumable(out)
+    # connected before the folder is written: an unreachable scheduler leaves nothing behind
+    client = _connect(check_scheduler(scheduler), scheduler) if scheduler is not None else None
     (out / "parts").mkdir(parents=True, exist_ok=True)
     cases = spec.cases()
     write_atomic(out / "spec.json", json.dumps(spec_record(spec, cases), indent=1))
@@ -274,8 +302,10 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
         counts["retried"] += 1
         show()
 
-    if scheduler is not None:
-        with distributed.Client(scheduler) as client:
+    if client is not None:
+        import dask.distributed as distributed
+
+        with client:
             futures = {client.submit(run_case, c, key=f"case-{c['case_id']}", pure=False): c for c in todo}
             for fut in distributed.as_completed(futures):
                 try:
