@@ -12,6 +12,13 @@ import pytest
 import fuzzyquad as fq
 
 
+def pytest_sessionstart(session):
+    """Compile the loop's kernels first, in two processes where the machine has two cores
+    (about 45 s on an empty cache instead of 60-70 s in the first test that walks; nothing
+    when the cache holds them)."""
+    fq.precompile()
+
+
 @pytest.fixture(scope="session")
 def robot():
     return fq.load_robot("paper")
