@@ -156,3 +156,17 @@ def test_no_module_writes_a_file_past_the_atomic_writer():
     found = [w for p in sorted(SRC.rglob("*.py")) if p.name != "_files.py" for w in _direct_writes(p)]
     assert found == []
     assert list(_direct_writes(SRC / "_files.py")) != []  # the writer's own mkstemp and os.replace
+
+
+def test_an_unwritable_destination_is_named_not_the_temporary_file(tmp_path):
+    """The messages named the temporary file (``x.html.ll4mjsf1.tmp``) instead of the file
+    asked for; a folder on the way that is a file is said to be one."""
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(OSError) as info:
+        write_atomic(tmp_path / "afile" / "x.html", "text")
+    assert info.value.filename == str(tmp_path / "afile" / "x.html")
+    assert f"{tmp_path / 'afile'} is a file, not a folder" in str(info.value)
+    with pytest.raises(OSError) as info:
+        with atomic_path(tmp_path / "afile" / "t.parquet"):
+            pass
+    assert info.value.filename == str(tmp_path / "afile" / "t.parquet") and ".tmp" not in str(info.value)

@@ -79,6 +79,11 @@ def write_atomic(path, data: str | bytes | Callable[[IO[Any]], Any], *, text: bo
             fh.flush()
             os.fsync(fh.fileno())
         _commit(tmp, path)
+    except OSError as exc:
+        _discard(tmp)
+        if exc.filename is not None and Path(exc.filename) == tmp:
+            raise _named(exc, path) from None
+        raise
     except BaseException:
         _discard(tmp)
         raise
@@ -112,16 +117,34 @@ def atomic_path(path) -> Iterator[Path]:
         yield tmp
         _fsync_file(tmp)
         _commit(tmp, path)
+    except OSError as exc:
+        _discard(tmp)
+        if exc.filename is not None and Path(exc.filename) == tmp:
+            raise _named(exc, path) from None
+        raise
     except BaseException:
         _discard(tmp)
         raise
 
 
 def _temporary(path: Path) -> tuple[int, Path]:
-    """A new, empty temporary file beside ``path``: its descriptor and name."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    """A new, empty temporary file beside ``path``: its descriptor and name. An
+    :class:`OSError` names ``path``, the file asked for, not the temporary one."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    except OSError as exc:
+        raise _named(exc, path) from None
     return fd, Path(tmp)
+
+
+def _named(exc: OSError, path: Path) -> OSError:
+    """``exc`` as an error about writing ``path`` (a folder on its way that is a file said so)."""
+    reason = exc.strerror or str(exc)
+    blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        reason = f"{blocking} is a file, not a folder"
+    return type(exc)(exc.errno, f"cannot write this file: {reason}", str(path))
 
 
 def _commit(tmp: Path, path: Path) -> None:
