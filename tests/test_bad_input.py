@@ -438,3 +438,17 @@ def test_a_scheduler_address_is_checked_before_anything_is_written(tmp_path, cap
     err = capsys.readouterr().err
     assert "--scheduler tcp://127.0.0.1:9: no Dask scheduler answers there" in err and "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+@pytest.mark.parametrize("command", ["animate", "view"])
+def test_an_output_below_a_file_is_refused_before_rendering(command, tmp_path, capsys, monkeypatch):
+    """animate rendered every frame before it failed on its output path; both commands now
+    check the path with the other input (rendering is made to fail if it starts)."""
+    from fuzzyquad.report import animation, viewer
+
+    monkeypatch.setattr(animation, "animate", lambda *a, **k: pytest.fail("rendered"))
+    monkeypatch.setattr(viewer, "write_viewer", lambda *a, **k: pytest.fail("rendered"))
+    (tmp_path / "afile").write_text("")
+    one_error(capsys, [command, tmp_path / "run", "--output", tmp_path / "afile" / "x.gif"],
+              "--output: ", "is a file, not a folder")
+    one_error(capsys, [command, tmp_path / "run", "--output", tmp_path], "--output: ", "is a folder")

@@ -498,6 +498,13 @@ def _check_inputs(args) -> None:
         from .report.animation import check_fps
 
         check_fps(args.fps, "--fps")
+    if args.command in ("animate", "view") and args.output is not None:
+        from pathlib import Path
+
+        # before the frames are rendered: a folder on the way that is a file fails now, not at the end
+        if Path(args.output).is_dir():
+            raise InputError(f"--output: {args.output!r} is a folder; give the file to write")
+        _check_folder("--output", Path(args.output).parent)
     if args.command == "poincare":
         if not (np.isfinite(args.step) and args.step > 0):
             raise InputError(f"--step: expected a positive finite step, got {args.step}")
