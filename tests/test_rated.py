@@ -64,8 +64,12 @@ def test_the_search_reproduces_its_chosen_row():
             **search.FIXED}
     fresh = search.evaluate(gait)
     assert fresh["status"] == cells[9] == "ok"
-    assert f"{fresh['speed']:.4f}" == cells[6] and f"{fresh['peak_unlimited']:.1f}" == cells[7]
-    assert f"{fresh['limited_s']:.3f}" == cells[8]
+    # the printed digits within one unit of their last place (a value on a rounding boundary
+    # prints either way on another CPU), as the docs pages are compared (tests/test_docs.py)
+    for value, cell in ((fresh["speed"], cells[6]), (fresh["peak_unlimited"], cells[7]),
+                        (fresh["limited_s"], cells[8])):
+        decimals = len(cell.partition(".")[2])
+        assert abs(value - float(cell)) <= 10.0 ** -decimals, (value, cell)
     # and the preset is that gait
     g = fq.load_config("rated").gait
     assert (g.knee, g.hip_height, g.step_length, g.swing_time, g.support_time, g.touchdown_speed) == (
