@@ -73,20 +73,12 @@ def write_atomic(path, data: str | bytes | Callable[[IO[Any]], Any], *, text: bo
         raise TypeError(f"data: expected str, bytes or a function of a file, got {type(data).__name__}")
     path = Path(path)
     fd, tmp = _temporary(path)
-    try:
+    with _removed_on_error(tmp, path):
         with os.fdopen(fd, "w" if text else "wb", **({"encoding": "utf-8"} if text else {})) as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
         _commit(tmp, path)
-    except OSError as exc:
-        _discard(tmp)
-        if exc.filename is not None and Path(exc.filename) == tmp:
-            raise _named(exc, path) from None
-        raise
-    except BaseException:
-        _discard(tmp)
-        raise
     return path
 
 
@@ -113,10 +105,18 @@ def atomic_path(path) -> Iterator[Path]:
     path = Path(path)
     fd, tmp = _temporary(path)
     os.close(fd)
-    try:
+    with _removed_on_error(tmp, path):
         yield tmp
         _fsync_file(tmp)
         _commit(tmp, path)
+
+
+@contextlib.contextmanager
+def _removed_on_error(tmp: Path, path: Path) -> Iterator[None]:
+    """On any exception in the block (Ctrl-C too) remove ``tmp`` and re-raise; an
+    :class:`OSError` about ``tmp`` is raised naming ``path``, the file asked for."""
+    try:
+        yield
     except OSError as exc:
         _discard(tmp)
         if exc.filename is not None and Path(exc.filename) == tmp:
