@@ -60,6 +60,16 @@ def _descendants(pid: int) -> list[int]:
     return out + [d for child in out for d in _descendants(child)]
 
 
+def _all_end_within(pids, seconds: float) -> bool:
+    """Whether every process of ``pids`` has ended within ``seconds`` (polled every 50 ms)."""
+    import time
+
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and any(_alive(p) for p in pids):
+        time.sleep(0.05)
+    return not any(_alive(p) for p in pids)
+
+
 _POOL_DRIVER = """
 import time
 from fuzzyquad._cores import worker_pool
@@ -79,7 +89,6 @@ def test_pool_workers_end_with_a_killed_parent():
     import signal
     import subprocess
     import sys
-    import time
 
     proc = subprocess.Popen([sys.executable, "-c", _POOL_DRIVER], stdout=subprocess.PIPE, text=True)
     try:
@@ -88,9 +97,6 @@ def test_pool_workers_end_with_a_killed_parent():
         assert len(workers) >= 2 and all(_alive(w) for w in workers)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        deadline = time.monotonic() + 2.0
-        while time.monotonic() < deadline and any(_alive(w) for w in workers):
-            time.sleep(0.05)
-        assert not any(_alive(w) for w in workers)
+        assert _all_end_within(workers, 2.0)
     finally:
         proc.kill()

@@ -548,13 +548,11 @@ def test_ctrl_c_stops_the_sweep_at_once_and_the_same_command_resumes(tmp_path):
     assert json.loads(again.stdout)["ran"] == 30 - done and sweep_status(out)["done"] == 30
 
 
-def test_no_worker_outlives_a_killed_driver(tmp_path):
-    """SIGKILL the sweep command alone (not its process group) while both workers run
-    cases (20 s walks at 16 steps a sample, a few seconds each): the workers end within 3 s
-    (they check their parent every 0.2 s), the sweep is left incomplete, and a rerun
-    completes it."""
+def _busy_sweep(tmp_path, name, **popen):
+    """A sweep command started with two workers on cases of a few seconds each (20 s walks
+    at 16 steps a sample), returned once both workers run a case: (command, process,
+    folder, the worker pids). Skips where Linux's /proc is not there."""
     import os
-    import signal
     import subprocess
     import sys
     import time
@@ -564,24 +562,37 @@ def test_no_worker_outlives_a_killed_driver(tmp_path):
     if not os.path.exists("/proc/self/task"):
         pytest.skip("reads the process tree from Linux's /proc")
     path = tmp_path / "s.toml"
-    path.write_text('name = "w"\nduration = 20.0\nseeds = 2\ncontrollers = ["fuzzy"]\n'
+    path.write_text(f'name = "{name}"\nduration = 20.0\nseeds = 2\ncontrollers = ["fuzzy"]\n'
                     '[overrides]\n"simulation.substeps" = 16\n'
                     '[perturbation]\nkind = "noise"\nvalues = [0.0, 0.001]\n')
     out = tmp_path / "o"
     cmd = [sys.executable, "-m", "fuzzyquad", "sweep", str(path), "--out", str(out), "--workers", "2", "--json"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(cmd, **popen)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "running").glob("*"))) < 2:
+        time.sleep(0.05)
+    workers = [w for w in _descendants(proc.pid) if _alive(w)]
+    if len(workers) < 2:
+        proc.kill()
+    assert len(workers) >= 2
+    return cmd, proc, out, workers
+
+
+def test_no_worker_outlives_a_killed_driver(tmp_path):
+    """SIGKILL the sweep command alone (not its process group) while both workers run
+    cases: the workers end within 3 s (they check their parent every 0.2 s), the sweep is
+    left incomplete, and a rerun completes it."""
+    import os
+    import signal
+    import subprocess
+
+    from test_cores import _all_end_within
+
+    cmd, proc, out, workers = _busy_sweep(tmp_path, "w", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.time() + 120
-        while time.time() < deadline and len(list((out / "running").glob("*"))) < 2:
-            time.sleep(0.05)
-        workers = [w for w in _descendants(proc.pid) if _alive(w)]
-        assert len(workers) >= 2
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        deadline = time.monotonic() + 3.0
-        while time.monotonic() < deadline and any(_alive(w) for w in workers):
-            time.sleep(0.05)
-        assert not any(_alive(w) for w in workers)
+        assert _all_end_within(workers, 3.0)
     finally:
         proc.kill()
     assert sweep_status(out)["missing"] > 0
@@ -617,31 +628,16 @@ def test_sigterm_to_the_driver_alone_stops_its_workers_and_the_sweep_resumes(tmp
     process group): the command ends its workers' cases under way (unrecorded) instead of
     waiting for them, and exits 143 within 3 s with its interrupted-sweep line and no
     traceback; no temporary file is left, and the same command completes the sweep. The
-    cases are 20 s walks at 16 steps a sample, a few seconds each, so waiting for them
-    would take longer."""
-    import os
+    cases take a few seconds each, so waiting for them would take longer."""
     import signal
     import subprocess
-    import sys
     import time
 
-    from test_cores import _alive, _descendants
+    from test_cores import _alive
 
-    if not os.path.exists("/proc/self/task"):
-        pytest.skip("reads the process tree from Linux's /proc")
-    path = tmp_path / "s.toml"
-    path.write_text('name = "t"\nduration = 20.0\nseeds = 2\ncontrollers = ["fuzzy"]\n'
-                    '[overrides]\n"simulation.substeps" = 16\n'
-                    '[perturbation]\nkind = "noise"\nvalues = [0.0, 0.001]\n')
-    out = tmp_path / "o"
-    cmd = [sys.executable, "-m", "fuzzyquad", "sweep", str(path), "--out", str(out), "--workers", "2", "--json"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    cmd, proc, out, workers = _busy_sweep(tmp_path, "t", stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                          text=True)
     try:
-        deadline = time.time() + 120
-        while time.time() < deadline and len(list((out / "running").glob("*"))) < 2:
-            time.sleep(0.05)
-        workers = [w for w in _descendants(proc.pid) if _alive(w)]
-        assert len(workers) >= 2
         proc.send_signal(signal.SIGTERM)
         t0 = time.monotonic()
         _, err = proc.communicate(timeout=60)  # a hang guard; the time is checked below
