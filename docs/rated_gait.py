@@ -53,8 +53,9 @@ def evaluate(gait: dict) -> dict:
     row = dict(gait)
     try:
         unlimited = fq.load_config("paper", overrides=overrides)
-        rated = fq.load_config("paper", overrides={**overrides, "motor.saturate": True,
-                                                    "control.voltage_aware": True})
+        rated = fq.load_config(
+            "paper", overrides={**overrides, "motor.saturate": True, "control.voltage_aware": True}
+        )
         runs = {}
         for ctrl in ("fuzzy", "backstepping"):
             runs["unlimited", ctrl] = fq.simulate(unlimited, ctrl, 20.0).summary()
@@ -64,11 +65,17 @@ def evaluate(gait: dict) -> dict:
         return row
     cycle = 4 * (gait["swing_time"] + gait["support_time"])
     row["speed"] = gait["step_length"] / cycle
-    row["peak_unlimited"] = max(max(runs["unlimited", c]["peak_voltage_V"].values()) for c in ("fuzzy", "backstepping"))
+    row["peak_unlimited"] = max(
+        max(runs["unlimited", c]["peak_voltage_V"].values()) for c in ("fuzzy", "backstepping")
+    )
     row["statuses"] = {f"{k[0]} {k[1]}": v["status"] for k, v in runs.items()}
-    row["limited_s"] = max(runs["rated", c]["actuator_limited_s"] for c in ("fuzzy", "backstepping"))
+    row["limited_s"] = max(
+        runs["rated", c]["actuator_limited_s"] for c in ("fuzzy", "backstepping")
+    )
     all_ok = all(v["status"] == "ok" for v in runs.values())
-    row["status"] = "ok" if all_ok else ", ".join(f"{k}: {v}" for k, v in row["statuses"].items() if v != "ok")
+    row["status"] = (
+        "ok" if all_ok else ", ".join(f"{k}: {v}" for k, v in row["statuses"].items() if v != "ok")
+    )
     row["qualifies"] = all_ok and row["peak_unlimited"] <= MARGIN * V_T
     return row
 
@@ -78,44 +85,65 @@ def search(workers: int = 2):
         rows = list(pool.map(evaluate, gaits()))
     qualified = [r for r in rows if r["qualifies"]]
     if qualified:
-        return rows, max(qualified, key=lambda r: (round(r["speed"], 9), -r["peak_unlimited"])), True
+        return (
+            rows,
+            max(qualified, key=lambda r: (round(r["speed"], 9), -r["peak_unlimited"])),
+            True,
+        )
     walking = [r for r in rows if r.get("status") == "ok"]
     closest = min(walking, key=lambda r: (r["peak_unlimited"], -r["speed"])) if walking else None
     return rows, closest, False
 
 
 def table(rows, best, qualified) -> str:
-    lines = [BEGIN, "",
-             f"Searched by `python docs/rated_gait.py`: {len(rows)} gaits (apex 0.05 m at mid swing), each "
-             "with both controllers, unlimited and rated (20 s each). Rule: both controllers `ok` in both "
-             f"settings and every unlimited peak <= {MARGIN * V_T:.1f} V; the fastest wins.", ""]
+    lines = [
+        BEGIN,
+        "",
+        f"Searched by `python docs/rated_gait.py`: {len(rows)} gaits (apex 0.05 m at mid swing), each "
+        "with both controllers, unlimited and rated (20 s each). Rule: both controllers `ok` in both "
+        f"settings and every unlimited peak <= {MARGIN * V_T:.1f} V; the fastest wins.",
+        "",
+    ]
     n_ok = sum(1 for r in rows if r.get("status") == "ok")
     if best is None:
         lines.append("No gait in the searched range walks.")
     else:
         if not qualified:
-            lines.append(f"**No gait meets the rule.** {n_ok} walk 20 s with both controllers, unlimited and "
-                         f"rated, but the lowest unlimited peak among them is {best['peak_unlimited']:.1f} V: "
-                         f"within the {V_T:.0f} V rating, not within its 10% margin ({MARGIN * V_T:.1f} V). The "
-                         "peaks are set by statics (the front knee holding the body in a three-legged stance) "
-                         "more than by speed. The closest is kept.")
+            lines.append(
+                f"**No gait meets the rule.** {n_ok} walk 20 s with both controllers, unlimited and "
+                f"rated, but the lowest unlimited peak among them is {best['peak_unlimited']:.1f} V: "
+                f"within the {V_T:.0f} V rating, not within its 10% margin ({MARGIN * V_T:.1f} V). The "
+                "peaks are set by statics (the front knee holding the body in a three-legged stance) "
+                "more than by speed. The closest is kept."
+            )
             lines.append("")
-        lines.append(f"**Chosen** (the `rated` preset): knee {best['knee']}, hip height {best['hip_height']} m, "
-                     f"step {best['step_length']} m, swing {best['swing_time']} s, support {best['support_time']} s, "
-                     f"touchdown speed {best['touchdown_speed']} m/s: "
-                     f"{best['speed']:.4f} m/s, unlimited peak {best['peak_unlimited']:.1f} V.")
-    lines += ["", "| knee | H_h (m) | S_L (m) | T_s (s) | T_sup (s) | v_td (m/s) | speed (m/s) | unlimited peak (V) | "
-                  "rated: time limited (s) | status | qualifies |",
-              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |"]
-    for r in sorted(rows, key=lambda r: (not r["qualifies"], -r.get("speed", 0.0), r.get("peak_unlimited", 0.0))):
+        lines.append(
+            f"**Chosen** (the `rated` preset): knee {best['knee']}, hip height {best['hip_height']} m, "
+            f"step {best['step_length']} m, swing {best['swing_time']} s, support {best['support_time']} s, "
+            f"touchdown speed {best['touchdown_speed']} m/s: "
+            f"{best['speed']:.4f} m/s, unlimited peak {best['peak_unlimited']:.1f} V."
+        )
+    lines += [
+        "",
+        "| knee | H_h (m) | S_L (m) | T_s (s) | T_sup (s) | v_td (m/s) | speed (m/s) | unlimited peak (V) | "
+        "rated: time limited (s) | status | qualifies |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |",
+    ]
+    for r in sorted(
+        rows, key=lambda r: (not r["qualifies"], -r.get("speed", 0.0), r.get("peak_unlimited", 0.0))
+    ):
         if r["status"] == "out of reach":
-            lines.append(f"| {r['knee']} | {r['hip_height']} | {r['step_length']} | {r['swing_time']} | "
-                         f"{r['support_time']} | {r['touchdown_speed']} | - | - | - | out of reach | no |")
+            lines.append(
+                f"| {r['knee']} | {r['hip_height']} | {r['step_length']} | {r['swing_time']} | "
+                f"{r['support_time']} | {r['touchdown_speed']} | - | - | - | out of reach | no |"
+            )
             continue
-        lines.append(f"| {r['knee']} | {r['hip_height']} | {r['step_length']} | {r['swing_time']} | "
-                     f"{r['support_time']} | {r['touchdown_speed']} | {r['speed']:.4f} | {r['peak_unlimited']:.1f} | "
-                     f"{r['limited_s']:.3f} | "
-                     f"{r['status']} | {'**chosen**' if r is best else ('yes' if r['qualifies'] else 'no')} |")
+        lines.append(
+            f"| {r['knee']} | {r['hip_height']} | {r['step_length']} | {r['swing_time']} | "
+            f"{r['support_time']} | {r['touchdown_speed']} | {r['speed']:.4f} | {r['peak_unlimited']:.1f} | "
+            f"{r['limited_s']:.3f} | "
+            f"{r['status']} | {'**chosen**' if r is best else ('yes' if r['qualifies'] else 'no')} |"
+        )
     lines += ["", END]
     return "\n".join(lines)
 
@@ -130,7 +158,7 @@ def main(argv=None) -> None:
     path = Path(__file__).parent / "motors.md"
     doc = path.read_text()
     if BEGIN in doc:
-        doc = doc[: doc.index(BEGIN)] + text + doc[doc.index(END) + len(END):]
+        doc = doc[: doc.index(BEGIN)] + text + doc[doc.index(END) + len(END) :]
     else:
         doc = doc.rstrip() + "\n\n## The `rated` gait\n\n" + text + "\n"
     path.write_text(doc)

@@ -72,9 +72,12 @@ def run_all(preset="paper"):
                 summary = r.summary()
                 summary["pulls_only_at_landings"] = _pulls_only_at_landings(r)
                 mj = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset, engine="mujoco")
-                summary["mujoco"] = {"status": mj.status, "ended": float(mj.t[-1]),
-                                     "max_err": float(np.nanmax(np.abs(mj.tracking_error))),
-                                     "com_x_end": float(mj.center_of_mass()[-1, 0])}
+                summary["mujoco"] = {
+                    "status": mj.status,
+                    "ended": float(mj.t[-1]),
+                    "max_err": float(np.nanmax(np.abs(mj.tracking_error))),
+                    "com_x_end": float(mj.center_of_mass()[-1, 0]),
+                }
                 done[key] = (name, summary)
             out[name, ctrl] = done[key]
     return out
@@ -84,7 +87,9 @@ def _pulls_only_at_landings(r) -> bool:
     """Every pulling-force event is on a foot that landed within the same control sample."""
     dt = r.meta["sample_time"]
     landings = {(e["leg"], int(np.floor(e["time"] / dt + 1e-9))) for e in r.events_of("touchdown")}
-    return all((e["leg"], int(round(e["time"] / dt))) in landings for e in r.events_of("pulling_force"))
+    return all(
+        (e["leg"], int(round(e["time"] / dt))) in landings for e in r.events_of("pulling_force")
+    )
 
 
 def _fmt(x, spec):
@@ -105,7 +110,8 @@ def table(runs) -> str:
             f"{_fmt(s['min_normal_force_N'], '.1f')} | {_fmt(s['zmp_margin_min_m'], '.3f')} | "
             f"{max(s['peak_voltage_V'].values()):.0f} | {s['time_at_voltage_limit_s']:.3f} | "
             f"{s['actuator_limited_s']:.3f} | {ev.get('pulling_force', 0)} | "
-            f"{ev.get('friction_exceeded', 0)} | {ev.get('qp_infeasible', 0)} |")
+            f"{ev.get('friction_exceeded', 0)} | {ev.get('qp_infeasible', 0)} |"
+        )
     return "\n".join(rows) + "\n"
 
 
@@ -121,87 +127,146 @@ def findings(runs) -> str:
     agree, disagree = [], []
     for name, sc in fq.SCENARIOS.items():
         ours = "walks" if _walks(s[name, sc.controller]) else "fails"
-        (agree if ours == sc.paper_outcome else disagree).append(f"{name} ({sc.controller}: paper {sc.paper_outcome}, "
-                                                                  f"ours {s[name, sc.controller]['status']})")
-    lines.append(f"- The model agrees with the paper's outcome in {len(agree)} of {len(fq.SCENARIOS)} scenarios"
-                 + (f": {'; '.join(agree)}." if agree else "."))
+        (agree if ours == sc.paper_outcome else disagree).append(
+            f"{name} ({sc.controller}: paper {sc.paper_outcome}, "
+            f"ours {s[name, sc.controller]['status']})"
+        )
+    lines.append(
+        f"- The model agrees with the paper's outcome in {len(agree)} of {len(fq.SCENARIOS)} scenarios"
+        + (f": {'; '.join(agree)}." if agree else ".")
+    )
     if disagree:
         lines.append(f"- It disagrees in {len(disagree)}: {'; '.join(disagree)}.")
     # 2. nominal: the two controllers side by side
     a, b = s["nominal", "fuzzy"], s["nominal", "backstepping"]
     ra, rb = max(a["rms_tracking_error_rad"].values()), max(b["rms_tracking_error_rad"].values())
-    lines.append(f"- Nominal walk: fuzzy {a['status']}, fixed gains {b['status']}; worst RMS tracking errors "
-                 f"{ra:.2e} and {rb:.2e} rad ({abs(ra - rb) / max(ra, rb):.1%} apart), final CoM x "
-                 f"{a['com_x_end_m']:.4f} and {b['com_x_end_m']:.4f} m.")
+    lines.append(
+        f"- Nominal walk: fuzzy {a['status']}, fixed gains {b['status']}; worst RMS tracking errors "
+        f"{ra:.2e} and {rb:.2e} rad ({abs(ra - rb) / max(ra, rb):.1%} apart), final CoM x "
+        f"{a['com_x_end_m']:.4f} and {b['com_x_end_m']:.4f} m."
+    )
     # 3. thresholds the paper reports: +40% / +42% mass, 200 / 210 Nm
     for lo, hi, what in (("mass-40", "mass-42", "body mass"), ("push-200", "push-210", "push")):
         for ctrl in CONTROLLERS:
             x, y = s[lo, ctrl], s[hi, ctrl]
             if x["status"] == y["status"]:
-                verdict = (f"both end {x['status']}: no threshold between them "
-                           f"(worst errors {x['max_tracking_error_rad']:.2e} and {y['max_tracking_error_rad']:.2e} rad)")
+                verdict = (
+                    f"both end {x['status']}: no threshold between them "
+                    f"(worst errors {x['max_tracking_error_rad']:.2e} and {y['max_tracking_error_rad']:.2e} rad)"
+                )
             else:
-                verdict = f"{lo} ends {x['status']}, {hi} ends {y['status']}: a threshold between them"
+                verdict = (
+                    f"{lo} ends {x['status']}, {hi} ends {y['status']}: a threshold between them"
+                )
             lines.append(f"- {what.capitalize()}, {ctrl}: {lo} and {hi} {verdict}.")
     # 4. the fixed-gain baselines the paper calls unstable
     base = [n for n, sc in fq.SCENARIOS.items() if sc.controller == "backstepping"]
     walked = [n for n in base if _walks(s[n, "backstepping"])]
-    lines.append(f"- Fixed-gain backstepping walks {len(walked)} of the {len(base)} baseline scenarios the paper "
-                 f"reports as failures" + (f" ({', '.join(walked)})." if walked else "."))
+    lines.append(
+        f"- Fixed-gain backstepping walks {len(walked)} of the {len(base)} baseline scenarios the paper "
+        f"reports as failures" + (f" ({', '.join(walked)})." if walked else ".")
+    )
     # 5. where the two controllers differ at all
     both_ok = [n for n in fq.SCENARIOS if _walks(s[n, "fuzzy"]) and _walks(s[n, "backstepping"])]
     if both_ok:
-        diffs = {n: abs(s[n, "fuzzy"]["max_tracking_error_rad"] - s[n, "backstepping"]["max_tracking_error_rad"])
-                 / max(s[n, "fuzzy"]["max_tracking_error_rad"], s[n, "backstepping"]["max_tracking_error_rad"])
-                 for n in both_ok}
+        diffs = {
+            n: abs(
+                s[n, "fuzzy"]["max_tracking_error_rad"]
+                - s[n, "backstepping"]["max_tracking_error_rad"]
+            )
+            / max(
+                s[n, "fuzzy"]["max_tracking_error_rad"],
+                s[n, "backstepping"]["max_tracking_error_rad"],
+            )
+            for n in both_ok
+        }
         worst = max(diffs, key=diffs.get)
-        lines.append(f"- Where both walk ({len(both_ok)} scenarios), their worst tracking errors differ by at most "
-                     f"{diffs[worst]:.1%} ({worst}): with the default membership ranges the fuzzy bank gives "
-                     f"the fixed gains whenever the error rate is near zero (Tables 2-3, docs/paper-map.md).")
+        lines.append(
+            f"- Where both walk ({len(both_ok)} scenarios), their worst tracking errors differ by at most "
+            f"{diffs[worst]:.1%} ({worst}): with the default membership ranges the fuzzy bank gives "
+            f"the fixed gains whenever the error rate is near zero (Tables 2-3, docs/paper-map.md)."
+        )
     # 6. the pulls that ok runs still show
     ok_runs = [(k, r) for k, (first, r) in runs.items() if first == k[0] and _walks(r)]
     at_landing = [k for k, r in ok_runs if r["pulls_only_at_landings"]]
-    most = max((r["events"].get("pulling_force", 0) / max(r["touchdowns"], 1) for _, r in ok_runs), default=0)
-    lines.append(f"- In {len(at_landing)} of the {len(ok_runs)} ok runs every pulling-force event is on a foot "
-                 f"that landed within the same control sample ({most:.2f} such events per touchdown at most): the "
-                 f"zero-order hold keeps the swing voltages until the next sample, and for that fraction of a "
-                 f"millisecond the ground would pull; one sample is within the verdict's 5 ms per 50 ms.")
+    most = max(
+        (r["events"].get("pulling_force", 0) / max(r["touchdowns"], 1) for _, r in ok_runs),
+        default=0,
+    )
+    lines.append(
+        f"- In {len(at_landing)} of the {len(ok_runs)} ok runs every pulling-force event is on a foot "
+        f"that landed within the same control sample ({most:.2f} such events per touchdown at most): the "
+        f"zero-order hold keeps the swing voltages until the next sample, and for that fraction of a "
+        f"millisecond the ground would pull; one sample is within the verdict's 5 ms per 50 ms."
+    )
     # 7. the two engines' verdicts
-    same = [k for k, (first, r) in runs.items() if first == k[0] and r["status"] == r["mujoco"]["status"]]
-    differ = [(k, r) for k, (first, r) in runs.items() if first == k[0] and r["status"] != r["mujoco"]["status"]]
+    same = [
+        k
+        for k, (first, r) in runs.items()
+        if first == k[0] and r["status"] == r["mujoco"]["status"]
+    ]
+    differ = [
+        (k, r)
+        for k, (first, r) in runs.items()
+        if first == k[0] and r["status"] != r["mujoco"]["status"]
+    ]
     total = len(same) + len(differ)
     a, b = s["nominal", "fuzzy"], s["nominal", "fuzzy"]["mujoco"]
-    lines.append(f"- The two engines give the same status in {len(same)} of {total} runs. Nominal walk on MuJoCo "
-                 f"(fuzzy): {b['status']}, worst tracking error {b['max_err']:.2e} rad against "
-                 f"{a['max_tracking_error_rad']:.2e} native, final CoM x {b['com_x_end']:.4f} m against "
-                 f"{a['com_x_end_m']:.4f} m.")
-    why = {("ok", "foot_lifted"): "the native engine's feet were pulled on for less than its 5 ms allowance; "
-                                  "on MuJoCo's unilateral contacts such a foot lifts, and stayed off",
-           ("ok", "slipped"): "a foot the native cone check let pass slid more than 5 mm on MuJoCo",
-           ("ok", "control_failed"): "on MuJoCo's soft contacts the state drifts from the controller's rigid "
-                                     "model until no voltages keep the feet inside their cones",
-           ("control_failed", "ok"): "the native contact forces left the controller no feasible QP; MuJoCo's "
-                                     "soft contacts kept the measured state within reach",
-           ("slipped", "control_failed"): "both fail; on MuJoCo the controller's QP ran out first",
-           ("slipped", "ok"): "the native engine fails a foot whose force leaves the friction cone in more "
-                              "than 5 ms of 50 ms; on MuJoCo, whose cone lets such a foot slide, it slid less "
-                              "than the 5 mm that counts as a slip there: a difference of criterion as much as "
-                              "of physics"}
+    lines.append(
+        f"- The two engines give the same status in {len(same)} of {total} runs. Nominal walk on MuJoCo "
+        f"(fuzzy): {b['status']}, worst tracking error {b['max_err']:.2e} rad against "
+        f"{a['max_tracking_error_rad']:.2e} native, final CoM x {b['com_x_end']:.4f} m against "
+        f"{a['com_x_end_m']:.4f} m."
+    )
+    why = {
+        (
+            "ok",
+            "foot_lifted",
+        ): "the native engine's feet were pulled on for less than its 5 ms allowance; "
+        "on MuJoCo's unilateral contacts such a foot lifts, and stayed off",
+        ("ok", "slipped"): "a foot the native cone check let pass slid more than 5 mm on MuJoCo",
+        (
+            "ok",
+            "control_failed",
+        ): "on MuJoCo's soft contacts the state drifts from the controller's rigid "
+        "model until no voltages keep the feet inside their cones",
+        (
+            "control_failed",
+            "ok",
+        ): "the native contact forces left the controller no feasible QP; MuJoCo's "
+        "soft contacts kept the measured state within reach",
+        ("slipped", "control_failed"): "both fail; on MuJoCo the controller's QP ran out first",
+        (
+            "slipped",
+            "ok",
+        ): "the native engine fails a foot whose force leaves the friction cone in more "
+        "than 5 ms of 50 ms; on MuJoCo, whose cone lets such a foot slide, it slid less "
+        "than the 5 mm that counts as a slip there: a difference of criterion as much as "
+        "of physics",
+    }
     for (name, ctrl), r in differ:
         pair = (r["status"], r["mujoco"]["status"])
-        reason = why.get(pair, "the engines' contacts differ (rigid and checked, against soft and unilateral)")
-        lines.append(f"- {name}, {ctrl}: native {pair[0]}, MuJoCo {pair[1]} at {r['mujoco']['ended']:.3f} s: "
-                     f"{reason}.")
+        reason = why.get(
+            pair, "the engines' contacts differ (rigid and checked, against soft and unilateral)"
+        )
+        lines.append(
+            f"- {name}, {ctrl}: native {pair[0]}, MuJoCo {pair[1]} at {r['mujoco']['ended']:.3f} s: "
+            f"{reason}."
+        )
     # 8. runs that failed: when and why
     for (name, ctrl), (first, r) in runs.items():
         if first != name or _walks(r):
             continue
-        reason = {"control_failed": "no voltages realize the controller's accelerations with the feet pushing "
-                                    "inside the friction cone (internal-force QP infeasible)",
-                  "foot_lifted": "the ground would have had to pull on a foot",
-                  "slipped": "a foot would have had to be held beyond the friction cone"}.get(r["status"], r["status"])
-        lines.append(f"- {name}, {ctrl}: {r['status']} at {r['duration_s']:.3f} s: {reason}; peak voltage "
-                     f"{max(r['peak_voltage_V'].values()):.0f} V before the end.")
+        reason = {
+            "control_failed": "no voltages realize the controller's accelerations with the feet pushing "
+            "inside the friction cone (internal-force QP infeasible)",
+            "foot_lifted": "the ground would have had to pull on a foot",
+            "slipped": "a foot would have had to be held beyond the friction cone",
+        }.get(r["status"], r["status"])
+        lines.append(
+            f"- {name}, {ctrl}: {r['status']} at {r['duration_s']:.3f} s: {reason}; peak voltage "
+            f"{max(r['peak_voltage_V'].values()):.0f} V before the end."
+        )
     return "\n".join(lines) + "\n"
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import require_module
 
 import fuzzyquad as fq
 from fuzzyquad.config import TABLE4_K1, TABLE4_K2
@@ -11,7 +12,6 @@ from fuzzyquad.control.backstepping import CTRL_OK, control_k, ctrl_work
 from fuzzyquad.control.gait import GaitPlan
 from fuzzyquad.model.dynamics import constraint_basis_k, dyn_work
 from fuzzyquad.model.kinematics import directions_k
-from conftest import require_module
 
 M = fq.model
 
@@ -62,11 +62,13 @@ def test_voltages_realize_the_desired_motion(setup, rng, k, stance):
     """On the nominal model the plant's accelerations under the controller's voltages keep
     the stance feet still, fit a* in least squares, and its contact forces are the
     controller's planned ones, which satisfy the QP's constraints."""
-    cfg, plan, nom = setup
+    cfg, _plan, nom = setup
     robot = cfg.robot
     qm, qdm, mask, d, dp = consistent_state(cfg, nom, k, stance, rng)
     ctrl = fq.FuzzyBackstepping(robot, cfg)
-    v, k1, k2, lam, status = ctrl(qm, qdm, stance, nom["theta"][k], nom["theta_dot"][k], nom["theta_ddot"][k])
+    v, k1, k2, lam, status = ctrl(
+        qm, qdm, stance, nom["theta"][k], nom["theta_dot"][k], nom["theta_ddot"][k]
+    )
     assert status == CTRL_OK
     # the gains are the bank's at the tracking errors the controller sees (eq 42), bit for bit
     e, edot = qm[2:] - nom["theta"][k], qdm[2:] - nom["theta_dot"][k]
@@ -105,14 +107,30 @@ def test_minimum_norm_voltages_are_the_pseudoinverse_solution(setup, rng, k, sta
     P v = P v (measured up to 1.5e-15 of |v|), and the null-space basis the internal
     forces use is orthonormal (measured 3.3e-16), spans the null space of P (8 - nf
     directions; |P Z| measured 3.1e-16 of |P|) and lies on the stance legs' motors only."""
-    cfg, plan, nom = setup
+    cfg, _plan, nom = setup
     robot = cfg.robot
     qm, qdm, mask, _, _ = consistent_state(cfg, nom, k, stance, rng)
     ctrl = fq.FuzzyBackstepping(robot, cfg, internal_forces="min_norm")
     ws, W = ctrl_work(), dyn_work()
     v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
-    status = control_k(robot.arrays, ctrl.arrays, ctrl.fuzzy.arrays, qm, qdm, mask, nom["theta"][k],
-                       nom["theta_dot"][k], nom["theta_ddot"][k], v, k1, k2, lam, False, ws, W)
+    status = control_k(
+        robot.arrays,
+        ctrl.arrays,
+        ctrl.fuzzy.arrays,
+        qm,
+        qdm,
+        mask,
+        nom["theta"][k],
+        nom["theta_dot"][k],
+        nom["theta_ddot"][k],
+        v,
+        k1,
+        k2,
+        lam,
+        False,
+        ws,
+        W,
+    )
     assert status == CTRL_OK
     nf = 3 + 2 * int(np.count_nonzero(~mask))
     P = W.N[:, :nf].T @ robot.arrays.gain_q
@@ -134,7 +152,7 @@ def test_min_norm_option_gives_smaller_voltages(setup, rng):
     a minimum normal force of 60 N makes the QP act. (The earlier version of this test used
     qd = 0 at k = 400, where the QP is infeasible and falls back to the minimum-norm
     voltages: it compared min_norm with itself.)"""
-    cfg, plan, nom = setup
+    cfg, _plan, nom = setup
     robot = cfg.robot
     k, stance = 1300, "ABD"
     c = cfg.with_overrides({"control.min_normal_force": 60.0})
@@ -201,8 +219,11 @@ def test_voltage_aware_controller_solves_the_relaxed_qp(setup, rng, k, stance):
     mu = cfg.control.friction_margin * robot.contact.friction
     for m in np.flatnonzero(mask):
         rows += [dl[m, 1], mu * dl[m, 1] - dl[m, 0], mu * dl[m, 1] + dl[m, 0]]
-        rhs += [cfg.control.min_normal_force - lam0[m, 1], -(mu * lam0[m, 1] - lam0[m, 0]),
-                -(mu * lam0[m, 1] + lam0[m, 0])]
+        rhs += [
+            cfg.control.min_normal_force - lam0[m, 1],
+            -(mu * lam0[m, 1] - lam0[m, 0]),
+            -(mu * lam0[m, 1] + lam0[m, 0]),
+        ]
     rows += list(np.eye(8)) + list(-np.eye(8))
     rhs += [-25.0] * 16
     ref = quadprog.solve_qp(H, -f, np.array(rows).T, np.array(rhs), 0)[0]

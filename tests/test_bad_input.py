@@ -21,13 +21,17 @@ import fuzzyquad as fq
 import fuzzyquad.cli as cli
 from fuzzyquad.cli import main
 
-NOT_UTF8 = b"\xff\xfe"  # a UTF-16 byte-order mark: what an editor saving "Unicode" on Windows writes
+NOT_UTF8 = (
+    b"\xff\xfe"  # a UTF-16 byte-order mark: what an editor saving "Unicode" on Windows writes
+)
 TINY_SPEC = 'name = "tiny"\nduration = 0.5\n[perturbation]\nkind = "noise"\nvalues = [0.0, 0.001]\n'
 
 
 @pytest.fixture(autouse=True)
 def no_compiling(monkeypatch):
-    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before the input was checked"))
+    monkeypatch.setattr(
+        cli, "_compile_first", lambda quiet: pytest.fail("compiled before the input was checked")
+    )
 
 
 def one_error(capsys, argv, *fragments) -> str:
@@ -67,7 +71,9 @@ def test_a_preset_that_is_not_utf8_is_named(tmp_path, capsys):
 def test_a_sweep_spec_that_is_not_utf8_is_named(tmp_path, capsys):
     bad = tmp_path / "spec.toml"
     bad.write_bytes(NOT_UTF8)
-    one_error(capsys, ["sweep", bad, "--out", tmp_path / "o"], f"{bad}: not UTF-8 text", "sweep spec")
+    one_error(
+        capsys, ["sweep", bad, "--out", tmp_path / "o"], f"{bad}: not UTF-8 text", "sweep spec"
+    )
     assert not (tmp_path / "o").exists()
 
 
@@ -76,7 +82,9 @@ def test_a_result_json_that_is_not_utf8_is_named(tmp_path, capsys):
     (tmp_path / "run.npz").write_bytes(b"whatever")
     (tmp_path / "run.json").write_bytes(NOT_UTF8)
     for command in ("view", "animate"):
-        one_error(capsys, [command, tmp_path / "run.npz"], f"{tmp_path / 'run.json'}: not UTF-8 text")
+        one_error(
+            capsys, [command, tmp_path / "run.npz"], f"{tmp_path / 'run.json'}: not UTF-8 text"
+        )
 
 
 def test_a_sweep_record_that_is_not_utf8_is_named(tmp_path, capsys):
@@ -107,21 +115,45 @@ def test_a_folder_given_as_a_file_is_named(command, tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- 2. values of mixed types
-@pytest.mark.parametrize("table, message", [
-    ('[parameters]\n"gait.touchdown_speed" = [0.02, "fast"]',
-     'parameters.gait.touchdown_speed: values of mixed types: "fast" (string) among numbers [0.02, "fast"]'),
-    ('[parameters]\n"gait.touchdown_speed" = [0.02, true]',
-     "parameters.gait.touchdown_speed: values of mixed types: true (boolean)"),
-    ("[perturbation]\nmass = [0.0, true]", "perturbation.mass: values of mixed types: true (boolean)"),
-    ('[perturbation]\nkind = "push"\nvalues = [0.0, "50"]', 'perturbation.values: values of mixed types: "50"'),
-    ("[perturbation]\nmass = [true]", "perturbation.mass: expected a finite number, got True"),
-    ('duration = "20"', "duration: expected a finite number, got '20'"),
-], ids=["number-string", "number-bool", "mass-bool", "values-string", "bool-only", "duration-string"])
+@pytest.mark.parametrize(
+    "table, message",
+    [
+        (
+            '[parameters]\n"gait.touchdown_speed" = [0.02, "fast"]',
+            'parameters.gait.touchdown_speed: values of mixed types: "fast" (string) among numbers [0.02, "fast"]',
+        ),
+        (
+            '[parameters]\n"gait.touchdown_speed" = [0.02, true]',
+            "parameters.gait.touchdown_speed: values of mixed types: true (boolean)",
+        ),
+        (
+            "[perturbation]\nmass = [0.0, true]",
+            "perturbation.mass: values of mixed types: true (boolean)",
+        ),
+        (
+            '[perturbation]\nkind = "push"\nvalues = [0.0, "50"]',
+            'perturbation.values: values of mixed types: "50"',
+        ),
+        ("[perturbation]\nmass = [true]", "perturbation.mass: expected a finite number, got True"),
+        ('duration = "20"', "duration: expected a finite number, got '20'"),
+    ],
+    ids=[
+        "number-string",
+        "number-bool",
+        "mass-bool",
+        "values-string",
+        "bool-only",
+        "duration-string",
+    ],
+)
 def test_a_spec_value_of_the_wrong_type_is_refused_at_load(table, message, tmp_path, capsys):
     """Spelled as in the file (true, "fast"), since that is what the user looks for in it."""
     spec = tmp_path / "s.toml"
-    spec.write_text(f'name = "s"\n{table}\n' if table.startswith("duration") else
-                    f'name = "s"\nduration = 5.0\n{table}\n')
+    spec.write_text(
+        f'name = "s"\n{table}\n'
+        if table.startswith("duration")
+        else f'name = "s"\nduration = 5.0\n{table}\n'
+    )
     one_error(capsys, ["sweep", spec, "--out", tmp_path / "o"], f"{spec}: {message}")
     assert not (tmp_path / "o").exists()
 
@@ -130,19 +162,36 @@ def test_ints_where_floats_are_expected_are_accepted():
     """TOML writes 1 for 1.0: a grid of ints and floats is one of numbers, and a preset's int a float."""
     from fuzzyquad.sweep import spec_from_dict
 
-    spec = spec_from_dict({"duration": 5.0, "parameters": {"gait.touchdown_speed": [0, 0.05]},
-                                    "perturbation": {"mass": [0, 0.5]}})
+    spec = spec_from_dict(
+        {
+            "duration": 5.0,
+            "parameters": {"gait.touchdown_speed": [0, 0.05]},
+            "perturbation": {"mass": [0, 0.5]},
+        }
+    )
     assert dict(spec.perturbation)["mass"] == (0.0, 0.5)
     R_a = fq.load_config("paper").with_overrides({"motor.R_a": 5}).robot.motors.R_a
     assert R_a == (5.0,) * 8 and all(type(r) is float for r in R_a)
 
 
-@pytest.mark.parametrize("line, replacement, message", [
-    ("mass   = [3.0,  7.0,", 'mass   = [3.0,  "7.0",', "links.mass[1]: expected a number, got str '7.0'"),
-    ("mass   = [3.0,  7.0,", "mass   = [3.0,  true,", "links.mass[1]: expected a number, got bool True"),
-    ("gravity = 9.81", "gravity = true", "gravity: expected a number, got bool True"),
-    ("saturate = false", "saturate = 0", "motor.saturate: expected true or false, got 0"),
-], ids=["string-in-list", "bool-in-list", "bool-number", "int-bool"])
+@pytest.mark.parametrize(
+    "line, replacement, message",
+    [
+        (
+            "mass   = [3.0,  7.0,",
+            'mass   = [3.0,  "7.0",',
+            "links.mass[1]: expected a number, got str '7.0'",
+        ),
+        (
+            "mass   = [3.0,  7.0,",
+            "mass   = [3.0,  true,",
+            "links.mass[1]: expected a number, got bool True",
+        ),
+        ("gravity = 9.81", "gravity = true", "gravity: expected a number, got bool True"),
+        ("saturate = false", "saturate = 0", "motor.saturate: expected true or false, got 0"),
+    ],
+    ids=["string-in-list", "bool-in-list", "bool-number", "int-bool"],
+)
 def test_a_preset_field_of_the_wrong_type_is_refused(line, replacement, message, tmp_path, capsys):
     from importlib import resources
 
@@ -159,14 +208,23 @@ CORRUPT = [
     (lambda good: "hello", "not a sweep record: not JSON"),
     (lambda good: "[1, 2]", "not a sweep record: expected a JSON object, got list"),
     (lambda good: '{"name": "x"}', "no 'cases'"),
-    (lambda good: json.dumps({**json.loads(good), "cases": "2"}), "not a sweep record: cases is '2'"),
+    (
+        lambda good: json.dumps({**json.loads(good), "cases": "2"}),
+        "not a sweep record: cases is '2'",
+    ),
     (lambda good: json.dumps({**json.loads(good), "cases": 3}), "case_ids are not 3 case ids"),
-    (lambda good: json.dumps({**json.loads(good), "perturbation": {"noise": 1}}), "perturbation is"),
+    (
+        lambda good: json.dumps({**json.loads(good), "perturbation": {"noise": 1}}),
+        "perturbation is",
+    ),
 ]
 
 
-@pytest.mark.parametrize("corrupt, message", CORRUPT,
-                         ids=["truncated", "not-json", "list", "missing-keys", "wrong-type", "ids", "axis"])
+@pytest.mark.parametrize(
+    "corrupt, message",
+    CORRUPT,
+    ids=["truncated", "not-json", "list", "missing-keys", "wrong-type", "ids", "axis"],
+)
 def test_a_corrupt_spec_json_is_one_error_naming_it(corrupt, message, tmp_path, capsys):
     """--status, sweep-plot and a resumed sweep: the record is what says which cases the
     folder should hold, so it is refused, not guessed at; a resumed sweep leaves it as it is
@@ -178,36 +236,61 @@ def test_a_corrupt_spec_json_is_one_error_naming_it(corrupt, message, tmp_path, 
     named = f"{folder / 'spec.json'}: "
     one_error(capsys, ["sweep", "--status", folder], named, message)
     one_error(capsys, ["sweep-plot", folder], named, message)
-    one_error(capsys, ["sweep", tmp_path / "tiny.toml", "--out", folder], named, message,
-              "remove the file, or choose another --out")
+    one_error(
+        capsys,
+        ["sweep", tmp_path / "tiny.toml", "--out", folder],
+        named,
+        message,
+        "remove the file, or choose another --out",
+    )
     assert (folder / "spec.json").read_text() == text
     assert sorted(p.name for p in folder.iterdir()) == ["spec.json"]
 
 
 def test_a_folder_that_is_missing_is_a_file_or_holds_a_folder_spec_json(tmp_path, capsys):
-    one_error(capsys, ["sweep", "--status", tmp_path / "none"], f"{tmp_path / 'none'}: no such sweep folder")
-    one_error(capsys, ["sweep-plot", tmp_path / "none"], f"{tmp_path / 'none'}: no such sweep folder")
+    one_error(
+        capsys,
+        ["sweep", "--status", tmp_path / "none"],
+        f"{tmp_path / 'none'}: no such sweep folder",
+    )
+    one_error(
+        capsys, ["sweep-plot", tmp_path / "none"], f"{tmp_path / 'none'}: no such sweep folder"
+    )
     assert not (tmp_path / "none").exists()
     file = tmp_path / "f"
     file.write_text("x")
     one_error(capsys, ["sweep", "--status", file], f"{file}: a file, not a sweep folder")
     one_error(capsys, ["sweep-plot", file], f"{file}: a file, not a sweep folder")
     (tmp_path / "d" / "spec.json").mkdir(parents=True)
-    one_error(capsys, ["sweep", "--status", tmp_path / "d"], f"{tmp_path / 'd' / 'spec.json'}: a folder, not a")
+    one_error(
+        capsys,
+        ["sweep", "--status", tmp_path / "d"],
+        f"{tmp_path / 'd' / 'spec.json'}: a folder, not a",
+    )
 
 
 # ---------------------------------------------------------------- 4. perturbations after the run
-@pytest.mark.parametrize("perturbation", [fq.MassChange(5.0, 1.2), fq.MassChange(2.0, 1.2),
-                                          fq.TorquePulse(2.0, 0.15, 100.0), fq.TorquePulse(7.0, 0.15, 100.0)],
-                         ids=["mass-after", "mass-at-end", "push-at-end", "push-after"])
+@pytest.mark.parametrize(
+    "perturbation",
+    [
+        fq.MassChange(5.0, 1.2),
+        fq.MassChange(2.0, 1.2),
+        fq.TorquePulse(2.0, 0.15, 100.0),
+        fq.TorquePulse(7.0, 0.15, 100.0),
+    ],
+    ids=["mass-after", "mass-at-end", "push-at-end", "push-after"],
+)
 def test_a_perturbation_that_starts_after_the_run_is_refused(perturbation, monkeypatch):
     """Run as asked it would be the unperturbed walk, saved as the perturbed one. Refused
     before anything runs."""
     from fuzzyquad.sim import driver
 
     monkeypatch.setattr(driver, "_run_native", lambda *a: pytest.fail("the run started"))
-    with pytest.raises(fq.InputError, match=r"starts at t = \S+ s, at or after the end of the run "
-                                            r"\(duration 2 s\): it would never act"):
+    with pytest.raises(
+        fq.InputError,
+        match=r"starts at t = \S+ s, at or after the end of the run "
+        r"\(duration 2 s\): it would never act",
+    ):
         fq.simulate("paper", "fuzzy", 2.0, (perturbation,))
 
 
@@ -217,16 +300,27 @@ def test_a_perturbation_inside_the_run_is_accepted():
     assert r.ok and len(r.perturbations) == 2
 
 
-@pytest.mark.parametrize("command", [["simulate", "mass-40"], ["walk", "--scenario", "push-200", "--output", "o"]])
-def test_a_scenario_shorter_than_its_perturbation_is_bad_input(command, tmp_path, monkeypatch, capsys):
+@pytest.mark.parametrize(
+    "command", [["simulate", "mass-40"], ["walk", "--scenario", "push-200", "--output", "o"]]
+)
+def test_a_scenario_shorter_than_its_perturbation_is_bad_input(
+    command, tmp_path, monkeypatch, capsys
+):
     monkeypatch.chdir(tmp_path)
-    one_error(capsys, [*command, "--duration", "2"], "--duration: scenario", "starts at t = 3 s",
-              "(duration 2 s)")
+    one_error(
+        capsys,
+        [*command, "--duration", "2"],
+        "--duration: scenario",
+        "starts at t = 3 s",
+        "(duration 2 s)",
+    )
     assert list(tmp_path.iterdir()) == []
 
 
 # ---------------------------------------------------------------- 5. SIGTERM
-def test_sigterm_in_process_exits_143_cleans_up_and_restores_the_handler(tmp_path, monkeypatch, capsys):
+def test_sigterm_in_process_exits_143_cleans_up_and_restores_the_handler(
+    tmp_path, monkeypatch, capsys
+):
     """A SIGTERM while a file is being written: the atomic writer removes its temporary file
     (the KeyboardInterrupt path), main returns 143 with one line, and the handler the caller
     had is back (tests call main in this process)."""
@@ -255,8 +349,13 @@ def test_sigterm_stops_a_margin_search_with_143_and_no_traceback():
     2 s (a run stops between chunks of its loop, the other searches before their next
     trial), with exit code 143 and a line on stderr, no traceback."""
     env = {**os.environ, "PYTHONPATH": str(Path(fq.__file__).parents[1])}
-    proc = subprocess.Popen([sys.executable, "-m", "fuzzyquad", "margin", "--json", "--verbose"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fuzzyquad", "margin", "--json", "--verbose"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         lines = []
         for line in proc.stderr:  # blocks until the search is under way (after any compiling)
@@ -280,14 +379,37 @@ def test_sigterm_stops_a_margin_search_with_143_and_no_traceback():
 
 
 # ---------------------------------------------------------------- 6. other bad input
-@pytest.mark.parametrize("argv, fragments", [
-    (["demo", "--config", "nope"], ["unknown preset 'nope'; shipped presets: paper"]),
-    (["demo", "--height", "-1"], ["--height: expected the rear hip's height above the ground", "got -1.0"]),
-    (["demo", "--height", "nan"], ["--height:", "got nan"]),
-    (["simulate", "nominal", "--seed", "-1"], ["seed: expected a non-negative integer, got -1"]),
-    (["simulate", "nominal", "--duration", "0.0001"], ["duration: at least one control sample (0.001 s)"]),
-    (["reproduce", "--workers", "0", "--out", "r"], ["--workers: expected a positive integer, got 0"]),
-], ids=["unknown-preset", "height-negative", "height-nan", "seed-negative", "duration-no-sample", "workers-0"])
+@pytest.mark.parametrize(
+    "argv, fragments",
+    [
+        (["demo", "--config", "nope"], ["unknown preset 'nope'; shipped presets: paper"]),
+        (
+            ["demo", "--height", "-1"],
+            ["--height: expected the rear hip's height above the ground", "got -1.0"],
+        ),
+        (["demo", "--height", "nan"], ["--height:", "got nan"]),
+        (
+            ["simulate", "nominal", "--seed", "-1"],
+            ["seed: expected a non-negative integer, got -1"],
+        ),
+        (
+            ["simulate", "nominal", "--duration", "0.0001"],
+            ["duration: at least one control sample (0.001 s)"],
+        ),
+        (
+            ["reproduce", "--workers", "0", "--out", "r"],
+            ["--workers: expected a positive integer, got 0"],
+        ),
+    ],
+    ids=[
+        "unknown-preset",
+        "height-negative",
+        "height-nan",
+        "seed-negative",
+        "duration-no-sample",
+        "workers-0",
+    ],
+)
 def test_bad_options(argv, fragments, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     one_error(capsys, argv, *fragments)
@@ -303,15 +425,27 @@ def test_an_empty_preset_names_its_first_missing_field(tmp_path, capsys):
 def test_sweep_workers_zero_is_bad_input(tmp_path, capsys):
     spec = tmp_path / "tiny.toml"
     spec.write_text(TINY_SPEC)
-    one_error(capsys, ["sweep", spec, "--out", tmp_path / "o", "--workers", "0"], "--workers: expected a positive")
+    one_error(
+        capsys,
+        ["sweep", spec, "--out", tmp_path / "o", "--workers", "0"],
+        "--workers: expected a positive",
+    )
     assert not (tmp_path / "o").exists()
 
 
 def test_export_to_a_folder_or_below_a_file(tmp_path, capsys):
     """It said "format: expected 'mjcf' ... got ''" of a folder, and "File exists" below a file."""
-    one_error(capsys, ["export", tmp_path], f"output: {str(tmp_path)!r} is a folder; give a file name ending in .xml")
+    one_error(
+        capsys,
+        ["export", tmp_path],
+        f"output: {str(tmp_path)!r} is a folder; give a file name ending in .xml",
+    )
     (tmp_path / "f").write_text("x")
-    one_error(capsys, ["export", tmp_path / "f" / "robot.xml"], f"output: {str(tmp_path / 'f')!r} is a file")
+    one_error(
+        capsys,
+        ["export", tmp_path / "f" / "robot.xml"],
+        f"output: {str(tmp_path / 'f')!r} is a file",
+    )
 
 
 def test_a_seed_that_is_not_an_integer_is_an_argparse_error(capsys):
@@ -321,46 +455,77 @@ def test_a_seed_that_is_not_an_integer_is_an_argparse_error(capsys):
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    assert err.splitlines()[-1] == "fuzzyquad simulate: error: argument --seed: invalid int value: '1.5'"
+    assert (
+        err.splitlines()[-1]
+        == "fuzzyquad simulate: error: argument --seed: invalid int value: '1.5'"
+    )
 
 
-@pytest.mark.parametrize("field, value, message", [
-    ("meta", 5, "meta: expected a table"),
-    ("events", 5, "events: expected a list"),
-    ("seed", "x", "seed: expected a non-negative integer"),
-    ("perturbations", [5], "perturbations[0]: expected a table with type"),
-    ("meta", {"decimated": "x"}, "meta.decimated: expected a positive integer"),
-], ids=["meta", "events", "seed", "perturbations", "decimated"])
-def test_a_result_json_with_a_field_of_another_type_is_named(field, value, message, tmp_path, capsys):
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("meta", 5, "meta: expected a table"),
+        ("events", 5, "events: expected a list"),
+        ("seed", "x", "seed: expected a non-negative integer"),
+        ("perturbations", [5], "perturbations[0]: expected a table with type"),
+        ("meta", {"decimated": "x"}, "meta.decimated: expected a positive integer"),
+    ],
+    ids=["meta", "events", "seed", "perturbations", "decimated"],
+)
+def test_a_result_json_with_a_field_of_another_type_is_named(
+    field, value, message, tmp_path, capsys
+):
     """An edited or foreign result file: these raised TypeError, ValueError or AttributeError
     from deep in the loading, with a traceback and no file named."""
-    (tmp_path / "run.npz").write_bytes(b"whatever")  # the JSON is checked before the arrays are used
-    meta = {"format": "fuzzyquad-result-1", "status": "ok", "controller": "fuzzy", "scenario": "custom", "seed": 0,
-            "params": {}, "events": [], "perturbations": [], "meta": {}}
+    (tmp_path / "run.npz").write_bytes(
+        b"whatever"
+    )  # the JSON is checked before the arrays are used
+    meta = {
+        "format": "fuzzyquad-result-1",
+        "status": "ok",
+        "controller": "fuzzy",
+        "scenario": "custom",
+        "seed": 0,
+        "params": {},
+        "events": [],
+        "perturbations": [],
+        "meta": {},
+    }
     (tmp_path / "run.json").write_text(json.dumps({**meta, field: value}))
     for command in ("view", "animate"):
         one_error(capsys, [command, tmp_path / "run"], f"{tmp_path / 'run.json'}: {message}")
 
 
-@pytest.mark.parametrize("table, message", [
-    ("[gait]\nswing_time = 1e300", "gait.swing_time: must be <= 3600, got 1e+300"),
-    ("[gait]\nsupport_time = 3600.5", "gait.support_time: must be <= 3600, got 3600.5"),
-    ("[control]\nsample_time = 1e-300", "simulation.violation_window: spans 5e+298 control samples, at most 4096 "
-                                        "allowed (a shorter window or a longer control.sample_time)"),
-], ids=["swing-overflow", "support-beyond-an-hour", "window-of-1e298-samples"])
+@pytest.mark.parametrize(
+    "table, message",
+    [
+        ("[gait]\nswing_time = 1e300", "gait.swing_time: must be <= 3600, got 1e+300"),
+        ("[gait]\nsupport_time = 3600.5", "gait.support_time: must be <= 3600, got 3600.5"),
+        (
+            "[control]\nsample_time = 1e-300",
+            "simulation.violation_window: spans 5e+298 control samples, at most 4096 "
+            "allowed (a shorter window or a longer control.sample_time)",
+        ),
+    ],
+    ids=["swing-overflow", "support-beyond-an-hour", "window-of-1e298-samples"],
+)
 def test_absurd_times_in_a_preset_are_named_with_the_file(table, message, tmp_path, capsys):
     """A swing of 1e300 s overflowed the swing's polynomial (OverflowError, exit 1) once the run
     began; a phase longer than the longest run (an hour) never ends in it. The window check
     printed a 299-digit count and no file, and advised the opposite of what fixes it."""
     path = tmp_path / "robot.toml"
     path.write_text(f'base = "paper"\n{table}\n')
-    one_error(capsys, ["simulate", "nominal", "--config", path, "--duration", "0.1"], f"{path}: {message}")
+    one_error(
+        capsys, ["simulate", "nominal", "--config", path, "--duration", "0.1"], f"{path}: {message}"
+    )
 
 
 # ---------------------------------------------------------------- more of the tester's probes
 def test_a_gear_ratio_of_infinities_is_refused():
     """W = "inf:inf" was accepted: inf/inf is NaN, and NaN is not 'inconsistent' with any N."""
-    with pytest.raises(fq.ConfigError, match="motor.W: both sides of 'inf:inf' must be finite numbers > 0"):
+    with pytest.raises(
+        fq.ConfigError, match=r"motor\.W: both sides of 'inf:inf' must be finite numbers > 0"
+    ):
         fq.load_robot("paper", overrides={"motor.W": "inf:inf"})
 
 
@@ -375,15 +540,22 @@ def test_base_chains(tmp_path):
     assert fq.load_robot(tmp_path / "c0.toml").name == "end of the chain"
     (tmp_path / "a.toml").write_text('base = "b.toml"\n')
     (tmp_path / "b.toml").write_text('base = "a.toml"\n')
-    with pytest.raises(fq.ConfigError, match=r"b.toml: base: circular chain of base files: .*a.toml -> .*b.toml "
-                                             r"-> a.toml"):
+    with pytest.raises(
+        fq.ConfigError,
+        match=r"b.toml: base: circular chain of base files: .*a.toml -> .*b.toml "
+        r"-> a.toml",
+    ):
         fq.load_robot(tmp_path / "a.toml")
     (tmp_path / "m.toml").write_text('base = "missing.toml"\n')
-    with pytest.raises(fq.ConfigError, match=r"m.toml: base: no such parameter file 'missing.toml'"):
+    with pytest.raises(
+        fq.ConfigError, match=r"m.toml: base: no such parameter file 'missing.toml'"
+    ):
         fq.load_robot(tmp_path / "m.toml")
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "rel.toml").write_text('base = "c11.toml"\n')  # c11.toml is one folder up
-    with pytest.raises(fq.ConfigError, match=r"rel.toml: base: no such parameter file 'c11.toml' \(looked for "):
+    with pytest.raises(
+        fq.ConfigError, match=r"rel.toml: base: no such parameter file 'c11.toml' \(looked for "
+    ):
         fq.load_robot(tmp_path / "sub" / "rel.toml")
     (tmp_path / "sub" / "up.toml").write_text('base = "../c11.toml"\n')
     assert fq.load_robot(tmp_path / "sub" / "up.toml").name == "end of the chain"
@@ -402,8 +574,11 @@ def test_a_mass_change_that_breaks_the_plant_names_the_perturbation(monkeypatch)
     from fuzzyquad.sim import driver
 
     monkeypatch.setattr(driver, "run_segment_k", lambda *a: pytest.fail("the loop ran"))
-    with pytest.raises(fq.InputError, match=r"perturbations: MassChange\(time=3.0, factor=1e\+308.*makes the plant "
-                                            r"invalid: .*links.mass\[8\]: must be finite"):
+    with pytest.raises(
+        fq.InputError,
+        match=r"perturbations: MassChange\(time=3.0, factor=1e\+308.*makes the plant "
+        r"invalid: .*links.mass\[8\]: must be finite",
+    ):
         fq.simulate("paper", "fuzzy", 4.0, (fq.MassChange(3.0, 1e308),))
 
 
@@ -430,13 +605,19 @@ def test_a_scheduler_address_is_checked_before_anything_is_written(tmp_path, cap
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "s.toml").write_text(TINY_SPEC)
-    one_error(capsys, ["sweep", "s.toml", "--scheduler", "not a url"], "--scheduler: 'not a url' is not a Dask "
-                                                                       "scheduler address")
+    one_error(
+        capsys,
+        ["sweep", "s.toml", "--scheduler", "not a url"],
+        "--scheduler: 'not a url' is not a Dask scheduler address",
+    )
     monkeypatch.setattr(cli, "_compile_first", lambda quiet: None)
     with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
         assert main(["sweep", "s.toml", "--scheduler", "tcp://127.0.0.1:9"]) == 2
     err = capsys.readouterr().err
-    assert "--scheduler tcp://127.0.0.1:9: no Dask scheduler answers there" in err and "Traceback" not in err
+    assert (
+        "--scheduler tcp://127.0.0.1:9: no Dask scheduler answers there" in err
+        and "Traceback" not in err
+    )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
 
 
@@ -449,6 +630,12 @@ def test_an_output_below_a_file_is_refused_before_rendering(command, tmp_path, c
     monkeypatch.setattr(animation, "animate", lambda *a, **k: pytest.fail("rendered"))
     monkeypatch.setattr(viewer, "write_viewer", lambda *a, **k: pytest.fail("rendered"))
     (tmp_path / "afile").write_text("")
-    one_error(capsys, [command, tmp_path / "run", "--output", tmp_path / "afile" / "x.gif"],
-              "--output: ", "is a file, not a folder")
-    one_error(capsys, [command, tmp_path / "run", "--output", tmp_path], "--output: ", "is a folder")
+    one_error(
+        capsys,
+        [command, tmp_path / "run", "--output", tmp_path / "afile" / "x.gif"],
+        "--output: ",
+        "is a file, not a folder",
+    )
+    one_error(
+        capsys, [command, tmp_path / "run", "--output", tmp_path], "--output: ", "is a folder"
+    )

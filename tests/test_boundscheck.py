@@ -23,7 +23,18 @@ CFG = fq.load_config("paper")
 
 
 def _finite(result) -> None:
-    for name in ("q", "qd", "voltages", "k1", "k2", "forces", "accelerations", "currents", "torques", "feet"):
+    for name in (
+        "q",
+        "qd",
+        "voltages",
+        "k1",
+        "k2",
+        "forces",
+        "accelerations",
+        "currents",
+        "torques",
+        "feet",
+    ):
         assert np.isfinite(getattr(result, name)).all(), name
 
 
@@ -52,16 +63,25 @@ def test_a_short_walk_lifts_swings_and_lands_a_foot(controller):
     assert r.stance.sum(axis=1).min() == 3  # three feet carry the robot during the swing
 
 
-@pytest.mark.parametrize("overrides", [
-    {"control.voltage_aware": True, "motor.saturate": True},  # the QP with the motors' limits
-    {"control.internal_forces": "min_norm", "gait.touchdown_speed": 0.0},  # no QP; a grazing landing
-    {"simulation.substeps": 3, "control.cross_term": True},
-], ids=["voltage-aware", "min-norm", "substeps"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"control.voltage_aware": True, "motor.saturate": True},  # the QP with the motors' limits
+        {
+            "control.internal_forces": "min_norm",
+            "gait.touchdown_speed": 0.0,
+        },  # no QP; a grazing landing
+        {"simulation.substeps": 3, "control.cross_term": True},
+    ],
+    ids=["voltage-aware", "min-norm", "substeps"],
+)
 def test_controller_variants_walk(overrides):
     r = fq.simulate(CFG.with_overrides(overrides), "fuzzy", 1.0)
     _finite(r)
     assert r.events_of("touchdown")
-    if overrides.get("control.internal_forces") != "min_norm":  # min_norm pulls on the ground (test_simulation)
+    if (
+        overrides.get("control.internal_forces") != "min_norm"
+    ):  # min_norm pulls on the ground (test_simulation)
         assert r.ok
         _stance_feet_on_the_ground(r)
 
@@ -69,8 +89,13 @@ def test_controller_variants_walk(overrides):
 def test_perturbed_walk_and_its_files(tmp_path):
     """A mass change, a push and sensor noise in 1.2 s; the saved result (whole and
     decimated) loads back with the derived arrays rebuilt bit for bit."""
-    r = fq.simulate(CFG, "fuzzy", 1.2, (fq.MassChange(0.3, 1.2), fq.TorquePulse(0.5, 0.1, 20.0), fq.SensorNoise(0.01)),
-                    seed=3)
+    r = fq.simulate(
+        CFG,
+        "fuzzy",
+        1.2,
+        (fq.MassChange(0.3, 1.2), fq.TorquePulse(0.5, 0.1, 20.0), fq.SensorNoise(0.01)),
+        seed=3,
+    )
     assert r.ok
     _finite(r)
     r.save(tmp_path / "r")
@@ -82,16 +107,27 @@ def test_perturbed_walk_and_its_files(tmp_path):
     np.testing.assert_array_equal(fq.load_result(tmp_path / "light").feet, light.feet)
 
 
-@pytest.mark.parametrize("overrides, plant, push, status", [
-    ({}, {"contact.friction": 0.05}, (), "slipped"),
-    ({}, {}, (fq.TorquePulse(0.4, 0.3, 1000.0),), "foot_lifted"),
-    ({"control.k1": 1e5, "control.k2": 1e4, "simulation.tracking_bound": 100.0}, {}, (), "diverged"),
-    ({"simulation.tracking_bound": 1e-7}, {}, (), "tracking_lost"),
-], ids=["slipped", "foot_lifted", "diverged", "tracking_lost"])
+@pytest.mark.parametrize(
+    "overrides, plant, push, status",
+    [
+        ({}, {"contact.friction": 0.05}, (), "slipped"),
+        ({}, {}, (fq.TorquePulse(0.4, 0.3, 1000.0),), "foot_lifted"),
+        (
+            {"control.k1": 1e5, "control.k2": 1e4, "simulation.tracking_bound": 100.0},
+            {},
+            (),
+            "diverged",
+        ),
+        ({"simulation.tracking_bound": 1e-7}, {}, (), "tracking_lost"),
+    ],
+    ids=["slipped", "foot_lifted", "diverged", "tracking_lost"],
+)
 def test_failure_verdicts(overrides, plant, push, status):
     """Each failure ends the run with its status and a failure event, the record kept up to it."""
     controller = "backstepping" if "control.k1" in overrides else "fuzzy"
-    r = fq.simulate(CFG.with_overrides(overrides), controller, 1.5, push, plant=CFG.robot.with_overrides(plant))
+    r = fq.simulate(
+        CFG.with_overrides(overrides), controller, 1.5, push, plant=CFG.robot.with_overrides(plant)
+    )
     assert r.status == status
     assert r.events[-1]["kind"] == "failure" and r.events[-1]["value"] == status
     assert 1 <= r.t.size < 1501

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 import fuzzyquad as fq
-
 from fuzzyquad.cli import main
 
 
@@ -28,7 +27,9 @@ def test_demo_json(capsys):
 
 
 def test_demo_text_and_module_entry_point():
-    out = subprocess.run([sys.executable, "-m", "fuzzyquad", "demo"], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "fuzzyquad", "demo"], capture_output=True, text=True, check=True
+    )
     assert "total mass        : 54.000 kg" in out.stdout and "cond(M)" in out.stdout
 
 
@@ -70,8 +71,21 @@ def test_walk_on_a_failing_configuration_exits_nonzero(tmp_path, capsys):
     toml = tmp_path / "min-norm.toml"
     toml.write_text('base = "paper"\nname = "min-norm"\n[control]\ninternal_forces = "min_norm"\n')
     out = tmp_path / "out"
-    code = main(["walk", "--config", str(toml), "--duration", "2", "--controllers", "fuzzy", "--csv",
-                 "--output", str(out), "--quiet"])
+    code = main(
+        [
+            "walk",
+            "--config",
+            str(toml),
+            "--duration",
+            "2",
+            "--controllers",
+            "fuzzy",
+            "--csv",
+            "--output",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert code == 1
     captured = capsys.readouterr()
     assert "run failed: fuzzy" in captured.err and "FAILED" in captured.out
@@ -80,7 +94,12 @@ def test_walk_on_a_failing_configuration_exits_nonzero(tmp_path, capsys):
     header, first = (out / "nominal_fuzzy.csv").read_text().splitlines()[:2]
     cols = header.split(",")
     values = first.split(",")
-    assert cols[-4:] == ["stance_A", "stance_B", "stance_C", "stance_D"] and values[-4:] == ["1", "1", "1", "1"]
+    assert cols[-4:] == ["stance_A", "stance_B", "stance_C", "stance_D"] and values[-4:] == [
+        "1",
+        "1",
+        "1",
+        "1",
+    ]
     digits = [v.lstrip("-").split("e")[0].replace(".", "").lstrip("0") for v in values[:-4]]
     assert max(len(d) for d in digits) == 9  # %.9g
 
@@ -99,11 +118,15 @@ def test_config_option_and_its_alias(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- stability commands
-@pytest.mark.parametrize("option, value", [("--step", "0"), ("--step", "nan"), ("--mass", "-1.5"), ("--mass", "inf")])
+@pytest.mark.parametrize(
+    "option, value", [("--step", "0"), ("--step", "nan"), ("--mass", "-1.5"), ("--mass", "inf")]
+)
 def test_poincare_options_are_checked_before_compiling(option, value, monkeypatch, capsys):
     import fuzzyquad.cli as cli
 
-    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    monkeypatch.setattr(
+        cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input")
+    )
     assert main(["poincare", option, value, "--quiet"]) == 2
     assert option in capsys.readouterr().err
 
@@ -111,11 +134,22 @@ def test_poincare_options_are_checked_before_compiling(option, value, monkeypatc
 def test_poincare_json(capsys):
     assert main(["poincare", "--json", "--controller", "backstepping"]) == 0
     res = json.loads(capsys.readouterr().out)
-    for key in ("dimension", "fixed_point", "fixed_point_residual", "eigenvalues", "spectral_radius",
-                "jacobian_max_rel_diff", "fd_step_sweep"):
+    for key in (
+        "dimension",
+        "fixed_point",
+        "fixed_point_residual",
+        "eigenvalues",
+        "spectral_radius",
+        "jacobian_max_rel_diff",
+        "fd_step_sweep",
+    ):
         assert key in res, key
-    assert res["dimension"] == 9 and len(res["eigenvalues"]) == 9 and len(res["eigenvalues"][0]) == 2
-    assert res["fixed_point_residual"] < 1e-8 and res["spectral_radius"] == pytest.approx(0.1703, abs=1e-3)
+    assert (
+        res["dimension"] == 9 and len(res["eigenvalues"]) == 9 and len(res["eigenvalues"][0]) == 2
+    )
+    assert res["fixed_point_residual"] < 1e-8 and res["spectral_radius"] == pytest.approx(
+        0.1703, abs=1e-3
+    )
     assert len(res["fd_step_sweep"]) >= 4
 
 
@@ -134,7 +168,10 @@ def test_margin_json(capsys):
     assert res["push"]["survived"] == pytest.approx(285.16, abs=5.0)
     assert res["noise"]["survived"] == pytest.approx(0.0078, abs=0.005)
     assert [res[k]["reason"].split(" at ")[0] for k in ("mass", "push", "noise")] == [
-        "foot_lifted", "slipped", "control_failed"]
+        "foot_lifted",
+        "slipped",
+        "control_failed",
+    ]
 
 
 _NOTICE_SCRIPT = """
@@ -164,7 +201,9 @@ def test_compilation_notice_once_per_process_and_only_when_compiling(what, expec
     # and a process that compiles nothing says nothing.
     from fuzzyquad.cli import _COMPILE_NOTICE
 
-    run = subprocess.run([sys.executable, "-c", _NOTICE_SCRIPT, what], capture_output=True, text=True, check=True)
+    run = subprocess.run(
+        [sys.executable, "-c", _NOTICE_SCRIPT, what], capture_output=True, text=True, check=True
+    )
     assert run.stderr.count(_COMPILE_NOTICE) == expected
 
 
@@ -173,8 +212,11 @@ def test_simulate_out_lists_every_file_it_writes(tmp_path, capsys):
     out = tmp_path / "o"
     assert main(["simulate", "nominal", "--duration", "0.5", "--out", str(out), "--json"]) == 0
     written = json.loads(capsys.readouterr().out)["written"]
-    assert sorted(Path(w).name for w in written) == sorted(p.name for p in out.iterdir()) == [
-        "nominal_fuzzy.json", "nominal_fuzzy.npz", "nominal_fuzzy_summary.json"]
+    assert (
+        sorted(Path(w).name for w in written)
+        == sorted(p.name for p in out.iterdir())
+        == ["nominal_fuzzy.json", "nominal_fuzzy.npz", "nominal_fuzzy_summary.json"]
+    )
 
 
 def test_ctrl_c_in_any_command_exits_130(monkeypatch, capsys):
@@ -198,7 +240,9 @@ def test_version(capsys):
 
 
 @pytest.mark.parametrize("fps", ["-1", "0", "nan", "inf", "1e6", "100.5"])
-def test_animate_fps_is_checked_before_anything_is_read_or_drawn(fps, tmp_path, monkeypatch, capsys):
+def test_animate_fps_is_checked_before_anything_is_read_or_drawn(
+    fps, tmp_path, monkeypatch, capsys
+):
     """A negative rate drew one frame per sample, zero divided by zero; above 100 frames per
     simulated second a GIF cannot play them (its delays are hundredths of a second). The
     result named does not exist: the message is about --fps, so the rate was checked first."""
@@ -207,13 +251,17 @@ def test_animate_fps_is_checked_before_anything_is_read_or_drawn(fps, tmp_path, 
     monkeypatch.setattr(animation, "_draw", lambda *a, **k: pytest.fail("drew a frame"))
     assert main(["animate", str(tmp_path / "none.npz"), "--fps", fps]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("fuzzyquad: error: --fps: expected frames per simulated second above 0 and at most 100")
+    assert err.startswith(
+        "fuzzyquad: error: --fps: expected frames per simulated second above 0 and at most 100"
+    )
     assert err.count("\n") == 1
-    with pytest.raises(fq.InputError, match="^fps: expected frames"):  # the API: before the result is touched
+    with pytest.raises(
+        fq.InputError, match=r"^fps: expected frames"
+    ):  # the API: before the result is touched
         animation.animate(None, tmp_path / "x.gif", fps=float(fps))
     from fuzzyquad.report.viewer import write_viewer
 
-    with pytest.raises(fq.InputError, match="^fps: expected frames"):
+    with pytest.raises(fq.InputError, match=r"^fps: expected frames"):
         write_viewer(None, tmp_path / "x.html", fps=float(fps))
     assert list(tmp_path.iterdir()) == []
 
@@ -221,7 +269,9 @@ def test_animate_fps_is_checked_before_anything_is_read_or_drawn(fps, tmp_path, 
 def test_walk_duration_beyond_an_hour_is_bad_input(tmp_path, monkeypatch, capsys):
     import fuzzyquad.cli as cli
 
-    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    monkeypatch.setattr(
+        cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input")
+    )
     assert main(["walk", "--duration", "1e9", "--output", str(tmp_path / "o")]) == 2
     assert "duration: at most 3600 s" in capsys.readouterr().err
     assert main(["simulate", "nominal", "--duration", "3601", "--config", "paper"]) == 2

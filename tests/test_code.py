@@ -11,7 +11,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-
 import fuzzyquad as fq
 from fuzzyquad import _code, _jit
 
@@ -55,10 +54,17 @@ print("RESULT " + json.dumps({
 def _run(copy: Path, work: Path) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
     env.update(PYTHONPATH=str(copy), FUZZYQUAD_CACHE_DIR=str(work / "numba"))
-    out = subprocess.run([sys.executable, "-c", _SCRIPT, str(work)], capture_output=True, text=True, env=env,
-                         timeout=600)
+    out = subprocess.run(
+        [sys.executable, "-c", _SCRIPT, str(work)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
-    return json.loads(next(x for x in out.stdout.splitlines() if x.startswith("RESULT "))[len("RESULT "):])
+    return json.loads(
+        next(x for x in out.stdout.splitlines() if x.startswith("RESULT "))[len("RESULT ") :]
+    )
 
 
 def test_an_edited_kernel_misses_every_cache(tmp_path):
@@ -73,11 +79,19 @@ def test_an_edited_kernel_misses_every_cache(tmp_path):
     work = tmp_path / "work"
     first = _run(copy, work)
     assert Path(first["package"]).is_relative_to(copy)
-    assert first["report_misses"] == 1 and first["sweep_rows_found"] == 0 and first["numba_misses"] >= 1
+    assert (
+        first["report_misses"] == 1
+        and first["sweep_rows_found"] == 0
+        and first["numba_misses"] >= 1
+    )
     assert Path(first["kernel_dir"]).parent == work / "numba"
     same = _run(copy, work)
     assert (same["source"], same["cache_key"], same["case_id"], same["kernel_dir"]) == (
-        first["source"], first["cache_key"], first["case_id"], first["kernel_dir"])
+        first["source"],
+        first["cache_key"],
+        first["case_id"],
+        first["kernel_dir"],
+    )
     assert same["report_hits"] == 1 and same["report_misses"] == 0
     assert same["sweep_rows_found"] == 1
     assert same["numba_hits"] >= 1 and same["numba_misses"] == 0  # loaded, not compiled
@@ -85,7 +99,9 @@ def test_an_edited_kernel_misses_every_cache(tmp_path):
 
     kinematics = copy / "fuzzyquad" / "model" / "kinematics.py"
     text = kinematics.read_text()
-    edited = text.replace("        d[j, 0] = a * c + b * s\n", "        d[j, 0] = 2.0 * (a * c + b * s)\n")
+    edited = text.replace(
+        "        d[j, 0] = a * c + b * s\n", "        d[j, 0] = 2.0 * (a * c + b * s)\n"
+    )
     assert edited != text
     kinematics.write_text(edited)
     after = _run(copy, work)
@@ -115,8 +131,14 @@ def test_numba_alone_runs_a_stale_callee(tmp_path):
     env.pop("NUMBA_DISABLE_JIT", None)
 
     def g_of_1():
-        out = subprocess.run([sys.executable, "-c", "from caller import g; print(g(1))"], cwd=tmp_path, env=env,
-                             capture_output=True, text=True, timeout=300)
+        out = subprocess.run(
+            [sys.executable, "-c", "from caller import g; print(g(1))"],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert out.returncode == 0, out.stderr[-2000:]
         return int(out.stdout.split()[-1])
 
@@ -131,7 +153,13 @@ def test_the_source_hash_covers_every_source_file():
     (data, which reach the kernels only as arguments)."""
     every = _code._files(None)
     names = {p.relative_to(PACKAGE).as_posix() for p in every}
-    assert {"sim/loop.py", "model/kinematics.py", "presets/paper.toml", "cli.py", "report/reproduce.py"} <= names
+    assert {
+        "sim/loop.py",
+        "model/kinematics.py",
+        "presets/paper.toml",
+        "cli.py",
+        "report/reproduce.py",
+    } <= names
     kernels = {p.relative_to(PACKAGE).as_posix() for p in _code._files(_code.KERNEL_LAYERS)}
     assert {n.split("/")[0] for n in names - kernels} == {"stability", "report", "sweep", "presets"}
     assert len(_code.source_hash()) == 64 and _code.source_hash() != _code.kernel_source_hash()
@@ -161,7 +189,9 @@ def test_the_kernel_folder_follows_the_environment(tmp_path, monkeypatch):
     monkeypatch.delenv("NUMBA_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     if sys.platform.startswith("linux"):
-        assert _jit.kernel_cache_dir.__wrapped__() == tmp_path / "xdg" / "fuzzyquad" / "numba" / name
+        assert (
+            _jit.kernel_cache_dir.__wrapped__() == tmp_path / "xdg" / "fuzzyquad" / "numba" / name
+        )
 
 
 def test_an_unwritable_cache_folder_falls_back_to_the_temporary_folder(tmp_path, monkeypatch):
@@ -169,7 +199,9 @@ def test_an_unwritable_cache_folder_falls_back_to_the_temporary_folder(tmp_path,
     gives the temporary folder's, with the same name."""
     locked = tmp_path / "locked"
     usable = _jit._usable
-    monkeypatch.setattr(_jit, "_usable", lambda folder: not folder.is_relative_to(locked) and usable(folder))
+    monkeypatch.setattr(
+        _jit, "_usable", lambda folder: not folder.is_relative_to(locked) and usable(folder)
+    )
     monkeypatch.setenv(_jit.CACHE_VARIABLE, str(locked))
     folder = _jit.kernel_cache_dir.__wrapped__()
     assert not folder.is_relative_to(locked) and folder.name == _jit._folder_name()

@@ -47,43 +47,67 @@ print("COMPILED " + json.dumps({"status": r.status, "compiles": sum(1 for _, ev 
 #: Compiled by the helper (the controller and the derived quantities), never in the main
 #: process (``fuzzy_gains_k`` is compiled in both: each builds a controller, whose
 #: constructor evaluates the bank at zero).
-HELPER_KERNELS = {"control_k", "reconstruct_base_k", "internal_forces_k", "limited_voltages_k",
-                  "minimum_norm_voltages_k", "fit_accelerations_k", "min_norm_qp_k", "_geometry_batch_k",
-                  "zmp_multibody_k"}
+HELPER_KERNELS = {
+    "control_k",
+    "reconstruct_base_k",
+    "internal_forces_k",
+    "limited_voltages_k",
+    "minimum_norm_voltages_k",
+    "fit_accelerations_k",
+    "min_norm_qp_k",
+    "_geometry_batch_k",
+    "zmp_multibody_k",
+}
 
 
 def _last_json(stdout: str) -> dict:
     line = [x for x in stdout.splitlines() if x.startswith("COMPILED ")][-1]
-    return json.loads(line[len("COMPILED "):])
+    return json.loads(line[len("COMPILED ") :])
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the helper is forked on Linux only")
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux"), reason="the helper is forked on Linux only"
+)
 def test_cold_command_line_compiles_in_two_processes_and_later_runs_load_it(tmp_path):
     from fuzzyquad.cli import _COMPILE_NOTICE
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     env.pop("NUMBA_DISABLE_JIT", None)
     env.pop("FUZZYQUAD_CACHE_DIR", None)  # it would take precedence over NUMBA_CACHE_DIR
-    cold = subprocess.run([sys.executable, "-c", _COLD_SCRIPT], capture_output=True, text=True, env=env,
-                          timeout=900)
+    cold = subprocess.run(
+        [sys.executable, "-c", _COLD_SCRIPT], capture_output=True, text=True, env=env, timeout=900
+    )
     assert cold.returncode == 0, cold.stderr[-3000:]
     res = _last_json(cold.stdout)
     assert res["code"] == 0
     names = set(res["names"])
     # the main process's share: the projection and impact map, RK4, the loop itself
-    assert {"project_k", "impact_k", "rkn4_step_k", "reduced_dynamics_k", "integrate_sample_k",
-            "run_segment_k"} <= names
+    assert {
+        "project_k",
+        "impact_k",
+        "rkn4_step_k",
+        "reduced_dynamics_k",
+        "integrate_sample_k",
+        "run_segment_k",
+    } <= names
     assert names.isdisjoint(HELPER_KERNELS), sorted(names & HELPER_KERNELS)
     # each once: a kernel called from Python with other types than the loop's would be
     # compiled again when the loop is (the nominal run compiles 71 of the package's kernels,
     # two more than with RK4: stance_accelerations_k and _known_position_k)
     twice = sorted(n for n in names if res["names"].count(n) > 1)
     assert twice == []
-    assert cold.stderr.count(_COMPILE_NOTICE) == 1  # said once, by the main process, before the fork
+    assert (
+        cold.stderr.count(_COMPILE_NOTICE) == 1
+    )  # said once, by the main process, before the fork
 
     q_file = tmp_path / "q.npy"
-    warm = subprocess.run([sys.executable, "-c", _WARM_SCRIPT, str(q_file)], capture_output=True, text=True,
-                          env=env, timeout=900)
+    warm = subprocess.run(
+        [sys.executable, "-c", _WARM_SCRIPT, str(q_file)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
     assert warm.returncode == 0, warm.stderr[-3000:]
     res = _last_json(warm.stdout)
     assert res == {"status": "ok", "compiles": 0}
@@ -111,10 +135,19 @@ def test_forced_precompile_on_a_filled_cache_forks_and_loads():
         assert out["processes"] == 1 and "helper_exit" not in out
 
 
-@pytest.mark.parametrize("argv, runs", [
-    (["simulate", "nominal"], True), (["walk"], True), (["reproduce"], True), (["sweep", "spec.toml"], True),
-    (["simulate", "nominal", "--engine", "mujoco"], False), (["sweep", "--status", "folder"], False),
-    (["demo"], False), (["export", "robot.xml"], False)])
+@pytest.mark.parametrize(
+    "argv, runs",
+    [
+        (["simulate", "nominal"], True),
+        (["walk"], True),
+        (["reproduce"], True),
+        (["sweep", "spec.toml"], True),
+        (["simulate", "nominal", "--engine", "mujoco"], False),
+        (["sweep", "--status", "folder"], False),
+        (["demo"], False),
+        (["export", "robot.xml"], False),
+    ],
+)
 def test_which_commands_compile_the_loop_first(argv, runs):
     from fuzzyquad.cli import _runs_loop, build_parser
 
@@ -129,24 +162,39 @@ def test_command_line_names_a_bad_process_count_before_running(monkeypatch, caps
     assert f"fuzzyquad: error: {P.PROCESSES_VARIABLE}: expected 1 or 2" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv, named", [
-    (["simulate", "no-such-scenario"], "no-such-scenario"),
-    (["simulate", "nominal", "--figures"], "--figures: needs --out"),
-    (["simulate", "nominal", "--duration", "-1"], "duration: must be a positive number"),
-    (["simulate", "nominal", "--seed", "-1"], "seed: expected a non-negative integer"),
-    (["walk", "--controllers", "fuzzy,pid"], "--controllers: expected fuzzy and/or backstepping, got 'pid'"),
-    (["margin", "--duration", "3"], "duration: must exceed 3.15 s"),
-    (["reproduce", "--workers", "0"], "--workers: expected a positive integer"),
-    (["sweep"], "give a SPEC.toml"),
-    (["sweep", "examples/sweep-mass-push.toml", "--workers", "0"], "--workers: expected a positive integer"),
-])
-def test_command_line_checks_its_input_before_compiling_or_writing(monkeypatch, tmp_path, capsys, argv, named):
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["simulate", "no-such-scenario"], "no-such-scenario"),
+        (["simulate", "nominal", "--figures"], "--figures: needs --out"),
+        (["simulate", "nominal", "--duration", "-1"], "duration: must be a positive number"),
+        (["simulate", "nominal", "--seed", "-1"], "seed: expected a non-negative integer"),
+        (
+            ["walk", "--controllers", "fuzzy,pid"],
+            "--controllers: expected fuzzy and/or backstepping, got 'pid'",
+        ),
+        (["margin", "--duration", "3"], "duration: must exceed 3.15 s"),
+        (["reproduce", "--workers", "0"], "--workers: expected a positive integer"),
+        (["sweep"], "give a SPEC.toml"),
+        (
+            ["sweep", "examples/sweep-mass-push.toml", "--workers", "0"],
+            "--workers: expected a positive integer",
+        ),
+    ],
+)
+def test_command_line_checks_its_input_before_compiling_or_writing(
+    monkeypatch, tmp_path, capsys, argv, named
+):
     """Bad input is one error line and exit 2, before the first compilation (which takes
     about half a minute on an empty cache) and before any folder is made."""
     from fuzzyquad import cli
 
-    monkeypatch.chdir(Path(__file__).resolve().parents[1] if "examples/" in " ".join(argv) else tmp_path)
-    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    monkeypatch.chdir(
+        Path(__file__).resolve().parents[1] if "examples/" in " ".join(argv) else tmp_path
+    )
+    monkeypatch.setattr(
+        cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input")
+    )
     before = set(Path.cwd().iterdir())
     assert cli.main(argv) == cli.EXIT_BAD_INPUT
     err = capsys.readouterr().err
@@ -154,7 +202,9 @@ def test_command_line_checks_its_input_before_compiling_or_writing(monkeypatch, 
     assert set(Path.cwd().iterdir()) == before
 
 
-def test_command_line_names_a_missing_optional_package_before_compiling(monkeypatch, tmp_path, capsys):
+def test_command_line_names_a_missing_optional_package_before_compiling(
+    monkeypatch, tmp_path, capsys
+):
     """``--engine mujoco`` without MuJoCo and a sweep without pyarrow: exit 2 at once, saying
     which extra to install (and the library's calls raise the same before running)."""
     import sys
@@ -163,7 +213,9 @@ def test_command_line_names_a_missing_optional_package_before_compiling(monkeypa
     from fuzzyquad.sweep import load_spec, run_sweep
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input"))
+    monkeypatch.setattr(
+        cli, "_compile_first", lambda quiet: pytest.fail("compiled before checking the input")
+    )
     monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco raises ImportError
     monkeypatch.setitem(sys.modules, "pyarrow", None)
     assert cli.main(["walk", "--engine", "mujoco"]) == cli.EXIT_BAD_INPUT

@@ -68,9 +68,9 @@ import itertools
 
 import numpy as np
 import pytest
+from conftest import random_state, require_module
 
 import fuzzyquad as fq
-from conftest import random_state, require_module
 from fuzzyquad.model.export import export_coordinates, to_urdf
 
 # Pinocchio (PyPI package "pin") is a test dependency, in the "test" extra next to MuJoCo:
@@ -202,8 +202,15 @@ class PinocchioQuadruped:
             frame = self.model.frames[self.feet[leg]]
             x, y = footholds[LEGS.index(leg)]
             anchor = pin.SE3(np.eye(3), np.array([x, 0.0, y]))
-            contact = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, self.model, frame.parentJoint,
-                                               frame.placement, 0, anchor, pin.LOCAL_WORLD_ALIGNED)
+            contact = pin.RigidConstraintModel(
+                pin.ContactType.CONTACT_3D,
+                self.model,
+                frame.parentJoint,
+                frame.placement,
+                0,
+                anchor,
+                pin.LOCAL_WORLD_ALIGNED,
+            )
             contact.m_baumgarte_parameters.Kp = beta
             contact.m_baumgarte_parameters.Kd = alpha
             models.append(contact)
@@ -230,7 +237,9 @@ class PinocchioQuadruped:
         tau[self.motor_v] = motor_torques(self.robot, v[self.motor_v], voltages)
         data, models, datas = self._contacts(q, stance, footholds, gains)
         settings = pin.ProximalSettings(*self.PROXIMAL)
-        a = pin.constraintDynamics(self.model, data, self.configuration(q), v, tau, models, datas, settings)
+        a = pin.constraintDynamics(
+            self.model, data, self.configuration(q), v, tau, models, datas, settings
+        )
         forces, out_of_plane = self._per_foot(stance, datas)
         assert out_of_plane == 0.0
         return self.PT_inv @ a, forces
@@ -239,8 +248,9 @@ class PinocchioQuadruped:
         """Velocities after (ours, 11) and impulses (4, 2) by ``pin.impulseDynamics``, plastic."""
         data, models, datas = self._contacts(q, stance, None, (0.0, 0.0))
         settings = pin.ProximalSettings(*self.PROXIMAL)
-        v_plus = pin.impulseDynamics(self.model, data, self.configuration(q), self.velocity(qd),
-                                     models, datas, 0.0, settings)
+        v_plus = pin.impulseDynamics(
+            self.model, data, self.configuration(q), self.velocity(qd), models, datas, 0.0, settings
+        )
         impulses, out_of_plane = self._per_foot(stance, datas)
         assert out_of_plane == 0.0
         return self.PT_inv @ v_plus, impulses
@@ -273,8 +283,13 @@ def regular_states(robot, reference, rng, n, *, speed=1.0):
 def assert_matches(ours, reference, what):
     """``|ours - reference| <= TOL * max(1, max |reference|)``: 2e-13 of the quantity's scale."""
     scale = max(1.0, float(np.abs(reference).max()))
-    np.testing.assert_allclose(ours, reference, rtol=0, atol=TOL * scale,
-                               err_msg=f"{what} (tolerance {TOL:g} x scale {scale:.3g})")
+    np.testing.assert_allclose(
+        ours,
+        reference,
+        rtol=0,
+        atol=TOL * scale,
+        err_msg=f"{what} (tolerance {TOL:g} x scale {scale:.3g})",
+    )
 
 
 def test_reference_model_matches_the_robot(setup):
@@ -289,9 +304,15 @@ def test_reference_model_matches_the_robot(setup):
     # our generalized motor force is T^T (motor torques on the relative joints)
     voltages = rng.uniform(-48, 48, size=8)
     tau = np.zeros(11)
-    tau[reference.motor_v] = motor_torques(robot, reference.velocity(qd)[reference.motor_v], voltages)
-    np.testing.assert_allclose(reference.PT.T @ tau, fq.model.motor_generalized_force(robot, qd, voltages),
-                               rtol=0, atol=1e-12)
+    tau[reference.motor_v] = motor_torques(
+        robot, reference.velocity(qd)[reference.motor_v], voltages
+    )
+    np.testing.assert_allclose(
+        reference.PT.T @ tau,
+        fq.model.motor_generalized_force(robot, qd, voltages),
+        rtol=0,
+        atol=1e-12,
+    )
 
 
 def test_forward_dynamics_matches_pinocchio_constraint_dynamics(setup, rng):
@@ -311,8 +332,16 @@ def test_forward_dynamics_matches_pinocchio_constraint_dynamics(setup, rng):
         for stance in ALL_STANCES:
             qd_stance = reference.admissible_velocity(q, qd, stance)
             qdd, forces, status = fq.model.forward_dynamics(
-                robot, q, qd_stance, voltages, stance, footholds=footholds, baumgarte=(0.0, 0.0),
-                singular="raise", return_status=True)
+                robot,
+                q,
+                qd_stance,
+                voltages,
+                stance,
+                footholds=footholds,
+                baumgarte=(0.0, 0.0),
+                singular="raise",
+                return_status=True,
+            )
             assert status == fq.model.STATUS_OK
             qdd_ref, forces_ref = reference.forward_dynamics(q, qd_stance, voltages, stance)
             where = f"{robot.name}, state {i}, stance {stance or '(none)'!r}"
@@ -334,8 +363,9 @@ def test_impact_matches_pinocchio_impulse_dynamics(setup, rng):
     for i, (q, qd) in enumerate(regular_states(robot, reference, rng, N_STATES, speed=2.0)):
         _, jacobians = reference.kinematics(q)
         for stance in CONTACT_STANCES:
-            qd_plus, impulses, status = fq.model.impact(robot, q, qd, stance, singular="raise",
-                                                        return_status=True)
+            qd_plus, impulses, status = fq.model.impact(
+                robot, q, qd, stance, singular="raise", return_status=True
+            )
             assert status == fq.model.STATUS_OK
             qd_plus_ref, impulses_ref = reference.impact(q, qd, stance)
             where = f"{robot.name}, state {i}, stance {stance!r}"
@@ -362,10 +392,19 @@ def test_baumgarte_terms_match_pinocchio_corrector(setup, rng):
         voltages = rng.uniform(-48, 48, size=8)
         footholds = reference.kinematics(q)[0] + rng.uniform(-0.05, 0.05, size=(4, 2))
         for stance in CONTACT_STANCES:
-            qdd, forces = fq.model.forward_dynamics(robot, q, qd, voltages, stance, footholds=footholds,
-                                                    baumgarte=gains, singular="raise")
-            qdd_ref, forces_ref = reference.forward_dynamics(q, qd, voltages, stance, footholds=footholds,
-                                                             gains=gains)
+            qdd, forces = fq.model.forward_dynamics(
+                robot,
+                q,
+                qd,
+                voltages,
+                stance,
+                footholds=footholds,
+                baumgarte=gains,
+                singular="raise",
+            )
+            qdd_ref, forces_ref = reference.forward_dynamics(
+                q, qd, voltages, stance, footholds=footholds, gains=gains
+            )
             where = f"{robot.name}, state {i}, stance {stance!r}"
             assert_matches(qdd, qdd_ref, f"qdd, {where}")
             assert_matches(forces, forces_ref, f"forces, {where}")
@@ -377,10 +416,13 @@ def test_reference_sees_the_rotor_inertia(preset, rng):
     do test the armature in the constrained dynamics and in the impact inertia."""
     robot = fq.load_robot(preset)
     bare = PinocchioQuadruped(robot, armature=False)
-    (q, qd), = regular_states(robot, bare, rng, 1, speed=2.0)
+    ((q, qd),) = regular_states(robot, bare, rng, 1, speed=2.0)
     voltages = rng.uniform(-48, 48, size=8)
     qd_stance = bare.admissible_velocity(q, qd, "BCD")
     qdd, _ = fq.model.forward_dynamics(robot, q, qd_stance, voltages, "BCD")
-    assert np.abs(qdd - bare.forward_dynamics(q, qd_stance, voltages, "BCD")[0]).max() > ARMATURE_EFFECT
+    assert (
+        np.abs(qdd - bare.forward_dynamics(q, qd_stance, voltages, "BCD")[0]).max()
+        > ARMATURE_EFFECT
+    )
     qd_plus, _ = fq.model.impact(robot, q, qd, "ABCD")
     assert np.abs(qd_plus - bare.impact(q, qd, "ABCD")[0]).max() > ARMATURE_EFFECT

@@ -81,7 +81,9 @@ time.sleep(300)
 """
 
 
-@pytest.mark.skipif(not os.path.exists("/proc/self/task"), reason="reads the process tree from Linux's /proc")
+@pytest.mark.skipif(
+    not os.path.exists("/proc/self/task"), reason="reads the process tree from Linux's /proc"
+)
 def test_pool_workers_end_with_a_killed_parent():
     """SIGKILL the process that owns a worker pool while its workers are busy (a 300 s
     sleep each): both workers end within 2 s (they poll every 0.2 s), instead of

@@ -71,7 +71,9 @@ def test_scenarios_page_is_up_to_date():
     """Every number and sentence of docs/scenarios.md comes from docs/scenarios.py; if the
     model changes, regenerate it (python docs/scenarios.py)."""
     differences = page_differences(_page("scenarios").render(), (DOCS / "scenarios.md").read_text())
-    assert not differences, "docs/scenarios.md is stale (python docs/scenarios.py):\n" + "\n".join(differences[:10])
+    assert not differences, "docs/scenarios.md is stale (python docs/scenarios.py):\n" + "\n".join(
+        differences[:10]
+    )
 
 
 def test_stability_page_is_up_to_date():
@@ -79,29 +81,40 @@ def test_stability_page_is_up_to_date():
     a fresh generation; regenerate with python docs/stability.py."""
     new = _page("stability").render(with_figures=False)
     differences = page_differences(new, (DOCS / "stability.md").read_text())
-    assert not differences, "docs/stability.md is stale (python docs/stability.py):\n" + "\n".join(differences[:10])
+    assert not differences, "docs/stability.md is stale (python docs/stability.py):\n" + "\n".join(
+        differences[:10]
+    )
 
 
-@pytest.mark.parametrize(("new", "old"), [
-    ("eigenvalues -0.1901+0.5576j, -0.0000", "eigenvalues -0.1901+0.5576j, +0.0000"),  # sign below the precision
-    ("radius 0.170284", "radius 0.170285"),      # a value on a rounding boundary
-    ("the other six 8.3e-10, 1.4e-10", "the other six 2.1e-09, 6.0e-11"),  # round-off level
-    ("k1 up to 300 1/s, Fig 14", "k1 up to 300 1/s, Fig 14"),
-])
+@pytest.mark.parametrize(
+    ("new", "old"),
+    [
+        (
+            "eigenvalues -0.1901+0.5576j, -0.0000",
+            "eigenvalues -0.1901+0.5576j, +0.0000",
+        ),  # sign below the precision
+        ("radius 0.170284", "radius 0.170285"),  # a value on a rounding boundary
+        ("the other six 8.3e-10, 1.4e-10", "the other six 2.1e-09, 6.0e-11"),  # round-off level
+        ("k1 up to 300 1/s, Fig 14", "k1 up to 300 1/s, Fig 14"),
+    ],
+)
 def test_page_comparison_tolerates_round_off(new, old):
     assert page_differences(new, old) == []
 
 
-@pytest.mark.parametrize(("new", "old"), [
-    ("radius 0.170284", "radius 0.170286"),      # two units: the model moved
-    ("survived 4.57, failed 4.58", "survived 4.55, failed 4.58"),
-    ("fails 0.42: reproduced", "fails 0.42: not reproduced"),  # a verdict
-    ("23 touchdowns", "24 touchdowns"),          # a count
-    ("differ by 2.9e-05", "differ by 2.9e-06"),  # above the round-off level: compared
-    ("the other six 8.3e-10", "the other six 8.3e-04"),
-    ("fuzzy | ok |", "fuzzy | foot_lifted |"),
-    ("+0.1533+0.0740j", "+0.1533-0.0740j"),      # a conjugate's sign
-])
+@pytest.mark.parametrize(
+    ("new", "old"),
+    [
+        ("radius 0.170284", "radius 0.170286"),  # two units: the model moved
+        ("survived 4.57, failed 4.58", "survived 4.55, failed 4.58"),
+        ("fails 0.42: reproduced", "fails 0.42: not reproduced"),  # a verdict
+        ("23 touchdowns", "24 touchdowns"),  # a count
+        ("differ by 2.9e-05", "differ by 2.9e-06"),  # above the round-off level: compared
+        ("the other six 8.3e-10", "the other six 8.3e-04"),
+        ("fuzzy | ok |", "fuzzy | foot_lifted |"),
+        ("+0.1533+0.0740j", "+0.1533-0.0740j"),  # a conjugate's sign
+    ],
+)
 def test_page_comparison_finds_a_change(new, old):
     assert page_differences(new, old) != []
 
@@ -117,25 +130,65 @@ def test_the_committed_sweep_tables_follow_the_model():
 
     def rerun(name, row, measures):
         params = {k.removeprefix("param:"): v for k, v in row.items() if k.startswith("param:")}
-        pert = {k.removeprefix("perturbation:"): v for k, v in row.items() if k.startswith("perturbation:")}
-        case = {"case_id": "check", "config": row["config"], "controller": row["controller"],
-                "baseline": row["baseline"], "perturbation": pert, "seed": int(row.get("seed") or 0),
-                "duration": 20.0, "parameters": params, "measures": measures}
+        pert = {
+            k.removeprefix("perturbation:"): v
+            for k, v in row.items()
+            if k.startswith("perturbation:")
+        }
+        case = {
+            "case_id": "check",
+            "config": row["config"],
+            "controller": row["controller"],
+            "baseline": row["baseline"],
+            "perturbation": pert,
+            "seed": int(row.get("seed") or 0),
+            "duration": 20.0,
+            "parameters": params,
+            "measures": measures,
+        }
         return run_case(case)
 
     rows = page._read_sweep("mass-push")
     for mass, push in ((2.0, 220.0), (2.0, 240.0), (2.5, 0.0)):
-        row = next(r for r in rows if r["config"] == "rated" and r["controller"] == "fuzzy"
-                   and r["perturbation:mass"] == mass and r["perturbation:push"] == push)
+        row = next(
+            r
+            for r in rows
+            if r["config"] == "rated"
+            and r["controller"] == "fuzzy"
+            and r["perturbation:mass"] == mass
+            and r["perturbation:push"] == push
+        )
         assert rerun("mass-push", row, ["status"])["status"] == row["status"]
     rows = page._read_sweep("noise-monte-carlo")
     split = [r for r in rows if r["controller"] == "fuzzy" and r["perturbation:noise"] == 0.0115]
-    for row in (next(r for r in split if r["status"] == "ok"), next(r for r in split if r["status"] != "ok")):
+    for row in (
+        next(r for r in split if r["status"] == "ok"),
+        next(r for r in split if r["status"] != "ok"),
+    ):
         assert rerun("noise-monte-carlo", row, ["status"])["status"] == row["status"]
     rows = page._read_sweep("membership-ranges")
-    row = next(r for r in rows if not r["baseline"] and (r["param:fuzzy.e_max"], r["param:fuzzy.edot_max"],
-                                                          r["param:fuzzy.y_small"], r["param:fuzzy.y_big"])
-               == (0.1, 1.0, 0.5, 1.0))
-    again = rerun("membership-ranges", {k: v for k, v in row.items() if k in (
-        "config", "controller", "baseline") or k.startswith("param:")}, ["status", "push_margin"])
-    assert again["push_margin"] == row["push_margin"] and again["push_margin_fails"] == row["push_margin_fails"]
+    row = next(
+        r
+        for r in rows
+        if not r["baseline"]
+        and (
+            r["param:fuzzy.e_max"],
+            r["param:fuzzy.edot_max"],
+            r["param:fuzzy.y_small"],
+            r["param:fuzzy.y_big"],
+        )
+        == (0.1, 1.0, 0.5, 1.0)
+    )
+    again = rerun(
+        "membership-ranges",
+        {
+            k: v
+            for k, v in row.items()
+            if k in ("config", "controller", "baseline") or k.startswith("param:")
+        },
+        ["status", "push_margin"],
+    )
+    assert (
+        again["push_margin"] == row["push_margin"]
+        and again["push_margin_fails"] == row["push_margin_fails"]
+    )

@@ -7,9 +7,9 @@ import warnings
 import numba as nb
 import numpy as np
 import pytest
+from conftest import null_space, random_state
 
 import fuzzyquad as fq
-from conftest import null_space, random_state
 from fuzzyquad.model.dynamics import energy_k, forward_dynamics_k
 
 M = fq.model
@@ -31,8 +31,11 @@ def test_gravity_is_gradient_of_potential(robot, rng):
     q, _ = random_state(robot, rng)
     G = M.bias_forces(robot, q, np.zeros(11))
     eps = 1e-6
-    grad = [(M.potential_energy(robot, q + eps * e) - M.potential_energy(robot, q - eps * e)) / (2 * eps)
-            for e in np.eye(11)]
+    grad = [
+        (M.potential_energy(robot, q + eps * e) - M.potential_energy(robot, q - eps * e))
+        / (2 * eps)
+        for e in np.eye(11)
+    ]
     # measured 2.7e-8 (round-off of the differences, |G| ~ 500); bound 7.5x
     np.testing.assert_allclose(G, grad, rtol=0, atol=2e-7)
 
@@ -42,8 +45,11 @@ def test_bias_is_lagrangian_velocity_terms(robot, rng):
     q, qd = random_state(robot, rng)
     eps = 1e-6
     Mdot = (M.mass_matrix(robot, q + eps * qd) - M.mass_matrix(robot, q - eps * qd)) / (2 * eps)
-    dK = [(qd @ M.mass_matrix(robot, q + eps * e) @ qd - qd @ M.mass_matrix(robot, q - eps * e) @ qd) / (4 * eps)
-          for e in np.eye(11)]
+    dK = [
+        (qd @ M.mass_matrix(robot, q + eps * e) @ qd - qd @ M.mass_matrix(robot, q - eps * e) @ qd)
+        / (4 * eps)
+        for e in np.eye(11)
+    ]
     h = M.bias_forces(robot, q, qd) - M.bias_forces(robot, q, np.zeros(11))
     # measured 6.4e-9 (|h| ~ 34); bound 8x
     np.testing.assert_allclose(h, Mdot @ qd - np.array(dK), rtol=0, atol=5e-8)
@@ -103,12 +109,16 @@ def test_damping_dissipates(robot, rng):
 def _momenta(robot, q, qd):
     coms = M.link_com_positions(robot, q)
     eps = 1e-7
-    vel = (M.link_com_positions(robot, q + eps * qd) - M.link_com_positions(robot, q - eps * qd)) / (2 * eps)
+    vel = (
+        M.link_com_positions(robot, q + eps * qd) - M.link_com_positions(robot, q - eps * qd)
+    ) / (2 * eps)
     m = np.array(robot.links.mass)
     p = m @ vel
     sign = np.array([-1, -1, 1, 1, 1, 1, 1, 1, 1.0])  # leg A's angles are clockwise
     omega = sign * qd[2:]
-    L = np.sum(m * (coms[:, 0] * vel[:, 1] - coms[:, 1] * vel[:, 0])) + np.sum(np.array(robot.links.inertia) * omega)
+    L = np.sum(m * (coms[:, 0] * vel[:, 1] - coms[:, 1] * vel[:, 0])) + np.sum(
+        np.array(robot.links.inertia) * omega
+    )
     return p, L
 
 
@@ -156,8 +166,13 @@ def _com_acceleration(robot, q, qd, qdd):
     second differences with Richardson extrapolation (steps 1e-3 and 5e-4): O(eps^4)
     truncation and round-off ~1e-16 / eps^2, so about 2e-9 m/s^2. (A single second
     difference at 1e-5, used before, has round-off ~1e-5 m/s^2, ~5e-4 N on the robot.)"""
-    c = lambda t: M.center_of_mass(robot, q + qd * t + 0.5 * qdd * t * t)
-    d2 = lambda eps: (c(eps) - 2 * c(0.0) + c(-eps)) / eps**2
+
+    def c(t):
+        return M.center_of_mass(robot, q + qd * t + 0.5 * qdd * t * t)
+
+    def d2(eps):
+        return (c(eps) - 2 * c(0.0) + c(-eps)) / eps**2
+
     eps = 1e-3
     return (4 * d2(eps / 2) - d2(eps)) / 3
 
@@ -201,16 +216,20 @@ def test_momentum_balance_exact_with_jacobian_of_com(robot, rng):
             point_bias_k(A, p, d, qd, b, 0)
             ma += A.mass[k] * (Jk @ qdd + b)
         # measured 7.1e-14 N (|ma| up to 460 N); bound 7x
-        np.testing.assert_allclose(F.sum(axis=0) + [0, -robot.total_mass * robot.gravity], ma, rtol=0, atol=5e-13)
+        np.testing.assert_allclose(
+            F.sum(axis=0) + [0, -robot.total_mass * robot.gravity], ma, rtol=0, atol=5e-13
+        )
 
 
 def test_holding_voltages_hold_a_bent_knee_pose(robot):
     q = M.standing_pose(robot, 1.05, foot_offsets=(0.05, -0.1, 0.08, -0.02))
-    v, F_static = M.holding_voltages(robot, q)
+    v, _F_static = M.holding_voltages(robot, q)
     qdd, F = M.forward_dynamics(robot, q, np.zeros(11), v, "ABCD")
     assert np.abs(qdd).max() < 5e-13  # measured 5.7e-14; bound 9x
     # measured 1.5e-13 N (weight 530 N); bound 7x
-    np.testing.assert_allclose(F.sum(axis=0), [0.0, robot.total_mass * robot.gravity], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        F.sum(axis=0), [0.0, robot.total_mass * robot.gravity], rtol=0, atol=1e-12
+    )
     assert np.all(F[:, 1] > 0)  # the ground pushes
     assert 0 < np.abs(v).max() < robot.motors.V_t  # within the supply (measured 44.2 V of 48 V)
 
@@ -224,16 +243,22 @@ def test_straight_legs_are_detected_not_nan(robot, rng):
         qdd, F = M.forward_dynamics(robot, q, qd, v, "ABCD")
     assert np.all(np.isfinite(qdd)) and np.all(np.isfinite(F))
     J = M.foot_jacobians(robot, q).reshape(8, 11)
-    assert np.abs(J @ qdd + M.foot_bias(robot, q, qd).ravel()).max() < 1e-13  # measured 1.4e-14; bound 7x
+    assert (
+        np.abs(J @ qdd + M.foot_bias(robot, q, qd).ravel()).max() < 1e-13
+    )  # measured 1.4e-14; bound 7x
     # measured 0 (bit-identical); bound a few ulp of 530 N
     np.testing.assert_allclose(F.sum(axis=0)[1], robot.total_mass * robot.gravity, rtol=1e-15)
     with pytest.raises(fq.SingularContactError):
         M.forward_dynamics(robot, q, qd, v, "ABCD", singular="raise")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        _, _, status = M.forward_dynamics(robot, q, qd, v, "ABCD", singular="ignore", return_status=True)
+        _, _, status = M.forward_dynamics(
+            robot, q, qd, v, "ABCD", singular="ignore", return_status=True
+        )
     assert status == M.STATUS_RANK_DEFICIENT
-    qd_plus, imp, status = M.impact(robot, q, rng.normal(size=11), "ABCD", singular="ignore", return_status=True)
+    qd_plus, _imp, status = M.impact(
+        robot, q, rng.normal(size=11), "ABCD", singular="ignore", return_status=True
+    )
     assert status == M.STATUS_RANK_DEFICIENT and np.all(np.isfinite(qd_plus))
     assert np.abs(J @ qd_plus).max() < 3e-14  # measured 3.1e-15; bound 10x
 
@@ -244,9 +269,13 @@ def test_baumgarte_pulls_feet_back(robot):
     q_off = q.copy()
     q_off[1] += 1e-3  # lift the robot: feet 1 mm above their footholds
     v, _ = M.holding_voltages(robot, q)
-    qdd, _ = M.forward_dynamics(robot, q_off, np.zeros(11), v, "ABCD", footholds=feet, baumgarte=(20.0, 100.0))
+    qdd, _ = M.forward_dynamics(
+        robot, q_off, np.zeros(11), v, "ABCD", footholds=feet, baumgarte=(20.0, 100.0)
+    )
     acc_feet = M.foot_jacobians(robot, q_off) @ qdd
-    np.testing.assert_allclose(acc_feet[:, 1], -100.0 * 1e-3, rtol=0, atol=2e-13)  # measured 2.2e-14; bound 9x
+    np.testing.assert_allclose(
+        acc_feet[:, 1], -100.0 * 1e-3, rtol=0, atol=2e-13
+    )  # measured 2.2e-14; bound 9x
     with pytest.raises(fq.InputError, match="footholds"):
         M.forward_dynamics(robot, q, np.zeros(11), v, "ABCD", baumgarte=(0, 1))
 
@@ -274,19 +303,25 @@ def test_impact_is_plastic_and_matches_eq_9(robot, literal_robot, rng, landing):
         q, qd, _ = touchdown_state(r, rng, landing)
         qd_plus, imp = M.impact(r, q, qd, "ABCD")
         # every foot on the ground after the impact is at rest
-        np.testing.assert_allclose(M.foot_velocities(r, q, qd_plus), 0.0, atol=1e-14)  # measured 1.6e-15; bound 6x
+        np.testing.assert_allclose(
+            M.foot_velocities(r, q, qd_plus), 0.0, atol=1e-14
+        )  # measured 1.6e-15; bound 6x
         Mt = M.mass_matrix(r, q, armature=True)
         # kinetic energy (links and rotors) is lost, by Carnot's theorem for a plastic impact:
         # KE- - KE+ = (qd- - qd+)^T Mt (qd- - qd+) / 2 > 0 (the landing foot moves down)
         loss = M.kinetic_energy(r, q, qd) - M.kinetic_energy(r, q, qd_plus)
         jump = qd - qd_plus
         assert loss > 0
-        assert loss == pytest.approx(0.5 * jump @ Mt @ jump, rel=1e-13)  # measured 1.1e-14; bound 9x
+        assert loss == pytest.approx(
+            0.5 * jump @ Mt @ jump, rel=1e-13
+        )  # measured 1.1e-14; bound 9x
         # eq (9) written out directly with numpy's inverse
         J = M.foot_jacobians(r, q).reshape(8, 11)
         Minv = np.linalg.inv(Mt)
         eq9 = qd + Minv @ J.T @ np.linalg.inv(J @ Minv @ J.T) @ (-J @ qd)
-        np.testing.assert_allclose(qd_plus, eq9, rtol=0, atol=3e-14)  # measured 3.2e-15 (|qd+| ~ 1); bound 9x
+        np.testing.assert_allclose(
+            qd_plus, eq9, rtol=0, atol=3e-14
+        )  # measured 3.2e-15 (|qd+| ~ 1); bound 9x
         # impulse balance: Mt (qd+ - qd-) = J^T Lambda
         # measured 1.3e-13 (|J^T Lambda| up to 47); bound 8x
         np.testing.assert_allclose(Mt @ (qd_plus - qd), J.T @ imp.ravel(), rtol=0, atol=1e-12)
@@ -302,7 +337,7 @@ def test_impact_without_contacts_changes_nothing(robot, rng):
 
 def test_motor_model(robot, rng):
     """tau = N K_T/R_a v - N^2 (B_m + K_T K_E/R_a) r_dot; i = (v - K_E N r_dot)/R_a (eqs 10-11)."""
-    q, qd = random_state(robot, rng)
+    _q, qd = random_state(robot, rng)
     v = rng.uniform(-48, 48, size=8)
     rdot = M.selection_matrix() @ qd
     N, KT, KE, R, B = 10.0, 0.48, 0.28, 5.3, 64e-4
@@ -311,10 +346,14 @@ def test_motor_model(robot, rng):
     np.testing.assert_allclose(M.motor_currents(robot, qd, v), i, rtol=1e-15, atol=1e-15)
     # torque at the joint = N * (K_T i - B_m * motor speed)
     # measured 7.1e-15 (|tau| up to 45); bound 7x
-    np.testing.assert_allclose(M.motor_torques(robot, qd, v), N * (KT * i - B * N * rdot), rtol=0, atol=5e-14)
+    np.testing.assert_allclose(
+        M.motor_torques(robot, qd, v), N * (KT * i - B * N * rdot), rtol=0, atol=5e-14
+    )
     sat = robot.with_overrides({"motor.saturate": True})
     # measured 0 (bit-identical); bound a few ulp of 43.5 N m
-    np.testing.assert_allclose(M.motor_torques(sat, np.zeros(11), np.full(8, 100.0)), N * KT / R * 48.0, rtol=1e-15)
+    np.testing.assert_allclose(
+        M.motor_torques(sat, np.zeros(11), np.full(8, 100.0)), N * KT / R * 48.0, rtol=1e-15
+    )
 
 
 def test_forward_dynamics_input_errors(robot):
@@ -342,10 +381,14 @@ def test_reduced_dynamics_equal_kkt(robot, literal_robot, rng, stance):
             ext = M.body_torque(rng.uniform(-100, 100))
             qdd_ref, F_ref = M.forward_dynamics(r, q, qd, v, stance, ext)
             qdd, F = np.empty(11), np.empty((4, 2))
-            status = reduced_dynamics_k(r.arrays, q, qd, v, mask, ext, qdd, F, True, KNOWN_NOTHING, dyn_work())
+            status = reduced_dynamics_k(
+                r.arrays, q, qd, v, mask, ext, qdd, F, True, KNOWN_NOTHING, dyn_work()
+            )
             assert status == M.STATUS_OK
             # measured 1.6e-14 and 3.4e-14 of the scale; bounds 6x, 9x
-            np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max()))
+            np.testing.assert_allclose(
+                qdd, qdd_ref, rtol=0, atol=1e-13 * max(1.0, np.abs(qdd_ref).max())
+            )
             np.testing.assert_allclose(F, F_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(F_ref).max()))
 
 
@@ -367,7 +410,12 @@ def test_constrained_motion_conserves_energy(robot, rng, stance):
 
     def acc(q, qd):
         qdd, forces = np.empty(11), np.empty((4, 2))
-        assert reduced_dynamics_k(free.arrays, q, qd, v, mask, qext, qdd, forces, True, KNOWN_NOTHING, ws) == 0
+        assert (
+            reduced_dynamics_k(
+                free.arrays, q, qd, v, mask, qext, qdd, forces, True, KNOWN_NOTHING, ws
+            )
+            == 0
+        )
         return qdd
 
     def energy(q, qd):
@@ -383,7 +431,10 @@ def test_constrained_motion_conserves_energy(robot, rng, stance):
             a3 = acc(q3, qd3)
             q4, qd4 = q + h * qd3, qd + h * a3
             a4 = acc(q4, qd4)
-            q, qd = q + h / 6 * (qd + 2 * qd2 + 2 * qd3 + qd4), qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
+            q, qd = (
+                q + h / 6 * (qd + 2 * qd2 + 2 * qd3 + qd4),
+                qd + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4),
+            )
             worst = max(worst, abs(energy(q, qd) - e0))
         return worst
 
@@ -404,7 +455,9 @@ def test_an_impact_on_feet_at_rest_changes_nothing(robot, rng):
         q, qd = random_state(robot, rng)
         qd_plus, _ = M.impact(robot, q, qd, stance)
         again, impulses = M.impact(robot, q, qd_plus, stance)
-        np.testing.assert_allclose(again, qd_plus, rtol=0, atol=5e-15 * max(1.0, np.abs(qd_plus).max()))
+        np.testing.assert_allclose(
+            again, qd_plus, rtol=0, atol=5e-15 * max(1.0, np.abs(qd_plus).max())
+        )
         assert np.abs(impulses).max() < 3e-14
 
 
@@ -425,7 +478,9 @@ def test_statics_in_closed_form(robot):
     weight = robot.total_mass * g
     x_com, x_a, x_c = M.center_of_mass(robot, q)[0], pts["foot"][0, 0], pts["foot"][2, 0]
     f_c = weight * (x_com - x_a) / (x_c - x_a)
-    assert forces[2, 1] == pytest.approx(f_c, abs=1e-12) and forces[0, 1] == pytest.approx(weight - f_c, abs=1e-12)
+    assert forces[2, 1] == pytest.approx(f_c, abs=1e-12) and forces[0, 1] == pytest.approx(
+        weight - f_c, abs=1e-12
+    )
     assert np.all(forces[[1, 3]] == 0.0)
     torques = M.motor_torques(robot, np.zeros(11), v)
     for leg, hip in (("B", "rear_hip"), ("D", "front_hip")):

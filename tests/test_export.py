@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-import numpy as np
 import mujoco  # a test dependency: missing it is a failure, not a skip
+import numpy as np
 import pytest
+from conftest import random_state
 
 import fuzzyquad as fq
-from conftest import random_state
 from fuzzyquad.model.export import export_coordinates, to_mjcf, to_urdf, write_model
 
 M = fq.model
@@ -58,8 +58,12 @@ def test_motor_model_and_free_dynamics_match_mujoco(rng, preset):
         v = rng.uniform(-48, 48, size=8)
         d, _, _ = mj_eval(m, q, qd, ctrl=v)
         # measured 0 (|force| up to 96); bound a few ulp
-        np.testing.assert_allclose(M.motor_generalized_force(robot, qd, v),
-                                   T.T @ (d.qfrc_actuator + d.qfrc_passive), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(
+            M.motor_generalized_force(robot, qd, v),
+            T.T @ (d.qfrc_actuator + d.qfrc_passive),
+            rtol=0,
+            atol=1e-13,
+        )
         qdd, _ = M.forward_dynamics(robot, q, qd, v, "")
         # measured 7.5e-13 (|qdd| up to 370); bound 7x
         np.testing.assert_allclose(T @ qdd, d.qacc, rtol=0, atol=5e-12)
@@ -73,7 +77,9 @@ def test_feet_match_mujoco_sites(robot, rng):
         feet = np.array([d.site(f"foot_{leg}").xpos[[0, 2]] for leg in "ABCD"])
         # measured 4.4e-16 and 2.2e-16; bounds 7x, 9x
         np.testing.assert_allclose(feet, M.foot_positions(robot, q), rtol=0, atol=3e-15)
-        np.testing.assert_allclose(d.subtree_com[1][[0, 2]], M.center_of_mass(robot, q), rtol=0, atol=2e-15)
+        np.testing.assert_allclose(
+            d.subtree_com[1][[0, 2]], M.center_of_mass(robot, q), rtol=0, atol=2e-15
+        )
 
 
 def test_urdf_loads_in_mujoco_with_same_dynamics(robot, rng):
@@ -100,7 +106,9 @@ def test_urdf_loads_in_mujoco_with_same_dynamics(robot, rng):
         TP = P @ T
         # measured 2.1e-14 (|M| up to 54) and 2.3e-13 (|h| up to 640); bounds 9x
         np.testing.assert_allclose(TP.T @ Mf @ TP, M.mass_matrix(robot, q), rtol=0, atol=2e-13)
-        np.testing.assert_allclose(TP.T @ d.qfrc_bias, M.bias_forces(robot, q, qd), rtol=0, atol=2e-12)
+        np.testing.assert_allclose(
+            TP.T @ d.qfrc_bias, M.bias_forces(robot, q, qd), rtol=0, atol=2e-12
+        )
 
 
 def test_mjcf_feet_touch_the_floor_in_the_standing_keyframe(robot):
@@ -115,7 +123,9 @@ def test_mjcf_feet_touch_the_floor_in_the_standing_keyframe(robot):
     mujoco.mj_forward(m, d)
     touching = sorted(m.geom(int(c.geom[1])).name for c in d.contact[: d.ncon])
     assert touching == ["foot_A", "foot_B", "foot_C", "foot_D"]
-    np.testing.assert_allclose([c.dist for c in d.contact[: d.ncon]], -1e-3, rtol=0, atol=1e-15)  # measured 9.5e-17
+    np.testing.assert_allclose(
+        [c.dist for c in d.contact[: d.ncon]], -1e-3, rtol=0, atol=1e-15
+    )  # measured 9.5e-17
 
 
 def test_written_files(robot, tmp_path):

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import random_state
 
 import fuzzyquad as fq
-from conftest import random_state
 from fuzzyquad._linalg import symmetric_eigen
 from fuzzyquad.control.backstepping import CTRL_SINGULAR, control_k, ctrl_work
 from fuzzyquad.model import dynamics as M
@@ -43,8 +43,12 @@ def test_nominal_walks_match_the_run_before_the_speedup(walks):
     assert str(ref["commit"]).startswith("1b8afe7")
     for name, r in walks.items():
         assert r.status == "ok"
-        np.testing.assert_allclose(r.q[::10], ref[f"{name}_q"], rtol=0, atol=5e-11, err_msg=f"{name} q")
-        np.testing.assert_allclose(r.qd[::10], ref[f"{name}_qd"], rtol=0, atol=5e-10, err_msg=f"{name} qd")
+        np.testing.assert_allclose(
+            r.q[::10], ref[f"{name}_q"], rtol=0, atol=5e-11, err_msg=f"{name} q"
+        )
+        np.testing.assert_allclose(
+            r.qd[::10], ref[f"{name}_qd"], rtol=0, atol=5e-10, err_msg=f"{name} qd"
+        )
         touchdowns = [e["time"] for e in r.events_of("touchdown")]
         np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-10)
 
@@ -81,14 +85,31 @@ def test_reduced_dynamics_equal_kkt_along_the_walk(robot, walks):
         q, qd, v = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.voltages))
         stance = np.ascontiguousarray(r.stance[k])
         qdd_ref, forces_ref = M.forward_dynamics(robot, q, qd, v, stance)
-        status = M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd, forces, True, M.KNOWN_NOTHING, ws)
+        status = M.reduced_dynamics_k(
+            robot.arrays, q, qd, v, stance, qext, qdd, forces, True, M.KNOWN_NOTHING, ws
+        )
         assert status == M.STATUS_OK
-        np.testing.assert_allclose(qdd, qdd_ref, rtol=0, atol=1.5e-13 * max(1.0, np.abs(qdd_ref).max()))
-        np.testing.assert_allclose(forces, forces_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(forces_ref).max()))
+        np.testing.assert_allclose(
+            qdd, qdd_ref, rtol=0, atol=1.5e-13 * max(1.0, np.abs(qdd_ref).max())
+        )
+        np.testing.assert_allclose(
+            forces, forces_ref, rtol=0, atol=3e-13 * max(1.0, np.abs(forces_ref).max())
+        )
         # the directions of q are now in ws: the loop's first stage reuses them, bit for bit
         qdd_known, forces_known = np.empty(N_Q), np.empty((4, 2))
-        M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, qdd_known, forces_known, True, M.KNOWN_DIRECTIONS,
-                             ws)
+        M.reduced_dynamics_k(
+            robot.arrays,
+            q,
+            qd,
+            v,
+            stance,
+            qext,
+            qdd_known,
+            forces_known,
+            True,
+            M.KNOWN_DIRECTIONS,
+            ws,
+        )
         assert np.array_equal(qdd_known, qdd) and np.array_equal(forces_known, forces)
 
 
@@ -97,11 +118,15 @@ def test_the_step_is_fourth_order():
     touchdown), 1, 2 and 4 steps per sample against 32: halving the step divides the
     error by 2^4 = 16 for a fourth-order method (measured 16.1 and 15.8 for the angles
     and the rates alike; a third-order one would give 8), bounds 13-19."""
+
     def run(steps):
         return simulate(fq.load_config("paper", {"simulation.substeps": steps}), "fuzzy", 0.8)
 
     ref = run(32)
-    err = {n: [np.abs(getattr(run(n), f) - getattr(ref, f)).max() for f in ("q", "qd")] for n in (1, 2, 4)}
+    err = {
+        n: [np.abs(getattr(run(n), f) - getattr(ref, f)).max() for f in ("q", "qd")]
+        for n in (1, 2, 4)
+    }
     for coarse, fine in ((1, 2), (2, 4)):
         for i in range(2):
             assert 13.0 < err[coarse][i] / err[fine][i] < 19.0, err
@@ -125,22 +150,50 @@ def test_known_position_reuses_the_angles_part(robot, walks):
         stance = np.ascontiguousarray(r.stance[k])
         qd2 = qd + rng.normal(0.0, 0.05, N_Q)
         v2 = v + rng.normal(0.0, 1.0, 8)
-        M.reduced_dynamics_k(robot.arrays, q, qd, v, stance, qext, out[0], out[1], True, M.KNOWN_NOTHING, ws)
+        M.reduced_dynamics_k(
+            robot.arrays, q, qd, v, stance, qext, out[0], out[1], True, M.KNOWN_NOTHING, ws
+        )
         assert ws.factored == 1
         q_off = q.copy()
         q_off[2:] += 0.01
-        M.reduced_dynamics_k(robot.arrays, q_off, qd2, v2, stance, qext, out[0], out[1], True, M.KNOWN_POSITION, ws)
-        M.reduced_dynamics_k(robot.arrays, q, qd2, v2, stance, qext, out[2], out[3], True, M.KNOWN_NOTHING,
-                             M.dyn_work())
+        M.reduced_dynamics_k(
+            robot.arrays, q_off, qd2, v2, stance, qext, out[0], out[1], True, M.KNOWN_POSITION, ws
+        )
+        M.reduced_dynamics_k(
+            robot.arrays,
+            q,
+            qd2,
+            v2,
+            stance,
+            qext,
+            out[2],
+            out[3],
+            True,
+            M.KNOWN_NOTHING,
+            M.dyn_work(),
+        )
         assert np.array_equal(out[0], out[2]) and np.array_equal(out[1], out[3])
         off = np.empty(N_Q)
-        M.reduced_dynamics_k(robot.arrays, q_off, qd2, v2, stance, qext, off, np.empty((4, 2)), True,
-                             M.KNOWN_NOTHING, M.dyn_work())
+        M.reduced_dynamics_k(
+            robot.arrays,
+            q_off,
+            qd2,
+            v2,
+            stance,
+            qext,
+            off,
+            np.empty((4, 2)),
+            True,
+            M.KNOWN_NOTHING,
+            M.dyn_work(),
+        )
         assert np.abs(off - out[2]).max() > 1e-6
     fresh = M.dyn_work()
     assert fresh.factored == 0
     M.directions_k(robot.arrays, q, fresh.d, fresh.dp)
-    M.reduced_dynamics_k(robot.arrays, q, qd2, v2, stance, qext, out[0], out[1], True, M.KNOWN_POSITION, fresh)
+    M.reduced_dynamics_k(
+        robot.arrays, q, qd2, v2, stance, qext, out[0], out[1], True, M.KNOWN_POSITION, fresh
+    )
     assert fresh.factored == 1
     assert np.array_equal(out[0], out[2]) and np.array_equal(out[1], out[3])
 
@@ -160,22 +213,62 @@ def test_the_controllers_model_serves_the_first_stage(robot, walks):
     qext = np.zeros(N_Q)
     checked = 0
     for k in range(0, r.t.size - 1, 20):
-        q, qd, th, thd = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.theta_desired, r.theta_desired_dot))
+        q, qd, th, thd = (
+            np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.theta_desired, r.theta_desired_dot)
+        )
         stance = np.ascontiguousarray(r.stance[k])
         # the controller's base as leg odometry would give it: off the state's
         q_est, qd_est = q.copy(), qd.copy()
         q_est[:2] += (1e-3, -2e-3)
         qd_est[:2] += (3e-3, 1e-3)
-        status = control_k(robot.arrays, ctrl.arrays, ctrl.fuzzy.arrays, q_est, qd_est, stance, th, thd,
-                           np.zeros(9), v, k1, k2, lam, False, ws, W)
+        status = control_k(
+            robot.arrays,
+            ctrl.arrays,
+            ctrl.fuzzy.arrays,
+            q_est,
+            qd_est,
+            stance,
+            th,
+            thd,
+            np.zeros(9),
+            v,
+            k1,
+            k2,
+            lam,
+            False,
+            ws,
+            W,
+        )
         assert status != CTRL_SINGULAR
         v_walk = np.ascontiguousarray(r.voltages[k])
         qdd_full, forces_full = np.empty(N_Q), np.empty((4, 2))
         qdd_shared, forces_shared = np.empty(N_Q), np.empty((4, 2))
-        M.reduced_dynamics_k(robot.arrays, q, qd, v_walk, stance, qext, qdd_shared, forces_shared, True, M.KNOWN_MODEL,
-                             W)
-        M.reduced_dynamics_k(robot.arrays, q, qd, v_walk, stance, qext, qdd_full, forces_full, True, M.KNOWN_NOTHING,
-                             M.dyn_work())
+        M.reduced_dynamics_k(
+            robot.arrays,
+            q,
+            qd,
+            v_walk,
+            stance,
+            qext,
+            qdd_shared,
+            forces_shared,
+            True,
+            M.KNOWN_MODEL,
+            W,
+        )
+        M.reduced_dynamics_k(
+            robot.arrays,
+            q,
+            qd,
+            v_walk,
+            stance,
+            qext,
+            qdd_full,
+            forces_full,
+            True,
+            M.KNOWN_NOTHING,
+            M.dyn_work(),
+        )
         assert np.array_equal(qdd_shared, qdd_full) and np.array_equal(forces_shared, forces_full)
         checked += 1
     assert checked == 1000
@@ -201,7 +294,10 @@ def _same_run(a, b) -> bool:
     """Every array of two results and their events, bit for bit."""
     from fuzzyquad.sim.result import _ARRAYS
 
-    return all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True) for k in _ARRAYS) and a.events == b.events
+    return (
+        all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True) for k in _ARRAYS)
+        and a.events == b.events
+    )
 
 
 def test_walks_with_and_without_the_shared_model_are_one(walks, monkeypatch):

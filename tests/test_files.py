@@ -27,6 +27,7 @@ def _half_then(exc):
         fh.write(b"NEW CONTENT, FIRST HALF")
         fh.flush()  # the half is in the temporary file, not only in a buffer
         raise exc
+
     return write
 
 
@@ -42,7 +43,9 @@ def test_a_write_that_stops_midway_leaves_the_old_file_and_no_temporary(tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == ["row.json"]
 
 
-@pytest.mark.parametrize("exc", [Midway("writer failed"), KeyboardInterrupt()], ids=["error", "ctrl-c"])
+@pytest.mark.parametrize(
+    "exc", [Midway("writer failed"), KeyboardInterrupt()], ids=["error", "ctrl-c"]
+)
 def test_a_path_writer_that_stops_midway_leaves_the_old_file_and_no_temporary(tmp_path, exc):
     """The same for writers that take a file name (pyarrow, ffmpeg): the half-written
     temporary file is removed, the destination untouched."""
@@ -78,8 +81,14 @@ def test_the_file_is_fsynced_before_the_rename_and_the_folder_after(tmp_path, mo
     write_atomic(tmp_path / "a.json", "0123456789")
     with atomic_path(tmp_path / "b.csv") as tmp:
         tmp.write_text("abc")
-    assert events == [("fsync file", 10), ("replace", "a.json"), ("fsync folder",),
-                      ("fsync file", 3), ("replace", "b.csv"), ("fsync folder",)]
+    assert events == [
+        ("fsync file", 10),
+        ("replace", "a.json"),
+        ("fsync folder",),
+        ("fsync file", 3),
+        ("replace", "b.csv"),
+        ("fsync folder",),
+    ]
 
 
 @pytest.mark.parametrize("mask", [0o022, 0o077, 0o002])
@@ -94,7 +103,11 @@ def test_the_file_gets_a_normal_mode_under_the_umask(tmp_path, mask):
             tmp.write_bytes(b"x")
     finally:
         os.umask(old)
-    assert stat.S_IMODE(a.stat().st_mode) == stat.S_IMODE((tmp_path / "b.bin").stat().st_mode) == 0o666 & ~mask
+    assert (
+        stat.S_IMODE(a.stat().st_mode)
+        == stat.S_IMODE((tmp_path / "b.bin").stat().st_mode)
+        == 0o666 & ~mask
+    )
 
 
 def test_text_bytes_and_functions_of_a_file(tmp_path):
@@ -103,7 +116,9 @@ def test_text_bytes_and_functions_of_a_file(tmp_path):
     assert write_atomic(tmp_path / "new" / "deeper" / "a.txt", "µ\n").read_bytes() == "µ\n".encode()
     assert write_atomic(tmp_path / "b.bin", b"\x00\xff").read_bytes() == b"\x00\xff"
     arrays = {"t": np.arange(3.0)}
-    with np.load(write_atomic(tmp_path / "c.npz", lambda fh: np.savez_compressed(fh, **arrays))) as z:
+    with np.load(
+        write_atomic(tmp_path / "c.npz", lambda fh: np.savez_compressed(fh, **arrays))
+    ) as z:
         np.testing.assert_array_equal(z["t"], arrays["t"])
     write_atomic(tmp_path / "d.csv", lambda fh: fh.write("1,2\n"), text=True)
     assert (tmp_path / "d.csv").read_text() == "1,2\n"
@@ -132,8 +147,18 @@ def _direct_writes(path: Path):
         if not isinstance(node, ast.Call):
             continue
         func = node.func
-        name = func.attr if isinstance(func, ast.Attribute) else func.id if isinstance(func, ast.Name) else ""
-        owner = func.value.id if isinstance(func, ast.Attribute) and isinstance(func.value, ast.Name) else ""
+        name = (
+            func.attr
+            if isinstance(func, ast.Attribute)
+            else func.id
+            if isinstance(func, ast.Name)
+            else ""
+        )
+        owner = (
+            func.value.id
+            if isinstance(func, ast.Attribute) and isinstance(func.value, ast.Name)
+            else ""
+        )
         where = f"{path.relative_to(SRC)}:{node.lineno} {name}"
         renames = owner == "os" or (len(node.args) == 1 and owner != "dataclasses")
         if name in _FORBIDDEN and (name not in ("replace", "rename") or renames):
@@ -144,7 +169,11 @@ def _direct_writes(path: Path):
             yield where  # savefig(path) writes the file itself; savefig(fh, format=...) goes through a writer
         elif name == "open" and owner in ("", "io", "os"):
             modes = [a.value for a in node.args[1:2] if isinstance(a, ast.Constant)]
-            modes += [k.value.value for k in node.keywords if k.arg == "mode" and isinstance(k.value, ast.Constant)]
+            modes += [
+                k.value.value
+                for k in node.keywords
+                if k.arg == "mode" and isinstance(k.value, ast.Constant)
+            ]
             if any(isinstance(m, str) and set(m) & set("wax+") for m in modes):
                 yield where
 
@@ -153,7 +182,9 @@ def test_no_module_writes_a_file_past_the_atomic_writer():
     """Every output file goes through fuzzyquad._files: no module but it writes or renames
     a file by itself (matplotlib writes into the writer's file, pyarrow and ffmpeg into its
     temporary path). The scan finds such a call where one is (a check of the scan)."""
-    found = [w for p in sorted(SRC.rglob("*.py")) if p.name != "_files.py" for w in _direct_writes(p)]
+    found = [
+        w for p in sorted(SRC.rglob("*.py")) if p.name != "_files.py" for w in _direct_writes(p)
+    ]
     assert found == []
     assert list(_direct_writes(SRC / "_files.py")) != []  # the writer's own mkstemp and os.replace
 
@@ -169,4 +200,6 @@ def test_an_unwritable_destination_is_named_not_the_temporary_file(tmp_path):
     with pytest.raises(OSError) as info:
         with atomic_path(tmp_path / "afile" / "t.parquet"):
             pass
-    assert info.value.filename == str(tmp_path / "afile" / "t.parquet") and ".tmp" not in str(info.value)
+    assert info.value.filename == str(tmp_path / "afile" / "t.parquet") and ".tmp" not in str(
+        info.value
+    )

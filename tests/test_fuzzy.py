@@ -4,13 +4,12 @@ transcribed from the paper's Tables 2 and 3 (not the package's own tables)."""
 from __future__ import annotations
 
 import numpy as np
-import simpful  # a test dependency: missing it is a failure, not a skip
 import pytest
+import simpful  # a test dependency: missing it is a failure, not a skip
 
 import fuzzyquad as fq
-from fuzzyquad.config import Fuzzy, TABLE4_K1, TABLE4_K2
+from fuzzyquad.config import TABLE4_K1, TABLE4_K2, Fuzzy
 from fuzzyquad.control.fuzzy import RULES_K1, RULES_K2, SET_NAMES, FuzzyBank
-
 
 
 def simpful_system(xmax_e, xmax_d, y_small, y_big, rules):
@@ -28,7 +27,9 @@ def simpful_system(xmax_e, xmax_d, y_small, y_big, rules):
             else:
                 pts = [[c - step, 0.0], [c, 1.0], [c + step, 0.0]]
             sets.append(simpful.FuzzySet(points=pts, term=label))
-        FS.add_linguistic_variable(name, simpful.LinguisticVariable(sets, universe_of_discourse=[-20 * xmax, 20 * xmax]))
+        FS.add_linguistic_variable(
+            name, simpful.LinguisticVariable(sets, universe_of_discourse=[-20 * xmax, 20 * xmax])
+        )
     FS.set_crisp_output_value("S", y_small)
     FS.set_crisp_output_value("B", y_big)
     text = []
@@ -61,8 +62,12 @@ def test_gains_at_zero_error():
     bank = FuzzyBank(Fuzzy())
     k1, k2 = bank.gains_at_zero()
     # measured 0 (one rule fires, with weight 1); bound a few ulp
-    np.testing.assert_allclose(k1, np.array(TABLE4_K1) * 1.0, rtol=1e-15)  # ZO/ZO -> k1 B, y_big = 1
-    np.testing.assert_allclose(k2, np.array(TABLE4_K2) * 0.5, rtol=1e-15)  # ZO/ZO -> k2 S, y_small = 0.5
+    np.testing.assert_allclose(
+        k1, np.array(TABLE4_K1) * 1.0, rtol=1e-15
+    )  # ZO/ZO -> k1 B, y_big = 1
+    np.testing.assert_allclose(
+        k2, np.array(TABLE4_K2) * 0.5, rtol=1e-15
+    )  # ZO/ZO -> k2 S, y_small = 0.5
 
 
 def test_memberships_partition_of_unity():
@@ -70,17 +75,26 @@ def test_memberships_partition_of_unity():
     for x in np.linspace(-0.3, 0.3, 61):
         mu = bank.memberships(x, 0.1)
         # measured 0; bound at the float64 floor
-        assert mu.sum() == pytest.approx(1.0, abs=1e-15) and np.all(mu >= 0) and np.count_nonzero(mu) <= 2
+        assert (
+            mu.sum() == pytest.approx(1.0, abs=1e-15)
+            and np.all(mu >= 0)
+            and np.count_nonzero(mu) <= 2
+        )
 
 
 def test_bank_matches_simpful_on_a_grid():
-    params = Fuzzy(e_max=[0.1, 0.05, 0.2, 0.1, 0.1, 0.1, 0.1, 0.1, 0.3], edot_max=1.5, y_small=0.3, y_big=0.9)
+    params = Fuzzy(
+        e_max=[0.1, 0.05, 0.2, 0.1, 0.1, 0.1, 0.1, 0.1, 0.3], edot_max=1.5, y_small=0.3, y_big=0.9
+    )
     bank = FuzzyBank(params)
     angles = [0, 1, 8]  # different ranges and Table 4 maxima
-    systems = {(i, j): simpful_system(params.e_max[i], params.edot_max[i], 0.3, 0.9, r)
-               for i in angles for j, r in ((1, printed(TABLE2_K1)), (2, printed(TABLE3_K2)))}
+    systems = {
+        (i, j): simpful_system(params.e_max[i], params.edot_max[i], 0.3, 0.9, r)
+        for i in angles
+        for j, r in ((1, printed(TABLE2_K1)), (2, printed(TABLE3_K2)))
+    }
     worst = 0.0
-    for u in np.linspace(-1.3, 1.3, 27):      # beyond the ranges too (saturation)
+    for u in np.linspace(-1.3, 1.3, 27):  # beyond the ranges too (saturation)
         for w in np.linspace(-1.3, 1.3, 27):
             e = np.array(params.e_max) * u
             ed = np.array(params.edot_max) * w
@@ -112,11 +126,19 @@ def test_zero_error_rate_gives_the_fixed_gains():
     fixed_k1 = bank.y_big * np.array(TABLE4_K1)
     fixed_k2 = bank.y_small * np.array(TABLE4_K2)
     rng = np.random.default_rng(11)
-    for e in [np.zeros(9), np.full(9, 0.03), np.full(9, -0.07), rng.uniform(-0.3, 0.3, size=9), np.full(9, 5.0)]:
+    for e in [
+        np.zeros(9),
+        np.full(9, 0.03),
+        np.full(9, -0.07),
+        rng.uniform(-0.3, 0.3, size=9),
+        np.full(9, 5.0),
+    ]:
         k1, k2 = bank.gains(e, np.zeros(9))
         np.testing.assert_array_equal(k1, fixed_k1)
         np.testing.assert_array_equal(k2, fixed_k2)
     # not a triviality of the bank: with a non-zero rate the same errors change the gains
     k1, k2 = bank.gains(np.full(9, 0.02), np.full(9, 0.5))
-    np.testing.assert_allclose(k1, 0.65 * np.array(TABLE4_K1), rtol=1e-15)  # measured 195 of 300 for th1
+    np.testing.assert_allclose(
+        k1, 0.65 * np.array(TABLE4_K1), rtol=1e-15
+    )  # measured 195 of 300 for th1
     assert np.all(k2 > fixed_k2)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -23,7 +25,7 @@ def plan(cfg):
 def test_swing_foot_boundary_conditions(plan, cfg):
     g = cfg.gait
     x0 = 0.37
-    x, y, xd, yd, xdd, ydd = plan.swing_foot(x0, [0.0, g.apex_time, g.swing_time])
+    x, y, xd, yd, _xdd, _ydd = plan.swing_foot(x0, [0.0, g.apex_time, g.swing_time])
     # measured errors: 3.2e-16 (y, ydot at the ends), 1.8e-15 (touchdown speed), 0 (xdot),
     # 2.7e-16 (apex), 5.6e-17 (x); bounds 6x-9x, or 1e-15, the float64 floor for O(1) values
     # (18) y(0) = y(T_s) = 0; (19) ydot(0) = 0, ydot(T_s) = -v_td (documented deviation), xdot = 0 at both ends
@@ -31,9 +33,13 @@ def test_swing_foot_boundary_conditions(plan, cfg):
     assert yd[2] == pytest.approx(-g.touchdown_speed, abs=1e-14)
     np.testing.assert_allclose([xd[0], xd[2]], 0.0, atol=1e-15)
     # (20) apex H_m at T_m with zero vertical speed
-    assert y[1] == pytest.approx(g.apex_height, abs=2e-15) and yd[1] == pytest.approx(0.0, abs=2e-15)
+    assert y[1] == pytest.approx(g.apex_height, abs=2e-15) and yd[1] == pytest.approx(
+        0.0, abs=2e-15
+    )
     # (21) x from -S_L/2 to +S_L/2 about the swing's midpoint
-    assert x[2] - x[0] == pytest.approx(g.step_length, abs=1e-15) and x[0] == pytest.approx(x0, abs=1e-15)
+    assert x[2] - x[0] == pytest.approx(g.step_length, abs=1e-15) and x[0] == pytest.approx(
+        x0, abs=1e-15
+    )
 
 
 def test_swing_foot_derivatives_are_analytic(plan):
@@ -68,12 +74,14 @@ def test_hip_path_continuity_and_repeatability(plan, cfg):
     assert np.abs(np.diff(v)).max() < 1e-3
     T = cfg.gait.cycle_time
     k1, k2 = (np.searchsorted(nom["t"], T * m) for m in (1, 2))
-    assert x[k2] - x[k1] == pytest.approx(cfg.gait.step_length, abs=2e-15)  # measured 1.7e-16; bound 10x
+    assert x[k2] - x[k1] == pytest.approx(
+        cfg.gait.step_length, abs=2e-15
+    )  # measured 1.7e-16; bound 10x
 
 
 def test_desired_angles_satisfy_stance_constraints(plan, cfg):
     robot = cfg.robot
-    q0, fh = plan.initial_state()
+    _q0, fh = plan.initial_state()
     nom = plan.nominal(cfg.gait.cycle_time * 1.5, 1e-3)
     footholds = fh.copy()
     worst = 0.0
@@ -83,12 +91,19 @@ def test_desired_angles_satisfy_stance_constraints(plan, cfg):
         st = nom["stance"][k]
         assert np.all(np.abs(feet[st, 1]) < 2e-15)  # measured 2.8e-16; bound 7x
         if k == 0:
-            np.testing.assert_allclose(feet[:, 0], footholds[:, 0], rtol=0, atol=1e-15)  # measured 5.6e-17
+            np.testing.assert_allclose(
+                feet[:, 0], footholds[:, 0], rtol=0, atol=1e-15
+            )  # measured 5.6e-17
         # stance feet do not move while down: compare with the previous planned sample
         if k:
-            q_prev = np.concatenate([[nom["hip_x"][k - 7], cfg.gait.hip_height], nom["theta"][k - 7]])
+            q_prev = np.concatenate(
+                [[nom["hip_x"][k - 7], cfg.gait.hip_height], nom["theta"][k - 7]]
+            )
             both = st & nom["stance"][k - 7]
-            worst = max(worst, np.abs(feet[both] - fq.model.foot_positions(robot, q_prev)[both]).max(initial=0))
+            worst = max(
+                worst,
+                np.abs(feet[both] - fq.model.foot_positions(robot, q_prev)[both]).max(initial=0),
+            )
     assert worst < 4e-15  # measured 4.4e-16; bound 9x
 
 
@@ -112,7 +127,7 @@ def test_initial_state(plan, cfg):
     through the quantities initial_state sets directly (its hip shift is computed from
     center_of_mass, its footholds are foot_positions with y = 0)."""
     robot = cfg.robot
-    q0, fh = plan.initial_state()
+    q0, _fh = plan.initial_state()
     m = np.array(robot.links.mass)
     com = m @ fq.model.link_com_positions(robot, q0) / m.sum()  # eq (1) from the link CoMs
     assert com[0] == pytest.approx(0.4, abs=1e-15)  # measured 1.1e-16; bound at the float64 floor
@@ -123,24 +138,29 @@ def test_initial_state(plan, cfg):
     hips_x = np.array([q0[0], q0[0], front_hip[0], front_hip[0]])
     order = ["ABCD".index(leg) for leg in cfg.gait.order]
     spacing = np.diff((feet[:, 0] - hips_x)[order])
-    np.testing.assert_allclose(spacing, cfg.gait.step_length / 4, rtol=0, atol=1e-15)  # measured 6.9e-17
+    np.testing.assert_allclose(
+        spacing, cfg.gait.step_length / 4, rtol=0, atol=1e-15
+    )  # measured 6.9e-17
 
 
 def test_gait_order_is_the_papers(plan, cfg):
     nom = plan.nominal(cfg.gait.cycle_time, 1e-3)
     swinging = ["ABCD"[int(np.flatnonzero(~s)[0])] for s in nom["stance"] if (~s).any()]
-    order = [swinging[0]] + [b for a, b in zip(swinging, swinging[1:]) if a != b]
+    order = [swinging[0]] + [b for a, b in itertools.pairwise(swinging) if a != b]
     assert "".join(order) == "ACBD"
 
 
-@pytest.mark.parametrize("change, match", [
-    ({"gait.hip_height": 1.19}, "beyond 98% of the leg length"),
-    ({"gait.apex_time": 0.7}, "apex_time: must be inside the swing"),
-    ({"gait.apex_time": 0.05, "gait.touchdown_speed": 3.0}, "dips below the ground"),
-    ({"gait.order": "AABD"}, "gait.order"),
-    ({"gait.knee": "up"}, "gait.knee"),
-    ({"gait.swing_time": -1.0}, "gait.swing_time: must be > 0"),
-])
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"gait.hip_height": 1.19}, "beyond 98% of the leg length"),
+        ({"gait.apex_time": 0.7}, "apex_time: must be inside the swing"),
+        ({"gait.apex_time": 0.05, "gait.touchdown_speed": 3.0}, "dips below the ground"),
+        ({"gait.order": "AABD"}, "gait.order"),
+        ({"gait.knee": "up"}, "gait.knee"),
+        ({"gait.swing_time": -1.0}, "gait.swing_time: must be > 0"),
+    ],
+)
 def test_bad_gaits_are_rejected(cfg, change, match):
     with pytest.raises(fq.ConfigError, match=match):
         c = cfg.with_overrides(change)

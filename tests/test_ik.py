@@ -25,7 +25,9 @@ def test_round_trip(robot, rng, leg, knee):
     for hip, foot in random_targets(robot, leg, rng):
         angles = M.leg_ik(robot, leg, hip, foot, knee=knee)
         knee_pos, foot_fk = M.leg_fk(robot, leg, hip, angles)
-        np.testing.assert_allclose(foot_fk, foot, rtol=0, atol=3e-15)  # measured 3.3e-16 (|foot| ~ 2); bound 9x
+        np.testing.assert_allclose(
+            foot_fk, foot, rtol=0, atol=3e-15
+        )  # measured 3.3e-16 (|foot| ~ 2); bound 9x
         # knee side: cross product of (foot - hip) and (knee - hip); the targets stay 1 mm
         # inside the reach, so the knee is never on the line (measured min |side| 0.072)
         r, k = foot - hip, knee_pos - hip
@@ -34,14 +36,25 @@ def test_round_trip(robot, rng, leg, knee):
 
 
 def test_ik_agrees_with_whole_robot_kinematics(robot):
-    q = M.standing_pose(robot, 1.07, rear_hip_x=0.3, pitch=0.05, foot_offsets=(0.1, -0.15, 0.12, -0.05))
+    q = M.standing_pose(
+        robot, 1.07, rear_hip_x=0.3, pitch=0.05, foot_offsets=(0.1, -0.15, 0.12, -0.05)
+    )
     feet = M.foot_positions(robot, q)
     np.testing.assert_allclose(feet[:, 1], 0.0, atol=1e-15)  # measured 1.1e-16; bound 9x
     l9 = robot.links.length[8]
-    np.testing.assert_allclose(feet[:, 0], [0.4, 0.15, 0.3 + l9 * np.cos(0.05) + 0.12, 0.3 + l9 * np.cos(0.05) - 0.05],
-                               rtol=0, atol=1e-15)  # measured 2.8e-17; bound at the float64 floor
+    np.testing.assert_allclose(
+        feet[:, 0],
+        [0.4, 0.15, 0.3 + l9 * np.cos(0.05) + 0.12, 0.3 + l9 * np.cos(0.05) - 0.05],
+        rtol=0,
+        atol=1e-15,
+    )  # measured 2.8e-17; bound at the float64 floor
     knees = M.joint_positions(robot, q)["knee"]
-    hips = [q[:2], q[:2], M.joint_positions(robot, q)["front_hip"], M.joint_positions(robot, q)["front_hip"]]
+    hips = [
+        q[:2],
+        q[:2],
+        M.joint_positions(robot, q)["front_hip"],
+        M.joint_positions(robot, q)["front_hip"],
+    ]
     for m in range(4):  # knees in front of the hip-foot line (the default)
         r, k = feet[m] - hips[m], knees[m] - hips[m]
         assert r[0] * k[1] - r[1] * k[0] > 0
@@ -49,7 +62,7 @@ def test_ik_agrees_with_whole_robot_kinematics(robot):
 
 @pytest.mark.parametrize("dist", [1.2, 1.3, 0.2, 0.1, 0.0])
 def test_out_of_reach_raises(robot, dist):
-    with pytest.raises(fq.ReachError, match="leg B: foot at distance .* out of reach"):
+    with pytest.raises(fq.ReachError, match=r"leg B: foot at distance .* out of reach"):
         M.leg_ik(robot, "B", (0.0, 1.0), (0.0, 1.0 - dist))
 
 
@@ -72,10 +85,23 @@ def test_rates_and_accelerations_are_exact(robot, leg):
 
     t, eps = 0.4, 1e-4
     (h0, f0), (hm, fm), (hp, fp) = path(t), path(t - eps), path(t + eps)
-    vel = lambda a, b: (b - a) / (2 * eps)
-    acc = lambda a, m, b: (b - 2 * m + a) / eps**2
-    th, thd, thdd = M.leg_ik(robot, leg, h0, f0, hip_velocity=vel(hm, hp), foot_velocity=vel(fm, fp),
-                             hip_acceleration=acc(hm, h0, hp), foot_acceleration=acc(fm, f0, fp))
+
+    def vel(a, b):
+        return (b - a) / (2 * eps)
+
+    def acc(a, m, b):
+        return (b - 2 * m + a) / eps**2
+
+    th, thd, thdd = M.leg_ik(
+        robot,
+        leg,
+        h0,
+        f0,
+        hip_velocity=vel(hm, hp),
+        foot_velocity=vel(fm, fp),
+        hip_acceleration=acc(hm, h0, hp),
+        foot_acceleration=acc(fm, f0, fp),
+    )
     thm, thp = M.leg_ik(robot, leg, hm, fm), M.leg_ik(robot, leg, hp, fp)
     # differences with eps = 1e-4: measured 7.5e-10 (rates) and 1.7e-8 (accelerations, round-off
     # ~1e-16 / eps^2); bounds 7x, 9x
@@ -116,14 +142,24 @@ def test_planner_kernel_matches_angles_then_rates(rng):
         d, a = rng.uniform(abs(lt - ls) + 1e-3, lt + ls - 1e-3), rng.uniform(-np.pi, np.pi)
         rx, ry = d * np.sin(a), -d * np.cos(a)
         rd, rdd = rng.normal(size=2), 10.0 * rng.normal(size=2)
-        assert leg_motion_k(lt, ls, sign, rx, ry, rd[0], rd[1], rdd[0], rdd[1], front, ang, rate, acc)
+        assert leg_motion_k(
+            lt, ls, sign, rx, ry, rd[0], rd[1], rdd[0], rdd[1], front, ang, rate, acc
+        )
         assert leg_ik_k(lt, ls, sign, rx, ry, front, ang2)
         leg_rates_k(lt, ls, sign, ang2, rd, rdd, rate2, acc2)
         assert np.array_equal(ang, ang2)
         thigh, shank = _angles_by_trigonometry(lt, ls, rx, ry, front)
         assert sign * ang[0] == thigh and abs(sign * ang[1] - shank) <= 3e-15
         _, th, sh, st, ct, ss, cs = _leg_geometry_k(lt, ls, rx, ry, front)
-        assert max(abs(st - np.sin(th)), abs(ct - np.cos(th)), abs(ss - np.sin(sh)), abs(cs - np.cos(sh))) <= 2e-15
+        assert (
+            max(
+                abs(st - np.sin(th)),
+                abs(ct - np.cos(th)),
+                abs(ss - np.sin(sh)),
+                abs(cs - np.cos(sh)),
+            )
+            <= 2e-15
+        )
         assert np.max(np.abs(rate - rate2)) <= 2e-14 * max(1.0, np.max(np.abs(rate2)))
         assert np.max(np.abs(acc - acc2)) <= 5e-13 * max(1.0, np.max(np.abs(acc2)))
     # out of reach: False, nothing written

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import random_state
 
 import fuzzyquad as fq
-from conftest import random_state
 
 M = fq.model
 
@@ -20,12 +20,20 @@ def paper_appendix_coms(robot, th):
     return {
         1: (d[0] * s[0], d[0] * c[0]),
         2: (l[0] * s[0] + d[1] * s[1], l[0] * c[0] + d[1] * c[1]),
-        3: (l[0] * s[0] + l[1] * s[1] + (l[2] - d[2]) * s[2], l[0] * c[0] + l[1] * c[1] - (l[2] - d[2]) * c[2]),
-        4: (l[0] * s[0] + l[1] * s[1] + l[2] * s[2] + (l[3] - d[3]) * s[3],
-            l[0] * c[0] + l[1] * c[1] - l[2] * c[2] - (l[3] - d[3]) * c[3]),
+        3: (
+            l[0] * s[0] + l[1] * s[1] + (l[2] - d[2]) * s[2],
+            l[0] * c[0] + l[1] * c[1] - (l[2] - d[2]) * c[2],
+        ),
+        4: (
+            l[0] * s[0] + l[1] * s[1] + l[2] * s[2] + (l[3] - d[3]) * s[3],
+            l[0] * c[0] + l[1] * c[1] - l[2] * c[2] - (l[3] - d[3]) * c[3],
+        ),
         # the Appendix's x_C9 = l1 s1 + l2 s2 + l9 c9 puts the body CoM at the front hip;
         # with d9 = l9 / 2 it is the midpoint (a typo there, see docs/paper-map.md)
-        9: (l[0] * s[0] + l[1] * s[1] + d[8] * np.cos(th[8]), l[0] * c[0] + l[1] * c[1] + d[8] * np.sin(th[8])),
+        9: (
+            l[0] * s[0] + l[1] * s[1] + d[8] * np.cos(th[8]),
+            l[0] * c[0] + l[1] * c[1] + d[8] * np.sin(th[8]),
+        ),
     }
 
 
@@ -43,7 +51,9 @@ def test_link_coms_match_paper_appendix(robot, rng):
         q = pin_foot_a_at_origin(robot, th)
         coms = M.link_com_positions(robot, q)
         for link, ref in paper_appendix_coms(robot, th).items():
-            np.testing.assert_allclose(coms[link - 1], ref, rtol=0, atol=1e-15)  # measured 1.1e-16; bound 9x
+            np.testing.assert_allclose(
+                coms[link - 1], ref, rtol=0, atol=1e-15
+            )  # measured 1.1e-16; bound 9x
 
 
 def test_constraint_6_rows_with_typos_fixed(robot, rng):
@@ -57,12 +67,20 @@ def test_constraint_6_rows_with_typos_fixed(robot, rng):
     hip_x = l[0] * s[0] + l[1] * s[1]
     # measured <= 1.1e-16 on all six rows (O(1) values); bound 1e-15, the float64 floor
     # rows 1, 2, 6: heights of feet C, D, B
-    np.testing.assert_allclose(feet[2, 1], hip_y + l[8] * s[8] - l[5] * c[5] - l[4] * c[4], rtol=0, atol=1e-15)
-    np.testing.assert_allclose(feet[3, 1], hip_y + l[8] * s[8] - l[6] * c[6] - l[7] * c[7], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        feet[2, 1], hip_y + l[8] * s[8] - l[5] * c[5] - l[4] * c[4], rtol=0, atol=1e-15
+    )
+    np.testing.assert_allclose(
+        feet[3, 1], hip_y + l[8] * s[8] - l[6] * c[6] - l[7] * c[7], rtol=0, atol=1e-15
+    )
     np.testing.assert_allclose(feet[1, 1], hip_y - l[2] * c[2] - l[3] * c[3], rtol=0, atol=1e-15)
     # rows 3, 4, 5: horizontal positions of feet C, D, B (L_13, L_14, L_12)
-    np.testing.assert_allclose(feet[2, 0], hip_x + l[8] * c[8] + l[5] * s[5] + l[4] * s[4], rtol=0, atol=1e-15)
-    np.testing.assert_allclose(feet[3, 0], hip_x + l[8] * c[8] + l[6] * s[6] + l[7] * s[7], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        feet[2, 0], hip_x + l[8] * c[8] + l[5] * s[5] + l[4] * s[4], rtol=0, atol=1e-15
+    )
+    np.testing.assert_allclose(
+        feet[3, 0], hip_x + l[8] * c[8] + l[6] * s[6] + l[7] * s[7], rtol=0, atol=1e-15
+    )
     np.testing.assert_allclose(feet[1, 0], hip_x + l[2] * s[2] + l[3] * s[3], rtol=0, atol=1e-15)
 
 
@@ -70,12 +88,14 @@ def test_zero_angles_stand_straight(robot):
     q = np.zeros(11)
     q[1] = 1.2
     feet = M.foot_positions(robot, q)
-    np.testing.assert_allclose(feet, [[0, 0], [0, 0], [1, 0], [1, 0]], rtol=0, atol=1e-15)  # measured 0
+    np.testing.assert_allclose(
+        feet, [[0, 0], [0, 0], [1, 0], [1, 0]], rtol=0, atol=1e-15
+    )  # measured 0
     np.testing.assert_allclose(M.selection_matrix() @ q, 0.0)
 
 
 def test_jacobians_match_central_differences(robot, rng):
-    q, qd = random_state(robot, rng)
+    q, _qd = random_state(robot, rng)
     J = M.foot_jacobians(robot, q)
     eps = 1e-6
     for k in range(11):
@@ -89,8 +109,12 @@ def test_jacobians_match_central_differences(robot, rng):
 def test_jdot_qdot_matches_time_derivative_of_jacobian(robot, rng):
     q, qd = random_state(robot, rng)
     eps = 1e-6
-    Jdot = (M.foot_jacobians(robot, q + eps * qd) - M.foot_jacobians(robot, q - eps * qd)) / (2 * eps)
-    np.testing.assert_allclose(M.foot_bias(robot, q, qd), Jdot @ qd, rtol=0, atol=5e-10)  # measured 5.5e-11; bound 9x
+    Jdot = (M.foot_jacobians(robot, q + eps * qd) - M.foot_jacobians(robot, q - eps * qd)) / (
+        2 * eps
+    )
+    np.testing.assert_allclose(
+        M.foot_bias(robot, q, qd), Jdot @ qd, rtol=0, atol=5e-10
+    )  # measured 5.5e-11; bound 9x
 
 
 def test_center_of_mass_is_eq_1(robot, rng):

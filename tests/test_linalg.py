@@ -32,7 +32,9 @@ def test_pinv_gives_minimum_norm_solution(rng):
     b = A @ rng.normal(size=6)  # consistent right-hand side
     x, rank = pinv_solve_sym(A, 6, b, 1e-9)
     assert rank == 4
-    np.testing.assert_allclose(x, np.linalg.pinv(A) @ b, rtol=0, atol=3e-14)  # measured 3.1e-15; bound 10x
+    np.testing.assert_allclose(
+        x, np.linalg.pinv(A) @ b, rtol=0, atol=3e-14
+    )  # measured 3.1e-15; bound 10x
 
 
 @pytest.mark.parametrize("m, n", [(8, 3), (8, 5), (6, 6), (11, 1)])
@@ -50,4 +52,6 @@ def test_householder_qr(rng, m, n):
     # triangle is written as zeros by householder_qr, so checking it would check nothing
     R_np = np.linalg.qr(A, mode="r")
     signs = np.sign(np.diag(R)) * np.sign(np.diag(R_np))
-    np.testing.assert_allclose(signs[:, None] * R, R_np, rtol=0, atol=1.5e-14)  # measured 1.8e-15; bound 8x
+    np.testing.assert_allclose(
+        signs[:, None] * R, R_np, rtol=0, atol=1.5e-14
+    )  # measured 1.8e-15; bound 8x

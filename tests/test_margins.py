@@ -28,7 +28,9 @@ def test_bisection_brackets_the_boundary():
     """A coarse search (wide tolerances) brackets the boundaries a fine search finds
     (fuzzy, measured with the default tolerances: push 269.5 / 273.4 N m, noise
     0.0078 / 0.0117); the mass search stops at a bound that survives."""
-    m = margins("paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=2)
+    m = margins(
+        "paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=2
+    )
     assert m.mass.bound_reached and m.mass.failed is None and m.mass.survived == 1.0
     for margin, boundary in ((m.push, 270.0), (m.noise, 0.01)):
         assert not margin.bound_reached
@@ -40,7 +42,9 @@ def test_bisection_brackets_the_boundary():
     assert set(d["push"]) >= {"survived", "failed", "tolerance", "reason", "bound_reached"}
     # on threads (workers=2: the searches side by side, the mass check's stride maps on two
     # threads) the same trials as one after another, so the same margins, bit for bit
-    one = margins("paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=1)
+    one = margins(
+        "paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=1
+    )
     assert one.to_dict() == d
 
 
@@ -69,7 +73,9 @@ def test_runs_side_by_side_on_threads_are_the_ones_made_in_turn():
             assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
         assert a.events == b.events
     a, b = in_turn[3], side_by_side[3]
-    assert np.array_equal(a.fixed_point, b.fixed_point) and np.array_equal(a.eigenvalues, b.eigenvalues)
+    assert np.array_equal(a.fixed_point, b.fixed_point) and np.array_equal(
+        a.eigenvalues, b.eigenvalues
+    )
     assert a.evaluations == b.evaluations
 
 
@@ -114,7 +120,7 @@ def test_bad_input_names_the_argument():
     with pytest.raises(fq.InputError, match="workers"):
         margins("paper", "fuzzy", workers=0)
     # a run that ends before the perturbation acts would say nothing
-    with pytest.raises(fq.InputError, match="duration: must exceed 3.15"):
+    with pytest.raises(fq.InputError, match=r"duration: must exceed 3\.15"):
         survives("paper", "fuzzy", "push", 1000.0, duration=2.5)
     with pytest.raises(fq.InputError, match="duration"):
         margins("paper", "fuzzy", duration=3.0)
@@ -127,8 +133,10 @@ def test_report_verdicts_when_even_zero_fails():
     because 0 lies below the paper's failing value."""
     from fuzzyquad.report.html import verdicts
 
-    bad = {k: {"survived": None, "failed": 0.0, "bound_reached": False, "reason": "fell at t = 1 s"}
-           for k in ("mass", "push", "noise")}
+    bad = {
+        k: {"survived": None, "failed": 0.0, "bound_reached": False, "reason": "fell at t = 1 s"}
+        for k in ("mass", "push", "noise")
+    }
     out = verdicts({"poincare": {}, "margins": {"paper/fuzzy": bad, "paper/backstepping": bad}})
     by_claim = {v["claim"]: v["verdict"] for v in out}
     assert len(by_claim) == len(out) == 8
@@ -146,16 +154,28 @@ def test_report_verdicts_compare_the_margins_with_the_paper():
     def margin(survived, failed, bound=False):
         return {"survived": survived, "failed": failed, "bound_reached": bound, "reason": "fell"}
 
-    fuzzy = {"mass": margin(0.50, 0.52), "push": margin(150.0, 160.0), "noise": margin(0.2, None, bound=True)}
-    fixed = {"mass": margin(0.05, 0.07), "push": margin(80.0, 90.0), "noise": margin(0.2, None, bound=True)}
-    out = {v["claim"]: v["verdict"] for v in verdicts({"poincare": {}, "margins": {"paper/fuzzy": fuzzy,
-                                                                                   "paper/backstepping": fixed}})}
+    fuzzy = {
+        "mass": margin(0.50, 0.52),
+        "push": margin(150.0, 160.0),
+        "noise": margin(0.2, None, bound=True),
+    }
+    fixed = {
+        "mass": margin(0.05, 0.07),
+        "push": margin(80.0, 90.0),
+        "noise": margin(0.2, None, bound=True),
+    }
+    out = {
+        v["claim"]: v["verdict"]
+        for v in verdicts(
+            {"poincare": {}, "margins": {"paper/fuzzy": fuzzy, "paper/backstepping": fixed}}
+        )
+    }
     assert out == {
-        "Fuzzy survives 40% (mass).": "reproduced",          # 0.50 >= 0.40
-        "Fuzzy fails at 42% (mass).": "not reproduced",      # ours fails at 0.52 only
-        "Fixed gains fail at 10% (mass).": "reproduced",     # 0.07 <= 0.10
+        "Fuzzy survives 40% (mass).": "reproduced",  # 0.50 >= 0.40
+        "Fuzzy fails at 42% (mass).": "not reproduced",  # ours fails at 0.52 only
+        "Fixed gains fail at 10% (mass).": "reproduced",  # 0.07 <= 0.10
         "Fuzzy survives 200 N m (push).": "not reproduced",  # 150 < 200
-        "Fuzzy fails at 210 N m (push).": "reproduced",      # 160 <= 210
+        "Fuzzy fails at 210 N m (push).": "reproduced",  # 160 <= 210
         "Fixed gains fail at 50 N m (push).": "not reproduced",
         "Fuzzy survives 8% (noise).": "reproduced",
         "Fixed gains fail at 8% (noise).": "not reproduced",  # survives up to the search bound

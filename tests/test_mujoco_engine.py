@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import require_module
 
 import fuzzyquad as fq
-from conftest import require_module
 
 require_module("mujoco")  # part of the test extra: installed by .ci/run
 
@@ -16,7 +16,10 @@ CFG = fq.load_config("paper")
 
 @pytest.fixture(scope="module", params=["fuzzy", "backstepping"])
 def walks(request):
-    return (fq.simulate(CFG, request.param, 20.0, engine="mujoco"), fq.simulate(CFG, request.param, 20.0))
+    return (
+        fq.simulate(CFG, request.param, 20.0, engine="mujoco"),
+        fq.simulate(CFG, request.param, 20.0),
+    )
 
 
 def _weight_balance(r, start=1000):
@@ -28,7 +31,11 @@ def _weight_balance(r, start=1000):
     rate = np.gradient(com_y, r.t)
     acceleration = (rate[-1] - rate[start]) / (r.t[-1] - r.t[start])
     robot = CFG.robot
-    return r.forces[start:, :, 1].sum(axis=1).mean() / (robot.total_mass * (robot.gravity + acceleration)) - 1.0
+    return (
+        r.forces[start:, :, 1].sum(axis=1).mean()
+        / (robot.total_mass * (robot.gravity + acceleration))
+        - 1.0
+    )
 
 
 def test_nominal_walk_agrees_with_the_native_engine(walks):
@@ -48,17 +55,36 @@ def test_nominal_walk_agrees_with_the_native_engine(walks):
     assert abs(_weight_balance(mj)) < 1e-4
 
 
-@pytest.mark.parametrize("name, config, kwargs, status", [
-    ("a 400 N m push lifts a stance foot", CFG, dict(perturbations=(fq.TorquePulse(3.0, 0.15, 400.0),)),
-     "foot_lifted"),
-    ("friction 0.05: a foot slides", CFG, dict(plant=CFG.robot.with_overrides({"contact.friction": 0.05})),
-     "slipped"),
-    ("1 V motors, every other criterion relaxed: the robot falls",
-     CFG.with_overrides({"simulation.tracking_bound": 100.0, "simulation.violation_window": 1.0,
-                         "simulation.violation_time": 0.999}),
-     dict(plant=CFG.robot.with_overrides({"motor.saturate": True, "motor.V_t": 1.0})), "fell"),
-    ("8% noise", CFG, dict(perturbations=(fq.SensorNoise(0.08),)), "control_failed"),
-])
+@pytest.mark.parametrize(
+    "name, config, kwargs, status",
+    [
+        (
+            "a 400 N m push lifts a stance foot",
+            CFG,
+            dict(perturbations=(fq.TorquePulse(3.0, 0.15, 400.0),)),
+            "foot_lifted",
+        ),
+        (
+            "friction 0.05: a foot slides",
+            CFG,
+            dict(plant=CFG.robot.with_overrides({"contact.friction": 0.05})),
+            "slipped",
+        ),
+        (
+            "1 V motors, every other criterion relaxed: the robot falls",
+            CFG.with_overrides(
+                {
+                    "simulation.tracking_bound": 100.0,
+                    "simulation.violation_window": 1.0,
+                    "simulation.violation_time": 0.999,
+                }
+            ),
+            dict(plant=CFG.robot.with_overrides({"motor.saturate": True, "motor.V_t": 1.0})),
+            "fell",
+        ),
+        ("8% noise", CFG, dict(perturbations=(fq.SensorNoise(0.08),)), "control_failed"),
+    ],
+)
 def test_failure_statuses(name, config, kwargs, status):
     r = fq.simulate(config, "fuzzy", 5.0, engine="mujoco", **kwargs)
     assert r.status == status, name
@@ -69,8 +95,9 @@ def test_two_mass_changes_at_one_sample():
     """Two changes at one sample (body +20%, link 2 +10%) both reach MuJoCo's model: over
     0.4-1 s the ground carries (54 + 2 + 0.7) / 54 = 1.0500 times the nominal walk's load
     (measured 1.0499; 551.7 N against 525.5 N, the walk's own dynamics shaving both alike)."""
-    heavy = fq.simulate(CFG, "fuzzy", 1.0, [fq.MassChange(0.1, 1.2, 9), fq.MassChange(0.1, 1.1, 2)],
-                        engine="mujoco")
+    heavy = fq.simulate(
+        CFG, "fuzzy", 1.0, [fq.MassChange(0.1, 1.2, 9), fq.MassChange(0.1, 1.1, 2)], engine="mujoco"
+    )
     nominal = fq.simulate(CFG, "fuzzy", 1.0, engine="mujoco")
     assert heavy.ok and nominal.ok
 
@@ -87,7 +114,9 @@ def test_no_spurious_lift_at_the_start():
     which is not a lifted foot."""
     r = fq.simulate(CFG, "fuzzy", 0.2, engine="mujoco")
     assert r.ok and len(r.events) == 0  # the first lift-off is at 0.25 s
-    assert np.all(r.forces[1:, :, 1] > 0.0)  # every foot carries from the second sample on (measured)
+    assert np.all(
+        r.forces[1:, :, 1] > 0.0
+    )  # every foot carries from the second sample on (measured)
 
 
 def test_bad_engine():

@@ -26,7 +26,11 @@ def test_constraints_pin_every_declared_dependency():
         line = line.split("#")[0].strip()
         if line:
             name, sep, version = line.partition("==")
-            assert sep and re.fullmatch(r"[0-9][0-9A-Za-z.+!-]*", version.strip()), f"not an exact pin: {line}"
+            assert sep and re.fullmatch(r"[0-9][0-9A-Za-z.+!-]*", version.strip()), (
+                f"not an exact pin: {line}"
+            )
             pins[_name(name)] = version.strip()
-    assert declared - set(pins) == set(), f"constraints.txt does not pin {sorted(declared - set(pins))}"
+    assert declared - set(pins) == set(), (
+        f"constraints.txt does not pin {sorted(declared - set(pins))}"
+    )
     assert "fuzzyquad" not in pins

@@ -42,7 +42,9 @@ def test_presets_listed():
 
 def test_user_file_with_base_and_overrides(tmp_path):
     path = tmp_path / "heavy.toml"
-    path.write_text('base = "paper"\nname = "heavy"\n[links]\nmass = [3, 7, 3, 7, 3, 7, 7, 7, 14]\n')
+    path.write_text(
+        'base = "paper"\nname = "heavy"\n[links]\nmass = [3, 7, 3, 7, 3, 7, 7, 7, 14]\n'
+    )
     r = fq.load_robot(path)
     assert r.name == "heavy" and r.links.mass[8] == 14.0 and r.motors.J_m[0] == 0.51e-4
     r2 = fq.load_robot("paper", overrides={"motor.J_m": 0.51, "contact": {"friction": 0.5}})
@@ -92,24 +94,48 @@ friction = 0.8
 
 # (description, text replacement (old, new) applied to PAPER, expected field in the message)
 MALFORMED = [
-    ("missing key", ("mass   = [3.0, 7.0, 3.0, 7.0, 3.0, 7.0, 7.0, 7.0, 10.0]\n", ""), r"links\.mass: missing"),
+    (
+        "missing key",
+        ("mass   = [3.0, 7.0, 3.0, 7.0, 3.0, 7.0, 7.0, 7.0, 10.0]\n", ""),
+        r"links\.mass: missing",
+    ),
     ("unknown key", ("R_a = 5.3", "R_a = 5.3\nR_b = 1.0"), r"motor\.R_b: unknown key"),
     ("wrong type", ("length = [", 'length = "long" #'), r"links\.length: expected"),
     ("zero mass", ("7.0, 10.0]", "7.0, 0.0]"), r"links\.mass\[8\]: must be > 0"),
     ("negative length", ("0.7, 1.0]", "0.7, -1.0]"), r"links\.length\[8\]: must be > 0"),
     ("NaN", ("R_a = 5.3", "R_a = nan"), r"motor\.R_a: must be finite"),
     ("infinite", ("K_T = 0.48", "K_T = inf"), r"motor\.K_T: must be finite"),
-    ("inconsistent gear", ("gear_ratio = 10.0", 'gear_ratio = 10.0\nW = "1:12"'), r"motor\.W: inconsistent gear ratio"),
+    (
+        "inconsistent gear",
+        ("gear_ratio = 10.0", 'gear_ratio = 10.0\nW = "1:12"'),
+        r"motor\.W: inconsistent gear ratio",
+    ),
     ("gear speeds up", ("gear_ratio = 10.0", "gear_ratio = 0.5"), r"motor\.gear_ratio\[0\]"),
     ("wrong count", ("mass   = [3.0, ", "mass   = ["), r"links\.mass: expected 9 values, got 8"),
     ("unknown table", ("[contact]", "[gait2]\nx = 1\n[contact]"), r"gait2: unknown key"),
     ("bool as number", ("V_t = 48.0", "V_t = true"), r"motor\.V_t: expected a number"),
     ("string flag", ("V_t = 48.0", 'V_t = 48.0\nsaturate = "yes"'), r"motor\.saturate"),
     ("negative friction", ("friction = 0.8", "friction = -0.8"), r"contact\.friction: must be > 0"),
-    ("com outside link", ("[motor]", "com = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 1.5]\n[motor]"), r"links\.com\[8\]: must be <= 1"),
-    ("negative inertia", ("[motor]", "inertia = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, -0.1]\n[motor]"), r"links\.inertia\[8\]"),
-    ("motor list too short", ("J_m = 0.51e-4", "J_m = [0.1, 0.1]"), r"motor\.J_m: expected 8 values"),
-    ("unknown sub-table", ("[contact]\nfriction = 0.8", "[motor.extra]\nx = 1"), r"motor\.extra: unknown key"),
+    (
+        "com outside link",
+        ("[motor]", "com = [0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 1.5]\n[motor]"),
+        r"links\.com\[8\]: must be <= 1",
+    ),
+    (
+        "negative inertia",
+        ("[motor]", "inertia = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, -0.1]\n[motor]"),
+        r"links\.inertia\[8\]",
+    ),
+    (
+        "motor list too short",
+        ("J_m = 0.51e-4", "J_m = [0.1, 0.1]"),
+        r"motor\.J_m: expected 8 values",
+    ),
+    (
+        "unknown sub-table",
+        ("[contact]\nfriction = 0.8", "[motor.extra]\nx = 1"),
+        r"motor\.extra: unknown key",
+    ),
     ("not TOML", ("gravity = 9.81", "gravity = = 9.81"), r"not valid TOML"),
     ("negative gravity", ("gravity = 9.81", "gravity = -9.81"), r"gravity: must be >= 0"),
 ]
@@ -152,9 +178,13 @@ def test_overrides_recompute_derived_inertia(robot):
     base = "paper" does; an inertia given explicitly is kept."""
     heavy = robot.with_overrides({"links.mass": [3, 7, 3, 7, 3, 7, 7, 7, 20]})
     assert heavy.links.inertia[8] == pytest.approx(20 * 1.0 / 12, rel=1e-15)
-    long = fq.load_robot("paper", overrides={"links.length": [0.7, 0.5, 0.5, 1.2, 0.7, 0.5, 0.5, 0.7, 1.0]})
+    long = fq.load_robot(
+        "paper", overrides={"links.length": [0.7, 0.5, 0.5, 1.2, 0.7, 0.5, 0.5, 0.7, 1.0]}
+    )
     assert long.links.inertia[3] == pytest.approx(7 * 1.2**2 / 12, rel=1e-15)
-    given = robot.with_overrides({"links.inertia": [0.5] * 9}).with_overrides({"links.mass": [1.0] * 9})
+    given = robot.with_overrides({"links.inertia": [0.5] * 9}).with_overrides(
+        {"links.mass": [1.0] * 9}
+    )
     assert given.links.inertia == (0.5,) * 9
 
 
@@ -164,5 +194,7 @@ def test_substeps_are_bounded():
     configuration is built, the edge accepted."""
     assert fq.load_config("paper", {"simulation.substeps": 1000}).simulation.substeps == 1000
     for n in (1001, 100_000_000):
-        with pytest.raises(fq.ConfigError, match=rf"simulation\.substeps: at most 1000 steps .* got {n}"):
+        with pytest.raises(
+            fq.ConfigError, match=rf"simulation\.substeps: at most 1000 steps .* got {n}"
+        ):
             fq.load_config("paper", {"simulation.substeps": n})

@@ -53,14 +53,18 @@ def test_simplest_walker_reproduces_the_published_fixed_point(walker):
     np.testing.assert_allclose(an.fixed_point[:2], [0.2003109, -0.1998325], atol=1e-6)
     assert an.residual < 1e-10
     big = an.eigenvalues[:2]
-    np.testing.assert_allclose(np.sort_complex(big), [-0.19010 - 0.55760j, -0.19010 + 0.55760j], atol=1e-4)
+    np.testing.assert_allclose(
+        np.sort_complex(big), [-0.19010 - 0.55760j, -0.19010 + 0.55760j], atol=1e-4
+    )
     assert np.all(np.abs(an.eigenvalues[2:]) < 1e-8)
     assert an.stable and an.spectral_radius == pytest.approx(0.58911, abs=1e-4)
     # the two Jacobians agree (measured 2.9e-7) and the radius is flat over four decades
     assert an.jacobian_max_rel_diff < 3e-6
     radii = [r for _, r in an.fd_step_sweep]
     assert len(radii) == 5 and max(radii) - min(radii) < 1e-4
-    assert an.fd_step_sweep[0][0] == pytest.approx(1e-8) and an.fd_step_sweep[-1][0] == pytest.approx(1e-4)
+    assert an.fd_step_sweep[0][0] == pytest.approx(1e-8) and an.fd_step_sweep[-1][
+        0
+    ] == pytest.approx(1e-4)
 
 
 def quadratic_map():
@@ -84,7 +88,9 @@ def test_analyze_on_a_map_with_known_linearization():
     np.testing.assert_allclose(an.fixed_point, xs, atol=1e-12)
     np.testing.assert_allclose(an.jacobian, A, atol=1e-9)
     np.testing.assert_allclose(an.jacobian_regression, A, atol=1e-9)
-    np.testing.assert_allclose(np.sort(np.abs(an.eigenvalues)), np.sort(np.abs(np.linalg.eigvals(A))), atol=1e-9)
+    np.testing.assert_allclose(
+        np.sort(np.abs(an.eigenvalues)), np.sort(np.abs(np.linalg.eigvals(A))), atol=1e-9
+    )
 
 
 def test_bad_inputs_name_the_argument():

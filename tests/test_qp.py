@@ -7,9 +7,8 @@ from scipy.optimize import nnls
 from fuzzyquad.control.qp import QP_INFEASIBLE, QP_OK, min_norm_qp
 
 
-
 def test_matches_quadprog_and_satisfies_kkt(rng):
-    for trial in range(300):
+    for _trial in range(300):
         n = int(rng.integers(1, 6))
         m = int(rng.integers(1, 13))
         C = rng.normal(size=(m, n))
@@ -23,7 +22,7 @@ def test_matches_quadprog_and_satisfies_kkt(rng):
         # optimality certificate: w = C_A^T mu with mu >= 0 on the active constraints
         act = np.abs(C @ w - d) < 1e-8
         if act.any():
-            mu, resid = nnls(C[act].T, w)
+            _mu, resid = nnls(C[act].T, w)
             assert resid < 1e-8
         else:
             assert np.allclose(w, 0.0)
@@ -44,7 +43,9 @@ def test_degenerate_problems_are_solved_not_called_infeasible(rng):
     feasible point that quadprog confirms where quadprog itself copes (it reports about
     1% of these as inconsistent, which they are not)."""
     # the textbook case: three constraints active at the optimum (1, 1) in 2-D
-    w, status = min_norm_qp(np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]), np.array([1.0, 1.0, 2.0]))
+    w, status = min_norm_qp(
+        np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]), np.array([1.0, 1.0, 2.0])
+    )
     assert status == QP_OK
     np.testing.assert_allclose(w, [1.0, 1.0], atol=1e-12)
     compared = 0
@@ -81,7 +82,9 @@ def test_degenerate_problems_are_solved_not_called_infeasible(rng):
             # up to 1e-6 here): ours must be at least as close to the origin
             assert np.linalg.norm(w) <= np.linalg.norm(ref) + 1e-9
         else:
-            np.testing.assert_allclose(w, ref, atol=1e-12)  # measured 1.6e-13 (duplicate rows), 6.4e-15
+            np.testing.assert_allclose(
+                w, ref, atol=1e-12
+            )  # measured 1.6e-13 (duplicate rows), 6.4e-15
     assert compared > 500
 
 

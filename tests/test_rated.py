@@ -59,22 +59,43 @@ def test_the_search_reproduces_its_chosen_row():
     text = (DOCS / "motors.md").read_text()
     row = next(line for line in text.splitlines() if line.endswith("| **chosen** |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    gait = {"knee": cells[0], "hip_height": float(cells[1]), "step_length": float(cells[2]),
-            "swing_time": float(cells[3]), "support_time": float(cells[4]), "touchdown_speed": float(cells[5]),
-            **search.FIXED}
+    gait = {
+        "knee": cells[0],
+        "hip_height": float(cells[1]),
+        "step_length": float(cells[2]),
+        "swing_time": float(cells[3]),
+        "support_time": float(cells[4]),
+        "touchdown_speed": float(cells[5]),
+        **search.FIXED,
+    }
     fresh = search.evaluate(gait)
     assert fresh["status"] == cells[9] == "ok"
     # the printed digits within one unit of their last place (a value on a rounding boundary
     # prints either way on another CPU), as the docs pages are compared (tests/test_docs.py)
-    for value, cell in ((fresh["speed"], cells[6]), (fresh["peak_unlimited"], cells[7]),
-                        (fresh["limited_s"], cells[8])):
+    for value, cell in (
+        (fresh["speed"], cells[6]),
+        (fresh["peak_unlimited"], cells[7]),
+        (fresh["limited_s"], cells[8]),
+    ):
         decimals = len(cell.partition(".")[2])
-        assert abs(value - float(cell)) <= 10.0 ** -decimals, (value, cell)
+        assert abs(value - float(cell)) <= 10.0**-decimals, (value, cell)
     # and the preset is that gait
     g = fq.load_config("rated").gait
-    assert (g.knee, g.hip_height, g.step_length, g.swing_time, g.support_time, g.touchdown_speed) == (
-        gait["knee"], gait["hip_height"], gait["step_length"], gait["swing_time"], gait["support_time"],
-        gait["touchdown_speed"])
+    assert (
+        g.knee,
+        g.hip_height,
+        g.step_length,
+        g.swing_time,
+        g.support_time,
+        g.touchdown_speed,
+    ) == (
+        gait["knee"],
+        gait["hip_height"],
+        gait["step_length"],
+        gait["swing_time"],
+        gait["support_time"],
+        gait["touchdown_speed"],
+    )
     assert re.search(r"No gait meets the rule", text)
 
 

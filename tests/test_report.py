@@ -7,9 +7,9 @@ import html
 import json
 
 import pytest
+from conftest import require_module, require_program
 
 import fuzzyquad as fq
-from conftest import require_module, require_program
 from fuzzyquad.report.reproduce import reproduce
 
 
@@ -23,16 +23,34 @@ def test_report_files_and_figures(report):
     out, res = report
     for name in ("index.html", "results.json", "results.csv", "log.txt"):
         assert (out / name).stat().st_size > 0
-    expected = {"fig02_robot_phases", "fig03_foot_path", "fig05_memberships", "fig06_gains", "fig07_tracking",
-                "fig08a_com", "fig08b_feet", "fig09_angular_velocities", "fig11_phase_planes", "fig12_eigenvalues",
-                "fig13_zmp_mass40", "fig14_eigenvalues_mass42", "fig15_zmp_push200", "fig16_eigenvalues_push210",
-                "fig18_noise", "fig19_baseline"}
+    expected = {
+        "fig02_robot_phases",
+        "fig03_foot_path",
+        "fig05_memberships",
+        "fig06_gains",
+        "fig07_tracking",
+        "fig08a_com",
+        "fig08b_feet",
+        "fig09_angular_velocities",
+        "fig11_phase_planes",
+        "fig12_eigenvalues",
+        "fig13_zmp_mass40",
+        "fig14_eigenvalues_mass42",
+        "fig15_zmp_push200",
+        "fig16_eigenvalues_push210",
+        "fig18_noise",
+        "fig19_baseline",
+    }
     assert expected <= set(res["figures"])
     for f in res["figures"].values():
         assert (out / f["file"]).stat().st_size > 10_000  # a drawn PNG, not an empty canvas
     assert {"fig10_walk", "fig17_failure"} <= set(res["animations"])
-    assert res["animations"]["fig17_failure"]["status"] != "ok"  # Fig 17's analogue is a failing run
-    assert len(res["viewers"]) == 18 and all((out / v).stat().st_size > 0 for v in res["viewers"].values())
+    assert (
+        res["animations"]["fig17_failure"]["status"] != "ok"
+    )  # Fig 17's analogue is a failing run
+    assert len(res["viewers"]) == 18 and all(
+        (out / v).stat().st_size > 0 for v in res["viewers"].values()
+    )
     total = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
     assert total < 50e6  # the issue's bound for the full report; quick measured 7.5 MB
     page = (out / "index.html").read_text()
@@ -40,12 +58,18 @@ def test_report_files_and_figures(report):
 
 
 def test_numbers_in_the_page_equal_results_json_and_a_fresh_computation(report):
-    out, res = report
+    out, _res = report
     stored = json.loads((out / "results.json").read_text())
     page = (out / "index.html").read_text()
     for key, s in stored["scenarios"].items():  # each scenario's row, cell by cell
-        cells = (s["preset"], s["scenario"], s["controller"], s["paper_outcome"] or "-", s["status"],
-                 f"{s['ended_s']:.3f}")
+        cells = (
+            s["preset"],
+            s["scenario"],
+            s["controller"],
+            s["paper_outcome"] or "-",
+            s["status"],
+            f"{s['ended_s']:.3f}",
+        )
         row = "<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells)
         assert row in page, key
         assert f"<td>{s['max_tracking_error_rad']:.3g}</td>" in page, key
@@ -53,7 +77,10 @@ def test_numbers_in_the_page_equal_results_json_and_a_fresh_computation(report):
     assert f"{p['spectral_radius']:.6f}" in page
     # results.json against a fresh computation, outside the cache
     fresh = fq.run_scenario("mass-40", "fuzzy", 4.0).summary()
-    assert stored["scenarios"]["paper/mass-40/fuzzy"]["max_tracking_error_rad"] == fresh["max_tracking_error_rad"]
+    assert (
+        stored["scenarios"]["paper/mass-40/fuzzy"]["max_tracking_error_rad"]
+        == fresh["max_tracking_error_rad"]
+    )
     assert stored["scenarios"]["paper/mass-40/fuzzy"]["status"] == fresh["status"]
     P = fq.stability.StrideMap("paper", "fuzzy")
     an = fq.stability.analyze(P, P.initial_guess())
@@ -71,14 +98,20 @@ def test_results_record_the_code_that_made_them(report):
     out, _ = report
     code = json.loads((out / "results.json").read_text())["code"]
     assert code["source"] == _code.source_hash()
-    assert code["versions"]["numba"] == numba.__version__ and code["versions"]["numpy"] == np.__version__
+    assert (
+        code["versions"]["numba"] == numba.__version__
+        and code["versions"]["numpy"] == np.__version__
+    )
     assert code["versions"]["python"] and code["versions"]["fuzzyquad"] == fq.__version__
 
 
 def test_rerun_reuses_and_a_corrupt_or_foreign_cache_is_recomputed(report):
     out, res = report
     again = reproduce(out, quick=True, quiet=True)
-    assert again["cache"] == {"reused": res["cache"]["computed"] + res["cache"]["reused"], "computed": 0}
+    assert again["cache"] == {
+        "reused": res["cache"]["computed"] + res["cache"]["reused"],
+        "computed": 0,
+    }
     assert again["scenarios"] == res["scenarios"] and again["poincare"] == res["poincare"]
     cache = out / "cache"
     run = sorted(cache.glob("run-*.npz"))[0]
@@ -88,7 +121,9 @@ def test_rerun_reuses_and_a_corrupt_or_foreign_cache_is_recomputed(report):
     doc["cache_key"] = "0" * 20  # foreign
     poincare.write_text(json.dumps(doc))
     # JSON of another shape (it raised AttributeError) and bytes that are not UTF-8: recomputed too
-    others = [p for p in sorted(cache.glob("*.json")) if not p.name.startswith("run-") and p != poincare]
+    others = [
+        p for p in sorted(cache.glob("*.json")) if not p.name.startswith("run-") and p != poincare
+    ]
     assert len(others) >= 2
     others[0].write_text("[1, 2]")
     others[1].write_bytes(b"\xff\xfe")
@@ -104,7 +139,9 @@ def test_animation_frames(tmp_path):
 
     from fuzzyquad.report.animation import animate, frame_indices
 
-    r = fq.simulate("paper", "fuzzy", 1.0, (fq.TorquePulse(0.5, 0.2, 3000.0),))  # fails: the last frame red
+    r = fq.simulate(
+        "paper", "fuzzy", 1.0, (fq.TorquePulse(0.5, 0.2, 3000.0),)
+    )  # fails: the last frame red
     assert not r.ok
     files = animate(r, tmp_path / "walk.gif", fps=20.0, mp4=False)
     assert files == [tmp_path / "walk.gif"]
@@ -123,16 +160,33 @@ def test_animation_mp4(tmp_path):
     r = fq.simulate("paper", "fuzzy", 0.5)
     files = animate(r, tmp_path / "walk.gif", fps=20.0)
     assert files == [tmp_path / "walk.gif", tmp_path / "walk.mp4"]
-    probe = subprocess.run([ffprobe, "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
-                            "stream=nb_read_frames", "-of", "csv=p=0", str(files[1])],
-                           capture_output=True, text=True, check=True)
+    probe = subprocess.run(
+        [
+            ffprobe,
+            "-v",
+            "error",
+            "-count_frames",
+            "-select_streams",
+            "v:0",
+            "-show_entries",
+            "stream=nb_read_frames",
+            "-of",
+            "csv=p=0",
+            str(files[1]),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert int(probe.stdout.strip()) == len(frame_indices(r, 20.0))
 
 
 def _browser():
     """Playwright driving Debian's chromium; missing: a failure under CI=true, else a skip."""
     chromium = require_program("chromium", "chromium-browser", install="apt-get install chromium")
-    sync_api = require_module("playwright.sync_api", "playwright, in the test extra: pip install -e '.[test]'")
+    sync_api = require_module(
+        "playwright.sync_api", "playwright, in the test extra: pip install -e '.[test]'"
+    )
     return sync_api.sync_playwright, chromium
 
 
@@ -152,12 +206,16 @@ def test_pages_in_a_headless_browser(report, tmp_path):
         page.on("request", lambda q: requests.append(q.url))
         page.goto((out / "index.html").as_uri())
         page.wait_for_load_state("load")
-        sizes = page.eval_on_selector_all("img", "els => els.map(e => [e.complete, e.naturalWidth, e.naturalHeight])")
+        sizes = page.eval_on_selector_all(
+            "img", "els => els.map(e => [e.complete, e.naturalWidth, e.naturalHeight])"
+        )
         assert len(sizes) == len(res["figures"]) + len(res["animations"])
         assert all(c and w > 100 and h > 100 for c, w, h in sizes)
         page.goto(viewer.as_uri())
         first = page.screenshot()
-        page.eval_on_selector("#slider", "el => { el.value = el.max; el.dispatchEvent(new Event('input')); }")
+        page.eval_on_selector(
+            "#slider", "el => { el.value = el.max; el.dispatchEvent(new Event('input')); }"
+        )
         last = page.screenshot()
         assert first != last  # the slider moved the robot
         assert "t = 0.000 s" not in page.inner_text("#info")

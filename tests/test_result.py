@@ -14,20 +14,36 @@ import fuzzyquad as fq
 @pytest.fixture(scope="module")
 def heavy_run():
     """A short run whose plant changes mid-way, so the derived arrays use two plants."""
-    return fq.simulate("paper", "fuzzy", 1.0, (fq.MassChange(0.5, 1.3), fq.TorquePulse(0.2, 0.1, 30.0)), seed=2)
+    return fq.simulate(
+        "paper", "fuzzy", 1.0, (fq.MassChange(0.5, 1.3), fq.TorquePulse(0.2, 0.1, 30.0)), seed=2
+    )
 
 
 @pytest.mark.boundscheck
 def test_round_trip_recomputes_the_derived_arrays_bit_for_bit(heavy_run, tmp_path):
     heavy_run.save(tmp_path / "run")
     back = fq.load_result(tmp_path / "run")
-    for name in ("t", "q", "qd", "voltages", "forces", "stance", "currents", "torques", "feet", "zmp", "support"):
+    for name in (
+        "t",
+        "q",
+        "qd",
+        "voltages",
+        "forces",
+        "stance",
+        "currents",
+        "torques",
+        "feet",
+        "zmp",
+        "support",
+    ):
         np.testing.assert_array_equal(getattr(back, name), getattr(heavy_run, name), err_msg=name)
     np.testing.assert_array_equal(back.center_of_mass(), heavy_run.center_of_mass())
     # the CoM after the change is the heavier plant's (independently: the model's own function)
     plant = fq.MassChange(0.5, 1.3).apply(fq.load_robot("paper"))
     k = 800
-    np.testing.assert_allclose(back.center_of_mass()[k], fq.model.center_of_mass(plant, back.q[k]), atol=1e-12)
+    np.testing.assert_allclose(
+        back.center_of_mass()[k], fq.model.center_of_mass(plant, back.q[k]), atol=1e-12
+    )
     stored = np.load(tmp_path / "run.npz")
     assert "currents" not in stored.files and "feet" not in stored.files
 
@@ -86,10 +102,22 @@ def _kernel_state():
 
 
 CRAFTED = [
-    ("q", lambda a: a[:, :3], r"q: expected shape \((\d+), 11\), got \(\1, 3\)"),  # kernels would read past it
-    ("forces", lambda a: a.reshape(-1, 8), r"forces: expected shape \((\d+), 4, 2\), got \(\1, 8\)"),
+    (
+        "q",
+        lambda a: a[:, :3],
+        r"q: expected shape \((\d+), 11\), got \(\1, 3\)",
+    ),  # kernels would read past it
+    (
+        "forces",
+        lambda a: a.reshape(-1, 8),
+        r"forces: expected shape \((\d+), 4, 2\), got \(\1, 8\)",
+    ),
     ("t", lambda a: a[:, None], r"t: expected shape \(n,\)"),
-    ("q", lambda a: a.astype(np.int64), "q: expected floating-point numbers \\(float64\\), got int64"),
+    (
+        "q",
+        lambda a: a.astype(np.int64),
+        "q: expected floating-point numbers \\(float64\\), got int64",
+    ),
     ("voltages", lambda a: a.astype(np.complex128), "voltages: expected floating-point numbers"),
     ("stance", lambda a: a.astype(np.float64), "stance: expected booleans \\(bool\\), got float64"),
     ("stance", lambda a: a.astype(np.int8), "stance: expected booleans \\(bool\\), got int8"),
@@ -98,8 +126,9 @@ CRAFTED = [
 
 @pytest.mark.boundscheck
 @pytest.mark.parametrize("member, change, message", CRAFTED, ids=[m for _, _, m in CRAFTED])
-def test_arrays_of_another_shape_or_type_are_refused_before_any_kernel_sees_them(heavy_run, tmp_path, member,
-                                                                                 change, message):
+def test_arrays_of_another_shape_or_type_are_refused_before_any_kernel_sees_them(
+    heavy_run, tmp_path, member, change, message
+):
     """Only each array's rows were checked: a (n, 3) q loaded and the compiled kernels read
     past its rows; an int64 q or a float stance compiled new versions of them. Each is one
     InputError naming the file and the member, with nothing compiled."""

@@ -9,9 +9,9 @@ import pytest
 
 import fuzzyquad as fq
 from fuzzyquad.config import load_config
+from fuzzyquad.sim import simulate
 from fuzzyquad.sim.result import load_result
 from fuzzyquad.sim.scenario import MassChange, SensorNoise, TorquePulse
-from fuzzyquad.sim import simulate
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +65,9 @@ def check_walk(r, cfg):
     # 20.72 N) and the friction ratio at most the QP's bound 0.9 mu = 0.72 (reached)
     fn = np.where(r.stance, r.forces[:, :, 1], np.inf)
     assert fn.min() == pytest.approx(20.72, abs=0.05)
-    ratio = np.where(r.stance, np.abs(r.forces[:, :, 0]) / np.where(r.stance, r.forces[:, :, 1], 1.0), 0.0)
+    ratio = np.where(
+        r.stance, np.abs(r.forces[:, :, 0]) / np.where(r.stance, r.forces[:, :, 1], 1.0), 0.0
+    )
     assert ratio.max() <= cfg.control.friction_margin * cfg.robot.contact.friction + 1e-9
     assert r.events_of("friction_exceeded") == []
     # the ground pulls in exactly one place: on the landing foot, for the rest of the sample
@@ -94,7 +96,9 @@ def test_nominal_fixed_gain_walk(fixed_walk, fuzzy_walk, cfg):
     check_walk(fixed_walk, cfg)
     a, b = fuzzy_walk.center_of_mass()[-1, 0], fixed_walk.center_of_mass()[-1, 0]
     assert abs(a - b) < 1e-8
-    np.testing.assert_allclose(fixed_walk.k1, np.broadcast_to(fixed_walk.k1[0], fixed_walk.k1.shape))
+    np.testing.assert_allclose(
+        fixed_walk.k1, np.broadcast_to(fixed_walk.k1[0], fixed_walk.k1.shape)
+    )
 
 
 def test_fuzzy_gains_adapt(fuzzy_walk):
@@ -126,7 +130,9 @@ def test_summary_reports_motor_figures(fuzzy_walk):
     r = fuzzy_walk
     for k in (0, 1234, r.t.size - 1):
         rdot = fq.model.selection_matrix() @ r.qd[k]
-        np.testing.assert_allclose(r.currents[k], (r.voltages[k] - 0.28 * 10.0 * rdot) / 5.3, rtol=0, atol=1e-14)
+        np.testing.assert_allclose(
+            r.currents[k], (r.voltages[k] - 0.28 * 10.0 * rdot) / 5.3, rtol=0, atol=1e-14
+        )
 
 
 def test_min_norm_internal_forces_fail_on_a_real_floor(cfg):
@@ -219,7 +225,9 @@ def test_mass_increase(cfg, fuzzy_walk):
     plant = heavy.apply(cfg.robot)
     for k in (100, 2999, 3000, 3001, 12345, r.t.size - 1):
         robot = cfg.robot if r.t[k] < 3.0 - 1e-9 else plant
-        np.testing.assert_allclose(r.center_of_mass()[k], fq.model.center_of_mass(robot, r.q[k]), atol=1e-9)
+        np.testing.assert_allclose(
+            r.center_of_mass()[k], fq.model.center_of_mass(robot, r.q[k]), atol=1e-9
+        )
     assert s["com_x_end_m"] == pytest.approx(fq.model.center_of_mass(plant, r.q[-1])[0], abs=1e-9)
     # the ground carries the heavier robot: normal forces sum to (m + 4 kg) g on average
     # over a cycle (the body accelerates little), within 2%
@@ -229,6 +237,7 @@ def test_mass_increase(cfg, fuzzy_walk):
     # and the multibody ZMP (which weighs every link's acceleration by its mass) is the heavy
     # plant's after 3 s, not the nominal robot's (measured 0.8270 m against 0.8381 m)
     from fuzzyquad.model.zmp import zmp_multibody
+
     k = 5000
     args = (r.q[k], r.qd[k], r.accelerations[k])
     assert r.zmp_multibody[k] == pytest.approx(zmp_multibody(plant, *args), abs=1e-12)
@@ -239,7 +248,11 @@ def test_mass_increase(cfg, fuzzy_walk):
 # Each failure is provoked on its own: where another criterion would end the run first,
 # the test switches that criterion off through the configuration (a bound of 100 rad,
 # a slip time of 100 s).
-NO_SLIP = {"simulation.violation_window": 1.0, "simulation.violation_time": 0.999, "simulation.impulse_time": 100.0}
+NO_SLIP = {
+    "simulation.violation_window": 1.0,
+    "simulation.violation_time": 0.999,
+    "simulation.impulse_time": 100.0,
+}
 
 
 def test_status_fell(cfg):
@@ -259,7 +272,9 @@ def test_status_slipped(cfg):
 
 
 def test_status_diverged(cfg):
-    wild = cfg.with_overrides({"control.k1": 1e5, "control.k2": 1e4, "simulation.tracking_bound": 100.0})
+    wild = cfg.with_overrides(
+        {"control.k1": 1e5, "control.k2": 1e4, "simulation.tracking_bound": 100.0}
+    )
     r = simulate(wild, "backstepping", 2.0)
     assert r.status == "diverged"
 
@@ -277,7 +292,9 @@ def test_status_unreachable(cfg):
     backward push the re-planned hip path takes a foot out of reach. (With the default
     foot placement by the pattern the same push is absorbed: the landing points follow
     the feet, not the last foothold; the literal rule shows the failure.)"""
-    tall = cfg.with_overrides({"gait.hip_height": 1.16, "gait.foot_placement": "previous", **NO_SLIP})
+    tall = cfg.with_overrides(
+        {"gait.hip_height": 1.16, "gait.foot_placement": "previous", **NO_SLIP}
+    )
     assert simulate(tall, "fuzzy", 5.0).ok
     r = simulate(tall, "fuzzy", 5.0, (TorquePulse(1.0, 0.3, -1000.0),))
     assert r.status == "unreachable"
@@ -293,7 +310,12 @@ def test_status_foot_lifted(cfg):
 
 def test_raise_on_failure(cfg):
     with pytest.raises(fq.SimulationFailed) as info:
-        simulate(cfg.with_overrides({"simulation.tracking_bound": 1e-7}), "fuzzy", 1.0, raise_on_failure=True)
+        simulate(
+            cfg.with_overrides({"simulation.tracking_bound": 1e-7}),
+            "fuzzy",
+            1.0,
+            raise_on_failure=True,
+        )
     assert info.value.result.status == "tracking_lost"
 
 
@@ -305,11 +327,13 @@ def test_bad_arguments(cfg):
     with pytest.raises(fq.InputError, match="perturbations"):
         simulate(cfg, "fuzzy", 1.0, ("push",))
     # one perturbation where a list is expected, or no sequence at all: named, not a TypeError
-    with pytest.raises(fq.InputError, match=r"the single SensorNoise\(level=0.1\): pass \[SensorNoise"):
+    with pytest.raises(
+        fq.InputError, match=r"the single SensorNoise\(level=0.1\): pass \[SensorNoise"
+    ):
         simulate(cfg, "fuzzy", 1.0, fq.SensorNoise(0.1))
-    with pytest.raises(fq.InputError, match="perturbations: expected a list .* got 5"):
+    with pytest.raises(fq.InputError, match=r"perturbations: expected a list .* got 5"):
         simulate(cfg, "fuzzy", 1.0, 5)
-    with pytest.raises(fq.InputError, match="MassChange.factor"):
+    with pytest.raises(fq.InputError, match=r"MassChange\.factor"):
         MassChange(1.0, -2.0)
     with pytest.raises(fq.InputError, match="scenario"):
         fq.run_scenario("mass-99")
@@ -321,12 +345,16 @@ def test_duration_is_bounded_before_anything_runs(cfg, monkeypatch):
     check."""
     import fuzzyquad.sim.driver as driver
 
-    monkeypatch.setattr(driver, "_run_native", lambda *a, **k: pytest.fail("ran before checking the duration"))
+    monkeypatch.setattr(
+        driver, "_run_native", lambda *a, **k: pytest.fail("ran before checking the duration")
+    )
     for duration in (3600.5, 1e9):
         with pytest.raises(fq.InputError, match=r"duration: at most 3600 s of simulated time"):
             simulate(cfg, "fuzzy", duration)
     fine = cfg.with_overrides({"control.sample_time": 1e-4})  # ten samples per ms
-    with pytest.raises(fq.InputError, match=r"duration: 1000 s at control.sample_time = 0.0001 s is 1e\+07 samples"):
+    with pytest.raises(
+        fq.InputError, match=r"duration: 1000 s at control.sample_time = 0.0001 s is 1e\+07 samples"
+    ):
         simulate(fine, "fuzzy", 1000.0)
     assert driver.check_duration_and_seed(3600.0, 0, 1e-3) == 3600.0  # the edges: 3.6e6 samples
     assert driver.check_duration_and_seed(360.0, 0, 1e-4) == 360.0
@@ -339,7 +367,7 @@ def test_save_load_and_csv(cfg, tmp_path):
     r = simulate(cfg, "fuzzy", 1.0, (TorquePulse(0.5, 0.1, 20.0),), seed=7, scenario="custom")
     with pytest.raises(ValueError):
         r.q[0, 0] = 1.0  # results are immutable
-    npz, js = r.save(tmp_path / "run")
+    _npz, _js = r.save(tmp_path / "run")
     back = load_result(tmp_path / "run")
     np.testing.assert_array_equal(back.q, r.q)
     np.testing.assert_array_equal(back.forces, r.forces)
@@ -368,7 +396,9 @@ def test_nan_state_ends_as_diverged_with_either_controller(cfg):
 def test_two_noises_add_in_quadrature(cfg):
     one = simulate(cfg, "fuzzy", 0.05, (SensorNoise(0.1),))
     two = simulate(cfg, "fuzzy", 0.05, (SensorNoise(0.06), SensorNoise(0.08)))
-    assert two.meta["noise_sigma"]["theta_rad"] == pytest.approx(one.meta["noise_sigma"]["theta_rad"], rel=1e-12)
+    assert two.meta["noise_sigma"]["theta_rad"] == pytest.approx(
+        one.meta["noise_sigma"]["theta_rad"], rel=1e-12
+    )
 
 
 def test_bad_plant_and_buffer(cfg):
@@ -378,7 +408,7 @@ def test_bad_plant_and_buffer(cfg):
         simulate(cfg, "fuzzy", 0.1, max_events=-1)
     with pytest.raises(fq.ConfigError, match="robot"):
         fq.Config(robot="paper")
-    with pytest.raises(fq.InputError, match="MassChange.link"):
+    with pytest.raises(fq.InputError, match=r"MassChange\.link"):
         MassChange(1.0, 1.2, link=True)
 
 
@@ -434,7 +464,9 @@ def test_nominal_walk_matches_the_stored_reference(cfg):
         r = simulate(previous, name, 20.0)
         for key, tol in (("q", 5e-11), ("qd", 5e-10), ("voltages", 5e-8), ("forces", 1e-7)):
             got = {"q": r.q, "qd": r.qd, "voltages": r.voltages, "forces": r.forces}[key][::10]
-            np.testing.assert_allclose(got, ref[f"{name}_{key}"], rtol=0, atol=tol, err_msg=f"{name} {key}")
+            np.testing.assert_allclose(
+                got, ref[f"{name}_{key}"], rtol=0, atol=tol, err_msg=f"{name} {key}"
+            )
         touchdowns = [e["time"] for e in r.events_of("touchdown")]
         np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-10)
 

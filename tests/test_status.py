@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 import fuzzyquad as fq
-from fuzzyquad.sim.status import FLAG_CONE, FLAG_PULL, MERGE_COUNT, MERGE_MIN, run_event_k, window_push_k
+from fuzzyquad.sim.status import (
+    FLAG_CONE,
+    FLAG_PULL,
+    MERGE_COUNT,
+    MERGE_MIN,
+    run_event_k,
+    window_push_k,
+)
 
 
 @pytest.fixture(scope="module")
@@ -61,8 +68,13 @@ def test_run_events_merge_a_run_of_samples():
 
     events = events_buffer(10)
     open_event = np.zeros(2, dtype=np.int64)
-    for t, active, value in ((0.0, True, -1.0), (0.001, True, -3.0), (0.002, True, -2.0), (0.003, False, 0.0),
-                             (0.004, True, -0.5)):
+    for t, active, value in (
+        (0.0, True, -1.0),
+        (0.001, True, -3.0),
+        (0.002, True, -2.0),
+        (0.003, False, 0.0),
+        (0.004, True, -0.5),
+    ):
         run_event_k(events, open_event, 0, active, t, 2, 1, value, MERGE_MIN)
         run_event_k(events, open_event, 1, active, t, 5, -1, value, MERGE_COUNT)
     n = events.counters[0]
@@ -81,7 +93,9 @@ def test_intermittent_violations_accumulate(cfg):
     assert r.ok
     assert 0.001 < violating_fraction(r) < 0.01
     assert max(e["value"] for e in r.events_of("qp_infeasible")) <= 2
-    strict = fq.simulate(cfg.with_overrides({"simulation.violation_time": 0.002}), "fuzzy", 6.0, noise, seed=0)
+    strict = fq.simulate(
+        cfg.with_overrides({"simulation.violation_time": 0.002}), "fuzzy", 6.0, noise, seed=0
+    )
     assert strict.status == "control_failed"
     end = strict.t[-1]
     recent = [e for e in strict.events_of("qp_infeasible") if e["time"] > end - 0.05]
@@ -97,7 +111,11 @@ def test_pulling_impulse_at_touchdown_fails_the_run(cfg):
     assert fast.t[-1] == pytest.approx(0.85, abs=0.002)
     failing = fast.events[-1]
     assert failing["kind"] == "failure" and failing["value"] == "foot_lifted"
-    at_impact = [e for e in fast.events_of("pulling_impulse") if e["time"] == pytest.approx(fast.t[-1], abs=1e-3)]
+    at_impact = [
+        e
+        for e in fast.events_of("pulling_impulse")
+        if e["time"] == pytest.approx(fast.t[-1], abs=1e-3)
+    ]
     culprit = [e for e in at_impact if e["leg"] == failing["leg"]]
     assert culprit and culprit[0]["value"] < -54.0 * 9.81 / 4 * 1e-3
     slower = fq.simulate(cfg.with_overrides({"gait.touchdown_speed": 0.5}), "fuzzy", 3.0)

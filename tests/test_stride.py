@@ -60,7 +60,9 @@ def test_fixed_point_and_jacobians(analysis):
     # the body moved S_L = 0.3 m and its pose repeats: hip 1.05 m high, body level to 2e-6 rad
     assert an.fixed_point[1] == pytest.approx(1.05, abs=1e-5)
     assert abs(an.fixed_point[2]) < 1e-5
-    np.testing.assert_allclose(an.fixed_point[3:6], [0.15, 1.075, 1.225], atol=1e-4)  # the foot pattern
+    np.testing.assert_allclose(
+        an.fixed_point[3:6], [0.15, 1.075, 1.225], atol=1e-4
+    )  # the foot pattern
 
 
 def test_eigenvalues_are_the_foot_placement_rule(analysis):
@@ -74,7 +76,9 @@ def test_eigenvalues_are_the_foot_placement_rule(analysis):
     (k1 up to 300 1/s) make the body forget a perturbation within one 3.4 s cycle, so all
     the memory of the gait is in the footholds."""
     _, an = analysis
-    np.testing.assert_allclose(np.sort_complex(an.eigenvalues[:3]), placement_eigenvalues(), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(
+        np.sort_complex(an.eigenvalues[:3]), placement_eigenvalues(), rtol=0, atol=1e-5
+    )
     assert np.all(np.abs(an.eigenvalues[3:]) < 1e-6)
     assert an.stable and an.spectral_radius == pytest.approx(0.17028, abs=1e-5)
 
@@ -107,7 +111,7 @@ def test_the_body_forgets_a_perturbation_within_a_cycle(analysis):
     top = np.argsort(-np.abs(lam))[:3]
     modes = np.column_stack([left[:, top].real, left[:, top].imag])
     _, s, vt = np.linalg.svd(modes.T)
-    body = vt[int(np.sum(s > 1e-10 * s[0])):].T
+    body = vt[int(np.sum(s > 1e-10 * s[0])) :].T
     assert body.shape == (9, 6)
     rng = np.random.default_rng(1)
     for _ in range(2):
@@ -177,8 +181,11 @@ def test_map_many_on_threads_equals_the_sequential_calls():
 def test_analysis_on_threads_equals_the_sequential_one():
     """The whole analysis (Newton, both Jacobians, the step sweep) with its stride maps
     on two threads equals the one-thread analysis exactly."""
-    a = analyze(StrideMap("paper", "fuzzy", workers=1), StrideMap("paper", "fuzzy").initial_guess(),
-                sweep=(1.0, 10.0))
+    a = analyze(
+        StrideMap("paper", "fuzzy", workers=1),
+        StrideMap("paper", "fuzzy").initial_guess(),
+        sweep=(1.0, 10.0),
+    )
     P = StrideMap("paper", "fuzzy", workers=2)
     b = analyze(P, P.initial_guess(), sweep=(1.0, 10.0))
     assert a.evaluations == b.evaluations

@@ -6,12 +6,12 @@ import json
 
 import numpy as np
 import pytest
+from conftest import require_module
 
 import fuzzyquad as fq
 from fuzzyquad.report.sweep_plots import plot_heatmap, plot_survival_curves
 from fuzzyquad.sweep import run_sweep, spec_from_dict
 from fuzzyquad.sweep.summary import SweepTable, wilson_interval
-from conftest import require_module
 
 require_module("pyarrow")
 
@@ -25,13 +25,32 @@ def _ok(controller, mass, push, seed):
 
 
 def _table(seeds=SEEDS, push=PUSH):
-    rows = [{"case_id": f"{c}{m}{p}{s}", "config": "paper", "controller": c, "baseline": False,
-             "perturbation:mass": m, "perturbation:push": p, "seed": s,
-             "status": "ok" if _ok(c, m, p, s) else "tracking_lost", "max_tracking_error_rad": m + p + s}
-            for c in ("fuzzy", "backstepping") for m in MASS for p in push for s in range(seeds)]
-    record = {"configs": ["paper"], "controllers": ["fuzzy", "backstepping"], "baseline": [], "seeds": seeds,
-              "measures": ["status", "max_tracking_error_rad"], "perturbation": {"mass": MASS, "push": push},
-              "parameters": {}}
+    rows = [
+        {
+            "case_id": f"{c}{m}{p}{s}",
+            "config": "paper",
+            "controller": c,
+            "baseline": False,
+            "perturbation:mass": m,
+            "perturbation:push": p,
+            "seed": s,
+            "status": "ok" if _ok(c, m, p, s) else "tracking_lost",
+            "max_tracking_error_rad": m + p + s,
+        }
+        for c in ("fuzzy", "backstepping")
+        for m in MASS
+        for p in push
+        for s in range(seeds)
+    ]
+    record = {
+        "configs": ["paper"],
+        "controllers": ["fuzzy", "backstepping"],
+        "baseline": [],
+        "seeds": seeds,
+        "measures": ["status", "max_tracking_error_rad"],
+        "perturbation": {"mass": MASS, "push": push},
+        "parameters": {},
+    }
     return SweepTable(rows, record)
 
 
@@ -40,7 +59,9 @@ def test_heatmap_shows_survival_fractions_and_medians():
     fig = plot_heatmap(table, "perturbation:mass", "perturbation:push")
     for ax, controller in zip(fig.axes, ("fuzzy", "backstepping")):
         shown = np.asarray(ax.images[0].get_array())
-        expected = [[np.mean([_ok(controller, m, p, s) for s in range(SEEDS)]) for m in MASS] for p in PUSH]
+        expected = [
+            [np.mean([_ok(controller, m, p, s) for s in range(SEEDS)]) for m in MASS] for p in PUSH
+        ]
         assert np.array_equal(shown, expected)
     fig = plot_heatmap(table, "perturbation:mass", "perturbation:push", "max_tracking_error_rad")
     shown = np.asarray(fig.axes[0].images[0].get_array())
@@ -75,12 +96,21 @@ def test_bad_axes_and_measures_are_named():
 def test_sweep_plot_command_on_a_sweep_folder(tmp_path, capsys):
     from fuzzyquad.cli import main
 
-    spec = spec_from_dict({"name": "p", "controllers": ["fuzzy", "backstepping"], "duration": 3.2,
-                           "perturbation": {"mass": [0.0, 0.5], "push": [0.0, 10.0]}})
+    spec = spec_from_dict(
+        {
+            "name": "p",
+            "controllers": ["fuzzy", "backstepping"],
+            "duration": 3.2,
+            "perturbation": {"mass": [0.0, 0.5], "push": [0.0, 10.0]},
+        }
+    )
     run_sweep(spec, tmp_path / "s", workers=1, progress=False)
     assert main(["sweep-plot", str(tmp_path / "s"), "--json"]) == 0
     written = json.loads(capsys.readouterr().out)["written"]
-    assert [p.rsplit("/", 1)[1] for p in written] == ["survival-mass-push.png", "max_tracking_error_rad-mass-push.png"]
+    assert [p.rsplit("/", 1)[1] for p in written] == [
+        "survival-mass-push.png",
+        "max_tracking_error_rad-mass-push.png",
+    ]
     assert main(["sweep-plot", str(tmp_path / "s"), "--x", "push", "--curves", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["written"][0].endswith("survival-push.png")
     assert main(["sweep-plot", str(tmp_path / "s"), "--x", "speed"]) == 2
@@ -90,14 +120,33 @@ def test_sweep_plot_command_on_a_sweep_folder(tmp_path, capsys):
 def test_baseline_panels_and_error_rows():
     """A baseline run without the parameter grid still fills its panel when a grid
     parameter is a facet; rows that raised are left out of the survival fractions."""
-    rows = [{"case_id": f"{c}{e}{m}{p}", "config": "paper", "controller": c, "baseline": c == "backstepping",
-             "perturbation:mass": m, "perturbation:push": p, "seed": 0,
-             **({"param:fuzzy.e_max": e} if c == "fuzzy" else {}),
-             "status": "error" if (c, m, p) == ("fuzzy", 1.0, 0.0) else "ok"}
-            for c, es in (("fuzzy", (0.05, 0.1)), ("backstepping", (None,))) for e in es for m in MASS for p in PUSH]
-    record = {"configs": ["paper"], "controllers": ["fuzzy"], "baseline": ["backstepping"], "seeds": 1,
-              "measures": ["status"], "perturbation": {"mass": MASS, "push": PUSH},
-              "parameters": {"fuzzy.e_max": [0.05, 0.1]}, "baseline_parameters": []}
+    rows = [
+        {
+            "case_id": f"{c}{e}{m}{p}",
+            "config": "paper",
+            "controller": c,
+            "baseline": c == "backstepping",
+            "perturbation:mass": m,
+            "perturbation:push": p,
+            "seed": 0,
+            **({"param:fuzzy.e_max": e} if c == "fuzzy" else {}),
+            "status": "error" if (c, m, p) == ("fuzzy", 1.0, 0.0) else "ok",
+        }
+        for c, es in (("fuzzy", (0.05, 0.1)), ("backstepping", (None,)))
+        for e in es
+        for m in MASS
+        for p in PUSH
+    ]
+    record = {
+        "configs": ["paper"],
+        "controllers": ["fuzzy"],
+        "baseline": ["backstepping"],
+        "seeds": 1,
+        "measures": ["status"],
+        "perturbation": {"mass": MASS, "push": PUSH},
+        "parameters": {"fuzzy.e_max": [0.05, 0.1]},
+        "baseline_parameters": [],
+    }
     fig = plot_heatmap(SweepTable(rows, record), "perturbation:mass", "perturbation:push")
     fuzzy, base = (np.asarray(ax.images[0].get_array()) for ax in fig.axes[:2])
     assert np.array_equal(base, np.ones((3, 2)))  # the baseline panel of the first facet is full

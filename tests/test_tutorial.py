@@ -14,7 +14,9 @@ def test_every_code_block_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     for i, block in enumerate(blocks):
-        exec(compile(block, f"{TUTORIAL.name} block {i + 1}", "exec"), namespace)  # noqa: S102 - our own docs
+        exec(compile(block, f"{TUTORIAL.name} block {i + 1}", "exec"), namespace)
     assert namespace["result"].ok and namespace["an"].spectral_radius < 1
-    assert (tmp_path / "tracking.png").stat().st_size > 0 and (tmp_path / "nominal_fuzzy.npz").exists()
+    assert (tmp_path / "tracking.png").stat().st_size > 0 and (
+        tmp_path / "nominal_fuzzy.npz"
+    ).exists()
     assert namespace["heavy"].total_mass == 58.0

@@ -5,15 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import random_state
 
 import fuzzyquad as fq
 from fuzzyquad.model.zmp import center_of_pressure, zmp_multibody
 
-from conftest import random_state
 
-
-@pytest.mark.parametrize("perturbations", [(), (fq.MassChange(1.0, 1.4),), (fq.TorquePulse(1.0, 0.15, 50.0),)],
-                         ids=["nominal", "mass", "push"])
+@pytest.mark.parametrize(
+    "perturbations",
+    [(), (fq.MassChange(1.0, 1.4),), (fq.TorquePulse(1.0, 0.15, 50.0),)],
+    ids=["nominal", "mass", "push"],
+)
 def test_two_routes_agree_over_a_run(perturbations):
     """Every sample of a 3 s walk: measured 1.1e-15 m apart (bound 1e-14 m; the issue asked for 1e-8),
     also after a mass change (the formula uses the plant in force) and during a push
@@ -49,9 +51,11 @@ def test_a_push_moves_the_multibody_zmp_by_tau_over_the_weight(robot):
 def test_static_pose_zmp_is_the_com(robot):
     """At rest the ZMP is the CoM's projection (the holding voltages' forces), both routes."""
     q = fq.model.standing_pose(robot, 1.05, foot_offsets=(0.05, -0.05, 0.1, -0.1))
-    v, forces = fq.model.holding_voltages(robot, q)
+    v, _forces = fq.model.holding_voltages(robot, q)
     qdd, f2 = fq.model.forward_dynamics(robot, q, np.zeros(11), v, "ABCD")
     com_x = fq.model.center_of_mass(robot, q)[0]
-    cop = center_of_pressure(fq.model.foot_positions(robot, q)[None], f2[None], np.ones((1, 4), bool))[0]
+    cop = center_of_pressure(
+        fq.model.foot_positions(robot, q)[None], f2[None], np.ones((1, 4), bool)
+    )[0]
     assert cop == pytest.approx(com_x, abs=1e-12)
     assert zmp_multibody(robot, q, np.zeros(11), qdd) == pytest.approx(com_x, abs=1e-12)

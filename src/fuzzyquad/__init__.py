@@ -12,28 +12,64 @@ motors, and the tools around it.
 
 from . import control, model, sim, stability
 from ._validate import preset_names
+from ._version import __version__
 from .config import Config, load_config, load_robot
 from .control import Backstepping, FuzzyBackstepping
-from .sim import (SCENARIOS, MassChange, SensorNoise, SimulationResult, TorquePulse, load_result, precompile,
-                  run_scenario, simulate)
 from .errors import (
     AnalysisError,
     ConfigError,
     FuzzyquadError,
     InputError,
     ReachError,
-    SingularContactError,
     SimulationFailed,
+    SingularContactError,
     SingularContactWarning,
 )
 from .params import Contact, Links, Motors, Robot, robot_from_dict
-
-from ._version import __version__
+from .sim import (
+    SCENARIOS,
+    MassChange,
+    SensorNoise,
+    SimulationResult,
+    TorquePulse,
+    load_result,
+    precompile,
+    run_scenario,
+    simulate,
+)
 
 __all__ = [
-    "model", "control", "sim", "stability", "load_robot", "preset_names", "robot_from_dict", "Robot", "Links", "Motors",
-    "Contact", "FuzzyquadError", "ConfigError", "InputError", "ReachError",
-    "SingularContactError", "SingularContactWarning", "SimulationFailed", "AnalysisError", "__version__",
-    "Config", "load_config", "FuzzyBackstepping", "Backstepping", "simulate", "run_scenario", "precompile",
-    "SimulationResult", "load_result", "SCENARIOS", "MassChange", "TorquePulse", "SensorNoise",
+    "model",
+    "control",
+    "sim",
+    "stability",
+    "load_robot",
+    "preset_names",
+    "robot_from_dict",
+    "Robot",
+    "Links",
+    "Motors",
+    "Contact",
+    "FuzzyquadError",
+    "ConfigError",
+    "InputError",
+    "ReachError",
+    "SingularContactError",
+    "SingularContactWarning",
+    "SimulationFailed",
+    "AnalysisError",
+    "__version__",
+    "Config",
+    "load_config",
+    "FuzzyBackstepping",
+    "Backstepping",
+    "simulate",
+    "run_scenario",
+    "precompile",
+    "SimulationResult",
+    "load_result",
+    "SCENARIOS",
+    "MassChange",
+    "TorquePulse",
+    "SensorNoise",
 ]

@@ -28,10 +28,20 @@ LIBRARIES = ("numpy", "scipy", "numba", "llvmlite", "mujoco")
 
 
 def _files(folders: tuple[str, ...] | None) -> list[Path]:
-    files = [p for p in PACKAGE.rglob("*") if p.suffix in (".py", ".toml") and "__pycache__" not in p.parts]
+    files = [
+        p
+        for p in PACKAGE.rglob("*")
+        if p.suffix in (".py", ".toml") and "__pycache__" not in p.parts
+    ]
     if folders is not None:  # the modules of these folders and the top-level ones
-        files = [p for p in files if p.suffix == ".py" and (len(p.relative_to(PACKAGE).parts) == 1
-                                                            or p.relative_to(PACKAGE).parts[0] in folders)]
+        files = [
+            p
+            for p in files
+            if p.suffix == ".py"
+            and (
+                len(p.relative_to(PACKAGE).parts) == 1 or p.relative_to(PACKAGE).parts[0] in folders
+            )
+        ]
     return sorted(files, key=lambda p: p.relative_to(PACKAGE).as_posix())
 
 
@@ -75,8 +85,11 @@ def versions() -> dict[str, str | None]:
     (``None`` for one that is not installed), read from the installed metadata."""
     from ._version import __version__
 
-    return {"python": platform.python_version(), "fuzzyquad": __version__,
-            **{name: _version(name) for name in LIBRARIES}}
+    return {
+        "python": platform.python_version(),
+        "fuzzyquad": __version__,
+        **{name: _version(name) for name in LIBRARIES},
+    }
 
 
 def code_identity() -> dict[str, object]:

@@ -76,7 +76,9 @@ class WorkerPool(ProcessPoolExecutor):
 
     def stop(self) -> None:
         """Drop the queued jobs and end the workers now (their running jobs are lost)."""
-        processes = list((self._processes or {}).values())  # the pool's own table (Python 3.11-3.14)
+        processes = list(
+            (self._processes or {}).values()
+        )  # the pool's own table (Python 3.11-3.14)
         self.shutdown(wait=False, cancel_futures=True)
         for process in processes:
             if process.is_alive():

@@ -70,7 +70,9 @@ def write_atomic(path, data: str | bytes | Callable[[IO[Any]], Any], *, text: bo
     elif callable(data):
         write = data
     else:
-        raise TypeError(f"data: expected str, bytes or a function of a file, got {type(data).__name__}")
+        raise TypeError(
+            f"data: expected str, bytes or a function of a file, got {type(data).__name__}"
+        )
     path = Path(path)
     fd, tmp = _temporary(path)
     with _removed_on_error(tmp, path):
@@ -149,7 +151,9 @@ def _named(exc: OSError, path: Path) -> OSError:
 
 def _commit(tmp: Path, path: Path) -> None:
     """Give the written temporary file its final mode and name, and make the rename durable."""
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes the file private (0600); give it a normal file's mode
+    os.chmod(
+        tmp, 0o666 & ~_umask()
+    )  # mkstemp makes the file private (0600); give it a normal file's mode
     os.replace(tmp, path)
     _fsync_dir(path.parent)
 
@@ -240,5 +244,7 @@ def read_user_text(path, what: str, error: type[Exception]) -> str:
     except UnicodeDecodeError as exc:
         # decoded here rather than by read_text so that the message can name the byte: the
         # codec's own message does not say which file, and a traceback says less still
-        raise error(f"{path}: not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}); "
-                    f"a {what} must be saved as UTF-8") from None
+        raise error(
+            f"{path}: not UTF-8 text (byte {data[exc.start]:#04x} at offset {exc.start}); "
+            f"a {what} must be saved as UTF-8"
+        ) from None

@@ -65,8 +65,10 @@ def _folder_name() -> str:
     # numba's cache index does not record NUMBA_BOUNDSCHECK: bounds-checked machine code
     # gets a folder of its own, or a checked run could load unchecked code (and the reverse)
     checked = "-boundscheck" if _numba_config.BOUNDSCHECK else ""
-    return (f"{kernel_source_hash()[:16]}-numba{numba.__version__}"
-            f"-py{sys.version_info[0]}{sys.version_info[1]}{checked}")
+    return (
+        f"{kernel_source_hash()[:16]}-numba{numba.__version__}"
+        f"-py{sys.version_info[0]}{sys.version_info[1]}{checked}"
+    )
 
 
 def _usable(folder: Path) -> bool:
@@ -83,7 +85,9 @@ def _prune(base: Path, keep: str) -> None:
     """Remove sibling cache folders (of other sources) unused for :data:`KEEP_DAYS` days."""
     limit = time.time() - KEEP_DAYS * 86400.0
     try:
-        siblings = [p for p in base.iterdir() if p.is_dir() and p.name != keep and (p / _MARKER).exists()]
+        siblings = [
+            p for p in base.iterdir() if p.is_dir() and p.name != keep and (p / _MARKER).exists()
+        ]
     except OSError:
         return
     for p in siblings:
@@ -110,7 +114,9 @@ def kernel_cache_dir() -> Path:
             if new:
                 _prune(base, name)
             return folder
-    raise OSError(f"no writable folder for numba's cache (tried {_base() / name} and the temporary folder)")
+    raise OSError(
+        f"no writable folder for numba's cache (tried {_base() / name} and the temporary folder)"
+    )
 
 
 def njit(*args, **options):

@@ -11,15 +11,26 @@ import copy
 import dataclasses
 import math
 import tomllib
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from ._files import read_user_text
 from .errors import ConfigError
 
-__all__ = ["number", "vector", "check", "set_field", "preset_names", "read_toml", "undot", "merge",
-           "build", "resolve"]
+__all__ = [
+    "number",
+    "vector",
+    "check",
+    "set_field",
+    "preset_names",
+    "read_toml",
+    "undot",
+    "merge",
+    "build",
+    "resolve",
+]
 
 
 def number(value: Any, where: str) -> float:
@@ -28,7 +39,9 @@ def number(value: Any, where: str) -> float:
     try:
         value = float(value)
     except OverflowError:  # an integer beyond the floats (TOML's integers have no bound)
-        raise ConfigError(f"{where}: must be finite, got an integer of {value.bit_length()} bits") from None
+        raise ConfigError(
+            f"{where}: must be finite, got an integer of {value.bit_length()} bits"
+        ) from None
     if not math.isfinite(value):
         raise ConfigError(f"{where}: must be finite, got {value!r}")
     return value
@@ -55,8 +68,14 @@ def vector(value: Any, n: int, where: str, *, broadcast: bool = False) -> tuple[
     return tuple(number(v, f"{where}[{i}]") for i, v in enumerate(items))
 
 
-def check(values: tuple[float, ...] | float, where: str, *, low: float, strict: bool,
-           high: float | None = None) -> None:
+def check(
+    values: tuple[float, ...] | float,
+    where: str,
+    *,
+    low: float,
+    strict: bool,
+    high: float | None = None,
+) -> None:
     seq = values if isinstance(values, tuple) else (values,)
     for i, v in enumerate(seq):
         name = f"{where}[{i}]" if isinstance(values, tuple) else where
@@ -80,14 +99,20 @@ def preset_names() -> list[str]:
 def read_toml(source: str | Path) -> tuple[dict[str, Any], str]:
     """Read a preset by name or a file by path; return (data, label for messages)."""
     text: str
-    if isinstance(source, Path) or any(ch in str(source) for ch in "/\\") or str(source).endswith(".toml"):
+    if (
+        isinstance(source, Path)
+        or any(ch in str(source) for ch in "/\\")
+        or str(source).endswith(".toml")
+    ):
         path = Path(source)
         label = str(path)
         text = read_user_text(path, "parameter file", ConfigError)
     else:
         name = str(source)
         if name not in preset_names():
-            raise ConfigError(f"unknown preset {name!r}; shipped presets: {', '.join(preset_names())}")
+            raise ConfigError(
+                f"unknown preset {name!r}; shipped presets: {', '.join(preset_names())}"
+            )
         label = f"{name}.toml"
         text = (resources.files("fuzzyquad") / "presets" / label).read_text(encoding="utf-8")
     try:
@@ -113,7 +138,9 @@ def undot(mapping: Mapping[str, Any], label: str) -> dict[str, Any]:
     return out
 
 
-def merge(base: dict[str, Any], over: Mapping[str, Any], label: str, prefix: str = "") -> dict[str, Any]:
+def merge(
+    base: dict[str, Any], over: Mapping[str, Any], label: str, prefix: str = ""
+) -> dict[str, Any]:
     out = copy.deepcopy(base)
     for key, value in over.items():
         where = f"{prefix}{key}"
@@ -134,9 +161,14 @@ def build(cls: type, table: Any, section: str) -> Any:
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(table) - names, key=str)  # a dict built in code may have keys of any type
     if unknown:
-        raise ConfigError(f"{section}.{unknown[0]}: unknown key (known: {', '.join(sorted(names))})")
-    required = [f.name for f in dataclasses.fields(cls)
-                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+        raise ConfigError(
+            f"{section}.{unknown[0]}: unknown key (known: {', '.join(sorted(names))})"
+        )
+    required = [
+        f.name
+        for f in dataclasses.fields(cls)
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
     missing = [n for n in required if n not in table]
     if missing:
         raise ConfigError(f"{section}.{missing[0]}: missing required key")
@@ -149,7 +181,11 @@ MAX_BASE_DEPTH = 32
 
 def _is_path(source: str | Path) -> bool:
     """Whether ``source`` names a file (else a shipped preset), as :func:`read_toml` reads it."""
-    return isinstance(source, Path) or any(ch in str(source) for ch in "/\\") or str(source).endswith(".toml")
+    return (
+        isinstance(source, Path)
+        or any(ch in str(source) for ch in "/\\")
+        or str(source).endswith(".toml")
+    )
 
 
 def _identity(source: str | Path) -> str:
@@ -162,7 +198,9 @@ def _identity(source: str | Path) -> str:
         return str(Path(source).absolute())
 
 
-def resolve(source: str | Path, seen: tuple[tuple[str, str], ...] = ()) -> tuple[dict[str, Any], str]:
+def resolve(
+    source: str | Path, seen: tuple[tuple[str, str], ...] = ()
+) -> tuple[dict[str, Any], str]:
     """A parameter file with its chain of ``base`` files merged under it; returns (data, label).
 
     A relative ``base`` path is looked for beside the file that names it (a shipped preset's
@@ -186,10 +224,14 @@ def resolve(source: str | Path, seen: tuple[tuple[str, str], ...] = ()) -> tuple
         except OSError:  # e.g. a name too long: read_toml names the failure
             found = True
         if not found:
-            raise ConfigError(f"{label}: base: no such parameter file {base!r} (looked for {candidate})")
+            raise ConfigError(
+                f"{label}: base: no such parameter file {base!r} (looked for {candidate})"
+            )
         base = str(candidate)
     if _identity(base) in {identity for identity, _ in here}:
-        chain = " -> ".join([lab for _, lab in here] + [Path(base).name if _is_path(base) else f"{base}.toml"])
+        chain = " -> ".join(
+            [lab for _, lab in here] + [Path(base).name if _is_path(base) else f"{base}.toml"]
+        )
         raise ConfigError(f"{label}: base: circular chain of base files: {chain}")
     if len(here) >= MAX_BASE_DEPTH:
         raise ConfigError(f"{label}: base: a chain of more than {MAX_BASE_DEPTH} base files")

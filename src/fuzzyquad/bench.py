@@ -47,8 +47,18 @@ from ._cores import usable_cores
 from ._jit import njit
 from .errors import InputError
 
-__all__ = ["bench_model", "bench_walk", "bench_stability", "bench_plants", "run_suite", "format_suite",
-           "SuiteSizes", "TARGETS", "REQUIRED_KEYS", "main"]
+__all__ = [
+    "bench_model",
+    "bench_walk",
+    "bench_stability",
+    "bench_plants",
+    "run_suite",
+    "format_suite",
+    "SuiteSizes",
+    "TARGETS",
+    "REQUIRED_KEYS",
+    "main",
+]
 
 
 @njit(error_model="numpy")
@@ -104,16 +114,26 @@ def bench_model(preset: str = "paper", calls: int = 20000, repeats: int = 7) -> 
     qext = np.zeros(11)
     fh = model.foot_positions(robot, Q[0])
     qdd, forces, qdp, imp = np.empty(11), np.empty((4, 2)), np.empty(11), np.empty((4, 2))
-    out = {"benchmark": "model", "preset": preset, "calls_per_run": calls, "repeats": repeats,
-           "unit": "microseconds per evaluation", "results": {}}
+    out = {
+        "benchmark": "model",
+        "preset": preset,
+        "calls_per_run": calls,
+        "repeats": repeats,
+        "unit": "microseconds per evaluation",
+        "results": {},
+    }
     res = out["results"]
     for stance in ("ABCD", "BCD", ""):
         mask = model.stance_mask(stance)
-        med, lo, hi = _median_us(lambda: _loop_fd(A, Q, QD, V, mask, qext, fh, qdd, forces), calls, repeats)
+        med, lo, hi = _median_us(
+            lambda mask=mask: _loop_fd(A, Q, QD, V, mask, qext, fh, qdd, forces), calls, repeats
+        )
         res[f"forward_dynamics_jit[{stance or 'none'}]"] = {"median": med, "min": lo, "max": hi}
     for stance in ("ABCD", "ABD"):
         mask = model.stance_mask(stance)
-        med, lo, hi = _median_us(lambda: _loop_impact(A, Q, QD, mask, qdp, imp), calls, repeats)
+        med, lo, hi = _median_us(
+            lambda mask=mask: _loop_impact(A, Q, QD, mask, qdp, imp), calls, repeats
+        )
         res[f"impact_jit[{stance}]"] = {"median": med, "min": lo, "max": hi}
     n_py = min(calls, max(calls // 10, 100))  # at most the states there are
 
@@ -123,12 +143,19 @@ def bench_model(preset: str = "paper", calls: int = 20000, repeats: int = 7) -> 
 
     med, lo, hi = _median_us(py_fd, n_py, repeats)
     res["forward_dynamics_python_api[ABCD]"] = {"median": med, "min": lo, "max": hi}
-    out["machine"] = {"python": sys.version.split()[0], "numba": nb.__version__, "numpy": np.__version__,
-                      "platform": platform.platform(), "processor": platform.machine()}
+    out["machine"] = {
+        "python": sys.version.split()[0],
+        "numba": nb.__version__,
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+        "processor": platform.machine(),
+    }
     return out
 
 
-def bench_walk(preset: str = "paper", duration: float = 20.0, repeats: int = 5, controller: str = "fuzzy") -> dict:
+def bench_walk(
+    preset: str = "paper", duration: float = 20.0, repeats: int = 5, controller: str = "fuzzy"
+) -> dict:
     """Wall time and real-time factor of the nominal walk, median over ``repeats`` runs.
 
     The first call (numba compilation or cache loading) is timed separately and not
@@ -150,21 +177,41 @@ def bench_walk(preset: str = "paper", duration: float = 20.0, repeats: int = 5, 
         status = r.status
     med = statistics.median(walls)
     return {
-        "benchmark": "walk", "preset": preset, "controller": controller, "simulated_s": duration,
-        "repeats": repeats, "status": status, "wall_s": {"median": med, "min": min(walls), "max": max(walls)},
-        "real_time_factor": {"median": duration / med, "min": duration / max(walls), "max": duration / min(walls)},
+        "benchmark": "walk",
+        "preset": preset,
+        "controller": controller,
+        "simulated_s": duration,
+        "repeats": repeats,
+        "status": status,
+        "wall_s": {"median": med, "min": min(walls), "max": max(walls)},
+        "real_time_factor": {
+            "median": duration / med,
+            "min": duration / max(walls),
+            "max": duration / min(walls),
+        },
         "microseconds_per_control_sample": med / (duration / cfg.control.sample_time) * 1e6,
         "first_call_s": first,
-        "machine": {"python": sys.version.split()[0], "numba": nb.__version__, "numpy": np.__version__,
-                    "platform": platform.platform(), "processor": platform.machine()},
+        "machine": {
+            "python": sys.version.split()[0],
+            "numba": nb.__version__,
+            "numpy": np.__version__,
+            "platform": platform.platform(),
+            "processor": platform.machine(),
+        },
     }
 
 
 def _machine() -> dict:
     import os
 
-    return {"python": sys.version.split()[0], "numba": nb.__version__, "numpy": np.__version__,
-            "platform": platform.platform(), "processor": platform.machine(), "cores": os.cpu_count()}
+    return {
+        "python": sys.version.split()[0],
+        "numba": nb.__version__,
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+        "processor": platform.machine(),
+        "cores": os.cpu_count(),
+    }
 
 
 def bench_stability(preset: str = "paper", repeats: int = 3, controller: str = "fuzzy") -> dict:
@@ -196,11 +243,17 @@ def bench_stability(preset: str = "paper", repeats: int = 3, controller: str = "
         m = margins(preset, controller)
         margin.append(time.perf_counter() - t0)
     return {
-        "benchmark": "stability", "preset": preset, "controller": controller, "repeats": repeats,
-        "stride_map_s": statistics.median(stride), "poincare_s": statistics.median(poincare),
-        "poincare_evaluations": evaluations, "margins_s": statistics.median(margin),
+        "benchmark": "stability",
+        "preset": preset,
+        "controller": controller,
+        "repeats": repeats,
+        "stride_map_s": statistics.median(stride),
+        "poincare_s": statistics.median(poincare),
+        "poincare_evaluations": evaluations,
+        "margins_s": statistics.median(margin),
         "margin_evaluations": {k: getattr(m, k).evaluations for k in ("mass", "push", "noise")},
-        "spectral_radius": an.spectral_radius, "machine": _machine(),
+        "spectral_radius": an.spectral_radius,
+        "machine": _machine(),
     }
 
 
@@ -210,8 +263,11 @@ def bench_plants(repeats: int = 3, controller: str = "fuzzy") -> dict:
     limits in the QP and the plant), and MuJoCo as the plant on `paper`."""
     from .sim import simulate
 
-    cases = {"native_paper": ("paper", "native"), "native_rated": ("rated", "native"),
-             "mujoco_paper": ("paper", "mujoco")}
+    cases = {
+        "native_paper": ("paper", "native"),
+        "native_rated": ("rated", "native"),
+        "mujoco_paper": ("paper", "mujoco"),
+    }
     for preset, engine in cases.values():
         simulate(preset, controller, 0.05, engine=engine)  # warm-up
     walls = {k: [] for k in cases}
@@ -226,9 +282,12 @@ def bench_plants(repeats: int = 3, controller: str = "fuzzy") -> dict:
     for name in cases:
         med = statistics.median(walls[name])
         out[name] = {"wall_s": med, "real_time_factor": 20.0 / med, "status": status[name]}
-    out["native_over_mujoco"] = out["native_paper"]["real_time_factor"] / out["mujoco_paper"]["real_time_factor"]
+    out["native_over_mujoco"] = (
+        out["native_paper"]["real_time_factor"] / out["mujoco_paper"]["real_time_factor"]
+    )
     out["machine"] = _machine()
     return out
+
 
 # =============================================================================== the suite
 # The wrappers below call the kernels over arrays of states, as the compiled loop does.
@@ -252,7 +311,9 @@ def _states_reduced_then_rates(A, Q, QD, V, S, qext, qdd, forces, W, repeats):
     for k in range(Q.shape[0]):
         reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, KNOWN_NOTHING, W)
         for _ in range(repeats):
-            reduced_dynamics_k(A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, KNOWN_POSITION, W)
+            reduced_dynamics_k(
+                A, Q[k], QD[k], V[k], S[k], qext, qdd, forces, True, KNOWN_POSITION, W
+            )
             acc += qdd[0]
     return acc
 
@@ -275,7 +336,24 @@ def _states_kkt(A, Q, QD, V, S, qext, FH, qdd, forces):
 def _states_control(nominal, ctrl, fuzzy, Q, QD, S, TH, THD, THDD, v, k1, k2, lam, ws, model_ws):
     acc = 0.0
     for k in range(Q.shape[0]):
-        control_k(nominal, ctrl, fuzzy, Q[k], QD[k], S[k], TH[k], THD[k], THDD[k], v, k1, k2, lam, False, ws, model_ws)
+        control_k(
+            nominal,
+            ctrl,
+            fuzzy,
+            Q[k],
+            QD[k],
+            S[k],
+            TH[k],
+            THD[k],
+            THDD[k],
+            v,
+            k1,
+            k2,
+            lam,
+            False,
+            ws,
+            model_ws,
+        )
         acc += v[0]
     return acc
 
@@ -336,21 +414,35 @@ class SuiteSizes:
     reproduce_quick: bool = False
 
     def __post_init__(self):
-        for name in ("repeats", "calls", "stability_repeats", "sweep_cases", "sweep_repeats", "startup_repeats"):
+        for name in (
+            "repeats",
+            "calls",
+            "stability_repeats",
+            "sweep_cases",
+            "sweep_repeats",
+            "startup_repeats",
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise InputError(f"bench sizes: {name}: expected a positive integer, got {v!r}")
         for name in ("walk_duration", "mujoco_duration", "sweep_duration"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InputError(f"bench sizes: {name}: expected a positive number of seconds, got {v!r}")
+                raise InputError(
+                    f"bench sizes: {name}: expected a positive number of seconds, got {v!r}"
+                )
 
 
 #: The targets: (key, comparison, threshold, what it means).
 TARGETS = (
     ("walk_rtf", ">=", 250.0, "real-time factor of the nominal 20 s walk"),
     ("speedup_vs_mujoco", ">=", 2.5, "native walk over the MuJoCo-plant walk, same run"),
-    ("speedup_vs_mujoco_floor", ">=", 2.5, "native walk over mj_step + the controller step alone (a floor)"),
+    (
+        "speedup_vs_mujoco_floor",
+        ">=",
+        2.5,
+        "native walk over mj_step + the controller step alone (a floor)",
+    ),
     ("cold_start_s", "<", 20.0, "first `fuzzyquad simulate nominal`, empty numba cache"),
     ("warm_start_s", "<", 2.0, "a later `fuzzyquad simulate nominal`, filled cache"),
     ("poincare_s", "<", 2.0, "a full Poincare analysis"),
@@ -362,20 +454,54 @@ TARGETS = (
 
 #: Keys every suite result has (a number, or null with a note in ``notes``).
 REQUIRED_KEYS = (
-    "walk_rtf", "walk_wall_s", "walk_peak_mb", "walk_tracemalloc_peak_mb", "mujoco_walk_rtf", "mujoco_walk_wall_s",
-    "speedup_vs_mujoco", "dynamics_us", "dynamics_known_position_us", "dynamics_kkt_us", "impact_us",
-    "controller_step_us", "fuzzy_us",
-    "loop_us_per_sample", "stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s", "sweep_cases_per_s",
-    "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1",
+    "walk_rtf",
+    "walk_wall_s",
+    "walk_peak_mb",
+    "walk_tracemalloc_peak_mb",
+    "mujoco_walk_rtf",
+    "mujoco_walk_wall_s",
+    "speedup_vs_mujoco",
+    "dynamics_us",
+    "dynamics_known_position_us",
+    "dynamics_kkt_us",
+    "impact_us",
+    "controller_step_us",
+    "fuzzy_us",
+    "loop_us_per_sample",
+    "stride_map_s",
+    "poincare_s",
+    "poincare_one_thread_s",
+    "margin_s",
+    "sweep_cases_per_s",
+    "sweep_cases_per_s_1",
+    "sweep_cases_per_s_2",
+    "sweep_cases_per_s_dask",
+    "sweep_speedup_2_over_1",
     "sweep_dask_over_local",
-    "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb", "cold_start_s", "cold_start_one_process_s",
-    "warm_start_s", "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor",
+    "reproduce_s",
+    "reproduce_peak_mb",
+    "reproduce_tree_peak_mb",
+    "cold_start_s",
+    "cold_start_one_process_s",
+    "warm_start_s",
+    "mujoco_step_us",
+    "mujoco_floor_rtf",
+    "speedup_vs_mujoco_floor",
 )
 
-_UNITS = {"walk_rtf": "x", "mujoco_walk_rtf": "x", "speedup_vs_mujoco": "x", "mujoco_floor_rtf": "x",
-          "speedup_vs_mujoco_floor": "x", "sweep_speedup_2_over_1": "x",
-          "sweep_dask_over_local": "x", "sweep_cases_per_s": "cases/s", "sweep_cases_per_s_1": "cases/s",
-          "sweep_cases_per_s_2": "cases/s", "sweep_cases_per_s_dask": "cases/s"}
+_UNITS = {
+    "walk_rtf": "x",
+    "mujoco_walk_rtf": "x",
+    "speedup_vs_mujoco": "x",
+    "mujoco_floor_rtf": "x",
+    "speedup_vs_mujoco_floor": "x",
+    "sweep_speedup_2_over_1": "x",
+    "sweep_dask_over_local": "x",
+    "sweep_cases_per_s": "cases/s",
+    "sweep_cases_per_s_1": "cases/s",
+    "sweep_cases_per_s_2": "cases/s",
+    "sweep_cases_per_s_dask": "cases/s",
+}
 
 
 def _unit(key):
@@ -408,8 +534,14 @@ def _suite_machine() -> dict:
             versions[name] = version(name)
         except PackageNotFoundError:
             versions[name] = None
-    return {"cpu": _cpu_model(), "cores": os.cpu_count(), "usable_cores": usable_cores(),
-            "platform": platform.platform(), "machine": platform.machine(), "versions": versions}
+    return {
+        "cpu": _cpu_model(),
+        "cores": os.cpu_count(),
+        "usable_cores": usable_cores(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "versions": versions,
+    }
 
 
 def _median(xs):
@@ -511,11 +643,20 @@ def run_measured(cmd, *, env=None, cwd=None, sample_tree: bool = False) -> dict:
     import tempfile
     import threading
 
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err, \
-            tempfile.NamedTemporaryFile("r", suffix=".maxrss") as maxrss:
+    with (
+        tempfile.TemporaryFile() as out,
+        tempfile.TemporaryFile() as err,
+        tempfile.NamedTemporaryFile("r", suffix=".maxrss") as maxrss,
+    ):
         t0 = time.perf_counter()
-        proc = subprocess.Popen([sys.executable, "-c", _LAUNCHER, maxrss.name, *cmd], env=env, cwd=cwd, stdout=out,
-                                stderr=err, stdin=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            [sys.executable, "-c", _LAUNCHER, maxrss.name, *cmd],
+            env=env,
+            cwd=cwd,
+            stdout=out,
+            stderr=err,
+            stdin=subprocess.DEVNULL,
+        )
         peak = [0]
         stop = threading.Event()
 
@@ -540,9 +681,14 @@ def run_measured(cmd, *, env=None, cwd=None, sample_tree: bool = False) -> dict:
             peak_mb = _maxrss_mib(int(Path(maxrss.name).read_text()))
         except ValueError:  # the launcher itself failed: its own figure is all there is
             peak_mb = _maxrss_mib(ru.ru_maxrss)
-        return {"wall_s": wall, "returncode": proc.returncode, "stdout": out.read().decode(errors="replace"),
-                "stderr": err.read().decode(errors="replace"), "peak_mb": peak_mb,
-                "tree_peak_mb": peak[0] / 2**20 if sampler is not None else None}
+        return {
+            "wall_s": wall,
+            "returncode": proc.returncode,
+            "stdout": out.read().decode(errors="replace"),
+            "stderr": err.read().decode(errors="replace"),
+            "peak_mb": peak_mb,
+            "tree_peak_mb": peak[0] / 2**20 if sampler is not None else None,
+        }
 
 
 def _fuzzyquad_command() -> list[str]:
@@ -566,13 +712,23 @@ def _walk_states(result, calls):
     if idx.size < calls:  # a short walk: cycle through its samples
         idx = np.resize(idx, calls)
     dt = result.meta["sample_time"]
-    thdd = np.gradient(result.theta_desired_dot, dt, axis=0) if n > 1 else np.zeros_like(result.theta_desired_dot)
+    thdd = (
+        np.gradient(result.theta_desired_dot, dt, axis=0)
+        if n > 1
+        else np.zeros_like(result.theta_desired_dot)
+    )
     c = np.ascontiguousarray
-    return {"q": c(result.q[idx]), "qd": c(result.qd[idx]), "v": c(result.voltages[idx]),
-            "stance": c(result.stance[idx]), "th_d": c(result.theta_desired[idx]),
-            "thd_d": c(result.theta_desired_dot[idx]), "thdd_d": c(thdd[idx]),
-            "e": c(result.q[idx, 2:] - result.theta_desired[idx]),
-            "edot": c(result.qd[idx, 2:] - result.theta_desired_dot[idx])}
+    return {
+        "q": c(result.q[idx]),
+        "qd": c(result.qd[idx]),
+        "v": c(result.voltages[idx]),
+        "stance": c(result.stance[idx]),
+        "th_d": c(result.theta_desired[idx]),
+        "thd_d": c(result.theta_desired_dot[idx]),
+        "thdd_d": c(thdd[idx]),
+        "e": c(result.q[idx, 2:] - result.theta_desired[idx]),
+        "edot": c(result.qd[idx, 2:] - result.theta_desired_dot[idx]),
+    }
 
 
 def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
@@ -600,23 +756,46 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
     W, ws = dyn_work(), ctrl_work()
     all_feet = np.ones(4, dtype=np.bool_)
     fns = {
-        "dynamics_us": lambda: _states_reduced(A, S["q"], S["qd"], S["v"], S["stance"], qext, qdd, forces, W),
-        "dynamics_pair_us": lambda: _states_reduced_then_rates(A, S["q"], S["qd"], S["v"], S["stance"], qext, qdd,
-                                                               forces, W, _KNOWN_POSITION_REPEATS),
-        "dynamics_kkt_us": lambda: _states_kkt(A, S["q"], S["qd"], S["v"], S["stance"], qext, FH, qdd, forces),
+        "dynamics_us": lambda: _states_reduced(
+            A, S["q"], S["qd"], S["v"], S["stance"], qext, qdd, forces, W
+        ),
+        "dynamics_pair_us": lambda: _states_reduced_then_rates(
+            A, S["q"], S["qd"], S["v"], S["stance"], qext, qdd, forces, W, _KNOWN_POSITION_REPEATS
+        ),
+        "dynamics_kkt_us": lambda: _states_kkt(
+            A, S["q"], S["qd"], S["v"], S["stance"], qext, FH, qdd, forces
+        ),
         "impact_us": lambda: _loop_impact(A, S["q"], S["qd"], all_feet, qdp, imp),
-        "controller_step_us": lambda: _states_control(controller.robot.arrays, controller.arrays,
-                                                      controller.fuzzy.arrays, S["q"], S["qd"], S["stance"],
-                                                      S["th_d"], S["thd_d"], S["thdd_d"], v, k1, k2, lam, ws, W),
+        "controller_step_us": lambda: _states_control(
+            controller.robot.arrays,
+            controller.arrays,
+            controller.fuzzy.arrays,
+            S["q"],
+            S["qd"],
+            S["stance"],
+            S["th_d"],
+            S["thd_d"],
+            S["thdd_d"],
+            v,
+            k1,
+            k2,
+            lam,
+            ws,
+            W,
+        ),
         "fuzzy_us": lambda: _states_fuzzy(controller.fuzzy.arrays, S["e"], S["edot"], k1, k2),
     }
     for fn in fns.values():
         fn()  # compile the wrapper, load the kernels
     times = _interleaved(fns, repeats)
     out = {k: _median(t) / calls * 1e6 for k, t in times.items()}
-    out["kernel_spread_us"] = {k: {kk: vv / calls * 1e6 if kk != "n" else vv for kk, vv in _spread(t).items()}
-                               for k, t in times.items()}
-    out["dynamics_known_position_us"] = (out.pop("dynamics_pair_us") - out["dynamics_us"]) / _KNOWN_POSITION_REPEATS
+    out["kernel_spread_us"] = {
+        k: {kk: vv / calls * 1e6 if kk != "n" else vv for kk, vv in _spread(t).items()}
+        for k, t in times.items()
+    }
+    out["dynamics_known_position_us"] = (
+        out.pop("dynamics_pair_us") - out["dynamics_us"]
+    ) / _KNOWN_POSITION_REPEATS
     out["four_feet_fraction"] = float(np.mean(S["stance"].all(axis=1)))
     return out
 
@@ -632,9 +811,17 @@ def _mujoco_steps(result, robot, calls: int):
     from .sim.mujoco_engine import MujocoOptions
 
     opt = MujocoOptions()
-    model = mujoco.MjModel.from_xml_string(to_mjcf(robot, foot_radius=opt.foot_radius, timestep=opt.timestep,
-                                                   integrator=opt.integrator, cone=opt.cone,
-                                                   impratio=opt.impratio, solref=opt.solref))
+    model = mujoco.MjModel.from_xml_string(
+        to_mjcf(
+            robot,
+            foot_radius=opt.foot_radius,
+            timestep=opt.timestep,
+            integrator=opt.integrator,
+            cone=opt.cone,
+            impratio=opt.impratio,
+            solref=opt.solref,
+        )
+    )
     data = mujoco.MjData(model)
     S = _walk_states(result, calls)
     T = export_coordinates()
@@ -674,24 +861,53 @@ def bench_mujoco_floor(cfg, result, duration: float, calls: int, repeats: int) -
     controller = resolve_controller("fuzzy", cfg)
     steps = _mujoco_steps(result, cfg.robot, calls)
     S = _walk_states(result, calls)
-    v, k1, k2, lam, ws, W = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2)), ctrl_work(), dyn_work()
+    v, k1, k2, lam, ws, W = (
+        np.empty(8),
+        np.empty(9),
+        np.empty(9),
+        np.empty((4, 2)),
+        ctrl_work(),
+        dyn_work(),
+    )
 
     def control():
-        _states_control(controller.robot.arrays, controller.arrays, controller.fuzzy.arrays, S["q"], S["qd"],
-                        S["stance"], S["th_d"], S["thd_d"], S["thdd_d"], v, k1, k2, lam, ws, W)
+        _states_control(
+            controller.robot.arrays,
+            controller.arrays,
+            controller.fuzzy.arrays,
+            S["q"],
+            S["qd"],
+            S["stance"],
+            S["th_d"],
+            S["thd_d"],
+            S["thdd_d"],
+            v,
+            k1,
+            k2,
+            lam,
+            ws,
+            W,
+        )
 
     def walk():
         _require_ok(simulate(cfg, "fuzzy", duration))
 
     control()
     times = _interleaved({"walk": walk, "mj_step": steps, "control": control}, repeats)
-    per_round = [(duration / w) / (1e3 / ((m + c) / calls * 1e6))
-                 for w, m, c in zip(times["walk"], times["mj_step"], times["control"])]
+    per_round = [
+        (duration / w) / (1e3 / ((m + c) / calls * 1e6))
+        for w, m, c in zip(times["walk"], times["mj_step"], times["control"])
+    ]
     step_us = _median(times["mj_step"]) / calls * 1e6
     control_us = _median(times["control"]) / calls * 1e6
-    return {"mujoco_step_us": step_us, "floor_controller_us": control_us,
-            "mujoco_floor_rtf": 1e3 / (step_us + control_us), "speedup_vs_mujoco_floor": _median(per_round),
-            "speedup_vs_mujoco_floor_per_round": per_round, "floor_walk_rtf": duration / _median(times["walk"])}
+    return {
+        "mujoco_step_us": step_us,
+        "floor_controller_us": control_us,
+        "mujoco_floor_rtf": 1e3 / (step_us + control_us),
+        "speedup_vs_mujoco_floor": _median(per_round),
+        "speedup_vs_mujoco_floor_per_round": per_round,
+        "floor_walk_rtf": duration / _median(times["walk"]),
+    }
 
 
 def _require_ok(result) -> None:
@@ -699,8 +915,11 @@ def _require_ok(result) -> None:
     if not result.ok:
         from .errors import SimulationFailed
 
-        raise SimulationFailed(f"bench: the {result.meta.get('engine', 'native')} walk with {result.controller} "
-                               f"ended as {result.status} at t = {result.t[-1]:.3f} s", result)
+        raise SimulationFailed(
+            f"bench: the {result.meta.get('engine', 'native')} walk with {result.controller} "
+            f"ended as {result.status} at t = {result.t[-1]:.3f} s",
+            result,
+        )
 
 
 def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
@@ -719,7 +938,9 @@ def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
             return real(*args)
         finally:
             loop_s[-1] += time.perf_counter() - t0
-            touchdown_steps[0] = int(args[-1].touchdown_steps)  # the walk's count so far (one SimWork)
+            touchdown_steps[0] = int(
+                args[-1].touchdown_steps
+            )  # the walk's count so far (one SimWork)
 
     last = {}
 
@@ -751,22 +972,45 @@ def bench_walks(cfg, sizes: SuiteSizes, mujoco: bool) -> dict:
     r = last["native"]
     n_samples = r.t.size - 1
     wall = _median(times["native"])
-    out = {"walk_wall_s": wall, "walk_rtf": sizes.walk_duration / wall, "walk_status": r.status,
-           "walk_spread_s": _spread(times["native"]), "loop_s": None, "loop_us_per_sample": None,
-           "python_side_s": None, "touchdowns": r.summary()["touchdowns"], "samples": n_samples,
-           "touchdown_steps": touchdown_steps[0] if real is not None else None,
-           "sample_time_s": cfg.control.sample_time, "substeps": cfg.simulation.substeps, "result": r}
+    out = {
+        "walk_wall_s": wall,
+        "walk_rtf": sizes.walk_duration / wall,
+        "walk_status": r.status,
+        "walk_spread_s": _spread(times["native"]),
+        "loop_s": None,
+        "loop_us_per_sample": None,
+        "python_side_s": None,
+        "touchdowns": r.summary()["touchdowns"],
+        "samples": n_samples,
+        "touchdown_steps": touchdown_steps[0] if real is not None else None,
+        "sample_time_s": cfg.control.sample_time,
+        "substeps": cfg.simulation.substeps,
+        "result": r,
+    }
     if real is not None and all(x > 0 for x in loop_s):
-        out.update({"loop_s": _median(loop_s), "loop_us_per_sample": _median(loop_s) / n_samples * 1e6,
-                    "python_side_s": _median([w - lp for w, lp in zip(times["native"], loop_s)])})
+        out.update(
+            {
+                "loop_s": _median(loop_s),
+                "loop_us_per_sample": _median(loop_s) / n_samples * 1e6,
+                "python_side_s": _median([w - lp for w, lp in zip(times["native"], loop_s)]),
+            }
+        )
     if mujoco:
         mw = _median(times["mujoco"])
-        rtf_each = [sizes.walk_duration / a / (sizes.mujoco_duration / b)
-                    for a, b in zip(times["native"], times["mujoco"])]
-        out.update({"mujoco_walk_wall_s": mw, "mujoco_walk_rtf": sizes.mujoco_duration / mw,
-                    "mujoco_walk_status": last["mujoco"].status, "mujoco_walk_spread_s": _spread(times["mujoco"]),
-                    "speedup_vs_mujoco": (sizes.walk_duration / wall) / (sizes.mujoco_duration / mw),
-                    "speedup_vs_mujoco_per_round": rtf_each})
+        rtf_each = [
+            sizes.walk_duration / a / (sizes.mujoco_duration / b)
+            for a, b in zip(times["native"], times["mujoco"])
+        ]
+        out.update(
+            {
+                "mujoco_walk_wall_s": mw,
+                "mujoco_walk_rtf": sizes.mujoco_duration / mw,
+                "mujoco_walk_status": last["mujoco"].status,
+                "mujoco_walk_spread_s": _spread(times["mujoco"]),
+                "speedup_vs_mujoco": (sizes.walk_duration / wall) / (sizes.mujoco_duration / mw),
+                "speedup_vs_mujoco_per_round": rtf_each,
+            }
+        )
     return out
 
 
@@ -795,8 +1039,12 @@ def bench_walk_memory(duration: float) -> dict:
     started after a warm-up call, in a second process: its traces would add to the first's
     resident set). Single runs.
     """
+
     def walk(mode):
-        res = _checked(run_measured([sys.executable, "-c", _WALK_MEMORY, repr(float(duration)), mode]), "the walk")
+        res = _checked(
+            run_measured([sys.executable, "-c", _WALK_MEMORY, repr(float(duration)), mode]),
+            "the walk",
+        )
         inner = json.loads(res["stdout"].strip().splitlines()[-1])
         if inner["status"] != "ok":
             raise RuntimeError(f"bench: the walk in a fresh process ended as {inner['status']}")
@@ -838,26 +1086,49 @@ def bench_stability_tools(preset: str, repeats: int) -> dict:
 
     def margin():
         m = margins(preset, "fuzzy")
-        info["margin_evaluations"] = {k: getattr(m, k).evaluations for k in ("mass", "push", "noise")}
+        info["margin_evaluations"] = {
+            k: getattr(m, k).evaluations for k in ("mass", "push", "noise")
+        }
 
-    times = _interleaved({"stride_map_s": stride, "poincare_s": poincare, "poincare_one_thread_s": poincare_one_thread,
-                          "margin_s": margin}, repeats,
-                         self_timed=("stride_map_s",))
-    return {**{k: _median(t) for k, t in times.items()}, **info,
-            "stability_spread_s": {k: _spread(t) for k, t in times.items()}}
+    times = _interleaved(
+        {
+            "stride_map_s": stride,
+            "poincare_s": poincare,
+            "poincare_one_thread_s": poincare_one_thread,
+            "margin_s": margin,
+        },
+        repeats,
+        self_timed=("stride_map_s",),
+    )
+    return {
+        **{k: _median(t) for k, t in times.items()},
+        **info,
+        "stability_spread_s": {k: _spread(t) for k, t in times.items()},
+    }
 
 
 def _sweep_spec(cases: int, duration: float, name: str):
+    from .stability.margins import PERTURBATION_TIME
     from .sweep import spec_from_dict
 
-    from .stability.margins import PERTURBATION_TIME
-
     # body mass +0 to +30% from t = 3 s; runs too short to meet it (warm-ups, tests) vary the noise instead
-    pert = {"kind": "mass", "values": {"linspace": [0.0, 0.3, int(cases)]}} if duration > PERTURBATION_TIME else \
-        {"kind": "noise", "values": {"linspace": [0.0, 0.003, int(cases)]}}
-    return spec_from_dict({"name": name, "config": "paper", "controllers": ["fuzzy"], "duration": float(duration),
-                           "seeds": 1, "measures": ["status", "max_tracking_error_rad", "peak_voltage_V"],
-                           "perturbation": pert}, source="fuzzyquad bench")
+    pert = (
+        {"kind": "mass", "values": {"linspace": [0.0, 0.3, int(cases)]}}
+        if duration > PERTURBATION_TIME
+        else {"kind": "noise", "values": {"linspace": [0.0, 0.003, int(cases)]}}
+    )
+    return spec_from_dict(
+        {
+            "name": name,
+            "config": "paper",
+            "controllers": ["fuzzy"],
+            "duration": float(duration),
+            "seeds": 1,
+            "measures": ["status", "max_tracking_error_rad", "peak_voltage_V"],
+            "perturbation": pert,
+        },
+        source="fuzzyquad bench",
+    )
 
 
 def time_sweep(spec, workers=None, scheduler=None) -> float:
@@ -891,11 +1162,21 @@ def bench_sweeps(sizes: SuiteSizes, notes: dict) -> dict:
     try:
         require_pyarrow()
     except InputError as exc:  # the sweeps cannot write their table: not measured, said why
-        keys = ("sweep_cases_per_s", "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask",
-                "sweep_speedup_2_over_1", "sweep_dask_over_local")
+        keys = (
+            "sweep_cases_per_s",
+            "sweep_cases_per_s_1",
+            "sweep_cases_per_s_2",
+            "sweep_cases_per_s_dask",
+            "sweep_speedup_2_over_1",
+            "sweep_dask_over_local",
+        )
         notes.update({k: str(exc) for k in keys})
-        return {"sweep_cases": n, "sweep_case_duration_s": sizes.sweep_duration, **dict.fromkeys(keys),
-                "sweep_spread_s": {}}
+        return {
+            "sweep_cases": n,
+            "sweep_case_duration_s": sizes.sweep_duration,
+            **dict.fromkeys(keys),
+            "sweep_spread_s": {},
+        }
     fns = {"1": lambda: time_sweep(spec, workers=1), "2": lambda: time_sweep(spec, workers=2)}
     cores = usable_cores()
     if cores != 2:
@@ -905,11 +1186,21 @@ def bench_sweeps(sizes: SuiteSizes, notes: dict) -> dict:
         try:
             from dask.distributed import LocalCluster
         except ImportError:
-            notes["sweep_cases_per_s_dask"] = 'dask is not installed (pip install "fuzzyquad[sweep]")'
+            notes["sweep_cases_per_s_dask"] = (
+                'dask is not installed (pip install "fuzzyquad[sweep]")'
+            )
         else:
-            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                   dashboard_address=None)
-            time_sweep(_sweep_spec(2, sizes.sweep_duration, "bench-warm-up"), scheduler=cluster.scheduler_address)
+            cluster = LocalCluster(
+                n_workers=2,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            )
+            time_sweep(
+                _sweep_spec(2, sizes.sweep_duration, "bench-warm-up"),
+                scheduler=cluster.scheduler_address,
+            )
             fns["dask"] = lambda: time_sweep(spec, scheduler=cluster.scheduler_address)
         time_sweep(_sweep_spec(1, 0.05, "bench-warm-up"), workers=1)
         times = _interleaved(fns, sizes.sweep_repeats, self_timed=tuple(fns))
@@ -917,15 +1208,21 @@ def bench_sweeps(sizes: SuiteSizes, notes: dict) -> dict:
         if cluster is not None:
             cluster.close()
     rate = {k: n / _median(t) for k, t in times.items()}
-    out = {"sweep_cases": n, "sweep_case_duration_s": sizes.sweep_duration,
-           "sweep_cases_per_s_1": rate["1"], "sweep_cases_per_s_2": rate["2"],
-           "sweep_cases_per_s": rate.get("all", rate["2"]),
-           "sweep_speedup_2_over_1": rate["2"] / rate["1"],
-           "sweep_cases_per_s_dask": rate.get("dask"),
-           "sweep_dask_over_local": rate["dask"] / rate["2"] if "dask" in rate else None,
-           "sweep_spread_s": {k: _spread(t) for k, t in times.items()}}
+    out = {
+        "sweep_cases": n,
+        "sweep_case_duration_s": sizes.sweep_duration,
+        "sweep_cases_per_s_1": rate["1"],
+        "sweep_cases_per_s_2": rate["2"],
+        "sweep_cases_per_s": rate.get("all", rate["2"]),
+        "sweep_speedup_2_over_1": rate["2"] / rate["1"],
+        "sweep_cases_per_s_dask": rate.get("dask"),
+        "sweep_dask_over_local": rate["dask"] / rate["2"] if "dask" in rate else None,
+        "sweep_spread_s": {k: _spread(t) for k, t in times.items()},
+    }
     if cores == 2:
-        notes["sweep_cases_per_s"] = "the usable cores = 2 on this machine: the same runs as sweep_cases_per_s_2"
+        notes["sweep_cases_per_s"] = (
+            "the usable cores = 2 on this machine: the same runs as sweep_cases_per_s_2"
+        )
     return out
 
 
@@ -940,13 +1237,20 @@ def bench_reproduce(quick: bool = False) -> dict:
     folder = tempfile.mkdtemp(prefix="fuzzyquad-bench-reproduce-")
     try:
         cmd = [*_fuzzyquad_command(), "reproduce", "--out", str(Path(folder) / "report"), "--json"]
-        res = _checked(run_measured(cmd + (["--quick"] if quick else []), sample_tree=True), "reproduce")
+        res = _checked(
+            run_measured(cmd + (["--quick"] if quick else []), sample_tree=True), "reproduce"
+        )
         summary = json.loads(res["stdout"])
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    return {"reproduce_s": res["wall_s"], "reproduce_peak_mb": res["peak_mb"],
-            "reproduce_tree_peak_mb": res["tree_peak_mb"], "reproduce_quick": quick,
-            "reproduce_failed_runs": len(summary["failed_runs"]), "reproduce_figures": summary["figures"]}
+    return {
+        "reproduce_s": res["wall_s"],
+        "reproduce_peak_mb": res["peak_mb"],
+        "reproduce_tree_peak_mb": res["tree_peak_mb"],
+        "reproduce_quick": quick,
+        "reproduce_failed_runs": len(summary["failed_runs"]),
+        "reproduce_figures": summary["figures"],
+    }
 
 
 def bench_startup(repeats: int, command=None) -> dict:
@@ -979,13 +1283,20 @@ def bench_startup(repeats: int, command=None) -> dict:
         env.pop(PROCESSES_VARIABLE)
         cold = _checked(run_measured(cmd, env=env), "the cold start")
         files = sum(1 for _ in Path(folders[1]).rglob("*.nbi"))
-        warm = [_checked(run_measured(cmd, env=env), "the warm start")["wall_s"] for _ in range(repeats)]
+        warm = [
+            _checked(run_measured(cmd, env=env), "the warm start")["wall_s"] for _ in range(repeats)
+        ]
     finally:
         for folder in folders:
             shutil.rmtree(folder, ignore_errors=True)
-    return {"cold_start_s": cold["wall_s"], "cold_start_one_process_s": one["wall_s"], "warm_start_s": _median(warm),
-            "warm_start_spread_s": _spread(warm), "startup_cache_files": files,
-            "startup_command": " ".join(Path(cmd[0]).name if i == 0 else c for i, c in enumerate(cmd))}
+    return {
+        "cold_start_s": cold["wall_s"],
+        "cold_start_one_process_s": one["wall_s"],
+        "warm_start_s": _median(warm),
+        "warm_start_spread_s": _spread(warm),
+        "startup_cache_files": files,
+        "startup_command": " ".join(Path(cmd[0]).name if i == 0 else c for i, c in enumerate(cmd)),
+    }
 
 
 # ---------------------------------------------------------------------------- the suite
@@ -994,7 +1305,9 @@ def _targets(res: dict) -> list[dict]:
     for key, op, threshold, what in TARGETS:
         v = res.get(key)
         met = None if v is None else (v >= threshold if op == ">=" else v < threshold)
-        out.append({"key": key, "value": v, "target": f"{op} {threshold:g}", "met": met, "what": what})
+        out.append(
+            {"key": key, "value": v, "target": f"{op} {threshold:g}", "met": met, "what": what}
+        )
     return out
 
 
@@ -1009,24 +1322,43 @@ def _breakdown(res: dict) -> dict | None:
     kinematics, base reconstruction, projection onto the contacts, verdicts, recording) is
     the measured loop time minus these.
     """
-    need = ("loop_us_per_sample", "controller_step_us", "dynamics_us", "dynamics_known_position_us", "impact_us")
+    need = (
+        "loop_us_per_sample",
+        "controller_step_us",
+        "dynamics_us",
+        "dynamics_known_position_us",
+        "impact_us",
+    )
     if any(res.get(k) is None for k in need):
         return None
     substeps = res["substeps"]
     per_step = 3 * res["dynamics_us"] + res["dynamics_known_position_us"]
     located = res.get("touchdown_steps")
-    per_td = (36 if not located else located / max(res["touchdowns"], 1) + 2) * per_step + res["impact_us"]
-    parts = {"controller_step": res["controller_step_us"], "step_dynamics": substeps * per_step,
-             "touchdowns": res["touchdowns"] * per_td / res["samples"]}
+    per_td = (36 if not located else located / max(res["touchdowns"], 1) + 2) * per_step + res[
+        "impact_us"
+    ]
+    parts = {
+        "controller_step": res["controller_step_us"],
+        "step_dynamics": substeps * per_step,
+        "touchdowns": res["touchdowns"] * per_td / res["samples"],
+    }
     parts["rest"] = res["loop_us_per_sample"] - sum(parts.values())
     total = res["loop_us_per_sample"]
-    return {"us_per_sample": parts, "fraction": {k: v / total for k, v in parts.items()},
-            "python_side_us_per_sample": res["python_side_s"] / res["samples"] * 1e6,
-            "fuzzy_share_of_controller_step": res["fuzzy_us"] / res["controller_step_us"]}
+    return {
+        "us_per_sample": parts,
+        "fraction": {k: v / total for k, v in parts.items()},
+        "python_side_us_per_sample": res["python_side_s"] / res["samples"] * 1e6,
+        "fuzzy_share_of_controller_step": res["fuzzy_us"] / res["controller_step_us"],
+    }
 
 
-def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: str = "paper",
-              progress: bool = False) -> dict:
+def run_suite(
+    quick: bool = False,
+    *,
+    sizes: SuiteSizes | None = None,
+    preset: str = "paper",
+    progress: bool = False,
+) -> dict:
     """Measure every figure of the benchmark suite on this machine.
 
     Parameters
@@ -1069,25 +1401,40 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
     t_start = time.perf_counter()
     res: dict = {k: None for k in REQUIRED_KEYS}
     notes: dict = {}
-    res.update({"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                "command": "fuzzyquad bench" + (" --quick" if quick else "")
-                + (f" --config {preset}" if preset != "paper" else ""), "quick": quick,
-                "machine": _suite_machine(), "load_average": {"start": list(os.getloadavg())},
-                "settings": dataclasses.asdict(sizes) | {"preset": preset}})
+    res.update(
+        {
+            "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "command": "fuzzyquad bench"
+            + (" --quick" if quick else "")
+            + (f" --config {preset}" if preset != "paper" else ""),
+            "quick": quick,
+            "machine": _suite_machine(),
+            "load_average": {"start": list(os.getloadavg())},
+            "settings": dataclasses.asdict(sizes) | {"preset": preset},
+        }
+    )
     cfg = load_config(preset)
     mujoco = importlib.util.find_spec("mujoco") is not None
     if not mujoco:
         for k in ("mujoco_walk_rtf", "mujoco_walk_wall_s", "speedup_vs_mujoco"):
             notes[k] = 'MuJoCo is not installed (pip install "fuzzyquad[mujoco]")'
-    say(f"walks: {sizes.repeats} rounds of the native{' and the MuJoCo' if mujoco else ''} walk, interleaved")
+    say(
+        f"walks: {sizes.repeats} rounds of the native{' and the MuJoCo' if mujoco else ''} walk, interleaved"
+    )
     walks = bench_walks(cfg, sizes, mujoco)
     result = walks.pop("result")
     res.update(walks)
     say("kernels: dynamics, impact, controller step, fuzzy bank")
-    res.update(bench_kernels(result, cfg.robot, resolve_controller("fuzzy", cfg), sizes.calls, sizes.repeats))
+    res.update(
+        bench_kernels(
+            result, cfg.robot, resolve_controller("fuzzy", cfg), sizes.calls, sizes.repeats
+        )
+    )
     if mujoco:
-        say("MuJoCo: mj_step and the controller step from the walk's states, between native walks (the floor "
-            "of a MuJoCo-plant loop)")
+        say(
+            "MuJoCo: mj_step and the controller step from the walk's states, between native walks (the floor "
+            "of a MuJoCo-plant loop)"
+        )
         res.update(bench_mujoco_floor(cfg, result, sizes.walk_duration, sizes.calls, sizes.repeats))
     else:
         for k in ("mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor"):
@@ -1095,14 +1442,28 @@ def run_suite(quick: bool = False, *, sizes: SuiteSizes | None = None, preset: s
             res[k] = None
     res["breakdown"] = _breakdown(res)
     if res["loop_us_per_sample"] is None:
-        notes["loop_us_per_sample"] = ("the compiled loop is not called as sim.driver.run_segment_k: the loop's "
-                                       "share (and the breakdown) not measured")
+        notes["loop_us_per_sample"] = (
+            "the compiled loop is not called as sim.driver.run_segment_k: the loop's "
+            "share (and the breakdown) not measured"
+        )
     say("peak memory of the walk in a fresh process")
     res.update(bench_walk_memory(sizes.walk_duration))
     if quick:
-        for k in ("stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s", "sweep_cases_per_s",
-                  "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask", "sweep_speedup_2_over_1",
-                  "sweep_dask_over_local", "reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb"):
+        for k in (
+            "stride_map_s",
+            "poincare_s",
+            "poincare_one_thread_s",
+            "margin_s",
+            "sweep_cases_per_s",
+            "sweep_cases_per_s_1",
+            "sweep_cases_per_s_2",
+            "sweep_cases_per_s_dask",
+            "sweep_speedup_2_over_1",
+            "sweep_dask_over_local",
+            "reproduce_s",
+            "reproduce_peak_mb",
+            "reproduce_tree_peak_mb",
+        ):
             notes[k] = "skipped with --quick"
     else:
         say("stability: stride map, Poincare analysis, margin search")
@@ -1140,24 +1501,61 @@ def format_suite(res: dict) -> str:
     """A readable table of a :func:`run_suite` result."""
     m = res["machine"]
     v = m["versions"]
-    L = [f"fuzzyquad bench{' --quick' if res['quick'] else ''}: {res['date']}",
-         f"machine: {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), {m['platform']}",
-         "versions: " + ", ".join(f"{k} {val}" for k, val in v.items() if val),
-         "load average (1, 5, 15 min): start " + ", ".join(f"{x:.2f}" for x in res["load_average"]["start"])
-         + "; end " + ", ".join(f"{x:.2f}" for x in res["load_average"]["end"]), ""]
+    L = [
+        f"fuzzyquad bench{' --quick' if res['quick'] else ''}: {res['date']}",
+        f"machine: {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), {m['platform']}",
+        "versions: " + ", ".join(f"{k} {val}" for k, val in v.items() if val),
+        "load average (1, 5, 15 min): start "
+        + ", ".join(f"{x:.2f}" for x in res["load_average"]["start"])
+        + "; end "
+        + ", ".join(f"{x:.2f}" for x in res["load_average"]["end"]),
+        "",
+    ]
     sections = (
-        ("kernels (per call, over states of the nominal walk)",
-         ("dynamics_us", "dynamics_known_position_us", "dynamics_kkt_us", "impact_us", "controller_step_us",
-          "fuzzy_us", "loop_us_per_sample")),
-        ("the nominal walk (fuzzy-backstepping)",
-         ("walk_wall_s", "walk_rtf", "walk_peak_mb", "walk_tracemalloc_peak_mb", "mujoco_walk_wall_s",
-          "mujoco_walk_rtf", "speedup_vs_mujoco", "mujoco_step_us", "mujoco_floor_rtf", "speedup_vs_mujoco_floor")),
+        (
+            "kernels (per call, over states of the nominal walk)",
+            (
+                "dynamics_us",
+                "dynamics_known_position_us",
+                "dynamics_kkt_us",
+                "impact_us",
+                "controller_step_us",
+                "fuzzy_us",
+                "loop_us_per_sample",
+            ),
+        ),
+        (
+            "the nominal walk (fuzzy-backstepping)",
+            (
+                "walk_wall_s",
+                "walk_rtf",
+                "walk_peak_mb",
+                "walk_tracemalloc_peak_mb",
+                "mujoco_walk_wall_s",
+                "mujoco_walk_rtf",
+                "speedup_vs_mujoco",
+                "mujoco_step_us",
+                "mujoco_floor_rtf",
+                "speedup_vs_mujoco_floor",
+            ),
+        ),
         ("stability", ("stride_map_s", "poincare_s", "poincare_one_thread_s", "margin_s")),
-        ("sweeps", ("sweep_cases_per_s", "sweep_cases_per_s_1", "sweep_cases_per_s_2", "sweep_cases_per_s_dask",
-                    "sweep_speedup_2_over_1", "sweep_dask_over_local")),
+        (
+            "sweeps",
+            (
+                "sweep_cases_per_s",
+                "sweep_cases_per_s_1",
+                "sweep_cases_per_s_2",
+                "sweep_cases_per_s_dask",
+                "sweep_speedup_2_over_1",
+                "sweep_dask_over_local",
+            ),
+        ),
         ("reproduce", ("reproduce_s", "reproduce_peak_mb", "reproduce_tree_peak_mb")),
-        ("start-up (fuzzyquad simulate nominal, fresh process)", ("cold_start_s", "cold_start_one_process_s",
-                                                                  "warm_start_s")),
+        (
+            "start-up (fuzzyquad simulate nominal, fresh process)",
+            ("cold_start_s", "cold_start_one_process_s", "warm_start_s"),
+        ),
     )
     notes = res.get("notes", {})
     for title, keys in sections:
@@ -1179,16 +1577,23 @@ def format_suite(res: dict) -> str:
     return "\n".join(L)
 
 
-
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m fuzzyquad.bench", description="benchmarks (JSON)")
-    parser.add_argument("which", choices=["suite", "model", "walk", "stability", "plants"], help="what to time")
+    parser = argparse.ArgumentParser(
+        prog="python -m fuzzyquad.bench", description="benchmarks (JSON)"
+    )
+    parser.add_argument(
+        "which", choices=["suite", "model", "walk", "stability", "plants"], help="what to time"
+    )
     parser.add_argument("--preset", default="paper")
     parser.add_argument("--calls", type=int, default=20000, help="model: calls per run")
-    parser.add_argument("--repeats", type=int, default=None, help="runs (default: 7 for model, 5 for walk)")
+    parser.add_argument(
+        "--repeats", type=int, default=None, help="runs (default: 7 for model, 5 for walk)"
+    )
     parser.add_argument("--duration", type=float, default=20.0, help="walk: simulated seconds")
     parser.add_argument("--controller", default="fuzzy", choices=["fuzzy", "backstepping"])
-    parser.add_argument("--quick", action="store_true", help="suite: skip stability, sweeps, reproduce")
+    parser.add_argument(
+        "--quick", action="store_true", help="suite: skip stability, sweeps, reproduce"
+    )
     args = parser.parse_args(argv)
     if args.which == "suite":
         print(json.dumps(run_suite(quick=args.quick, progress=True), indent=2))

@@ -39,15 +39,30 @@ import sys
 
 import numpy as np
 
-from .errors import AnalysisError, FuzzyquadError, InputError, SimulationFailed, SingularContactError
+from .errors import (
+    AnalysisError,
+    FuzzyquadError,
+    InputError,
+    SimulationFailed,
+    SingularContactError,
+)
 
-__all__ = ["main", "EXIT_OK", "EXIT_RUN_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_TERMINATED"]
+__all__ = [
+    "main",
+    "EXIT_OK",
+    "EXIT_RUN_FAILED",
+    "EXIT_BAD_INPUT",
+    "EXIT_INTERRUPTED",
+    "EXIT_TERMINATED",
+]
 
 EXIT_OK = 0
 EXIT_RUN_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report a command stopped by Ctrl-C
-EXIT_TERMINATED = 143  # 128 + SIGTERM, as shells report a command stopped by kill or a job scheduler
+EXIT_TERMINATED = (
+    143  # 128 + SIGTERM, as shells report a command stopped by kill or a job scheduler
+)
 
 
 class Interrupted(Exception):
@@ -103,12 +118,29 @@ def cmd_simulate(args) -> dict:
     cfg = load_config(args.config)  # checked in _check_inputs, before anything runs
     sc = lookup(args.scenario)
     controller = args.controller or sc.controller
-    r = simulate(cfg, controller, args.duration, sc.perturbations, args.seed, scenario=args.scenario,
-                 engine=args.engine)
+    r = simulate(
+        cfg,
+        controller,
+        args.duration,
+        sc.perturbations,
+        args.seed,
+        scenario=args.scenario,
+        engine=args.engine,
+    )
     s = r.summary()
-    res = {"scenario": args.scenario, "config": args.config, "engine": args.engine, "controller": r.controller,
-           "duration_s": args.duration, "seed": args.seed, "status": s["status"], "ended_s": s["duration_s"],
-           "summary": s, "written": [], "failed": [] if r.ok else [r.controller]}
+    res = {
+        "scenario": args.scenario,
+        "config": args.config,
+        "engine": args.engine,
+        "controller": r.controller,
+        "duration_s": args.duration,
+        "seed": args.seed,
+        "status": s["status"],
+        "ended_s": s["duration_s"],
+        "summary": s,
+        "written": [],
+        "failed": [] if r.ok else [r.controller],
+    }
     if args.out:
         from ._files import write_atomic
 
@@ -120,7 +152,9 @@ def cmd_simulate(args) -> dict:
         if args.figures:
             from .report.figures import save_walk_figures
 
-            res["written"] += [str(f) for f in save_walk_figures([r], out, prefix=f"{args.scenario}_")]
+            res["written"] += [
+                str(f) for f in save_walk_figures([r], out, prefix=f"{args.scenario}_")
+            ]
         summary = out / f"{args.scenario}_{r.controller}_summary.json"
         res["written"].append(str(summary))
         write_atomic(summary, json.dumps(res, indent=2))
@@ -130,12 +164,18 @@ def cmd_simulate(args) -> dict:
 def _print_simulate(res: dict) -> None:
     s = res["summary"]
     rms = max(s["rms_tracking_error_rad"].values())
-    print(f"{res['scenario']} with {res['controller']} ({res['engine']} engine, config {res['config']}): "
-          f"status {res['status']} after {res['ended_s']:.3f} of {res['duration_s']:g} s")
-    print(f"  CoM x {s['com_x_start_m']:.3f} -> {s['com_x_end_m']:.3f} m, {s['touchdowns']} touchdowns, "
-          f"worst RMS tracking error {rms:.2e} rad, max {s['max_tracking_error_rad']:.2e} rad")
-    print(f"  min normal force {s['min_normal_force_N']:.1f} N, peak voltage "
-          f"{max(s['peak_voltage_V'].values()):.1f} V, peak current {max(s['peak_current_A'].values()):.1f} A")
+    print(
+        f"{res['scenario']} with {res['controller']} ({res['engine']} engine, config {res['config']}): "
+        f"status {res['status']} after {res['ended_s']:.3f} of {res['duration_s']:g} s"
+    )
+    print(
+        f"  CoM x {s['com_x_start_m']:.3f} -> {s['com_x_end_m']:.3f} m, {s['touchdowns']} touchdowns, "
+        f"worst RMS tracking error {rms:.2e} rad, max {s['max_tracking_error_rad']:.2e} rad"
+    )
+    print(
+        f"  min normal force {s['min_normal_force_N']:.1f} N, peak voltage "
+        f"{max(s['peak_voltage_V'].values()):.1f} V, peak current {max(s['peak_current_A'].values()):.1f} A"
+    )
     if res["written"]:
         print("  wrote " + ", ".join(res["written"]))
 
@@ -168,7 +208,9 @@ def cmd_demo(args) -> dict:
         "standing_pose": {
             "rear_hip_height_m": args.height,
             "q": q.tolist(),
-            "foot_positions_m": {leg: p.tolist() for leg, p in zip("ABCD", model.foot_positions(robot, q))},
+            "foot_positions_m": {
+                leg: p.tolist() for leg, p in zip("ABCD", model.foot_positions(robot, q))
+            },
             "center_of_mass_m": model.center_of_mass(robot, q).tolist(),
         },
         "mass_matrix_condition_number": float(np.linalg.cond(M)),
@@ -182,15 +224,23 @@ def _print_demo(res: dict) -> None:
     sp = res["standing_pose"]
     print(f"robot preset      : {res['preset']}  ({res['source']})")
     print(f"total mass        : {res['total_mass_kg']:.3f} kg")
-    print(f"cond(M)           : {res['mass_matrix_condition_number']:.4g} (links), "
-          f"{res['mass_matrix_with_rotors_condition_number']:.4g} (with rotors)")
+    print(
+        f"cond(M)           : {res['mass_matrix_condition_number']:.4g} (links), "
+        f"{res['mass_matrix_with_rotors_condition_number']:.4g} (with rotors)"
+    )
     print(f"standing pose     : rear hip at height {sp['rear_hip_height_m']} m, knees forward")
     for leg, (x, y) in sp["foot_positions_m"].items():
         print(f"  foot {leg}          : x = {x:+.6f} m, y = {y:+.2e} m")
     cx, cy = sp["center_of_mass_m"]
     print(f"  centre of mass  : x = {cx:+.6f} m, y = {cy:+.6f} m")
-    print("holding voltages  : " + ", ".join(f"{k} {v:+.2f} V" for k, v in res["holding_voltages_V"].items()))
-    print("normal forces     : " + ", ".join(f"{k} {v:.2f} N" for k, v in res["holding_normal_forces_N"].items()))
+    print(
+        "holding voltages  : "
+        + ", ".join(f"{k} {v:+.2f} V" for k, v in res["holding_voltages_V"].items())
+    )
+    print(
+        "normal forces     : "
+        + ", ".join(f"{k} {v:.2f} N" for k, v in res["holding_normal_forces_N"].items())
+    )
 
 
 def cmd_export(args) -> dict:
@@ -217,33 +267,57 @@ def cmd_walk(args) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     results = []
     for name in args.controllers:
-        r = simulate(cfg, name, args.duration, sc.perturbations, args.seed, scenario=args.scenario,
-                     progress=not args.json and not args.quiet, engine=args.engine)
+        r = simulate(
+            cfg,
+            name,
+            args.duration,
+            sc.perturbations,
+            args.seed,
+            scenario=args.scenario,
+            progress=not args.json and not args.quiet,
+            engine=args.engine,
+        )
         stem = out / f"{args.scenario}_{name}"
         r.save(stem)
         if args.csv:
             r.to_csv(stem.with_suffix(".csv"))
         results.append(r)
     figures = save_walk_figures(results, out, prefix=f"{args.scenario}_")
-    summary = {"scenario": args.scenario, "config": args.config, "engine": args.engine, "duration_s": args.duration,
-               "seed": args.seed,
-               "output": str(out), "figures": [str(f) for f in figures],
-               "runs": {r.controller: r.summary() for r in results},
-               "failed": [r.controller for r in results if not r.ok]}
+    summary = {
+        "scenario": args.scenario,
+        "config": args.config,
+        "engine": args.engine,
+        "duration_s": args.duration,
+        "seed": args.seed,
+        "output": str(out),
+        "figures": [str(f) for f in figures],
+        "runs": {r.controller: r.summary() for r in results},
+        "failed": [r.controller for r in results if not r.ok],
+    }
     write_atomic(out / f"{args.scenario}_summary.json", json.dumps(summary, indent=2))
     return summary
 
 
 def _print_walk(res: dict) -> None:
-    print(f"scenario {res['scenario']} ({res['duration_s']} s, config {res['config']}), results in {res['output']}/")
+    print(
+        f"scenario {res['scenario']} ({res['duration_s']} s, config {res['config']}), results in {res['output']}/"
+    )
     for name, s in res["runs"].items():
         rms = max(s["rms_tracking_error_rad"].values())
-        print(f"  {name:13s}: status {s['status']}, simulated {s['duration_s']:.3f} s, CoM x "
-              f"{s['com_x_start_m']:.3f} -> {s['com_x_end_m']:.3f} m, {s['touchdowns']} touchdowns "
-              f"({s['touchdown_order']}...), worst RMS tracking error {rms:.2e} rad, "
-              f"min normal force {s['min_normal_force_N']:.1f} N")
-        print("    peak voltage (V): " + ", ".join(f"{k} {v:.0f}" for k, v in s["peak_voltage_V"].items()))
-        print("    peak current (A): " + ", ".join(f"{k} {v:.1f}" for k, v in s["peak_current_A"].items()))
+        print(
+            f"  {name:13s}: status {s['status']}, simulated {s['duration_s']:.3f} s, CoM x "
+            f"{s['com_x_start_m']:.3f} -> {s['com_x_end_m']:.3f} m, {s['touchdowns']} touchdowns "
+            f"({s['touchdown_order']}...), worst RMS tracking error {rms:.2e} rad, "
+            f"min normal force {s['min_normal_force_N']:.1f} N"
+        )
+        print(
+            "    peak voltage (V): "
+            + ", ".join(f"{k} {v:.0f}" for k, v in s["peak_voltage_V"].items())
+        )
+        print(
+            "    peak current (A): "
+            + ", ".join(f"{k} {v:.1f}" for k, v in s["peak_current_A"].items())
+        )
     print("  figures: " + ", ".join(f.split("/")[-1] for f in res["figures"]))
     if res["failed"]:
         print(f"  FAILED: {', '.join(res['failed'])} (see the events in the results)")
@@ -263,19 +337,31 @@ def cmd_poincare(args) -> dict:
     if bar is not None:
         bar.close()
     P(an.fixed_point)
-    out = {"controller": args.controller, "config": args.config, "body_mass_increase": args.mass,
-           "coordinates": list(P.coordinates), **an.to_dict(), "cycle_time_s": P.last_cycle_time}
+    out = {
+        "controller": args.controller,
+        "config": args.config,
+        "body_mass_increase": args.mass,
+        "coordinates": list(P.coordinates),
+        **an.to_dict(),
+        "cycle_time_s": P.last_cycle_time,
+    }
     return out
 
 
 def _print_poincare(res: dict) -> None:
-    print(f"stride map of {res['controller']} on {res['config']} (body mass +{res['body_mass_increase']:.0%}): "
-          f"dimension {res['dimension']}, cycle {res['cycle_time_s']:.4f} s")
-    print(f"  fixed point (residual {res['fixed_point_residual']:.2e}): "
-          + ", ".join(f"{n} {v:+.6f}" for n, v in zip(res["coordinates"], res["fixed_point"])))
+    print(
+        f"stride map of {res['controller']} on {res['config']} (body mass +{res['body_mass_increase']:.0%}): "
+        f"dimension {res['dimension']}, cycle {res['cycle_time_s']:.4f} s"
+    )
+    print(
+        f"  fixed point (residual {res['fixed_point_residual']:.2e}): "
+        + ", ".join(f"{n} {v:+.6f}" for n, v in zip(res["coordinates"], res["fixed_point"]))
+    )
     print("  eigenvalues: " + ", ".join(f"{re:+.4f}{im:+.4f}j" for re, im in res["eigenvalues"]))
-    print(f"  spectral radius {res['spectral_radius']:.6f} ({'stable' if res['stable'] else 'NOT stable'}); "
-          f"Jacobians (central differences vs regression) differ by {res['jacobian_max_rel_diff']:.1e}")
+    print(
+        f"  spectral radius {res['spectral_radius']:.6f} ({'stable' if res['stable'] else 'NOT stable'}); "
+        f"Jacobians (central differences vs regression) differ by {res['jacobian_max_rel_diff']:.1e}"
+    )
     print("  step sweep: " + ", ".join(f"{h:.0e}: {r:.6f}" for h, r in res["fd_step_sweep"]))
 
 
@@ -299,24 +385,39 @@ def _print_margin(res: dict) -> None:
         elif m["survived"] is None:
             print(f"  {kind:5s}: fails without perturbation ({m['reason']})")
         else:
-            print(f"  {kind:5s}: survives {m['survived']:.4g}, fails {m['failed']:.4g} ({m['unit']}; "
-                  f"{m['reason']})")
+            print(
+                f"  {kind:5s}: survives {m['survived']:.4g}, fails {m['failed']:.4g} ({m['unit']}; "
+                f"{m['reason']})"
+            )
 
 
 def cmd_reproduce(args) -> dict:
     from .report.reproduce import reproduce
 
-    res = reproduce(args.out, quick=args.quick, force=args.force, quiet=args.json, workers=args.workers)
+    res = reproduce(
+        args.out, quick=args.quick, force=args.force, quiet=args.json, workers=args.workers
+    )
     failed = [k for k, s in res["scenarios"].items() if s["status"] != "ok"]
-    return {"out": args.out, "index": f"{args.out}/index.html", "wall_s": res["wall_s"], "cache": res["cache"],
-            "figures": len(res["figures"]), "scenarios": len(res["scenarios"]), "failed_runs": failed}
+    return {
+        "out": args.out,
+        "index": f"{args.out}/index.html",
+        "wall_s": res["wall_s"],
+        "cache": res["cache"],
+        "figures": len(res["figures"]),
+        "scenarios": len(res["scenarios"]),
+        "failed_runs": failed,
+    }
 
 
 def _print_reproduce(res: dict) -> None:
-    print(f"report in {res['index']} ({res['figures']} figures, {res['scenarios']} scenario runs, "
-          f"{res['cache']['reused']} reused and {res['cache']['computed']} computed, {res['wall_s']:.0f} s)")
+    print(
+        f"report in {res['index']} ({res['figures']} figures, {res['scenarios']} scenario runs, "
+        f"{res['cache']['reused']} reused and {res['cache']['computed']} computed, {res['wall_s']:.0f} s)"
+    )
     if res["failed_runs"]:
-        print(f"  runs that ended with a failure status (results, not errors): {len(res['failed_runs'])}")
+        print(
+            f"  runs that ended with a failure status (results, not errors): {len(res['failed_runs'])}"
+        )
 
 
 def cmd_animate(args) -> dict:
@@ -324,8 +425,11 @@ def cmd_animate(args) -> dict:
     from .sim.result import load_result
 
     r = load_result(args.result)
-    files = animate(r, args.output or str(args.result).removesuffix(".npz").removesuffix(".json") + ".gif",
-                    fps=args.fps)
+    files = animate(
+        r,
+        args.output or str(args.result).removesuffix(".npz").removesuffix(".json") + ".gif",
+        fps=args.fps,
+    )
     return {"written": [str(f) for f in files]}
 
 
@@ -334,7 +438,9 @@ def cmd_view(args) -> dict:
     from .sim.result import load_result
 
     r = load_result(args.result)
-    path = write_viewer(r, args.output or str(args.result).removesuffix(".npz").removesuffix(".json") + ".html")
+    path = write_viewer(
+        r, args.output or str(args.result).removesuffix(".npz").removesuffix(".json") + ".html"
+    )
     return {"written": [str(path)]}
 
 
@@ -346,14 +452,18 @@ def cmd_sweep(args) -> dict:
     spec = load_spec(args.spec)  # checked in _check_inputs, before any case runs
     out = _sweep_folder(args, spec)
     try:
-        counts = run_sweep(spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler)
+        counts = run_sweep(
+            spec, out, workers=args.workers, progress=not args.json, scheduler=args.scheduler
+        )
     except KeyboardInterrupt:
         try:
             left = sweep_status(out)
         except InputError:  # stopped before the folder was laid out
             left = {"done": 0, "cases": len(spec.cases())}
-        raise Interrupted(f"sweep interrupted with {left['done']} of {left['cases']} cases done (in {out}); "
-                          "the same command resumes it") from None
+        raise Interrupted(
+            f"sweep interrupted with {left['done']} of {left['cases']} cases done (in {out}); "
+            "the same command resumes it"
+        ) from None
     status = sweep_status(out)
     # a case that fails physically is a result; one that raised or was lost is not
     broken = [f"{n} {s}" for s, n in status["by_status"].items() if s in ("error", "lost")]
@@ -363,12 +473,16 @@ def cmd_sweep(args) -> dict:
 def cmd_sweep_plot(args) -> dict:
     from .report.sweep_plots import plot_sweep
 
-    files = plot_sweep(args.dir, args.out, x=args.x, y=args.y, measure=args.measure, curves=args.curves)
+    files = plot_sweep(
+        args.dir, args.out, x=args.x, y=args.y, measure=args.measure, curves=args.curves
+    )
     return {"written": [str(f) for f in files]}
 
 
-_COMPILE_NOTICE = ("fuzzyquad: compiling the simulation kernels (once after install, about a minute; "
-                   "later runs load them from numba's cache)")
+_COMPILE_NOTICE = (
+    "fuzzyquad: compiling the simulation kernels (once after install, about a minute; "
+    "later runs load them from numba's cache)"
+)
 _notice = None
 
 
@@ -407,11 +521,18 @@ def announce_compilation() -> None:
 
 
 #: The commands that run the native compiled loop.
-_LOOP_COMMANDS = frozenset({"walk", "simulate", "bench", "poincare", "margin", "reproduce", "sweep"})
+_LOOP_COMMANDS = frozenset(
+    {"walk", "simulate", "bench", "poincare", "margin", "reproduce", "sweep"}
+)
 
 
 #: The output folders the commands write into, checked before anything runs.
-_FOLDER_OPTIONS = (("walk", "--output"), ("simulate", "--out"), ("reproduce", "--out"), ("sweep-plot", "--out"))
+_FOLDER_OPTIONS = (
+    ("walk", "--output"),
+    ("simulate", "--out"),
+    ("reproduce", "--out"),
+    ("sweep-plot", "--out"),
+)
 
 
 def _sweep_folder(args, spec) -> str:
@@ -429,7 +550,9 @@ def _check_folder(option: str, folder) -> None:
     for part in (path, *path.parents):
         if part.exists():
             if not part.is_dir():
-                raise InputError(f"{option}: {str(part)!r} is a file, not a folder (given {str(folder)!r})")
+                raise InputError(
+                    f"{option}: {str(part)!r} is a file, not a folder (given {str(folder)!r})"
+                )
             return
 
 
@@ -485,14 +608,18 @@ def _check_inputs(args) -> None:
             check_scheduler(args.scheduler)
     if args.command == "demo" and not (np.isfinite(args.height) and args.height > 0):
         # a hip at or below the ground still "stands" (the legs fold up to it), a NaN fails deep in the kinematics
-        raise InputError(f"--height: expected the rear hip's height above the ground, a positive number of m, "
-                         f"got {args.height}")
+        raise InputError(
+            f"--height: expected the rear hip's height above the ground, a positive number of m, "
+            f"got {args.height}"
+        )
     if args.command == "export":
         from pathlib import Path
 
         if Path(args.output).is_dir():
-            raise InputError(f"output: {args.output!r} is a folder; give a file name ending in .xml (MJCF) or "
-                             ".urdf (URDF)")
+            raise InputError(
+                f"output: {args.output!r} is a folder; give a file name ending in .xml (MJCF) or "
+                ".urdf (URDF)"
+            )
         _check_folder("output", Path(args.output).parent)
     if args.command == "animate":
         from .report.animation import check_fps
@@ -509,7 +636,9 @@ def _check_inputs(args) -> None:
         if not (np.isfinite(args.step) and args.step > 0):
             raise InputError(f"--step: expected a positive finite step, got {args.step}")
         if not (np.isfinite(args.mass) and args.mass > -1.0):
-            raise InputError(f"--mass: expected a fraction above -1 (the body's mass times 1 + MASS), got {args.mass}")
+            raise InputError(
+                f"--mass: expected a fraction above -1 (the body's mass times 1 + MASS), got {args.mass}"
+            )
 
 
 def _compile_first(quiet: bool) -> None:
@@ -526,15 +655,20 @@ def _compile_first(quiet: bool) -> None:
         raise
     except KeyboardInterrupt:
         raise Interrupted("interrupted while compiling the kernels; nothing was run") from None
-    except Exception as exc:  # noqa: BLE001  (reported; the command compiles what it needs itself)
-        print(f"fuzzyquad: compiling ahead failed ({type(exc).__name__}: {exc}); going on without it",
-              file=sys.stderr)
+    except Exception as exc:
+        print(
+            f"fuzzyquad: compiling ahead failed ({type(exc).__name__}: {exc}); going on without it",
+            file=sys.stderr,
+        )
 
 
 def _runs_loop(args) -> bool:
     """Whether a command runs the native loop (not ``sweep --status``, not the MuJoCo plant)."""
-    return (args.command in _LOOP_COMMANDS and getattr(args, "engine", "native") == "native"
-            and getattr(args, "status", None) is None)
+    return (
+        args.command in _LOOP_COMMANDS
+        and getattr(args, "engine", "native") == "native"
+        and getattr(args, "status", None) is None
+    )
 
 
 def _bar(args, unit):
@@ -546,8 +680,14 @@ def _bar(args, unit):
 
 
 def _config_option(parser) -> None:
-    parser.add_argument("--config", "--preset", dest="config", default="paper", metavar="PRESET_OR_TOML",
-                        help="a preset name or a TOML file (default: paper; --preset is an alias)")
+    parser.add_argument(
+        "--config",
+        "--preset",
+        dest="config",
+        default="paper",
+        metavar="PRESET_OR_TOML",
+        help="a preset name or a TOML file (default: paper; --preset is an alias)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -560,40 +700,75 @@ def build_parser() -> argparse.ArgumentParser:
     walk.add_argument("--scenario", default="nominal", help="a named scenario (default: nominal)")
     walk.add_argument("--duration", type=float, default=20.0, help="simulated time, s (default 20)")
     _config_option(walk)
-    walk.add_argument("--controllers", type=lambda s: s.split(","), default=["fuzzy", "backstepping"],
-                      help="comma-separated: fuzzy,backstepping")
+    walk.add_argument(
+        "--controllers",
+        type=lambda s: s.split(","),
+        default=["fuzzy", "backstepping"],
+        help="comma-separated: fuzzy,backstepping",
+    )
     walk.add_argument("--seed", type=int, default=0)
-    walk.add_argument("--output", default="fuzzyquad-output", help="output folder (default: fuzzyquad-output)")
-    walk.add_argument("--engine", choices=("native", "mujoco"), default="native",
-                      help="the plant: the native engine or MuJoCo on the exported model (default native)")
+    walk.add_argument(
+        "--output", default="fuzzyquad-output", help="output folder (default: fuzzyquad-output)"
+    )
+    walk.add_argument(
+        "--engine",
+        choices=("native", "mujoco"),
+        default="native",
+        help="the plant: the native engine or MuJoCo on the exported model (default native)",
+    )
     walk.add_argument("--csv", action="store_true", help="also write each run's time series as CSV")
     walk.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
     walk.add_argument("--json", action="store_true", help="print the summary as JSON")
     walk.set_defaults(func=cmd_walk, show=_print_walk)
-    simulate = sub.add_parser("simulate", help="run one named scenario and print its summary "
-                                               "(figures only with --out and --figures)")
+    simulate = sub.add_parser(
+        "simulate",
+        help="run one named scenario and print its summary (figures only with --out and --figures)",
+    )
     simulate.add_argument("scenario", help="a named scenario, e.g. nominal, mass-40, push-200")
-    simulate.add_argument("--controller", choices=("fuzzy", "backstepping"), default=None,
-                          help="default: the scenario's own (fuzzy; backstepping for baseline-*)")
-    simulate.add_argument("--duration", type=float, default=20.0, help="simulated time, s (default 20)")
+    simulate.add_argument(
+        "--controller",
+        choices=("fuzzy", "backstepping"),
+        default=None,
+        help="default: the scenario's own (fuzzy; backstepping for baseline-*)",
+    )
+    simulate.add_argument(
+        "--duration", type=float, default=20.0, help="simulated time, s (default 20)"
+    )
     _config_option(simulate)
     simulate.add_argument("--seed", type=int, default=0)
-    simulate.add_argument("--engine", choices=("native", "mujoco"), default="native",
-                          help="the plant: the native engine or MuJoCo on the exported model (default native)")
-    simulate.add_argument("--out", default=None, metavar="DIR",
-                          help="also write the result (NAME.npz, NAME.json) and the summary to DIR")
-    simulate.add_argument("--figures", action="store_true", help="with --out: also write the walk's figures")
+    simulate.add_argument(
+        "--engine",
+        choices=("native", "mujoco"),
+        default="native",
+        help="the plant: the native engine or MuJoCo on the exported model (default native)",
+    )
+    simulate.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="also write the result (NAME.npz, NAME.json) and the summary to DIR",
+    )
+    simulate.add_argument(
+        "--figures", action="store_true", help="with --out: also write the walk's figures"
+    )
     simulate.add_argument("--json", action="store_true", help="print the summary as JSON")
     simulate.set_defaults(func=cmd_simulate, show=_print_simulate)
-    bench = sub.add_parser("bench", help="the benchmark suite on this machine: speed, memory, start-up, targets")
-    bench.add_argument("--quick", action="store_true",
-                       help="skip the stability tools, the sweeps and reproduce (reported as null)")
+    bench = sub.add_parser(
+        "bench", help="the benchmark suite on this machine: speed, memory, start-up, targets"
+    )
+    bench.add_argument(
+        "--quick",
+        action="store_true",
+        help="skip the stability tools, the sweeps and reproduce (reported as null)",
+    )
     _config_option(bench)
     bench.add_argument("--json", action="store_true", help="print the figures as JSON")
     bench.set_defaults(func=cmd_bench, show=_print_bench)
     demo = sub.add_parser("demo", help="print the robot's key numbers for a preset")
     _config_option(demo)
-    demo.add_argument("--height", type=float, default=1.05, help="rear hip height of the standing pose, m")
+    demo.add_argument(
+        "--height", type=float, default=1.05, help="rear hip height of the standing pose, m"
+    )
     demo.add_argument("--json", action="store_true", help="print JSON")
     demo.set_defaults(func=cmd_demo, show=_print_demo)
     export = sub.add_parser("export", help="write the robot as MJCF (.xml) or URDF (.urdf)")
@@ -602,58 +777,115 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--format", choices=("mjcf", "urdf"), default=None)
     export.add_argument("--json", action="store_true")
     export.set_defaults(func=cmd_export, show=lambda r: print(f"wrote {r['written']}"))
-    poincare = sub.add_parser("poincare", help="the gait's stride map: fixed point, Jacobians, eigenvalues")
+    poincare = sub.add_parser(
+        "poincare", help="the gait's stride map: fixed point, Jacobians, eigenvalues"
+    )
     poincare.add_argument("--controller", choices=("fuzzy", "backstepping"), default="fuzzy")
     _config_option(poincare)
-    poincare.add_argument("--mass", type=float, default=0.0,
-                          help="body mass increase of the plant, as a fraction (a persistent change; default 0)")
-    poincare.add_argument("--step", type=float, default=1e-6,
-                          help="finite-difference step of the Jacobians (default 1e-6)")
+    poincare.add_argument(
+        "--mass",
+        type=float,
+        default=0.0,
+        help="body mass increase of the plant, as a fraction (a persistent change; default 0)",
+    )
+    poincare.add_argument(
+        "--step",
+        type=float,
+        default=1e-6,
+        help="finite-difference step of the Jacobians (default 1e-6)",
+    )
     poincare.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
     poincare.add_argument("--json", action="store_true", help="print the analysis as JSON")
     poincare.set_defaults(func=cmd_poincare, show=_print_poincare)
-    margin = sub.add_parser("margin", help="mass, push and noise margins of a controller, by bisection")
+    margin = sub.add_parser(
+        "margin", help="mass, push and noise margins of a controller, by bisection"
+    )
     margin.add_argument("--controller", choices=("fuzzy", "backstepping"), default="fuzzy")
     _config_option(margin)
-    margin.add_argument("--duration", type=float, default=20.0, help="each run's length, s (default 20)")
-    margin.add_argument("--verbose", action="store_true", help="print each trial to stderr, also with --json")
+    margin.add_argument(
+        "--duration", type=float, default=20.0, help="each run's length, s (default 20)"
+    )
+    margin.add_argument(
+        "--verbose", action="store_true", help="print each trial to stderr, also with --json"
+    )
     margin.add_argument("--json", action="store_true", help="print the margins as JSON")
     margin.set_defaults(func=cmd_margin, show=_print_margin)
-    sweep = sub.add_parser("sweep", help="run a sweep spec (TOML) on local cores, resumable; or --status DIR")
+    sweep = sub.add_parser(
+        "sweep", help="run a sweep spec (TOML) on local cores, resumable; or --status DIR"
+    )
     sweep.add_argument("spec", nargs="?", help="the sweep spec (TOML)")
     sweep.add_argument("--out", default=None, help="output folder (default: sweep-NAME)")
-    sweep.add_argument("--workers", type=int, default=None, help="local processes (default: the usable cores)")
-    sweep.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                       help="run the cases on a Dask distributed cluster (the sweep extra)")
-    sweep.add_argument("--status", default=None, metavar="DIR", help="summarize a sweep folder and exit")
+    sweep.add_argument(
+        "--workers", type=int, default=None, help="local processes (default: the usable cores)"
+    )
+    sweep.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="run the cases on a Dask distributed cluster (the sweep extra)",
+    )
+    sweep.add_argument(
+        "--status", default=None, metavar="DIR", help="summarize a sweep folder and exit"
+    )
     sweep.add_argument("--json", action="store_true")
     sweep.set_defaults(func=cmd_sweep, show=lambda r: print(json.dumps(r, indent=1)))
-    splot = sub.add_parser("sweep-plot", help="heat maps and survival curves (Wilson intervals) of a sweep folder")
+    splot = sub.add_parser(
+        "sweep-plot", help="heat maps and survival curves (Wilson intervals) of a sweep folder"
+    )
     splot.add_argument("dir", help="the sweep folder")
     splot.add_argument("--out", default=None, help="output folder (default: DIR/plots)")
     splot.add_argument("--x", default=None, help="axis along x (default: the first swept axis)")
     splot.add_argument("--y", default=None, help="axis along y (default: the next swept axis)")
-    splot.add_argument("--measure", default=None, help="only this measure, or 'survival' (default: survival and every measure)")
-    splot.add_argument("--curves", action="store_true", help="survival curves over --x even with several axes")
+    splot.add_argument(
+        "--measure",
+        default=None,
+        help="only this measure, or 'survival' (default: survival and every measure)",
+    )
+    splot.add_argument(
+        "--curves", action="store_true", help="survival curves over --x even with several axes"
+    )
     splot.add_argument("--json", action="store_true")
-    splot.set_defaults(func=cmd_sweep_plot, show=lambda r: print("wrote " + ", ".join(r["written"])))
-    rep = sub.add_parser("reproduce", help="the paper's study in one run: a report with every figure")
-    rep.add_argument("--out", default="fuzzyquad-report", help="output folder (default: fuzzyquad-report)")
-    rep.add_argument("--quick", action="store_true", help="short runs, no margins, no MuJoCo (a smoke test)")
+    splot.set_defaults(
+        func=cmd_sweep_plot, show=lambda r: print("wrote " + ", ".join(r["written"]))
+    )
+    rep = sub.add_parser(
+        "reproduce", help="the paper's study in one run: a report with every figure"
+    )
+    rep.add_argument(
+        "--out", default="fuzzyquad-report", help="output folder (default: fuzzyquad-report)"
+    )
+    rep.add_argument(
+        "--quick", action="store_true", help="short runs, no margins, no MuJoCo (a smoke test)"
+    )
     rep.add_argument("--force", action="store_true", help="recompute everything (ignore the cache)")
-    rep.add_argument("--workers", type=int, default=None, help="processes for the analyses (default: the usable cores)")
+    rep.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes for the analyses (default: the usable cores)",
+    )
     rep.add_argument("--json", action="store_true", help="print a summary as JSON")
     rep.set_defaults(func=cmd_reproduce, show=_print_reproduce)
-    anim = sub.add_parser("animate", help="a saved result as a GIF (and MP4 with ffmpeg), paper Figs 10, 17")
+    anim = sub.add_parser(
+        "animate", help="a saved result as a GIF (and MP4 with ffmpeg), paper Figs 10, 17"
+    )
     anim.add_argument("result", help="a saved result (NAME, NAME.npz or NAME.json)")
-    anim.add_argument("--output", default=None, help="the .gif to write (default: beside the result)")
-    anim.add_argument("--fps", type=float, default=10.0,
-                      help="frames per simulated second, above 0 and at most 100 (default 10)")
+    anim.add_argument(
+        "--output", default=None, help="the .gif to write (default: beside the result)"
+    )
+    anim.add_argument(
+        "--fps",
+        type=float,
+        default=10.0,
+        help="frames per simulated second, above 0 and at most 100 (default 10)",
+    )
     anim.add_argument("--json", action="store_true")
     anim.set_defaults(func=cmd_animate, show=lambda r: print("wrote " + ", ".join(r["written"])))
     view = sub.add_parser("view", help="a saved result as a self-contained HTML viewer")
     view.add_argument("result", help="a saved result (NAME, NAME.npz or NAME.json)")
-    view.add_argument("--output", default=None, help="the .html to write (default: beside the result)")
+    view.add_argument(
+        "--output", default=None, help="the .html to write (default: beside the result)"
+    )
     view.add_argument("--json", action="store_true")
     view.set_defaults(func=cmd_view, show=lambda r: print("wrote " + ", ".join(r["written"])))
     return parser
@@ -673,7 +905,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _run(args, seen)
     except KeyboardInterrupt:  # while the outcome was printed, after the command's own handlers
-        print(f"fuzzyquad: {args.command} {'terminated (SIGTERM)' if seen else 'interrupted'}", file=sys.stderr)
+        print(
+            f"fuzzyquad: {args.command} {'terminated (SIGTERM)' if seen else 'interrupted'}",
+            file=sys.stderr,
+        )
         return EXIT_TERMINATED if seen else EXIT_INTERRUPTED
     finally:
         if previous is not None:

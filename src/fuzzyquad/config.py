@@ -9,16 +9,29 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
-from .errors import ConfigError
 from ._validate import build, check, merge, number, resolve, set_field, undot, vector
+from .errors import ConfigError
 from .params import N_LINKS, Robot, robot_from_dict
 
-__all__ = ["load_robot", "load_config", "Config", "Gait", "Fuzzy", "Control", "Simulation", "MAX_WINDOW_SAMPLES",
-           "MAX_SUBSTEPS", "TABLE4_K1", "TABLE4_K2", "validation_group"]
+__all__ = [
+    "load_robot",
+    "load_config",
+    "Config",
+    "Gait",
+    "Fuzzy",
+    "Control",
+    "Simulation",
+    "MAX_WINDOW_SAMPLES",
+    "MAX_SUBSTEPS",
+    "TABLE4_K1",
+    "TABLE4_K2",
+    "validation_group",
+]
 
 #: Table 4: maxima of k1_i and k2_i, i = 1..9.
 TABLE4_K1 = (300.0, 160.0, 160.0, 300.0, 300.0, 160.0, 160.0, 300.0, 180.0)
@@ -41,7 +54,9 @@ def _flag(obj, section, name):
 def _choice(obj, section, name, choices):
     v = getattr(obj, name)
     if v not in choices:
-        raise ConfigError(f"{section}.{name}: expected one of {', '.join(map(repr, choices))}, got {v!r}")
+        raise ConfigError(
+            f"{section}.{name}: expected one of {', '.join(map(repr, choices))}, got {v!r}"
+        )
 
 
 @dataclass(frozen=True)
@@ -100,11 +115,15 @@ class Gait:
             set_field(self, "apex_time", self.swing_time / 2)
         t_m = _pos(self, s, "apex_time")
         if not t_m < self.swing_time:
-            raise ConfigError(f"gait.apex_time: must be inside the swing (< swing_time = {self.swing_time:g}), got {t_m:g}")
+            raise ConfigError(
+                f"gait.apex_time: must be inside the swing (< swing_time = {self.swing_time:g}), got {t_m:g}"
+            )
         _choice(self, s, "knee", ("front", "back"))
         _choice(self, s, "foot_placement", ("pattern", "previous"))
         if not isinstance(self.order, str) or sorted(self.order.upper()) != list("ABCD"):
-            raise ConfigError(f"gait.order: expected the four legs once each, such as 'ACBD', got {self.order!r}")
+            raise ConfigError(
+                f"gait.order: expected the four legs once each, such as 'ACBD', got {self.order!r}"
+            )
         set_field(self, "order", self.order.upper())
 
     @property
@@ -194,7 +213,9 @@ class Control:
         _flag(self, "control", "voltage_aware")
         _pos(self, "control", "relax_weight")
         if self.voltage_aware and self.internal_forces != "qp":
-            raise ConfigError("control.voltage_aware: needs internal_forces = \"qp\" (the limits are QP constraints)")
+            raise ConfigError(
+                'control.voltage_aware: needs internal_forces = "qp" (the limits are QP constraints)'
+            )
         _pos(self, "control", "min_normal_force", strict=False)
         m = _pos(self, "control", "friction_margin")
         if m > 1.0:
@@ -252,18 +273,28 @@ class Simulation:
     max_rate: float = 100.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ConfigError(f"simulation.substeps: expected an integer >= 1, got {self.substeps!r}")
+        if (
+            isinstance(self.substeps, bool)
+            or not isinstance(self.substeps, int)
+            or self.substeps < 1
+        ):
+            raise ConfigError(
+                f"simulation.substeps: expected an integer >= 1, got {self.substeps!r}"
+            )
         if self.substeps > MAX_SUBSTEPS:
-            raise ConfigError(f"simulation.substeps: at most {MAX_SUBSTEPS} steps per control sample (one already "
-                              f"agrees with sixteen to 4e-11 rad), got {self.substeps!r}")
+            raise ConfigError(
+                f"simulation.substeps: at most {MAX_SUBSTEPS} steps per control sample (one already "
+                f"agrees with sixteen to 4e-11 rad), got {self.substeps!r}"
+            )
         for name in ("tracking_bound", "fall_height", "violation_window", "max_rate"):
             _pos(self, "simulation", name)
         for name in ("violation_time", "impulse_time"):
             _pos(self, "simulation", name, strict=False)
         if self.violation_time >= self.violation_window:
-            raise ConfigError(f"simulation.violation_time: must be shorter than violation_window = "
-                              f"{self.violation_window:g} s, got {self.violation_time:g}")
+            raise ConfigError(
+                f"simulation.violation_time: must be shorter than violation_window = "
+                f"{self.violation_window:g} s, got {self.violation_time:g}"
+            )
 
 
 _SECTIONS = {"gait": Gait, "fuzzy": Fuzzy, "control": Control, "simulation": Simulation}
@@ -289,8 +320,10 @@ class Config:
         ratio = self.simulation.violation_window / self.control.sample_time
         n = self.window_samples if ratio < MAX_WINDOW_SAMPLES + 1 else ratio
         if n > MAX_WINDOW_SAMPLES:
-            raise ConfigError(f"simulation.violation_window: spans {n:.3g} control samples, at most "
-                              f"{MAX_WINDOW_SAMPLES} allowed (a shorter window or a longer control.sample_time)")
+            raise ConfigError(
+                f"simulation.violation_window: spans {n:.3g} control samples, at most "
+                f"{MAX_WINDOW_SAMPLES} allowed (a shorter window or a longer control.sample_time)"
+            )
 
     @property
     def window_samples(self) -> int:
@@ -307,11 +340,14 @@ class Config:
         out = self.robot.to_dict()
         for name in _SECTIONS:
             obj = getattr(self, name)
-            out[name] = {f.name: (list(v) if isinstance(v, tuple) else v)
-                         for f in dataclasses.fields(obj) if (v := getattr(obj, f.name)) is not None}
+            out[name] = {
+                f.name: (list(v) if isinstance(v, tuple) else v)
+                for f in dataclasses.fields(obj)
+                if (v := getattr(obj, f.name)) is not None
+            }
         return out
 
-    def with_overrides(self, overrides: Mapping[str, Any]) -> "Config":
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Config:
         """A validated copy with some values changed (nested tables or dotted keys)."""
         data = merge(self.to_dict(), undot(overrides, "<overrides>"), "<overrides>")
         return config_from_dict(data, source=f"{self.robot.source} + overrides")

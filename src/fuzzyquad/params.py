@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 from ._validate import build, check, merge, number, set_field, undot, vector
 from .errors import ConfigError
@@ -75,8 +76,10 @@ class Links:
             inertia = tuple(m * l * l / 12.0 for m, l in zip(mass, length))
             for i, v in enumerate(inertia):
                 if not v < float("inf"):  # finite mass and length whose m l^2 overflows
-                    raise ConfigError(f"links.inertia[{i}]: the uniform rod's m l^2 / 12 is not finite (mass "
-                                      f"{mass[i]:g}, length {length[i]:g}); give links.inertia")
+                    raise ConfigError(
+                        f"links.inertia[{i}]: the uniform rod's m l^2 / 12 is not finite (mass "
+                        f"{mass[i]:g}, length {length[i]:g}); give links.inertia"
+                    )
         else:
             inertia = vector(self.inertia, N_LINKS, "links.inertia")
             check(inertia, "links.inertia", low=0.0, strict=False)
@@ -124,8 +127,14 @@ class Motors:
     W: str | float | None = None
 
     def __post_init__(self) -> None:
-        for name, strict in (("R_a", True), ("K_E", False), ("K_T", True), ("B_m", False),
-                             ("J_m", False), ("gear_ratio", True)):
+        for name, strict in (
+            ("R_a", True),
+            ("K_E", False),
+            ("K_T", True),
+            ("B_m", False),
+            ("J_m", False),
+            ("gear_ratio", True),
+        ):
             raw = getattr(self, name)
             values = vector(raw, N_MOTORS, f"motor.{name}", broadcast=True)
             scalar = not isinstance(raw, (list, tuple)) and not hasattr(raw, "__len__")
@@ -158,8 +167,10 @@ class Motors:
     @property
     def damping(self) -> tuple[float, ...]:
         """Joint damping ``N^2 (B_m + K_T K_E / R_a)`` (viscous + back-EMF), N m s/rad."""
-        return tuple(n * n * (b + kt * ke / r) for n, b, kt, ke, r in
-                     zip(self.gear_ratio, self.B_m, self.K_T, self.K_E, self.R_a))
+        return tuple(
+            n * n * (b + kt * ke / r)
+            for n, b, kt, ke, r in zip(self.gear_ratio, self.B_m, self.K_T, self.K_E, self.R_a)
+        )
 
     @property
     def gain(self) -> tuple[float, ...]:
@@ -173,7 +184,9 @@ def _parse_ratio(value: Any, where: str) -> float:
         try:
             a, b = (float(p) for p in parts)
         except ValueError:
-            raise ConfigError(f"{where}: expected 'joint:motor' such as '1:10', got {value!r}") from None
+            raise ConfigError(
+                f"{where}: expected 'joint:motor' such as '1:10', got {value!r}"
+            ) from None
         if not (0 < a < float("inf") and 0 < b < float("inf")):
             raise ConfigError(f"{where}: both sides of {value!r} must be finite numbers > 0")
         return a / b
@@ -250,6 +263,7 @@ class Robot:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (TOML/JSON serializable) that :func:`robot_from_dict` reads back."""
+
         def table(obj: Any) -> dict[str, Any]:
             out = {}
             for f in dataclasses.fields(obj):
@@ -273,7 +287,7 @@ class Robot:
             "contact": table(self.contact),
         }
 
-    def with_overrides(self, overrides: Mapping[str, Any]) -> "Robot":
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Robot:
         """A validated copy with some values changed.
 
         Parameters
@@ -299,7 +313,9 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Robot
             raise ConfigError(f"expected a table of parameters, got {type(data).__name__}")
         unknown = sorted(set(data) - set(_TOP_LEVEL) - set(_WALKING), key=str)
         if unknown:
-            raise ConfigError(f"{unknown[0]}: unknown key (known: {', '.join(_TOP_LEVEL + _WALKING)})")
+            raise ConfigError(
+                f"{unknown[0]}: unknown key (known: {', '.join(_TOP_LEVEL + _WALKING)})"
+            )
         for key in ("name", "gravity", "links", "motor"):
             if key not in data:
                 raise ConfigError(f"{key}: missing required key")
@@ -314,4 +330,3 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Robot
         )
     except ConfigError as exc:
         raise ConfigError(f"{source}: {exc}") from None
-

@@ -10,4 +10,11 @@ from .fuzzy import FuzzyBank
 from .gait import GaitPlan
 from .qp import min_norm_qp
 
-__all__ = ["Backstepping", "Controller", "FuzzyBackstepping", "FuzzyBank", "GaitPlan", "min_norm_qp"]
+__all__ = [
+    "Backstepping",
+    "Controller",
+    "FuzzyBackstepping",
+    "FuzzyBank",
+    "GaitPlan",
+    "min_norm_qp",
+]

@@ -31,14 +31,31 @@ import numpy as np
 from .._jit import njit
 from .._linalg import chol_solve, cholesky, householder_qr
 from .._records import as_record
-from .fuzzy import FuzzyBank, fuzzy_gains_k
-from ..model.dynamics import N_BASE_COLUMNS, bias_k, constraint_basis_k, dyn_work, leg_force_k, mass_matrix_k
+from ..model.dynamics import (
+    N_BASE_COLUMNS,
+    bias_k,
+    constraint_basis_k,
+    dyn_work,
+    leg_force_k,
+    mass_matrix_k,
+)
 from ..model.kinematics import directions_k, point_jacobian_k, point_k
 from ..model.layout import FOOT, N_Q, SHANK_Q, THIGH_Q
+from .fuzzy import FuzzyBank, fuzzy_gains_k
 from .qp import QP_OK, min_norm_qp_k
 
-__all__ = ["Backstepping", "FuzzyBackstepping", "Controller", "CTRL_OK", "CTRL_QP_FAILED", "CTRL_SINGULAR", "CTRL_LIMITED",
-           "control_k", "reconstruct_base_k", "ctrl_work"]
+__all__ = [
+    "Backstepping",
+    "FuzzyBackstepping",
+    "Controller",
+    "CTRL_OK",
+    "CTRL_QP_FAILED",
+    "CTRL_SINGULAR",
+    "CTRL_LIMITED",
+    "control_k",
+    "reconstruct_base_k",
+    "ctrl_work",
+]
 
 CTRL_OK = 0
 #: The QP had no solution (the motion needs a pulling or slipping foot); minimum-norm used.
@@ -59,14 +76,14 @@ N_CONS = 3 * 4 + 2 * 8
 
 class ControlArrays(NamedTuple):
     fuzzy: bool
-    k1: np.ndarray          # (9,) fixed gains (unused when fuzzy)
+    k1: np.ndarray  # (9,) fixed gains (unused when fuzzy)
     k2: np.ndarray
     cross_term: bool
     qp: bool
     f_min: float
-    mu: float               # friction coefficient the QP respects (margin included)
-    v_limit: float          # |v_i| <= v_limit in the QP (inf: no limit)
-    relax_weight: float     # weight of |v|^2 against the tracking in the relaxed QP
+    mu: float  # friction coefficient the QP respects (margin included)
+    v_limit: float  # |v_i| <= v_limit in the QP (inf: no limit)
+    relax_weight: float  # weight of |v|^2 against the tracking in the relaxed QP
 
 
 class CtrlWork(NamedTuple):
@@ -86,27 +103,27 @@ class CtrlWork(NamedTuple):
     rhs: np.ndarray
     Qf: np.ndarray
     Rf: np.ndarray
-    Ps: np.ndarray      # (8, 3) the base rows of P over the stance legs' motors, transposed
-    Qs: np.ndarray      # (8, 8) their QR's Q
-    rb: np.ndarray      # (3,) the base rows' right-hand side less the swing motors' share
-    stm: np.ndarray     # (8,) int: the stance legs' motors, ascending
+    Ps: np.ndarray  # (8, 3) the base rows of P over the stance legs' motors, transposed
+    Qs: np.ndarray  # (8, 8) their QR's Q
+    rb: np.ndarray  # (3,) the base rows' right-hand side less the swing motors' share
+    stm: np.ndarray  # (8,) int: the stance legs' motors, ascending
     y: np.ndarray
     R: np.ndarray
     w: np.ndarray
     Cq: np.ndarray
     dq: np.ndarray
-    hW: np.ndarray      # Householder scratch
+    hW: np.ndarray  # Householder scratch
     hv: np.ndarray
     hu: np.ndarray
-    qa: np.ndarray      # QP scratch
+    qa: np.ndarray  # QP scratch
     qu: np.ndarray
     qG: np.ndarray
     qL: np.ndarray
     qr: np.ndarray
     qz: np.ndarray
-    p2: np.ndarray      # leg odometry scratch
+    p2: np.ndarray  # leg odometry scratch
     Jf: np.ndarray
-    MtN: np.ndarray     # relaxed QP scratch (voltage limits)
+    MtN: np.ndarray  # relaxed QP scratch (voltage limits)
     Mr: np.ndarray
     Lr: np.ndarray
     X: np.ndarray
@@ -124,15 +141,57 @@ def ctrl_work() -> CtrlWork:
     """A fresh :class:`CtrlWork`."""
     n = N_Q
     e = np.empty
-    return as_record(CtrlWork(z1=e(9), z1d=e(9), astar=e(9), d=e((9, 2)), dp=e((9, 2)), qdd=e(n),
-                    H=e((n, n)), g=e((n, 1)), L=e((n, n)), tau=e(n),
-                    Pt=e((8, n)), rhs=e(n), Qf=e((8, 8)), Rf=e((n, n)), Ps=e((8, 3)), Qs=e((8, 8)),
-                    rb=e(3), stm=np.zeros(8, dtype=np.int64), y=e(n),
-                    R=e((8, 9)), w=e(8), Cq=e((N_CONS, 8)), dq=e(N_CONS), hW=e((8, n)), hv=e(8), hu=e(8),
-                    qa=np.zeros(8, dtype=np.int64), qu=e(N_CONS), qG=e((8, 8)), qL=e((8, 8)), qr=e((8, 1)),
-                    qz=e(8), p2=e(2), Jf=e((2, n)), MtN=e((n, 8)), Mr=e((8, 8)), Lr=e((8, 8)), X=e((8, 8)),
-                    Sq=e((n, 8)), Lam=e((8, 8)), Hv=e((8, 8)), Lv=e((8, 8)), fv=e((8, 1)), Cv=e((N_CONS, 8)),
-                    dv=e(N_CONS), v0=e(8)), readonly=False)
+    return as_record(
+        CtrlWork(
+            z1=e(9),
+            z1d=e(9),
+            astar=e(9),
+            d=e((9, 2)),
+            dp=e((9, 2)),
+            qdd=e(n),
+            H=e((n, n)),
+            g=e((n, 1)),
+            L=e((n, n)),
+            tau=e(n),
+            Pt=e((8, n)),
+            rhs=e(n),
+            Qf=e((8, 8)),
+            Rf=e((n, n)),
+            Ps=e((8, 3)),
+            Qs=e((8, 8)),
+            rb=e(3),
+            stm=np.zeros(8, dtype=np.int64),
+            y=e(n),
+            R=e((8, 9)),
+            w=e(8),
+            Cq=e((N_CONS, 8)),
+            dq=e(N_CONS),
+            hW=e((8, n)),
+            hv=e(8),
+            hu=e(8),
+            qa=np.zeros(8, dtype=np.int64),
+            qu=e(N_CONS),
+            qG=e((8, 8)),
+            qL=e((8, 8)),
+            qr=e((8, 1)),
+            qz=e(8),
+            p2=e(2),
+            Jf=e((2, n)),
+            MtN=e((n, 8)),
+            Mr=e((8, 8)),
+            Lr=e((8, 8)),
+            X=e((8, 8)),
+            Sq=e((n, 8)),
+            Lam=e((8, 8)),
+            Hv=e((8, 8)),
+            Lv=e((8, 8)),
+            fv=e((8, 1)),
+            Cv=e((N_CONS, 8)),
+            dv=e(N_CONS),
+            v0=e(8),
+        ),
+        readonly=False,
+    )
 
 
 @njit(error_model="numpy")
@@ -243,8 +302,10 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
             s += N[i, c] * tau[i]
         rhs[c] = s
         for mo in range(8):  # B = S^T diag(gain): two entries a column
-            Pt[mo, c] = nominal.gain[mo] * (nominal.S_val[mo, 0] * N[nominal.S_col[mo, 0], c]
-                                            + nominal.S_val[mo, 1] * N[nominal.S_col[mo, 1], c])
+            Pt[mo, c] = nominal.gain[mo] * (
+                nominal.S_val[mo, 0] * N[nominal.S_col[mo, 0], c]
+                + nominal.S_val[mo, 1] * N[nominal.S_col[mo, 1], c]
+            )
     # the stance legs' motors: those with no entry in a swing leg's rows
     Ps, Qs, rb, stm = ctrl_ws.Ps[:], ctrl_ws.Qs[:], ctrl_ws.rb[:], ctrl_ws.stm[:]
     ns = np.int64(0)  # not a literal: one specialization of the callee
@@ -344,7 +405,14 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
     """
     M, N, J = model_ws.M[:], model_ws.N[:], model_ws.J[:]
     qdd, Pt, astar = ctrl_ws.qdd[:], ctrl_ws.Pt[:], ctrl_ws.astar[:]
-    MtN, Mr, Lr, X, Sq, Lam = ctrl_ws.MtN[:], ctrl_ws.Mr[:], ctrl_ws.Lr[:], ctrl_ws.X[:], ctrl_ws.Sq[:], ctrl_ws.Lam[:]
+    MtN, Mr, Lr, X, Sq, Lam = (
+        ctrl_ws.MtN[:],
+        ctrl_ws.Mr[:],
+        ctrl_ws.Lr[:],
+        ctrl_ws.X[:],
+        ctrl_ws.Sq[:],
+        ctrl_ws.Lam[:],
+    )
     Hv, Lv, fv, Cv = ctrl_ws.Hv[:], ctrl_ws.Lv[:], ctrl_ws.fv[:], ctrl_ws.Cv[:]
     dv, v0, R = ctrl_ws.dv[:], ctrl_ws.v0[:], ctrl_ws.R[:]
     for mo in range(8):
@@ -432,7 +500,9 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
         for sgn in (1.0, -1.0):
             for k in range(8):
                 ctrl_ws.qz[k] = sgn if k == mo else 0.0
-            _store_row_k(Lv, ctrl_ws.qz[:], fv, -ctrl.v_limit - sgn * v0[mo], Cv, dv, row, ctrl_ws.y)
+            _store_row_k(
+                Lv, ctrl_ws.qz[:], fv, -ctrl.v_limit - sgn * v0[mo], Cv, dv, row, ctrl_ws.y
+            )
             row += 1
     y = ctrl_ws.w[:]
     if _qp_k(Cv, dv, row, np.int64(8), y, ctrl_ws) != QP_OK:
@@ -463,8 +533,20 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
 def _qp_k(C, d, m, n, w, ctrl_ws):
     """:func:`~.qp.min_norm_qp_k` on the first ``m`` rows of ``C w >= d``, with its scratch
     from ``ctrl_ws``."""
-    return min_norm_qp_k(C, d, m, n, w, 1e-9, ctrl_ws.qa[:], ctrl_ws.qu[:], ctrl_ws.qG[:], ctrl_ws.qL[:],
-                         ctrl_ws.qr[:], ctrl_ws.qz[:])
+    return min_norm_qp_k(
+        C,
+        d,
+        m,
+        n,
+        w,
+        1e-9,
+        ctrl_ws.qa[:],
+        ctrl_ws.qu[:],
+        ctrl_ws.qG[:],
+        ctrl_ws.qL[:],
+        ctrl_ws.qr[:],
+        ctrl_ws.qz[:],
+    )
 
 
 @njit(error_model="numpy")
@@ -564,7 +646,9 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
                 # the relaxed problem gives the voltages either way; the verdict names the cause:
                 # the rating (the contact rows alone are solvable) or the ground (they are not)
                 ground = _qp_k(Cq, dq, contact_rows, nz, w, ctrl_ws) != QP_OK
-                status = limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
+                status = limited_voltages_k(
+                    nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws
+                )
                 return CTRL_QP_FAILED if ground else status
             for z in range(nz):
                 w[z] = 0.0
@@ -585,8 +669,24 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
 
 
 @njit(error_model="numpy")
-def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k2, lam, known_directions, ctrl_ws,
-              model_ws):
+def control_k(
+    nominal,
+    ctrl,
+    fuzzy,
+    q,
+    qd,
+    stance,
+    th_d,
+    thd_d,
+    thdd_d,
+    v,
+    k1,
+    k2,
+    lam,
+    known_directions,
+    ctrl_ws,
+    model_ws,
+):
     """Voltages (8,) from the measured state; fills the gains and the planned contact forces.
 
     The four steps of the module docstring: ``a*``, the acceleration fit, the
@@ -602,7 +702,9 @@ def control_k(nominal, ctrl, fuzzy, q, qd, stance, th_d, thd_d, thdd_d, v, k1, k
     if not minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
         return CTRL_SINGULAR
     status = internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws)
-    if ctrl.v_limit < np.inf:  # the QP holds the box to its tolerance (1e-9 V): commanded exactly within
+    if (
+        ctrl.v_limit < np.inf
+    ):  # the QP holds the box to its tolerance (1e-9 V): commanded exactly within
         for mo in range(8):
             v[mo] = min(max(v[mo], -ctrl.v_limit), ctrl.v_limit)
     return status
@@ -664,10 +766,17 @@ class Controller:
 
         if config is None:
             base = load_config("paper")
-            config = Config(robot=robot, gait=base.gait, fuzzy=base.fuzzy, control=base.control,
-                            simulation=base.simulation)
+            config = Config(
+                robot=robot,
+                gait=base.gait,
+                fuzzy=base.fuzzy,
+                control=base.control,
+                simulation=base.simulation,
+            )
         if control_overrides:
-            config = config.with_overrides({f"control.{k}": v for k, v in control_overrides.items()})
+            config = config.with_overrides(
+                {f"control.{k}": v for k, v in control_overrides.items()}
+            )
         self.robot = robot
         self.config = config
         self.params = config.control
@@ -676,12 +785,20 @@ class Controller:
         c = self.params
         self.k1 = np.array(c.k1) if c.k1 is not None else k1_0
         self.k2 = np.array(c.k2) if c.k2 is not None else k2_0
-        self.arrays = as_record(ControlArrays(
-            fuzzy=self.uses_fuzzy, k1=self.k1, k2=self.k2, cross_term=c.cross_term,
-            qp=c.internal_forces == "qp", f_min=c.min_normal_force,
-            mu=c.friction_margin * robot.contact.friction,
-            v_limit=float(robot.motors.V_t) if c.voltage_aware else np.inf, relax_weight=c.relax_weight,
-        ), readonly=True)
+        self.arrays = as_record(
+            ControlArrays(
+                fuzzy=self.uses_fuzzy,
+                k1=self.k1,
+                k2=self.k2,
+                cross_term=c.cross_term,
+                qp=c.internal_forces == "qp",
+                f_min=c.min_normal_force,
+                mu=c.friction_margin * robot.contact.friction,
+                v_limit=float(robot.motors.V_t) if c.voltage_aware else np.inf,
+                relax_weight=c.relax_weight,
+            ),
+            readonly=True,
+        )
 
     def __call__(self, q, qd, stance, theta_d, theta_d_dot, theta_d_ddot):
         """One control step from Python: ``(voltages, k1, k2, planned_forces, status)``."""
@@ -690,9 +807,22 @@ class Controller:
 
         v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
         args = [np.ascontiguousarray(x, dtype=float) for x in (theta_d, theta_d_dot, theta_d_ddot)]
-        status = control_k(self.robot.arrays, self.arrays, self.fuzzy.arrays, as_state(q, "q"),
-                           as_state(qd, "qd"), stance_mask(stance), *args, v, k1, k2, lam, False, ctrl_work(),
-                           dyn_work())
+        status = control_k(
+            self.robot.arrays,
+            self.arrays,
+            self.fuzzy.arrays,
+            as_state(q, "q"),
+            as_state(qd, "qd"),
+            stance_mask(stance),
+            *args,
+            v,
+            k1,
+            k2,
+            lam,
+            False,
+            ctrl_work(),
+            dyn_work(),
+        )
         return v, k1, k2, lam, status
 
     def __repr__(self) -> str:

@@ -24,37 +24,43 @@ __all__ = ["FuzzyBank", "RULES_K1", "RULES_K2", "SET_NAMES"]
 SET_NAMES = ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
 _S, _B = 0, 1
 # Table 2 (k1): rows e = NB..PB, columns edot = NB..PB; 1 = B, 0 = S
-RULES_K1 = np.array([
-    [1, 1, 1, 1, 1, 1, 1],
-    [0, 1, 1, 1, 1, 1, 0],
-    [0, 0, 1, 1, 1, 0, 0],
-    [0, 0, 0, 1, 0, 0, 0],
-    [0, 0, 1, 1, 1, 0, 0],
-    [0, 1, 1, 1, 1, 1, 0],
-    [1, 1, 1, 1, 1, 1, 1],
-], dtype=np.int64)
+RULES_K1 = np.array(
+    [
+        [1, 1, 1, 1, 1, 1, 1],
+        [0, 1, 1, 1, 1, 1, 0],
+        [0, 0, 1, 1, 1, 0, 0],
+        [0, 0, 0, 1, 0, 0, 0],
+        [0, 0, 1, 1, 1, 0, 0],
+        [0, 1, 1, 1, 1, 1, 0],
+        [1, 1, 1, 1, 1, 1, 1],
+    ],
+    dtype=np.int64,
+)
 # Table 3 (k2), same layout
-RULES_K2 = np.array([
-    [0, 0, 0, 0, 0, 0, 0],
-    [1, 0, 0, 0, 0, 0, 1],
-    [1, 1, 0, 0, 0, 1, 1],
-    [1, 1, 1, 0, 1, 1, 1],
-    [1, 1, 0, 0, 0, 1, 1],
-    [1, 0, 0, 0, 0, 0, 1],
-    [0, 0, 0, 0, 0, 0, 0],
-], dtype=np.int64)
+RULES_K2 = np.array(
+    [
+        [0, 0, 0, 0, 0, 0, 0],
+        [1, 0, 0, 0, 0, 0, 1],
+        [1, 1, 0, 0, 0, 1, 1],
+        [1, 1, 1, 0, 1, 1, 1],
+        [1, 1, 0, 0, 0, 1, 1],
+        [1, 0, 0, 0, 0, 0, 1],
+        [0, 0, 0, 0, 0, 0, 0],
+    ],
+    dtype=np.int64,
+)
 for _a in (RULES_K1, RULES_K2):
     _a.setflags(write=False)
 
 
 class FuzzyArrays(NamedTuple):
-    e_max: np.ndarray     # (9,)
+    e_max: np.ndarray  # (9,)
     edot_max: np.ndarray  # (9,)
-    y: np.ndarray         # (2,) centres of S and B
-    k1_max: np.ndarray    # (9,)
-    k2_max: np.ndarray    # (9,)
-    rules1: np.ndarray    # (7, 7)
-    rules2: np.ndarray    # (7, 7)
+    y: np.ndarray  # (2,) centres of S and B
+    k1_max: np.ndarray  # (9,)
+    k2_max: np.ndarray  # (9,)
+    rules1: np.ndarray  # (7, 7)
+    rules2: np.ndarray  # (7, 7)
 
 
 @njit(inline="always", error_model="numpy")
@@ -105,8 +111,18 @@ class FuzzyBank:
         self.y_big = float(params.y_big)
         self.k1_max = np.array(params.k1_max)
         self.k2_max = np.array(params.k2_max)
-        self.arrays = as_record(FuzzyArrays(self.e_max, self.edot_max, np.array([self.y_small, self.y_big]),
-                                            self.k1_max, self.k2_max, RULES_K1, RULES_K2), readonly=True)
+        self.arrays = as_record(
+            FuzzyArrays(
+                self.e_max,
+                self.edot_max,
+                np.array([self.y_small, self.y_big]),
+                self.k1_max,
+                self.k2_max,
+                RULES_K1,
+                RULES_K2,
+            ),
+            readonly=True,
+        )
 
     def gains(self, e, edot) -> tuple[np.ndarray, np.ndarray]:
         """Evaluate the bank: ``e``, ``edot`` (9,) -> ``k1``, ``k2`` (9,)."""

@@ -49,18 +49,18 @@ class GaitArrays(NamedTuple):
     T_s: float
     T_sup: float
     H_h: float
-    v: float             # nominal body speed
-    v_desc: float        # descent speed after T_s
-    c_td: float          # mean foot offset relative to the hips at touchdown
+    v: float  # nominal body speed
+    v_desc: float  # descent speed after T_s
+    c_td: float  # mean foot offset relative to the hips at touchdown
     quintic: np.ndarray  # (6,) y(t) = sum b_k t^k
-    order: np.ndarray    # (4,) leg indices in swing order
+    order: np.ndarray  # (4,) leg indices in swing order
     hip_offset: np.ndarray  # (4,) x of each leg's hip relative to the rear hip (level body)
-    lt: np.ndarray       # (4,) thigh lengths
-    ls: np.ndarray       # (4,) shank lengths
-    sign: np.ndarray     # (4,) +1, or -1 for leg A's clockwise angles
+    lt: np.ndarray  # (4,) thigh lengths
+    ls: np.ndarray  # (4,) shank lengths
+    sign: np.ndarray  # (4,) +1, or -1 for leg A's clockwise angles
     knee_front: bool
     placement_pattern: bool  # land by the foot pattern (True) or one S_L past the last foothold
-    arm_height: float    # a swing foot must rise above this before a touchdown counts
+    arm_height: float  # a swing foot must rise above this before a touchdown counts
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -122,13 +122,13 @@ def start_support_k(G, ps, t, x_h, v_h, footholds):
     ps[PS_LEG] = -1
     ps[PS_T0] = t
     ps[PS_DUR] = G.T_sup
-    hermite_k(x_h, v_h, target, G.v, G.T_sup, ps[PS_HIP:PS_HIP + 5])
+    hermite_k(x_h, v_h, target, G.v, G.T_sup, ps[PS_HIP : PS_HIP + 5])
 
 
 @njit(error_model="numpy")
 def start_swing_k(G, ps, t, footholds):
     """Lift-off of the next leg in the order at ``t``; the hip plan continues smoothly."""
-    x, v, _ = cubic_eval_k(ps[PS_HIP:PS_HIP + 5], t - ps[PS_T0])
+    x, v, _ = cubic_eval_k(ps[PS_HIP : PS_HIP + 5], t - ps[PS_T0])
     nxt = int(ps[PS_NEXT])
     leg = G.order[nxt]
     ps[PS_NEXT] = (nxt + 1) % 4
@@ -145,7 +145,7 @@ def start_swing_k(G, ps, t, footholds):
         ps[PS_XL] = mean_offset_k(G, footholds) + G.hip_offset[leg] + 0.625 * G.S_L
     else:
         ps[PS_XL] = footholds[leg, 0] + G.S_L
-    hermite_k(x, v, target, G.v, G.T_s, ps[PS_HIP:PS_HIP + 5])
+    hermite_k(x, v, target, G.v, G.T_s, ps[PS_HIP : PS_HIP + 5])
     return leg
 
 
@@ -156,7 +156,7 @@ def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
     ``tmp`` is a (3, 2) scratch array.
     """
     tau = t - ps[PS_T0]
-    xh, vh, ah = cubic_eval_k(ps[PS_HIP:PS_HIP + 5], tau)
+    xh, vh, ah = cubic_eval_k(ps[PS_HIP : PS_HIP + 5], tau)
     swing = int(ps[PS_LEG]) if ps[PS_KIND] == PHASE_SWING else -1
     ang, rate, acc = tmp[0], tmp[1], tmp[2]
     for m in range(4):
@@ -165,8 +165,21 @@ def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
             fx, fy, fxd, fyd, fxdd, fydd = swing_foot_k(G, ps[PS_X0], ps[PS_XL], tau)
         else:
             fx, fy, fxd, fyd, fxdd, fydd = footholds[m, 0], footholds[m, 1], 0.0, 0.0, 0.0, 0.0
-        if not leg_motion_k(G.lt[m], G.ls[m], G.sign[m], fx - hx, fy - G.H_h, fxd - vh, fyd, fxdd - ah, fydd,
-                            G.knee_front, ang, rate, acc):
+        if not leg_motion_k(
+            G.lt[m],
+            G.ls[m],
+            G.sign[m],
+            fx - hx,
+            fy - G.H_h,
+            fxd - vh,
+            fyd,
+            fxdd - ah,
+            fydd,
+            G.knee_front,
+            ang,
+            rate,
+            acc,
+        ):
             return False
         i, j = THIGH_Q[m] - 2, SHANK_Q[m] - 2
         th[i], th[j] = ang[0], ang[1]
@@ -181,7 +194,7 @@ def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
 @njit(error_model="numpy")
 def hip_reference_k(ps, t):
     """Planned rear-hip x (position, velocity, acceleration) at ``t``."""
-    return cubic_eval_k(ps[PS_HIP:PS_HIP + 5], t - ps[PS_T0])
+    return cubic_eval_k(ps[PS_HIP : PS_HIP + 5], t - ps[PS_T0])
 
 
 @njit(error_model="numpy")
@@ -204,7 +217,7 @@ def nominal_run_k(G, ps, footholds, times, th, thd, thdd, stance, hip):
                 leg = int(ps[PS_LEG])
                 t_td = ps[PS_T0] + G.T_s
                 footholds[leg, 0] = ps[PS_XL]
-                x, v, _ = cubic_eval_k(ps[PS_HIP:PS_HIP + 5], G.T_s)
+                x, v, _ = cubic_eval_k(ps[PS_HIP : PS_HIP + 5], G.T_s)
                 start_support_k(G, ps, t_td, x, v, footholds)
         if not desired_k(G, ps, t, footholds, th[k], thd[k], thdd[k], tmp):
             return k
@@ -247,15 +260,27 @@ class GaitPlan:
         rhs = [0.0, 0.0, 0.0, -g.touchdown_speed, g.apex_height, 0.0]
         quintic = np.linalg.solve(np.array(rows), np.array(rhs))
         order = np.array([LEGS.index(c) for c in g.order], dtype=np.int64)
-        self.arrays = as_record(GaitArrays(
-            S_L=g.step_length, T_s=Ts, T_sup=g.support_time, H_h=g.hip_height, v=v,
-            v_desc=g.touchdown_speed if g.touchdown_speed > 0 else g.late_descent_speed,
-            c_td=c_td, quintic=quintic, order=order,
-            hip_offset=np.array([0.0, 0.0, L[8], L[8]]),
-            lt=np.array([L[i - 2] for i in THIGH_Q]), ls=np.array([L[i - 2] for i in SHANK_Q]),
-            sign=np.array([ANGLE_SIGN[i - 2] for i in THIGH_Q]), knee_front=g.knee == "front", placement_pattern=g.foot_placement == "pattern",
-            arm_height=min(1e-3, 0.1 * g.apex_height),
-        ), readonly=True)
+        self.arrays = as_record(
+            GaitArrays(
+                S_L=g.step_length,
+                T_s=Ts,
+                T_sup=g.support_time,
+                H_h=g.hip_height,
+                v=v,
+                v_desc=g.touchdown_speed if g.touchdown_speed > 0 else g.late_descent_speed,
+                c_td=c_td,
+                quintic=quintic,
+                order=order,
+                hip_offset=np.array([0.0, 0.0, L[8], L[8]]),
+                lt=np.array([L[i - 2] for i in THIGH_Q]),
+                ls=np.array([L[i - 2] for i in SHANK_Q]),
+                sign=np.array([ANGLE_SIGN[i - 2] for i in THIGH_Q]),
+                knee_front=g.knee == "front",
+                placement_pattern=g.foot_placement == "pattern",
+                arm_height=min(1e-3, 0.1 * g.apex_height),
+            ),
+            readonly=True,
+        )
         self._check()
 
     # --- the paper's polynomials, for inspection and tests
@@ -309,8 +334,17 @@ class GaitPlan:
         hip = np.zeros(t.size)
         n = nominal_run_k(self.arrays, ps, fh.copy(), t, th, thd, thdd, stance, hip)
         if n < t.size:
-            raise ConfigError(f"gait: the nominal plan takes a foot out of reach at t = {t[n]:.3f} s")
-        return {"t": t, "theta": th, "theta_dot": thd, "theta_ddot": thdd, "stance": stance, "hip_x": hip}
+            raise ConfigError(
+                f"gait: the nominal plan takes a foot out of reach at t = {t[n]:.3f} s"
+            )
+        return {
+            "t": t,
+            "theta": th,
+            "theta_dot": thd,
+            "theta_ddot": thdd,
+            "stance": stance,
+            "hip_x": hip,
+        }
 
     def _check(self) -> None:
         g = self.gait
@@ -319,7 +353,8 @@ class GaitPlan:
         if np.any(y <= 0.0):
             raise ConfigError(
                 f"gait: the swing foot path dips below the ground at t = {tau[np.argmax(y <= 0)]:.3f} s "
-                "(apex_time, apex_height and touchdown_speed are inconsistent)")
+                "(apex_time, apex_height and touchdown_speed are inconsistent)"
+            )
         G = self.arrays
         reach = (G.lt + G.ls).min()
         rel = self.touchdown_offset
@@ -328,7 +363,8 @@ class GaitPlan:
         if worst > 0.98 * reach:
             raise ConfigError(
                 f"gait: hip_height {g.hip_height:g} m with step_length {g.step_length:g} m needs a "
-                f"hip-foot distance of {worst:.4g} m, beyond 98% of the leg length {reach:g} m")
+                f"hip-foot distance of {worst:.4g} m, beyond 98% of the leg length {reach:g} m"
+            )
         self.nominal(self.gait.cycle_time * 1.25, 2e-3)
 
 

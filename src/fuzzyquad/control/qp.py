@@ -118,6 +118,18 @@ def min_norm_qp(C, d, tol: float = 1e-10):
     d = np.ascontiguousarray(d, dtype=float)
     m, n = C.shape
     w = np.empty(n)
-    status = min_norm_qp_k(C, d, m, n, w, tol, np.empty(n, dtype=np.int64), np.empty(m), np.empty((n, n)),
-                           np.empty((n, n)), np.empty((n, 1)), np.empty(n))
+    status = min_norm_qp_k(
+        C,
+        d,
+        m,
+        n,
+        w,
+        tol,
+        np.empty(n, dtype=np.int64),
+        np.empty(m),
+        np.empty((n, n)),
+        np.empty((n, n)),
+        np.empty((n, 1)),
+        np.empty(n),
+    )
     return w, status

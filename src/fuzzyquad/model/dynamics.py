@@ -399,8 +399,8 @@ class DynWork(NamedTuple):
     Mr: np.ndarray
     br: np.ndarray
     L: np.ndarray
-    free_q: np.ndarray      # (11,) int: the q index of each free coordinate (column of N)
-    stance_q: np.ndarray    # (8,) int: the q indices of the stance legs' angles, leg by leg
+    free_q: np.ndarray  # (11,) int: the q index of each free coordinate (column of N)
+    stance_q: np.ndarray  # (8,) int: the q indices of the stance legs' angles, leg by leg
     # 1 when the last call of reduced_dynamics_k on this record factored N^T Mt N into L
     # (and left d, dp, N, J, Mt in M, MN, free_q, stance_q of its angles and stance)
     factored: int
@@ -409,11 +409,27 @@ class DynWork(NamedTuple):
 def dyn_work() -> DynWork:
     """A fresh :class:`DynWork`."""
     n = N_Q
-    return as_record(DynWork(d=np.empty((9, 2)), dp=np.empty((9, 2)), N=np.empty((n, n)), qdd_p=np.empty(n),
-                   J=np.empty((8, n)), M=np.empty((n, n)), h=np.empty(n), Q=np.empty(n), b=np.empty(n),
-                   MN=np.empty((n, n)), Mr=np.empty((n, n)), br=np.empty((n, 1)), L=np.empty((n, n)),
-                   free_q=np.zeros(n, dtype=np.int64), stance_q=np.zeros(8, dtype=np.int64), factored=0),
-                     readonly=False)
+    return as_record(
+        DynWork(
+            d=np.empty((9, 2)),
+            dp=np.empty((9, 2)),
+            N=np.empty((n, n)),
+            qdd_p=np.empty(n),
+            J=np.empty((8, n)),
+            M=np.empty((n, n)),
+            h=np.empty(n),
+            Q=np.empty(n),
+            b=np.empty(n),
+            MN=np.empty((n, n)),
+            Mr=np.empty((n, n)),
+            br=np.empty((n, 1)),
+            L=np.empty((n, n)),
+            free_q=np.zeros(n, dtype=np.int64),
+            stance_q=np.zeros(8, dtype=np.int64),
+            factored=0,
+        ),
+        readonly=False,
+    )
 
 
 #: Columns of the constraint basis that are dense (the base x, y and the body angle);
@@ -459,7 +475,16 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known,
     if known == KNOWN_POSITION and W.factored == 1:
         return _known_position_k(A, qd, v, mask, qext, qdd, forces, want_forces, W)
     W.factored = 0
-    d, dp, N, qdd_p, J, M, h, Q = W.d[:], W.dp[:], W.N[:], W.qdd_p[:], W.J[:], W.M[:], W.h[:], W.Q[:]
+    d, dp, N, qdd_p, J, M, h, Q = (
+        W.d[:],
+        W.dp[:],
+        W.N[:],
+        W.qdd_p[:],
+        W.J[:],
+        W.M[:],
+        W.h[:],
+        W.Q[:],
+    )
     free_q, stance_q = W.free_q[:], W.stance_q[:]
     if known == KNOWN_MODEL:
         nf = 3
@@ -471,7 +496,9 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known,
             directions_k(A, q, d, dp)
         nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J)
         if nf < 0:
-            return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
+            return forward_dynamics_k(
+                A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces
+            )
         mass_matrix_k(A, dp, M)
         bias_k(A, d, dp, qd, h)
     applied_force_k(A, qd, v, qext, Q)
@@ -538,7 +565,16 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known,
 def _known_position_k(A, qd, v, mask, qext, qdd, forces, want_forces, W):
     """:func:`reduced_dynamics_k` with :data:`KNOWN_POSITION`: the rates' part (bias
     forces, ``qdd_p``, applied forces, the right-hand side) at ``qd``, the rest from ``W``."""
-    d, dp, N, qdd_p, J, M, h, Q = W.d[:], W.dp[:], W.N[:], W.qdd_p[:], W.J[:], W.M[:], W.h[:], W.Q[:]
+    d, dp, N, qdd_p, J, M, h, Q = (
+        W.d[:],
+        W.dp[:],
+        W.N[:],
+        W.qdd_p[:],
+        W.J[:],
+        W.M[:],
+        W.h[:],
+        W.Q[:],
+    )
     free_q, stance_q, b, br = W.free_q[:], W.stance_q[:], W.b[:], W.br[:]
     nf = np.int64(3)  # not literals: one specialization of what is called with them
     ns = np.int64(0)
@@ -775,8 +811,10 @@ def _report(status: int, singular: str, what: str) -> None:
     if status == STATUS_NOT_SPD:
         raise SingularContactError(f"{what}: the inertia matrix is not positive definite")
     if status == STATUS_RANK_DEFICIENT:
-        msg = (f"{what}: the contact constraints are rank deficient (a straight leg?); "
-               "minimum-norm contact forces were used")
+        msg = (
+            f"{what}: the contact constraints are rank deficient (a straight leg?); "
+            "minimum-norm contact forces were used"
+        )
         if singular == "raise":
             raise SingularContactError(msg)
         if singular == "warn":
@@ -789,8 +827,19 @@ def _singular_mode(singular: str) -> str:
     return singular
 
 
-def forward_dynamics(robot, q, qd, voltages, stance, external=None, *, footholds=None,
-                     baumgarte=(0.0, 0.0), singular: str = "warn", return_status: bool = False):
+def forward_dynamics(
+    robot,
+    q,
+    qd,
+    voltages,
+    stance,
+    external=None,
+    *,
+    footholds=None,
+    baumgarte=(0.0, 0.0),
+    singular: str = "warn",
+    return_status: bool = False,
+):
     """Constrained forward dynamics: accelerations and contact forces (eqs 7-8, 15).
 
     Parameters
@@ -832,8 +881,9 @@ def forward_dynamics(robot, q, qd, voltages, stance, external=None, *, footholds
     fh = np.zeros((4, 2)) if footholds is None else _footholds(footholds)
     qdd = np.empty(N_Q)
     forces = np.empty((4, 2))
-    status = forward_dynamics_k(robot.arrays, q, qd, v, mask, _external(external), fh,
-                                alpha, beta, qdd, forces)
+    status = forward_dynamics_k(
+        robot.arrays, q, qd, v, mask, _external(external), fh, alpha, beta, qdd, forces
+    )
     _report(status, singular, "forward_dynamics")
     return (qdd, forces, status) if return_status else (qdd, forces)
 

@@ -63,9 +63,18 @@ def _legs(robot):
         yield leg, front, thigh, shank
 
 
-def to_mjcf(robot, *, pose=None, foot_radius: float = FOOT_RADIUS, timestep: float = 0.0005,
-            integrator: str = "implicitfast", cone: str | None = None, impratio: float | None = None,
-            solref=None, solimp=None) -> str:
+def to_mjcf(
+    robot,
+    *,
+    pose=None,
+    foot_radius: float = FOOT_RADIUS,
+    timestep: float = 0.0005,
+    integrator: str = "implicitfast",
+    cone: str | None = None,
+    impratio: float | None = None,
+    solref=None,
+    solimp=None,
+) -> str:
     """MJCF text of the robot (MuJoCo 2.3+).
 
     Parameters
@@ -89,18 +98,25 @@ def to_mjcf(robot, *, pose=None, foot_radius: float = FOOT_RADIUS, timestep: flo
         contact_attrs += f' solref="{" ".join(_f(x) for x in solref)}"'
     if solimp is not None:
         contact_attrs += f' solimp="{" ".join(_f(x) for x in solimp)}"'
-    rgba = {"body": "0.3 0.3 0.8 1", "A": "0.8 0.3 0.3 1", "B": "0.3 0.7 0.3 1",
-            "C": "0.8 0.5 0.2 1", "D": "0.2 0.6 0.7 1"}
+    rgba = {
+        "body": "0.3 0.3 0.8 1",
+        "A": "0.8 0.3 0.3 1",
+        "B": "0.3 0.7 0.3 1",
+        "C": "0.8 0.5 0.2 1",
+        "D": "0.2 0.6 0.7 1",
+    }
     out = [
-        f'<mujoco model={quoteattr("fuzzyquad-" + robot.name)}>',
+        f"<mujoco model={quoteattr('fuzzyquad-' + robot.name)}>",
         '  <compiler angle="radian" inertiafromgeom="false"/>',
         f'  <option gravity="0 0 {_f(-robot.gravity)}" timestep="{_f(timestep)}" integrator="{integrator}"'
-        + (f' cone="{cone}"' if cone else "") + (f' impratio="{_f(impratio)}"' if impratio else "") + '/>',
-        '  <default>',
+        + (f' cone="{cone}"' if cone else "")
+        + (f' impratio="{_f(impratio)}"' if impratio else "")
+        + "/>",
+        "  <default>",
         '    <geom contype="0" conaffinity="0" condim="3"/>',
         '    <joint limited="false"/>',
-        '  </default>',
-        '  <worldbody>',
+        "  </default>",
+        "  <worldbody>",
         f'    <geom name="floor" type="plane" size="50 2 0.1" contype="1" conaffinity="1" '
         f'friction="{_f(robot.contact.friction)} 0.005 0.0001" rgba="0.8 0.8 0.8 1"/>',
         '    <body name="body" pos="0 0 0">',
@@ -120,8 +136,11 @@ def to_mjcf(robot, *, pose=None, foot_radius: float = FOOT_RADIUS, timestep: flo
         ind = "      "
         lt, ls = L.length[thigh], L.length[shank]
         for level, (link, jname, pos, ln) in enumerate(
-            ((thigh, MOTOR_NAMES[2 * m], f"{_f(hip_x)} 0 0", lt),
-             (shank, MOTOR_NAMES[2 * m + 1], f"0 0 {_f(-lt)}", ls))):
+            (
+                (thigh, MOTOR_NAMES[2 * m], f"{_f(hip_x)} 0 0", lt),
+                (shank, MOTOR_NAMES[2 * m + 1], f"0 0 {_f(-lt)}", ls),
+            )
+        ):
             pad = ind + "  " * level
             part = "thigh" if level == 0 else "shank"
             j = 2 * m + level
@@ -141,20 +160,26 @@ def to_mjcf(robot, *, pose=None, foot_radius: float = FOOT_RADIUS, timestep: flo
             f'{pad}<geom name="foot_{leg}" type="sphere" pos="0 0 {_f(-ls)}" size="{_f(foot_radius)}" '
             f'contype="1" conaffinity="0" friction="{_f(robot.contact.friction)} 0.005 0.0001"{contact_attrs} '
             f'rgba="{rgba[leg]}"/>',
-            f'{ind}  </body>',
-            f'{ind}</body>',
+            f"{ind}  </body>",
+            f"{ind}</body>",
         ]
-    out += ['    </body>', '  </worldbody>', '  <actuator>']
+    out += ["    </body>", "  </worldbody>", "  <actuator>"]
     for j, name in enumerate(MOTOR_NAMES):
-        lim = (f' ctrllimited="true" ctrlrange="{_f(-mo.V_t)} {_f(mo.V_t)}"' if mo.saturate
-               else ' ctrllimited="false"')
+        lim = (
+            f' ctrllimited="true" ctrlrange="{_f(-mo.V_t)} {_f(mo.V_t)}"'
+            if mo.saturate
+            else ' ctrllimited="false"'
+        )
         out.append(f'    <motor name="{name}" joint="{name}" gear="{_f(gain[j])}"{lim}/>')
-    out.append('  </actuator>')
+    out.append("  </actuator>")
     if pose is not None:
         qpos = export_coordinates() @ np.asarray(pose, dtype=float)
-        out += ['  <keyframe>', f'    <key name="pose" qpos="{" ".join(_f(x) for x in qpos)}"/>',
-                '  </keyframe>']
-    out.append('</mujoco>')
+        out += [
+            "  <keyframe>",
+            f'    <key name="pose" qpos="{" ".join(_f(x) for x in qpos)}"/>',
+            "  </keyframe>",
+        ]
+    out.append("</mujoco>")
     return "\n".join(out) + "\n"
 
 
@@ -173,37 +198,42 @@ def to_urdf(robot) -> str:
 
     def inertial(link: int, along: str, origin: str) -> str:
         ixx, iyy, izz = _rod_inertia(L.inertia[link], along)
-        return (f'    <inertial><origin xyz="{origin}" rpy="0 0 0"/><mass value="{_f(L.mass[link])}"/>'
-                f'<inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(iyy)}" iyz="0" izz="{_f(izz)}"/></inertial>')
+        return (
+            f'    <inertial><origin xyz="{origin}" rpy="0 0 0"/><mass value="{_f(L.mass[link])}"/>'
+            f'<inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(iyy)}" iyz="0" izz="{_f(izz)}"/></inertial>'
+        )
 
     def geometry(fromto_len: float, along: str) -> str:
         rpy = "0 1.5707963267948966 0" if along == "x" else "0 0 0"
         xyz = f"{_f(fromto_len / 2)} 0 0" if along == "x" else f"0 0 {_f(-fromto_len / 2)}"
-        return (f'    <visual><origin xyz="{xyz}" rpy="{rpy}"/><geometry><cylinder radius="{_ROD_RADIUS}" '
-                f'length="{_f(fromto_len)}"/></geometry></visual>')
+        return (
+            f'    <visual><origin xyz="{xyz}" rpy="{rpy}"/><geometry><cylinder radius="{_ROD_RADIUS}" '
+            f'length="{_f(fromto_len)}"/></geometry></visual>'
+        )
 
     out = [
         '<?xml version="1.0"?>',
-        f'<robot name={quoteattr("fuzzyquad-" + robot.name)}>',
-        f'  <!-- rotor inertia reflected to each motor joint (N^2 J_m, kg m^2): '
-        f'{", ".join(f"{n}={_f(a)}" for n, a in zip(MOTOR_NAMES, mo.armature))} -->',
+        f"<robot name={quoteattr('fuzzyquad-' + robot.name)}>",
+        f"  <!-- rotor inertia reflected to each motor joint (N^2 J_m, kg m^2): "
+        f"{', '.join(f'{n}={_f(a)}' for n, a in zip(MOTOR_NAMES, mo.armature))} -->",
         '  <link name="body">',
         inertial(8, "x", f"{_f(L.com[8] * L.length[8])} 0 0"),
         geometry(L.length[8], "x"),
-        '  </link>',
+        "  </link>",
     ]
     for m, (leg, front, thigh, shank) in enumerate(_legs(robot)):
         hip_x = L.length[8] if front else 0.0
         lt, ls = L.length[thigh], L.length[shank]
         for level, (link, parent, xyz, ln) in enumerate(
-            ((thigh, "body", f"{_f(hip_x)} 0 0", lt), (shank, f"thigh_{leg}", f"0 0 {_f(-lt)}", ls))):
+            ((thigh, "body", f"{_f(hip_x)} 0 0", lt), (shank, f"thigh_{leg}", f"0 0 {_f(-lt)}", ls))
+        ):
             part = "thigh" if level == 0 else "shank"
             j = 2 * m + level
             out += [
                 f'  <link name="{part}_{leg}">',
                 inertial(link, "z", f"0 0 {_f(-L.com[link] * ln)}"),
                 geometry(ln, "z"),
-                '  </link>',
+                "  </link>",
                 f'  <joint name="{MOTOR_NAMES[j]}" type="continuous"><parent link="{parent}"/>'
                 f'<child link="{part}_{leg}"/><origin xyz="{xyz}" rpy="0 0 0"/><axis xyz="0 -1 0"/>'
                 f'<dynamics damping="{_f(mo.damping[j])}"/></joint>',
@@ -213,7 +243,7 @@ def to_urdf(robot) -> str:
             f'  <joint name="foot_{leg}_fixed" type="fixed"><parent link="shank_{leg}"/>'
             f'<child link="foot_{leg}"/><origin xyz="0 0 {_f(-ls)}" rpy="0 0 0"/></joint>',
         ]
-    out.append('</robot>')
+    out.append("</robot>")
     return "\n".join(out) + "\n"
 
 

@@ -104,8 +104,19 @@ def leg_rates_k(lt, ls, sign, th, rd, rdd, thd, thdd):
     """
     a = sign * th[0]
     b = sign * th[1]
-    thd[0], thd[1], thdd[0], thdd[1] = _leg_rates_k(lt, ls, sign, math.sin(a), math.cos(a), math.sin(b),
-                                                    math.cos(b), rd[0], rd[1], rdd[0], rdd[1])
+    thd[0], thd[1], thdd[0], thdd[1] = _leg_rates_k(
+        lt,
+        ls,
+        sign,
+        math.sin(a),
+        math.cos(a),
+        math.sin(b),
+        math.cos(b),
+        rd[0],
+        rd[1],
+        rdd[0],
+        rdd[1],
+    )
 
 
 @njit(error_model="numpy")
@@ -119,7 +130,9 @@ def leg_motion_k(lt, ls, sign, rx, ry, rdx, rdy, rddx, rddy, knee_front, ang, ra
         return False
     ang[0] = sign * thigh
     ang[1] = sign * shank
-    rate[0], rate[1], acc[0], acc[1] = _leg_rates_k(lt, ls, sign, st, ct, ss, cs, rdx, rdy, rddx, rddy)
+    rate[0], rate[1], acc[0], acc[1] = _leg_rates_k(
+        lt, ls, sign, st, ct, ss, cs, rdx, rdy, rddx, rddy
+    )
     return True
 
 
@@ -142,8 +155,18 @@ def _point(p, name):
     return arr
 
 
-def leg_ik(robot, leg: str, hip, foot, *, knee: str = "front", hip_velocity=None,
-           foot_velocity=None, hip_acceleration=None, foot_acceleration=None):
+def leg_ik(
+    robot,
+    leg: str,
+    hip,
+    foot,
+    *,
+    knee: str = "front",
+    hip_velocity=None,
+    foot_velocity=None,
+    hip_acceleration=None,
+    foot_acceleration=None,
+):
     """Inverse kinematics of one leg.
 
     Parameters
@@ -191,8 +214,12 @@ def leg_ik(robot, leg: str, hip, foot, *, knee: str = "front", hip_velocity=None
     want_acc = hip_acceleration is not None or foot_acceleration is not None
     if want_acc and (hip_acceleration is None or foot_acceleration is None):
         raise InputError("leg_ik: give both hip_acceleration and foot_acceleration, or neither")
-    rdd = (_point(foot_acceleration, "foot_acceleration") - _point(hip_acceleration, "hip_acceleration")
-           if want_acc else np.zeros(2))
+    rdd = (
+        _point(foot_acceleration, "foot_acceleration")
+        - _point(hip_acceleration, "hip_acceleration")
+        if want_acc
+        else np.zeros(2)
+    )
     thd = np.empty(2)
     thdd = np.empty(2)
     leg_rates_k(lt, ls, sign, out, rd, rdd, thd, thdd)

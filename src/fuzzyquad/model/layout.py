@@ -57,6 +57,8 @@ LEG_LINKS = {"A": (1, 0, False), "B": (2, 3, False), "C": (5, 4, True), "D": (6,
 #: q indices of each leg's thigh and shank angles, legs A, B, C, D.
 THIGH_Q = tuple(2 + LEG_LINKS[leg][0] for leg in "ABCD")
 SHANK_Q = tuple(2 + LEG_LINKS[leg][1] for leg in "ABCD")
+
+
 #: For each link, the links it is coupled with in ``W`` (itself included), ascending,
 #: padded with -1: the links of its leg, and the body for a front leg; the body with
 #: itself and the front legs' links. ``W[i, j]`` is exactly zero for every other pair
@@ -74,7 +76,7 @@ def _link_coupling() -> tuple[np.ndarray, np.ndarray]:
     count = np.array([len(partners[j]) for j in range(9)], dtype=np.int64)
     table = np.full((9, int(count.max())), -1, dtype=np.int64)
     for j in range(9):
-        table[j, :count[j]] = sorted(partners[j])
+        table[j, : count[j]] = sorted(partners[j])
     return table, count
 
 
@@ -104,22 +106,22 @@ class ModelArrays(NamedTuple):
 
     g: float
     mtot: float
-    mass: np.ndarray      # (9,)
-    inertia: np.ndarray   # (9,)
-    length: np.ndarray    # (9,)
-    dirs: np.ndarray      # (9, 4) direction coefficients
-    C: np.ndarray         # (N_POINTS, 9) point coefficients
-    W: np.ndarray         # (9, 9) sum_k m_k C_ki C_kj over the link CoMs
-    w: np.ndarray         # (9,)   sum_k m_k C_kj
-    S: np.ndarray         # (8, 11) relative joint angles r = S q
+    mass: np.ndarray  # (9,)
+    inertia: np.ndarray  # (9,)
+    length: np.ndarray  # (9,)
+    dirs: np.ndarray  # (9, 4) direction coefficients
+    C: np.ndarray  # (N_POINTS, 9) point coefficients
+    W: np.ndarray  # (9, 9) sum_k m_k C_ki C_kj over the link CoMs
+    w: np.ndarray  # (9,)   sum_k m_k C_kj
+    S: np.ndarray  # (8, 11) relative joint angles r = S q
     armature: np.ndarray  # (11, 11) S^T diag(N^2 J_m) S
-    gain: np.ndarray      # (8,) N K_T / R_a, joint torque per volt
-    gain_q: np.ndarray    # (11, 8) S^T diag(gain): generalized force per volt
-    v_max: float          # V_t
+    gain: np.ndarray  # (8,) N K_T / R_a, joint torque per volt
+    gain_q: np.ndarray  # (11, 8) S^T diag(gain): generalized force per volt
+    v_max: float  # V_t
     saturate: bool
-    S_col: np.ndarray     # (8, 2) the two q indices each motor acts on (S has two entries a row)
-    S_val: np.ndarray     # (8, 2) their coefficients
-    damp_m: np.ndarray    # (8,) N^2 (B_m + K_T K_E / R_a) per motor
+    S_col: np.ndarray  # (8, 2) the two q indices each motor acts on (S has two entries a row)
+    S_val: np.ndarray  # (8, 2) their coefficients
+    damp_m: np.ndarray  # (8,) N^2 (B_m + K_T K_E / R_a) per motor
     back_emf: np.ndarray  # (8,) K_E N: volts per rad/s of the joint
     resistance: np.ndarray  # (8,) R_a
 
@@ -176,12 +178,26 @@ def pack(robot) -> ModelArrays:
     S_col = np.array([np.flatnonzero(row) for row in S], dtype=np.int64)
     S_val = np.array([row[np.flatnonzero(row)] for row in S])
     arrays = ModelArrays(
-        g=float(robot.gravity), mtot=float(mass.sum()), mass=mass,
-        inertia=np.array(links.inertia), length=length, dirs=dirs, C=C, W=W, w=w, S=S,
-        armature=armature, gain=gain, gain_q=S.T * gain[None, :],
-        v_max=float(motors.V_t), saturate=bool(motors.saturate), S_col=S_col, S_val=S_val,
+        g=float(robot.gravity),
+        mtot=float(mass.sum()),
+        mass=mass,
+        inertia=np.array(links.inertia),
+        length=length,
+        dirs=dirs,
+        C=C,
+        W=W,
+        w=w,
+        S=S,
+        armature=armature,
+        gain=gain,
+        gain_q=S.T * gain[None, :],
+        v_max=float(motors.V_t),
+        saturate=bool(motors.saturate),
+        S_col=S_col,
+        S_val=S_val,
         damp_m=np.array(motors.damping),
-        back_emf=np.array(motors.K_E) * np.array(motors.gear_ratio), resistance=np.array(motors.R_a),
+        back_emf=np.array(motors.K_E) * np.array(motors.gear_ratio),
+        resistance=np.array(motors.R_a),
     )
     return as_record(arrays, readonly=True)
 
@@ -189,7 +205,9 @@ def pack(robot) -> ModelArrays:
 def same_model(a, b) -> bool:
     """Whether two :class:`ModelArrays` records hold the same numbers, field by field (bit
     for bit): then every kernel gives the same results on either."""
-    return a is b or (a.dtype == b.dtype and all(np.array_equal(a[name], b[name]) for name in a.dtype.names))
+    return a is b or (
+        a.dtype == b.dtype and all(np.array_equal(a[name], b[name]) for name in a.dtype.names)
+    )
 
 
 def stance_mask(stance) -> np.ndarray:
@@ -206,7 +224,9 @@ def stance_mask(stance) -> np.ndarray:
         return np.array([leg in s for leg in LEGS])
     mask = np.asarray(stance)
     if mask.shape != (4,) or mask.dtype != bool:
-        raise InputError(f"stance: expected leg letters such as 'ABCD' or 4 booleans, got {stance!r}")
+        raise InputError(
+            f"stance: expected leg letters such as 'ABCD' or 4 booleans, got {stance!r}"
+        )
     return mask.copy()
 
 

@@ -13,8 +13,15 @@ from .layout import LEGS, N_Q, stance_mask
 __all__ = ["standing_pose", "holding_voltages"]
 
 
-def standing_pose(robot, height: float = 1.05, *, rear_hip_x: float = 0.0, pitch: float = 0.0,
-                  foot_offsets=(0.0, 0.0, 0.0, 0.0), knee: str = "front") -> np.ndarray:
+def standing_pose(
+    robot,
+    height: float = 1.05,
+    *,
+    rear_hip_x: float = 0.0,
+    pitch: float = 0.0,
+    foot_offsets=(0.0, 0.0, 0.0, 0.0),
+    knee: str = "front",
+) -> np.ndarray:
     """A configuration with all four feet on the ground (y = 0).
 
     Parameters

@@ -46,7 +46,11 @@ def zmp_multibody_k(model, q, qd, qdd, external_torque, d, dp, p):
                 ax += c * (dp[j, 0] * qdd[2 + j] - d[j, 0] * w2)
                 ay += c * (dp[j, 1] * qdd[2 + j] - d[j, 1] * w2)
         m = model.mass[i]
-        num += m * p[0] * (ay + model.g) - m * p[1] * ax + model.inertia[i] * ANGLE_SIGN[i] * qdd[2 + i]
+        num += (
+            m * p[0] * (ay + model.g)
+            - m * p[1] * ax
+            + model.inertia[i] * ANGLE_SIGN[i] * qdd[2 + i]
+        )
         den += m * (ay + model.g)
     return num / den if den > 0.0 else np.nan
 
@@ -60,14 +64,18 @@ def zmp_multibody_batch_k(model, configurations, rates, accelerations, external_
     p = np.empty(2)
     for k in range(configurations.shape[0]):
         directions_k(model, configurations[k], d, dp)
-        out[k] = zmp_multibody_k(model, configurations[k], rates[k], accelerations[k], external_torque[k], d, dp, p)
+        out[k] = zmp_multibody_k(
+            model, configurations[k], rates[k], accelerations[k], external_torque[k], d, dp, p
+        )
 
 
 def zmp_multibody(robot, q, qd, qdd, external_torque: float = 0.0) -> float:
     """The multibody ZMP x (m) of one state and its accelerations (see the module docstring)."""
     q, qd, qdd = as_state(q, "q"), as_state(qd, "qd"), as_state(qdd, "qdd")
     out = np.empty(1)
-    zmp_multibody_batch_k(robot.arrays, q[None], qd[None], qdd[None], np.array([float(external_torque)]), out)
+    zmp_multibody_batch_k(
+        robot.arrays, q[None], qd[None], qdd[None], np.array([float(external_torque)]), out
+    )
     return float(out[0])
 
 

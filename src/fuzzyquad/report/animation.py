@@ -36,15 +36,21 @@ def check_fps(fps, where: str = "fps") -> float:
     if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)):
         raise InputError(f"{where}: expected a number of frames per simulated second, got {fps!r}")
     if not (math.isfinite(fps) and 0 < fps <= MAX_FPS):
-        raise InputError(f"{where}: expected frames per simulated second above 0 and at most {MAX_FPS:g} "
-                         f"(a GIF's frame delays are hundredths of a second), got {fps!r}")
+        raise InputError(
+            f"{where}: expected frames per simulated second above 0 and at most {MAX_FPS:g} "
+            f"(a GIF's frame delays are hundredths of a second), got {fps!r}"
+        )
     return float(fps)
 
 
 def frame_indices(result, fps: float) -> np.ndarray:
     """Sample indices of the frames at ``fps`` frames per simulated second (the last included)."""
     fps = check_fps(fps)
-    dt = float(np.median(np.diff(result.t))) if result.t.size > 1 else result.meta.get("sample_time", 1e-3)
+    dt = (
+        float(np.median(np.diff(result.t)))
+        if result.t.size > 1
+        else result.meta.get("sample_time", 1e-3)
+    )
     step = max(1, int(round(1.0 / (fps * dt))))
     idx = np.arange(0, result.t.size, step)
     return idx if idx[-1] == result.t.size - 1 else np.append(idx, result.t.size - 1)
@@ -57,8 +63,12 @@ def _draw(fig, robot, result, k, failed_frame):
     p = points(robot, result.q[k])
     red = failed_frame
     cx = result.center_of_mass()[k, 0]
-    side.plot([p["rear_hip"][0], p["front_hip"][0]], [p["rear_hip"][1], p["front_hip"][1]],
-              color="red" if red else "tab:purple", lw=4)
+    side.plot(
+        [p["rear_hip"][0], p["front_hip"][0]],
+        [p["rear_hip"][1], p["front_hip"][1]],
+        color="red" if red else "tab:purple",
+        lw=4,
+    )
     for m, leg in enumerate("ABCD"):
         hip = p[_HIPS[leg]]
         xs = [hip[0], p["knee"][m, 0], p["foot"][m, 0]]
@@ -67,14 +77,22 @@ def _draw(fig, robot, result, k, failed_frame):
         side.plot(xs, ys, color=c, lw=2.5, marker="o", ms=3)
         d3.plot(xs, [_SIDE[leg]] * 3, ys, color=c, lw=2.5)
     for y in (0.25, -0.25):
-        d3.plot([p["rear_hip"][0], p["front_hip"][0]], [y, y], [p["rear_hip"][1], p["front_hip"][1]],
-                color="red" if red else "tab:purple", lw=3)
+        d3.plot(
+            [p["rear_hip"][0], p["front_hip"][0]],
+            [y, y],
+            [p["rear_hip"][1], p["front_hip"][1]],
+            color="red" if red else "tab:purple",
+            lw=3,
+        )
     side.axhline(0, color="k", lw=1)
     side.set_xlim(cx - 1.5, cx + 1.5)
     side.set_ylim(-0.1, 1.6)
     side.set_aspect("equal")
-    side.set_title(f"t = {result.t[k]:.2f} s" + ("  FAILED: " + result.status if red else ""), fontsize=10,
-                   color="red" if red else "k")
+    side.set_title(
+        f"t = {result.t[k]:.2f} s" + ("  FAILED: " + result.status if red else ""),
+        fontsize=10,
+        color="red" if red else "k",
+    )
     d3.set_xlim(cx - 1.2, cx + 1.2)
     d3.set_ylim(-0.8, 0.8)
     d3.set_zlim(0, 1.4)
@@ -103,10 +121,23 @@ def animate(result, path, *, fps: float = 10.0, mp4: bool = True) -> list[Path]:
     for j, k in enumerate(idx):
         _draw(fig, robot, result, k, failed_frame=(not result.ok and j == len(idx) - 1))
         fig.canvas.draw()
-        images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]).convert("P", palette=Image.ADAPTIVE))
+        images.append(
+            Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]).convert(
+                "P", palette=Image.ADAPTIVE
+            )
+        )
     plt.close(fig)
-    write_atomic(path, lambda fh: images[0].save(fh, format="GIF", save_all=True, append_images=images[1:],
-                                                 duration=int(1000 / fps), loop=0))
+    write_atomic(
+        path,
+        lambda fh: images[0].save(
+            fh,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=int(1000 / fps),
+            loop=0,
+        ),
+    )
     written = [path]
     ffmpeg = shutil.which("ffmpeg")
     if mp4 and ffmpeg:
@@ -116,8 +147,25 @@ def animate(result, path, *, fps: float = 10.0, mp4: bool = True) -> list[Path]:
                 im.convert("RGB").save(Path(tmp) / f"f{j:05d}.png")
             # "-f mp4": the temporary name ends in .tmp, from which ffmpeg cannot tell the format
             with atomic_path(mp4_path) as out:
-                subprocess.run([ffmpeg, "-y", "-loglevel", "error", "-framerate", str(fps), "-i",
-                                str(Path(tmp) / "f%05d.png"), "-pix_fmt", "yuv420p", "-vf",
-                                "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-f", "mp4", str(out)], check=True)
+                subprocess.run(
+                    [
+                        ffmpeg,
+                        "-y",
+                        "-loglevel",
+                        "error",
+                        "-framerate",
+                        str(fps),
+                        "-i",
+                        str(Path(tmp) / "f%05d.png"),
+                        "-pix_fmt",
+                        "yuv420p",
+                        "-vf",
+                        "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+                        "-f",
+                        "mp4",
+                        str(out),
+                    ],
+                    check=True,
+                )
         written.append(mp4_path)
     return written

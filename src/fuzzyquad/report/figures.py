@@ -6,7 +6,15 @@ from pathlib import Path
 
 from .._files import write_atomic
 
-__all__ = ["plot_result", "plot_tracking", "plot_gains", "plot_com", "plot_feet", "plot_zmp", "save_walk_figures"]
+__all__ = [
+    "plot_result",
+    "plot_tracking",
+    "plot_gains",
+    "plot_com",
+    "plot_feet",
+    "plot_zmp",
+    "save_walk_figures",
+]
 
 LEG_COLORS = {"A": "tab:red", "B": "tab:green", "C": "tab:orange", "D": "tab:blue"}
 
@@ -17,7 +25,7 @@ def _plt():
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
         try:
             matplotlib.use("Agg")
-        except Exception:  # noqa: BLE001 - an interactive backend is already running
+        except Exception:
             pass
     import matplotlib.pyplot as plt
 
@@ -25,7 +33,9 @@ def _plt():
 
 
 def _label(result):
-    return {"fuzzy": "fuzzy-backstepping", "backstepping": "backstepping"}.get(result.controller, result.controller)
+    return {"fuzzy": "fuzzy-backstepping", "backstepping": "backstepping"}.get(
+        result.controller, result.controller
+    )
 
 
 def plot_tracking(results, angles=(3, 4, 5, 6), fig=None):
@@ -102,8 +112,14 @@ def plot_feet(result, fig=None):
 def draw_zmp_band(ax, result, keep=slice(None), label="ZMP"):
     """The support interval as a band and the ZMP (centre of pressure) over it."""
     t = result.t[keep]
-    ax.fill_between(t, result.support[keep, 0], result.support[keep, 1], color="tab:red", alpha=0.15,
-                    label="support interval")
+    ax.fill_between(
+        t,
+        result.support[keep, 0],
+        result.support[keep, 1],
+        color="tab:red",
+        alpha=0.15,
+        label="support interval",
+    )
     ax.plot(t, result.zmp[keep], lw=0.9, label=label)
 
 
@@ -122,8 +138,13 @@ def plot_zmp(result, fig=None):
     return fig
 
 
-_VIEWS = {"tracking": lambda r, fig: plot_tracking([r], fig=fig), "gains": lambda r, fig: plot_gains([r], fig=fig),
-          "com": lambda r, fig: plot_com([r], fig=fig), "feet": plot_feet, "zmp": plot_zmp}
+_VIEWS = {
+    "tracking": lambda r, fig: plot_tracking([r], fig=fig),
+    "gains": lambda r, fig: plot_gains([r], fig=fig),
+    "com": lambda r, fig: plot_com([r], fig=fig),
+    "feet": plot_feet,
+    "zmp": plot_zmp,
+}
 
 
 def plot_result(result, what: str = "tracking", ax=None):
@@ -147,12 +168,16 @@ def save_walk_figures(results, folder, prefix: str = "") -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     results = list(results)
     out = []
-    figs = [("fig7_tracking.png", plot_tracking(results)), ("fig6_gains_k18_k28.png", plot_gains(results)),
-            ("fig8a_com_x.png", plot_com(results)), ("fig8b_feet_x.png", plot_feet(results[0]))]
+    figs = [
+        ("fig7_tracking.png", plot_tracking(results)),
+        ("fig6_gains_k18_k28.png", plot_gains(results)),
+        ("fig8a_com_x.png", plot_com(results)),
+        ("fig8b_feet_x.png", plot_feet(results[0])),
+    ]
     figs += [(f"zmp_{r.controller}.png", plot_zmp(r)) for r in results]
     for name, fig in figs:
         path = folder / f"{prefix}{name}"
-        write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=110))
+        write_atomic(path, lambda fh, fig=fig: fig.savefig(fh, format="png", dpi=110))
         plt.close(fig)
         out.append(path)
     return out

@@ -8,10 +8,28 @@ __all__ = ["PAPER_EIGENVALUES", "PAPER_MARGINS"]
 
 #: Sect. 6, the 18 eigenvalues of the nominal fuzzy-backstepping gait as printed (Fig 12);
 #: lambda_7 is printed as "j0.011" and is read as 0.011 j.
-PAPER_EIGENVALUES = np.array([
-    -0.696, 0.283 + 0.133j, 0.283 - 0.133j, 0.088, -0.020 + 0.020j, -0.020 - 0.020j, 0.011j, 0.013,
-    0.002 + 0.002j, 0.002 - 0.002j, 0.001, 0.500, 0.500, 0.500, 0.500, 0.500, 0.500, 0.500,
-])
+PAPER_EIGENVALUES = np.array(
+    [
+        -0.696,
+        0.283 + 0.133j,
+        0.283 - 0.133j,
+        0.088,
+        -0.020 + 0.020j,
+        -0.020 - 0.020j,
+        0.011j,
+        0.013,
+        0.002 + 0.002j,
+        0.002 - 0.002j,
+        0.001,
+        0.500,
+        0.500,
+        0.500,
+        0.500,
+        0.500,
+        0.500,
+        0.500,
+    ]
+)
 
 #: Sect. 6.1: (survived, failed) per controller and quantity; None where the paper gives
 #: no number. Mass as a fractional increase of the body mass, push in N m, noise a level.

@@ -9,10 +9,23 @@ from ..model.kinematics import points
 from .figures import LEG_COLORS, _label, _plt, draw_zmp_band
 from .paper import PAPER_MARGINS
 
-__all__ = ["draw_robot", "plot_robot_phases", "plot_foot_path", "plot_memberships", "plot_angular_velocities",
-           "plot_noise", "plot_baseline", "plot_margins"]
+__all__ = [
+    "draw_robot",
+    "plot_robot_phases",
+    "plot_foot_path",
+    "plot_memberships",
+    "plot_angular_velocities",
+    "plot_noise",
+    "plot_baseline",
+    "plot_margins",
+]
 
-_LEG_LINKS = {"A": ("rear_hip", 0), "B": ("rear_hip", 1), "C": ("front_hip", 2), "D": ("front_hip", 3)}
+_LEG_LINKS = {
+    "A": ("rear_hip", 0),
+    "B": ("rear_hip", 1),
+    "C": ("front_hip", 2),
+    "D": ("front_hip", 3),
+}
 
 
 def _axes(ax, figsize):
@@ -22,14 +35,27 @@ def _axes(ax, figsize):
 def draw_robot(robot, q, ax, *, color=None, stance=None, alpha=1.0, lw=2.0):
     """The robot as a stick figure at ``q`` (legs coloured A, B, C, D; stance feet filled)."""
     p = points(robot, q)
-    ax.plot([p["rear_hip"][0], p["front_hip"][0]], [p["rear_hip"][1], p["front_hip"][1]],
-            color=color or "tab:purple", lw=lw + 1, alpha=alpha, solid_capstyle="round")
+    ax.plot(
+        [p["rear_hip"][0], p["front_hip"][0]],
+        [p["rear_hip"][1], p["front_hip"][1]],
+        color=color or "tab:purple",
+        lw=lw + 1,
+        alpha=alpha,
+        solid_capstyle="round",
+    )
     for leg, (hip, m) in _LEG_LINKS.items():
         xs = [p[hip][0], p["knee"][m, 0], p["foot"][m, 0]]
         ys = [p[hip][1], p["knee"][m, 1], p["foot"][m, 1]]
         ax.plot(xs, ys, color=color or LEG_COLORS[leg], lw=lw, alpha=alpha, marker="o", ms=3)
         if stance is not None and stance[m]:
-            ax.plot(p["foot"][m, 0], p["foot"][m, 1], "s", color=color or LEG_COLORS[leg], ms=6, alpha=alpha)
+            ax.plot(
+                p["foot"][m, 0],
+                p["foot"][m, 1],
+                "s",
+                color=color or LEG_COLORS[leg],
+                ms=6,
+                alpha=alpha,
+            )
     return ax
 
 
@@ -43,8 +69,11 @@ def plot_robot_phases(robot, result, fig=None):
     t_support = 0.1
     t_swing = lift[1]["time"] + 0.3 if len(lift) > 1 else result.t[-1] / 2
     t_impact = touch[1]["time"] + 1e-3 if len(touch) > 1 else result.t[-1]
-    for ax, t, title in zip(axes, (t_support, t_swing, t_impact), ("a: support phase", "b: swing phase",
-                                                                   "c: just after an impact")):
+    for ax, t, title in zip(
+        axes,
+        (t_support, t_swing, t_impact),
+        ("a: support phase", "b: swing phase", "c: just after an impact"),
+    ):
         k = min(int(np.searchsorted(result.t, t)), result.t.size - 1)
         draw_robot(robot, result.q[k], ax, stance=result.stance[k])
         ax.axhline(0, color="k", lw=1)
@@ -71,7 +100,9 @@ def plot_foot_path(plan, ax=None):
     ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(f"Desired path of the foot tip, S_L = {plan.gait.step_length} m (paper Fig. 3)", fontsize=10)
+    ax.set_title(
+        f"Desired path of the foot tip, S_L = {plan.gait.step_length} m (paper Fig. 3)", fontsize=10
+    )
     return ax
 
 
@@ -81,8 +112,10 @@ def plot_memberships(bank, angle=1, fig=None):
     fig = fig or plt.figure(figsize=(12, 3.5))
     axes = fig.subplots(1, 3)
     names = ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
-    for ax, xmax, label in ((axes[0], bank.e_max[angle - 1], "e (rad)"),
-                            (axes[1], bank.edot_max[angle - 1], "e dot (rad/s)")):
+    for ax, xmax, label in (
+        (axes[0], bank.e_max[angle - 1], "e (rad)"),
+        (axes[1], bank.edot_max[angle - 1], "e dot (rad/s)"),
+    ):
         x = np.linspace(-1.3 * xmax, 1.3 * xmax, 400)
         mu = np.array([bank.memberships(v, xmax) for v in x])
         for j, name in enumerate(names):
@@ -133,7 +166,9 @@ def plot_noise(result, fig=None):
     b.set_ylabel("x (m)")
     b.legend(fontsize=8)
     b.grid(alpha=0.3)
-    fig.suptitle(f"Sensor noise, {_label(result)}: status {result.status} at {result.t[-1]:.3f} s (paper Fig. 18)")
+    fig.suptitle(
+        f"Sensor noise, {_label(result)}: status {result.status} at {result.t[-1]:.3f} s (paper Fig. 18)"
+    )
     fig.tight_layout()
     return fig
 
@@ -174,9 +209,12 @@ def plot_margins(margins: dict, fig=None):
             colors.append("tab:blue" if ctrl == "fuzzy" else "tab:orange")
         x = np.arange(len(labels))
         ax.bar(x, ours, color=colors, alpha=0.8, label="this model: survived")
-        for i, (preset, ctrl) in enumerate(keys):
+        for i, (_preset, ctrl) in enumerate(keys):
             survived, failed = PAPER_MARGINS[ctrl][kind]
-            for value, marker, text in ((survived, "^", "paper: survived"), (failed, "v", "paper: failed")):
+            for value, marker, text in (
+                (survived, "^", "paper: survived"),
+                (failed, "v", "paper: failed"),
+            ):
                 if value is not None:
                     ax.plot(i, value, marker, color="k", ms=8, label=text if i == 0 else None)
         ax.set_xticks(x)
@@ -185,6 +223,8 @@ def plot_margins(margins: dict, fig=None):
         ax.set_yscale("log")
         ax.grid(alpha=0.3, axis="y")
     axes[0].legend(fontsize=7)
-    fig.suptitle("Margins: this model beside the paper (mass as a fraction, push in N m, noise level)")
+    fig.suptitle(
+        "Margins: this model beside the paper (mass as a fraction, push in N m, noise level)"
+    )
     fig.tight_layout()
     return fig

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import hashlib
 import io
 import json
@@ -35,7 +36,8 @@ from ..config import load_config
 from ..errors import InputError
 from ..sim import SCENARIOS, load_result, simulate
 from ..stability import StrideMap, analyze
-from ..stability.margins import BOUNDS, KINDS as MARGIN_KINDS, TOLERANCES, _search
+from ..stability.margins import BOUNDS, TOLERANCES, _search
+from ..stability.margins import KINDS as MARGIN_KINDS
 
 __all__ = ["reproduce", "cache_key"]
 
@@ -46,7 +48,9 @@ def cache_key(kind: str, **parts) -> str:
     """A hash of everything that determines a computation: ``parts`` and the code, the hash
     of the package's source files with its libraries' releases
     (:func:`fuzzyquad._code.code_identity`)."""
-    blob = json.dumps({"kind": kind, "code": code_identity(), **parts}, sort_keys=True, default=_jsonable)
+    blob = json.dumps(
+        {"kind": kind, "code": code_identity(), **parts}, sort_keys=True, default=_jsonable
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -118,7 +122,9 @@ class Cache:
         except (ValueError, OSError) as exc:
             self.log(f"cache {path.name}: unreadable ({exc}), recomputing {label}")
             return None
-        if not isinstance(stored, dict) or "value" not in stored:  # another shape: a file edited or torn
+        if (
+            not isinstance(stored, dict) or "value" not in stored
+        ):  # another shape: a file edited or torn
             self.log(f"cache {path.name}: not a cache entry, recomputing {label}")
             return None
         if stored.get("cache_key") != key:
@@ -131,7 +137,11 @@ class Cache:
         cache lacks on ``workers`` processes, longest first as listed, and store them; the
         calls of :meth:`json` that follow find them (and count them as computed)."""
         unique = {j[1]: j for j in reversed(jobs)}  # two jobs with one key (same computation): once
-        todo = [j for j in jobs if unique[j[1]] is j and j[1] not in self.fresh and self._stored(j[0], j[1]) is None]
+        todo = [
+            j
+            for j in jobs
+            if unique[j[1]] is j and j[1] not in self.fresh and self._stored(j[0], j[1]) is None
+        ]
         if not todo:
             return
         bar = _bar(len(todo), "analyses", quiet)
@@ -153,7 +163,10 @@ class Cache:
             bar.close()
 
     def _store(self, label, key, value):
-        write_atomic(self._json_path(label, key), json.dumps({"cache_key": key, "value": value}, default=_jsonable))
+        write_atomic(
+            self._json_path(label, key),
+            json.dumps({"cache_key": key, "value": value}, default=_jsonable),
+        )
         self.fresh.add(key)
         self.log(f"computed {label}")
 
@@ -174,9 +187,14 @@ class Cache:
 
 
 def _mujoco_verdict(cfg, ctrl, name, duration) -> dict:
-    r = simulate(cfg, ctrl, duration, SCENARIOS[name].perturbations, 0, scenario=name, engine="mujoco")
-    return {"status": r.status, "ended_s": float(r.t[-1]),
-            "max_tracking_error_rad": float(np.nanmax(np.abs(r.tracking_error)))}
+    r = simulate(
+        cfg, ctrl, duration, SCENARIOS[name].perturbations, 0, scenario=name, engine="mujoco"
+    )
+    return {
+        "status": r.status,
+        "ended_s": float(r.t[-1]),
+        "max_tracking_error_rad": float(np.nanmax(np.abs(r.tracking_error))),
+    }
 
 
 def _poincare(cfg, ctrl, m) -> dict:
@@ -200,8 +218,15 @@ def _bar(total, desc, quiet):
     return tqdm(total=total, desc=desc, file=sys.stderr, leave=False)
 
 
-def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = False, quiet: bool = False,
-              mujoco: bool = True, workers: int | None = None) -> dict:
+def reproduce(
+    out="fuzzyquad-report",
+    *,
+    quick: bool = False,
+    force: bool = False,
+    quiet: bool = False,
+    mujoco: bool = True,
+    workers: int | None = None,
+) -> dict:
     """Run the whole study into ``out``; returns the numbers written to ``results.json``.
 
     ``quick`` shortens every run to 4 s and skips the margins and MuJoCo (a smoke test).
@@ -218,9 +243,16 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     cache = Cache(out / "cache", force, log)
     duration = 4.0 if quick else 20.0
     presets = ("paper",) if quick else ("paper", "rated")
-    results = {"version": __version__, "code": code_identity(), "quick": quick, "duration_s": duration,
-               "scenarios": {}, "poincare": {},
-               "margins": {}, "mujoco": {}}
+    results = {
+        "version": __version__,
+        "code": code_identity(),
+        "quick": quick,
+        "duration_s": duration,
+        "scenarios": {},
+        "poincare": {},
+        "margins": {},
+        "mujoco": {},
+    }
     runs = {}
     analyses = []  # (label, cache key, function, arguments): computed together on the local cores
     # ---------------------------------------------------------------- scenarios
@@ -229,19 +261,37 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
     for preset, name, ctrl in jobs:
         cfg = load_config(preset)
         sc = SCENARIOS[name]
-        key = cache_key("run", config=cfg.to_dict(), controller=ctrl, perturbations=sc.perturbations, seed=0,
-                        duration=duration, engine="native", scenario=name)
+        key = cache_key(
+            "run",
+            config=cfg.to_dict(),
+            controller=ctrl,
+            perturbations=sc.perturbations,
+            seed=0,
+            duration=duration,
+            engine="native",
+            scenario=name,
+        )
         # the paper's runs feed figures and viewers (every 20th sample: 50 Hz); the rated ones only numbers
-        s, r = cache.run(f"{preset} {name} {ctrl}", key,
-                         lambda: simulate(cfg, ctrl, duration, sc.perturbations, 0, scenario=name),
-                         keep_every=20 if preset == "paper" else 200)
+        s, r = cache.run(
+            f"{preset} {name} {ctrl}",
+            key,
+            functools.partial(simulate, cfg, ctrl, duration, sc.perturbations, 0, scenario=name),
+            keep_every=20 if preset == "paper" else 200,
+        )
         runs[preset, name, ctrl] = r
         results["scenarios"][f"{preset}/{name}/{ctrl}"] = {
-            "preset": preset, "scenario": name, "controller": ctrl, "status": s["status"],
-            "ended_s": s["duration_s"], "paper_outcome": sc.paper_outcome if ctrl == sc.controller else None,
-            "max_tracking_error_rad": s["max_tracking_error_rad"], "min_normal_force_N": s["min_normal_force_N"],
-            "zmp_margin_min_m": s["zmp_margin_min_m"], "peak_voltage_V": max(s["peak_voltage_V"].values()),
-            "com_x_end_m": s["com_x_end_m"]}
+            "preset": preset,
+            "scenario": name,
+            "controller": ctrl,
+            "status": s["status"],
+            "ended_s": s["duration_s"],
+            "paper_outcome": sc.paper_outcome if ctrl == sc.controller else None,
+            "max_tracking_error_rad": s["max_tracking_error_rad"],
+            "min_normal_force_N": s["min_normal_force_N"],
+            "zmp_margin_min_m": s["zmp_margin_min_m"],
+            "peak_voltage_V": max(s["peak_voltage_V"].values()),
+            "com_x_end_m": s["com_x_end_m"],
+        }
         if bar is not None:
             bar.update(1)
     if bar is not None:
@@ -251,7 +301,9 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
 
         if importlib.util.find_spec("mujoco") is None:  # an optional extra
             mujoco = False
-            results["mujoco_unavailable"] = 'MuJoCo is not installed: pip install "fuzzyquad[mujoco]"'
+            results["mujoco_unavailable"] = (
+                'MuJoCo is not installed: pip install "fuzzyquad[mujoco]"'
+            )
             log("MuJoCo verdicts skipped: " + results["mujoco_unavailable"])
     if mujoco and not quick:
         from importlib.metadata import version
@@ -261,40 +313,93 @@ def reproduce(out="fuzzyquad-report", *, quick: bool = False, force: bool = Fals
         mujoco_version = version("mujoco")
         cfg = load_config("paper")
         jobs = [(name, c) for name in SCENARIOS for c in CONTROLLERS]
-        keys = {(name, ctrl): cache_key("mujoco-verdict", config=cfg.to_dict(), controller=ctrl,
-                                        perturbations=SCENARIOS[name].perturbations, seed=0, duration=duration,
-                                        options=MujocoOptions(), mujoco=mujoco_version) for name, ctrl in jobs}
-        analyses += [(f"mujoco {name} {ctrl}", keys[name, ctrl], _mujoco_verdict, (cfg, ctrl, name, duration))
-                     for name, ctrl in jobs]
+        keys = {
+            (name, ctrl): cache_key(
+                "mujoco-verdict",
+                config=cfg.to_dict(),
+                controller=ctrl,
+                perturbations=SCENARIOS[name].perturbations,
+                seed=0,
+                duration=duration,
+                options=MujocoOptions(),
+                mujoco=mujoco_version,
+            )
+            for name, ctrl in jobs
+        }
+        analyses += [
+            (
+                f"mujoco {name} {ctrl}",
+                keys[name, ctrl],
+                _mujoco_verdict,
+                (cfg, ctrl, name, duration),
+            )
+            for name, ctrl in jobs
+        ]
     # ---------------------------------------------------------------- Poincare
     cases = [(ctrl, m) for ctrl in CONTROLLERS for m in (0.0, 0.42)]
     paper = load_config("paper")
-    poincare_keys = {(ctrl, m): cache_key("poincare", config=paper.to_dict(), controller=ctrl, mass=m)
-                     for ctrl, m in cases}
-    analyses += [(f"poincare {ctrl} {m:g}", poincare_keys[ctrl, m], _poincare, (paper, ctrl, m)) for ctrl, m in cases]
+    poincare_keys = {
+        (ctrl, m): cache_key("poincare", config=paper.to_dict(), controller=ctrl, mass=m)
+        for ctrl, m in cases
+    }
+    analyses += [
+        (f"poincare {ctrl} {m:g}", poincare_keys[ctrl, m], _poincare, (paper, ctrl, m))
+        for ctrl, m in cases
+    ]
     # ---------------------------------------------------------------- margins
-    searches = [(p, c, k) for p in ("paper", "rated") for c in CONTROLLERS for k in MARGIN_KINDS] if not quick else []
-    margin_keys = {(p, c, k): cache_key("margin-search", config=load_config(p).to_dict(), controller=c, quantity=k,
-                                        tolerance=TOLERANCES[k], bound=BOUNDS[k], duration=20.0, seed=0)
-                   for p, c, k in searches}
+    searches = (
+        [(p, c, k) for p in ("paper", "rated") for c in CONTROLLERS for k in MARGIN_KINDS]
+        if not quick
+        else []
+    )
+    margin_keys = {
+        (p, c, k): cache_key(
+            "margin-search",
+            config=load_config(p).to_dict(),
+            controller=c,
+            quantity=k,
+            tolerance=TOLERANCES[k],
+            bound=BOUNDS[k],
+            duration=20.0,
+            seed=0,
+        )
+        for p, c, k in searches
+    }
     # the mass searches (with their stride maps) are the longest: first, so that the pool packs well
-    analyses = [(f"margin {p} {c} {k}", margin_keys[p, c, k], _margin_search, (load_config(p), c, k))
-                for p, c, k in sorted(searches, key=lambda j: j[2] != "mass")] + analyses
+    analyses = [
+        (f"margin {p} {c} {k}", margin_keys[p, c, k], _margin_search, (load_config(p), c, k))
+        for p, c, k in sorted(searches, key=lambda j: j[2] != "mass")
+    ] + analyses
     cache.prefetch(analyses, workers, quiet)
     if mujoco and not quick:
         for name, ctrl in jobs:
             results["mujoco"][f"paper/{name}/{ctrl}"] = cache.json(
-                f"mujoco {name} {ctrl}", keys[name, ctrl], lambda name=name, ctrl=ctrl: _mujoco_verdict(
-                    cfg, ctrl, name, duration))
+                f"mujoco {name} {ctrl}",
+                keys[name, ctrl],
+                lambda name=name, ctrl=ctrl: _mujoco_verdict(cfg, ctrl, name, duration),
+            )
     for ctrl, m in cases:
         results["poincare"][f"paper/{ctrl}/mass+{m:g}"] = cache.json(
-            f"poincare {ctrl} {m:g}", poincare_keys[ctrl, m], lambda ctrl=ctrl, m=m: _poincare(paper, ctrl, m))
+            f"poincare {ctrl} {m:g}",
+            poincare_keys[ctrl, m],
+            lambda ctrl=ctrl, m=m: _poincare(paper, ctrl, m),
+        )
     for preset in ("paper", "rated") if not quick else ():
         for ctrl in CONTROLLERS:
-            results["margins"][f"{preset}/{ctrl}"] = {"controller": ctrl, "config": preset, **{
-                k: cache.json(f"margin {preset} {ctrl} {k}", margin_keys[preset, ctrl, k],
-                              lambda k=k, ctrl=ctrl, preset=preset: _margin_search(load_config(preset), ctrl, k))
-                for k in MARGIN_KINDS}}
+            results["margins"][f"{preset}/{ctrl}"] = {
+                "controller": ctrl,
+                "config": preset,
+                **{
+                    k: cache.json(
+                        f"margin {preset} {ctrl} {k}",
+                        margin_keys[preset, ctrl, k],
+                        lambda k=k, ctrl=ctrl, preset=preset: _margin_search(
+                            load_config(preset), ctrl, k
+                        ),
+                    )
+                    for k in MARGIN_KINDS
+                },
+            }
     # ---------------------------------------------------------------- figures and pages
     figures = _figures(out, runs, results, quiet)
     results["figures"] = figures
@@ -319,7 +424,9 @@ def _viewers(out: Path, runs) -> dict:
     for (preset, name, ctrl), r in runs.items():
         if preset != "paper":
             continue
-        path = write_viewer(r, folder / f"{name}_{ctrl}.html", fps=25.0)  # 50 Hz records: every other row
+        path = write_viewer(
+            r, folder / f"{name}_{ctrl}.html", fps=25.0
+        )  # 50 Hz records: every other row
         made[f"{preset}/{name}/{ctrl}"] = str(path.relative_to(out))
     return made
 
@@ -332,14 +439,32 @@ def _animations(out: Path, runs, cache, duration, quiet) -> dict:
 
     cfg = load_config("paper")
     push = (TorquePulse(min(3.0, duration / 2), 0.15, 300.0),)
-    key = cache_key("run", config=cfg.to_dict(), controller="fuzzy", perturbations=push, seed=0,
-                    duration=duration, engine="native")
-    _, failing = cache.run("paper push-300 fuzzy", key, lambda: simulate(cfg, "fuzzy", duration, push, 0,
-                                                                         scenario="push-300"), keep_every=1)
+    key = cache_key(
+        "run",
+        config=cfg.to_dict(),
+        controller="fuzzy",
+        perturbations=push,
+        seed=0,
+        duration=duration,
+        engine="native",
+    )
+    _, failing = cache.run(
+        "paper push-300 fuzzy",
+        key,
+        lambda: simulate(cfg, "fuzzy", duration, push, 0, scenario="push-300"),
+        keep_every=1,
+    )
     made = {}
-    for name, r, fps in (("fig10_walk", runs["paper", "nominal", "fuzzy"], 5.0), ("fig17_failure", failing, 10.0)):
+    for name, r, fps in (
+        ("fig10_walk", runs["paper", "nominal", "fuzzy"], 5.0),
+        ("fig17_failure", failing, 10.0),
+    ):
         files = animate(r, out / f"{name}.gif", fps=fps)
-        made[name] = {"files": [f.name for f in files], "status": r.status, "ended_s": float(r.t[-1])}
+        made[name] = {
+            "files": [f.name for f in files],
+            "status": r.status,
+            "ended_s": float(r.t[-1]),
+        }
     return made
 
 
@@ -347,9 +472,15 @@ def _csv(results) -> str:
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["kind", "preset", "scenario", "controller", "quantity", "value"])
-    for key, row in results["scenarios"].items():
-        for q in ("status", "ended_s", "max_tracking_error_rad", "min_normal_force_N", "peak_voltage_V",
-                  "com_x_end_m"):
+    for row in results["scenarios"].values():
+        for q in (
+            "status",
+            "ended_s",
+            "max_tracking_error_rad",
+            "min_normal_force_N",
+            "peak_voltage_V",
+            "com_x_end_m",
+        ):
             w.writerow(["scenario", row["preset"], row["scenario"], row["controller"], q, row[q]])
     for key, p in results["poincare"].items():
         preset, ctrl, mass = key.split("/")
@@ -386,45 +517,107 @@ def _figures(out: Path, runs, results, quiet) -> dict:
         if bar is not None:
             bar.update(1)
 
-    save("fig02_robot_phases", PF.plot_robot_phases(robot, nominal[0]),
-         "Fig 2: the robot in support, swing and just after an impact (nominal fuzzy walk)."); tick()
+    save(
+        "fig02_robot_phases",
+        PF.plot_robot_phases(robot, nominal[0]),
+        "Fig 2: the robot in support, swing and just after an impact (nominal fuzzy walk).",
+    )
+    tick()
     ax = PF.plot_foot_path(GaitPlan(robot, cfg.gait))
-    save("fig03_foot_path", ax.figure, "Fig 3: the planned path of a swing foot (eqs 16-21)."); tick()
-    save("fig05_memberships", PF.plot_memberships(FuzzyBank(cfg.fuzzy)),
-         "Fig 5 (not printed in the paper): the membership functions in use."); tick()
-    save("fig06_gains", F.plot_gains(nominal), "Fig 6: k18 and k28 of both controllers, nominal walk."); tick()
-    save("fig07_tracking", F.plot_tracking(nominal), "Fig 7: tracking of th3-th6, nominal walk."); tick()
-    save("fig08a_com", F.plot_com(nominal), "Fig 8a: horizontal position of the CoM."); tick()
-    save("fig08b_feet", F.plot_feet(nominal[0]), "Fig 8b: the feet along x."); tick()
-    save("fig09_angular_velocities", PF.plot_angular_velocities(nominal[0]), "Fig 9: angular velocities."); tick()
+    save("fig03_foot_path", ax.figure, "Fig 3: the planned path of a swing foot (eqs 16-21).")
+    tick()
+    save(
+        "fig05_memberships",
+        PF.plot_memberships(FuzzyBank(cfg.fuzzy)),
+        "Fig 5 (not printed in the paper): the membership functions in use.",
+    )
+    tick()
+    save(
+        "fig06_gains",
+        F.plot_gains(nominal),
+        "Fig 6: k18 and k28 of both controllers, nominal walk.",
+    )
+    tick()
+    save("fig07_tracking", F.plot_tracking(nominal), "Fig 7: tracking of th3-th6, nominal walk.")
+    tick()
+    save("fig08a_com", F.plot_com(nominal), "Fig 8a: horizontal position of the CoM.")
+    tick()
+    save("fig08b_feet", F.plot_feet(nominal[0]), "Fig 8b: the feet along x.")
+    tick()
+    save(
+        "fig09_angular_velocities",
+        PF.plot_angular_velocities(nominal[0]),
+        "Fig 9: angular velocities.",
+    )
+    tick()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
     for ax, angle in zip(axes, (1, 4)):
         S.plot_phase_plane(nominal[0], angle, ax)
     fig.tight_layout()
-    save("fig11_phase_planes", fig, "Fig 11: phase planes of th1 and th4, the first cycle dashed."); tick()
-    for name, key, title in (("fig12_eigenvalues", "paper/fuzzy/mass+0", "nominal gait (paper Fig. 12)"),
-                             ("fig14_eigenvalues_mass42", "paper/fuzzy/mass+0.42", "+42% body mass (paper Fig. 14)")):
+    save("fig11_phase_planes", fig, "Fig 11: phase planes of th1 and th4, the first cycle dashed.")
+    tick()
+    for name, key, title in (
+        ("fig12_eigenvalues", "paper/fuzzy/mass+0", "nominal gait (paper Fig. 12)"),
+        ("fig14_eigenvalues_mass42", "paper/fuzzy/mass+0.42", "+42% body mass (paper Fig. 14)"),
+    ):
         eig = np.array([complex(re, im) for re, im in results["poincare"][key]["eigenvalues"]])
         ax = S.plot_eigenvalues(eig, title=f"Stride-map eigenvalues, {title}")
-        save(name, ax.figure, f"{title}: eigenvalues of the stride map with the unit circle; the paper's nominal "
-                              "list as squares."); tick()
-    ax = S.plot_eigenvalues(np.array([complex(re, im) for re, im in
-                                      results["poincare"]["paper/fuzzy/mass+0"]["eigenvalues"]]),
-                            title="Stride-map eigenvalues after a 210 N m push (paper Fig. 16)")
-    save("fig16_eigenvalues_push210", ax.figure, "Fig 16: a push is transient: the gait's map and its eigenvalues "
-                                                  "are the nominal ones (the walk returns to the same fixed point)."); tick()
-    for name, scen, fig_no in (("fig13_zmp_mass40", "mass-40", 13), ("fig15_zmp_push200", "push-200", 15)):
+        save(
+            name,
+            ax.figure,
+            f"{title}: eigenvalues of the stride map with the unit circle; the paper's nominal "
+            "list as squares.",
+        )
+        tick()
+    ax = S.plot_eigenvalues(
+        np.array(
+            [complex(re, im) for re, im in results["poincare"]["paper/fuzzy/mass+0"]["eigenvalues"]]
+        ),
+        title="Stride-map eigenvalues after a 210 N m push (paper Fig. 16)",
+    )
+    save(
+        "fig16_eigenvalues_push210",
+        ax.figure,
+        "Fig 16: a push is transient: the gait's map and its eigenvalues "
+        "are the nominal ones (the walk returns to the same fixed point).",
+    )
+    tick()
+    for name, scen, fig_no in (
+        ("fig13_zmp_mass40", "mass-40", 13),
+        ("fig15_zmp_push200", "push-200", 15),
+    ):
         ax = S.plot_zmp_support(runs["paper", scen, "fuzzy"])
-        save(name, ax.figure, f"Fig {fig_no}: ZMP by its two routes with the support interval, {scen}, fuzzy."); tick()
-    save("fig18_noise", PF.plot_noise(runs["paper", "noise-8", "fuzzy"]),
-         "Fig 18: th1 tracking and the ZMP under 8% sensor noise, fuzzy."); tick()
-    save("fig19_baseline", PF.plot_baseline([runs["paper", n, "backstepping"] for n in
-                                             ("baseline-mass-10", "baseline-push-50", "baseline-noise-8")]),
-         "Fig 19: fixed-gain backstepping under +10% mass, 50 N m and 8% noise."); tick()
+        save(
+            name,
+            ax.figure,
+            f"Fig {fig_no}: ZMP by its two routes with the support interval, {scen}, fuzzy.",
+        )
+        tick()
+    save(
+        "fig18_noise",
+        PF.plot_noise(runs["paper", "noise-8", "fuzzy"]),
+        "Fig 18: th1 tracking and the ZMP under 8% sensor noise, fuzzy.",
+    )
+    tick()
+    save(
+        "fig19_baseline",
+        PF.plot_baseline(
+            [
+                runs["paper", n, "backstepping"]
+                for n in ("baseline-mass-10", "baseline-push-50", "baseline-noise-8")
+            ]
+        ),
+        "Fig 19: fixed-gain backstepping under +10% mass, 50 N m and 8% noise.",
+    )
+    tick()
     if results["margins"]:
         m = {tuple(k.split("/")): v for k, v in results["margins"].items()}
-        save("margins", PF.plot_margins(m), "Margins of both controllers on both presets beside the paper's "
-                                            "numbers (bars: survived here; triangles: the paper).")
+        save(
+            "margins",
+            PF.plot_margins(m),
+            "Margins of both controllers on both presets beside the paper's "
+            "numbers (bars: survived here; triangles: the paper).",
+        )
     if bar is not None:
         bar.close()
     return made

@@ -17,7 +17,9 @@ def _axes(ax, figsize=(6, 5)):
     return _plt().figure(figsize=figsize).subplots()
 
 
-def plot_eigenvalues(eigenvalues, ax=None, *, paper: bool = True, label: str = "this model", title=None):
+def plot_eigenvalues(
+    eigenvalues, ax=None, *, paper: bool = True, label: str = "this model", title=None
+):
     """Eigenvalues of the stride map's Jacobian in the complex plane with the unit circle
     (paper Figs 12, 14, 16); with ``paper`` the paper's nominal list beside them."""
     ax = _axes(ax)
@@ -25,8 +27,15 @@ def plot_eigenvalues(eigenvalues, ax=None, *, paper: bool = True, label: str = "
     ax.plot(np.cos(s), np.sin(s), "k-", lw=0.8, label="unit circle")
     eig = np.asarray(eigenvalues, dtype=complex)
     if paper:
-        ax.plot(PAPER_EIGENVALUES.real, PAPER_EIGENVALUES.imag, "s", mfc="none", color="tab:gray", ms=7,
-                label="paper (Sect. 6, nominal)")
+        ax.plot(
+            PAPER_EIGENVALUES.real,
+            PAPER_EIGENVALUES.imag,
+            "s",
+            mfc="none",
+            color="tab:gray",
+            ms=7,
+            label="paper (Sect. 6, nominal)",
+        )
     ax.plot(eig.real, eig.imag, "x", color="tab:blue", ms=8, mew=1.5, label=label)
     ax.set_aspect("equal")
     ax.set_xlim(-1.15, 1.15)
@@ -52,7 +61,14 @@ def plot_phase_plane(result, angle: int, ax=None, *, transient: float | None = N
         g = result.params.get("gait", {})
         transient = 4 * (g.get("swing_time", 0.6) + g.get("support_time", 0.25))
     early = t <= transient
-    ax.plot(th[early], thd[early], "--", color="tab:gray", lw=0.8, label=f"transient (t <= {transient:.2f} s)")
+    ax.plot(
+        th[early],
+        thd[early],
+        "--",
+        color="tab:gray",
+        lw=0.8,
+        label=f"transient (t <= {transient:.2f} s)",
+    )
     ax.plot(th[~early], thd[~early], "-", color="tab:blue", lw=0.8, label="periodic")
     ax.set_xlabel(f"theta{angle} (rad)")
     ax.set_ylabel(f"d theta{angle}/dt (rad/s)")
@@ -74,6 +90,8 @@ def plot_zmp_support(result, ax=None, *, window=None, title=None):
     ax.set_ylabel("x (m)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(title or f"ZMP and support region, {_label(result)} {result.scenario} (paper Figs. 13, 15)",
-                 fontsize=10)
+    ax.set_title(
+        title or f"ZMP and support region, {_label(result)} {result.scenario} (paper Figs. 13, 15)",
+        fontsize=10,
+    )
     return ax

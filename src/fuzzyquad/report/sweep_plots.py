@@ -43,7 +43,9 @@ def _facets(table: SweepTable, used: list[str]) -> list[dict]:
 def _check_axes(table, *axes):
     for a in axes:
         if a not in table.axes:
-            raise InputError(f"axis: {a!r} is not a swept axis of this sweep (axes: {', '.join(table.axes) or 'none'})")
+            raise InputError(
+                f"axis: {a!r} is not a swept axis of this sweep (axes: {', '.join(table.axes) or 'none'})"
+            )
     if len(set(axes)) != len(axes):
         raise InputError(f"axes: x and y must differ, got {axes[0]!r} twice")
 
@@ -55,32 +57,53 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
     xs, ys = table.values(x), table.values(y)
     facets = _facets(table, [x, y])
     on_grid = not (x.startswith("param:") or y.startswith("param:"))
-    panels = [(c, False) for c in table.controllers] + [(c, True) for c in table.baseline if on_grid]
-    fig = fig or plt.figure(figsize=(4.2 * len(panels) + 1.2, 3.4 * len(facets)), layout="constrained")
+    panels = [(c, False) for c in table.controllers] + [
+        (c, True) for c in table.baseline if on_grid
+    ]
+    fig = fig or plt.figure(
+        figsize=(4.2 * len(panels) + 1.2, 3.4 * len(facets)), layout="constrained"
+    )
     axes = fig.subplots(len(facets), len(panels), squeeze=False)
     grids = []
     for facet in facets:
         row = []
         for controller, baseline in panels:
-            cells = table.cells(controller, [y, x], measure, baseline=baseline,
-                                where=table.baseline_where(facet) if baseline else facet)
+            cells = table.cells(
+                controller,
+                [y, x],
+                measure,
+                baseline=baseline,
+                where=table.baseline_where(facet) if baseline else facet,
+            )
             grid = np.full((len(ys), len(xs)), np.nan)
             for (vy, vx), cell in cells.items():
                 if vy in ys and vx in xs:
-                    grid[ys.index(vy), xs.index(vx)] = cell.survival if measure is None else \
-                        (np.nan if cell.value is None else cell.value)
+                    grid[ys.index(vy), xs.index(vx)] = (
+                        cell.survival
+                        if measure is None
+                        else (np.nan if cell.value is None else cell.value)
+                    )
             row.append(grid)
         grids.append(row)
     finite = [g[np.isfinite(g)] for row in grids for g in row]
     finite = np.concatenate(finite) if finite else np.array([])
-    vmin, vmax = (0.0, 1.0) if measure is None else (
-        (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0))
+    vmin, vmax = (
+        (0.0, 1.0)
+        if measure is None
+        else ((float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0))
+    )
     image = None
     for i, facet in enumerate(facets):
         for j, (controller, baseline) in enumerate(panels):
             ax, grid = axes[i, j], grids[i][j]
-            image = ax.imshow(grid, origin="lower", aspect="auto", vmin=vmin, vmax=vmax,
-                              cmap="RdYlGn" if measure is None else "viridis")
+            image = ax.imshow(
+                grid,
+                origin="lower",
+                aspect="auto",
+                vmin=vmin,
+                vmax=vmax,
+                cmap="RdYlGn" if measure is None else "viridis",
+            )
             ax.set_xticks(range(len(xs)), [_fmt(v) for v in xs], rotation=45, fontsize=7)
             ax.set_yticks(range(len(ys)), [_fmt(v) for v in ys], fontsize=7)
             ax.set_xlabel(_name(x))
@@ -89,21 +112,39 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
             if len(xs) * len(ys) <= 225:
                 for (iy, ix), v in np.ndenumerate(grid):
                     if np.isfinite(v):
-                        ax.text(ix, iy, f"{v:.3g}", ha="center", va="center", fontsize=6,
-                                color="white" if (v - vmin) < 0.4 * (vmax - vmin) else "black")
+                        ax.text(
+                            ix,
+                            iy,
+                            f"{v:.3g}",
+                            ha="center",
+                            va="center",
+                            fontsize=6,
+                            color="white" if (v - vmin) < 0.4 * (vmax - vmin) else "black",
+                        )
             title = LABELS.get(controller, controller) + (" (baseline)" if baseline else "")
             if facet:
                 title += "\n" + ", ".join(f"{_name(a)} = {_fmt(v)}" for a, v in facet.items())
             if not on_grid and table.baseline and measure is not None:
                 for b in table.baseline:
-                    cell = next(iter(table.cells(b, [], measure, baseline=True,
-                                                 where=table.baseline_where(facet)).values()), None)
+                    cell = next(
+                        iter(
+                            table.cells(
+                                b, [], measure, baseline=True, where=table.baseline_where(facet)
+                            ).values()
+                        ),
+                        None,
+                    )
                     if cell is not None and cell.value is not None:
                         title += f"\n{LABELS.get(b, b)}: {cell.value:.4g}"
             ax.set_title(title, fontsize=8)
     cbar = fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8)
     cbar.set_label("survival fraction" if measure is None else measure)
-    if not on_grid and measure is not None and len(facets) == 1 and not table.record.get("baseline_parameters"):
+    if (
+        not on_grid
+        and measure is not None
+        and len(facets) == 1
+        and not table.record.get("baseline_parameters")
+    ):
         for b in table.baseline:
             cells = list(table.cells(b, [], measure, baseline=True).values())
             if len(cells) == 1 and cells[0].value is not None and vmin <= cells[0].value <= vmax:
@@ -121,7 +162,9 @@ def plot_survival_curves(table: SweepTable, x: str, fig=None):
     fig = fig or plt.figure(figsize=(7, 4), layout="constrained")
     ax = fig.subplots()
     for facet in _facets(table, [x]):
-        for controller, baseline in [(c, False) for c in table.controllers] + [(c, True) for c in table.baseline]:
+        for controller, baseline in [(c, False) for c in table.controllers] + [
+            (c, True) for c in table.baseline
+        ]:
             where = table.baseline_where(facet) if baseline else facet
             cells = table.cells(controller, [x], None, baseline=baseline, where=where)
             pts = [(i, xs.index(k[0]), c) for i, (k, c) in enumerate(cells.items()) if k[0] in xs]
@@ -137,7 +180,7 @@ def plot_survival_curves(table: SweepTable, x: str, fig=None):
                 label += ", " + ", ".join(f"{_name(a)} = {_fmt(v)}" for a, v in facet.items())
             n = sorted({p[2].rows for p in pts})
             label += f" (n = {n[0]})" if len(n) == 1 else f" (n = {n[0]}..{n[-1]})"
-            line, = ax.plot(pos, frac, "o-", ms=3, label=label)
+            (line,) = ax.plot(pos, frac, "o-", ms=3, label=label)
             ax.fill_between(pos, low, high, color=line.get_color(), alpha=0.2, lw=0)
     if not numeric:
         ax.set_xticks(range(len(xs)), [str(v) for v in xs])
@@ -149,8 +192,15 @@ def plot_survival_curves(table: SweepTable, x: str, fig=None):
     return fig
 
 
-def plot_sweep(folder, out=None, *, x: str | None = None, y: str | None = None,
-               measure: str | None = None, curves: bool = False) -> list[Path]:
+def plot_sweep(
+    folder,
+    out=None,
+    *,
+    x: str | None = None,
+    y: str | None = None,
+    measure: str | None = None,
+    curves: bool = False,
+) -> list[Path]:
     """Draw a sweep folder's figures into ``out`` (default ``FOLDER/plots``); returns the files.
 
     With two or more axes: heat maps over ``x`` and ``y`` (default: the first two axes) of
@@ -171,15 +221,21 @@ def plot_sweep(folder, out=None, *, x: str | None = None, y: str | None = None,
         for a in table.axes:
             if _name(a) == name:
                 return a
-        raise InputError(f"axis: {name!r} is not a swept axis of this sweep (axes: {', '.join(table.axes) or 'none'})")
+        raise InputError(
+            f"axis: {name!r} is not a swept axis of this sweep (axes: {', '.join(table.axes) or 'none'})"
+        )
 
     x, y = column(x), column(y)
     axes = table.axes
     if not axes:
-        raise InputError(f"{folder}: nothing is swept (one value of every perturbation, parameter and config)")
+        raise InputError(
+            f"{folder}: nothing is swept (one value of every perturbation, parameter and config)"
+        )
     if measure is not None and measure != "survival" and measure not in table.measures():
-        raise InputError(f"measure: {measure!r} was not measured in this sweep "
-                         f"(measured: {', '.join(table.measures()) or 'status only'})")
+        raise InputError(
+            f"measure: {measure!r} was not measured in this sweep "
+            f"(measured: {', '.join(table.measures()) or 'status only'})"
+        )
     files = []
 
     def save(fig, name):
@@ -190,13 +246,17 @@ def plot_sweep(folder, out=None, *, x: str | None = None, y: str | None = None,
 
     if len(axes) == 1 or curves:
         if measure not in (None, "survival"):
-            raise InputError(f"measure: survival curves show survival only; {measure!r} needs two axes (heat maps)")
+            raise InputError(
+                f"measure: survival curves show survival only; {measure!r} needs two axes (heat maps)"
+            )
         x = x or axes[0]
         save(plot_survival_curves(table, x), f"survival-{_name(x)}.png")
         return files
     x = x or next(a for a in axes if a != y)
     y = y or next(a for a in axes if a != x)
-    measures = [None] if measure == "survival" else [measure] if measure else [None] + table.measures()
+    measures = (
+        [None] if measure == "survival" else [measure] if measure else [None] + table.measures()
+    )
     for m in measures:
         save(plot_heatmap(table, x, y, m), f"{m or 'survival'}-{_name(x)}-{_name(y)}.png")
     return files

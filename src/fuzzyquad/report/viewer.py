@@ -74,7 +74,11 @@ draw(0);
 def _frames(result, fps: float) -> dict:
     fps = check_fps(fps)
     robot = robot_from_dict(result.meta["plant"], source="result")
-    dt = float(np.median(np.diff(result.t))) if result.t.size > 1 else result.meta.get("sample_time", 1e-3)
+    dt = (
+        float(np.median(np.diff(result.t)))
+        if result.t.size > 1
+        else result.meta.get("sample_time", 1e-3)
+    )
     step = max(1, int(round(1.0 / (fps * dt))))
     idx = np.arange(0, result.t.size, step)
     if idx[-1] != result.t.size - 1:
@@ -82,17 +86,31 @@ def _frames(result, fps: float) -> dict:
     pts = []
     for k in idx:
         p = points(robot, result.q[k])
-        pts.append([p["rear_hip"].tolist(), p["front_hip"].tolist(), *p["knee"].tolist(), *p["foot"].tolist()])
+        pts.append(
+            [
+                p["rear_hip"].tolist(),
+                p["front_hip"].tolist(),
+                *p["knee"].tolist(),
+                *p["foot"].tolist(),
+            ]
+        )
 
     def clean(a):
         return [None if not np.isfinite(x) else round(float(x), 5) for x in a]
 
-    return {"t": [round(float(x), 4) for x in result.t[idx]], "points": pts,
-            "forces": np.round(result.forces[idx], 2).tolist(), "stance": result.stance[idx].astype(int).tolist(),
-            "zmp": clean(result.zmp[idx]), "support": [clean(s) for s in result.support[idx]],
-            "com": clean(result.center_of_mass()[idx, 0]),
-            "err": np.nan_to_num(result.tracking_error[idx]).round(7).tolist(),
-            "v": np.round(result.voltages[idx], 2).tolist(), "fps": 1.0 / (step * dt), "failed": not result.ok}
+    return {
+        "t": [round(float(x), 4) for x in result.t[idx]],
+        "points": pts,
+        "forces": np.round(result.forces[idx], 2).tolist(),
+        "stance": result.stance[idx].astype(int).tolist(),
+        "zmp": clean(result.zmp[idx]),
+        "support": [clean(s) for s in result.support[idx]],
+        "com": clean(result.center_of_mass()[idx, 0]),
+        "err": np.nan_to_num(result.tracking_error[idx]).round(7).tolist(),
+        "v": np.round(result.voltages[idx], 2).tolist(),
+        "fps": 1.0 / (step * dt),
+        "failed": not result.ok,
+    }
 
 
 def viewer_html(result, fps: float = 50.0) -> str:
@@ -100,17 +118,19 @@ def viewer_html(result, fps: float = 50.0) -> str:
     second, above 0 and at most :data:`fuzzyquad.report.animation.MAX_FPS` = 100."""
     data = json.dumps(_frames(result, fps), separators=(",", ":"))
     title = f"{result.scenario}, {result.controller}: {result.status}"
-    return ("<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
-            f"<title>fuzzyquad viewer: {html.escape(title)}</title>"
-            "<style>body{font-family:sans-serif;margin:1em}canvas{border:1px solid #ccc;background:#fff}"
-            "#info{font-family:monospace;font-size:12px;white-space:pre-wrap}</style></head><body>"
-            f"<h2>{html.escape(title)} (ended at {result.t[-1]:.3f} s)</h2>"
-            "<canvas id='robot' width='1000' height='420'></canvas><br>"
-            "<button id='play'>play</button> <input id='slider' type='range' min='0' value='0' style='width:700px'>"
-            " speed <select id='speed'><option value='0.25'>0.25x</option><option value='1' selected>1x</option>"
-            "<option value='4'>4x</option></select><div id='info'></div>"
-            "<p>Arrows: ground forces on the stance feet; blue dot: ZMP; red band: support interval.</p>"
-            f"<script type='application/json' id='data'>{data}</script><script>{_SCRIPT}</script></body></html>")
+    return (
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        f"<title>fuzzyquad viewer: {html.escape(title)}</title>"
+        "<style>body{font-family:sans-serif;margin:1em}canvas{border:1px solid #ccc;background:#fff}"
+        "#info{font-family:monospace;font-size:12px;white-space:pre-wrap}</style></head><body>"
+        f"<h2>{html.escape(title)} (ended at {result.t[-1]:.3f} s)</h2>"
+        "<canvas id='robot' width='1000' height='420'></canvas><br>"
+        "<button id='play'>play</button> <input id='slider' type='range' min='0' value='0' style='width:700px'>"
+        " speed <select id='speed'><option value='0.25'>0.25x</option><option value='1' selected>1x</option>"
+        "<option value='4'>4x</option></select><div id='info'></div>"
+        "<p>Arrows: ground forces on the stance feet; blue dot: ZMP; red band: support interval.</p>"
+        f"<script type='application/json' id='data'>{data}</script><script>{_SCRIPT}</script></body></html>"
+    )
 
 
 def write_viewer(result, path, fps: float = 50.0) -> Path:

@@ -62,8 +62,10 @@ def loop_is_cached() -> bool:
     try:
         folder = Path(run_segment_k.stats.cache_path)
         code = run_segment_k.py_func.__code__
-        name = (f"{Path(code.co_filename).stem}.{run_segment_k.py_func.__qualname__}-{code.co_firstlineno}"
-                f".py{sys.version_info[0]}{sys.version_info[1]}{getattr(sys, 'abiflags', '')}.nbi")
+        name = (
+            f"{Path(code.co_filename).stem}.{run_segment_k.py_func.__qualname__}-{code.co_firstlineno}"
+            f".py{sys.version_info[0]}{sys.version_info[1]}{getattr(sys, 'abiflags', '')}.nbi"
+        )
         return (folder / name).is_file()
     except (AttributeError, OSError, TypeError):
         return False
@@ -91,8 +93,15 @@ class _Start:
         self.external = np.zeros(N_Q)
         if with_gait:
             self.plan = _gait_plan(self.robot, cfg.gait)
-            (self.limits, self.state, self.stance, self.events, self.dyn_ws, self.ctrl_ws,
-             self.sim_ws) = start_records(cfg, self.robot, self.plan)
+            (
+                self.limits,
+                self.state,
+                self.stance,
+                self.events,
+                self.dyn_ws,
+                self.ctrl_ws,
+                self.sim_ws,
+            ) = start_records(cfg, self.robot, self.plan)
             q0 = self.state.q
         else:
             self.stance = np.ones(4, dtype=np.bool_)
@@ -113,8 +122,17 @@ def _projection(s: _Start) -> None:
 def _step(s: _Start) -> None:
     from .loop import rkn4_step_k
 
-    rkn4_step_k(s.robot.arrays, s.state.q, s.state.qd, s.sim_ws.voltages, s.stance, s.external, s.dt, s.dyn_ws,
-                s.sim_ws)
+    rkn4_step_k(
+        s.robot.arrays,
+        s.state.q,
+        s.state.qd,
+        s.sim_ws.voltages,
+        s.stance,
+        s.external,
+        s.dt,
+        s.dyn_ws,
+        s.sim_ws,
+    )
 
 
 def _controller(s: _Start) -> None:
@@ -122,16 +140,43 @@ def _controller(s: _Start) -> None:
 
     w = s.sim_ws
     w.theta_meas[:], w.theta_dot_meas[:] = w.q_meas[2:], 0.0
-    reconstruct_base_k(s.robot.arrays, w.theta_meas, w.theta_dot_meas, s.stance, np.zeros((4, 2)), w.q_meas, w.qd_meas,
-                       False, s.ctrl_ws)
-    control_k(s.robot.arrays, s.ctrl.arrays, s.ctrl.fuzzy.arrays, w.q_meas, w.qd_meas, s.stance, w.theta_d,
-              w.theta_d_dot, w.theta_d_ddot, w.voltages, w.k1, w.k2, w.planned_forces, False, s.ctrl_ws, s.dyn_ws)
+    reconstruct_base_k(
+        s.robot.arrays,
+        w.theta_meas,
+        w.theta_dot_meas,
+        s.stance,
+        np.zeros((4, 2)),
+        w.q_meas,
+        w.qd_meas,
+        False,
+        s.ctrl_ws,
+    )
+    control_k(
+        s.robot.arrays,
+        s.ctrl.arrays,
+        s.ctrl.fuzzy.arrays,
+        w.q_meas,
+        w.qd_meas,
+        s.stance,
+        w.theta_d,
+        w.theta_d_dot,
+        w.theta_d_ddot,
+        w.voltages,
+        w.k1,
+        w.k2,
+        w.planned_forces,
+        False,
+        s.ctrl_ws,
+        s.dyn_ws,
+    )
 
 
 def _touchdown(s: _Start) -> None:
     from .loop import touchdown_k
 
-    touchdown_k(s.robot.arrays, s.plan.arrays, s.limits, s.state, s.stance, s.events, 0.0, 0, s.sim_ws)
+    touchdown_k(
+        s.robot.arrays, s.plan.arrays, s.limits, s.state, s.stance, s.events, 0.0, 0, s.sim_ws
+    )
 
 
 def _derived(s: _Start) -> None:
@@ -139,15 +184,34 @@ def _derived(s: _Start) -> None:
 
     rows = 2
     q = np.repeat(s.sim_ws.q_meas[None, :], rows, axis=0)
-    derived_quantities([((0, rows), s.robot)], q, np.zeros_like(q), np.zeros((rows, 8)), np.zeros((rows, 4, 2)),
-                       np.ones((rows, 4), dtype=np.bool_), np.zeros_like(q), np.zeros(rows))
+    derived_quantities(
+        [((0, rows), s.robot)],
+        q,
+        np.zeros_like(q),
+        np.zeros((rows, 8)),
+        np.zeros((rows, 4, 2)),
+        np.ones((rows, 4), dtype=np.bool_),
+        np.zeros_like(q),
+        np.zeros(rows),
+    )
 
 
 def _sample(s: _Start) -> None:
     from .loop import integrate_sample_k
 
-    integrate_sample_k(s.robot.arrays, s.plan.arrays, s.limits, s.state, s.stance, s.events, s.sim_ws.voltages,
-                       s.external, 0.0, s.dyn_ws, s.sim_ws)
+    integrate_sample_k(
+        s.robot.arrays,
+        s.plan.arrays,
+        s.limits,
+        s.state,
+        s.stance,
+        s.events,
+        s.sim_ws.voltages,
+        s.external,
+        0.0,
+        s.dyn_ws,
+        s.sim_ws,
+    )
 
 
 def _loop() -> None:
@@ -162,7 +226,11 @@ def _function_ids():
         from numba.core.bytecode import FunctionIdentity
     except ImportError:
         return None
-    return FunctionIdentity if isinstance(getattr(FunctionIdentity, "_unique_ids", None), itertools.count) else None
+    return (
+        FunctionIdentity
+        if isinstance(getattr(FunctionIdentity, "_unique_ids", None), itertools.count)
+        else None
+    )
 
 
 def _separate_function_ids() -> bool:
@@ -194,9 +262,13 @@ def _helper() -> None:
         s = _Start(with_gait=False)
         _controller(s)
         _derived(s)
-    except BaseException as exc:  # noqa: BLE001  (reported, and the parent carries on)
-        print(f"fuzzyquad: the compiling helper stopped ({type(exc).__name__}: {exc}); "
-              "compiling in the main process", file=sys.stderr, flush=True)
+    except BaseException as exc:
+        print(
+            f"fuzzyquad: the compiling helper stopped ({type(exc).__name__}: {exc}); "
+            "compiling in the main process",
+            file=sys.stderr,
+            flush=True,
+        )
         os._exit(1)
 
 
@@ -210,8 +282,12 @@ def _can_fork() -> bool:
     """
     import multiprocessing
 
-    return (sys.platform.startswith("linux") and not multiprocessing.current_process().daemon
-            and threading.active_count() == 1 and _function_ids() is not None)
+    return (
+        sys.platform.startswith("linux")
+        and not multiprocessing.current_process().daemon
+        and threading.active_count() == 1
+        and _function_ids() is not None
+    )
 
 
 def _processes_from_environment() -> int:
@@ -228,7 +304,9 @@ def _with_helper(out: dict) -> None:
     import multiprocessing
 
     t0 = time.perf_counter()
-    helper = multiprocessing.get_context("fork").Process(target=_helper, name="fuzzyquad-compile", daemon=True)
+    helper = multiprocessing.get_context("fork").Process(
+        target=_helper, name="fuzzyquad-compile", daemon=True
+    )
     with warnings.catch_warnings():
         # Python 3.12+ warns about forking with threads alive, which OpenBLAS starts at import; its
         # threads are idle, it re-creates them after a fork, and the helper only compiles

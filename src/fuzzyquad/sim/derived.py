@@ -8,6 +8,8 @@ same code as at the end of a run (so a loaded result equals the one saved, bit f
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from .._jit import njit
@@ -33,7 +35,7 @@ def plant_segments(plant, perturbations, dt: float, n: int):
     changes = [p for p in perturbations if isinstance(p, MassChange)]
     cuts = sorted({0, n + 1} | {sample_index(p.time, dt, n) for p in changes})
     out = []
-    for a, b in zip(cuts[:-1], cuts[1:]):
+    for a, b in itertools.pairwise(cuts):
         robot = plant
         for p in changes:
             if sample_index(p.time, dt, n) <= a:
@@ -92,14 +94,28 @@ def derived_quantities(segments, q, qd, voltages, forces, stance, accelerations,
     sample, where the recorded forces are.
     """
     m = q.shape[0]
-    out = {"currents": np.zeros((m, 8)), "torques": np.zeros((m, 8)), "feet": np.zeros((m, 4, 2)),
-           "com": np.zeros((m, 2)), "zmp": np.zeros(m), "zmp_multibody": np.zeros(m), "support": np.zeros((m, 2))}
+    out = {
+        "currents": np.zeros((m, 8)),
+        "torques": np.zeros((m, 8)),
+        "feet": np.zeros((m, 4, 2)),
+        "com": np.zeros((m, 2)),
+        "zmp": np.zeros(m),
+        "zmp_multibody": np.zeros(m),
+        "support": np.zeros((m, 2)),
+    }
     arrays = [np.ascontiguousarray(x) for x in (q, qd, accelerations, torque, forces, stance)]
     for (a, b), robot in segments:
         b = min(b, m)
         if a >= b:
             continue
         out["torques"][a:b], out["currents"][a:b] = motor_outputs(robot, qd[a:b], voltages[a:b])
-        _geometry_batch_k(robot.arrays, *(x[a:b] for x in arrays), out["feet"][a:b], out["com"][a:b],
-                          out["zmp"][a:b], out["zmp_multibody"][a:b], out["support"][a:b])
+        _geometry_batch_k(
+            robot.arrays,
+            *(x[a:b] for x in arrays),
+            out["feet"][a:b],
+            out["com"][a:b],
+            out["zmp"][a:b],
+            out["zmp_multibody"][a:b],
+            out["support"][a:b],
+        )
     return out

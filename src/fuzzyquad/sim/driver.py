@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 
 import numpy as np
@@ -24,9 +25,19 @@ from ..model.dynamics import dyn_work
 from ..model.layout import N_Q, same_model
 from ..params import Robot
 from .derived import derived_quantities, external_torques, plant_segments, sample_index
-from .loop import EVENT_CAPACITY, Limits, Output, events_buffer, project_k, run_segment_k, run_state, sim_work
+from .loop import (
+    EVENT_CAPACITY,
+    Limits,
+    Output,
+    events_buffer,
+    project_k,
+    run_segment_k,
+    run_state,
+    sim_work,
+)
 from .result import SimulationResult
-from .scenario import MassChange, SensorNoise, TorquePulse, scenario as lookup
+from .scenario import MassChange, SensorNoise, TorquePulse
+from .scenario import scenario as lookup
 from .status import EV_FAILURE, EVENT_NAMES, ST_OK, STATUS_NAMES
 
 __all__ = ["simulate", "run_scenario"]
@@ -53,17 +64,30 @@ def resolve_controller(controller, config) -> Controller:
         return FuzzyBackstepping(config.robot, config)
     if controller in ("backstepping", "fixed"):
         return Backstepping(config.robot, config)
-    raise InputError(f"controller: expected 'fuzzy', 'backstepping' or a Controller, got {controller!r}")
+    raise InputError(
+        f"controller: expected 'fuzzy', 'backstepping' or a Controller, got {controller!r}"
+    )
 
 
 def limits_record(cfg: Config, plant: Robot, plan: GaitPlan):
     """The loop's :class:`~fuzzyquad.sim.loop.Limits` (a read-only record) for a run."""
     sim = cfg.simulation
-    return as_record(Limits(
-        dt=cfg.control.sample_time, substeps=sim.substeps, tracking_bound=sim.tracking_bound,
-        fall_height=sim.fall_height, max_rate=sim.max_rate, mu=plant.contact.friction,
-        arm_height=plan.arrays.arm_height, apex_time=cfg.gait.apex_time, n_window=cfg.window_samples,
-        n_allowed=cfg.allowed_samples, impulse_time=sim.impulse_time), readonly=True)
+    return as_record(
+        Limits(
+            dt=cfg.control.sample_time,
+            substeps=sim.substeps,
+            tracking_bound=sim.tracking_bound,
+            fall_height=sim.fall_height,
+            max_rate=sim.max_rate,
+            mu=plant.contact.friction,
+            arm_height=plan.arrays.arm_height,
+            apex_time=cfg.gait.apex_time,
+            n_window=cfg.window_samples,
+            n_allowed=cfg.allowed_samples,
+            impulse_time=sim.impulse_time,
+        ),
+        readonly=True,
+    )
 
 
 def start_records(cfg: Config, plant: Robot, plan: GaitPlan, max_events: int = EVENT_CAPACITY):
@@ -76,8 +100,15 @@ def start_records(cfg: Config, plant: Robot, plan: GaitPlan, max_events: int = E
     limits = limits_record(cfg, plant, plan)
     q0, footholds = plan.initial_state()
     state = run_state(q0, footholds, plan.initial_plan_state(q0, footholds), limits.n_window)
-    return (limits, state, np.ones(4, dtype=np.bool_), events_buffer(max_events), dyn_work(), ctrl_work(),
-            sim_work())
+    return (
+        limits,
+        state,
+        np.ones(4, dtype=np.bool_),
+        events_buffer(max_events),
+        dyn_work(),
+        ctrl_work(),
+        sim_work(),
+    )
 
 
 def _describe(p) -> dict:
@@ -105,16 +136,22 @@ def check_duration_and_seed(duration, seed, sample_time: float | None = None) ->
     if not (math.isfinite(duration) and duration > 0):
         raise InputError(f"duration: must be a positive number of seconds, got {duration!r}")
     if duration > MAX_DURATION:
-        raise InputError(f"duration: at most {MAX_DURATION:g} s of simulated time (every sample is recorded), "
-                         f"got {duration:g}")
+        raise InputError(
+            f"duration: at most {MAX_DURATION:g} s of simulated time (every sample is recorded), "
+            f"got {duration:g}"
+        )
     # compared as floats: with a subnormal sample_time the ratio is inf, which has no integer
     if sample_time is not None and duration / sample_time < 0.5:
         # a run of no control sample: its result is the start, reported as a run that went well
-        raise InputError(f"duration: at least one control sample ({sample_time:g} s), got {duration:g}")
+        raise InputError(
+            f"duration: at least one control sample ({sample_time:g} s), got {duration:g}"
+        )
     if sample_time is not None and duration / sample_time >= MAX_SAMPLES + 0.5:
-        raise InputError(f"duration: {duration:g} s at control.sample_time = {sample_time:g} s is "
-                         f"{duration / sample_time:.3g} samples, at most {MAX_SAMPLES:.3g} allowed "
-                         f"(every sample is recorded)")
+        raise InputError(
+            f"duration: {duration:g} s at control.sample_time = {sample_time:g} s is "
+            f"{duration / sample_time:.3g} samples, at most {MAX_SAMPLES:.3g} allowed "
+            f"(every sample is recorded)"
+        )
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed: expected a non-negative integer, got {seed!r}")
     return duration
@@ -122,21 +159,33 @@ def check_duration_and_seed(duration, seed, sample_time: float | None = None) ->
 
 def _check_arguments(duration, perturbations, seed, plant, max_events, sample_time):
     if plant is not None and not isinstance(plant, Robot):
-        raise InputError(f"plant: expected a Robot (e.g. fq.load_robot(...)) or None, got {plant!r}")
-    if isinstance(max_events, bool) or not isinstance(max_events, (int, np.integer)) or max_events < 1:
+        raise InputError(
+            f"plant: expected a Robot (e.g. fq.load_robot(...)) or None, got {plant!r}"
+        )
+    if (
+        isinstance(max_events, bool)
+        or not isinstance(max_events, (int, np.integer))
+        or max_events < 1
+    ):
         raise InputError(f"max_events: expected a positive integer, got {max_events!r}")
     duration = check_duration_and_seed(duration, seed, sample_time)
     if isinstance(perturbations, _PERTURBATIONS):
-        raise InputError(f"perturbations: expected a list of MassChange, TorquePulse or SensorNoise, got the single "
-                         f"{perturbations!r}: pass [{type(perturbations).__name__}(...)]")
+        raise InputError(
+            f"perturbations: expected a list of MassChange, TorquePulse or SensorNoise, got the single "
+            f"{perturbations!r}: pass [{type(perturbations).__name__}(...)]"
+        )
     try:
         perturbations = tuple(perturbations)
     except TypeError:
-        raise InputError(f"perturbations: expected a list of MassChange, TorquePulse or SensorNoise, "
-                         f"got {perturbations!r}") from None
+        raise InputError(
+            f"perturbations: expected a list of MassChange, TorquePulse or SensorNoise, "
+            f"got {perturbations!r}"
+        ) from None
     for p in perturbations:
         if not isinstance(p, _PERTURBATIONS):
-            raise InputError(f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}")
+            raise InputError(
+                f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}"
+            )
     check_perturbations_act(perturbations, duration)
     return duration, perturbations
 
@@ -163,10 +212,14 @@ def check_perturbations_act(perturbations, duration: float, where: str = "pertur
     the message (the CLI names its ``--duration`` and scenario).
     """
     for p in perturbations:
-        start = p.time if isinstance(p, MassChange) else p.start if isinstance(p, TorquePulse) else None
+        start = (
+            p.time if isinstance(p, MassChange) else p.start if isinstance(p, TorquePulse) else None
+        )
         if start is not None and start >= duration:
-            raise InputError(f"{where}: {p!r} starts at t = {start:g} s, at or after the end of the run "
-                             f"(duration {duration:g} s): it would never act; run longer or start it earlier")
+            raise InputError(
+                f"{where}: {p!r} starts at t = {start:g} s, at or after the end of the run "
+                f"(duration {duration:g} s): it would never act; run longer or start it earlier"
+            )
 
 
 def _noise(cfg, plan, perturbations, n, seed):
@@ -182,8 +235,10 @@ def _noise(cfg, plan, perturbations, n, seed):
     dt = cfg.control.sample_time
     cycle = plan.nominal(cfg.gait.cycle_time * 2, dt)
     tail = cycle["t"] >= cfg.gait.cycle_time  # one cycle after the start-up
-    sigma = (level * float(np.sqrt(np.mean(np.var(cycle["theta"][tail], axis=0)))),
-             level * float(np.sqrt(np.mean(np.var(cycle["theta_dot"][tail], axis=0)))))
+    sigma = (
+        level * float(np.sqrt(np.mean(np.var(cycle["theta"][tail], axis=0)))),
+        level * float(np.sqrt(np.mean(np.var(cycle["theta_dot"][tail], axis=0)))),
+    )
     z = np.random.default_rng(seed).standard_normal((n + 1, 18))
     noise[:, :9] = sigma[0] * z[:, :9]
     noise[:, 9:] = sigma[1] * z[:, 9:]
@@ -201,6 +256,7 @@ CHUNK_STEPS = 4000
 def _segments(perturbations, dt, n, progress, substeps: int = 1):
     """Sample indices where the plant or the external torque changes, and cuts every
     :data:`CHUNK_STEPS` integration steps (and at the progress marks)."""
+
     def k_of(time):
         return sample_index(time, dt, n)
 
@@ -215,16 +271,38 @@ def _segments(perturbations, dt, n, progress, substeps: int = 1):
         cuts.update(range(0, n + 1, max(1, int(round(0.5 / dt)))))
     cuts = sorted(c for c in cuts if 0 <= c <= n + 1)
     segments = []
-    for a, b in zip(cuts[:-1], cuts[1:]):
+    for a, b in itertools.pairwise(cuts):
         changes = tuple(p for p in perturbations if isinstance(p, MassChange) and k_of(p.time) <= a)
-        torque = sum(p.torque for p in perturbations
-                     if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration))
+        torque = sum(
+            p.torque
+            for p in perturbations
+            if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration)
+        )
         segments.append((a, b, changes, torque))
     return segments
 
 
-def _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, limits, noise, state, stance, out,
-                events, dyn_ws, ctrl_ws, sim_ws, bar, substeps) -> int:
+def _run_native(
+    perturbations,
+    dt,
+    n,
+    progress,
+    plant0,
+    nominal,
+    plan,
+    ctrl,
+    limits,
+    noise,
+    state,
+    stance,
+    out,
+    events,
+    dyn_ws,
+    ctrl_ws,
+    sim_ws,
+    bar,
+    substeps,
+) -> int:
     """The native engine: the compiled loop, segment by segment."""
     status = ST_OK
     plants = {}
@@ -237,8 +315,25 @@ def _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, lim
         external = np.zeros(N_Q)
         external[10] = torque
         sim_ws.share_model = int(same_model(plants[changes].arrays, nominal.arrays))
-        status = run_segment_k(plants[changes].arrays, nominal.arrays, plan.arrays, ctrl.arrays, ctrl.fuzzy.arrays,
-                               limits, external, noise, a, b, state, stance, out, events, dyn_ws, ctrl_ws, sim_ws)
+        status = run_segment_k(
+            plants[changes].arrays,
+            nominal.arrays,
+            plan.arrays,
+            ctrl.arrays,
+            ctrl.fuzzy.arrays,
+            limits,
+            external,
+            noise,
+            a,
+            b,
+            state,
+            stance,
+            out,
+            events,
+            dyn_ws,
+            ctrl_ws,
+            sim_ws,
+        )
         if bar is not None:
             bar.update(round(min(b, n) * dt - a * dt, 6))
         if status != ST_OK:
@@ -246,9 +341,21 @@ def _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, lim
     return status
 
 
-def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturbations=(), seed: int = 0, *,
-             plant=None, scenario: str = "custom", progress: bool = False, raise_on_failure: bool = False,
-             max_events: int = 100000, engine: str = "native", mujoco_options=None) -> SimulationResult:
+def simulate(
+    config="paper",
+    controller="fuzzy",
+    duration: float = 20.0,
+    perturbations=(),
+    seed: int = 0,
+    *,
+    plant=None,
+    scenario: str = "custom",
+    progress: bool = False,
+    raise_on_failure: bool = False,
+    max_events: int = 100000,
+    engine: str = "native",
+    mujoco_options=None,
+) -> SimulationResult:
     """Run the hybrid closed loop and return a :class:`~fuzzyquad.sim.result.SimulationResult`.
 
     Parameters
@@ -297,22 +404,34 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
         from .mujoco_engine import require_mujoco
 
         require_mujoco()
-    duration, perturbations = _check_arguments(duration, perturbations, seed, plant, max_events,
-                                               cfg.control.sample_time)
+    duration, perturbations = _check_arguments(
+        duration, perturbations, seed, plant, max_events, cfg.control.sample_time
+    )
     nominal = ctrl.robot
     plant0 = nominal if plant is None else plant
     _check_mass_changes(plant0, perturbations)
     dt = cfg.control.sample_time
     n = int(round(duration / dt))
     plan = _gait_plan(nominal, cfg.gait)
-    limits, state, stance, events, dyn_ws, ctrl_ws, sim_ws = start_records(cfg, plant0, plan, max_events)
+    limits, state, stance, events, dyn_ws, ctrl_ws, sim_ws = start_records(
+        cfg, plant0, plan, max_events
+    )
     noise, sigma = _noise(cfg, plan, perturbations, n, seed)
     project_k(plant0.arrays, state, stance, sim_ws)
     rows = n + 1
-    out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)), theta_d=np.zeros((rows, 9)),
-                 theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)), k1=np.zeros((rows, 9)),
-                 k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)), stance=np.zeros((rows, 4), dtype=np.bool_),
-                 accelerations=np.zeros((rows, N_Q)))
+    out = Output(
+        t=np.zeros(rows),
+        q=np.zeros((rows, N_Q)),
+        qd=np.zeros((rows, N_Q)),
+        theta_d=np.zeros((rows, 9)),
+        theta_d_dot=np.zeros((rows, 9)),
+        voltages=np.zeros((rows, 8)),
+        k1=np.zeros((rows, 9)),
+        k2=np.zeros((rows, 9)),
+        forces=np.zeros((rows, 4, 2)),
+        stance=np.zeros((rows, 4), dtype=np.bool_),
+        accelerations=np.zeros((rows, N_Q)),
+    )
 
     bar = None
     if progress:
@@ -323,45 +442,126 @@ def simulate(config="paper", controller="fuzzy", duration: float = 20.0, perturb
     if engine == "mujoco":
         from .mujoco_engine import run_mujoco
 
-        status = run_mujoco(cfg, ctrl, nominal, plant0, plan, limits, perturbations, noise, n, state, stance, out,
-                            events, dyn_ws, ctrl_ws, sim_ws, mujoco_options, bar, dt)
+        status = run_mujoco(
+            cfg,
+            ctrl,
+            nominal,
+            plant0,
+            plan,
+            limits,
+            perturbations,
+            noise,
+            n,
+            state,
+            stance,
+            out,
+            events,
+            dyn_ws,
+            ctrl_ws,
+            sim_ws,
+            mujoco_options,
+            bar,
+            dt,
+        )
     else:
-        status = _run_native(perturbations, dt, n, progress, plant0, nominal, plan, ctrl, limits, noise, state,
-                             stance, out, events, dyn_ws, ctrl_ws, sim_ws, bar, cfg.simulation.substeps)
+        status = _run_native(
+            perturbations,
+            dt,
+            n,
+            progress,
+            plant0,
+            nominal,
+            plan,
+            ctrl,
+            limits,
+            noise,
+            state,
+            stance,
+            out,
+            events,
+            dyn_ws,
+            ctrl_ws,
+            sim_ws,
+            bar,
+            cfg.simulation.substeps,
+        )
     if bar is not None:
         bar.close()
 
     m = int(events.counters[1])
     kept = min(int(events.counters[0]), max_events)
     # the buffer's fields read once (a record's field access is a slow numpy call)
-    times, kinds, legs, values = (getattr(events, f)[:kept].tolist() for f in ("t", "kind", "leg", "val"))
+    times, kinds, legs, values = (
+        getattr(events, f)[:kept].tolist() for f in ("t", "kind", "leg", "val")
+    )
     event_list = tuple(
-        {"time": t, "kind": EVENT_NAMES[kind], "leg": "ABCD"[leg] if leg >= 0 else None,
-         "value": STATUS_NAMES[int(value)] if kind == EV_FAILURE else value}
-        for t, kind, leg, value in zip(times, kinds, legs, values))
-    q, qd, v, forces, stance_rec = out.q[:m], out.qd[:m], out.voltages[:m], out.forces[:m], out.stance[:m]
+        {
+            "time": t,
+            "kind": EVENT_NAMES[kind],
+            "leg": "ABCD"[leg] if leg >= 0 else None,
+            "value": STATUS_NAMES[int(value)] if kind == EV_FAILURE else value,
+        }
+        for t, kind, leg, value in zip(times, kinds, legs, values)
+    )
+    q, qd, v, forces, stance_rec = (
+        out.q[:m],
+        out.qd[:m],
+        out.voltages[:m],
+        out.forces[:m],
+        out.stance[:m],
+    )
     accelerations = out.accelerations[:m]
-    derived = derived_quantities(plant_segments(plant0, perturbations, dt, n), q, qd, v, forces, stance_rec,
-                                 accelerations, external_torques(perturbations, dt, n, m))
+    derived = derived_quantities(
+        plant_segments(plant0, perturbations, dt, n),
+        q,
+        qd,
+        v,
+        forces,
+        stance_rec,
+        accelerations,
+        external_torques(perturbations, dt, n, m),
+    )
     com = derived.pop("com")
     result = SimulationResult(
-        t=out.t[:m], q=q, qd=qd, theta_desired=out.theta_d[:m], theta_desired_dot=out.theta_d_dot[:m],
-        voltages=v, k1=out.k1[:m], k2=out.k2[:m], forces=forces, stance=stance_rec, accelerations=accelerations,
+        t=out.t[:m],
+        q=q,
+        qd=qd,
+        theta_desired=out.theta_d[:m],
+        theta_desired_dot=out.theta_d_dot[:m],
+        voltages=v,
+        k1=out.k1[:m],
+        k2=out.k2[:m],
+        forces=forces,
+        stance=stance_rec,
+        accelerations=accelerations,
         **derived,
-        events=event_list, status=STATUS_NAMES[status],
-        controller=ctrl.name, scenario=scenario, seed=int(seed), params=cfg.to_dict(),
+        events=event_list,
+        status=STATUS_NAMES[status],
+        controller=ctrl.name,
+        scenario=scenario,
+        seed=int(seed),
+        params=cfg.to_dict(),
         perturbations=tuple(_describe(p) for p in perturbations),
-        meta={"com": com, "noise_sigma": {"theta_rad": sigma[0], "theta_dot_rad_s": sigma[1]},
-              "events_dropped": int(events.counters[0]) - kept, "plant": plant0.to_dict(),
-              "sample_time": dt, "requested_duration": duration, "engine": engine})
+        meta={
+            "com": com,
+            "noise_sigma": {"theta_rad": sigma[0], "theta_dot_rad_s": sigma[1]},
+            "events_dropped": int(events.counters[0]) - kept,
+            "plant": plant0.to_dict(),
+            "sample_time": dt,
+            "requested_duration": duration,
+            "engine": engine,
+        },
+    )
     if raise_on_failure and not result.ok:
-        raise SimulationFailed(f"simulation ended with status {result.status!r} at t = {result.t[-1]:.4f} s",
-                               result)
+        raise SimulationFailed(
+            f"simulation ended with status {result.status!r} at t = {result.t[-1]:.4f} s", result
+        )
     return result
 
 
-def run_scenario(name: str, controller=None, duration: float = 20.0, seed: int = 0, *,
-                 config="paper", **kwargs) -> SimulationResult:
+def run_scenario(
+    name: str, controller=None, duration: float = 20.0, seed: int = 0, *, config="paper", **kwargs
+) -> SimulationResult:
     """Run one of the paper's named scenarios (:data:`fuzzyquad.sim.scenario.SCENARIOS`).
 
     Parameters
@@ -385,5 +585,12 @@ def run_scenario(name: str, controller=None, duration: float = 20.0, seed: int =
         As :func:`simulate`; ``result.scenario`` is ``name``.
     """
     sc = lookup(name)
-    return simulate(config, sc.controller if controller is None else controller, duration, sc.perturbations,
-                    seed, scenario=name, **kwargs)
+    return simulate(
+        config,
+        sc.controller if controller is None else controller,
+        duration,
+        sc.perturbations,
+        seed,
+        scenario=name,
+        **kwargs,
+    )

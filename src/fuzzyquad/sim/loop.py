@@ -50,8 +50,23 @@ from .._jit import njit
 from .._linalg import chol_solve, cholesky, gram
 from .._records import as_record
 from ..config import MAX_WINDOW_SAMPLES
-from ..control.backstepping import CTRL_LIMITED, CTRL_QP_FAILED, CTRL_SINGULAR, control_k, reconstruct_base_k
-from ..control.gait import PHASE_SUPPORT, PHASE_SWING, PS_KIND, PS_LEG, PS_T0, desired_k, start_support_k, start_swing_k
+from ..control.backstepping import (
+    CTRL_LIMITED,
+    CTRL_QP_FAILED,
+    CTRL_SINGULAR,
+    control_k,
+    reconstruct_base_k,
+)
+from ..control.gait import (
+    PHASE_SUPPORT,
+    PHASE_SWING,
+    PS_KIND,
+    PS_LEG,
+    PS_T0,
+    desired_k,
+    start_support_k,
+    start_swing_k,
+)
 from ..model.dynamics import (
     KNOWN_DIRECTIONS,
     KNOWN_MODEL,
@@ -64,7 +79,13 @@ from ..model.dynamics import (
     impact_k,
     reduced_dynamics_k,
 )
-from ..model.kinematics import directions_k, point_jacobian_k, point_k, point_velocity_k, rotated_directions_k
+from ..model.kinematics import (
+    directions_k,
+    point_jacobian_k,
+    point_k,
+    point_velocity_k,
+    rotated_directions_k,
+)
 from ..model.layout import FOOT, FRONT_HIP, KNEE, N_Q
 from .status import (
     EV_ACTUATOR_LIMITED,
@@ -104,7 +125,16 @@ from .status import (
     window_push_k,
 )
 
-__all__ = ["Limits", "Output", "Events", "RunState", "SimWork", "run_segment_k", "WINDOW_CAPACITY", "EVENT_CAPACITY"]
+__all__ = [
+    "Limits",
+    "Output",
+    "Events",
+    "RunState",
+    "SimWork",
+    "run_segment_k",
+    "WINDOW_CAPACITY",
+    "EVENT_CAPACITY",
+]
 
 #: Most samples a sliding window can hold (the ring buffers have a fixed size so that
 #: every run shares one compiled loop).
@@ -125,12 +155,12 @@ class Limits(NamedTuple):
     tracking_bound: float
     fall_height: float
     max_rate: float
-    mu: float               # the plant's friction coefficient (checks)
-    arm_height: float       # a swing foot must rise above this before a touchdown counts
-    apex_time: float        # ... or the swing must have lasted this long
-    n_window: int           # samples in the sliding window
-    n_allowed: int          # violating samples allowed in a window
-    impulse_time: float     # s: the pulling impulse allowed is the weight share times this
+    mu: float  # the plant's friction coefficient (checks)
+    arm_height: float  # a swing foot must rise above this before a touchdown counts
+    apex_time: float  # ... or the swing must have lasted this long
+    n_window: int  # samples in the sliding window
+    n_allowed: int  # violating samples allowed in a window
+    impulse_time: float  # s: the pulling impulse allowed is the weight share times this
 
 
 class Output(NamedTuple):
@@ -146,7 +176,7 @@ class Output(NamedTuple):
     k2: np.ndarray
     forces: np.ndarray
     stance: np.ndarray
-    accelerations: np.ndarray   # (rows, 11) at the sample's start, with its forces
+    accelerations: np.ndarray  # (rows, 11) at the sample's start, with its forces
 
 
 class Events(NamedTuple):
@@ -162,19 +192,19 @@ class Events(NamedTuple):
 class RunState(NamedTuple):
     """Everything the loop carries from one sample (and segment) to the next (a record)."""
 
-    q: np.ndarray               # (11,) plant state
+    q: np.ndarray  # (11,) plant state
     qd: np.ndarray
-    footholds: np.ndarray       # (4, 2) ground points of the feet
-    plan: np.ndarray            # (PS_SIZE,) the planner's phase state (fuzzyquad.control.gait)
-    armed: int                  # the swing foot has risen: a touchdown may count
-    window_flags: np.ndarray    # (5, WINDOW_CAPACITY) int8 flags, rows: feet A..D, controller
-    window_counts: np.ndarray   # (5, 3) samples in the window with a pull, a cone, any flag
-    open_event: np.ndarray      # (N_SLOTS,) 1 + index of the open run event of each slot, or 0
-    impact_failure: int         # a status code set by a touchdown whose impulses fail
+    footholds: np.ndarray  # (4, 2) ground points of the feet
+    plan: np.ndarray  # (PS_SIZE,) the planner's phase state (fuzzyquad.control.gait)
+    armed: int  # the swing foot has risen: a touchdown may count
+    window_flags: np.ndarray  # (5, WINDOW_CAPACITY) int8 flags, rows: feet A..D, controller
+    window_counts: np.ndarray  # (5, 3) samples in the window with a pull, a cone, any flag
+    open_event: np.ndarray  # (N_SLOTS,) 1 + index of the open run event of each slot, or 0
+    impact_failure: int  # a status code set by a touchdown whose impulses fail
     impact_failure_leg: int
-    stop_leg: int               # end the run just after this leg's next touchdown (-1: never)
-    stopped: int                # 1 once it has landed: the state is the one just after the impact
-    touchdown_time: float       # of the last touchdown
+    stop_leg: int  # end the run just after this leg's next touchdown (-1: never)
+    stopped: int  # 1 once it has landed: the state is the one just after the impact
+    touchdown_time: float  # of the last touchdown
 
 
 #: ``SimWork.dirs_of``: whose link directions ``SimWork.d``, ``dp`` hold.
@@ -197,27 +227,27 @@ class SimWork(NamedTuple):
     qd_new: np.ndarray
     qd_plus: np.ndarray
     impulses: np.ndarray
-    stage: np.ndarray           # (12, 11) the step's stages: accelerations, then states
-    stage_d: np.ndarray         # (9, 2) link directions of the step's start, and their derivatives
+    stage: np.ndarray  # (12, 11) the step's stages: accelerations, then states
+    stage_d: np.ndarray  # (9, 2) link directions of the step's start, and their derivatives
     stage_dp: np.ndarray
-    stage_delta: np.ndarray     # (9,) a stage's angles less the start's
-    stage_forces: np.ndarray    # (4, 4, 2) contact forces of the step's stages
-    forces0: np.ndarray         # (4, 2) contact forces at the start of the sample
-    qdd0: np.ndarray            # (11,) accelerations at the start of the sample
-    step_fn_min: np.ndarray     # (4,) per foot over the stages of one step
+    stage_delta: np.ndarray  # (9,) a stage's angles less the start's
+    stage_forces: np.ndarray  # (4, 4, 2) contact forces of the step's stages
+    forces0: np.ndarray  # (4, 2) contact forces at the start of the sample
+    qdd0: np.ndarray  # (11,) accelerations at the start of the sample
+    step_fn_min: np.ndarray  # (4,) per foot over the stages of one step
     step_ratio_max: np.ndarray
-    sample_fn_min: np.ndarray   # (4,) per foot over the accepted steps of a sample
+    sample_fn_min: np.ndarray  # (4,) per foot over the accepted steps of a sample
     sample_ratio_max: np.ndarray
-    theta_d: np.ndarray         # (9,) the plan at the sample
+    theta_d: np.ndarray  # (9,) the plan at the sample
     theta_d_dot: np.ndarray
     theta_d_ddot: np.ndarray
-    ik_tmp: np.ndarray          # (3, 2)
-    theta_meas: np.ndarray      # (9,) measured angles and rates
+    ik_tmp: np.ndarray  # (3, 2)
+    theta_meas: np.ndarray  # (9,) measured angles and rates
     theta_dot_meas: np.ndarray
-    q_meas: np.ndarray          # (11,) the controller's state estimate
+    q_meas: np.ndarray  # (11,) the controller's state estimate
     qd_meas: np.ndarray
-    voltages: np.ndarray        # (8,)
-    k1: np.ndarray              # (9,)
+    voltages: np.ndarray  # (8,)
+    k1: np.ndarray  # (9,)
     k2: np.ndarray
     planned_forces: np.ndarray  # (4, 2)
     # what d, dp hold the link directions of: DIRS_UNKNOWN, DIRS_STATE (state.q) or DIRS_NEW
@@ -242,28 +272,73 @@ def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) 
     """A fresh :class:`RunState` record (at rest unless ``qd0`` is given)."""
     if not 1 <= n_window <= WINDOW_CAPACITY:
         raise ValueError(f"n_window: expected 1..{WINDOW_CAPACITY}, got {n_window}")
-    return as_record(RunState(
-        q=np.array(q0, dtype=float), qd=np.zeros(N_Q) if qd0 is None else np.array(qd0, dtype=float),
-        footholds=np.array(footholds, dtype=float),
-        plan=np.array(plan, dtype=float), armed=0, window_flags=np.zeros((5, WINDOW_CAPACITY), dtype=np.int8),
-        window_counts=np.zeros((5, 3), dtype=np.int64), open_event=np.zeros(N_SLOTS, dtype=np.int64),
-        impact_failure=0, impact_failure_leg=-1, stop_leg=stop_leg, stopped=0, touchdown_time=np.nan),
-        readonly=False)
+    return as_record(
+        RunState(
+            q=np.array(q0, dtype=float),
+            qd=np.zeros(N_Q) if qd0 is None else np.array(qd0, dtype=float),
+            footholds=np.array(footholds, dtype=float),
+            plan=np.array(plan, dtype=float),
+            armed=0,
+            window_flags=np.zeros((5, WINDOW_CAPACITY), dtype=np.int8),
+            window_counts=np.zeros((5, 3), dtype=np.int64),
+            open_event=np.zeros(N_SLOTS, dtype=np.int64),
+            impact_failure=0,
+            impact_failure_leg=-1,
+            stop_leg=stop_leg,
+            stopped=0,
+            touchdown_time=np.nan,
+        ),
+        readonly=False,
+    )
 
 
 def sim_work() -> np.record:
     """A fresh :class:`SimWork` record."""
     e = np.empty
-    return as_record(SimWork(
-        d=e((9, 2)), dp=e((9, 2)), p=e(2), J=e((8, N_Q)), phi=e((8, 1)), JJ=e((8, 8)), L=e((8, 8)),
-        q_new=e(N_Q), qd_new=e(N_Q), qd_plus=e(N_Q), impulses=e((4, 2)), stage=e((12, N_Q)), stage_d=e((9, 2)),
-        stage_dp=e((9, 2)), stage_delta=e(9),
-        stage_forces=e((4, 4, 2)), forces0=e((4, 2)), qdd0=e(N_Q), step_fn_min=e(4), step_ratio_max=e(4), sample_fn_min=e(4),
-        sample_ratio_max=e(4), theta_d=e(9), theta_d_dot=e(9), theta_d_ddot=e(9), ik_tmp=e((3, 2)),
-        theta_meas=e(9), theta_dot_meas=e(9), q_meas=e(N_Q), qd_meas=e(N_Q), voltages=e(8), k1=e(9), k2=e(9),
-        planned_forces=e((4, 2)), dirs_of=DIRS_UNKNOWN, share_model=0, model_of=MODEL_UNKNOWN, shared_stages=0,
-        touchdown_steps=0),
-        readonly=False)
+    return as_record(
+        SimWork(
+            d=e((9, 2)),
+            dp=e((9, 2)),
+            p=e(2),
+            J=e((8, N_Q)),
+            phi=e((8, 1)),
+            JJ=e((8, 8)),
+            L=e((8, 8)),
+            q_new=e(N_Q),
+            qd_new=e(N_Q),
+            qd_plus=e(N_Q),
+            impulses=e((4, 2)),
+            stage=e((12, N_Q)),
+            stage_d=e((9, 2)),
+            stage_dp=e((9, 2)),
+            stage_delta=e(9),
+            stage_forces=e((4, 4, 2)),
+            forces0=e((4, 2)),
+            qdd0=e(N_Q),
+            step_fn_min=e(4),
+            step_ratio_max=e(4),
+            sample_fn_min=e(4),
+            sample_ratio_max=e(4),
+            theta_d=e(9),
+            theta_d_dot=e(9),
+            theta_d_ddot=e(9),
+            ik_tmp=e((3, 2)),
+            theta_meas=e(9),
+            theta_dot_meas=e(9),
+            q_meas=e(N_Q),
+            qd_meas=e(N_Q),
+            voltages=e(8),
+            k1=e(9),
+            k2=e(9),
+            planned_forces=e((4, 2)),
+            dirs_of=DIRS_UNKNOWN,
+            share_model=0,
+            model_of=MODEL_UNKNOWN,
+            shared_stages=0,
+            touchdown_steps=0,
+        ),
+        readonly=False,
+    )
 
 
 def events_buffer(capacity: int = EVENT_CAPACITY) -> np.record:
@@ -276,7 +351,9 @@ def events_buffer(capacity: int = EVENT_CAPACITY) -> np.record:
     """
     capacity = max(int(capacity), EVENT_CAPACITY)
     fields = [("t", np.float64), ("kind", np.int64), ("leg", np.int64), ("val", np.float64)]
-    dtype = np.dtype([(name, dt, (capacity,)) for name, dt in fields] + [("counters", np.int64, (2,))])
+    dtype = np.dtype(
+        [(name, dt, (capacity,)) for name, dt in fields] + [("counters", np.int64, (2,))]
+    )
     assert dtype.names == Events._fields
     return np.zeros(1, dtype=dtype).view(np.recarray)[0]
 
@@ -400,7 +477,9 @@ def _stage_directions_k(q_stage, q, dyn_ws, sim_ws):
     delta = sim_ws.stage_delta[:]
     for j in range(9):
         delta[j] = q_stage[2 + j] - q[2 + j]
-    if rotated_directions_k(sim_ws.stage_d[:], sim_ws.stage_dp[:], delta, dyn_ws.d[:], dyn_ws.dp[:]):
+    if rotated_directions_k(
+        sim_ws.stage_d[:], sim_ws.stage_dp[:], delta, dyn_ws.d[:], dyn_ws.dp[:]
+    ):
         return KNOWN_DIRECTIONS
     return KNOWN_NOTHING
 
@@ -461,7 +540,9 @@ def rkn4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
         known = KNOWN_MODEL
         sim_ws.shared_stages += 1
     sim_ws.model_of = MODEL_UNKNOWN  # dyn_ws is about to change
-    status = _stage_k(plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known)
+    status = _stage_k(
+        plant, q1, qd1, v, stance, external, a1, stage_forces[0], dyn_ws, sim_ws, known
+    )
     # the later stages' directions turned from the first's (a sine and a cosine of each
     # angle were about a fifth of a stage)
     _copy_directions_k(dyn_ws.d[:], dyn_ws.dp[:], sim_ws.stage_d[:], sim_ws.stage_dp[:])
@@ -469,17 +550,27 @@ def rkn4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
         q2[i] = q[i] + 0.5 * h * qd[i] + 0.125 * h * h * a1[i]
         qd2[i] = qd[i] + 0.5 * h * a1[i]
     known = _stage_directions_k(q2, q, dyn_ws, sim_ws)
-    status = max(status, _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws, known))
+    status = max(
+        status,
+        _stage_k(plant, q2, qd2, v, stance, external, a2, stage_forces[1], dyn_ws, sim_ws, known),
+    )
     for i in range(n):
         q3[i] = q2[i]
         qd3[i] = qd[i] + 0.5 * h * a2[i]
-    status = max(status, _stage_k(plant, q3, qd3, v, stance, external, a3, stage_forces[2], dyn_ws, sim_ws,
-                                  KNOWN_POSITION))
+    status = max(
+        status,
+        _stage_k(
+            plant, q3, qd3, v, stance, external, a3, stage_forces[2], dyn_ws, sim_ws, KNOWN_POSITION
+        ),
+    )
     for i in range(n):
         q4[i] = q[i] + h * qd[i] + 0.5 * h * h * a3[i]
         qd4[i] = qd[i] + h * a3[i]
     known = _stage_directions_k(q4, q, dyn_ws, sim_ws)
-    status = max(status, _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws, known))
+    status = max(
+        status,
+        _stage_k(plant, q4, qd4, v, stance, external, a4, stage_forces[3], dyn_ws, sim_ws, known),
+    )
     for i in range(n):
         q_new[i] = q[i] + h * qd[i] + h * h / 6.0 * (a1[i] + a2[i] + a3[i])
         qd_new[i] = qd[i] + h / 6.0 * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
@@ -581,7 +672,9 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
         t_sub = t0 + s * h
         remaining = h
         for attempt in range(3):  # at most a touchdown per substep in practice
-            status = rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, remaining, dyn_ws, sim_ws)
+            status = rkn4_step_k(
+                plant, state.q[:], state.qd[:], v, stance, external, remaining, dyn_ws, sim_ws
+            )
             if s == 0 and attempt == 0:
                 _keep_start_k(sim_ws)
             worst = max(worst, status)
@@ -589,8 +682,10 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             hit = False
             if leg >= 0:
                 _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
-                if state.armed == 0 and (y > limits.arm_height
-                                         or t_sub + remaining - state.plan[PS_T0] > limits.apex_time):
+                if state.armed == 0 and (
+                    y > limits.arm_height
+                    or t_sub + remaining - state.plan[PS_T0] > limits.apex_time
+                ):
                     state.armed = 1
                 hit = y <= 0.0 and (state.armed == 1 or y < -1e-4)
             if not hit:
@@ -613,7 +708,17 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                     secant = lo + (hi - lo) * y_lo / (y_lo - y_hi)
                     if lo < secant < hi:
                         mid = secant
-                rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, mid * remaining, dyn_ws, sim_ws)
+                rkn4_step_k(
+                    plant,
+                    state.q[:],
+                    state.qd[:],
+                    v,
+                    stance,
+                    external,
+                    mid * remaining,
+                    dyn_ws,
+                    sim_ws,
+                )
                 sim_ws.touchdown_steps += 1
                 _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
                 if y > 0.0:
@@ -628,8 +733,20 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                     moved = 1
                 if (hi - lo) * remaining < 1e-13:
                     break
-            worst = max(worst, rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, hi * remaining,
-                                          dyn_ws, sim_ws))
+            worst = max(
+                worst,
+                rkn4_step_k(
+                    plant,
+                    state.q[:],
+                    state.qd[:],
+                    v,
+                    stance,
+                    external,
+                    hi * remaining,
+                    dyn_ws,
+                    sim_ws,
+                ),
+            )
             _accept_step_k(state, sim_ws)
             t_touchdown = t_sub + hi * remaining
             touchdown_k(plant, gait, limits, state, stance, events, t_touchdown, leg, sim_ws)
@@ -658,7 +775,11 @@ def _planned_liftoff_k(gait, state, stance, events, t):
 def _state_valid_k(state, limits):
     """A finite state with every rate below ``max_rate``."""
     for i in range(N_Q):
-        if not math.isfinite(state.q[i]) or not math.isfinite(state.qd[i]) or abs(state.qd[i]) > limits.max_rate:
+        if (
+            not math.isfinite(state.q[i])
+            or not math.isfinite(state.qd[i])
+            or abs(state.qd[i]) > limits.max_rate
+        ):
             return False
     return True
 
@@ -682,12 +803,35 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
     # table serves every robot, layout.ModelArrays.dirs), copied instead of computed again
     if exact:
         _copy_directions_k(sim_ws.d[:], sim_ws.dp[:], ctrl_ws.d[:], ctrl_ws.dp[:])
-    known = reconstruct_base_k(nominal, sim_ws.theta_meas[:], sim_ws.theta_dot_meas[:], stance,
-                               state.footholds[:], sim_ws.q_meas[:], sim_ws.qd_meas[:], exact,
-                               ctrl_ws)  # True: the directions of q_meas are known
-    status = control_k(nominal, ctrl, fuzzy, sim_ws.q_meas[:], sim_ws.qd_meas[:], stance, sim_ws.theta_d[:],
-                       sim_ws.theta_d_dot[:], sim_ws.theta_d_ddot[:], sim_ws.voltages[:], sim_ws.k1[:], sim_ws.k2[:],
-                       sim_ws.planned_forces[:], known, ctrl_ws, dyn_ws)
+    known = reconstruct_base_k(
+        nominal,
+        sim_ws.theta_meas[:],
+        sim_ws.theta_dot_meas[:],
+        stance,
+        state.footholds[:],
+        sim_ws.q_meas[:],
+        sim_ws.qd_meas[:],
+        exact,
+        ctrl_ws,
+    )  # True: the directions of q_meas are known
+    status = control_k(
+        nominal,
+        ctrl,
+        fuzzy,
+        sim_ws.q_meas[:],
+        sim_ws.qd_meas[:],
+        stance,
+        sim_ws.theta_d[:],
+        sim_ws.theta_d_dot[:],
+        sim_ws.theta_d_ddot[:],
+        sim_ws.voltages[:],
+        sim_ws.k1[:],
+        sim_ws.k2[:],
+        sim_ws.planned_forces[:],
+        known,
+        ctrl_ws,
+        dyn_ws,
+    )
     # bit for bit the plant's at state.q, state.qd (the same kernels on equal inputs)
     shared = exact and rates_exact and sim_ws.share_model == 1 and status != CTRL_SINGULAR
     sim_ws.model_of = MODEL_STATE if shared else MODEL_UNKNOWN
@@ -707,8 +851,24 @@ def _no_command_k(sim_ws):
 
 
 @njit(error_model="numpy", inline="always")
-def _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
-              out_stance, out_accelerations, events, t, state, stance, sim_ws):
+def _record_k(
+    out_t,
+    out_q,
+    out_qd,
+    out_theta_d,
+    out_theta_d_dot,
+    out_voltages,
+    out_k1,
+    out_k2,
+    out_forces,
+    out_stance,
+    out_accelerations,
+    events,
+    t,
+    state,
+    stance,
+    sim_ws,
+):
     """Write the sample's row (its forces and accelerations, NaN until the dynamics of
     the sample are evaluated, come after the integration); return the row."""
     # element loops: a row assignment (out_q[row] = state.q) goes through numba's general
@@ -772,12 +932,35 @@ def _control_verdict_k(limits, state, events, k, t, control_status):
     failed_qp = control_status == CTRL_QP_FAILED
     singular = control_status == CTRL_SINGULAR
     run_event_k(events, state.open_event, SLOT_QP, failed_qp, t, EV_QP, NO_LEG, 0.0, MERGE_COUNT)
-    run_event_k(events, state.open_event, SLOT_SINGULAR, singular, t, EV_CONTROL_SINGULAR, NO_LEG, 0.0, MERGE_COUNT)
-    run_event_k(events, state.open_event, SLOT_LIMITED, control_status == CTRL_LIMITED, t, EV_ACTUATOR_LIMITED, NO_LEG,
-                0.0, MERGE_COUNT)
+    run_event_k(
+        events,
+        state.open_event,
+        SLOT_SINGULAR,
+        singular,
+        t,
+        EV_CONTROL_SINGULAR,
+        NO_LEG,
+        0.0,
+        MERGE_COUNT,
+    )
+    run_event_k(
+        events,
+        state.open_event,
+        SLOT_LIMITED,
+        control_status == CTRL_LIMITED,
+        t,
+        EV_ACTUATOR_LIMITED,
+        NO_LEG,
+        0.0,
+        MERGE_COUNT,
+    )
     flag = FLAG_PULL if (failed_qp or singular) else 0
-    if window_push_k(state.window_flags[:, :limits.n_window], state.window_counts, CONTROL_ROW, k, flag) \
-            > limits.n_allowed:
+    if (
+        window_push_k(
+            state.window_flags[:, : limits.n_window], state.window_counts, CONTROL_ROW, k, flag
+        )
+        > limits.n_allowed
+    ):
         return ST_CONTROL
     return ST_OK
 
@@ -794,27 +977,42 @@ def _contact_verdict_k(limits, state, events, k, t, sim_ws):
         pull = fn < 0.0
         cone = (not pull) and ratio > limits.mu
         run_event_k(events, state.open_event, SLOT_PULL + m, pull, t, EV_PULL, m, fn, MERGE_MIN)
-        run_event_k(events, state.open_event, SLOT_CONE + m, cone, t, EV_FRICTION, m, ratio, MERGE_MAX)
+        run_event_k(
+            events, state.open_event, SLOT_CONE + m, cone, t, EV_FRICTION, m, ratio, MERGE_MAX
+        )
         flag = (FLAG_PULL if pull else 0) | (FLAG_CONE if cone else 0)
-        if window_push_k(state.window_flags[:, :limits.n_window], state.window_counts, m, k, flag) \
-                > limits.n_allowed:
+        if (
+            window_push_k(state.window_flags[:, : limits.n_window], state.window_counts, m, k, flag)
+            > limits.n_allowed
+        ):
             counts = state.window_counts[m]
             return (ST_LIFTED if counts[0] >= counts[1] else ST_SLIPPED), m
     return ST_OK, -1
 
 
 @njit(error_model="numpy", inline="always")
-def _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, stance, events, dyn_ws, ctrl_ws,
-                        sim_ws):
+def _plan_and_control_k(
+    nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, stance, events, dyn_ws, ctrl_ws, sim_ws
+):
     """The sample's start: lift-off if the support ends, the state check, the plan and the
     voltages (or no command). Returns ``(valid, planned, control status)``."""
     _planned_liftoff_k(gait, state, stance, events, t)
     valid = _state_valid_k(state, limits)
-    planned = valid and desired_k(gait, state.plan[:], t, state.footholds[:], sim_ws.theta_d[:],
-                                  sim_ws.theta_d_dot[:], sim_ws.theta_d_ddot[:], sim_ws.ik_tmp[:])
+    planned = valid and desired_k(
+        gait,
+        state.plan[:],
+        t,
+        state.footholds[:],
+        sim_ws.theta_d[:],
+        sim_ws.theta_d_dot[:],
+        sim_ws.theta_d_ddot[:],
+        sim_ws.ik_tmp[:],
+    )
     control_status = 0
     if planned:
-        control_status = _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_ws, sim_ws)
+        control_status = _control_step_k(
+            nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_ws, sim_ws
+        )
     else:
         _no_command_k(sim_ws)
     return valid, planned, control_status
@@ -833,7 +1031,9 @@ def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_w
     for i in range(N_Q):
         q[i] = state.q[i]
         qd[i] = state.qd[i]
-    forward_dynamics_k(plant, q, qd, sim_ws.voltages[:], stance, external, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
+    forward_dynamics_k(
+        plant, q, qd, sim_ws.voltages[:], stance, external, np.zeros((4, 2)), 0.0, 0.0, qdd, forces
+    )
 
 
 @njit(error_model="numpy", inline="always")
@@ -843,8 +1043,25 @@ def _fail_k(events, t, status, leg):
 
 
 @njit(error_model="numpy", nogil=True)  # nogil: stride maps run side by side on threads
-def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_start, k_end, state, stance,
-                  out, events, dyn_ws, ctrl_ws, sim_ws):
+def run_segment_k(
+    plant,
+    nominal,
+    gait,
+    ctrl,
+    fuzzy,
+    limits,
+    external,
+    noise,
+    k_start,
+    k_end,
+    state,
+    stance,
+    out,
+    events,
+    dyn_ws,
+    ctrl_ws,
+    sim_ws,
+):
     """Samples ``k_start .. k_end - 1`` of a run; returns a status code (``ST_*``).
 
     Each sample: lift-off if the support phase ends; check the state; plan and control;
@@ -854,16 +1071,57 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
     (``state.stopped``), the state being the one just after the impact.
     """
     # the output arrays, taken out of their tuple once (not at every sample)
-    (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
-     out_stance, out_accelerations) = out
+    (
+        out_t,
+        out_q,
+        out_qd,
+        out_theta_d,
+        out_theta_d_dot,
+        out_voltages,
+        out_k1,
+        out_k2,
+        out_forces,
+        out_stance,
+        out_accelerations,
+    ) = out
     sim_ws.dirs_of = DIRS_UNKNOWN  # the state may have been set from outside
     sim_ws.model_of = MODEL_UNKNOWN
     for k in range(k_start, k_end):
         t = k * limits.dt
-        valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
-                                                             stance, events, dyn_ws, ctrl_ws, sim_ws)
-        row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2,
-                        out_forces, out_stance, out_accelerations, events, t, state, stance, sim_ws)
+        valid, planned, control_status = _plan_and_control_k(
+            nominal,
+            gait,
+            ctrl,
+            fuzzy,
+            limits,
+            noise,
+            k,
+            t,
+            state,
+            stance,
+            events,
+            dyn_ws,
+            ctrl_ws,
+            sim_ws,
+        )
+        row = _record_k(
+            out_t,
+            out_q,
+            out_qd,
+            out_theta_d,
+            out_theta_d_dot,
+            out_voltages,
+            out_k1,
+            out_k2,
+            out_forces,
+            out_stance,
+            out_accelerations,
+            events,
+            t,
+            state,
+            stance,
+            sim_ws,
+        )
         if not valid:
             return _fail_k(events, t, ST_DIVERGED, NO_LEG)
         if not planned:
@@ -872,11 +1130,23 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
         if status == ST_OK:
             status = _control_verdict_k(limits, state, events, k, t, control_status)
         if status != ST_OK:
-            _failing_state_dynamics_k(plant, state, stance, external, out_accelerations[row], out_forces[row],
-                                      sim_ws)
+            _failing_state_dynamics_k(
+                plant, state, stance, external, out_accelerations[row], out_forces[row], sim_ws
+            )
             return _fail_k(events, t, status, NO_LEG)
-        dynamics = integrate_sample_k(plant, gait, limits, state, stance, events, sim_ws.voltages[:], external, t,
-                                      dyn_ws, sim_ws)
+        dynamics = integrate_sample_k(
+            plant,
+            gait,
+            limits,
+            state,
+            stance,
+            events,
+            sim_ws.voltages[:],
+            external,
+            t,
+            dyn_ws,
+            sim_ws,
+        )
         _record_dynamics_k(out_forces, out_accelerations, row, sim_ws.forces0, sim_ws.qdd0)
         if dynamics == STATUS_NOT_SPD:
             return _fail_k(events, t, ST_DIVERGED, NO_LEG)
@@ -894,8 +1164,23 @@ def run_segment_k(plant, nominal, gait, ctrl, fuzzy, limits, external, noise, k_
 
 # ----------------------------------------------------------------------------- another plant
 @njit(error_model="numpy")
-def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state, stance, out, events, dyn_ws,
-                     ctrl_ws, sim_ws):
+def control_sample_k(
+    plant,
+    nominal,
+    gait,
+    ctrl,
+    fuzzy,
+    limits,
+    noise,
+    k,
+    state,
+    stance,
+    out,
+    events,
+    dyn_ws,
+    ctrl_ws,
+    sim_ws,
+):
     """The controller's half of one sample, for a plant integrated elsewhere (MuJoCo).
 
     The same steps as :func:`run_segment_k` up to the integration: lift-off, state check,
@@ -903,14 +1188,55 @@ def control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state,
     the true robot (for the fall check). Returns ``(status, row)``; the voltages are in
     ``sim_ws.voltages``; ``dyn_ws`` is the controller's model scratch.
     """
-    (out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
-     out_stance, out_accelerations) = out
+    (
+        out_t,
+        out_q,
+        out_qd,
+        out_theta_d,
+        out_theta_d_dot,
+        out_voltages,
+        out_k1,
+        out_k2,
+        out_forces,
+        out_stance,
+        out_accelerations,
+    ) = out
     sim_ws.dirs_of = DIRS_UNKNOWN  # the other plant has moved the state
     t = k * limits.dt
-    valid, planned, control_status = _plan_and_control_k(nominal, gait, ctrl, fuzzy, limits, noise, k, t, state,
-                                                         stance, events, dyn_ws, ctrl_ws, sim_ws)
-    row = _record_k(out_t, out_q, out_qd, out_theta_d, out_theta_d_dot, out_voltages, out_k1, out_k2, out_forces,
-                    out_stance, out_accelerations, events, t, state, stance, sim_ws)
+    valid, planned, control_status = _plan_and_control_k(
+        nominal,
+        gait,
+        ctrl,
+        fuzzy,
+        limits,
+        noise,
+        k,
+        t,
+        state,
+        stance,
+        events,
+        dyn_ws,
+        ctrl_ws,
+        sim_ws,
+    )
+    row = _record_k(
+        out_t,
+        out_q,
+        out_qd,
+        out_theta_d,
+        out_theta_d_dot,
+        out_voltages,
+        out_k1,
+        out_k2,
+        out_forces,
+        out_stance,
+        out_accelerations,
+        events,
+        t,
+        state,
+        stance,
+        sim_ws,
+    )
     if not valid:
         return _fail_k(events, t, ST_DIVERGED, NO_LEG), row
     if not planned:
@@ -939,7 +1265,9 @@ def external_touchdown_k(gait, state, stance, events, t, leg, x, value):
 
 
 @njit(error_model="numpy")
-def external_contact_verdict_k(limits, state, events, k, t, stance, normal, tangential, drift, slip_distance):
+def external_contact_verdict_k(
+    limits, state, events, k, t, stance, normal, tangential, drift, slip_distance
+):
     """Contact verdict for a plant with unilateral contacts: a stance foot without ground
     force counts as lifted in the sliding window (``foot_lifted``); one that has slid more
     than ``slip_distance`` from its foothold is ``slipped`` at once. Returns (status, leg)."""
@@ -948,10 +1276,14 @@ def external_contact_verdict_k(limits, state, events, k, t, stance, normal, tang
         ratio = tangential[m] / normal[m] if normal[m] > 0.0 else 0.0
         run_event_k(events, state.open_event, SLOT_PULL + m, lifted, t, EV_PULL, m, 0.0, MERGE_MIN)
         flag = FLAG_PULL if lifted else 0
-        if window_push_k(state.window_flags[:, :limits.n_window], state.window_counts, m, k, flag) \
-                > limits.n_allowed:
+        if (
+            window_push_k(state.window_flags[:, : limits.n_window], state.window_counts, m, k, flag)
+            > limits.n_allowed
+        ):
             return ST_LIFTED, m
         if stance[m] and drift[m] > slip_distance:
-            run_event_k(events, state.open_event, SLOT_CONE + m, True, t, EV_FRICTION, m, ratio, MERGE_MAX)
+            run_event_k(
+                events, state.open_event, SLOT_CONE + m, True, t, EV_FRICTION, m, ratio, MERGE_MAX
+            )
             return ST_SLIPPED, m
     return ST_OK, -1

@@ -64,7 +64,9 @@ class MujocoOptions:
             if not (isinstance(v, (int, float)) and v > 0):
                 raise InputError(f"mujoco options: {name}: expected a positive number, got {v!r}")
         if self.cone not in ("elliptic", "pyramidal"):
-            raise InputError(f"mujoco options: cone: expected 'elliptic' or 'pyramidal', got {self.cone!r}")
+            raise InputError(
+                f"mujoco options: cone: expected 'elliptic' or 'pyramidal', got {self.cone!r}"
+            )
 
 
 def require_mujoco():
@@ -72,7 +74,9 @@ def require_mujoco():
     try:
         import mujoco
     except ImportError:
-        raise InputError("engine='mujoco' needs the mujoco package: pip install \"fuzzyquad[mujoco]\"") from None
+        raise InputError(
+            "engine='mujoco' needs the mujoco package: pip install \"fuzzyquad[mujoco]\""
+        ) from None
     return mujoco
 
 
@@ -83,16 +87,60 @@ def require_mujoco():
 # its array (``record.base``) to these kernels, which also do the sample's arithmetic
 # that would otherwise be a dozen small numpy calls from Python.
 @njit(error_model="numpy")
-def _control_sample_k(plant, nominal, gait, ctrl, fuzzy, limits, noise, k, state, stance, out, events, dyn_ws,
-                      ctrl_ws, sim_ws):
+def _control_sample_k(
+    plant,
+    nominal,
+    gait,
+    ctrl,
+    fuzzy,
+    limits,
+    noise,
+    k,
+    state,
+    stance,
+    out,
+    events,
+    dyn_ws,
+    ctrl_ws,
+    sim_ws,
+):
     """:func:`~fuzzyquad.sim.loop.control_sample_k` with each record as its one-element array."""
-    return control_sample_k(plant[0], nominal[0], gait[0], ctrl[0], fuzzy[0], limits[0], noise, k, state[0], stance,
-                            out, events[0], dyn_ws[0], ctrl_ws[0], sim_ws[0])
+    return control_sample_k(
+        plant[0],
+        nominal[0],
+        gait[0],
+        ctrl[0],
+        fuzzy[0],
+        limits[0],
+        noise,
+        k,
+        state[0],
+        stance,
+        out,
+        events[0],
+        dyn_ws[0],
+        ctrl_ws[0],
+        sim_ws[0],
+    )
 
 
 @njit(error_model="numpy")
-def _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, qacc, fx, normal, tangential,
-                   out_forces, out_accelerations, row):
+def _foot_forces_k(
+    geom1,
+    geom2,
+    frame,
+    wrench,
+    floor,
+    foot_of_geom,
+    T_inv,
+    qacc,
+    fx,
+    normal,
+    tangential,
+    out_forces,
+    out_accelerations,
+    row,
+):
     """The ground's force on each foot (x and z, summed over its contacts) and the
     accelerations in the model's coordinates, recorded at ``row``.
 
@@ -112,8 +160,12 @@ def _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, qacc
             continue
         m = foot_of_geom[g]
         sign = 1.0 if g1 == floor else -1.0  # the force on the foot
-        fx[m] += sign * (frame[i, 0] * wrench[i, 0] + frame[i, 3] * wrench[i, 1] + frame[i, 6] * wrench[i, 2])
-        normal[m] += sign * (frame[i, 2] * wrench[i, 0] + frame[i, 5] * wrench[i, 1] + frame[i, 8] * wrench[i, 2])
+        fx[m] += sign * (
+            frame[i, 0] * wrench[i, 0] + frame[i, 3] * wrench[i, 1] + frame[i, 6] * wrench[i, 2]
+        )
+        normal[m] += sign * (
+            frame[i, 2] * wrench[i, 0] + frame[i, 5] * wrench[i, 1] + frame[i, 8] * wrench[i, 2]
+        )
     for m in range(4):
         tangential[m] = abs(fx[m])
         out_forces[row, m, 0] = fx[m]
@@ -126,8 +178,26 @@ def _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, qacc
 
 
 @njit(error_model="numpy")
-def _after_sample_k(gait, limits, state, stance, events, k, T_inv, qpos, qvel, lift, sites, geom1, geom2,
-                    foot_of_geom, foot_radius, normal, tangential, drift):
+def _after_sample_k(
+    gait,
+    limits,
+    state,
+    stance,
+    events,
+    k,
+    T_inv,
+    qpos,
+    qvel,
+    lift,
+    sites,
+    geom1,
+    geom2,
+    foot_of_geom,
+    foot_radius,
+    normal,
+    tangential,
+    drift,
+):
     """The sample's end: the state in the model's coordinates, the swing foot's
     touchdown (its first contact once it has risen: the native engine's arming rule),
     each stance foot's drift from its foothold, the contact verdict. Returns the status
@@ -144,8 +214,10 @@ def _after_sample_k(gait, limits, state, stance, events, k, T_inv, qpos, qvel, l
     t_next = (k + 1) * limits.dt
     if state.plan[PS_KIND] == PHASE_SWING:
         leg = int(state.plan[PS_LEG])
-        if state.armed == 0 and (sites[leg, 2] - foot_radius > limits.arm_height
-                                 or t_next - state.plan[PS_T0] > limits.apex_time):
+        if state.armed == 0 and (
+            sites[leg, 2] - foot_radius > limits.arm_height
+            or t_next - state.plan[PS_T0] > limits.apex_time
+        ):
             state.armed = 1
         if state.armed == 1:
             touching = False
@@ -156,13 +228,16 @@ def _after_sample_k(gait, limits, state, stance, events, k, T_inv, qpos, qvel, l
                 external_touchdown_k(gait, state, stance, events, t_next, leg, sites[leg, 0], 0.0)
     for m in range(4):
         drift[m] = abs(sites[m, 0] - state.footholds[m, 0]) if stance[m] else 0.0
-    if k == 0:  # the feet start exactly at floor level: the soft contacts engage within the first step
+    if (
+        k == 0
+    ):  # the feet start exactly at floor level: the soft contacts engage within the first step
         for m in range(4):
             if not normal[m] > 0.0:
                 normal[m] = 1.0
     t = k * limits.dt
-    status, leg = external_contact_verdict_k(limits, state, events, k, t, stance, normal, tangential, drift,
-                                             SLIP_DISTANCE)
+    status, leg = external_contact_verdict_k(
+        limits, state, events, k, t, stance, normal, tangential, drift, SLIP_DISTANCE
+    )
     if status != ST_OK:
         add_event_k(events, t, EV_FAILURE, leg, float(status))
     return status
@@ -172,15 +247,20 @@ def _contact_arrays(data):
     """The contacts' geoms and frames as contiguous arrays: MuJoCo's are strided views
     (contiguous only for one or no contact, which would compile the kernels once more)."""
     contacts = data.contact
-    return (np.ascontiguousarray(contacts.geom1), np.ascontiguousarray(contacts.geom2),
-            np.ascontiguousarray(contacts.frame))
+    return (
+        np.ascontiguousarray(contacts.geom1),
+        np.ascontiguousarray(contacts.geom2),
+        np.ascontiguousarray(contacts.frame),
+    )
 
 
 def _array_of(record) -> np.ndarray:
     """The one-element array a record is a view into (written through, as the record)."""
     base = record.base
     if not (isinstance(base, np.ndarray) and base.shape == (1,) and base.dtype == record.dtype):
-        raise TypeError(f"expected a record of a one-element array, got one of {type(base).__name__}")
+        raise TypeError(
+            f"expected a record of a one-element array, got one of {type(base).__name__}"
+        )
     return base.view(np.ndarray)
 
 
@@ -194,8 +274,27 @@ def _link_bodies():
     return names
 
 
-def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n, state, stance, out, events,
-               dyn_ws, ctrl_ws, sim_ws, options: MujocoOptions | None, bar, dt) -> int:
+def run_mujoco(
+    cfg,
+    ctrl,
+    nominal,
+    plant,
+    plan,
+    limits,
+    perturbations,
+    noise,
+    n,
+    state,
+    stance,
+    out,
+    events,
+    dyn_ws,
+    ctrl_ws,
+    sim_ws,
+    options: MujocoOptions | None,
+    bar,
+    dt,
+) -> int:
     """Run samples 0..n on MuJoCo; fills ``out``, ``events``, ``state`` like the native loop.
 
     Returns the status code.
@@ -204,11 +303,22 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
     opt = options or MujocoOptions()
     substeps = max(1, int(round(dt / opt.timestep)))
     if abs(substeps * opt.timestep - dt) > 1e-12:
-        raise InputError(f"mujoco options: timestep: must divide the sample time {dt:g} s, got {opt.timestep:g}")
+        raise InputError(
+            f"mujoco options: timestep: must divide the sample time {dt:g} s, got {opt.timestep:g}"
+        )
     R = opt.foot_radius
-    model = mujoco.MjModel.from_xml_string(to_mjcf(plant, foot_radius=R, timestep=opt.timestep,
-                                                   integrator=opt.integrator, cone=opt.cone,
-                                                   impratio=opt.impratio, solref=opt.solref, solimp=opt.solimp))
+    model = mujoco.MjModel.from_xml_string(
+        to_mjcf(
+            plant,
+            foot_radius=R,
+            timestep=opt.timestep,
+            integrator=opt.integrator,
+            cone=opt.cone,
+            impratio=opt.impratio,
+            solref=opt.solref,
+            solimp=opt.solimp,
+        )
+    )
     data = mujoco.MjData(model)
     T = export_coordinates()
     T_inv = np.linalg.inv(T)
@@ -219,26 +329,63 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
     data.qvel[:] = T @ state.qd
     mujoco.mj_forward(model, data)
     floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    foot_geoms = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"foot_{leg}"): m for m, leg in enumerate(LEGS)}
-    bodies = {link: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for link, name in _link_bodies().items()}
+    foot_geoms = {
+        mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"foot_{leg}"): m
+        for m, leg in enumerate(LEGS)
+    }
+    bodies = {
+        link: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+        for link, name in _link_bodies().items()
+    }
     mass0, inertia0 = model.body_mass.copy(), model.body_inertia.copy()
     factor = {link: 1.0 for link in bodies}
 
     def k_of(time):
         return min(max(int(round(time / dt)), 0), n + 1)
 
-    changes = sorted(((k_of(p.time), p) for p in perturbations if isinstance(p, MassChange)), key=lambda c: c[0])
-    pushes = [(k_of(p.start), k_of(p.start + p.duration), p.torque) for p in perturbations
-              if isinstance(p, TorquePulse)]
+    changes = sorted(
+        ((k_of(p.time), p) for p in perturbations if isinstance(p, MassChange)), key=lambda c: c[0]
+    )
+    pushes = [
+        (k_of(p.start), k_of(p.start + p.duration), p.torque)
+        for p in perturbations
+        if isinstance(p, TorquePulse)
+    ]
     qext = np.zeros(N_Q)
     normal, tangential, drift, fx = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
     foot_of_geom = np.full(model.ngeom, -1, dtype=np.int64)
     for g, m in foot_geoms.items():
         foot_of_geom[g] = m
     wrench = np.zeros((16, 6))
-    records = [_array_of(r) for r in (plant.arrays, nominal.arrays, plan.arrays, ctrl.arrays, ctrl.fuzzy.arrays,
-                                      limits, state, events, dyn_ws, ctrl_ws, sim_ws)]
-    plant_a, nominal_a, gait_a, ctrl_a, fuzzy_a, limits_a, state_a, events_a, dyn_a, ctrl_ws_a, sim_a = records
+    records = [
+        _array_of(r)
+        for r in (
+            plant.arrays,
+            nominal.arrays,
+            plan.arrays,
+            ctrl.arrays,
+            ctrl.fuzzy.arrays,
+            limits,
+            state,
+            events,
+            dyn_ws,
+            ctrl_ws,
+            sim_ws,
+        )
+    ]
+    (
+        plant_a,
+        nominal_a,
+        gait_a,
+        ctrl_a,
+        fuzzy_a,
+        limits_a,
+        state_a,
+        events_a,
+        dyn_a,
+        ctrl_ws_a,
+        sim_a,
+    ) = records
     voltages = sim_ws.voltages  # a view (a record's field access is a slow Python call)
     step_bar = max(1, int(round(0.5 / dt)))
     status = ST_OK
@@ -249,8 +396,23 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
                 factor[p.link] *= p.factor
                 model.body_mass[b] = mass0[b] * factor[p.link]
                 model.body_inertia[b] = inertia0[b] * factor[p.link]
-        status, row = _control_sample_k(plant_a, nominal_a, gait_a, ctrl_a, fuzzy_a, limits_a, noise, k, state_a,
-                                        stance, out, events_a, dyn_a, ctrl_ws_a, sim_a)
+        status, row = _control_sample_k(
+            plant_a,
+            nominal_a,
+            gait_a,
+            ctrl_a,
+            fuzzy_a,
+            limits_a,
+            noise,
+            k,
+            state_a,
+            stance,
+            out,
+            events_a,
+            dyn_a,
+            ctrl_ws_a,
+            sim_a,
+        )
         if status != ST_OK:
             break
         if pushes:
@@ -267,11 +429,43 @@ def run_mujoco(cfg, ctrl, nominal, plant, plan, limits, perturbations, noise, n,
                     wrench = np.zeros((2 * ncon, 6))
                 for i in range(ncon):
                     mujoco.mj_contactForce(model, data, i, wrench[i])
-                _foot_forces_k(geom1, geom2, frame, wrench, floor, foot_of_geom, T_inv, data.qacc, fx, normal,
-                               tangential, out.forces, out.accelerations, row)
+                _foot_forces_k(
+                    geom1,
+                    geom2,
+                    frame,
+                    wrench,
+                    floor,
+                    foot_of_geom,
+                    T_inv,
+                    data.qacc,
+                    fx,
+                    normal,
+                    tangential,
+                    out.forces,
+                    out.accelerations,
+                    row,
+                )
         mujoco.mj_kinematics(model, data)  # mj_step leaves the positions of the step's start
-        status = _after_sample_k(gait_a, limits_a, state_a, stance, events_a, k, T_inv, data.qpos, data.qvel, lift,
-                                 data.site_xpos, geom1, geom2, foot_of_geom, R, normal, tangential, drift)
+        status = _after_sample_k(
+            gait_a,
+            limits_a,
+            state_a,
+            stance,
+            events_a,
+            k,
+            T_inv,
+            data.qpos,
+            data.qvel,
+            lift,
+            data.site_xpos,
+            geom1,
+            geom2,
+            foot_of_geom,
+            R,
+            normal,
+            tangential,
+            drift,
+        )
         if status != ST_OK:
             break
         if bar is not None and k % step_bar == 0 and k:

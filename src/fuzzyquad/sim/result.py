@@ -20,24 +20,72 @@ from typing import Any
 
 import numpy as np
 
-from .._files import read_user_text, write_atomic  # write_atomic in __all__: stays importable from here
+from .._files import (
+    read_user_text,
+    write_atomic,
+)  # write_atomic in __all__: stays importable from here
 from ..errors import FuzzyquadError, InputError
 from ..model.layout import MOTOR_NAMES, N_Q
 from .status import EVENT_NAMES, FAILURE_STATUSES, STATUS_NAMES
 
 __all__ = ["SimulationResult", "load_result", "write_atomic"]
 
-_ARRAYS = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "currents", "torques",
-           "k1", "k2", "forces", "stance", "accelerations", "zmp", "zmp_multibody", "support", "feet")
+_ARRAYS = (
+    "t",
+    "q",
+    "qd",
+    "theta_desired",
+    "theta_desired_dot",
+    "voltages",
+    "currents",
+    "torques",
+    "k1",
+    "k2",
+    "forces",
+    "stance",
+    "accelerations",
+    "zmp",
+    "zmp_multibody",
+    "support",
+    "feet",
+)
 #: What a result file stores; the rest is recomputed on loading (fuzzyquad.sim.derived).
-_STORED = ("t", "q", "qd", "theta_desired", "theta_desired_dot", "voltages", "k1", "k2", "forces", "stance",
-           "accelerations")
+_STORED = (
+    "t",
+    "q",
+    "qd",
+    "theta_desired",
+    "theta_desired_dot",
+    "voltages",
+    "k1",
+    "k2",
+    "forces",
+    "stance",
+    "accelerations",
+)
 #: Each array's shape after its n rows, as :meth:`SimulationResult.save` writes it (a
 #: decimated result's derived arrays and ``com`` too). Every one is float64 but ``stance``,
 #: bool: the compiled kernels that rebuild the derived arrays index them by these shapes.
-_SHAPES = {"t": (), "q": (N_Q,), "qd": (N_Q,), "theta_desired": (9,), "theta_desired_dot": (9,), "voltages": (8,),
-           "k1": (9,), "k2": (9,), "forces": (4, 2), "stance": (4,), "accelerations": (N_Q,), "currents": (8,),
-           "torques": (8,), "zmp": (), "zmp_multibody": (), "support": (2,), "feet": (4, 2), "com": (2,)}
+_SHAPES = {
+    "t": (),
+    "q": (N_Q,),
+    "qd": (N_Q,),
+    "theta_desired": (9,),
+    "theta_desired_dot": (9,),
+    "voltages": (8,),
+    "k1": (9,),
+    "k2": (9,),
+    "forces": (4, 2),
+    "stance": (4,),
+    "accelerations": (N_Q,),
+    "currents": (8,),
+    "torques": (8,),
+    "zmp": (),
+    "zmp_multibody": (),
+    "support": (2,),
+    "feet": (4, 2),
+    "com": (2,),
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,26 +193,48 @@ class SimulationResult:
             "com_x_end_m": float(com[-1, 0]) if n else None,
             "touchdowns": len(td),
             "touchdown_order": "".join(e["leg"] for e in td[:8]),
-            "rms_tracking_error_rad": dict(zip([f"th{i}" for i in range(1, 10)], np.sqrt(np.mean(err**2, axis=0)).tolist())),
+            "rms_tracking_error_rad": dict(
+                zip([f"th{i}" for i in range(1, 10)], np.sqrt(np.mean(err**2, axis=0)).tolist())
+            ),
             "max_tracking_error_rad": float(np.abs(err).max()) if n else None,
             "min_normal_force_N": float(fn_stance.min()) if n else None,
-            "max_friction_ratio": float(np.max(np.where(stance & (fn > 0), np.abs(self.forces[:, :, 0]) / np.where(fn > 0, fn, 1), 0.0))) if n else None,
+            "max_friction_ratio": float(
+                np.max(
+                    np.where(
+                        stance & (fn > 0),
+                        np.abs(self.forces[:, :, 0]) / np.where(fn > 0, fn, 1),
+                        0.0,
+                    )
+                )
+            )
+            if n
+            else None,
             "peak_voltage_V": dict(zip(MOTOR_NAMES, np.abs(self.voltages).max(axis=0).tolist())),
-            "rms_voltage_V": dict(zip(MOTOR_NAMES, np.sqrt(np.mean(self.voltages**2, axis=0)).tolist())),
+            "rms_voltage_V": dict(
+                zip(MOTOR_NAMES, np.sqrt(np.mean(self.voltages**2, axis=0)).tolist())
+            ),
             "peak_current_A": dict(zip(MOTOR_NAMES, np.abs(self.currents).max(axis=0).tolist())),
-            "rms_current_A": dict(zip(MOTOR_NAMES, np.sqrt(np.mean(self.currents**2, axis=0)).tolist())),
+            "rms_current_A": dict(
+                zip(MOTOR_NAMES, np.sqrt(np.mean(self.currents**2, axis=0)).tolist())
+            ),
             "events": kinds,
-            "actuator_limited_s": float(sum(e["value"] for e in self.events_of("actuator_limited"))
-                                        * self.meta.get("sample_time", 1e-3)),
+            "actuator_limited_s": float(
+                sum(e["value"] for e in self.events_of("actuator_limited"))
+                * self.meta.get("sample_time", 1e-3)
+            ),
             "time_at_voltage_limit_s": self._time_at_voltage_limit(),
-            "max_pulling_impulse_Ns": float(min([e["value"] for e in self.events_of("pulling_impulse")], default=0.0)),
-            "zmp_margin_min_m": _nanmin(np.minimum(self.zmp - self.support[:, 0], self.support[:, 1] - self.zmp)),
+            "max_pulling_impulse_Ns": float(
+                min([e["value"] for e in self.events_of("pulling_impulse")], default=0.0)
+            ),
+            "zmp_margin_min_m": _nanmin(
+                np.minimum(self.zmp - self.support[:, 0], self.support[:, 1] - self.zmp)
+            ),
             "zmp_undefined_samples": int(np.count_nonzero(~np.isfinite(self.zmp))),
         }
         out.update(self.meta.get("extra_summary", {}))
         return out
 
-    def every(self, step: int) -> "SimulationResult":
+    def every(self, step: int) -> SimulationResult:
         """A lighter copy with every ``step``-th sample (and the last): for figures, viewers and
         caches. Its ``summary()`` describes the kept samples; ``meta["decimated"]`` is ``step``."""
         if isinstance(step, bool) or not isinstance(step, int) or step < 1:
@@ -175,11 +245,15 @@ class SimulationResult:
         meta = dict(self.meta)
         meta["com"] = self.center_of_mass()[idx]
         meta["decimated"] = step * int(meta.get("decimated", 1))
-        return dataclasses.replace(self, **{name: getattr(self, name)[idx] for name in _ARRAYS}, meta=meta)
+        return dataclasses.replace(
+            self, **{name: getattr(self, name)[idx] for name in _ARRAYS}, meta=meta
+        )
 
     def _time_at_voltage_limit(self) -> float:
         """Time (s) with a commanded voltage at or beyond the motors' V_t."""
-        v_t = np.asarray(self.meta.get("plant", {}).get("motor", {}).get("V_t", np.inf), dtype=float)
+        v_t = np.asarray(
+            self.meta.get("plant", {}).get("motor", {}).get("V_t", np.inf), dtype=float
+        )
         dt = self.meta.get("sample_time", 1e-3)
         if self.t.size == 0:
             return 0.0
@@ -200,8 +274,12 @@ class SimulationResult:
         npz = write_atomic(_with(path, ".npz"), lambda fh: np.savez_compressed(fh, **arrays))
         meta = {
             "format": "fuzzyquad-result-1",
-            "status": self.status, "controller": self.controller, "scenario": self.scenario,
-            "seed": self.seed, "params": self.params, "events": list(self.events),
+            "status": self.status,
+            "controller": self.controller,
+            "scenario": self.scenario,
+            "seed": self.seed,
+            "params": self.params,
+            "events": list(self.events),
             "perturbations": [dict(p) for p in self.perturbations],
             "meta": {k: v for k, v in self.meta.items() if k not in ("com",)},
             "summary": self.summary(),
@@ -211,16 +289,43 @@ class SimulationResult:
 
     def to_csv(self, path) -> Path:
         """Time series as CSV: t, q (11), qd (11), theta_d (9), voltages (8), k1, k2 (9), forces (8), stance (4)."""
-        cols = ["t"] + [f"q_{n}" for n in _QN] + [f"qd_{n}" for n in _QN] + [f"theta_d_{i}" for i in range(1, 10)]
-        cols += [f"v_{m}" for m in MOTOR_NAMES] + [f"k1_{i}" for i in range(1, 10)] + [f"k2_{i}" for i in range(1, 10)]
-        cols += [f"F{c}_{leg}" for leg in "ABCD" for c in "xy"] + [f"stance_{leg}" for leg in "ABCD"]
-        data = np.column_stack([self.t, self.q, self.qd, self.theta_desired, self.voltages, self.k1, self.k2,
-                                self.forces.reshape(-1, 8), self.stance.astype(float)])
+        cols = (
+            ["t"]
+            + [f"q_{n}" for n in _QN]
+            + [f"qd_{n}" for n in _QN]
+            + [f"theta_d_{i}" for i in range(1, 10)]
+        )
+        cols += (
+            [f"v_{m}" for m in MOTOR_NAMES]
+            + [f"k1_{i}" for i in range(1, 10)]
+            + [f"k2_{i}" for i in range(1, 10)]
+        )
+        cols += [f"F{c}_{leg}" for leg in "ABCD" for c in "xy"] + [
+            f"stance_{leg}" for leg in "ABCD"
+        ]
+        data = np.column_stack(
+            [
+                self.t,
+                self.q,
+                self.qd,
+                self.theta_desired,
+                self.voltages,
+                self.k1,
+                self.k2,
+                self.forces.reshape(-1, 8),
+                self.stance.astype(float),
+            ]
+        )
         # nine significant digits (what a reader of a table needs; the .npz keeps every
         # bit), the stance flags as 0/1
         fmt = ["%.9g"] * (data.shape[1] - 4) + ["%d"] * 4
-        return write_atomic(path, lambda fh: np.savetxt(fh, data, delimiter=",", fmt=fmt, header=",".join(cols),
-                                                        comments=""), text=True)
+        return write_atomic(
+            path,
+            lambda fh: np.savetxt(
+                fh, data, delimiter=",", fmt=fmt, header=",".join(cols), comments=""
+            ),
+            text=True,
+        )
 
     def plot(self, what: str = "tracking", ax=None):
         """Plot a view of the run (see :mod:`fuzzyquad.report.figures`); returns the figure.
@@ -254,7 +359,9 @@ def _json_default(x):
 def _stem(path) -> Path:
     """The common stem of NAME.npz and NAME.json (dots inside NAME are kept)."""
     path = Path(path)
-    return path.with_name(path.name[: -len(path.suffix)]) if path.suffix in (".npz", ".json") else path
+    return (
+        path.with_name(path.name[: -len(path.suffix)]) if path.suffix in (".npz", ".json") else path
+    )
 
 
 def _with(stem: Path, suffix: str) -> Path:
@@ -299,10 +406,16 @@ def load_result(path) -> SimulationResult:
         raise InputError(f"{js}: not a readable fuzzyquad result (not JSON: {exc})") from None
     if not isinstance(meta, dict) or meta.get("format") != "fuzzyquad-result-1":
         raise InputError(f"{js}: not a fuzzyquad result file (no format 'fuzzyquad-result-1')")
-    missing = [k for k in ("events", "status", "controller", "scenario", "seed", "params", "meta") if k not in meta]
+    missing = [
+        k
+        for k in ("events", "status", "controller", "scenario", "seed", "params", "meta")
+        if k not in meta
+    ]
     if missing:
         raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
-    header = _checked_header(js, meta)  # before the archive: a bad field is named even beside a bad .npz
+    header = _checked_header(
+        js, meta
+    )  # before the archive: a bad field is named even beside a bad .npz
     try:
         # opened here, so that it is closed when numpy fails to read the archive (a file numpy
         # opens itself stays open when its zip directory is damaged)
@@ -318,19 +431,34 @@ def load_result(path) -> SimulationResult:
     # flag it does not have: NotImplementedError, RuntimeError), in zlib (a bad deflate
     # stream) or in numpy (a bad array header, or one whose shape asks for more memory than
     # there is); deeply nested JSON in the parser's recursion
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, UnicodeDecodeError, zlib.error, NotImplementedError,
-            RuntimeError, MemoryError) as exc:
-        raise InputError(f"{path}: not a readable fuzzyquad result ({type(exc).__name__}: {exc})") from None
+    except (
+        ValueError,
+        OSError,
+        EOFError,
+        zipfile.BadZipFile,
+        UnicodeDecodeError,
+        zlib.error,
+        NotImplementedError,
+        RuntimeError,
+        MemoryError,
+    ) as exc:
+        raise InputError(
+            f"{path}: not a readable fuzzyquad result ({type(exc).__name__}: {exc})"
+        ) from None
     missing = [k for k in _STORED if k not in arrays]
     if missing:
         raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
     if arrays["t"].ndim != 1 or arrays["t"].shape[0] == 0:
-        raise InputError(f"{npz}: t: expected shape (n,) with n >= 1 (a run records its start), got "
-                         f"{arrays['t'].shape}")
+        raise InputError(
+            f"{npz}: t: expected shape (n,) with n >= 1 (a run records its start), got "
+            f"{arrays['t'].shape}"
+        )
     n = arrays["t"].shape[0]
     if header["decimated"] == 1 and n > header["samples"] + 1:
-        raise InputError(f"{js}: meta.requested_duration: {header['samples']} samples at meta.sample_time = "
-                         f"{header['sample_time']:g} s, but the file records {n} (at most one more)")
+        raise InputError(
+            f"{js}: meta.requested_duration: {header['samples']} samples at meta.sample_time = "
+            f"{header['sample_time']:g} s, but the file records {n} (at most one more)"
+        )
     extra = dict(meta["meta"])
     decimated = header["decimated"] > 1
     if decimated:
@@ -345,18 +473,31 @@ def load_result(path) -> SimulationResult:
     else:
         try:
             derived = _recompute(arrays, header)
-        except FuzzyquadError as exc:  # a mass change that makes the plant invalid (an infinite mass)
+        except (
+            FuzzyquadError
+        ) as exc:  # a mass change that makes the plant invalid (an infinite mass)
             raise InputError(f"{js}: cannot rebuild the plant of this result: {exc}") from None
         extra["com"] = derived.pop("com")
     return SimulationResult(
-        **{k: arrays[k] for k in _STORED}, **derived, events=tuple(meta["events"]), status=meta["status"],
-        controller=meta["controller"], scenario=meta["scenario"], seed=meta["seed"], params=meta["params"],
-        perturbations=tuple(meta.get("perturbations", [])), meta=extra)
+        **{k: arrays[k] for k in _STORED},
+        **derived,
+        events=tuple(meta["events"]),
+        status=meta["status"],
+        controller=meta["controller"],
+        scenario=meta["scenario"],
+        seed=meta["seed"],
+        params=meta["params"],
+        perturbations=tuple(meta.get("perturbations", [])),
+        meta=extra,
+    )
 
 
 #: The fields of each kind of perturbation in a result file (as :meth:`SimulationResult.save` writes them).
-_PERTURBATION_FIELDS = {"MassChange": ("time", "factor", "link"), "TorquePulse": ("start", "duration", "torque"),
-                        "SensorNoise": ("level",)}
+_PERTURBATION_FIELDS = {
+    "MassChange": ("time", "factor", "link"),
+    "TorquePulse": ("start", "duration", "torque"),
+    "SensorNoise": ("level",),
+}
 
 
 def _real(x) -> bool:
@@ -413,7 +554,10 @@ def _checked_header(js, meta: dict) -> dict:
         if not _real(e["time"]):
             bad(f"{where}.time", f"expected a number, got {_shown(e['time'])}")
         if not isinstance(e["kind"], str) or e["kind"] not in EVENT_NAMES:
-            bad(f"{where}.kind", f"expected one of {', '.join(EVENT_NAMES)}, got {_shown(e['kind'])}")
+            bad(
+                f"{where}.kind",
+                f"expected one of {', '.join(EVENT_NAMES)}, got {_shown(e['kind'])}",
+            )
         if e["leg"] is not None and e["leg"] not in ("A", "B", "C", "D"):
             bad(f"{where}.leg", f"expected A, B, C, D or null, got {_shown(e['leg'])}")
         if e["kind"] == "failure":
@@ -448,7 +592,10 @@ def _checked_header(js, meta: dict) -> dict:
         bad("meta", f"expected a table, got {_shown(extra)}")
     decimated = extra.get("decimated", 1)
     if isinstance(decimated, bool) or not isinstance(decimated, int) or not 1 <= decimated < 2**63:
-        bad("meta.decimated", f"expected a positive integer (samples per row), got {_shown(decimated)}")
+        bad(
+            "meta.decimated",
+            f"expected a positive integer (samples per row), got {_shown(decimated)}",
+        )
     if "extra_summary" in extra and not isinstance(extra["extra_summary"], dict):
         bad("meta.extra_summary", f"expected a table, got {_shown(extra['extra_summary'])}")
     out = {"decimated": decimated, "perturbations": tuple(perturbations), "plant": None}
@@ -465,12 +612,18 @@ def _checked_header(js, meta: dict) -> dict:
     if decimated == 1:  # the derived arrays are rebuilt over the run's planned samples
         duration = extra.get("requested_duration")
         if not _real(duration) or not (math.isfinite(duration) and 0 < duration <= MAX_DURATION):
-            bad("meta.requested_duration", f"expected a positive number of seconds up to {MAX_DURATION:g}, got "
-                                           f"{_shown(duration)}")
+            bad(
+                "meta.requested_duration",
+                f"expected a positive number of seconds up to {MAX_DURATION:g}, got "
+                f"{_shown(duration)}",
+            )
         samples = duration / out["sample_time"]
         if not samples < MAX_SAMPLES + 1:
-            bad("meta.requested_duration", f"{duration:g} s at meta.sample_time = {out['sample_time']:g} s is "
-                                           f"{samples:.3g} samples, at most {MAX_SAMPLES:.3g}")
+            bad(
+                "meta.requested_duration",
+                f"{duration:g} s at meta.sample_time = {out['sample_time']:g} s is "
+                f"{samples:.3g} samples, at most {MAX_SAMPLES:.3g}",
+            )
         out["samples"] = int(round(samples))
     return out
 
@@ -489,7 +642,9 @@ def _conforming(npz, name, arr, n) -> np.ndarray:
         return np.ascontiguousarray(arr)
     # float16 and float32 values are all float64 values; an int64 or float128 may not be
     if arr.dtype.kind != "f" or arr.dtype.itemsize > 8:
-        raise InputError(f"{npz}: {name}: expected floating-point numbers (float64), got {arr.dtype}")
+        raise InputError(
+            f"{npz}: {name}: expected floating-point numbers (float64), got {arr.dtype}"
+        )
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
@@ -499,6 +654,13 @@ def _recompute(arrays, header) -> dict:
 
     dt, n = header["sample_time"], header["samples"]
     perturbations = header["perturbations"]
-    return derived_quantities(plant_segments(header["plant"], perturbations, dt, n), arrays["q"], arrays["qd"],
-                              arrays["voltages"], arrays["forces"], arrays["stance"], arrays["accelerations"],
-                              external_torques(perturbations, dt, n, arrays["t"].shape[0]))
+    return derived_quantities(
+        plant_segments(header["plant"], perturbations, dt, n),
+        arrays["q"],
+        arrays["qd"],
+        arrays["voltages"],
+        arrays["forces"],
+        arrays["stance"],
+        arrays["accelerations"],
+        external_torques(perturbations, dt, n, arrays["t"].shape[0]),
+    )

@@ -79,7 +79,9 @@ class TorquePulse:
 
     def __post_init__(self):
         object.__setattr__(self, "start", _finite("TorquePulse.start", self.start, nonneg=True))
-        object.__setattr__(self, "duration", _finite("TorquePulse.duration", self.duration, positive=True))
+        object.__setattr__(
+            self, "duration", _finite("TorquePulse.duration", self.duration, positive=True)
+        )
         object.__setattr__(self, "torque", _finite("TorquePulse.torque", self.torque))
 
 
@@ -110,22 +112,76 @@ class Scenario:
 
 
 #: The paper's experiments (Sect. 6), by name.
-SCENARIOS = {s.name: s for s in (
-    Scenario("nominal", (), "fuzzy", "Figs 6-12", "walks", "20 s walk, no perturbation"),
-    Scenario("mass-40", (MassChange(3.0, 1.40),), "fuzzy", "Fig 13", "walks", "body mass x1.40 from t = 3 s"),
-    Scenario("mass-42", (MassChange(3.0, 1.42),), "fuzzy", "Fig 14", "fails", "body mass x1.42 from t = 3 s"),
-    Scenario("push-200", (TorquePulse(3.0, 0.15, 200.0),), "fuzzy", "Fig 15", "walks",
-             "200 N m on the body for 0.15 s from t = 3 s"),
-    Scenario("push-210", (TorquePulse(3.0, 0.15, 210.0),), "fuzzy", "Fig 16", "fails",
-             "210 N m on the body for 0.15 s from t = 3 s"),
-    Scenario("noise-8", (SensorNoise(0.08),), "fuzzy", "Fig 18", "walks", "8% white noise on the measurements"),
-    Scenario("baseline-mass-10", (MassChange(3.0, 1.10),), "backstepping", "Fig 19a", "fails",
-             "fixed gains, body mass x1.10 from t = 3 s"),
-    Scenario("baseline-push-50", (TorquePulse(2.0, 0.15, 50.0),), "backstepping", "Fig 19b", "fails",
-             "fixed gains, 50 N m for 0.15 s from t = 2 s"),
-    Scenario("baseline-noise-8", (SensorNoise(0.08),), "backstepping", "Fig 19c", "fails",
-             "fixed gains, 8% white noise on the measurements"),
-)}
+SCENARIOS = {
+    s.name: s
+    for s in (
+        Scenario("nominal", (), "fuzzy", "Figs 6-12", "walks", "20 s walk, no perturbation"),
+        Scenario(
+            "mass-40",
+            (MassChange(3.0, 1.40),),
+            "fuzzy",
+            "Fig 13",
+            "walks",
+            "body mass x1.40 from t = 3 s",
+        ),
+        Scenario(
+            "mass-42",
+            (MassChange(3.0, 1.42),),
+            "fuzzy",
+            "Fig 14",
+            "fails",
+            "body mass x1.42 from t = 3 s",
+        ),
+        Scenario(
+            "push-200",
+            (TorquePulse(3.0, 0.15, 200.0),),
+            "fuzzy",
+            "Fig 15",
+            "walks",
+            "200 N m on the body for 0.15 s from t = 3 s",
+        ),
+        Scenario(
+            "push-210",
+            (TorquePulse(3.0, 0.15, 210.0),),
+            "fuzzy",
+            "Fig 16",
+            "fails",
+            "210 N m on the body for 0.15 s from t = 3 s",
+        ),
+        Scenario(
+            "noise-8",
+            (SensorNoise(0.08),),
+            "fuzzy",
+            "Fig 18",
+            "walks",
+            "8% white noise on the measurements",
+        ),
+        Scenario(
+            "baseline-mass-10",
+            (MassChange(3.0, 1.10),),
+            "backstepping",
+            "Fig 19a",
+            "fails",
+            "fixed gains, body mass x1.10 from t = 3 s",
+        ),
+        Scenario(
+            "baseline-push-50",
+            (TorquePulse(2.0, 0.15, 50.0),),
+            "backstepping",
+            "Fig 19b",
+            "fails",
+            "fixed gains, 50 N m for 0.15 s from t = 2 s",
+        ),
+        Scenario(
+            "baseline-noise-8",
+            (SensorNoise(0.08),),
+            "backstepping",
+            "Fig 19c",
+            "fails",
+            "fixed gains, 8% white noise on the measurements",
+        ),
+    )
+}
 
 
 def scenario(name: str) -> Scenario:

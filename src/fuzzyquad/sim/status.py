@@ -51,19 +51,49 @@ def codes(n: int) -> tuple:
 
 
 # run statuses (index = code)
-(ST_OK, ST_FELL, ST_SLIPPED, ST_DIVERGED, ST_TRACKING, ST_UNREACHABLE, ST_LIFTED,
- ST_CONTROL) = codes(8)
-STATUS_NAMES = ("ok", "fell", "slipped", "diverged", "tracking_lost", "unreachable", "foot_lifted",
-                "control_failed")
+(ST_OK, ST_FELL, ST_SLIPPED, ST_DIVERGED, ST_TRACKING, ST_UNREACHABLE, ST_LIFTED, ST_CONTROL) = (
+    codes(8)
+)
+STATUS_NAMES = (
+    "ok",
+    "fell",
+    "slipped",
+    "diverged",
+    "tracking_lost",
+    "unreachable",
+    "foot_lifted",
+    "control_failed",
+)
 FAILURE_STATUSES = STATUS_NAMES[1:]
 
 # event kinds (index = code)
-(EV_LIFTOFF, EV_TOUCHDOWN, EV_PULL, EV_FRICTION, EV_PULL_IMPULSE, EV_QP, EV_CONTACTS_SINGULAR,
- EV_FAILURE, EV_IMPULSE_FRICTION, EV_CONTROL_SINGULAR, EV_ACTUATOR_LIMITED) = codes(11)
+(
+    EV_LIFTOFF,
+    EV_TOUCHDOWN,
+    EV_PULL,
+    EV_FRICTION,
+    EV_PULL_IMPULSE,
+    EV_QP,
+    EV_CONTACTS_SINGULAR,
+    EV_FAILURE,
+    EV_IMPULSE_FRICTION,
+    EV_CONTROL_SINGULAR,
+    EV_ACTUATOR_LIMITED,
+) = codes(11)
 NO_LEG = np.int64(-1)  # the leg of an event that concerns no leg
-EVENT_NAMES = ("liftoff", "touchdown", "pulling_force", "friction_exceeded", "pulling_impulse",
-               "qp_infeasible", "contacts_singular", "failure", "impulse_friction_exceeded",
-               "control_singular", "actuator_limited")
+EVENT_NAMES = (
+    "liftoff",
+    "touchdown",
+    "pulling_force",
+    "friction_exceeded",
+    "pulling_impulse",
+    "qp_infeasible",
+    "contacts_singular",
+    "failure",
+    "impulse_friction_exceeded",
+    "control_singular",
+    "actuator_limited",
+)
 # "pulling_force", "friction_exceeded", "qp_infeasible", "control_singular" and
 # "actuator_limited" stand for a run of consecutive samples: their time is the run's start,
 # their value the most negative normal force, the largest |F_t|/F_n, or the number of

@@ -5,9 +5,28 @@ Data flow: parameters -> model -> control -> simulation -> **stability** -> repo
 generic tools (:func:`return_map`, :func:`analyze`) work on any hybrid system or map.
 """
 
-from .poincare import PoincareAnalysis, ReturnMap, analyze, central_jacobian, regression_jacobian, return_map
-from .stride import COORDINATES, StrideMap
 from .margins import Margin, Margins, margins, survives
+from .poincare import (
+    PoincareAnalysis,
+    ReturnMap,
+    analyze,
+    central_jacobian,
+    regression_jacobian,
+    return_map,
+)
+from .stride import COORDINATES, StrideMap
 
-__all__ = ["return_map", "ReturnMap", "analyze", "PoincareAnalysis", "central_jacobian", "regression_jacobian",
-           "StrideMap", "COORDINATES", "survives", "margins", "Margin", "Margins"]
+__all__ = [
+    "return_map",
+    "ReturnMap",
+    "analyze",
+    "PoincareAnalysis",
+    "central_jacobian",
+    "regression_jacobian",
+    "StrideMap",
+    "COORDINATES",
+    "survives",
+    "margins",
+    "Margin",
+    "Margins",
+]

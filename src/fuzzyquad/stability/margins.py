@@ -38,7 +38,16 @@ from ..sim.driver import resolve_config
 from .poincare import analyze
 from .stride import StrideMap
 
-__all__ = ["KINDS", "TOLERANCES", "BOUNDS", "perturbations_of", "survives", "Margin", "Margins", "margins"]
+__all__ = [
+    "KINDS",
+    "TOLERANCES",
+    "BOUNDS",
+    "perturbations_of",
+    "survives",
+    "Margin",
+    "Margins",
+    "margins",
+]
 
 KINDS = ("mass", "push", "noise")
 #: Default bisection tolerances (the issue's): fraction of body mass, N m, noise level.
@@ -64,7 +73,9 @@ def _value(name, value, *, positive=False) -> float:
     except (TypeError, ValueError):
         raise InputError(f"{name}: expected a number, got {value!r}") from None
     if not math.isfinite(x) or x < 0 or (positive and x == 0):
-        raise InputError(f"{name}: expected a finite number {'> 0' if positive else '>= 0'}, got {value!r}")
+        raise InputError(
+            f"{name}: expected a finite number {'> 0' if positive else '>= 0'}, got {value!r}"
+        )
     return x
 
 
@@ -78,8 +89,16 @@ def perturbations_of(kind: str, value: float) -> tuple:
     return (SensorNoise(value),)
 
 
-def survives(config, controller, kind: str, value: float, *, duration: float = 20.0, seed: int = 0,
-             workers: int = 1):
+def survives(
+    config,
+    controller,
+    kind: str,
+    value: float,
+    *,
+    duration: float = 20.0,
+    seed: int = 0,
+    workers: int = 1,
+):
     """Whether the gait survives ``kind`` at ``value``: ``(bool, reason)``.
 
     Parameters
@@ -102,9 +121,13 @@ def survives(config, controller, kind: str, value: float, *, duration: float = 2
     """
     cfg = resolve_config(config)
     kind, value = _kind(kind), _value("value", value)
-    needed = {"mass": PERTURBATION_TIME, "push": PERTURBATION_TIME + PUSH_DURATION, "noise": 0.0}[kind]
+    needed = {"mass": PERTURBATION_TIME, "push": PERTURBATION_TIME + PUSH_DURATION, "noise": 0.0}[
+        kind
+    ]
     if not _value("duration", duration, positive=True) > needed:
-        raise InputError(f"duration: must exceed {needed:g} s, when the {kind} perturbation has acted; got {duration!r}")
+        raise InputError(
+            f"duration: must exceed {needed:g} s, when the {kind} perturbation has acted; got {duration!r}"
+        )
     if controller not in ("fuzzy", "backstepping"):
         raise InputError(f"controller: expected 'fuzzy' or 'backstepping', got {controller!r}")
     run = simulate(cfg, controller, duration, perturbations_of(kind, value), seed)
@@ -119,7 +142,10 @@ def survives(config, controller, kind: str, value: float, *, duration: float = 2
     except AnalysisError as exc:
         return False, f"no fixed point of the perturbed gait ({exc})"
     if not an.spectral_radius < 1.0:
-        return False, f"ok for {duration:g} s, but the perturbed gait's spectral radius is {an.spectral_radius:.4f}"
+        return (
+            False,
+            f"ok for {duration:g} s, but the perturbed gait's spectral radius is {an.spectral_radius:.4f}",
+        )
     return True, f"ok for {duration:g} s; perturbed gait's spectral radius {an.spectral_radius:.4f}"
 
 
@@ -158,15 +184,20 @@ class Margins:
     noise: Margin
 
     def to_dict(self) -> dict:
-        return {"controller": self.controller, "config": self.config,
-                **{k: getattr(self, k).to_dict() for k in KINDS}}
+        return {
+            "controller": self.controller,
+            "config": self.config,
+            **{k: getattr(self, k).to_dict() for k in KINDS},
+        }
 
 
 class _Stopped(Exception):
     """A search given up because another one (or the caller) failed."""
 
 
-def _search(config, controller, kind, tolerance, bound, duration, seed, verbose, workers=1, stop=None) -> Margin:
+def _search(
+    config, controller, kind, tolerance, bound, duration, seed, verbose, workers=1, stop=None
+) -> Margin:
     evaluations = 0
 
     def trial(value):
@@ -174,9 +205,13 @@ def _search(config, controller, kind, tolerance, bound, duration, seed, verbose,
         if stop is not None and stop.is_set():
             raise _Stopped(kind)
         evaluations += 1
-        ok, reason = survives(config, controller, kind, value, duration=duration, seed=seed, workers=workers)
+        ok, reason = survives(
+            config, controller, kind, value, duration=duration, seed=seed, workers=workers
+        )
         if verbose:  # one write: the searches run side by side
-            sys.stderr.write(f"margin {controller} {kind} {value:.6g}: {'survives' if ok else 'fails'} ({reason})\n")
+            sys.stderr.write(
+                f"margin {controller} {kind} {value:.6g}: {'survives' if ok else 'fails'} ({reason})\n"
+            )
             sys.stderr.flush()
         return ok, reason
 
@@ -205,15 +240,28 @@ def check_margin_duration(duration) -> float:
 
     duration = _value("duration", duration, positive=True)
     if duration > MAX_DURATION:
-        raise InputError(f"duration: at most {MAX_DURATION:g} s of simulated time per run, got {duration:g}")
+        raise InputError(
+            f"duration: at most {MAX_DURATION:g} s of simulated time per run, got {duration:g}"
+        )
     if not duration > PERTURBATION_TIME + PUSH_DURATION:
-        raise InputError(f"duration: must exceed {PERTURBATION_TIME + PUSH_DURATION:g} s (the perturbations act "
-                         f"from t = {PERTURBATION_TIME:g} s), got {duration!r}")
+        raise InputError(
+            f"duration: must exceed {PERTURBATION_TIME + PUSH_DURATION:g} s (the perturbations act "
+            f"from t = {PERTURBATION_TIME:g} s), got {duration!r}"
+        )
     return duration
 
 
-def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, duration: float = 20.0,
-            seed: int = 0, workers: int | None = None, verbose: bool = False) -> Margins:
+def margins(
+    config="paper",
+    controller="fuzzy",
+    *,
+    tolerance=None,
+    bounds=None,
+    duration: float = 20.0,
+    seed: int = 0,
+    workers: int | None = None,
+    verbose: bool = False,
+) -> Margins:
     """Bracket the mass, push and noise margins of ``controller`` by bisection.
 
     Parameters
@@ -246,8 +294,10 @@ def margins(config="paper", controller="fuzzy", *, tolerance=None, bounds=None, 
     # the mass search is the long one (a Poincare analysis for each mass that survives:
     # 5.9 s of the 7.0 s the three take one after another here), so its stride maps get
     # the cores while the two short searches run beside it
-    args = [(cfg, controller, k, tol[k], bnd[k], duration, seed, verbose, workers if k == "mass" else 1)
-            for k in KINDS]
+    args = [
+        (cfg, controller, k, tol[k], bnd[k], duration, seed, verbose, workers if k == "mass" else 1)
+        for k in KINDS
+    ]
     if workers == 1:
         found = [_search(*a) for a in args]
     else:

@@ -13,14 +13,21 @@ depends on the finite-difference step.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
 from ..errors import AnalysisError, InputError
 
-__all__ = ["ReturnMap", "return_map", "PoincareAnalysis", "analyze", "central_jacobian", "regression_jacobian"]
+__all__ = [
+    "ReturnMap",
+    "return_map",
+    "PoincareAnalysis",
+    "analyze",
+    "central_jacobian",
+    "regression_jacobian",
+]
 
 
 # ----------------------------------------------------------------------------- return maps
@@ -44,7 +51,14 @@ class ReturnMap:
         x = _vector(x, "x")
         t0 = 0.0
         if self.min_time > 0:  # no crossing counts before min_time (e.g. the reset's own surface)
-            sol = solve_ivp(self.flow, (0.0, self.min_time), x, method=self.method, rtol=self.rtol, atol=self.atol)
+            sol = solve_ivp(
+                self.flow,
+                (0.0, self.min_time),
+                x,
+                method=self.method,
+                rtol=self.rtol,
+                atol=self.atol,
+            )
             if sol.status != 0:
                 raise AnalysisError(f"return map: the flow failed before min_time: {sol.message}")
             x, t0 = sol.y[:, -1], self.min_time
@@ -54,12 +68,22 @@ class ReturnMap:
 
         event.terminal = True
         event.direction = self.direction
-        sol = solve_ivp(self.flow, (t0, self.max_time), x, method=self.method, rtol=self.rtol, atol=self.atol,
-                        events=event, dense_output=False)
+        sol = solve_ivp(
+            self.flow,
+            (t0, self.max_time),
+            x,
+            method=self.method,
+            rtol=self.rtol,
+            atol=self.atol,
+            events=event,
+            dense_output=False,
+        )
         if sol.status == -1:
             raise AnalysisError(f"return map: the flow failed: {sol.message}")
         if not sol.t_events[0].size:
-            raise AnalysisError(f"return map: the guard was not crossed within max_time = {self.max_time:g}")
+            raise AnalysisError(
+                f"return map: the guard was not crossed within max_time = {self.max_time:g}"
+            )
         t_hit = float(sol.t_events[0][0])
         x_hit = sol.y_events[0][0]
         return _vector(self.reset(x_hit), "reset(x)"), t_hit
@@ -68,8 +92,18 @@ class ReturnMap:
         return self.evaluate(x)[0]
 
 
-def return_map(flow: Callable, guard: Callable, reset: Callable, direction: int = 1, min_time: float = 0.0, *,
-               max_time: float = 100.0, rtol: float = 1e-10, atol: float = 1e-10, method: str = "DOP853") -> ReturnMap:
+def return_map(
+    flow: Callable,
+    guard: Callable,
+    reset: Callable,
+    direction: int = 1,
+    min_time: float = 0.0,
+    *,
+    max_time: float = 100.0,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    method: str = "DOP853",
+) -> ReturnMap:
     """The Poincare map of a hybrid system given as a flow, a guard and a reset.
 
     Parameters
@@ -99,13 +133,27 @@ def return_map(flow: Callable, guard: Callable, reset: Callable, direction: int 
             raise InputError(f"{name}: expected a callable, got {fn!r}")
     if direction not in (-1, 0, 1):
         raise InputError(f"direction: expected -1, 0 or +1, got {direction!r}")
-    for name, value in (("min_time", min_time), ("max_time", max_time), ("rtol", rtol), ("atol", atol)):
+    for name, value in (
+        ("min_time", min_time),
+        ("max_time", max_time),
+        ("rtol", rtol),
+        ("atol", atol),
+    ):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
             raise InputError(f"{name}: expected a finite number >= 0, got {value!r}")
     if not max_time > min_time:
         raise InputError(f"max_time: must exceed min_time = {min_time:g}, got {max_time!r}")
-    return ReturnMap(flow, guard, reset, direction, float(min_time), float(max_time), float(rtol), float(atol),
-                     method)
+    return ReturnMap(
+        flow,
+        guard,
+        reset,
+        direction,
+        float(min_time),
+        float(max_time),
+        float(rtol),
+        float(atol),
+        method,
+    )
 
 
 # ----------------------------------------------------------------------------- analysis
@@ -160,7 +208,9 @@ class PoincareAnalysis:
             "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues],
             "spectral_radius": self.spectral_radius,
             "stable": self.stable,
-            "jacobian_max_rel_diff": None if math.isnan(self.jacobian_max_rel_diff) else self.jacobian_max_rel_diff,
+            "jacobian_max_rel_diff": None
+            if math.isnan(self.jacobian_max_rel_diff)
+            else self.jacobian_max_rel_diff,
             "fd_step_sweep": [[float(h), float(r)] for h, r in self.fd_step_sweep],
             "step": self.step,
             "regression_step": self.regression_step,
@@ -204,7 +254,7 @@ class _Counted:
             ys = many(xs) if many is not None and len(xs) > 1 else [self.P(x) for x in xs]
         except (InputError, AnalysisError):
             raise
-        except Exception as exc:  # noqa: BLE001 - a user's map: name it, keep the cause
+        except Exception as exc:
             raise AnalysisError(f"P: raised {type(exc).__name__}: {exc}") from exc
         ys = list(ys)
         if len(ys) != len(xs):
@@ -324,9 +374,21 @@ def _newton(P, x0, tol, max_iter, step):
     return x, norm, iterations
 
 
-def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samples=None, sweep=None,
-            tol: float = 1e-10, max_iter: int = 30, seed: int = 0, newton: bool = True,
-            second_jacobian: bool = True, callback: Callable | None = None) -> PoincareAnalysis:
+def analyze(
+    P: Callable,
+    x0,
+    *,
+    step=1e-6,
+    regression_step=None,
+    regression_samples=None,
+    sweep=None,
+    tol: float = 1e-10,
+    max_iter: int = 30,
+    seed: int = 0,
+    newton: bool = True,
+    second_jacobian: bool = True,
+    callback: Callable | None = None,
+) -> PoincareAnalysis:
     """Fixed point, Jacobians, eigenvalues and step sweep of a map ``P: R^n -> R^n``.
 
     Parameters
@@ -369,7 +431,9 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
     x0 = _vector(x0, "x0")
     n = x0.size
     steps = np.broadcast_to(np.asarray(step, dtype=float), (n,)) if np.ndim(step) else None
-    if not np.all(np.isfinite(np.asarray(step, dtype=float))) or np.any(np.asarray(step, dtype=float) <= 0):
+    if not np.all(np.isfinite(np.asarray(step, dtype=float))) or np.any(
+        np.asarray(step, dtype=float) <= 0
+    ):
         raise InputError(f"step: expected positive finite step(s), got {step!r}")
     if np.ndim(step) and np.shape(step) != (n,):
         raise InputError(f"step: expected one number or {n} numbers, got shape {np.shape(step)}")
@@ -377,13 +441,19 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
         raise InputError(f"tol: expected a positive number, got {tol!r}")
     if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 0:
         raise InputError(f"max_iter: expected an integer >= 0, got {max_iter!r}")
-    regression_step = 3.0 * np.asarray(step, dtype=float) if regression_step is None else regression_step
+    regression_step = (
+        3.0 * np.asarray(step, dtype=float) if regression_step is None else regression_step
+    )
     rs = np.asarray(regression_step, dtype=float)
     if rs.shape not in ((), (n,)) or not np.all(np.isfinite(rs)) or np.any(rs <= 0):
-        raise InputError(f"regression_step: expected one positive finite step or {n} of them, got {regression_step!r}")
+        raise InputError(
+            f"regression_step: expected one positive finite step or {n} of them, got {regression_step!r}"
+        )
     samples = 2 * n if regression_samples is None else regression_samples
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < n:
-        raise InputError(f"regression_samples: expected an integer >= the dimension {n}, got {samples!r}")
+        raise InputError(
+            f"regression_samples: expected an integer >= the dimension {n}, got {samples!r}"
+        )
     factors = (0.01, 0.1, 1.0, 10.0, 100.0) if sweep is None else tuple(sweep)
     if len(factors) < 1 or any(not (f > 0 and math.isfinite(f)) for f in factors):
         raise InputError(f"sweep: expected positive step factors, got {sweep!r}")
@@ -393,8 +463,10 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
     if newton:
         x, residual, iterations = _newton(Pc, x0, tol, max_iter, step)
         if residual > tol:
-            raise AnalysisError(f"analyze: Newton did not reach the fixed point: residual {residual:.3g} > tol "
-                                f"{tol:g} after {iterations} iterations")
+            raise AnalysisError(
+                f"analyze: Newton did not reach the fixed point: residual {residual:.3g} > tol "
+                f"{tol:g} after {iterations} iterations"
+            )
     else:
         x, iterations = x0, 0
         residual = float(np.max(np.abs(Pc(x) - x)))
@@ -413,6 +485,16 @@ def analyze(P: Callable, x0, *, step=1e-6, regression_step=None, regression_samp
         Ah = A if f == 1.0 else central_jacobian(Pc, x, h)
         sweep_out.append((float(np.max(h)), float(np.max(np.abs(np.linalg.eigvals(Ah))))))
     return PoincareAnalysis(
-        fixed_point=x, residual=residual, jacobian=A, jacobian_regression=B, jacobian_max_rel_diff=diff,
-        eigenvalues=eig, spectral_radius=rho, fd_step_sweep=tuple(sweep_out), step=float(np.max(step)),
-        regression_step=float(np.max(regression_step)), newton_iterations=iterations, evaluations=Pc.calls)
+        fixed_point=x,
+        residual=residual,
+        jacobian=A,
+        jacobian_regression=B,
+        jacobian_max_rel_diff=diff,
+        eigenvalues=eig,
+        spectral_radius=rho,
+        fd_step_sweep=tuple(sweep_out),
+        step=float(np.max(step)),
+        regression_step=float(np.max(regression_step)),
+        newton_iterations=iterations,
+        evaluations=Pc.calls,
+    )

@@ -56,8 +56,19 @@ class _Lane(NamedTuple):
     ctrl_ws: np.record
     sim_ws: np.record
 
+
 #: Names of the section coordinates.
-COORDINATES = ("x_h - x_A", "y_h", "th9", "x_B - x_A", "x_C - x_A", "x_D - x_A", "xd_h", "yd_h", "thd9")
+COORDINATES = (
+    "x_h - x_A",
+    "y_h",
+    "th9",
+    "x_B - x_A",
+    "x_C - x_A",
+    "x_D - x_A",
+    "xd_h",
+    "yd_h",
+    "thd9",
+)
 
 
 class StrideMap:
@@ -85,8 +96,15 @@ class StrideMap:
     dimension = len(COORDINATES)
     coordinates = COORDINATES
 
-    def __init__(self, config="paper", controller="fuzzy", *, plant=None, max_cycles: float = 1.5,
-                 workers: int | None = None):
+    def __init__(
+        self,
+        config="paper",
+        controller="fuzzy",
+        *,
+        plant=None,
+        max_cycles: float = 1.5,
+        workers: int | None = None,
+    ):
         self.config = cfg = resolve_config(config)
         self.controller = ctrl = resolve_controller(controller, cfg)
         if plant is not None and not isinstance(plant, Robot):
@@ -107,12 +125,29 @@ class StrideMap:
 
     def _lane(self) -> _Lane:
         rows = self.n_max + 1
-        out = Output(t=np.zeros(rows), q=np.zeros((rows, N_Q)), qd=np.zeros((rows, N_Q)),
-                     theta_d=np.zeros((rows, 9)), theta_d_dot=np.zeros((rows, 9)), voltages=np.zeros((rows, 8)),
-                     k1=np.zeros((rows, 9)), k2=np.zeros((rows, 9)), forces=np.zeros((rows, 4, 2)),
-                     stance=np.zeros((rows, 4), dtype=np.bool_), accelerations=np.zeros((rows, N_Q)))
+        out = Output(
+            t=np.zeros(rows),
+            q=np.zeros((rows, N_Q)),
+            qd=np.zeros((rows, N_Q)),
+            theta_d=np.zeros((rows, 9)),
+            theta_d_dot=np.zeros((rows, 9)),
+            voltages=np.zeros((rows, 8)),
+            k1=np.zeros((rows, 9)),
+            k2=np.zeros((rows, 9)),
+            forces=np.zeros((rows, 4, 2)),
+            stance=np.zeros((rows, 4), dtype=np.bool_),
+            accelerations=np.zeros((rows, N_Q)),
+        )
         # the events buffer has the simulations' size, so that both share one compiled loop
-        return _Lane(out, events_buffer(), np.zeros((rows, 18)), np.zeros(N_Q), dyn_work(), ctrl_work(), sim_work())
+        return _Lane(
+            out,
+            events_buffer(),
+            np.zeros((rows, 18)),
+            np.zeros(N_Q),
+            dyn_work(),
+            ctrl_work(),
+            sim_work(),
+        )
 
     # ------------------------------------------------------------------ coordinates
     def state(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -135,10 +170,19 @@ class StrideMap:
         for m, leg in enumerate(LEGS):
             hip, v_hip = (rear, v_rear) if m < 2 else (front, v_front)
             try:
-                angles, rates = leg_ik(robot, leg, hip, footholds[m], knee=self._knee, hip_velocity=v_hip,
-                                       foot_velocity=(0.0, 0.0))
+                angles, rates = leg_ik(
+                    robot,
+                    leg,
+                    hip,
+                    footholds[m],
+                    knee=self._knee,
+                    hip_velocity=v_hip,
+                    foot_velocity=(0.0, 0.0),
+                )
             except ReachError as exc:
-                raise AnalysisError(f"stride map: section state out of the legs' reach: {exc}") from None
+                raise AnalysisError(
+                    f"stride map: section state out of the legs' reach: {exc}"
+                ) from None
             q[THIGH_Q[m]], q[SHANK_Q[m]] = angles
             qd[THIGH_Q[m]], qd[SHANK_Q[m]] = rates
         return q, qd, footholds
@@ -146,8 +190,19 @@ class StrideMap:
     def coordinates_of(self, q, qd, footholds) -> np.ndarray:
         """Section coordinates of a state with all four feet down (translation removed)."""
         xa = footholds[0, 0]
-        return np.array([q[0] - xa, q[1], q[10], footholds[1, 0] - xa, footholds[2, 0] - xa,
-                         footholds[3, 0] - xa, qd[0], qd[1], qd[10]])
+        return np.array(
+            [
+                q[0] - xa,
+                q[1],
+                q[10],
+                footholds[1, 0] - xa,
+                footholds[2, 0] - xa,
+                footholds[3, 0] - xa,
+                qd[0],
+                qd[1],
+                qd[10],
+            ]
+        )
 
     # ------------------------------------------------------------------ the map
     def _cycle(self, x, lane: _Lane):
@@ -158,17 +213,39 @@ class StrideMap:
         stance = np.ones(4, dtype=np.bool_)
         events = lane.events
         events.counters[:] = 0  # only entries below the counters are read: the buffer is as new
-        lane.sim_ws.share_model = int(same_model(self.plant.arrays, self.nominal.arrays))  # (plant is public)
-        status = run_segment_k(self.plant.arrays, self.nominal.arrays, self.plan.arrays, self.controller.arrays,
-                               self.controller.fuzzy.arrays, self._limits, lane.external, lane.noise, 0,
-                               self.n_max, st, stance, lane.out, events, lane.dyn_ws, lane.ctrl_ws, lane.sim_ws)
+        lane.sim_ws.share_model = int(
+            same_model(self.plant.arrays, self.nominal.arrays)
+        )  # (plant is public)
+        status = run_segment_k(
+            self.plant.arrays,
+            self.nominal.arrays,
+            self.plan.arrays,
+            self.controller.arrays,
+            self.controller.fuzzy.arrays,
+            self._limits,
+            lane.external,
+            lane.noise,
+            0,
+            self.n_max,
+            st,
+            stance,
+            lane.out,
+            events,
+            lane.dyn_ws,
+            lane.ctrl_ws,
+            lane.sim_ws,
+        )
         rows = int(events.counters[1])
         if status != ST_OK:
-            raise AnalysisError(f"stride map: the cycle ended as {STATUS_NAMES[status]} at "
-                                f"t = {lane.out.t[max(rows - 1, 0)]:.4f} s")
+            raise AnalysisError(
+                f"stride map: the cycle ended as {STATUS_NAMES[status]} at "
+                f"t = {lane.out.t[max(rows - 1, 0)]:.4f} s"
+            )
         if not st.stopped:
-            raise AnalysisError(f"stride map: leg {LEGS[self.last_leg]} did not land within "
-                                f"{self.n_max * self._limits.dt:.3f} s")
+            raise AnalysisError(
+                f"stride map: leg {LEGS[self.last_leg]} did not land within "
+                f"{self.n_max * self._limits.dt:.3f} s"
+            )
         return st, rows
 
     def __call__(self, x) -> np.ndarray:
@@ -207,8 +284,11 @@ class StrideMap:
                     return
                 try:
                     st, _ = self._cycle(xs[i], lane)
-                    results[i] = (self.coordinates_of(st.q, st.qd, st.footholds), float(st.touchdown_time))
-                except Exception as exc:  # noqa: BLE001 - raised below, in the order of xs
+                    results[i] = (
+                        self.coordinates_of(st.q, st.qd, st.footholds),
+                        float(st.touchdown_time),
+                    )
+                except Exception as exc:
                     results[i] = exc
 
         with ThreadPoolExecutor(threads) as pool:
@@ -226,8 +306,12 @@ class StrideMap:
         self.evaluations += 1
         lane = self._lanes[0]
         st, rows = self._cycle(x, lane)
-        return {"t": lane.out.t[:rows].copy(), "q": lane.out.q[:rows].copy(), "qd": lane.out.qd[:rows].copy(),
-                "T": float(st.touchdown_time)}
+        return {
+            "t": lane.out.t[:rows].copy(),
+            "q": lane.out.q[:rows].copy(),
+            "qd": lane.out.qd[:rows].copy(),
+            "T": float(st.touchdown_time),
+        }
 
     def initial_guess(self, cycles: int = 3) -> np.ndarray:
         """The section state after ``cycles`` cycles of the walk from the standing start
@@ -240,5 +324,7 @@ class StrideMap:
         return x
 
     def __repr__(self) -> str:
-        return (f"StrideMap(controller={self.controller.name!r}, plant={self.plant.name!r}, "
-                f"dimension={self.dimension})")
+        return (
+            f"StrideMap(controller={self.controller.name!r}, plant={self.plant.name!r}, "
+            f"dimension={self.dimension})"
+        )

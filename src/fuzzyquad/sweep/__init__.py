@@ -8,5 +8,14 @@ at once, and merge into a Parquet table (:mod:`.run`).
 from .run import read_rows, run_case, run_sweep, sweep_status, write_table
 from .spec import MEASURES, SweepSpec, load_spec, spec_from_dict
 
-__all__ = ["SweepSpec", "load_spec", "spec_from_dict", "MEASURES", "run_case", "run_sweep", "read_rows",
-           "write_table", "sweep_status"]
+__all__ = [
+    "SweepSpec",
+    "load_spec",
+    "spec_from_dict",
+    "MEASURES",
+    "run_case",
+    "run_sweep",
+    "read_rows",
+    "write_table",
+    "sweep_status",
+]

@@ -29,17 +29,34 @@ from .._version import __version__
 from ..errors import InputError
 from .spec import MARGIN_MEASURES, SweepSpec
 
-__all__ = ["run_case", "run_sweep", "read_rows", "read_part", "read_record", "check_resumable", "check_scheduler",
-           "write_table", "sweep_status", "spec_record"]
+__all__ = [
+    "run_case",
+    "run_sweep",
+    "read_rows",
+    "read_part",
+    "read_record",
+    "check_resumable",
+    "check_scheduler",
+    "write_table",
+    "sweep_status",
+    "spec_record",
+]
 
 
 def _row_head(case: dict) -> dict:
     """The columns that say which case a row is: config, controller, perturbation, seed, ..."""
-    return {"case_id": case["case_id"], "config": case["config"], "controller": case["controller"],
-            "baseline": case["baseline"], **{f"perturbation:{k}": v for k, v in case["perturbation"].items()},
-            "seed": case["seed"], "duration": case["duration"], "version": __version__,
-            "source": source_hash()[:16],
-            **{f"param:{k}": v for k, v in sorted(case["parameters"].items())}}
+    return {
+        "case_id": case["case_id"],
+        "config": case["config"],
+        "controller": case["controller"],
+        "baseline": case["baseline"],
+        **{f"perturbation:{k}": v for k, v in case["perturbation"].items()},
+        "seed": case["seed"],
+        "duration": case["duration"],
+        "version": __version__,
+        "source": source_hash()[:16],
+        **{f"param:{k}": v for k, v in sorted(case["parameters"].items())},
+    }
 
 
 def run_case(case: dict) -> dict:
@@ -59,8 +76,9 @@ def run_case(case: dict) -> dict:
     t0 = time.perf_counter()
     try:
         cfg = load_config(case["config"], overrides=case["parameters"] or None)
-        perturbations = tuple(p for kind, value in case["perturbation"].items()
-                              for p in perturbations_of(kind, value))
+        perturbations = tuple(
+            p for kind, value in case["perturbation"].items() for p in perturbations_of(kind, value)
+        )
         r = simulate(cfg, case["controller"], case["duration"], perturbations, case["seed"])
         s = r.summary()
         row["status"] = r.status
@@ -76,7 +94,7 @@ def run_case(case: dict) -> dict:
                 row[m], row[f"{m}_fails"] = _margin(cfg, case, m.removesuffix("_margin"))
             else:
                 row[m] = s[m]
-    except Exception as exc:  # noqa: BLE001 - a case never stops the sweep; its message is kept
+    except Exception as exc:
         row["status"] = "error"
         row["message"] = f"{type(exc).__name__}: {exc}"
         row["traceback"] = traceback.format_exc(limit=5)
@@ -89,8 +107,16 @@ def _margin(cfg, case, kind):
     :mod:`fuzzyquad.stability.margins`), in this process."""
     from ..stability.margins import BOUNDS, TOLERANCES, _search
 
-    found = _search(cfg, case["controller"], kind, TOLERANCES[kind], BOUNDS[kind], case["duration"], case["seed"],
-                    False)
+    found = _search(
+        cfg,
+        case["controller"],
+        kind,
+        TOLERANCES[kind],
+        BOUNDS[kind],
+        case["duration"],
+        case["seed"],
+        False,
+    )
     return found.survived, found.failed
 
 
@@ -103,7 +129,9 @@ def _spectral_radius(cfg, case) -> float | None:
     mass = case["perturbation"].get("mass", 0.0)
     plant = MassChange(0.0, 1.0 + mass).apply(cfg.robot) if mass else None
     try:
-        P = StrideMap(cfg, case["controller"], plant=plant, workers=1)  # cases share the cores as processes
+        P = StrideMap(
+            cfg, case["controller"], plant=plant, workers=1
+        )  # cases share the cores as processes
         return analyze(P, P.initial_guess(), sweep=(1.0,), second_jacobian=False).spectral_radius
     except AnalysisError:
         return None
@@ -138,7 +166,9 @@ def _run_local(todo, workers, done, retried, max_retries, flags: Path):
     while remaining:
         pool = worker_pool(workers)
         try:
-            for fut in as_completed([pool.submit(_in_worker, c, str(flags)) for c in remaining.values()]):
+            for fut in as_completed(
+                [pool.submit(_in_worker, c, str(flags)) for c in remaining.values()]
+            ):
                 row = fut.result()
                 del remaining[row["case_id"]]
                 done(row)
@@ -157,7 +187,14 @@ def _run_local(todo, workers, done, retried, max_retries, flags: Path):
             suspects = list(remaining.values())
         for c in suspects:
             if max_retries < 1:
-                done({**_row_head(c), "status": "lost", "message": "its worker process died", "wall_s": None})
+                done(
+                    {
+                        **_row_head(c),
+                        "status": "lost",
+                        "message": "its worker process died",
+                        "wall_s": None,
+                    }
+                )
             for attempt in range(1, max_retries + 1):
                 retried(c)
                 try:
@@ -166,8 +203,14 @@ def _run_local(todo, workers, done, retried, max_retries, flags: Path):
                     break
                 except BrokenProcessPool:
                     if attempt == max_retries:
-                        done({**_row_head(c), "status": "lost",
-                              "message": f"its worker process died {attempt + 1} times", "wall_s": None})
+                        done(
+                            {
+                                **_row_head(c),
+                                "status": "lost",
+                                "message": f"its worker process died {attempt + 1} times",
+                                "wall_s": None,
+                            }
+                        )
             (flags / c["case_id"]).unlink(missing_ok=True)
             del remaining[c["case_id"]]
 
@@ -175,13 +218,21 @@ def _run_local(todo, workers, done, retried, max_retries, flags: Path):
 def spec_record(spec: SweepSpec, cases: list[dict]) -> dict:
     """What ``DIR/spec.json`` holds: the spec's axes and case ids (for plots and ``--status``;
     rows of cases that a changed spec no longer has stay on disk but are not counted)."""
-    return {"source": spec.source, "name": spec.name, "cases": len(cases),
-            "case_ids": [c["case_id"] for c in cases], "configs": list(spec.configs),
-            "controllers": list(spec.controllers), "baseline": list(spec.baseline),
-            "baseline_parameters": list(spec.baseline_parameters), "seeds": spec.seeds,
-            "duration": spec.duration, "measures": list(spec.measures),
-            "perturbation": {k: list(v) for k, v in spec.perturbation},
-            "parameters": {k: list(v) for k, v in spec.parameters}}
+    return {
+        "source": spec.source,
+        "name": spec.name,
+        "cases": len(cases),
+        "case_ids": [c["case_id"] for c in cases],
+        "configs": list(spec.configs),
+        "controllers": list(spec.controllers),
+        "baseline": list(spec.baseline),
+        "baseline_parameters": list(spec.baseline_parameters),
+        "seeds": spec.seeds,
+        "duration": spec.duration,
+        "measures": list(spec.measures),
+        "perturbation": {k: list(v) for k, v in spec.perturbation},
+        "parameters": {k: list(v) for k, v in spec.parameters},
+    }
 
 
 def _part(folder: Path, case_id: str) -> Path:
@@ -205,7 +256,11 @@ def read_part(path) -> dict | None:
         row = json.loads(path.read_text(encoding="utf-8"))
     except (ValueError, OSError):  # missing, unreadable, not UTF-8 (a ValueError), not JSON
         return None
-    if not isinstance(row, dict) or row.get("case_id") != path.stem or not isinstance(row.get("status"), str):
+    if (
+        not isinstance(row, dict)
+        or row.get("case_id") != path.stem
+        or not isinstance(row.get("status"), str)
+    ):
         return None
     return row
 
@@ -216,7 +271,9 @@ def require_pyarrow():
     try:
         import pyarrow
     except ImportError:
-        raise InputError('sweeps write their table with pyarrow: pip install "fuzzyquad[sweep]"') from None
+        raise InputError(
+            'sweeps write their table with pyarrow: pip install "fuzzyquad[sweep]"'
+        ) from None
     return pyarrow
 
 
@@ -243,8 +300,10 @@ def check_scheduler(address: str):
         if scheme in ("tcp", "tls"):
             parse_host_port(location)
     except (ValueError, TypeError) as exc:
-        raise InputError(f"--scheduler: {address!r} is not a Dask scheduler address ({exc}); "
-                         "expected tcp://HOST:PORT") from None
+        raise InputError(
+            f"--scheduler: {address!r} is not a Dask scheduler address ({exc}); "
+            "expected tcp://HOST:PORT"
+        ) from None
     return distributed
 
 
@@ -253,12 +312,21 @@ def _connect(distributed, address: str):
     try:
         return distributed.Client(address)
     except (OSError, TimeoutError) as exc:  # refused, unreachable, timed out
-        raise InputError(f"--scheduler {address}: no Dask scheduler answers there "
-                         f"({type(exc).__name__}: {str(exc).strip(': ') or 'no answer'})") from None
+        raise InputError(
+            f"--scheduler {address}: no Dask scheduler answers there "
+            f"({type(exc).__name__}: {str(exc).strip(': ') or 'no answer'})"
+        ) from None
 
 
-def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: bool = True,
-              scheduler: str | None = None, max_retries: int = MAX_RETRIES) -> dict:
+def run_sweep(
+    spec: SweepSpec,
+    out,
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+    scheduler: str | None = None,
+    max_retries: int = MAX_RETRIES,
+) -> dict:
     """Run the cases of ``spec`` that ``out`` has no readable row for (:func:`read_part`);
     returns counts.
 
@@ -282,8 +350,13 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(cases), initial=len(cases) - len(todo), desc=f"sweep {spec.name}", unit="case",
-                   file=sys.stderr)
+        bar = tqdm(
+            total=len(cases),
+            initial=len(cases) - len(todo),
+            desc=f"sweep {spec.name}",
+            unit="case",
+            file=sys.stderr,
+        )
     counts = {"failed": 0, "errors": 0, "retried": 0}
 
     def show():
@@ -306,13 +379,19 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
         import dask.distributed as distributed
 
         with client:
-            futures = {client.submit(run_case, c, key=f"case-{c['case_id']}", pure=False): c for c in todo}
+            futures = {
+                client.submit(run_case, c, key=f"case-{c['case_id']}", pure=False): c for c in todo
+            }
             for fut in distributed.as_completed(futures):
                 try:
                     row = fut.result()
-                except Exception as exc:  # noqa: BLE001 - Dask gave up on it (KilledWorker, ...)
-                    row = {**_row_head(futures[fut]), "status": "lost", "message": f"{type(exc).__name__}: {exc}",
-                           "wall_s": None}
+                except Exception as exc:
+                    row = {
+                        **_row_head(futures[fut]),
+                        "status": "lost",
+                        "message": f"{type(exc).__name__}: {exc}",
+                        "wall_s": None,
+                    }
                 done(row)
     elif workers == 1:
         for c in todo:
@@ -322,9 +401,14 @@ def run_sweep(spec: SweepSpec, out, *, workers: int | None = None, progress: boo
     if bar is not None:
         bar.close()
     write_table(out, [c["case_id"] for c in cases])
-    return {"cases": len(cases), "ran": len(todo), "reused": len(cases) - len(todo),
-            "failed_in_this_run": counts["failed"], "errors_in_this_run": counts["errors"],
-            "retried_in_this_run": counts["retried"]}
+    return {
+        "cases": len(cases),
+        "ran": len(todo),
+        "reused": len(cases) - len(todo),
+        "failed_in_this_run": counts["failed"],
+        "errors_in_this_run": counts["errors"],
+        "retried_in_this_run": counts["retried"],
+    }
 
 
 def read_rows(out, case_ids=None) -> list[dict]:
@@ -332,7 +416,11 @@ def read_rows(out, case_ids=None) -> list[dict]:
     when given). A part file without a readable row is left out: the next
     :func:`run_sweep` runs its case again."""
     folder = Path(out) / "parts"
-    files = sorted(folder.glob("*.json")) if case_ids is None else [folder / f"{c}.json" for c in case_ids]
+    files = (
+        sorted(folder.glob("*.json"))
+        if case_ids is None
+        else [folder / f"{c}.json" for c in case_ids]
+    )
     return [row for row in map(read_part, files) if row is not None]
 
 
@@ -355,9 +443,20 @@ def write_table(out, case_ids=None) -> Path:
 
 
 #: The fields of ``spec.json`` (:func:`spec_record`) and what each must be.
-_RECORD_FIELDS = {"name": str, "cases": int, "case_ids": list, "configs": list, "controllers": list,
-                  "baseline": list, "baseline_parameters": list, "seeds": int, "duration": (int, float),
-                  "measures": list, "perturbation": dict, "parameters": dict}
+_RECORD_FIELDS = {
+    "name": str,
+    "cases": int,
+    "case_ids": list,
+    "configs": list,
+    "controllers": list,
+    "baseline": list,
+    "baseline_parameters": list,
+    "seeds": int,
+    "duration": (int, float),
+    "measures": list,
+    "perturbation": dict,
+    "parameters": dict,
+}
 
 
 def read_record(out) -> dict:
@@ -387,11 +486,15 @@ def read_record(out) -> dict:
     except ValueError as exc:
         raise InputError(f"{path}: not a sweep record: not JSON ({exc})") from None
     if not isinstance(record, dict):
-        raise InputError(f"{path}: not a sweep record: expected a JSON object, got {type(record).__name__}")
+        raise InputError(
+            f"{path}: not a sweep record: expected a JSON object, got {type(record).__name__}"
+        )
     for key, kind in _RECORD_FIELDS.items():
         if key not in record:
-            raise InputError(f"{path}: not a sweep record of this fuzzyquad: no {key!r} (an older version's, or "
-                             "another program's file)")
+            raise InputError(
+                f"{path}: not a sweep record of this fuzzyquad: no {key!r} (an older version's, or "
+                "another program's file)"
+            )
         if isinstance(record[key], bool) or not isinstance(record[key], kind):
             raise InputError(f"{path}: not a sweep record: {key} is {record[key]!r}")
     ids = record["case_ids"]
@@ -419,8 +522,10 @@ def check_resumable(out) -> None:
         try:
             read_record(out)
         except InputError as exc:
-            raise InputError(f"{exc}; a sweep into {out} would overwrite it: remove the file, or choose another "
-                             "--out") from None
+            raise InputError(
+                f"{exc}; a sweep into {out} would overwrite it: remove the file, or choose another "
+                "--out"
+            ) from None
 
 
 def sweep_status(out) -> dict:
@@ -431,5 +536,10 @@ def sweep_status(out) -> dict:
     by_status: dict[str, int] = {}
     for r in rows:
         by_status[r["status"]] = by_status.get(r["status"], 0) + 1
-    return {"name": spec["name"], "cases": spec["cases"], "done": len(rows), "missing": spec["cases"] - len(rows),
-            "by_status": by_status}
+    return {
+        "name": spec["name"],
+        "cases": spec["cases"],
+        "done": len(rows),
+        "missing": spec["cases"] - len(rows),
+        "by_status": by_status,
+    }

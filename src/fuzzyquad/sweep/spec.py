@@ -52,19 +52,39 @@ import numpy as np
 
 from .._files import read_user_text
 from ..config import load_config, validation_group
-from ..sim.driver import MAX_DURATION, MAX_SAMPLES
 from ..errors import ConfigError, InputError
+from ..sim.driver import MAX_DURATION, MAX_SAMPLES
 
-__all__ = ["SweepSpec", "load_spec", "spec_from_dict", "case_id", "MEASURES", "KINDS", "MARGIN_MEASURES", "MAX_SEEDS",
-           "MAX_VALUES", "MAX_CASES", "NAME_PATTERN"]
+__all__ = [
+    "SweepSpec",
+    "load_spec",
+    "spec_from_dict",
+    "case_id",
+    "MEASURES",
+    "KINDS",
+    "MARGIN_MEASURES",
+    "MAX_SEEDS",
+    "MAX_VALUES",
+    "MAX_CASES",
+    "NAME_PATTERN",
+]
 
 KINDS = ("mass", "push", "noise")
 CONTROLLERS = ("fuzzy", "backstepping")
 #: Measures that run a margin search (:func:`fuzzyquad.stability.margins.margins`' bisection).
 MARGIN_MEASURES = ("mass_margin", "push_margin", "noise_margin")
 #: Measures a case can report (scalars of the run's summary, two analyses, the margins).
-MEASURES = ("status", "duration_s", "max_tracking_error_rad", "min_normal_force_N", "zmp_margin_min_m",
-            "peak_voltage_V", "time_at_voltage_limit_s", "actuator_limited_s", "spectral_radius") + MARGIN_MEASURES
+MEASURES = (
+    "status",
+    "duration_s",
+    "max_tracking_error_rad",
+    "min_normal_force_N",
+    "zmp_margin_min_m",
+    "peak_voltage_V",
+    "time_at_voltage_limit_s",
+    "actuator_limited_s",
+    "spectral_radius",
+) + MARGIN_MEASURES
 #: Most seeds per case: 10000 already pin a survival fraction to within 1% (the 95% Wilson
 #: interval's half-width is at most 0.98 / sqrt(seeds)).
 MAX_SEEDS = 10_000
@@ -77,9 +97,20 @@ MAX_CASES = 1_000_000
 #: What a sweep's ``name`` may be: it names the default output folder ``sweep-NAME``, so it is
 #: one plain path component (no separator, not ``.`` or ``..``, no leading dot) of at most 64 characters.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
-_KEYS = ("config", "controllers", "baseline", "baseline_parameters", "duration", "seeds", "measures", "overrides",
-         "perturbation",
-         "parameters", "name", "description")
+_KEYS = (
+    "config",
+    "controllers",
+    "baseline",
+    "baseline_parameters",
+    "duration",
+    "seeds",
+    "measures",
+    "overrides",
+    "perturbation",
+    "parameters",
+    "name",
+    "description",
+)
 
 
 @dataclass(frozen=True)
@@ -87,16 +118,16 @@ class SweepSpec:
     """A validated sweep (see the module docstring)."""
 
     name: str
-    configs: tuple          # preset names or TOML paths
-    controllers: tuple      # run over the [parameters] grid
-    baseline: tuple         # run once per config, perturbation and seed, without the grid ...
+    configs: tuple  # preset names or TOML paths
+    controllers: tuple  # run over the [parameters] grid
+    baseline: tuple  # run once per config, perturbation and seed, without the grid ...
     baseline_parameters: tuple  # ... except over these paths of it
     duration: float
     seeds: int
     measures: tuple
-    overrides: tuple        # ((path, value), ...)
-    perturbation: tuple     # ((kind, (v1, v2, ...)), ...), kinds in KINDS order
-    parameters: tuple       # ((path, (v1, v2, ...)), ...)
+    overrides: tuple  # ((path, value), ...)
+    perturbation: tuple  # ((kind, (v1, v2, ...)), ...), kinds in KINDS order
+    parameters: tuple  # ((path, (v1, v2, ...)), ...)
     source: str = "<dict>"
 
     @property
@@ -109,8 +140,15 @@ class SweepSpec:
     @property
     def n_cases(self) -> int:
         """How many cases :meth:`cases` makes (counted, not made)."""
-        return _count(self.configs, self.controllers, self.baseline, self.baseline_parameters, self.perturbation,
-                      self.parameters, self.seeds)
+        return _count(
+            self.configs,
+            self.controllers,
+            self.baseline,
+            self.baseline_parameters,
+            self.perturbation,
+            self.parameters,
+            self.seeds,
+        )
 
     def cases(self) -> list[dict]:
         """Every case: config x parameter grid x controller x perturbation grid x seed, then
@@ -118,8 +156,10 @@ class SweepSpec:
         names = [p for p, _ in self.parameters]
         grid = list(itertools.product(*[vals for _, vals in self.parameters]))
         kinds = [k for k, _ in self.perturbation]
-        perturbations = [dict(zip(kinds, combo))
-                         for combo in itertools.product(*[vals for _, vals in self.perturbation])]
+        perturbations = [
+            dict(zip(kinds, combo))
+            for combo in itertools.product(*[vals for _, vals in self.perturbation])
+        ]
         pert_json = [_canonical(p) for p in perturbations]
         out = []
 
@@ -129,10 +169,21 @@ class SweepSpec:
             params_json = _canonical(params)
             for pert, pj in zip(perturbations, pert_json):
                 for seed in range(self.seeds):
-                    out.append({"config": config, "controller": controller, "baseline": baseline,
-                                "perturbation": pert, "seed": seed, "duration": self.duration, "parameters": params,
-                                "measures": list(self.measures),
-                                "case_id": _case_digest(head, controller, baseline, pj, params_json, seed)})
+                    out.append(
+                        {
+                            "config": config,
+                            "controller": controller,
+                            "baseline": baseline,
+                            "perturbation": pert,
+                            "seed": seed,
+                            "duration": self.duration,
+                            "parameters": params,
+                            "measures": list(self.measures),
+                            "case_id": _case_digest(
+                                head, controller, baseline, pj, params_json, seed
+                            ),
+                        }
+                    )
 
         for config in self.configs:
             head = _config_head(config, load_config(config).to_dict(), self.duration, self.measures)
@@ -148,12 +199,18 @@ class SweepSpec:
         return out
 
 
-def _count(configs, controllers, baseline, baseline_parameters, perturbation, parameters, seeds) -> int:
+def _count(
+    configs, controllers, baseline, baseline_parameters, perturbation, parameters, seeds
+) -> int:
     """How many cases :meth:`SweepSpec.cases` makes, from the axes' lengths alone."""
     grid = math.prod(len(vals) for _, vals in parameters)
     sub = math.prod(len(vals) for path, vals in parameters if path in baseline_parameters)
-    return (len(configs) * (grid * len(controllers) + sub * len(baseline))
-            * math.prod(len(vals) for _, vals in perturbation) * seeds)
+    return (
+        len(configs)
+        * (grid * len(controllers) + sub * len(baseline))
+        * math.prod(len(vals) for _, vals in perturbation)
+        * seeds
+    )
 
 
 def case_id(case: dict, resolved: dict) -> str:
@@ -163,8 +220,14 @@ def case_id(case: dict, resolved: dict) -> str:
     package's source files and the releases of its libraries
     (:func:`fuzzyquad._code.code_identity`), so that a row of other code is never reused."""
     head = _config_head(case["config"], resolved, case["duration"], case["measures"])
-    return _case_digest(head, case["controller"], case["baseline"], _canonical(case["perturbation"]),
-                        _canonical(case["parameters"]), case["seed"])
+    return _case_digest(
+        head,
+        case["controller"],
+        case["baseline"],
+        _canonical(case["perturbation"]),
+        _canonical(case["parameters"]),
+        case["seed"],
+    )
 
 
 def _canonical(value) -> str:
@@ -175,14 +238,25 @@ def _config_head(config, resolved: dict, duration, measures) -> bytes:
     """The digest of a case's fields that a sweep's cases of one config share."""
     from .._code import code_identity
 
-    blob = _canonical({"config": config, "resolved": resolved, "code": code_identity(), "duration": duration,
-                       "measures": list(measures)})
+    blob = _canonical(
+        {
+            "config": config,
+            "resolved": resolved,
+            "code": code_identity(),
+            "duration": duration,
+            "measures": list(measures),
+        }
+    )
     return hashlib.sha256(blob.encode()).digest()
 
 
-def _case_digest(head: bytes, controller, baseline, perturbation_json: str, parameters_json: str, seed) -> str:
+def _case_digest(
+    head: bytes, controller, baseline, perturbation_json: str, parameters_json: str, seed
+) -> str:
     # NUL cannot occur in JSON text (it is escaped there), so the fields cannot run together
-    fields = f"\0{controller}\0{bool(baseline)}\0{perturbation_json}\0{parameters_json}\0{int(seed)}"
+    fields = (
+        f"\0{controller}\0{bool(baseline)}\0{perturbation_json}\0{parameters_json}\0{int(seed)}"
+    )
     return hashlib.sha256(head + fields.encode()).hexdigest()[:16]
 
 
@@ -195,7 +269,9 @@ def _number(source, where, x, *, positive=False):
         try:
             float(x)
         except OverflowError:  # an integer beyond the floats (TOML's integers have no bound)
-            _fail(source, where, f"expected a finite number, got an integer of {x.bit_length()} bits")
+            _fail(
+                source, where, f"expected a finite number, got an integer of {x.bit_length()} bits"
+            )
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
         _fail(source, where, f"expected a finite number, got {x!r}")
     if positive and not x > 0:
@@ -207,7 +283,9 @@ def _values(source, where, spec) -> tuple:
     """A list, or {linspace = [a, b, n]} / {logspace = [a, b, n]} (n >= 1)."""
     if isinstance(spec, dict):
         if len(spec) != 1 or next(iter(spec)) not in ("linspace", "logspace"):
-            _fail(source, where, f"expected a list or a table with linspace or logspace, got {spec!r}")
+            _fail(
+                source, where, f"expected a list or a table with linspace or logspace, got {spec!r}"
+            )
         kind, args = next(iter(spec.items()))
         if not isinstance(args, list) or len(args) != 3:
             _fail(source, where, f"{kind}: expected [start, stop, count], got {args!r}")
@@ -216,10 +294,16 @@ def _values(source, where, spec) -> tuple:
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             _fail(source, where, f"{kind}: count must be a positive integer, got {n!r}")
         if n > MAX_VALUES:
-            _fail(source, where, f"{kind}: at most {MAX_VALUES} values per axis, got a count of {n}")
+            _fail(
+                source, where, f"{kind}: at most {MAX_VALUES} values per axis, got a count of {n}"
+            )
         # the values are floats: a span or a power beyond them would be inf (or NaN), with a warning
         if kind == "linspace" and not math.isfinite(b - a):
-            _fail(source, where, f"linspace: the span from {a:g} to {b:g} is beyond the floating-point numbers")
+            _fail(
+                source,
+                where,
+                f"linspace: the span from {a:g} to {b:g} is beyond the floating-point numbers",
+            )
         if kind == "logspace" and max(a, b) > math.log10(sys.float_info.max):
             _fail(source, where, f"logspace: 10^{max(a, b):g} is beyond the floating-point numbers")
         vals = np.linspace(a, b, n) if kind == "linspace" else np.logspace(a, b, n)
@@ -241,20 +325,29 @@ def _values(source, where, spec) -> tuple:
     if len(set(kinds)) > 1:
         odd = next(v for v, k in zip(spec, kinds) if k != kinds[0])
         # JSON spells scalars as TOML does (true, "fast"), unlike repr (True, 'fast')
-        _fail(source, where, f"values of mixed types: {json.dumps(odd)} ({_kind(odd)}) among {_kind(spec[0])}s "
-                             f"{json.dumps(spec)}; an axis takes values of one type")
+        _fail(
+            source,
+            where,
+            f"values of mixed types: {json.dumps(odd)} ({_kind(odd)}) among {_kind(spec[0])}s "
+            f"{json.dumps(spec)}; an axis takes values of one type",
+        )
     return _distinct(source, where, tuple(spec))
 
 
 def _kind(value) -> str:
     """``"number"`` (int or float alike: 1 and 1.0 are one value), ``"boolean"`` or ``"string"``."""
-    return "boolean" if isinstance(value, bool) else "string" if isinstance(value, str) else "number"
+    return (
+        "boolean" if isinstance(value, bool) else "string" if isinstance(value, str) else "number"
+    )
 
 
 def _distinct(source, where, values: tuple) -> tuple:
     """``values``, unless one is listed twice (1 and 1.0 are the same case)."""
     try:
-        keys = [float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v for v in values]
+        keys = [
+            float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+            for v in values
+        ]
     except OverflowError:  # an integer beyond the floats (TOML's integers have no bound)
         _fail(source, where, "an integer is beyond the floating-point numbers")
     if len(set(map(repr, keys))) != len(keys):
@@ -268,16 +361,30 @@ def _name(source, data) -> str:
     given = "name" in data
     name = data["name"] if given else "unnamed" if source == "<dict>" else Path(source).stem
     if not isinstance(name, str) or NAME_PATTERN.fullmatch(name) is None:
-        where = "name" if given else f"name (from the file name {Path(source).name!r}; give name = ...)"
-        _fail(source, where, f"expected 1 to 64 letters, digits, '.', '_' or '-', starting with a letter or digit "
-                             f"(it names the folder sweep-NAME), got {name!r}")
+        where = (
+            "name" if given else f"name (from the file name {Path(source).name!r}; give name = ...)"
+        )
+        _fail(
+            source,
+            where,
+            f"expected 1 to 64 letters, digits, '.', '_' or '-', starting with a letter or digit "
+            f"(it names the folder sweep-NAME), got {name!r}",
+        )
     return name
 
 
 def _controllers(source, where, value, *, allow_empty) -> tuple:
-    if not isinstance(value, list) or (not value and not allow_empty) or any(c not in CONTROLLERS for c in value):
-        _fail(source, where, f"expected a {'' if allow_empty else 'non-empty '}list of 'fuzzy' and 'backstepping', "
-                             f"got {value!r}")
+    if (
+        not isinstance(value, list)
+        or (not value and not allow_empty)
+        or any(c not in CONTROLLERS for c in value)
+    ):
+        _fail(
+            source,
+            where,
+            f"expected a {'' if allow_empty else 'non-empty '}list of 'fuzzy' and 'backstepping', "
+            f"got {value!r}",
+        )
     if len(set(value)) != len(value):
         _fail(source, where, f"a controller is listed twice: {value!r}")
     return tuple(value)
@@ -289,7 +396,11 @@ def _perturbation(source, pert) -> tuple:
         _fail(source, "perturbation", f"expected a table, got {pert!r}")
     if "kind" in pert or "values" in pert:
         if set(pert) - {"kind", "values"}:
-            _fail(source, "perturbation", f"give kind and values, or one list per kind, not both: {pert!r}")
+            _fail(
+                source,
+                "perturbation",
+                f"give kind and values, or one list per kind, not both: {pert!r}",
+            )
         kind = pert.get("kind", "none")
         if kind == "none":
             if "values" in pert:
@@ -302,7 +413,11 @@ def _perturbation(source, pert) -> tuple:
         single = False
     unknown = sorted(set(pert) - set(KINDS))
     if unknown:
-        _fail(source, f"perturbation.{unknown[0]}", f"unknown perturbation (known: {', '.join(KINDS)})")
+        _fail(
+            source,
+            f"perturbation.{unknown[0]}",
+            f"unknown perturbation (known: {', '.join(KINDS)})",
+        )
     out = []
     for kind in KINDS:
         if kind not in pert:
@@ -325,24 +440,40 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
     """
     if not isinstance(data, dict):
         _fail(source, "spec", f"expected a table, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(_KEYS), key=str)  # a dict built in code may have keys of any type
+    unknown = sorted(
+        set(data) - set(_KEYS), key=str
+    )  # a dict built in code may have keys of any type
     if unknown:
         _fail(source, unknown[0], f"unknown key (known: {', '.join(_KEYS)})")
     name = _name(source, data)
     configs = data.get("config", "paper")
     configs = [configs] if isinstance(configs, str) else configs
     if not isinstance(configs, list) or not configs or not all(isinstance(c, str) for c in configs):
-        _fail(source, "config", f"expected a preset name or a TOML path, or a list of them, got {configs!r}")
+        _fail(
+            source,
+            "config",
+            f"expected a preset name or a TOML path, or a list of them, got {configs!r}",
+        )
     if len(set(configs)) != len(configs):
         _fail(source, "config", f"a config is listed twice: {configs!r}")
-    controllers = _controllers(source, "controllers", data.get("controllers", ["fuzzy"]), allow_empty=False)
+    controllers = _controllers(
+        source, "controllers", data.get("controllers", ["fuzzy"]), allow_empty=False
+    )
     baseline = _controllers(source, "baseline", data.get("baseline", []), allow_empty=True)
     both = sorted(set(controllers) & set(baseline))
     if both:
-        _fail(source, "baseline", f"{both[0]!r} is also in controllers (a baseline runs without the grid)")
+        _fail(
+            source,
+            "baseline",
+            f"{both[0]!r} is also in controllers (a baseline runs without the grid)",
+        )
     duration = _number(source, "duration", data.get("duration", 20.0), positive=True)
     if duration > MAX_DURATION:
-        _fail(source, "duration", f"at most {MAX_DURATION:g} s of simulated time per run, got {duration:g}")
+        _fail(
+            source,
+            "duration",
+            f"at most {MAX_DURATION:g} s of simulated time per run, got {duration:g}",
+        )
     seeds = data.get("seeds", 1)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         _fail(source, "seeds", f"expected a positive integer, got {seeds!r}")
@@ -359,38 +490,70 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
         _fail(source, "overrides", f"expected a table of parameter paths, got {overrides!r}")
     perturbation = _perturbation(source, data.get("perturbation", {"kind": "none"}))
     if perturbation and any(m in MARGIN_MEASURES for m in measures):
-        _fail(source, "measures", "a margin measure searches its own perturbation: give no [perturbation]")
+        _fail(
+            source,
+            "measures",
+            "a margin measure searches its own perturbation: give no [perturbation]",
+        )
     from ..stability.margins import PERTURBATION_TIME, PUSH_DURATION
 
     kinds = {k for k, _ in perturbation}
-    if kinds & {"mass", "push"} and not duration > PERTURBATION_TIME + PUSH_DURATION * ("push" in kinds):
-        _fail(source, "duration", f"the mass and push perturbations act from t = {PERTURBATION_TIME:g} s: runs of "
-                                  f"{duration:g} s would never meet them")
+    if kinds & {"mass", "push"} and not duration > PERTURBATION_TIME + PUSH_DURATION * (
+        "push" in kinds
+    ):
+        _fail(
+            source,
+            "duration",
+            f"the mass and push perturbations act from t = {PERTURBATION_TIME:g} s: runs of "
+            f"{duration:g} s would never meet them",
+        )
     if any(m in MARGIN_MEASURES for m in measures):
         if not duration > PERTURBATION_TIME + PUSH_DURATION:
-            _fail(source, "duration", f"a margin needs runs longer than {PERTURBATION_TIME + PUSH_DURATION:g} s "
-                                      f"(perturbations act from t = {PERTURBATION_TIME:g} s), got {duration!r}")
+            _fail(
+                source,
+                "duration",
+                f"a margin needs runs longer than {PERTURBATION_TIME + PUSH_DURATION:g} s "
+                f"(perturbations act from t = {PERTURBATION_TIME:g} s), got {duration!r}",
+            )
     params = data.get("parameters", {})
     if not isinstance(params, dict):
         _fail(source, "parameters", f"expected a table of parameter paths, got {params!r}")
-    parameters = tuple((path, _values(source, f"parameters.{path}", v)) for path, v in params.items())
+    parameters = tuple(
+        (path, _values(source, f"parameters.{path}", v)) for path, v in params.items()
+    )
     baseline_parameters = data.get("baseline_parameters", [])
-    if not isinstance(baseline_parameters, list) or any(p not in params for p in baseline_parameters):
-        _fail(source, "baseline_parameters", f"expected a list of paths of [parameters], got {baseline_parameters!r}")
+    if not isinstance(baseline_parameters, list) or any(
+        p not in params for p in baseline_parameters
+    ):
+        _fail(
+            source,
+            "baseline_parameters",
+            f"expected a list of paths of [parameters], got {baseline_parameters!r}",
+        )
     if baseline_parameters and not baseline:
         _fail(source, "baseline_parameters", "given without baseline controllers")
     # counted from the axes' lengths, so that an oversized spec fails before its cases or
     # its configurations are built
-    n_cases = _count(configs, controllers, baseline, baseline_parameters, perturbation, parameters, seeds)
+    n_cases = _count(
+        configs, controllers, baseline, baseline_parameters, perturbation, parameters, seeds
+    )
     if n_cases > MAX_CASES:
-        _fail(source, "spec", f"{n_cases} cases (configs x parameter grid x controllers, plus the baseline, x "
-                              f"perturbations x seeds), at most {MAX_CASES} allowed")
+        _fail(
+            source,
+            "spec",
+            f"{n_cases} cases (configs x parameter grid x controllers, plus the baseline, x "
+            f"perturbations x seeds), at most {MAX_CASES} allowed",
+        )
 
     def samples(cfg, where):
         n = duration / cfg.control.sample_time  # a float: a subnormal sample_time makes it inf
         if n >= MAX_SAMPLES + 0.5:
-            _fail(source, where, f"{duration:g} s at control.sample_time = {cfg.control.sample_time:g} s is "
-                                 f"{n:.3g} samples per run, at most {MAX_SAMPLES:.3g} allowed")
+            _fail(
+                source,
+                where,
+                f"{duration:g} s at control.sample_time = {cfg.control.sample_time:g} s is "
+                f"{n:.3g} samples per run, at most {MAX_SAMPLES:.3g} allowed",
+            )
 
     # build each distinct configuration once: unknown paths and rejected values fail here
     for config in configs:
@@ -428,13 +591,25 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
                 try:
                     base.with_overrides({**overrides, **dict(zip(names, combo))})
                 except (ConfigError, InputError) as exc:
-                    _fail(source, "parameters", f"the combination {dict(zip(names, combo))} is rejected on "
-                                                f"{config}: {exc}")
-    spec = SweepSpec(name=name, configs=tuple(configs),
-                     controllers=controllers, baseline=baseline,
-                     baseline_parameters=tuple(p for p in params if p in baseline_parameters), duration=duration, seeds=seeds,
-                     measures=tuple(measures), overrides=tuple(sorted(overrides.items())),
-                     perturbation=perturbation, parameters=parameters, source=source)
+                    _fail(
+                        source,
+                        "parameters",
+                        f"the combination {dict(zip(names, combo))} is rejected on {config}: {exc}",
+                    )
+    spec = SweepSpec(
+        name=name,
+        configs=tuple(configs),
+        controllers=controllers,
+        baseline=baseline,
+        baseline_parameters=tuple(p for p in params if p in baseline_parameters),
+        duration=duration,
+        seeds=seeds,
+        measures=tuple(measures),
+        overrides=tuple(sorted(overrides.items())),
+        perturbation=perturbation,
+        parameters=parameters,
+        source=source,
+    )
     return spec
 
 

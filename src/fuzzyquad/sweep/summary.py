@@ -27,7 +27,9 @@ def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tu
 
     if trials < 1:
         raise InputError(f"trials: expected at least 1, got {trials!r}")
-    ci = binomtest(int(successes), int(trials)).proportion_ci(confidence_level=confidence, method="wilson")
+    ci = binomtest(int(successes), int(trials)).proportion_ci(
+        confidence_level=confidence, method="wilson"
+    )
     return float(ci.low), float(ci.high)
 
 
@@ -40,8 +42,8 @@ class Cell:
     key: tuple
     rows: int
     ok: int
-    value: float | None      # the median of the measure (None: no row has it)
-    low: float               # Wilson interval of the survival fraction
+    value: float | None  # the median of the measure (None: no row has it)
+    low: float  # Wilson interval of the survival fraction
     high: float
 
     @property
@@ -79,9 +81,14 @@ class SweepTable:
         if axis == "config":
             return list(self.record["configs"])
         kind, _, name = axis.partition(":")
-        table = {"perturbation": self.record["perturbation"], "param": self.record["parameters"]}.get(kind)
+        table = {
+            "perturbation": self.record["perturbation"],
+            "param": self.record["parameters"],
+        }.get(kind)
         if table is None or name not in table:
-            raise InputError(f"axis: {axis!r} is not a column of this sweep (axes: {', '.join(self.axes) or 'none'})")
+            raise InputError(
+                f"axis: {axis!r} is not a column of this sweep (axes: {', '.join(self.axes) or 'none'})"
+            )
         return list(table[name])
 
     def baseline_where(self, facet: dict) -> dict:
@@ -93,13 +100,22 @@ class SweepTable:
     def measures(self) -> list[str]:
         return [m for m in self.record["measures"] if m != "status"]
 
-    def cells(self, controller: str, by: list[str], measure: str | None = None, *, baseline: bool = False,
-              where: dict | None = None) -> dict[tuple, Cell]:
+    def cells(
+        self,
+        controller: str,
+        by: list[str],
+        measure: str | None = None,
+        *,
+        baseline: bool = False,
+        where: dict | None = None,
+    ) -> dict[tuple, Cell]:
         """Rows of ``controller`` grouped by the columns ``by`` (restricted to ``where``,
         column -> value): survival with its Wilson interval, and the median of ``measure``."""
         if measure is not None and measure not in self.record["measures"]:
-            raise InputError(f"measure: {measure!r} was not measured in this sweep "
-                             f"(measured: {', '.join(self.measures()) or 'status only'})")
+            raise InputError(
+                f"measure: {measure!r} was not measured in this sweep "
+                f"(measured: {', '.join(self.measures()) or 'status only'})"
+            )
         groups: dict[tuple, list[dict]] = {}
         for r in self.rows:
             if r["controller"] != controller or bool(r.get("baseline")) != baseline:
@@ -114,7 +130,11 @@ class SweepTable:
             if not rows:
                 continue
             ok = sum(r["status"] == "ok" for r in rows)
-            vals = [v for r in rows if (v := r.get(measure)) is not None and math.isfinite(v)] if measure else []
+            vals = (
+                [v for r in rows if (v := r.get(measure)) is not None and math.isfinite(v)]
+                if measure
+                else []
+            )
             median = statistics.median(vals) if vals else None
             low, high = wilson_interval(ok, len(rows))
             out[key] = Cell(key, len(rows), ok, median, low, high)
