@@ -8,11 +8,13 @@ committed page equals a fresh generation.
 from __future__ import annotations
 
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 import fuzzyquad as fq
+from fuzzyquad._cores import usable_cores
 
 CONTROLLERS = ("fuzzy", "backstepping")
 PRESETS = ("paper", "rated")
@@ -60,27 +62,47 @@ TABLE_HEAD = """
 """
 
 
-def run_all(preset="paper"):
-    """``{(scenario, controller): summary}``; a run shared by two scenarios is run once."""
-    done = {}
-    out = {}
-    for name, sc in fq.SCENARIOS.items():
-        for ctrl in CONTROLLERS:
-            key = (sc.perturbations, ctrl)
-            if key not in done:
-                r = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset)
-                summary = r.summary()
-                summary["pulls_only_at_landings"] = _pulls_only_at_landings(r)
-                mj = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset, engine="mujoco")
-                summary["mujoco"] = {
-                    "status": mj.status,
-                    "ended": float(mj.t[-1]),
-                    "max_err": float(np.nanmax(np.abs(mj.tracking_error))),
-                    "com_x_end": float(mj.center_of_mass()[-1, 0]),
-                }
-                done[key] = (name, summary)
-            out[name, ctrl] = done[key]
-    return out
+def run_all(presets=PRESETS):
+    """``{preset: {(scenario, controller): (first scenario, summary)}}``; a run shared by
+    two scenarios of a preset is run once.
+
+    The runs are independent, and the compiled loop releases the interpreter's lock, so
+    they run on as many threads as this process may use cores.
+    """
+    first = {}
+    for preset in presets:
+        for name, sc in fq.SCENARIOS.items():
+            for ctrl in CONTROLLERS:
+                first.setdefault((preset, sc.perturbations, ctrl), name)
+    with ThreadPoolExecutor(max_workers=usable_cores()) as pool:
+        jobs = {key: pool.submit(_run_pair, name, key[2], key[0]) for key, name in first.items()}
+        summaries = {key: job.result() for key, job in jobs.items()}
+    return {
+        preset: {
+            (name, ctrl): (
+                first[preset, sc.perturbations, ctrl],
+                summaries[preset, sc.perturbations, ctrl],
+            )
+            for name, sc in fq.SCENARIOS.items()
+            for ctrl in CONTROLLERS
+        }
+        for preset in presets
+    }
+
+
+def _run_pair(name, ctrl, preset):
+    """The summary of one scenario's run, with the same run on MuJoCo as the plant."""
+    r = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset)
+    summary = r.summary()
+    summary["pulls_only_at_landings"] = _pulls_only_at_landings(r)
+    mj = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset, engine="mujoco")
+    summary["mujoco"] = {
+        "status": mj.status,
+        "ended": float(mj.t[-1]),
+        "max_err": float(np.nanmax(np.abs(mj.tracking_error))),
+        "com_x_end": float(mj.center_of_mass()[-1, 0]),
+    }
+    return summary
 
 
 def _pulls_only_at_landings(r) -> bool:
@@ -272,8 +294,7 @@ def findings(runs) -> str:
 
 def render() -> str:
     out = HEAD.format(duration=DURATION)
-    for preset in PRESETS:
-        runs = run_all(preset)
+    for preset, runs in run_all().items():
         out += f"\n## `{preset}`\n" + TABLE_HEAD + table(runs) + findings(runs)
     return out
 

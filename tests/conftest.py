@@ -5,18 +5,57 @@ from __future__ import annotations
 import importlib
 import os
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 import fuzzyquad as fq
 
+#: The command line's first run on an empty cache, with numba's compile events recorded in
+#: its main process: it prints ``COMPILED {"code": exit code, "names": [kernels]}``.
+COLD_SCRIPT = """
+import json, sys
+from numba.core import event
+from fuzzyquad import cli
+with event.install_recorder("numba:compile") as rec:
+    code = cli.main(["simulate", "nominal", "--duration", "0.1", "--json"])
+names = [ev.data["dispatcher"].py_func.__qualname__ for _, ev in rec.buffer
+         if ev.is_start and ev.data["dispatcher"].py_func.__module__.startswith("fuzzyquad")]
+print("COMPILED " + json.dumps({"code": code, "names": names}))
+"""
+
+#: What :data:`COLD_SCRIPT` gave when this session started on an empty kernel cache
+#: (``subprocess.CompletedProcess``); ``None`` when the cache held the loop.
+COLD_RUN = None
+
+
+def cold_command_line(env: dict) -> subprocess.CompletedProcess:
+    """:data:`COLD_SCRIPT` in a new process with environment ``env``."""
+    return subprocess.run(
+        [sys.executable, "-c", COLD_SCRIPT], capture_output=True, text=True, env=env, timeout=900
+    )
+
 
 def pytest_sessionstart(session):
-    """Compile the loop's kernels first, in two processes where the machine has two cores
-    (about 45 s on an empty cache instead of 60-70 s in the first test that walks; nothing
-    when the cache holds them)."""
-    fq.precompile()
+    """Compile the loop's kernels first (about 45 s on an empty cache instead of 60-70 s
+    in the first test that walks; nothing when the cache holds them).
+
+    On an empty cache they are compiled the way a user's first command does it, by the
+    command line in a new process (in two processes where the machine has two cores), and
+    what it printed is kept for ``test_compilation.py``'s cold test, which otherwise
+    runs the same command on a cache of its own.
+    """
+    global COLD_RUN
+    from fuzzyquad.sim import compilation
+
+    if compilation.loop_is_cached() or not sys.platform.startswith("linux"):
+        fq.precompile()
+        return
+    env = dict(os.environ)
+    env.pop("NUMBA_DISABLE_JIT", None)
+    COLD_RUN = cold_command_line(env)
 
 
 @pytest.fixture(scope="session")

@@ -22,17 +22,6 @@ import pytest
 import fuzzyquad as fq
 from fuzzyquad.sim import compilation as P
 
-_COLD_SCRIPT = """
-import json, sys
-from numba.core import event
-from fuzzyquad import cli
-with event.install_recorder("numba:compile") as rec:
-    code = cli.main(["simulate", "nominal", "--duration", "0.1", "--json"])
-names = [ev.data["dispatcher"].py_func.__qualname__ for _, ev in rec.buffer
-         if ev.is_start and ev.data["dispatcher"].py_func.__module__.startswith("fuzzyquad")]
-print("COMPILED " + json.dumps({"code": code, "names": names}))
-"""
-
 _WARM_SCRIPT = """
 import json, sys
 import numpy as np
@@ -69,14 +58,19 @@ def _last_json(stdout: str) -> dict:
     not sys.platform.startswith("linux"), reason="the helper is forked on Linux only"
 )
 def test_cold_command_line_compiles_in_two_processes_and_later_runs_load_it(tmp_path):
+    """The command line on an empty cache: this session's own first run where it started on
+    one (conftest.py), else a run on an empty cache of this test's."""
+    import conftest
+
     from fuzzyquad.cli import _COMPILE_NOTICE
 
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    env = dict(os.environ)
     env.pop("NUMBA_DISABLE_JIT", None)
-    env.pop("FUZZYQUAD_CACHE_DIR", None)  # it would take precedence over NUMBA_CACHE_DIR
-    cold = subprocess.run(
-        [sys.executable, "-c", _COLD_SCRIPT], capture_output=True, text=True, env=env, timeout=900
-    )
+    cold = conftest.COLD_RUN
+    if cold is None:
+        env["NUMBA_CACHE_DIR"] = str(tmp_path / "cache")
+        env.pop("FUZZYQUAD_CACHE_DIR", None)  # it would take precedence over NUMBA_CACHE_DIR
+        cold = conftest.cold_command_line(env)
     assert cold.returncode == 0, cold.stderr[-3000:]
     res = _last_json(cold.stdout)
     assert res["code"] == 0

@@ -56,49 +56,64 @@ def frame_indices(result, fps: float) -> np.ndarray:
     return idx if idx[-1] == result.t.size - 1 else np.append(idx, result.t.size - 1)
 
 
-def _draw(fig, robot, result, k, failed_frame):
-    fig.clf()
-    side = fig.add_subplot(1, 2, 1)
-    d3 = fig.add_subplot(1, 2, 2, projection="3d")
-    p = points(robot, result.q[k])
-    red = failed_frame
-    cx = result.center_of_mass()[k, 0]
-    side.plot(
-        [p["rear_hip"][0], p["front_hip"][0]],
-        [p["rear_hip"][1], p["front_hip"][1]],
-        color="red" if red else "tab:purple",
-        lw=4,
-    )
+class _Scene:
+    """The animation's figure with its axes and lines, made once; :func:`_draw` moves the
+    lines to a frame's pose (clearing and rebuilding the axes for each frame, the 3-D ones
+    above all, cost about twice as much as drawing them)."""
+
+    def __init__(self, fig, robot, result):
+        self.robot, self.result = robot, result
+        self.com_x = result.center_of_mass()[:, 0]
+        self.side = fig.add_subplot(1, 2, 1)
+        self.d3 = fig.add_subplot(1, 2, 2, projection="3d")
+        (self.body,) = self.side.plot([], [], color="tab:purple", lw=4)
+        self.legs, self.legs_3d = {}, {}
+        for leg in "ABCD":
+            (self.legs[leg],) = self.side.plot(
+                [], [], color=LEG_COLORS[leg], lw=2.5, marker="o", ms=3
+            )
+            (self.legs_3d[leg],) = self.d3.plot([], [], [], color=LEG_COLORS[leg], lw=2.5)
+        self.body_3d = [
+            self.d3.plot([], [], [], color="tab:purple", lw=3)[0] for _ in (0.25, -0.25)
+        ]
+        self.side.axhline(0, color="k", lw=1)
+        self.side.set_ylim(-0.1, 1.6)
+        self.side.set_aspect("equal")
+        self.d3.set_ylim(-0.8, 0.8)
+        self.d3.set_zlim(0, 1.4)
+        self.d3.set_xlabel("x")
+        self.d3.set_zlabel("y")
+        self.d3.set_title("3-D view, left and right legs apart (paper Figs 10, 17)", fontsize=9)
+
+
+def _draw(scene, k, failed_frame):
+    """Move ``scene``'s lines to sample ``k``; the frame a run failed at in red."""
+    result, red = scene.result, failed_frame
+    p = points(scene.robot, result.q[k])
+    cx = scene.com_x[k]
+    hips_x = [p["rear_hip"][0], p["front_hip"][0]]
+    hips_y = [p["rear_hip"][1], p["front_hip"][1]]
+    scene.body.set_data(hips_x, hips_y)
+    scene.body.set_color("red" if red else "tab:purple")
     for m, leg in enumerate("ABCD"):
         hip = p[_HIPS[leg]]
         xs = [hip[0], p["knee"][m, 0], p["foot"][m, 0]]
         ys = [hip[1], p["knee"][m, 1], p["foot"][m, 1]]
-        c = "red" if red else LEG_COLORS[leg]
-        side.plot(xs, ys, color=c, lw=2.5, marker="o", ms=3)
-        d3.plot(xs, [_SIDE[leg]] * 3, ys, color=c, lw=2.5)
-    for y in (0.25, -0.25):
-        d3.plot(
-            [p["rear_hip"][0], p["front_hip"][0]],
-            [y, y],
-            [p["rear_hip"][1], p["front_hip"][1]],
-            color="red" if red else "tab:purple",
-            lw=3,
-        )
-    side.axhline(0, color="k", lw=1)
-    side.set_xlim(cx - 1.5, cx + 1.5)
-    side.set_ylim(-0.1, 1.6)
-    side.set_aspect("equal")
-    side.set_title(
+        color = "red" if red else LEG_COLORS[leg]
+        scene.legs[leg].set_data(xs, ys)
+        scene.legs_3d[leg].set_data_3d(xs, [_SIDE[leg]] * 3, ys)
+        for line in (scene.legs[leg], scene.legs_3d[leg]):
+            line.set_color(color)
+    for line, y in zip(scene.body_3d, (0.25, -0.25)):
+        line.set_data_3d(hips_x, [y, y], hips_y)
+        line.set_color("red" if red else "tab:purple")
+    scene.side.set_xlim(cx - 1.5, cx + 1.5)
+    scene.side.set_title(
         f"t = {result.t[k]:.2f} s" + ("  FAILED: " + result.status if red else ""),
         fontsize=10,
         color="red" if red else "k",
     )
-    d3.set_xlim(cx - 1.2, cx + 1.2)
-    d3.set_ylim(-0.8, 0.8)
-    d3.set_zlim(0, 1.4)
-    d3.set_xlabel("x")
-    d3.set_zlabel("y")
-    d3.set_title("3-D view, left and right legs apart (paper Figs 10, 17)", fontsize=9)
+    scene.d3.set_xlim(cx - 1.2, cx + 1.2)
 
 
 def animate(result, path, *, fps: float = 10.0, mp4: bool = True) -> list[Path]:
@@ -117,9 +132,10 @@ def animate(result, path, *, fps: float = 10.0, mp4: bool = True) -> list[Path]:
     path.parent.mkdir(parents=True, exist_ok=True)
     idx = frame_indices(result, fps)
     fig = plt.figure(figsize=(9, 3.6), dpi=70)
+    scene = _Scene(fig, robot, result)
     images = []
     for j, k in enumerate(idx):
-        _draw(fig, robot, result, k, failed_frame=(not result.ok and j == len(idx) - 1))
+        _draw(scene, k, failed_frame=(not result.ok and j == len(idx) - 1))
         fig.canvas.draw()
         images.append(
             Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]).convert(
