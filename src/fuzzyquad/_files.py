@@ -76,7 +76,7 @@ def write_atomic(path, data: str | bytes | Callable[[IO[Any]], Any], *, text: bo
     path = Path(path)
     fd, tmp = _temporary(path)
     with _removed_on_error(tmp, path):
-        with os.fdopen(fd, "w" if text else "wb", **({"encoding": "utf-8"} if text else {})) as fh:
+        with os.fdopen(fd, "w" if text else "wb", encoding="utf-8" if text else None) as fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())

@@ -64,7 +64,8 @@ def _base() -> Path:
 def _folder_name() -> str:
     # numba's cache index does not record NUMBA_BOUNDSCHECK: bounds-checked machine code
     # gets a folder of its own, or a checked run could load unchecked code (and the reverse)
-    checked = "-boundscheck" if _numba_config.BOUNDSCHECK else ""
+    # (numba.config sets its options at run time, out of sight of a type checker)
+    checked = "-boundscheck" if _numba_config.BOUNDSCHECK else ""  # type: ignore[attr-defined]
     return (
         f"{kernel_source_hash()[:16]}-numba{numba.__version__}"
         f"-py{sys.version_info[0]}{sys.version_info[1]}{checked}"

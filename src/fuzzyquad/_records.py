@@ -10,7 +10,7 @@ fields with no reference counting.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -23,7 +23,7 @@ def as_record(values: NamedTuple, *, readonly: bool) -> np.record:
     Arrays keep their shape and dtype, Python floats become float64, ints int64, bools
     bool. With ``readonly`` the record (and every array read from it) cannot be written.
     """
-    fields = []
+    fields: list[tuple[Any, ...]] = []
     for name, value in zip(values._fields, values):
         if isinstance(value, np.ndarray):
             fields.append((name, value.dtype, value.shape))

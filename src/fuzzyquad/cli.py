@@ -571,6 +571,7 @@ def _check_inputs(args) -> None:
     if args.command in ("walk", "simulate"):
         from .sim.driver import check_duration_and_seed, check_perturbations_act
 
+        assert cfg is not None and sc is not None  # both commands have --config and a scenario
         duration = check_duration_and_seed(args.duration, args.seed, cfg.control.sample_time)
         check_perturbations_act(sc.perturbations, duration, f"--duration: scenario {args.scenario}")
         if args.engine == "mujoco":

@@ -21,7 +21,7 @@ import dataclasses
 import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 from ._validate import build, check, merge, number, set_field, undot, vector
 from .errors import ConfigError
@@ -140,7 +140,7 @@ class Motors:
             scalar = not isinstance(raw, (list, tuple)) and not hasattr(raw, "__len__")
             check(values[0] if scalar else values, f"motor.{name}", low=0.0, strict=strict)
             set_field(self, name, values)
-        for i, n in enumerate(self.gear_ratio):
+        for i, n in enumerate(_eight(self.gear_ratio)):
             if n < 1.0:
                 raise ConfigError(
                     f"motor.gear_ratio[{i}]: a servo gear reduces speed, so N = motor/joint "
@@ -152,7 +152,7 @@ class Motors:
             raise ConfigError(f"motor.saturate: expected true or false, got {self.saturate!r}")
         if self.W is not None:
             w = _parse_ratio(self.W, "motor.W")
-            for i, n in enumerate(self.gear_ratio):
+            for i, n in enumerate(_eight(self.gear_ratio)):
                 if abs(w * n - 1.0) > 1e-9:
                     raise ConfigError(
                         f"motor.W: inconsistent gear ratio: W = {self.W!r} means N = {1 / w:g}, "
@@ -162,20 +162,34 @@ class Motors:
     @property
     def armature(self) -> tuple[float, ...]:
         """Reflected rotor inertia ``N^2 J_m`` on each joint, kg m^2."""
-        return tuple(n * n * j for n, j in zip(self.gear_ratio, self.J_m))
+        return tuple(n * n * j for n, j in zip(_eight(self.gear_ratio), _eight(self.J_m)))
 
     @property
     def damping(self) -> tuple[float, ...]:
         """Joint damping ``N^2 (B_m + K_T K_E / R_a)`` (viscous + back-EMF), N m s/rad."""
         return tuple(
             n * n * (b + kt * ke / r)
-            for n, b, kt, ke, r in zip(self.gear_ratio, self.B_m, self.K_T, self.K_E, self.R_a)
+            for n, b, kt, ke, r in zip(
+                _eight(self.gear_ratio),
+                _eight(self.B_m),
+                _eight(self.K_T),
+                _eight(self.K_E),
+                _eight(self.R_a),
+            )
         )
 
     @property
     def gain(self) -> tuple[float, ...]:
         """Stall torque per volt at the joint, ``N K_T / R_a``, N m/V."""
-        return tuple(n * kt / r for n, kt, r in zip(self.gear_ratio, self.K_T, self.R_a))
+        return tuple(
+            n * kt / r
+            for n, kt, r in zip(_eight(self.gear_ratio), _eight(self.K_T), _eight(self.R_a))
+        )
+
+
+def _eight(value: tuple[float, ...] | float) -> tuple[float, ...]:
+    # a per-motor field after __post_init__: always a tuple of eight (for the type checker)
+    return cast(tuple[float, ...], value)
 
 
 def _parse_ratio(value: Any, where: str) -> float:
@@ -276,7 +290,10 @@ class Robot:
         links = table(self.links)
         # derived defaults stay derived: a later change of mass or length recomputes them
         rods = [m * l * l / 12.0 for m, l in zip(self.links.mass, self.links.length)]
-        if all(abs(i - r) <= 1e-15 * max(r, 1.0) for i, r in zip(self.links.inertia, rods)):
+        if all(
+            abs(i - r) <= 1e-15 * max(r, 1.0)
+            for i, r in zip(cast(tuple[float, ...], self.links.inertia), rods)
+        ):
             links.pop("inertia")
         return {
             "name": self.name,

@@ -137,7 +137,7 @@ class CtrlWork(NamedTuple):
     v0: np.ndarray
 
 
-def ctrl_work() -> CtrlWork:
+def ctrl_work() -> np.record:
     """A fresh :class:`CtrlWork`."""
     n = N_Q
     e = np.empty

@@ -406,7 +406,7 @@ class DynWork(NamedTuple):
     factored: int
 
 
-def dyn_work() -> DynWork:
+def dyn_work() -> np.record:
     """A fresh :class:`DynWork`."""
     n = N_Q
     return as_record(

@@ -162,7 +162,7 @@ def _point_coefficients(length: np.ndarray, com: np.ndarray) -> np.ndarray:
     return C
 
 
-def pack(robot) -> ModelArrays:
+def pack(robot) -> np.record:
     """Derive the :class:`ModelArrays` of a robot (cached as ``robot.arrays``)."""
     links, motors = robot.links, robot.motors
     mass = np.array(links.mass)

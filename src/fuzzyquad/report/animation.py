@@ -123,7 +123,8 @@ def animate(result, path, *, fps: float = 10.0, mp4: bool = True) -> list[Path]:
         fig.canvas.draw()
         images.append(
             Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3]).convert(
-                "P", palette=Image.ADAPTIVE
+                "P",
+                palette=Image.ADAPTIVE,  # type: ignore[attr-defined]  # Pillow sets it at run time
             )
         )
     plt.close(fig)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 from .._files import write_atomic
@@ -177,7 +178,7 @@ def save_walk_figures(results, folder, prefix: str = "") -> list[Path]:
     figs += [(f"zmp_{r.controller}.png", plot_zmp(r)) for r in results]
     for name, fig in figs:
         path = folder / f"{prefix}{name}"
-        write_atomic(path, lambda fh, fig=fig: fig.savefig(fh, format="png", dpi=110))
+        write_atomic(path, functools.partial(fig.savefig, format="png", dpi=110))
         plt.close(fig)
         out.append(path)
     return out

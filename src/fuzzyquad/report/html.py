@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import html
+from typing import Any, cast
 
 from .paper import PAPER_MARGINS
 
@@ -82,7 +83,7 @@ def verdicts(results) -> list[dict]:
                     f"Fuzzy fails at {failed * scale:g}{'%' if scale == 100 else ' N m'} ({kind})."
                 )
                 out.append(_failure_verdict(claim, ours, failed, "survives", "fails"))
-            fb = PAPER_MARGINS["backstepping"][kind][1]
+            fb = cast(float, PAPER_MARGINS["backstepping"][kind][1])  # given for each kind
             claim = f"Fixed gains fail at {fb * scale:g}{'%' if scale == 100 else ' N m'} ({kind})."
             out.append(_failure_verdict(claim, b[kind], fb, "survive", "fail"))
     else:
@@ -148,7 +149,7 @@ def render(results, runs=None) -> str:
         "<a href='results.json'>results.json</a> (and <a href='results.csv'>results.csv</a>).</p>",
         "<h2>The paper's claims, one by one</h2>",
     ]
-    rows = []
+    rows: list[tuple[Any, ...]] = []
     for v in verdicts(results):
         rows.append((v["claim"], v["verdict"], v["why"]))
     parts.append(_table(("claim", "verdict", "why"), rows))

@@ -33,7 +33,7 @@ PAPER_EIGENVALUES = np.array(
 
 #: Sect. 6.1: (survived, failed) per controller and quantity; None where the paper gives
 #: no number. Mass as a fractional increase of the body mass, push in N m, noise a level.
-PAPER_MARGINS = {
+PAPER_MARGINS: dict[str, dict[str, tuple[float | None, float | None]]] = {
     "fuzzy": {"mass": (0.40, 0.42), "push": (200.0, 210.0), "noise": (0.08, None)},
     "backstepping": {"mass": (None, 0.10), "push": (None, 50.0), "noise": (None, 0.08)},
 }

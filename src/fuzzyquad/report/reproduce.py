@@ -24,7 +24,9 @@ import io
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -243,7 +245,7 @@ def reproduce(
     cache = Cache(out / "cache", force, log)
     duration = 4.0 if quick else 20.0
     presets = ("paper",) if quick else ("paper", "rated")
-    results = {
+    results: dict[str, Any] = {
         "version": __version__,
         "code": code_identity(),
         "quick": quick,
@@ -254,9 +256,12 @@ def reproduce(
         "mujoco": {},
     }
     runs = {}
-    analyses = []  # (label, cache key, function, arguments): computed together on the local cores
+    # (label, cache key, function, arguments): computed together on the local cores
+    analyses: list[tuple[str, str, Callable[..., dict], tuple]] = []
     # ---------------------------------------------------------------- scenarios
-    jobs = [(p, name, c) for p in presets for name in SCENARIOS for c in CONTROLLERS]
+    jobs: list[tuple[str, ...]] = [
+        (p, name, c) for p in presets for name in SCENARIOS for c in CONTROLLERS
+    ]
     bar = _bar(len(jobs), "scenarios", quiet)
     for preset, name, ctrl in jobs:
         cfg = load_config(preset)

@@ -85,8 +85,8 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
                     )
             row.append(grid)
         grids.append(row)
-    finite = [g[np.isfinite(g)] for row in grids for g in row]
-    finite = np.concatenate(finite) if finite else np.array([])
+    parts = [g[np.isfinite(g)] for row in grids for g in row]
+    finite = np.concatenate(parts) if parts else np.array([])
     vmin, vmax = (
         (0.0, 1.0)
         if measure is None
@@ -126,7 +126,7 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
                 title += "\n" + ", ".join(f"{_name(a)} = {_fmt(v)}" for a, v in facet.items())
             if not on_grid and table.baseline and measure is not None:
                 for b in table.baseline:
-                    cell = next(
+                    found = next(
                         iter(
                             table.cells(
                                 b, [], measure, baseline=True, where=table.baseline_where(facet)
@@ -134,8 +134,8 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
                         ),
                         None,
                     )
-                    if cell is not None and cell.value is not None:
-                        title += f"\n{LABELS.get(b, b)}: {cell.value:.4g}"
+                    if found is not None and found.value is not None:
+                        title += f"\n{LABELS.get(b, b)}: {found.value:.4g}"
             ax.set_title(title, fontsize=8)
     cbar = fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8)
     cbar.set_label("survival fraction" if measure is None else measure)
@@ -146,9 +146,9 @@ def plot_heatmap(table: SweepTable, x: str, y: str, measure: str | None = None, 
         and not table.record.get("baseline_parameters")
     ):
         for b in table.baseline:
-            cells = list(table.cells(b, [], measure, baseline=True).values())
-            if len(cells) == 1 and cells[0].value is not None and vmin <= cells[0].value <= vmax:
-                cbar.ax.axhline(cells[0].value, color="k", lw=1.5)  # one baseline value: a line
+            values = list(table.cells(b, [], measure, baseline=True).values())
+            if len(values) == 1 and values[0].value is not None and vmin <= values[0].value <= vmax:
+                cbar.ax.axhline(values[0].value, color="k", lw=1.5)  # one baseline value: a line
     return fig
 
 

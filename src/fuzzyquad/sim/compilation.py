@@ -31,6 +31,7 @@ import threading
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -360,11 +361,12 @@ def precompile(processes: int | None = None, *, force: bool = False, on_compile=
         processes = _processes_from_environment()
     if isinstance(processes, bool) or processes not in (1, 2):
         raise InputError(f"processes: expected 1 or 2, got {processes!r}")
-    if numba.config.DISABLE_JIT or (not force and loop_is_cached()):
+    # numba.config sets its options at run time, out of sight of a type checker
+    if numba.config.DISABLE_JIT or (not force and loop_is_cached()):  # type: ignore[attr-defined]
         return {"compiled": False, "processes": 0, "seconds": time.perf_counter() - t0}
     if on_compile is not None:
         on_compile()
-    out = {"compiled": True, "processes": 1}
+    out: dict[str, Any] = {"compiled": True, "processes": 1}
     if processes == 2 and _can_fork():
         _with_helper(out)
     _loop()  # the loop itself, and in one process everything

@@ -13,6 +13,7 @@ import dataclasses
 import functools
 import itertools
 import math
+from typing import cast
 
 import numpy as np
 
@@ -81,7 +82,7 @@ def limits_record(cfg: Config, plant: Robot, plan: GaitPlan):
             max_rate=sim.max_rate,
             mu=plant.contact.friction,
             arm_height=plan.arrays.arm_height,
-            apex_time=cfg.gait.apex_time,
+            apex_time=cast(float, cfg.gait.apex_time),  # set by Gait when None
             n_window=cfg.window_samples,
             n_allowed=cfg.allowed_samples,
             impulse_time=sim.impulse_time,
@@ -269,9 +270,9 @@ def _segments(perturbations, dt, n, progress, substeps: int = 1):
     cuts.update(range(0, n + 1, max(1, CHUNK_STEPS // substeps)))
     if progress:  # the bar moves every half second of simulated time
         cuts.update(range(0, n + 1, max(1, int(round(0.5 / dt)))))
-    cuts = sorted(c for c in cuts if 0 <= c <= n + 1)
+    ordered = sorted(c for c in cuts if 0 <= c <= n + 1)
     segments = []
-    for a, b in itertools.pairwise(cuts):
+    for a, b in itertools.pairwise(ordered):
         changes = tuple(p for p in perturbations if isinstance(p, MassChange) and k_of(p.time) <= a)
         torque = sum(
             p.torque

@@ -16,7 +16,7 @@ import zipfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn, TypeGuard, cast
 
 import numpy as np
 
@@ -500,7 +500,7 @@ _PERTURBATION_FIELDS = {
 }
 
 
-def _real(x) -> bool:
+def _real(x: Any) -> TypeGuard[float]:
     """A JSON number that is a float (an integer beyond the floats is not)."""
     if isinstance(x, bool) or not isinstance(x, (int, float)):
         return False
@@ -532,7 +532,7 @@ def _checked_header(js, meta: dict) -> dict:
     from .driver import MAX_DURATION, MAX_SAMPLES
     from .scenario import MassChange, SensorNoise, TorquePulse
 
-    def bad(where, message):
+    def bad(where: str, message: str) -> NoReturn:
         raise InputError(f"{js}: {where}: {message}")
 
     for key in ("status", "controller", "scenario"):
@@ -598,7 +598,11 @@ def _checked_header(js, meta: dict) -> dict:
         )
     if "extra_summary" in extra and not isinstance(extra["extra_summary"], dict):
         bad("meta.extra_summary", f"expected a table, got {_shown(extra['extra_summary'])}")
-    out = {"decimated": decimated, "perturbations": tuple(perturbations), "plant": None}
+    out: dict[str, Any] = {
+        "decimated": decimated,
+        "perturbations": tuple(perturbations),
+        "plant": None,
+    }
     if "sample_time" in extra or decimated == 1:
         dt = extra.get("sample_time")
         if not _real(dt) or not (math.isfinite(dt) and dt > 0):
@@ -606,7 +610,8 @@ def _checked_header(js, meta: dict) -> dict:
         out["sample_time"] = float(dt)
     if "plant" in extra or decimated == 1:
         try:
-            out["plant"] = robot_from_dict(extra.get("plant"), source="plant")
+            # a missing plant (None) is a ConfigError of robot_from_dict's
+            out["plant"] = robot_from_dict(cast(Any, extra.get("plant")), source="plant")
         except FuzzyquadError as exc:
             bad("meta.plant", str(exc))
     if decimated == 1:  # the derived arrays are rebuilt over the run's planned samples

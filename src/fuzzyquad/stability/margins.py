@@ -321,8 +321,9 @@ def margins(
                 stop.set()
                 raise
         for f in futures:
-            if f.exception() is not None and not isinstance(f.exception(), _Stopped):
-                raise f.exception()
+            exc = f.exception()
+            if exc is not None and not isinstance(exc, _Stopped):
+                raise exc
         found = [f.result() for f in futures]
     label = cfg.robot.source if isinstance(config, Config) else str(config)
     return Margins(controller, label, *found)

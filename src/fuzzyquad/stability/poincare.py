@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
@@ -66,8 +67,9 @@ class ReturnMap:
         def event(t, y):
             return self.guard(t, y)
 
-        event.terminal = True
-        event.direction = self.direction
+        # solve_ivp reads these attributes of an event function
+        cast(Any, event).terminal = True
+        cast(Any, event).direction = self.direction
         sol = solve_ivp(
             self.flow,
             (t0, self.max_time),

@@ -443,7 +443,7 @@ def write_table(out, case_ids=None) -> Path:
 
 
 #: The fields of ``spec.json`` (:func:`spec_record`) and what each must be.
-_RECORD_FIELDS = {
+_RECORD_FIELDS: dict[str, type | tuple[type, ...]] = {
     "name": str,
     "cases": int,
     "case_ids": list,

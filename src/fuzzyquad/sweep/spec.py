@@ -582,7 +582,7 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
         # values valid one at a time can still clash together (y_small < y_big): the grid
         # of each group of fields checked together, since fields of different groups are
         # checked apart and cannot clash (a grid over two sections costs their sum, not product)
-        groups = {}
+        groups: dict[str, list[tuple[str, tuple]]] = {}
         for path, vals in parameters:
             groups.setdefault(validation_group(path), []).append((path, vals))
         for group in groups.values():
