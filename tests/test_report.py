@@ -24,8 +24,10 @@ def test_report_files_and_figures(report):
     for name in ("index.html", "results.json", "results.csv", "log.txt"):
         assert (out / name).stat().st_size > 0
     expected = {
+        "fig01_robot",
         "fig02_robot_phases",
         "fig03_foot_path",
+        "fig04_block_diagram",
         "fig05_memberships",
         "fig06_gains",
         "fig07_tracking",
@@ -55,6 +57,30 @@ def test_report_files_and_figures(report):
     assert total < 50e6  # the issue's bound for the full report; quick measured 7.5 MB
     page = (out / "index.html").read_text()
     assert "http://" not in page and "https://" not in page  # nothing from the network
+
+
+def test_figs_1_and_4_in_the_report_draw_the_paper_preset(report):
+    """The report's schematics carry their drawing data (as the docs' do), equal to a fresh
+    drawing of the `paper` preset; the page shows them first and fourth, as the paper."""
+    import matplotlib.pyplot as plt
+
+    from fuzzyquad.report import schematics as sc
+
+    out, res = report
+    for name, draw in (
+        ("fig01_robot", sc.plot_robot_schematic),
+        ("fig04_block_diagram", sc.plot_block_diagram),
+    ):
+        stored = sc.read_drawing_data(out / res["figures"][name]["file"])
+        fig = draw("paper")
+        assert stored["elements"] == sc.drawing_data(fig), name
+        plt.close(fig)
+    names = list(res["figures"])
+    assert names[0] == "fig01_robot" and names[3] == "fig04_block_diagram"
+    stored = json.loads((out / "results.json").read_text())
+    assert stored["figures"]["fig01_robot"] == res["figures"]["fig01_robot"]
+    page = (out / "index.html").read_text()
+    assert page.index("fig01_robot.png") < page.index("fig02_robot_phases.png")
 
 
 def test_numbers_in_the_page_equal_results_json_and_a_fresh_computation(report):

@@ -498,6 +498,7 @@ def _figures(out: Path, runs, results, quiet) -> dict:
     from ..control import FuzzyBank, GaitPlan
     from . import figures as F
     from . import paper_figures as PF
+    from . import schematics as SC
     from . import stability as S
 
     plt = F._plt()
@@ -511,12 +512,26 @@ def _figures(out: Path, runs, results, quiet) -> dict:
         plt.close(fig)
         made[name] = {"file": f"{name}.png", "caption": caption}
 
-    bar = _bar(16, "figures", quiet)
+    def save_schematic(name, fig, caption):
+        # with the drawing's data in the PNG, as in the docs (schematics.read_drawing_data)
+        SC.save_drawing(fig, out / f"{name}.png", dpi=80)
+        plt.close(fig)
+        made[name] = {"file": f"{name}.png", "caption": caption}
+
+    bar = _bar(18, "figures", quiet)
 
     def tick():
         if bar is not None:
             bar.update(1)
 
+    save_schematic(
+        "fig01_robot",
+        SC.plot_robot_schematic(cfg),
+        "Fig 1: the robot drawn from the model at the gait's starting stance (body pitched "
+        "so that th9 shows): links 1-9, the motors' joints, feet A-D, the rear hip (x_h, y_h) "
+        "and each angle's zero reference, positive sense and value.",
+    )
+    tick()
     save(
         "fig02_robot_phases",
         PF.plot_robot_phases(robot, nominal[0]),
@@ -525,6 +540,15 @@ def _figures(out: Path, runs, results, quiet) -> dict:
     tick()
     ax = PF.plot_foot_path(GaitPlan(robot, cfg.gait))
     save("fig03_foot_path", ax.figure, "Fig 3: the planned path of a swing foot (eqs 16-21).")
+    tick()
+    save_schematic(
+        "fig04_block_diagram",
+        SC.plot_block_diagram(cfg),
+        "Fig 4: the controller as the simulation runs it, one control sample: planner, "
+        "fuzzy bank, backstepping law, constraint-consistent inverse dynamics and the "
+        "internal-force QP, hold, motors, plant, sensing and leg odometry, each block with "
+        "the functions that implement it.",
+    )
     tick()
     save(
         "fig05_memberships",

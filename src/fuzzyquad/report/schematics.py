@@ -43,6 +43,7 @@ __all__ = [
     "plot_block_diagram",
     "drawing_data",
     "read_drawing_data",
+    "save_drawing",
     "save_schematics",
 ]
 
@@ -974,9 +975,17 @@ def read_drawing_data(path) -> dict:
     return json.loads(text)
 
 
-def _save(fig, path: Path, name: str, dpi: int) -> Path:
+def save_drawing(fig, path, dpi: int = 100) -> Path:
+    """Write a figure of this module as PNG (atomically) with its :func:`drawing_data`
+    in a text chunk, named after the file (read it with :func:`read_drawing_data`).
+
+    Returns
+    -------
+    Path
+    """
+    path = Path(path)
     doc = json.dumps(
-        {"format": DRAWING_FORMAT, "figure": name, "elements": drawing_data(fig)},
+        {"format": DRAWING_FORMAT, "figure": path.stem, "elements": drawing_data(fig)},
         sort_keys=True,
         separators=(",", ":"),
     )
@@ -1016,7 +1025,7 @@ def save_schematics(
     for name, draw in zip(names, draws):
         fig = draw(config)
         try:
-            out.append(_save(fig, folder / name, Path(name).stem, dpi))
+            out.append(save_drawing(fig, folder / name, dpi))
         finally:
             plt.close(fig)
     return out
