@@ -501,6 +501,15 @@ BLOCK_CODE = {
 _TOP, _BOTTOM, _ROW_H = 5.6, 1.45, 1.9
 
 
+def _rate_text(config) -> str:
+    """The controller's sample rate as the diagram prints it (``1 kHz``, ``500 Hz``)."""
+    from ..config import load_config
+
+    cfg = load_config(config) if isinstance(config, str) else config
+    rate = 1.0 / cfg.control.sample_time
+    return f"{rate / 1000:g} kHz" if rate >= 1000 else f"{rate:g} Hz"
+
+
 def block_diagram(config="paper") -> tuple[tuple[Block, ...], tuple[Edge, ...]]:
     """The blocks and edges of Fig 4 for a configuration.
 
@@ -526,8 +535,7 @@ def block_diagram(config="paper") -> tuple[tuple[Block, ...], tuple[Edge, ...]]:
         if c.internal_forces == "qp"
         else ("minimum-norm voltages", "(internal_forces = min_norm)")
     )
-    rate = 1.0 / c.sample_time
-    rate_text = f"{rate / 1000:g} kHz" if rate >= 1000 else f"{rate:g} Hz"
+    rate_text = _rate_text(cfg)
     saturation = (
         f"clamped to $\\pm V_t$ = {motors.V_t:g} V"
         if motors.saturate
@@ -874,7 +882,8 @@ def plot_block_diagram(config="paper", fig=None):
         width - 0.1,
         -0.5,
         "blue: the controller (nominal model), orange: the plant (true parameters), green: "
-        "measurement; solid edges every sample (1 kHz), dashed at touchdowns; names relative to "
+        f"measurement; solid edges every sample ({_rate_text(config)}), dashed at touchdowns; "
+        "names relative to "
         "the package fuzzyquad",
         ha="right",
         va="bottom",
