@@ -139,25 +139,33 @@ def test_rerun_reuses_and_a_corrupt_or_foreign_cache_is_recomputed(report):
         "computed": 0,
     }
     assert again["scenarios"] == res["scenarios"] and again["poincare"] == res["poincare"]
+    # the same numbers and runs: the drawn files are reused, not drawn again
+    assert "reused the figures, viewers and animations" in (out / "log.txt").read_text()
+    for part in ("figures", "viewers", "animations"):
+        assert again[part] == res[part]
+    # a file that is not as it was written is drawn again, with the same bytes
+    png = out / res["figures"]["fig05_memberships"]["file"]
+    drawn = png.read_bytes()
+    png.write_bytes(drawn[:-1])
     cache = out / "cache"
-    run = sorted(cache.glob("run-*.npz"))[0]
-    run.write_bytes(run.read_bytes()[:100])  # truncated
-    poincare = sorted(cache.glob("poincare-*.json"))[0]
-    doc = json.loads(poincare.read_text())
-    doc["cache_key"] = "0" * 20  # foreign
-    poincare.write_text(json.dumps(doc))
-    # JSON of another shape (it raised AttributeError) and bytes that are not UTF-8: recomputed too
-    others = [
-        p for p in sorted(cache.glob("*.json")) if not p.name.startswith("run-") and p != poincare
-    ]
-    assert len(others) >= 2
-    others[0].write_text("[1, 2]")
-    others[1].write_bytes(b"\xff\xfe")
+    runs = sorted(cache.glob("run-*.npz"))
+    runs[0].write_bytes(runs[0].read_bytes()[:100])  # truncated
+    header = runs[1].with_suffix(".json")
+    doc = json.loads(header.read_text())
+    doc["meta"]["cache_key"] = "0" * 20  # foreign
+    header.write_text(json.dumps(doc))
+    # JSON of another shape (it raised AttributeError) and bytes that are not UTF-8: recomputed
+    # too (two Poincare analyses, which the two workers compute side by side)
+    analyses = sorted(cache.glob("poincare-*.json"))
+    assert len(analyses) >= 2
+    analyses[0].write_text("[1, 2]")
+    analyses[1].write_bytes(b"\xff\xfe")
     third = reproduce(out, quick=True, quiet=True)
     assert third["cache"]["computed"] == 4
     assert third["scenarios"] == res["scenarios"] and third["poincare"] == res["poincare"]
     log = (out / "log.txt").read_text()
     assert "unreadable" in log and "foreign key" in log and "not a cache entry" in log
+    assert "missing or changed, drawing the figures again" in log and png.read_bytes() == drawn
 
 
 def test_animation_frames(tmp_path):

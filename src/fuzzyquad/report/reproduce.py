@@ -86,10 +86,12 @@ class Cache:
         self.force, self.log = force, log
         self.hits = self.misses = 0
         self.fresh: set[str] = set()  # keys computed in this run
+        self.used: set[str] = set()  # every key asked for in this run
 
     def run(self, label, key, compute, keep_every: int = 10):
         """A run's summary (exact) and a copy with every ``keep_every``-th sample (for the
         figures and viewers), from the cache or computed; only the copy is stored."""
+        self.used.add(key)
         stem = self.folder / f"run-{key}"
         if not self.force and stem.with_suffix(".json").exists():
             try:
@@ -174,6 +176,7 @@ class Cache:
 
     def json(self, label, key, compute):
         """An analysis's value (JSON), from the cache or computed."""
+        self.used.add(key)
         if key in self.fresh:  # computed by prefetch in this run
             self.misses += 1
             return json.loads(self._json_path(label, key).read_text())["value"]
@@ -186,6 +189,51 @@ class Cache:
         value = compute()
         self._store(label, key, value)
         return value
+
+    def pages(self, key, out: Path):
+        """What the figures, viewers and animations of ``key`` are (the dict
+        :meth:`store_pages` stored), when every file is in ``out`` as it was written; else
+        None (they must be drawn)."""
+        path = self.folder / PAGES_MANIFEST
+        if self.force or not path.exists():
+            return None
+        try:
+            stored = json.loads(path.read_text())
+            if stored["key"] != key:
+                return None
+            for name, digest in stored["files"].items():
+                if _digest(out / name) != digest:
+                    self.log(f"{name}: missing or changed, drawing the figures again")
+                    return None
+            made = stored["made"]
+        except (ValueError, OSError, KeyError, TypeError, AttributeError) as exc:
+            self.log(f"cache {path.name}: unreadable ({exc}), drawing the figures again")
+            return None
+        self.log(f"reused the figures, viewers and animations ({len(stored['files'])} files)")
+        return made
+
+    def store_pages(self, key, out: Path, made: dict, files: list[str]) -> None:
+        """Record that ``files`` (relative to ``out``) are what ``key``'s inputs draw."""
+        write_atomic(
+            self.folder / PAGES_MANIFEST,
+            json.dumps(
+                {"key": key, "made": made, "files": {f: _digest(out / f) for f in files}},
+                indent=1,
+            ),
+        )
+
+
+#: The record of the drawn files in the cache folder: a rerun whose runs and numbers are
+#: the ones the files were drawn from (and whose code is the same) reuses them.
+PAGES_MANIFEST = "pages.manifest"
+
+
+def _digest(path: Path) -> str | None:
+    """The SHA-256 of a file's bytes, None when it cannot be read."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
 
 
 def _mujoco_verdict(cfg, ctrl, name, duration) -> dict:
@@ -406,10 +454,21 @@ def reproduce(
                 },
             }
     # ---------------------------------------------------------------- figures and pages
-    figures = _figures(out, runs, results, quiet)
-    results["figures"] = figures
-    results["viewers"] = _viewers(out, runs)
-    results["animations"] = _animations(out, runs, cache, duration, quiet)
+    failing = _failing_run(cache, duration)
+    # the drawn files follow from the numbers, the runs (by their keys) and the code
+    pages_key = cache_key("pages", results=results, runs=sorted(cache.used))
+    made = cache.pages(pages_key, out)
+    if made is None:
+        made = {
+            "figures": _figures(out, runs, results, quiet),
+            "viewers": _viewers(out, runs),
+            "animations": _animations(out, runs, failing),
+        }
+        files = [f["file"] for f in made["figures"].values()]
+        files += list(made["viewers"].values())
+        files += [f for a in made["animations"].values() for f in a["files"]]
+        cache.store_pages(pages_key, out, made, files)
+    results.update(made)
     results["cache"] = {"reused": cache.hits, "computed": cache.misses}
     results["wall_s"] = time.perf_counter() - t_start
     write_atomic(out / "results.json", json.dumps(results, indent=1, default=_jsonable))
@@ -436,11 +495,9 @@ def _viewers(out: Path, runs) -> dict:
     return made
 
 
-def _animations(out: Path, runs, cache, duration, quiet) -> dict:
-    """Fig 10 (the nominal walk) and an analogue of Fig 17 (a run that fails: a 300 N m push,
-    beyond the margin), as GIFs (and MP4 with ffmpeg)."""
+def _failing_run(cache, duration):
+    """The run of Fig 17's analogue: the nominal walk pushed by 300 N m, beyond the margin."""
     from ..sim import TorquePulse
-    from .animation import animate
 
     cfg = load_config("paper")
     push = (TorquePulse(min(3.0, duration / 2), 0.15, 300.0),)
@@ -459,6 +516,14 @@ def _animations(out: Path, runs, cache, duration, quiet) -> dict:
         lambda: simulate(cfg, "fuzzy", duration, push, 0, scenario="push-300"),
         keep_every=1,
     )
+    return failing
+
+
+def _animations(out: Path, runs, failing) -> dict:
+    """Fig 10 (the nominal walk) and an analogue of Fig 17 (``failing``: a run that fails),
+    as GIFs (and MP4 with ffmpeg)."""
+    from .animation import animate
+
     made = {}
     for name, r, fps in (
         ("fig10_walk", runs["paper", "nominal", "fuzzy"], 5.0),
