@@ -87,6 +87,8 @@ class StrideMap:
         Threads of :meth:`map_many` (the compiled cycle runs without the GIL); default
         the usable cores. Use 1 inside processes that already share the cores.
 
+    Notes
+    -----
     ``P = StrideMap(...)``; ``P(x)`` runs one compiled gait cycle from the section
     state ``x`` (:data:`COORDINATES`) to the same touchdown one cycle later and returns
     its section coordinates, translation removed. A cycle that fails (a failure status,
