@@ -14,9 +14,6 @@ exclude_docs: |
   *.py
   performance.json
 
-not_in_nav: |
-  profile-notes.md
-
 validation:
   nav:
     omitted_files: warn
@@ -76,3 +73,7 @@ nav:
       - Sweeps: api/sweep.md
       - Figures and report: api/report.md
       - Errors: api/errors.md
+  # notes for whoever works on the code; no user page links to them
+  - Development:
+      - Performance history: dev/performance-history.md
+      - Profile notes: dev/profile-notes.md

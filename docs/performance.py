@@ -144,8 +144,7 @@ def profile(r: dict, b: dict | None) -> list[str]:
         "From the kernels above, for the nominal 20 s walk (1 kHz control, "
         f"{r['substeps']} Runge-Kutta-Nystrom step per sample, {r['touchdowns']} touchdowns in "
         f"{r['samples']} samples, {r.get('touchdown_steps', 'uncounted')} steps to locate the touchdowns); "
-        "the rest is the measured loop time minus the parts. The other profile, from a profiler, is "
-        "`docs/profile-notes.md` (written with the kernel optimizations).",
+        "the rest is the measured loop time minus the parts.",
         "",
         "| part | µs per sample | share of the loop |",
         "| --- | --- | --- |",
@@ -179,7 +178,7 @@ def profile(r: dict, b: dict | None) -> list[str]:
         "estimate: the kernels are timed here over states spread over the walk, while the loop calls them on "
         "consecutive states (the caches and the QP's active sets may differ), two of the four stages "
         "turn the first stage's link directions instead of computing them (about a fifth of an "
-        "evaluation, `docs/profile-notes.md`), and the first stage of each sample takes the mass matrix, bias "
+        "evaluation), and the first stage of each sample takes the mass matrix, bias "
         "forces and constraint basis the controller computed (the nominal walk: one model, no noise; about a "
         "third of an evaluation), so the stages' line overstates them; the rest, a difference, takes up any "
         "such discrepancy.",
@@ -208,15 +207,10 @@ def render(data: dict) -> str:
         "```",
         "",
         f"(about {data['wall_s'] / 60:.0f} minutes here: the full benchmark suite, `fuzzyquad bench --json`, "
-        "then the scaling measurements). Every figure of this machine below was measured by that run; the only "
-        "numbers typed in are the history of the speed-ups, marked as such, from `docs/profile-notes.md`. "
+        "then the scaling measurements). Every figure of this machine below was measured by that run. "
         "`fuzzyquad bench` alone prints the same suite as a table (`--json` for scripts, `--quick` skips the "
         "stability tools, the sweeps and `reproduce`); the older per-topic benchmarks "
         "(`python -m fuzzyquad.bench model|walk|stability|plants`) still run.",
-        "",
-        "After editing a kernel, delete the on-disk numba cache first (`find src/fuzzyquad -name '*.nb[ic]' "
-        "-delete`): it does not notice a change in a callee kernel of another module, so the benchmark "
-        "wrappers and the loop could run the kernels as they were.",
         "",
         f"Measured {r['date']} on {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), "
         f"{m['platform']}; Python {v['python']}, numpy {v['numpy']}, numba {v['numba']} (llvmlite "
@@ -236,48 +230,7 @@ def render(data: dict) -> str:
         f"end to end and the walk's peak memory in a fresh process. The spreads (min, max) are "
         f"in `docs/performance.json`. Single runs varied: the {ws['n']} native walks took {ws['min']:.3f} to "
         f"{ws['max']:.3f} s ({(ws['max'] - ws['min']) / ws['median']:.0%} of their median), the MuJoCo ones "
-        f"{ms['min']:.2f} to {ms['max']:.2f} s ({(ms['max'] - ms['min']) / ms['median']:.0%}). "
-        "History (figures of earlier commits, from `docs/profile-notes.md`, not of this run): the kernels "
-        "measured here include the optimizations logged there: leg-wise "
-        "products with the constraint basis and the contact Jacobians and one compiled copy of each kernel "
-        "(paired against the code before them: the loop 1.08x faster by the median of paired ratios, 1.11x "
-        "by the minima, the first compilation 41% shorter), "
-        "then the link directions of the state after a sample computed once instead of five times (1.04x "
-        "more, in interleaved pairs), the controller's fit reusing those of leg odometry (1.08x for both "
-        "against the code before them, median of paired ratios) and fewer copies on the Python side of "
-        "`simulate`; then the minimum-norm voltages' QR with `Q` accumulated transposed, the later "
-        "stages' link directions turned from the first stage's, and leg odometry reusing the state's "
-        "directions without noise (1.07x for the first two, paired walks); then, when plant and "
-        "controller share one model and nothing is measured with noise, each sample's first stage taking the "
-        "mass matrix, bias forces and constraint basis the controller computed at the same angles and "
-        "rates (1.03x in paired walks, bit for bit the same walk), and the controller's contact forces "
-        "solved foot by foot from each stance leg's 2 x 2 Jacobian instead of the least-squares system of "
-        "all stance feet (1.08-1.11x in paired walks), and the minimum-norm voltages with the swing leg's "
-        "two motors solved apart (a 6 x 3 QR instead of 8 x 5; 1.00-1.02x); then the classical RK4 "
-        "replaced by the fourth-order Runge-Kutta-Nystrom method, whose second and third stages share "
-        "their positions, so the third reuses the angles' part of the second (about half an evaluation; "
-        "1.04x in paired walks, 4e-11 rad from a 16-step reference against RK4's 3e-11); then touchdowns "
-        "located by false position (the Illinois method) instead of bisection, 9 steps each instead of "
-        "about 36 (3% of a walk's steps); then the gait planner's inverse kinematics with the legs' sines "
-        "and cosines from the geometry instead of six trigonometric calls a leg (the plan 0.47 µs a sample "
-        "instead of 0.70-0.77; the loop 1.01-1.04x in three-tree rounds). The MuJoCo-plant walk itself became 3.4-3.7x faster in the same "
-        "round (in alternating processes; its records passed to the kernels as one-element arrays, which "
-        "numba unboxes without building a memoryview's format string, and its per-sample arithmetic "
-        "compiled), so `speedup_vs_mujoco` fell from 25 in the run before to what is above. That is far "
-        "from the 2x aimed at; that page says where the time of a sample is, why no single step dominates it, "
-        "and where the first compilation's time goes. The first compilation compiles each kernel once, "
-        "where literal arguments (event codes, sizes) and then record fields of different shapes had made "
-        "numba compile several copies, and the loop's thin steps are inlined into their callers (for the "
-        "nominal scenario 160 -> 123 -> 86 specializations; 74 -> 49 s, then 52-61 -> 37-41 s, in "
-        "interleaved runs); simulations and stride maps "
-        "share one compiled loop (a stride map after a simulation no longer compiles the loop again). The "
-        "Poincare analysis runs the stride maps of each "
-        "Jacobian side by side on threads (the compiled cycle releases the GIL; each thread takes the next "
-        "cycle not yet taken), with the same results bit for bit as on one thread, and its Newton step "
-        f"uses a forward-difference Jacobian ({r['poincare_evaluations']} cycles in this run; 146 with the "
-        f"central one it used before). The margin search runs its three bisections side by side on "
-        "threads, the mass check's stride maps on the usable cores, instead of in three processes (the "
-        "same margins bit for bit; about 1.35x in three alternating pairs).",
+        f"{ms['min']:.2f} to {ms['max']:.2f} s ({(ms['max'] - ms['min']) / ms['median']:.0%}).",
         "",
     ]
     if la["start"][0] >= m["cores"] or la["end"][0] >= m["cores"]:

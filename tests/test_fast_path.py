@@ -1,9 +1,9 @@
 """The fast path of the loop against reference formulations and the run before it.
 
-The speed-ups of docs/profile-notes.md (leg-wise products with the constraint basis and
-the contact Jacobians, one specialization of the RK4 stage, element-wise copies, Jacobi
-eigenvalues on the rank-deficient path, the later RK4 stages' link directions turned from
-the first's) change the order of a few floating-point operations and nothing else; these
+The speed-ups of the compiled loop (docs/dev/profile-notes.md: leg-wise products with
+the constraint basis and the contact Jacobians, one specialization of the RK4 stage,
+element-wise copies, Jacobi eigenvalues on the rank-deficient path, the later RK4 stages'
+link directions turned from the first's) change the order of a few floating-point operations and nothing else; these
 tests hold them to that.
 """
 

@@ -345,7 +345,7 @@ def stance_accelerations_k(A, mask, d, qd, J, qdd_p):
     """``qdd_p`` of :func:`constraint_basis_k` alone, at the rates ``qd``, from the foot
     Jacobians ``J`` it left (they depend on the angles only); zero off the stance legs.
     The same arithmetic as there, written out again: a call per leg, or this kernel
-    called from there, made the full evaluation 10-20% slower (docs/profile-notes.md)."""
+    called from there, made the full evaluation 10-20% slower."""
     for k in range(N_Q):
         qdd_p[k] = 0.0
     r = np.int64(0)

@@ -4,7 +4,7 @@ numba compiles a kernel the first time it is called and keeps its machine code i
 on-disk cache (:func:`fuzzyquad._jit.kernel_cache_dir`, a folder named by the kernels'
 sources); later processes load it in about a second. The first compilation itself runs on one core:
 35-55 s on the 2-core machine of docs/performance.md, because every level of the call
-chain optimizes and emits again everything it links in (docs/profile-notes.md).
+chain optimizes and emits again everything it links in.
 
 :func:`precompile` fills the cache with the work split in two. A forked helper process
 compiles the controller (``control_k`` with everything below it, and leg odometry) and

@@ -504,7 +504,7 @@ def rkn4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     everything that depends on the angles alone (``KNOWN_POSITION``: the constraint
     basis, the foot Jacobians, the mass matrix and the Cholesky factor of the reduced
     one), about half of an evaluation. Both are fourth order; on the nominal walk the
-    two are within 4e-11 rad of a 16-step reference (docs/profile-notes.md).
+    two are within 4e-11 rad of a 16-step reference.
 
     The accelerations and contact forces of the four stages are left in the rows of
     ``sim_ws.stage`` and ``sim_ws.stage_forces`` (the first: those at the start of the
