@@ -54,7 +54,9 @@ plugins:
 
 nav:
   - Home: index.md
+  - Install: install.md
   - Tutorial: tutorial.md
+  - User guide: guide.md
   - Command line: cli.md
   - Studies:
       - The paper's scenarios: scenarios.md
@@ -64,7 +66,7 @@ nav:
   - Paper map: paper-map.md
   - Design: design.md
   - API reference:
-      - api/index.md
+      - Overview: api/index.md
       - Parameters and configuration: api/parameters.md
       - Robot model: api/model.md
       - Gait and control: api/control.md

@@ -1,15 +1,22 @@
-"""docs/tutorial.md runs: every python block, in order, in one namespace."""
+"""docs/tutorial.md runs: every python block, in order, in one namespace; and so does the
+README's example."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
-TUTORIAL = Path(__file__).resolve().parents[1] / "docs" / "tutorial.md"
+ROOT = Path(__file__).resolve().parents[1]
+TUTORIAL = ROOT / "docs" / "tutorial.md"
+README = ROOT / "README.md"
+
+
+def _python_blocks(path: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", path.read_text(), flags=re.S)
 
 
 def test_every_code_block_runs(tmp_path, monkeypatch):
-    blocks = re.findall(r"```python\n(.*?)```", TUTORIAL.read_text(), flags=re.S)
+    blocks = _python_blocks(TUTORIAL)
     assert len(blocks) >= 7  # robot, parameter, walk, plot, Poincare, margin, perturbation
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
@@ -20,3 +27,18 @@ def test_every_code_block_runs(tmp_path, monkeypatch):
         tmp_path / "nominal_fuzzy.npz"
     ).exists()
     assert namespace["heavy"].total_mass == 58.0
+
+
+def test_the_readme_example_runs_and_prints_what_it_says(tmp_path, monkeypatch, capsys):
+    """The README's one python block, about ten lines: both controllers walk the 200 N m
+    push, and the printed worst tracking errors are the ones its comment shows (the same
+    as docs/scenarios.md's push-200 row)."""
+    (block,) = _python_blocks(README)
+    assert len(block.strip().splitlines()) <= 12
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(block, f"{README.name} example", "exec"), namespace)
+    printed = capsys.readouterr().out.split("\n")
+    expected = re.search(r"^# (fuzzy .*)$", block, flags=re.M).group(1).split(" / ")
+    assert [line for line in printed if line] == expected
+    assert namespace["result"].ok and (tmp_path / "push.npz").exists()
