@@ -77,5 +77,6 @@ nav:
       - Errors: api/errors.md
   # notes for whoever works on the code; no user page links to them
   - Development:
+      - dev/contributing.md
       - Performance history: dev/performance-history.md
       - Profile notes: dev/profile-notes.md
