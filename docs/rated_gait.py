@@ -14,12 +14,16 @@ settings, and in the unlimited one every motor's peak stays within the rating wi
 margin (<= 43.2 V), so that the rating is respected by the gait itself and not only by the
 limiter. Among those, the fastest (step length / cycle time) is chosen; ties go to the
 lower peak voltage. When no gait qualifies, the closest one is kept: among the gaits
-that walk in every setting, the one with the lowest unlimited peak. The table of every
-scanned gait goes to docs/motors.md between the markers; ``--dry`` prints it instead.
+that walk in every setting, the one with the lowest unlimited peak. A summary (the rule,
+the outcome, the chosen gait and the few nearest to it) goes to docs/motors.md between
+the markers, every scanned gait to docs/data/rated-gait-search.csv; ``--dry`` prints both
+instead.
 """
 
 from __future__ import annotations
 
+import csv
+import io
 import itertools
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -95,7 +99,67 @@ def search(workers: int = 2):
     return rows, closest, False
 
 
+#: Where every scanned gait goes (the page shows a summary and links it).
+CSV = Path(__file__).parent / "data" / "rated-gait-search.csv"
+#: The CSV's columns, the values printed as on the page.
+COLUMNS = (
+    "knee",
+    "hip_height_m",
+    "step_length_m",
+    "swing_time_s",
+    "support_time_s",
+    "touchdown_speed_m_s",
+    "speed_m_s",
+    "unlimited_peak_V",
+    "rated_time_limited_s",
+    "status",
+    "qualifies",
+)
+#: Rows of the page's table: the chosen gait and those that walk with the next lowest peaks.
+SHOWN = 5
+
+
+def _ordered(rows):
+    """Qualifying gaits first, then by speed (fastest first) and unlimited peak."""
+    return sorted(
+        rows, key=lambda r: (not r["qualifies"], -r.get("speed", 0.0), r.get("peak_unlimited", 0.0))
+    )
+
+
+def _cells(r, best) -> list[str]:
+    """One gait's values as printed, in the order of :data:`COLUMNS`."""
+    gait = [
+        r["knee"],
+        str(r["hip_height"]),
+        str(r["step_length"]),
+        str(r["swing_time"]),
+        str(r["support_time"]),
+        str(r["touchdown_speed"]),
+    ]
+    if r["status"] == "out of reach":
+        return gait + ["", "", "", "out of reach", "no"]
+    return gait + [
+        f"{r['speed']:.4f}",
+        f"{r['peak_unlimited']:.1f}",
+        f"{r['limited_s']:.3f}",
+        r["status"],
+        "chosen" if r is best else ("yes" if r["qualifies"] else "no"),
+    ]
+
+
+def csv_text(rows, best) -> str:
+    """Every scanned gait, one CSV row each (:data:`COLUMNS`)."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for r in _ordered(rows):
+        writer.writerow(_cells(r, best))
+    return out.getvalue()
+
+
 def table(rows, best, qualified) -> str:
+    """The page's summary between the markers: the rule, the outcome, the chosen gait and
+    the few gaits nearest to it; the whole search is the CSV (:func:`csv_text`)."""
     lines = [
         BEGIN,
         "",
@@ -105,6 +169,7 @@ def table(rows, best, qualified) -> str:
         "",
     ]
     n_ok = sum(1 for r in rows if r.get("status") == "ok")
+    n_out = sum(1 for r in rows if r.get("status") == "out of reach")
     if best is None:
         lines.append("No gait in the searched range walks.")
     else:
@@ -125,26 +190,39 @@ def table(rows, best, qualified) -> str:
         )
     lines += [
         "",
-        "| knee | H_h (m) | S_L (m) | T_s (s) | T_sup (s) | v_td (m/s) | speed (m/s) | unlimited peak (V) | "
-        "rated: time limited (s) | status | qualifies |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |",
+        f"Of the {len(rows)} gaits, {n_ok} walk in every setting, {len(rows) - n_ok - n_out} end "
+        f"with a failure status in at least one, and {n_out} are out of the legs' reach."
+        + (
+            f" The chosen gait and the {SHOWN - 1} others that walk in every setting with the "
+            "lowest unlimited peaks:"
+            if best is not None
+            else ""
+        ),
     ]
-    for r in sorted(
-        rows, key=lambda r: (not r["qualifies"], -r.get("speed", 0.0), r.get("peak_unlimited", 0.0))
-    ):
-        if r["status"] == "out of reach":
-            lines.append(
-                f"| {r['knee']} | {r['hip_height']} | {r['step_length']} | {r['swing_time']} | "
-                f"{r['support_time']} | {r['touchdown_speed']} | - | - | - | out of reach | no |"
-            )
-            continue
-        lines.append(
-            f"| {r['knee']} | {r['hip_height']} | {r['step_length']} | {r['swing_time']} | "
-            f"{r['support_time']} | {r['touchdown_speed']} | {r['speed']:.4f} | {r['peak_unlimited']:.1f} | "
-            f"{r['limited_s']:.3f} | "
-            f"{r['status']} | {'**chosen**' if r is best else ('yes' if r['qualifies'] else 'no')} |"
-        )
-    lines += ["", END]
+    walking = [best] if best is not None else []
+    walking += sorted(
+        (r for r in rows if r.get("status") == "ok" and r is not best),
+        key=lambda r: (r["peak_unlimited"], -r["speed"]),
+    )[: SHOWN - len(walking)]
+    if walking:
+        lines += [
+            "",
+            "| knee | H_h (m) | S_L (m) | T_s (s) | T_sup (s) | v_td (m/s) | speed (m/s) | "
+            "unlimited peak (V) | rated: time limited (s) | status | qualifies |",
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | --- |",
+        ]
+        for r in walking:
+            cells = _cells(r, best)
+            if cells[-1] == "chosen":
+                cells[-1] = "**chosen**"
+            lines.append("| " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        f"Every scanned gait, with its speed, unlimited peak, time at the limit and the statuses "
+        f"of the runs that failed: [{CSV.parent.name}/{CSV.name}]({CSV.parent.name}/{CSV.name}).",
+        "",
+        END,
+    ]
     return "\n".join(lines)
 
 
@@ -154,6 +232,7 @@ def main(argv=None) -> None:
     text = table(rows, best, qualified)
     if "--dry" in argv:
         print(text)
+        print(csv_text(rows, best), end="")
         return
     path = Path(__file__).parent / "motors.md"
     doc = path.read_text()
@@ -162,6 +241,8 @@ def main(argv=None) -> None:
     else:
         doc = doc.rstrip() + "\n\n## The `rated` gait\n\n" + text + "\n"
     path.write_text(doc)
+    CSV.parent.mkdir(exist_ok=True)
+    CSV.write_text(csv_text(rows, best))
     if best is not None:
         print(f"chosen: {best}")
 

@@ -1,10 +1,11 @@
 """The `rated` preset: Table 1's motors held to 48 V, the voltage-aware controller, the
-gait of the documented search (docs/rated_gait.py, docs/motors.md)."""
+gait of the documented search (docs/rated_gait.py, docs/motors.md and its table
+docs/data/rated-gait-search.csv)."""
 
 from __future__ import annotations
 
+import csv
 import importlib.util
-import re
 from pathlib import Path
 
 import numpy as np
@@ -50,32 +51,40 @@ def test_the_voltage_aware_controller_only_delays_the_end_of_a_saturated_gait():
     assert np.all(np.abs(aware.voltages) <= 48.0)
 
 
-def test_the_search_reproduces_its_chosen_row():
-    """The row of the chosen gait in docs/motors.md, recomputed by docs/rated_gait.py's own
-    evaluation (the whole search, 384 gaits, takes about 2 minutes: python docs/rated_gait.py)."""
+def _search():
     spec = importlib.util.spec_from_file_location("rated_gait", DOCS / "rated_gait.py")
     search = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(search)
-    text = (DOCS / "motors.md").read_text()
-    row = next(line for line in text.splitlines() if line.endswith("| **chosen** |"))
-    cells = [c.strip() for c in row.strip("|").split("|")]
+    return search
+
+
+def test_the_search_reproduces_its_chosen_row():
+    """The row of the chosen gait in docs/data/rated-gait-search.csv, recomputed by
+    docs/rated_gait.py's own evaluation (the whole search, 384 gaits, takes about 2
+    minutes: python docs/rated_gait.py); docs/motors.md's summary states that row and
+    links the CSV."""
+    search = _search()
+    with open(search.CSV, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0]) == search.COLUMNS
+    (chosen,) = [r for r in rows if r["qualifies"] == "chosen"]
     gait = {
-        "knee": cells[0],
-        "hip_height": float(cells[1]),
-        "step_length": float(cells[2]),
-        "swing_time": float(cells[3]),
-        "support_time": float(cells[4]),
-        "touchdown_speed": float(cells[5]),
+        "knee": chosen["knee"],
+        "hip_height": float(chosen["hip_height_m"]),
+        "step_length": float(chosen["step_length_m"]),
+        "swing_time": float(chosen["swing_time_s"]),
+        "support_time": float(chosen["support_time_s"]),
+        "touchdown_speed": float(chosen["touchdown_speed_m_s"]),
         **search.FIXED,
     }
     fresh = search.evaluate(gait)
-    assert fresh["status"] == cells[9] == "ok"
+    assert fresh["status"] == chosen["status"] == "ok"
     # the printed digits within one unit of their last place (a value on a rounding boundary
     # prints either way on another CPU), as the docs pages are compared (tests/test_docs.py)
     for value, cell in (
-        (fresh["speed"], cells[6]),
-        (fresh["peak_unlimited"], cells[7]),
-        (fresh["limited_s"], cells[8]),
+        (fresh["speed"], chosen["speed_m_s"]),
+        (fresh["peak_unlimited"], chosen["unlimited_peak_V"]),
+        (fresh["limited_s"], chosen["rated_time_limited_s"]),
     ):
         decimals = len(cell.partition(".")[2])
         assert abs(value - float(cell)) <= 10.0**-decimals, (value, cell)
@@ -96,7 +105,46 @@ def test_the_search_reproduces_its_chosen_row():
         gait["support_time"],
         gait["touchdown_speed"],
     )
-    assert re.search(r"No gait meets the rule", text)
+
+
+def test_the_motors_page_summarizes_the_search_table():
+    """docs/motors.md shows the search's outcome, not its 384 rows: the counts, the chosen
+    gait and the rows of its table are those of the CSV, the page links the CSV, and no
+    qualifying gait exists (the rule's verdict the preset's comment relies on)."""
+    search = _search()
+    with open(search.CSV, newline="") as f:
+        rows = list(csv.DictReader(f))
+    text = (DOCS / "motors.md").read_text()
+    summary = text[text.index(search.BEGIN) : text.index(search.END)]
+    assert f"{len(rows)} gaits" in summary and len(rows) == 384
+    walking = [r for r in rows if r["status"] == "ok"]
+    out_of_reach = [r for r in rows if r["status"] == "out of reach"]
+    assert f"**No gait meets the rule.** {len(walking)} walk 20 s" in summary
+    assert not any(r["qualifies"] == "yes" for r in rows)
+    assert (
+        f"Of the {len(rows)} gaits, {len(walking)} walk in every setting, "
+        f"{len(rows) - len(walking) - len(out_of_reach)} end with a failure status in at least "
+        f"one, and {len(out_of_reach)} are out of the legs' reach." in summary
+    )
+    (chosen,) = [r for r in rows if r["qualifies"] == "chosen"]
+    assert (
+        f"**Chosen** (the `rated` preset): knee {chosen['knee']}, hip height "
+        f"{chosen['hip_height_m']} m, step {chosen['step_length_m']} m, swing "
+        f"{chosen['swing_time_s']} s, support {chosen['support_time_s']} s, touchdown speed "
+        f"{chosen['touchdown_speed_m_s']} m/s: {chosen['speed_m_s']} m/s, unlimited peak "
+        f"{chosen['unlimited_peak_V']} V." in summary
+    )
+    assert float(chosen["unlimited_peak_V"]) == min(float(r["unlimited_peak_V"]) for r in walking)
+    # the page's table: a few rows, each a row of the CSV, the chosen one first
+    table = [line for line in summary.splitlines() if line.startswith("| ") and "---" not in line]
+    shown = [[c.strip() for c in line.strip("|").split("|")] for line in table[1:]]
+    assert 1 <= len(shown) <= search.SHOWN and shown[0][-1] == "**chosen**"
+    by_cells = {tuple(r.values()): r for r in rows}
+    for cells in shown:
+        cells[-1] = cells[-1].strip("*")
+        assert tuple(cells) in by_cells, cells
+    assert "](data/rated-gait-search.csv)" in summary
+    assert len(text.splitlines()) < 120
 
 
 def test_a_ground_the_controller_cannot_meet_is_not_blamed_on_the_rating():
