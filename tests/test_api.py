@@ -1,6 +1,6 @@
 """The public API and the layering of the package.
 
-The names users and other code rely on (the README, docs/design.md) must stay where they
+The names users and other code rely on (the README, docs/guide.md) must stay where they
 are; the package's layers import only downwards: parameters -> model -> control ->
 simulation -> report and CLI.
 """
@@ -159,8 +159,9 @@ def test_public_names():
 
 
 def test_public_api_in_use():
-    """The README's first lines, end to end: the numbers are the model's (54 kg, feet on
-    the ground, the holding voltages' forces carry the weight to 1e-9)."""
+    """The user guide's first lines (docs/guide.md), end to end: the numbers are the
+    model's (54 kg, feet on the ground, the holding voltages' forces carry the weight to
+    1e-9)."""
     robot = fq.load_robot("paper")
     assert robot.total_mass == 54.0
     q = fq.model.standing_pose(robot, height=1.05)
