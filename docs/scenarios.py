@@ -8,13 +8,12 @@ committed page equals a fresh generation.
 from __future__ import annotations
 
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 import fuzzyquad as fq
-from fuzzyquad._cores import usable_cores
+from fuzzyquad._cores import usable_cores, worker_pool
 
 CONTROLLERS = ("fuzzy", "backstepping")
 PRESETS = ("paper", "rated")
@@ -66,17 +65,26 @@ def run_all(presets=PRESETS):
     """``{preset: {(scenario, controller): (first scenario, summary)}}``; a run shared by
     two scenarios of a preset is run once.
 
-    The runs are independent, and the compiled loop releases the interpreter's lock, so
-    they run on as many threads as this process may use cores.
+    The runs are independent: they run in as many processes as this one may use cores
+    (the MuJoCo runs step the plant from Python, so threads would wait for each other).
     """
     first = {}
     for preset in presets:
         for name, sc in fq.SCENARIOS.items():
             for ctrl in CONTROLLERS:
                 first.setdefault((preset, sc.perturbations, ctrl), name)
-    with ThreadPoolExecutor(max_workers=usable_cores()) as pool:
-        jobs = {key: pool.submit(_run_pair, name, key[2], key[0]) for key, name in first.items()}
-        summaries = {key: job.result() for key, job in jobs.items()}
+    with worker_pool(usable_cores()) as pool:
+        jobs = {
+            (key, engine): pool.submit(
+                fq.run_scenario, name, key[2], DURATION, seed=0, config=key[0], engine=engine
+            )
+            for key, name in first.items()
+            for engine in ("mujoco", "native")  # the longer runs first
+        }
+        summaries = {
+            key: _summary(jobs[key, "native"].result(), jobs[key, "mujoco"].result())
+            for key in first
+        }
     return {
         preset: {
             (name, ctrl): (
@@ -90,12 +98,10 @@ def run_all(presets=PRESETS):
     }
 
 
-def _run_pair(name, ctrl, preset):
-    """The summary of one scenario's run, with the same run on MuJoCo as the plant."""
-    r = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset)
+def _summary(r, mj):
+    """The summary of a scenario's run ``r``, with the same run on MuJoCo as the plant."""
     summary = r.summary()
     summary["pulls_only_at_landings"] = _pulls_only_at_landings(r)
-    mj = fq.run_scenario(name, ctrl, DURATION, seed=0, config=preset, engine="mujoco")
     summary["mujoco"] = {
         "status": mj.status,
         "ended": float(mj.t[-1]),
