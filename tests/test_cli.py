@@ -154,24 +154,30 @@ def test_poincare_json(capsys):
 
 
 def test_margin_json(capsys):
-    """The margins of fixed-gain backstepping, bracketed by bisection (deterministic; measured:
-    mass +540% / +541% (foot lifted), push 285.2 / 289.1 N m (slipped), noise 0.0078 /
-    0.0117 (control failed)), each to its tolerance."""
+    """The margins of fixed-gain backstepping, bracketed by bisection: mass +540.0% / +541.0%
+    (foot lifted at 7.721 s), push 285.2 / 289.1 N m (slipped at 3.024 s), noise 0.0078 /
+    0.0117 (control failed at 3.092 s), measured.
+
+    Asserted exactly: a bisection on [0, bound] only halves intervals, so every point it
+    tries is bound * k / 2**n, a binary fraction computed without round-off, and the runs are
+    deterministic. The only way these numbers move is a trial whose verdict changes, which
+    moves a bracket end by at least the final bracket's width (0.0098, 3.9 N m, 0.0039):
+    the change this test is here to see."""
     assert main(["margin", "--json", "--controller", "backstepping"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["controller"] == "backstepping" and res["config"] == "paper"
-    for kind in ("mass", "push", "noise"):
+    got = {
+        kind: (res[kind]["survived"], res[kind]["failed"], res[kind]["reason"])
+        for kind in ("mass", "push", "noise")
+    }
+    assert got == {
+        "mass": (10.0 * 553 / 1024, 10.0 * 554 / 1024, "foot_lifted at t = 7.721 s"),
+        "push": (1000.0 * 73 / 256, 1000.0 * 74 / 256, "slipped at t = 3.024 s"),
+        "noise": (0.5 * 1 / 64, 0.5 * 3 / 128, "control_failed at t = 3.092 s"),
+    }
+    for kind in ("mass", "push", "noise"):  # each bracket within its search's tolerance
         m = res[kind]
-        assert set(m) >= {"survived", "failed", "tolerance", "reason", "bound_reached"}
-        assert m["failed"] - m["survived"] <= m["tolerance"]
-    assert res["mass"]["survived"] == pytest.approx(5.4004, abs=0.01)
-    assert res["push"]["survived"] == pytest.approx(285.16, abs=5.0)
-    assert res["noise"]["survived"] == pytest.approx(0.0078, abs=0.005)
-    assert [res[k]["reason"].split(" at ")[0] for k in ("mass", "push", "noise")] == [
-        "foot_lifted",
-        "slipped",
-        "control_failed",
-    ]
+        assert m["failed"] - m["survived"] <= m["tolerance"] and not m["bound_reached"]
 
 
 _NOTICE_SCRIPT = """
