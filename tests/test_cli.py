@@ -1,4 +1,5 @@
-"""The command line: the demo's numbers and JSON, export, errors."""
+"""The command line: the demo's numbers and JSON, export, every command through main(), the
+checks of every option, the exit codes, and docs/cli.md against the parser."""
 
 import json
 import subprocess
@@ -213,16 +214,65 @@ def test_compilation_notice_once_per_process_and_only_when_compiling(what, expec
     assert run.stderr.count(_COMPILE_NOTICE) == expected
 
 
-def test_simulate_out_lists_every_file_it_writes(tmp_path, capsys):
+def _main_json(argv):
+    """``main(argv)`` with --json outside a test's capsys (module fixtures): code, output."""
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(argv)
+    return code, json.loads(out.getvalue())
+
+
+@pytest.fixture(scope="module")
+def saved_walk(tmp_path_factory):
+    """``simulate nominal --duration 0.5 --out DIR``: 0.5 s of the walk, saved (the result
+    the animate and view tests read)."""
+    out = tmp_path_factory.mktemp("simulate") / "o"
+    code, res = _main_json(
+        ["simulate", "nominal", "--duration", "0.5", "--out", str(out), "--json"]
+    )
+    return out, code, res
+
+
+def test_simulate_out_lists_every_file_it_writes(saved_walk):
     """simulate --out writes the result (npz + json) and the summary, and names all three."""
-    out = tmp_path / "o"
-    assert main(["simulate", "nominal", "--duration", "0.5", "--out", str(out), "--json"]) == 0
-    written = json.loads(capsys.readouterr().out)["written"]
+    out, code, res = saved_walk
+    assert code == 0 and res["status"] == "ok" and res["ended_s"] == 0.5
     assert (
-        sorted(Path(w).name for w in written)
+        sorted(Path(w).name for w in res["written"])
         == sorted(p.name for p in out.iterdir())
         == ["nominal_fuzzy.json", "nominal_fuzzy.npz", "nominal_fuzzy_summary.json"]
     )
+
+
+def test_animate_and_view_a_saved_result(saved_walk, tmp_path, capsys):
+    """animate and view through main(): by default beside the result, the GIF with one frame
+    per 1/fps s of simulated time (0.5 s at 4 fps: t = 0, 0.25, 0.5), the viewer a page
+    that needs nothing from the network; with --output where it says."""
+    from PIL import Image
+
+    from fuzzyquad.report.animation import frame_indices
+
+    out, _, _ = saved_walk
+    stem = out / "nominal_fuzzy"
+    assert main(["animate", str(stem) + ".npz", "--fps", "4", "--json"]) == 0
+    written = json.loads(capsys.readouterr().out)["written"]
+    assert written[0] == str(stem) + ".gif" and set(written) <= {
+        str(stem) + ".gif",
+        str(stem) + ".mp4",  # with ffmpeg
+    }
+    r = fq.load_result(stem)
+    assert frame_indices(r, 4.0).tolist() == [0, 250, 500]
+    with Image.open(written[0]) as im:
+        assert im.n_frames == 3
+    assert main(["view", str(stem), "--output", str(tmp_path / "v" / "walk.html")]) == 0
+    assert capsys.readouterr().out == f"wrote {tmp_path / 'v' / 'walk.html'}\n"
+    page = (tmp_path / "v" / "walk.html").read_text()
+    assert page.lstrip().lower().startswith("<!doctype html") and "https://" not in page
+    assert main(["view", str(stem) + ".json", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["written"] == [str(stem) + ".html"]
 
 
 def test_ctrl_c_in_any_command_exits_130(monkeypatch, capsys):
@@ -283,3 +333,194 @@ def test_walk_duration_beyond_an_hour_is_bad_input(tmp_path, monkeypatch, capsys
     assert main(["simulate", "nominal", "--duration", "3601", "--config", "paper"]) == 2
     assert "duration: at most 3600 s" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+# ---------------------------------------------------------------- every option checked first
+#: A file where the tests below give a folder (a path "under" it cannot be made either).
+FILE = "a-file"
+
+#: (argv, the start of the message): every command's numeric and path options with a bad
+#: value; {tmp} is the test's folder, which holds only FILE.
+BAD_OPTIONS = [
+    (["walk", "--duration", "0"], "--duration: must be a positive number"),
+    (["walk", "--duration", "nan"], "--duration: must be a positive number"),
+    (["walk", "--duration", "3601"], "--duration: at most 3600 s"),
+    (["walk", "--seed", "-1"], "--seed: expected a non-negative integer"),
+    (["walk", "--controllers", "fuzzy,fuzzy"], "--controllers: fuzzy given twice"),
+    (["walk", "--controllers", ""], "--controllers: expected fuzzy and/or backstepping"),
+    (["walk", "--output", "{tmp}/a-file"], "--output: '{tmp}/a-file' is a file"),
+    (["walk", "--output", "{tmp}/a-file/o"], "--output: '{tmp}/a-file' is a file"),
+    (["walk", "--scenario", "nope"], "--scenario: unknown 'nope'; known: nominal"),
+    (["walk", "--config", "{tmp}/a-file"], "{tmp}/a-file"),
+    (["simulate", "nominal", "--duration", "inf"], "--duration: must be a positive number"),
+    (["simulate", "nominal", "--duration", "1e-5"], "--duration: at least one control sample"),
+    (["simulate", "mass-40", "--duration", "2"], "--duration: scenario mass-40"),
+    (["simulate", "nominal", "--seed", "-2"], "--seed: expected a non-negative integer"),
+    (["simulate", "nominal", "--out", "{tmp}/a-file"], "--out: '{tmp}/a-file' is a file"),
+    (["bench", "--config", "nope"], "unknown preset 'nope'"),
+    (["demo", "--height", "0"], "--height: expected the rear hip's height"),
+    (["demo", "--height", "nan"], "--height: expected the rear hip's height"),
+    (["export", "{tmp}"], "output: '{tmp}' is a folder"),
+    (["export", "{tmp}/robot.txt"], "output: '{tmp}/robot.txt': expected a name ending in .xml"),
+    (["export", "{tmp}/a-file/robot.xml"], "output: '{tmp}/a-file' is a file"),
+    (["poincare", "--step=-1e-6"], "--step: expected a positive finite step"),
+    (["poincare", "--mass", "-1"], "--mass: expected a fraction above -1"),
+    (["margin", "--duration", "3.15"], "--duration: must exceed 3.15 s"),
+    (["margin", "--duration", "nan"], "--duration:"),
+    (["margin", "--duration", "4000"], "--duration: at most 3600 s"),
+    (["reproduce", "--workers", "0"], "--workers: expected a positive integer"),
+    (["reproduce", "--workers", "100000"], "--workers: at most 4 per usable core"),
+    (["reproduce", "--out", "{tmp}/a-file"], "--out: '{tmp}/a-file' is a file"),
+    (["sweep", "{spec}", "--workers", "100000"], "--workers: at most 4 per usable core"),
+    (["sweep", "{spec}", "--out", "{tmp}/a-file"], "--out: '{tmp}/a-file' is a file"),
+    (["sweep", "{spec}", "--scheduler", "nowhere"], "scheduler"),
+    (["sweep", "{spec}", "--status", "{tmp}"], "--status: summarizes a sweep folder"),
+    (["sweep", "{tmp}/a-file"], "{tmp}/a-file"),
+    (["sweep", "--status", "{tmp}/none"], "{tmp}/none: no such sweep folder"),
+    (["sweep-plot", "{tmp}/none"], "{tmp}/none: no such sweep folder"),
+    (["animate", "{tmp}/r", "--output", "{tmp}"], "--output: '{tmp}' is a folder"),
+    (["animate", "{tmp}/r", "--output", "{tmp}/a-file/w.gif"], "--output: '{tmp}/a-file' is a"),
+    (["animate", "{tmp}/r"], "{tmp}/r: no saved result"),
+    (["view", "{tmp}/r", "--output", "{tmp}/a-file/w.html"], "--output: '{tmp}/a-file' is a"),
+    (["view", "{tmp}/r"], "{tmp}/r: no saved result"),
+]
+
+
+@pytest.mark.parametrize("argv, message", BAD_OPTIONS, ids=[" ".join(a) for a, _ in BAD_OPTIONS])
+def test_every_bad_option_exits_2_with_one_line_before_any_work(
+    argv, message, tmp_path, monkeypatch, capsys
+):
+    """Exit 2 and one line, ``fuzzyquad: error: `` and the option (or the file), before any
+    compilation and before the command's work starts (every command's function is replaced by
+    one that fails the test; animate, view and sweep --status read their input first, which
+    writes nothing); nothing is written."""
+    import fuzzyquad.cli as cli
+
+    spec = str(Path(__file__).resolve().parents[1] / "examples" / "sweep-mass-push.toml")
+    (tmp_path / FILE).write_text("not a folder")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(cli, "_compile_first", lambda quiet: pytest.fail("compiled"))
+    if argv[0] not in ("animate", "view") and "--status" not in argv:  # these read first
+        for name in dir(cli):
+            if name.startswith("cmd_"):
+                monkeypatch.setattr(cli, name, lambda args: pytest.fail("the command ran"))
+    argv = [a.format(tmp=tmp_path, spec=spec) for a in argv]
+    assert main(argv) == cli.EXIT_BAD_INPUT == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fuzzyquad: error: ") and err.count("\n") == 1, err
+    assert message.format(tmp=tmp_path) in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [FILE]
+
+
+@pytest.mark.parametrize(
+    "argv", [["walk", "--duration", "abc"], ["simulate"], ["demo", "--json", "x"], ["nope"]]
+)
+def test_usage_errors_exit_2(argv, capsys):
+    """argparse's own errors: SystemExit(2), its usage and message on stderr."""
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2 and "usage: fuzzyquad" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- exit codes
+def _raising(exc):
+    def command(args):
+        raise exc
+
+    return command
+
+
+def test_an_unexpected_exception_is_an_internal_error_exit_70(monkeypatch, capsys):
+    """A bug (any exception that is not one of fuzzyquad's errors) exits 70, not 1 as a failed
+    run does: one line naming the exception and its message's first line, pointing to
+    --debug; with --debug the traceback comes first, down to the raise."""
+    import fuzzyquad.cli as cli
+
+    monkeypatch.setattr(cli, "cmd_demo", _raising(RuntimeError("boom\nsecond line")))
+    assert main(["demo"]) == cli.EXIT_INTERNAL == 70
+    err = capsys.readouterr().err
+    assert err == (
+        "fuzzyquad: internal error in demo: RuntimeError: boom (a bug in fuzzyquad; rerun with "
+        "--debug for the traceback)\n"
+    )
+    assert main(["--debug", "demo"]) == 70
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback (most recent call last):\n")
+    assert "raise exc" in err and "RuntimeError: boom\nsecond line\n" in err
+    assert err.endswith(
+        "fuzzyquad: internal error in demo: RuntimeError: boom (a bug in fuzzyquad)\n"
+    )
+    # an exception of a module is named with it; one while printing the outcome is caught too
+    monkeypatch.setattr(cli, "cmd_demo", _raising(json.JSONDecodeError("bad", "x", 0)))
+    assert main(["demo"]) == 70
+    assert "json.decoder.JSONDecodeError: bad: line 1 column 1" in capsys.readouterr().err
+    monkeypatch.setattr(cli, "cmd_demo", lambda args: {"x": object()})
+    assert main(["demo", "--json"]) == 70
+    assert "TypeError: Object of type object is not JSON serializable" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "exc, code",
+    [
+        (fq.InputError("x: bad"), 2),
+        (fq.ConfigError("paper.toml: motor.R_a: must be > 0"), 2),
+        (FileNotFoundError(2, "No such file or directory", "f.toml"), 2),
+        (fq.AnalysisError("analyze: no fixed point"), 1),
+        (fq.SimulationFailed("fell", None), 1),
+        (ValueError("not one of ours"), 70),
+        (ZeroDivisionError("float division by zero"), 70),
+    ],
+)
+def test_documented_errors_keep_their_codes_and_debug_shows_their_traceback(
+    exc, code, monkeypatch, capsys
+):
+    import fuzzyquad.cli as cli
+
+    monkeypatch.setattr(cli, "cmd_demo", _raising(exc))
+    assert main(["demo"]) == code
+    plain = capsys.readouterr().err
+    assert plain.count("\n") == 1 and "Traceback" not in plain
+    assert main(["--debug", "demo"]) == code
+    debug = capsys.readouterr().err
+    assert debug.startswith("Traceback (most recent call last):\n")
+    assert debug.splitlines()[-1] == plain.replace(
+        "; rerun with --debug for the traceback", ""
+    ).rstrip("\n")
+
+
+def test_exit_codes_in_the_docstring_are_the_table():
+    """The module docstring lists EXIT_CODES, each code with its meaning word for word."""
+    import re
+
+    import fuzzyquad.cli as cli
+
+    doc = re.sub(r"\s+", " ", cli.__doc__.replace("``", "`"))
+    assert sorted(cli.EXIT_CODES) == [0, 1, 2, 70, 130, 143]
+    for code, meaning in cli.EXIT_CODES.items():
+        assert f"* `{code}`: {meaning}." in doc, code
+
+
+# ---------------------------------------------------------------- docs/cli.md
+def test_cli_page_is_generated_from_the_parser():
+    """docs/cli.md is cli.synopsis(): every command with every option (value, choices,
+    default, help) and the exit codes. Regenerate it with python docs/cli.py."""
+    import argparse
+
+    import fuzzyquad.cli as cli
+
+    page = Path(__file__).resolve().parents[1] / "docs" / "cli.md"
+    assert page.read_text() == cli.synopsis(), "docs/cli.md is stale: python docs/cli.py"
+    # what the page must hold: every option of every command, each with a help text
+    parser = cli.build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    sections = cli.synopsis().split("\n## ")
+    for name, sub in commands.choices.items():
+        section = next(s for s in sections if s.startswith(name + "\n"))
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help, (name, action.dest)
+            for option in action.option_strings or [action.metavar]:
+                assert f"`{option}`" in section, (name, option)
+    for code in cli.EXIT_CODES:
+        assert f"\n| {code} | " in sections[-1]

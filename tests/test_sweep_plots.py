@@ -113,8 +113,21 @@ def test_sweep_plot_command_on_a_sweep_folder(tmp_path, capsys):
     ]
     assert main(["sweep-plot", str(tmp_path / "s"), "--x", "push", "--curves", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["written"][0].endswith("survival-push.png")
-    assert main(["sweep-plot", str(tmp_path / "s"), "--x", "speed"]) == 2
     assert main(["sweep-plot", str(tmp_path / "nothing")]) == 2
+    capsys.readouterr()
+    # a bad --x, --y or --measure: one line naming it, before the output folder is made
+    for options, message in (
+        (["--x", "speed"], "--x: 'speed' is not a swept axis of this sweep (axes: perturbation:"),
+        (["--y", "speed"], "--y: 'speed' is not a swept axis"),
+        (["--x", "mass", "--y", "perturbation:mass"], "--y: the same axis as x"),
+        (["--measure", "speed"], "--measure: 'speed' was not measured in this sweep"),
+        (["--curves", "--measure", "max_tracking_error_rad"], "--measure: survival curves show"),
+    ):
+        argv = ["sweep-plot", str(tmp_path / "s"), "--out", str(tmp_path / "p"), *options]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("fuzzyquad: error: " + message) and err.count("\n") == 1, err
+        assert not (tmp_path / "p").exists()
 
 
 def test_baseline_panels_and_error_rows():

@@ -20,20 +20,36 @@ Subcommands:
 
 The commands that build a robot or run it (``walk``, ``simulate``, ``bench``, ``demo``,
 ``export``, ``poincare``, ``margin``) take ``--config PRESET_OR_TOML`` (``--preset`` is an
-alias). Exit codes: 0 success; 1 a run ended with a failure status (its results are still
-written) or an analysis could not be carried out (a stride map whose run failed, a fixed
-point not found); 2 bad input (a malformed preset, an unknown scenario, an unreadable
-file, a bad option or one beyond its limit, an output folder that is a file, a missing
-optional package), reported before anything is compiled, run or written, as one line on
-stderr; 130 stopped by Ctrl-C (a sweep keeps what it finished; the same command
-resumes); 143 stopped by SIGTERM, handled as Ctrl-C is. ``reproduce`` exits 0
-when some of its scenario runs end with a failure status: those are results of the study
-(the paper's failing cases among them), listed in its report.
+alias). Every option's value is checked before anything is compiled, run or written; a
+bad one is one line on stderr, ``fuzzyquad: error: --OPTION: ...``, naming the option (or
+the file and its field). ``--debug`` (before the command: ``fuzzyquad --debug walk``)
+prints the traceback of any error as well. :func:`synopsis` renders every command and
+option, and the exit codes, as Markdown (``docs/cli.md``; regenerate it with
+``python docs/cli.py``).
+
+Exit codes (:data:`EXIT_CODES`):
+
+* ``0``: success; ``reproduce`` also when some of its scenario runs end with a failure
+  status: they are results of the study (the paper's failing cases among them), listed in
+  its report.
+* ``1``: a run ended with a failure status (its results are still written), an analysis
+  could not be carried out (a stride map whose run failed, a fixed point not found), or a
+  sweep case raised or was lost (cases that fail physically are results).
+* ``2``: bad input: a malformed preset or TOML file, an unknown scenario, an unreadable
+  file, an option's value outside its range, an output folder that is a file, a missing
+  optional package; argparse's usage errors too. Reported before anything is compiled,
+  run or written, as one line on stderr.
+* ``70``: internal error: an unexpected exception, which is a bug in fuzzyquad (EX_SOFTWARE
+  of sysexits.h); one line on stderr naming it, ``--debug`` for the traceback.
+* ``130``: stopped by Ctrl-C (a sweep keeps what it finished; the same command resumes).
+* ``143``: stopped by SIGTERM, handled as Ctrl-C is (temporary files removed, a sweep's
+  finished cases kept).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 
@@ -54,6 +70,10 @@ __all__ = [
     "EXIT_BAD_INPUT",
     "EXIT_INTERRUPTED",
     "EXIT_TERMINATED",
+    "EXIT_INTERNAL",
+    "EXIT_CODES",
+    "build_parser",
+    "synopsis",
 ]
 
 EXIT_OK = 0
@@ -63,6 +83,27 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT, as shells report a command stopped by Ct
 EXIT_TERMINATED = (
     143  # 128 + SIGTERM, as shells report a command stopped by kill or a job scheduler
 )
+EXIT_INTERNAL = 70  # EX_SOFTWARE of sysexits.h: an unexpected exception, a bug
+
+#: Every exit code and what it means (the module docstring and docs/cli.md list them).
+EXIT_CODES = {
+    EXIT_OK: "success; `reproduce` also when some of its scenario runs end with a failure "
+    "status: they are results of the study (the paper's failing cases among them), listed in "
+    "its report",
+    EXIT_RUN_FAILED: "a run ended with a failure status (its results are still written), an "
+    "analysis could not be carried out (a stride map whose run failed, a fixed point not "
+    "found), or a sweep case raised or was lost (cases that fail physically are results)",
+    EXIT_BAD_INPUT: "bad input: a malformed preset or TOML file, an unknown scenario, an "
+    "unreadable file, an option's value outside its range, an output folder that is a file, "
+    "a missing optional package; argparse's usage errors too. Reported before anything is "
+    "compiled, run or written, as one line on stderr",
+    EXIT_INTERNAL: "internal error: an unexpected exception, which is a bug in fuzzyquad "
+    "(EX_SOFTWARE of sysexits.h); one line on stderr naming it, `--debug` for the traceback",
+    EXIT_INTERRUPTED: "stopped by Ctrl-C (a sweep keeps what it finished; the same command "
+    "resumes)",
+    EXIT_TERMINATED: "stopped by SIGTERM, handled as Ctrl-C is (temporary files removed, a "
+    "sweep's finished cases kept)",
+}
 
 
 class Interrupted(Exception):
@@ -556,10 +597,55 @@ def _check_folder(option: str, folder) -> None:
             return
 
 
+@contextlib.contextmanager
+def _options(*options: str):
+    """The library's checks name their parameters (``duration: ...``); on the command line
+    the message names the option (``--duration: ...``)."""
+    try:
+        yield
+    except InputError as exc:
+        message = str(exc)
+        for option in options:
+            bare = option.lstrip("-")
+            if message.startswith(bare + ":"):
+                raise InputError(option + message[len(bare) :]) from None
+        raise
+
+
+#: Local processes per usable core beyond which ``--workers`` is refused: more only queue
+#: on the same cores (and a typo such as 1000 would start a thousand processes).
+MAX_WORKERS_PER_CORE = 4
+
+
+def _check_workers(workers) -> None:
+    from ._cores import usable_cores
+
+    if workers is None:
+        return
+    if workers < 1:
+        raise InputError(f"--workers: expected a positive integer, got {workers}")
+    cap = MAX_WORKERS_PER_CORE * usable_cores()
+    if workers > cap:
+        raise InputError(
+            f"--workers: at most {MAX_WORKERS_PER_CORE} per usable core ({cap} here), got {workers}"
+        )
+
+
+def _check_output_file(option: str, given: str, written) -> None:
+    """An output file (``written``, the path the command writes for ``given``) that is not a
+    folder and whose folder can be made."""
+    from pathlib import Path
+
+    if Path(given).is_dir() or Path(written).is_dir():
+        raise InputError(f"{option}: {given!r} is a folder; give the file to write")
+    _check_folder(option, Path(written).parent)
+
+
 def _check_inputs(args) -> None:
     """Every command's input (preset or TOML, scenario, duration and seed, option
-    combinations, worker counts, sweep spec, the optional packages it needs), checked
-    before anything is compiled, run or written, so that bad input fails at once."""
+    combinations, worker counts, sweep spec, output files and folders, the optional
+    packages it needs), checked before anything is compiled, run or written, so that bad
+    input fails at once, as one line naming the option."""
     from .config import load_config
 
     cfg = load_config(args.config) if getattr(args, "config", None) is not None else None
@@ -567,11 +653,13 @@ def _check_inputs(args) -> None:
     if getattr(args, "scenario", None) is not None:
         from .sim.scenario import scenario
 
-        sc = scenario(args.scenario)
+        with _options("--scenario" if args.command == "walk" else "scenario"):
+            sc = scenario(args.scenario)
     if args.command in ("walk", "simulate"):
         from .sim.driver import check_duration_and_seed, check_perturbations_act
 
-        duration = check_duration_and_seed(args.duration, args.seed, cfg.control.sample_time)
+        with _options("--duration", "--seed"):
+            duration = check_duration_and_seed(args.duration, args.seed, cfg.control.sample_time)
         check_perturbations_act(sc.perturbations, duration, f"--duration: scenario {args.scenario}")
         if args.engine == "mujoco":
             from .sim.mujoco_engine import require_mujoco
@@ -581,6 +669,8 @@ def _check_inputs(args) -> None:
         for name in args.controllers:
             if name not in ("fuzzy", "backstepping"):
                 raise InputError(f"--controllers: expected fuzzy and/or backstepping, got {name!r}")
+            if args.controllers.count(name) > 1:  # the second run would overwrite the first
+                raise InputError(f"--controllers: {name} given twice")
     if args.command == "simulate" and args.figures and not args.out:
         raise InputError("--figures: needs --out DIR (where to write them)")
     for command, option in _FOLDER_OPTIONS:
@@ -589,9 +679,15 @@ def _check_inputs(args) -> None:
     if args.command == "margin":
         from .stability.margins import check_margin_duration
 
-        check_margin_duration(args.duration)
-    if args.command in ("reproduce", "sweep") and args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers: expected a positive integer, got {args.workers}")
+        with _options("--duration"):
+            check_margin_duration(args.duration)
+    if args.command in ("reproduce", "sweep"):
+        _check_workers(args.workers)
+    if args.command == "sweep" and args.status is not None and args.spec:
+        raise InputError(
+            f"--status: summarizes a sweep folder; give {args.spec!r} to run or --status DIR, "
+            "not both"
+        )
     if args.command == "sweep" and args.status is None:
         if not args.spec:
             raise InputError("sweep: give a SPEC.toml to run, or --status DIR")
@@ -606,6 +702,13 @@ def _check_inputs(args) -> None:
             from .sweep.run import check_scheduler
 
             check_scheduler(args.scheduler)
+    if args.command == "sweep-plot":
+        from .report.sweep_plots import check_plot_arguments
+
+        with _options("--x", "--y", "--measure"):
+            check_plot_arguments(
+                args.dir, x=args.x, y=args.y, measure=args.measure, curves=args.curves
+            )
     if args.command == "demo" and not (np.isfinite(args.height) and args.height > 0):
         # a hip at or below the ground still "stands" (the legs fold up to it), a NaN fails deep in the kinematics
         raise InputError(
@@ -620,6 +723,11 @@ def _check_inputs(args) -> None:
                 f"output: {args.output!r} is a folder; give a file name ending in .xml (MJCF) or "
                 ".urdf (URDF)"
             )
+        if args.format is None and Path(args.output).suffix.lower() not in (".xml", ".urdf"):
+            raise InputError(
+                f"output: {args.output!r}: expected a name ending in .xml (MJCF) or .urdf (URDF), "
+                "or --format"
+            )
         _check_folder("output", Path(args.output).parent)
     if args.command == "animate":
         from .report.animation import check_fps
@@ -629,9 +737,10 @@ def _check_inputs(args) -> None:
         from pathlib import Path
 
         # before the frames are rendered: a folder on the way that is a file fails now, not at the end
-        if Path(args.output).is_dir():
-            raise InputError(f"--output: {args.output!r} is a folder; give the file to write")
-        _check_folder("--output", Path(args.output).parent)
+        written = (
+            Path(args.output).with_suffix(".gif") if args.command == "animate" else args.output
+        )
+        _check_output_file("--output", args.output, written)
     if args.command == "poincare":
         if not (np.isfinite(args.step) and args.step > 0):
             raise InputError(f"--step: expected a positive finite step, got {args.step}")
@@ -679,6 +788,26 @@ def _bar(args, unit):
     return tqdm(unit=" " + unit, file=sys.stderr, leave=False)
 
 
+class _Formatter(argparse.HelpFormatter):
+    """``--help`` with each option's default, where it has one (not for flags)."""
+
+    def _get_help_string(self, action):
+        shown = _default_text(action)
+        return f"{action.help} (default: {shown})" if shown else action.help
+
+
+def _default_text(action) -> str:
+    """An option's default as the synopsis and ``--help`` show it ("" for none or a flag)."""
+    d = action.default
+    if d is None or d is False or d is argparse.SUPPRESS or action.nargs == 0:
+        return ""
+    if isinstance(d, list):
+        return ",".join(map(str, d))
+    if isinstance(d, float):
+        return f"{d:g}"
+    return str(d)
+
+
 def _config_option(parser) -> None:
     parser.add_argument(
         "--config",
@@ -686,62 +815,98 @@ def _config_option(parser) -> None:
         dest="config",
         default="paper",
         metavar="PRESET_OR_TOML",
-        help="a preset name or a TOML file (default: paper; --preset is an alias)",
+        help="a preset name or a TOML file (--preset is an alias)",
     )
+
+
+def _engine_option(parser) -> None:
+    parser.add_argument(
+        "--engine",
+        choices=("native", "mujoco"),
+        default="native",
+        help="the plant: the native engine or MuJoCo on the exported model (the mujoco extra)",
+    )
+
+
+def _seed_option(parser) -> None:
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        metavar="N",
+        help="the sensor noise's random seed, a non-negative integer",
+    )
+
+
+def _json_option(parser, what: str) -> None:
+    parser.add_argument("--json", action="store_true", help=f"print {what} as JSON")
+
+
+_DURATION_HELP = "simulated time, above 0 and at most 3600 s"
+_WORKERS_HELP = (
+    f"local processes, at least 1 and at most {MAX_WORKERS_PER_CORE} per usable core "
+    "(default: the usable cores)"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     from ._version import __version__
 
-    parser = argparse.ArgumentParser(prog="fuzzyquad", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="fuzzyquad", description=__doc__.split("\n\n")[0], formatter_class=_Formatter
+    )
     parser.add_argument("--version", action="version", version=f"fuzzyquad {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-    walk = sub.add_parser("walk", help="walk with both controllers and write results and figures")
-    walk.add_argument("--scenario", default="nominal", help="a named scenario (default: nominal)")
-    walk.add_argument("--duration", type=float, default=20.0, help="simulated time, s (default 20)")
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="on an error, also print its traceback (give it before the command)",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name, help):
+        return sub.add_parser(name, help=help, description=help, formatter_class=_Formatter)
+
+    walk = command("walk", "walk with both controllers and write results and figures")
+    walk.add_argument(
+        "--scenario", default="nominal", metavar="NAME", help="a named scenario (docs/scenarios.md)"
+    )
+    walk.add_argument(
+        "--duration", type=float, default=20.0, metavar="SECONDS", help=_DURATION_HELP
+    )
     _config_option(walk)
     walk.add_argument(
         "--controllers",
         type=lambda s: s.split(","),
         default=["fuzzy", "backstepping"],
-        help="comma-separated: fuzzy,backstepping",
+        metavar="LIST",
+        help="comma-separated, each at most once: fuzzy, backstepping",
     )
-    walk.add_argument("--seed", type=int, default=0)
-    walk.add_argument(
-        "--output", default="fuzzyquad-output", help="output folder (default: fuzzyquad-output)"
-    )
-    walk.add_argument(
-        "--engine",
-        choices=("native", "mujoco"),
-        default="native",
-        help="the plant: the native engine or MuJoCo on the exported model (default native)",
-    )
+    _seed_option(walk)
+    walk.add_argument("--output", default="fuzzyquad-output", metavar="DIR", help="output folder")
+    _engine_option(walk)
     walk.add_argument("--csv", action="store_true", help="also write each run's time series as CSV")
     walk.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
-    walk.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _json_option(walk, "the summary")
     walk.set_defaults(func=cmd_walk, show=_print_walk)
-    simulate = sub.add_parser(
+    simulate = command(
         "simulate",
-        help="run one named scenario and print its summary (figures only with --out and --figures)",
+        "run one named scenario and print its summary (figures only with --out and --figures)",
     )
-    simulate.add_argument("scenario", help="a named scenario, e.g. nominal, mass-40, push-200")
+    simulate.add_argument(
+        "scenario", metavar="SCENARIO", help="a named scenario, e.g. nominal, mass-40, push-200"
+    )
     simulate.add_argument(
         "--controller",
         choices=("fuzzy", "backstepping"),
         default=None,
-        help="default: the scenario's own (fuzzy; backstepping for baseline-*)",
+        help="the controller (default: the scenario's own, fuzzy; backstepping for baseline-*)",
     )
     simulate.add_argument(
-        "--duration", type=float, default=20.0, help="simulated time, s (default 20)"
+        "--duration", type=float, default=20.0, metavar="SECONDS", help=_DURATION_HELP
     )
     _config_option(simulate)
-    simulate.add_argument("--seed", type=int, default=0)
-    simulate.add_argument(
-        "--engine",
-        choices=("native", "mujoco"),
-        default="native",
-        help="the plant: the native engine or MuJoCo on the exported model (default native)",
-    )
+    _seed_option(simulate)
+    _engine_option(simulate)
     simulate.add_argument(
         "--out",
         default=None,
@@ -751,10 +916,10 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument(
         "--figures", action="store_true", help="with --out: also write the walk's figures"
     )
-    simulate.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _json_option(simulate, "the summary")
     simulate.set_defaults(func=cmd_simulate, show=_print_simulate)
-    bench = sub.add_parser(
-        "bench", help="the benchmark suite on this machine: speed, memory, start-up, targets"
+    bench = command(
+        "bench", "the benchmark suite on this machine: speed, memory, start-up, targets"
     )
     bench.add_argument(
         "--quick",
@@ -762,62 +927,76 @@ def build_parser() -> argparse.ArgumentParser:
         help="skip the stability tools, the sweeps and reproduce (reported as null)",
     )
     _config_option(bench)
-    bench.add_argument("--json", action="store_true", help="print the figures as JSON")
+    _json_option(bench, "the figures")
     bench.set_defaults(func=cmd_bench, show=_print_bench)
-    demo = sub.add_parser("demo", help="print the robot's key numbers for a preset")
+    demo = command("demo", "print the robot's key numbers for a preset")
     _config_option(demo)
     demo.add_argument(
-        "--height", type=float, default=1.05, help="rear hip height of the standing pose, m"
+        "--height",
+        type=float,
+        default=1.05,
+        metavar="METRES",
+        help="rear hip height of the standing pose, above 0 m",
     )
-    demo.add_argument("--json", action="store_true", help="print JSON")
+    _json_option(demo, "the numbers")
     demo.set_defaults(func=cmd_demo, show=_print_demo)
-    export = sub.add_parser("export", help="write the robot as MJCF (.xml) or URDF (.urdf)")
-    export.add_argument("output", help="output file; the format follows the suffix")
-    _config_option(export)
-    export.add_argument("--format", choices=("mjcf", "urdf"), default=None)
-    export.add_argument("--json", action="store_true")
-    export.set_defaults(func=cmd_export, show=lambda r: print(f"wrote {r['written']}"))
-    poincare = sub.add_parser(
-        "poincare", help="the gait's stride map: fixed point, Jacobians, eigenvalues"
+    export = command("export", "write the robot as MJCF (.xml) or URDF (.urdf)")
+    export.add_argument(
+        "output",
+        metavar="FILE",
+        help="the file to write; the format follows its suffix (.xml or .urdf) unless --format",
     )
-    poincare.add_argument("--controller", choices=("fuzzy", "backstepping"), default="fuzzy")
+    _config_option(export)
+    export.add_argument(
+        "--format", choices=("mjcf", "urdf"), default=None, help="the format, whatever the suffix"
+    )
+    _json_option(export, "the file written")
+    export.set_defaults(func=cmd_export, show=lambda r: print(f"wrote {r['written']}"))
+    poincare = command("poincare", "the gait's stride map: fixed point, Jacobians, eigenvalues")
+    poincare.add_argument(
+        "--controller", choices=("fuzzy", "backstepping"), default="fuzzy", help="the controller"
+    )
     _config_option(poincare)
     poincare.add_argument(
         "--mass",
         type=float,
         default=0.0,
-        help="body mass increase of the plant, as a fraction (a persistent change; default 0)",
+        metavar="FRACTION",
+        help="body mass increase of the plant, a fraction above -1 (a persistent change)",
     )
     poincare.add_argument(
         "--step",
         type=float,
         default=1e-6,
-        help="finite-difference step of the Jacobians (default 1e-6)",
+        metavar="H",
+        help="finite-difference step of the Jacobians, positive",
     )
     poincare.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
-    poincare.add_argument("--json", action="store_true", help="print the analysis as JSON")
+    _json_option(poincare, "the analysis")
     poincare.set_defaults(func=cmd_poincare, show=_print_poincare)
-    margin = sub.add_parser(
-        "margin", help="mass, push and noise margins of a controller, by bisection"
+    margin = command("margin", "mass, push and noise margins of a controller, by bisection")
+    margin.add_argument(
+        "--controller", choices=("fuzzy", "backstepping"), default="fuzzy", help="the controller"
     )
-    margin.add_argument("--controller", choices=("fuzzy", "backstepping"), default="fuzzy")
     _config_option(margin)
     margin.add_argument(
-        "--duration", type=float, default=20.0, help="each run's length, s (default 20)"
+        "--duration",
+        type=float,
+        default=20.0,
+        metavar="SECONDS",
+        help="each run's length, above 3.15 s (the push's end) and at most 3600 s",
     )
     margin.add_argument(
         "--verbose", action="store_true", help="print each trial to stderr, also with --json"
     )
-    margin.add_argument("--json", action="store_true", help="print the margins as JSON")
+    _json_option(margin, "the margins")
     margin.set_defaults(func=cmd_margin, show=_print_margin)
-    sweep = sub.add_parser(
-        "sweep", help="run a sweep spec (TOML) on local cores, resumable; or --status DIR"
-    )
-    sweep.add_argument("spec", nargs="?", help="the sweep spec (TOML)")
-    sweep.add_argument("--out", default=None, help="output folder (default: sweep-NAME)")
+    sweep = command("sweep", "run a sweep spec (TOML) on local cores, resumable; or --status DIR")
+    sweep.add_argument("spec", nargs="?", metavar="SPEC.toml", help="the sweep spec (TOML)")
     sweep.add_argument(
-        "--workers", type=int, default=None, help="local processes (default: the usable cores)"
+        "--out", default=None, metavar="DIR", help="output folder (default: sweep-NAME)"
     )
+    sweep.add_argument("--workers", type=int, default=None, metavar="N", help=_WORKERS_HELP)
     sweep.add_argument(
         "--scheduler",
         default=None,
@@ -827,66 +1006,73 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "--status", default=None, metavar="DIR", help="summarize a sweep folder and exit"
     )
-    sweep.add_argument("--json", action="store_true")
+    _json_option(sweep, "the counts")
     sweep.set_defaults(func=cmd_sweep, show=lambda r: print(json.dumps(r, indent=1)))
-    splot = sub.add_parser(
-        "sweep-plot", help="heat maps and survival curves (Wilson intervals) of a sweep folder"
+    splot = command(
+        "sweep-plot", "heat maps and survival curves (Wilson intervals) of a sweep folder"
     )
-    splot.add_argument("dir", help="the sweep folder")
-    splot.add_argument("--out", default=None, help="output folder (default: DIR/plots)")
-    splot.add_argument("--x", default=None, help="axis along x (default: the first swept axis)")
-    splot.add_argument("--y", default=None, help="axis along y (default: the next swept axis)")
+    splot.add_argument("dir", metavar="DIR", help="the sweep folder")
+    splot.add_argument(
+        "--out", default=None, metavar="DIR", help="output folder (default: DIR/plots)"
+    )
+    splot.add_argument(
+        "--x", default=None, metavar="AXIS", help="axis along x (default: the first swept axis)"
+    )
+    splot.add_argument(
+        "--y", default=None, metavar="AXIS", help="axis along y (default: the next swept axis)"
+    )
     splot.add_argument(
         "--measure",
         default=None,
+        metavar="MEASURE",
         help="only this measure, or 'survival' (default: survival and every measure)",
     )
     splot.add_argument(
         "--curves", action="store_true", help="survival curves over --x even with several axes"
     )
-    splot.add_argument("--json", action="store_true")
+    _json_option(splot, "the files written")
     splot.set_defaults(
         func=cmd_sweep_plot, show=lambda r: print("wrote " + ", ".join(r["written"]))
     )
-    rep = sub.add_parser(
-        "reproduce", help="the paper's study in one run: a report with every figure"
-    )
-    rep.add_argument(
-        "--out", default="fuzzyquad-report", help="output folder (default: fuzzyquad-report)"
-    )
+    rep = command("reproduce", "the paper's study in one run: a report with every figure")
+    rep.add_argument("--out", default="fuzzyquad-report", metavar="DIR", help="output folder")
     rep.add_argument(
         "--quick", action="store_true", help="short runs, no margins, no MuJoCo (a smoke test)"
     )
     rep.add_argument("--force", action="store_true", help="recompute everything (ignore the cache)")
-    rep.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="processes for the analyses (default: the usable cores)",
-    )
-    rep.add_argument("--json", action="store_true", help="print a summary as JSON")
+    rep.add_argument("--workers", type=int, default=None, metavar="N", help=_WORKERS_HELP)
+    _json_option(rep, "a summary")
     rep.set_defaults(func=cmd_reproduce, show=_print_reproduce)
-    anim = sub.add_parser(
-        "animate", help="a saved result as a GIF (and MP4 with ffmpeg), paper Figs 10, 17"
-    )
-    anim.add_argument("result", help="a saved result (NAME, NAME.npz or NAME.json)")
+    anim = command("animate", "a saved result as a GIF (and MP4 with ffmpeg), paper Figs 10, 17")
     anim.add_argument(
-        "--output", default=None, help="the .gif to write (default: beside the result)"
+        "result", metavar="RESULT", help="a saved result (NAME, NAME.npz or NAME.json)"
+    )
+    anim.add_argument(
+        "--output",
+        default=None,
+        metavar="FILE",
+        help="the .gif to write (default: beside the result; the suffix becomes .gif)",
     )
     anim.add_argument(
         "--fps",
         type=float,
         default=10.0,
-        help="frames per simulated second, above 0 and at most 100 (default 10)",
+        metavar="FPS",
+        help="frames per simulated second, above 0 and at most 100",
     )
-    anim.add_argument("--json", action="store_true")
+    _json_option(anim, "the files written")
     anim.set_defaults(func=cmd_animate, show=lambda r: print("wrote " + ", ".join(r["written"])))
-    view = sub.add_parser("view", help="a saved result as a self-contained HTML viewer")
-    view.add_argument("result", help="a saved result (NAME, NAME.npz or NAME.json)")
+    view = command("view", "a saved result as a self-contained HTML viewer")
     view.add_argument(
-        "--output", default=None, help="the .html to write (default: beside the result)"
+        "result", metavar="RESULT", help="a saved result (NAME, NAME.npz or NAME.json)"
     )
-    view.add_argument("--json", action="store_true")
+    view.add_argument(
+        "--output",
+        default=None,
+        metavar="FILE",
+        help="the .html to write (default: beside the result)",
+    )
+    _json_option(view, "the file written")
     view.set_defaults(func=cmd_view, show=lambda r: print("wrote " + ", ".join(r["written"])))
     return parser
 
@@ -899,7 +1085,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     import signal
 
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(argv)  # a usage error: SystemExit(2), argparse's message
     seen: list = []
     previous = _handle_sigterm(seen)
     try:
@@ -918,13 +1104,17 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args, seen: list) -> int:
     """:func:`main` after the arguments are parsed; ``seen`` is not empty once SIGTERM came."""
     quiet = getattr(args, "quiet", False)
-    if not quiet:
-        announce_compilation()
     try:
+        if not quiet:
+            announce_compilation()
         _check_inputs(args)
         if _runs_loop(args):  # the first run after install: the loop compiled in two processes
             _compile_first(quiet)
         result = args.func(args)
+        if args.json:
+            print(json.dumps(result, indent=2))
+        else:
+            args.show(result)
     except Interrupted as exc:  # a command's own message (what it kept, how to go on)
         print(f"fuzzyquad: {exc}{' (SIGTERM)' if seen else ''}", file=sys.stderr)
         return EXIT_TERMINATED if seen else EXIT_INTERRUPTED
@@ -935,19 +1125,134 @@ def _run(args, seen: list) -> int:
         print(f"fuzzyquad: {args.command} interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except (AnalysisError, SimulationFailed, SingularContactError) as exc:  # the input was fine
+        _traceback(args)
         print(f"fuzzyquad: failed: {exc}", file=sys.stderr)
         return EXIT_RUN_FAILED
     except FuzzyquadError as exc:
+        _traceback(args)
         print(f"fuzzyquad: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as exc:
+        _traceback(args)
         print(f"fuzzyquad: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        args.show(result)
+    except Exception as exc:  # not one of the package's errors: a bug
+        _traceback(args)
+        kind = type(exc)
+        name = (
+            kind.__qualname__
+            if kind.__module__ == "builtins"
+            else f"{kind.__module__}.{kind.__qualname__}"
+        )
+        text = str(exc).strip().splitlines()
+        hint = "" if args.debug else "; rerun with --debug for the traceback"
+        print(
+            f"fuzzyquad: internal error in {args.command}: {name}"
+            f"{': ' + text[0] if text else ''} (a bug in fuzzyquad{hint})",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
     if result.get("failed"):
         print(f"fuzzyquad: run failed: {', '.join(result['failed'])}", file=sys.stderr)
         return EXIT_RUN_FAILED
     return EXIT_OK
+
+
+def _traceback(args) -> None:
+    """With ``--debug``: the traceback of the exception being handled, on stderr."""
+    if args.debug:
+        import traceback
+
+        traceback.print_exc(file=sys.stderr)
+
+
+# ---------------------------------------------------------------- the synopsis (docs/cli.md)
+_SYNOPSIS_HEAD = """# Command line
+
+<!-- Generated from the parser by fuzzyquad.cli.synopsis(); do not edit by hand:
+regenerate with `python docs/cli.py` (tests/test_cli.py compares the two). -->
+
+Every command and option of `fuzzyquad` (also `python -m fuzzyquad`); `fuzzyquad COMMAND
+--help` prints the same. Every value is checked before anything is compiled, run or
+written: a bad one ends the command with exit code 2 and one line on stderr,
+`fuzzyquad: error: --OPTION: ...`, naming the option (or the file and its field).
+"""
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _value(action) -> str:
+    if action.nargs == 0:
+        return ""
+    if action.choices is not None:
+        return " \\| ".join(f"`{c}`" for c in action.choices)
+    return f"`{action.metavar or action.dest.upper()}`"
+
+
+def _usage_item(action) -> str:
+    if not action.option_strings:
+        name = action.metavar or action.dest
+        return f"[{name}]" if action.nargs == "?" else name
+    name = action.option_strings[0]
+    if action.nargs != 0:
+        value = (
+            "{" + ",".join(action.choices) + "}"
+            if action.choices is not None
+            else action.metavar or action.dest.upper()
+        )
+        name += f" {value}"
+    return name if action.required else f"[{name}]"
+
+
+def _usage(prog: str, actions) -> str:
+    items = [_usage_item(a) for a in actions if a.option_strings]
+    items += [_usage_item(a) for a in actions if not a.option_strings]
+    lines, line = [], prog
+    for item in items:
+        if len(line) + 1 + len(item) > 88:
+            lines.append(line)
+            line = " " * 4 + item
+        else:
+            line += " " + item
+    return "\n".join([*lines, line])
+
+
+def _options_table(actions) -> list[str]:
+    rows = ["| option | value | default | meaning |", "| --- | --- | --- | --- |"]
+    for a in actions:
+        names = ", ".join(f"`{o}`" for o in a.option_strings) or f"`{a.metavar or a.dest}`"
+        default = _default_text(a)
+        rows.append(
+            f"| {names} | {_value(a) if a.option_strings else ''} | "
+            f"{f'`{default}`' if default else ''} | {_cell(a.help or '')} |"
+        )
+    return rows
+
+
+def synopsis() -> str:
+    """Every command with every option (its value, choices, default and help) and the exit
+    codes, as Markdown: the page ``docs/cli.md`` (``python docs/cli.py`` writes it)."""
+    parser = build_parser()
+
+    def shown(p):
+        return [
+            a
+            for a in p._actions
+            if not isinstance(a, (argparse._HelpAction, argparse._SubParsersAction))
+        ]
+
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    helps = {c.dest: c.help for c in subparsers._choices_actions}
+    out = [_SYNOPSIS_HEAD, "```", _usage("fuzzyquad", shown(parser)) + " COMMAND ...", "```", ""]
+    out += _options_table(shown(parser)) + [""]
+    out += ["| command | |", "| --- | --- |"]
+    out += [f"| [`{n}`](#{n}) | {_cell(helps[n])} |" for n in subparsers.choices] + [""]
+    for name, p in subparsers.choices.items():
+        out += [f"## {name}", "", _cell(helps[name][0].upper() + helps[name][1:]) + ".", ""]
+        out += ["```", _usage(f"fuzzyquad {name}", shown(p)), "```", ""]
+        out += _options_table(shown(p)) + [""]
+    out += ["## Exit codes", "", "| code | meaning |", "| ---: | --- |"]
+    out += [f"| {code} | {_cell(meaning)} |" for code, meaning in sorted(EXIT_CODES.items())]
+    return "\n".join(out) + "\n"

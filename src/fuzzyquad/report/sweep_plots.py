@@ -210,22 +210,43 @@ def plot_sweep(
     (``perturbation:mass``, ``param:fuzzy.e_max``, ``config``); a bare name (``mass``,
     ``fuzzy.e_max``) is accepted.
     """
-    plt = _plt()
     table = load_sweep(folder)
+    kind, x, y, measures = _plan(table, folder, x, y, measure, curves)  # before any folder is made
+    plt = _plt()
     out = Path(out) if out is not None else Path(folder) / "plots"
     out.mkdir(parents=True, exist_ok=True)
+    files = []
 
-    def column(name):
+    def save(fig, name):
+        path = out / name
+        write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=110, bbox_inches="tight"))
+        plt.close(fig)
+        files.append(path)
+
+    if kind == "curves":
+        save(plot_survival_curves(table, x), f"survival-{_name(x)}.png")
+        return files
+    for m in measures:
+        save(plot_heatmap(table, x, y, m), f"{m or 'survival'}-{_name(x)}-{_name(y)}.png")
+    return files
+
+
+def _plan(table: SweepTable, folder, x, y, measure, curves):
+    """What :func:`plot_sweep` draws: ``(kind, x, y, measures)``, kind ``"curves"`` or
+    ``"heatmaps"``; an :class:`~fuzzyquad.errors.InputError` naming the argument (``x``,
+    ``y``, ``measure``) that does not fit the sweep."""
+
+    def column(which, name):
         if name is None or name in table.axes:
             return name
         for a in table.axes:
             if _name(a) == name:
                 return a
         raise InputError(
-            f"axis: {name!r} is not a swept axis of this sweep (axes: {', '.join(table.axes) or 'none'})"
+            f"{which}: {name!r} is not a swept axis of this sweep (axes: {', '.join(table.axes) or 'none'})"
         )
 
-    x, y = column(x), column(y)
+    x, y = column("x", x), column("y", y)
     axes = table.axes
     if not axes:
         raise InputError(
@@ -236,27 +257,22 @@ def plot_sweep(
             f"measure: {measure!r} was not measured in this sweep "
             f"(measured: {', '.join(table.measures()) or 'status only'})"
         )
-    files = []
-
-    def save(fig, name):
-        path = out / name
-        write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=110, bbox_inches="tight"))
-        plt.close(fig)
-        files.append(path)
-
     if len(axes) == 1 or curves:
         if measure not in (None, "survival"):
             raise InputError(
                 f"measure: survival curves show survival only; {measure!r} needs two axes (heat maps)"
             )
-        x = x or axes[0]
-        save(plot_survival_curves(table, x), f"survival-{_name(x)}.png")
-        return files
+        return "curves", x or axes[0], None, [None]
+    if x is not None and x == y:
+        raise InputError(f"y: the same axis as x ({x!r}); a heat map needs two")
     x = x or next(a for a in axes if a != y)
     y = y or next(a for a in axes if a != x)
     measures = (
         [None] if measure == "survival" else [measure] if measure else [None] + table.measures()
     )
-    for m in measures:
-        save(plot_heatmap(table, x, y, m), f"{m or 'survival'}-{_name(x)}-{_name(y)}.png")
-    return files
+    return "heatmaps", x, y, measures
+
+
+def check_plot_arguments(folder, *, x=None, y=None, measure=None, curves=False) -> None:
+    """The checks of :func:`plot_sweep` on its arguments, without drawing or writing."""
+    _plan(load_sweep(folder), folder, x, y, measure, curves)
