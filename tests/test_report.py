@@ -15,12 +15,49 @@ from fuzzyquad.report.reproduce import reproduce
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
+    """``fuzzyquad reproduce --quick --json`` through the command line's main(), in this
+    process; the value reproduce() returned to it is kept for the tests (the same run)."""
+    import contextlib
+    import io
+
+    import fuzzyquad.report.reproduce as module
+    from fuzzyquad import cli
+
     out = tmp_path_factory.mktemp("report")
-    return out, reproduce(out, quick=True, quiet=True)
+    returned, real = [], module.reproduce
+
+    def spy(*args, **kwargs):
+        returned.append(real(*args, **kwargs))
+        return returned[-1]
+
+    stdout = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(stdout):
+        mp.setattr(module, "reproduce", spy)
+        code = cli.main(["reproduce", "--out", str(out), "--quick", "--json"])
+    assert len(returned) == 1, f"exit code {code}"
+    return out, returned[0], code, json.loads(stdout.getvalue())
+
+
+def test_reproduce_exits_0_with_failing_runs_and_lists_them(report):
+    """The documented behaviour (cli's docstring, docs/cli.md): runs that end with a failure
+    status are results of the study, listed, and the command exits 0. Measured: of the quick
+    report's 18 runs, the four at 8% sensor noise (noise-8, baseline-noise-8, each with both
+    controllers) end control_failed, the other 14 are ok."""
+    out, res, code, printed = report
+    failing = {k: s["status"] for k, s in res["scenarios"].items() if s["status"] != "ok"}
+    assert code == 0
+    assert failing == {
+        f"paper/{name}/{controller}": "control_failed"
+        for name in ("noise-8", "baseline-noise-8")
+        for controller in ("fuzzy", "backstepping")
+    }
+    assert sorted(printed["failed_runs"]) == sorted(failing)
+    assert printed["scenarios"] == len(res["scenarios"]) == 18
+    assert printed["index"] == f"{out}/index.html" and printed["figures"] == len(res["figures"])
 
 
 def test_report_files_and_figures(report):
-    out, res = report
+    out, res, *_ = report
     for name in ("index.html", "results.json", "results.csv", "log.txt"):
         assert (out / name).stat().st_size > 0
     expected = {
@@ -58,7 +95,7 @@ def test_report_files_and_figures(report):
 
 
 def test_numbers_in_the_page_equal_results_json_and_a_fresh_computation(report):
-    out, _res = report
+    out, *_ = report
     stored = json.loads((out / "results.json").read_text())
     page = (out / "index.html").read_text()
     for key, s in stored["scenarios"].items():  # each scenario's row, cell by cell
@@ -95,7 +132,7 @@ def test_results_record_the_code_that_made_them(report):
 
     from fuzzyquad import _code
 
-    out, _ = report
+    out, *_ = report
     code = json.loads((out / "results.json").read_text())["code"]
     assert code["source"] == _code.source_hash()
     assert (
@@ -106,7 +143,7 @@ def test_results_record_the_code_that_made_them(report):
 
 
 def test_rerun_reuses_and_a_corrupt_or_foreign_cache_is_recomputed(report):
-    out, res = report
+    out, res, *_ = report
     again = reproduce(out, quick=True, quiet=True)
     assert again["cache"] == {
         "reused": res["cache"]["computed"] + res["cache"]["reused"],
@@ -192,7 +229,7 @@ def _browser():
 
 def test_pages_in_a_headless_browser(report, tmp_path):
     sync_playwright, chromium = _browser()
-    out, res = report
+    out, res, *_ = report
     r = fq.load_result(sorted((out / "cache").glob("run-*.json"))[0])
     from fuzzyquad.report.viewer import write_viewer
 
