@@ -15,17 +15,34 @@ import fuzzyquad as fq
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
+#: Each motor's peak |commanded voltage| in the 20 s rated walk, V (measured; the same with
+#: both controllers: hip A, knee A, hip B, knee B, ... hip D, knee D).
+RATED_PEAKS_V = [18.1262, 44.7841, 18.7766, 40.5707, 20.9848, 39.4198, 24.2765, 35.3527]
+
+
 @pytest.mark.parametrize("controller", ["fuzzy", "backstepping"])
 def test_rated_walk_stays_within_the_rating(controller):
-    """20 s, status ok; every commanded voltage within +-48 V, so the plant (which clips at
-    48 V) applies what was commanded; the CoM advances S_L = 0.3 m per
-    6.8 s cycle (measured 0.3000012-0.3000016; bound 1e-5); worst tracking error 9.6e-5 rad
-    (bound 3e-4)."""
+    """20 s, status ok, the controller's own voltages within the rating: the CoM advances
+    S_L = 0.3 m per 6.8 s cycle (measured 0.3000012-0.3000016; bound 1e-5); worst
+    tracking error 9.6e-5 rad (bound 3e-4).
+
+    The commanded voltages are the controller's solution, not the clamp's: control_k clamps
+    to +-V_t after the QP, which maps anything beyond 48 V to exactly 48 V, and no sample
+    reaches it (time at the limit 0; the highest peak 44.78 V, 3.2 V below); the relaxed
+    QP never ran (no actuator_limited event) and no QP failed (whose fallback clips). Each
+    motor's peak is the measured one to 1e-3 V (printed to 1e-4, deterministic), and they
+    span the 18-45 V docs/motors.md states: 18.13 V (hip A) to 44.78 V (knee A)."""
     cfg = fq.load_config("rated")
     assert cfg.robot.motors.saturate and cfg.control.voltage_aware
+    assert cfg.robot.motors.V_t == 48.0
     r = fq.simulate(cfg, controller, 20.0)
     assert r.status == "ok"
-    assert np.all(np.abs(r.voltages) <= 48.0)
+    s = r.summary()
+    assert s["time_at_voltage_limit_s"] == 0.0 and s["actuator_limited_s"] == 0.0
+    assert not r.events_of("actuator_limited") and not r.events_of("qp_infeasible")
+    peaks = np.abs(r.voltages).max(axis=0)
+    np.testing.assert_allclose(peaks, RATED_PEAKS_V, rtol=0, atol=1e-3)
+    assert 18.0 <= peaks.min() and peaks.max() <= 45.0  # docs/motors.md: "peaks 18-45 V"
     com = r.center_of_mass()[:, 0]
     marks = np.searchsorted(r.t, np.arange(0.0, 20.0, cfg.gait.cycle_time))
     np.testing.assert_allclose(np.diff(com[marks]), 0.3, atol=1e-5)
@@ -36,9 +53,14 @@ def test_the_voltage_aware_controller_only_delays_the_end_of_a_saturated_gait():
     """The `paper` gait asks for up to 102 V. With the plant clipping at 48 V, an unaware
     controller fails at 0.706 s; aware of the limit it lasts 1.256 s (both control_failed,
     the ground asked to pull; bounds two samples), with the limiter active for 98 ms (bound
-    5 ms) and every commanded
-    voltage within 48 V. (Before a QP failure caused by the ground was told from one caused
-    by the rating, the aware run counted such samples as time at the limit and lasted 5.7 s.)"""
+    5 ms). (Before a QP failure caused by the ground was told from one caused by the
+    rating, the aware run counted such samples as time at the limit and lasted 5.7 s.)
+
+    What each controller commands (measured): the unaware one up to 942.6 V (the plant
+    clips it: the commanded voltages are not bounded by the rating), the aware one at the
+    rating, 48 V on six motors (1.040 s of its 1.256 s at the limit), below it on hip C
+    (46.02 V) and hip A (41.34 V). (That the QP's own solution keeps within the box, before
+    control_k's final clamp, is not visible in a record where the limit binds.)"""
     saturated = fq.load_config("paper", overrides={"motor.saturate": True})
     unaware = fq.simulate(saturated, "fuzzy", 8.0)
     aware = fq.simulate(saturated.with_overrides({"control.voltage_aware": True}), "fuzzy", 8.0)
@@ -47,7 +69,10 @@ def test_the_voltage_aware_controller_only_delays_the_end_of_a_saturated_gait():
     assert aware.t[-1] == pytest.approx(1.256, abs=0.002)
     assert aware.events_of("actuator_limited")
     assert aware.summary()["actuator_limited_s"] == pytest.approx(0.098, abs=0.005)
-    assert np.all(np.abs(aware.voltages) <= 48.0)
+    assert np.abs(unaware.voltages).max() == pytest.approx(942.6, abs=0.1)
+    peaks = np.abs(aware.voltages).max(axis=0)  # hip A, knee A, hip B, ... knee D
+    np.testing.assert_allclose(peaks, [41.342, 48, 48, 48, 46.021, 48, 48, 48], atol=1e-3)
+    assert aware.summary()["time_at_voltage_limit_s"] == pytest.approx(1.040, abs=0.002)
 
 
 def test_the_search_reproduces_its_chosen_row():
