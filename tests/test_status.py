@@ -21,12 +21,21 @@ def cfg():
     return fq.load_config("paper")
 
 
-def violating_fraction(r):
-    """Fraction of the recorded samples in which a stance foot's force pulls or leaves the cone."""
+def violating_samples(r):
+    """Recorded samples in which a stance foot's force, at the sample's start (the first
+    stage of its first step, as recorded), pulls or leaves the cone."""
     mu = r.params["contact"]["friction"]
     fn, ft = r.forces[:, :, 1], np.abs(r.forces[:, :, 0])
     bad = r.stance & ((fn < 0) | (ft > mu * fn))
-    return bad.any(axis=1).mean()
+    return int(bad.any(axis=1).sum())
+
+
+def stage_violations(r):
+    """The verdict's own data: the ``pulling_force`` and ``friction_exceeded`` events, which
+    the loop makes from the extrema of the contact forces over every stage of every step of
+    a sample (``sim_ws.sample_fn_min``, ``sample_ratio_max``; ``_contact_verdict_k``), one
+    event per run of consecutive violating samples of a foot."""
+    return [e for e in r.events if e["kind"] in ("pulling_force", "friction_exceeded")]
 
 
 # ---------------------------------------------------------------- the window itself
@@ -90,8 +99,12 @@ def test_intermittent_violations_accumulate(cfg):
     are separate runs of samples, which consecutive-only timers could not see."""
     noise = (fq.SensorNoise(0.01),)
     r = fq.simulate(cfg, "fuzzy", 6.0, noise, seed=0)
-    assert r.ok
-    assert 0.001 < violating_fraction(r) < 0.01
+    assert r.ok and r.t.size == 6001
+    # measured (seed 0, deterministic): 29 samples violate at their start (0.48%); over every
+    # stage, 44 runs of violating samples on some foot, starting at 35 distinct samples
+    assert violating_samples(r) == 29
+    stages = stage_violations(r)
+    assert len(stages) == 44 and len({e["time"] for e in stages}) == 35
     assert max(e["value"] for e in r.events_of("qp_infeasible")) <= 2
     strict = fq.simulate(
         cfg.with_overrides({"simulation.violation_time": 0.002}), "fuzzy", 6.0, noise, seed=0
@@ -164,16 +177,54 @@ def test_inertia_not_positive_definite_is_diverged(cfg):
     assert r.t[-1] == 0.0
 
 
+#: Samples of each ok scenario's 20 s run (of 20001) whose contact forces violate at some
+#: stage, with both controllers (measured): one per touchdown, fewer with a heavier body.
+STAGE_VIOLATIONS = {
+    "nominal": 23,
+    "mass-40": 15,
+    "mass-42": 12,
+    "push-200": 23,
+    "push-210": 23,
+    "baseline-mass-10": 18,
+    "baseline-push-50": 23,
+}
+
+
 def test_every_ok_scenario_holds_on_a_real_floor(cfg):
-    """Over every shipped scenario and both controllers: a run called ok has recorded forces
-    that pull or leave the cone in at most 1% of its samples (measured: 0 in every ok run,
-    the landing foot's pull comes after the recorded first stage of its sample)."""
+    """Over every shipped scenario and both controllers, the forces of the runs called ok, as
+    the verdict reads them: at every integration stage.
+
+    The runs use the strictest window, one violating sample allowed per 50 ms (the default
+    allows five): a run ok under it is ok under the default (the verdict does not act on
+    the motion, the same run only ends later), and every run of violating samples it counts
+    is then one sample long, so the events give the violating samples exactly. Measured:
+    no recorded force (a sample's start) violates; over every stage, each violation is the
+    landing foot pulled at its touchdown sample, 24.4 to 43.97 N for one sample, never a
+    slip; their number is STAGE_VIOLATIONS (at most 23 of 20001 samples, 0.115%, far inside
+    the 1% the verdict is meant to allow). Bound on the pulls: 44 N (the deepest, 43.97 N
+    with mass-42)."""
+    strict = cfg.with_overrides({"simulation.violation_time": cfg.control.sample_time})
+    assert strict.allowed_samples == 1
     statuses = {}
     for name in fq.SCENARIOS:
+        sc = fq.sim.scenario.scenario(name)
         for controller in ("fuzzy", "backstepping"):
-            r = fq.run_scenario(name, controller, 20.0)
+            r = fq.simulate(strict, controller, 20.0, sc.perturbations, 0, scenario=name)
             statuses[name, controller] = r.status
-            if r.ok:
-                assert violating_fraction(r) <= 0.01, (name, controller)
-    # and at least the unperturbed walk is ok with both
+            if not r.ok:
+                continue
+            assert violating_samples(r) == 0, (name, controller)
+            touchdowns = [(e["leg"], e["time"]) for e in r.events_of("touchdown")]
+            stages = stage_violations(r)
+            assert {e["kind"] for e in stages} == {"pulling_force"}, (name, controller)
+            for e in stages:  # the foot touches down within the violating sample
+                assert any(
+                    leg == e["leg"] and e["time"] - 1e-9 <= t <= e["time"] + 0.001 + 1e-9
+                    for leg, t in touchdowns
+                ), (name, controller, e)
+                assert -44.0 < e["value"] < -24.0, (name, controller, e)
+            samples = {e["time"] for e in stages}
+            assert len(samples) == STAGE_VIOLATIONS[name] and r.t.size == 20001, (name, controller)
+    # the rest fail, and at least the unperturbed walk is ok with both
+    assert {n for (n, _), s in statuses.items() if s == "ok"} == set(STAGE_VIOLATIONS)
     assert statuses["nominal", "fuzzy"] == statuses["nominal", "backstepping"] == "ok"
