@@ -124,15 +124,41 @@ def test_precompile_does_nothing_when_the_loop_is_cached():
     assert out["compiled"] is False and out["processes"] == 0 and called == []
 
 
-def test_forced_precompile_on_a_filled_cache_forks_and_loads():
-    """On a filled cache the helper and this process only load kernels (about a second)."""
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux"), reason="the helper is forked on Linux only"
+)
+def test_forced_precompile_on_a_filled_cache_forks_the_helper(monkeypatch):
+    """Where this process may fork (forced here: whether the suite has left a thread alive is
+    not this test's business), two processes load their shares from the filled cache and the
+    helper exits 0 (about a second)."""
     fq.simulate("paper", "fuzzy", 0.01)
+    monkeypatch.setattr(P, "_can_fork", lambda: True)
     out = P.precompile(2, force=True)
     assert out["compiled"] is True
-    if P._can_fork():
-        assert out["processes"] == 2 and out["helper_exit"] == 0
-    else:
-        assert out["processes"] == 1 and "helper_exit" not in out
+    assert out["processes"] == 2 and out["helper_exit"] == 0
+
+
+def test_forced_precompile_where_it_cannot_fork_loads_in_one_process(monkeypatch):
+    """Where it may not fork (not Linux, a daemonic process, another thread), two processes
+    asked for are one: no helper, no helper_exit."""
+    fq.simulate("paper", "fuzzy", 0.01)
+    monkeypatch.setattr(P, "_can_fork", lambda: False)
+    out = P.precompile(2, force=True)
+    assert out["compiled"] is True and out["processes"] == 1 and "helper_exit" not in out
+
+
+def test_another_thread_forbids_the_fork():
+    """A thread alive could hold a lock the forked helper would wait for: no fork then."""
+    import threading
+
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        assert P._can_fork() is False
+    finally:
+        stop.set()
+        thread.join()
 
 
 @pytest.mark.parametrize(
