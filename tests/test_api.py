@@ -50,63 +50,102 @@ ALLOWED_UPWARD = {
 }
 
 
-def _imports(path: Path):
-    """Top-level fuzzyquad modules (or subpackages) imported anywhere in a file."""
-    rel = path.relative_to(SRC).with_suffix("").parts
-    package = ["fuzzyquad", *rel[:-1]]  # the package the file belongs to
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package[: len(package) - node.level + 1]
-                targets = (
-                    [base + node.module.split(".")]
-                    if node.module
-                    else [base + [a.name] for a in node.names]
-                )
-            else:
-                targets = [node.module.split(".")] if node.module else []
-        elif isinstance(node, ast.Import):
-            targets = [a.name.split(".") for a in node.names]
-        else:
-            continue
-        for target in targets:
-            if target[0] == "fuzzyquad" and len(target) > 1:
-                yield target[1]
+def _resolve(package: list[str], node) -> list[list[str]]:
+    """The modules an import statement names, as dotted parts, relative imports resolved
+    against ``package`` (the parts of the package the importing file belongs to)."""
+    if isinstance(node, ast.Import):
+        return [a.name.split(".") for a in node.names]
+    if node.level > len(package):
+        raise AssertionError(f"line {node.lineno}: an import beyond the top package")
+    base = package[: len(package) - node.level + 1] if node.level else []
+    if node.module:  # `from .x import name`: the module x (a submodule name shares its top part)
+        return [base + node.module.split(".")]
+    return [base + [a.name] for a in node.names]  # `from . import model`: the module model
+
+
+def _imports(source: str, rel: tuple[str, ...]):
+    """``(line, top-level part, inside a function)`` for every fuzzyquad import of a file
+    (``rel``: its path under the package, without the suffix), wherever it sits: module
+    level, class bodies, ``if`` and ``try`` blocks, function bodies at any depth."""
+    package = ["fuzzyquad", *rel[:-1]]  # a package's __init__ belongs to the package itself
+
+    def visit(node, in_function):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.Import, ast.ImportFrom)):
+                for target in _resolve(package, child):
+                    if target[0] == "fuzzyquad" and len(target) > 1:
+                        yield child.lineno, target[1], in_function
+            inner = in_function or isinstance(
+                child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)
+            )
+            yield from visit(child, inner)
+
+    yield from visit(ast.parse(source), False)
+
+
+def _scan(files):
+    """Layer violations and the edges seen, over ``(rel, source)`` pairs."""
+    violations, seen = [], set()
+    for rel, source in files:
+        owner = rel[0]
+        assert owner in LAYERS, f"{owner}: a new module or package needs its place in LAYERS"
+        for line, target, in_function in _imports(source, rel):
+            assert target in LAYERS, f"{'/'.join(rel)}.py:{line} imports fuzzyquad.{target}"
+            seen.add((owner, target))
+            if target == owner or LAYERS[target] <= LAYERS[owner]:
+                continue
+            if (owner, target) in ALLOWED_UPWARD and in_function:
+                continue
+            where = "" if in_function else " at module level"
+            violations.append(f"{'/'.join(rel)}.py:{line} imports {target}{where}")
+    return violations, seen
+
+
+def _package_files():
+    for path in sorted(SRC.rglob("*.py")):
+        yield path.relative_to(SRC).with_suffix("").parts, path.read_text()
 
 
 def test_layers_import_only_downwards():
-    violations = []
-    seen = set()
-    for path in SRC.rglob("*.py"):
-        rel = path.relative_to(SRC).with_suffix("").parts
-        owner = rel[0]
-        assert owner in LAYERS, f"{owner}: a new module or package needs its place in LAYERS"
-        for target in _imports(path):
-            seen.add((owner, target))
-            if target not in LAYERS or target == owner:
-                continue
-            if LAYERS[target] > LAYERS[owner] and (owner, target) not in ALLOWED_UPWARD:
-                violations.append(f"{'/'.join(rel)}.py imports {target}")
+    """Every import of every module (function bodies included, relative ones resolved)
+    against the layers of docs/design.md; those of ALLOWED_UPWARD only inside a function."""
+    violations, seen = _scan(_package_files())
     assert violations == []
-    # the scan sees real edges (it would catch a violation): a few known downward imports
-    assert {("sim", "control"), ("control", "model"), ("config", "params"), ("cli", "sim")} <= seen
+    # the scan sees real edges: known downward imports, module-level and lazy ones, and the
+    # two allowed upward ones (each inside a function)
+    assert {
+        ("sim", "control"),
+        ("control", "model"),
+        ("config", "params"),
+        ("cli", "sim"),
+        ("cli", "report"),
+        *ALLOWED_UPWARD,
+    } <= seen
 
 
-def test_every_allowed_upward_import_sits_inside_a_function():
-    """The exceptions above are lazy (inside a function body), never at module level."""
-    for owner, target in ALLOWED_UPWARD:
-        files = (
-            [SRC / f"{owner}.py"]
-            if (SRC / f"{owner}.py").exists()
-            else list((SRC / owner).rglob("*.py"))
-        )
-        for path in files:
-            tree = ast.parse(path.read_text())
-            for node in tree.body:
-                if isinstance(node, ast.ImportFrom) and node.module:
-                    assert target not in node.module.split("."), (
-                        f"{path.name}: module-level import of {target}"
-                    )
+def test_the_layer_scan_finds_upward_imports_wherever_they_sit():
+    """The scan on made-up modules: an upward import at module level, inside a function,
+    in a method, in a try block, as ``from .. import`` and as ``import fuzzyquad.x`` is each
+    found; an allowed one is found when it leaves its function; downward ones pass."""
+    files = [
+        (("model", "kinematics"), "from .. import params\nfrom ..errors import InputError\n"),
+        (("model", "bad1"), "from ..sim import simulate\n"),
+        (("model", "bad2"), "def f():\n    from .. import control\n"),
+        (("control", "bad3"), "class A:\n    def m(self):\n        import fuzzyquad.sweep.run\n"),
+        (("config",), "try:\n    from .report.figures import x\nexcept ImportError:\n    pass\n"),
+        (("sim", "result"), "def plot():\n    from ..report import figures\n"),
+        (("sim", "bad4"), "from ..report import figures\n"),
+        (("sim", "__init__"), "from . import result\nfrom .result import load_result\n"),
+    ]
+    violations, seen = _scan(files)
+    assert violations == [
+        "model/bad1.py:1 imports sim at module level",
+        "model/bad2.py:2 imports control",
+        "control/bad3.py:3 imports sweep",
+        "config.py:2 imports report at module level",
+        "sim/bad4.py:1 imports report at module level",
+    ]
+    assert ("sim", "sim") in seen and ("model", "params") in seen
 
 
 def test_public_names():
