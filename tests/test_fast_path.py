@@ -31,9 +31,9 @@ def walks():
 
 
 def test_nominal_walks_match_the_run_before_the_speedup(walks):
-    """Both nominal walks against tests/data/nominal_before_speedup.npz, recorded (every
-    10th sample) with commit 1b8afe7, the loop before the speed-ups, which integrated
-    with the classical RK4: the angles to 5e-11 rad, the rates to 5e-10 rad/s, the
+    """Both nominal walks against tests/data/nominal_before_speedup.npz, the suite's golden
+    file of the nominal walk, recorded (every 10th sample) with commit 1b8afe7, the loop
+    before the speed-ups, which integrated with the classical RK4: the angles to 5e-11 rad, the rates to 5e-10 rad/s, the
     touchdowns to 1e-10 s (the issue asks 1e-9 rad). Measured 1.2e-11 rad, 1.2e-10 rad/s and 2.2e-11 s since the
     loop integrates with the Runge-Kutta-Nystrom step, each integrator's truncation
     error (both within 4e-11 rad of a 16-step reference, the next test); 1.3e-14 rad,

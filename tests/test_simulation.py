@@ -441,36 +441,6 @@ def test_saved_names_keep_their_dots_and_a_normal_mode(cfg, tmp_path):
 
 
 # ---------------------------------------------------------------- regression
-def test_nominal_walk_matches_the_stored_reference(cfg):
-    """Both nominal walks against tests/data/nominal_reference.npz, recorded (every 10th
-    sample) before the loop was restructured into named steps and checked at every RK4
-    stage (the restructured loop reproduced it bit for bit). The reference predates the
-    foot-placement rule, so it is compared with ``gait.foot_placement = "previous"``, the
-    rule it had. The reference was integrated by the classical RK4, the loop now by the
-    Runge-Kutta-Nystrom step (both fourth order, each within 4e-11 rad of a 16-step
-    reference: tests/test_fast_path.py), so the walks differ by the two truncation
-    errors: angles to 5e-11 rad (measured 8.6e-12), rates to 5e-10 rad/s (1.2e-10),
-    voltages to 5e-8 V of ~100 V (9.4e-9), forces to 1e-7 N of ~260 N (2.7e-8), the
-    touchdowns to 1e-10 s (2.2e-11). Before that change, when only the order of
-    floating-point operations had changed (the landing point computed as ``x0 + S_L``,
-    the later stages' directions turned from the first's, the forces from a leg-wise
-    solve): 2.1e-14 rad, 8.3e-10 V and the same touchdown times."""
-    from pathlib import Path
-
-    ref = np.load(Path(__file__).parent / "data" / "nominal_reference.npz")
-    assert str(ref["commit"]).startswith("4d5f80b")  # the commit that recorded it
-    previous = cfg.with_overrides({"gait.foot_placement": "previous"})
-    for name in ("fuzzy", "backstepping"):
-        r = simulate(previous, name, 20.0)
-        for key, tol in (("q", 5e-11), ("qd", 5e-10), ("voltages", 5e-8), ("forces", 1e-7)):
-            got = {"q": r.q, "qd": r.qd, "voltages": r.voltages, "forces": r.forces}[key][::10]
-            np.testing.assert_allclose(
-                got, ref[f"{name}_{key}"], rtol=0, atol=tol, err_msg=f"{name} {key}"
-            )
-        touchdowns = [e["time"] for e in r.events_of("touchdown")]
-        np.testing.assert_allclose(touchdowns, ref[f"{name}_touchdowns"], rtol=0, atol=1e-10)
-
-
 def test_the_loop_cut_into_chunks_is_the_same_run(cfg, monkeypatch):
     """The compiled loop runs CHUNK_STEPS integration steps per call so that Ctrl-C is
     handled within a fraction of a second; where the calls are cut changes nothing: a
