@@ -1245,7 +1245,7 @@ def synopsis() -> str:
         ]
 
     subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    helps = {c.dest: c.help for c in subparsers._choices_actions}
+    helps = {c.dest: c.help or "" for c in subparsers._choices_actions}
     out = [_SYNOPSIS_HEAD, "```", _usage("fuzzyquad", shown(parser)) + " COMMAND ...", "```", ""]
     out += _options_table(shown(parser)) + [""]
     out += ["| command | |", "| --- | --- |"]
