@@ -274,3 +274,21 @@ def test_a_bad_process_count_in_the_environment_is_named(monkeypatch, value):
     monkeypatch.setenv(P.PROCESSES_VARIABLE, value)
     with pytest.raises(fq.InputError, match=P.PROCESSES_VARIABLE):
         P.precompile()
+
+
+def test_the_private_numba_counter_it_moves_is_there():
+    """The forked helper moves numba's process-wide counter of function ids
+    (``numba.core.bytecode.FunctionIdentity._unique_ids``, a private attribute; the pins in
+    constraints.txt and pyproject.toml say so) so that its functions' names cannot be the
+    parent's. On the installed numba it must be there and be moved: after the move the next
+    id is the helper's base, 10**12 (in a new process, to leave this one's counter alone)."""
+    script = (
+        "from numba.core.bytecode import FunctionIdentity as F\n"
+        "from fuzzyquad.sim import compilation as P\n"
+        "assert P._function_ids() is F\n"
+        "assert P._separate_function_ids()\n"
+        "print(next(F._unique_ids))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert int(done.stdout) == P._HELPER_ID_BASE == 10**12

@@ -103,7 +103,7 @@ def test_figs_1_and_4_in_the_report_draw_the_paper_preset(report):
 
     from fuzzyquad.report import schematics as sc
 
-    out, res = report
+    out, res, *_ = report
     for name, draw in (
         ("fig01_robot", sc.plot_robot_schematic),
         ("fig04_block_diagram", sc.plot_block_diagram),
