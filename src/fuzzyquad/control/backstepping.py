@@ -40,7 +40,7 @@ from ..model.dynamics import (
     mass_matrix_k,
 )
 from ..model.kinematics import directions_k, point_jacobian_k, point_k
-from ..model.layout import FOOT, N_Q, SHANK_Q, THIGH_Q
+from ..model.layout import FIRST_ANGLE_Q, FOOT, N_LEGS, N_LINKS, N_MOTORS, N_Q, SHANK_Q, THIGH_Q
 from .fuzzy import FuzzyBank, fuzzy_gains_k
 from .qp import QP_OK, min_norm_qp_k
 
@@ -68,7 +68,7 @@ CTRL_LIMITED = 3
 
 
 #: Most QP constraints: 3 per stance foot (4 feet) and 2 per motor (the voltage box).
-N_CONS = 3 * 4 + 2 * 8
+N_CONS = 3 * N_LEGS + 2 * N_MOTORS
 # The QP's sizes are passed as np.int64 values. numba types a literal integer
 # argument (``row = 0``, ``8``) as its own type and compiles the callee for it as well as
 # for int64: four copies of the QP in the first compilation instead of one.
@@ -143,28 +143,28 @@ def ctrl_work() -> CtrlWork:
     e = np.empty
     return as_record(
         CtrlWork(
-            z1=e(9),
-            z1d=e(9),
-            astar=e(9),
-            d=e((9, 2)),
-            dp=e((9, 2)),
+            z1=e(N_LINKS),
+            z1d=e(N_LINKS),
+            astar=e(N_LINKS),
+            d=e((N_LINKS, 2)),
+            dp=e((N_LINKS, 2)),
             qdd=e(n),
             H=e((n, n)),
             g=e((n, 1)),
             L=e((n, n)),
             tau=e(n),
-            Pt=e((8, n)),
+            Pt=e((N_MOTORS, n)),
             rhs=e(n),
-            Qf=e((8, 8)),
+            Qf=e((N_MOTORS, N_MOTORS)),
             Rf=e((n, n)),
-            Ps=e((8, 3)),
-            Qs=e((8, 8)),
+            Ps=e((N_MOTORS, N_BASE_COLUMNS)),
+            Qs=e((N_MOTORS, N_MOTORS)),
             rb=e(3),
-            stm=np.zeros(8, dtype=np.int64),
+            stm=np.zeros(N_MOTORS, dtype=np.int64),
             y=e(n),
             R=e((8, 9)),
             w=e(8),
-            Cq=e((N_CONS, 8)),
+            Cq=e((N_CONS, N_MOTORS)),
             dq=e(N_CONS),
             hW=e((8, n)),
             hv=e(8),
@@ -174,21 +174,21 @@ def ctrl_work() -> CtrlWork:
             qG=e((8, 8)),
             qL=e((8, 8)),
             qr=e((8, 1)),
-            qz=e(8),
+            qz=e(N_MOTORS),
             p2=e(2),
             Jf=e((2, n)),
             MtN=e((n, 8)),
             Mr=e((8, 8)),
             Lr=e((8, 8)),
             X=e((8, 8)),
-            Sq=e((n, 8)),
+            Sq=e((n, N_MOTORS)),
             Lam=e((8, 8)),
-            Hv=e((8, 8)),
-            Lv=e((8, 8)),
-            fv=e((8, 1)),
-            Cv=e((N_CONS, 8)),
+            Hv=e((N_MOTORS, N_MOTORS)),
+            Lv=e((N_MOTORS, N_MOTORS)),
+            fv=e((N_MOTORS, 1)),
+            Cv=e((N_CONS, N_MOTORS)),
             dv=e(N_CONS),
-            v0=e(8),
+            v0=e(N_MOTORS),
         ),
         readonly=False,
     )
@@ -201,16 +201,16 @@ def desired_acceleration_k(ctrl, fuzzy, q, qd, th_d, thd_d, thdd_d, k1, k2, ctrl
     Fills ``k1``, ``k2`` and ``ctrl_ws.astar`` (9,).
     """
     z1, z1d, astar = ctrl_ws.z1[:], ctrl_ws.z1d[:], ctrl_ws.astar[:]
-    for i in range(9):
-        z1[i] = q[2 + i] - th_d[i]
-        z1d[i] = qd[2 + i] - thd_d[i]
+    for i in range(N_LINKS):
+        z1[i] = q[FIRST_ANGLE_Q + i] - th_d[i]
+        z1d[i] = qd[FIRST_ANGLE_Q + i] - thd_d[i]
     if ctrl.fuzzy:
         fuzzy_gains_k(fuzzy, z1, z1d, k1, k2)
     else:
-        for i in range(9):
+        for i in range(N_LINKS):
             k1[i] = ctrl.k1[i]
             k2[i] = ctrl.k2[i]
-    for i in range(9):
+    for i in range(N_LINKS):
         z2 = z1d[i] + k1[i] * z1[i]
         astar[i] = thdd_d[i] - k1[i] * z1d[i] - k2[i] * z2
         if ctrl.cross_term:
@@ -245,13 +245,13 @@ def fit_accelerations_k(nominal, stance, q, qd, known_directions, ctrl_ws, model
     for a in range(nf):
         for b in range(a, nf):
             s = 0.0
-            for i in range(9):
-                s += N[2 + i, a] * N[2 + i, b]
+            for i in range(N_LINKS):
+                s += N[FIRST_ANGLE_Q + i, a] * N[FIRST_ANGLE_Q + i, b]
             H[a, b] = s
             H[b, a] = s
         s = 0.0
-        for i in range(9):
-            s += N[2 + i, a] * (astar[i] - qdd_p[2 + i])
+        for i in range(N_LINKS):
+            s += N[FIRST_ANGLE_Q + i, a] * (astar[i] - qdd_p[FIRST_ANGLE_Q + i])
         g[a, 0] = s
     if not cholesky(H, nf, L, 1e-12):
         return -1
@@ -288,7 +288,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
         for j in range(N_Q):
             s += (M[i, j] + nominal.armature[i, j]) * qdd[j]
         tau[i] = s
-    for mo in range(8):  # + S^T diag(damping) S qd, through the two entries of each row of S
+    for mo in range(N_MOTORS):  # + S^T diag(damping) S qd, through the two entries of each row of S
         c0, c1 = nominal.S_col[mo, 0], nominal.S_col[mo, 1]
         s0, s1 = nominal.S_val[mo, 0], nominal.S_val[mo, 1]
         t = nominal.damp_m[mo] * (s0 * qd[c0] + s1 * qd[c1])
@@ -301,7 +301,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
         for i in range(N_Q):
             s += N[i, c] * tau[i]
         rhs[c] = s
-        for mo in range(8):  # B = S^T diag(gain): two entries a column
+        for mo in range(N_MOTORS):  # B = S^T diag(gain): two entries a column
             Pt[mo, c] = nominal.gain[mo] * (
                 nominal.S_val[mo, 0] * N[nominal.S_col[mo, 0], c]
                 + nominal.S_val[mo, 1] * N[nominal.S_col[mo, 1], c]
@@ -309,14 +309,14 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
     # the stance legs' motors: those with no entry in a swing leg's rows
     Ps, Qs, rb, stm = ctrl_ws.Ps[:], ctrl_ws.Qs[:], ctrl_ws.rb[:], ctrl_ws.stm[:]
     ns = np.int64(0)  # not a literal: one specialization of the callee
-    for mo in range(8):
+    for mo in range(N_MOTORS):
         swing = False
         for c in range(N_BASE_COLUMNS, nf):
             swing = swing or Pt[mo, c] != 0.0
         if not swing:
             stm[ns] = mo
             ns += 1
-    if ns != 8 - (nf - N_BASE_COLUMNS):  # not two motors a swing leg: no such robot here
+    if ns != N_MOTORS - (nf - N_BASE_COLUMNS):  # not two motors a swing leg: no such robot here
         return False
     for i in range(N_BASE_COLUMNS):
         rb[i] = rhs[i]
@@ -324,7 +324,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
     for c in range(N_BASE_COLUMNS, nf, 2):
         a = -1
         b = -1
-        for mo in range(8):
+        for mo in range(N_MOTORS):
             if Pt[mo, c] != 0.0 or Pt[mo, c + 1] != 0.0:
                 if a < 0:
                     a = mo
@@ -361,8 +361,8 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
             s -= Rf[r, c] * y[r]
         y[c] = s / Rf[c, c]
     Qf = ctrl_ws.Qf[:]
-    for mo in range(8):
-        for z in range(nf, 8):
+    for mo in range(N_MOTORS):
+        for z in range(nf, N_MOTORS):
             Qf[mo, z] = 0.0
     for j in range(ns):
         mo = stm[j]
@@ -370,7 +370,7 @@ def minimum_norm_voltages_k(nominal, nf, qd, v, ctrl_ws, model_ws):
         for c in range(N_BASE_COLUMNS):
             s += Qs[j, c] * y[c]
         v[mo] = s
-        for z in range(8 - nf):
+        for z in range(N_MOTORS - nf):
             Qf[mo, nf + z] = Qs[j, N_BASE_COLUMNS + z]
     return True
 
@@ -415,7 +415,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
     )
     Hv, Lv, fv, Cv = ctrl_ws.Hv[:], ctrl_ws.Lv[:], ctrl_ws.fv[:], ctrl_ws.Cv[:]
     dv, v0, R = ctrl_ws.dv[:], ctrl_ws.v0[:], ctrl_ws.R[:]
-    for mo in range(8):
+    for mo in range(N_MOTORS):
         v0[mo] = v[mo]
     # accelerations per volt: S_q = N (N^T Mt N)^-1 N^T B
     for i in range(N_Q):
@@ -434,11 +434,11 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
     if not cholesky(Mr, nf, Lr, 1e-12):
         return _clipped_k(ctrl, v)
     for a in range(nf):
-        for mo in range(8):
+        for mo in range(N_MOTORS):
             X[a, mo] = Pt[mo, a]
-    chol_solve(Lr, nf, X, np.int64(8))
+    chol_solve(Lr, nf, X, np.int64(N_MOTORS))
     for i in range(N_Q):
-        for mo in range(8):
+        for mo in range(N_MOTORS):
             s = 0.0
             for a in range(nf):
                 s += N[i, a] * X[a, mo]
@@ -446,11 +446,11 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
     # contact forces per volt: J^T Lam = Mt S_q - B (in the range of J^T: N^T Mt S_q = N^T B),
     # foot by foot from its leg's two rows (leg_force_k)
     r = np.int64(0)  # not a literal: one specialization of the callee
-    for m in range(4):
+    for m in range(N_LEGS):
         if not stance[m]:
             continue
         it, js = THIGH_Q[m], SHANK_Q[m]
-        for mo in range(8):
+        for mo in range(N_MOTORS):
             t_it = 0.0
             t_js = 0.0
             for c in range(nf):
@@ -466,24 +466,24 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
         r += 2
     # the objective 1/2 d^T H d + f^T d
     trace = 0.0
-    for a in range(8):
-        for b in range(a, 8):
+    for a in range(N_MOTORS):
+        for b in range(a, N_MOTORS):
             s = 0.0
-            for i in range(9):
-                s += Sq[2 + i, a] * Sq[2 + i, b]
+            for i in range(N_LINKS):
+                s += Sq[FIRST_ANGLE_Q + i, a] * Sq[FIRST_ANGLE_Q + i, b]
             Hv[a, b] = s
             Hv[b, a] = s
         trace += Hv[a, a]
-    eps = ctrl.relax_weight * trace / 8.0
-    for a in range(8):
+    eps = ctrl.relax_weight * trace / N_MOTORS
+    for a in range(N_MOTORS):
         Hv[a, a] += eps
         s = eps * v0[a]
-        for i in range(9):
-            s += Sq[2 + i, a] * (qdd[2 + i] - astar[i])
+        for i in range(N_LINKS):
+            s += Sq[FIRST_ANGLE_Q + i, a] * (qdd[FIRST_ANGLE_Q + i] - astar[i])
         fv[a, 0] = -s
-    if not cholesky(Hv, np.int64(8), Lv, 1e-14):
+    if not cholesky(Hv, np.int64(N_MOTORS), Lv, 1e-14):
         return _clipped_k(ctrl, v)
-    chol_solve(Lv, np.int64(8), fv, np.int64(1))  # fv := d*, the unconstrained minimizer
+    chol_solve(Lv, np.int64(N_MOTORS), fv, np.int64(1))  # fv := d*, the unconstrained minimizer
     # constraints C d >= b as (C L^-T) y >= b - C d*, with d = d* + L^-T y
     row = np.int64(0)  # not a literal (the note below N_CONS)
     for f in range(nc // 2):
@@ -492,37 +492,37 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
             sgn = 0.0 if kind == 0 else (-1.0 if kind == 1 else 1.0)
             cn = 1.0 if kind == 0 else ctrl.mu
             b = (ctrl.f_min if kind == 0 else 0.0) - (cn * R[iy, 0] + sgn * R[ix, 0])
-            for mo in range(8):
+            for mo in range(N_MOTORS):
                 ctrl_ws.qz[mo] = cn * Lam[iy, mo] + sgn * Lam[ix, mo]
             _store_row_k(Lv, ctrl_ws.qz[:], fv, b, Cv, dv, row, ctrl_ws.y)
             row += 1
-    for mo in range(8):
+    for mo in range(N_MOTORS):
         for sgn in (1.0, -1.0):
-            for k in range(8):
+            for k in range(N_MOTORS):
                 ctrl_ws.qz[k] = sgn if k == mo else 0.0
             _store_row_k(
                 Lv, ctrl_ws.qz[:], fv, -ctrl.v_limit - sgn * v0[mo], Cv, dv, row, ctrl_ws.y
             )
             row += 1
     y = ctrl_ws.w[:]
-    if _qp_k(Cv, dv, row, np.int64(8), y, ctrl_ws) != QP_OK:
+    if _qp_k(Cv, dv, row, np.int64(N_MOTORS), y, ctrl_ws) != QP_OK:
         return _clipped_k(ctrl, v)
     # d = d* + L^-T y (back substitution)
     d = ctrl_ws.y[:]
-    for i in range(7, -1, -1):
+    for i in range(N_MOTORS - 1, -1, -1):
         s = y[i]
-        for k in range(i + 1, 8):
+        for k in range(i + 1, N_MOTORS):
             s -= Lv[k, i] * d[k]
         d[i] = s / Lv[i, i]
-    for mo in range(8):
+    for mo in range(N_MOTORS):
         d[mo] += fv[mo, 0]
         v[mo] = v0[mo] + d[mo]
     f = 0
-    for m in range(4):
+    for m in range(N_LEGS):
         if stance[m]:
             for c in range(2):
                 s = R[2 * f + c, 0]
-                for mo in range(8):
+                for mo in range(N_MOTORS):
                     s += Lam[2 * f + c, mo] * d[mo]
                 lam[m, c] = s
             f += 1
@@ -552,9 +552,9 @@ def _qp_k(C, d, m, n, w, ctrl_ws):
 @njit(error_model="numpy")
 def _store_row_k(Lv, c, dstar, b, Cv, dv, row, scratch):
     """Row ``row`` of the transformed constraints: ``(L^-1 c)^T y >= b - c . d*``."""
-    _lower_solve(Lv, 8, c, scratch)
+    _lower_solve(Lv, N_MOTORS, c, scratch)
     s = b
-    for k in range(8):
+    for k in range(N_MOTORS):
         Cv[row, k] = scratch[k]
         s -= c[k] * dstar[k, 0]
     dv[row] = s
@@ -562,7 +562,7 @@ def _store_row_k(Lv, c, dstar, b, Cv, dv, row, scratch):
 
 @njit(error_model="numpy")
 def _clipped_k(ctrl, v):
-    for mo in range(8):
+    for mo in range(N_MOTORS):
         v[mo] = min(max(v[mo], -ctrl.v_limit), ctrl.v_limit)
     return CTRL_QP_FAILED
 
@@ -582,21 +582,21 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
     ground's constraints alone have none) or ``CTRL_LIMITED`` (the relaxed QP of
     :func:`limited_voltages_k`).
     """
-    for m in range(4):
+    for m in range(N_LEGS):
         lam[m, 0] = 0.0
         lam[m, 1] = 0.0
-    nc = 2 * (4 - (nf - 3) // 2)
+    nc = 2 * (N_LEGS - (nf - N_BASE_COLUMNS) // 2)
     if nc == 0:
         return CTRL_OK
     J, tau, Qf = model_ws.J[:], ctrl_ws.tau[:], ctrl_ws.Qf[:]
-    nz = 8 - nf
+    nz = N_MOTORS - nf
     R = ctrl_ws.R[:]
     # tau - B v_p and B Z, once (ctrl_ws.H is free again by now)
     Bz = ctrl_ws.H[:]
     for k in range(N_Q):
         for z in range(nz):
             Bz[k, z] = 0.0
-    for mo in range(8):  # B = S^T diag(gain): two entries a column
+    for mo in range(N_MOTORS):  # B = S^T diag(gain): two entries a column
         for e in range(2):
             k = nominal.S_col[mo, e]
             bg = nominal.S_val[mo, e] * nominal.gain[mo]
@@ -604,7 +604,7 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
             for z in range(nz):
                 Bz[k, z] += bg * Qf[mo, nf + z]
     r = np.int64(0)  # J^T R = [tau - B v_p, -B Z], foot by foot
-    for m in range(4):
+    for m in range(N_LEGS):
         if not stance[m]:
             continue
         it, js = THIGH_Q[m], SHANK_Q[m]
@@ -634,7 +634,7 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
                 row += 1
         limited = ctrl.v_limit < np.inf
         if limited:  # |v_p + Z w| <= V_t, motor by motor
-            for mo in range(8):
+            for mo in range(N_MOTORS):
                 for sgn in (1.0, -1.0):
                     for z in range(nz):
                         Cq[row, z] = sgn * Qf[mo, nf + z]
@@ -654,10 +654,10 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
                 w[z] = 0.0
             status = CTRL_QP_FAILED
     for z in range(nz):
-        for mo in range(8):
+        for mo in range(N_MOTORS):
             v[mo] += w[z] * Qf[mo, nf + z]
     f = 0
-    for m in range(4):
+    for m in range(N_LEGS):
         if stance[m]:
             for c in range(2):
                 s = R[2 * f + c, 0]
@@ -705,7 +705,7 @@ def control_k(
     if (
         ctrl.v_limit < np.inf
     ):  # the QP holds the box to its tolerance (1e-9 V): commanded exactly within
-        for mo in range(8):
+        for mo in range(N_MOTORS):
             v[mo] = min(max(v[mo], -ctrl.v_limit), ctrl.v_limit)
     return status
 
@@ -719,11 +719,11 @@ def reconstruct_base_k(nominal, th, thd, stance, footholds, q, qd, known_directi
     ``ctrl_ws.d``, ``dp`` hold the link directions of ``q`` (with ``known_directions``
     they hold them already, from the caller).
     """
-    for i in range(9):
-        q[2 + i] = th[i]
-        qd[2 + i] = thd[i]
+    for i in range(N_LINKS):
+        q[FIRST_ANGLE_Q + i] = th[i]
+        qd[FIRST_ANGLE_Q + i] = thd[i]
     f = -1
-    for m in range(4):
+    for m in range(N_LEGS):
         if stance[m]:
             f = m
             break
@@ -740,8 +740,8 @@ def reconstruct_base_k(nominal, th, thd, stance, footholds, q, qd, known_directi
     point_jacobian_k(nominal, FOOT[f], dp, Jf, np.int64(0))
     for c in range(2):
         s = 0.0
-        for j in range(9):
-            s += Jf[c, 2 + j] * thd[j]
+        for j in range(N_LINKS):
+            s += Jf[c, FIRST_ANGLE_Q + j] * thd[j]
         qd[c] = -s
     return True
 
@@ -805,7 +805,12 @@ class Controller:
         from ..model.kinematics import as_state
         from ..model.layout import stance_mask
 
-        v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
+        v, k1, k2, lam = (
+            np.empty(N_MOTORS),
+            np.empty(N_LINKS),
+            np.empty(N_LINKS),
+            np.empty((N_LEGS, 2)),
+        )
         args = [np.ascontiguousarray(x, dtype=float) for x in (theta_d, theta_d_dot, theta_d_ddot)]
         status = control_k(
             self.robot.arrays,

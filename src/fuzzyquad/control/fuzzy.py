@@ -18,6 +18,7 @@ import numpy as np
 from .._jit import njit
 from .._records import as_record
 from ..errors import InputError
+from ..model.layout import N_LINKS
 
 __all__ = ["FuzzyBank", "RULES_K1", "RULES_K2", "SET_NAMES"]
 
@@ -78,7 +79,7 @@ def _locate(x, xmax):
 @njit(error_model="numpy")
 def fuzzy_gains_k(F, e, edot, k1, k2):
     """k1, k2 (9,) from e, edot (9,), eq (42) times Table 4."""
-    for n in range(9):
+    for n in range(N_LINKS):
         i, fe = _locate(e[n], F.e_max[n])
         j, fd = _locate(edot[n], F.edot_max[n])
         s1 = 0.0
@@ -128,14 +129,14 @@ class FuzzyBank:
         """Evaluate the bank: ``e``, ``edot`` (9,) -> ``k1``, ``k2`` (9,)."""
         e = _nine(e, "e")
         edot = _nine(edot, "edot")
-        k1 = np.empty(9)
-        k2 = np.empty(9)
+        k1 = np.empty(N_LINKS)
+        k2 = np.empty(N_LINKS)
         fuzzy_gains_k(self.arrays, e, edot, k1, k2)
         return k1, k2
 
     def gains_at_zero(self) -> tuple[np.ndarray, np.ndarray]:
         """The gains at e = edot = 0 (only rule ZO/ZO fires): ``y_big k1_max``, ``y_small k2_max``."""
-        return self.gains(np.zeros(9), np.zeros(9))
+        return self.gains(np.zeros(N_LINKS), np.zeros(N_LINKS))
 
     def memberships(self, x, xmax) -> np.ndarray:
         """Membership of ``x`` in the seven sets NB..PB on ``[-xmax, xmax]`` (for plots and tests)."""
@@ -148,6 +149,6 @@ class FuzzyBank:
 
 def _nine(x, name):
     arr = np.asarray(x, dtype=float)
-    if arr.shape != (9,) or not np.all(np.isfinite(arr)):
+    if arr.shape != (N_LINKS,) or not np.all(np.isfinite(arr)):
         raise InputError(f"{name}: expected 9 finite numbers (one per angle), got {x!r}")
     return np.ascontiguousarray(arr)

@@ -33,7 +33,16 @@ from .._jit import njit
 from .._records import as_record
 from ..errors import ConfigError
 from ..model.ik import leg_motion_k
-from ..model.layout import ANGLE_SIGN, LEGS, SHANK_Q, THIGH_Q
+from ..model.layout import (
+    ANGLE_SIGN,
+    BODY_LINK,
+    FIRST_ANGLE_Q,
+    LEGS,
+    N_LEGS,
+    N_LINKS,
+    SHANK_Q,
+    THIGH_Q,
+)
 
 __all__ = ["GaitPlan", "PHASE_SUPPORT", "PHASE_SWING"]
 
@@ -109,7 +118,7 @@ def swing_foot_k(G, x0, x_land, tau):
 @njit(error_model="numpy")
 def mean_offset_k(G, footholds):
     s = 0.0
-    for m in range(4):
+    for m in range(N_LEGS):
         s += footholds[m, 0] - G.hip_offset[m]
     return 0.25 * s
 
@@ -131,7 +140,7 @@ def start_swing_k(G, ps, t, footholds):
     x, v, _ = cubic_eval_k(ps[PS_HIP : PS_HIP + 5], t - ps[PS_T0])
     nxt = int(ps[PS_NEXT])
     leg = G.order[nxt]
-    ps[PS_NEXT] = (nxt + 1) % 4
+    ps[PS_NEXT] = (nxt + 1) % N_LEGS
     # target: the mean offset with this foot at its planned landing spot
     target = mean_offset_k(G, footholds) + 0.25 * G.S_L - G.c_td
     ps[PS_KIND] = PHASE_SWING
@@ -159,7 +168,7 @@ def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
     xh, vh, ah = cubic_eval_k(ps[PS_HIP : PS_HIP + 5], tau)
     swing = int(ps[PS_LEG]) if ps[PS_KIND] == PHASE_SWING else -1
     ang, rate, acc = tmp[0], tmp[1], tmp[2]
-    for m in range(4):
+    for m in range(N_LEGS):
         hx = xh + G.hip_offset[m]
         if m == swing:
             fx, fy, fxd, fyd, fxdd, fydd = swing_foot_k(G, ps[PS_X0], ps[PS_XL], tau)
@@ -181,13 +190,13 @@ def desired_k(G, ps, t, footholds, th, thd, thdd, tmp):
             acc,
         ):
             return False
-        i, j = THIGH_Q[m] - 2, SHANK_Q[m] - 2
+        i, j = THIGH_Q[m] - FIRST_ANGLE_Q, SHANK_Q[m] - FIRST_ANGLE_Q
         th[i], th[j] = ang[0], ang[1]
         thd[i], thd[j] = rate[0], rate[1]
         thdd[i], thdd[j] = acc[0], acc[1]
-    th[8] = 0.0
-    thd[8] = 0.0
-    thdd[8] = 0.0
+    th[BODY_LINK] = 0.0
+    thd[BODY_LINK] = 0.0
+    thdd[BODY_LINK] = 0.0
     return True
 
 
@@ -222,7 +231,7 @@ def nominal_run_k(G, ps, footholds, times, th, thd, thdd, stance, hip):
         if not desired_k(G, ps, t, footholds, th[k], thd[k], thdd[k], tmp):
             return k
         swing = int(ps[PS_LEG]) if ps[PS_KIND] == PHASE_SWING else -1
-        for m in range(4):
+        for m in range(N_LEGS):
             stance[k, m] = m != swing
         hip[k] = hip_reference_k(ps, t)[0]
     return n
@@ -271,7 +280,7 @@ class GaitPlan:
                 c_td=c_td,
                 quintic=quintic,
                 order=order,
-                hip_offset=np.array([0.0, 0.0, L[8], L[8]]),
+                hip_offset=np.array([0.0, 0.0, L[BODY_LINK], L[BODY_LINK]]),
                 lt=np.array([L[i - 2] for i in THIGH_Q]),
                 ls=np.array([L[i - 2] for i in SHANK_Q]),
                 sign=np.array([ANGLE_SIGN[i - 2] for i in THIGH_Q]),
@@ -303,7 +312,7 @@ class GaitPlan:
         from ..model import center_of_mass, foot_positions, standing_pose
 
         G = self.arrays
-        rel = np.zeros(4)
+        rel = np.zeros(N_LEGS)
         for k, m in enumerate(G.order):  # last in the order has just landed
             rel[m] = self.touchdown_offset - (3 - k) * 0.25 * G.S_L
         q = standing_pose(self.robot, G.H_h, foot_offsets=rel, knee=self.gait.knee)
@@ -329,8 +338,8 @@ class GaitPlan:
         q0, fh = self.initial_state()
         ps = self.initial_plan_state(q0, fh)
         t = np.arange(int(round(duration / dt)) + 1) * dt
-        th, thd, thdd = (np.zeros((t.size, 9)) for _ in range(3))
-        stance = np.zeros((t.size, 4), dtype=np.bool_)
+        th, thd, thdd = (np.zeros((t.size, N_LINKS)) for _ in range(3))
+        stance = np.zeros((t.size, N_LEGS), dtype=np.bool_)
         hip = np.zeros(t.size)
         n = nominal_run_k(self.arrays, ps, fh.copy(), t, th, thd, thdd, stance, hip)
         if n < t.size:

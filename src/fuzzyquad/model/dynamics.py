@@ -37,7 +37,20 @@ from .kinematics import (
     point_jacobian_k,
     point_k,
 )
-from .layout import FOOT, LINK_COUPLING, LINK_COUPLING_COUNT, N_Q, SHANK_Q, THIGH_Q, stance_mask
+from .layout import (
+    BODY_Q,
+    FIRST_ANGLE_Q,
+    FOOT,
+    LINK_COUPLING,
+    LINK_COUPLING_COUNT,
+    N_LEGS,
+    N_LINKS,
+    N_MOTORS,
+    N_Q,
+    SHANK_Q,
+    THIGH_Q,
+    stance_mask,
+)
 
 __all__ = [
     "mass_matrix",
@@ -79,18 +92,18 @@ def mass_matrix_k(A, dp, M):
             M[i, j] = 0.0
     M[0, 0] = A.mtot
     M[1, 1] = A.mtot
-    for j in range(9):
-        M[0, 2 + j] = A.w[j] * dp[j, 0]
-        M[2 + j, 0] = M[0, 2 + j]
-        M[1, 2 + j] = A.w[j] * dp[j, 1]
-        M[2 + j, 1] = M[1, 2 + j]
+    for j in range(N_LINKS):
+        M[0, FIRST_ANGLE_Q + j] = A.w[j] * dp[j, 0]
+        M[FIRST_ANGLE_Q + j, 0] = M[0, FIRST_ANGLE_Q + j]
+        M[1, FIRST_ANGLE_Q + j] = A.w[j] * dp[j, 1]
+        M[FIRST_ANGLE_Q + j, 1] = M[1, FIRST_ANGLE_Q + j]
         for e in range(LINK_COUPLING_COUNT[j]):  # the pairs with W[i, j] != 0 (the rest stay 0)
             i = LINK_COUPLING[j, e]
             if i < j:
                 m = A.W[i, j] * (dp[i, 0] * dp[j, 0] + dp[i, 1] * dp[j, 1])
-                M[2 + i, 2 + j] = m
-                M[2 + j, 2 + i] = m
-        M[2 + j, 2 + j] = A.W[j, j] + A.inertia[j]
+                M[FIRST_ANGLE_Q + i, FIRST_ANGLE_Q + j] = m
+                M[FIRST_ANGLE_Q + j, FIRST_ANGLE_Q + i] = m
+        M[FIRST_ANGLE_Q + j, FIRST_ANGLE_Q + j] = A.W[j, j] + A.inertia[j]
 
 
 @njit(error_model="numpy")
@@ -99,19 +112,24 @@ def bias_k(A, d, dp, qd, h):
     coupled in ``W`` only, as in :func:`mass_matrix_k`)."""
     hx = 0.0
     hy = A.mtot * A.g
-    for j in range(9):
-        w2 = qd[2 + j] * qd[2 + j]
+    for j in range(N_LINKS):
+        w2 = qd[FIRST_ANGLE_Q + j] * qd[FIRST_ANGLE_Q + j]
         hx -= A.w[j] * d[j, 0] * w2
         hy -= A.w[j] * d[j, 1] * w2
     h[0] = hx
     h[1] = hy
-    for i in range(9):
+    for i in range(N_LINKS):
         s = A.g * A.w[i] * dp[i, 1]
         for e in range(LINK_COUPLING_COUNT[i]):  # ascending, as over all nine: the same sum
             j = LINK_COUPLING[i, e]
             if j != i:
-                s -= A.W[i, j] * (dp[i, 0] * d[j, 0] + dp[i, 1] * d[j, 1]) * qd[2 + j] * qd[2 + j]
-        h[2 + i] = s
+                s -= (
+                    A.W[i, j]
+                    * (dp[i, 0] * d[j, 0] + dp[i, 1] * d[j, 1])
+                    * qd[FIRST_ANGLE_Q + j]
+                    * qd[FIRST_ANGLE_Q + j]
+                )
+        h[FIRST_ANGLE_Q + i] = s
 
 
 @njit(error_model="numpy")
@@ -122,7 +140,7 @@ def applied_force_k(A, qd, v, qext, out):
     """
     for i in range(N_Q):
         out[i] = qext[i]
-    for m in range(8):
+    for m in range(N_MOTORS):
         vm = v[m]
         if A.saturate:
             vm = min(max(vm, -A.v_max), A.v_max)
@@ -136,8 +154,8 @@ def applied_force_k(A, qd, v, qext, out):
 @njit(error_model="numpy")
 def _total_inertia_k(A, q):
     """Link directions (d, d') and the total inertia ``Mt = M + S^T N^2 J_m S`` at ``q``."""
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
+    d = np.empty((N_LINKS, 2))
+    dp = np.empty((N_LINKS, 2))
     directions_k(A, q, d, dp)
     M = np.empty((N_Q, N_Q))
     mass_matrix_k(A, dp, M)
@@ -151,7 +169,7 @@ def _total_inertia_k(A, q):
 def _contact_rows(A, mask, dp, d, qd, J, gamma):
     """Stack the Jacobians and ``-Jdot qd`` of the feet in ``mask``; return the row count."""
     r = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
-    for m in range(4):
+    for m in range(N_LEGS):
         if mask[m]:
             point_jacobian_k(A, FOOT[m], dp, J, r)
             point_bias_k(A, FOOT[m], d, qd, gamma, r)
@@ -206,7 +224,7 @@ def _multipliers_k(J, X, nc, b, mask, base, out, per_foot):
             s += X[i, r] * lam[r]
         out[i] = s
     r = 0
-    for m in range(4):
+    for m in range(N_LEGS):
         if mask[m]:
             per_foot[m, 0] = lam[r]
             per_foot[m, 1] = lam[r + 1]
@@ -238,11 +256,11 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
     bias_k(A, d, dp, qd, h)
     Q = np.empty(N_Q)
     applied_force_k(A, qd, v, qext, Q)
-    J = np.empty((8, N_Q))
-    gamma = np.empty(8)
+    J = np.empty((2 * N_LEGS, N_Q))
+    gamma = np.empty(2 * N_LEGS)
     nc = _contact_rows(A, mask, dp, d, qd, J, gamma)
     L = np.empty((N_Q, N_Q))
-    for m in range(4):
+    for m in range(N_LEGS):
         forces[m, 0] = 0.0
         forces[m, 1] = 0.0
     if not cholesky(M, np.int64(N_Q), L, 1e-14):
@@ -263,7 +281,7 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
     b = np.empty(nc)
     p = np.empty(2)
     r = 0
-    for m in range(4):
+    for m in range(N_LEGS):
         if mask[m]:
             if beta != 0.0:
                 point_k(A, FOOT[m], q, d, p)
@@ -293,7 +311,7 @@ def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
     on the angles only, ``qdd_p`` also on the rates (:func:`stance_accelerations_k`).
     """
     nf = 3
-    for m in range(4):
+    for m in range(N_LEGS):
         if not mask[m]:
             nf += 2
     for k in range(N_Q):
@@ -302,15 +320,15 @@ def constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J):
             N[k, c] = 0.0
     N[0, 0] = 1.0
     N[1, 1] = 1.0
-    N[10, 2] = 1.0
+    N[BODY_Q, 2] = 1.0
     c = 3
-    for m in range(4):
+    for m in range(N_LEGS):
         if not mask[m]:
             N[THIGH_Q[m], c] = 1.0
             N[SHANK_Q[m], c + 1] = 1.0
             c += 2
     r = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
-    for m in range(4):
+    for m in range(N_LEGS):
         if not mask[m]:
             continue
         point_jacobian_k(A, FOOT[m], dp, J, r)
@@ -349,7 +367,7 @@ def stance_accelerations_k(A, mask, d, qd, J, qdd_p):
     for k in range(N_Q):
         qdd_p[k] = 0.0
     r = np.int64(0)
-    for m in range(4):
+    for m in range(N_LEGS):
         if not mask[m]:
             continue
         point_bias_k(A, FOOT[m], d, qd, qdd_p, np.int64(0))  # qdd_p[0:2] is scratch until the end
@@ -411,11 +429,11 @@ def dyn_work() -> DynWork:
     n = N_Q
     return as_record(
         DynWork(
-            d=np.empty((9, 2)),
-            dp=np.empty((9, 2)),
+            d=np.empty((N_LINKS, 2)),
+            dp=np.empty((N_LINKS, 2)),
             N=np.empty((n, n)),
             qdd_p=np.empty(n),
-            J=np.empty((8, n)),
+            J=np.empty((2 * N_LEGS, n)),
             M=np.empty((n, n)),
             h=np.empty(n),
             Q=np.empty(n),
@@ -425,7 +443,7 @@ def dyn_work() -> DynWork:
             br=np.empty((n, 1)),
             L=np.empty((n, n)),
             free_q=np.zeros(n, dtype=np.int64),
-            stance_q=np.zeros(8, dtype=np.int64),
+            stance_q=np.zeros(2 * N_LEGS, dtype=np.int64),
             factored=0,
         ),
         readonly=False,
@@ -488,7 +506,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known,
     free_q, stance_q = W.free_q[:], W.stance_q[:]
     if known == KNOWN_MODEL:
         nf = 3
-        for m in range(4):
+        for m in range(N_LEGS):
             if not mask[m]:
                 nf += 2
     else:
@@ -497,7 +515,7 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known,
         nf = constraint_basis_k(A, mask, d, dp, qd, N, qdd_p, J)
         if nf < 0:
             return forward_dynamics_k(
-                A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces
+                A, q, qd, v, mask, qext, np.zeros((N_LEGS, 2)), 0.0, 0.0, qdd, forces
             )
         mass_matrix_k(A, dp, M)
         bias_k(A, d, dp, qd, h)
@@ -505,10 +523,10 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known,
     # the free coordinates in the column order of constraint_basis_k, the stance angles
     free_q[0] = 0
     free_q[1] = 1
-    free_q[2] = 10
+    free_q[2] = BODY_Q
     c = N_BASE_COLUMNS
     ns = 0
-    for m in range(4):
+    for m in range(N_LEGS):
         if mask[m]:
             stance_q[ns] = THIGH_Q[m]
             stance_q[ns + 1] = SHANK_Q[m]
@@ -556,7 +574,9 @@ def reduced_dynamics_k(A, q, qd, v, mask, qext, qdd, forces, want_forces, known,
                 s += N[stance_q[e], a] * b[stance_q[e]]
         br[a, 0] = s
     if not cholesky(Mr, nf, W.L[:], 1e-14):
-        return forward_dynamics_k(A, q, qd, v, mask, qext, np.zeros((4, 2)), 0.0, 0.0, qdd, forces)
+        return forward_dynamics_k(
+            A, q, qd, v, mask, qext, np.zeros((N_LEGS, 2)), 0.0, 0.0, qdd, forces
+        )
     W.factored = 1
     return _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W)
 
@@ -578,7 +598,7 @@ def _known_position_k(A, qd, v, mask, qext, qdd, forces, want_forces, W):
     free_q, stance_q, b, br = W.free_q[:], W.stance_q[:], W.b[:], W.br[:]
     nf = np.int64(3)  # not literals: one specialization of what is called with them
     ns = np.int64(0)
-    for m in range(4):
+    for m in range(N_LEGS):
         if mask[m]:
             ns += 2
         else:
@@ -619,14 +639,14 @@ def _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W):
         qdd[sq] = s
     if not want_forces:
         return STATUS_OK
-    for m in range(4):
+    for m in range(N_LEGS):
         forces[m, 0] = 0.0
         forces[m, 1] = 0.0
     # J^T lambda = Mt qdd + h - Q. A stance leg's two angles appear in no other foot's
     # Jacobian, so their two rows give that foot's force from its 2 x 2 leg Jacobian
     # (exact: the right-hand side lies in the range of J^T by construction of qdd).
     r = np.int64(0)  # not a literal: one specialization of the callee
-    for m in range(4):
+    for m in range(N_LEGS):
         if not mask[m]:
             continue
         it = THIGH_Q[m]
@@ -645,10 +665,10 @@ def _reduced_solution_k(mask, nf, ns, qdd, forces, want_forces, W):
 def impact_k(A, q, qd, mask, qd_plus, impulses):
     """Plastic impact (eq 9) onto the feet in ``mask``; returns the status as above."""
     d, dp, M = _total_inertia_k(A, q)
-    J = np.empty((8, N_Q))
-    gamma = np.empty(8)
+    J = np.empty((2 * N_LEGS, N_Q))
+    gamma = np.empty(2 * N_LEGS)
     nc = _contact_rows(A, mask, dp, d, qd, J, gamma)
-    for m in range(4):
+    for m in range(N_LEGS):
         impulses[m, 0] = 0.0
         impulses[m, 1] = 0.0
     for i in range(N_Q):
@@ -675,8 +695,8 @@ def impact_k(A, q, qd, mask, qd_plus, impulses):
 @njit(error_model="numpy")
 def energy_k(A, q, qd, with_armature):
     """(kinetic, potential) energy; potential is ``g sum m_k y_k`` (eq 3)."""
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
+    d = np.empty((N_LINKS, 2))
+    dp = np.empty((N_LINKS, 2))
     directions_k(A, q, d, dp)
     M = np.empty((N_Q, N_Q))
     mass_matrix_k(A, dp, M)
@@ -723,7 +743,7 @@ def _voltages(v) -> np.ndarray:
         arr = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
         raise InputError(f"voltages: expected 8 numbers, got {v!r}") from None
-    if arr.shape != (8,):
+    if arr.shape != (N_MOTORS,):
         raise InputError(f"voltages: expected shape (8,) (hip/knee of A, B, C, D), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise InputError(f"voltages[{int(np.flatnonzero(~np.isfinite(arr))[0])}]: must be finite")
@@ -735,7 +755,7 @@ def motor_outputs_k(A, qd, voltages, torques, currents):
     """Joint torques and armature currents (n, 8) of the motors for rates (n, 11) and
     voltages (n, 8): the motor formulas of :func:`motor_outputs`, written once."""
     for k in range(qd.shape[0]):
-        for m in range(8):
+        for m in range(N_MOTORS):
             v = voltages[k, m]
             if A.saturate:
                 v = min(max(v, -A.v_max), A.v_max)
@@ -756,11 +776,11 @@ def motor_outputs(robot, qd, voltages) -> tuple[np.ndarray, np.ndarray]:
     qd = np.asarray(qd, dtype=float)
     v = np.asarray(voltages, dtype=float)
     rates = np.ascontiguousarray(qd.reshape(-1, N_Q))
-    volts = np.ascontiguousarray(v.reshape(-1, 8))
+    volts = np.ascontiguousarray(v.reshape(-1, N_MOTORS))
     torques = np.empty_like(volts)
     currents = np.empty_like(volts)
     motor_outputs_k(robot.arrays, rates, volts, torques, currents)
-    shape = np.broadcast_shapes(qd.shape[:-1], v.shape[:-1]) + (8,)
+    shape = np.broadcast_shapes(qd.shape[:-1], v.shape[:-1]) + (N_MOTORS,)
     return torques.reshape(shape), currents.reshape(shape)
 
 
@@ -790,7 +810,7 @@ def body_torque(torque: float) -> np.ndarray:
     if not np.isfinite(torque):
         raise InputError(f"torque: must be finite, got {torque!r}")
     out = np.zeros(N_Q)
-    out[10] = torque
+    out[BODY_Q] = torque
     return out
 
 
@@ -802,7 +822,7 @@ def _external(external) -> np.ndarray:
 
 def _footholds(footholds) -> np.ndarray:
     arr = np.asarray(footholds, dtype=float)
-    if arr.shape != (4, 2) or not np.all(np.isfinite(arr)):
+    if arr.shape != (N_LEGS, 2) or not np.all(np.isfinite(arr)):
         raise InputError(f"footholds: expected a finite (4, 2) array, got shape {arr.shape}")
     return np.ascontiguousarray(arr)
 
@@ -878,9 +898,9 @@ def forward_dynamics(
     alpha, beta = (float(x) for x in baumgarte)
     if beta != 0.0 and footholds is None:
         raise InputError("footholds: required when the Baumgarte position gain beta is non-zero")
-    fh = np.zeros((4, 2)) if footholds is None else _footholds(footholds)
+    fh = np.zeros((N_LEGS, 2)) if footholds is None else _footholds(footholds)
     qdd = np.empty(N_Q)
-    forces = np.empty((4, 2))
+    forces = np.empty((N_LEGS, 2))
     status = forward_dynamics_k(
         robot.arrays, q, qd, v, mask, _external(external), fh, alpha, beta, qdd, forces
     )
@@ -906,7 +926,7 @@ def impact(robot, q, qd, stance_after, *, singular: str = "warn", return_status:
     mask = stance_mask(stance_after)
     singular = _singular_mode(singular)
     qd_plus = np.empty(N_Q)
-    impulses = np.empty((4, 2))
+    impulses = np.empty((N_LEGS, 2))
     status = impact_k(robot.arrays, q, qd, mask, qd_plus, impulses)
     _report(status, singular, "impact")
     return (qd_plus, impulses, status) if return_status else (qd_plus, impulses)

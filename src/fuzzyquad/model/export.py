@@ -22,7 +22,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from .._files import write_atomic
-from .layout import LEG_LINKS, LEGS, MOTOR_NAMES, N_Q, selection_matrix
+from .layout import BODY_LINK, BODY_Q, LEG_LINKS, LEGS, MOTOR_NAMES, N_Q, selection_matrix
 
 __all__ = ["to_mjcf", "to_urdf", "export_coordinates", "write_model"]
 
@@ -38,7 +38,7 @@ def export_coordinates() -> np.ndarray:
     order of both files (depth first: body, A, B, C, D).
     """
     T = np.zeros((N_Q, N_Q))
-    T[0, 0] = T[1, 1] = T[2, 10] = 1.0
+    T[0, 0] = T[1, 1] = T[2, BODY_Q] = 1.0
     T[3:] = selection_matrix()
     return T
 
@@ -124,15 +124,15 @@ def to_mjcf(
         '      <joint name="y_h" type="slide" axis="0 0 1"/>',
         '      <joint name="th9" type="hinge" axis="0 -1 0"/>',
     ]
-    ixx, iyy, izz = _rod_inertia(L.inertia[8], "x")
+    ixx, iyy, izz = _rod_inertia(L.inertia[BODY_LINK], "x")
     out += [
-        f'      <inertial pos="{_f(L.com[8] * L.length[8])} 0 0" mass="{_f(L.mass[8])}" '
+        f'      <inertial pos="{_f(L.com[BODY_LINK] * L.length[BODY_LINK])} 0 0" mass="{_f(L.mass[BODY_LINK])}" '
         f'diaginertia="{_f(ixx)} {_f(iyy)} {_f(izz)}"/>',
-        f'      <geom name="link9" type="capsule" fromto="0 0 0 {_f(L.length[8])} 0 0" '
+        f'      <geom name="link9" type="capsule" fromto="0 0 0 {_f(L.length[BODY_LINK])} 0 0" '
         f'size="{_ROD_RADIUS}" rgba="{rgba["body"]}"/>',
     ]
     for m, (leg, front, thigh, shank) in enumerate(_legs(robot)):
-        hip_x = L.length[8] if front else 0.0
+        hip_x = L.length[BODY_LINK] if front else 0.0
         ind = "      "
         lt, ls = L.length[thigh], L.length[shank]
         for level, (link, jname, pos, ln) in enumerate(
@@ -217,12 +217,12 @@ def to_urdf(robot) -> str:
         f"  <!-- rotor inertia reflected to each motor joint (N^2 J_m, kg m^2): "
         f"{', '.join(f'{n}={_f(a)}' for n, a in zip(MOTOR_NAMES, mo.armature))} -->",
         '  <link name="body">',
-        inertial(8, "x", f"{_f(L.com[8] * L.length[8])} 0 0"),
-        geometry(L.length[8], "x"),
+        inertial(BODY_LINK, "x", f"{_f(L.com[BODY_LINK] * L.length[BODY_LINK])} 0 0"),
+        geometry(L.length[BODY_LINK], "x"),
         "  </link>",
     ]
     for m, (leg, front, thigh, shank) in enumerate(_legs(robot)):
-        hip_x = L.length[8] if front else 0.0
+        hip_x = L.length[BODY_LINK] if front else 0.0
         lt, ls = L.length[thigh], L.length[shank]
         for level, (link, parent, xyz, ln) in enumerate(
             ((thigh, "body", f"{_f(hip_x)} 0 0", lt), (shank, f"thigh_{leg}", f"0 0 {_f(-lt)}", ls))

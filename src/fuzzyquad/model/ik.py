@@ -17,7 +17,7 @@ import numpy as np
 from .._jit import njit
 from ..errors import InputError, ReachError
 from .kinematics import leg_index
-from .layout import ANGLE_SIGN, LEG_LINKS, LEGS
+from .layout import ANGLE_SIGN, FIRST_ANGLE_Q, LEG_LINKS, LEGS
 
 __all__ = ["leg_ik", "leg_fk", "leg_angle_indices"]
 
@@ -139,7 +139,7 @@ def leg_motion_k(lt, ls, sign, rx, ry, rdx, rdy, rddx, rddy, knee_front, ang, ra
 def leg_angle_indices(leg: str) -> tuple[int, int]:
     """Indices into ``q`` of the (thigh, shank) angles of a leg."""
     thigh, shank, _ = LEG_LINKS[LEGS[leg_index(leg)]]
-    return 2 + thigh, 2 + shank
+    return FIRST_ANGLE_Q + thigh, FIRST_ANGLE_Q + shank
 
 
 def _leg_numbers(robot, leg: str):

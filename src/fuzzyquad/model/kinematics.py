@@ -11,7 +11,19 @@ import numpy as np
 
 from .._jit import njit
 from ..errors import InputError
-from .layout import COM, FOOT, FRONT_HIP, KNEE, LEGS, N_POINTS, N_Q, REAR_HIP
+from .layout import (
+    COM,
+    FIRST_ANGLE_Q,
+    FOOT,
+    FRONT_HIP,
+    KNEE,
+    LEGS,
+    N_LEGS,
+    N_LINKS,
+    N_POINTS,
+    N_Q,
+    REAR_HIP,
+)
 
 __all__ = [
     "points",
@@ -30,9 +42,9 @@ __all__ = [
 def directions_k(A, q, d, dp):
     """Link directions ``d_j(th_j)`` and their derivatives ``d_j'`` into (9, 2) arrays
     (``A``: the ModelArrays, whose ``dirs`` hold each link's direction coefficients)."""
-    for j in range(9):
-        c = np.cos(q[2 + j])
-        s = np.sin(q[2 + j])
+    for j in range(N_LINKS):
+        c = np.cos(q[FIRST_ANGLE_Q + j])
+        s = np.sin(q[FIRST_ANGLE_Q + j])
         a, b, cc, e = A.dirs[j, 0], A.dirs[j, 1], A.dirs[j, 2], A.dirs[j, 3]
         d[j, 0] = a * c + b * s
         d[j, 1] = cc * c + e * s
@@ -56,10 +68,10 @@ def rotated_directions_k(d0, dp0, delta, d, dp):
     same directions to a rounding or two). Returns False, writing nothing, when an
     increment exceeds :data:`ROTATION_LIMIT` (or is not finite): compute them directly.
     """
-    for j in range(9):
+    for j in range(N_LINKS):
         if not abs(delta[j]) <= ROTATION_LIMIT:
             return False
-    for j in range(9):
+    for j in range(N_LINKS):
         x = delta[j]
         x2 = x * x
         sin_x = x * (
@@ -85,7 +97,7 @@ def point_k(A, p, q, d, out):
     """Position of point ``p`` (a row of ``A.C``) into ``out`` (2,)."""
     x = q[0]
     y = q[1]
-    for j in range(9):
+    for j in range(N_LINKS):
         x += A.C[p, j] * d[j, 0]
         y += A.C[p, j] * d[j, 1]
     out[0] = x
@@ -99,9 +111,9 @@ def point_jacobian_k(A, p, dp, J, row):
     J[row, 1] = 0.0
     J[row + 1, 0] = 0.0
     J[row + 1, 1] = 1.0
-    for j in range(9):
-        J[row, 2 + j] = A.C[p, j] * dp[j, 0]
-        J[row + 1, 2 + j] = A.C[p, j] * dp[j, 1]
+    for j in range(N_LINKS):
+        J[row, FIRST_ANGLE_Q + j] = A.C[p, j] * dp[j, 0]
+        J[row + 1, FIRST_ANGLE_Q + j] = A.C[p, j] * dp[j, 1]
 
 
 @njit(error_model="numpy")
@@ -109,8 +121,8 @@ def point_bias_k(A, p, d, qd, out, row):
     """``Jdot qdot`` of point ``p`` into ``out[row:row+2]``: ``-sum_j C_pj d_j thdot_j^2``."""
     bx = 0.0
     by = 0.0
-    for j in range(9):
-        w2 = qd[2 + j] * qd[2 + j]
+    for j in range(N_LINKS):
+        w2 = qd[FIRST_ANGLE_Q + j] * qd[FIRST_ANGLE_Q + j]
         bx -= A.C[p, j] * d[j, 0] * w2
         by -= A.C[p, j] * d[j, 1] * w2
     out[row] = bx
@@ -122,9 +134,9 @@ def point_velocity_k(A, p, dp, qd, out):
     """Velocity of point ``p`` into ``out`` (2,)."""
     vx = qd[0]
     vy = qd[1]
-    for j in range(9):
-        vx += A.C[p, j] * dp[j, 0] * qd[2 + j]
-        vy += A.C[p, j] * dp[j, 1] * qd[2 + j]
+    for j in range(N_LINKS):
+        vx += A.C[p, j] * dp[j, 0] * qd[FIRST_ANGLE_Q + j]
+        vy += A.C[p, j] * dp[j, 1] * qd[FIRST_ANGLE_Q + j]
     out[0] = vx
     out[1] = vy
 
@@ -134,7 +146,7 @@ def center_of_mass_k(A, d, out):
     """Offset of the whole-robot CoM (eq 1) from the rear hip, ``sum_j w_j d_j / m``, into ``out``."""
     x = 0.0
     y = 0.0
-    for j in range(9):
+    for j in range(N_LINKS):
         x += A.w[j] * d[j, 0]
         y += A.w[j] * d[j, 1]
     out[0] = x / A.mtot
@@ -158,8 +170,8 @@ def as_state(x, name: str = "q") -> np.ndarray:
 
 def _dirs(robot, q):
     A = robot.arrays
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
+    d = np.empty((N_LINKS, 2))
+    dp = np.empty((N_LINKS, 2))
     directions_k(A, q, d, dp)
     return A, d, dp
 
@@ -207,10 +219,10 @@ def foot_jacobians(robot, q) -> np.ndarray:
     """Foot Jacobians ``d p_f / d q``, (4, 2, 11)."""
     q = as_state(q, "q")
     A, _, dp = _dirs(robot, q)
-    J = np.empty((8, N_Q))
-    for m in range(4):
+    J = np.empty((2 * N_LEGS, N_Q))
+    for m in range(N_LEGS):
         point_jacobian_k(A, FOOT[m], dp, J, 2 * m)
-    return J.reshape(4, 2, N_Q)
+    return J.reshape(N_LEGS, 2, N_Q)
 
 
 def foot_bias(robot, q, qd) -> np.ndarray:
@@ -218,10 +230,10 @@ def foot_bias(robot, q, qd) -> np.ndarray:
     q = as_state(q, "q")
     qd = as_state(qd, "qd")
     A, d, _ = _dirs(robot, q)
-    out = np.empty(8)
-    for m in range(4):
+    out = np.empty(2 * N_LEGS)
+    for m in range(N_LEGS):
         point_bias_k(A, FOOT[m], d, qd, out, 2 * m)
-    return out.reshape(4, 2)
+    return out.reshape(N_LEGS, 2)
 
 
 def foot_velocities(robot, q, qd) -> np.ndarray:

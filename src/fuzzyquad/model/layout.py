@@ -31,10 +31,17 @@ from typing import NamedTuple
 import numpy as np
 
 from .._records import as_record
+from ..params import N_LINKS, N_MOTORS
 
 __all__ = [
     "LEGS",
+    "N_LEGS",
+    "N_LINKS",
+    "N_MOTORS",
     "N_Q",
+    "FIRST_ANGLE_Q",
+    "BODY_LINK",
+    "BODY_Q",
     "N_POINTS",
     "FOOT",
     "KNEE",
@@ -50,13 +57,24 @@ __all__ = [
     "stance_string",
 ]
 
-N_Q = 11
 LEGS = "ABCD"
+#: Legs, each with a thigh and a shank link and a hip and a knee motor.
+N_LEGS = len(LEGS)
+#: Index in ``q`` of the first link angle: ``q = (x_h, y_h, th1, ..., th9)``, so link ``j``
+#: (0-based) has its angle at ``q[FIRST_ANGLE_Q + j]`` and ``q[FIRST_ANGLE_Q:]`` are the
+#: nine angles (the controller's ``theta``).
+FIRST_ANGLE_Q = 2
+#: Coordinates of ``q``: the rear hip's position, then the angle of every link.
+N_Q = FIRST_ANGLE_Q + N_LINKS
+#: The body's link index (link 9 of the paper, 0-based), after the eight leg links.
+BODY_LINK = N_LINKS - 1
+#: Index in ``q`` of the body's angle (``th9``, the pitch).
+BODY_Q = FIRST_ANGLE_Q + BODY_LINK
 #: (thigh link index, shank link index, hip at front?) per leg, 0-based link indices.
 LEG_LINKS = {"A": (1, 0, False), "B": (2, 3, False), "C": (5, 4, True), "D": (6, 7, True)}
 #: q indices of each leg's thigh and shank angles, legs A, B, C, D.
-THIGH_Q = tuple(2 + LEG_LINKS[leg][0] for leg in "ABCD")
-SHANK_Q = tuple(2 + LEG_LINKS[leg][1] for leg in "ABCD")
+THIGH_Q = tuple(FIRST_ANGLE_Q + LEG_LINKS[leg][0] for leg in LEGS)
+SHANK_Q = tuple(FIRST_ANGLE_Q + LEG_LINKS[leg][1] for leg in LEGS)
 
 
 #: For each link, the links it is coupled with in ``W`` (itself included), ascending,
@@ -65,17 +83,17 @@ SHANK_Q = tuple(2 + LEG_LINKS[leg][1] for leg in "ABCD")
 #: (no link's centre of mass depends on both), so sums over these links equal the sums
 #: over all nine bit for bit.
 def _link_coupling() -> tuple[np.ndarray, np.ndarray]:
-    body = 8
-    partners = {j: {j} for j in range(9)}
+    body = BODY_LINK
+    partners = {j: {j} for j in range(N_LINKS)}
     for thigh, shank, front in LEG_LINKS.values():
         for link in (thigh, shank):
             partners[link].update((thigh, shank))
             if front:
                 partners[link].add(body)
                 partners[body].add(link)
-    count = np.array([len(partners[j]) for j in range(9)], dtype=np.int64)
-    table = np.full((9, int(count.max())), -1, dtype=np.int64)
-    for j in range(9):
+    count = np.array([len(partners[j]) for j in range(N_LINKS)], dtype=np.int64)
+    table = np.full((N_LINKS, int(count.max())), -1, dtype=np.int64)
+    for j in range(N_LINKS):
         table[j, : count[j]] = sorted(partners[j])
     return table, count
 
@@ -95,8 +113,8 @@ FOOT = (0, 1, 2, 3)
 KNEE = (4, 5, 6, 7)
 FRONT_HIP = 8
 REAR_HIP = 9
-COM = tuple(range(10, 19))  # CoM of link 1..9
-N_POINTS = 19
+COM = tuple(range(10, 10 + N_LINKS))  # CoM of link 1..9
+N_POINTS = 10 + N_LINKS
 
 MOTOR_NAMES = ("hip_A", "knee_A", "hip_B", "knee_B", "hip_C", "knee_C", "hip_D", "knee_D")
 
@@ -132,22 +150,21 @@ def selection_matrix() -> np.ndarray:
     Rows in :data:`MOTOR_NAMES` order. ``r = S q`` is the counter-clockwise angle of the
     child link relative to its parent, zero when standing straight.
     """
-    S = np.zeros((8, N_Q))
-    body = 2 + 8
+    S = np.zeros((N_MOTORS, N_Q))
     for m, leg in enumerate(LEGS):
         thigh, shank, _ = LEG_LINKS[leg]
         # hip: thigh relative to body; knee: shank relative to thigh
-        S[2 * m, 2 + thigh] = ANGLE_SIGN[thigh]
-        S[2 * m, body] = -1.0
-        S[2 * m + 1, 2 + shank] = ANGLE_SIGN[shank]
-        S[2 * m + 1, 2 + thigh] = -ANGLE_SIGN[thigh]
+        S[2 * m, FIRST_ANGLE_Q + thigh] = ANGLE_SIGN[thigh]
+        S[2 * m, BODY_Q] = -1.0
+        S[2 * m + 1, FIRST_ANGLE_Q + shank] = ANGLE_SIGN[shank]
+        S[2 * m + 1, FIRST_ANGLE_Q + thigh] = -ANGLE_SIGN[thigh]
     return S
 
 
 def _point_coefficients(length: np.ndarray, com: np.ndarray) -> np.ndarray:
-    C = np.zeros((N_POINTS, 9))
-    C[FRONT_HIP, 8] = length[8]
-    C[COM[8], 8] = com[8] * length[8]
+    C = np.zeros((N_POINTS, N_LINKS))
+    C[FRONT_HIP, BODY_LINK] = length[BODY_LINK]
+    C[COM[BODY_LINK], BODY_LINK] = com[BODY_LINK] * length[BODY_LINK]
     for m, leg in enumerate(LEGS):
         thigh, shank, front = LEG_LINKS[leg]
         hip = C[FRONT_HIP] if front else C[REAR_HIP]
@@ -223,7 +240,7 @@ def stance_mask(stance) -> np.ndarray:
             raise InputError(f"stance: leg repeated in {stance!r}")
         return np.array([leg in s for leg in LEGS])
     mask = np.asarray(stance)
-    if mask.shape != (4,) or mask.dtype != bool:
+    if mask.shape != (N_LEGS,) or mask.dtype != bool:
         raise InputError(
             f"stance: expected leg letters such as 'ABCD' or 4 booleans, got {stance!r}"
         )

@@ -8,7 +8,7 @@ from ..errors import InputError
 from .dynamics import bias_forces
 from .ik import leg_angle_indices, leg_ik
 from .kinematics import as_state, foot_jacobians
-from .layout import LEGS, N_Q, stance_mask
+from .layout import BODY_LINK, BODY_Q, LEGS, N_LEGS, N_Q, stance_mask
 
 __all__ = ["standing_pose", "holding_voltages"]
 
@@ -46,11 +46,11 @@ def standing_pose(
         If a foot cannot reach the ground at that height.
     """
     offsets = np.asarray(foot_offsets, dtype=float)
-    if offsets.shape != (4,) or not np.all(np.isfinite(offsets)):
+    if offsets.shape != (N_LEGS,) or not np.all(np.isfinite(offsets)):
         raise InputError(f"foot_offsets: expected 4 finite numbers, got {foot_offsets!r}")
     q = np.zeros(N_Q)
-    q[0], q[1], q[10] = float(rear_hip_x), float(height), float(pitch)
-    l9 = robot.links.length[8]
+    q[0], q[1], q[BODY_Q] = float(rear_hip_x), float(height), float(pitch)
+    l9 = robot.links.length[BODY_LINK]
     rear = q[:2].copy()
     front = rear + l9 * np.array([np.cos(pitch), np.sin(pitch)])
     for m, leg in enumerate(LEGS):
@@ -85,7 +85,7 @@ def holding_voltages(robot, q, stance="ABCD") -> tuple[np.ndarray, np.ndarray]:
     else:
         P = np.eye(N_Q)
     v = np.linalg.lstsq(P @ A.gain_q, P @ G, rcond=None)[0]
-    forces = np.zeros((4, 2))
+    forces = np.zeros((N_LEGS, 2))
     if J.size:
         lam = np.linalg.lstsq(J.T, G - A.gain_q @ v, rcond=None)[0]
         forces[mask] = lam.reshape(-1, 2)

@@ -24,7 +24,7 @@ import numpy as np
 
 from .._jit import njit
 from .kinematics import as_state, directions_k, point_k
-from .layout import ANGLE_SIGN, COM
+from .layout import ANGLE_SIGN, COM, FIRST_ANGLE_Q, N_LINKS
 
 __all__ = ["zmp_multibody", "zmp_multibody_k", "zmp_multibody_batch_k", "center_of_pressure"]
 
@@ -35,21 +35,21 @@ def zmp_multibody_k(model, q, qd, qdd, external_torque, d, dp, p):
     computed (``p`` (2,) scratch). NaN where ``sum m (ydd + g)`` is not positive."""
     num = -external_torque
     den = 0.0
-    for i in range(9):
+    for i in range(N_LINKS):
         point_k(model, COM[i], q, d, p)
         ax = qdd[0]
         ay = qdd[1]
-        for j in range(9):
+        for j in range(N_LINKS):
             c = model.C[COM[i], j]
             if c != 0.0:
-                w2 = qd[2 + j] * qd[2 + j]
-                ax += c * (dp[j, 0] * qdd[2 + j] - d[j, 0] * w2)
-                ay += c * (dp[j, 1] * qdd[2 + j] - d[j, 1] * w2)
+                w2 = qd[FIRST_ANGLE_Q + j] * qd[FIRST_ANGLE_Q + j]
+                ax += c * (dp[j, 0] * qdd[FIRST_ANGLE_Q + j] - d[j, 0] * w2)
+                ay += c * (dp[j, 1] * qdd[FIRST_ANGLE_Q + j] - d[j, 1] * w2)
         m = model.mass[i]
         num += (
             m * p[0] * (ay + model.g)
             - m * p[1] * ax
-            + model.inertia[i] * ANGLE_SIGN[i] * qdd[2 + i]
+            + model.inertia[i] * ANGLE_SIGN[i] * qdd[FIRST_ANGLE_Q + i]
         )
         den += m * (ay + model.g)
     return num / den if den > 0.0 else np.nan
@@ -59,8 +59,8 @@ def zmp_multibody_k(model, q, qd, qdd, external_torque, d, dp, p):
 def zmp_multibody_batch_k(model, configurations, rates, accelerations, external_torque, out):
     """Multibody ZMP x (n,) for states (n, 11) and accelerations (n, 11); ``external_torque``
     (n,) on the body."""
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
+    d = np.empty((N_LINKS, 2))
+    dp = np.empty((N_LINKS, 2))
     p = np.empty(2)
     for k in range(configurations.shape[0]):
         directions_k(model, configurations[k], d, dp)

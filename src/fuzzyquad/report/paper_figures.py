@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.kinematics import points
+from ..model.layout import N_LINKS
 from .figures import LEG_COLORS, _label, _plt, draw_zmp_band
 from .paper import PAPER_MARGINS
 
@@ -140,7 +141,7 @@ def plot_angular_velocities(result, fig=None):
     plt = _plt()
     fig = fig or plt.figure(figsize=(10, 4))
     ax = fig.subplots()
-    for i in range(9):
+    for i in range(N_LINKS):
         ax.plot(result.t, result.qd[:, 2 + i], lw=0.7, label=f"theta{i + 1}")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("rad/s")

@@ -81,7 +81,7 @@ class _Start:
     def __init__(self, with_gait: bool = True):
         from ..control.backstepping import ctrl_work
         from ..model.dynamics import dyn_work
-        from ..model.layout import N_Q
+        from ..model.layout import FIRST_ANGLE_Q, N_LEGS, N_Q
         from ..model.poses import standing_pose
         from .driver import _gait_plan, resolve_config, resolve_controller, start_records
         from .loop import sim_work
@@ -104,12 +104,12 @@ class _Start:
             ) = start_records(cfg, self.robot, self.plan)
             q0 = self.state.q
         else:
-            self.stance = np.ones(4, dtype=np.bool_)
+            self.stance = np.ones(N_LEGS, dtype=np.bool_)
             self.dyn_ws, self.ctrl_ws, self.sim_ws = dyn_work(), ctrl_work(), sim_work()
             q0 = standing_pose(self.robot)
         w = self.sim_ws
         w.q_meas[:], w.qd_meas[:] = q0, 0.0
-        w.theta_d[:], w.theta_d_dot[:], w.theta_d_ddot[:] = q0[2:], 0.0, 0.0
+        w.theta_d[:], w.theta_d_dot[:], w.theta_d_ddot[:] = q0[FIRST_ANGLE_Q:], 0.0, 0.0
         w.voltages[:], w.planned_forces[:] = 0.0, 0.0
 
 
@@ -137,15 +137,16 @@ def _step(s: _Start) -> None:
 
 def _controller(s: _Start) -> None:
     from ..control.backstepping import control_k, reconstruct_base_k
+    from ..model.layout import FIRST_ANGLE_Q, N_LEGS
 
     w = s.sim_ws
-    w.theta_meas[:], w.theta_dot_meas[:] = w.q_meas[2:], 0.0
+    w.theta_meas[:], w.theta_dot_meas[:] = w.q_meas[FIRST_ANGLE_Q:], 0.0
     reconstruct_base_k(
         s.robot.arrays,
         w.theta_meas,
         w.theta_dot_meas,
         s.stance,
-        np.zeros((4, 2)),
+        np.zeros((N_LEGS, 2)),
         w.q_meas,
         w.qd_meas,
         False,
@@ -180,6 +181,7 @@ def _touchdown(s: _Start) -> None:
 
 
 def _derived(s: _Start) -> None:
+    from ..model.layout import N_LEGS, N_MOTORS
     from .derived import derived_quantities
 
     rows = 2
@@ -188,9 +190,9 @@ def _derived(s: _Start) -> None:
         [((0, rows), s.robot)],
         q,
         np.zeros_like(q),
-        np.zeros((rows, 8)),
-        np.zeros((rows, 4, 2)),
-        np.ones((rows, 4), dtype=np.bool_),
+        np.zeros((rows, N_MOTORS)),
+        np.zeros((rows, N_LEGS, 2)),
+        np.ones((rows, N_LEGS), dtype=np.bool_),
         np.zeros_like(q),
         np.zeros(rows),
     )

@@ -15,7 +15,7 @@ import numpy as np
 from .._jit import njit
 from ..model.dynamics import motor_outputs
 from ..model.kinematics import directions_k, point_k
-from ..model.layout import FOOT
+from ..model.layout import FOOT, N_LEGS, N_LINKS, N_MOTORS
 from ..model.zmp import zmp_multibody_k
 from .scenario import MassChange, TorquePulse
 
@@ -58,14 +58,14 @@ def external_torques(perturbations, dt: float, n: int, rows: int) -> np.ndarray:
 def _geometry_batch_k(model, q, qd, qdd, torque, forces, stance, feet, com, zmp, zmp_mb, support):
     """Feet, CoM, both ZMPs and the support interval of rows of one plant, the link
     directions computed once per row."""
-    d = np.empty((9, 2))
-    dp = np.empty((9, 2))
+    d = np.empty((N_LINKS, 2))
+    dp = np.empty((N_LINKS, 2))
     p = np.empty(2)
     for k in range(q.shape[0]):
         directions_k(model, q[k], d, dp)
         x = 0.0
         y = 0.0
-        for j in range(9):
+        for j in range(N_LINKS):
             x += model.w[j] * d[j, 0]
             y += model.w[j] * d[j, 1]
         com[k, 0] = q[k, 0] + x / model.mtot
@@ -74,7 +74,7 @@ def _geometry_batch_k(model, q, qd, qdd, torque, forces, stance, feet, com, zmp,
         moment = 0.0
         lo = np.inf
         hi = -np.inf
-        for m in range(4):
+        for m in range(N_LEGS):
             point_k(model, FOOT[m], q[k], d, feet[k, m])
             if stance[k, m]:
                 total += forces[k, m, 1]
@@ -95,9 +95,9 @@ def derived_quantities(segments, q, qd, voltages, forces, stance, accelerations,
     """
     m = q.shape[0]
     out = {
-        "currents": np.zeros((m, 8)),
-        "torques": np.zeros((m, 8)),
-        "feet": np.zeros((m, 4, 2)),
+        "currents": np.zeros((m, N_MOTORS)),
+        "torques": np.zeros((m, N_MOTORS)),
+        "feet": np.zeros((m, N_LEGS, 2)),
         "com": np.zeros((m, 2)),
         "zmp": np.zeros(m),
         "zmp_multibody": np.zeros(m),

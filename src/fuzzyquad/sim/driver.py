@@ -22,7 +22,7 @@ from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, 
 from ..control.gait import GaitPlan
 from ..errors import FuzzyquadError, InputError, SimulationFailed
 from ..model.dynamics import dyn_work
-from ..model.layout import N_Q, same_model
+from ..model.layout import BODY_Q, N_LEGS, N_LINKS, N_MOTORS, N_Q, same_model
 from ..params import Robot
 from .derived import derived_quantities, external_torques, plant_segments, sample_index
 from .loop import (
@@ -103,7 +103,7 @@ def start_records(cfg: Config, plant: Robot, plan: GaitPlan, max_events: int = E
     return (
         limits,
         state,
-        np.ones(4, dtype=np.bool_),
+        np.ones(N_LEGS, dtype=np.bool_),
         events_buffer(max_events),
         dyn_work(),
         ctrl_work(),
@@ -228,7 +228,7 @@ def _noise(cfg, plan, perturbations, n, seed):
     Independent noises add in quadrature; the level's definition is in
     :mod:`fuzzyquad.sim.scenario`.
     """
-    noise = np.zeros((n + 1, 18))
+    noise = np.zeros((n + 1, 2 * N_LINKS))
     level = math.sqrt(sum(p.level**2 for p in perturbations if isinstance(p, SensorNoise)))
     if level == 0:
         return noise, (0.0, 0.0)
@@ -239,9 +239,9 @@ def _noise(cfg, plan, perturbations, n, seed):
         level * float(np.sqrt(np.mean(np.var(cycle["theta"][tail], axis=0)))),
         level * float(np.sqrt(np.mean(np.var(cycle["theta_dot"][tail], axis=0)))),
     )
-    z = np.random.default_rng(seed).standard_normal((n + 1, 18))
-    noise[:, :9] = sigma[0] * z[:, :9]
-    noise[:, 9:] = sigma[1] * z[:, 9:]
+    z = np.random.default_rng(seed).standard_normal((n + 1, 2 * N_LINKS))
+    noise[:, :N_LINKS] = sigma[0] * z[:, :N_LINKS]
+    noise[:, N_LINKS:] = sigma[1] * z[:, N_LINKS:]
     return noise, sigma
 
 
@@ -313,7 +313,7 @@ def _run_native(
                 robot = p.apply(robot)
             plants[changes] = robot
         external = np.zeros(N_Q)
-        external[10] = torque
+        external[BODY_Q] = torque
         sim_ws.share_model = int(same_model(plants[changes].arrays, nominal.arrays))
         status = run_segment_k(
             plants[changes].arrays,
@@ -423,13 +423,13 @@ def simulate(
         t=np.zeros(rows),
         q=np.zeros((rows, N_Q)),
         qd=np.zeros((rows, N_Q)),
-        theta_d=np.zeros((rows, 9)),
-        theta_d_dot=np.zeros((rows, 9)),
-        voltages=np.zeros((rows, 8)),
-        k1=np.zeros((rows, 9)),
-        k2=np.zeros((rows, 9)),
-        forces=np.zeros((rows, 4, 2)),
-        stance=np.zeros((rows, 4), dtype=np.bool_),
+        theta_d=np.zeros((rows, N_LINKS)),
+        theta_d_dot=np.zeros((rows, N_LINKS)),
+        voltages=np.zeros((rows, N_MOTORS)),
+        k1=np.zeros((rows, N_LINKS)),
+        k2=np.zeros((rows, N_LINKS)),
+        forces=np.zeros((rows, N_LEGS, 2)),
+        stance=np.zeros((rows, N_LEGS), dtype=np.bool_),
         accelerations=np.zeros((rows, N_Q)),
     )
 

@@ -86,7 +86,7 @@ from ..model.kinematics import (
     point_velocity_k,
     rotated_directions_k,
 )
-from ..model.layout import FOOT, FRONT_HIP, KNEE, N_Q
+from ..model.layout import FIRST_ANGLE_Q, FOOT, FRONT_HIP, KNEE, N_LEGS, N_LINKS, N_MOTORS, N_Q
 from .status import (
     EV_ACTUATOR_LIMITED,
     EV_CONTACTS_SINGULAR,
@@ -144,7 +144,7 @@ WINDOW_CAPACITY = MAX_WINDOW_SAMPLES
 #: so that simulations and stride maps share one compilation of the loop.
 EVENT_CAPACITY = 100_000
 #: Rows of the sliding windows: the four feet, then the controller.
-CONTROL_ROW = np.int64(4)
+CONTROL_ROW = np.int64(N_LEGS)
 
 
 class Limits(NamedTuple):
@@ -279,8 +279,8 @@ def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) 
             footholds=np.array(footholds, dtype=float),
             plan=np.array(plan, dtype=float),
             armed=0,
-            window_flags=np.zeros((5, WINDOW_CAPACITY), dtype=np.int8),
-            window_counts=np.zeros((5, 3), dtype=np.int64),
+            window_flags=np.zeros((N_LEGS + 1, WINDOW_CAPACITY), dtype=np.int8),
+            window_counts=np.zeros((N_LEGS + 1, 3), dtype=np.int64),
             open_event=np.zeros(N_SLOTS, dtype=np.int64),
             impact_failure=0,
             impact_failure_leg=-1,
@@ -297,40 +297,40 @@ def sim_work() -> np.record:
     e = np.empty
     return as_record(
         SimWork(
-            d=e((9, 2)),
-            dp=e((9, 2)),
+            d=e((N_LINKS, 2)),
+            dp=e((N_LINKS, 2)),
             p=e(2),
-            J=e((8, N_Q)),
-            phi=e((8, 1)),
-            JJ=e((8, 8)),
-            L=e((8, 8)),
+            J=e((2 * N_LEGS, N_Q)),
+            phi=e((2 * N_LEGS, 1)),
+            JJ=e((2 * N_LEGS, 2 * N_LEGS)),
+            L=e((2 * N_LEGS, 2 * N_LEGS)),
             q_new=e(N_Q),
             qd_new=e(N_Q),
             qd_plus=e(N_Q),
-            impulses=e((4, 2)),
+            impulses=e((N_LEGS, 2)),
             stage=e((12, N_Q)),
-            stage_d=e((9, 2)),
-            stage_dp=e((9, 2)),
-            stage_delta=e(9),
-            stage_forces=e((4, 4, 2)),
-            forces0=e((4, 2)),
+            stage_d=e((N_LINKS, 2)),
+            stage_dp=e((N_LINKS, 2)),
+            stage_delta=e(N_LINKS),
+            stage_forces=e((4, N_LEGS, 2)),
+            forces0=e((N_LEGS, 2)),
             qdd0=e(N_Q),
-            step_fn_min=e(4),
-            step_ratio_max=e(4),
-            sample_fn_min=e(4),
-            sample_ratio_max=e(4),
-            theta_d=e(9),
-            theta_d_dot=e(9),
-            theta_d_ddot=e(9),
+            step_fn_min=e(N_LEGS),
+            step_ratio_max=e(N_LEGS),
+            sample_fn_min=e(N_LEGS),
+            sample_ratio_max=e(N_LEGS),
+            theta_d=e(N_LINKS),
+            theta_d_dot=e(N_LINKS),
+            theta_d_ddot=e(N_LINKS),
             ik_tmp=e((3, 2)),
-            theta_meas=e(9),
-            theta_dot_meas=e(9),
+            theta_meas=e(N_LINKS),
+            theta_dot_meas=e(N_LINKS),
             q_meas=e(N_Q),
             qd_meas=e(N_Q),
-            voltages=e(8),
-            k1=e(9),
-            k2=e(9),
-            planned_forces=e((4, 2)),
+            voltages=e(N_MOTORS),
+            k1=e(N_LINKS),
+            k2=e(N_LINKS),
+            planned_forces=e((N_LEGS, 2)),
             dirs_of=DIRS_UNKNOWN,
             share_model=0,
             model_of=MODEL_UNKNOWN,
@@ -372,7 +372,7 @@ def _copy_k(source, target):
 def _copy_directions_k(d, dp, d_to, dp_to):
     """Link directions (9, 2) and their derivatives into another scratch's, element by
     element (as :func:`_copy_k`)."""
-    for j in range(9):
+    for j in range(N_LINKS):
         d_to[j, 0] = d[j, 0]
         d_to[j, 1] = d[j, 1]
         dp_to[j, 0] = dp[j, 0]
@@ -401,7 +401,7 @@ def project_k(plant, state, stance, sim_ws):
     """
     q, qd, footholds = state.q[:], state.qd[:], state.footholds[:]
     nc = np.int64(0)  # not a literal: one specialization of the callee (sim/status.py: codes)
-    for m in range(4):
+    for m in range(N_LEGS):
         if stance[m]:
             nc += 2
     if nc == 0:
@@ -414,7 +414,7 @@ def project_k(plant, state, stance, sim_ws):
             sim_ws.dirs_of = DIRS_STATE
         r = np.int64(0)
         worst = 0.0
-        for m in range(4):
+        for m in range(N_LEGS):
             if stance[m]:
                 point_k(plant, FOOT[m], q, d, p)
                 phi[r, 0] = p[0] - footholds[m, 0]
@@ -424,7 +424,7 @@ def project_k(plant, state, stance, sim_ws):
         if worst < 1e-14:
             break
         r = np.int64(0)
-        for m in range(4):
+        for m in range(N_LEGS):
             if stance[m]:
                 point_jacobian_k(plant, FOOT[m], dp, J, r)
                 r += 2
@@ -443,7 +443,7 @@ def project_k(plant, state, stance, sim_ws):
         directions_k(plant, q, d, dp)
         sim_ws.dirs_of = DIRS_STATE
     vmax = 0.0
-    for m in range(4):
+    for m in range(N_LEGS):
         if stance[m]:
             point_velocity_k(plant, FOOT[m], dp, qd, p)
             vmax = max(vmax, abs(p[0]), abs(p[1]))
@@ -459,7 +459,7 @@ def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, kno
     """One stage of the step: accelerations and contact forces, these folded into the
     step's extrema; ``known`` as in :func:`~fuzzyquad.model.dynamics.reduced_dynamics_k`."""
     status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, known, dyn_ws)
-    for m in range(4):
+    for m in range(N_LEGS):
         if stance[m]:
             fn = forces[m, 1]
             sim_ws.step_fn_min[m] = min(sim_ws.step_fn_min[m], fn)
@@ -475,8 +475,8 @@ def _stage_directions_k(q_stage, q, dyn_ws, sim_ws):
     stage then knows (``KNOWN_DIRECTIONS``, or ``KNOWN_NOTHING`` with nothing written when
     an increment is too large for that: then they are computed)."""
     delta = sim_ws.stage_delta[:]
-    for j in range(9):
-        delta[j] = q_stage[2 + j] - q[2 + j]
+    for j in range(N_LINKS):
+        delta[j] = q_stage[FIRST_ANGLE_Q + j] - q[FIRST_ANGLE_Q + j]
     if rotated_directions_k(
         sim_ws.stage_d[:], sim_ws.stage_dp[:], delta, dyn_ws.d[:], dyn_ws.dp[:]
     ):
@@ -521,7 +521,7 @@ def rkn4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
     a1, a2, a3, a4 = K[0], K[1], K[2], K[3]
     q1, qd1, q2, qd2, q3, qd3, q4, qd4 = K[4], K[5], K[6], K[7], K[8], K[9], K[10], K[11]
     q_new, qd_new = sim_ws.q_new[:], sim_ws.qd_new[:]
-    for m in range(4):
+    for m in range(N_LEGS):
         sim_ws.step_fn_min[m] = np.inf
         sim_ws.step_ratio_max[m] = 0.0
     for i in range(n):
@@ -581,7 +581,7 @@ def rkn4_step_k(plant, q, qd, v, stance, external, h, dyn_ws, sim_ws):
 def _keep_start_k(sim_ws):
     """The contact forces and accelerations at the start of the step just computed, kept
     as those of the sample (``sim_ws.forces0``, ``qdd0``)."""
-    for m in range(4):
+    for m in range(N_LEGS):
         sim_ws.forces0[m, 0] = sim_ws.stage_forces[0, m, 0]
         sim_ws.forces0[m, 1] = sim_ws.stage_forces[0, m, 1]
     for i in range(N_Q):
@@ -595,7 +595,7 @@ def _accept_step_k(state, sim_ws):
     for i in range(N_Q):
         state.q[i] = sim_ws.q_new[i]
         state.qd[i] = sim_ws.qd_new[i]
-    for m in range(4):
+    for m in range(N_LEGS):
         sim_ws.sample_fn_min[m] = min(sim_ws.sample_fn_min[m], sim_ws.step_fn_min[m])
         sim_ws.sample_ratio_max[m] = max(sim_ws.sample_ratio_max[m], sim_ws.step_ratio_max[m])
 
@@ -630,11 +630,11 @@ def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
     if status != STATUS_OK:
         add_event_k(events, t, EV_CONTACTS_SINGULAR, leg, float(status))
     n_stance = 0
-    for m in range(4):
+    for m in range(N_LEGS):
         if stance[m]:
             n_stance += 1
     allowed = plant.mtot * plant.g / n_stance * limits.impulse_time
-    for m in range(4):
+    for m in range(N_LEGS):
         if not stance[m]:
             continue
         pn, pt = impulses[m, 1], abs(impulses[m, 0])
@@ -664,7 +664,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
     accepted steps. Returns the worst dynamics status.
     """
     h = limits.dt / limits.substeps
-    for m in range(4):
+    for m in range(N_LEGS):
         sim_ws.sample_fn_min[m] = np.inf
         sim_ws.sample_ratio_max[m] = 0.0
     worst = STATUS_OK
@@ -794,11 +794,11 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
     measurement is exact (``sim_ws.share_model``)."""
     exact = sim_ws.dirs_of == DIRS_STATE
     rates_exact = True
-    for i in range(9):
-        sim_ws.theta_meas[i] = state.q[2 + i] + noise[k, i]
-        sim_ws.theta_dot_meas[i] = state.qd[2 + i] + noise[k, 9 + i]
-        exact = exact and sim_ws.theta_meas[i] == state.q[2 + i]
-        rates_exact = rates_exact and sim_ws.theta_dot_meas[i] == state.qd[2 + i]
+    for i in range(N_LINKS):
+        sim_ws.theta_meas[i] = state.q[FIRST_ANGLE_Q + i] + noise[k, i]
+        sim_ws.theta_dot_meas[i] = state.qd[FIRST_ANGLE_Q + i] + noise[k, N_LINKS + i]
+        exact = exact and sim_ws.theta_meas[i] == state.q[FIRST_ANGLE_Q + i]
+        rates_exact = rates_exact and sim_ws.theta_dot_meas[i] == state.qd[FIRST_ANGLE_Q + i]
     # measured angles without noise: the state's link directions are theirs (one direction
     # table serves every robot, layout.ModelArrays.dirs), copied instead of computed again
     if exact:
@@ -879,14 +879,14 @@ def _record_k(
         out_q[row, i] = state.q[i]
         out_qd[row, i] = state.qd[i]
         out_accelerations[row, i] = np.nan
-    for i in range(9):
+    for i in range(N_LINKS):
         out_theta_d[row, i] = sim_ws.theta_d[i]
         out_theta_d_dot[row, i] = sim_ws.theta_d_dot[i]
         out_k1[row, i] = sim_ws.k1[i]
         out_k2[row, i] = sim_ws.k2[i]
-    for mo in range(8):
+    for mo in range(N_MOTORS):
         out_voltages[row, mo] = sim_ws.voltages[mo]
-    for m in range(4):
+    for m in range(N_LEGS):
         out_stance[row, m] = stance[m]
         out_forces[row, m, 0] = 0.0
         out_forces[row, m, 1] = 0.0
@@ -897,7 +897,7 @@ def _record_k(
 @njit(error_model="numpy")
 def _record_dynamics_k(out_forces, out_accelerations, row, forces, qdd):
     """The contact forces and accelerations of row ``row`` (element loops, as above)."""
-    for m in range(4):
+    for m in range(N_LEGS):
         out_forces[row, m, 0] = forces[m, 0]
         out_forces[row, m, 1] = forces[m, 1]
     for i in range(N_Q):
@@ -913,14 +913,14 @@ def _motion_status_k(plant, limits, state, sim_ws):
         sim_ws.dirs_of = DIRS_STATE
     point_k(plant, np.int64(FRONT_HIP), q, d, p)
     low = min(q[1], p[1])
-    for m in range(4):
+    for m in range(N_LEGS):
         point_k(plant, KNEE[m], q, d, p)
         low = min(low, p[1] + limits.fall_height)  # a knee on the ground counts as a fall
     if low < limits.fall_height:
         return ST_FELL
     err = 0.0
-    for i in range(9):
-        err = max(err, abs(state.q[2 + i] - sim_ws.theta_d[i]))
+    for i in range(N_LINKS):
+        err = max(err, abs(state.q[FIRST_ANGLE_Q + i] - sim_ws.theta_d[i]))
     if err > limits.tracking_bound:
         return ST_TRACKING
     return ST_OK
@@ -971,7 +971,7 @@ def _contact_verdict_k(limits, state, events, k, t, sim_ws):
 
     Returns ``(status, leg)``.
     """
-    for m in range(4):
+    for m in range(N_LEGS):
         fn = sim_ws.sample_fn_min[m]
         ratio = sim_ws.sample_ratio_max[m]
         pull = fn < 0.0
@@ -1032,7 +1032,17 @@ def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_w
         q[i] = state.q[i]
         qd[i] = state.qd[i]
     forward_dynamics_k(
-        plant, q, qd, sim_ws.voltages[:], stance, external, np.zeros((4, 2)), 0.0, 0.0, qdd, forces
+        plant,
+        q,
+        qd,
+        sim_ws.voltages[:],
+        stance,
+        external,
+        np.zeros((N_LEGS, 2)),
+        0.0,
+        0.0,
+        qdd,
+        forces,
     )
 
 
@@ -1271,7 +1281,7 @@ def external_contact_verdict_k(
     """Contact verdict for a plant with unilateral contacts: a stance foot without ground
     force counts as lifted in the sliding window (``foot_lifted``); one that has slid more
     than ``slip_distance`` from its foothold is ``slipped`` at once. Returns (status, leg)."""
-    for m in range(4):
+    for m in range(N_LEGS):
         lifted = stance[m] and not normal[m] > 0.0
         ratio = tangential[m] / normal[m] if normal[m] > 0.0 else 0.0
         run_event_k(events, state.open_event, SLOT_PULL + m, lifted, t, EV_PULL, m, 0.0, MERGE_MIN)

@@ -35,7 +35,7 @@ from .._jit import njit
 from ..control.gait import PHASE_SWING, PS_KIND, PS_LEG, PS_T0
 from ..errors import InputError
 from ..model.export import export_coordinates, to_mjcf
-from ..model.layout import LEG_LINKS, LEGS, N_Q
+from ..model.layout import BODY_Q, LEG_LINKS, LEGS, N_LEGS, N_Q
 from .loop import control_sample_k, external_contact_verdict_k, external_touchdown_k
 from .scenario import MassChange, TorquePulse
 from .status import EV_FAILURE, ST_OK, add_event_k
@@ -148,7 +148,7 @@ def _foot_forces_k(
     axes as rows, world coordinates), ``wrench`` their ``mj_contactForce`` (the force on
     ``geom2`` from ``geom1``, in the contact frame); ``foot_of_geom`` the foot of each geom
     (-1 for none)."""
-    for m in range(4):
+    for m in range(N_LEGS):
         fx[m] = 0.0
         normal[m] = 0.0
     for i in range(geom1.shape[0]):
@@ -166,7 +166,7 @@ def _foot_forces_k(
         normal[m] += sign * (
             frame[i, 2] * wrench[i, 0] + frame[i, 5] * wrench[i, 1] + frame[i, 8] * wrench[i, 2]
         )
-    for m in range(4):
+    for m in range(N_LEGS):
         tangential[m] = abs(fx[m])
         out_forces[row, m, 0] = fx[m]
         out_forces[row, m, 1] = normal[m]
@@ -226,12 +226,12 @@ def _after_sample_k(
                     touching = touching or (g >= 0 and foot_of_geom[g] == leg)
             if touching:
                 external_touchdown_k(gait, state, stance, events, t_next, leg, sites[leg, 0], 0.0)
-    for m in range(4):
+    for m in range(N_LEGS):
         drift[m] = abs(sites[m, 0] - state.footholds[m, 0]) if stance[m] else 0.0
     if (
         k == 0
     ):  # the feet start exactly at floor level: the soft contacts engage within the first step
-        for m in range(4):
+        for m in range(N_LEGS):
             if not normal[m] > 0.0:
                 normal[m] = 1.0
     t = k * limits.dt
@@ -352,7 +352,12 @@ def run_mujoco(
         if isinstance(p, TorquePulse)
     ]
     qext = np.zeros(N_Q)
-    normal, tangential, drift, fx = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
+    normal, tangential, drift, fx = (
+        np.zeros(N_LEGS),
+        np.zeros(N_LEGS),
+        np.zeros(N_LEGS),
+        np.zeros(N_LEGS),
+    )
     foot_of_geom = np.full(model.ngeom, -1, dtype=np.int64)
     for g, m in foot_geoms.items():
         foot_of_geom[g] = m
@@ -416,7 +421,7 @@ def run_mujoco(
         if status != ST_OK:
             break
         if pushes:
-            qext[10] = sum(tq for a, b, tq in pushes if a <= k < b)
+            qext[BODY_Q] = sum(tq for a, b, tq in pushes if a <= k < b)
             data.qfrc_applied[:] = force_map @ qext
         data.ctrl[:] = voltages
         for s in range(substeps):

@@ -25,7 +25,7 @@ from .._files import (
     write_atomic,
 )  # write_atomic in __all__: stays importable from here
 from ..errors import FuzzyquadError, InputError
-from ..model.layout import MOTOR_NAMES, N_Q
+from ..model.layout import FIRST_ANGLE_Q, MOTOR_NAMES, N_LEGS, N_LINKS, N_MOTORS, N_Q
 from .status import EVENT_NAMES, FAILURE_STATUSES, STATUS_NAMES
 
 __all__ = ["SimulationResult", "load_result", "write_atomic"]
@@ -70,20 +70,20 @@ _SHAPES = {
     "t": (),
     "q": (N_Q,),
     "qd": (N_Q,),
-    "theta_desired": (9,),
-    "theta_desired_dot": (9,),
-    "voltages": (8,),
-    "k1": (9,),
-    "k2": (9,),
-    "forces": (4, 2),
-    "stance": (4,),
+    "theta_desired": (N_LINKS,),
+    "theta_desired_dot": (N_LINKS,),
+    "voltages": (N_MOTORS,),
+    "k1": (N_LINKS,),
+    "k2": (N_LINKS,),
+    "forces": (N_LEGS, 2),
+    "stance": (N_LEGS,),
     "accelerations": (N_Q,),
-    "currents": (8,),
-    "torques": (8,),
+    "currents": (N_MOTORS,),
+    "torques": (N_MOTORS,),
     "zmp": (),
     "zmp_multibody": (),
     "support": (2,),
-    "feet": (4, 2),
+    "feet": (N_LEGS, 2),
     "com": (2,),
 }
 
@@ -156,12 +156,12 @@ class SimulationResult:
     @property
     def theta(self) -> np.ndarray:
         """(n, 9) the nine angles."""
-        return self.q[:, 2:]
+        return self.q[:, FIRST_ANGLE_Q:]
 
     @property
     def tracking_error(self) -> np.ndarray:
         """(n, 9) th - th_d."""
-        return self.q[:, 2:] - self.theta_desired
+        return self.q[:, FIRST_ANGLE_Q:] - self.theta_desired
 
     def events_of(self, kind: str) -> list[dict]:
         return [e for e in self.events if e["kind"] == kind]
@@ -312,7 +312,7 @@ class SimulationResult:
                 self.voltages,
                 self.k1,
                 self.k2,
-                self.forces.reshape(-1, 8),
+                self.forces.reshape(-1, 2 * N_LEGS),
                 self.stance.astype(float),
             ]
         )

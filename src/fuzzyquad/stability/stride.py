@@ -36,7 +36,18 @@ from ..control.gait import GaitPlan, start_support_k
 from ..errors import AnalysisError, InputError, ReachError
 from ..model.dynamics import dyn_work
 from ..model.ik import leg_ik
-from ..model.layout import LEGS, N_Q, SHANK_Q, THIGH_Q, same_model
+from ..model.layout import (
+    BODY_LINK,
+    BODY_Q,
+    LEGS,
+    N_LEGS,
+    N_LINKS,
+    N_MOTORS,
+    N_Q,
+    SHANK_Q,
+    THIGH_Q,
+    same_model,
+)
 from ..params import Robot
 from ..sim.driver import limits_record, resolve_config, resolve_controller
 from ..sim.loop import Output, events_buffer, run_segment_k, run_state, sim_work
@@ -129,20 +140,20 @@ class StrideMap:
             t=np.zeros(rows),
             q=np.zeros((rows, N_Q)),
             qd=np.zeros((rows, N_Q)),
-            theta_d=np.zeros((rows, 9)),
-            theta_d_dot=np.zeros((rows, 9)),
-            voltages=np.zeros((rows, 8)),
-            k1=np.zeros((rows, 9)),
-            k2=np.zeros((rows, 9)),
-            forces=np.zeros((rows, 4, 2)),
-            stance=np.zeros((rows, 4), dtype=np.bool_),
+            theta_d=np.zeros((rows, N_LINKS)),
+            theta_d_dot=np.zeros((rows, N_LINKS)),
+            voltages=np.zeros((rows, N_MOTORS)),
+            k1=np.zeros((rows, N_LINKS)),
+            k2=np.zeros((rows, N_LINKS)),
+            forces=np.zeros((rows, N_LEGS, 2)),
+            stance=np.zeros((rows, N_LEGS), dtype=np.bool_),
             accelerations=np.zeros((rows, N_Q)),
         )
         # the events buffer has the simulations' size, so that both share one compiled loop
         return _Lane(
             out,
             events_buffer(),
-            np.zeros((rows, 18)),
+            np.zeros((rows, 2 * N_LINKS)),
             np.zeros(N_Q),
             dyn_work(),
             ctrl_work(),
@@ -158,15 +169,15 @@ class StrideMap:
         robot = self.nominal
         xh, yh, th9, xb, xc, xd, vx, vy, w9 = x
         footholds = np.array([[0.0, 0.0], [xb, 0.0], [xc, 0.0], [xd, 0.0]])
-        l9 = robot.links.length[8]
+        l9 = robot.links.length[BODY_LINK]
         rear = np.array([xh, yh])
         front = rear + l9 * np.array([np.cos(th9), np.sin(th9)])
         v_rear = np.array([vx, vy])
         v_front = v_rear + l9 * w9 * np.array([-np.sin(th9), np.cos(th9)])
         q = np.zeros(N_Q)
         qd = np.zeros(N_Q)
-        q[:2], q[10] = rear, th9
-        qd[:2], qd[10] = v_rear, w9
+        q[:2], q[BODY_Q] = rear, th9
+        qd[:2], qd[BODY_Q] = v_rear, w9
         for m, leg in enumerate(LEGS):
             hip, v_hip = (rear, v_rear) if m < 2 else (front, v_front)
             try:
@@ -194,13 +205,13 @@ class StrideMap:
             [
                 q[0] - xa,
                 q[1],
-                q[10],
+                q[BODY_Q],
                 footholds[1, 0] - xa,
                 footholds[2, 0] - xa,
                 footholds[3, 0] - xa,
                 qd[0],
                 qd[1],
-                qd[10],
+                qd[BODY_Q],
             ]
         )
 
@@ -210,7 +221,7 @@ class StrideMap:
         plan = np.zeros_like(self.plan.initial_plan_state(q, footholds))
         start_support_k(self.plan.arrays, plan, 0.0, float(q[0]), float(qd[0]), footholds)
         st = run_state(q, footholds, plan, self._limits.n_window, qd0=qd, stop_leg=self.last_leg)
-        stance = np.ones(4, dtype=np.bool_)
+        stance = np.ones(N_LEGS, dtype=np.bool_)
         events = lane.events
         events.counters[:] = 0  # only entries below the counters are read: the buffer is as new
         lane.sim_ws.share_model = int(
