@@ -13,6 +13,7 @@ import dataclasses
 import functools
 import itertools
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -109,6 +110,42 @@ def start_records(cfg: Config, plant: Robot, plan: GaitPlan, max_events: int = E
         ctrl_work(),
         sim_work(),
     )
+
+
+class Run(NamedTuple):
+    """What a run is, as an engine needs it: set up once by :func:`simulate`."""
+
+    cfg: Config
+    ctrl: Controller
+    nominal: Robot  # the controller's model
+    plant: Robot  # the true robot at the start (mass changes apply from their sample on)
+    plan: GaitPlan
+    perturbations: tuple
+    n: int  # control samples after the first: the run records samples 0..n
+
+    @property
+    def dt(self) -> float:
+        """The control sample time, s."""
+        return self.cfg.control.sample_time
+
+
+class RunBuffers(NamedTuple):
+    """The records and arrays a run's kernels read and fill, passed to an engine together.
+
+    The records of :func:`start_records`, then ``out`` (:class:`~fuzzyquad.sim.loop.Output`,
+    one row a sample) and ``noise`` (the measurement noise of every sample, drawn up
+    front).
+    """
+
+    limits: np.record
+    state: np.record
+    stance: np.ndarray
+    events: np.record
+    dyn_ws: np.record
+    ctrl_ws: np.record
+    sim_ws: np.record
+    out: Output
+    noise: np.ndarray
 
 
 def _describe(p) -> dict:
@@ -282,56 +319,42 @@ def _segments(perturbations, dt, n, progress, substeps: int = 1):
     return segments
 
 
-def _run_native(
-    perturbations,
-    dt,
-    n,
-    progress,
-    plant0,
-    nominal,
-    plan,
-    ctrl,
-    limits,
-    noise,
-    state,
-    stance,
-    out,
-    events,
-    dyn_ws,
-    ctrl_ws,
-    sim_ws,
-    bar,
-    substeps,
-) -> int:
-    """The native engine: the compiled loop, segment by segment."""
+def _run_native(run: Run, buffers: RunBuffers, progress: bool, bar) -> int:
+    """The native engine: the compiled loop, segment by segment; returns the status code.
+
+    ``progress`` cuts the segments at the progress bar's marks; ``bar`` (or None) is told
+    the simulated seconds of each segment.
+    """
     status = ST_OK
     plants = {}
-    for a, b, changes, torque in _segments(perturbations, dt, n, progress, substeps):
+    dt, n, ctrl, sim_ws = run.dt, run.n, run.ctrl, buffers.sim_ws
+    substeps = run.cfg.simulation.substeps
+    for a, b, changes, torque in _segments(run.perturbations, dt, n, progress, substeps):
         if changes not in plants:
-            robot = plant0
+            robot = run.plant
             for p in changes:
                 robot = p.apply(robot)
             plants[changes] = robot
         external = np.zeros(N_Q)
         external[BODY_Q] = torque
-        sim_ws.share_model = int(same_model(plants[changes].arrays, nominal.arrays))
+        sim_ws.share_model = int(same_model(plants[changes].arrays, run.nominal.arrays))
         status = run_segment_k(
             plants[changes].arrays,
-            nominal.arrays,
-            plan.arrays,
+            run.nominal.arrays,
+            run.plan.arrays,
             ctrl.arrays,
             ctrl.fuzzy.arrays,
-            limits,
+            buffers.limits,
             external,
-            noise,
+            buffers.noise,
             a,
             b,
-            state,
-            stance,
-            out,
-            events,
-            dyn_ws,
-            ctrl_ws,
+            buffers.state,
+            buffers.stance,
+            buffers.out,
+            buffers.events,
+            buffers.dyn_ws,
+            buffers.ctrl_ws,
             sim_ws,
         )
         if bar is not None:
@@ -438,53 +461,14 @@ def simulate(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=round(duration, 6), unit="s", desc=f"{ctrl.name} {scenario}", leave=False)
-    status = ST_OK
+    run = Run(cfg, ctrl, nominal, plant0, plan, perturbations, n)
+    buffers = RunBuffers(limits, state, stance, events, dyn_ws, ctrl_ws, sim_ws, out, noise)
     if engine == "mujoco":
         from .mujoco_engine import run_mujoco
 
-        status = run_mujoco(
-            cfg,
-            ctrl,
-            nominal,
-            plant0,
-            plan,
-            limits,
-            perturbations,
-            noise,
-            n,
-            state,
-            stance,
-            out,
-            events,
-            dyn_ws,
-            ctrl_ws,
-            sim_ws,
-            mujoco_options,
-            bar,
-            dt,
-        )
+        status = run_mujoco(run, buffers, mujoco_options, bar)
     else:
-        status = _run_native(
-            perturbations,
-            dt,
-            n,
-            progress,
-            plant0,
-            nominal,
-            plan,
-            ctrl,
-            limits,
-            noise,
-            state,
-            stance,
-            out,
-            events,
-            dyn_ws,
-            ctrl_ws,
-            sim_ws,
-            bar,
-            cfg.simulation.substeps,
-        )
+        status = _run_native(run, buffers, progress, bar)
     if bar is not None:
         bar.close()
 

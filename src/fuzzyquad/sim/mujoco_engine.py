@@ -28,6 +28,7 @@ are in the MJCF once (joint armature and damping) and in the controller's model 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,6 +40,9 @@ from ..model.layout import BODY_Q, LEG_LINKS, LEGS, N_LEGS, N_Q
 from .loop import control_sample_k, external_contact_verdict_k, external_touchdown_k
 from .scenario import MassChange, TorquePulse
 from .status import EV_FAILURE, ST_OK, add_event_k
+
+if TYPE_CHECKING:
+    from .driver import Run, RunBuffers
 
 __all__ = ["MujocoOptions", "run_mujoco", "SLIP_DISTANCE"]
 
@@ -274,31 +278,30 @@ def _link_bodies():
     return names
 
 
-def run_mujoco(
-    cfg,
-    ctrl,
-    nominal,
-    plant,
-    plan,
-    limits,
-    perturbations,
-    noise,
-    n,
-    state,
-    stance,
-    out,
-    events,
-    dyn_ws,
-    ctrl_ws,
-    sim_ws,
-    options: MujocoOptions | None,
-    bar,
-    dt,
-) -> int:
-    """Run samples 0..n on MuJoCo; fills ``out``, ``events``, ``state`` like the native loop.
+def run_mujoco(run: Run, buffers: RunBuffers, options: MujocoOptions | None, bar) -> int:
+    """Run samples 0..n on MuJoCo; fills the buffers like the native loop.
 
-    Returns the status code.
+    Parameters
+    ----------
+    run : Run
+        The run's configuration, controller, models, plan, perturbations and samples.
+    buffers : RunBuffers
+        The records and arrays the kernels read and fill.
+    options : MujocoOptions, optional
+        MuJoCo's settings (default: :class:`MujocoOptions`).
+    bar : tqdm progress bar, optional
+        Told the simulated seconds every half second.
+
+    Returns
+    -------
+    int
+        The status code.
     """
+    ctrl, nominal, plant, plan = run.ctrl, run.nominal, run.plant, run.plan
+    perturbations, n, dt = run.perturbations, run.n, run.dt
+    limits, state, stance, events = buffers.limits, buffers.state, buffers.stance, buffers.events
+    dyn_ws, ctrl_ws, sim_ws = buffers.dyn_ws, buffers.ctrl_ws, buffers.sim_ws
+    out, noise = buffers.out, buffers.noise
     mujoco = require_mujoco()
     opt = options or MujocoOptions()
     substeps = max(1, int(round(dt / opt.timestep)))
