@@ -5,10 +5,10 @@ The plant (true parameters) runs under a controller (nominal parameters) sampled
 dynamics of the stance feet are integrated by a fourth-order Runge-Kutta-Nystrom method
 (:func:`rkn4_step_k`, ``simulation.substeps`` steps per sample), each step followed by a
 projection onto the contact constraints (positions by Gauss-Newton, velocities by the
-plastic projection). Touchdowns are located inside the step (the Illinois method on the
-step fraction, the swing foot's height bracketed to 1e-13 s), followed by the plastic
-impact (eq 9) with every foot down; lift-offs happen at the sample where the support
-phase ends.
+plastic projection). Touchdowns are located inside the step (:func:`locate_touchdown_k`:
+the Illinois method on the step fraction, the swing foot's height bracketed to 1e-13 s),
+followed by the plastic impact (eq 9) with every foot down; lift-offs happen at the
+sample where the support phase ends.
 The verdict rules are stated in :mod:`fuzzyquad.sim.status` and applied here.
 
 Names of the kernels' arguments (one meaning each, here and in the driver):
@@ -132,6 +132,8 @@ __all__ = [
     "RunState",
     "SimWork",
     "run_segment_k",
+    "locate_touchdown_k",
+    "TOUCHDOWN_TOLERANCE",
     "WINDOW_CAPACITY",
     "EVENT_CAPACITY",
 ]
@@ -655,6 +657,63 @@ def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
         state.stopped = 1
 
 
+#: False-position iterates of :func:`locate_touchdown_k` before it falls back to bisection.
+SECANT_ITERATES = 20
+#: Bisection halvings after them: 2**-47 of any step up to a second is below 1e-14 s, so
+#: any bracket the false-position iterates leave closes to :data:`TOUCHDOWN_TOLERANCE`.
+BISECTION_ITERATES = 47
+#: Width of the bracket, in seconds, at which a touchdown is located.
+TOUCHDOWN_TOLERANCE = 1e-13
+
+
+@njit(error_model="numpy")
+def locate_touchdown_k(plant, state, stance, v, external, h, leg, y_end, dyn_ws, sim_ws):
+    """The fraction of a step of ``h`` seconds at which ``leg``'s foot reaches the ground.
+
+    The step from ``state`` (:func:`rkn4_step_k`) ends with the swing foot at height
+    ``y_end <= 0``. The fraction is bracketed in ``[lo, hi]``: the foot above the ground
+    after a step of ``lo * h``, on or below it after ``hi * h``, each iterate a step of its
+    own from ``state``. The Illinois method (false position; when the same end moves twice
+    in a row, the other end's height is halved, so that both ends close in) takes about 8
+    steps where bisection took about 36. Bisection instead when the step's start is not
+    above the ground (a foot that has not risen: no sign change to interpolate), and after
+    :data:`SECANT_ITERATES` iterates (a grazing contact, heights at round-off, where false
+    position could close in slowly): then :data:`BISECTION_ITERATES` halvings bring any
+    bracket below :data:`TOUCHDOWN_TOLERANCE`.
+
+    Returns ``hi``: the foot is on or below the ground after a step of ``hi * h`` (at
+    worst ``hi = 1``, the step itself), and above it, or at the step's start, at most
+    ``TOUCHDOWN_TOLERANCE`` s before (unless the iterates run out first). Counts its
+    steps in ``sim_ws.touchdown_steps``; leaves the last iterate's step in ``sim_ws``.
+    """
+    lo, hi = 0.0, 1.0
+    _, y_lo = _foot_position_k(plant, state.q[:], leg, sim_ws, DIRS_STATE)
+    y_hi = y_end
+    moved = 0  # the end the last iterate replaced: -1 lo, +1 hi
+    for iterate in range(SECANT_ITERATES + BISECTION_ITERATES):
+        mid = 0.5 * (lo + hi)
+        if iterate < SECANT_ITERATES and y_lo > 0.0 and y_hi <= 0.0 and y_lo - y_hi > 0.0:
+            secant = lo + (hi - lo) * y_lo / (y_lo - y_hi)
+            if lo < secant < hi:
+                mid = secant
+        rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, mid * h, dyn_ws, sim_ws)
+        sim_ws.touchdown_steps += 1
+        _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
+        if y > 0.0:
+            lo, y_lo = mid, y
+            if moved == -1:
+                y_hi *= 0.5
+            moved = -1
+        else:
+            hi, y_hi = mid, y
+            if moved == 1:
+                y_lo *= 0.5
+            moved = 1
+        if (hi - lo) * h < TOUCHDOWN_TOLERANCE:
+            break
+    return hi
+
+
 @njit(error_model="numpy")
 def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, t0, dyn_ws, sim_ws):
     """Advance the plant over one control sample, with touchdowns located inside it.
@@ -691,48 +750,9 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             if not hit:
                 _accept_step_k(state, sim_ws)
                 break
-            # the step fraction of the touchdown, bracketed in [lo, hi]: the foot above the
-            # ground at lo, on or below it at hi. The Illinois method (false position; when
-            # the same end moves twice in a row, the other end's height is halved, so that
-            # both ends close in): about 8 steps where bisection took about 36. Bisection
-            # when the step's start is not above the ground (a foot that has not risen),
-            # and after 20 iterates (a grazing contact, heights at round-off, where false
-            # position could close in slowly): then 47 halvings bring any bracket to 1e-13 s.
-            lo, hi = 0.0, 1.0
-            _, y_lo = _foot_position_k(plant, state.q[:], leg, sim_ws, DIRS_STATE)
-            y_hi = y
-            moved = 0  # the end the last iterate replaced: -1 lo, +1 hi
-            for iterate in range(20 + 47):
-                mid = 0.5 * (lo + hi)
-                if iterate < 20 and y_lo > 0.0 and y_hi <= 0.0 and y_lo - y_hi > 0.0:
-                    secant = lo + (hi - lo) * y_lo / (y_lo - y_hi)
-                    if lo < secant < hi:
-                        mid = secant
-                rkn4_step_k(
-                    plant,
-                    state.q[:],
-                    state.qd[:],
-                    v,
-                    stance,
-                    external,
-                    mid * remaining,
-                    dyn_ws,
-                    sim_ws,
-                )
-                sim_ws.touchdown_steps += 1
-                _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
-                if y > 0.0:
-                    lo, y_lo = mid, y
-                    if moved == -1:
-                        y_hi *= 0.5
-                    moved = -1
-                else:
-                    hi, y_hi = mid, y
-                    if moved == 1:
-                        y_lo *= 0.5
-                    moved = 1
-                if (hi - lo) * remaining < 1e-13:
-                    break
+            hi = locate_touchdown_k(
+                plant, state, stance, v, external, remaining, leg, y, dyn_ws, sim_ws
+            )
             worst = max(
                 worst,
                 rkn4_step_k(
