@@ -37,7 +37,7 @@ def scaling(repeats: int = 3, sweep_repeats: int = 2) -> dict:
     and against ``simulation.substeps`` (a 20 s walk), and of a sweep of 20 s walks on two
     local processes against its number of cases."""
     import fuzzyquad as fq
-    from fuzzyquad.bench import _sweep_spec, time_sweep
+    from fuzzyquad.bench import sweep_spec, time_sweep
 
     cfg = fq.load_config("paper")
     configs = {s: fq.load_config("paper", overrides={"simulation.substeps": s}) for s in SUBSTEPS}
@@ -54,8 +54,8 @@ def scaling(repeats: int = 3, sweep_repeats: int = 2) -> dict:
             walls[kind, x].append(time.perf_counter() - t0)
             status[kind, x] = r.status
     _say(f"sweeps of {CASES} cases on 2 local processes, {sweep_repeats} interleaved rounds")
-    specs = {n: _sweep_spec(n, 20.0, f"scaling-{n}") for n in CASES}
-    time_sweep(_sweep_spec(1, 0.05, "warm-up"), workers=1)
+    specs = {n: sweep_spec(n, 20.0, f"scaling-{n}") for n in CASES}
+    time_sweep(sweep_spec(1, 0.05, "warm-up"), workers=1)
     sweeps = {n: [] for n in CASES}
     for _ in range(sweep_repeats):
         for n in CASES:
@@ -211,8 +211,8 @@ def render(data: dict) -> str:
         "then the scaling measurements). Every figure of this machine below was measured by that run; the only "
         "numbers typed in are the history of the speed-ups, marked as such, from `docs/profile-notes.md`. "
         "`fuzzyquad bench` alone prints the same suite as a table (`--json` for scripts, `--quick` skips the "
-        "stability tools, the sweeps and `reproduce`); the older per-topic benchmarks "
-        "(`python -m fuzzyquad.bench model|walk|stability|plants`) still run.",
+        "stability tools, the sweeps and `reproduce`); a part of it runs alone, printing JSON, with "
+        "`python -m fuzzyquad.bench walk|kernels|stability`.",
         "",
         "After editing a kernel, delete the on-disk numba cache first (`find src/fuzzyquad -name '*.nb[ic]' "
         "-delete`): it does not notice a change in a callee kernel of another module, so the benchmark "

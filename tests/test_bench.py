@@ -1,6 +1,7 @@
 """The benchmark suite and ``fuzzyquad simulate``: every key present, numbers where measured,
-null with a note where skipped; the start-up uses a private numba cache. Nothing is timed
-against a threshold here (speed is measured by ``fuzzyquad bench``, not by tests)."""
+null with a note where skipped, and related to each other as their definitions say; the
+start-up uses a private numba cache. Nothing is timed against a threshold here (speed is
+measured by ``fuzzyquad bench``, not by tests)."""
 
 import json
 import math
@@ -13,12 +14,24 @@ import pytest
 from conftest import require_module
 
 from fuzzyquad import bench
-from fuzzyquad.bench import REQUIRED_KEYS, TARGETS, SuiteSizes, format_suite, run_suite
+from fuzzyquad.bench import (
+    REQUIRED_KEYS,
+    TARGETS,
+    SuiteSizes,
+    command,
+    format_suite,
+    run_suite,
+    walk_memory,
+    walks,
+)
+from fuzzyquad.bench.suite import unit
 from fuzzyquad.cli import main
 
+#: The smallest suite that still measures every part it runs (a walk long enough for a
+#: touchdown, the first at about 0.85 s; the memory in fresh processes tested apart).
 TINY = SuiteSizes(
     repeats=1,
-    walk_duration=0.5,
+    walk_duration=1.0,
     mujoco_duration=0.2,
     calls=50,
     stability_repeats=1,
@@ -27,7 +40,10 @@ TINY = SuiteSizes(
     sweep_duration=0.5,
     startup_repeats=1,
     startup=False,
+    memory=False,
 )
+#: Relative round-off of a few sums and products of measured figures.
+ROUND_OFF = 1e-12
 
 
 @pytest.fixture(scope="module")
@@ -53,14 +69,36 @@ def test_quick_suite_has_every_key_finite_and_positive_or_null_with_a_note(quick
         if k.startswith(("stride", "poincare", "margin", "sweep", "reproduce"))
     }
     startup = {"cold_start_s", "cold_start_one_process_s", "warm_start_s"}
-    skipped |= startup
+    memory = {"walk_peak_mb", "walk_tracemalloc_peak_mb"}
+    skipped |= startup | memory
     _check_keys(res, skipped)
-    assert all(res["notes"][k] == "skipped with --quick" for k in skipped - startup)
+    assert all(res["notes"][k] == "skipped with --quick" for k in skipped - startup - memory)
     m = res["machine"]
     assert m["cpu"] and m["cores"] >= 1 and m["versions"]["numba"] and m["versions"]["fuzzyquad"]
-    assert [t["key"] for t in res["targets"]] == [t[0] for t in TARGETS]
-    for t in res["targets"]:
-        assert t["met"] is None if t["value"] is None else t["met"] in (True, False)
+    json.dumps(res)  # serializable as it is
+    text = format_suite(res)
+    assert "walk_rtf" in text and "skipped with --quick" in text and "targets" in text
+
+
+def test_the_walk_figures_follow_from_their_definitions(quick_result):
+    """A real-time factor is simulated over wall seconds, a speed-up the ratio of two of
+    them; one round, so the loop's and the Python side's seconds add up to the walk's."""
+    res = quick_result
+    assert res["walk_rtf"] * res["walk_wall_s"] == pytest.approx(TINY.walk_duration, ROUND_OFF)
+    assert res["mujoco_walk_rtf"] * res["mujoco_walk_wall_s"] == pytest.approx(
+        TINY.mujoco_duration, ROUND_OFF
+    )
+    assert res["speedup_vs_mujoco"] == pytest.approx(
+        res["walk_rtf"] / res["mujoco_walk_rtf"], ROUND_OFF
+    )
+    assert res["samples"] == round(TINY.walk_duration / res["sample_time_s"])
+    assert res["loop_s"] + res["python_side_s"] == pytest.approx(res["walk_wall_s"], ROUND_OFF)
+    assert res["loop_us_per_sample"] * res["samples"] * 1e-6 == pytest.approx(
+        res["loop_s"], ROUND_OFF
+    )
+    # every touchdown is located by at least one step of the bisection's bracket
+    assert res["touchdowns"] >= 1 and res["touchdown_steps"] >= res["touchdowns"]
+    assert res["walk_spread_s"]["n"] == TINY.repeats
     # the floor: its parts timed in the same rounds as a native walk, the ratio per round
     assert res["mujoco_floor_rtf"] == pytest.approx(
         1e3 / (res["mujoco_step_us"] + res["floor_controller_us"])
@@ -69,44 +107,137 @@ def test_quick_suite_has_every_key_finite_and_positive_or_null_with_a_note(quick
     assert res["speedup_vs_mujoco_floor"] == pytest.approx(
         statistics.median(res["speedup_vs_mujoco_floor_per_round"])
     )
-    parts = res["breakdown"]["us_per_sample"]
-    assert set(parts) == {"controller_step", "step_dynamics", "touchdowns", "rest"}
-    # the modelled parts as _breakdown documents them (the rest is the loop's time minus these)
-    per_step = 3 * res["dynamics_us"] + res["dynamics_known_position_us"]
-    assert parts["controller_step"] == res["controller_step_us"]
-    assert parts["step_dynamics"] == pytest.approx(res["substeps"] * per_step)
-    json.dumps(res)  # serializable as it is
-    text = format_suite(res)
-    assert "walk_rtf" in text and "skipped with --quick" in text and "targets" in text
 
 
-def test_breakdown_of_a_sample_by_hand():
-    """bench._breakdown on made-up figures, worked by hand: a step is 3 x 1.0 + 0.5 = 3.5 us;
-    each of 2 touchdowns takes its 16 / 2 = 8 locating steps, the step to it and the rest of
-    the substep (10 steps, 35 us) and an impact (3 us), 38 us each over 1000 samples, 0.076 us
-    a sample; the rest is 10 - 2 - 3.5 - 0.076 = 4.424 us."""
-    res = {
-        "loop_us_per_sample": 10.0,
-        "controller_step_us": 2.0,
-        "dynamics_us": 1.0,
-        "dynamics_known_position_us": 0.5,
-        "impact_us": 3.0,
-        "substeps": 1,
-        "touchdowns": 2,
-        "touchdown_steps": 16,
-        "samples": 1000,
-        "python_side_s": 0.002,
-        "fuzzy_us": 0.2,
-    }
-    b = bench._breakdown(res)
-    assert b["us_per_sample"] == pytest.approx(
-        {"controller_step": 2.0, "step_dynamics": 3.5, "touchdowns": 0.076, "rest": 4.424},
-        rel=1e-12,
+def test_the_kernel_figures_are_medians_of_their_spreads(quick_result):
+    res = quick_result
+    for name, spread in res["kernel_spread_us"].items():
+        assert spread["n"] == TINY.repeats, name
+        assert spread["min"] <= spread["median"] <= spread["max"], name
+        if name in res:
+            assert res[name] == pytest.approx(spread["median"], ROUND_OFF), name
+    assert 0.0 <= res["four_feet_fraction"] <= 1.0
+
+
+def test_every_target_is_met_as_its_comparison_says(quick_result):
+    assert [t["key"] for t in quick_result["targets"]] == [t[0] for t in TARGETS]
+    for target, (key, comparison, threshold, _) in zip(quick_result["targets"], TARGETS):
+        value = quick_result[key]
+        assert target["value"] == value
+        if value is None:
+            assert target["met"] is None
+        else:
+            assert target["met"] == (
+                value >= threshold if comparison == ">=" else value < threshold
+            )
+
+
+def test_every_key_has_a_unit():
+    """Seconds, microseconds, MiB, ratios (x) or cases per second: none without one."""
+    units = {key: unit(key) for key in REQUIRED_KEYS}
+    assert set(units.values()) == {"s", "us", "MiB", "x", "cases/s"}, units
+    assert unit("walk_rtf") == unit("speedup_vs_mujoco") == "x"
+    assert unit("loop_us_per_sample") == unit("dynamics_us") == "us"
+    assert unit("walk_peak_mb") == "MiB" and unit("reproduce_s") == "s"
+
+
+#: Made-up figures of a loop: 10 us a sample, 2 touchdowns over 1000 samples.
+FIGURES = {
+    "loop_us_per_sample": 10.0,
+    "controller_step_us": 2.0,
+    "dynamics_us": 1.0,
+    "dynamics_known_position_us": 0.5,
+    "impact_us": 3.0,
+    "substeps": 1,
+    "touchdowns": 2,
+    "touchdown_steps": 16,
+    "samples": 1000,
+    "python_side_s": 0.002,
+    "fuzzy_us": 0.2,
+}
+
+
+def test_the_breakdown_parts_sum_to_the_loop(quick_result):
+    """Measured or made up, the parts add up to the loop's microseconds and the fractions
+    to one: the rest is what the modelled parts leave."""
+    for res in (quick_result, FIGURES):
+        b = bench.breakdown(res)
+        assert set(b["us_per_sample"]) == {"controller_step", "step_dynamics", "touchdowns", "rest"}
+        total = res["loop_us_per_sample"]
+        assert sum(b["us_per_sample"].values()) == pytest.approx(total, ROUND_OFF)
+        assert sum(b["fraction"].values()) == pytest.approx(1.0, ROUND_OFF)
+        assert b["us_per_sample"]["controller_step"] == res["controller_step_us"]
+        assert b["python_side_us_per_sample"] * res["samples"] * 1e-6 == pytest.approx(
+            res["python_side_s"], ROUND_OFF
+        )
+        assert b["fuzzy_share_of_controller_step"] * res["controller_step_us"] == pytest.approx(
+            res["fuzzy_us"], ROUND_OFF
+        )
+    assert quick_result["breakdown"] == bench.breakdown(quick_result)
+
+
+def test_the_breakdown_follows_the_figures_it_is_made_of():
+    """Twice the substeps, twice the step dynamics; no touchdown, no touchdown share;
+    more locating steps, a larger touchdown share taken from the rest; a figure missing,
+    no breakdown."""
+    base = bench.breakdown(FIGURES)["us_per_sample"]
+    doubled = bench.breakdown({**FIGURES, "substeps": 2})["us_per_sample"]
+    assert doubled["step_dynamics"] == pytest.approx(2 * base["step_dynamics"], ROUND_OFF)
+    none = bench.breakdown({**FIGURES, "touchdowns": 0, "touchdown_steps": 0})["us_per_sample"]
+    assert none["touchdowns"] == 0.0
+    assert none["rest"] == pytest.approx(base["rest"] + base["touchdowns"], ROUND_OFF)
+    more = bench.breakdown({**FIGURES, "touchdown_steps": 32})["us_per_sample"]
+    assert more["touchdowns"] > base["touchdowns"]
+    assert more["rest"] - base["rest"] == pytest.approx(
+        base["touchdowns"] - more["touchdowns"], ROUND_OFF
     )
-    assert (
-        b["python_side_us_per_sample"] == pytest.approx(2.0)
-        and b["fuzzy_share_of_controller_step"] == 0.1
+    assert bench.breakdown({**FIGURES, "impact_us": None}) is None
+
+
+def test_the_walk_memory_module_measures_the_walk_in_process(capsys):
+    """The module a fresh process runs (``python -m fuzzyquad.bench.walk_memory``), run
+    here: one line of JSON, the traced peak positive only when traced."""
+    assert walk_memory.main(["0.05", "traced"]) == 0
+    traced = json.loads(capsys.readouterr().out)
+    assert traced["status"] == "ok" and traced["tracemalloc_peak_mb"] > 0
+    assert walk_memory.main(["0.05", "plain"]) == 0
+    assert json.loads(capsys.readouterr().out)["tracemalloc_peak_mb"] == 0
+
+
+def test_the_walk_memory_runs_the_module_in_fresh_processes(monkeypatch):
+    """bench_walk_memory starts the module twice (the process's peak from the plain run,
+    tracemalloc's from the traced one), each through run_measured."""
+    commands = []
+
+    def measured(cmd, **_):
+        commands.append(cmd)
+        peak = 0.0 if cmd[-1] == "plain" else 12.5
+        line = json.dumps({"status": "ok", "wall_s": 0.1, "tracemalloc_peak_mb": peak})
+        return {"returncode": 0, "stdout": line + "\n", "peak_mb": 300.0 + len(commands)}
+
+    monkeypatch.setattr(walks, "run_measured", measured)
+    assert bench.bench_walk_memory(0.5) == {"walk_peak_mb": 301.0, "walk_tracemalloc_peak_mb": 12.5}
+    assert [c[1:] for c in commands] == [
+        ["-m", "fuzzyquad.bench.walk_memory", "0.5", mode] for mode in ("plain", "traced")
+    ]
+
+
+def test_the_parts_run_alone_as_json(capsys, quick_result):
+    """``python -m fuzzyquad.bench kernels`` in this process (the wrappers are compiled by
+    the fixture), ``walk`` in a fresh one (the entry point)."""
+    assert command.main(["kernels", "--calls", "20", "--repeats", "1", "--duration", "0.2"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["benchmark"] == "kernels" and out["calls"] == 20
+    assert out["kernel_spread_us"]["dynamics_us"]["n"] == 1
+    walk = subprocess.run(
+        [sys.executable, "-m", "fuzzyquad.bench", "walk", "--duration", "0.2", "--repeats", "1"],
+        capture_output=True,
+        text=True,
+        check=True,
     )
+    out = json.loads(walk.stdout)
+    assert out["benchmark"] == "walk" and out["walk_status"] == "ok"
+    assert out["walk_rtf"] * out["walk_wall_s"] == pytest.approx(0.2, ROUND_OFF)
 
 
 def test_cli_bench_json_quick(monkeypatch, capsys, quick_result):
@@ -197,13 +328,3 @@ def test_simulate_exit_codes(capsys):
     assert "unknown 'no-such-scenario'" in capsys.readouterr().err
     assert main(["simulate", "nominal", "--duration", "-1"]) == 2
     assert main(["simulate", "nominal", "--figures"]) == 2  # --figures needs --out
-
-
-def test_the_old_bench_subcommands_still_run():
-    out = subprocess.run(
-        [sys.executable, "-m", "fuzzyquad.bench", "model", "--calls", "50", "--repeats", "1"],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    assert json.loads(out.stdout)["benchmark"] == "model"

@@ -20,9 +20,10 @@ __all__ = ["source_hash", "kernel_source_hash", "versions", "code_identity", "KE
 PACKAGE = Path(__file__).resolve().parent
 #: The package's own folders whose modules may define or be called by compiled kernels:
 #: the layers below the analyses (lower layers never import higher ones, a test checks),
-#: with the top-level modules. Editing only ``stability``, ``report``, ``sweep`` or the
-#: command line leaves the compiled kernels valid.
-KERNEL_LAYERS = ("model", "control", "sim")
+#: the benchmarks (which compile wrappers around the loop's kernels), with the top-level
+#: modules. Editing only ``stability``, ``report``, ``sweep`` or the command line leaves
+#: the compiled kernels valid.
+KERNEL_LAYERS = ("model", "control", "sim", "bench")
 #: The libraries whose releases a result depends on (their arithmetic, or the second plant).
 LIBRARIES = ("numpy", "scipy", "numba", "llvmlite", "mujoco")
 
