@@ -178,14 +178,23 @@ def _direct_writes(path: Path):
                 yield where
 
 
+# Scripts run by their path in isolated mode, which cannot import the package: the benchmark's
+# launcher writes one number into a temporary file its parent reads and deletes.
+_STANDALONE = {"bench/_launcher.py"}
+
+
 def test_no_module_writes_a_file_past_the_atomic_writer():
     """Every output file goes through fuzzyquad._files: no module but it writes or renames
     a file by itself (matplotlib writes into the writer's file, pyarrow and ffmpeg into its
     temporary path). The scan finds such a call where one is (a check of the scan)."""
     found = [
-        w for p in sorted(SRC.rglob("*.py")) if p.name != "_files.py" for w in _direct_writes(p)
+        w
+        for p in sorted(SRC.rglob("*.py"))
+        if p.name != "_files.py" and p.relative_to(SRC).as_posix() not in _STANDALONE
+        for w in _direct_writes(p)
     ]
     assert found == []
+    assert all((SRC / name).is_file() for name in _STANDALONE)  # no stale exemption
     assert list(_direct_writes(SRC / "_files.py")) != []  # the writer's own mkstemp and os.replace
 
 

@@ -13,7 +13,7 @@ import dataclasses
 import functools
 import itertools
 import math
-from typing import cast
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, 
 from ..control.gait import GaitPlan
 from ..errors import FuzzyquadError, InputError, SimulationFailed
 from ..model.dynamics import dyn_work
-from ..model.layout import N_Q, same_model
+from ..model.layout import BODY_Q, N_LEGS, N_LINKS, N_MOTORS, N_Q, same_model
 from ..params import Robot
 from .derived import derived_quantities, external_torques, plant_segments, sample_index
 from .loop import (
@@ -104,12 +104,48 @@ def start_records(cfg: Config, plant: Robot, plan: GaitPlan, max_events: int = E
     return (
         limits,
         state,
-        np.ones(4, dtype=np.bool_),
+        np.ones(N_LEGS, dtype=np.bool_),
         events_buffer(max_events),
         dyn_work(),
         ctrl_work(),
         sim_work(),
     )
+
+
+class Run(NamedTuple):
+    """What a run is, as an engine needs it: set up once by :func:`simulate`."""
+
+    cfg: Config
+    ctrl: Controller
+    nominal: Robot  # the controller's model
+    plant: Robot  # the true robot at the start (mass changes apply from their sample on)
+    plan: GaitPlan
+    perturbations: tuple
+    n: int  # control samples after the first: the run records samples 0..n
+
+    @property
+    def dt(self) -> float:
+        """The control sample time, s."""
+        return self.cfg.control.sample_time
+
+
+class RunBuffers(NamedTuple):
+    """The records and arrays a run's kernels read and fill, passed to an engine together.
+
+    The records of :func:`start_records`, then ``out`` (:class:`~fuzzyquad.sim.loop.Output`,
+    one row a sample) and ``noise`` (the measurement noise of every sample, drawn up
+    front).
+    """
+
+    limits: np.record
+    state: np.record
+    stance: np.ndarray
+    events: np.record
+    dyn_ws: np.record
+    ctrl_ws: np.record
+    sim_ws: np.record
+    out: Output
+    noise: np.ndarray
 
 
 def _describe(p) -> dict:
@@ -229,7 +265,7 @@ def _noise(cfg, plan, perturbations, n, seed):
     Independent noises add in quadrature; the level's definition is in
     :mod:`fuzzyquad.sim.scenario`.
     """
-    noise = np.zeros((n + 1, 18))
+    noise = np.zeros((n + 1, 2 * N_LINKS))
     level = math.sqrt(sum(p.level**2 for p in perturbations if isinstance(p, SensorNoise)))
     if level == 0:
         return noise, (0.0, 0.0)
@@ -240,9 +276,9 @@ def _noise(cfg, plan, perturbations, n, seed):
         level * float(np.sqrt(np.mean(np.var(cycle["theta"][tail], axis=0)))),
         level * float(np.sqrt(np.mean(np.var(cycle["theta_dot"][tail], axis=0)))),
     )
-    z = np.random.default_rng(seed).standard_normal((n + 1, 18))
-    noise[:, :9] = sigma[0] * z[:, :9]
-    noise[:, 9:] = sigma[1] * z[:, 9:]
+    z = np.random.default_rng(seed).standard_normal((n + 1, 2 * N_LINKS))
+    noise[:, :N_LINKS] = sigma[0] * z[:, :N_LINKS]
+    noise[:, N_LINKS:] = sigma[1] * z[:, N_LINKS:]
     return noise, sigma
 
 
@@ -283,56 +319,42 @@ def _segments(perturbations, dt, n, progress, substeps: int = 1):
     return segments
 
 
-def _run_native(
-    perturbations,
-    dt,
-    n,
-    progress,
-    plant0,
-    nominal,
-    plan,
-    ctrl,
-    limits,
-    noise,
-    state,
-    stance,
-    out,
-    events,
-    dyn_ws,
-    ctrl_ws,
-    sim_ws,
-    bar,
-    substeps,
-) -> int:
-    """The native engine: the compiled loop, segment by segment."""
+def _run_native(run: Run, buffers: RunBuffers, progress: bool, bar) -> int:
+    """The native engine: the compiled loop, segment by segment; returns the status code.
+
+    ``progress`` cuts the segments at the progress bar's marks; ``bar`` (or None) is told
+    the simulated seconds of each segment.
+    """
     status = ST_OK
     plants = {}
-    for a, b, changes, torque in _segments(perturbations, dt, n, progress, substeps):
+    dt, n, ctrl, sim_ws = run.dt, run.n, run.ctrl, buffers.sim_ws
+    substeps = run.cfg.simulation.substeps
+    for a, b, changes, torque in _segments(run.perturbations, dt, n, progress, substeps):
         if changes not in plants:
-            robot = plant0
+            robot = run.plant
             for p in changes:
                 robot = p.apply(robot)
             plants[changes] = robot
         external = np.zeros(N_Q)
-        external[10] = torque
-        sim_ws.share_model = int(same_model(plants[changes].arrays, nominal.arrays))
+        external[BODY_Q] = torque
+        sim_ws.share_model = int(same_model(plants[changes].arrays, run.nominal.arrays))
         status = run_segment_k(
             plants[changes].arrays,
-            nominal.arrays,
-            plan.arrays,
+            run.nominal.arrays,
+            run.plan.arrays,
             ctrl.arrays,
             ctrl.fuzzy.arrays,
-            limits,
+            buffers.limits,
             external,
-            noise,
+            buffers.noise,
             a,
             b,
-            state,
-            stance,
-            out,
-            events,
-            dyn_ws,
-            ctrl_ws,
+            buffers.state,
+            buffers.stance,
+            buffers.out,
+            buffers.events,
+            buffers.dyn_ws,
+            buffers.ctrl_ws,
             sim_ws,
         )
         if bar is not None:
@@ -424,13 +446,13 @@ def simulate(
         t=np.zeros(rows),
         q=np.zeros((rows, N_Q)),
         qd=np.zeros((rows, N_Q)),
-        theta_d=np.zeros((rows, 9)),
-        theta_d_dot=np.zeros((rows, 9)),
-        voltages=np.zeros((rows, 8)),
-        k1=np.zeros((rows, 9)),
-        k2=np.zeros((rows, 9)),
-        forces=np.zeros((rows, 4, 2)),
-        stance=np.zeros((rows, 4), dtype=np.bool_),
+        theta_d=np.zeros((rows, N_LINKS)),
+        theta_d_dot=np.zeros((rows, N_LINKS)),
+        voltages=np.zeros((rows, N_MOTORS)),
+        k1=np.zeros((rows, N_LINKS)),
+        k2=np.zeros((rows, N_LINKS)),
+        forces=np.zeros((rows, N_LEGS, 2)),
+        stance=np.zeros((rows, N_LEGS), dtype=np.bool_),
         accelerations=np.zeros((rows, N_Q)),
     )
 
@@ -439,53 +461,14 @@ def simulate(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=round(duration, 6), unit="s", desc=f"{ctrl.name} {scenario}", leave=False)
-    status = ST_OK
+    run = Run(cfg, ctrl, nominal, plant0, plan, perturbations, n)
+    buffers = RunBuffers(limits, state, stance, events, dyn_ws, ctrl_ws, sim_ws, out, noise)
     if engine == "mujoco":
         from .mujoco_engine import run_mujoco
 
-        status = run_mujoco(
-            cfg,
-            ctrl,
-            nominal,
-            plant0,
-            plan,
-            limits,
-            perturbations,
-            noise,
-            n,
-            state,
-            stance,
-            out,
-            events,
-            dyn_ws,
-            ctrl_ws,
-            sim_ws,
-            mujoco_options,
-            bar,
-            dt,
-        )
+        status = run_mujoco(run, buffers, mujoco_options, bar)
     else:
-        status = _run_native(
-            perturbations,
-            dt,
-            n,
-            progress,
-            plant0,
-            nominal,
-            plan,
-            ctrl,
-            limits,
-            noise,
-            state,
-            stance,
-            out,
-            events,
-            dyn_ws,
-            ctrl_ws,
-            sim_ws,
-            bar,
-            cfg.simulation.substeps,
-        )
+        status = _run_native(run, buffers, progress, bar)
     if bar is not None:
         bar.close()
 

@@ -28,6 +28,7 @@ are in the MJCF once (joint armature and damping) and in the controller's model 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,10 +36,13 @@ from .._jit import njit
 from ..control.gait import PHASE_SWING, PS_KIND, PS_LEG, PS_T0
 from ..errors import InputError
 from ..model.export import export_coordinates, to_mjcf
-from ..model.layout import LEG_LINKS, LEGS, N_Q
+from ..model.layout import BODY_Q, LEG_LINKS, LEGS, N_LEGS, N_Q
 from .loop import control_sample_k, external_contact_verdict_k, external_touchdown_k
 from .scenario import MassChange, TorquePulse
 from .status import EV_FAILURE, ST_OK, add_event_k
+
+if TYPE_CHECKING:
+    from .driver import Run, RunBuffers
 
 __all__ = ["MujocoOptions", "run_mujoco", "SLIP_DISTANCE"]
 
@@ -148,7 +152,7 @@ def _foot_forces_k(
     axes as rows, world coordinates), ``wrench`` their ``mj_contactForce`` (the force on
     ``geom2`` from ``geom1``, in the contact frame); ``foot_of_geom`` the foot of each geom
     (-1 for none)."""
-    for m in range(4):
+    for m in range(N_LEGS):
         fx[m] = 0.0
         normal[m] = 0.0
     for i in range(geom1.shape[0]):
@@ -166,7 +170,7 @@ def _foot_forces_k(
         normal[m] += sign * (
             frame[i, 2] * wrench[i, 0] + frame[i, 5] * wrench[i, 1] + frame[i, 8] * wrench[i, 2]
         )
-    for m in range(4):
+    for m in range(N_LEGS):
         tangential[m] = abs(fx[m])
         out_forces[row, m, 0] = fx[m]
         out_forces[row, m, 1] = normal[m]
@@ -226,12 +230,12 @@ def _after_sample_k(
                     touching = touching or (g >= 0 and foot_of_geom[g] == leg)
             if touching:
                 external_touchdown_k(gait, state, stance, events, t_next, leg, sites[leg, 0], 0.0)
-    for m in range(4):
+    for m in range(N_LEGS):
         drift[m] = abs(sites[m, 0] - state.footholds[m, 0]) if stance[m] else 0.0
     if (
         k == 0
     ):  # the feet start exactly at floor level: the soft contacts engage within the first step
-        for m in range(4):
+        for m in range(N_LEGS):
             if not normal[m] > 0.0:
                 normal[m] = 1.0
     t = k * limits.dt
@@ -274,31 +278,30 @@ def _link_bodies():
     return names
 
 
-def run_mujoco(
-    cfg,
-    ctrl,
-    nominal,
-    plant,
-    plan,
-    limits,
-    perturbations,
-    noise,
-    n,
-    state,
-    stance,
-    out,
-    events,
-    dyn_ws,
-    ctrl_ws,
-    sim_ws,
-    options: MujocoOptions | None,
-    bar,
-    dt,
-) -> int:
-    """Run samples 0..n on MuJoCo; fills ``out``, ``events``, ``state`` like the native loop.
+def run_mujoco(run: Run, buffers: RunBuffers, options: MujocoOptions | None, bar) -> int:
+    """Run samples 0..n on MuJoCo; fills the buffers like the native loop.
 
-    Returns the status code.
+    Parameters
+    ----------
+    run : Run
+        The run's configuration, controller, models, plan, perturbations and samples.
+    buffers : RunBuffers
+        The records and arrays the kernels read and fill.
+    options : MujocoOptions, optional
+        MuJoCo's settings (default: :class:`MujocoOptions`).
+    bar : tqdm progress bar, optional
+        Told the simulated seconds every half second.
+
+    Returns
+    -------
+    int
+        The status code.
     """
+    ctrl, nominal, plant, plan = run.ctrl, run.nominal, run.plant, run.plan
+    perturbations, n, dt = run.perturbations, run.n, run.dt
+    limits, state, stance, events = buffers.limits, buffers.state, buffers.stance, buffers.events
+    dyn_ws, ctrl_ws, sim_ws = buffers.dyn_ws, buffers.ctrl_ws, buffers.sim_ws
+    out, noise = buffers.out, buffers.noise
     mujoco = require_mujoco()
     opt = options or MujocoOptions()
     substeps = max(1, int(round(dt / opt.timestep)))
@@ -352,7 +355,12 @@ def run_mujoco(
         if isinstance(p, TorquePulse)
     ]
     qext = np.zeros(N_Q)
-    normal, tangential, drift, fx = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
+    normal, tangential, drift, fx = (
+        np.zeros(N_LEGS),
+        np.zeros(N_LEGS),
+        np.zeros(N_LEGS),
+        np.zeros(N_LEGS),
+    )
     foot_of_geom = np.full(model.ngeom, -1, dtype=np.int64)
     for g, m in foot_geoms.items():
         foot_of_geom[g] = m
@@ -416,7 +424,7 @@ def run_mujoco(
         if status != ST_OK:
             break
         if pushes:
-            qext[10] = sum(tq for a, b, tq in pushes if a <= k < b)
+            qext[BODY_Q] = sum(tq for a, b, tq in pushes if a <= k < b)
             data.qfrc_applied[:] = force_map @ qext
         data.ctrl[:] = voltages
         for s in range(substeps):
