@@ -9,6 +9,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tracemalloc
 
 import pytest
 from conftest import require_module
@@ -202,6 +203,7 @@ def test_the_walk_memory_module_measures_the_walk_in_process(capsys):
     assert traced["status"] == "ok" and traced["tracemalloc_peak_mb"] > 0
     assert walk_memory.main(["0.05", "plain"]) == 0
     assert json.loads(capsys.readouterr().out)["tracemalloc_peak_mb"] == 0
+    assert not tracemalloc.is_tracing()  # left on, it slowed every later test of the suite
 
 
 def test_the_walk_memory_runs_the_module_in_fresh_processes(monkeypatch):

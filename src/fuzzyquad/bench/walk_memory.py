@@ -26,10 +26,16 @@ def main(argv: list[str] | None = None) -> int:
     traced = mode == "traced"
     if traced:
         tracemalloc.start()
-    t0 = time.perf_counter()
-    result = fq.simulate(config, "fuzzy", float(duration))
-    wall = time.perf_counter() - t0
-    peak = tracemalloc.get_traced_memory()[1] if traced else 0
+    try:
+        t0 = time.perf_counter()
+        result = fq.simulate(config, "fuzzy", float(duration))
+        wall = time.perf_counter() - t0
+        peak = tracemalloc.get_traced_memory()[1] if traced else 0
+    finally:
+        if traced:
+            # run in a process of its own it ends here anyway; run in another program's
+            # process, tracing left on would slow everything after it (and its forks) ~5x
+            tracemalloc.stop()
     print(
         json.dumps({"status": result.status, "wall_s": wall, "tracemalloc_peak_mb": peak / 2**20})
     )
