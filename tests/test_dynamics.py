@@ -490,3 +490,20 @@ def test_statics_in_closed_form(robot):
         hip_torque = sum(m[j] * g * (pts["com"][j, 0] - pts[hip][0]) for j in (thigh, shank))
         assert torques[2 * i + 1] == pytest.approx(knee, abs=2e-13), leg
         assert torques[2 * i] == pytest.approx(hip_torque, abs=2e-13), leg
+
+
+def test_read_only_inputs_reuse_the_compiled_kernel(robot):
+    """The wrappers hand their kernels writeable copies: a read-only state (a row of a
+    SimResult) gives the same result from the same compiled copy, instead of making numba
+    compile the kernel again for read-only arrays (8-13 s each, measured)."""
+    q, qd = random_state(robot, np.random.default_rng(3))
+    v = np.linspace(-5.0, 5.0, 8)
+    expected = fq.model.forward_dynamics(robot, q, qd, v, "ABD")
+    before = len(forward_dynamics_k.signatures)
+    frozen = [x.copy() for x in (q, qd, v)]
+    for x in frozen:
+        x.flags.writeable = False
+    got = fq.model.forward_dynamics(robot, *frozen, np.array([True, True, False, True]))
+    assert len(forward_dynamics_k.signatures) == before
+    for a, b in zip(got, expected):
+        assert np.array_equal(a, b)

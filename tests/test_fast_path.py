@@ -82,8 +82,8 @@ def test_reduced_dynamics_equal_kkt_along_the_walk(robot, walks):
     qext = np.zeros(N_Q)
     qdd, forces = np.empty(N_Q), np.empty((4, 2))
     for k in range(0, r.t.size, 20):
-        q, qd, v = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.voltages))
-        stance = np.ascontiguousarray(r.stance[k])
+        q, qd, v = (x[k].copy() for x in (r.q, r.qd, r.voltages))
+        stance = r.stance[k].copy()
         qdd_ref, forces_ref = M.forward_dynamics(robot, q, qd, v, stance)
         status = M.reduced_dynamics_k(
             robot.arrays, q, qd, v, stance, qext, qdd, forces, True, M.KNOWN_NOTHING, ws
@@ -146,8 +146,8 @@ def test_known_position_reuses_the_angles_part(robot, walks):
     rng = np.random.default_rng(5)
     out = [np.empty(N_Q), np.empty((4, 2)), np.empty(N_Q), np.empty((4, 2))]
     for k in range(0, r.t.size, 20):
-        q, qd, v = (np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.voltages))
-        stance = np.ascontiguousarray(r.stance[k])
+        q, qd, v = (x[k].copy() for x in (r.q, r.qd, r.voltages))
+        stance = r.stance[k].copy()
         qd2 = qd + rng.normal(0.0, 0.05, N_Q)
         v2 = v + rng.normal(0.0, 1.0, 8)
         M.reduced_dynamics_k(
@@ -213,10 +213,8 @@ def test_the_controllers_model_serves_the_first_stage(robot, walks):
     qext = np.zeros(N_Q)
     checked = 0
     for k in range(0, r.t.size - 1, 20):
-        q, qd, th, thd = (
-            np.ascontiguousarray(x[k]) for x in (r.q, r.qd, r.theta_desired, r.theta_desired_dot)
-        )
-        stance = np.ascontiguousarray(r.stance[k])
+        q, qd, th, thd = (x[k].copy() for x in (r.q, r.qd, r.theta_desired, r.theta_desired_dot))
+        stance = r.stance[k].copy()
         # the controller's base as leg odometry would give it: off the state's
         q_est, qd_est = q.copy(), qd.copy()
         q_est[:2] += (1e-3, -2e-3)
@@ -240,7 +238,7 @@ def test_the_controllers_model_serves_the_first_stage(robot, walks):
             W,
         )
         assert status != CTRL_SINGULAR
-        v_walk = np.ascontiguousarray(r.voltages[k])
+        v_walk = r.voltages[k].copy()
         qdd_full, forces_full = np.empty(N_Q), np.empty((4, 2))
         qdd_shared, forces_shared = np.empty(N_Q), np.empty((4, 2))
         M.reduced_dynamics_k(

@@ -747,7 +747,7 @@ def _voltages(v) -> np.ndarray:
         raise InputError(f"voltages: expected shape (8,) (hip/knee of A, B, C, D), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise InputError(f"voltages[{int(np.flatnonzero(~np.isfinite(arr))[0])}]: must be finite")
-    return np.ascontiguousarray(arr)
+    return np.array(arr, order="C")  # writeable, as as_state's
 
 
 @njit(error_model="numpy")
@@ -824,7 +824,7 @@ def _footholds(footholds) -> np.ndarray:
     arr = np.asarray(footholds, dtype=float)
     if arr.shape != (N_LEGS, 2) or not np.all(np.isfinite(arr)):
         raise InputError(f"footholds: expected a finite (4, 2) array, got shape {arr.shape}")
-    return np.ascontiguousarray(arr)
+    return np.array(arr, order="C")  # writeable, as as_state's
 
 
 def _report(status: int, singular: str, what: str) -> None:

@@ -165,7 +165,9 @@ def as_state(x, name: str = "q") -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         bad = int(np.flatnonzero(~np.isfinite(arr))[0])
         raise InputError(f"{name}[{bad}]: must be finite, got {arr[bad]!r}")
-    return np.ascontiguousarray(arr)
+    # a writeable copy: a read-only row (of a SimResult, say) would make numba compile
+    # each kernel a second time, for read-only arrays
+    return np.array(arr, order="C")
 
 
 def _dirs(robot, q):

@@ -27,7 +27,7 @@ import numpy as np
 
 from .._files import write_atomic
 from ..model.kinematics import points
-from ..model.layout import ANGLE_SIGN, LEG_LINKS, LEGS
+from ..model.layout import ANGLE_SIGN, BODY_Q, LEG_LINKS, LEGS, N_LEGS
 from .figures import LEG_COLORS, _plt
 
 __all__ = [
@@ -133,7 +133,7 @@ def schematic_pose(config="paper", pitch: float = 0.1) -> np.ndarray:
     q0, _ = GaitPlan(cfg.robot, cfg.gait).initial_state()
     p = points(cfg.robot, q0)
     hips = [p["front_hip"] if LEG_LINKS[leg][2] else p["rear_hip"] for leg in LEGS]
-    offsets = [p["foot"][m, 0] - hips[m][0] for m in range(4)]
+    offsets = [p["foot"][m, 0] - hips[m][0] for m in range(N_LEGS)]
     return standing_pose(
         cfg.robot,
         float(q0[1]),
@@ -396,7 +396,7 @@ def plot_robot_schematic(config="paper", q=None, fig=None):
     ax.set_ylim(-0.18, max(rear[1], front[1]) + 0.38)
     ax.set_title(
         f"The robot at the gait's starting stance ({robot.name} preset), "
-        f"body pitched by {math.degrees(float(q[10])):.1f}\N{DEGREE SIGN}",
+        f"body pitched by {math.degrees(float(q[BODY_Q])):.1f}\N{DEGREE SIGN}",
         fontsize=11,
     )
     _conventions_panel(fig, robot)
