@@ -47,9 +47,9 @@ def _size(folder):
 
 
 def test_walk_writes_compact_results_and_exits_zero(tmp_path, capsys):
-    """The README's main job: both controllers, 20 s, the results (npz + json), a summary
-    and the figures, all prefixed by the scenario; no CSV by default; under 30 MB
-    (measured 21 MB: the recorded arrays only, the derived ones are recomputed on loading)."""
+    """`fuzzyquad walk`: both controllers, 20 s, the results (npz + json), a summary and
+    the figures, all prefixed by the scenario; no CSV by default; under 30 MB (measured
+    21 MB: the recorded arrays only, the derived ones are recomputed on loading)."""
     out = tmp_path / "out"
     assert main(["walk", "--output", str(out), "--quiet"]) == 0
     names = sorted(p.name for p in out.iterdir())
