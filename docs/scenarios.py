@@ -30,12 +30,15 @@ A status is the verdict of the rules in `fuzzyquad/sim/status.py`: `ok` means th
 stayed physically plausible throughout: no stance foot that the ground pulled on, or held
 outside the friction cone (mu = 0.8), in more than 5 ms of any 50 ms (forces checked at
 every integration stage), no touchdown impulse that pulled on a foot beyond its weight
-share times 1 ms, no internal-force QP without a solution (or singular inverse dynamics)
-in more than 5 ms of any 50 ms, no fall, no tracking error above 0.5 rad, nothing
-non-finite. `control_failed` means the controller could not find voltages that realize
-its accelerations with every stance foot pushing inside the friction cone, for longer
-than that. The paper's own verdicts come from Poincare eigenvalues and the ZMP, which
-this page does not compute (`fuzzyquad poincare`, `fuzzyquad margin` do).
+share times 1 ms, no fall, no tracking error above 0.5 rad, nothing non-finite. Where
+the controller finds no voltages that realize its accelerations with every stance foot
+pushing inside the friction cone (the internal-force QP has no solution), it relaxes the
+tracking and keeps the feet on the ground; such samples are measurements (the "QP
+infeasible" column), not a verdict: the robot's motion decides. (The earlier rule, which
+ended such a run as `control_failed` after 5 ms of 50 ms, is the option
+`simulation.strict_controller = true`.) The paper's own verdicts come from Poincare
+eigenvalues and the ZMP, which this page does not compute (`fuzzyquad poincare`,
+`fuzzyquad margin` do).
 
 Columns: the paper's outcome for the controller it used (walks / fails; "-" for the
 other controller), our status and when the run ended, the same on MuJoCo as the plant
@@ -47,7 +50,8 @@ stance foot (N), the smallest ZMP margin to the support interval (m, where a cen
 pressure exists), the largest peak voltage of the eight motors (V), and the number of
 the time with a commanded voltage at the 48 V rating and the time the voltage-aware
 controller relaxed its tracking to stay within it (s; `rated` only), and the number of
-event runs with a pulling foot, a foot outside the cone, and no feasible QP.
+event runs with a pulling foot, a foot outside the cone, and the seconds of samples whose
+QP had no exact solution (the tracking relaxed).
 
 Two presets: `paper` (the paper's robot with unsaturated motors and our default gait) and
 `rated` (the motors saturate at 48 V, the controller keeps its voltages within them, and
@@ -56,7 +60,7 @@ cycle instead of 3.4 s).
 """
 
 TABLE_HEAD = """
-| scenario | controller | paper | status | ended (s) | MuJoCo | ended (s) | RMS err | max err | min F_n | ZMP margin | peak V | at limit (s) | limited (s) | pulling | friction | QP infeasible |
+| scenario | controller | paper | status | ended (s) | MuJoCo | ended (s) | RMS err | max err | min F_n | ZMP margin | peak V | at limit (s) | limited (s) | pulling | friction | QP infeasible (s) |
 | --- | --- | --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |
 """
 
@@ -138,7 +142,7 @@ def table(runs) -> str:
             f"{_fmt(s['min_normal_force_N'], '.1f')} | {_fmt(s['zmp_margin_min_m'], '.3f')} | "
             f"{max(s['peak_voltage_V'].values()):.0f} | {s['time_at_voltage_limit_s']:.3f} | "
             f"{s['actuator_limited_s']:.3f} | {ev.get('pulling_force', 0)} | "
-            f"{ev.get('friction_exceeded', 0)} | {ev.get('qp_infeasible', 0)} |"
+            f"{ev.get('friction_exceeded', 0)} | {s['qp_infeasible_s']:.3f} |"
         )
     return "\n".join(rows) + "\n"
 

@@ -288,10 +288,12 @@ def render(with_figures=True) -> str:
         f"gains {bm.push.survived:.0f} N m); what ends the larger pushes is a foot that the ground would have "
         "to pull or hold beyond its cone within 30 ms of the push.",
         f"- Noise: both fail far below the paper's 8% (fuzzy survives {fm.noise.survived:.2%}, fixed gains "
-        f"{bm.noise.survived:.2%}): the noise enters the law multiplied by gains of order k1 k2, and the "
-        "controller soon finds no voltages that keep every foot pushing inside its cone (`control_failed`). "
-        "Neither controller filters its measurements; the paper's 'reduces the measurement noise' is not "
-        "seen.",
+        f"{bm.noise.survived:.2%}): the noise enters the law multiplied by gains of order k1 k2. At the "
+        f"first failing level the runs end {fm.noise.reason} (fuzzy) and {bm.noise.reason} (fixed gains): "
+        "the native engine's contacts are bilateral, and it ends a run whose stance foot it must hold "
+        "beyond the friction cone for more than 5 ms of 50 ms (on MuJoCo, where such a foot may slide, "
+        "the paper's 8% walks: docs/scenarios.md). Neither controller filters its measurements; the "
+        "paper's 'reduces the measurement noise' is not seen.",
         "",
     ]
     L += [
@@ -328,8 +330,8 @@ def render(with_figures=True) -> str:
             else f"- The noise margins ({rf.noise.survived:.2%} and {rb.noise.survived:.2%}) are within a bisection step "
             f"or two of the unlimited robot's ({fm.noise.survived:.2%}, {bm.noise.survived:.2%}), although the "
             "noise level is a fraction of the planned motion's RMS (`fuzzyquad/sim/scenario.py`) and this gait "
-            "moves half as fast: what ends a noisy run is again a ground the controller cannot meet "
-            "(`control_failed`), not the rating."
+            f"moves half as fast: what ends a noisy run is again a foot ({rf.noise.reason}; "
+            f"{rb.noise.reason}), not the rating."
         ),
         "",
     ]
@@ -454,6 +456,13 @@ def render_sweeps() -> list[str]:
         "The three studies of `examples/` (`fuzzyquad sweep examples/NAME.toml`, then "
         "`python docs/stability.py --import-sweeps DIR` copies their tables to `docs/data/` and their "
         "figures here). A case survives when its 20 s run ends `ok`.",
+        "",
+        "**These tables predate the physical verdicts.** They were computed when a run also "
+        "failed as `control_failed` once the internal-force QP had no solution in more than 5 ms "
+        "of 50 ms; that rule is now the option `simulation.strict_controller = true`, and the "
+        "rows rerun with it give the same results (a test reruns some). Under the default rule "
+        "(the controller relaxes the tracking and the robot's motion decides) the noise study in "
+        "particular changes: rerun the sweeps to update them.",
         "",
     ]
     # mass x push

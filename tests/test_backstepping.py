@@ -237,6 +237,57 @@ def test_voltage_aware_controller_solves_the_relaxed_qp(setup, rng, k, stance):
     np.testing.assert_allclose(lam, F, rtol=0, atol=3e-12 * np.abs(F).max())
 
 
+@pytest.mark.parametrize("k, stance", [(100, "ABCD"), (400, "BCD"), (1300, "ABD")])
+def test_an_infeasible_qp_relaxes_the_tracking_and_keeps_the_feet_down(setup, rng, k, stance):
+    """On the unlimited robot, a plan 0.01 rad off every angle (alternating signs) asks for
+    accelerations no internal forces realize with the ground only pushing: the controller
+    relaxes the tracking (``CTRL_RELAXED``) with the feet kept on the ground instead of
+    the minimum-norm voltages, which asked the ground for up to -3.6 kN in a noisy walk.
+    Its voltages are the relaxed QP's, solved independently with quadprog with no voltage
+    box (to 1e-9 V), F_n >= F_min and inside the cone, and the relaxation size it reports
+    is that solution's |E qdd - a*| (to 1e-9 of it)."""
+    quadprog = require_module("quadprog")
+    from fuzzyquad.control.backstepping import CTRL_RELAXED
+
+    cfg, _, nom = setup
+    robot = cfg.robot
+    ctrl = fq.Backstepping(robot, cfg)
+    q, qd, mask, _, _ = consistent_state(cfg, nom, k, stance, rng)
+    th_d = nom["theta"][k] + 0.01 * np.array([1, -1, 1, -1, 1, -1, 1, -1, 1])
+    thd_d, thdd_d = nom["theta_dot"][k].copy(), nom["theta_ddot"][k].copy()
+    v, k1, k2, lam = np.empty(8), np.empty(9), np.empty(9), np.empty((4, 2))
+    ws = ctrl_work()
+    status = control_k(
+        robot.arrays, ctrl.arrays, ctrl.fuzzy.arrays, q, qd, mask, th_d, thd_d, thdd_d,
+        v, k1, k2, lam, False, ws, dyn_work(),
+    )  # fmt: skip
+    assert status == CTRL_RELAXED
+    z1, z1d = q[2:] - th_d, qd[2:] - thd_d
+    astar = thdd_d - ctrl.k1 * z1d - ctrl.k2 * (z1d + ctrl.k1 * z1)
+    qdd0, dq, lam0, dl = _affine_in_voltages(robot, q, qd, stance)
+    G, r0 = dq[2:], qdd0[2:] - astar
+    eps = cfg.control.relax_weight * np.trace(G.T @ G) / 8
+    rows, rhs = [], []
+    mu = cfg.control.friction_margin * robot.contact.friction
+    for m in np.flatnonzero(mask):
+        rows += [dl[m, 1], mu * dl[m, 1] - dl[m, 0], mu * dl[m, 1] + dl[m, 0]]
+        rhs += [
+            cfg.control.min_normal_force - lam0[m, 1],
+            -(mu * lam0[m, 1] - lam0[m, 0]),
+            -(mu * lam0[m, 1] + lam0[m, 0]),
+        ]
+    H = G.T @ G + eps * np.eye(8)
+    ref = quadprog.solve_qp(H, -(G.T @ r0), np.array(rows).T, np.array(rhs), 0)[0]
+    np.testing.assert_allclose(v, ref, atol=1e-9)
+    _, F = M.forward_dynamics(robot, q, qd, v, stance)
+    assert np.all(F[mask, 1] >= cfg.control.min_normal_force - 1e-9)
+    assert np.all(np.abs(F[mask, 0]) <= mu * F[mask, 1] + 1e-9)
+    np.testing.assert_allclose(lam, F, rtol=0, atol=3e-12 * np.abs(F).max())
+    size = np.linalg.norm(G @ ref + r0)
+    assert size > 50.0  # rad/s^2: a real relaxation (measured 101-131)
+    assert ws.relax[0] == pytest.approx(size, rel=1e-9)
+
+
 def test_voltage_limit_far_away_changes_nothing(setup, rng):
     """A limit that never binds (10 kV) leaves the voltages bit-identical."""
     cfg, _, nom = setup

@@ -155,9 +155,9 @@ def test_poincare_json(capsys):
 
 
 def test_margin_json(capsys):
-    """The margins of fixed-gain backstepping, bracketed by bisection: mass +540.0% / +541.0%
-    (foot lifted at 7.721 s), push 285.2 / 289.1 N m (slipped at 3.024 s), noise 0.0078 /
-    0.0117 (control failed at 3.092 s), measured.
+    """The margins of fixed-gain backstepping, bracketed by bisection: mass +462.9% / +463.9%
+    (slipped at 11.157 s), push 285.2 / 289.1 N m (slipped at 3.024 s), noise 0.0195 /
+    0.0234 (slipped at 5.030 s), measured.
 
     Asserted exactly: a bisection on [0, bound] only halves intervals, so every point it
     tries is bound * k / 2**n, a binary fraction computed without round-off, and the runs are
@@ -172,9 +172,9 @@ def test_margin_json(capsys):
         for kind in ("mass", "push", "noise")
     }
     assert got == {
-        "mass": (10.0 * 553 / 1024, 10.0 * 554 / 1024, "foot_lifted at t = 7.721 s"),
+        "mass": (10.0 * 474 / 1024, 10.0 * 475 / 1024, "slipped at t = 11.157 s"),
         "push": (1000.0 * 73 / 256, 1000.0 * 74 / 256, "slipped at t = 3.024 s"),
-        "noise": (0.5 * 1 / 64, 0.5 * 3 / 128, "control_failed at t = 3.092 s"),
+        "noise": (0.5 * 5 / 128, 0.5 * 3 / 64, "slipped at t = 5.030 s"),
     }
     for kind in ("mass", "push", "noise"):  # each bracket within its search's tolerance
         m = res[kind]

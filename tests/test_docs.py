@@ -123,13 +123,17 @@ def test_the_committed_sweep_tables_follow_the_model():
     """docs/stability.md's sweep section is rendered from the studies' tables in docs/data
     (hours of runs, not rerun here); a few of their rows, rerun now, give the same status
     and margins: the mass x push boundary of the rated fuzzy walk at +200%, a noise case
-    where the seeds split, and the default membership setting's push margin."""
+    where the seeds split, and the default membership setting's push margin. The tables
+    were computed before the controller's fallbacks became measurements, under the rule
+    that is now ``simulation.strict_controller = true`` (the page says so), so the rows
+    are rerun with it."""
     from fuzzyquad.sweep import run_case
 
     page = _page("stability")
 
     def rerun(name, row, measures):
         params = {k.removeprefix("param:"): v for k, v in row.items() if k.startswith("param:")}
+        params["simulation.strict_controller"] = True
         pert = {
             k.removeprefix("perturbation:"): v
             for k, v in row.items()

@@ -82,13 +82,34 @@ def test_nominal_walk_agrees_with_the_native_engine(walks):
             dict(plant=CFG.robot.with_overrides({"motor.saturate": True, "motor.V_t": 1.0})),
             "fell",
         ),
-        ("8% noise", CFG, dict(perturbations=(fq.SensorNoise(0.08),)), "control_failed"),
+        (
+            "8% noise, the strict controller rule",
+            CFG.with_overrides({"simulation.strict_controller": True}),
+            dict(perturbations=(fq.SensorNoise(0.08),)),
+            "control_failed",
+        ),
     ],
 )
 def test_failure_statuses(name, config, kwargs, status):
     r = fq.simulate(config, "fuzzy", 5.0, engine="mujoco", **kwargs)
     assert r.status == status, name
     assert r.events[-1]["kind"] == "failure" and r.events[-1]["value"] == status
+
+
+@pytest.mark.parametrize("controller", ["fuzzy", "backstepping"])
+def test_the_paper_noise_walks_on_mujoco_with_the_tracking_relaxed(controller):
+    """8% noise (seed 0) on MuJoCo: the QP has no exact solution in most samples (3.66 s
+    and 3.62 s of 5 s, measured), the relaxed QP keeps the feet on the ground, and the robot
+    walks on (``ok``; worst tracking error 2.5 mrad and 2.4 mrad; CoM at 5 s 0.8297 m,
+    3.6 mm short of the noiseless walk's 0.8334 m)."""
+    r = fq.simulate(CFG, controller, 5.0, [fq.SensorNoise(0.08)], engine="mujoco", seed=0)
+    s = r.summary()
+    assert r.status == "ok" and r.t[-1] == 5.0
+    assert 3.0 < s["qp_infeasible_s"] < 4.2  # more than 60% of the samples
+    assert s["relaxation_failed_s"] == 0.0
+    assert s["max_tracking_error_rad"] < 5e-3
+    nominal = fq.simulate(CFG, controller, 5.0, engine="mujoco").summary()
+    assert abs(s["com_x_end_m"] - nominal["com_x_end_m"]) < 6e-3
 
 
 def test_two_mass_changes_at_one_sample():

@@ -51,29 +51,41 @@ def test_rated_walk_stays_within_the_rating(controller):
 
 
 def test_the_voltage_aware_controller_only_delays_the_end_of_a_saturated_gait():
-    """The `paper` gait asks for up to 102 V. With the plant clipping at 48 V, an unaware
-    controller fails at 0.706 s; aware of the limit it lasts 1.256 s (both control_failed,
-    the ground asked to pull; bounds two samples), with the limiter active for 98 ms (bound
-    5 ms). (Before a QP failure caused by the ground was told from one caused by the
-    rating, the aware run counted such samples as time at the limit and lasted 5.7 s.)
+    """The `paper` gait asks for up to 102 V. With the plant clipping at 48 V (measured,
+    bounds two samples):
 
-    What each controller commands (measured): the unaware one up to 942.6 V (the plant
-    clips it: the commanded voltages are not bounded by the rating), the aware one at the
-    rating, 48 V on six motors (1.040 s of its 1.256 s at the limit), below it on hip C
-    (46.02 V) and hip A (41.34 V). (That the QP's own solution keeps within the box, before
-    control_k's final clamp, is not visible in a record where the limit binds.)"""
+    * unaware of the limit, the controller commands up to 1062.0 V, which the plant clips,
+      and a foot slides: ``slipped`` (leg B) at 0.702 s, with or without the strict rule;
+    * aware of it, the robot lasts until 5.735 s (``tracking_lost``), 5.139 s of it at the
+      limit, 3.294 s of samples whose QP had no exact solution (the tracking relaxed);
+    * with ``strict_controller`` the aware run is ``control_failed`` at 1.256 s, as before
+      physical verdicts: the limiter active for 98 ms (bound 5 ms), 48 V on six motors
+      (1.040 s at the limit), below it on hip C (46.02 V) and hip A (41.34 V). (That the
+      QP's own solution keeps within the box, before control_k's final clamp, is not
+      visible in a record where the limit binds.)"""
     saturated = fq.load_config("paper", overrides={"motor.saturate": True})
+    aware_cfg = saturated.with_overrides({"control.voltage_aware": True})
     unaware = fq.simulate(saturated, "fuzzy", 8.0)
-    aware = fq.simulate(saturated.with_overrides({"control.voltage_aware": True}), "fuzzy", 8.0)
-    assert unaware.status == aware.status == "control_failed"
-    assert unaware.t[-1] == pytest.approx(0.706, abs=0.002)
-    assert aware.t[-1] == pytest.approx(1.256, abs=0.002)
-    assert aware.events_of("actuator_limited")
-    assert aware.summary()["actuator_limited_s"] == pytest.approx(0.098, abs=0.005)
-    assert np.abs(unaware.voltages).max() == pytest.approx(942.6, abs=0.1)
-    peaks = np.abs(aware.voltages).max(axis=0)  # hip A, knee A, hip B, ... knee D
+    assert unaware.status == "slipped" and unaware.t[-1] == pytest.approx(0.702, abs=0.002)
+    assert np.abs(unaware.voltages).max() == pytest.approx(1062.0, abs=0.1)
+    strict_unaware = saturated.with_overrides({"simulation.strict_controller": True})
+    assert fq.simulate(strict_unaware, "fuzzy", 8.0).status == "slipped"
+    aware = fq.simulate(aware_cfg, "fuzzy", 8.0)
+    s = aware.summary()
+    assert aware.status == "tracking_lost" and aware.t[-1] == pytest.approx(5.735, abs=0.002)
+    assert s["time_at_voltage_limit_s"] == pytest.approx(5.139, abs=0.002)
+    assert s["qp_infeasible_s"] == pytest.approx(3.294, abs=0.002)
+    assert np.abs(aware.voltages).max() == 48.0
+    strict = fq.simulate(
+        aware_cfg.with_overrides({"simulation.strict_controller": True}), "fuzzy", 8.0
+    )
+    assert strict.status == "control_failed"
+    assert strict.t[-1] == pytest.approx(1.256, abs=0.002)
+    assert strict.events_of("actuator_limited")
+    assert strict.summary()["actuator_limited_s"] == pytest.approx(0.098, abs=0.005)
+    peaks = np.abs(strict.voltages).max(axis=0)  # hip A, knee A, hip B, ... knee D
     np.testing.assert_allclose(peaks, [41.342, 48, 48, 48, 46.021, 48, 48, 48], atol=1e-3)
-    assert aware.summary()["time_at_voltage_limit_s"] == pytest.approx(1.040, abs=0.002)
+    assert strict.summary()["time_at_voltage_limit_s"] == pytest.approx(1.040, abs=0.002)
 
 
 def _search():
@@ -175,11 +187,14 @@ def test_the_motors_page_summarizes_the_search_table():
 def test_a_ground_the_controller_cannot_meet_is_not_blamed_on_the_rating():
     """F_min = 200 N at each foot cannot hold under a 530 N robot with three or four feet
     down, whatever the voltages: the voltage-aware controller must report that as a QP
-    failure (control_failed, as the unlimited controller does after 5 ms), not as time at
-    the voltage limit. Before the cause was checked, 63 ms of this run counted as
-    actuator_limited."""
+    without an exact solution (the ground's, not time at the voltage limit). Before the
+    cause was checked, 63 ms of this run counted as actuator_limited. By default the
+    robot then fails by what it does (``foot_lifted``, leg A, at 0.068 s, measured); with
+    ``strict_controller`` it is ``control_failed`` after 5 ms."""
     cfg = fq.load_config("rated", overrides={"control.min_normal_force": 200.0})
     r = fq.simulate(cfg, "fuzzy", 2.0)
-    assert r.status == "control_failed"
+    assert r.status == "foot_lifted" and r.t[-1] == pytest.approx(0.068, abs=1e-12)
     assert r.summary()["actuator_limited_s"] == 0.0
     assert r.events_of("qp_infeasible") and not r.events_of("actuator_limited")
+    strict = fq.simulate(cfg.with_overrides({"simulation.strict_controller": True}), "fuzzy", 2.0)
+    assert strict.status == "control_failed" and strict.t[-1] == pytest.approx(0.005, abs=1e-12)

@@ -93,26 +93,34 @@ def test_run_events_merge_a_run_of_samples():
 
 # ---------------------------------------------------------------- each rule, in a run
 def test_intermittent_violations_accumulate(cfg):
-    """1% sensor noise: isolated one-sample QP failures and force violations (0.5% of the
-    samples, never two in a row); 6 s walk ok with the default 5 ms per 50 ms. Allow only
-    2 ms per 50 ms and the same run (same seed) ends as control_failed, on failures that
-    are separate runs of samples, which consecutive-only timers could not see."""
+    """1% sensor noise: isolated one-sample QP failures (29 of 6001 samples, never two in a
+    row) and six one-stage force violations; the 6 s walk is ok. With
+    ``strict_controller`` and only 2 ms allowed per 50 ms, the same run (same seed) ends as
+    control_failed, on failures that are separate runs of samples, which
+    consecutive-only timers could not see; without ``strict_controller`` it stays ok."""
     noise = (fq.SensorNoise(0.01),)
     r = fq.simulate(cfg, "fuzzy", 6.0, noise, seed=0)
     assert r.ok and r.t.size == 6001
-    # measured (seed 0, deterministic): 29 samples violate at their start (0.48%); over every
-    # stage, 44 runs of violating samples on some foot, starting at 35 distinct samples
-    assert violating_samples(r) == 29
+    # measured (seed 0, deterministic): no sample violates at its start; over every stage,
+    # 6 runs of violating samples on some foot, at 6 distinct samples
+    assert violating_samples(r) == 0
     stages = stage_violations(r)
-    assert len(stages) == 44 and len({e["time"] for e in stages}) == 35
-    assert max(e["value"] for e in r.events_of("qp_infeasible")) <= 2
+    assert len(stages) == 6 and len({e["time"] for e in stages}) == 6
+    infeasible = r.events_of("qp_infeasible")
+    assert len(infeasible) == 29 and all(e["value"] == 1 for e in infeasible)
+    tight = {"simulation.violation_time": 0.002}
+    assert fq.simulate(cfg.with_overrides(tight), "fuzzy", 6.0, noise, seed=0).ok
     strict = fq.simulate(
-        cfg.with_overrides({"simulation.violation_time": 0.002}), "fuzzy", 6.0, noise, seed=0
+        cfg.with_overrides({**tight, "simulation.strict_controller": True}),
+        "fuzzy",
+        6.0,
+        noise,
+        seed=0,
     )
-    assert strict.status == "control_failed"
+    assert strict.status == "control_failed" and strict.t[-1] == pytest.approx(3.053, abs=1e-12)
     end = strict.t[-1]
     recent = [e for e in strict.events_of("qp_infeasible") if e["time"] > end - 0.05]
-    assert len(recent) >= 2 and sum(e["value"] for e in recent) == 3
+    assert len(recent) == 3 and all(e["value"] == 1 for e in recent)
 
 
 def test_pulling_impulse_at_touchdown_fails_the_run(cfg):
@@ -136,13 +144,46 @@ def test_pulling_impulse_at_touchdown_fails_the_run(cfg):
     assert -0.132 < min(e["value"] for e in slower.events_of("pulling_impulse")) < -0.1
 
 
-def test_sustained_qp_failure_is_control_failed(cfg):
+def test_sustained_qp_failure_is_control_failed_only_when_strict(cfg):
     """F_min = 200 N at each foot cannot hold with three feet under a 530 N robot: the QP
-    has no solution from the first sample, and the sixth failing sample ends the run."""
-    r = fq.simulate(cfg.with_overrides({"control.min_normal_force": 200.0}), "fuzzy", 1.0)
-    assert r.status == "control_failed"
-    assert r.t[-1] == pytest.approx(0.005, abs=1e-12)
-    assert r.events_of("qp_infeasible")[0]["time"] == 0.0
+    has no solution from the first sample. With ``strict_controller`` the sixth such sample
+    ends the run (today's rule before physical verdicts); by default every sample is a
+    relaxation, counted, and the run goes on until the robot itself fails: the feet pressed
+    with 200 N each slide (``slipped`` on A at 0.155 s, measured)."""
+    over = {"control.min_normal_force": 200.0}
+    strict = fq.simulate(
+        cfg.with_overrides({**over, "simulation.strict_controller": True}), "fuzzy", 1.0
+    )
+    assert strict.status == "control_failed"
+    assert strict.t[-1] == pytest.approx(0.005, abs=1e-12)
+    assert strict.events_of("qp_infeasible")[0]["time"] == 0.0
+    r = fq.simulate(cfg.with_overrides(over), "fuzzy", 1.0)
+    s = r.summary()
+    assert r.status == "slipped" and r.t[-1] == pytest.approx(0.155, abs=1e-12)
+    assert s["qp_infeasible_s"] == pytest.approx(r.t[-1] + 1e-3, abs=1e-12)  # every sample
+    assert s["tracking_relaxed_s"] == s["qp_infeasible_s"] and s["relaxation_failed_s"] == 0.0
+
+
+def test_qp_infeasible_samples_walk_ok_by_default_and_fail_when_strict(cfg):
+    """2% sensor noise (seed 0) makes the QP infeasible in 13% of the samples of a 3 s walk
+    (0.391 s for fuzzy, 0.381 s for fixed gains, measured): by default the tracking is
+    relaxed, the feet kept on the ground, and the robot walks ``ok``; with
+    ``strict_controller = true`` the same run is ``control_failed`` at 39 ms, its sixth
+    infeasible sample."""
+    noise = [fq.SensorNoise(level=0.02)]
+    strict_cfg = cfg.with_overrides({"simulation.strict_controller": True})
+    for controller, relaxed_s in (("fuzzy", 0.391), ("backstepping", 0.381)):
+        r = fq.simulate(cfg, controller, 3.0, noise, seed=0)
+        s = r.summary()
+        assert r.status == "ok" and r.t[-1] == 3.0
+        assert s["qp_infeasible_s"] == pytest.approx(relaxed_s, abs=1e-9)
+        assert s["tracking_relaxed_s"] == s["qp_infeasible_s"] and s["relaxation_failed_s"] == 0.0
+        assert 30.0 < s["max_relaxation_rad_s2"] < 50.0  # measured 39.6, 39.2
+        assert s["max_tracking_error_rad"] < 1e-3  # measured 4.8e-4, 4.7e-4
+        strict = fq.simulate(strict_cfg, controller, 3.0, noise, seed=0)
+        assert strict.status == "control_failed"
+        assert strict.t[-1] == pytest.approx(0.039, abs=1e-12)
+        assert strict.summary()["qp_infeasible_s"] == pytest.approx(0.006, abs=1e-12)
 
 
 def _with_arrays(robot, **fields):
@@ -156,15 +197,23 @@ def _with_arrays(robot, **fields):
     return copy
 
 
-def test_singular_control_is_control_failed(cfg):
+def test_singular_control_is_control_failed_only_when_strict(cfg):
     """A controller whose model has no motor gain cannot map accelerations to voltages:
-    every sample is singular (zero volts), and the sixth ends the run."""
+    every sample is singular (zero volts). With ``strict_controller`` the sixth ends the
+    run; by default the unpowered robot sags until its tracking error passes the bound
+    (``tracking_lost`` at 0.283 s, measured)."""
     nominal = _with_arrays(cfg.robot, gain=np.zeros(8))
-    ctrl = fq.FuzzyBackstepping(nominal, cfg)
-    r = fq.simulate(cfg, ctrl, 1.0, plant=cfg.robot)
+    strict_cfg = cfg.with_overrides({"simulation.strict_controller": True})
+    ctrl = fq.FuzzyBackstepping(nominal, strict_cfg)
+    r = fq.simulate(strict_cfg, ctrl, 1.0, plant=cfg.robot)
     assert r.status == "control_failed"
     assert r.t[-1] == pytest.approx(0.005, abs=1e-12)
     assert r.events_of("control_singular")[0]["value"] == 6
+    assert np.all(r.voltages == 0.0)
+    r = fq.simulate(cfg, fq.FuzzyBackstepping(nominal, cfg), 1.0, plant=cfg.robot)
+    assert r.status == "tracking_lost" and r.t[-1] == pytest.approx(0.283, abs=1e-12)
+    # every sample but the last, whose motion verdict comes before its control events
+    assert r.summary()["control_singular_s"] == pytest.approx(0.283, abs=1e-12)
     assert np.all(r.voltages == 0.0)
 
 

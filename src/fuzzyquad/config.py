@@ -256,8 +256,11 @@ class Simulation:
     violation_time, violation_window : a stance foot that the ground pulls on, or holds
         outside the friction cone, in samples adding up to more than ``violation_time``
         within any ``violation_window`` (s) ends the run as ``foot_lifted`` or
-        ``slipped``; the controller's fallbacks (no QP solution, singular inverse
-        dynamics) likewise as ``control_failed``. Defaults 5 ms in 50 ms.
+        ``slipped``. Defaults 5 ms in 50 ms.
+    strict_controller : count the controller's fallbacks (no QP solution with exact
+        tracking, singular inverse dynamics) in the same window, ending the run as
+        ``control_failed`` (the rule before physical verdicts). Default false: they are
+        events and measurements (``summary()``), and the robot's motion decides.
     impulse_time : a touchdown whose pulling impulse on a stance foot exceeds that foot's
         weight share times this (s) ends the run as ``foot_lifted`` (a tangential impulse
         beyond the cone by as much as ``slipped``). Default 1 ms, one control sample.
@@ -271,6 +274,7 @@ class Simulation:
     violation_window: float = 0.05
     impulse_time: float = 0.001
     max_rate: float = 100.0
+    strict_controller: bool = False
 
     def __post_init__(self) -> None:
         if (
@@ -290,6 +294,7 @@ class Simulation:
             _pos(self, "simulation", name)
         for name in ("violation_time", "impulse_time"):
             _pos(self, "simulation", name, strict=False)
+        _flag(self, "simulation", "strict_controller")
         if self.violation_time >= self.violation_window:
             raise ConfigError(
                 f"simulation.violation_time: must be shorter than violation_window = "

@@ -52,19 +52,24 @@ __all__ = [
     "CTRL_QP_FAILED",
     "CTRL_SINGULAR",
     "CTRL_LIMITED",
+    "CTRL_RELAXED",
     "control_k",
     "reconstruct_base_k",
     "ctrl_work",
 ]
 
 CTRL_OK = 0
-#: The QP had no solution (the motion needs a pulling or slipping foot); minimum-norm used.
+#: Even the relaxed problem (:func:`limited_voltages_k`) had no solution: the minimum-norm
+#: voltages, clipped to the rating, are used.
 CTRL_QP_FAILED = 1
 #: A leg Jacobian or the voltage map lost rank; voltages set to zero.
 CTRL_SINGULAR = 2
 #: No voltages within the rating realize a* exactly: the tracking was relaxed (a least-squares
 #: compromise) while the voltage limits, the minimum normal force and the friction cone hold.
 CTRL_LIMITED = 3
+#: No internal forces realize a* with the ground only pushing, within its cone (the motion
+#: asks a foot to pull or slip): the tracking was relaxed, the feet kept on the ground.
+CTRL_RELAXED = 4
 
 
 #: Most QP constraints: 3 per stance foot (4 feet) and 2 per motor (the voltage box).
@@ -135,6 +140,7 @@ class CtrlWork(NamedTuple):
     Cv: np.ndarray
     dv: np.ndarray
     v0: np.ndarray
+    relax: np.ndarray  # (1,): |E qdd - a*| of the last relaxed sample (rad/s^2)
 
 
 def ctrl_work() -> np.record:
@@ -189,6 +195,7 @@ def ctrl_work() -> np.record:
             Cv=e((N_CONS, N_MOTORS)),
             dv=e(N_CONS),
             v0=e(N_MOTORS),
+            relax=np.zeros(1),
         ),
         readonly=False,
     )
@@ -399,9 +406,12 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
 
     trades the tracking of the nine angles (in least squares) for the limits, never the
     ground's ability only to push; ``eps`` (``relax_weight`` times the mean curvature)
-    picks the smallest voltages among equally good fits. Returns ``CTRL_LIMITED``, or
-    ``CTRL_QP_FAILED`` when even the relaxed problem has no solution (the minimum-norm
-    voltages, clipped to the rating, are used).
+    picks the smallest voltages among equally good fits. The voltage box is a constraint
+    only where the motors are limited (``V_t`` finite); on every robot it is the
+    fallback when no internal forces keep the feet on the ground with exact tracking.
+    Returns ``CTRL_LIMITED`` with the size of the relaxation, ``|E qdd - a*|`` (rad/s^2),
+    in ``ctrl_ws.relax[0]``, or ``CTRL_QP_FAILED`` when even the relaxed problem has no
+    solution (the minimum-norm voltages, clipped to the rating, are used).
     """
     M, N, J = model_ws.M[:], model_ws.N[:], model_ws.J[:]
     qdd, Pt, astar = ctrl_ws.qdd[:], ctrl_ws.Pt[:], ctrl_ws.astar[:]
@@ -496,7 +506,7 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
                 ctrl_ws.qz[mo] = cn * Lam[iy, mo] + sgn * Lam[ix, mo]
             _store_row_k(Lv, ctrl_ws.qz[:], fv, b, Cv, dv, row, ctrl_ws.y)
             row += 1
-    for mo in range(N_MOTORS):
+    for mo in range(N_MOTORS if ctrl.v_limit < np.inf else 0):
         for sgn in (1.0, -1.0):
             for k in range(N_MOTORS):
                 ctrl_ws.qz[k] = sgn if k == mo else 0.0
@@ -517,6 +527,13 @@ def limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
     for mo in range(N_MOTORS):
         d[mo] += fv[mo, 0]
         v[mo] = v0[mo] + d[mo]
+    size = 0.0  # |E qdd - a*| at the relaxed voltages
+    for i in range(N_LINKS):
+        e = qdd[FIRST_ANGLE_Q + i] - astar[i]
+        for mo in range(N_MOTORS):
+            e += Sq[FIRST_ANGLE_Q + i, mo] * d[mo]
+        size += e * e
+    ctrl_ws.relax[0] = np.sqrt(size)
     f = 0
     for m in range(N_LEGS):
         if stance[m]:
@@ -577,10 +594,12 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
     in the range of ``J^T``: ``N^T (tau - B v_p) = 0`` and ``N^T B Z = 0``). The QP
     (minimal ``|w|``, i.e. minimal ``|v|``, subject to ``F_n >= F_min`` and
     ``|F_t| <= mu F_n`` at each stance foot) picks ``w``; with ``internal_forces =
-    "min_norm"``, ``w = 0``. Fills the planned forces ``lam`` (4, 2); returns ``CTRL_OK``,
-    ``CTRL_QP_FAILED`` (no solution: ``w = 0`` is used, or within the voltage rating the
-    ground's constraints alone have none) or ``CTRL_LIMITED`` (the relaxed QP of
-    :func:`limited_voltages_k`).
+    "min_norm"``, ``w = 0``. Where the QP has no solution, the relaxed QP of
+    :func:`limited_voltages_k` trades tracking for the ground's constraints. Fills the
+    planned forces ``lam`` (4, 2); returns ``CTRL_OK``, ``CTRL_LIMITED`` (relaxed: the
+    ground's constraints alone are solvable, the rating is not), ``CTRL_RELAXED`` (relaxed:
+    the ground's constraints admit no exact tracking) or ``CTRL_QP_FAILED`` (the relaxed
+    problem has no solution either).
     """
     for m in range(N_LEGS):
         lam[m, 0] = 0.0
@@ -642,17 +661,11 @@ def internal_forces_k(nominal, ctrl, stance, nf, v, lam, ctrl_ws, model_ws):
                     row += 1
         contact_rows = 3 * (nc // 2)
         if _qp_k(Cq, dq, row, nz, w, ctrl_ws) != QP_OK:
-            if limited:
-                # the relaxed problem gives the voltages either way; the verdict names the cause:
-                # the rating (the contact rows alone are solvable) or the ground (they are not)
-                ground = _qp_k(Cq, dq, contact_rows, nz, w, ctrl_ws) != QP_OK
-                status = limited_voltages_k(
-                    nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws
-                )
-                return CTRL_QP_FAILED if ground else status
-            for z in range(nz):
-                w[z] = 0.0
-            status = CTRL_QP_FAILED
+            # the relaxed problem gives the voltages, the feet kept on the ground; the status
+            # names the cause: the rating (the contact rows alone are solvable) or the ground
+            ground = (not limited) or _qp_k(Cq, dq, contact_rows, nz, w, ctrl_ws) != QP_OK
+            status = limited_voltages_k(nominal, ctrl, stance, nf, nc, v, lam, ctrl_ws, model_ws)
+            return CTRL_RELAXED if (ground and status == CTRL_LIMITED) else status
     for z in range(nz):
         for mo in range(N_MOTORS):
             v[mo] += w[z] * Qf[mo, nf + z]
@@ -811,7 +824,7 @@ class Controller:
             np.empty(N_LINKS),
             np.empty((N_LEGS, 2)),
         )
-        args = [np.ascontiguousarray(x, dtype=float) for x in (theta_d, theta_d_dot, theta_d_ddot)]
+        args = [np.array(x, dtype=float) for x in (theta_d, theta_d_dot, theta_d_ddot)]
         status = control_k(
             self.robot.arrays,
             self.arrays,

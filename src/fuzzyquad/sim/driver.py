@@ -86,6 +86,7 @@ def limits_record(cfg: Config, plant: Robot, plan: GaitPlan):
             n_window=cfg.window_samples,
             n_allowed=cfg.allowed_samples,
             impulse_time=sim.impulse_time,
+            strict_controller=sim.strict_controller,
         ),
         readonly=True,
     )

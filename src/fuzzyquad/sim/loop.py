@@ -53,6 +53,7 @@ from ..config import MAX_WINDOW_SAMPLES
 from ..control.backstepping import (
     CTRL_LIMITED,
     CTRL_QP_FAILED,
+    CTRL_RELAXED,
     CTRL_SINGULAR,
     control_k,
     reconstruct_base_k,
@@ -98,6 +99,8 @@ from .status import (
     EV_PULL,
     EV_PULL_IMPULSE,
     EV_QP,
+    EV_RELAX_FAILED,
+    EV_RELAXED,
     EV_TOUCHDOWN,
     FLAG_CONE,
     FLAG_PULL,
@@ -110,6 +113,8 @@ from .status import (
     SLOT_LIMITED,
     SLOT_PULL,
     SLOT_QP,
+    SLOT_RELAX_FAILED,
+    SLOT_RELAXED,
     SLOT_SINGULAR,
     ST_CONTROL,
     ST_DIVERGED,
@@ -163,6 +168,7 @@ class Limits(NamedTuple):
     n_window: int  # samples in the sliding window
     n_allowed: int  # violating samples allowed in a window
     impulse_time: float  # s: the pulling impulse allowed is the weight share times this
+    strict_controller: bool  # the controller's fallbacks count in the window (control_failed)
 
 
 class Output(NamedTuple):
@@ -947,11 +953,36 @@ def _motion_status_k(plant, limits, state, sim_ws):
 
 
 @njit(error_model="numpy")
-def _control_verdict_k(limits, state, events, k, t, control_status):
-    """Events for the controller's fallbacks and the sliding-window rule on them."""
-    failed_qp = control_status == CTRL_QP_FAILED
+def _control_verdict_k(limits, state, events, k, t, control_status, relax_size):
+    """Events for the controller's fallbacks; with ``strict_controller``, the sliding-window
+    rule on them (``relax_size``: the relaxation of a ``CTRL_RELAXED`` sample, rad/s^2)."""
+    relaxed = control_status == CTRL_RELAXED
+    relax_failed = control_status == CTRL_QP_FAILED
+    failed_qp = relaxed or relax_failed
     singular = control_status == CTRL_SINGULAR
     run_event_k(events, state.open_event, SLOT_QP, failed_qp, t, EV_QP, NO_LEG, 0.0, MERGE_COUNT)
+    run_event_k(
+        events,
+        state.open_event,
+        SLOT_RELAXED,
+        relaxed,
+        t,
+        EV_RELAXED,
+        NO_LEG,
+        relax_size,
+        MERGE_MAX,
+    )
+    run_event_k(
+        events,
+        state.open_event,
+        SLOT_RELAX_FAILED,
+        relax_failed,
+        t,
+        EV_RELAX_FAILED,
+        NO_LEG,
+        0.0,
+        MERGE_COUNT,
+    )
     run_event_k(
         events,
         state.open_event,
@@ -974,7 +1005,7 @@ def _control_verdict_k(limits, state, events, k, t, control_status):
         0.0,
         MERGE_COUNT,
     )
-    flag = FLAG_PULL if (failed_qp or singular) else 0
+    flag = FLAG_PULL if limits.strict_controller and (failed_qp or singular) else 0
     if (
         window_push_k(
             state.window_flags[:, : limits.n_window], state.window_counts, CONTROL_ROW, k, flag
@@ -1158,7 +1189,9 @@ def run_segment_k(
             return _fail_k(events, t, ST_UNREACHABLE, NO_LEG)
         status = _motion_status_k(plant, limits, state, sim_ws)
         if status == ST_OK:
-            status = _control_verdict_k(limits, state, events, k, t, control_status)
+            status = _control_verdict_k(
+                limits, state, events, k, t, control_status, ctrl_ws.relax[0]
+            )
         if status != ST_OK:
             _failing_state_dynamics_k(
                 plant, state, stance, external, out_accelerations[row], out_forces[row], sim_ws
@@ -1273,7 +1306,7 @@ def control_sample_k(
         return _fail_k(events, t, ST_UNREACHABLE, NO_LEG), row
     status = _motion_status_k(plant, limits, state, sim_ws)
     if status == ST_OK:
-        status = _control_verdict_k(limits, state, events, k, t, control_status)
+        status = _control_verdict_k(limits, state, events, k, t, control_status, ctrl_ws.relax[0])
     if status != ST_OK:
         return _fail_k(events, t, status, NO_LEG), row
     return ST_OK, row

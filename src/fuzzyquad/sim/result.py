@@ -218,10 +218,15 @@ class SimulationResult:
                 zip(MOTOR_NAMES, np.sqrt(np.mean(self.currents**2, axis=0)).tolist())
             ),
             "events": kinds,
-            "actuator_limited_s": float(
-                sum(e["value"] for e in self.events_of("actuator_limited"))
-                * self.meta.get("sample_time", 1e-3)
+            "actuator_limited_s": self._sample_seconds("actuator_limited"),
+            "qp_infeasible_s": self._sample_seconds("qp_infeasible"),
+            "tracking_relaxed_s": self._sample_seconds("qp_infeasible")
+            - self._sample_seconds("relaxation_failed"),
+            "max_relaxation_rad_s2": float(
+                max([e["value"] for e in self.events_of("tracking_relaxed")], default=0.0)
             ),
+            "relaxation_failed_s": self._sample_seconds("relaxation_failed"),
+            "control_singular_s": self._sample_seconds("control_singular"),
             "time_at_voltage_limit_s": self._time_at_voltage_limit(),
             "max_pulling_impulse_Ns": float(
                 min([e["value"] for e in self.events_of("pulling_impulse")], default=0.0)
@@ -248,6 +253,11 @@ class SimulationResult:
         return dataclasses.replace(
             self, **{name: getattr(self, name)[idx] for name in _ARRAYS}, meta=meta
         )
+
+    def _sample_seconds(self, kind: str) -> float:
+        """Seconds of the control samples counted by the events of ``kind``."""
+        samples = sum(e["value"] for e in self.events_of(kind))
+        return float(samples * self.meta.get("sample_time", 1e-3))
 
     def _time_at_voltage_limit(self) -> float:
         """Time (s) with a commanded voltage at or beyond the motors' V_t."""

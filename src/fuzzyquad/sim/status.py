@@ -17,10 +17,14 @@ integration step and at every impact, and these rules decide when it ends the ru
   ``-p_n > (m g / n_stance) * impulse_time`` ends the run as ``foot_lifted``; a
   tangential impulse exceeding the cone by as much, ``|p_t| - mu p_n``, as ``slipped``.
   Smaller pulling impulses are events with their size.
-* **The controller's fallbacks.** A sample whose internal-force QP had no solution
-  (minimum-norm voltages used) or whose inverse dynamics was singular (zero voltages)
-  counts against the controller in the same sliding window; more than
-  ``violation_time`` of them in ``violation_window`` is ``control_failed``.
+* **The controller's fallbacks are measurements.** A sample whose internal-force QP had
+  no solution (the tracking relaxed to keep the feet on the ground, or, where even that
+  has none, the clipped minimum-norm voltages) or whose inverse dynamics was singular
+  (zero voltages) is an event, and ``summary()`` gives their seconds; the robot's motion
+  decides the verdict. With ``simulation.strict_controller = true`` such samples count
+  against the controller in the same sliding window, and more than ``violation_time``
+  of them in ``violation_window`` is ``control_failed`` (the rule before physical
+  verdicts).
 * **Numerics.** A non-finite state, a rate above ``max_rate`` or an inertia matrix that
   is not positive definite is ``diverged``.
 * **Motion.** The hip, the front hip or a knee below ``fall_height`` is ``fell``; a
@@ -79,7 +83,9 @@ FAILURE_STATUSES = STATUS_NAMES[1:]
     EV_IMPULSE_FRICTION,
     EV_CONTROL_SINGULAR,
     EV_ACTUATOR_LIMITED,
-) = codes(11)
+    EV_RELAXED,
+    EV_RELAX_FAILED,
+) = codes(13)
 NO_LEG = np.int64(-1)  # the leg of an event that concerns no leg
 EVENT_NAMES = (
     "liftoff",
@@ -93,20 +99,29 @@ EVENT_NAMES = (
     "impulse_friction_exceeded",
     "control_singular",
     "actuator_limited",
+    "tracking_relaxed",
+    "relaxation_failed",
 )
 # "pulling_force", "friction_exceeded", "qp_infeasible", "control_singular" and
 # "actuator_limited" stand for a run of consecutive samples: their time is the run's start,
 # their value the most negative normal force, the largest |F_t|/F_n, or the number of
 # samples (for "actuator_limited": samples in which the voltage-aware controller relaxed
-# the tracking to stay within the motors' rating; not a failure).
+# the tracking to stay within the motors' rating; not a failure). "qp_infeasible": samples
+# whose QP with the ground's constraints (F_n >= F_min, the cone) had no solution with exact
+# tracking; of these, "tracking_relaxed" are those the relaxed QP solved (its value the
+# largest |E qdd - a*|, rad/s^2) and "relaxation_failed" those it did not (a sample count:
+# the minimum-norm voltages, clipped to the rating, were used).
 
 # flags of one sample in a sliding window
 FLAG_PULL = 1
 FLAG_CONE = 2
 
-# slots of the open event runs (RunState.open_event): pull A..D, cone A..D, QP, singular, limited
-SLOT_PULL, SLOT_CONE, SLOT_QP, SLOT_SINGULAR, SLOT_LIMITED = (np.int64(i) for i in (0, 4, 8, 9, 10))
-N_SLOTS = 11
+# slots of the open event runs (RunState.open_event): pull A..D, cone A..D, QP, singular,
+# limited, relaxed, relaxation failed
+SLOT_PULL, SLOT_CONE, SLOT_QP, SLOT_SINGULAR, SLOT_LIMITED, SLOT_RELAXED, SLOT_RELAX_FAILED = (
+    np.int64(i) for i in (0, 4, 8, 9, 10, 11, 12)
+)
+N_SLOTS = 13
 # how a run of samples merges into its event's value
 MERGE_MIN, MERGE_MAX, MERGE_COUNT = codes(3)
 
