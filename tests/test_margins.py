@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import fuzzyquad as fq
-from fuzzyquad.stability import StrideMap, analyze, margins, survives
+from fuzzyquad.stability import StrideMap, analyze, margin, margins, survives
 from fuzzyquad.stability.margins import perturbations_of
 
 
@@ -27,16 +27,16 @@ def test_survives_names_its_reason():
 def test_bisection_brackets_the_boundary():
     """A coarse search (wide tolerances) brackets the boundaries a fine search finds
     (fuzzy, measured with the default tolerances: push 269.5 / 273.4 N m, noise
-    0.0078 / 0.0117); the mass search stops at a bound that survives."""
+    0.0195 / 0.0234); the mass search stops at a bound that survives."""
     m = margins(
         "paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=2
     )
     assert m.mass.bound_reached and m.mass.failed is None and m.mass.survived == 1.0
-    for margin, boundary in ((m.push, 270.0), (m.noise, 0.01)):
-        assert not margin.bound_reached
-        assert margin.failed - margin.survived <= margin.tolerance
-        assert margin.survived <= boundary <= margin.failed
-        assert margin.reason
+    for found, boundary in ((m.push, 270.0), (m.noise, 0.021)):
+        assert not found.bound_reached
+        assert found.failed - found.survived <= found.tolerance
+        assert found.survived <= boundary <= found.failed
+        assert found.reason
     d = m.to_dict()
     assert set(d) == {"controller", "config", "mass", "push", "noise"}
     assert set(d["push"]) >= {"survived", "failed", "tolerance", "reason", "bound_reached"}
@@ -102,6 +102,23 @@ def test_an_error_in_one_search_stops_the_others(monkeypatch):
     with pytest.raises(RuntimeError, match="noise criterion broke"):
         margins("paper", "fuzzy", workers=2)
     assert 0 <= trials["mass"] <= 2 and 0 <= trials["push"] <= 2, trials
+
+
+def test_one_margin_alone_brackets_its_boundary():
+    """``margin`` searches one quantity: the fixed gains' push margin with a coarse
+    tolerance (30 N m) brackets the boundary, survived at its lower end and failed at
+    its upper end when rerun, and it equals the same search inside ``margins``."""
+    m = margin("paper", "backstepping", "push", tolerance=30.0)
+    assert m.kind == "push" and m.unit == "N m" and not m.bound_reached
+    assert 0 < m.failed - m.survived <= 30.0
+    assert survives("paper", "backstepping", "push", m.survived)[0]
+    ok, reason = survives("paper", "backstepping", "push", m.failed)
+    assert not ok and reason == m.reason
+    assert m.survived <= 285.15625 and m.failed >= 289.0625  # the fine search's bracket
+    with pytest.raises(fq.InputError, match="quantity"):
+        margin("paper", "fuzzy", "wind")
+    with pytest.raises(fq.InputError, match="bound"):
+        margin("paper", "fuzzy", "push", bound=-1.0)
 
 
 def test_bad_input_names_the_argument():

@@ -38,7 +38,7 @@ from ..config import load_config
 from ..errors import InputError
 from ..sim import SCENARIOS, load_result, simulate
 from ..stability import StrideMap, analyze
-from ..stability.margins import BOUNDS, TOLERANCES, _search
+from ..stability.margins import BOUNDS, TOLERANCES, margin
 from ..stability.margins import KINDS as MARGIN_KINDS
 
 __all__ = ["reproduce", "cache_key"]
@@ -257,7 +257,7 @@ def _poincare(cfg, ctrl, m) -> dict:
 
 def _margin_search(cfg, ctrl, kind) -> dict:
     """One margin's bisection with the defaults of :func:`fuzzyquad.stability.margins`."""
-    return _search(cfg, ctrl, kind, TOLERANCES[kind], BOUNDS[kind], 20.0, 0, False).to_dict()
+    return margin(cfg, ctrl, kind, duration=20.0, seed=0).to_dict()
 
 
 def _bar(total, desc, quiet):

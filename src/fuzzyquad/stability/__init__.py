@@ -5,7 +5,7 @@ Data flow: parameters -> model -> control -> simulation -> **stability** -> repo
 generic tools (:func:`return_map`, :func:`analyze`) work on any hybrid system or map.
 """
 
-from .margins import Margin, Margins, margins, survives
+from .margins import Margin, Margins, margin, margins, survives
 from .poincare import (
     PoincareAnalysis,
     ReturnMap,
@@ -26,6 +26,7 @@ __all__ = [
     "StrideMap",
     "COORDINATES",
     "survives",
+    "margin",
     "margins",
     "Margin",
     "Margins",

@@ -46,6 +46,7 @@ __all__ = [
     "survives",
     "Margin",
     "Margins",
+    "margin",
     "margins",
 ]
 
@@ -59,9 +60,9 @@ PERTURBATION_TIME = 3.0
 PUSH_DURATION = 0.15
 
 
-def _kind(kind) -> str:
+def _kind(kind, name: str = "kind") -> str:
     if kind not in KINDS:
-        raise InputError(f"kind: expected one of {', '.join(KINDS)}, got {kind!r}")
+        raise InputError(f"{name}: expected one of {', '.join(KINDS)}, got {kind!r}")
     return kind
 
 
@@ -251,6 +252,53 @@ def check_margin_duration(duration) -> float:
     return duration
 
 
+def margin(
+    config="paper",
+    controller="fuzzy",
+    quantity="push",
+    *,
+    tolerance=None,
+    bound=None,
+    duration: float = 20.0,
+    seed: int = 0,
+    workers: int = 1,
+    verbose: bool = False,
+) -> Margin:
+    """Bracket one margin of ``controller`` by bisection (the search of the module's
+    docstring).
+
+    Parameters
+    ----------
+    config : Config, preset name or TOML path
+    controller : "fuzzy" or "backstepping"
+    quantity : "mass", "push" or "noise"
+    tolerance : float, optional
+        The bracket's width; default :data:`TOLERANCES` of the quantity.
+    bound : float, optional
+        The search bound, tried first; default :data:`BOUNDS` of the quantity.
+    duration, seed : each run's length and noise seed.
+    workers : int
+        Threads for the stride maps of a mass search (the margin does not depend on it).
+    verbose : print each trial to stderr.
+
+    Returns
+    -------
+    Margin
+    """
+    cfg = resolve_config(config)
+    _controller(controller)
+    kind = _kind(quantity, "quantity")
+    tol = TOLERANCES[kind] if tolerance is None else _value("tolerance", tolerance, positive=True)
+    bnd = BOUNDS[kind] if bound is None else _value("bound", bound, positive=True)
+    duration = check_margin_duration(duration)
+    return _search(cfg, controller, kind, tol, bnd, duration, seed, verbose, check_workers(workers))
+
+
+def _controller(controller) -> None:
+    if controller not in ("fuzzy", "backstepping"):
+        raise InputError(f"controller: expected 'fuzzy' or 'backstepping', got {controller!r}")
+
+
 def margins(
     config="paper",
     controller="fuzzy",
@@ -281,8 +329,7 @@ def margins(
     verbose : print each trial to stderr.
     """
     cfg = resolve_config(config)
-    if controller not in ("fuzzy", "backstepping"):
-        raise InputError(f"controller: expected 'fuzzy' or 'backstepping', got {controller!r}")
+    _controller(controller)
     tol = dict(TOLERANCES)
     for k, v in (tolerance or {}).items():
         tol[_kind(k)] = _value(f"tolerance[{k!r}]", v, positive=True)

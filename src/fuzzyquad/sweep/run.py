@@ -105,18 +105,9 @@ def run_case(case: dict) -> dict:
 def _margin(cfg, case, kind):
     """One margin's bisection on the case's configuration (the defaults of
     :mod:`fuzzyquad.stability.margins`), in this process."""
-    from ..stability.margins import BOUNDS, TOLERANCES, _search
+    from ..stability.margins import margin
 
-    found = _search(
-        cfg,
-        case["controller"],
-        kind,
-        TOLERANCES[kind],
-        BOUNDS[kind],
-        case["duration"],
-        case["seed"],
-        False,
-    )
+    found = margin(cfg, case["controller"], kind, duration=case["duration"], seed=case["seed"])
     return found.survived, found.failed
 
 
