@@ -181,6 +181,29 @@ def test_margin_json(capsys):
         assert m["failed"] - m["survived"] <= m["tolerance"] and not m["bound_reached"]
 
 
+def test_margin_of_one_quantity_by_phase_json(capsys):
+    """``fuzzyquad margin --quantity push --phases N --json``: the margin, the quantity,
+    one point per onset and sign (phase, survived, failed, reason), the worst phase,
+    whether every point was monotone, and the run settings. One onset per cycle (the
+    third cycle's start), both signs: 195.3 N m with the scenarios' sign, 74.2 N m
+    against it (test_margins.py has the two-onset case)."""
+    assert main(["margin", "--quantity", "push", "--phases", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert {"margin", "quantity", "points", "worst_phase", "monotone"} <= set(res)
+    assert {"config", "controller", "phases", "signs", "pulse_s", "after_s", "tolerance"} <= set(
+        res
+    )
+    assert res["quantity"] == "push" and res["phases"] == 1 and res["monotone"] is True
+    assert [(p["phase"], p["sign"]) for p in res["points"]] == [(0.0, 1.0), (0.0, -1.0)]
+    for p in res["points"]:
+        assert {"phase", "survived", "failed", "reason"} <= set(p)
+    assert [p["survived"] for p in res["points"]] == [195.3125, 74.21875]
+    assert res["margin"] == 74.21875 and res["worst_phase"] == 0.0
+    assert main(["margin", "--quantity", "mass", "--phases", "4"]) == 2
+    assert "--phases" in capsys.readouterr().err
+    assert main(["margin", "--quantity", "push", "--phases", "0"]) == 2
+
+
 _NOTICE_SCRIPT = """
 import sys
 from pathlib import Path

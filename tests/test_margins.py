@@ -197,3 +197,62 @@ def test_report_verdicts_compare_the_margins_with_the_paper():
         "Fuzzy survives 8% (noise).": "reproduced",
         "Fixed gains fail at 8% (noise).": "not reproduced",  # survives up to the search bound
     }
+
+
+def test_push_margins_over_the_gait_cycle_and_both_signs():
+    """Two onsets (the third gait cycle's start, 6.8 s, and its middle, 8.5 s), both signs,
+    fuzzy gains on `paper`: the thresholds differ by phase and sign, 74 N m against the
+    scenarios' sign's 195-270 N m, so one onset and one sign overstate the margin.
+    Asserted exactly (measured): bisection on [0, 1000] tries binary fractions and the runs
+    are deterministic. The worst point's bracket is rerun: it walks at its lower end and
+    slips at its upper end."""
+    m = fq.stability.push_margin_by_phase("paper", "fuzzy", phases=2, workers=2)
+    got = {(p.phase, p.sign): (p.survived, p.failed) for p in m.points}
+    assert got == {
+        (0.0, 1.0): (195.3125, 199.21875),
+        (0.5, 1.0): (269.53125, 273.4375),
+        (0.0, -1.0): (74.21875, 78.125),
+        (0.5, -1.0): (105.46875, 109.375),
+    }
+    assert m.monotone and all(p.threshold == p.survived for p in m.points)
+    assert m.margin == 74.21875 and (m.worst.phase, m.worst.sign, m.worst.onset) == (0.0, -1.0, 6.8)
+    end = m.worst.onset + m.after
+    pulse = fq.TorquePulse(m.worst.onset, 0.15, -m.worst.survived)
+    assert fq.simulate("paper", "fuzzy", end, [pulse]).ok
+    pulse = fq.TorquePulse(m.worst.onset, 0.15, -m.worst.failed)
+    failed = fq.simulate("paper", "fuzzy", end, [pulse])
+    assert (
+        f"{failed.status} at t = {failed.t[-1]:.3f} s" == m.worst.reason == "slipped at t = 6.932 s"
+    )
+    assert m.to_dict()["worst"]["sign"] == -1.0
+
+
+def test_a_level_that_fails_below_the_bracket_is_reported(monkeypatch):
+    """Bisection assumes that surviving is monotone in the level; the levels checked below
+    each bracket catch a pocket where it is not. A stand-in plant that fails pushes of
+    60-75 N m and above 300 N m: bisection alone brackets 300, the eight checks (the
+    bracket's lower end times k / 9) find the pocket at k = 2, and the margin is the
+    checked level below it, k = 1."""
+    import importlib
+
+    margins_module = importlib.import_module("fuzzyquad.stability.margins")
+
+    class Run:
+        def __init__(self, ok, t):
+            self.ok, self.status, self.t = ok, "ok" if ok else "slipped", np.array([t])
+
+    def fake(cfg, controller, duration, perturbations=(), seed=0):
+        level = abs(perturbations[0].torque) if perturbations else 0.0
+        return Run(not (60.0 <= level <= 75.0 or level > 300.0), duration)
+
+    monkeypatch.setattr(margins_module, "simulate", fake)
+    m = fq.stability.push_margin_by_phase("paper", "fuzzy", phases=1, signs=(1.0,), checks=8)
+    (p,) = m.points
+    assert 295.0 <= p.survived <= 300.0 < p.failed <= 305.0
+    assert not p.monotone and not m.monotone
+    assert 60.0 <= p.survived * 2 / 9 <= 75.0  # the pocket, at the second check
+    assert m.margin == p.threshold == p.survived * 1 / 9
+    with pytest.raises(fq.InputError, match="phases"):
+        fq.stability.push_margin_by_phase("paper", "fuzzy", phases=0)
+    with pytest.raises(fq.InputError, match="signs"):
+        fq.stability.push_margin_by_phase("paper", "fuzzy", signs=(2.0,))

@@ -408,16 +408,76 @@ def _print_poincare(res: dict) -> None:
 
 def cmd_margin(args) -> dict:
     from .config import load_config
-    from .stability import margins
+    from .stability import margin, margins, push_margin_by_phase
 
     cfg = load_config(args.config)
-    m = margins(cfg, args.controller, duration=args.duration, verbose=not args.json or args.verbose)
-    out = m.to_dict()
-    out["config"] = args.config
-    return out
+    verbose = not args.json or args.verbose
+    if args.quantity is None:
+        out = margins(cfg, args.controller, duration=args.duration, verbose=verbose).to_dict()
+        out["config"] = args.config
+        return out
+    settings = {"config": args.config, "controller": args.controller, "quantity": args.quantity}
+    if args.phases is not None:
+        m = push_margin_by_phase(cfg, args.controller, phases=args.phases, workers=args.workers)
+        points = [
+            {
+                "phase": p.phase,
+                "onset": p.onset,
+                "sign": p.sign,
+                "survived": p.survived,
+                "failed": p.failed,
+                "reason": p.reason,
+                "monotone": p.monotone,
+                "threshold": p.threshold,
+            }
+            for p in m.points
+        ]
+        return {
+            **settings,
+            "margin": m.margin,
+            "unit": m.unit,
+            "points": points,
+            "worst_phase": m.worst.phase,
+            "worst_onset": m.worst.onset,
+            "worst_sign": m.worst.sign,
+            "monotone": m.monotone,
+            "phases": args.phases,
+            "signs": [1.0, -1.0],
+            "pulse_s": m.pulse,
+            "after_s": m.after,
+            "tolerance": m.tolerance,
+            "bound": m.bound,
+            "evaluations": m.evaluations,
+        }
+    one = margin(cfg, args.controller, args.quantity, duration=args.duration, verbose=verbose)
+    point = {"survived": one.survived, "failed": one.failed, "reason": one.reason}
+    return {
+        **settings,
+        "margin": one.survived,
+        "unit": one.unit,
+        "points": [{"phase": None, **point}],
+        "worst_phase": None,
+        "monotone": None,  # one bisection checks no level below its bracket
+        "duration_s": args.duration,
+        "tolerance": one.tolerance,
+        "bound": one.bound,
+        "bound_reached": one.bound_reached,
+        "evaluations": one.evaluations,
+    }
 
 
 def _print_margin(res: dict) -> None:
+    if "quantity" in res:
+        print(
+            f"{res['quantity']} margin of {res['controller']} on {res['config']}: "
+            f"{res['margin']} {res['unit']}"
+        )
+        for p in res["points"]:
+            where = "" if p["phase"] is None else f"phase {p['phase']:.4f} sign {p['sign']:+.0f}: "
+            print(f"  {where}survives {p['survived']}, fails {p['failed']} ({p['reason']})")
+        if res["worst_phase"] is not None:
+            print(f"  worst phase {res['worst_phase']:.4f}; monotone: {res['monotone']}")
+        return
     print(f"margins of {res['controller']} on {res['config']}:")
     for kind in ("mass", "push", "noise"):
         m = res[kind]
@@ -682,7 +742,7 @@ def _check_inputs(args) -> None:
 
         with _options("--duration"):
             check_margin_duration(args.duration)
-    if args.command in ("reproduce", "sweep"):
+    if args.command in ("reproduce", "sweep", "margin"):
         _check_workers(args.workers)
     if args.command == "sweep" and args.status is not None and args.spec:
         raise InputError(
@@ -742,6 +802,11 @@ def _check_inputs(args) -> None:
             Path(args.output).with_suffix(".gif") if args.command == "animate" else args.output
         )
         _check_output_file("--output", args.output, written)
+    if args.command == "margin" and args.phases is not None:
+        if args.quantity != "push":
+            raise InputError("--phases: needs --quantity push (onsets are a push's)")
+        if not 1 <= args.phases <= 256:
+            raise InputError(f"--phases: expected an integer 1..256, got {args.phases}")
     if args.command == "poincare":
         if not (np.isfinite(args.step) and args.step > 0):
             raise InputError(f"--step: expected a positive finite step, got {args.step}")
@@ -990,6 +1055,21 @@ def build_parser() -> argparse.ArgumentParser:
     margin.add_argument(
         "--verbose", action="store_true", help="print each trial to stderr, also with --json"
     )
+    margin.add_argument(
+        "--quantity",
+        choices=("mass", "push", "noise"),
+        default=None,
+        help="one margin only (default: all three)",
+    )
+    margin.add_argument(
+        "--phases",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --quantity push: N onsets over the third gait cycle, both signs, runs to 6 s "
+        "after each onset (1..256)",
+    )
+    margin.add_argument("--workers", type=int, default=None, metavar="N", help=_WORKERS_HELP)
     _json_option(margin, "the margins")
     margin.set_defaults(func=cmd_margin, show=_print_margin)
     sweep = command("sweep", "run a sweep spec (TOML) on local cores, resumable; or --status DIR")

@@ -5,7 +5,16 @@ Data flow: parameters -> model -> control -> simulation -> **stability** -> repo
 generic tools (:func:`return_map`, :func:`analyze`) work on any hybrid system or map.
 """
 
-from .margins import Margin, Margins, margin, margins, survives
+from .margins import (
+    Margin,
+    Margins,
+    PhaseMargin,
+    PhasePoint,
+    margin,
+    margins,
+    push_margin_by_phase,
+    survives,
+)
 from .poincare import (
     PoincareAnalysis,
     ReturnMap,
@@ -28,6 +37,9 @@ __all__ = [
     "survives",
     "margin",
     "margins",
+    "push_margin_by_phase",
+    "PhaseMargin",
+    "PhasePoint",
     "Margin",
     "Margins",
 ]

@@ -48,6 +48,9 @@ __all__ = [
     "Margins",
     "margin",
     "margins",
+    "PhasePoint",
+    "PhaseMargin",
+    "push_margin_by_phase",
 ]
 
 KINDS = ("mass", "push", "noise")
@@ -374,3 +377,175 @@ def margins(
         found = [f.result() for f in futures]
     label = cfg.robot.source if isinstance(config, Config) else str(config)
     return Margins(controller, label, *found)
+
+
+@dataclass(frozen=True)
+class PhasePoint:
+    """One onset and sign of :func:`push_margin_by_phase`.
+
+    ``phase`` is the onset's fraction of the gait cycle (0 at the cycle's start),
+    ``onset`` its time (s), ``sign`` +1 for the scenarios' direction of the torque and -1
+    for the other; ``survived`` / ``failed`` the bisection's bracket (``failed`` None when
+    the bound survived), ``reason`` why ``failed`` failed; ``monotone`` False when a
+    lower level checked below ``survived`` failed, in which case ``threshold`` is the
+    largest checked level below the first that failed (else ``survived``).
+    """
+
+    phase: float
+    onset: float
+    sign: float
+    survived: float
+    failed: float | None
+    reason: str
+    monotone: bool
+    threshold: float
+
+
+@dataclass(frozen=True)
+class PhaseMargin:
+    """The push margin over onsets spread over a gait cycle and both signs.
+
+    ``margin`` is the smallest ``threshold`` over ``points``: the largest torque that
+    every point survives, with every level checked below it; ``worst`` the point that
+    sets it; ``monotone`` False when any point failed a level below its bisection's
+    bracket (the points say which).
+    """
+
+    controller: str
+    config: str
+    margin: float
+    tolerance: float
+    bound: float
+    pulse: float
+    after: float
+    points: tuple[PhasePoint, ...]
+    worst: PhasePoint
+    monotone: bool
+    evaluations: int
+    unit: str = "N m"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def push_margin_by_phase(
+    config="paper",
+    controller="fuzzy",
+    *,
+    phases: int = 16,
+    signs=(1.0, -1.0),
+    tolerance: float = TOLERANCES["push"],
+    bound: float = BOUNDS["push"],
+    settle_cycles: int = 2,
+    after: float = 6.0,
+    checks: int = 4,
+    workers: int | None = None,
+) -> PhaseMargin:
+    """Push margins at ``phases`` onsets over one gait cycle, for each sign of the torque.
+
+    The onsets are ``(settle_cycles + j / phases) T`` for ``j = 0 .. phases - 1`` (``T``
+    the gait cycle: after the walk has settled), each a pitch torque pulse on the body of
+    the paper's 0.15 s; a run lasts until ``after`` seconds past its onset and survives
+    when it ends ``ok``. Each point's threshold is bracketed by bisection on ``[0,
+    bound]`` to ``tolerance``; since bisection assumes that surviving is monotone in the
+    level, ``checks`` levels evenly spaced below the bracket are run as well, and a
+    failure among them is reported (``monotone``), not hidden.
+
+    Parameters
+    ----------
+    config : Config, preset name or TOML path
+    controller : "fuzzy" or "backstepping"
+    phases : int
+        Onsets per gait cycle (at least 1).
+    signs : sequence of +1.0 and -1.0
+        Directions of the torque (+1: the scenarios' direction).
+    tolerance, bound : float
+        The bracket's width and the search bound (N m).
+    settle_cycles : int
+        Gait cycles walked before the first onset.
+    after : float
+        Seconds each run lasts after its onset.
+    checks : int
+        Levels checked below each bracket for monotonicity (0: none).
+    workers : int, optional
+        Threads running the points (default: the usable cores); the result does not
+        depend on it.
+
+    Returns
+    -------
+    PhaseMargin
+    """
+    cfg = resolve_config(config)
+    _controller(controller)
+    if isinstance(phases, bool) or not isinstance(phases, int) or not 1 <= phases <= 256:
+        raise InputError(f"phases: expected an integer 1..256, got {phases!r}")
+    signs = tuple(signs)
+    if not signs or any(sg not in (1.0, -1.0) for sg in signs) or len(set(signs)) != len(signs):
+        raise InputError(f"signs: expected +1 and/or -1, each once, got {signs!r}")
+    if isinstance(checks, bool) or not isinstance(checks, int) or checks < 0:
+        raise InputError(f"checks: expected an integer >= 0, got {checks!r}")
+    if isinstance(settle_cycles, bool) or not isinstance(settle_cycles, int) or settle_cycles < 0:
+        raise InputError(f"settle_cycles: expected an integer >= 0, got {settle_cycles!r}")
+    tolerance = _value("tolerance", tolerance, positive=True)
+    bound = _value("bound", bound, positive=True)
+    after = _value("after", after, positive=True)
+    if not after > PUSH_DURATION:
+        raise InputError(f"after: must exceed the pulse's {PUSH_DURATION:g} s, got {after!r}")
+    workers = check_workers(workers)
+    cycle = float(cfg.gait.cycle_time)
+    grid = [
+        (j / phases, (settle_cycles + j / phases) * cycle, sg)
+        for sg in signs
+        for j in range(phases)
+    ]
+    counts = [0] * len(grid)
+
+    def point(i):
+        phase, onset, sign = grid[i]
+
+        def trial(level):
+            counts[i] += 1
+            pulse = [TorquePulse(onset, PUSH_DURATION, sign * level)] if level > 0 else []
+            run = simulate(cfg, controller, onset + after, pulse)
+            return run.ok, f"{run.status} at t = {run.t[-1]:.3f} s"
+
+        ok, reason = trial(bound)
+        if ok:
+            return PhasePoint(phase, onset, sign, bound, None, reason, True, bound)
+        lo, hi = 0.0, bound
+        while hi - lo > tolerance:
+            mid = 0.5 * (lo + hi)
+            ok, why = trial(mid)
+            if ok:
+                lo = mid
+            else:
+                hi, reason = mid, why
+        threshold, monotone = lo, True
+        for k in range(1, checks + 1):  # the levels below the bracket, lowest first
+            level = lo * k / (checks + 1)
+            if not trial(level)[0]:
+                previous = lo * (k - 1) / (checks + 1)
+                threshold, monotone = previous, False
+                break
+        return PhasePoint(phase, onset, sign, lo, hi, reason, monotone, threshold)
+
+    # level 0 is assumed to survive by the bisection: the unperturbed walk must
+    if not simulate(cfg, controller, max(onset for _, onset, _ in grid) + after).ok:
+        raise AnalysisError("the unperturbed walk does not last to the last onset's end")
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        points = tuple(pool.map(point, range(len(grid))))
+    worst = min(points, key=lambda pt: pt.threshold)
+    label = cfg.robot.source if isinstance(config, Config) else str(config)
+    return PhaseMargin(
+        controller,
+        label,
+        worst.threshold,
+        tolerance,
+        bound,
+        PUSH_DURATION,
+        after,
+        points,
+        worst,
+        all(pt.monotone for pt in points),
+        sum(counts) + 1,
+    )
