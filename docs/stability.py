@@ -335,6 +335,7 @@ def render(with_figures=True) -> str:
         ),
         "",
     ]
+    L += render_phase_margins()
     L += [
         "## Figures",
         "",
@@ -394,6 +395,203 @@ FIGURES = {
     "noise-monte-carlo": ["survival"],
     "membership-ranges": ["push_margin", "noise_margin"],
 }
+
+
+# ------------------------------------------------------------------ push margins by phase
+PHASES = 16
+PHASE_COLUMNS = (
+    "config",
+    "controller",
+    "phase",
+    "onset",
+    "sign",
+    "survived",
+    "failed",
+    "threshold",
+    "monotone",
+    "reason",
+)
+
+
+def _phase_csv():
+    return HERE / "data" / "push-margin-by-phase.csv"
+
+
+def compute_phase_margins() -> None:
+    """Run :func:`fuzzyquad.stability.push_margin_by_phase` on both presets and both
+    controllers (about 3 minutes here) into docs/data/push-margin-by-phase.csv, and draw
+    its figure."""
+    import csv
+
+    from fuzzyquad.stability import push_margin_by_phase
+
+    rows = []
+    for config in ("paper", "rated"):
+        for ctrl in CONTROLLERS:
+            m = push_margin_by_phase(config, ctrl, phases=PHASES)
+            for p in m.points:
+                rows.append(
+                    {
+                        "config": config,
+                        "controller": ctrl,
+                        "phase": p.phase,
+                        "onset": p.onset,
+                        "sign": p.sign,
+                        "survived": p.survived,
+                        "failed": "" if p.failed is None else p.failed,
+                        "threshold": p.threshold,
+                        "monotone": p.monotone,
+                        "reason": p.reason,
+                    }
+                )
+    with open(_phase_csv(), "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=PHASE_COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    phase_figure(read_phase_margins())
+
+
+def read_phase_margins() -> list[dict]:
+    import csv
+
+    with open(_phase_csv(), newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        for key in ("phase", "onset", "sign", "survived", "threshold"):
+            r[key] = float(r[key])
+        r["failed"] = None if r["failed"] == "" else float(r["failed"])
+        r["monotone"] = r["monotone"] == "True"
+    return rows
+
+
+def phase_figure(rows) -> None:
+    from fuzzyquad.report.figures import _plt
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
+    styles = {"fuzzy": dict(color="C0", marker="o"), "backstepping": dict(color="C3", marker="s")}
+    for ax, config in zip(axes, ("paper", "rated")):
+        for ctrl in CONTROLLERS:
+            for sign, line in ((1.0, "-"), (-1.0, ":")):
+                sel = sorted(
+                    (r["phase"], r["threshold"])
+                    for r in rows
+                    if r["config"] == config and r["controller"] == ctrl and r["sign"] == sign
+                )
+                ax.plot(
+                    [x for x, _ in sel],
+                    [y for _, y in sel],
+                    line,
+                    label=f"{ctrl}, {'the scenarios' if sign > 0 else 'the opposite'} sign",
+                    ms=4,
+                    **styles[ctrl],
+                )
+        ax.axhline(200.0, color="0.5", lw=0.8, ls="--")
+        ax.axhline(210.0, color="0.5", lw=0.8, ls="-.")
+        ax.set_title(f"{config} preset: push threshold against the onset's gait phase")
+        ax.set_xlabel("onset, fraction of the third gait cycle")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("largest surviving torque (N m)")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(HERE / "figures" / "stability_push_by_phase.png", dpi=90)
+    plt.close(fig)
+
+
+def render_phase_margins() -> list[str]:
+    """The section on the push margins over the gait cycle, from the committed table."""
+    rows = read_phase_margins()
+    L = [
+        "## Push margins over the gait cycle",
+        "",
+        f"The margins above push once, at t = 3 s, with one sign. Here the body gets the paper's "
+        f"0.15 s pitch torque at {PHASES} onsets spread over the third gait cycle (after the walk has "
+        "settled), with the scenarios' sign and the opposite one, each run lasting 6 s past its onset "
+        "(`fq.stability.push_margin_by_phase`, `fuzzyquad margin --quantity push --phases 16`). Each "
+        "point's threshold is bracketed by bisection to 5 N m, and four levels below each bracket are "
+        "run as well, since bisection assumes that surviving is monotone in the torque. The table "
+        "`docs/data/push-margin-by-phase.csv` holds every point (`python docs/stability.py "
+        "--phase-margins` recomputes it, about 3 minutes; a test reruns the worst points).",
+        "",
+        "![push threshold against gait phase](figures/stability_push_by_phase.png)",
+        "",
+        "| robot | controller | margin (N m) | worst onset (s) | worst sign | scenarios' sign (N m) | "
+        "opposite sign (N m) | non-monotone points | onsets that separate 200 from 210 N m |",
+        "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: | --- |",
+    ]
+    for config in ("paper", "rated"):
+        for ctrl in CONTROLLERS:
+            sel = [r for r in rows if r["config"] == config and r["controller"] == ctrl]
+            worst = min(sel, key=lambda r: r["threshold"])
+            plus = [r["threshold"] for r in sel if r["sign"] > 0]
+            minus = [r["threshold"] for r in sel if r["sign"] < 0]
+            # 200 survives and 210 fails: the threshold in [200, 210), every level below checked
+            separating = [
+                f"{r['onset']:.3f} s ({'+' if r['sign'] > 0 else '-'})"
+                for r in sel
+                if 200.0 <= r["threshold"] and r["failed"] is not None and r["failed"] <= 210.0
+            ]
+            # a bracket [0, failed] narrower than the tolerance: the margin is below `failed`
+            shown = (
+                f"< {worst['failed']:.1f}"
+                if worst["threshold"] == 0.0
+                else f"{worst['threshold']:.1f}"
+            )
+            L.append(
+                f"| {config} | {ctrl} | {shown} | {worst['onset']:.3f} | "
+                f"{'scenarios' if worst['sign'] > 0 else 'opposite'} | {min(plus):.1f}-{max(plus):.1f} | "
+                f"{min(minus):.1f}-{max(minus):.1f} | {sum(not r['monotone'] for r in sel)} | "
+                f"{', '.join(separating) or 'none'} |"
+            )
+    paper = [r for r in rows if r["config"] == "paper"]
+    by = {(r["controller"], r["phase"], r["sign"]): r["threshold"] for r in paper}
+    fuzzy_plus = [r["threshold"] for r in paper if r["controller"] == "fuzzy" and r["sign"] > 0]
+    fuzzy_all = [r["threshold"] for r in paper if r["controller"] == "fuzzy"]
+    fails_200 = sum(1 for x in fuzzy_plus if x < 200.0)
+    points = [(ph, sg) for (c, ph, sg) in by if c == "fuzzy"]
+    at_least = sum(1 for ph, sg in points if by["backstepping", ph, sg] >= by["fuzzy", ph, sg])
+    L += [
+        "",
+        f"- One onset and one sign overstate the push margin: on `paper` the fuzzy gains' smallest "
+        f"threshold over the cycle is {min(fuzzy_all):.1f} N m, against {min(fuzzy_plus):.1f}-"
+        f"{max(fuzzy_plus):.1f} N m with the scenarios' sign; with that sign the paper's 200 N m fails "
+        f"at {fails_200} of {PHASES} onsets for fuzzy gains.",
+        *_mujoco_at_the_worst_points(rows),
+        f"- The fixed gains' threshold is the fuzzy one or above it at {at_least} of the {len(points)} "
+        "points on `paper`"
+        + (
+            ": the fuzzy schedule buys no push margin at any phase."
+            if at_least == len(points)
+            else f"; the fuzzy gains' is higher at {len(points) - at_least}."
+        ),
+        "",
+    ]
+    return L
+
+
+def _mujoco_at_the_worst_points(rows) -> list[str]:
+    """The push that fails the fuzzy gains at their worst point, rerun on MuJoCo."""
+    out, walked = [], False
+    for config in ("paper", "rated"):
+        sel = [r for r in rows if r["config"] == config and r["controller"] == "fuzzy"]
+        worst = min(sel, key=lambda r: r["threshold"])
+        torque = worst["sign"] * worst["failed"]
+        pulse = fq.TorquePulse(worst["onset"], 0.15, torque)
+        run = fq.simulate(config, "fuzzy", worst["onset"] + 6.0, [pulse], engine="mujoco")
+        verdict = "walks on" if run.ok else f"ends {run.status} at t = {run.t[-1]:.3f} s"
+        walked = walked or run.ok
+        out.append(
+            f"- The weakest point's failing push on `{config}` ({torque:.1f} N m at "
+            f"{worst['onset']:.3f} s, which ends the native run {worst['reason']}): on MuJoCo, whose "
+            f"contacts let a foot slide or lift, the fuzzy-gain robot {verdict}."
+        )
+    if walked:
+        out.append(
+            "- The native engine's rigid contacts fail a foot it must hold beyond the cone for 5 ms "
+            "of 50 ms; where MuJoCo walks on, the weakest thresholds are a property of that rule as "
+            "much as of the robot (unilateral contacts in the native engine are the next step)."
+        )
+    return out
 
 
 def _sweep_csv(name):
@@ -629,9 +827,14 @@ def render_membership() -> list[str]:
 
 def main(argv=None) -> None:
     argv = list(argv or [])
+    if argv[:1] == ["--phase-margins"]:
+        compute_phase_margins()
+        argv = argv[1:]
     if argv[:1] == ["--import-sweeps"]:
         if len(argv) < 2:
-            sys.exit("usage: python docs/stability.py [--import-sweeps FOLDER] [OUT.md]")
+            sys.exit(
+                "usage: python docs/stability.py [--phase-margins] [--import-sweeps FOLDER] [OUT.md]"
+            )
         import_sweeps(argv[1])
         argv = argv[2:]
     out = Path(argv[0]) if argv else HERE / "stability.md"

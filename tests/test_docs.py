@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+import fuzzyquad as fq
+
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 #: A number as the pages print it: a sign, digits, decimals, an exponent; not the digits
@@ -117,6 +119,32 @@ def test_page_comparison_tolerates_round_off(new, old):
 )
 def test_page_comparison_finds_a_change(new, old):
     assert page_differences(new, old) != []
+
+
+def test_the_committed_phase_margins_follow_the_model():
+    """docs/stability.md's push margins over the gait cycle come from
+    docs/data/push-margin-by-phase.csv (about 3 minutes to recompute: python
+    docs/stability.py --phase-margins); the worst point of each robot and controller,
+    rerun now, survives its bracket's lower end and fails at its upper end for the
+    recorded reason."""
+    page = _page("stability")
+    rows = page.read_phase_margins()
+    assert len(rows) == 2 * 2 * 2 * page.PHASES  # presets x controllers x signs x onsets
+    for config in ("paper", "rated"):
+        for ctrl in ("fuzzy", "backstepping"):
+            sel = [r for r in rows if r["config"] == config and r["controller"] == ctrl]
+            worst = min(sel, key=lambda r: r["threshold"])
+            end = worst["onset"] + 6.0
+
+            def run(level, worst=worst, end=end, config=config, ctrl=ctrl):
+                pulse = (
+                    [fq.TorquePulse(worst["onset"], 0.15, worst["sign"] * level)] if level else []
+                )
+                return fq.simulate(config, ctrl, end, pulse)
+
+            assert run(worst["survived"]).ok
+            failed = run(worst["failed"])
+            assert f"{failed.status} at t = {failed.t[-1]:.3f} s" == worst["reason"]
 
 
 def test_the_committed_sweep_tables_follow_the_model():
