@@ -96,6 +96,30 @@ def test_failure_statuses(name, config, kwargs, status):
     assert r.events[-1]["kind"] == "failure" and r.events[-1]["value"] == status
 
 
+def test_a_link_on_the_floor_is_a_fall_on_mujoco():
+    """On MuJoCo any body but a foot touching the ground is ``fell`` (the links' collision
+    hulls of the MJCF). 1 V motors with the fall height at 1 mm and every other criterion
+    relaxed: the legs fold until a shank lies on the floor, 0.485 s (measured), while both
+    hips are still 0.28 m and more up and every knee 4 cm or more: no height rule could
+    have called it, and the native engine, which has no hulls, calls it 5 ms later, when a
+    knee reaches the ground."""
+    cfg = CFG.with_overrides(
+        {
+            "simulation.tracking_bound": 100.0,
+            "simulation.violation_window": 1.0,
+            "simulation.violation_time": 0.999,
+            "simulation.fall_height": 0.001,
+        }
+    )
+    weak = CFG.robot.with_overrides({"motor.saturate": True, "motor.V_t": 1.0})
+    r = fq.simulate(cfg, "fuzzy", 5.0, engine="mujoco", plant=weak)
+    assert r.status == "fell" and r.t[-1] == pytest.approx(0.485, abs=0.01)
+    p = fq.model.points(CFG.robot, r.q[-1])
+    assert p["rear_hip"][1] > 0.2 and p["front_hip"][1] > 0.2 and p["knee"][:, 1].min() > 0.02
+    native = fq.simulate(cfg, "fuzzy", 5.0, plant=weak)
+    assert native.status == "fell" and native.t[-1] > r.t[-1]
+
+
 @pytest.mark.parametrize("controller", ["fuzzy", "backstepping"])
 def test_the_paper_noise_walks_on_mujoco_with_the_tracking_relaxed(controller):
     """8% noise (seed 0) on MuJoCo: the QP has no exact solution in most samples (3.66 s

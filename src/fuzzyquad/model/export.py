@@ -28,6 +28,20 @@ __all__ = ["to_mjcf", "to_urdf", "export_coordinates", "write_model"]
 
 FOOT_RADIUS = 0.02
 _ROD_RADIUS = 0.03
+#: Radius (m) of the links' collision hulls in the MJCF: thin segments along each link that
+#: collide with the floor only, so that a body other than a foot touching the ground is
+#: seen (MuJoCo's verdict ``fell``); the visual capsules do not collide.
+HULL_RADIUS = 0.005
+#: How far above its foot (m) a shank's hull ends: the foot sphere is the only part of a
+#: leg that meets the ground while it walks.
+HULL_CLEARANCE = 0.05
+
+
+def _hull(link: int, fromto: str, pad: str) -> str:
+    return (
+        f'{pad}<geom name="hull_link{link + 1}" type="capsule" fromto="{fromto}" '
+        f'size="{HULL_RADIUS}" contype="1" conaffinity="0" group="3" rgba="0 0 0 0"/>'
+    )
 
 
 def export_coordinates() -> np.ndarray:
@@ -130,6 +144,7 @@ def to_mjcf(
         f'diaginertia="{_f(ixx)} {_f(iyy)} {_f(izz)}"/>',
         f'      <geom name="link9" type="capsule" fromto="0 0 0 {_f(L.length[BODY_LINK])} 0 0" '
         f'size="{_ROD_RADIUS}" rgba="{rgba["body"]}"/>',
+        _hull(BODY_LINK, f"0 0 0 {_f(L.length[BODY_LINK])} 0 0", "      "),
     ]
     for m, (leg, front, thigh, shank) in enumerate(_legs(robot)):
         hip_x = L.length[BODY_LINK] if front else 0.0
@@ -153,6 +168,10 @@ def to_mjcf(
                 f'diaginertia="{_f(ixx)} {_f(iyy)} {_f(izz)}"/>',
                 f'{pad}  <geom name="link{link + 1}" type="capsule" fromto="0 0 0 0 0 {_f(-ln)}" '
                 f'size="{_ROD_RADIUS * 0.8}" rgba="{rgba[leg]}"/>',
+                # a shank's hull stops short of its foot, which alone meets the ground in a walk
+                _hull(
+                    link, f"0 0 0 0 0 {_f(-(ln - HULL_CLEARANCE) if level else -ln)}", pad + "  "
+                ),
             ]
         pad = ind + "    "
         out += [

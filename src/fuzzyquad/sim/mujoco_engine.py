@@ -10,7 +10,10 @@ engine infers from its bilateral forces happen here physically:
   any ``violation_window`` (the native window rule, on the measured contact);
 * ``slipped``: a stance foot's contact point more than :data:`SLIP_DISTANCE` from its
   foothold;
-* ``fell``, ``tracking_lost``, ``diverged``, ``unreachable``, ``control_failed``: as native.
+* ``fell``: any body but a foot touching the ground (the links' collision hulls of the
+  MJCF on the floor), or as native (a hip or knee below the fall height);
+* ``tracking_lost``, ``diverged``, ``unreachable``, and ``control_failed`` under the
+  strict controller rule: as native.
 
 **Contact parameters** (defaults of :class:`MujocoOptions`, chosen so the nominal walk
 agrees with the native engine; docs/scenarios.md states by how much): feet of 2 mm
@@ -39,7 +42,7 @@ from ..model.export import export_coordinates, to_mjcf
 from ..model.layout import BODY_Q, LEG_LINKS, LEGS, N_LEGS, N_Q
 from .loop import control_sample_k, external_contact_verdict_k, external_touchdown_k
 from .scenario import MassChange, TorquePulse
-from .status import EV_FAILURE, ST_OK, add_event_k
+from .status import EV_FAILURE, NO_LEG, ST_FELL, ST_OK, add_event_k
 
 if TYPE_CHECKING:
     from .driver import Run, RunBuffers
@@ -196,6 +199,7 @@ def _after_sample_k(
     sites,
     geom1,
     geom2,
+    floor,
     foot_of_geom,
     foot_radius,
     normal,
@@ -204,9 +208,15 @@ def _after_sample_k(
 ):
     """The sample's end: the state in the model's coordinates, the swing foot's
     touchdown (its first contact once it has risen: the native engine's arming rule),
-    each stance foot's drift from its foothold, the contact verdict. Returns the status
-    (a failure is also an event)."""
+    each stance foot's drift from its foothold, the contact verdict. A link's hull on the
+    floor (any body but a foot touching the ground) is ``fell``. Returns the status (a
+    failure is also an event)."""
     gait, limits, state, events = gait[0], limits[0], state[0], events[0]
+    for i in range(geom1.shape[0]):
+        other = geom2[i] if geom1[i] == floor else (geom1[i] if geom2[i] == floor else -1)
+        if other >= 0 and foot_of_geom[other] < 0:
+            add_event_k(events, k * limits.dt, EV_FAILURE, NO_LEG, float(ST_FELL))
+            return ST_FELL
     for i in range(N_Q):
         q = 0.0
         qd = 0.0
@@ -468,6 +478,7 @@ def run_mujoco(run: Run, buffers: RunBuffers, options: MujocoOptions | None, bar
             data.site_xpos,
             geom1,
             geom2,
+            floor,
             foot_of_geom,
             R,
             normal,
