@@ -58,6 +58,63 @@ def pytest_sessionstart(session):
     COLD_RUN = cold_command_line(env)
 
 
+#: The generated pages rendered in a process of their own while the suite runs: the suite
+#: runs on one core, and a 2-core machine has another. Started after collection when their
+#: test is selected (and two cores are usable); ``{name: (process, output file)}``.
+BACKGROUND_PAGES: dict = {}
+#: The tests whose page renders in the background, and the page's name.
+_BACKGROUND_TESTS = {"test_stability_page_is_up_to_date": "stability"}
+_RENDER_SCRIPT = """
+import importlib.util, sys
+spec = importlib.util.spec_from_file_location("page", sys.argv[1])
+page = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(page)
+with open(sys.argv[2], "w") as out:
+    out.write(page.render(with_figures=False))
+"""
+
+
+def pytest_collection_modifyitems(session, config, items):
+    import tempfile
+    from pathlib import Path
+
+    from fuzzyquad._cores import usable_cores
+
+    if usable_cores() < 2:
+        return
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    for name in sorted({_BACKGROUND_TESTS[i.name] for i in items if i.name in _BACKGROUND_TESTS}):
+        out = Path(tempfile.mkdtemp(prefix="fuzzyquad-page-")) / f"{name}.md"
+        process = subprocess.Popen(
+            [sys.executable, "-c", _RENDER_SCRIPT, str(docs / f"{name}.py"), str(out)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        BACKGROUND_PAGES[name] = (process, out)
+
+
+def background_page(name: str) -> str | None:
+    """The page ``name`` rendered in the background (waiting for it), or None when it was
+    not started; a render that failed is this test's failure, with its stderr."""
+    if name not in BACKGROUND_PAGES:
+        return None
+    process, out = BACKGROUND_PAGES.pop(name)
+    _, err = process.communicate(timeout=900)
+    assert process.returncode == 0, f"rendering docs/{name}.py failed:\n{err[-3000:]}"
+    text = out.read_text()
+    shutil.rmtree(out.parent, ignore_errors=True)
+    return text
+
+
+def pytest_sessionfinish(session, exitstatus):
+    for process, out in BACKGROUND_PAGES.values():  # selected but not reached (-x, Ctrl-C)
+        process.kill()
+        process.wait()
+        shutil.rmtree(out.parent, ignore_errors=True)
+    BACKGROUND_PAGES.clear()
+
+
 @pytest.fixture(scope="session")
 def robot():
     return fq.load_robot("paper")

@@ -9,6 +9,7 @@ import re
 from pathlib import Path
 
 import pytest
+from conftest import background_page
 
 import fuzzyquad as fq
 
@@ -80,8 +81,10 @@ def test_scenarios_page_is_up_to_date():
 
 def test_stability_page_is_up_to_date():
     """docs/stability.md (the analyses and both controllers' margins, about 35 s) against
-    a fresh generation; regenerate with python docs/stability.py."""
-    new = _page("stability").render(with_figures=False)
+    a fresh generation; regenerate with python docs/stability.py. The generation runs in a
+    process of its own from the start of the suite, on the core the suite leaves idle
+    (conftest.background_page)."""
+    new = background_page("stability") or _page("stability").render(with_figures=False)
     differences = page_differences(new, (DOCS / "stability.md").read_text())
     assert not differences, "docs/stability.md is stale (python docs/stability.py):\n" + "\n".join(
         differences[:10]
