@@ -419,7 +419,7 @@ def _phase_csv():
 
 def compute_phase_margins() -> None:
     """Run :func:`fuzzyquad.stability.push_margin_by_phase` on both presets and both
-    controllers (about 3 minutes here) into docs/data/push-margin-by-phase.csv, and draw
+    controllers (129 s here) into docs/data/push-margin-by-phase.csv, and draw
     its figure."""
     import csv
 
@@ -511,7 +511,7 @@ def render_phase_margins() -> list[str]:
         "point's threshold is bracketed by bisection to 5 N m, and four levels below each bracket are "
         "run as well, since bisection assumes that surviving is monotone in the torque. The table "
         "`docs/data/push-margin-by-phase.csv` holds every point (`python docs/stability.py "
-        "--phase-margins` recomputes it, about 3 minutes; a test reruns the worst points).",
+        "--phase-margins` recomputes it, about 2 minutes; a test reruns the worst points).",
         "",
         "![push threshold against gait phase](figures/stability_push_by_phase.png)",
         "",

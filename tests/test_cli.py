@@ -202,6 +202,9 @@ def test_margin_of_one_quantity_by_phase_json(capsys):
     assert main(["margin", "--quantity", "mass", "--phases", "4"]) == 2
     assert "--phases" in capsys.readouterr().err
     assert main(["margin", "--quantity", "push", "--phases", "0"]) == 2
+    assert main(["margin", "--quantity", "push", "--phases", "4", "--duration", "9"]) == 2
+    assert "--duration" in capsys.readouterr().err  # would be ignored: refused instead
+    assert res["signs"] == [1.0, -1.0]
 
 
 _NOTICE_SCRIPT = """

@@ -126,7 +126,7 @@ def test_page_comparison_finds_a_change(new, old):
 
 def test_the_committed_phase_margins_follow_the_model():
     """docs/stability.md's push margins over the gait cycle come from
-    docs/data/push-margin-by-phase.csv (about 3 minutes to recompute: python
+    docs/data/push-margin-by-phase.csv (about 2 minutes to recompute: python
     docs/stability.py --phase-margins); the worst point of each robot and controller,
     rerun now, survives its bracket's lower end and fails at its upper end for the
     recorded reason."""

@@ -406,6 +406,14 @@ def _print_poincare(res: dict) -> None:
     print("  step sweep: " + ", ".join(f"{h:.0e}: {r:.6f}" for h, r in res["fd_step_sweep"]))
 
 
+#: Each margin run's length without ``--duration`` (s).
+MARGIN_DURATION = 20.0
+
+
+def _margin_duration(args) -> float:
+    return MARGIN_DURATION if args.duration is None else args.duration
+
+
 def cmd_margin(args) -> dict:
     from .config import load_config
     from .stability import margin, margins, push_margin_by_phase
@@ -413,7 +421,9 @@ def cmd_margin(args) -> dict:
     cfg = load_config(args.config)
     verbose = not args.json or args.verbose
     if args.quantity is None:
-        out = margins(cfg, args.controller, duration=args.duration, verbose=verbose).to_dict()
+        out = margins(
+            cfg, args.controller, duration=_margin_duration(args), verbose=verbose
+        ).to_dict()
         out["config"] = args.config
         return out
     settings = {"config": args.config, "controller": args.controller, "quantity": args.quantity}
@@ -432,6 +442,7 @@ def cmd_margin(args) -> dict:
             }
             for p in m.points
         ]
+        signs = list(dict.fromkeys(p.sign for p in m.points))  # in the order searched
         return {
             **settings,
             "margin": m.margin,
@@ -442,14 +453,16 @@ def cmd_margin(args) -> dict:
             "worst_sign": m.worst.sign,
             "monotone": m.monotone,
             "phases": args.phases,
-            "signs": [1.0, -1.0],
+            "signs": signs,
             "pulse_s": m.pulse,
             "after_s": m.after,
             "tolerance": m.tolerance,
             "bound": m.bound,
             "evaluations": m.evaluations,
         }
-    one = margin(cfg, args.controller, args.quantity, duration=args.duration, verbose=verbose)
+    one = margin(
+        cfg, args.controller, args.quantity, duration=_margin_duration(args), verbose=verbose
+    )
     point = {"survived": one.survived, "failed": one.failed, "reason": one.reason}
     return {
         **settings,
@@ -458,7 +471,7 @@ def cmd_margin(args) -> dict:
         "points": [{"phase": None, **point}],
         "worst_phase": None,
         "monotone": None,  # one bisection checks no level below its bracket
-        "duration_s": args.duration,
+        "duration_s": _margin_duration(args),
         "tolerance": one.tolerance,
         "bound": one.bound,
         "bound_reached": one.bound_reached,
@@ -740,8 +753,12 @@ def _check_inputs(args) -> None:
     if args.command == "margin":
         from .stability.margins import check_margin_duration
 
+        if args.phases is not None and args.duration is not None:
+            raise InputError(
+                "--duration: not used with --phases (each run lasts 6 s past its onset)"
+            )
         with _options("--duration"):
-            check_margin_duration(args.duration)
+            check_margin_duration(_margin_duration(args))
     if args.command in ("reproduce", "sweep", "margin"):
         _check_workers(args.workers)
     if args.command == "sweep" and args.status is not None and args.spec:
@@ -1048,9 +1065,10 @@ def build_parser() -> argparse.ArgumentParser:
     margin.add_argument(
         "--duration",
         type=float,
-        default=20.0,
+        default=None,
         metavar="SECONDS",
-        help="each run's length, above 3.15 s (the push's end) and at most 3600 s",
+        help="each run's length, above 3.15 s (the push's end) and at most 3600 s (default 20; "
+        "not with --phases, whose runs last 6 s past each onset)",
     )
     margin.add_argument(
         "--verbose", action="store_true", help="print each trial to stderr, also with --json"

@@ -23,13 +23,14 @@ from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, 
 from ..control.gait import GaitPlan
 from ..errors import FuzzyquadError, InputError, SimulationFailed
 from ..model.dynamics import dyn_work
-from ..model.layout import BODY_Q, N_LEGS, N_LINKS, N_MOTORS, N_Q, same_model
+from ..model.layout import BODY_Q, N_LEGS, N_LINKS, N_Q, same_model
 from ..params import Robot
 from .derived import derived_quantities, external_torques, plant_segments, sample_index
 from .loop import (
     EVENT_CAPACITY,
     Limits,
     Output,
+    empty_output,
     events_buffer,
     project_k,
     run_segment_k,
@@ -443,19 +444,7 @@ def simulate(
     noise, sigma = _noise(cfg, plan, perturbations, n, seed)
     project_k(plant0.arrays, state, stance, sim_ws)
     rows = n + 1
-    out = Output(
-        t=np.zeros(rows),
-        q=np.zeros((rows, N_Q)),
-        qd=np.zeros((rows, N_Q)),
-        theta_d=np.zeros((rows, N_LINKS)),
-        theta_d_dot=np.zeros((rows, N_LINKS)),
-        voltages=np.zeros((rows, N_MOTORS)),
-        k1=np.zeros((rows, N_LINKS)),
-        k2=np.zeros((rows, N_LINKS)),
-        forces=np.zeros((rows, N_LEGS, 2)),
-        stance=np.zeros((rows, N_LEGS), dtype=np.bool_),
-        accelerations=np.zeros((rows, N_Q)),
-    )
+    out = empty_output(rows)
 
     bar = None
     if progress:

@@ -187,6 +187,23 @@ class Output(NamedTuple):
     accelerations: np.ndarray  # (rows, 11) at the sample's start, with its forces
 
 
+def empty_output(rows: int) -> Output:
+    """An :class:`Output` of ``rows`` zeroed rows, for the loop to fill."""
+    return Output(
+        t=np.zeros(rows),
+        q=np.zeros((rows, N_Q)),
+        qd=np.zeros((rows, N_Q)),
+        theta_d=np.zeros((rows, N_LINKS)),
+        theta_d_dot=np.zeros((rows, N_LINKS)),
+        voltages=np.zeros((rows, N_MOTORS)),
+        k1=np.zeros((rows, N_LINKS)),
+        k2=np.zeros((rows, N_LINKS)),
+        forces=np.zeros((rows, N_LEGS, 2)),
+        stance=np.zeros((rows, N_LEGS), dtype=np.bool_),
+        accelerations=np.zeros((rows, N_Q)),
+    )
+
+
 class Events(NamedTuple):
     """The event buffer and the loop's counters (a record: it is passed at every sample)."""
 

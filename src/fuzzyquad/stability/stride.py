@@ -42,7 +42,6 @@ from ..model.layout import (
     LEGS,
     N_LEGS,
     N_LINKS,
-    N_MOTORS,
     N_Q,
     SHANK_Q,
     THIGH_Q,
@@ -50,7 +49,7 @@ from ..model.layout import (
 )
 from ..params import Robot
 from ..sim.driver import limits_record, resolve_config, resolve_controller
-from ..sim.loop import Output, events_buffer, run_segment_k, run_state, sim_work
+from ..sim.loop import Output, empty_output, events_buffer, run_segment_k, run_state, sim_work
 from ..sim.status import ST_OK, STATUS_NAMES
 
 __all__ = ["StrideMap", "COORDINATES"]
@@ -138,19 +137,7 @@ class StrideMap:
 
     def _lane(self) -> _Lane:
         rows = self.n_max + 1
-        out = Output(
-            t=np.zeros(rows),
-            q=np.zeros((rows, N_Q)),
-            qd=np.zeros((rows, N_Q)),
-            theta_d=np.zeros((rows, N_LINKS)),
-            theta_d_dot=np.zeros((rows, N_LINKS)),
-            voltages=np.zeros((rows, N_MOTORS)),
-            k1=np.zeros((rows, N_LINKS)),
-            k2=np.zeros((rows, N_LINKS)),
-            forces=np.zeros((rows, N_LEGS, 2)),
-            stance=np.zeros((rows, N_LEGS), dtype=np.bool_),
-            accelerations=np.zeros((rows, N_Q)),
-        )
+        out = empty_output(rows)
         # the events buffer has the simulations' size, so that both share one compiled loop
         return _Lane(
             out,
