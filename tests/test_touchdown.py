@@ -36,6 +36,12 @@ STEP = 1e-3  # s, a step of the nominal walk
 ROUND_OFF = 1e-14
 
 
+def _limits():
+    """The loop's limits of the paper preset (the finder reads none of them for heights)."""
+    cfg = fq.load_config("paper")
+    return fq.sim.driver.limits_record(cfg, cfg.robot, fq.sim.driver._gait_plan(cfg.robot, cfg.gait))
+
+
 def _falling(height: float, speed: float):
     """A robot standing straight ``height`` above the ground, falling at ``speed``."""
     q0 = fq.model.standing_pose(ROBOT)
@@ -53,6 +59,7 @@ def _locate(height: float, speed: float, leg: int = 0):
     y_end = height - speed * STEP - 0.5 * G * STEP**2
     hi = locate_touchdown_k(
         ROBOT.arrays,
+        _limits(),
         state,
         np.zeros(N_LEGS, dtype=np.bool_),
         np.zeros(N_MOTORS),

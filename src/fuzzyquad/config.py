@@ -265,6 +265,22 @@ class Simulation:
         weight share times this (s) ends the run as ``foot_lifted`` (a tangential impulse
         beyond the cone by as much as ``slipped``). Default 1 ms, one control sample.
     max_rate : a generalized velocity above this (m/s or rad/s) ends the run as ``diverged``.
+    strict_contacts : the native engine's ground holds every stance foot (bilateral
+        contacts) and the window rules above on the pull and the cone decide
+        ``foot_lifted`` and ``slipped`` (the rule before unilateral contacts). Default
+        false: a foot whose normal force reaches zero is released, one at the edge of its
+        cone slides with Coulomb friction and sticks again when it stops, a released foot
+        lands again; a planned stance foot off the ground in more than ``violation_time``
+        of a ``violation_window`` is ``foot_lifted``, one that slid more than
+        ``slip_distance`` in its stance ``slipped`` (MuJoCo's rules).
+    slip_distance : a stance foot's slip beyond this (m) in one stance is ``slipped``
+        (native with unilateral contacts: the distances slid, summed; MuJoCo: the contact
+        point's distance from its foothold). Default 5 mm.
+    contact_feedback : the controller is told which of the planned stance feet touch the
+        ground (its inverse dynamics and leg odometry use those); default true. False: it
+        assumes the planned stance.
+    pitch_bound : the body pitched beyond this (rad) from level is ``fell``. Default
+        0.5 rad (29 degrees).
     """
 
     substeps: int = 1
@@ -275,6 +291,10 @@ class Simulation:
     impulse_time: float = 0.001
     max_rate: float = 100.0
     strict_controller: bool = False
+    strict_contacts: bool = False
+    slip_distance: float = 0.005
+    contact_feedback: bool = False
+    pitch_bound: float = 0.5
 
     def __post_init__(self) -> None:
         if (
@@ -290,11 +310,19 @@ class Simulation:
                 f"simulation.substeps: at most {MAX_SUBSTEPS} steps per control sample (one already "
                 f"agrees with sixteen to 4e-11 rad), got {self.substeps!r}"
             )
-        for name in ("tracking_bound", "fall_height", "violation_window", "max_rate"):
+        for name in (
+            "tracking_bound",
+            "fall_height",
+            "violation_window",
+            "max_rate",
+            "slip_distance",
+            "pitch_bound",
+        ):
             _pos(self, "simulation", name)
         for name in ("violation_time", "impulse_time"):
             _pos(self, "simulation", name, strict=False)
-        _flag(self, "simulation", "strict_controller")
+        for name in ("strict_controller", "strict_contacts", "contact_feedback"):
+            _flag(self, "simulation", name)
         if self.violation_time >= self.violation_window:
             raise ConfigError(
                 f"simulation.violation_time: must be shorter than violation_window = "

@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._jit import njit
-from .._linalg import chol_solve, cholesky, pinv_solve_sym
+from .._linalg import chol_solve, cholesky, gram, pinv_solve_sym
 from .._records import as_record
 from ..errors import InputError, SingularContactError, SingularContactWarning
 from .kinematics import (
@@ -66,6 +66,8 @@ __all__ = [
     "STATUS_OK",
     "STATUS_RANK_DEFICIENT",
     "STATUS_NOT_SPD",
+    "STATUS_INCONSISTENT",
+    "sliding_dynamics_k",
 ]
 
 STATUS_OK = 0
@@ -73,6 +75,10 @@ STATUS_OK = 0
 STATUS_RANK_DEFICIENT = 1
 #: The inertia matrix was not positive definite (cannot happen for valid parameters).
 STATUS_NOT_SPD = 2
+#: A sliding foot's contact has no consistent solution (Painleve's paradox: the normal
+#: force that keeps it on the ground would have to be negative for every acceleration,
+#: or is not determined); :func:`sliding_dynamics_k` reports it and solves nothing.
+STATUS_INCONSISTENT = 3
 
 #: Relative pivot tolerance below which the contact Schur complement counts as singular.
 CONTACT_RTOL = 1e-9
@@ -297,6 +303,225 @@ def forward_dynamics_k(A, q, qd, v, mask, qext, footholds, alpha, beta, qdd, for
                 b[r + c] = s
             r += 2
     return _multipliers_k(J, X, nc, b, mask, qdd, qdd, forces)
+
+
+@njit(error_model="numpy")
+def _sliding_rows_k(A, mask, slide, dp, d, qd, C, D, gamma):
+    """The constraint rows ``C``, force rows ``D`` and ``gamma = -Cdot qd`` of the feet in
+    ``mask``: a sticking foot (``slide[m] == 0``) gives its two rows (``D = C``), a sliding
+    one its normal row, whose force acts along ``J_y + slide[m] J_x`` (Coulomb's
+    ``F_t = slide[m] F_n``). Sticking feet's rows come first (their block of ``C X`` is the
+    symmetric positive definite one of the sticking contacts). Returns ``(rows, sticking
+    rows)``."""
+    J = np.empty((2, N_Q))
+    g = np.empty(2)
+    r = np.int64(0)
+    n_stick = np.int64(0)
+    for sliding in range(2):
+        for m in range(N_LEGS):
+            if not mask[m] or (slide[m] != 0.0) != (sliding == 1):
+                continue
+            point_jacobian_k(A, FOOT[m], dp, J, np.int64(0))
+            point_bias_k(A, FOOT[m], d, qd, g, np.int64(0))
+            if sliding == 0:
+                for c in range(2):
+                    for k in range(N_Q):
+                        C[r + c, k] = J[c, k]
+                        D[r + c, k] = J[c, k]
+                    gamma[r + c] = -g[c]
+                r += 2
+            else:
+                for k in range(N_Q):
+                    C[r, k] = J[1, k]
+                    D[r, k] = J[1, k] + slide[m] * J[0, k]
+                gamma[r] = -g[1]
+                r += 1
+        if sliding == 0:
+            n_stick = r
+    return r, n_stick
+
+
+@njit(error_model="numpy")
+def sliding_dynamics_k(A, q, qd, v, mask, slide, qext, qdd, forces):
+    """Forward dynamics with sticking and sliding feet (Coulomb friction).
+
+    The feet in ``mask`` are on the ground; a foot with ``slide[m] = 0`` sticks (both of
+    its coordinates held), one with ``slide[m] = mu sigma`` slides: only its height is
+    held, and the ground's force on it is ``(F_t, F_n) = (mu sigma F_n, F_n)``, the
+    friction force of a foot that slides towards ``-sigma``. Then
+    ``Mt qdd = Q - h + D^T lam`` and ``C qdd = gamma``, the force rows ``D`` differing from
+    the constraint rows ``C`` on the sliding feet, so that ``C Mt^-1 D^T`` is not
+    symmetric. It is solved by Gaussian elimination without pivoting, the sticking rows
+    first: their pivots are those of a symmetric positive definite matrix, and a sliding
+    row's pivot is the foot's effective inverse mass along the normal with friction
+    acting (its Schur complement). A pivot not above ``CONTACT_RTOL`` times the largest
+    diagonal entry is Painleve's case: no normal force or a negative one for every
+    acceleration; the kernel then returns :data:`STATUS_INCONSISTENT` and leaves
+    ``qdd`` at the unconstrained accelerations (the caller reports it, nothing is
+    guessed).
+
+    Returns ``STATUS_OK``, ``STATUS_NOT_SPD`` or ``STATUS_INCONSISTENT``; ``forces``
+    (4, 2) gets every foot's ground force (zero off the ground).
+    """
+    d, dp, M = _total_inertia_k(A, q)
+    h = np.empty(N_Q)
+    bias_k(A, d, dp, qd, h)
+    Q = np.empty(N_Q)
+    applied_force_k(A, qd, v, qext, Q)
+    C = np.empty((2 * N_LEGS, N_Q))
+    D = np.empty((2 * N_LEGS, N_Q))
+    gamma = np.empty(2 * N_LEGS)
+    nc, n_stick = _sliding_rows_k(A, mask, slide, dp, d, qd, C, D, gamma)
+    for m in range(N_LEGS):
+        forces[m, 0] = 0.0
+        forces[m, 1] = 0.0
+    L = np.empty((N_Q, N_Q))
+    if not cholesky(M, np.int64(N_Q), L, 1e-14):
+        for i in range(N_Q):
+            qdd[i] = 0.0
+        return STATUS_NOT_SPD
+    B = np.empty((N_Q, nc + 1))
+    for i in range(N_Q):
+        B[i, 0] = Q[i] - h[i]
+        for r in range(nc):
+            B[i, 1 + r] = D[r, i]
+    chol_solve(L, np.int64(N_Q), B, nc + 1)
+    for i in range(N_Q):
+        qdd[i] = B[i, 0]
+    if nc == 0:
+        return STATUS_OK
+    G = np.empty((nc, nc))
+    b = np.empty(nc)
+    scale = 0.0
+    for i in range(nc):
+        s = gamma[i]
+        for k in range(N_Q):
+            s -= C[i, k] * B[k, 0]
+        b[i] = s
+        for j in range(nc):
+            s = 0.0
+            for k in range(N_Q):
+                s += C[i, k] * B[k, 1 + j]
+            G[i, j] = s
+        scale = max(scale, abs(G[i, i]))
+    # elimination without pivoting (its order is the rows' meaning: sticking, then sliding)
+    for p in range(nc):
+        if not G[p, p] > CONTACT_RTOL * scale:
+            return STATUS_INCONSISTENT
+        for i in range(p + 1, nc):
+            f = G[i, p] / G[p, p]
+            if f != 0.0:
+                for j in range(p, nc):
+                    G[i, j] -= f * G[p, j]
+                b[i] -= f * b[p]
+    lam = np.empty(nc)
+    for p in range(nc - 1, -1, -1):
+        s = b[p]
+        for j in range(p + 1, nc):
+            s -= G[p, j] * lam[j]
+        lam[p] = s / G[p, p]
+    for i in range(N_Q):
+        s = qdd[i]
+        for r in range(nc):
+            s += B[i, 1 + r] * lam[r]
+        qdd[i] = s
+    r = 0
+    e = n_stick
+    for m in range(N_LEGS):
+        if mask[m] and slide[m] == 0.0:
+            forces[m, 0] = lam[r]
+            forces[m, 1] = lam[r + 1]
+            r += 2
+    for m in range(N_LEGS):
+        if mask[m] and slide[m] != 0.0:
+            forces[m, 1] = lam[e]
+            forces[m, 0] = slide[m] * lam[e]
+            e += 1
+    return STATUS_OK
+
+
+@njit(error_model="numpy")
+def project_sliding_k(A, q, qd, mask, slide, footholds):
+    """Put the feet in ``mask`` back on the ground: a sticking foot onto its foothold and at
+    rest, a sliding one (``slide[m] != 0``) onto the ground's height with no normal
+    velocity (its horizontal position and velocity are free). Positions by Gauss-Newton
+    steps on those rows until below 1e-14 m; velocities by the plastic projection in the
+    inertia metric, ``qd -= Mt^-1 C^T (C Mt^-1 C^T)^-1 C qd``. Returns a status
+    (``STATUS_RANK_DEFICIENT`` when the rows lost rank: nothing is moved then)."""
+    C = np.empty((2 * N_LEGS, N_Q))
+    D = np.empty((2 * N_LEGS, N_Q))
+    gamma = np.empty(2 * N_LEGS)
+    d = np.empty((N_LINKS, 2))
+    dp = np.empty((N_LINKS, 2))
+    p = np.empty(2)
+    for _ in range(3):
+        directions_k(A, q, d, dp)
+        nc, _n = _sliding_rows_k(A, mask, slide, dp, d, qd, C, D, gamma)
+        phi = np.empty((nc, 1))
+        worst = 0.0
+        r = 0
+        for sliding in range(2):
+            for m in range(N_LEGS):
+                if not mask[m] or (slide[m] != 0.0) != (sliding == 1):
+                    continue
+                point_k(A, FOOT[m], q, d, p)
+                if sliding == 0:
+                    phi[r, 0] = p[0] - footholds[m, 0]
+                    phi[r + 1, 0] = p[1] - footholds[m, 1]
+                    r += 2
+                else:
+                    phi[r, 0] = p[1]
+                    r += 1
+        for i in range(nc):
+            worst = max(worst, abs(phi[i, 0]))
+        if worst < 1e-14:
+            break
+        G = np.empty((nc, nc))
+        gram(C, nc, N_Q, G)
+        Lg = np.empty((nc, nc))
+        if not cholesky(G, nc, Lg, 1e-12):
+            return STATUS_RANK_DEFICIENT
+        chol_solve(Lg, nc, phi, np.int64(1))
+        for k in range(N_Q):
+            s = 0.0
+            for a in range(nc):
+                s += C[a, k] * phi[a, 0]
+            q[k] -= s
+    d, dp, M = _total_inertia_k(A, q)
+    nc, _n = _sliding_rows_k(A, mask, slide, dp, d, qd, C, D, gamma)
+    if nc == 0:
+        return STATUS_OK
+    L = np.empty((N_Q, N_Q))
+    if not cholesky(M, np.int64(N_Q), L, 1e-14):
+        return STATUS_NOT_SPD
+    X = np.empty((N_Q, nc))
+    for i in range(N_Q):
+        for r in range(nc):
+            X[i, r] = C[r, i]
+    chol_solve(L, np.int64(N_Q), X, nc)
+    G = np.empty((nc, nc))
+    for i in range(nc):
+        for j in range(nc):
+            s = 0.0
+            for k in range(N_Q):
+                s += C[i, k] * X[k, j]
+            G[i, j] = s
+    Lg = np.empty((nc, nc))
+    if not cholesky(G, nc, Lg, CONTACT_RTOL):
+        return STATUS_RANK_DEFICIENT
+    w = np.empty((nc, 1))
+    for i in range(nc):
+        s = 0.0
+        for k in range(N_Q):
+            s += C[i, k] * qd[k]
+        w[i, 0] = s
+    chol_solve(Lg, nc, w, np.int64(1))
+    for k in range(N_Q):
+        s = 0.0
+        for r in range(nc):
+            s += X[k, r] * w[r, 0]
+        qd[k] -= s
+    return STATUS_OK
 
 
 @njit(error_model="numpy")

@@ -88,6 +88,10 @@ def limits_record(cfg: Config, plant: Robot, plan: GaitPlan):
             n_allowed=cfg.allowed_samples,
             impulse_time=sim.impulse_time,
             strict_controller=sim.strict_controller,
+            strict_contacts=sim.strict_contacts,
+            slip_distance=sim.slip_distance,
+            contact_feedback=sim.contact_feedback,
+            pitch_bound=sim.pitch_bound,
         ),
         readonly=True,
     )

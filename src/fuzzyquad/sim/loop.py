@@ -73,12 +73,15 @@ from ..model.dynamics import (
     KNOWN_MODEL,
     KNOWN_NOTHING,
     KNOWN_POSITION,
+    STATUS_INCONSISTENT,
     STATUS_NOT_SPD,
     STATUS_OK,
     STATUS_RANK_DEFICIENT,
     forward_dynamics_k,
     impact_k,
+    project_sliding_k,
     reduced_dynamics_k,
+    sliding_dynamics_k,
 )
 from ..model.kinematics import (
     directions_k,
@@ -87,7 +90,17 @@ from ..model.kinematics import (
     point_velocity_k,
     rotated_directions_k,
 )
-from ..model.layout import FIRST_ANGLE_Q, FOOT, FRONT_HIP, KNEE, N_LEGS, N_LINKS, N_MOTORS, N_Q
+from ..model.layout import (
+    BODY_Q,
+    FIRST_ANGLE_Q,
+    FOOT,
+    FRONT_HIP,
+    KNEE,
+    N_LEGS,
+    N_LINKS,
+    N_MOTORS,
+    N_Q,
+)
 from .status import (
     EV_ACTUATOR_LIMITED,
     EV_CONTACTS_SINGULAR,
@@ -95,12 +108,17 @@ from .status import (
     EV_FAILURE,
     EV_FRICTION,
     EV_IMPULSE_FRICTION,
+    EV_INCONSISTENT,
     EV_LIFTOFF,
     EV_PULL,
     EV_PULL_IMPULSE,
     EV_QP,
+    EV_RELAND,
     EV_RELAX_FAILED,
     EV_RELAXED,
+    EV_RELEASE,
+    EV_SLIDE,
+    EV_STICK,
     EV_TOUCHDOWN,
     FLAG_CONE,
     FLAG_PULL,
@@ -119,6 +137,7 @@ from .status import (
     ST_CONTROL,
     ST_DIVERGED,
     ST_FELL,
+    ST_INCONSISTENT,
     ST_LIFTED,
     ST_OK,
     ST_SLIPPED,
@@ -169,6 +188,10 @@ class Limits(NamedTuple):
     n_allowed: int  # violating samples allowed in a window
     impulse_time: float  # s: the pulling impulse allowed is the weight share times this
     strict_controller: bool  # the controller's fallbacks count in the window (control_failed)
+    strict_contacts: bool  # bilateral ground, the window rules on pull and cone (no release)
+    slip_distance: float  # m: a stance foot's slip beyond this in one stance is slipped
+    contact_feedback: bool  # the controller is told which planned stance feet touch
+    pitch_bound: float  # rad: the body pitched beyond this is fell
 
 
 class Output(NamedTuple):
@@ -230,7 +253,23 @@ class RunState(NamedTuple):
     stop_leg: int  # end the run just after this leg's next touchdown (-1: never)
     stopped: int  # 1 once it has landed: the state is the one just after the impact
     touchdown_time: float  # of the last touchdown
+    # the plant's contacts (fuzzyquad.sim.loop: CONTACT_FREE, CONTACT_STICK, CONTACT_SLIDE);
+    # with strict contacts they are the planner's stance
+    contact: np.ndarray  # (4,) int
+    slide: np.ndarray  # (4,) a sliding foot's F_t / F_n (mu times the friction's sign), else 0
+    slip: np.ndarray  # (4,) m, the slides of the current stance that have ended, summed
+    contact_since: np.ndarray  # (4,) s, when each foot last came onto the ground
 
+
+#: ``RunState.contact``: a foot off the ground (a swing, or released), held at its foothold,
+#: or sliding along the ground with Coulomb friction.
+CONTACT_FREE, CONTACT_STICK, CONTACT_SLIDE = codes(3)
+#: Witnesses of a contact event within a step: none, a foot in contact whose normal force
+#: reaches zero, a sticking foot whose |F_t| reaches mu F_n, a sliding foot whose velocity
+#: reaches zero, a released foot that reaches the ground.
+W_NONE, W_RELEASE, W_CONE, W_STICK, W_LAND = codes(5)
+#: Contact switches (and touchdowns) a substep may take; the last step is then taken as is.
+MAX_SWITCHES = 8
 
 #: ``SimWork.dirs_of``: whose link directions ``SimWork.d``, ``dp`` hold.
 DIRS_UNKNOWN, DIRS_STATE, DIRS_NEW = codes(3)
@@ -291,6 +330,14 @@ class SimWork(NamedTuple):
     shared_stages: int
     # steps taken to locate touchdowns within a step (a count, for the tests)
     touchdown_steps: int
+    slide: np.ndarray  # (4,) state.slide of the feet in contact now (the dynamics' input)
+    n_sliding: int  # feet sliding now: the dynamics is the sliding one when above 0
+    witness_qdd: np.ndarray  # (11,) scratch of a witness evaluation
+    witness_forces: np.ndarray  # (4, 2)
+    contact_normal: np.ndarray  # (4,) the contact verdict's inputs
+    contact_ratio: np.ndarray
+    contact_drift: np.ndarray
+    switches: int  # contact mode switches (releases, slides, sticks, relandings; for tests)
 
 
 def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) -> np.record:
@@ -312,6 +359,10 @@ def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) 
             stop_leg=stop_leg,
             stopped=0,
             touchdown_time=np.nan,
+            contact=np.full(N_LEGS, CONTACT_STICK, dtype=np.int64),
+            slide=np.zeros(N_LEGS),
+            slip=np.zeros(N_LEGS),
+            contact_since=np.zeros(N_LEGS),
         ),
         readonly=False,
     )
@@ -361,6 +412,14 @@ def sim_work() -> np.record:
             model_of=MODEL_UNKNOWN,
             shared_stages=0,
             touchdown_steps=0,
+            slide=np.zeros(N_LEGS),
+            n_sliding=0,
+            witness_qdd=e(N_Q),
+            witness_forces=e((N_LEGS, 2)),
+            contact_normal=e(N_LEGS),
+            contact_ratio=e(N_LEGS),
+            contact_drift=e(N_LEGS),
+            switches=0,
         ),
         readonly=False,
     )
@@ -482,8 +541,17 @@ def project_k(plant, state, stance, sim_ws):
 @njit(error_model="numpy", inline="always")
 def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, known):
     """One stage of the step: accelerations and contact forces, these folded into the
-    step's extrema; ``known`` as in :func:`~fuzzyquad.model.dynamics.reduced_dynamics_k`."""
-    status = reduced_dynamics_k(plant, q, qd, v, stance, external, qdd, forces, True, known, dyn_ws)
+    step's extrema; ``known`` as in :func:`~fuzzyquad.model.dynamics.reduced_dynamics_k`.
+    With a foot sliding (``sim_ws.n_sliding``), the sliding feet's dynamics instead (it
+    takes nothing from ``dyn_ws``)."""
+    if sim_ws.n_sliding > 0:
+        status = sliding_dynamics_k(
+            plant, q, qd, v, stance, sim_ws.slide[:], external, qdd, forces
+        )
+    else:
+        status = reduced_dynamics_k(
+            plant, q, qd, v, stance, external, qdd, forces, True, known, dyn_ws
+        )
     for m in range(N_LEGS):
         if stance[m]:
             fn = forces[m, 1]
@@ -635,45 +703,135 @@ def _foot_position_k(plant, q, leg, sim_ws, dirs_of):
     return sim_ws.p[0], sim_ws.p[1]
 
 
-@njit(error_model="numpy")
-def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
-    """Plastic impact of ``leg`` at ``t``, with its impulse checks; re-anchor; start the support.
+@njit(error_model="numpy", inline="always")
+def _contact_mask_k(state, mask, sim_ws):
+    """The plant's feet on the ground into ``mask`` and their friction factors into
+    ``sim_ws.slide``; returns (and keeps in ``sim_ws.n_sliding``) the number sliding."""
+    n = 0
+    for m in range(N_LEGS):
+        mask[m] = state.contact[m] != CONTACT_FREE
+        sliding = state.contact[m] == CONTACT_SLIDE
+        sim_ws.slide[m] = state.slide[m] if sliding else 0.0
+        if sliding:
+            n += 1
+    sim_ws.n_sliding = n
+    return n
 
-    Every pulling impulse is an event with its size; one beyond the foot's weight share
-    times ``limits.impulse_time`` (or a tangential impulse beyond the cone by as much)
-    sets ``state.impact_failure`` (rules in :mod:`fuzzyquad.sim.status`).
+
+@njit(error_model="numpy")
+def _stick_at_k(plant, state, leg, t, sim_ws):
+    """``leg`` held where its foot is now (its slide, if it slid, added to its slip)."""
+    x, _ = _foot_position_k(plant, state.q[:], leg, sim_ws, DIRS_STATE)
+    if state.contact[leg] == CONTACT_SLIDE:
+        state.slip[leg] += abs(x - state.footholds[leg, 0])
+    elif state.contact[leg] == CONTACT_FREE:
+        state.contact_since[leg] = t
+    state.footholds[leg, 0] = x
+    state.footholds[leg, 1] = 0.0
+    state.contact[leg] = CONTACT_STICK
+    state.slide[leg] = 0.0
+
+
+@njit(error_model="numpy")
+def _impact_k(plant, limits, state, events, t, sim_ws):
+    """Plastic impact (eq 9) onto the plant's feet in contact; returns the status.
+
+    Every foot in contact ends the impact at rest (a sliding one too: it sticks where it
+    is). With unilateral contacts a foot whose normal impulse would pull by more than
+    its share of the weight supplies in ``limits.impulse_time`` is released and the
+    impact is solved again without it, the most pulling first, until none pulls by that
+    much (at most three feet leave). A smaller pull stays, as with strict contacts: the
+    plastic impact of rigid feet is an idealization, and the preload of a foot that
+    carries its share of the weight absorbs it. With strict contacts the impulses are
+    checked against the rules of :mod:`fuzzyquad.sim.status`.
     """
-    q, qd, footholds = state.q[:], state.qd[:], state.footholds[:]
-    x, _ = _foot_position_k(plant, q, leg, sim_ws, DIRS_STATE)
-    footholds[leg, 0] = x
-    footholds[leg, 1] = 0.0
-    stance[leg] = True
+    q, qd = state.q[:], state.qd[:]
+    mask = np.empty(N_LEGS, dtype=np.bool_)
     impulses = sim_ws.impulses[:]
-    status = impact_k(plant, q, qd, stance, sim_ws.qd_plus[:], impulses)
+    status = STATUS_OK
+    for _ in range(N_LEGS):
+        n_stance = 0
+        for m in range(N_LEGS):
+            mask[m] = state.contact[m] != CONTACT_FREE
+            if mask[m]:
+                n_stance += 1
+        status = impact_k(plant, q, qd, mask, sim_ws.qd_plus[:], impulses)
+        if limits.strict_contacts or status != STATUS_OK:
+            break
+        allowed = plant.mtot * plant.g / n_stance * limits.impulse_time
+        worst, leg = -allowed, -1
+        for m in range(N_LEGS):
+            if mask[m] and impulses[m, 1] < worst:
+                worst, leg = impulses[m, 1], m
+        if leg < 0 or n_stance == 1:
+            break
+        add_event_k(events, t, EV_PULL_IMPULSE, leg, worst)
+        add_event_k(events, t, EV_RELEASE, leg, t - state.contact_since[leg])
+        state.contact[leg] = CONTACT_FREE
+        state.slide[leg] = 0.0
+        sim_ws.switches += 1
     _copy_k(sim_ws.qd_plus, qd)
-    add_event_k(events, t, EV_TOUCHDOWN, leg, impulses[leg, 1])
-    if status != STATUS_OK:
-        add_event_k(events, t, EV_CONTACTS_SINGULAR, leg, float(status))
+    for m in range(N_LEGS):
+        if mask[m] and state.contact[m] == CONTACT_SLIDE:
+            _stick_at_k(plant, state, m, t, sim_ws)
+    return status
+
+
+@njit(error_model="numpy")
+def _impulse_checks_k(plant, limits, state, events, t, sim_ws):
+    """The impulses of the impact just made (``sim_ws.impulses``) against the cone, and
+    with strict contacts against the ground's pull (events, ``state.impact_failure``)."""
+    impulses = sim_ws.impulses[:]
     n_stance = 0
     for m in range(N_LEGS):
-        if stance[m]:
+        if state.contact[m] != CONTACT_FREE:
             n_stance += 1
-    allowed = plant.mtot * plant.g / n_stance * limits.impulse_time
+    allowed = plant.mtot * plant.g / max(n_stance, 1) * limits.impulse_time
     for m in range(N_LEGS):
-        if not stance[m]:
+        if state.contact[m] == CONTACT_FREE:
             continue
         pn, pt = impulses[m, 1], abs(impulses[m, 0])
         if pn < 0.0:
             add_event_k(events, t, EV_PULL_IMPULSE, m, pn)
-            if -pn > allowed and state.impact_failure == ST_OK:
-                state.impact_failure = ST_LIFTED
-                state.impact_failure_leg = m
+            if limits.strict_contacts:
+                if -pn > allowed and state.impact_failure == ST_OK:
+                    state.impact_failure = ST_LIFTED
+                    state.impact_failure_leg = m
         elif pt > limits.mu * pn:
             add_event_k(events, t, EV_IMPULSE_FRICTION, m, pt / pn if pn > 0.0 else np.inf)
-            if pt - limits.mu * pn > allowed and state.impact_failure == ST_OK:
+            if (
+                limits.strict_contacts
+                and pt - limits.mu * pn > allowed
+                and state.impact_failure == ST_OK
+            ):
                 state.impact_failure = ST_SLIPPED
                 state.impact_failure_leg = m
-    start_support_k(gait, state.plan[:], t, q[0], qd[0], footholds)
+
+
+@njit(error_model="numpy")
+def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
+    """Plastic impact of ``leg`` at ``t``, with its impulse checks; re-anchor; start the support.
+
+    With strict contacts every pulling impulse is an event with its size; one beyond the
+    foot's weight share times ``limits.impulse_time`` (or a tangential impulse beyond the
+    cone by as much) sets ``state.impact_failure`` (rules in :mod:`fuzzyquad.sim.status`).
+    With unilateral contacts a foot the impulse would pull on is released instead
+    (:func:`_impact_k`).
+    """
+    x, _ = _foot_position_k(plant, state.q[:], leg, sim_ws, DIRS_STATE)
+    state.footholds[leg, 0] = x
+    state.footholds[leg, 1] = 0.0
+    stance[leg] = True
+    state.contact[leg] = CONTACT_STICK
+    state.slide[leg] = 0.0
+    state.slip[leg] = 0.0
+    state.contact_since[leg] = t
+    status = _impact_k(plant, limits, state, events, t, sim_ws)
+    add_event_k(events, t, EV_TOUCHDOWN, leg, sim_ws.impulses[leg, 1])
+    if status != STATUS_OK:
+        add_event_k(events, t, EV_CONTACTS_SINGULAR, leg, float(status))
+    _impulse_checks_k(plant, limits, state, events, t, sim_ws)
+    start_support_k(gait, state.plan[:], t, state.q[0], state.qd[0], state.footholds[:])
     state.armed = 0
     state.touchdown_time = t
     if leg == state.stop_leg:
@@ -690,7 +848,94 @@ TOUCHDOWN_TOLERANCE = 1e-13
 
 
 @njit(error_model="numpy")
-def locate_touchdown_k(plant, state, stance, v, external, h, leg, y_end, dyn_ws, sim_ws):
+def _witness_k(plant, limits, q, qd, v, stance, external, leg, kind, dirs_of, dyn_ws, sim_ws):
+    """The value at ``(q, qd)`` of the witness ``kind`` (``W_*``) of ``leg``: positive before
+    its event, zero or below at it. ``W_LAND``: the foot's height; ``W_RELEASE``: its
+    normal force; ``W_CONE``: ``mu F_n - |F_t|``; ``W_STICK``: the sliding velocity along
+    the friction's opposite, ``-sign(F_t) v_t``. The forces are those of the plant's
+    dynamics at that state (one evaluation, into ``sim_ws.witness_forces``). ``dirs_of``
+    names ``q`` as in :func:`_foot_position_k`."""
+    if kind == W_LAND:
+        _, y = _foot_position_k(plant, q, leg, sim_ws, dirs_of)
+        return y
+    if kind == W_STICK:
+        _foot_position_k(plant, q, leg, sim_ws, dirs_of)
+        point_velocity_k(plant, FOOT[leg], sim_ws.dp[:], qd, sim_ws.p[:])
+        return -math.copysign(1.0, sim_ws.slide[leg]) * sim_ws.p[0]
+    forces = sim_ws.witness_forces[:]
+    if sim_ws.n_sliding > 0:
+        sliding_dynamics_k(
+            plant, q, qd, v, stance, sim_ws.slide[:], external, sim_ws.witness_qdd[:], forces
+        )
+    else:
+        reduced_dynamics_k(
+            plant,
+            q,
+            qd,
+            v,
+            stance,
+            external,
+            sim_ws.witness_qdd[:],
+            forces,
+            True,
+            KNOWN_NOTHING,
+            dyn_ws,
+        )
+    if kind == W_RELEASE:
+        return forces[leg, 1]
+    return limits.mu * forces[leg, 1] - abs(forces[leg, 0])
+
+
+@njit(error_model="numpy")
+def _locate_k(
+    plant, limits, state, stance, v, external, h, leg, kind, g_lo, g_hi, dyn_ws, sim_ws
+):
+    """The fraction of a step of ``h`` seconds from ``state`` at which the witness ``kind``
+    of ``leg`` (:func:`_witness_k`) reaches zero, from its values ``g_lo`` at the step's
+    start and ``g_hi <= 0`` at its end: the method of :func:`locate_touchdown_k`."""
+    lo, hi = 0.0, 1.0
+    y_lo = g_lo
+    y_hi = g_hi
+    moved = 0  # the end the last iterate replaced: -1 lo, +1 hi
+    for iterate in range(SECANT_ITERATES + BISECTION_ITERATES):
+        mid = 0.5 * (lo + hi)
+        if iterate < SECANT_ITERATES and y_lo > 0.0 and y_hi <= 0.0 and y_lo - y_hi > 0.0:
+            secant = lo + (hi - lo) * y_lo / (y_lo - y_hi)
+            if lo < secant < hi:
+                mid = secant
+        rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, mid * h, dyn_ws, sim_ws)
+        sim_ws.touchdown_steps += 1
+        y = _witness_k(
+            plant,
+            limits,
+            sim_ws.q_new[:],
+            sim_ws.qd_new[:],
+            v,
+            stance,
+            external,
+            leg,
+            kind,
+            DIRS_NEW,
+            dyn_ws,
+            sim_ws,
+        )
+        if y > 0.0:
+            lo, y_lo = mid, y
+            if moved == -1:
+                y_hi *= 0.5
+            moved = -1
+        else:
+            hi, y_hi = mid, y
+            if moved == 1:
+                y_lo *= 0.5
+            moved = 1
+        if (hi - lo) * h < TOUCHDOWN_TOLERANCE:
+            break
+    return hi
+
+
+@njit(error_model="numpy")
+def locate_touchdown_k(plant, limits, state, stance, v, external, h, leg, y_end, dyn_ws, sim_ws):
     """The fraction of a step of ``h`` seconds at which ``leg``'s foot reaches the ground.
 
     The step from ``state`` (:func:`rkn4_step_k`) ends with the swing foot at height
@@ -709,32 +954,149 @@ def locate_touchdown_k(plant, state, stance, v, external, h, leg, y_end, dyn_ws,
     ``TOUCHDOWN_TOLERANCE`` s before (unless the iterates run out first). Counts its
     steps in ``sim_ws.touchdown_steps``; leaves the last iterate's step in ``sim_ws``.
     """
-    lo, hi = 0.0, 1.0
     _, y_lo = _foot_position_k(plant, state.q[:], leg, sim_ws, DIRS_STATE)
-    y_hi = y_end
-    moved = 0  # the end the last iterate replaced: -1 lo, +1 hi
-    for iterate in range(SECANT_ITERATES + BISECTION_ITERATES):
-        mid = 0.5 * (lo + hi)
-        if iterate < SECANT_ITERATES and y_lo > 0.0 and y_hi <= 0.0 and y_lo - y_hi > 0.0:
-            secant = lo + (hi - lo) * y_lo / (y_lo - y_hi)
-            if lo < secant < hi:
-                mid = secant
-        rkn4_step_k(plant, state.q[:], state.qd[:], v, stance, external, mid * h, dyn_ws, sim_ws)
-        sim_ws.touchdown_steps += 1
-        _, y = _foot_position_k(plant, sim_ws.q_new[:], leg, sim_ws, DIRS_NEW)
-        if y > 0.0:
-            lo, y_lo = mid, y
-            if moved == -1:
-                y_hi *= 0.5
-            moved = -1
+    return _locate_k(
+        plant, limits, state, stance, v, external, h, leg, W_LAND, y_lo, y_end, dyn_ws, sim_ws
+    )
+
+
+@njit(error_model="numpy")
+def _switch_k(plant, limits, state, events, t, leg, kind, sign, sim_ws):
+    """Change ``leg``'s contact at ``t`` by the witness ``kind`` that reached zero (the state
+    is the one at the event); ``sign``: the friction's sign of a foot that starts sliding."""
+    sim_ws.switches += 1
+    if kind == W_RELEASE:
+        if state.contact[leg] == CONTACT_SLIDE:
+            x, _ = _foot_position_k(plant, state.q[:], leg, sim_ws, DIRS_STATE)
+            state.slip[leg] += abs(x - state.footholds[leg, 0])
+        add_event_k(events, t, EV_RELEASE, leg, t - state.contact_since[leg])
+        state.contact[leg] = CONTACT_FREE
+        state.slide[leg] = 0.0
+    elif kind == W_CONE:
+        state.contact[leg] = CONTACT_SLIDE
+        state.slide[leg] = limits.mu * sign
+        add_event_k(events, t, EV_SLIDE, leg, sign)
+    elif kind == W_STICK:
+        _stick_at_k(plant, state, leg, t, sim_ws)
+        add_event_k(events, t, EV_STICK, leg, state.slip[leg])
+    else:  # W_LAND
+        _stick_at_k(plant, state, leg, t, sim_ws)
+        status = _impact_k(plant, limits, state, events, t, sim_ws)
+        add_event_k(events, t, EV_RELAND, leg, sim_ws.impulses[leg, 1])
+        if status != STATUS_OK:
+            add_event_k(events, t, EV_CONTACTS_SINGULAR, leg, float(status))
+        _impulse_checks_k(plant, limits, state, events, t, sim_ws)
+
+
+@njit(error_model="numpy")
+def _next_switch_k(plant, limits, state, stance, mask, v, external, h, swing, dyn_ws, sim_ws):
+    """The first contact event within the step just computed (``sim_ws.q_new``): returns
+    ``(fraction, leg, kind, sign)``, ``kind = W_NONE`` when there is none, the fraction 0
+    when the witness is already at zero at the step's start.
+
+    Candidates: a foot in contact whose normal force fell below zero at a stage of the
+    step (release), a sticking foot beyond the cone at a stage (slide), a sliding foot
+    whose sliding velocity changed sign (stick), a released foot (not the planned swing
+    leg, ``swing``) below the ground (relanding). Each is confirmed at the step's end
+    (a witness back above zero by then was a dip inside the step, and is let pass) and
+    located by :func:`_locate_k`."""
+    first, first_leg, first_kind, first_sign = 2.0, -1, W_NONE, 0.0
+    any_candidate = False
+    for m in range(N_LEGS):
+        contact = state.contact[m]
+        any_candidate = any_candidate or (
+            (contact != CONTACT_FREE and sim_ws.step_fn_min[m] < 0.0)
+            or (contact == CONTACT_STICK and sim_ws.step_ratio_max[m] > limits.mu)
+            or contact == CONTACT_SLIDE
+            or (contact == CONTACT_FREE and m != swing)
+        )
+    if not any_candidate:  # the common case: nothing is computed
+        return first, first_leg, first_kind, first_sign
+    # the witnesses at the step's start (its first stage), before a locating step
+    # overwrites the stages
+    kinds = np.zeros(N_LEGS, dtype=np.int64)
+    g_start = np.zeros(N_LEGS)
+    signs = np.zeros(N_LEGS)
+    for m in range(N_LEGS):
+        contact = state.contact[m]
+        fn, ft = sim_ws.stage_forces[0, m, 1], sim_ws.stage_forces[0, m, 0]
+        if contact != CONTACT_FREE and sim_ws.step_fn_min[m] < 0.0:
+            kinds[m] = W_RELEASE
+            g_start[m] = fn
+        elif contact == CONTACT_STICK and sim_ws.step_ratio_max[m] > limits.mu:
+            kinds[m] = W_CONE
+            g_start[m] = limits.mu * fn - abs(ft)
+            signs[m] = math.copysign(1.0, ft)
+        elif contact == CONTACT_SLIDE:
+            kinds[m] = W_STICK
+        elif contact == CONTACT_FREE and m != swing:
+            kinds[m] = W_LAND
+    for m in range(N_LEGS):
+        kind = kinds[m]
+        if kind == W_NONE:
+            continue
+        if kind == W_STICK or kind == W_LAND:
+            g_start[m] = _witness_k(
+                plant,
+                limits,
+                state.q[:],
+                state.qd[:],
+                v,
+                mask,
+                external,
+                m,
+                kind,
+                DIRS_STATE,
+                dyn_ws,
+                sim_ws,
+            )
+    # the step's end, once for all: the later witnesses take their own steps
+    q_end = sim_ws.stage[11]  # scratch rows of the stages (the step is recomputed after)
+    qd_end = sim_ws.stage[10]
+    _copy_k(sim_ws.q_new, q_end)
+    _copy_k(sim_ws.qd_new, qd_end)
+    for m in range(N_LEGS):
+        kind = kinds[m]
+        if kind == W_NONE:
+            continue
+        g_end = _witness_k(
+            plant, limits, q_end, qd_end, v, mask, external, m, kind, DIRS_NEW, dyn_ws, sim_ws
+        )
+        if kind == W_LAND:
+            # a released foot lands when it comes down from above the ground, or is a
+            # picometre below it (a foot released on the ground may not rise at all)
+            if not (g_end < -1e-12 or (g_end <= 0.0 and g_start[m] > 0.0)):
+                continue
+        elif kind == W_STICK:
+            # a slide that has just started has no velocity yet: it sticks only once its
+            # velocity, having been along the slide, has come back to zero
+            if g_end > 0.0:
+                continue
+        elif g_end > 0.0 and g_start[m] > 0.0:
+            continue  # a dip below zero inside the step, back above by its end
+        if g_start[m] <= 0.0 and kind != W_LAND:
+            fraction = 0.0
+        elif g_start[m] <= 0.0:
+            fraction = 1.0  # no sign change to interpolate: landed within the step, at its end
         else:
-            hi, y_hi = mid, y
-            if moved == 1:
-                y_lo *= 0.5
-            moved = 1
-        if (hi - lo) * h < TOUCHDOWN_TOLERANCE:
-            break
-    return hi
+            fraction = _locate_k(
+                plant,
+                limits,
+                state,
+                mask,
+                v,
+                external,
+                h,
+                m,
+                kind,
+                g_start[m],
+                g_end,
+                dyn_ws,
+                sim_ws,
+            )
+        if fraction < first:
+            first, first_leg, first_kind, first_sign = fraction, m, kind, signs[m]
+    return first, first_leg, first_kind, first_sign
 
 
 @njit(error_model="numpy")
@@ -743,9 +1105,14 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
 
     ``sim_ws.forces0`` gets the contact forces at the start of the sample, and
     ``sample_fn_min`` / ``sample_ratio_max`` the extrema over every stage of the
-    accepted steps. Returns the worst dynamics status.
+    accepted steps. With unilateral contacts (``limits.strict_contacts`` false) the
+    plant's contacts change inside the sample as well: releases, slides, sticks and
+    relandings (:func:`_next_switch_k`), each located within its step like a touchdown.
+    Returns the worst dynamics status.
     """
     h = limits.dt / limits.substeps
+    mask = np.empty(N_LEGS, dtype=np.bool_)
+    _contact_mask_k(state, mask, sim_ws)
     for m in range(N_LEGS):
         sim_ws.sample_fn_min[m] = np.inf
         sim_ws.sample_ratio_max[m] = 0.0
@@ -753,13 +1120,15 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
     for s in range(limits.substeps):
         t_sub = t0 + s * h
         remaining = h
-        for attempt in range(3):  # at most a touchdown per substep in practice
+        for attempt in range(MAX_SWITCHES):
             status = rkn4_step_k(
-                plant, state.q[:], state.qd[:], v, stance, external, remaining, dyn_ws, sim_ws
+                plant, state.q[:], state.qd[:], v, mask, external, remaining, dyn_ws, sim_ws
             )
             if s == 0 and attempt == 0:
                 _keep_start_k(sim_ws)
             worst = max(worst, status)
+            if status == STATUS_INCONSISTENT:
+                return status
             leg = int(state.plan[PS_LEG]) if state.plan[PS_KIND] == PHASE_SWING else -1
             hit = False
             if leg >= 0:
@@ -770,46 +1139,75 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                 ):
                     state.armed = 1
                 hit = y <= 0.0 and (state.armed == 1 or y < -1e-4)
-            if not hit:
+            fraction, switch_leg, kind, sign = 2.0, -1, W_NONE, 0.0
+            if not limits.strict_contacts and attempt < MAX_SWITCHES - 1:
+                fraction, switch_leg, kind, sign = _next_switch_k(
+                    plant, limits, state, stance, mask, v, external, remaining, leg, dyn_ws, sim_ws
+                )
+            if not hit and kind == W_NONE:
                 _accept_step_k(state, sim_ws)
                 break
-            hi = locate_touchdown_k(
-                plant, state, stance, v, external, remaining, leg, y, dyn_ws, sim_ws
-            )
-            worst = max(
-                worst,
-                rkn4_step_k(
-                    plant,
-                    state.q[:],
-                    state.qd[:],
-                    v,
-                    stance,
-                    external,
-                    hi * remaining,
-                    dyn_ws,
-                    sim_ws,
-                ),
-            )
-            _accept_step_k(state, sim_ws)
-            t_touchdown = t_sub + hi * remaining
-            touchdown_k(plant, gait, limits, state, stance, events, t_touchdown, leg, sim_ws)
-            if state.stopped == 1:
-                return worst  # the section: just after the impact
-            t_sub = t_touchdown
+            hi = 2.0
+            if hit:
+                hi = locate_touchdown_k(
+                    plant, limits, state, mask, v, external, remaining, leg, y, dyn_ws, sim_ws
+                )
+            if kind != W_NONE and fraction <= hi:
+                hi = fraction
+                hit = False
+            if hi > 0.0:
+                worst = max(
+                    worst,
+                    rkn4_step_k(
+                        plant,
+                        state.q[:],
+                        state.qd[:],
+                        v,
+                        mask,
+                        external,
+                        hi * remaining,
+                        dyn_ws,
+                        sim_ws,
+                    ),
+                )
+                _accept_step_k(state, sim_ws)
+            t_event = t_sub + hi * remaining
+            if hit:
+                touchdown_k(plant, gait, limits, state, stance, events, t_event, leg, sim_ws)
+                if state.stopped == 1:
+                    return worst  # the section: just after the impact
+            else:
+                _switch_k(plant, limits, state, events, t_event, switch_leg, kind, sign, sim_ws)
+            _contact_mask_k(state, mask, sim_ws)
+            t_sub = t_event
             remaining = (1.0 - hi) * remaining
             if remaining <= 1e-15:
                 break
-        worst = max(worst, project_k(plant, state, stance, sim_ws))
+        if sim_ws.n_sliding > 0:
+            worst = max(
+                worst,
+                project_sliding_k(
+                    plant, state.q[:], state.qd[:], mask, sim_ws.slide[:], state.footholds[:]
+                ),
+            )
+            sim_ws.dirs_of = DIRS_UNKNOWN
+        else:
+            worst = max(worst, project_k(plant, state, mask, sim_ws))
     return worst
 
 
 # ----------------------------------------------------------------------------- one sample
 @njit(error_model="numpy")
-def _planned_liftoff_k(gait, state, stance, events, t):
+def _planned_liftoff_k(plant, gait, state, stance, events, t, sim_ws):
     """Lift-off of the next leg when the support phase ends."""
     if state.plan[PS_KIND] == PHASE_SUPPORT and t - state.plan[PS_T0] >= gait.T_sup - 1e-9:
         leg = start_swing_k(gait, state.plan[:], t, state.footholds[:])
         stance[leg] = False
+        if state.contact[leg] == CONTACT_SLIDE:  # its slide ends with the stance
+            x, _ = _foot_position_k(plant, state.q[:], leg, sim_ws, DIRS_STATE)
+            state.slip[leg] += abs(x - state.footholds[leg, 0])
+        state.contact[leg] = CONTACT_FREE
+        state.slide[leg] = 0.0
         state.armed = 0
         add_event_k(events, t, EV_LIFTOFF, leg, 0.0)
 
@@ -949,7 +1347,8 @@ def _record_dynamics_k(out_forces, out_accelerations, row, forces, qdd):
 
 @njit(error_model="numpy")
 def _motion_status_k(plant, limits, state, sim_ws):
-    """``fell`` (hip, front hip or a knee below ``fall_height``), ``tracking_lost``, or ok."""
+    """``fell`` (hip, front hip or a knee below ``fall_height``, or the body pitched beyond
+    ``pitch_bound``), ``tracking_lost``, or ok."""
     q, d, dp, p = state.q[:], sim_ws.d[:], sim_ws.dp[:], sim_ws.p[:]
     if sim_ws.dirs_of != DIRS_STATE:
         directions_k(plant, q, d, dp)
@@ -959,7 +1358,7 @@ def _motion_status_k(plant, limits, state, sim_ws):
     for m in range(N_LEGS):
         point_k(plant, KNEE[m], q, d, p)
         low = min(low, p[1] + limits.fall_height)  # a knee on the ground counts as a fall
-    if low < limits.fall_height:
+    if low < limits.fall_height or abs(q[BODY_Q]) > limits.pitch_bound:
         return ST_FELL
     err = 0.0
     for i in range(N_LINKS):
@@ -1058,13 +1457,62 @@ def _contact_verdict_k(limits, state, events, k, t, sim_ws):
     return ST_OK, -1
 
 
+@njit(error_model="numpy")
+def _unilateral_verdict_k(plant, limits, state, stance, events, k, t, sim_ws):
+    """The contact verdict of the native engine with unilateral contacts: the rule of a
+    plant that simulates what a foot does (:func:`external_contact_verdict_k`, MuJoCo's
+    too), a planned stance foot off the ground counted in the sliding window, its slip
+    in this stance (the slides that ended, and the current one's distance) against
+    ``slip_distance``. Returns ``(status, leg)``."""
+    normal, ratio, drift = sim_ws.contact_normal[:], sim_ws.contact_ratio[:], sim_ws.contact_drift[:]
+    for m in range(N_LEGS):
+        contact = state.contact[m]
+        normal[m] = 1.0 if contact != CONTACT_FREE else 0.0
+        ratio[m] = sim_ws.sample_ratio_max[m] if contact != CONTACT_FREE else 0.0
+        drift[m] = state.slip[m]
+        if contact == CONTACT_SLIDE:
+            x, _ = _foot_position_k(plant, state.q[:], m, sim_ws, DIRS_STATE)
+            drift[m] += abs(x - state.footholds[m, 0])
+    return external_contact_verdict_k(
+        limits, state, events, k, t, stance, normal, ratio, drift, limits.slip_distance
+    )
+
+
 @njit(error_model="numpy", inline="always")
 def _plan_and_control_k(
-    nominal, gait, ctrl, fuzzy, limits, noise, k, t, state, stance, events, dyn_ws, ctrl_ws, sim_ws
+    plant,
+    nominal,
+    gait,
+    ctrl,
+    fuzzy,
+    limits,
+    noise,
+    k,
+    t,
+    state,
+    stance,
+    events,
+    dyn_ws,
+    ctrl_ws,
+    sim_ws,
 ):
     """The sample's start: lift-off if the support ends, the state check, the plan and the
-    voltages (or no command). Returns ``(valid, planned, control status)``."""
-    _planned_liftoff_k(gait, state, stance, events, t)
+    voltages (or no command). Returns ``(valid, planned, control status)``.
+
+    With ``limits.contact_feedback`` the controller's stance is the planned stance feet
+    that touch the ground (all of them when none does: its leg odometry needs one)."""
+    _planned_liftoff_k(plant, gait, state, stance, events, t, sim_ws)
+    ctrl_stance = np.empty(N_LEGS, dtype=np.bool_)
+    touching = 0
+    for m in range(N_LEGS):
+        ctrl_stance[m] = stance[m] and (
+            not limits.contact_feedback or state.contact[m] != CONTACT_FREE
+        )
+        if ctrl_stance[m]:
+            touching += 1
+    if touching == 0:
+        for m in range(N_LEGS):
+            ctrl_stance[m] = stance[m]
     valid = _state_valid_k(state, limits)
     planned = valid and desired_k(
         gait,
@@ -1079,7 +1527,7 @@ def _plan_and_control_k(
     control_status = 0
     if planned:
         control_status = _control_step_k(
-            nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_ws, sim_ws
+            nominal, ctrl, fuzzy, noise, k, state, ctrl_stance, dyn_ws, ctrl_ws, sim_ws
         )
     else:
         _no_command_k(sim_ws)
@@ -1099,12 +1547,15 @@ def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_w
     for i in range(N_Q):
         q[i] = state.q[i]
         qd[i] = state.qd[i]
+    mask = np.empty(N_LEGS, dtype=np.bool_)  # the plant's contacts (sliding ones held)
+    for m in range(N_LEGS):
+        mask[m] = state.contact[m] != CONTACT_FREE
     forward_dynamics_k(
         plant,
         q,
         qd,
         sim_ws.voltages[:],
-        stance,
+        mask,
         external,
         np.zeros((N_LEGS, 2)),
         0.0,
@@ -1167,6 +1618,7 @@ def run_segment_k(
     for k in range(k_start, k_end):
         t = k * limits.dt
         valid, planned, control_status = _plan_and_control_k(
+            plant,
             nominal,
             gait,
             ctrl,
@@ -1230,11 +1682,17 @@ def run_segment_k(
         _record_dynamics_k(out_forces, out_accelerations, row, sim_ws.forces0, sim_ws.qdd0)
         if dynamics == STATUS_NOT_SPD:
             return _fail_k(events, t, ST_DIVERGED, NO_LEG)
+        if dynamics == STATUS_INCONSISTENT:
+            add_event_k(events, t, EV_INCONSISTENT, NO_LEG, float(sim_ws.n_sliding))
+            return _fail_k(events, t, ST_INCONSISTENT, NO_LEG)
         if dynamics == STATUS_RANK_DEFICIENT:
             add_event_k(events, t, EV_CONTACTS_SINGULAR, NO_LEG, float(dynamics))
         if state.impact_failure != ST_OK:
             return _fail_k(events, t, state.impact_failure, state.impact_failure_leg)
-        status, leg = _contact_verdict_k(limits, state, events, k, t, sim_ws)
+        if limits.strict_contacts:
+            status, leg = _contact_verdict_k(limits, state, events, k, t, sim_ws)
+        else:
+            status, leg = _unilateral_verdict_k(plant, limits, state, stance, events, k, t, sim_ws)
         if status != ST_OK:
             return _fail_k(events, t, status, leg)
         if state.stopped == 1:
@@ -1284,6 +1742,7 @@ def control_sample_k(
     sim_ws.dirs_of = DIRS_UNKNOWN  # the other plant has moved the state
     t = k * limits.dt
     valid, planned, control_status = _plan_and_control_k(
+        plant,
         nominal,
         gait,
         ctrl,
@@ -1336,6 +1795,7 @@ def external_touchdown_k(gait, state, stance, events, t, leg, x, value):
     state.footholds[leg, 0] = x
     state.footholds[leg, 1] = 0.0
     stance[leg] = True
+    state.contact[leg] = CONTACT_STICK
     add_event_k(events, t, EV_TOUCHDOWN, leg, value)
     start_support_k(gait, state.plan[:], t, state.q[0], state.qd[0], state.footholds[:])
     state.armed = 0
@@ -1350,7 +1810,8 @@ def external_contact_verdict_k(
 ):
     """Contact verdict for a plant with unilateral contacts: a stance foot without ground
     force counts as lifted in the sliding window (``foot_lifted``); one that has slid more
-    than ``slip_distance`` from its foothold is ``slipped`` at once. Returns (status, leg)."""
+    than ``slip_distance`` (``drift``, m) is ``slipped`` at once. ``tangential`` is the
+    tangential force (its event's value is ``tangential / normal``). Returns (status, leg)."""
     for m in range(N_LEGS):
         lifted = stance[m] and not normal[m] > 0.0
         ratio = tangential[m] / normal[m] if normal[m] > 0.0 else 0.0

@@ -8,8 +8,8 @@ engine infers from its bilateral forces happen here physically:
 
 * ``foot_lifted``: a stance foot without ground force in more than ``violation_time`` of
   any ``violation_window`` (the native window rule, on the measured contact);
-* ``slipped``: a stance foot's contact point more than :data:`SLIP_DISTANCE` from its
-  foothold;
+* ``slipped``: a stance foot's contact point more than ``simulation.slip_distance``
+  (default 5 mm) from its foothold;
 * ``fell``: any body but a foot touching the ground (the links' collision hulls of the
   MJCF on the floor), or as native (a hip or knee below the fall height);
 * ``tracking_lost``, ``diverged``, ``unreachable``, and ``control_failed`` under the
@@ -47,10 +47,7 @@ from .status import EV_FAILURE, NO_LEG, ST_FELL, ST_OK, add_event_k
 if TYPE_CHECKING:
     from .driver import Run, RunBuffers
 
-__all__ = ["MujocoOptions", "run_mujoco", "SLIP_DISTANCE"]
-
-#: A stance foot whose contact point is farther than this from its foothold has slipped, m.
-SLIP_DISTANCE = 0.005
+__all__ = ["MujocoOptions", "run_mujoco"]
 
 
 @dataclass(frozen=True)
@@ -250,7 +247,7 @@ def _after_sample_k(
                 normal[m] = 1.0
     t = k * limits.dt
     status, leg = external_contact_verdict_k(
-        limits, state, events, k, t, stance, normal, tangential, drift, SLIP_DISTANCE
+        limits, state, events, k, t, stance, normal, tangential, drift, limits.slip_distance
     )
     if status != ST_OK:
         add_event_k(events, t, EV_FAILURE, leg, float(status))

@@ -55,9 +55,17 @@ def codes(n: int) -> tuple:
 
 
 # run statuses (index = code)
-(ST_OK, ST_FELL, ST_SLIPPED, ST_DIVERGED, ST_TRACKING, ST_UNREACHABLE, ST_LIFTED, ST_CONTROL) = (
-    codes(8)
-)
+(
+    ST_OK,
+    ST_FELL,
+    ST_SLIPPED,
+    ST_DIVERGED,
+    ST_TRACKING,
+    ST_UNREACHABLE,
+    ST_LIFTED,
+    ST_CONTROL,
+    ST_INCONSISTENT,
+) = codes(9)
 STATUS_NAMES = (
     "ok",
     "fell",
@@ -67,6 +75,7 @@ STATUS_NAMES = (
     "unreachable",
     "foot_lifted",
     "control_failed",
+    "contact_inconsistent",
 )
 FAILURE_STATUSES = STATUS_NAMES[1:]
 
@@ -85,7 +94,12 @@ FAILURE_STATUSES = STATUS_NAMES[1:]
     EV_ACTUATOR_LIMITED,
     EV_RELAXED,
     EV_RELAX_FAILED,
-) = codes(13)
+    EV_RELEASE,
+    EV_SLIDE,
+    EV_STICK,
+    EV_RELAND,
+    EV_INCONSISTENT,
+) = codes(18)
 NO_LEG = np.int64(-1)  # the leg of an event that concerns no leg
 EVENT_NAMES = (
     "liftoff",
@@ -101,6 +115,11 @@ EVENT_NAMES = (
     "actuator_limited",
     "tracking_relaxed",
     "relaxation_failed",
+    "foot_released",
+    "sliding_started",
+    "sliding_stopped",
+    "foot_relanded",
+    "contact_inconsistent",
 )
 # "pulling_force", "friction_exceeded", "qp_infeasible", "control_singular" and
 # "actuator_limited" stand for a run of consecutive samples: their time is the run's start,
@@ -110,7 +129,13 @@ EVENT_NAMES = (
 # whose QP with the ground's constraints (F_n >= F_min, the cone) had no solution with exact
 # tracking; of these, "tracking_relaxed" are those the relaxed QP solved (its value the
 # largest |E qdd - a*|, rad/s^2) and "relaxation_failed" those it did not (a sample count:
-# the minimum-norm voltages, clipped to the rating, were used).
+# the minimum-norm voltages, clipped to the rating, were used). The unilateral contacts
+# of the native engine: "foot_released" (a foot in contact whose normal force reached zero;
+# value: the time it had been in contact since its last touchdown or relanding, s),
+# "sliding_started" (|F_t| reached mu F_n; value: the sign of the friction force),
+# "sliding_stopped" (the sliding velocity reached zero; value: the foot's slip so far in
+# this stance, m), "foot_relanded" (a released foot back on the ground; value: its normal
+# impulse, N s), "contact_inconsistent" (Painleve's case, the run ends).
 
 # flags of one sample in a sliding window
 FLAG_PULL = 1

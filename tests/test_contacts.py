@@ -1,0 +1,302 @@
+"""Unilateral contacts of the native engine: releases, Coulomb sliding, sticking again.
+
+``model.dynamics.sliding_dynamics_k`` is checked against conservation laws it does not
+use (the power balance of the energy, the centre of mass's momentum balance), the
+release against the complementarity of force and acceleration, and the loop
+(``sim.loop``) on runs in which feet release, slide and stick again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy.linalg import null_space
+
+import fuzzyquad as fq
+from fuzzyquad.model.dynamics import (
+    KNOWN_NOTHING,
+    STATUS_INCONSISTENT,
+    STATUS_OK,
+    applied_force_k,
+    dyn_work,
+    kinetic_energy,
+    potential_energy,
+    reduced_dynamics_k,
+    sliding_dynamics_k,
+)
+from fuzzyquad.model.kinematics import center_of_mass, foot_jacobians
+from fuzzyquad.model.layout import N_LEGS, N_MOTORS, N_Q
+from fuzzyquad.sim.scenario import TorquePulse
+
+ROBOT = fq.load_robot("paper")
+MU = ROBOT.contact.friction
+G = 9.81
+
+
+def _pose():
+    return fq.model.standing_pose(ROBOT, foot_offsets=(0.05, -0.03, 0.04, -0.02))
+
+
+def _rates(q, mask, slide, rng, sliding_speed=0.3):
+    """Rates that keep the sticking feet still and the sliding ones on the ground, the
+    sliding feet moving against their friction (``v_t`` of sign ``-slide``)."""
+    J = foot_jacobians(ROBOT, q)  # (4, 2, 11)
+    rows = []
+    for m in range(N_LEGS):
+        if mask[m]:
+            rows.append(J[m, 1])
+            if slide[m] == 0.0:
+                rows.append(J[m, 0])
+    basis = null_space(np.array(rows))
+    for _ in range(100):
+        qd = basis @ rng.normal(size=basis.shape[1])
+        vt = np.array([J[m, 0] @ qd for m in range(N_LEGS)])
+        sliding = [m for m in range(N_LEGS) if slide[m] != 0.0]
+        if all(vt[m] * slide[m] < 0 for m in sliding):
+            return qd * sliding_speed / max(abs(vt[m]) for m in sliding)
+    raise AssertionError("no rates with the sliding feet against their friction")
+
+
+def _sliding(q, qd, mask, slide, v=None, qext=None):
+    qdd, forces = np.zeros(N_Q), np.zeros((N_LEGS, 2))
+    status = sliding_dynamics_k(
+        ROBOT.arrays,
+        q,
+        qd,
+        np.zeros(N_MOTORS) if v is None else v,
+        np.array(mask, dtype=np.bool_),
+        np.array(slide, dtype=float),
+        np.zeros(N_Q) if qext is None else qext,
+        qdd,
+        forces,
+    )
+    return status, qdd, forces
+
+
+def _energy(q, qd):
+    return kinetic_energy(ROBOT, q, qd) + potential_energy(ROBOT, q)
+
+
+def _energy_rate(q, qd, qdd, eps=1e-4):
+    """dE/dt along (qd, qdd): central differences with one Richardson step (O(eps^4))."""
+
+    def central(e):
+        hi = _energy(q + e * qd + 0.5 * e * e * qdd, qd + e * qdd)
+        lo = _energy(q - e * qd + 0.5 * e * e * qdd, qd - e * qdd)
+        return (hi - lo) / (2 * e)
+
+    return (4 * central(eps / 2) - central(eps)) / 3
+
+
+@pytest.mark.parametrize("sliding_legs", [(0,), (1, 2), (0, 1, 2, 3)])
+def test_a_sliding_foot_dissipates_mu_fn_vt(sliding_legs):
+    """The power balance: dE/dt = qd . Q (motors, their back EMF and damping) minus
+    mu F_n |v_t| summed over the sliding feet; the sticking feet do no work. E (with the
+    rotors) and its rate are computed from the energy alone, not from the dynamics' terms.
+    Measured: agreement to 2e-11 of the dissipated power (the finite differences'
+    round-off); asserted to 1e-9."""
+    rng = np.random.default_rng(3)
+    q = _pose()
+    mask = [True] * N_LEGS
+    slide = [(MU if m % 2 else -MU) if m in sliding_legs else 0.0 for m in range(N_LEGS)]
+    qd = _rates(q, mask, slide, rng)
+    v = rng.normal(scale=3.0, size=N_MOTORS)
+    status, qdd, forces = _sliding(q, qd, mask, slide, v=v)
+    assert status == STATUS_OK
+    J = foot_jacobians(ROBOT, q)
+    dissipated = 0.0
+    for m in sliding_legs:
+        fn, ft = forces[m, 1], forces[m, 0]
+        assert fn > 0.0
+        assert ft == pytest.approx(slide[m] * fn, rel=1e-15)
+        dissipated += MU * fn * abs(J[m, 0] @ qd)
+    applied = np.zeros(N_Q)
+    applied_force_k(ROBOT.arrays, qd, v, np.zeros(N_Q), applied)
+    rate = _energy_rate(q, qd, qdd)
+    assert rate - qd @ applied == pytest.approx(-dissipated, rel=1e-9, abs=0.0)
+
+
+def test_all_feet_sliding_the_centre_of_mass_obeys_coulomb():
+    """Closed form of a body sliding on Coulomb friction (a block: a_x = mu sigma (g + a_y)):
+    with every foot sliding the same way, only the ground's forces act on the centre of
+    mass besides gravity (the motors' torques are internal), so
+    m a_Gx = mu sigma sum F_n and m (a_Gy + g) = sum F_n. The CoM's acceleration comes from
+    the kinematics (second differences along the motion), not from the dynamics.
+    Measured: 3e-9 relative (the differences' round-off); asserted to 1e-7."""
+    rng = np.random.default_rng(5)
+    q = _pose()
+    mask = [True] * N_LEGS
+    slide = [-MU] * N_LEGS  # friction backwards: the robot slides forwards
+    qd = _rates(q, mask, slide, rng)
+    status, qdd, forces = _sliding(q, qd, mask, slide, v=rng.normal(scale=3.0, size=N_MOTORS))
+    assert status == STATUS_OK
+
+    def second_difference(e):
+        com = [center_of_mass(ROBOT, q + s * e * qd + 0.5 * (s * e) ** 2 * qdd) for s in (-1, 0, 1)]
+        return (com[2] - 2 * com[1] + com[0]) / e**2
+
+    a = (4 * second_difference(5e-4) - second_difference(1e-3)) / 3  # Richardson: O(e^4)
+    total_fn = forces[:, 1].sum()
+    mass = ROBOT.arrays.mtot
+    assert mass * (a[1] + G) == pytest.approx(total_fn, rel=1e-7)
+    assert a[0] == pytest.approx(-MU * (a[1] + G), rel=1e-7)
+
+
+def test_with_every_foot_sticking_the_sliding_kernel_is_the_reduced_one():
+    """No foot sliding: the sliding feet's kernel (KKT, elimination) and the reduced one
+    (constraint basis) give the same accelerations and forces; measured 1e-13 of the
+    scale, asserted to 1e-10."""
+    rng = np.random.default_rng(7)
+    q = _pose()
+    basis = null_space(foot_jacobians(ROBOT, q).reshape(2 * N_LEGS, N_Q))
+    qd = basis @ rng.normal(scale=0.3, size=basis.shape[1])
+    mask = np.ones(N_LEGS, dtype=np.bool_)
+    v = rng.normal(scale=3.0, size=N_MOTORS)
+    status, qdd, forces = _sliding(q, qd, mask, [0.0] * 4, v=v)
+    ref_qdd, ref_forces = np.zeros(N_Q), np.zeros((N_LEGS, 2))
+    reduced_dynamics_k(
+        ROBOT.arrays,
+        q,
+        qd,
+        v,
+        mask,
+        np.zeros(N_Q),
+        ref_qdd,
+        ref_forces,
+        True,
+        KNOWN_NOTHING,
+        dyn_work(),
+    )
+    assert status == STATUS_OK
+    np.testing.assert_allclose(qdd, ref_qdd, rtol=0, atol=1e-10 * np.abs(ref_qdd).max())
+    np.testing.assert_allclose(forces, ref_forces, rtol=0, atol=1e-10 * np.abs(ref_forces).max())
+
+
+def test_a_foot_pulled_up_is_released_exactly_at_its_normal_force():
+    """Closed form of a release by a pull P on sliding foot A along its own contact force
+    (the generalized force (J_y + slide J_x)^T P): on the ground, F_n(P) = F_n(0) - P
+    exactly; released (A free), A's normal acceleration is -s F_n(P), s > 0 the foot's
+    normal pivot, so it changes sign at the same P = F_n(0): the foot leaves the ground
+    exactly when the ground would have to pull (the complementarity of force and
+    acceleration). A sticking foot reaches the cone's edge before F_n = 0 unless F_t = 0,
+    so a release in a run comes from a sliding foot (or one without tangential force)."""
+    q = _pose()
+    qd = np.zeros(N_Q)
+    J = foot_jacobians(ROBOT, q)
+    slide = [-MU, 0.0, 0.0, 0.0]
+    on_ground = [True] * N_LEGS
+    free = [False, True, True, True]
+    _, _, f0 = _sliding(q, qd, on_ground, slide)
+    normal_force = f0[0, 1]
+    assert normal_force > 10.0
+    for factor, leaves in ((1 - 1e-6, False), (1 + 1e-6, True)):
+        pull = factor * normal_force
+        qext = (J[0, 1] + slide[0] * J[0, 0]) * pull
+        _, _, f_held = _sliding(q, qd, on_ground, slide, qext=qext)
+        assert f_held[0, 1] == pytest.approx(normal_force - pull, rel=1e-9, abs=1e-9)
+        _, qdd_free, _ = _sliding(q, qd, free, slide, qext=qext)
+        # the foot's acceleration at rest is J qdd (no velocity terms at qd = 0)
+        assert (J[0, 1] @ qdd_free > 0.0) == leaves
+
+
+def test_painleve_case_is_reported_not_solved():
+    """A foot sliding with friction so large that the normal row's pivot (the foot's inverse
+    mass along the normal with friction acting) is not positive: Painleve's paradox,
+    reported as STATUS_INCONSISTENT. Found by raising the friction factor of a sliding
+    foot of a leg leaning forward until the pivot changes sign."""
+    q = _pose()
+    qd = np.zeros(N_Q)
+    found = False
+    for factor in (1.0, 3.0, 10.0, 30.0, 100.0):
+        for sign in (-1.0, 1.0):
+            status, _, _ = _sliding(q, qd, [True] * 4, [sign * factor, 0, 0, 0])
+            found = found or status == STATUS_INCONSISTENT
+    assert found
+
+
+def _config(**simulation):
+    cfg = fq.load_config("paper")
+    return dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, **simulation))
+
+
+@pytest.fixture(scope="module")
+def pushed():
+    """The paper's weakest push onset (docs/stability.md): -20 N m for 0.15 s at 8.075 s.
+    Under strict (bilateral) contacts the native engine called it slipped on B; MuJoCo
+    walks on. With unilateral contacts foot B slides 3.2 mm and sticks again."""
+    return fq.simulate(
+        _config(), "fuzzy", duration=9.0, perturbations=[TorquePulse(8.075, 0.15, -20.0)]
+    )
+
+
+def test_the_weakest_push_slides_a_foot_that_sticks_again(pushed):
+    assert pushed.status == "ok"
+    started = pushed.events_of("sliding_started")
+    stopped = pushed.events_of("sliding_stopped")
+    assert [e["leg"] for e in started] == ["B"]
+    assert [e["leg"] for e in stopped] == ["B"]
+    assert 8.075 < started[0]["time"] < stopped[0]["time"] < 8.5
+    slip = stopped[0]["value"]
+    assert 1e-3 < slip < 5e-3  # measured 3.17 mm: below the 5 mm bound, so not slipped
+    # while it slides its recorded force is on the cone's edge and its height zero
+    t = pushed.t
+    sliding = (t > started[0]["time"] + 1e-3) & (t < stopped[0]["time"])
+    fn, ft = pushed.forces[sliding, 1, 1], pushed.forces[sliding, 1, 0]
+    assert sliding.sum() > 50
+    np.testing.assert_allclose(np.abs(ft), MU * fn, rtol=1e-12)
+    feet = pushed.feet[sliding, 1]
+    assert np.abs(feet[:, 1]).max() < 1e-12
+    # it slid the distance its event says, one way (x of the foot moves monotonically)
+    x = pushed.feet[(t > started[0]["time"] - 2e-3) & (t < stopped[0]["time"] + 2e-3), 1, 0]
+    assert abs(x[-1] - x[0]) == pytest.approx(slip, rel=1e-3)
+    assert np.all(np.diff(x) * np.sign(x[-1] - x[0]) >= -1e-12)
+
+
+def test_strict_contacts_keep_the_old_verdict_of_the_weakest_push():
+    r = fq.simulate(
+        _config(strict_contacts=True),
+        "fuzzy",
+        duration=9.0,
+        perturbations=[TorquePulse(8.075, 0.15, -20.0)],
+    )
+    assert r.status == "slipped"
+    assert r.events_of("failure")[0]["leg"] == "B"
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return fq.simulate(_config(), "fuzzy", duration=3.0)
+
+
+def test_a_landing_foot_bounces_and_lands_again_without_penetrating(nominal):
+    """At each touchdown the swing leg's voltages hold until the next sample; the ground
+    would have to pull on the landed foot until then (strict contacts: pulling_force
+    events), so the foot is released and lands again within the sample (measured 0.1-0.35
+    ms). The released foot never goes below the ground, and a foot in contact is never
+    pulled on at a sample."""
+    assert nominal.status == "ok"
+    released = nominal.events_of("foot_released")
+    relanded = nominal.events_of("foot_relanded")
+    touchdowns = nominal.events_of("touchdown")
+    assert len(released) == len(relanded) == len(touchdowns) == 3
+    for td, rel, land in zip(touchdowns, released, relanded):
+        assert td["leg"] == rel["leg"] == land["leg"]
+        assert td["time"] == rel["time"]
+        assert 0.0 < land["time"] - rel["time"] < 1e-3
+        assert land["value"] > 0.0
+    assert nominal.feet[:, :, 1].min() > -1e-12
+    in_contact = nominal.stance
+    assert np.nanmin(nominal.forces[:, :, 1][in_contact]) >= 0.0  # the last row: NaN
+
+
+def test_before_the_first_touchdown_the_run_is_the_bilateral_one_bit_for_bit(nominal):
+    """Until a foot first releases, unilateral and bilateral runs are the same arithmetic."""
+    strict = fq.simulate(_config(strict_contacts=True), "fuzzy", duration=3.0)
+    first = nominal.events_of("foot_released")[0]["time"]
+    before = nominal.t < first - 1e-3
+    assert before.sum() > 800
+    np.testing.assert_array_equal(nominal.q[before], strict.q[before])
+    # after it the two differ by the bounce alone: measured 1e-6 rad over 3 s
+    assert np.abs(nominal.q - strict.q).max() < 1e-5
