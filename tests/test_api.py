@@ -194,6 +194,7 @@ def test_public_names():
         "unreachable",
         "foot_lifted",
         "control_failed",
+        "contact_inconsistent",
     }
 
 

@@ -22,13 +22,14 @@ from fuzzyquad.model.dynamics import (
     applied_force_k,
     dyn_work,
     kinetic_energy,
+    mass_matrix,
     potential_energy,
     reduced_dynamics_k,
     sliding_dynamics_k,
 )
 from fuzzyquad.model.kinematics import center_of_mass, foot_jacobians
 from fuzzyquad.model.layout import N_LEGS, N_MOTORS, N_Q
-from fuzzyquad.sim.scenario import TorquePulse
+from fuzzyquad.sim.scenario import SensorNoise, TorquePulse
 
 ROBOT = fq.load_robot("paper")
 MU = ROBOT.contact.friction
@@ -216,8 +217,10 @@ def test_painleve_case_is_reported_not_solved():
     assert found
 
 
-def _config(**simulation):
-    cfg = fq.load_config("paper")
+def _config(preset="paper", **simulation):
+    """A preset with unilateral contacts (unless ``strict_contacts`` is given)."""
+    cfg = fq.load_config(preset)
+    simulation = {"strict_contacts": False, **simulation}
     return dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, **simulation))
 
 
@@ -300,3 +303,43 @@ def test_before_the_first_touchdown_the_run_is_the_bilateral_one_bit_for_bit(nom
     np.testing.assert_array_equal(nominal.q[before], strict.q[before])
     # after it the two differ by the bounce alone: measured 1e-6 rad over 3 s
     assert np.abs(nominal.q - strict.q).max() < 1e-5
+
+
+def test_a_controller_told_of_the_bounce_holds_the_foot_above_the_ground():
+    """contact_feedback: told that the landed foot left the ground, the controller drives
+    that leg as a swing leg towards its support angles and holds the foot 3-4 um above
+    the ground (the computed-torque loop's steady error), so it never lands again and the
+    run is foot_lifted 5 ms after the first touchdown (measured: A at 0.854 s). Untold
+    (the default) the controller keeps asking the ground for the foot's force and the
+    foot lands again within 0.35 ms."""
+    r = fq.simulate(_config(contact_feedback=True), "fuzzy", duration=1.0)
+    assert r.status == "foot_lifted"
+    failure = r.events_of("failure")[0]
+    assert failure["leg"] == "A" and failure["time"] == pytest.approx(0.854, abs=1e-9)
+    hover = r.feet[(r.t > 0.851) & (r.t < 0.854), 0, 1]
+    assert np.all((hover > 5e-7) & (hover < 1e-5))
+
+
+def test_the_rated_robot_meets_painleves_case_and_the_run_says_so():
+    """rated at 8% noise (seed 0), unilateral contacts: foot A reaches its cone at 0.074 s
+    and the sliding problem has no consistent solution. Checked independently with numpy
+    at the failing state: the Schur complement of the sliding foot's normal row (the three
+    other feet held) is negative with friction acting (measured -0.0174) and positive
+    without (0.1255): Painleve's case of the model, reported, not resolved by a guess."""
+    r = fq.simulate(_config("rated"), "fuzzy", 0.1, perturbations=[SensorNoise(0.08)], seed=0)
+    assert r.status == "contact_inconsistent"
+    slide = r.events_of("sliding_started")[0]
+    assert slide["leg"] == "A" and r.t[-1] == pytest.approx(0.074, abs=1e-9)
+    robot = fq.load_robot("rated")
+    q, mu, sign = r.q[-1], robot.contact.friction, slide["value"]
+    M = mass_matrix(robot, q, armature=True)
+    J = foot_jacobians(robot, q)
+    C = np.vstack([J[1], J[2], J[3], J[0, 1][None]])
+    D = np.vstack([J[1], J[2], J[3], (J[0, 1] + sign * mu * J[0, 0])[None]])
+
+    def pivot(C, D):
+        G = C @ np.linalg.solve(M, D.T)
+        return G[-1, -1] - G[-1, :-1] @ np.linalg.solve(G[:-1, :-1], G[:-1, -1])
+
+    assert pivot(C, D) < -0.01
+    assert pivot(C, C) > 0.1

@@ -39,7 +39,9 @@ ROUND_OFF = 1e-14
 def _limits():
     """The loop's limits of the paper preset (the finder reads none of them for heights)."""
     cfg = fq.load_config("paper")
-    return fq.sim.driver.limits_record(cfg, cfg.robot, fq.sim.driver._gait_plan(cfg.robot, cfg.gait))
+    return fq.sim.driver.limits_record(
+        cfg, cfg.robot, fq.sim.driver._gait_plan(cfg.robot, cfg.gait)
+    )
 
 
 def _falling(height: float, speed: float):

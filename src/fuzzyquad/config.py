@@ -267,12 +267,13 @@ class Simulation:
     max_rate : a generalized velocity above this (m/s or rad/s) ends the run as ``diverged``.
     strict_contacts : the native engine's ground holds every stance foot (bilateral
         contacts) and the window rules above on the pull and the cone decide
-        ``foot_lifted`` and ``slipped`` (the rule before unilateral contacts). Default
-        false: a foot whose normal force reaches zero is released, one at the edge of its
-        cone slides with Coulomb friction and sticks again when it stops, a released foot
-        lands again; a planned stance foot off the ground in more than ``violation_time``
-        of a ``violation_window`` is ``foot_lifted``, one that slid more than
-        ``slip_distance`` in its stance ``slipped`` (MuJoCo's rules).
+        ``foot_lifted`` and ``slipped``. Default true (the study's pages are computed with
+        it). False, unilateral contacts: a foot whose normal force reaches zero is
+        released, one at the edge of its cone slides with Coulomb friction and sticks
+        again when it stops, a released foot lands again (each located inside the
+        integration step); a planned stance foot off the ground in more than
+        ``violation_time`` of a ``violation_window`` is ``foot_lifted``, one that slid
+        more than ``slip_distance`` in its stance ``slipped`` (MuJoCo's rules).
     slip_distance : a stance foot's slip beyond this (m) in one stance is ``slipped``
         (native with unilateral contacts: the distances slid, summed; MuJoCo: the contact
         point's distance from its foothold). Default 5 mm.
@@ -291,7 +292,7 @@ class Simulation:
     impulse_time: float = 0.001
     max_rate: float = 100.0
     strict_controller: bool = False
-    strict_contacts: bool = False
+    strict_contacts: bool = True
     slip_distance: float = 0.005
     contact_feedback: bool = False
     pitch_bound: float = 0.5

@@ -545,9 +545,7 @@ def _stage_k(plant, q, qd, v, stance, external, qdd, forces, dyn_ws, sim_ws, kno
     With a foot sliding (``sim_ws.n_sliding``), the sliding feet's dynamics instead (it
     takes nothing from ``dyn_ws``)."""
     if sim_ws.n_sliding > 0:
-        status = sliding_dynamics_k(
-            plant, q, qd, v, stance, sim_ws.slide[:], external, qdd, forces
-        )
+        status = sliding_dynamics_k(plant, q, qd, v, stance, sim_ws.slide[:], external, qdd, forces)
     else:
         status = reduced_dynamics_k(
             plant, q, qd, v, stance, external, qdd, forces, True, known, dyn_ws
@@ -759,7 +757,7 @@ def _impact_k(plant, limits, state, events, t, sim_ws):
         if limits.strict_contacts or status != STATUS_OK:
             break
         allowed = plant.mtot * plant.g / n_stance * limits.impulse_time
-        worst, leg = -allowed, -1
+        worst, leg = -allowed, NO_LEG
         for m in range(N_LEGS):
             if mask[m] and impulses[m, 1] < worst:
                 worst, leg = impulses[m, 1], m
@@ -887,9 +885,7 @@ def _witness_k(plant, limits, q, qd, v, stance, external, leg, kind, dirs_of, dy
 
 
 @njit(error_model="numpy")
-def _locate_k(
-    plant, limits, state, stance, v, external, h, leg, kind, g_lo, g_hi, dyn_ws, sim_ws
-):
+def _locate_k(plant, limits, state, stance, v, external, h, leg, kind, g_lo, g_hi, dyn_ws, sim_ws):
     """The fraction of a step of ``h`` seconds from ``state`` at which the witness ``kind``
     of ``leg`` (:func:`_witness_k`) reaches zero, from its values ``g_lo`` at the step's
     start and ``g_hi <= 0`` at its end: the method of :func:`locate_touchdown_k`."""
@@ -1000,7 +996,7 @@ def _next_switch_k(plant, limits, state, stance, mask, v, external, h, swing, dy
     leg, ``swing``) below the ground (relanding). Each is confirmed at the step's end
     (a witness back above zero by then was a dip inside the step, and is let pass) and
     located by :func:`_locate_k`."""
-    first, first_leg, first_kind, first_sign = 2.0, -1, W_NONE, 0.0
+    first, first_leg, first_kind, first_sign = 2.0, NO_LEG, W_NONE, 0.0
     any_candidate = False
     for m in range(N_LEGS):
         contact = state.contact[m]
@@ -1139,7 +1135,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                 ):
                     state.armed = 1
                 hit = y <= 0.0 and (state.armed == 1 or y < -1e-4)
-            fraction, switch_leg, kind, sign = 2.0, -1, W_NONE, 0.0
+            fraction, switch_leg, kind, sign = 2.0, NO_LEG, W_NONE, 0.0
             if not limits.strict_contacts and attempt < MAX_SWITCHES - 1:
                 fraction, switch_leg, kind, sign = _next_switch_k(
                     plant, limits, state, stance, mask, v, external, remaining, leg, dyn_ws, sim_ws
@@ -1464,7 +1460,11 @@ def _unilateral_verdict_k(plant, limits, state, stance, events, k, t, sim_ws):
     too), a planned stance foot off the ground counted in the sliding window, its slip
     in this stance (the slides that ended, and the current one's distance) against
     ``slip_distance``. Returns ``(status, leg)``."""
-    normal, ratio, drift = sim_ws.contact_normal[:], sim_ws.contact_ratio[:], sim_ws.contact_drift[:]
+    normal, ratio, drift = (
+        sim_ws.contact_normal[:],
+        sim_ws.contact_ratio[:],
+        sim_ws.contact_drift[:],
+    )
     for m in range(N_LEGS):
         contact = state.contact[m]
         normal[m] = 1.0 if contact != CONTACT_FREE else 0.0
@@ -1822,9 +1822,10 @@ def external_contact_verdict_k(
             > limits.n_allowed
         ):
             return ST_LIFTED, m
-        if stance[m] and drift[m] > slip_distance:
+        slid = stance[m] and drift[m] > slip_distance
+        if slid:
             run_event_k(
-                events, state.open_event, SLOT_CONE + m, True, t, EV_FRICTION, m, ratio, MERGE_MAX
+                events, state.open_event, SLOT_CONE + m, slid, t, EV_FRICTION, m, ratio, MERGE_MAX
             )
             return ST_SLIPPED, m
     return ST_OK, -1

@@ -25,9 +25,22 @@ integration step and at every impact, and these rules decide when it ends the ru
   against the controller in the same sliding window, and more than ``violation_time``
   of them in ``violation_window`` is ``control_failed`` (the rule before physical
   verdicts).
+* **Unilateral contacts** (``simulation.strict_contacts = false``). The native ground
+  then no longer holds a foot: a foot whose normal force reaches zero is released (a
+  free body until it lands again), one whose ``|F_t|`` reaches ``mu F_n`` slides with
+  ``F_t = -mu F_n sign(v_t)`` and sticks again where its sliding velocity returns to
+  zero, each located inside the integration step like a touchdown. The rules are then
+  MuJoCo's: a planned stance foot off the ground in more than ``violation_time`` of
+  any ``violation_window`` is ``foot_lifted``; a stance foot that slid more than
+  ``slip_distance`` (default 5 mm, the slides of its stance summed) is ``slipped``; at a
+  touchdown a foot that the impact would pull on by more than the impulse bound above is
+  released (a smaller pull stays, absorbed by the foot's preload). A sliding contact
+  whose normal force has no consistent solution (Painleve's case) ends the run as
+  ``contact_inconsistent``.
 * **Numerics.** A non-finite state, a rate above ``max_rate`` or an inertia matrix that
   is not positive definite is ``diverged``.
-* **Motion.** The hip, the front hip or a knee below ``fall_height`` is ``fell``; a
+* **Motion.** The hip, the front hip or a knee below ``fall_height``, or the body pitched
+  beyond ``pitch_bound`` (default 0.5 rad), is ``fell``; a
   tracking error above ``tracking_bound`` is ``tracking_lost``; a plan out of the legs'
   reach is ``unreachable``.
 """
