@@ -285,13 +285,13 @@ def render(with_figures=True) -> str:
         f"to +{bm.mass.survived:.0%}): with unsaturated motors the controller simply asks for more voltage. "
         "A robot held to its 48 V rating is the `rated` preset of the actuator-limits work.",
         f"- Push: both survive more than the paper's 200-210 N m (fuzzy {fm.push.survived:.0f} N m, fixed "
-        f"gains {bm.push.survived:.0f} N m); what ends the larger pushes is a foot that the ground would have "
-        "to pull or hold beyond its cone within 30 ms of the push.",
+        f"gains {bm.push.survived:.0f} N m); the first failing pushes end {fm.push.reason} (fuzzy) and "
+        f"{bm.push.reason} (fixed gains), within 60 ms of the push's start.",
         f"- Noise: both fail far below the paper's 8% (fuzzy survives {fm.noise.survived:.2%}, fixed gains "
         f"{bm.noise.survived:.2%}): the noise enters the law multiplied by gains of order k1 k2. At the "
         f"first failing level the runs end {fm.noise.reason} (fuzzy) and {bm.noise.reason} (fixed gains): "
-        "the native engine's contacts are bilateral, and it ends a run whose stance foot it must hold "
-        "beyond the friction cone for more than 5 ms of 50 ms (on MuJoCo, where such a foot may slide, "
+        "on the native engine's rigid ground the noisy voltages make the feet slide and bounce, and a "
+        "landed foot that stays off for more than 5 ms of 50 ms ends the run (on MuJoCo's soft ground "
         "the paper's 8% walks: docs/scenarios.md). Neither controller filters its measurements; the "
         "paper's 'reduces the measurement noise' is not seen.",
         "",
@@ -320,19 +320,7 @@ def render(with_figures=True) -> str:
         f"+{bm.mass.survived:.0%} unlimited, and pushes of {rf.push.survived:.0f} and {rb.push.survived:.0f} "
         "N m. Both stay beyond the paper's +40% and 200 N m, and again the two controllers are within a "
         "few bisection steps of each other.",
-        (
-            f"- The noise margin is larger ({rf.noise.survived:.1%} and {rb.noise.survived:.1%}) for a reason "
-            "to keep in mind: the noise level is a fraction of the planned motion's RMS "
-            "(`fuzzyquad/sim/scenario.py`), and this gait moves half as fast, so the same level is a smaller "
-            "noise in radians."
-            if min(rf.noise.survived, rb.noise.survived)
-            > max(fm.noise.survived, bm.noise.survived) + fm.noise.tolerance
-            else f"- The noise margins ({rf.noise.survived:.2%} and {rb.noise.survived:.2%}) are within a bisection step "
-            f"or two of the unlimited robot's ({fm.noise.survived:.2%}, {bm.noise.survived:.2%}), although the "
-            "noise level is a fraction of the planned motion's RMS (`fuzzyquad/sim/scenario.py`) and this gait "
-            f"moves half as fast: what ends a noisy run is again a foot ({rf.noise.reason}; "
-            f"{rb.noise.reason}), not the rating."
-        ),
+        _rated_noise_sentence(fm, bm, rf, rb),
         "",
     ]
     L += render_phase_margins()
@@ -399,6 +387,8 @@ FIGURES = {
 
 # ------------------------------------------------------------------ push margins by phase
 PHASES = 16
+#: Levels checked below each bisection bracket (push_margin_by_phase's default).
+CHECKS = 4
 PHASE_COLUMNS = (
     "config",
     "controller",
@@ -428,7 +418,7 @@ def compute_phase_margins() -> None:
     rows = []
     for config in ("paper", "rated"):
         for ctrl in CONTROLLERS:
-            m = push_margin_by_phase(config, ctrl, phases=PHASES)
+            m = push_margin_by_phase(config, ctrl, phases=PHASES, checks=CHECKS)
             for p in m.points:
                 rows.append(
                     {
@@ -498,6 +488,36 @@ def phase_figure(rows) -> None:
     plt.close(fig)
 
 
+def _rated_noise_sentence(fm, bm, rf, rb) -> str:
+    """The rated robot's noise margins against the unlimited ones, in the words that fit."""
+    rated = (rf.noise.survived, rb.noise.survived)
+    paper = (fm.noise.survived, bm.noise.survived)
+    step = fm.noise.tolerance
+    head = (
+        f"- The noise margins ({rated[0]:.2%} and {rated[1]:.2%}, against {paper[0]:.2%} and "
+        f"{paper[1]:.2%} unlimited)"
+    )
+    why = (
+        f"what ends the first failing runs is a foot ({rf.noise.reason}; {rb.noise.reason}"
+        + (
+            ": a sliding foot without a consistent normal force on the rigid ground, Painleve's "
+            "case, which MuJoCo's soft contacts do not have"
+            if "contact_inconsistent" in rf.noise.reason + rb.noise.reason
+            else ""
+        )
+        + "), not the rating."
+    )
+    if min(rated) > max(paper) + step:
+        return (
+            f"{head} are larger, for a reason to keep in mind: the noise level is a fraction of the "
+            "planned motion's RMS (`fuzzyquad/sim/scenario.py`), and this gait moves half as fast, so "
+            "the same level is a smaller noise in radians."
+        )
+    if max(rated) < min(paper) - step:
+        return f"{head} are smaller, although the same level is a smaller noise in radians on this slower gait: {why}"
+    return f"{head} are within a bisection step or two of each other: {why}"
+
+
 def render_phase_margins() -> list[str]:
     """The section on the push margins over the gait cycle, from the committed table."""
     rows = read_phase_margins()
@@ -531,12 +551,19 @@ def render_phase_margins() -> list[str]:
                 for r in sel
                 if 200.0 <= r["threshold"] and r["failed"] is not None and r["failed"] <= 210.0
             ]
-            # a bracket [0, failed] narrower than the tolerance: the margin is below `failed`
-            shown = (
-                f"< {worst['failed']:.1f}"
-                if worst["threshold"] == 0.0
-                else f"{worst['threshold']:.1f}"
-            )
+            # a bracket [0, failed] narrower than the tolerance: the margin is below `failed`;
+            # a pocket (a checked level below the bracket failed): below that level
+            if not worst["monotone"]:
+                pocket = worst["threshold"] + worst["survived"] / (CHECKS + 1)
+                shown = (
+                    f"< {pocket:.1f} (pocket)"
+                    if worst["threshold"] == 0.0
+                    else f"{worst['threshold']:.1f}"
+                )
+            elif worst["threshold"] == 0.0:
+                shown = f"< {worst['failed']:.1f}"
+            else:
+                shown = f"{worst['threshold']:.1f}"
             L.append(
                 f"| {config} | {ctrl} | {shown} | {worst['onset']:.3f} | "
                 f"{'scenarios' if worst['sign'] > 0 else 'opposite'} | {min(plus):.1f}-{max(plus):.1f} | "
@@ -575,21 +602,33 @@ def _mujoco_at_the_worst_points(rows) -> list[str]:
     for config in ("paper", "rated"):
         sel = [r for r in rows if r["config"] == config and r["controller"] == "fuzzy"]
         worst = min(sel, key=lambda r: r["threshold"])
-        torque = worst["sign"] * worst["failed"]
+        level = (
+            worst["threshold"] + worst["survived"] / (CHECKS + 1)  # the pocket's failing level
+            if not worst["monotone"]
+            else worst["failed"]
+        )
+        torque = worst["sign"] * level
         pulse = fq.TorquePulse(worst["onset"], 0.15, torque)
-        run = fq.simulate(config, "fuzzy", worst["onset"] + 6.0, [pulse], engine="mujoco")
+        end = worst["onset"] + 6.0
+        native = fq.simulate(config, "fuzzy", end, [pulse])
+        run = fq.simulate(config, "fuzzy", end, [pulse], engine="mujoco")
         verdict = "walks on" if run.ok else f"ends {run.status} at t = {run.t[-1]:.3f} s"
         walked = walked or run.ok
+        pocket = (
+            f", below a bracket whose lower end {worst['survived']:.1f} N m walks (a pocket)"
+            if not worst["monotone"]
+            else ""
+        )
         out.append(
             f"- The weakest point's failing push on `{config}` ({torque:.1f} N m at "
-            f"{worst['onset']:.3f} s, which ends the native run {worst['reason']}): on MuJoCo, whose "
-            f"contacts let a foot slide or lift, the fuzzy-gain robot {verdict}."
+            f"{worst['onset']:.3f} s{pocket}, which ends the native run {native.status} at "
+            f"t = {native.t[-1]:.3f} s): on MuJoCo's soft contacts the fuzzy-gain robot {verdict}."
         )
     if walked:
         out.append(
-            "- The native engine's rigid contacts fail a foot it must hold beyond the cone for 5 ms "
-            "of 50 ms; where MuJoCo walks on, the weakest thresholds are a property of that rule as "
-            "much as of the robot (unilateral contacts in the native engine are the next step)."
+            "- Both engines' ground is unilateral and their rules are one; where MuJoCo walks on past "
+            "a native failure, the difference is the contact model's (rigid feet that slide or bounce "
+            "against soft ones that give), not the verdict's."
         )
     return out
 
@@ -655,12 +694,14 @@ def render_sweeps() -> list[str]:
         "`python docs/stability.py --import-sweeps DIR` copies their tables to `docs/data/` and their "
         "figures here). A case survives when its 20 s run ends `ok`.",
         "",
-        "**These tables predate the physical verdicts.** They were computed when a run also "
-        "failed as `control_failed` once the internal-force QP had no solution in more than 5 ms "
-        "of 50 ms; that rule is now the option `simulation.strict_controller = true`, and the "
-        "rows rerun with it give the same results (a test reruns some). Under the default rule "
-        "(the controller relaxes the tracking and the robot's motion decides) the noise study in "
-        "particular changes: rerun the sweeps to update them.",
+        "**These tables predate the physical verdicts.** They were computed on the bilateral "
+        "ground, when a run also failed as `control_failed` once the internal-force QP had no "
+        "solution in more than 5 ms of 50 ms; those rules are now the options "
+        "`simulation.strict_contacts = true` and `simulation.strict_controller = true`, and the "
+        "rows rerun with both give the same results (a test reruns some). Under the default "
+        "rules (unilateral contacts; the controller relaxes the tracking and the robot's motion "
+        "decides) the results change, the noise study in particular: rerun the sweeps to update "
+        "them.",
         "",
     ]
     # mass x push

@@ -323,8 +323,8 @@ def test_simulate_prints_a_summary_and_writes_nothing_by_default(tmp_path, monke
 
 def test_simulate_exit_codes(capsys):
     assert (
-        main(["simulate", "noise-8", "--duration", "0.5"]) == 1
-    )  # ends control_failed within 10 ms
+        main(["simulate", "noise-8", "--duration", "1.5"]) == 1
+    )  # ends foot_lifted at 0.867 s (guide.md, unilateral contacts)
     assert "run failed" in capsys.readouterr().err
     assert main(["simulate", "no-such-scenario"]) == 2
     assert "unknown 'no-such-scenario'" in capsys.readouterr().err

@@ -39,11 +39,13 @@ def _finite(result) -> None:
 
 
 def _stance_feet_on_the_ground(result) -> None:
-    """A stance foot is a constraint at floor level, its normal force positive (a walk that
-    stays ok never lets the ground pull)."""
+    """A stance foot is at floor level, never pulled on: its normal force is positive, or
+    zero at a sample that starts while a landed foot bounces (released by the swing's
+    voltages at its touchdown, it lands again within 0.35 ms; tests/test_contacts.py)."""
     feet_y = result.feet[:, :, 1][result.stance]
-    assert np.abs(feet_y).max() < 1e-6  # the Baumgarte-held contacts drift by ~1e-9 (measured)
-    assert (result.forces[:, :, 1][result.stance] > 0).all()
+    assert np.abs(feet_y).max() < 1e-6  # a bounce rises by ~1e-7 m (measured)
+    normal = result.forces[:, :, 1][result.stance]
+    assert (normal >= 0).all() and (normal > 0).mean() > 0.99
 
 
 @pytest.mark.parametrize("controller", ["fuzzy", "backstepping"])

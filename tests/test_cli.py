@@ -155,9 +155,10 @@ def test_poincare_json(capsys):
 
 
 def test_margin_json(capsys):
-    """The margins of fixed-gain backstepping, bracketed by bisection: mass +462.9% / +463.9%
-    (slipped at 11.157 s), push 285.2 / 289.1 N m (slipped at 3.024 s), noise 0.0195 /
-    0.0234 (slipped at 5.030 s), measured.
+    """The margins of fixed-gain backstepping, bracketed by bisection: mass +560.5% / +561.5%
+    (foot_lifted at 5.137 s), push 285.2 / 289.1 N m (slipped at 3.057 s), noise 0.0625 /
+    0.0664 (foot_lifted at 6.007 s), measured on the unilateral ground (on the bilateral
+    one: +462.9% / +463.9%, the same push bracket, noise 0.0195 / 0.0234, each slipped).
 
     Asserted exactly: a bisection on [0, bound] only halves intervals, so every point it
     tries is bound * k / 2**n, a binary fraction computed without round-off, and the runs are
@@ -172,9 +173,9 @@ def test_margin_json(capsys):
         for kind in ("mass", "push", "noise")
     }
     assert got == {
-        "mass": (10.0 * 474 / 1024, 10.0 * 475 / 1024, "slipped at t = 11.157 s"),
-        "push": (1000.0 * 73 / 256, 1000.0 * 74 / 256, "slipped at t = 3.024 s"),
-        "noise": (0.5 * 5 / 128, 0.5 * 3 / 64, "slipped at t = 5.030 s"),
+        "mass": (10.0 * 574 / 1024, 10.0 * 575 / 1024, "foot_lifted at t = 5.137 s"),
+        "push": (1000.0 * 73 / 256, 1000.0 * 74 / 256, "slipped at t = 3.057 s"),
+        "noise": (0.5 * 16 / 128, 0.5 * 17 / 128, "foot_lifted at t = 6.007 s"),
     }
     for kind in ("mass", "push", "noise"):  # each bracket within its search's tolerance
         m = res[kind]
@@ -185,8 +186,9 @@ def test_margin_of_one_quantity_by_phase_json(capsys):
     """``fuzzyquad margin --quantity push --phases N --json``: the margin, the quantity,
     one point per onset and sign (phase, survived, failed, reason), the worst phase,
     whether every point was monotone, and the run settings. One onset per cycle (the
-    third cycle's start), both signs: 195.3 N m with the scenarios' sign, 74.2 N m
-    against it (test_margins.py has the two-onset case)."""
+    third cycle's start), both signs: 210.9 N m with the scenarios' sign, 93.75 N m
+    against it (195.3 and 74.2 N m on the bilateral ground; test_margins.py has the
+    two-onset case)."""
     assert main(["margin", "--quantity", "push", "--phases", "1", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert {"margin", "quantity", "points", "worst_phase", "monotone"} <= set(res)
@@ -197,8 +199,8 @@ def test_margin_of_one_quantity_by_phase_json(capsys):
     assert [(p["phase"], p["sign"]) for p in res["points"]] == [(0.0, 1.0), (0.0, -1.0)]
     for p in res["points"]:
         assert {"phase", "survived", "failed", "reason"} <= set(p)
-    assert [p["survived"] for p in res["points"]] == [195.3125, 74.21875]
-    assert res["margin"] == 74.21875 and res["worst_phase"] == 0.0
+    assert [p["survived"] for p in res["points"]] == [210.9375, 93.75]
+    assert res["margin"] == 93.75 and res["worst_phase"] == 0.0
     assert main(["margin", "--quantity", "mass", "--phases", "4"]) == 2
     assert "--phases" in capsys.readouterr().err
     assert main(["margin", "--quantity", "push", "--phases", "0"]) == 2

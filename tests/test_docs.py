@@ -129,7 +129,8 @@ def test_the_committed_phase_margins_follow_the_model():
     docs/data/push-margin-by-phase.csv (about 2 minutes to recompute: python
     docs/stability.py --phase-margins); the worst point of each robot and controller,
     rerun now, survives its bracket's lower end and fails at its upper end for the
-    recorded reason."""
+    recorded reason; where it is a pocket (a level checked below the bracket failed), that
+    level fails and the one below it survives (0: no push)."""
     page = _page("stability")
     rows = page.read_phase_margins()
     assert len(rows) == 2 * 2 * 2 * page.PHASES  # presets x controllers x signs x onsets
@@ -148,6 +149,9 @@ def test_the_committed_phase_margins_follow_the_model():
             assert run(worst["survived"]).ok
             failed = run(worst["failed"])
             assert f"{failed.status} at t = {failed.t[-1]:.3f} s" == worst["reason"]
+            if not worst["monotone"]:
+                pocket = worst["threshold"] + worst["survived"] / (page.CHECKS + 1)
+                assert not run(pocket).ok and run(worst["threshold"]).ok
 
 
 def test_the_committed_sweep_tables_follow_the_model():
@@ -155,9 +159,9 @@ def test_the_committed_sweep_tables_follow_the_model():
     (hours of runs, not rerun here); a few of their rows, rerun now, give the same status
     and margins: the mass x push boundary of the rated fuzzy walk at +200%, a noise case
     where the seeds split, and the default membership setting's push margin. The tables
-    were computed before the controller's fallbacks became measurements, under the rule
-    that is now ``simulation.strict_controller = true`` (the page says so), so the rows
-    are rerun with it."""
+    were computed before the controller's fallbacks became measurements and before the
+    unilateral ground, under the rules that are now ``simulation.strict_controller`` and
+    ``simulation.strict_contacts`` (the page says so), so the rows are rerun with both."""
     from fuzzyquad.sweep import run_case
 
     page = _page("stability")
@@ -165,6 +169,7 @@ def test_the_committed_sweep_tables_follow_the_model():
     def rerun(name, row, measures):
         params = {k.removeprefix("param:"): v for k, v in row.items() if k.startswith("param:")}
         params["simulation.strict_controller"] = True
+        params["simulation.strict_contacts"] = True
         pert = {
             k.removeprefix("perturbation:"): v
             for k, v in row.items()

@@ -23,11 +23,16 @@ from fuzzyquad.model.layout import N_Q, SHANK_Q, THIGH_Q, same_model
 from fuzzyquad.sim import simulate
 
 REFERENCE = Path(__file__).parent / "data" / "nominal_before_speedup.npz"
+#: The bilateral ground: the golden file, the finer integration and the counts below were
+#: measured on it (on the unilateral default each touchdown also bounces, see
+#: tests/test_contacts.py; the shared model's equality is checked on both).
+STRICT = {"simulation.strict_contacts": True}
 
 
 @pytest.fixture(scope="module")
 def walks():
-    return {name: simulate("paper", name, 20.0) for name in ("fuzzy", "backstepping")}
+    cfg = fq.load_config("paper", STRICT)
+    return {name: simulate(cfg, name, 20.0) for name in ("fuzzy", "backstepping")}
 
 
 def test_nominal_walks_match_the_run_before_the_speedup(walks):
@@ -60,7 +65,7 @@ def test_nominal_walks_match_a_finer_integration(walks):
     classical RK4 before), rates to 2e-9 rad/s (measured 6.2e-10), the 23 touchdowns to
     3e-10 s (measured 9.6e-11)."""
     for name, r in walks.items():
-        ref = simulate(fq.load_config("paper", {"simulation.substeps": 16}), name, 20.0)
+        ref = simulate(fq.load_config("paper", {"simulation.substeps": 16, **STRICT}), name, 20.0)
         assert r.status == ref.status == "ok"
         np.testing.assert_allclose(r.q, ref.q, rtol=0, atol=1e-10, err_msg=f"{name} q")
         np.testing.assert_allclose(r.qd, ref.qd, rtol=0, atol=2e-9, err_msg=f"{name} qd")
@@ -120,7 +125,9 @@ def test_the_step_is_fourth_order():
     and the rates alike; a third-order one would give 8), bounds 13-19."""
 
     def run(steps):
-        return simulate(fq.load_config("paper", {"simulation.substeps": steps}), "fuzzy", 0.8)
+        return simulate(
+            fq.load_config("paper", {"simulation.substeps": steps, **STRICT}), "fuzzy", 0.8
+        )
 
     ref = run(32)
     err = {
@@ -307,14 +314,19 @@ def test_walks_with_and_without_the_shared_model_are_one(walks, monkeypatch):
     counts = _counting(monkeypatch)
     for name, r in walks.items():
         counts.clear()
-        shared = simulate("paper", name, 20.0)
+        shared = simulate(fq.load_config("paper", STRICT), name, 20.0)
         assert len(counts) == 6  # samples 0-20000 in calls of 4000
         assert _same_run(shared, r) and counts[-1] == 20000 - (len(counts) - 1)
+    unilateral = {name: simulate("paper", name, 20.0) for name in walks}
     monkeypatch.setattr(fq.sim.driver, "same_model", lambda a, b: False)
     for name, r in walks.items():
-        off = simulate("paper", name, 20.0)
+        off = simulate(fq.load_config("paper", STRICT), name, 20.0)
         assert counts[-1] == 0
         assert _same_run(off, r), name
+        # the unilateral default: a sample that starts with the landed foot still in the
+        # air (its bounce) does not share (the plant's contacts are not the controller's)
+        assert unilateral[name].events_of("foot_relanded")
+        assert _same_run(simulate("paper", name, 20.0), unilateral[name]), name
 
 
 def test_touchdowns_are_located_in_few_steps(walks, monkeypatch):
@@ -341,7 +353,7 @@ def test_touchdowns_are_located_in_few_steps(walks, monkeypatch):
     counts = _counting(monkeypatch, "touchdown_steps")
     for name, r in walks.items():
         counts.clear()
-        again = simulate("paper", name, 20.0, progress=True)
+        again = simulate(fq.load_config("paper", STRICT), name, 20.0, progress=True)
         assert _same_run(again, r)
         assert len(r.events_of("touchdown")) == 23
         steps = np.diff([0, *counts])
@@ -364,14 +376,15 @@ def test_noisy_rates_keep_the_plant_on_its_own_model(monkeypatch):
         return noise, sigma
 
     counts = _counting(monkeypatch)
-    clean = simulate("paper", "fuzzy", 2.0)
+    cfg = fq.load_config("paper", STRICT)  # every clean sample shares (no bounce)
+    clean = simulate(cfg, "fuzzy", 2.0)
     assert counts[-1] == 2000
     monkeypatch.setattr(fq.sim.driver, "_noise", rates_only)
     noisy = (fq.SensorNoise(0.05),)
-    allowed = simulate("paper", "fuzzy", 2.0, noisy)
+    allowed = simulate(cfg, "fuzzy", 2.0, noisy)
     assert counts[-1] == 0
     monkeypatch.setattr(fq.sim.driver, "same_model", lambda a, b: False)
-    off = simulate("paper", "fuzzy", 2.0, noisy)
+    off = simulate(cfg, "fuzzy", 2.0, noisy)
     assert allowed.status == off.status == "ok"
     assert np.abs(allowed.q - clean.q).max() > 1e-6  # the noise acted
     assert _same_run(allowed, off)

@@ -16,23 +16,24 @@ from fuzzyquad.stability.margins import perturbations_of
 def test_survives_names_its_reason():
     """+40% body mass: the run is ok and the perturbed gait's stride map has a fixed point
     with spectral radius 0.1702 (measured); a 300 N m push makes a foot slip or lift
-    within 30 ms of its start (measured: slipped at 3.016-3.027 s for 280-375 N m)."""
+    within 60 ms of its start (measured: slipped at 3.041-3.056 s for 280-375 N m; on the
+    bilateral ground 3.016-3.027 s)."""
     ok, reason = survives("paper", "fuzzy", "mass", 0.40)
     assert ok and "spectral radius 0.170" in reason
     ok, reason = survives("paper", "fuzzy", "push", 300.0)
     assert not ok and ("slipped" in reason or "foot_lifted" in reason)
-    assert float(reason.split("t = ")[1].split(" s")[0]) == pytest.approx(3.02, abs=0.02)
+    assert float(reason.split("t = ")[1].split(" s")[0]) == pytest.approx(3.05, abs=0.02)
 
 
 def test_bisection_brackets_the_boundary():
     """A coarse search (wide tolerances) brackets the boundaries a fine search finds
     (fuzzy, measured with the default tolerances: push 269.5 / 273.4 N m, noise
-    0.0195 / 0.0234); the mass search stops at a bound that survives."""
+    0.0625 / 0.0664); the mass search stops at a bound that survives."""
     m = margins(
         "paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=2
     )
     assert m.mass.bound_reached and m.mass.failed is None and m.mass.survived == 1.0
-    for found, boundary in ((m.push, 270.0), (m.noise, 0.021)):
+    for found, boundary in ((m.push, 270.0), (m.noise, 0.064)):
         assert not found.bound_reached
         assert found.failed - found.survived <= found.tolerance
         assert found.survived <= boundary <= found.failed
@@ -201,28 +202,28 @@ def test_report_verdicts_compare_the_margins_with_the_paper():
 
 def test_push_margins_over_the_gait_cycle_and_both_signs():
     """Two onsets (the third gait cycle's start, 6.8 s, and its middle, 8.5 s), both signs,
-    fuzzy gains on `paper`: the thresholds differ by phase and sign, 74 N m against the
-    scenarios' sign's 195-270 N m, so one onset and one sign overstate the margin.
+    fuzzy gains on `paper`: the thresholds differ by phase and sign, 94-125 N m against the
+    scenarios' sign's 211-289 N m, so one onset and one sign overstate the margin.
     Asserted exactly (measured): bisection on [0, 1000] tries binary fractions and the runs
     are deterministic. The worst point's bracket is rerun: it walks at its lower end and
     slips at its upper end."""
     m = fq.stability.push_margin_by_phase("paper", "fuzzy", phases=2, workers=2)
     got = {(p.phase, p.sign): (p.survived, p.failed) for p in m.points}
     assert got == {
-        (0.0, 1.0): (195.3125, 199.21875),
-        (0.5, 1.0): (269.53125, 273.4375),
-        (0.0, -1.0): (74.21875, 78.125),
-        (0.5, -1.0): (105.46875, 109.375),
+        (0.0, 1.0): (210.9375, 214.84375),
+        (0.5, 1.0): (289.0625, 292.96875),
+        (0.0, -1.0): (93.75, 97.65625),
+        (0.5, -1.0): (125.0, 128.90625),
     }
     assert m.monotone and all(p.threshold == p.survived for p in m.points)
-    assert m.margin == 74.21875 and (m.worst.phase, m.worst.sign, m.worst.onset) == (0.0, -1.0, 6.8)
+    assert m.margin == 93.75 and (m.worst.phase, m.worst.sign, m.worst.onset) == (0.0, -1.0, 6.8)
     end = m.worst.onset + m.after
     pulse = fq.TorquePulse(m.worst.onset, 0.15, -m.worst.survived)
     assert fq.simulate("paper", "fuzzy", end, [pulse]).ok
     pulse = fq.TorquePulse(m.worst.onset, 0.15, -m.worst.failed)
     failed = fq.simulate("paper", "fuzzy", end, [pulse])
     assert (
-        f"{failed.status} at t = {failed.t[-1]:.3f} s" == m.worst.reason == "slipped at t = 6.932 s"
+        f"{failed.status} at t = {failed.t[-1]:.3f} s" == m.worst.reason == "slipped at t = 6.950 s"
     )
     assert m.to_dict()["worst"]["sign"] == -1.0
 

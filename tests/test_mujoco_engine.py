@@ -101,14 +101,16 @@ def test_a_link_on_the_floor_is_a_fall_on_mujoco():
     hulls of the MJCF). 1 V motors with the fall height at 1 mm and every other criterion
     relaxed: the legs fold until a shank lies on the floor, 0.485 s (measured), while both
     hips are still 0.28 m and more up and every knee 4 cm or more: no height rule could
-    have called it, and the native engine, which has no hulls, calls it 5 ms later, when a
-    knee reaches the ground."""
+    have called it, and the native engine, which has no hulls, calls it 9 ms later (0.494 s),
+    when a knee reaches the ground. (Its slip bound is relaxed too: on the unilateral native
+    ground foot A slides past 5 mm at 0.466 s as the legs fold.)"""
     cfg = CFG.with_overrides(
         {
             "simulation.tracking_bound": 100.0,
             "simulation.violation_window": 1.0,
             "simulation.violation_time": 0.999,
             "simulation.fall_height": 0.001,
+            "simulation.slip_distance": 1.0,
         }
     )
     weak = CFG.robot.with_overrides({"motor.saturate": True, "motor.V_t": 1.0})

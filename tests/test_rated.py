@@ -54,26 +54,29 @@ def test_the_voltage_aware_controller_only_delays_the_end_of_a_saturated_gait():
     """The `paper` gait asks for up to 102 V. With the plant clipping at 48 V (measured,
     bounds two samples):
 
-    * unaware of the limit, the controller commands up to 1062.0 V, which the plant clips,
-      and a foot slides: ``slipped`` (leg B) at 0.702 s, with or without the strict rule;
-    * aware of it, the robot lasts until 5.735 s (``tracking_lost``), 5.139 s of it at the
+    * unaware of the limit, the controller commands up to 1414.8 V, which the plant clips,
+      and a foot leaves the ground: ``foot_lifted`` (leg C) at 0.705 s (``control_failed``
+      at 0.704 s with the strict rule; on the bilateral ground it was ``slipped``, B, 0.702 s,
+      at 1062.0 V);
+    * aware of it, the robot lasts until 5.735 s (``tracking_lost``), 5.137 s of it at the
       limit, 3.294 s of samples whose QP had no exact solution (the tracking relaxed);
     * with ``strict_controller`` the aware run is ``control_failed`` at 1.256 s, as before
       physical verdicts: the limiter active for 98 ms (bound 5 ms), 48 V on six motors
-      (1.040 s at the limit), below it on hip C (46.02 V) and hip A (41.34 V). (That the
+      (1.038 s at the limit), below it on hip C (46.02 V) and hip A (41.34 V). (That the
       QP's own solution keeps within the box, before control_k's final clamp, is not
       visible in a record where the limit binds.)"""
     saturated = fq.load_config("paper", overrides={"motor.saturate": True})
     aware_cfg = saturated.with_overrides({"control.voltage_aware": True})
     unaware = fq.simulate(saturated, "fuzzy", 8.0)
-    assert unaware.status == "slipped" and unaware.t[-1] == pytest.approx(0.702, abs=0.002)
-    assert np.abs(unaware.voltages).max() == pytest.approx(1062.0, abs=0.1)
+    assert unaware.status == "foot_lifted" and unaware.t[-1] == pytest.approx(0.705, abs=0.002)
+    assert unaware.events_of("failure")[0]["leg"] == "C"
+    assert np.abs(unaware.voltages).max() == pytest.approx(1414.8, abs=0.1)
     strict_unaware = saturated.with_overrides({"simulation.strict_controller": True})
-    assert fq.simulate(strict_unaware, "fuzzy", 8.0).status == "slipped"
+    assert fq.simulate(strict_unaware, "fuzzy", 8.0).status == "control_failed"
     aware = fq.simulate(aware_cfg, "fuzzy", 8.0)
     s = aware.summary()
     assert aware.status == "tracking_lost" and aware.t[-1] == pytest.approx(5.735, abs=0.002)
-    assert s["time_at_voltage_limit_s"] == pytest.approx(5.139, abs=0.002)
+    assert s["time_at_voltage_limit_s"] == pytest.approx(5.137, abs=0.002)
     assert s["qp_infeasible_s"] == pytest.approx(3.294, abs=0.002)
     assert np.abs(aware.voltages).max() == 48.0
     strict = fq.simulate(
@@ -85,7 +88,7 @@ def test_the_voltage_aware_controller_only_delays_the_end_of_a_saturated_gait():
     assert strict.summary()["actuator_limited_s"] == pytest.approx(0.098, abs=0.005)
     peaks = np.abs(strict.voltages).max(axis=0)  # hip A, knee A, hip B, ... knee D
     np.testing.assert_allclose(peaks, [41.342, 48, 48, 48, 46.021, 48, 48, 48], atol=1e-3)
-    assert strict.summary()["time_at_voltage_limit_s"] == pytest.approx(1.040, abs=0.002)
+    assert strict.summary()["time_at_voltage_limit_s"] == pytest.approx(1.038, abs=0.002)
 
 
 def _search():
@@ -189,11 +192,13 @@ def test_a_ground_the_controller_cannot_meet_is_not_blamed_on_the_rating():
     down, whatever the voltages: the voltage-aware controller must report that as a QP
     without an exact solution (the ground's, not time at the voltage limit). Before the
     cause was checked, 63 ms of this run counted as actuator_limited. By default the
-    robot then fails by what it does (``foot_lifted``, leg A, at 0.068 s, measured); with
-    ``strict_controller`` it is ``control_failed`` after 5 ms."""
+    robot then fails by what it does: feet A, B and C leave the ground at 0.060 s and D,
+    alone, starts to slide into Painleve's case (``contact_inconsistent``; on the bilateral
+    ground ``foot_lifted``, A, 0.068 s); with ``strict_controller`` it is
+    ``control_failed`` after 5 ms."""
     cfg = fq.load_config("rated", overrides={"control.min_normal_force": 200.0})
     r = fq.simulate(cfg, "fuzzy", 2.0)
-    assert r.status == "foot_lifted" and r.t[-1] == pytest.approx(0.068, abs=1e-12)
+    assert r.status == "contact_inconsistent" and r.t[-1] == pytest.approx(0.060, abs=1e-12)
     assert r.summary()["actuator_limited_s"] == 0.0
     assert r.events_of("qp_infeasible") and not r.events_of("actuator_limited")
     strict = fq.simulate(cfg.with_overrides({"simulation.strict_controller": True}), "fuzzy", 2.0)

@@ -42,13 +42,14 @@ def test_reproduce_exits_0_with_failing_runs_and_lists_them(report):
     """The documented behaviour (cli's docstring, docs/cli.md): runs that end with a failure
     status are results of the study, listed, and the command exits 0. Measured: of the quick
     report's 18 runs, the four at 8% sensor noise (noise-8, baseline-noise-8, each with both
-    controllers) end slipped (a stance foot held outside its cone by the native engine's
-    bilateral contacts, 40 ms into the walk), the other 14 are ok."""
+    controllers) end foot_lifted (a landed foot that bounces and does not come back within
+    5 ms, at 0.867 s, after hundreds of slides; on the bilateral ground they were slipped
+    at 40 ms), the other 14 are ok."""
     out, res, code, printed = report
     failing = {k: s["status"] for k, s in res["scenarios"].items() if s["status"] != "ok"}
     assert code == 0
     assert failing == {
-        f"paper/{name}/{controller}": "slipped"
+        f"paper/{name}/{controller}": "foot_lifted"
         for name in ("noise-8", "baseline-noise-8")
         for controller in ("fuzzy", "backstepping")
     }

@@ -16,7 +16,10 @@ from fuzzyquad.sim.scenario import MassChange, SensorNoise, TorquePulse
 
 @pytest.fixture(scope="module")
 def cfg():
-    return load_config("paper")
+    """The paper's robot on the bilateral ground (``strict_contacts``): the figures below
+    were measured on it and its window rules are what the failure tests provoke; the
+    unilateral ground, the default, is tested in tests/test_contacts.py."""
+    return load_config("paper", overrides={"simulation.strict_contacts": True})
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,9 @@ from fuzzyquad.sim.status import (
 
 @pytest.fixture(scope="module")
 def cfg():
-    return fq.load_config("paper")
+    """The bilateral ground (``strict_contacts``), whose window and impulse rules these tests
+    provoke; the unilateral ground's are in tests/test_contacts.py."""
+    return fq.load_config("paper", overrides={"simulation.strict_contacts": True})
 
 
 def violating_samples(r):

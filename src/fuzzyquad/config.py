@@ -267,8 +267,8 @@ class Simulation:
     max_rate : a generalized velocity above this (m/s or rad/s) ends the run as ``diverged``.
     strict_contacts : the native engine's ground holds every stance foot (bilateral
         contacts) and the window rules above on the pull and the cone decide
-        ``foot_lifted`` and ``slipped``. Default true (the study's pages are computed with
-        it). False, unilateral contacts: a foot whose normal force reaches zero is
+        ``foot_lifted`` and ``slipped`` (the rule before unilateral contacts). Default
+        false, unilateral contacts: a foot whose normal force reaches zero is
         released, one at the edge of its cone slides with Coulomb friction and sticks
         again when it stops, a released foot lands again (each located inside the
         integration step); a planned stance foot off the ground in more than
@@ -292,7 +292,7 @@ class Simulation:
     impulse_time: float = 0.001
     max_rate: float = 100.0
     strict_controller: bool = False
-    strict_contacts: bool = True
+    strict_contacts: bool = False
     slip_distance: float = 0.005
     contact_feedback: bool = False
     pitch_bound: float = 0.5

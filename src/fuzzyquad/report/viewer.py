@@ -45,7 +45,7 @@ function draw(i) {
     cx.lineWidth = 4; cx.strokeStyle = D.failed && i === D.t.length - 1 ? '#f00' : colors[m];
     cx.beginPath(); cx.moveTo(X(hip[0]), Y(hip[1])); cx.lineTo(X(knee[0]), Y(knee[1])); cx.lineTo(X(foot[0]), Y(foot[1])); cx.stroke();
     const f = D.forces[i][m];
-    if (D.stance[i][m]) {
+    if (D.stance[i][m] && f[0] !== null && f[1] !== null) {
       cx.lineWidth = 2; cx.strokeStyle = '#080';
       cx.beginPath(); cx.moveTo(X(foot[0]), Y(foot[1])); cx.lineTo(X(foot[0]) + f[0] * 0.25, Y(foot[1]) - f[1] * 0.25); cx.stroke();
     }
@@ -95,13 +95,14 @@ def _frames(result, fps: float) -> dict:
             ]
         )
 
-    def clean(a):
-        return [None if not np.isfinite(x) else round(float(x), 5) for x in a]
+    def clean(a, digits=5):
+        # JSON has no NaN: a sample without a value (the last one's forces) is null
+        return [None if not np.isfinite(x) else round(float(x), digits) for x in a]
 
     return {
         "t": [round(float(x), 4) for x in result.t[idx]],
         "points": pts,
-        "forces": np.round(result.forces[idx], 2).tolist(),
+        "forces": [[clean(foot, 2) for foot in row] for row in result.forces[idx]],
         "stance": result.stance[idx].astype(int).tolist(),
         "zmp": clean(result.zmp[idx]),
         "support": [clean(s) for s in result.support[idx]],

@@ -1113,6 +1113,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
         sim_ws.sample_fn_min[m] = np.inf
         sim_ws.sample_ratio_max[m] = 0.0
     worst = STATUS_OK
+    at_start = True  # no step taken yet: a switch at fraction 0 changes the sample's start
     for s in range(limits.substeps):
         t_sub = t0 + s * h
         remaining = h
@@ -1120,7 +1121,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             status = rkn4_step_k(
                 plant, state.q[:], state.qd[:], v, mask, external, remaining, dyn_ws, sim_ws
             )
-            if s == 0 and attempt == 0:
+            if at_start:  # the forces of the contacts the sample starts with, after switches
                 _keep_start_k(sim_ws)
             worst = max(worst, status)
             if status == STATUS_INCONSISTENT:
@@ -1142,6 +1143,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                 )
             if not hit and kind == W_NONE:
                 _accept_step_k(state, sim_ws)
+                at_start = False
                 break
             hi = 2.0
             if hit:
@@ -1167,6 +1169,7 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
                     ),
                 )
                 _accept_step_k(state, sim_ws)
+                at_start = False
             t_event = t_sub + hi * remaining
             if hit:
                 touchdown_k(plant, gait, limits, state, stance, events, t_event, leg, sim_ws)
@@ -1269,8 +1272,20 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
         ctrl_ws,
         dyn_ws,
     )
-    # bit for bit the plant's at state.q, state.qd (the same kernels on equal inputs)
-    shared = exact and rates_exact and sim_ws.share_model == 1 and status != CTRL_SINGULAR
+    # bit for bit the plant's at state.q, state.qd (the same kernels on equal inputs), when
+    # the controller's stance is the plant's contact set with no foot sliding
+    same_contacts = True
+    for m in range(N_LEGS):
+        contact = state.contact[m]
+        same_contacts = same_contacts and contact != CONTACT_SLIDE
+        same_contacts = same_contacts and (contact == CONTACT_STICK) == stance[m]
+    shared = (
+        exact
+        and rates_exact
+        and same_contacts
+        and sim_ws.share_model == 1
+        and status != CTRL_SINGULAR
+    )
     sim_ws.model_of = MODEL_STATE if shared else MODEL_UNKNOWN
     if status == CTRL_SINGULAR:
         _fill_k(sim_ws.voltages[:], 0.0)
@@ -1547,9 +1562,13 @@ def _failing_state_dynamics_k(plant, state, stance, external, qdd, forces, sim_w
     for i in range(N_Q):
         q[i] = state.q[i]
         qd[i] = state.qd[i]
-    mask = np.empty(N_LEGS, dtype=np.bool_)  # the plant's contacts (sliding ones held)
-    for m in range(N_LEGS):
-        mask[m] = state.contact[m] != CONTACT_FREE
+    mask = np.empty(N_LEGS, dtype=np.bool_)  # the plant's contacts
+    n_sliding = _contact_mask_k(state, mask, sim_ws)
+    if n_sliding > 0:
+        sliding_dynamics_k(
+            plant, q, qd, sim_ws.voltages[:], mask, sim_ws.slide[:], external, qdd, forces
+        )
+        return
     forward_dynamics_k(
         plant,
         q,

@@ -1,9 +1,11 @@
 """Run statuses, event kinds and the rules that turn violations into a verdict.
 
-A run is ``ok`` only if it stayed physically plausible throughout. The contacts of the
-native engine are bilateral constraints, so the ground *can* pull on a foot or hold it
-beyond its friction cone; the loop checks this at every stage of every accepted
-integration step and at every impact, and these rules decide when it ends the run:
+A run is ``ok`` only if it stayed physically plausible throughout. By default the native
+engine's ground is unilateral (the rules under **Unilateral contacts** below, MuJoCo's
+too). With ``simulation.strict_contacts = true`` its contacts are bilateral constraints,
+so the ground *can* pull on a foot or hold it beyond its friction cone; the loop then
+checks this at every stage of every accepted integration step and at every impact, and
+these rules decide when it ends the run:
 
 * **Sliding window on the feet.** A sample counts against a stance foot when, at any of
   its integration stages, the ground pulls on it (``F_n < 0``) or holds it outside the
@@ -25,8 +27,8 @@ integration step and at every impact, and these rules decide when it ends the ru
   against the controller in the same sliding window, and more than ``violation_time``
   of them in ``violation_window`` is ``control_failed`` (the rule before physical
   verdicts).
-* **Unilateral contacts** (``simulation.strict_contacts = false``). The native ground
-  then no longer holds a foot: a foot whose normal force reaches zero is released (a
+* **Unilateral contacts** (the default, ``simulation.strict_contacts = false``). The
+  native ground does not hold a foot: a foot whose normal force reaches zero is released (a
   free body until it lands again), one whose ``|F_t|`` reaches ``mu F_n`` slides with
   ``F_t = -mu F_n sign(v_t)`` and sticks again where its sliding velocity returns to
   zero, each located inside the integration step like a touchdown. The rules are then
