@@ -552,3 +552,40 @@ def test_cli_page_is_generated_from_the_parser():
                 assert f"`{option}`" in section, (name, option)
     for code in cli.EXIT_CODES:
         assert f"\n| {code} | " in sections[-1]
+
+
+def test_margin_of_noise_over_seeds_json(capsys, monkeypatch):
+    """``fuzzyquad margin --quantity noise --seeds N --json``: one point per seed (seed,
+    survived, failed, reason), the margin the asked fraction of them survive, its Wilson
+    interval and the settings. A stand-in plant whose seed s fails above 0.01 (s + 1), so
+    that the keys and the choice are checked, not the model (test_margins.py checks the
+    search; test_margin_json the model)."""
+    import importlib
+
+    margins_module = importlib.import_module("fuzzyquad.stability.margins")
+
+    class Run:
+        def __init__(self, ok, t):
+            self.ok, self.status, self.t = ok, "ok" if ok else "slipped", np.array([t])
+
+    def fake(cfg, controller, duration, perturbations=(), seed=0):
+        level = perturbations[0].level if perturbations else 0.0
+        return Run(level <= 0.01 * (seed + 1), duration)
+
+    monkeypatch.setattr(margins_module, "simulate", fake)
+    argv = ["margin", "--quantity", "noise", "--seeds", "4", "--fraction", "0.75", "--json"]
+    assert main(argv) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert {"margin", "quantity", "points", "monotone", "seeds", "fraction", "interval"} <= set(res)
+    assert [p["seed"] for p in res["points"]] == [0, 1, 2, 3]
+    assert all({"seed", "survived", "failed", "reason"} <= set(p) for p in res["points"])
+    assert res["margin"] == res["points"][1]["threshold"] and res["survivors"] == 3
+    assert res["quantity"] == "noise" and res["fraction"] == 0.75 and res["monotone"] is True
+    assert main(["margin", "--quantity", "noise", "--seeds", "2"]) == 0  # the text form
+    text = capsys.readouterr().out
+    assert "seed 1: survives" in text and "2 of 2 seeds survive it (at least 0.9 asked" in text
+    assert main(["margin", "--quantity", "push", "--seeds", "4"]) == 2
+    assert "--seeds" in capsys.readouterr().err
+    assert main(["margin", "--quantity", "noise", "--fraction", "0.5"]) == 2
+    assert "--fraction" in capsys.readouterr().err
+    assert main(["margin", "--quantity", "noise", "--seeds", "3", "--fraction", "1.5"]) == 2

@@ -154,6 +154,29 @@ def test_the_committed_phase_margins_follow_the_model():
                 assert not run(pocket).ok and run(worst["threshold"]).ok
 
 
+def test_the_sensitivity_page_follows_its_table_and_the_model():
+    """docs/sensitivity.md is rendered from docs/data/sensitivity.csv (a quarter of an hour
+    of runs: python docs/sensitivity.py); the page is the table's, every variant and
+    result is in the table, and a row of each kind, rerun now, gives the recorded result:
+    a scenario on each engine under a changed parameter and a margin whose variant moves
+    it (the noise margin with the window 2/20 ms, a cheap one)."""
+    page = _page("sensitivity")
+    rows = page.read()
+    assert (DOCS / "sensitivity.md").read_text() == page.render()
+    assert len(rows) == len(page._tasks())
+    assert {
+        tuple(r[c] for c in ("engine", "variant", "controller", "result")) for r in rows
+    } == set(page._tasks())
+    by = {tuple(r[c] for c in ("engine", "variant", "controller", "result")): r for r in rows}
+    for key in (
+        ("native", "mu 0.6", "fuzzy", "scenario:push-210"),
+        ("mujoco", "impratio x0.5", "backstepping", "scenario:noise-8"),
+        ("native", "window 2/20 ms", "fuzzy", "margin:noise"),
+    ):
+        _, _, _, _, status, value, reason = page._task(key)
+        assert (status, value, reason) == (by[key]["status"], by[key]["value"], by[key]["reason"])
+
+
 def test_the_committed_sweep_tables_follow_the_model():
     """docs/stability.md's sweep section is rendered from the studies' tables in docs/data
     (hours of runs, not rerun here); a few of their rows, rerun now, give the same status

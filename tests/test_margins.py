@@ -257,3 +257,40 @@ def test_a_level_that_fails_below_the_bracket_is_reported(monkeypatch):
         fq.stability.push_margin_by_phase("paper", "fuzzy", phases=0)
     with pytest.raises(fq.InputError, match="signs"):
         fq.stability.push_margin_by_phase("paper", "fuzzy", signs=(2.0,))
+
+
+def test_noise_margin_over_seeds_is_the_fraction_of_them_and_its_wilson_interval(monkeypatch):
+    """A stand-in plant whose seed s fails noise above 0.01 (s + 1): with ten seeds the
+    thresholds are 0.01..0.10 to the tolerance; fraction 0.9 takes the ninth largest
+    (seed 1's, about 0.02: nine seeds reach it), fraction 1 the smallest (seed 0's), and
+    the survivors' share comes with the Wilson interval of 9 in 10 (0.596, 0.982) and of
+    10 in 10 (0.722, 1.0) at 95%."""
+    import importlib
+
+    margins_module = importlib.import_module("fuzzyquad.stability.margins")
+
+    class Run:
+        def __init__(self, ok, t):
+            self.ok, self.status, self.t = ok, "ok" if ok else "foot_lifted", np.array([t])
+
+    def fake(cfg, controller, duration, perturbations=(), seed=0):
+        level = perturbations[0].level if perturbations else 0.0
+        return Run(level <= 0.01 * (seed + 1), duration)
+
+    monkeypatch.setattr(margins_module, "simulate", fake)
+    m = fq.stability.noise_margin_by_seed("paper", "fuzzy", seeds=10, tolerance=1e-3, checks=2)
+    assert [p.seed for p in m.points] == list(range(10)) and m.monotone
+    for p in m.points:
+        assert p.survived <= 0.01 * (p.seed + 1) < p.failed <= p.survived + 1e-3
+        assert p.reason == "foot_lifted at t = 20.000 s"
+    assert m.margin == m.points[1].threshold and m.survivors == 9 and m.seeds == 10
+    assert m.interval == pytest.approx((0.5958, 0.9821), abs=1e-4)
+    every = fq.stability.noise_margin_by_seed(
+        "paper", "fuzzy", seeds=10, fraction=1.0, tolerance=1e-3, checks=0
+    )
+    assert every.margin == every.points[0].threshold and every.survivors == 10
+    assert every.interval == pytest.approx((0.7225, 1.0), abs=1e-4)
+    assert every.to_dict()["points"][3]["seed"] == 3
+    for bad in ({"seeds": 0}, {"fraction": 1.5}, {"fraction": 0.0}, {"confidence": 1.0}):
+        with pytest.raises(fq.InputError, match=next(iter(bad))):
+            fq.stability.noise_margin_by_seed("paper", "fuzzy", **bad)

@@ -51,6 +51,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import sys
 
 import numpy as np
@@ -416,7 +417,7 @@ def _margin_duration(args) -> float:
 
 def cmd_margin(args) -> dict:
     from .config import load_config
-    from .stability import margin, margins, push_margin_by_phase
+    from .stability import margin, margins, noise_margin_by_seed, push_margin_by_phase
 
     cfg = load_config(args.config)
     verbose = not args.json or args.verbose
@@ -460,6 +461,42 @@ def cmd_margin(args) -> dict:
             "bound": m.bound,
             "evaluations": m.evaluations,
         }
+    if args.seeds is not None:
+        sm = noise_margin_by_seed(
+            cfg,
+            args.controller,
+            seeds=args.seeds,
+            fraction=args.fraction,
+            duration=_margin_duration(args),
+            workers=args.workers,
+        )
+        return {
+            **settings,
+            "margin": sm.margin,
+            "unit": sm.unit,
+            "points": [
+                {
+                    "seed": p.seed,
+                    "survived": p.survived,
+                    "failed": p.failed,
+                    "reason": p.reason,
+                    "monotone": p.monotone,
+                    "threshold": p.threshold,
+                }
+                for p in sm.points
+            ],
+            "worst_phase": None,
+            "monotone": sm.monotone,
+            "seeds": sm.seeds,
+            "fraction": sm.fraction,
+            "survivors": sm.survivors,
+            "interval": list(sm.interval),
+            "confidence": sm.confidence,
+            "duration_s": sm.duration,
+            "tolerance": sm.tolerance,
+            "bound": sm.bound,
+            "evaluations": sm.evaluations,
+        }
     one = margin(
         cfg, args.controller, args.quantity, duration=_margin_duration(args), verbose=verbose
     )
@@ -486,8 +523,20 @@ def _print_margin(res: dict) -> None:
             f"{res['margin']} {res['unit']}"
         )
         for p in res["points"]:
-            where = "" if p["phase"] is None else f"phase {p['phase']:.4f} sign {p['sign']:+.0f}: "
+            if "seed" in p:
+                where = f"seed {p['seed']}: "
+            else:
+                where = (
+                    "" if p["phase"] is None else f"phase {p['phase']:.4f} sign {p['sign']:+.0f}: "
+                )
             print(f"  {where}survives {p['survived']}, fails {p['failed']} ({p['reason']})")
+        if "seeds" in res:
+            low, high = res["interval"]
+            print(
+                f"  {res['survivors']} of {res['seeds']} seeds survive it (at least "
+                f"{res['fraction']:g} asked; {res['confidence']:.0%} Wilson interval "
+                f"{low:.3f}-{high:.3f}); monotone: {res['monotone']}"
+            )
         if res["worst_phase"] is not None:
             print(f"  worst phase {res['worst_phase']:.4f}; monotone: {res['monotone']}")
         return
@@ -819,6 +868,19 @@ def _check_inputs(args) -> None:
             Path(args.output).with_suffix(".gif") if args.command == "animate" else args.output
         )
         _check_output_file("--output", args.output, written)
+    if args.command == "margin" and (args.seeds is not None or args.fraction is not None):
+        if args.quantity != "noise" or args.seeds is None:
+            raise InputError(
+                "--seeds: needs --quantity noise (seeds are the noise's realizations)"
+                if args.seeds is not None
+                else "--fraction: needs --seeds N (the share of the seeds the margin holds for)"
+            )
+        if not 1 <= args.seeds <= 10_000:
+            raise InputError(f"--seeds: expected an integer 1..10000, got {args.seeds}")
+        if args.fraction is None:
+            args.fraction = 0.9
+        if not (math.isfinite(args.fraction) and 0.0 < args.fraction <= 1.0):
+            raise InputError(f"--fraction: expected a share in (0, 1], got {args.fraction}")
     if args.command == "margin" and args.phases is not None:
         if args.quantity != "push":
             raise InputError("--phases: needs --quantity push (onsets are a push's)")
@@ -1086,6 +1148,21 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="with --quantity push: N onsets over the third gait cycle, both signs, runs to 6 s "
         "after each onset (1..256)",
+    )
+    margin.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --quantity noise: bisect each of seeds 0..N-1 and take the largest level "
+        "that --fraction of them survive, with its Wilson interval (1..10000)",
+    )
+    margin.add_argument(
+        "--fraction",
+        type=float,
+        default=None,
+        metavar="F",
+        help="with --seeds: the share of the seeds the margin holds for, in (0, 1] (default 0.9)",
     )
     margin.add_argument("--workers", type=int, default=None, metavar="N", help=_WORKERS_HELP)
     _json_option(margin, "the margins")

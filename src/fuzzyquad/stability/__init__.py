@@ -10,10 +10,14 @@ from .margins import (
     Margins,
     PhaseMargin,
     PhasePoint,
+    SeedMargin,
+    SeedPoint,
     margin,
     margins,
+    noise_margin_by_seed,
     push_margin_by_phase,
     survives,
+    wilson_interval,
 )
 from .poincare import (
     PoincareAnalysis,
@@ -40,6 +44,10 @@ __all__ = [
     "push_margin_by_phase",
     "PhaseMargin",
     "PhasePoint",
+    "noise_margin_by_seed",
+    "SeedMargin",
+    "SeedPoint",
+    "wilson_interval",
     "Margin",
     "Margins",
 ]

@@ -51,6 +51,10 @@ __all__ = [
     "PhasePoint",
     "PhaseMargin",
     "push_margin_by_phase",
+    "SeedPoint",
+    "SeedMargin",
+    "noise_margin_by_seed",
+    "wilson_interval",
 ]
 
 KINDS = ("mass", "push", "noise")
@@ -379,6 +383,30 @@ def margins(
     return Margins(controller, label, *found)
 
 
+def _bracket(trial, bound: float, tolerance: float, checks: int):
+    """Bisection on ``[0, bound]`` of a ``trial(level) -> (ok, reason)`` that is assumed to
+    survive at 0, then ``checks`` levels evenly spaced below the bracket, lowest first.
+    Returns ``(survived, failed, reason, monotone, threshold)``: the bracket (``failed``
+    None when the bound survives), why ``failed`` failed, False when a checked level
+    failed, and the largest checked level below the first that failed (else
+    ``survived``)."""
+    ok, reason = trial(bound)
+    if ok:
+        return bound, None, reason, True, bound
+    lo, hi = 0.0, bound
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        ok, why = trial(mid)
+        if ok:
+            lo = mid
+        else:
+            hi, reason = mid, why
+    for k in range(1, checks + 1):
+        if not trial(lo * k / (checks + 1))[0]:
+            return lo, hi, reason, False, lo * (k - 1) / (checks + 1)
+    return lo, hi, reason, True, lo
+
+
 @dataclass(frozen=True)
 class PhasePoint:
     """One onset and sign of :func:`push_margin_by_phase`.
@@ -509,25 +537,7 @@ def push_margin_by_phase(
             run = simulate(cfg, controller, onset + after, pulse)
             return run.ok, f"{run.status} at t = {run.t[-1]:.3f} s"
 
-        ok, reason = trial(bound)
-        if ok:
-            return PhasePoint(phase, onset, sign, bound, None, reason, True, bound)
-        lo, hi = 0.0, bound
-        while hi - lo > tolerance:
-            mid = 0.5 * (lo + hi)
-            ok, why = trial(mid)
-            if ok:
-                lo = mid
-            else:
-                hi, reason = mid, why
-        threshold, monotone = lo, True
-        for k in range(1, checks + 1):  # the levels below the bracket, lowest first
-            level = lo * k / (checks + 1)
-            if not trial(level)[0]:
-                previous = lo * (k - 1) / (checks + 1)
-                threshold, monotone = previous, False
-                break
-        return PhasePoint(phase, onset, sign, lo, hi, reason, monotone, threshold)
+        return PhasePoint(phase, onset, sign, *_bracket(trial, bound, tolerance, checks))
 
     # level 0 is assumed to survive by the bisection: the unperturbed walk must
     if not simulate(cfg, controller, max(onset for _, onset, _ in grid) + after).ok:
@@ -546,6 +556,162 @@ def push_margin_by_phase(
         after,
         points,
         worst,
+        all(pt.monotone for pt in points),
+        sum(counts) + 1,
+    )
+
+
+def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (Wilson 1927), via scipy's
+    :meth:`scipy.stats.binomtest` ``proportion_ci(method="wilson")``."""
+    from scipy.stats import binomtest
+
+    if trials < 1:
+        raise InputError(f"trials: expected at least 1, got {trials!r}")
+    ci = binomtest(int(successes), int(trials)).proportion_ci(
+        confidence_level=confidence, method="wilson"
+    )
+    return float(ci.low), float(ci.high)
+
+
+@dataclass(frozen=True)
+class SeedPoint:
+    """One noise seed of :func:`noise_margin_by_seed`: its bisection bracket (``failed``
+    None when the bound survived), why ``failed`` failed, ``monotone`` and ``threshold``
+    as in :class:`PhasePoint`."""
+
+    seed: int
+    survived: float
+    failed: float | None
+    reason: str
+    monotone: bool
+    threshold: float
+
+
+@dataclass(frozen=True)
+class SeedMargin:
+    """The noise margin over seeds: the largest level that at least ``fraction`` of the
+    seeds survive, every level checked below each seed's threshold.
+
+    ``margin`` is that level (a seed's ``threshold``), ``survivors`` how many seeds
+    survive it and ``interval`` the Wilson interval of their share at ``confidence``;
+    ``points`` hold every seed's threshold and the reason of its failure.
+    """
+
+    controller: str
+    config: str
+    margin: float
+    fraction: float
+    survivors: int
+    seeds: int
+    interval: tuple[float, float]
+    confidence: float
+    tolerance: float
+    bound: float
+    duration: float
+    points: tuple[SeedPoint, ...]
+    monotone: bool
+    evaluations: int
+    unit: str = "level"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def noise_margin_by_seed(
+    config="paper",
+    controller="fuzzy",
+    *,
+    seeds: int = 20,
+    fraction: float = 0.9,
+    confidence: float = 0.95,
+    tolerance: float = TOLERANCES["noise"],
+    bound: float = BOUNDS["noise"],
+    duration: float = 20.0,
+    checks: int = 4,
+    workers: int | None = None,
+) -> SeedMargin:
+    """The noise margin over ``seeds`` realizations of the measurement noise.
+
+    Each seed's threshold is bracketed by bisection on ``[0, bound]`` to ``tolerance``
+    (a run of ``duration`` seconds survives when it ends ``ok``), with ``checks`` levels
+    below the bracket run as well (a failure among them is reported, as in
+    :func:`push_margin_by_phase`). The margin is the largest threshold that at least
+    ``fraction`` of the seeds reach: every seed counted survives every level checked up
+    to it. The share of the seeds that survive it comes with its Wilson interval.
+
+    Parameters
+    ----------
+    config : Config, preset name or TOML path
+    controller : "fuzzy" or "backstepping"
+    seeds : int
+        Seeds 0 .. seeds - 1 (at least 1).
+    fraction : float
+        Share of the seeds the margin must hold for, in (0, 1]; default 0.9 (1: every seed).
+    confidence : float
+        Of the Wilson interval, in (0, 1).
+    tolerance, bound : float
+        The bracket's width and the search bound (noise level).
+    duration : float
+        Seconds of each run.
+    checks : int
+        Levels checked below each bracket for monotonicity (0: none).
+    workers : int, optional
+        Threads running the seeds (default: the usable cores); the result does not depend
+        on it.
+
+    Returns
+    -------
+    SeedMargin
+    """
+    cfg = resolve_config(config)
+    _controller(controller)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or not 1 <= seeds <= 10_000:
+        raise InputError(f"seeds: expected an integer 1..10000, got {seeds!r}")
+    fraction = _value("fraction", fraction, positive=True)
+    if fraction > 1.0:
+        raise InputError(f"fraction: expected a share in (0, 1], got {fraction!r}")
+    confidence = _value("confidence", confidence, positive=True)
+    if confidence >= 1.0:
+        raise InputError(f"confidence: expected a level in (0, 1), got {confidence!r}")
+    if isinstance(checks, bool) or not isinstance(checks, int) or checks < 0:
+        raise InputError(f"checks: expected an integer >= 0, got {checks!r}")
+    tolerance = _value("tolerance", tolerance, positive=True)
+    bound = _value("bound", bound, positive=True)
+    duration = _value("duration", duration, positive=True)
+    workers = check_workers(workers)
+    counts = [0] * seeds
+
+    def point(seed):
+        def trial(level):
+            counts[seed] += 1
+            noise = [SensorNoise(level)] if level > 0 else []
+            run = simulate(cfg, controller, duration, noise, seed)
+            return run.ok, f"{run.status} at t = {run.t[-1]:.3f} s"
+
+        return SeedPoint(seed, *_bracket(trial, bound, tolerance, checks))
+
+    if not simulate(cfg, controller, duration).ok:
+        raise AnalysisError(f"the unperturbed walk does not last {duration:g} s")
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        points = tuple(pool.map(point, range(seeds)))
+    ranked = sorted((pt.threshold for pt in points), reverse=True)
+    margin = ranked[max(math.ceil(fraction * seeds - 1e-9), 1) - 1]
+    survivors = sum(1 for pt in points if pt.threshold >= margin)
+    label = cfg.robot.source if isinstance(config, Config) else str(config)
+    return SeedMargin(
+        controller,
+        label,
+        margin,
+        fraction,
+        survivors,
+        seeds,
+        wilson_interval(survivors, seeds, confidence),
+        confidence,
+        tolerance,
+        bound,
+        duration,
+        points,
         all(pt.monotone for pt in points),
         sum(counts) + 1,
     )

@@ -15,22 +15,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import InputError
+from ..stability.margins import wilson_interval  # one definition, the margins' (a lower layer)
 from .run import read_record, read_rows
 
 __all__ = ["SweepTable", "load_sweep", "wilson_interval", "Cell"]
-
-
-def wilson_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
-    """The Wilson score interval of a binomial proportion (Wilson 1927), via scipy's
-    :meth:`scipy.stats.binomtest` ``proportion_ci(method="wilson")``."""
-    from scipy.stats import binomtest
-
-    if trials < 1:
-        raise InputError(f"trials: expected at least 1, got {trials!r}")
-    ci = binomtest(int(successes), int(trials)).proportion_ci(
-        confidence_level=confidence, method="wilson"
-    )
-    return float(ci.low), float(ci.high)
 
 
 @dataclass(frozen=True)
