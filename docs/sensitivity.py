@@ -251,7 +251,10 @@ def render() -> str:
     for name, what, _ in NATIVE[1:]:
         parts = []
         if changed_statuses[name]:
-            parts.append(f"{len(changed_statuses[name])} scenario statuses change")
+            n = len(changed_statuses[name])
+            parts.append(
+                f"{n} scenario status{'es' if n > 1 else ''} change{'s' if n == 1 else ''}"
+            )
         for q, c, d, v, reason in changed_margins.get(name, []):
             parts.append(
                 f"the {q} margin of {c} moves from {_fmt_margin(q, d)} to {_fmt_margin(q, v)} "
@@ -262,7 +265,11 @@ def render() -> str:
         n = len(mj_changes[name])
         lines.append(
             f"- MuJoCo, {what}: "
-            + (f"{n} scenario statuses change." if n else "no scenario status changes.")
+            + (
+                f"{n} scenario status{'es' if n > 1 else ''} change{'s' if n == 1 else ''}."
+                if n
+                else "no scenario status changes."
+            )
         )
     stable = [
         f"{q} ({c})"

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 import fuzzyquad as fq
+from fuzzyquad.report.html import margin_claims
 from fuzzyquad.report.paper import PAPER_EIGENVALUES, PAPER_MARGINS
 from fuzzyquad.stability import StrideMap, analyze, margins, return_map
 
@@ -103,17 +104,6 @@ def figures(an, runs):
     fig.tight_layout()
     fig.savefig(folder / "stability_zmp.png", dpi=90)
     plt.close(fig)
-
-
-def _verdict(ours_survived, ours_failed, paper_value, paper_says):
-    """Does our margin agree with a claim of the paper that ``paper_value`` survives (or fails)?"""
-    if paper_value is None:
-        return "not comparable"
-    if paper_says == "survives":
-        ok = ours_survived is not None and ours_survived >= paper_value
-    else:
-        ok = ours_failed is not None and ours_failed <= paper_value
-    return "reproduced" if ok else "not reproduced"
 
 
 def render(with_figures=True) -> str:
@@ -236,29 +226,46 @@ def render(with_figures=True) -> str:
         "Bisection to 0.01 (mass), 5 N m (push), 0.005 (noise), on the `paper` preset (motors "
         "unsaturated: the voltages are not limited to 48 V).",
         "",
-        "| controller | quantity | survived | failed | reason at the failing value | the paper's claim: verdict |",
+        "| controller | quantity | survived | failed | reason at the failing value | the paper's |",
         "| --- | --- | ---: | ---: | --- | --- |",
     ]
-    claims = []
     for ctrl in CONTROLLERS:
         m = found[ctrl]
         for kind in ("mass", "push", "noise"):
             g = getattr(m, kind)
             ps, pf = PAPER_MARGINS[ctrl][kind]
-            verdicts = []
-            if ps is not None:
-                verdicts.append(
-                    f"survives {ps:g}: {_verdict(g.survived, g.failed, ps, 'survives')}"
-                )
-            if pf is not None:
-                verdicts.append(f"fails {pf:g}: {_verdict(g.survived, g.failed, pf, 'fails')}")
-            verdict = "; ".join(verdicts) or "not comparable"
+            paper = "; ".join(
+                ([f"survives {ps:g}"] if ps is not None else [])
+                + ([f"fails {pf:g}"] if pf is not None else [])
+            )
             failed = "none up to the bound" if g.bound_reached else f"{g.failed:.4g}"
             survived = "-" if g.survived is None else f"{g.survived:.4g}"
             L.append(
-                f"| {ctrl} | {kind} ({g.unit}) | {survived} | {failed} | {g.reason} | {verdict} |"
+                f"| {ctrl} | {kind} ({g.unit}) | {survived} | {failed} | {g.reason} | {paper} |"
             )
-            claims.append((ctrl, kind, g, ps, pf))
+
+    def as_dict(m):
+        return {
+            kind: {
+                "survived": getattr(m, kind).survived,
+                "failed": getattr(m, kind).failed,
+                "bound_reached": getattr(m, kind).bound_reached,
+                "reason": getattr(m, kind).reason,
+            }
+            for kind in ("mass", "push", "noise")
+        }
+
+    L += [
+        "",
+        "The paper's claims, each scored on what it says: a threshold claim is reproduced only if "
+        "our threshold lies between its two values, a comparative one only if the comparison holds "
+        "(`fuzzyquad.report.html.margin_claims`, the report's too):",
+        "",
+        "| claim | verdict | ours |",
+        "| --- | --- | --- |",
+    ]
+    for c in margin_claims(as_dict(found["fuzzy"]), as_dict(found["backstepping"])):
+        L.append(f"| {c['claim']} | {c['verdict']} | {c['why']} |")
     fm, bm = found["fuzzy"], found["backstepping"]
     better = [
         k
@@ -324,6 +331,7 @@ def render(with_figures=True) -> str:
         "",
     ]
     L += render_phase_margins()
+    L += render_seed_margins()
     L += [
         "## Figures",
         "",
@@ -633,6 +641,109 @@ def _mujoco_at_the_worst_points(rows) -> list[str]:
     return out
 
 
+# ------------------------------------------------------------------ noise margins by seed
+SEEDS = 20
+FRACTION = 0.9
+SEED_COLUMNS = (
+    "config",
+    "controller",
+    "seed",
+    "survived",
+    "failed",
+    "threshold",
+    "monotone",
+    "reason",
+)
+
+
+def _seed_csv():
+    return HERE / "data" / "noise-margin-by-seed.csv"
+
+
+def compute_seed_margins() -> None:
+    """docs/data/noise-margin-by-seed.csv: each seed's noise threshold, both presets and
+    controllers (about 5 minutes on 2 cores)."""
+    import csv
+
+    from fuzzyquad.stability import noise_margin_by_seed
+
+    rows = []
+    for config in ("paper", "rated"):
+        for ctrl in CONTROLLERS:
+            m = noise_margin_by_seed(config, ctrl, seeds=SEEDS, fraction=FRACTION)
+            for p in m.points:
+                rows.append(
+                    {
+                        "config": config,
+                        "controller": ctrl,
+                        "seed": p.seed,
+                        "survived": p.survived,
+                        "failed": "" if p.failed is None else p.failed,
+                        "threshold": p.threshold,
+                        "monotone": p.monotone,
+                        "reason": p.reason,
+                    }
+                )
+    with open(_seed_csv(), "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=SEED_COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def read_seed_margins() -> list[dict]:
+    import csv
+
+    with open(_seed_csv(), newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        r["seed"] = int(r["seed"])
+        for key in ("survived", "threshold"):
+            r[key] = float(r[key])
+        r["failed"] = None if r["failed"] == "" else float(r["failed"])
+        r["monotone"] = r["monotone"] == "True"
+    return rows
+
+
+def render_seed_margins() -> list[str]:
+    """The section on the noise margins over seeds, from the committed table."""
+    import math
+
+    from fuzzyquad.stability import wilson_interval
+
+    rows = read_seed_margins()
+    L = [
+        "## Noise margins over seeds",
+        "",
+        f"The noise margins above come from one seed. Here each of seeds 0-{SEEDS - 1} has its own "
+        "threshold, bracketed by bisection with four levels checked below each bracket "
+        "(`fq.stability.noise_margin_by_seed`, `fuzzyquad margin --quantity noise --seeds 20`), and "
+        f"the margin is the largest level that at least {FRACTION:.0%} of the seeds survive, with the "
+        "95% Wilson interval of the survivors' share. The table is "
+        "`docs/data/noise-margin-by-seed.csv` (`python docs/stability.py --seed-margins` recomputes "
+        "it, about 5 minutes; a test reruns a seed).",
+        "",
+        "| robot | controller | margin | survivors | Wilson 95% | seed thresholds | seed 0 | "
+        "non-monotone seeds | failures at the thresholds |",
+        "| --- | --- | ---: | ---: | --- | --- | ---: | ---: | --- |",
+    ]
+    for config in ("paper", "rated"):
+        for ctrl in CONTROLLERS:
+            sel = [r for r in rows if r["config"] == config and r["controller"] == ctrl]
+            ranked = sorted((r["threshold"] for r in sel), reverse=True)
+            margin = ranked[max(math.ceil(FRACTION * len(sel) - 1e-9), 1) - 1]
+            survivors = sum(1 for r in sel if r["threshold"] >= margin)
+            low, high = wilson_interval(survivors, len(sel))
+            kinds = sorted({r["reason"].split(" at ")[0] for r in sel})
+            seed0 = next(r["threshold"] for r in sel if r["seed"] == 0)
+            L.append(
+                f"| {config} | {ctrl} | {margin:.2%} | {survivors} of {len(sel)} | "
+                f"{low:.2f}-{high:.2f} | {min(ranked):.2%}-{max(ranked):.2%} | {seed0:.2%} | "
+                f"{sum(not r['monotone'] for r in sel)} | {', '.join(kinds)} |"
+            )
+    L.append("")
+    return L
+
+
 def _sweep_csv(name):
     return HERE / "data" / f"sweep-{name}.csv"
 
@@ -871,10 +982,14 @@ def main(argv=None) -> None:
     if argv[:1] == ["--phase-margins"]:
         compute_phase_margins()
         argv = argv[1:]
+    if argv[:1] == ["--seed-margins"]:
+        compute_seed_margins()
+        argv = argv[1:]
     if argv[:1] == ["--import-sweeps"]:
         if len(argv) < 2:
             sys.exit(
-                "usage: python docs/stability.py [--phase-margins] [--import-sweeps FOLDER] [OUT.md]"
+                "usage: python docs/stability.py [--phase-margins] [--seed-margins] "
+                "[--import-sweeps FOLDER] [OUT.md]"
             )
         import_sweeps(argv[1])
         argv = argv[2:]

@@ -154,6 +154,34 @@ def test_the_committed_phase_margins_follow_the_model():
                 assert not run(pocket).ok and run(worst["threshold"]).ok
 
 
+def test_the_committed_seed_margins_follow_the_model():
+    """docs/stability.md's noise margins over seeds come from
+    docs/data/noise-margin-by-seed.csv (about 5 minutes: python docs/stability.py
+    --seed-margins); every preset, controller and seed is there, and the seed that sets
+    each margin, rerun now, survives its bracket's lower end and fails at its upper end
+    for the recorded reason."""
+    import math
+
+    page = _page("stability")
+    rows = page.read_seed_margins()
+    assert len(rows) == 2 * 2 * page.SEEDS
+    for config in ("paper", "rated"):
+        for ctrl in ("fuzzy", "backstepping"):
+            sel = [r for r in rows if r["config"] == config and r["controller"] == ctrl]
+            assert sorted(r["seed"] for r in sel) == list(range(page.SEEDS))
+    # one rerun per robot (the fuzzy gains): the seed at the margin
+    for config in ("paper", "rated"):
+        sel = [r for r in rows if r["config"] == config and r["controller"] == "fuzzy"]
+        ranked = sorted(sel, key=lambda r: r["threshold"], reverse=True)
+        at = ranked[max(math.ceil(page.FRACTION * len(sel) - 1e-9), 1) - 1]
+        if not at["monotone"] or at["failed"] is None:
+            continue
+        ok = fq.simulate(config, "fuzzy", 20.0, [fq.SensorNoise(at["survived"])], at["seed"])
+        assert ok.ok, (config, at)
+        failed = fq.simulate(config, "fuzzy", 20.0, [fq.SensorNoise(at["failed"])], at["seed"])
+        assert f"{failed.status} at t = {failed.t[-1]:.3f} s" == at["reason"]
+
+
 def test_the_sensitivity_page_follows_its_table_and_the_model():
     """docs/sensitivity.md is rendered from docs/data/sensitivity.csv (a quarter of an hour
     of runs: python docs/sensitivity.py); the page is the table's, every variant and

@@ -145,10 +145,10 @@ def test_bad_input_names_the_argument():
 
 
 def test_report_verdicts_when_even_zero_fails():
-    """A margin whose unperturbed run already fails (survived None) is still reported: the
-    paper's survival claims are not reproduced, and its failure claims (fuzzy at +42% and
-    210 N m, fixed gains at +10%, 50 N m and 8% noise) are not comparable, not "reproduced"
-    because 0 lies below the paper's failing value."""
+    """A margin whose unperturbed run already fails (survived None) says nothing about
+    where a perturbation breaks the gait: every claim that rests on it is not comparable
+    (not "reproduced" because 0 lies below the paper's failing value), and the claim that
+    follows from the construction stays "consistent, not a test"."""
     from fuzzyquad.report.html import verdicts
 
     bad = {
@@ -156,48 +156,59 @@ def test_report_verdicts_when_even_zero_fails():
         for k in ("mass", "push", "noise")
     }
     out = verdicts({"poincare": {}, "margins": {"paper/fuzzy": bad, "paper/backstepping": bad}})
-    by_claim = {v["claim"]: v["verdict"] for v in out}
-    assert len(by_claim) == len(out) == 8
-    for claim, verdict in by_claim.items():
-        expected = "not comparable" if " fail" in claim else "not reproduced"
-        assert verdict == expected, claim
-    assert all("fell at t = 1 s" in v["why"] for v in out if v["verdict"] == "not comparable")
+    assert len(out) == 6
+    assert out[0]["verdict"] == "consistent, not a test"
+    assert [v["verdict"] for v in out[1:]] == ["not comparable"] * 5
+    assert all("fell at t = 1 s" in v["why"] for v in out[1:])
 
 
-def test_report_verdicts_compare_the_margins_with_the_paper():
-    """Margins on both sides of the paper's (Sect. 6.1: fuzzy survives +40% and fails at
-    +42% body mass; fixed gains fail at +10%): each claim's verdict follows from ours."""
+def test_report_verdicts_score_each_claim_on_what_it_says():
+    """Threshold claims (fuzzy survives +40% and fails at +42%; 200 and 210 N m) are
+    reproduced only if our bracket lies between the two values; comparative claims (fixed
+    gains fail at +10% and 50 N m where fuzzy survives +40% and 200 N m; at 8% noise fuzzy
+    walks where fixed gains fail) only if both sides hold."""
     from fuzzyquad.report.html import verdicts
 
     def margin(survived, failed, bound=False):
         return {"survived": survived, "failed": failed, "bound_reached": bound, "reason": "fell"}
 
+    def scored(fuzzy, fixed):
+        out = verdicts(
+            {"poincare": {}, "margins": {"paper/fuzzy": fuzzy, "paper/backstepping": fixed}}
+        )
+        return {v["claim"]: v["verdict"] for v in out}
+
     fuzzy = {
-        "mass": margin(0.50, 0.52),
-        "push": margin(150.0, 160.0),
+        "mass": margin(0.405, 0.415),  # between +40% and +42%
+        "push": margin(150.0, 160.0),  # below 200: neither survives 200 nor lies between
         "noise": margin(0.2, None, bound=True),
     }
     fixed = {
         "mass": margin(0.05, 0.07),
-        "push": margin(80.0, 90.0),
+        "push": margin(40.0, 45.0),
         "noise": margin(0.2, None, bound=True),
     }
-    out = {
-        v["claim"]: v["verdict"]
-        for v in verdicts(
-            {"poincare": {}, "margins": {"paper/fuzzy": fuzzy, "paper/backstepping": fixed}}
-        )
-    }
-    assert out == {
-        "Fuzzy survives 40% (mass).": "reproduced",  # 0.50 >= 0.40
-        "Fuzzy fails at 42% (mass).": "not reproduced",  # ours fails at 0.52 only
-        "Fixed gains fail at 10% (mass).": "reproduced",  # 0.07 <= 0.10
-        "Fuzzy survives 200 N m (push).": "not reproduced",  # 150 < 200
-        "Fuzzy fails at 210 N m (push).": "reproduced",  # 160 <= 210
-        "Fixed gains fail at 50 N m (push).": "not reproduced",
-        "Fuzzy survives 8% (noise).": "reproduced",
-        "Fixed gains fail at 8% (noise).": "not reproduced",  # survives up to the search bound
-    }
+    assert (
+        scored(fuzzy, fixed)
+        == {
+            "Without perturbations the two controllers perform almost the same.": "consistent, not a test",
+            "Fuzzy survives 40% and fails at 42% (mass): the threshold lies between.": "reproduced",
+            "Fixed gains fail at 10% where fuzzy survives 40% (mass).": "reproduced",
+            "Fuzzy survives 200 N m and fails at 210 N m (push): the threshold lies between.": "not reproduced",
+            "Fixed gains fail at 50 N m where fuzzy survives 200 N m (push).": "not reproduced",  # 150 < 200
+            "At 8% noise fuzzy walks where fixed gains fail (noise).": "not reproduced",  # fixed survive
+        }
+    )
+    # a threshold above the paper's pair is not between it, though "survives 40%" holds
+    fuzzy["mass"] = margin(0.50, 0.52)
+    fixed["noise"] = margin(0.06, 0.07)
+    out = scored(fuzzy, fixed)
+    assert (
+        out["Fuzzy survives 40% and fails at 42% (mass): the threshold lies between."]
+        == "not reproduced"
+    )
+    assert out["Fixed gains fail at 10% where fuzzy survives 40% (mass)."] == "reproduced"
+    assert out["At 8% noise fuzzy walks where fixed gains fail (noise)."] == "reproduced"
 
 
 def test_push_margins_over_the_gait_cycle_and_both_signs():

@@ -60,32 +60,7 @@ def verdicts(results) -> list[dict]:
     m = results["margins"].get("paper/fuzzy")
     b = results["margins"].get("paper/backstepping")
     if m and b:
-        for kind, _unit, scale in (
-            ("mass", "body mass", 100),
-            ("push", "N m", 1),
-            ("noise", "noise", 100),
-        ):
-            survived, failed = PAPER_MARGINS["fuzzy"][kind]
-            ours = m[kind]
-            if survived is not None:
-                out.append(
-                    {
-                        "claim": f"Fuzzy survives {survived * scale:g}{'%' if scale == 100 else ' N m'} ({kind}).",
-                        "verdict": _v(
-                            ours["survived"] is not None and ours["survived"] >= survived
-                        ),
-                        "why": f"Ours survives {_fmt(ours['survived'], '.4g')} and fails {_fmt(ours['failed'], '.4g')} "
-                        f"({ours['reason']}).",
-                    }
-                )
-            if failed is not None:
-                claim = (
-                    f"Fuzzy fails at {failed * scale:g}{'%' if scale == 100 else ' N m'} ({kind})."
-                )
-                out.append(_failure_verdict(claim, ours, failed, "survives", "fails"))
-            fb = cast(float, PAPER_MARGINS["backstepping"][kind][1])  # given for each kind
-            claim = f"Fixed gains fail at {fb * scale:g}{'%' if scale == 100 else ' N m'} ({kind})."
-            out.append(_failure_verdict(claim, b[kind], fb, "survive", "fail"))
+        out += margin_claims(m, b)
     else:
         out.append(
             {
@@ -97,25 +72,83 @@ def verdicts(results) -> list[dict]:
     return out
 
 
-def _failure_verdict(claim, ours, failed, survive_word, fail_word) -> dict:
-    """The verdict on a claim that the robot fails at ``failed``: reproduced when ours fails
-    at or below it. A margin whose unperturbed run fails already (``survived`` None) says
-    nothing about where the perturbation breaks the gait: not comparable."""
-    if ours["survived"] is None:
-        return {
-            "claim": claim,
-            "verdict": "not comparable",
-            "why": f"Our unperturbed run fails already ({ours['reason']}): there is no margin to compare.",
+def _amount(kind: str, value: float) -> str:
+    return f"{value * 100:g}%" if kind in ("mass", "noise") else f"{value:g} N m"
+
+
+def _ours(margin: dict, survive_word: str = "survives", fail_word: str = "fails") -> str:
+    if margin["survived"] is None:
+        return f"ours fails unperturbed ({margin['reason']})"
+    if margin["bound_reached"]:
+        return f"ours {survive_word} {_fmt(margin['survived'], '.4g')} up to the search bound"
+    return (
+        f"ours {survive_word} {_fmt(margin['survived'], '.4g')}, {fail_word} "
+        f"{margin['failed']:.4g} ({margin['reason']})"
+    )
+
+
+def margin_claims(fuzzy: dict, fixed: dict) -> list[dict]:
+    """The paper's Sect. 6.1 claims scored on what each says (``fuzzy``, ``fixed``: the
+    margins of each controller by quantity, ``{"survived", "failed", "bound_reached",
+    "reason"}``).
+
+    A threshold claim ("+40% survives, +42% fails") is reproduced only if our threshold
+    lies between the two values (our bracket within theirs); a comparative claim ("fixed
+    gains fail at +10% where fuzzy survives +40%") only if the comparison holds, both of
+    its sides; a claim that follows from the model's construction is "consistent, not a
+    test". A margin whose unperturbed run fails says nothing: not comparable.
+    """
+    out = [
+        {
+            "claim": "Without perturbations the two controllers perform almost the same.",
+            "verdict": "consistent, not a test",
+            "why": "The fixed gains are the fuzzy bank's gains at zero error rate (Tables 2-3): "
+            "without a perturbation the error rate stays near zero and the two laws coincide by "
+            "construction, so their agreement says nothing about either.",
         }
-    if ours["bound_reached"]:
-        why = f"Ours {survive_word} {_fmt(ours['survived'], '.4g')} up to the search bound."
+    ]
+    for kind in ("mass", "push"):
+        s, f = (cast(float, x) for x in PAPER_MARGINS["fuzzy"][kind])  # both given for these
+        fb = cast(float, PAPER_MARGINS["backstepping"][kind][1])
+        ours, base = fuzzy[kind], fixed[kind]
+        claim = f"Fuzzy survives {_amount(kind, s)} and fails at {_amount(kind, f)} ({kind}): the threshold lies between."
+        if ours["survived"] is None:
+            verdict = "not comparable"
+        else:
+            verdict = _v(
+                ours["survived"] >= s and ours["failed"] is not None and ours["failed"] <= f
+            )
+        why = _ours(ours)
+        out.append({"claim": claim, "verdict": verdict, "why": why[:1].upper() + why[1:] + "."})
+        claim = f"Fixed gains fail at {_amount(kind, fb)} where fuzzy survives {_amount(kind, s)} ({kind})."
+        if ours["survived"] is None or base["survived"] is None:
+            verdict = "not comparable"
+        else:
+            verdict = _v(
+                base["failed"] is not None and base["failed"] <= fb and ours["survived"] >= s
+            )
+        out.append(
+            {
+                "claim": claim,
+                "verdict": verdict,
+                "why": f"Fixed gains: {_ours(base, 'survive', 'fail')}; fuzzy: {_ours(ours)}.",
+            }
+        )
+    s = cast(float, PAPER_MARGINS["fuzzy"]["noise"][0])
+    fb = cast(float, PAPER_MARGINS["backstepping"]["noise"][1])
+    ours, base = fuzzy["noise"], fixed["noise"]
+    if ours["survived"] is None or base["survived"] is None:
+        verdict = "not comparable"
     else:
-        why = f"Ours {survive_word} {_fmt(ours['survived'], '.4g')}, {fail_word} {ours['failed']:.4g} ({ours['reason']})."
-    return {
-        "claim": claim,
-        "verdict": _v(ours["failed"] is not None and ours["failed"] <= failed),
-        "why": why,
-    }
+        verdict = _v(ours["survived"] >= s and base["failed"] is not None and base["failed"] <= fb)
+    out.append(
+        {
+            "claim": f"At {_amount('noise', s)} noise fuzzy walks where fixed gains fail (noise).",
+            "verdict": verdict,
+            "why": f"Fuzzy: {_ours(ours)}; fixed gains: {_ours(base, 'survive', 'fail')}.",
+        }
+    )
+    return out
 
 
 def _table(head, rows):
