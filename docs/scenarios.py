@@ -48,16 +48,18 @@ eigenvalues and the ZMP, which this page does not compute (`fuzzyquad poincare`,
 
 Columns: the paper's outcome for the controller it used (walks / fails; "-" for the
 other controller), our status and when the run ended, the same on MuJoCo as the plant
-(`engine="mujoco"`: unilateral soft contacts with friction cones, so a foot the ground
-would have to pull lifts off and one beyond its cone slides; the other columns are the
-native run's), worst RMS and worst absolute
+(`engine="mujoco"`: soft contacts with friction cones; the other columns are the native
+run's), worst RMS and worst absolute
 tracking error over the nine angles (rad), the smallest recorded normal force on a
-stance foot (N), the smallest ZMP margin to the support interval (m, where a centre of
+planned stance foot (N; 0 where a sample starts while a landed foot bounces), the
+smallest ZMP margin to the support interval (m, where a centre of
 pressure exists), the largest peak voltage of the eight motors (V), and the number of
 the time with a commanded voltage at the 48 V rating and the time the voltage-aware
 controller relaxed its tracking to stay within it (s; `rated` only), and the number of
-event runs with a pulling foot, a foot outside the cone, and the seconds of samples whose
-QP had no exact solution (the tracking relaxed).
+event runs with a planned stance foot off the ground ("pulling": the bilateral ground's
+name for it, where the ground would have had to pull), of slides beyond the slip bound
+("friction"), and the seconds of samples whose QP had no exact solution (the tracking
+relaxed).
 
 Two presets: `paper` (the paper's robot with unsaturated motors and our default gait) and
 `rated` (the motors saturate at 48 V, the controller keeps its voltages within them, and
@@ -232,10 +234,11 @@ def findings(runs) -> str:
         default=0,
     )
     lines.append(
-        f"- In {len(at_landing)} of the {len(ok_runs)} ok runs every pulling-force event is on a foot "
-        f"that landed within the same control sample ({most:.2f} such events per touchdown at most): the "
-        f"zero-order hold keeps the swing voltages until the next sample, and for that fraction of a "
-        f"millisecond the ground would pull; one sample is within the verdict's 5 ms per 50 ms."
+        f"- In {len(at_landing)} of the {len(ok_runs)} ok runs every sample with a planned stance foot "
+        f"off the ground is that of a foot that landed within the same control sample ({most:.2f} such "
+        f"events per touchdown at most): the zero-order hold keeps the swing voltages until the next "
+        f"sample, so the landed foot bounces, and lands again within a fraction of a millisecond; one "
+        f"sample is within the verdict's 5 ms per 50 ms."
     )
     # 7. the two engines' verdicts
     same = [
