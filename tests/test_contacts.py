@@ -343,3 +343,27 @@ def test_the_rated_robot_meets_painleves_case_and_the_run_says_so():
 
     assert pivot(C, D) < -0.01
     assert pivot(C, C) > 0.1
+
+
+def test_a_slide_converges_with_the_integration_step():
+    """The weakest push's slide of foot B, integrated with 1, 2, 4 and 8 steps per sample:
+    it starts at the same sample (8.101 s, where the new voltages put the stuck foot past
+    its cone) and stops, located inside a step, at times that converge at the integrator's
+    order (measured against 8 steps: 5.4e-11, 3.9e-12, 3.0e-13 s, ratios 14 and 13 for a
+    fourth-order method's 16); its length to 1.5e-12 m with one step."""
+    runs = {}
+    for steps in (1, 2, 4, 8):
+        r = fq.simulate(
+            _config(substeps=steps),
+            "fuzzy",
+            9.0,
+            perturbations=[TorquePulse(8.075, 0.15, -20.0)],
+        )
+        assert r.status == "ok"
+        start, stop = r.events_of("sliding_started")[0], r.events_of("sliding_stopped")[0]
+        runs[steps] = (start["time"], stop["time"], stop["value"])
+    assert {t for t, _, _ in runs.values()} == {8.101}
+    error = {n: abs(runs[n][1] - runs[8][1]) for n in (1, 2, 4)}
+    assert error[1] < 2e-10
+    assert error[2] < error[1] / 8 and error[4] < error[2] / 8
+    assert abs(runs[1][2] - runs[8][2]) < 1e-11
