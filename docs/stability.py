@@ -662,7 +662,7 @@ def _seed_csv():
 
 def compute_seed_margins() -> None:
     """docs/data/noise-margin-by-seed.csv: each seed's noise threshold, both presets and
-    controllers (about 5 minutes on 2 cores)."""
+    controllers (6 minutes on 2 cores, measured)."""
     import csv
 
     from fuzzyquad.stability import noise_margin_by_seed
@@ -720,7 +720,7 @@ def render_seed_margins() -> list[str]:
         f"the margin is the largest level that at least {FRACTION:.0%} of the seeds survive, with the "
         "95% Wilson interval of the survivors' share. The table is "
         "`docs/data/noise-margin-by-seed.csv` (`python docs/stability.py --seed-margins` recomputes "
-        "it, about 5 minutes; a test reruns a seed).",
+        "it, about 6 minutes; a test reruns a seed).",
         "",
         "| robot | controller | margin | survivors | Wilson 95% | seed thresholds | seed 0 | "
         "non-monotone seeds | failures at the thresholds |",

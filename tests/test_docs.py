@@ -156,7 +156,7 @@ def test_the_committed_phase_margins_follow_the_model():
 
 def test_the_committed_seed_margins_follow_the_model():
     """docs/stability.md's noise margins over seeds come from
-    docs/data/noise-margin-by-seed.csv (about 5 minutes: python docs/stability.py
+    docs/data/noise-margin-by-seed.csv (about 6 minutes: python docs/stability.py
     --seed-margins); every preset, controller and seed is there, and the seed that sets
     each margin, rerun now, survives its bracket's lower end and fails at its upper end
     for the recorded reason."""
@@ -183,7 +183,7 @@ def test_the_committed_seed_margins_follow_the_model():
 
 
 def test_the_sensitivity_page_follows_its_table_and_the_model():
-    """docs/sensitivity.md is rendered from docs/data/sensitivity.csv (a quarter of an hour
+    """docs/sensitivity.md is rendered from docs/data/sensitivity.csv (12 minutes
     of runs: python docs/sensitivity.py); the page is the table's, every variant and
     result is in the table, and a row of each kind, rerun now, gives the recorded result:
     a scenario on each engine under a changed parameter and a margin whose variant moves
