@@ -162,6 +162,7 @@ def test_public_names():
         "SCENARIOS",
         "MassChange",
         "TorquePulse",
+        "ForcePulse",
         "SensorNoise",
         "ConfigError",
         "InputError",

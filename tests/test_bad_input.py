@@ -277,8 +277,9 @@ def test_a_folder_that_is_missing_is_a_file_or_holds_a_folder_spec_json(tmp_path
         fq.MassChange(2.0, 1.2),
         fq.TorquePulse(2.0, 0.15, 100.0),
         fq.TorquePulse(7.0, 0.15, 100.0),
+        fq.ForcePulse(2.0, 0.15, 100.0),
     ],
-    ids=["mass-after", "mass-at-end", "push-at-end", "push-after"],
+    ids=["mass-after", "mass-at-end", "push-at-end", "push-after", "shove-at-end"],
 )
 def test_a_perturbation_that_starts_after_the_run_is_refused(perturbation, monkeypatch):
     """Run as asked it would be the unperturbed walk, saved as the perturbed one. Refused

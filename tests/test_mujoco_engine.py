@@ -189,3 +189,59 @@ def test_two_mujoco_steps_per_sample():
     assert abs(_weight_balance(r)) < 1e-3
     with pytest.raises(fq.InputError, match="timestep"):
         fq.simulate(CFG, "fuzzy", 0.1, engine="mujoco", mujoco_options=MujocoOptions(timestep=3e-4))
+
+
+def test_a_force_at_the_rear_hip_is_the_generalized_force_of_x_h():
+    """The native engine applies a horizontal force F at the rear hip as the generalized
+    force (F, 0, ..., 0) on q (the hip is q's origin); the MuJoCo plant applies it with
+    ``mj_applyFT`` at the body's origin, through MuJoCo's own Jacobian. Mapped back to q
+    (f_q = T^T f_export) the two agree at random configurations: measured 0 (exact),
+    asserted to 1e-12 N."""
+    import mujoco
+
+    from fuzzyquad.model.export import export_coordinates, to_mjcf
+
+    model = mujoco.MjModel.from_xml_string(to_mjcf(CFG.robot))
+    data = mujoco.MjData(model)
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "body")
+    T = export_coordinates()
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        data.qpos[:] = T @ np.concatenate([rng.normal(size=2), rng.uniform(-0.6, 0.6, 9)])
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)  # mj_jac's motion axes
+        qfrc = np.zeros(model.nv)
+        force = rng.normal(scale=100.0)
+        mujoco.mj_applyFT(
+            model, data, np.array([force, 0.0, 0.0]), np.zeros(3), data.xpos[body], body, qfrc
+        )
+        expected = np.zeros(T.shape[0])
+        expected[0] = force
+        np.testing.assert_allclose(T.T @ qfrc, expected, atol=1e-12)
+
+
+def test_a_small_shove_acts_alike_on_both_engines():
+    """A 0.15 s forward force of 150 N at the rear hip from t = 3 s, on both engines: both
+    walk on (``ok``); the feet take most of it (the ground's horizontal force on the
+    stance feet drops against the unpushed walk's, m a_Gx = sum F_x + F) and the hip is
+    displaced by millimetres before the controller brings it back. Measured: the mean
+    drop over the pulse -128.7 N native, -127.7 N MuJoCo; the largest hip displacement in
+    the 0.35 s from the onset 7.21 mm native, 7.51 mm MuJoCo. Asserted: the drops within
+    5% of each other and between -0.95 F and -0.7 F, the displacements within 10% of each
+    other (the contact models differ: MuJoCo's soft contacts)."""
+    shove = (fq.ForcePulse(3.0, 0.15, 150.0),)
+    a, b = (int(round(t / CFG.control.sample_time)) for t in (3.0, 3.15))
+    drop, moved = {}, {}
+    for engine in ("native", "mujoco"):
+        base = fq.simulate(CFG, "fuzzy", 4.0, engine=engine)
+        pushed = fq.simulate(CFG, "fuzzy", 4.0, shove, engine=engine)
+        assert base.ok and pushed.ok, (engine, pushed.status)
+
+        def ground_fx(r):
+            return np.where(r.stance[a:b], r.forces[a:b, :, 0], 0.0).sum(axis=1)
+
+        drop[engine] = float((ground_fx(pushed) - ground_fx(base)).mean())
+        moved[engine] = float(np.abs(pushed.q[a : b + 200, 0] - base.q[a : b + 200, 0]).max())
+    assert -0.95 * 150.0 < drop["native"] < -0.7 * 150.0, drop
+    assert drop["mujoco"] == pytest.approx(drop["native"], rel=0.05), drop
+    assert moved["mujoco"] == pytest.approx(moved["native"], rel=0.10), moved

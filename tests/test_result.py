@@ -15,7 +15,11 @@ import fuzzyquad as fq
 def heavy_run():
     """A short run whose plant changes mid-way, so the derived arrays use two plants."""
     return fq.simulate(
-        "paper", "fuzzy", 1.0, (fq.MassChange(0.5, 1.3), fq.TorquePulse(0.2, 0.1, 30.0)), seed=2
+        "paper",
+        "fuzzy",
+        1.0,
+        (fq.MassChange(0.5, 1.3), fq.TorquePulse(0.2, 0.1, 30.0), fq.ForcePulse(0.6, 0.1, 40.0)),
+        seed=2,
     )
 
 

@@ -496,3 +496,34 @@ def test_a_long_run_stops_on_ctrl_c_within_a_second():
         proc.kill()
         proc.wait()
     assert line == "STOPPED" and waited < 1.0, (line, waited)
+
+
+def test_a_shove_at_the_rear_hip_enters_the_momentum_balance():
+    """During a horizontal force F at the rear hip (``ForcePulse``) the centre of mass
+    obeys m a_Gx = sum F_x + F and m (a_Gy + g) = sum F_n, the ground's forces on the
+    stance feet as recorded, the CoM's acceleration from the recorded state and
+    accelerations by second differences of the kinematics (Richardson), not from the
+    dynamics. Measured: 1.1e-7 N at most (the differences' round-off); asserted: 1e-5 N
+    at every tenth sample of the pulse.
+    Without F the balance is off by F (checked: the force really acts)."""
+    from fuzzyquad.model.kinematics import center_of_mass
+
+    force = 120.0
+    r = simulate("paper", "fuzzy", 1.5, [fq.ForcePulse(1.0, 0.15, force)])
+    assert r.ok
+    robot = load_config("paper").robot
+    mass = robot.total_mass
+    for k in range(1000, 1150, 10):
+        q, qd, qdd = r.q[k], r.qd[k], r.accelerations[k]
+
+        def second_difference(e, q=q, qd=qd, qdd=qdd):
+            com = [
+                center_of_mass(robot, q + s * e * qd + 0.5 * (s * e) ** 2 * qdd) for s in (-1, 0, 1)
+            ]
+            return (com[2] - 2 * com[1] + com[0]) / e**2
+
+        a = (4 * second_difference(5e-4) - second_difference(1e-3)) / 3
+        ground = np.where(r.stance[k][:, None], r.forces[k], 0.0).sum(axis=0)
+        assert mass * a[0] == pytest.approx(ground[0] + force, abs=1e-5)
+        assert mass * (a[1] + robot.gravity) == pytest.approx(ground[1], abs=1e-5)
+        assert abs(mass * a[0] - ground[0]) > 0.9 * force

@@ -13,13 +13,19 @@ from fuzzyquad.model.zmp import center_of_pressure, zmp_multibody
 
 @pytest.mark.parametrize(
     "perturbations",
-    [(), (fq.MassChange(1.0, 1.4),), (fq.TorquePulse(1.0, 0.15, 50.0),)],
-    ids=["nominal", "mass", "push"],
+    [
+        (),
+        (fq.MassChange(1.0, 1.4),),
+        (fq.TorquePulse(1.0, 0.15, 50.0),),
+        (fq.ForcePulse(1.0, 0.15, 80.0),),
+    ],
+    ids=["nominal", "mass", "push", "shove"],
 )
 def test_two_routes_agree_over_a_run(perturbations):
     """Every sample of a 3 s walk: measured 1.1e-15 m apart (bound 1e-14 m; the issue asked for 1e-8),
-    also after a mass change (the formula uses the plant in force) and during a push
-    (its torque enters the moment balance)."""
+    also after a mass change (the formula uses the plant in force), during a push (its
+    torque enters the moment balance) and during a horizontal force at the rear hip (its
+    moment about the ground, -y_h F, does: sim.derived.external_moments)."""
     r = fq.simulate("paper", "fuzzy", 3.0, perturbations)
     assert r.ok
     assert np.all(np.isfinite(r.zmp)) and np.all(np.isfinite(r.zmp_multibody))

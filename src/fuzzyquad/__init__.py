@@ -28,6 +28,7 @@ from .errors import (
 from .params import Contact, Links, Motors, Robot, robot_from_dict
 from .sim import (
     SCENARIOS,
+    ForcePulse,
     MassChange,
     SensorNoise,
     SimulationResult,
@@ -71,5 +72,6 @@ __all__ = [
     "SCENARIOS",
     "MassChange",
     "TorquePulse",
+    "ForcePulse",
     "SensorNoise",
 ]

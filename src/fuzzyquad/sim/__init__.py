@@ -6,7 +6,7 @@ Data flow: parameters -> model -> control -> **simulation** -> analyses and repo
 from .compilation import precompile
 from .driver import run_scenario, simulate
 from .result import SimulationResult, load_result
-from .scenario import SCENARIOS, MassChange, Scenario, SensorNoise, TorquePulse
+from .scenario import SCENARIOS, ForcePulse, MassChange, Scenario, SensorNoise, TorquePulse
 from .status import EVENT_NAMES, FAILURE_STATUSES, STATUS_NAMES
 
 __all__ = [
@@ -19,6 +19,7 @@ __all__ = [
     "Scenario",
     "MassChange",
     "TorquePulse",
+    "ForcePulse",
     "SensorNoise",
     "STATUS_NAMES",
     "EVENT_NAMES",

@@ -15,11 +15,18 @@ import numpy as np
 from .._jit import njit
 from ..model.dynamics import motor_outputs
 from ..model.kinematics import directions_k, point_k
-from ..model.layout import FOOT, N_LEGS, N_LINKS, N_MOTORS
+from ..model.layout import BODY_Q, FOOT, N_LEGS, N_LINKS, N_MOTORS, N_Q
 from ..model.zmp import zmp_multibody_k
-from .scenario import MassChange, TorquePulse
+from .scenario import ForcePulse, MassChange, TorquePulse
 
-__all__ = ["sample_index", "plant_segments", "external_torques", "derived_quantities", "DERIVED"]
+__all__ = [
+    "sample_index",
+    "plant_segments",
+    "external_vector",
+    "external_moments",
+    "derived_quantities",
+    "DERIVED",
+]
 
 #: The derived arrays of a result, in this order.
 DERIVED = ("currents", "torques", "feet", "com", "zmp", "zmp_multibody", "support")
@@ -44,14 +51,35 @@ def plant_segments(plant, perturbations, dt: float, n: int):
     return out
 
 
-def external_torques(perturbations, dt: float, n: int, rows: int) -> np.ndarray:
-    """The torque on the body (N m) acting over each recorded sample (rows,)."""
-    tau = np.zeros(rows)
-    for p in perturbations:
+def external_vector(pulses) -> np.ndarray:
+    """The generalized force (N_Q,) of the pulses given, all acting: a torque on the body
+    is the generalized force of its angle, a horizontal force at the rear hip that of
+    ``x_h`` (the hip is the origin of ``q``, so ``J^T F`` is the force itself)."""
+    external = np.zeros(N_Q)
+    for p in pulses:
         if isinstance(p, TorquePulse):
+            external[BODY_Q] += p.torque
+        elif isinstance(p, ForcePulse):
+            external[0] += p.force
+    return external
+
+
+def external_moments(perturbations, hip_height, dt: float, n: int) -> np.ndarray:
+    """The moment (N m, counter-clockwise) of the external loads about any point of the
+    ground line, over each recorded sample (rows,), ``hip_height`` (rows,) the rear
+    hip's height: a torque on the body counts as itself, a horizontal force ``F`` at the
+    hip as ``-y_h F`` (it has no vertical part, so the moment is the same about every
+    point of the ground, which the multibody ZMP needs)."""
+    hip_height = np.asarray(hip_height, dtype=float)
+    moment = np.zeros(hip_height.shape[0])
+    for p in perturbations:
+        if isinstance(p, (TorquePulse, ForcePulse)):
             a, b = sample_index(p.start, dt, n), sample_index(p.start + p.duration, dt, n)
-            tau[a:b] += p.torque
-    return tau
+            if isinstance(p, TorquePulse):
+                moment[a:b] += p.torque
+            else:
+                moment[a:b] -= hip_height[a:b] * p.force
+    return moment
 
 
 @njit(error_model="numpy")
@@ -90,8 +118,9 @@ def _geometry_batch_k(model, q, qd, qdd, torque, forces, stance, feet, com, zmp,
 def derived_quantities(segments, q, qd, voltages, forces, stance, accelerations, torque) -> dict:
     """The :data:`DERIVED` arrays for the recorded rows, each row with its own plant.
 
-    ``accelerations`` (rows, 11) and ``torque`` (rows,) are those at the start of each
-    sample, where the recorded forces are.
+    ``accelerations`` (rows, 11) are those at the start of each sample, where the
+    recorded forces are, and ``torque`` (rows,) the external loads' moment about the
+    ground line (:func:`external_moments`) over each sample.
     """
     m = q.shape[0]
     out = {

@@ -23,9 +23,15 @@ from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, 
 from ..control.gait import GaitPlan
 from ..errors import FuzzyquadError, InputError, SimulationFailed
 from ..model.dynamics import dyn_work
-from ..model.layout import BODY_Q, N_LEGS, N_LINKS, N_Q, same_model
+from ..model.layout import N_LEGS, N_LINKS, same_model
 from ..params import Robot
-from .derived import derived_quantities, external_torques, plant_segments, sample_index
+from .derived import (
+    derived_quantities,
+    external_moments,
+    external_vector,
+    plant_segments,
+    sample_index,
+)
 from .loop import (
     EVENT_CAPACITY,
     Limits,
@@ -38,13 +44,14 @@ from .loop import (
     sim_work,
 )
 from .result import SimulationResult
-from .scenario import MassChange, SensorNoise, TorquePulse
+from .scenario import PULSES, ForcePulse, MassChange, SensorNoise, TorquePulse
 from .scenario import scenario as lookup
 from .status import EV_FAILURE, EVENT_NAMES, ST_OK, STATUS_NAMES
 
 __all__ = ["simulate", "run_scenario"]
 
-_PERTURBATIONS = (MassChange, TorquePulse, SensorNoise)
+_PERTURBATIONS = (MassChange, TorquePulse, ForcePulse, SensorNoise)
+_KNOWN = "MassChange, TorquePulse, ForcePulse or SensorNoise"
 
 
 @functools.lru_cache(maxsize=16)
@@ -214,21 +221,18 @@ def _check_arguments(duration, perturbations, seed, plant, max_events, sample_ti
     duration = check_duration_and_seed(duration, seed, sample_time)
     if isinstance(perturbations, _PERTURBATIONS):
         raise InputError(
-            f"perturbations: expected a list of MassChange, TorquePulse or SensorNoise, got the single "
+            f"perturbations: expected a list of {_KNOWN}, got the single "
             f"{perturbations!r}: pass [{type(perturbations).__name__}(...)]"
         )
     try:
         perturbations = tuple(perturbations)
     except TypeError:
         raise InputError(
-            f"perturbations: expected a list of MassChange, TorquePulse or SensorNoise, "
-            f"got {perturbations!r}"
+            f"perturbations: expected a list of {_KNOWN}, got {perturbations!r}"
         ) from None
     for p in perturbations:
         if not isinstance(p, _PERTURBATIONS):
-            raise InputError(
-                f"perturbations: expected MassChange, TorquePulse or SensorNoise, got {p!r}"
-            )
+            raise InputError(f"perturbations: expected {_KNOWN}, got {p!r}")
     check_perturbations_act(perturbations, duration)
     return duration, perturbations
 
@@ -246,8 +250,8 @@ def _check_mass_changes(plant, perturbations) -> None:
 
 
 def check_perturbations_act(perturbations, duration: float, where: str = "perturbations") -> None:
-    """An :class:`~fuzzyquad.errors.InputError` when a :class:`MassChange` or a
-    :class:`TorquePulse` starts at or after the end of a run of ``duration`` seconds.
+    """An :class:`~fuzzyquad.errors.InputError` when a :class:`MassChange`, a
+    :class:`TorquePulse` or a :class:`ForcePulse` starts at or after the end of a run of ``duration`` seconds.
 
     Such a perturbation never acts: the run would be the unperturbed one, saved and
     summarized as if it had met the perturbation (a ``mass-40`` walk of 2 s that is the
@@ -255,9 +259,7 @@ def check_perturbations_act(perturbations, duration: float, where: str = "pertur
     the message (the CLI names its ``--duration`` and scenario).
     """
     for p in perturbations:
-        start = (
-            p.time if isinstance(p, MassChange) else p.start if isinstance(p, TorquePulse) else None
-        )
+        start = p.time if isinstance(p, MassChange) else p.start if isinstance(p, PULSES) else None
         if start is not None and start >= duration:
             raise InputError(
                 f"{where}: {p!r} starts at t = {start:g} s, at or after the end of the run "
@@ -297,7 +299,7 @@ CHUNK_STEPS = 4000
 
 
 def _segments(perturbations, dt, n, progress, substeps: int = 1):
-    """Sample indices where the plant or the external torque changes, and cuts every
+    """Sample indices where the plant or the external load changes, and cuts every
     :data:`CHUNK_STEPS` integration steps (and at the progress marks)."""
 
     def k_of(time):
@@ -307,7 +309,7 @@ def _segments(perturbations, dt, n, progress, substeps: int = 1):
     for p in perturbations:
         if isinstance(p, MassChange):
             cuts.add(k_of(p.time))
-        elif isinstance(p, TorquePulse):
+        elif isinstance(p, PULSES):
             cuts.update((k_of(p.start), k_of(p.start + p.duration)))
     cuts.update(range(0, n + 1, max(1, CHUNK_STEPS // substeps)))
     if progress:  # the bar moves every half second of simulated time
@@ -316,12 +318,12 @@ def _segments(perturbations, dt, n, progress, substeps: int = 1):
     segments = []
     for a, b in itertools.pairwise(ordered):
         changes = tuple(p for p in perturbations if isinstance(p, MassChange) and k_of(p.time) <= a)
-        torque = sum(
-            p.torque
+        acting = [
+            p
             for p in perturbations
-            if isinstance(p, TorquePulse) and k_of(p.start) <= a < k_of(p.start + p.duration)
-        )
-        segments.append((a, b, changes, torque))
+            if isinstance(p, PULSES) and k_of(p.start) <= a < k_of(p.start + p.duration)
+        ]
+        segments.append((a, b, changes, external_vector(acting)))
     return segments
 
 
@@ -335,14 +337,12 @@ def _run_native(run: Run, buffers: RunBuffers, progress: bool, bar) -> int:
     plants = {}
     dt, n, ctrl, sim_ws = run.dt, run.n, run.ctrl, buffers.sim_ws
     substeps = run.cfg.simulation.substeps
-    for a, b, changes, torque in _segments(run.perturbations, dt, n, progress, substeps):
+    for a, b, changes, external in _segments(run.perturbations, dt, n, progress, substeps):
         if changes not in plants:
             robot = run.plant
             for p in changes:
                 robot = p.apply(robot)
             plants[changes] = robot
-        external = np.zeros(N_Q)
-        external[BODY_Q] = torque
         sim_ws.share_model = int(same_model(plants[changes].arrays, run.nominal.arrays))
         status = run_segment_k(
             plants[changes].arrays,
@@ -395,7 +395,7 @@ def simulate(
     duration : float
         Simulated time, s: at most :data:`MAX_DURATION` = 3600 s and :data:`MAX_SAMPLES` =
         3.6e6 control samples (an hour at 1 ms), since every sample is recorded.
-    perturbations : sequence of MassChange, TorquePulse, SensorNoise
+    perturbations : sequence of MassChange, TorquePulse, ForcePulse, SensorNoise
         Applied to the plant or the measurements; times are rounded to the sample grid.
     seed : int
         Seeds the measurement noise; the same seed gives bit-identical results.
@@ -497,7 +497,7 @@ def simulate(
         forces,
         stance_rec,
         accelerations,
-        external_torques(perturbations, dt, n, m),
+        external_moments(perturbations, q[:, 1], dt, n),
     )
     com = derived.pop("com")
     result = SimulationResult(

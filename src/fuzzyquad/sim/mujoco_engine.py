@@ -41,7 +41,7 @@ from ..errors import InputError
 from ..model.export import export_coordinates, to_mjcf
 from ..model.layout import BODY_Q, LEG_LINKS, LEGS, N_LEGS, N_Q
 from .loop import control_sample_k, external_contact_verdict_k, external_touchdown_k
-from .scenario import MassChange, TorquePulse
+from .scenario import PULSES, ForcePulse, MassChange, TorquePulse
 from .status import EV_FAILURE, NO_LEG, ST_FELL, ST_OK, add_event_k
 
 if TYPE_CHECKING:
@@ -357,10 +357,12 @@ def run_mujoco(run: Run, buffers: RunBuffers, options: MujocoOptions | None, bar
         ((k_of(p.time), p) for p in perturbations if isinstance(p, MassChange)), key=lambda c: c[0]
     )
     pushes = [
-        (k_of(p.start), k_of(p.start + p.duration), p.torque)
+        (k_of(p.start), k_of(p.start + p.duration), p)
         for p in perturbations
-        if isinstance(p, TorquePulse)
+        if isinstance(p, PULSES)
     ]
+    body = bodies[9]
+    shove = np.zeros(3)
     qext = np.zeros(N_Q)
     normal, tangential, drift, fx = (
         np.zeros(N_LEGS),
@@ -431,8 +433,19 @@ def run_mujoco(run: Run, buffers: RunBuffers, options: MujocoOptions | None, bar
         if status != ST_OK:
             break
         if pushes:
-            qext[BODY_Q] = sum(tq for a, b, tq in pushes if a <= k < b)
+            acting = [p for a, b, p in pushes if a <= k < b]
+            qext[BODY_Q] = sum(p.torque for p in acting if isinstance(p, TorquePulse))
             data.qfrc_applied[:] = force_map @ qext
+            # a force at the rear hip through MuJoCo's own Jacobian of the body's origin
+            # (the hip), not the native map: an independent check of J^T F
+            shove[0] = sum(p.force for p in acting if isinstance(p, ForcePulse))
+            if shove[0] != 0.0:
+                # the hip and the Jacobian's motion axes (cdof) where the state is now
+                mujoco.mj_kinematics(model, data)
+                mujoco.mj_comPos(model, data)
+                mujoco.mj_applyFT(
+                    model, data, shove, np.zeros(3), data.xpos[body], body, data.qfrc_applied
+                )
         data.ctrl[:] = voltages
         for s in range(substeps):
             mujoco.mj_step(model, data)

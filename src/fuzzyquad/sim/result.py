@@ -506,6 +506,7 @@ def load_result(path) -> SimulationResult:
 _PERTURBATION_FIELDS = {
     "MassChange": ("time", "factor", "link"),
     "TorquePulse": ("start", "duration", "torque"),
+    "ForcePulse": ("start", "duration", "force"),
     "SensorNoise": ("level",),
 }
 
@@ -540,7 +541,7 @@ def _checked_header(js, meta: dict) -> dict:
     control samples)."""
     from ..params import robot_from_dict
     from .driver import MAX_DURATION, MAX_SAMPLES
-    from .scenario import MassChange, SensorNoise, TorquePulse
+    from .scenario import ForcePulse, MassChange, SensorNoise, TorquePulse
 
     def bad(where: str, message: str) -> NoReturn:
         raise InputError(f"{js}: {where}: {message}")
@@ -579,7 +580,12 @@ def _checked_header(js, meta: dict) -> dict:
     listed = meta.get("perturbations", [])
     if not isinstance(listed, list):
         bad("perturbations", f"expected a list, got {_shown(listed)}")
-    kinds = {"MassChange": MassChange, "TorquePulse": TorquePulse, "SensorNoise": SensorNoise}
+    kinds = {
+        "MassChange": MassChange,
+        "TorquePulse": TorquePulse,
+        "ForcePulse": ForcePulse,
+        "SensorNoise": SensorNoise,
+    }
     perturbations = []
     for i, p in enumerate(listed):
         where = f"perturbations[{i}]"
@@ -665,7 +671,7 @@ def _conforming(npz, name, arr, n) -> np.ndarray:
 
 def _recompute(arrays, header) -> dict:
     """The derived arrays of a loaded result, from its (checked) plant, mass changes and pushes."""
-    from .derived import derived_quantities, external_torques, plant_segments
+    from .derived import derived_quantities, external_moments, plant_segments
 
     dt, n = header["sample_time"], header["samples"]
     perturbations = header["perturbations"]
@@ -677,5 +683,5 @@ def _recompute(arrays, header) -> dict:
         arrays["forces"],
         arrays["stance"],
         arrays["accelerations"],
-        external_torques(perturbations, dt, n, arrays["t"].shape[0]),
+        external_moments(perturbations, arrays["q"][:, 1], dt, n),
     )

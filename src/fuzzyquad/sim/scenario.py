@@ -4,6 +4,10 @@
   by a factor from a time on, in the plant only; the controller keeps the nominal model.
 * :class:`TorquePulse`: a torque on the body (link 9), counter-clockwise positive, for a
   time window.
+* :class:`ForcePulse`: a horizontal force at the rear hip, positive in the walking
+  direction (+x), for a time window: a shove rather than a twist. The rear hip is the
+  origin of ``q`` (:mod:`fuzzyquad.model.layout`), so its generalized force is the force
+  itself on ``x_h`` and nothing on the angles.
 * :class:`SensorNoise`: white Gaussian noise on the measured angles and rates.
 
 **Noise level (the paper's "SNR").** For ``level = p`` the noise added at every control
@@ -28,7 +32,15 @@ from dataclasses import dataclass
 
 from ..errors import InputError
 
-__all__ = ["MassChange", "TorquePulse", "SensorNoise", "Scenario", "SCENARIOS", "scenario"]
+__all__ = [
+    "MassChange",
+    "TorquePulse",
+    "ForcePulse",
+    "SensorNoise",
+    "Scenario",
+    "SCENARIOS",
+    "scenario",
+]
 
 
 def _finite(name: str, value, *, positive: bool = False, nonneg: bool = False) -> float:
@@ -83,6 +95,27 @@ class TorquePulse:
             self, "duration", _finite("TorquePulse.duration", self.duration, positive=True)
         )
         object.__setattr__(self, "torque", _finite("TorquePulse.torque", self.torque))
+
+
+@dataclass(frozen=True)
+class ForcePulse:
+    """A horizontal force ``force`` (N) at the rear hip, positive in the walking direction
+    (+x), from ``start`` for ``duration`` seconds."""
+
+    start: float
+    duration: float
+    force: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", _finite("ForcePulse.start", self.start, nonneg=True))
+        object.__setattr__(
+            self, "duration", _finite("ForcePulse.duration", self.duration, positive=True)
+        )
+        object.__setattr__(self, "force", _finite("ForcePulse.force", self.force))
+
+
+#: The perturbations that act over a time window, on the plant's generalized forces.
+PULSES = (TorquePulse, ForcePulse)
 
 
 @dataclass(frozen=True)
