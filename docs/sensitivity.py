@@ -25,6 +25,7 @@ from pathlib import Path
 
 import fuzzyquad as fq
 from fuzzyquad.sim.mujoco_engine import MujocoOptions
+from fuzzyquad.stability.margins import PAPER_POINT
 
 HERE = Path(__file__).parent
 TABLE = HERE / "data" / "sensitivity.csv"
@@ -118,7 +119,8 @@ def _task(task):
             float(r.t[-1]),
             f"{r.status} at t = {r.t[-1]:.3f} s",
         )
-    m = fq.stability.margin(cfg, controller, what)
+    # one bisection at the paper's point, as the table was made (no levels checked below)
+    m = fq.stability.margin(cfg, controller, what, **PAPER_POINT, checks=0)
     return (engine, name, controller, result, "", m.survived, m.reason)
 
 

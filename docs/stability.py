@@ -15,6 +15,7 @@ import fuzzyquad as fq
 from fuzzyquad.report.html import margin_claims
 from fuzzyquad.report.paper import PAPER_EIGENVALUES, PAPER_MARGINS
 from fuzzyquad.stability import StrideMap, analyze, margins, return_map
+from fuzzyquad.stability.margins import PAPER_POINT
 
 HERE = Path(__file__).parent
 CONTROLLERS = ("fuzzy", "backstepping")
@@ -109,8 +110,8 @@ def figures(an, runs):
 def render(with_figures=True) -> str:
     walker = simplest_walker()
     an = analyses()
-    found = {ctrl: margins("paper", ctrl) for ctrl in CONTROLLERS}
-    rated = {ctrl: margins("rated", ctrl) for ctrl in CONTROLLERS}
+    found = {ctrl: margins("paper", ctrl, **PAPER_POINT) for ctrl in CONTROLLERS}
+    rated = {ctrl: margins("rated", ctrl, **PAPER_POINT) for ctrl in CONTROLLERS}
     runs = {
         name: fq.run_scenario(name, "fuzzy", 20.0) for name in ("nominal", "mass-40", "push-200")
     }
@@ -222,9 +223,16 @@ def render(with_figures=True) -> str:
         "",
         "The criterion (`fq.stability.survives`): a 20 s run with the perturbation from t = 3 s ends "
         "with no failure status (the verdict rules of `fuzzyquad/sim/status.py`), and, for the body "
-        "mass, the perturbed gait's stride map has a fixed point with spectral radius below 1. "
-        "Bisection to 0.01 (mass), 5 N m (push), 0.005 (noise), on the `paper` preset (motors "
-        "unsaturated: the voltages are not limited to 48 V).",
+        "mass, the perturbed gait's stride map has a fixed point with spectral radius below 1 (where "
+        "its two Jacobians disagree by more than 10%, the map is not smooth there, a contact switch "
+        "inside the cycle, and the orbit decides: a 1e-3 displacement along the dominant direction "
+        "must shrink by half in 6 strides; `paper` fuzzy at +335% is such a case, its central "
+        "differences reading 5.89 while the displacement shrinks to 2.5e-8). At the paper's point: "
+        "the push at t = 3 s in the scenarios' direction, the noise of seed 0 "
+        "(`fq.stability.margins.PAPER_POINT`). Bisection to 0.01 (mass), 5 N m (push), 0.005 "
+        "(noise), four levels checked below each bracket (a failure among them sets the margin below "
+        "it and the failing level beside it), on the `paper` preset (motors unsaturated: the "
+        "voltages are not limited to 48 V).",
         "",
         "| controller | quantity | survived | failed | reason at the failing value | the paper's |",
         "| --- | --- | ---: | ---: | --- | --- |",
@@ -395,11 +403,14 @@ FIGURES = {
 
 # ------------------------------------------------------------------ push margins by phase
 PHASES = 16
-#: Levels checked below each bisection bracket (push_margin_by_phase's default).
+KINDS = ("torque", "force")
+UNIT = {"torque": "N m", "force": "N"}
+#: Levels checked below each bisection bracket (fq.stability.margin's default).
 CHECKS = 4
 PHASE_COLUMNS = (
     "config",
     "controller",
+    "kind",
     "phase",
     "onset",
     "sign",
@@ -415,85 +426,81 @@ def _phase_csv():
     return HERE / "data" / "push-margin-by-phase.csv"
 
 
-def compute_phase_margins() -> None:
-    """Run :func:`fuzzyquad.stability.push_margin_by_phase` on both presets and both
-    controllers (129 s here) into docs/data/push-margin-by-phase.csv, and draw
-    its figure."""
+def _write_points(path, columns, rows) -> None:
     import csv
 
-    from fuzzyquad.stability import push_margin_by_phase
-
-    rows = []
-    for config in ("paper", "rated"):
-        for ctrl in CONTROLLERS:
-            m = push_margin_by_phase(config, ctrl, phases=PHASES, checks=CHECKS)
-            for p in m.points:
-                rows.append(
-                    {
-                        "config": config,
-                        "controller": ctrl,
-                        "phase": p.phase,
-                        "onset": p.onset,
-                        "sign": p.sign,
-                        "survived": p.survived,
-                        "failed": "" if p.failed is None else p.failed,
-                        "threshold": p.threshold,
-                        "monotone": p.monotone,
-                        "reason": p.reason,
-                    }
-                )
-    with open(_phase_csv(), "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=PHASE_COLUMNS, lineterminator="\n")
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
-    phase_figure(read_phase_margins())
 
 
-def read_phase_margins() -> list[dict]:
+def _point_row(config, ctrl, p, **extra) -> dict:
+    return {
+        "config": config,
+        "controller": ctrl,
+        **extra,
+        "survived": p.survived,
+        "failed": "" if p.failed is None else p.failed,
+        "threshold": p.threshold,
+        "monotone": p.monotone,
+        "reason": p.reason,
+    }
+
+
+def _read_points(path, floats, ints=()) -> list[dict]:
+    """The rows of a committed table of margin points, typed: ``floats`` and ``ints``
+    converted, ``failed`` None where empty, ``monotone`` a bool."""
     import csv
 
-    with open(_phase_csv(), newline="") as fh:
+    with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
     for r in rows:
-        for key in ("phase", "onset", "sign", "survived", "threshold"):
+        for key in floats:
             r[key] = float(r[key])
+        for key in ints:
+            r[key] = int(r[key])
         r["failed"] = None if r["failed"] == "" else float(r["failed"])
         r["monotone"] = r["monotone"] == "True"
     return rows
 
 
+def compute_phase_margins() -> None:
+    """Run :func:`fuzzyquad.stability.margin` for pushes of both kinds over the gait cycle
+    on both presets and both controllers (about 4 minutes on 2 cores) into
+    docs/data/push-margin-by-phase.csv, and draw its figure."""
+    from fuzzyquad.stability import margin
+
+    rows = []
+    for config in ("paper", "rated"):
+        for ctrl in CONTROLLERS:
+            for kind in KINDS:
+                m = margin(config, ctrl, "push", kind=kind, phases=PHASES, checks=CHECKS)
+                for p in m.points:
+                    rows.append(
+                        _point_row(
+                            config, ctrl, p, kind=kind, phase=p.phase, onset=p.onset, sign=p.sign
+                        )
+                    )
+    _write_points(_phase_csv(), PHASE_COLUMNS, rows)
+    phase_figure(read_phase_margins())
+
+
+def read_phase_margins() -> list[dict]:
+    return _read_points(_phase_csv(), ("phase", "onset", "sign", "survived", "threshold"))
+
+
 def phase_figure(rows) -> None:
     from fuzzyquad.report.figures import _plt
+    from fuzzyquad.report.stability import plot_push_by_phase
 
-    plt = _plt()
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
-    styles = {"fuzzy": dict(color="C0", marker="o"), "backstepping": dict(color="C3", marker="s")}
-    for ax, config in zip(axes, ("paper", "rated")):
-        for ctrl in CONTROLLERS:
-            for sign, line in ((1.0, "-"), (-1.0, ":")):
-                sel = sorted(
-                    (r["phase"], r["threshold"])
-                    for r in rows
-                    if r["config"] == config and r["controller"] == ctrl and r["sign"] == sign
-                )
-                ax.plot(
-                    [x for x, _ in sel],
-                    [y for _, y in sel],
-                    line,
-                    label=f"{ctrl}, {'the scenarios' if sign > 0 else 'the opposite'} sign",
-                    ms=4,
-                    **styles[ctrl],
-                )
-        ax.axhline(200.0, color="0.5", lw=0.8, ls="--")
-        ax.axhline(210.0, color="0.5", lw=0.8, ls="-.")
-        ax.set_title(f"{config} preset: push threshold against the onset's gait phase")
-        ax.set_xlabel("onset, fraction of the third gait cycle")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("largest surviving torque (N m)")
-    axes[1].legend(fontsize=8)
-    fig.tight_layout()
+    margins = {}
+    for r in rows:
+        key = (r["config"], r["controller"], r["kind"])
+        margins.setdefault(key, {"points": []})["points"].append(r)
+    fig = plot_push_by_phase(margins)
     fig.savefig(HERE / "figures" / "stability_push_by_phase.png", dpi=90)
-    plt.close(fig)
+    _plt().close(fig)
 
 
 def _rated_noise_sentence(fm, bm, rf, rb) -> str:
@@ -526,96 +533,115 @@ def _rated_noise_sentence(fm, bm, rf, rb) -> str:
     return f"{head} are within a bisection step or two of each other: {why}"
 
 
+def _shown(worst) -> str:
+    """A point's threshold as the table shows it: a bracket [0, failed] narrower than the
+    tolerance says only that the margin is below ``failed``."""
+    if worst["threshold"] == 0.0:
+        pocket = " (pocket)" if not worst["monotone"] else ""
+        return f"< {worst['failed']:.1f}{pocket}"
+    return f"{worst['threshold']:.1f}"
+
+
 def render_phase_margins() -> list[str]:
     """The section on the push margins over the gait cycle, from the committed table."""
     rows = read_phase_margins()
     L = [
         "## Push margins over the gait cycle",
         "",
-        f"The margins above push once, at t = 3 s, with one sign. Here the body gets the paper's "
-        f"0.15 s pitch torque at {PHASES} onsets spread over the third gait cycle (after the walk has "
-        "settled), with the scenarios' sign and the opposite one, each run lasting 6 s past its onset "
-        "(`fq.stability.push_margin_by_phase`, `fuzzyquad margin --quantity push --phases 16`). Each "
-        "point's threshold is bracketed by bisection to 5 N m, and four levels below each bracket are "
-        "run as well, since bisection assumes that surviving is monotone in the torque. The table "
+        f"The margins above push once, at t = 3 s, with one sign. Here the robot gets the paper's "
+        f"0.15 s push at {PHASES} onsets spread over the third gait cycle (after the walk has "
+        "settled), with the scenarios' sign and the opposite one, each run lasting 6 s past its onset, "
+        "of two kinds: a pitch torque on the body (the paper's) and a horizontal force at the rear hip "
+        '(`fq.stability.margin(config, controller, "push", kind=..., phases=16)`, `fuzzyquad margin '
+        "--quantity push --phases 16 --kind torque|force`). Each point's threshold is bracketed by "
+        "bisection to 5 N m (5 N), and four levels below each bracket are run as well, since "
+        "bisection assumes that surviving is monotone in the level: a point where one of them failed "
+        "is a pocket, its threshold the checked level below it. The table "
         "`docs/data/push-margin-by-phase.csv` holds every point (`python docs/stability.py "
-        "--phase-margins` recomputes it, about 2 minutes; a test reruns the worst points).",
+        "--phase-margins` recomputes it, about 4 minutes; a test reruns the worst points).",
         "",
         "![push threshold against gait phase](figures/stability_push_by_phase.png)",
         "",
-        "| robot | controller | margin (N m) | worst onset (s) | worst sign | scenarios' sign (N m) | "
-        "opposite sign (N m) | non-monotone points | onsets that separate 200 from 210 N m |",
-        "| --- | --- | ---: | ---: | --- | ---: | ---: | ---: | --- |",
+        "| robot | controller | push | margin | worst onset (s) | worst sign | scenarios' sign | "
+        "opposite sign | non-monotone points | onsets that separate 200 from 210 N m |",
+        "| --- | --- | --- | ---: | ---: | --- | ---: | ---: | ---: | --- |",
     ]
     for config in ("paper", "rated"):
         for ctrl in CONTROLLERS:
-            sel = [r for r in rows if r["config"] == config and r["controller"] == ctrl]
-            worst = min(sel, key=lambda r: r["threshold"])
-            plus = [r["threshold"] for r in sel if r["sign"] > 0]
-            minus = [r["threshold"] for r in sel if r["sign"] < 0]
-            # 200 survives and 210 fails: the threshold in [200, 210), every level below checked
-            separating = [
-                f"{r['onset']:.3f} s ({'+' if r['sign'] > 0 else '-'})"
-                for r in sel
-                if 200.0 <= r["threshold"] and r["failed"] is not None and r["failed"] <= 210.0
-            ]
-            # a bracket [0, failed] narrower than the tolerance: the margin is below `failed`;
-            # a pocket (a checked level below the bracket failed): below that level
-            if not worst["monotone"]:
-                pocket = worst["threshold"] + worst["survived"] / (CHECKS + 1)
-                shown = (
-                    f"< {pocket:.1f} (pocket)"
-                    if worst["threshold"] == 0.0
-                    else f"{worst['threshold']:.1f}"
+            for kind in KINDS:
+                sel = [
+                    r
+                    for r in rows
+                    if r["config"] == config and r["controller"] == ctrl and r["kind"] == kind
+                ]
+                worst = min(sel, key=lambda r: r["threshold"])
+                plus = [r["threshold"] for r in sel if r["sign"] > 0]
+                minus = [r["threshold"] for r in sel if r["sign"] < 0]
+                # 200 survives and 210 fails: the threshold in [200, 210), every level below checked
+                separating = [
+                    f"{r['onset']:.3f} s ({'+' if r['sign'] > 0 else '-'})"
+                    for r in sel
+                    if 200.0 <= r["threshold"] and r["failed"] is not None and r["failed"] <= 210.0
+                ]
+                unit = UNIT[kind]
+                L.append(
+                    f"| {config} | {ctrl} | {kind} | {_shown(worst)} {unit} | {worst['onset']:.3f} | "
+                    f"{'scenarios' if worst['sign'] > 0 else 'opposite'} | "
+                    f"{min(plus):.1f}-{max(plus):.1f} {unit} | {min(minus):.1f}-{max(minus):.1f} {unit} | "
+                    f"{sum(not r['monotone'] for r in sel)} | "
+                    f"{(', '.join(separating) or 'none') if kind == 'torque' else '-'} |"
                 )
-            elif worst["threshold"] == 0.0:
-                shown = f"< {worst['failed']:.1f}"
-            else:
-                shown = f"{worst['threshold']:.1f}"
-            L.append(
-                f"| {config} | {ctrl} | {shown} | {worst['onset']:.3f} | "
-                f"{'scenarios' if worst['sign'] > 0 else 'opposite'} | {min(plus):.1f}-{max(plus):.1f} | "
-                f"{min(minus):.1f}-{max(minus):.1f} | {sum(not r['monotone'] for r in sel)} | "
-                f"{', '.join(separating) or 'none'} |"
-            )
-    paper = [r for r in rows if r["config"] == "paper"]
+    paper = [r for r in rows if r["config"] == "paper" and r["kind"] == "torque"]
     by = {(r["controller"], r["phase"], r["sign"]): r["threshold"] for r in paper}
     fuzzy_plus = [r["threshold"] for r in paper if r["controller"] == "fuzzy" and r["sign"] > 0]
     fuzzy_all = [r["threshold"] for r in paper if r["controller"] == "fuzzy"]
     fails_200 = sum(1 for x in fuzzy_plus if x < 200.0)
     points = [(ph, sg) for (c, ph, sg) in by if c == "fuzzy"]
     at_least = sum(1 for ph, sg in points if by["backstepping", ph, sg] >= by["fuzzy", ph, sg])
+    force = [r for r in rows if r["config"] == "paper" and r["kind"] == "force"]
+    fbf = {(r["controller"], r["phase"], r["sign"]): r["threshold"] for r in force}
+    force_at_least = sum(
+        1 for (c, ph, sg) in fbf if c == "fuzzy" and fbf["backstepping", ph, sg] >= fbf[c, ph, sg]
+    )
+    weight = fq.load_robot("paper").total_mass * fq.load_robot("paper").gravity
+    fuzzy_force = [r for r in force if r["controller"] == "fuzzy"]
+    worst_force = min(fuzzy_force, key=lambda r: r["threshold"])
     L += [
         "",
         f"- One onset and one sign overstate the push margin: on `paper` the fuzzy gains' smallest "
-        f"threshold over the cycle is {min(fuzzy_all):.1f} N m, against {min(fuzzy_plus):.1f}-"
+        f"torque threshold over the cycle is {min(fuzzy_all):.1f} N m, against {min(fuzzy_plus):.1f}-"
         f"{max(fuzzy_plus):.1f} N m with the scenarios' sign; with that sign the paper's 200 N m fails "
         f"at {fails_200} of {PHASES} onsets for fuzzy gains.",
         *_mujoco_at_the_worst_points(rows),
-        f"- The fixed gains' threshold is the fuzzy one or above it at {at_least} of the {len(points)} "
-        "points on `paper`"
+        f"- The fixed gains' torque threshold is the fuzzy one or above it at {at_least} of the "
+        f"{len(points)} points on `paper`"
         + (
-            ": the fuzzy schedule buys no push margin at any phase."
+            ": the fuzzy schedule buys no push margin at any phase"
             if at_least == len(points)
-            else f"; the fuzzy gains' is higher at {len(points) - at_least}."
-        ),
+            else f"; the fuzzy gains' is higher at {len(points) - at_least}"
+        )
+        + f"; for the horizontal force at {force_at_least} of {len(points)}.",
+        f"- A horizontal shove at the hip: the fuzzy gains on `paper` survive {worst_force['threshold']:.0f} N "
+        f"for 0.15 s at every onset and sign ({worst_force['threshold'] / weight:.2f} times the robot's "
+        f"weight; the weakest point at {worst_force['onset']:.3f} s, sign {worst_force['sign']:+.0f}, "
+        f"ends {worst_force['reason']} just above it). The feet's friction holds what the weight "
+        "presses: a shove beyond mu times the stance feet's load must slide them.",
         "",
     ]
     return L
 
 
 def _mujoco_at_the_worst_points(rows) -> list[str]:
-    """The push that fails the fuzzy gains at their worst point, rerun on MuJoCo."""
+    """The torque that fails the fuzzy gains at their worst point, rerun on MuJoCo."""
     out, walked = [], False
     for config in ("paper", "rated"):
-        sel = [r for r in rows if r["config"] == config and r["controller"] == "fuzzy"]
+        sel = [
+            r
+            for r in rows
+            if r["config"] == config and r["controller"] == "fuzzy" and r["kind"] == "torque"
+        ]
         worst = min(sel, key=lambda r: r["threshold"])
-        level = (
-            worst["threshold"] + worst["survived"] / (CHECKS + 1)  # the pocket's failing level
-            if not worst["monotone"]
-            else worst["failed"]
-        )
-        torque = worst["sign"] * level
+        torque = worst["sign"] * worst["failed"]
         pulse = fq.TorquePulse(worst["onset"], 0.15, torque)
         end = worst["onset"] + 6.0
         native = fq.simulate(config, "fuzzy", end, [pulse])
@@ -663,45 +689,18 @@ def _seed_csv():
 def compute_seed_margins() -> None:
     """docs/data/noise-margin-by-seed.csv: each seed's noise threshold, both presets and
     controllers (6 minutes on 2 cores, measured)."""
-    import csv
-
-    from fuzzyquad.stability import noise_margin_by_seed
+    from fuzzyquad.stability import margin
 
     rows = []
     for config in ("paper", "rated"):
         for ctrl in CONTROLLERS:
-            m = noise_margin_by_seed(config, ctrl, seeds=SEEDS, fraction=FRACTION)
-            for p in m.points:
-                rows.append(
-                    {
-                        "config": config,
-                        "controller": ctrl,
-                        "seed": p.seed,
-                        "survived": p.survived,
-                        "failed": "" if p.failed is None else p.failed,
-                        "threshold": p.threshold,
-                        "monotone": p.monotone,
-                        "reason": p.reason,
-                    }
-                )
-    with open(_seed_csv(), "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=SEED_COLUMNS, lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
+            m = margin(config, ctrl, "noise", seeds=SEEDS, fraction=FRACTION, checks=CHECKS)
+            rows += [_point_row(config, ctrl, p, seed=p.seed) for p in m.points]
+    _write_points(_seed_csv(), SEED_COLUMNS, rows)
 
 
 def read_seed_margins() -> list[dict]:
-    import csv
-
-    with open(_seed_csv(), newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    for r in rows:
-        r["seed"] = int(r["seed"])
-        for key in ("survived", "threshold"):
-            r[key] = float(r[key])
-        r["failed"] = None if r["failed"] == "" else float(r["failed"])
-        r["monotone"] = r["monotone"] == "True"
-    return rows
+    return _read_points(_seed_csv(), ("survived", "threshold"), ("seed",))
 
 
 def render_seed_margins() -> list[str]:
@@ -716,7 +715,7 @@ def render_seed_margins() -> list[str]:
         "",
         f"The noise margins above come from one seed. Here each of seeds 0-{SEEDS - 1} has its own "
         "threshold, bracketed by bisection with four levels checked below each bracket "
-        "(`fq.stability.noise_margin_by_seed`, `fuzzyquad margin --quantity noise --seeds 20`), and "
+        "(`fq.stability.margin(config, controller, 'noise', seeds=20)`, `fuzzyquad margin --quantity noise --seeds 20`), and "
         f"the margin is the largest level that at least {FRACTION:.0%} of the seeds survive, with the "
         "95% Wilson interval of the survivors' share. The table is "
         "`docs/data/noise-margin-by-seed.csv` (`python docs/stability.py --seed-margins` recomputes "

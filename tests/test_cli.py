@@ -165,7 +165,9 @@ def test_margin_json(capsys):
     deterministic. The only way these numbers move is a trial whose verdict changes, which
     moves a bracket end by at least the final bracket's width (0.0098, 3.9 N m, 0.0039):
     the change this test is here to see."""
-    assert main(["margin", "--json", "--controller", "backstepping"]) == 0
+    argv = ["margin", "--json", "--controller", "backstepping", "--phases", "0", "--seeds", "0"]
+    # the paper's point: the push at t = 3 s in the scenarios' direction, the noise of seed 0
+    assert main([*argv, "--signs", "1"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["controller"] == "backstepping" and res["config"] == "paper"
     got = {
@@ -180,6 +182,8 @@ def test_margin_json(capsys):
     for kind in ("mass", "push", "noise"):  # each bracket within its search's tolerance
         m = res[kind]
         assert m["failed"] - m["survived"] <= m["tolerance"] and not m["bound_reached"]
+        assert m["margin"] == m["survived"] and m["monotone"] is True  # the 4 checks below survive
+    assert res["push"]["points"][0]["onset"] == 3.0 and res["push"]["points"][0]["phase"] is None
 
 
 def test_margin_of_one_quantity_by_phase_json(capsys):
@@ -196,17 +200,60 @@ def test_margin_of_one_quantity_by_phase_json(capsys):
         res
     )
     assert res["quantity"] == "push" and res["phases"] == 1 and res["monotone"] is True
+    assert res["kind"] == "torque" and res["unit"] == "N m"
     assert [(p["phase"], p["sign"]) for p in res["points"]] == [(0.0, 1.0), (0.0, -1.0)]
     for p in res["points"]:
         assert {"phase", "survived", "failed", "reason"} <= set(p)
     assert [p["survived"] for p in res["points"]] == [210.9375, 93.75]
     assert res["margin"] == 93.75 and res["worst_phase"] == 0.0
+    assert res["signs"] == [1.0, -1.0]
     assert main(["margin", "--quantity", "mass", "--phases", "4"]) == 2
     assert "--phases" in capsys.readouterr().err
-    assert main(["margin", "--quantity", "push", "--phases", "0"]) == 2
-    assert main(["margin", "--quantity", "push", "--phases", "4", "--duration", "9"]) == 2
-    assert "--duration" in capsys.readouterr().err  # would be ignored: refused instead
-    assert res["signs"] == [1.0, -1.0]
+    assert main(["margin", "--quantity", "push", "--phases", "-1"]) == 2
+    assert main(["margin", "--quantity", "push", "--signs", "2"]) == 2
+    assert "--signs" in capsys.readouterr().err
+    assert main(["margin", "--quantity", "noise", "--kind", "force"]) == 2
+    assert "--kind" in capsys.readouterr().err
+
+
+def test_margin_push_over_16_phases_prints_the_listed_keys(capsys, monkeypatch):
+    """``fuzzyquad margin --quantity push --phases 16 --json`` (the issue's command, the
+    API's defaults): ``margin``, ``quantity``, ``points`` (objects with ``phase``,
+    ``survived``, ``failed``, ``reason``), ``worst_phase``, ``monotone`` and the run
+    settings. A stand-in plant that fails pushes above 100 + 10 j N m at the j-th onset
+    (the scenarios' sign) and half that against it, so that the keys and the choice of
+    the worst point are checked, not the model (test_margins.py checks the model)."""
+    import importlib
+
+    margins_module = importlib.import_module("fuzzyquad.stability.margins")
+    cycle = fq.load_config("paper").gait.cycle_time
+
+    class Run:
+        def __init__(self, ok, t):
+            self.ok, self.status, self.t = ok, "ok" if ok else "slipped", np.array([t])
+
+    def fake(cfg, controller, duration, perturbations=(), seed=0):
+        if not perturbations:
+            return Run(True, duration)
+        (pulse,) = perturbations
+        j = round((pulse.start / cycle - 2) * 16)
+        limit = (100.0 + 10.0 * j) * (1.0 if pulse.torque > 0 else 0.5)
+        return Run(abs(pulse.torque) <= limit, pulse.start + 0.1)
+
+    monkeypatch.setattr(margins_module, "simulate", fake)
+    argv = ["margin", "--quantity", "push", "--phases", "16", "--kind", "torque", "--json"]
+    assert main(argv) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert {"margin", "quantity", "points", "worst_phase", "monotone"} <= set(res)
+    assert {"config", "controller", "kind", "phases", "signs", "pulse_s", "after_s"} <= set(res)
+    assert {"tolerance", "bound", "evaluations", "settle_cycles", "checks", "unit"} <= set(res)
+    assert len(res["points"]) == 32 and res["phases"] == 16 and res["quantity"] == "push"
+    for p in res["points"]:
+        assert {"phase", "survived", "failed", "reason"} <= set(p)
+    assert [p["phase"] for p in res["points"][:16]] == [j / 16 for j in range(16)]
+    # the worst: the first onset against the scenarios' sign, 50 N m (to the 5 N m tolerance)
+    assert res["worst_phase"] == 0.0 and res["worst"]["sign"] == -1.0
+    assert 45.0 <= res["margin"] <= 50.0 < res["failed"] <= 55.0 and res["monotone"] is True
 
 
 _NOTICE_SCRIPT = """
@@ -583,9 +630,9 @@ def test_margin_of_noise_over_seeds_json(capsys, monkeypatch):
     assert res["quantity"] == "noise" and res["fraction"] == 0.75 and res["monotone"] is True
     assert main(["margin", "--quantity", "noise", "--seeds", "2"]) == 0  # the text form
     text = capsys.readouterr().out
-    assert "seed 1: survives" in text and "2 of 2 seeds survive it (at least 0.9 asked" in text
+    assert "seed 1: threshold" in text and "2 of 2 seeds reach it (at least 0.9 asked" in text
     assert main(["margin", "--quantity", "push", "--seeds", "4"]) == 2
     assert "--seeds" in capsys.readouterr().err
-    assert main(["margin", "--quantity", "noise", "--fraction", "0.5"]) == 2
+    assert main(["margin", "--quantity", "noise", "--fraction", "0"]) == 2
     assert "--fraction" in capsys.readouterr().err
     assert main(["margin", "--quantity", "noise", "--seeds", "3", "--fraction", "1.5"]) == 2

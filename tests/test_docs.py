@@ -126,32 +126,43 @@ def test_page_comparison_finds_a_change(new, old):
 
 def test_the_committed_phase_margins_follow_the_model():
     """docs/stability.md's push margins over the gait cycle come from
-    docs/data/push-margin-by-phase.csv (about 2 minutes to recompute: python
-    docs/stability.py --phase-margins); the worst point of each robot and controller,
-    rerun now, survives its bracket's lower end and fails at its upper end for the
-    recorded reason; where it is a pocket (a level checked below the bracket failed), that
-    level fails and the one below it survives (0: no push)."""
+    docs/data/push-margin-by-phase.csv (about 4 minutes to recompute: python
+    docs/stability.py --phase-margins); every preset, controller, kind, sign and onset is
+    there, and the worst torque point of each robot and controller and the worst force
+    point on `paper`, rerun now, survive their threshold and fail at their smallest
+    failing level for the recorded reason; where the point is a pocket (a level checked
+    below the bracket failed), the bracket's lower end survives too."""
     page = _page("stability")
     rows = page.read_phase_margins()
-    assert len(rows) == 2 * 2 * 2 * page.PHASES  # presets x controllers x signs x onsets
-    for config in ("paper", "rated"):
-        for ctrl in ("fuzzy", "backstepping"):
-            sel = [r for r in rows if r["config"] == config and r["controller"] == ctrl]
-            worst = min(sel, key=lambda r: r["threshold"])
-            end = worst["onset"] + 6.0
+    assert (
+        len(rows) == 2 * 2 * 2 * 2 * page.PHASES
+    )  # presets x controllers x kinds x signs x onsets
+    pulses = {"torque": fq.TorquePulse, "force": fq.ForcePulse}
+    cases = [
+        (c, k, ctrl)
+        for c in ("paper", "rated")
+        for ctrl in ("fuzzy", "backstepping")
+        for k in ("torque",)
+    ]
+    cases.append(("paper", "force", "fuzzy"))
+    for config, kind, ctrl in cases:
+        sel = [
+            r
+            for r in rows
+            if r["config"] == config and r["controller"] == ctrl and r["kind"] == kind
+        ]
+        worst = min(sel, key=lambda r: r["threshold"])
+        end = worst["onset"] + 6.0
 
-            def run(level, worst=worst, end=end, config=config, ctrl=ctrl):
-                pulse = (
-                    [fq.TorquePulse(worst["onset"], 0.15, worst["sign"] * level)] if level else []
-                )
-                return fq.simulate(config, ctrl, end, pulse)
+        def run(level, worst=worst, end=end, config=config, ctrl=ctrl, kind=kind):
+            pulse = [pulses[kind](worst["onset"], 0.15, worst["sign"] * level)] if level else []
+            return fq.simulate(config, ctrl, end, pulse)
 
+        assert run(worst["threshold"]).ok
+        failed = run(worst["failed"])
+        assert f"{failed.status} at t = {failed.t[-1]:.3f} s" == worst["reason"]
+        if not worst["monotone"]:
             assert run(worst["survived"]).ok
-            failed = run(worst["failed"])
-            assert f"{failed.status} at t = {failed.t[-1]:.3f} s" == worst["reason"]
-            if not worst["monotone"]:
-                pocket = worst["threshold"] + worst["survived"] / (page.CHECKS + 1)
-                assert not run(pocket).ok and run(worst["threshold"]).ok
 
 
 def test_the_committed_seed_margins_follow_the_model():

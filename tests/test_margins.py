@@ -10,7 +10,7 @@ import pytest
 
 import fuzzyquad as fq
 from fuzzyquad.stability import StrideMap, analyze, margin, margins, survives
-from fuzzyquad.stability.margins import perturbations_of
+from fuzzyquad.stability.margins import PAPER_POINT, perturbations_of
 
 
 def test_survives_names_its_reason():
@@ -29,9 +29,8 @@ def test_bisection_brackets_the_boundary():
     """A coarse search (wide tolerances) brackets the boundaries a fine search finds
     (fuzzy, measured with the default tolerances: push 269.5 / 273.4 N m, noise
     0.0625 / 0.0664); the mass search stops at a bound that survives."""
-    m = margins(
-        "paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=2
-    )
+    coarse = dict(tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, checks=0)
+    m = margins("paper", "fuzzy", **coarse, **PAPER_POINT, workers=2)
     assert m.mass.bound_reached and m.mass.failed is None and m.mass.survived == 1.0
     for found, boundary in ((m.push, 270.0), (m.noise, 0.064)):
         assert not found.bound_reached
@@ -43,9 +42,7 @@ def test_bisection_brackets_the_boundary():
     assert set(d["push"]) >= {"survived", "failed", "tolerance", "reason", "bound_reached"}
     # on threads (workers=2: the searches side by side, the mass check's stride maps on two
     # threads) the same trials as one after another, so the same margins, bit for bit
-    one = margins(
-        "paper", "fuzzy", tolerance={"push": 100.0, "noise": 0.05}, bounds={"mass": 1.0}, workers=1
-    )
+    one = margins("paper", "fuzzy", **coarse, **PAPER_POINT, workers=1)
     assert one.to_dict() == d
 
 
@@ -91,7 +88,8 @@ def test_an_error_in_one_search_stops_the_others(monkeypatch):
     mod = sys.modules["fuzzyquad.stability.margins"]
     trials, lock = {"mass": 0, "push": 0}, threading.Lock()
 
-    def fake(config, controller, kind, value, **kw):
+    def fake(config, controller, quantity, value, **kw):
+        kind = quantity
         if kind == "noise":
             raise RuntimeError("the noise criterion broke")
         with lock:
@@ -99,9 +97,13 @@ def test_an_error_in_one_search_stops_the_others(monkeypatch):
         time.sleep(0.05)
         return value < 0.3 * mod.BOUNDS[kind], "stand-in"
 
+    class Walk:  # the unperturbed walk each search checks first, at once
+        ok = True
+
     monkeypatch.setattr(mod, "survives", fake)
+    monkeypatch.setattr(mod, "simulate", lambda *a, **k: Walk())
     with pytest.raises(RuntimeError, match="noise criterion broke"):
-        margins("paper", "fuzzy", workers=2)
+        margins("paper", "fuzzy", workers=2, **PAPER_POINT)
     assert 0 <= trials["mass"] <= 2 and 0 <= trials["push"] <= 2, trials
 
 
@@ -109,8 +111,9 @@ def test_one_margin_alone_brackets_its_boundary():
     """``margin`` searches one quantity: the fixed gains' push margin with a coarse
     tolerance (30 N m) brackets the boundary, survived at its lower end and failed at
     its upper end when rerun, and it equals the same search inside ``margins``."""
-    m = margin("paper", "backstepping", "push", tolerance=30.0)
-    assert m.kind == "push" and m.unit == "N m" and not m.bound_reached
+    m = margin("paper", "backstepping", "push", tolerance=30.0, checks=0, **PAPER_POINT)
+    assert m.quantity == "push" and m.kind == "torque" and m.unit == "N m"
+    assert not m.bound_reached and len(m.points) == 1 and m.points[0].onset == 3.0
     assert 0 < m.failed - m.survived <= 30.0
     assert survives("paper", "backstepping", "push", m.survived)[0]
     ok, reason = survives("paper", "backstepping", "push", m.failed)
@@ -123,16 +126,20 @@ def test_one_margin_alone_brackets_its_boundary():
 
 
 def test_bad_input_names_the_argument():
-    with pytest.raises(fq.InputError, match="kind"):
+    with pytest.raises(fq.InputError, match="quantity"):
         survives("paper", "fuzzy", "wind", 1.0)
+    with pytest.raises(fq.InputError, match="kind"):
+        survives("paper", "fuzzy", "push", 1.0, kind="wind")
     with pytest.raises(fq.InputError, match="value"):
         survives("paper", "fuzzy", "mass", -0.1)
     with pytest.raises(fq.InputError, match="controller"):
         survives("paper", "pid", "mass", 0.1)
     with pytest.raises(fq.InputError, match="tolerance"):
         margins("paper", "fuzzy", tolerance={"push": -5.0})
-    with pytest.raises(fq.InputError, match="kind"):
+    with pytest.raises(fq.InputError, match="tolerance"):
         margins("paper", "fuzzy", tolerance={"wind": 5.0})
+    with pytest.raises(fq.InputError, match="kind"):
+        margin("paper", "fuzzy", "push", kind="wind")
     with pytest.raises(fq.InputError, match="bounds"):
         margins("paper", "fuzzy", bounds={"mass": float("nan")})
     with pytest.raises(fq.InputError, match="workers"):
@@ -218,7 +225,7 @@ def test_push_margins_over_the_gait_cycle_and_both_signs():
     Asserted exactly (measured): bisection on [0, 1000] tries binary fractions and the runs
     are deterministic. The worst point's bracket is rerun: it walks at its lower end and
     slips at its upper end."""
-    m = fq.stability.push_margin_by_phase("paper", "fuzzy", phases=2, workers=2)
+    m = fq.stability.margin("paper", "fuzzy", "push", phases=2, workers=2)
     got = {(p.phase, p.sign): (p.survived, p.failed) for p in m.points}
     assert got == {
         (0.0, 1.0): (210.9375, 214.84375),
@@ -228,7 +235,7 @@ def test_push_margins_over_the_gait_cycle_and_both_signs():
     }
     assert m.monotone and all(p.threshold == p.survived for p in m.points)
     assert m.margin == 93.75 and (m.worst.phase, m.worst.sign, m.worst.onset) == (0.0, -1.0, 6.8)
-    end = m.worst.onset + m.after
+    end = m.worst.onset + m.settings["after_s"]
     pulse = fq.TorquePulse(m.worst.onset, 0.15, -m.worst.survived)
     assert fq.simulate("paper", "fuzzy", end, [pulse]).ok
     pulse = fq.TorquePulse(m.worst.onset, 0.15, -m.worst.failed)
@@ -258,16 +265,17 @@ def test_a_level_that_fails_below_the_bracket_is_reported(monkeypatch):
         return Run(not (60.0 <= level <= 75.0 or level > 300.0), duration)
 
     monkeypatch.setattr(margins_module, "simulate", fake)
-    m = fq.stability.push_margin_by_phase("paper", "fuzzy", phases=1, signs=(1.0,), checks=8)
+    m = fq.stability.margin("paper", "fuzzy", "push", phases=1, signs=(1.0,), checks=8)
     (p,) = m.points
-    assert 295.0 <= p.survived <= 300.0 < p.failed <= 305.0
+    assert 295.0 <= p.survived <= 300.0  # the bisection's lower end
     assert not p.monotone and not m.monotone
-    assert 60.0 <= p.survived * 2 / 9 <= 75.0  # the pocket, at the second check
-    assert m.margin == p.threshold == p.survived * 1 / 9
+    assert p.failed == p.survived * 2 / 9 and 60.0 <= p.failed <= 75.0  # the pocket, check 2
+    assert p.reason == "slipped at t = 12.800 s"
+    assert m.margin == p.threshold == p.survived * 1 / 9 and m.failed == p.failed
     with pytest.raises(fq.InputError, match="phases"):
-        fq.stability.push_margin_by_phase("paper", "fuzzy", phases=0)
+        fq.stability.margin("paper", "fuzzy", "push", phases=0)
     with pytest.raises(fq.InputError, match="signs"):
-        fq.stability.push_margin_by_phase("paper", "fuzzy", signs=(2.0,))
+        fq.stability.margin("paper", "fuzzy", "push", signs=(2.0,))
 
 
 def test_noise_margin_over_seeds_is_the_fraction_of_them_and_its_wilson_interval(monkeypatch):
@@ -289,19 +297,92 @@ def test_noise_margin_over_seeds_is_the_fraction_of_them_and_its_wilson_interval
         return Run(level <= 0.01 * (seed + 1), duration)
 
     monkeypatch.setattr(margins_module, "simulate", fake)
-    m = fq.stability.noise_margin_by_seed("paper", "fuzzy", seeds=10, tolerance=1e-3, checks=2)
+    m = fq.stability.margin("paper", "fuzzy", "noise", seeds=10, tolerance=1e-3, checks=2)
     assert [p.seed for p in m.points] == list(range(10)) and m.monotone
     for p in m.points:
         assert p.survived <= 0.01 * (p.seed + 1) < p.failed <= p.survived + 1e-3
         assert p.reason == "foot_lifted at t = 20.000 s"
-    assert m.margin == m.points[1].threshold and m.survivors == 9 and m.seeds == 10
+    assert m.margin == m.points[1].threshold and m.survivors == 9 and len(m.points) == 10
     assert m.interval == pytest.approx((0.5958, 0.9821), abs=1e-4)
-    every = fq.stability.noise_margin_by_seed(
-        "paper", "fuzzy", seeds=10, fraction=1.0, tolerance=1e-3, checks=0
+    every = fq.stability.margin(
+        "paper", "fuzzy", "noise", seeds=10, fraction=1.0, tolerance=1e-3, checks=0
     )
     assert every.margin == every.points[0].threshold and every.survivors == 10
     assert every.interval == pytest.approx((0.7225, 1.0), abs=1e-4)
     assert every.to_dict()["points"][3]["seed"] == 3
     for bad in ({"seeds": 0}, {"fraction": 1.5}, {"fraction": 0.0}, {"confidence": 1.0}):
         with pytest.raises(fq.InputError, match=next(iter(bad))):
-            fq.stability.noise_margin_by_seed("paper", "fuzzy", **bad)
+            fq.stability.margin("paper", "fuzzy", "noise", **bad)
+
+
+def test_a_horizontal_force_at_the_rear_hip_has_its_own_margin():
+    """``kind="force"``: a 0.15 s horizontal force at the rear hip, two onsets, both signs,
+    fuzzy gains on `paper`. Measured (asserted exactly, binary fractions of the 2000 N
+    bound): forwards 437.5 and 449.2 N, backwards 234.4 and 203.1 N, so the margin is
+    203.125 N at mid-cycle against the walking direction (0.38 times the robot's weight);
+    the worst point's bracket, rerun with the force, walks at its lower end and ends
+    ``foot_lifted`` at its upper end."""
+    m = margin("paper", "fuzzy", "push", kind="force", phases=2, workers=2)
+    assert m.kind == "force" and m.unit == "N" and m.bound == 2000.0 and m.monotone
+    got = {(p.phase, p.sign): p.threshold for p in m.points}
+    assert got == {
+        (0.0, 1.0): 437.5,
+        (0.5, 1.0): 449.21875,
+        (0.0, -1.0): 234.375,
+        (0.5, -1.0): 203.125,
+    }
+    assert m.margin == 203.125 and (m.worst.phase, m.worst.sign) == (0.5, -1.0)
+    end = m.worst.onset + m.settings["after_s"]
+    assert fq.simulate("paper", "fuzzy", end, [fq.ForcePulse(m.worst.onset, 0.15, -203.125)]).ok
+    failed = fq.simulate("paper", "fuzzy", end, [fq.ForcePulse(m.worst.onset, 0.15, -m.failed)])
+    assert (
+        f"{failed.status} at t = {failed.t[-1]:.3f} s" == m.reason == "foot_lifted at t = 8.534 s"
+    )
+
+
+def test_a_walk_that_fails_unperturbed_has_no_margin(monkeypatch):
+    """When the unperturbed walk already fails, every bisection's assumption (level 0
+    survives) is false: the margin is None with the walk's failure as its reason, and no
+    point is searched (a result, not an exception)."""
+    import importlib
+
+    margins_module = importlib.import_module("fuzzyquad.stability.margins")
+
+    class Fell:
+        ok, status, t = False, "fell", np.array([1.5])
+
+    monkeypatch.setattr(margins_module, "simulate", lambda *a, **k: Fell())
+    m = margin("paper", "fuzzy", "push", phases=4)
+    assert m.margin is None and m.failed == 0.0 and m.points == () and m.worst is None
+    assert m.reason == "fell at t = 1.500 s without perturbation"
+    assert m.to_dict()["survived"] is None
+
+
+def test_a_stride_map_that_jumps_at_its_fixed_point_is_judged_by_its_orbit():
+    """A spectral radius of 1 or more stands only where the two Jacobians agree. Two maps
+    with the fixed point c: a smooth unstable one, P(x) = c + diag(1.5, 0.2)(x - c), keeps
+    its verdict (radius 1.5); a contracting one with a 1e-5 jump at c (steep tanh), whose
+    central differences read slope 10, is judged by its orbit: from 1e-3 along the
+    dominant direction it is 1.25e-5 from c after 6 strides (the jump's own offset), within
+    half the displacement, so it survives. On the model (docs/stability.md; not rerun
+    here, 10 s): `paper`, fuzzy, +334.6% body mass, a level checked below the mass
+    bracket: Jacobians 106% apart, central differences 5.89, the orbit 2.5e-8 away after
+    6 strides."""
+    from fuzzyquad.stability.margins import _unstable_or_not_smooth
+
+    c = np.array([0.3, -0.1])
+
+    def smooth(x):
+        return c + np.array([1.5, 0.2]) * (np.asarray(x) - c)
+
+    def jumping(x):
+        x = np.asarray(x)
+        return c + 0.2 * (x - c) + np.array([1e-5 * np.tanh((x[0] - c[0]) / 1e-8), 0.0])
+
+    for P, survives_it in ((smooth, False), (jumping, True)):
+        an = analyze(P, c, sweep=(1.0,), second_jacobian=False, newton=False)
+        assert an.spectral_radius >= 1.0
+        ok, reason = _unstable_or_not_smooth(P, an, 20.0)
+        assert ok is survives_it, reason
+    assert "spectral radius is 1.5000" in _unstable_or_not_smooth(smooth, analyze(
+        smooth, c, sweep=(1.0,), second_jacobian=False, newton=False), 20.0)[1]  # fmt: skip

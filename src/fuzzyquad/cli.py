@@ -11,7 +11,7 @@ Subcommands:
   condition number, standing-pose foot positions); ``--json`` for scripts.
 * ``export``: write the robot as MJCF or URDF.
 * ``poincare``: the gait's stride map, its fixed point, Jacobians and eigenvalues.
-* ``margin``: the mass, push and noise margins of a controller, by bisection.
+* ``margin``: the mass, push and noise margins of a controller, over gait phases and seeds.
 * ``reproduce``, ``animate``, ``view``: the paper's study as a report; a saved result as a
   GIF or an HTML viewer.
 * ``sweep``: a sweep spec's cases on local cores or a Dask cluster, resumable (exit 1
@@ -409,149 +409,123 @@ def _print_poincare(res: dict) -> None:
 
 #: Each margin run's length without ``--duration`` (s).
 MARGIN_DURATION = 20.0
+#: Push onsets per gait cycle and noise seeds without ``--phases`` / ``--seeds``
+#: (:func:`fuzzyquad.stability.margin`'s defaults).
+DEFAULT_PHASES = 16
+DEFAULT_SEEDS = 20
 
 
 def _margin_duration(args) -> float:
     return MARGIN_DURATION if args.duration is None else args.duration
 
 
-def cmd_margin(args) -> dict:
-    from .config import load_config
-    from .stability import margin, margins, noise_margin_by_seed, push_margin_by_phase
+def _margin_json(m) -> dict:
+    """One :class:`~fuzzyquad.stability.Margin` as the CLI prints it: the margin, its
+    points (each with its ``phase`` and ``sign``, or its ``seed``), the worst point and
+    the run settings."""
+    where = {"mass": (), "push": ("phase", "onset", "sign"), "noise": ("seed",)}[m.quantity]
 
-    cfg = load_config(args.config)
-    verbose = not args.json or args.verbose
-    if args.quantity is None:
-        out = margins(
-            cfg, args.controller, duration=_margin_duration(args), verbose=verbose
-        ).to_dict()
-        out["config"] = args.config
-        return out
-    settings = {"config": args.config, "controller": args.controller, "quantity": args.quantity}
-    if args.phases is not None:
-        m = push_margin_by_phase(cfg, args.controller, phases=args.phases, workers=args.workers)
-        points = [
-            {
-                "phase": p.phase,
-                "onset": p.onset,
-                "sign": p.sign,
-                "survived": p.survived,
-                "failed": p.failed,
-                "reason": p.reason,
-                "monotone": p.monotone,
-                "threshold": p.threshold,
-            }
-            for p in m.points
-        ]
-        signs = list(dict.fromkeys(p.sign for p in m.points))  # in the order searched
+    def point(p) -> dict:
         return {
-            **settings,
-            "margin": m.margin,
-            "unit": m.unit,
-            "points": points,
-            "worst_phase": m.worst.phase,
-            "worst_onset": m.worst.onset,
-            "worst_sign": m.worst.sign,
-            "monotone": m.monotone,
-            "phases": args.phases,
-            "signs": signs,
-            "pulse_s": m.pulse,
-            "after_s": m.after,
-            "tolerance": m.tolerance,
-            "bound": m.bound,
-            "evaluations": m.evaluations,
+            **{k: getattr(p, k) for k in where},
+            "survived": p.survived,
+            "failed": p.failed,
+            "reason": p.reason,
+            "monotone": p.monotone,
+            "threshold": p.threshold,
         }
-    if args.seeds is not None:
-        sm = noise_margin_by_seed(
-            cfg,
-            args.controller,
-            seeds=args.seeds,
-            fraction=args.fraction,
-            duration=_margin_duration(args),
-            workers=args.workers,
+
+    out = {
+        "quantity": m.quantity,
+        "kind": m.kind,
+        "margin": m.margin,
+        "survived": m.margin,  # the name of the margin in a bracket (survived, failed)
+        "unit": m.unit,
+        "failed": m.failed,
+        "reason": m.reason,
+        "bound_reached": m.bound_reached,
+        "points": [point(p) for p in m.points],
+        "worst": None if m.worst is None else point(m.worst),
+        "worst_phase": None if m.worst is None else m.worst.phase,
+        "monotone": m.monotone,
+        "tolerance": m.tolerance,
+        "bound": m.bound,
+        "evaluations": m.evaluations,
+        **m.settings,
+    }
+    if m.quantity == "noise":
+        out.update(
+            fraction=m.fraction,
+            survivors=m.survivors,
+            interval=None if m.interval is None else list(m.interval),
+            confidence=m.confidence,
         )
-        return {
-            **settings,
-            "margin": sm.margin,
-            "unit": sm.unit,
-            "points": [
-                {
-                    "seed": p.seed,
-                    "survived": p.survived,
-                    "failed": p.failed,
-                    "reason": p.reason,
-                    "monotone": p.monotone,
-                    "threshold": p.threshold,
-                }
-                for p in sm.points
-            ],
-            "worst_phase": None,
-            "monotone": sm.monotone,
-            "seeds": sm.seeds,
-            "fraction": sm.fraction,
-            "survivors": sm.survivors,
-            "interval": list(sm.interval),
-            "confidence": sm.confidence,
-            "duration_s": sm.duration,
-            "tolerance": sm.tolerance,
-            "bound": sm.bound,
-            "evaluations": sm.evaluations,
-        }
-    one = margin(
-        cfg, args.controller, args.quantity, duration=_margin_duration(args), verbose=verbose
-    )
-    point = {"survived": one.survived, "failed": one.failed, "reason": one.reason}
+    return out
+
+
+def _margin_options(args) -> dict:
+    """The :func:`~fuzzyquad.stability.margin` options the command line sets."""
     return {
-        **settings,
-        "margin": one.survived,
-        "unit": one.unit,
-        "points": [{"phase": None, **point}],
-        "worst_phase": None,
-        "monotone": None,  # one bisection checks no level below its bracket
-        "duration_s": _margin_duration(args),
-        "tolerance": one.tolerance,
-        "bound": one.bound,
-        "bound_reached": one.bound_reached,
-        "evaluations": one.evaluations,
+        "kind": args.kind,
+        "phases": None if args.phases == 0 else args.phases,
+        "signs": tuple(args.signs),
+        "seeds": None if args.seeds == 0 else args.seeds,
+        "fraction": args.fraction,
+        "duration": _margin_duration(args),
+        "workers": args.workers,
+        "verbose": not args.json or args.verbose,
     }
 
 
-def _print_margin(res: dict) -> None:
-    if "quantity" in res:
-        print(
-            f"{res['quantity']} margin of {res['controller']} on {res['config']}: "
-            f"{res['margin']} {res['unit']}"
-        )
-        for p in res["points"]:
-            if "seed" in p:
-                where = f"seed {p['seed']}: "
-            else:
-                where = (
-                    "" if p["phase"] is None else f"phase {p['phase']:.4f} sign {p['sign']:+.0f}: "
-                )
-            print(f"  {where}survives {p['survived']}, fails {p['failed']} ({p['reason']})")
-        if "seeds" in res:
-            low, high = res["interval"]
-            print(
-                f"  {res['survivors']} of {res['seeds']} seeds survive it (at least "
-                f"{res['fraction']:g} asked; {res['confidence']:.0%} Wilson interval "
-                f"{low:.3f}-{high:.3f}); monotone: {res['monotone']}"
-            )
-        if res["worst_phase"] is not None:
-            print(f"  worst phase {res['worst_phase']:.4f}; monotone: {res['monotone']}")
-        return
-    print(f"margins of {res['controller']} on {res['config']}:")
-    for kind in ("mass", "push", "noise"):
-        m = res[kind]
-        if m["bound_reached"]:
-            print(f"  {kind:5s}: survives the search bound {m['bound']:g} ({m['unit']})")
-        elif m["survived"] is None:
-            print(f"  {kind:5s}: fails without perturbation ({m['reason']})")
+def cmd_margin(args) -> dict:
+    from .config import load_config
+    from .stability import margin, margins
+
+    cfg = load_config(args.config)
+    settings = {"config": args.config, "controller": args.controller}
+    if args.quantity is None:
+        found = margins(cfg, args.controller, **_margin_options(args))
+        return {
+            **settings,
+            **{q: _margin_json(getattr(found, q)) for q in ("mass", "push", "noise")},
+        }
+    return {
+        **settings,
+        **_margin_json(margin(cfg, args.controller, args.quantity, **_margin_options(args))),
+    }
+
+
+def _print_one_margin(res: dict, indent: str = "") -> None:
+    kind = "" if res["kind"] is None else f" ({res['kind']})"
+    fails = "" if res["failed"] is None else f" (fails {res['failed']:.6g}: {res['reason']})"
+    print(f"{indent}{res['quantity']}{kind} margin: {res['margin']} {res['unit']}{fails}")
+    for p in res["points"] if len(res["points"]) > 1 else ():
+        if "seed" in p:
+            where = f"seed {p['seed']}"
+        elif p["phase"] is None:
+            where = f"t = {p['onset']:g} s, sign {p['sign']:+.0f}"
         else:
-            print(
-                f"  {kind:5s}: survives {m['survived']:.4g}, fails {m['failed']:.4g} ({m['unit']}; "
-                f"{m['reason']})"
-            )
+            where = f"phase {p['phase']:.4f}, sign {p['sign']:+.0f}"
+        fails = "none to the bound" if p["failed"] is None else f"{p['failed']:.6g} ({p['reason']})"
+        print(f"{indent}  {where}: threshold {p['threshold']:.6g}, fails {fails}")
+    if res["quantity"] == "noise" and res["interval"] is not None:
+        low, high = res["interval"]
+        print(
+            f"{indent}  {res['survivors']} of {len(res['points'])} seeds reach it (at least "
+            f"{res['fraction']:g} asked; {res['confidence']:.0%} Wilson interval {low:.3f}-{high:.3f})"
+        )
+    if res["worst_phase"] is not None:
+        print(f"{indent}  worst phase {res['worst_phase']:.4f}")
+    print(f"{indent}  monotone: {res['monotone']}")
+
+
+def _print_margin(res: dict) -> None:
+    print(f"margins of {res['controller']} on {res['config']}:")
+    if "quantity" in res:
+        _print_one_margin(res, "  ")
+        return
+    for quantity in ("mass", "push", "noise"):
+        _print_one_margin(res[quantity], "  ")
 
 
 def cmd_reproduce(args) -> dict:
@@ -802,10 +776,6 @@ def _check_inputs(args) -> None:
     if args.command == "margin":
         from .stability.margins import check_margin_duration
 
-        if args.phases is not None and args.duration is not None:
-            raise InputError(
-                "--duration: not used with --phases (each run lasts 6 s past its onset)"
-            )
         with _options("--duration"):
             check_margin_duration(_margin_duration(args))
     if args.command in ("reproduce", "sweep", "margin"):
@@ -868,24 +838,29 @@ def _check_inputs(args) -> None:
             Path(args.output).with_suffix(".gif") if args.command == "animate" else args.output
         )
         _check_output_file("--output", args.output, written)
-    if args.command == "margin" and (args.seeds is not None or args.fraction is not None):
-        if args.quantity != "noise" or args.seeds is None:
+    if args.command == "margin":
+        if args.quantity not in (None, "noise") and args.seeds != DEFAULT_SEEDS:
             raise InputError(
-                "--seeds: needs --quantity noise (seeds are the noise's realizations)"
-                if args.seeds is not None
-                else "--fraction: needs --seeds N (the share of the seeds the margin holds for)"
+                "--seeds: needs --quantity noise or no --quantity (the noise's realizations)"
             )
-        if not 1 <= args.seeds <= 10_000:
-            raise InputError(f"--seeds: expected an integer 1..10000, got {args.seeds}")
-        if args.fraction is None:
-            args.fraction = 0.9
+        if args.quantity not in (None, "push") and (
+            args.phases != DEFAULT_PHASES or args.kind != "torque" or args.signs != [1.0, -1.0]
+        ):
+            raise InputError(
+                "--phases, --kind, --signs: need --quantity push or no --quantity (a push's)"
+            )
+        if not 0 <= args.seeds <= 10_000:
+            raise InputError(f"--seeds: expected an integer 0..10000, got {args.seeds}")
+        if not 0 <= args.phases <= 256:
+            raise InputError(f"--phases: expected an integer 0..256, got {args.phases}")
         if not (math.isfinite(args.fraction) and 0.0 < args.fraction <= 1.0):
             raise InputError(f"--fraction: expected a share in (0, 1], got {args.fraction}")
-    if args.command == "margin" and args.phases is not None:
-        if args.quantity != "push":
-            raise InputError("--phases: needs --quantity push (onsets are a push's)")
-        if not 1 <= args.phases <= 256:
-            raise InputError(f"--phases: expected an integer 1..256, got {args.phases}")
+        if (
+            not args.signs
+            or any(sg not in (1.0, -1.0) for sg in args.signs)
+            or len(set(args.signs)) != len(args.signs)
+        ):
+            raise InputError(f"--signs: expected +1 and/or -1, each once, got {args.signs}")
     if args.command == "poincare":
         if not (np.isfinite(args.step) and args.step > 0):
             raise InputError(f"--step: expected a positive finite step, got {args.step}")
@@ -1119,7 +1094,9 @@ def build_parser() -> argparse.ArgumentParser:
     poincare.add_argument("--quiet", action="store_true", help="no progress bar, no compile notice")
     _json_option(poincare, "the analysis")
     poincare.set_defaults(func=cmd_poincare, show=_print_poincare)
-    margin = command("margin", "mass, push and noise margins of a controller, by bisection")
+    margin = command(
+        "margin", "mass, push and noise margins of a controller, over gait phases and seeds"
+    )
     margin.add_argument(
         "--controller", choices=("fuzzy", "backstepping"), default="fuzzy", help="the controller"
     )
@@ -1129,8 +1106,9 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         metavar="SECONDS",
-        help="each run's length, above 3.15 s (the push's end) and at most 3600 s (default 20; "
-        "not with --phases, whose runs last 6 s past each onset)",
+        help="the length of the mass and noise runs and of the pushes at t = 3 s (--phases 0), "
+        "above 3.15 s and at most 3600 s (default 20); the pushes at --phases N onsets run "
+        "6 s past each onset",
     )
     margin.add_argument(
         "--verbose", action="store_true", help="print each trial to stderr, also with --json"
@@ -1144,25 +1122,41 @@ def build_parser() -> argparse.ArgumentParser:
     margin.add_argument(
         "--phases",
         type=int,
-        default=None,
+        default=DEFAULT_PHASES,
         metavar="N",
-        help="with --quantity push: N onsets over the third gait cycle, both signs, runs to 6 s "
-        "after each onset (1..256)",
+        help=f"pushes at N onsets spread over the third gait cycle, runs to 6 s after each "
+        f"(0..256, default {DEFAULT_PHASES}; 0: the paper's onset alone, t = 3 s)",
+    )
+    margin.add_argument(
+        "--kind",
+        choices=("torque", "force"),
+        default="torque",
+        help="the push: a pitch torque on the body (N m, default) or a horizontal force at the "
+        "rear hip (N)",
+    )
+    margin.add_argument(
+        "--signs",
+        type=float,
+        nargs="+",
+        default=[1.0, -1.0],
+        metavar="S",
+        help="the pushes' directions, +1 (the scenarios') and/or -1 (default: both)",
     )
     margin.add_argument(
         "--seeds",
         type=int,
-        default=None,
+        default=DEFAULT_SEEDS,
         metavar="N",
-        help="with --quantity noise: bisect each of seeds 0..N-1 and take the largest level "
-        "that --fraction of them survive, with its Wilson interval (1..10000)",
+        help=f"the noise: bisect each of seeds 0..N-1 and take the largest level that --fraction "
+        f"of them survive, with its Wilson interval (0..10000, default {DEFAULT_SEEDS}; 0: seed 0 "
+        f"alone)",
     )
     margin.add_argument(
         "--fraction",
         type=float,
-        default=None,
+        default=0.9,
         metavar="F",
-        help="with --seeds: the share of the seeds the margin holds for, in (0, 1] (default 0.9)",
+        help="the share of the seeds the noise margin holds for, in (0, 1] (default 0.9)",
     )
     margin.add_argument("--workers", type=int, default=None, metavar="N", help=_WORKERS_HELP)
     _json_option(margin, "the margins")
@@ -1328,7 +1322,9 @@ def _run(args, seen: list) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERNAL
-    if result.get("failed"):
+    # a list of the runs that failed (walk, simulate, reproduce, sweep); a margin's
+    # "failed" is the smallest level that failed, a finding
+    if isinstance(result.get("failed"), list) and result["failed"]:
         print(f"fuzzyquad: run failed: {', '.join(result['failed'])}", file=sys.stderr)
         return EXIT_RUN_FAILED
     return EXIT_OK

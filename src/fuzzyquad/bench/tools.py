@@ -52,11 +52,15 @@ def bench_stability_tools(preset: str, repeats: int) -> dict:
         :func:`~fuzzyquad.stability.analyze` from the initial guess (fixed point, both
         Jacobians, the step sweep), the stride maps of each Jacobian side by side on the
         usable cores (threads), and ``poincare_one_thread_s`` the same on one thread;
-        ``margin_s``: :func:`~fuzzyquad.stability.margins` of fuzzy-backstepping, what
-        ``fuzzyquad margin`` runs; ``poincare_threads``, ``poincare_evaluations``,
+        ``margin_s``: :func:`~fuzzyquad.stability.margins` of fuzzy-backstepping at the
+        paper's point (the push at t = 3 s in the scenarios' direction, noise seed 0, no
+        levels checked below the brackets: one bisection each, the workload this
+        benchmark has always timed; the margins over phases and seeds repeat it per
+        point); ``poincare_threads``, ``poincare_evaluations``,
         ``margin_evaluations`` (stride maps by search) and ``stability_spread_s``.
     """
     from ..stability import StrideMap, analyze, margins
+    from ..stability.margins import PAPER_POINT
 
     stride_map = StrideMap(preset, "fuzzy")
     one_thread = StrideMap(preset, "fuzzy", workers=1)
@@ -77,7 +81,7 @@ def bench_stability_tools(preset: str, repeats: int) -> dict:
         analyze(one_thread, x0)
 
     def margin():
-        found = margins(preset, "fuzzy")
+        found = margins(preset, "fuzzy", **PAPER_POINT, checks=0)
         info["margin_evaluations"] = {
             kind: getattr(found, kind).evaluations for kind in ("mass", "push", "noise")
         }

@@ -268,7 +268,44 @@ def render(results, runs=None) -> str:
                     )
                 )
         parts.append(
+            "<p>At the paper's point: the mass from t = 3 s, the push at t = 3 s in the "
+            "scenarios' direction, the noise of seed 0.</p>"
+        )
+        parts.append(
             _table(("preset/controller", "quantity", "survived", "failed", "reason"), rows)
+        )
+    if results.get("phase_margins") or results.get("seed_margins"):
+        parts.append(
+            "<h3>Over the gait cycle and over seeds</h3><p>Pushes at 16 onsets over the third "
+            "gait cycle, both signs (the smallest threshold over them); the noise over 20 seeds "
+            "(the largest level 90% of them survive, with the Wilson interval of that share). "
+            "Four levels below each bisection bracket are run as well; monotone says whether "
+            "all of them survived.</p>"
+        )
+        rows = []
+        for key, g in results.get("phase_margins", {}).items():
+            w = g["worst"]
+            where = (
+                "-"
+                if w is None
+                else f"phase {w['phase']:.4f} (t = {w['onset']:.3f} s), sign {w['sign']:+.0f}"
+            )
+            rows.append(
+                (key, f"push ({g['kind']}, {g['unit']})", _fmt(g["margin"], ".4g"), where,
+                 str(g["monotone"]), g["reason"])
+            )  # fmt: skip
+        for key, g in results.get("seed_margins", {}).items():
+            low, high = g["interval"] or (float("nan"), float("nan"))
+            rows.append(
+                (key, "noise (level)", _fmt(g["margin"], ".4g"),
+                 f"{g['survivors']} of {len(g['points'])} seeds reach it "
+                 f"({g['confidence']:.0%} Wilson {low:.2f}-{high:.2f})", str(g["monotone"]), g["reason"])
+            )  # fmt: skip
+        parts.append(
+            _table(
+                ("preset/controller", "quantity", "margin", "worst point", "monotone", "reason"),
+                rows,
+            )
         )
     if results.get("animations"):
         parts.append("<h2>Animations (Figs 10, 17)</h2>")

@@ -38,8 +38,8 @@ from ..config import load_config
 from ..errors import InputError
 from ..sim import SCENARIOS, load_result, simulate
 from ..stability import StrideMap, analyze
-from ..stability.margins import BOUNDS, TOLERANCES, margin
-from ..stability.margins import KINDS as MARGIN_KINDS
+from ..stability.margins import PAPER_POINT as _PAPER_POINT
+from ..stability.margins import PUSH_KINDS, QUANTITIES, margin
 
 __all__ = ["reproduce", "cache_key"]
 
@@ -255,9 +255,26 @@ def _poincare(cfg, ctrl, m) -> dict:
     return analyze(P, P.initial_guess()).to_dict()
 
 
-def _margin_search(cfg, ctrl, kind) -> dict:
-    """One margin's bisection with the defaults of :func:`fuzzyquad.stability.margins`."""
-    return margin(cfg, ctrl, kind, duration=20.0, seed=0).to_dict()
+#: The margins at the paper's point, which its claims are about: the push at t = 3 s in
+#: the scenarios' direction, the noise of seed 0 (runs of 20 s).
+PAPER_POINT: dict = {**_PAPER_POINT, "seed": 0, "duration": 20.0}
+
+
+def _margin_search(cfg, ctrl, quantity) -> dict:
+    """One margin at the paper's point (:data:`PAPER_POINT`; the jobs share the cores as
+    processes, so one thread each)."""
+    return margin(cfg, ctrl, quantity, workers=1, **PAPER_POINT).to_dict()
+
+
+def _phase_margin(cfg, ctrl, kind) -> dict:
+    """The push margin of ``kind`` over the gait cycle, both signs (the defaults of
+    :func:`fuzzyquad.stability.margin`: 16 onsets)."""
+    return margin(cfg, ctrl, "push", kind=kind, workers=1).to_dict()
+
+
+def _seed_margin(cfg, ctrl) -> dict:
+    """The noise margin over 20 seeds (the defaults of :func:`fuzzyquad.stability.margin`)."""
+    return margin(cfg, ctrl, "noise", workers=1).to_dict()
 
 
 def _bar(total, desc, quiet):
@@ -301,6 +318,8 @@ def reproduce(
         "scenarios": {},
         "poincare": {},
         "margins": {},
+        "phase_margins": {},
+        "seed_margins": {},
         "mujoco": {},
     }
     runs = {}
@@ -400,29 +419,52 @@ def reproduce(
         for ctrl, m in cases
     ]
     # ---------------------------------------------------------------- margins
-    searches = (
-        [(p, c, k) for p in ("paper", "rated") for c in CONTROLLERS for k in MARGIN_KINDS]
-        if not quick
-        else []
-    )
+    margin_presets: tuple[str, ...] = ("paper", "rated") if not quick else ()
+    searches = [(p, c, q) for p in margin_presets for c in CONTROLLERS for q in QUANTITIES]
     margin_keys = {
-        (p, c, k): cache_key(
+        (p, c, q): cache_key(
             "margin-search",
             config=load_config(p).to_dict(),
             controller=c,
-            quantity=k,
-            tolerance=TOLERANCES[k],
-            bound=BOUNDS[k],
-            duration=20.0,
-            seed=0,
+            quantity=q,
+            **PAPER_POINT,
         )
-        for p, c, k in searches
+        for p, c, q in searches
     }
-    # the mass searches (with their stride maps) are the longest: first, so that the pool packs well
-    analyses = [
-        (f"margin {p} {c} {k}", margin_keys[p, c, k], _margin_search, (load_config(p), c, k))
-        for p, c, k in sorted(searches, key=lambda j: j[2] != "mass")
-    ] + analyses
+    phase_jobs = [(p, c, k) for p in margin_presets for c in CONTROLLERS for k in PUSH_KINDS]
+    phase_keys = {
+        (p, c, k): cache_key(
+            "phase-margin", config=load_config(p).to_dict(), controller=c, push_kind=k
+        )
+        for p, c, k in phase_jobs
+    }
+    seed_jobs = [(p, c) for p in margin_presets for c in CONTROLLERS]
+    seed_keys = {
+        (p, c): cache_key("seed-margin", config=load_config(p).to_dict(), controller=c)
+        for p, c in seed_jobs
+    }
+    # the longest first (the seeds' 20 s runs, the mass searches with their stride maps),
+    # so that the pool packs well
+    analyses = (
+        [
+            (f"noise margin {p} {c} (20 seeds)", seed_keys[p, c], _seed_margin, (load_config(p), c))
+            for p, c in seed_jobs
+        ]
+        + [
+            (f"margin {p} {c} {q}", margin_keys[p, c, q], _margin_search, (load_config(p), c, q))
+            for p, c, q in sorted(searches, key=lambda j: j[2] != "mass")
+        ]
+        + [
+            (
+                f"{k} push margin {p} {c} (16 phases)",
+                phase_keys[p, c, k],
+                _phase_margin,
+                (load_config(p), c, k),
+            )
+            for p, c, k in phase_jobs
+        ]
+        + analyses
+    )
     cache.prefetch(analyses, workers, quiet)
     if mujoco and not quick:
         for name, ctrl in jobs:
@@ -437,22 +479,35 @@ def reproduce(
             poincare_keys[ctrl, m],
             lambda ctrl=ctrl, m=m: _poincare(paper, ctrl, m),
         )
-    for preset in ("paper", "rated") if not quick else ():
+    for preset in margin_presets:
         for ctrl in CONTROLLERS:
             results["margins"][f"{preset}/{ctrl}"] = {
                 "controller": ctrl,
                 "config": preset,
                 **{
-                    k: cache.json(
-                        f"margin {preset} {ctrl} {k}",
-                        margin_keys[preset, ctrl, k],
-                        lambda k=k, ctrl=ctrl, preset=preset: _margin_search(
-                            load_config(preset), ctrl, k
+                    q: cache.json(
+                        f"margin {preset} {ctrl} {q}",
+                        margin_keys[preset, ctrl, q],
+                        lambda q=q, ctrl=ctrl, preset=preset: _margin_search(
+                            load_config(preset), ctrl, q
                         ),
                     )
-                    for k in MARGIN_KINDS
+                    for q in QUANTITIES
                 },
             }
+            for k in PUSH_KINDS:
+                results["phase_margins"][f"{preset}/{ctrl}/{k}"] = cache.json(
+                    f"{k} push margin {preset} {ctrl} (16 phases)",
+                    phase_keys[preset, ctrl, k],
+                    lambda k=k, ctrl=ctrl, preset=preset: _phase_margin(
+                        load_config(preset), ctrl, k
+                    ),
+                )
+            results["seed_margins"][f"{preset}/{ctrl}"] = cache.json(
+                f"noise margin {preset} {ctrl} (20 seeds)",
+                seed_keys[preset, ctrl],
+                lambda ctrl=ctrl, preset=preset: _seed_margin(load_config(preset), ctrl),
+            )
     # ---------------------------------------------------------------- figures and pages
     failing = _failing_run(cache, duration)
     # the drawn files follow from the numbers, the runs (by their keys) and the code
@@ -560,6 +615,15 @@ def _csv(results) -> str:
         for kind in ("mass", "push", "noise"):
             w.writerow(["margin", preset, kind, ctrl, "survived", m[kind]["survived"]])
             w.writerow(["margin", preset, kind, ctrl, "failed", m[kind]["failed"]])
+    for key, m in results["phase_margins"].items():
+        preset, ctrl, kind = key.split("/")
+        w.writerow(["phase margin", preset, f"push {kind}", ctrl, "margin", m["margin"]])
+        w.writerow(["phase margin", preset, f"push {kind}", ctrl, "worst_phase", m["worst_phase"]])
+        w.writerow(["phase margin", preset, f"push {kind}", ctrl, "monotone", m["monotone"]])
+    for key, m in results["seed_margins"].items():
+        preset, ctrl = key.split("/")
+        w.writerow(["seed margin", preset, "noise", ctrl, "margin", m["margin"]])
+        w.writerow(["seed margin", preset, "noise", ctrl, "survivors", m["survivors"]])
     return buf.getvalue()
 
 
@@ -711,6 +775,18 @@ def _figures(out: Path, runs, results, quiet) -> dict:
             PF.plot_margins(m),
             "Margins of both controllers on both presets beside the paper's "
             "numbers (bars: survived here; triangles: the paper).",
+        )
+    if results["phase_margins"]:
+        from .stability import plot_push_by_phase
+
+        m = {tuple(k.split("/")): v for k, v in results["phase_margins"].items()}
+        save(
+            "push_by_phase",
+            plot_push_by_phase(m),
+            "Push thresholds against the onset's gait phase (16 onsets over the third gait "
+            "cycle, each run 6 s past its onset), both controllers, both signs (solid: the "
+            "scenarios'), a pitch torque on the body and a horizontal force at the rear hip; "
+            "the paper's 200 and 210 N m dashed; ringed points failed below their bracket.",
         )
     if bar is not None:
         bar.close()

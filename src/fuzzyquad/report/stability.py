@@ -8,7 +8,7 @@ import numpy as np
 from .figures import _label, _plt, draw_zmp_band
 from .paper import PAPER_EIGENVALUES
 
-__all__ = ["plot_eigenvalues", "plot_phase_plane", "plot_zmp_support"]
+__all__ = ["plot_eigenvalues", "plot_phase_plane", "plot_zmp_support", "plot_push_by_phase"]
 
 
 def _axes(ax, figsize=(6, 5)):
@@ -95,3 +95,58 @@ def plot_zmp_support(result, ax=None, *, window=None, title=None):
         fontsize=10,
     )
     return ax
+
+
+def plot_push_by_phase(margins: dict, fig=None, *, paper_levels=(200.0, 210.0)):
+    """Push thresholds against the onset's gait phase: both controllers, both signs, a
+    panel per robot and kind of push.
+
+    ``margins``: ``{(preset, controller, kind): Margin.to_dict()}`` of push margins over
+    phases (:func:`fuzzyquad.stability.margin`); each point's ``threshold`` is drawn
+    against its ``phase``, the scenarios' sign solid, the opposite dotted, and a point
+    that failed below its bisection's bracket ringed. ``paper_levels`` (the paper's
+    surviving and failing torques) are drawn on the torque panels.
+    """
+    plt = _plt()
+    presets = list(dict.fromkeys(k[0] for k in margins))
+    kinds = list(dict.fromkeys(k[2] for k in margins))
+    fig = fig or plt.figure(figsize=(6 * len(presets), 3.8 * len(kinds)))
+    axes = np.atleast_2d(fig.subplots(len(kinds), len(presets), squeeze=False))
+    styles = {"fuzzy": dict(color="C0", marker="o"), "backstepping": dict(color="C3", marker="s")}
+    for row, kind in enumerate(kinds):
+        for col, preset in enumerate(presets):
+            ax = axes[row, col]
+            for (p, ctrl, k), m in margins.items():
+                if (p, k) != (preset, kind):
+                    continue
+                for sign, line in ((1.0, "-"), (-1.0, ":")):
+                    pts = sorted(
+                        (pt["phase"], pt["threshold"], pt["monotone"])
+                        for pt in m["points"]
+                        if pt["sign"] == sign
+                    )
+                    if not pts:
+                        continue
+                    ax.plot(
+                        [x for x, _, _ in pts],
+                        [y for _, y, _ in pts],
+                        line,
+                        ms=4,
+                        label=f"{ctrl}, {'the scenarios' if sign > 0 else 'the opposite'} sign",
+                        **styles.get(ctrl, {}),
+                    )
+                    odd = [(x, y) for x, y, mono in pts if not mono]
+                    if odd:
+                        ax.plot(*zip(*odd), "o", mfc="none", mec="k", ms=9)
+            if kind == "torque":
+                for level, ls in zip(paper_levels, ("--", "-.")):
+                    ax.axhline(level, color="0.5", lw=0.8, ls=ls)
+            ax.set_title(f"{preset}: {kind} push threshold by onset phase", fontsize=10)
+            ax.set_xlabel("onset, fraction of the gait cycle after the settling cycles")
+            ax.set_ylabel(
+                "largest surviving " + ("torque (N m)" if kind == "torque" else "force (N)")
+            )
+            ax.grid(alpha=0.3)
+    axes[0, -1].legend(fontsize=7)
+    fig.tight_layout()
+    return fig

@@ -6,16 +6,13 @@ generic tools (:func:`return_map`, :func:`analyze`) work on any hybrid system or
 """
 
 from .margins import (
+    PUSH_KINDS,
+    QUANTITIES,
     Margin,
+    MarginPoint,
     Margins,
-    PhaseMargin,
-    PhasePoint,
-    SeedMargin,
-    SeedPoint,
     margin,
     margins,
-    noise_margin_by_seed,
-    push_margin_by_phase,
     survives,
     wilson_interval,
 )
@@ -41,13 +38,10 @@ __all__ = [
     "survives",
     "margin",
     "margins",
-    "push_margin_by_phase",
-    "PhaseMargin",
-    "PhasePoint",
-    "noise_margin_by_seed",
-    "SeedMargin",
-    "SeedPoint",
     "wilson_interval",
+    "QUANTITIES",
+    "PUSH_KINDS",
     "Margin",
+    "MarginPoint",
     "Margins",
 ]

@@ -64,9 +64,10 @@ def run_case(case: dict) -> dict:
     version. A case that raises is a row with status ``"error"`` and the message.
 
     With margin measures, the status is that of the unperturbed run, ``KIND_margin`` the
-    largest value its bisection found to survive (None when even zero failed) and
-    ``KIND_margin_fails`` the smallest found to fail (None when the bound survived; 0.0
-    when zero failed).
+    margin (:func:`fuzzyquad.stability.margin` at the paper's onset and the case's seed:
+    the largest value that survives with every value checked below it; None when even
+    zero failed) and ``KIND_margin_fails`` the smallest found to fail (None when the bound
+    survived; 0.0 when zero failed).
     """
     from ..config import load_config
     from ..sim import simulate
@@ -102,13 +103,22 @@ def run_case(case: dict) -> dict:
     return row
 
 
-def _margin(cfg, case, kind):
-    """One margin's bisection on the case's configuration (the defaults of
-    :mod:`fuzzyquad.stability.margins`), in this process."""
-    from ..stability.margins import margin
+def _margin(cfg, case, quantity):
+    """One margin of the case's configuration, in this process: the paper's onset (t = 3
+    s) and the scenarios' sign for a push, the case's seed for the noise (one point: the
+    margins over gait phases and seeds are ``fuzzyquad margin``'s)."""
+    from ..stability.margins import PAPER_POINT, margin
 
-    found = margin(cfg, case["controller"], kind, duration=case["duration"], seed=case["seed"])
-    return found.survived, found.failed
+    found = margin(
+        cfg,
+        case["controller"],
+        quantity,
+        **PAPER_POINT,
+        seed=case["seed"],
+        duration=case["duration"],
+        workers=1,
+    )
+    return found.margin, found.failed
 
 
 def _spectral_radius(cfg, case) -> float | None:

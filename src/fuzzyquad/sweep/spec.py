@@ -24,9 +24,12 @@ Example (``examples/`` has more)::
 
 The perturbations are those of :mod:`fuzzyquad.stability.margins` (``mass``, ``push``,
 ``noise``); several kinds in one case act together. The measures ``mass_margin``,
-``push_margin`` and ``noise_margin`` run that margin's bisection on the case's
-configuration (the largest value found to survive, and ``*_fails`` the smallest found to
-fail); they search their own perturbation, so they go with no ``[perturbation]``.
+``push_margin`` and ``noise_margin`` run :func:`fuzzyquad.stability.margin` on the case's
+configuration at one point, the paper's (a push at t = 3 s in the scenarios' direction,
+the noise of the case's seed): the largest value that survives with every value checked
+below it, and ``*_fails`` the smallest found to fail. They search their own
+perturbation, so they go with no ``[perturbation]``. The margins over the gait cycle's
+phases and over seeds are ``fuzzyquad margin``'s (a point each is the sweep's unit).
 
 Every case is one run (or one margin search); its id is a hash of its full configuration
 (the resolved config and the config's name, which is a column of its row), the baseline
@@ -71,7 +74,7 @@ __all__ = [
 
 KINDS = ("mass", "push", "noise")
 CONTROLLERS = ("fuzzy", "backstepping")
-#: Measures that run a margin search (:func:`fuzzyquad.stability.margins.margins`' bisection).
+#: Measures that run a margin search (:func:`fuzzyquad.stability.margin` at the paper's point).
 MARGIN_MEASURES = ("mass_margin", "push_margin", "noise_margin")
 #: Measures a case can report (scalars of the run's summary, two analyses, the margins).
 MEASURES = (
