@@ -804,14 +804,11 @@ def render_sweeps() -> list[str]:
         "`python docs/stability.py --import-sweeps DIR` copies their tables to `docs/data/` and their "
         "figures here). A case survives when its 20 s run ends `ok`.",
         "",
-        "**These tables predate the physical verdicts.** They were computed on the bilateral "
-        "ground, when a run also failed as `control_failed` once the internal-force QP had no "
-        "solution in more than 5 ms of 50 ms; those rules are now the options "
-        "`simulation.strict_contacts = true` and `simulation.strict_controller = true`, and the "
-        "rows rerun with both give the same results (a test reruns some). Under the default "
-        "rules (unilateral contacts; the controller relaxes the tracking and the robot's motion "
-        "decides) the results change, the noise study in particular: rerun the sweeps to update "
-        "them.",
+        "The tables were computed under the default rules: unilateral contacts (a foot leaves the "
+        "ground, slides and lands again; a run fails by what the robot does), the controller relaxing "
+        "its tracking where its QP has no solution, and the margin measures at the paper's point "
+        "(`fq.stability.margin` with `PAPER_POINT`, four levels checked below each bracket). A test "
+        "reruns some rows.",
         "",
     ]
     # mass x push

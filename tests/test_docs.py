@@ -218,20 +218,17 @@ def test_the_sensitivity_page_follows_its_table_and_the_model():
 
 def test_the_committed_sweep_tables_follow_the_model():
     """docs/stability.md's sweep section is rendered from the studies' tables in docs/data
-    (hours of runs, not rerun here); a few of their rows, rerun now, give the same status
-    and margins: the mass x push boundary of the rated fuzzy walk at +200%, a noise case
-    where the seeds split, and the default membership setting's push margin. The tables
-    were computed before the controller's fallbacks became measurements and before the
-    unilateral ground, under the rules that are now ``simulation.strict_controller`` and
-    ``simulation.strict_contacts`` (the page says so), so the rows are rerun with both."""
+    (about 20 minutes of runs, not rerun here); a few of their rows, rerun now under the
+    default rules they were computed with, give the same status and margins: the rated
+    fuzzy walk's last surviving push and first failing one at +200% body mass, a noise
+    level where the seeds split (one surviving seed, one failing), and the default
+    membership setting's push margin."""
     from fuzzyquad.sweep import run_case
 
     page = _page("stability")
 
     def rerun(name, row, measures):
         params = {k.removeprefix("param:"): v for k, v in row.items() if k.startswith("param:")}
-        params["simulation.strict_controller"] = True
-        params["simulation.strict_contacts"] = True
         pert = {
             k.removeprefix("perturbation:"): v
             for k, v in row.items()
@@ -251,21 +248,28 @@ def test_the_committed_sweep_tables_follow_the_model():
         return run_case(case)
 
     rows = page._read_sweep("mass-push")
-    for mass, push in ((2.0, 220.0), (2.0, 240.0), (2.5, 0.0)):
-        row = next(
-            r
-            for r in rows
-            if r["config"] == "rated"
-            and r["controller"] == "fuzzy"
-            and r["perturbation:mass"] == mass
-            and r["perturbation:push"] == push
-        )
-        assert rerun("mass-push", row, ["status"])["status"] == row["status"]
+    line = sorted(
+        (r["perturbation:push"], r)
+        for r in rows
+        if r["config"] == "rated" and r["controller"] == "fuzzy" and r["perturbation:mass"] == 2.0
+    )
+    ok = [p for p, r in line if r["status"] == "ok"]
+    last_ok = max(ok) if ok else line[0][0]
+    after = [p for p, _ in line if p > last_ok]
+    for push in [last_ok, *after[:1]]:
+        row = next(r for p, r in line if p == push)
+        assert rerun("mass-push", row, ["status"])["status"] == row["status"], push
     rows = page._read_sweep("noise-monte-carlo")
-    split = [r for r in rows if r["controller"] == "fuzzy" and r["perturbation:noise"] == 0.0115]
+    fuzzy = [r for r in rows if r["controller"] == "fuzzy"]
+    split = next(
+        lv
+        for lv in sorted({r["perturbation:noise"] for r in fuzzy})
+        if len({r["status"] == "ok" for r in fuzzy if r["perturbation:noise"] == lv}) == 2
+    )
+    at = [r for r in fuzzy if r["perturbation:noise"] == split]
     for row in (
-        next(r for r in split if r["status"] == "ok"),
-        next(r for r in split if r["status"] != "ok"),
+        next(r for r in at if r["status"] == "ok"),
+        next(r for r in at if r["status"] != "ok"),
     ):
         assert rerun("noise-monte-carlo", row, ["status"])["status"] == row["status"]
     rows = page._read_sweep("membership-ranges")
