@@ -943,9 +943,19 @@ def render_membership() -> list[str]:
                 f"(the best, {where(best)}, survives {fmt.format(best[col])} against {fmt.format(b)})."
             )
         if own:
+            gains = ", ".join(
+                f"{fmt.format(r[col])} against {fmt.format(matched(r)[col])}" for r in own[:4]
+            )
             tail = (
-                f" Against fixed gains of the same level, {len(own)} of {len(fuzzy)} settings still win: "
-                "the scheduling itself helps there."
+                f" Against fixed gains of the same level, {len(own)} of {len(fuzzy)} settings still win "
+                f"({gains}{', ...' if len(own) > 4 else ''})"
+                + (
+                    ", at the one seed of the study; over 20 seeds the noise thresholds of one "
+                    "controller on this robot spread wider than that (the noise margins over seeds), so "
+                    "this is not yet evidence that the scheduling helps."
+                    if kind == "noise"
+                    else ": the scheduling itself helps there."
+                )
             )
         elif better:
             tail = (
