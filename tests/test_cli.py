@@ -166,8 +166,9 @@ def test_margin_json(capsys):
     moves a bracket end by at least the final bracket's width (0.0098, 3.9 N m, 0.0039):
     the change this test is here to see."""
     argv = ["margin", "--json", "--controller", "backstepping", "--phases", "0", "--seeds", "0"]
-    # the paper's point: the push at t = 3 s in the scenarios' direction, the noise of seed 0
-    assert main([*argv, "--signs", "1"]) == 0
+    # the paper's point: the push at t = 3 s in the scenarios' direction, the noise of seed 0;
+    # bisection alone (the levels checked below the brackets: test_margins.py)
+    assert main([*argv, "--signs", "1", "--checks", "0"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["controller"] == "backstepping" and res["config"] == "paper"
     got = {
@@ -182,7 +183,7 @@ def test_margin_json(capsys):
     for kind in ("mass", "push", "noise"):  # each bracket within its search's tolerance
         m = res[kind]
         assert m["failed"] - m["survived"] <= m["tolerance"] and not m["bound_reached"]
-        assert m["margin"] == m["survived"] and m["monotone"] is True  # the 4 checks below survive
+        assert m["margin"] == m["survived"] and m["checks"] == 0
     assert res["push"]["points"][0]["onset"] == 3.0 and res["push"]["points"][0]["phase"] is None
 
 
@@ -214,6 +215,8 @@ def test_margin_of_one_quantity_by_phase_json(capsys):
     assert "--signs" in capsys.readouterr().err
     assert main(["margin", "--quantity", "noise", "--kind", "force"]) == 2
     assert "--kind" in capsys.readouterr().err
+    assert main(["margin", "--quantity", "push", "--checks", "-1"]) == 2
+    assert "--checks" in capsys.readouterr().err
 
 
 def test_margin_push_over_16_phases_prints_the_listed_keys(capsys, monkeypatch):

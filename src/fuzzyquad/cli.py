@@ -471,6 +471,7 @@ def _margin_options(args) -> dict:
         "signs": tuple(args.signs),
         "seeds": None if args.seeds == 0 else args.seeds,
         "fraction": args.fraction,
+        "checks": args.checks,
         "duration": _margin_duration(args),
         "workers": args.workers,
         "verbose": not args.json or args.verbose,
@@ -853,6 +854,8 @@ def _check_inputs(args) -> None:
             raise InputError(f"--seeds: expected an integer 0..10000, got {args.seeds}")
         if not 0 <= args.phases <= 256:
             raise InputError(f"--phases: expected an integer 0..256, got {args.phases}")
+        if not 0 <= args.checks <= 1000:
+            raise InputError(f"--checks: expected an integer 0..1000, got {args.checks}")
         if not (math.isfinite(args.fraction) and 0.0 < args.fraction <= 1.0):
             raise InputError(f"--fraction: expected a share in (0, 1], got {args.fraction}")
         if (
@@ -1157,6 +1160,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=0.9,
         metavar="F",
         help="the share of the seeds the noise margin holds for, in (0, 1] (default 0.9)",
+    )
+    margin.add_argument(
+        "--checks",
+        type=int,
+        default=4,
+        metavar="N",
+        help="levels run below each bisection bracket, since bisection assumes that surviving "
+        "is monotone in the level (0..1000, default 4; 0: bisection alone)",
     )
     margin.add_argument("--workers", type=int, default=None, metavar="N", help=_WORKERS_HELP)
     _json_option(margin, "the margins")
