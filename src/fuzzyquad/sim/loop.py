@@ -109,6 +109,7 @@ from .status import (
     EV_FRICTION,
     EV_IMPULSE_FRICTION,
     EV_INCONSISTENT,
+    EV_JAM,
     EV_LIFTOFF,
     EV_PULL,
     EV_PULL_IMPULSE,
@@ -984,6 +985,121 @@ def _switch_k(plant, limits, state, events, t, leg, kind, sign, sim_ws):
         _impulse_checks_k(plant, limits, state, events, t, sim_ws)
 
 
+#: Bisection steps locating where a step meets Painleve's case (the step's fraction to
+#: 2**-40, about 1e-15 s at 1 ms).
+JAM_BISECTIONS = 40
+#: A sliding foot slower than this (m/s) does not jam: a plastic tangential impact on a foot
+#: at rest changes nothing, and Painleve's case at the cone's edge is not resolved by one.
+JAM_MIN_SPEED = 1e-9
+
+
+@njit(error_model="numpy")
+def _locate_inconsistency_k(plant, state, mask, v, external, h, dyn_ws, sim_ws):
+    """The largest fraction of a step of ``h`` whose stages are all consistent (a step to
+    it is left in ``sim_ws.q_new``, ``qd_new``), by bisection: the sliding rows' pivot is
+    continuous along the motion, so the step meets Painleve's case at one instant, where
+    it becomes zero."""
+    lo, hi = 0.0, 1.0
+    for _ in range(JAM_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        status = rkn4_step_k(
+            plant, state.q[:], state.qd[:], v, mask, external, mid * h, dyn_ws, sim_ws
+        )
+        if status == STATUS_INCONSISTENT:
+            hi = mid
+        else:
+            lo = mid
+    return lo
+
+
+@njit(error_model="numpy")
+def _lift_rate_k(plant, state, leg, v, external, dyn_ws, sim_ws):
+    """The normal (vertical) acceleration ``leg``'s foot would have if it were released
+    now, the other contacts as they are: a_p = qdd_xy + sum_j C[p, j] (d'_j thdd_j - d_j
+    thd_j^2)."""
+    mask = np.empty(N_LEGS, dtype=np.bool_)
+    _contact_mask_k(state, mask, sim_ws)
+    mask[leg] = False
+    slide = sim_ws.slide[:].copy()
+    slide[leg] = 0.0
+    qdd, forces = sim_ws.witness_qdd[:], sim_ws.witness_forces[:]
+    n_sliding = 0
+    for m in range(N_LEGS):
+        if mask[m] and slide[m] != 0.0:
+            n_sliding += 1
+    if n_sliding > 0:
+        status = sliding_dynamics_k(
+            plant, state.q[:], state.qd[:], v, mask, slide, external, qdd, forces
+        )
+    else:
+        status = reduced_dynamics_k(
+            plant, state.q[:], state.qd[:], v, mask, external, qdd, forces, True,
+            KNOWN_NOTHING, dyn_ws,
+        )  # fmt: skip
+    if status != STATUS_OK:
+        return -np.inf
+    directions_k(plant, state.q[:], sim_ws.d[:], sim_ws.dp[:])
+    sim_ws.dirs_of = DIRS_STATE
+    a = qdd[1]
+    point = FOOT[leg]
+    for j in range(N_LINKS):
+        c = plant.C[point, j]
+        if c != 0.0:
+            w = state.qd[FIRST_ANGLE_Q + j]
+            a += c * (sim_ws.dp[j, 1] * qdd[FIRST_ANGLE_Q + j] - sim_ws.d[j, 1] * w * w)
+    return a
+
+
+@njit(error_model="numpy")
+def _jam_k(plant, limits, state, events, t, v, external, dyn_ws, sim_ws):
+    """Painleve's case at ``t`` (the state is the one at that instant), resolved where the
+    rigid-contact problem has a consistent answer; returns False where it has none that
+    this engine takes (the run then ends ``contact_inconsistent``).
+
+    * A sliding foot that moves: every sliding foot stops by a plastic tangential
+      impact and sticks where it is (the impact without collision of Genot and Brogliato
+      1999), as :func:`_impact_k` stops every foot in contact; the impulses are checked
+      against the cone.
+    * A foot that has just reached its cone (sliding at zero speed): sliding has either
+      no consistent normal force or two, one of them zero. Where the foot, released,
+      would accelerate away from the ground, the zero one is consistent: the foot is
+      released (it lifts off; Painleve's non-uniqueness resolved by lift-off). Otherwise
+      there is no consistent answer.
+    """
+    any_moving = False
+    for m in range(N_LEGS):
+        if state.contact[m] == CONTACT_SLIDE:
+            _foot_position_k(plant, state.q[:], m, sim_ws, DIRS_STATE)
+            point_velocity_k(plant, FOOT[m], sim_ws.dp[:], state.qd[:], sim_ws.p[:])
+            any_moving = any_moving or abs(sim_ws.p[0]) > JAM_MIN_SPEED
+    if any_moving:
+        sliding = np.zeros(N_LEGS, dtype=np.bool_)
+        for m in range(N_LEGS):
+            sliding[m] = state.contact[m] == CONTACT_SLIDE
+        sim_ws.switches += 1
+        status = _impact_k(plant, limits, state, events, t, sim_ws)
+        for m in range(N_LEGS):
+            if sliding[m]:
+                add_event_k(events, t, EV_JAM, m, sim_ws.impulses[m, 0])
+        if status != STATUS_OK:
+            add_event_k(events, t, EV_CONTACTS_SINGULAR, NO_LEG, float(status))
+        _impulse_checks_k(plant, limits, state, events, t, sim_ws)
+        return True
+    released = False
+    for m in range(N_LEGS):
+        if (
+            state.contact[m] == CONTACT_SLIDE
+            and _lift_rate_k(plant, state, m, v, external, dyn_ws, sim_ws) > 0.0
+        ):
+            sim_ws.switches += 1
+            add_event_k(events, t, EV_RELEASE, m, t - state.contact_since[m])
+            state.contact[m] = CONTACT_FREE
+            state.slide[m] = 0.0
+            released = True
+            break
+    return released
+
+
 @njit(error_model="numpy")
 def _next_switch_k(plant, limits, state, stance, mask, v, external, h, swing, dyn_ws, sim_ws):
     """The first contact event within the step just computed (``sim_ws.q_new``): returns
@@ -1123,6 +1239,31 @@ def integrate_sample_k(plant, gait, limits, state, stance, events, v, external, 
             )
             if at_start:  # the forces of the contacts the sample starts with, after switches
                 _keep_start_k(sim_ws)
+            if (
+                status == STATUS_INCONSISTENT
+                and not limits.strict_contacts
+                and attempt < MAX_SWITCHES - 1
+            ):
+                # Painleve's case inside the step: step to it, and the sliding feet jam
+                hi = _locate_inconsistency_k(
+                    plant, state, mask, v, external, remaining, dyn_ws, sim_ws
+                )
+                if hi > 0.0:
+                    rkn4_step_k(
+                        plant, state.q[:], state.qd[:], v, mask, external, hi * remaining,
+                        dyn_ws, sim_ws,
+                    )  # fmt: skip
+                    _accept_step_k(state, sim_ws)
+                    at_start = False
+                t_event = t_sub + hi * remaining
+                if not _jam_k(plant, limits, state, events, t_event, v, external, dyn_ws, sim_ws):
+                    return status
+                _contact_mask_k(state, mask, sim_ws)
+                t_sub = t_event
+                remaining = (1.0 - hi) * remaining
+                if remaining <= 1e-15:
+                    break
+                continue
             worst = max(worst, status)
             if status == STATUS_INCONSISTENT:
                 return status

@@ -114,7 +114,8 @@ FAILURE_STATUSES = STATUS_NAMES[1:]
     EV_STICK,
     EV_RELAND,
     EV_INCONSISTENT,
-) = codes(18)
+    EV_JAM,
+) = codes(19)
 NO_LEG = np.int64(-1)  # the leg of an event that concerns no leg
 EVENT_NAMES = (
     "liftoff",
@@ -135,6 +136,7 @@ EVENT_NAMES = (
     "sliding_stopped",
     "foot_relanded",
     "contact_inconsistent",
+    "foot_jammed",
 )
 # "pulling_force", "friction_exceeded", "qp_infeasible", "control_singular" and
 # "actuator_limited" stand for a run of consecutive samples: their time is the run's start,
@@ -150,7 +152,10 @@ EVENT_NAMES = (
 # "sliding_started" (|F_t| reached mu F_n; value: the sign of the friction force),
 # "sliding_stopped" (the sliding velocity reached zero; value: the foot's slip so far in
 # this stance, m), "foot_relanded" (a released foot back on the ground; value: its normal
-# impulse, N s), "contact_inconsistent" (Painleve's case, the run ends).
+# impulse, N s), "foot_jammed" (Painleve's case met by a sliding foot: the sliding rows
+# have no consistent normal force, and the foot stops by a tangential impact, Genot and
+# Brogliato's impact without collision; value: its tangential impulse, N s),
+# "contact_inconsistent" (Painleve's case that a jam does not resolve: the run ends).
 
 # flags of one sample in a sliding window
 FLAG_PULL = 1
