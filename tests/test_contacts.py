@@ -27,7 +27,7 @@ from fuzzyquad.model.dynamics import (
     reduced_dynamics_k,
     sliding_dynamics_k,
 )
-from fuzzyquad.model.kinematics import center_of_mass, foot_jacobians
+from fuzzyquad.model.kinematics import center_of_mass, foot_jacobians, foot_positions
 from fuzzyquad.model.layout import N_LEGS, N_MOTORS, N_Q
 from fuzzyquad.sim.scenario import SensorNoise, TorquePulse
 
@@ -320,18 +320,30 @@ def test_a_controller_told_of_the_bounce_holds_the_foot_above_the_ground():
     assert np.all((hover > 5e-7) & (hover < 1e-5))
 
 
-def test_the_rated_robot_meets_painleves_case_and_the_run_says_so():
+def test_painleves_case_at_the_cone_resolves_by_lift_off():
     """rated at 8% noise (seed 0), unilateral contacts: foot A reaches its cone at 0.074 s
-    and the sliding problem has no consistent solution. Checked independently with numpy
-    at the failing state: the Schur complement of the sliding foot's normal row (the three
-    other feet held) is negative with friction acting (measured -0.0174) and positive
-    without (0.1255): Painleve's case of the model, reported, not resolved by a guess."""
-    r = fq.simulate(_config("rated"), "fuzzy", 0.1, perturbations=[SensorNoise(0.08)], seed=0)
-    assert r.status == "contact_inconsistent"
-    slide = r.events_of("sliding_started")[0]
-    assert slide["leg"] == "A" and r.t[-1] == pytest.approx(0.074, abs=1e-9)
+    (the sample's new voltages put it past mu) and sliding has no consistent normal force
+    of its own: checked independently with numpy at that state, the Schur complement of
+    the sliding foot's normal row (the three other feet held) is negative with friction
+    acting (measured -0.0174) and positive without (0.1255). Sliding at zero speed then
+    has two solutions, one with F_n = 0; it is consistent because the foot, released,
+    accelerates away from the ground (its height's second difference along the motion:
+    measured +0.084 m/s^2, asserted > 0.01), so A is released at the same instant
+    (lift-off), and the run goes on to a physical verdict: a planned stance foot off the
+    ground too long, foot_lifted at 0.201 s (both controllers)."""
+    for ctrl in ("fuzzy", "backstepping"):
+        r = fq.simulate(_config("rated"), ctrl, 0.5, perturbations=[SensorNoise(0.08)], seed=0)
+        assert r.status == "foot_lifted" and r.t[-1] == pytest.approx(0.201, abs=1e-9)
+        assert not r.events_of("contact_inconsistent")
+        slide = r.events_of("sliding_started")[0]
+        release = r.events_of("foot_released")[0]
+        assert slide["leg"] == release["leg"] == "A"
+        assert slide["time"] == pytest.approx(0.074, abs=1e-3)
+        assert release["time"] == slide["time"]
+    k = int(round(slide["time"] / 0.001))
     robot = fq.load_robot("rated")
-    q, mu, sign = r.q[-1], robot.contact.friction, slide["value"]
+    q, qd, v = r.q[k], r.qd[k], r.voltages[k]
+    mu, sign = robot.contact.friction, slide["value"]
     M = mass_matrix(robot, q, armature=True)
     J = foot_jacobians(robot, q)
     C = np.vstack([J[1], J[2], J[3], J[0, 1][None]])
@@ -343,6 +355,44 @@ def test_the_rated_robot_meets_painleves_case_and_the_run_says_so():
 
     assert pivot(C, D) < -0.01
     assert pivot(C, C) > 0.1
+    qdd, forces = np.zeros(N_Q), np.zeros((N_LEGS, 2))
+    mask = np.array([False, True, True, True])
+    status = reduced_dynamics_k(
+        robot.arrays, q, qd, v, mask, np.zeros(N_Q), qdd, forces, True, KNOWN_NOTHING, dyn_work()
+    )
+    assert status == STATUS_OK
+
+    def height(e):
+        return [
+            foot_positions(robot, q + s * e * qd + 0.5 * (s * e) ** 2 * qdd)[0, 1]
+            for s in (-1, 0, 1)
+        ]
+
+    h = height(1e-4)
+    assert (h[2] - 2 * h[1] + h[0]) / 1e-8 > 0.01
+
+
+def test_a_sliding_foot_that_meets_painleves_case_jams():
+    """rated at 8% noise (seed 1): a sliding foot meets Painleve's case while it moves and
+    stops by a plastic tangential impact (foot_jammed): its impulse opposes the sliding
+    like the friction force it replaces (the same sign as the friction's at the slide's
+    start) and is small beside the robot's momentum (below its weight times 1 ms); the run
+    goes on to a physical verdict."""
+    r = fq.simulate(_config("rated"), "fuzzy", 1.0, perturbations=[SensorNoise(0.08)], seed=1)
+    assert not r.events_of("contact_inconsistent")
+    assert r.status in ("ok", "foot_lifted", "slipped", "fell")
+    jams = r.events_of("foot_jammed")
+    assert jams
+    robot = fq.load_robot("rated")
+    weight = robot.total_mass * robot.gravity
+    for jam in jams:
+        before = [
+            e
+            for e in r.events_of("sliding_started")
+            if e["leg"] == jam["leg"] and e["time"] <= jam["time"]
+        ][-1]
+        assert np.sign(jam["value"]) == np.sign(before["value"])
+        assert 0.0 < abs(jam["value"]) < weight * 1e-3
 
 
 def test_a_slide_converges_with_the_integration_step():
