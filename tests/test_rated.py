@@ -193,12 +193,14 @@ def test_a_ground_the_controller_cannot_meet_is_not_blamed_on_the_rating():
     without an exact solution (the ground's, not time at the voltage limit). Before the
     cause was checked, 63 ms of this run counted as actuator_limited. By default the
     robot then fails by what it does: feet A, B and C leave the ground at 0.060 s and D,
-    alone, starts to slide into Painleve's case (``contact_inconsistent``; on the bilateral
-    ground ``foot_lifted``, A, 0.068 s); with ``strict_controller`` it is
+    alone, reaches its cone into Painleve's case and lifts off too (released at 0.060 s);
+    the planned stance feet stay off and the run is ``foot_lifted`` at 0.065 s (on the
+    bilateral ground ``foot_lifted``, A, 0.068 s); with ``strict_controller`` it is
     ``control_failed`` after 5 ms."""
     cfg = fq.load_config("rated", overrides={"control.min_normal_force": 200.0})
     r = fq.simulate(cfg, "fuzzy", 2.0)
-    assert r.status == "contact_inconsistent" and r.t[-1] == pytest.approx(0.060, abs=1e-12)
+    assert r.status == "foot_lifted" and r.t[-1] == pytest.approx(0.065, abs=1e-12)
+    assert [e["leg"] for e in r.events_of("foot_released") if e["time"] < 0.0605] == list("ABCD")
     assert r.summary()["actuator_limited_s"] == 0.0
     assert r.events_of("qp_infeasible") and not r.events_of("actuator_limited")
     strict = fq.simulate(cfg.with_overrides({"simulation.strict_controller": True}), "fuzzy", 2.0)
