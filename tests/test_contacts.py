@@ -379,8 +379,9 @@ def test_a_sliding_foot_that_meets_painleves_case_jams():
     beside the robot's momentum (below its weight times 1 ms; measured 3.7e-6 N s at the
     first), and the run goes on to a physical verdict. (The impulse's sign is not the
     friction's in general: the impact stops every foot in contact at once, and the
-    coupling through the body can dominate a slow foot's share. The energy balance across
-    the jam needs the state at its instant, inside a sample.)"""
+    coupling through the body can dominate a slow foot's share. The jam is the plastic
+    impact of every foot in contact, ``impact_k``, whose loss of kinetic energy by
+    Carnot's theorem tests/test_dynamics.py checks.)"""
     r = fq.simulate(_config("rated"), "fuzzy", 1.0, perturbations=[SensorNoise(0.08)], seed=1)
     assert not r.events_of("contact_inconsistent")
     assert r.status in ("ok", "foot_lifted", "slipped", "fell")
