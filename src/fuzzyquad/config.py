@@ -26,6 +26,10 @@ __all__ = [
     "Fuzzy",
     "Control",
     "Simulation",
+    "Sensing",
+    "ESTIMATORS",
+    "NOISE_READINGS",
+    "MAX_DELAY_SAMPLES",
     "MAX_WINDOW_SAMPLES",
     "MAX_SUBSTEPS",
     "TABLE4_K1",
@@ -330,8 +334,97 @@ class Simulation:
                 f"{self.violation_window:g} s, got {self.violation_time:g}"
             )
 
+#: ``sensing.estimator``: what the controller reads (docs/sensing.md).
+ESTIMATORS = ("none", "lowpass", "kalman", "truth")
+#: ``sensing.noise_reading``: what a :class:`~fuzzyquad.sim.SensorNoise` of level ``l``
+#: perturbs, readings of the paper's "8% SNR" (docs/paper-map.md).
+NOISE_READINGS = ("all", "angles", "rates", "body", "band", "power")
+#: Most samples of measurement latency (``sensing.delay_samples``).
+MAX_DELAY_SAMPLES = 3
+#: Most second-order sections of the low-pass filter (``filter_order`` up to 4).
+MAX_FILTER_ORDER = 4
 
-_SECTIONS = {"gait": Gait, "fuzzy": Fuzzy, "control": Control, "simulation": Simulation}
+
+@dataclass(frozen=True)
+class Sensing:
+    """The sensing stage between the plant and the controller (docs/sensing.md).
+
+    Every sample the stage measures the nine link angles and their rates, adds the run's
+    :class:`~fuzzyquad.sim.SensorNoise` as ``noise_reading`` says, delays the
+    measurement by ``delay_samples`` and hands it to the estimator, whose output is what
+    the controller (and its leg odometry) reads. The defaults are the ideal sensors of
+    the paper's law: exact angles and rates, no latency, no filter.
+
+    Parameters
+    ----------
+    estimator : "none" (the measurement as is), "lowpass" (Butterworth on the angles and
+        rates), "kalman" (a steady-state Kalman filter per link on a constant-acceleration
+        model) or "truth" (the true state, noise and latency bypassed: a reference).
+    noise_reading : how a ``SensorNoise(level)`` acts, std ``level`` times the planned
+        motion's RMS: "all" (white on the nine angles and rates), "angles", "rates",
+        "body" (the body's pitch and pitch rate only), "band" (all, each sample held for
+        ``1 / noise_hz``) or "power" (all, ``level`` read as a noise-to-signal power
+        ratio: std ``sqrt(level)`` times the RMS).
+    noise_hz : the band-limited reading's rate of new noise samples, Hz (10 to 1/dt).
+    encoder_counts : counts per motor revolution of the joint encoders (0: exact joint
+        angles); the joint-side resolution is ``2 pi / (counts * gear_ratio)``.
+    rates : "sensor" (the rates are measured, plus their noise) or "difference" (joint
+        rates by backward difference of the measured angles; the body's from the IMU).
+    imu_angle_noise, imu_rate_noise : std of the IMU's pitch (rad) and pitch rate
+        (rad/s), white, drawn from the run's seed.
+    imu_angle_bias, imu_rate_bias : the IMU's constant errors, rad and rad/s.
+    delay_samples : measurement latency, 0 to 3 control samples.
+    cutoff_hz : the low-pass filter's cutoff, Hz (below the Nyquist frequency).
+    filter_order : the low-pass filter's order, 1 to 4 (Butterworth).
+    jerk_psd : spectral density of the Kalman model's white jerk, rad^2/s^5.
+    planner : "truth" (the gait planner starts each support phase from the true hip
+        state, as before) or "estimate" (from the controller's estimate).
+    """
+
+    estimator: str = "none"
+    noise_reading: str = "all"
+    noise_hz: float = 50.0
+    encoder_counts: int = 0
+    rates: str = "sensor"
+    imu_angle_noise: float = 0.0
+    imu_rate_noise: float = 0.0
+    imu_angle_bias: float = 0.0
+    imu_rate_bias: float = 0.0
+    delay_samples: int = 0
+    cutoff_hz: float = 50.0
+    filter_order: int = 2
+    jerk_psd: float = 1.0e6
+    planner: str = "truth"
+
+    def __post_init__(self) -> None:
+        _choice(self, "sensing", "estimator", ESTIMATORS)
+        _choice(self, "sensing", "noise_reading", NOISE_READINGS)
+        _choice(self, "sensing", "rates", ("sensor", "difference"))
+        _choice(self, "sensing", "planner", ("truth", "estimate"))
+        _pos(self, "sensing", "noise_hz")
+        _pos(self, "sensing", "cutoff_hz")
+        _pos(self, "sensing", "jerk_psd")
+        for name in ("imu_angle_noise", "imu_rate_noise"):
+            _pos(self, "sensing", name, strict=False)
+        for name in ("imu_angle_bias", "imu_rate_bias"):
+            set_field(self, name, number(getattr(self, name), f"sensing.{name}"))
+        for name, low, high in (
+            ("encoder_counts", 0, 2**31),
+            ("delay_samples", 0, MAX_DELAY_SAMPLES),
+            ("filter_order", 1, MAX_FILTER_ORDER),
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= high:
+                raise ConfigError(f"sensing.{name}: expected an integer {low}..{high}, got {v!r}")
+
+
+_SECTIONS = {
+    "gait": Gait,
+    "fuzzy": Fuzzy,
+    "control": Control,
+    "simulation": Simulation,
+    "sensing": Sensing,
+}
 
 
 @dataclass(frozen=True)
@@ -343,6 +436,7 @@ class Config:
     fuzzy: Fuzzy = field(default_factory=Fuzzy)
     control: Control = field(default_factory=Control)
     simulation: Simulation = field(default_factory=Simulation)
+    sensing: Sensing = field(default_factory=Sensing)
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot, Robot):
@@ -357,6 +451,18 @@ class Config:
             raise ConfigError(
                 f"simulation.violation_window: spans {n:.3g} control samples, at most "
                 f"{MAX_WINDOW_SAMPLES} allowed (a shorter window or a longer control.sample_time)"
+            )
+        nyquist = 0.5 / self.control.sample_time
+        if self.sensing.cutoff_hz >= nyquist:
+            raise ConfigError(
+                f"sensing.cutoff_hz: must be below the Nyquist frequency {nyquist:g} Hz "
+                f"(control.sample_time = {self.control.sample_time:g} s), got {self.sensing.cutoff_hz:g}"
+            )
+        rate = 1.0 / self.control.sample_time
+        if not 10.0 <= self.sensing.noise_hz <= rate * (1 + 1e-12):
+            raise ConfigError(
+                f"sensing.noise_hz: expected 10 Hz to the sample rate {rate:g} Hz, "
+                f"got {self.sensing.noise_hz:g}"
             )
 
     @property
@@ -398,7 +504,7 @@ def validation_group(path: str) -> str:
     head = path.split(".", 1)[0]
     if head not in _SECTIONS:
         return "robot"
-    return "control" if head == "simulation" else head
+    return "control" if head in ("simulation", "sensing") else head
 
 
 def config_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Config:

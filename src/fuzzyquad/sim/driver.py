@@ -44,6 +44,7 @@ from .loop import (
     sim_work,
 )
 from .result import SimulationResult
+from .sensing import measurement_noise, sensor_arrays
 from .scenario import PULSES, ForcePulse, MassChange, SensorNoise, TorquePulse
 from .scenario import scenario as lookup
 from .status import EV_FAILURE, EVENT_NAMES, ST_OK, STATUS_NAMES
@@ -99,6 +100,7 @@ def limits_record(cfg: Config, plant: Robot, plan: GaitPlan):
             slip_distance=sim.slip_distance,
             contact_feedback=sim.contact_feedback,
             pitch_bound=sim.pitch_bound,
+            planner_estimate=cfg.sensing.planner == "estimate",
         ),
         readonly=True,
     )
@@ -146,8 +148,8 @@ class RunBuffers(NamedTuple):
     """The records and arrays a run's kernels read and fill, passed to an engine together.
 
     The records of :func:`start_records`, then ``out`` (:class:`~fuzzyquad.sim.loop.Output`,
-    one row a sample) and ``noise`` (the measurement noise of every sample, drawn up
-    front).
+    one row a sample), ``noise`` (the measurement noise of every sample, drawn up
+    front) and ``sensors`` (:func:`~fuzzyquad.sim.sensing.sensor_arrays`).
     """
 
     limits: np.record
@@ -159,6 +161,7 @@ class RunBuffers(NamedTuple):
     sim_ws: np.record
     out: Output
     noise: np.ndarray
+    sensors: np.record  # the sensing stage's constants (fuzzyquad.sim.sensing)
 
 
 def _describe(p) -> dict:
@@ -267,29 +270,6 @@ def check_perturbations_act(perturbations, duration: float, where: str = "pertur
             )
 
 
-def _noise(cfg, plan, perturbations, n, seed):
-    """Measurement noise (n + 1, 18) drawn up front from the seed, and its two sigmas.
-
-    Independent noises add in quadrature; the level's definition is in
-    :mod:`fuzzyquad.sim.scenario`.
-    """
-    noise = np.zeros((n + 1, 2 * N_LINKS))
-    level = math.sqrt(sum(p.level**2 for p in perturbations if isinstance(p, SensorNoise)))
-    if level == 0:
-        return noise, (0.0, 0.0)
-    dt = cfg.control.sample_time
-    cycle = plan.nominal(cfg.gait.cycle_time * 2, dt)
-    tail = cycle["t"] >= cfg.gait.cycle_time  # one cycle after the start-up
-    sigma = (
-        level * float(np.sqrt(np.mean(np.var(cycle["theta"][tail], axis=0)))),
-        level * float(np.sqrt(np.mean(np.var(cycle["theta_dot"][tail], axis=0)))),
-    )
-    z = np.random.default_rng(seed).standard_normal((n + 1, 2 * N_LINKS))
-    noise[:, :N_LINKS] = sigma[0] * z[:, :N_LINKS]
-    noise[:, N_LINKS:] = sigma[1] * z[:, N_LINKS:]
-    return noise, sigma
-
-
 #: Integration steps the compiled loop takes per call (about 30 ms of work at one step a
 #: sample on the machine of docs/performance.md): Python handles Ctrl-C between calls, so
 #: a run of any length or step count stops within a fraction of a second. A call costs
@@ -353,6 +333,7 @@ def _run_native(run: Run, buffers: RunBuffers, progress: bool, bar) -> int:
             buffers.limits,
             external,
             buffers.noise,
+            buffers.sensors,
             a,
             b,
             buffers.state,
@@ -445,7 +426,8 @@ def simulate(
     limits, state, stance, events, dyn_ws, ctrl_ws, sim_ws = start_records(
         cfg, plant0, plan, max_events
     )
-    noise, sigma = _noise(cfg, plan, perturbations, n, seed)
+    noise, sigma = measurement_noise(cfg, plan, perturbations, n, seed)
+    sensors = sensor_arrays(cfg, plant0.motors.gear_ratio, sigma)
     project_k(plant0.arrays, state, stance, sim_ws)
     rows = n + 1
     out = empty_output(rows)
@@ -456,7 +438,9 @@ def simulate(
 
         bar = tqdm(total=round(duration, 6), unit="s", desc=f"{ctrl.name} {scenario}", leave=False)
     run = Run(cfg, ctrl, nominal, plant0, plan, perturbations, n)
-    buffers = RunBuffers(limits, state, stance, events, dyn_ws, ctrl_ws, sim_ws, out, noise)
+    buffers = RunBuffers(
+        limits, state, stance, events, dyn_ws, ctrl_ws, sim_ws, out, noise, sensors
+    )
     if engine == "mujoco":
         from .mujoco_engine import run_mujoco
 
@@ -512,6 +496,8 @@ def simulate(
         forces=forces,
         stance=stance_rec,
         accelerations=accelerations,
+        measured=out.measured[:m],
+        estimated=out.estimated[:m],
         **derived,
         events=event_list,
         status=STATUS_NAMES[status],

@@ -101,6 +101,7 @@ from ..model.layout import (
     N_MOTORS,
     N_Q,
 )
+from .sensing import MAX_SECTIONS, N_CHANNELS, RING, sense_k
 from .status import (
     EV_ACTUATOR_LIMITED,
     EV_CONTACTS_SINGULAR,
@@ -193,6 +194,7 @@ class Limits(NamedTuple):
     slip_distance: float  # m: a stance foot's slip beyond this in one stance is slipped
     contact_feedback: bool  # the controller is told which planned stance feet touch
     pitch_bound: float  # rad: the body pitched beyond this is fell
+    planner_estimate: bool  # support phases start from the estimated hip state
 
 
 class Output(NamedTuple):
@@ -209,6 +211,8 @@ class Output(NamedTuple):
     forces: np.ndarray
     stance: np.ndarray
     accelerations: np.ndarray  # (rows, 11) at the sample's start, with its forces
+    measured: np.ndarray  # (rows, 18) the measurement the estimator read: angles, rates
+    estimated: np.ndarray  # (rows, 18) what the controller read
 
 
 def empty_output(rows: int) -> Output:
@@ -225,6 +229,8 @@ def empty_output(rows: int) -> Output:
         forces=np.zeros((rows, N_LEGS, 2)),
         stance=np.zeros((rows, N_LEGS), dtype=np.bool_),
         accelerations=np.zeros((rows, N_Q)),
+        measured=np.zeros((rows, N_CHANNELS)),
+        estimated=np.zeros((rows, N_CHANNELS)),
     )
 
 
@@ -260,6 +266,13 @@ class RunState(NamedTuple):
     slide: np.ndarray  # (4,) a sliding foot's F_t / F_n (mu times the friction's sign), else 0
     slip: np.ndarray  # (4,) m, the slides of the current stance that have ended, summed
     contact_since: np.ndarray  # (4,) s, when each foot last came onto the ground
+    # the sensing stage's memory (fuzzyquad.sim.sensing); a count of 0 starts it afresh
+    sense_count: int  # samples measured
+    sense_prev: np.ndarray  # (9,) the last measured angles (backward differences)
+    sense_ring: np.ndarray  # (RING, 18) the last measurements (latency)
+    sense_filter: np.ndarray  # (18, MAX_SECTIONS, 2) the low-pass sections' states
+    sense_kalman: np.ndarray  # (9, 3) each link's Kalman state: angle, rate, acceleration
+    hip_estimate: np.ndarray  # (2,) the controller's estimate of x_h and its rate
 
 
 #: ``RunState.contact``: a foot off the ground (a swing, or released), held at its foothold,
@@ -307,8 +320,10 @@ class SimWork(NamedTuple):
     theta_d_dot: np.ndarray
     theta_d_ddot: np.ndarray
     ik_tmp: np.ndarray  # (3, 2)
-    theta_meas: np.ndarray  # (9,) measured angles and rates
+    theta_meas: np.ndarray  # (9,) the controller's angles and rates (the estimate)
     theta_dot_meas: np.ndarray
+    measured: np.ndarray  # (18,) the sample's measurement (fuzzyquad.sim.sensing)
+    estimated: np.ndarray  # (18,) and its estimate
     q_meas: np.ndarray  # (11,) the controller's state estimate
     qd_meas: np.ndarray
     voltages: np.ndarray  # (8,)
@@ -364,6 +379,12 @@ def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) 
             slide=np.zeros(N_LEGS),
             slip=np.zeros(N_LEGS),
             contact_since=np.zeros(N_LEGS),
+            sense_count=0,
+            sense_prev=np.zeros(N_LINKS),
+            sense_ring=np.zeros((RING, N_CHANNELS)),
+            sense_filter=np.zeros((N_CHANNELS, MAX_SECTIONS, 2)),
+            sense_kalman=np.zeros((N_LINKS, 3)),
+            hip_estimate=np.zeros(2),
         ),
         readonly=False,
     )
@@ -402,6 +423,8 @@ def sim_work() -> np.record:
             ik_tmp=e((3, 2)),
             theta_meas=e(N_LINKS),
             theta_dot_meas=e(N_LINKS),
+            measured=e(N_CHANNELS),
+            estimated=e(N_CHANNELS),
             q_meas=e(N_Q),
             qd_meas=e(N_Q),
             voltages=e(N_MOTORS),
@@ -830,7 +853,7 @@ def touchdown_k(plant, gait, limits, state, stance, events, t, leg, sim_ws):
     if status != STATUS_OK:
         add_event_k(events, t, EV_CONTACTS_SINGULAR, leg, float(status))
     _impulse_checks_k(plant, limits, state, events, t, sim_ws)
-    start_support_k(gait, state.plan[:], t, state.q[0], state.qd[0], state.footholds[:])
+    _start_support_k(gait, limits, state, t)
     state.armed = 0
     state.touchdown_time = t
     if leg == state.stop_leg:
@@ -1366,8 +1389,11 @@ def _state_valid_k(state, limits):
 
 
 @njit(error_model="numpy", inline="always")
-def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_ws, sim_ws):
-    """Measure (with noise), estimate the base by leg odometry, and compute the voltages.
+def _control_step_k(
+    nominal, ctrl, fuzzy, noise, sensors, k, state, stance, dyn_ws, ctrl_ws, sim_ws
+):
+    """Sense (:func:`~fuzzyquad.sim.sensing.sense_k`), estimate the base by leg odometry,
+    and compute the voltages.
 
     The controller leaves its model's ``M``, ``h``, ``N``, ``qdd_p``, ``J`` in the plant's
     ``dyn_ws``: the sample's first stage (of its first substep, at the state the
@@ -1375,9 +1401,10 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
     measurement is exact (``sim_ws.share_model``)."""
     exact = sim_ws.dirs_of == DIRS_STATE
     rates_exact = True
+    sense_k(sensors, noise, k, state, sim_ws.measured[:], sim_ws.estimated[:])
     for i in range(N_LINKS):
-        sim_ws.theta_meas[i] = state.q[FIRST_ANGLE_Q + i] + noise[k, i]
-        sim_ws.theta_dot_meas[i] = state.qd[FIRST_ANGLE_Q + i] + noise[k, N_LINKS + i]
+        sim_ws.theta_meas[i] = sim_ws.estimated[i]
+        sim_ws.theta_dot_meas[i] = sim_ws.estimated[N_LINKS + i]
         exact = exact and sim_ws.theta_meas[i] == state.q[FIRST_ANGLE_Q + i]
         rates_exact = rates_exact and sim_ws.theta_dot_meas[i] == state.qd[FIRST_ANGLE_Q + i]
     # measured angles without noise: the state's link directions are theirs (one direction
@@ -1395,6 +1422,8 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
         exact,
         ctrl_ws,
     )  # True: the directions of q_meas are known
+    state.hip_estimate[0] = sim_ws.q_meas[0]
+    state.hip_estimate[1] = sim_ws.qd_meas[0]
     status = control_k(
         nominal,
         ctrl,
@@ -1434,12 +1463,25 @@ def _control_step_k(nominal, ctrl, fuzzy, noise, k, state, stance, dyn_ws, ctrl_
 
 
 @njit(error_model="numpy", inline="always")
+def _start_support_k(gait, limits, state, t):
+    """The support phase after a touchdown, from the true hip state or (with
+    ``limits.planner_estimate``) the controller's estimate of the last sample."""
+    if limits.planner_estimate:
+        x, v = state.hip_estimate[0], state.hip_estimate[1]
+    else:
+        x, v = state.q[0], state.qd[0]
+    start_support_k(gait, state.plan[:], t, x, v, state.footholds[:])
+
+
+@njit(error_model="numpy", inline="always")
 def _no_command_k(sim_ws):
     """No plan (out of reach) or no valid state: nothing made-up goes into the record."""
     _fill_k(sim_ws.theta_d[:], np.nan)
     _fill_k(sim_ws.theta_d_dot[:], np.nan)
     _fill_k(sim_ws.k1[:], np.nan)
     _fill_k(sim_ws.k2[:], np.nan)
+    _fill_k(sim_ws.measured[:], np.nan)
+    _fill_k(sim_ws.estimated[:], np.nan)
     _fill_k(sim_ws.voltages[:], 0.0)
 
 
@@ -1456,6 +1498,8 @@ def _record_k(
     out_forces,
     out_stance,
     out_accelerations,
+    out_measured,
+    out_estimated,
     events,
     t,
     state,
@@ -1477,6 +1521,9 @@ def _record_k(
         out_theta_d_dot[row, i] = sim_ws.theta_d_dot[i]
         out_k1[row, i] = sim_ws.k1[i]
         out_k2[row, i] = sim_ws.k2[i]
+    for c in range(N_CHANNELS):
+        out_measured[row, c] = sim_ws.measured[c]
+        out_estimated[row, c] = sim_ws.estimated[c]
     for mo in range(N_MOTORS):
         out_voltages[row, mo] = sim_ws.voltages[mo]
     for m in range(N_LEGS):
@@ -1643,6 +1690,7 @@ def _plan_and_control_k(
     fuzzy,
     limits,
     noise,
+    sensors,
     k,
     t,
     state,
@@ -1683,7 +1731,7 @@ def _plan_and_control_k(
     control_status = 0
     if planned:
         control_status = _control_step_k(
-            nominal, ctrl, fuzzy, noise, k, state, ctrl_stance, dyn_ws, ctrl_ws, sim_ws
+            nominal, ctrl, fuzzy, noise, sensors, k, state, ctrl_stance, dyn_ws, ctrl_ws, sim_ws
         )
     else:
         _no_command_k(sim_ws)
@@ -1741,6 +1789,7 @@ def run_segment_k(
     limits,
     external,
     noise,
+    sensors,
     k_start,
     k_end,
     state,
@@ -1772,6 +1821,8 @@ def run_segment_k(
         out_forces,
         out_stance,
         out_accelerations,
+        out_measured,
+        out_estimated,
     ) = out
     sim_ws.dirs_of = DIRS_UNKNOWN  # the state may have been set from outside
     sim_ws.model_of = MODEL_UNKNOWN
@@ -1785,6 +1836,7 @@ def run_segment_k(
             fuzzy,
             limits,
             noise,
+            sensors,
             k,
             t,
             state,
@@ -1806,6 +1858,8 @@ def run_segment_k(
             out_forces,
             out_stance,
             out_accelerations,
+            out_measured,
+            out_estimated,
             events,
             t,
             state,
@@ -1870,6 +1924,7 @@ def control_sample_k(
     fuzzy,
     limits,
     noise,
+    sensors,
     k,
     state,
     stance,
@@ -1898,6 +1953,8 @@ def control_sample_k(
         out_forces,
         out_stance,
         out_accelerations,
+        out_measured,
+        out_estimated,
     ) = out
     sim_ws.dirs_of = DIRS_UNKNOWN  # the other plant has moved the state
     t = k * limits.dt
@@ -1909,6 +1966,7 @@ def control_sample_k(
         fuzzy,
         limits,
         noise,
+        sensors,
         k,
         t,
         state,
@@ -1930,6 +1988,8 @@ def control_sample_k(
         out_forces,
         out_stance,
         out_accelerations,
+        out_measured,
+        out_estimated,
         events,
         t,
         state,
@@ -1949,7 +2009,7 @@ def control_sample_k(
 
 
 @njit(error_model="numpy")
-def external_touchdown_k(gait, state, stance, events, t, leg, x, value):
+def external_touchdown_k(gait, limits, state, stance, events, t, leg, x, value):
     """A touchdown found by another plant at ``t``: re-anchor the foothold at ``x`` and start
     the support phase from the hip state (no impact map: that plant made the impact)."""
     state.footholds[leg, 0] = x
@@ -1957,7 +2017,7 @@ def external_touchdown_k(gait, state, stance, events, t, leg, x, value):
     stance[leg] = True
     state.contact[leg] = CONTACT_STICK
     add_event_k(events, t, EV_TOUCHDOWN, leg, value)
-    start_support_k(gait, state.plan[:], t, state.q[0], state.qd[0], state.footholds[:])
+    _start_support_k(gait, limits, state, t)
     state.armed = 0
     state.touchdown_time = t
     if leg == state.stop_leg:

@@ -99,6 +99,7 @@ def _control_sample_k(
     fuzzy,
     limits,
     noise,
+    sensors,
     k,
     state,
     stance,
@@ -117,6 +118,7 @@ def _control_sample_k(
         fuzzy[0],
         limits[0],
         noise,
+        sensors[0],
         k,
         state[0],
         stance,
@@ -236,7 +238,9 @@ def _after_sample_k(
                 for g in (geom1[i], geom2[i]):
                     touching = touching or (g >= 0 and foot_of_geom[g] == leg)
             if touching:
-                external_touchdown_k(gait, state, stance, events, t_next, leg, sites[leg, 0], 0.0)
+                external_touchdown_k(
+                    gait, limits, state, stance, events, t_next, leg, sites[leg, 0], 0.0
+                )
     for m in range(N_LEGS):
         drift[m] = abs(sites[m, 0] - state.footholds[m, 0]) if stance[m] else 0.0
     if (
@@ -309,6 +313,7 @@ def run_mujoco(run: Run, buffers: RunBuffers, options: MujocoOptions | None, bar
     limits, state, stance, events = buffers.limits, buffers.state, buffers.stance, buffers.events
     dyn_ws, ctrl_ws, sim_ws = buffers.dyn_ws, buffers.ctrl_ws, buffers.sim_ws
     out, noise = buffers.out, buffers.noise
+    sensors_a = buffers.sensors.base  # its one-element array (see above)
     mujoco = require_mujoco()
     opt = options or MujocoOptions()
     substeps = max(1, int(round(dt / opt.timestep)))
@@ -421,6 +426,7 @@ def run_mujoco(run: Run, buffers: RunBuffers, options: MujocoOptions | None, bar
             fuzzy_a,
             limits_a,
             noise,
+            sensors_a,
             k,
             state_a,
             stance,

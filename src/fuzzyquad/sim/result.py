@@ -44,6 +44,8 @@ _ARRAYS = (
     "forces",
     "stance",
     "accelerations",
+    "measured",
+    "estimated",
     "zmp",
     "zmp_multibody",
     "support",
@@ -62,7 +64,11 @@ _STORED = (
     "forces",
     "stance",
     "accelerations",
+    "measured",
+    "estimated",
 )
+#: Arrays a result saved before the sensing stage lacks: NaN on loading.
+_OPTIONAL = ("measured", "estimated")
 #: Each array's shape after its n rows, as :meth:`SimulationResult.save` writes it (a
 #: decimated result's derived arrays and ``com`` too). Every one is float64 but ``stance``,
 #: bool: the compiled kernels that rebuild the derived arrays index them by these shapes.
@@ -78,6 +84,8 @@ _SHAPES = {
     "forces": (N_LEGS, 2),
     "stance": (N_LEGS,),
     "accelerations": (N_Q,),
+    "measured": (2 * N_LINKS,),
+    "estimated": (2 * N_LINKS,),
     "currents": (N_MOTORS,),
     "torques": (N_MOTORS,),
     "zmp": (),
@@ -104,6 +112,10 @@ class SimulationResult:
     stance : (n, 4) bool
     accelerations : (n, 11) the plant's accelerations at the start of each sample (where
         ``forces`` are)
+    measured, estimated : (n, 18) the nine angles then the nine rates as the estimator
+        read them (the sensors' output after the latency) and as the controller read
+        them (the estimator's output; :mod:`fuzzyquad.sim.sensing`); NaN where no
+        command was computed
     zmp : (n,) x of the centre of pressure of the ground forces (NaN where their normal
         components sum to zero or less: no centre of pressure exists)
     zmp_multibody : (n,) x of the ZMP from the links' motion and the external torque
@@ -128,6 +140,8 @@ class SimulationResult:
     forces: np.ndarray
     stance: np.ndarray
     accelerations: np.ndarray
+    measured: np.ndarray
+    estimated: np.ndarray
     zmp: np.ndarray
     zmp_multibody: np.ndarray
     support: np.ndarray
@@ -235,6 +249,7 @@ class SimulationResult:
                 np.minimum(self.zmp - self.support[:, 0], self.support[:, 1] - self.zmp)
             ),
             "zmp_undefined_samples": int(np.count_nonzero(~np.isfinite(self.zmp))),
+            **self._estimation_errors(),
         }
         out.update(self.meta.get("extra_summary", {}))
         return out
@@ -253,6 +268,19 @@ class SimulationResult:
         return dataclasses.replace(
             self, **{name: getattr(self, name)[idx] for name in _ARRAYS}, meta=meta
         )
+
+    def _estimation_errors(self) -> dict[str, float | None]:
+        """RMS and largest error of the controller's angles and rates (estimate - truth)."""
+        err = self.estimated - np.concatenate(
+            [self.q[:, FIRST_ANGLE_Q:], self.qd[:, FIRST_ANGLE_Q:]], axis=1
+        )
+        rows = np.all(np.isfinite(err), axis=1)
+        out: dict[str, float | None] = {}
+        for name, cols in (("angle_rad", slice(0, N_LINKS)), ("rate_rad_s", slice(N_LINKS, None))):
+            e = err[rows, cols]
+            out[f"estimation_rms_{name}"] = float(np.sqrt(np.mean(e**2))) if e.size else None
+            out[f"estimation_max_{name}"] = float(np.abs(e).max()) if e.size else None
+        return out
 
     def _sample_seconds(self, kind: str) -> float:
         """Seconds of the control samples counted by the events of ``kind``."""
@@ -455,7 +483,7 @@ def load_result(path) -> SimulationResult:
         raise InputError(
             f"{path}: not a readable fuzzyquad result ({type(exc).__name__}: {exc})"
         ) from None
-    missing = [k for k in _STORED if k not in arrays]
+    missing = [k for k in _STORED if k not in arrays and k not in _OPTIONAL]
     if missing:
         raise InputError(f"{path}: incomplete fuzzyquad result: {missing[0]} missing")
     if arrays["t"].ndim != 1 or arrays["t"].shape[0] == 0:
@@ -464,6 +492,8 @@ def load_result(path) -> SimulationResult:
             f"{arrays['t'].shape}"
         )
     n = arrays["t"].shape[0]
+    for k in _OPTIONAL:  # saved before the sensing stage recorded them
+        arrays.setdefault(k, np.full((n, 2 * N_LINKS), np.nan))
     if header["decimated"] == 1 and n > header["samples"] + 1:
         raise InputError(
             f"{js}: meta.requested_duration: {header['samples']} samples at meta.sample_time = "

@@ -49,6 +49,7 @@ from ..model.layout import (
 )
 from ..params import Robot
 from ..sim.driver import limits_record, resolve_config, resolve_controller
+from ..sim.sensing import sensor_arrays
 from ..sim.loop import Output, empty_output, events_buffer, run_segment_k, run_state, sim_work
 from ..sim.status import ST_OK, STATUS_NAMES
 
@@ -130,6 +131,9 @@ class StrideMap:
         self.last_leg = int(self.plan.arrays.order[-1])
         self.n_max = int(round(max_cycles * cfg.gait.cycle_time / cfg.control.sample_time))
         self._limits = limits_record(cfg, self.plant, self.plan)
+        # the sensing stage starts afresh at the section (docs/sensing.md: it forgets its
+        # start within a stride)
+        self._sensors = sensor_arrays(cfg, self.plant.motors.gear_ratio)
         self._lanes = [self._lane()]
         self.evaluations = 0
         self.last_cycle_time = np.nan
@@ -225,6 +229,7 @@ class StrideMap:
             self._limits,
             lane.external,
             lane.noise,
+            self._sensors,
             0,
             self.n_max,
             st,
