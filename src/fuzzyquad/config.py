@@ -334,6 +334,7 @@ class Simulation:
                 f"{self.violation_window:g} s, got {self.violation_time:g}"
             )
 
+
 #: ``sensing.estimator``: what the controller reads (docs/sensing.md).
 ESTIMATORS = ("none", "lowpass", "kalman", "truth")
 #: ``sensing.noise_reading``: what a :class:`~fuzzyquad.sim.SensorNoise` of level ``l``

@@ -23,7 +23,7 @@ from ..control.backstepping import Backstepping, Controller, FuzzyBackstepping, 
 from ..control.gait import GaitPlan
 from ..errors import FuzzyquadError, InputError, SimulationFailed
 from ..model.dynamics import dyn_work
-from ..model.layout import N_LEGS, N_LINKS, same_model
+from ..model.layout import N_LEGS, same_model
 from ..params import Robot
 from .derived import (
     derived_quantities,
@@ -44,9 +44,9 @@ from .loop import (
     sim_work,
 )
 from .result import SimulationResult
-from .sensing import measurement_noise, sensor_arrays
 from .scenario import PULSES, ForcePulse, MassChange, SensorNoise, TorquePulse
 from .scenario import scenario as lookup
+from .sensing import measurement_noise, sensor_arrays
 from .status import EV_FAILURE, EVENT_NAMES, ST_OK, STATUS_NAMES
 
 __all__ = ["simulate", "run_scenario"]

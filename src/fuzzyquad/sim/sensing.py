@@ -210,7 +210,11 @@ def sensor_arrays(cfg: Config, gear_ratio, sigma: tuple[float, float] = (0.0, 0.
             gain[i, :, : K.shape[1]] = K
             measures_rate[i] = int(rate_measured)
     passthrough = not (
-        encoder or difference or s.imu_angle_bias != 0.0 or s.imu_rate_bias != 0.0 or s.delay_samples
+        encoder
+        or difference
+        or s.imu_angle_bias != 0.0
+        or s.imu_rate_bias != 0.0
+        or s.delay_samples
     )
     return as_record(
         SensorArrays(

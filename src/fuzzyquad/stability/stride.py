@@ -49,8 +49,8 @@ from ..model.layout import (
 )
 from ..params import Robot
 from ..sim.driver import limits_record, resolve_config, resolve_controller
-from ..sim.sensing import sensor_arrays
 from ..sim.loop import Output, empty_output, events_buffer, run_segment_k, run_state, sim_work
+from ..sim.sensing import sensor_arrays
 from ..sim.status import ST_OK, STATUS_NAMES
 
 __all__ = ["StrideMap", "COORDINATES"]
