@@ -272,7 +272,7 @@ class RunState(NamedTuple):
     sense_ring: np.ndarray  # (RING, 18) the last measurements (latency)
     sense_filter: np.ndarray  # (18, MAX_SECTIONS, 2) the low-pass sections' states
     sense_kalman: np.ndarray  # (9, 3) each link's Kalman state: angle, rate, acceleration
-    hip_estimate: np.ndarray  # (2,) the controller's estimate of x_h and its rate
+    hip_estimate: np.ndarray  # (3,) the controller's estimate of x_h, its rate, and its time
 
 
 #: ``RunState.contact``: a foot off the ground (a swing, or released), held at its foothold,
@@ -384,7 +384,7 @@ def run_state(q0, footholds, plan, n_window: int, qd0=None, stop_leg: int = -1) 
             sense_ring=np.zeros((RING, N_CHANNELS)),
             sense_filter=np.zeros((N_CHANNELS, MAX_SECTIONS, 2)),
             sense_kalman=np.zeros((N_LINKS, 3)),
-            hip_estimate=np.zeros(2),
+            hip_estimate=np.zeros(3),
         ),
         readonly=False,
     )
@@ -1424,6 +1424,7 @@ def _control_step_k(
     )  # True: the directions of q_meas are known
     state.hip_estimate[0] = sim_ws.q_meas[0]
     state.hip_estimate[1] = sim_ws.qd_meas[0]
+    state.hip_estimate[2] = k * sensors.dt
     status = control_k(
         nominal,
         ctrl,
@@ -1465,9 +1466,11 @@ def _control_step_k(
 @njit(error_model="numpy", inline="always")
 def _start_support_k(gait, limits, state, t):
     """The support phase after a touchdown, from the true hip state or (with
-    ``limits.planner_estimate``) the controller's estimate of the last sample."""
+    ``limits.planner_estimate``) the controller's estimate at the last sample, carried to
+    ``t`` at its estimated speed."""
     if limits.planner_estimate:
-        x, v = state.hip_estimate[0], state.hip_estimate[1]
+        v = state.hip_estimate[1]
+        x = state.hip_estimate[0] + v * (t - state.hip_estimate[2])
     else:
         x, v = state.q[0], state.qd[0]
     start_support_k(gait, state.plan[:], t, x, v, state.footholds[:])

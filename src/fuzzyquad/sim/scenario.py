@@ -120,12 +120,25 @@ PULSES = (TorquePulse, ForcePulse)
 
 @dataclass(frozen=True)
 class SensorNoise:
-    """White noise on the measured angles and rates at ``level`` (see the module docstring)."""
+    """Noise on the measurements at ``level`` (see the module docstring): white on every
+    angle and rate by default; which channels and how is the configuration's
+    ``sensing.noise_reading`` (:class:`~fuzzyquad.config.Sensing`)."""
 
     level: float
 
     def __post_init__(self):
         object.__setattr__(self, "level", _finite("SensorNoise.level", self.level, nonneg=True))
+
+    @classmethod
+    def from_snr_db(cls, snr_db: float) -> SensorNoise:
+        """The noise whose signal-to-noise ratio is ``snr_db`` decibels (amplitudes:
+        ``level = 10 ** (-snr_db / 20)``)."""
+        return cls(10.0 ** (-_finite("SensorNoise snr_db", snr_db) / 20.0))
+
+    @property
+    def snr_db(self) -> float:
+        """The signal-to-noise ratio in decibels, ``-20 log10(level)`` (inf without noise)."""
+        return math.inf if self.level == 0 else -20.0 * math.log10(self.level)
 
 
 @dataclass(frozen=True)
