@@ -34,7 +34,9 @@ def _config(preset="paper", **sensing):
 @pytest.mark.parametrize("order", [1, 2, 3, 4])
 @pytest.mark.parametrize("cutoff", [20.0, 50.0, 200.0])
 def test_butterworth_sections_are_scipys_and_a_butterworth(order, cutoff):
-    sensors = sensor_arrays(_config(estimator="lowpass", filter_order=order, cutoff_hz=cutoff), 10.0)
+    sensors = sensor_arrays(
+        _config(estimator="lowpass", filter_order=order, cutoff_hz=cutoff), 10.0
+    )
     sos = sensors.sos[: sensors.n_sections]
     reference = scipy.signal.butter(order, cutoff, fs=1 / DT, output="sos")
     np.testing.assert_allclose(sos, reference, rtol=0, atol=1e-12)
@@ -62,16 +64,19 @@ def test_kalman_gain_is_the_dare_solutions_and_a_fixed_point():
         S = H @ P @ H.T + R
         P_next = F @ (P - P @ H.T @ np.linalg.solve(S, H @ P)) @ F.T + Q
         np.testing.assert_allclose(P_next, P, rtol=1e-8)
-    # the record holds it, per link, for the run's noise
+    # the record holds it, per joint, for the run's noise carried to the joints
     cfg = _config("rated", estimator="kalman", rates="difference", encoder_counts=16384)
     sensors = sensor_arrays(cfg, 10.0, (0.01, 0.1))
     step = 2 * np.pi / (16384 * 10.0)
-    _, to_links = angle_map()
-    joint_var = np.append(np.full(N_MOTORS, step**2 / 12), cfg.sensing.imu_angle_noise**2)
-    link0 = (to_links**2 @ joint_var)[0]
-    K0, _ = kalman_gain(DT, cfg.sensing.jerk_psd, 0.01**2 + link0, None)
+    to_joints, _ = angle_map()
+    hip_a = (to_joints[0] ** 2).sum() * 0.01**2 + step**2 / 12  # thigh A less the body
+    K0, _ = kalman_gain(DT, cfg.sensing.jerk_psd, hip_a, None)
     np.testing.assert_allclose(sensors.gain[0, :, 0], K0[:, 0], rtol=1e-12)
     assert np.all(sensors.gain[0, :, 1] == 0) and sensors.measures_rate[0] == 0
+    pitch = 0.01**2 + cfg.sensing.imu_angle_noise**2
+    gyro = 0.1**2 + cfg.sensing.imu_rate_noise**2
+    K8, _ = kalman_gain(DT, cfg.sensing.jerk_psd, pitch, gyro)
+    np.testing.assert_allclose(sensors.gain[BODY_LINK], K8, rtol=1e-12)
     assert sensors.measures_rate[BODY_LINK] == 1  # the IMU's gyro
 
 
@@ -117,7 +122,7 @@ def test_noise_readings_keep_their_channels():
     z = np.random.default_rng(3).standard_normal((n + 1, 2 * N_LINKS))
     # today's reading, as the module docstring of fuzzyquad.sim.scenario defines it
     np.testing.assert_array_equal(noise["all"][:, :N_LINKS], s_all[0] * z[:, :N_LINKS])
-    np.testing.assert_array_equal(noise["all"][:, N_LINKS:], s_all[1] * z[:, N_LINKS:])
+    np.testing.assert_array_equal(noise["all"][:, N_LINKS:-2], s_all[1] * z[:, N_LINKS:])
     assert np.all(noise["angles"][:, N_LINKS:] == 0)
     np.testing.assert_array_equal(noise["angles"][:, :N_LINKS], noise["all"][:, :N_LINKS])
     assert np.all(noise["rates"][:, :N_LINKS] == 0)
@@ -126,10 +131,14 @@ def test_noise_readings_keep_their_channels():
     assert np.all(body[:, others] == 0) and np.all(body[:, BODY_LINK] != 0)
     # band-limited: each draw held for 1 / 50 Hz = 20 samples
     band = noise["band"]
+    band = band[:, : 2 * N_LINKS]
     assert np.all(band[:20] == band[0]) and np.all(band[20] != band[19])
     assert len(np.unique(band[:, 0])) == n // 20 + 1
+    assert np.all(noise["all"][:, 2 * N_LINKS :] == 0)  # no IMU noise in the paper's preset
     # power: the std is sqrt(level) times the RMS, not level times it
-    np.testing.assert_allclose(np.array(noise["power-sigma"]), np.array(s_all) / 0.04 * 0.2, rtol=1e-12)
+    np.testing.assert_allclose(
+        np.array(noise["power-sigma"]), np.array(s_all) / 0.04 * 0.2, rtol=1e-12
+    )
 
 
 def test_snr_in_decibels():
@@ -174,7 +183,9 @@ def test_recorded_lowpass_estimate_is_an_offline_sosfilt_of_the_measurement():
     b, a = scipy.signal.butter(1, 80.0, fs=1 / DT)
     m1 = r1.measured
     for c in (0, 8, 9, 17):
-        offline = scipy.signal.lfilter(b, a, m1[:, c], zi=scipy.signal.lfilter_zi(b, a) * m1[0, c])[0]
+        offline = scipy.signal.lfilter(b, a, m1[:, c], zi=scipy.signal.lfilter_zi(b, a) * m1[0, c])[
+            0
+        ]
         np.testing.assert_allclose(r1.estimated[:, c], offline, rtol=0, atol=1e-12)
 
 
@@ -183,21 +194,23 @@ def test_recorded_kalman_estimate_is_the_offline_filter_predicted_across_the_lat
     r = fq.simulate(cfg, "fuzzy", 0.5, [fq.SensorNoise(0.01)], seed=4)
     sensors = sensor_arrays(cfg, 10.0, tuple(r.meta["noise_sigma"].values()))
     F, ahead = sensors.transition, sensors.ahead
-    m = r.measured
-    for i in (0, 3, BODY_LINK):
-        K = sensors.gain[i]
-        x = np.array([m[0, i], m[0, N_LINKS + i], 0.0])
-        est = [x[:2].copy()]
-        for k in range(1, m.shape[0]):
+    to_joints, to_links = angle_map()
+    angles = r.measured[:, :N_LINKS] @ to_joints.T  # in joint coordinates
+    rates = r.measured[:, N_LINKS:] @ to_joints.T
+    est = np.empty((r.t.size, 2, N_LINKS))
+    for j in range(N_LINKS):
+        K = sensors.gain[j]
+        x = np.array([angles[0, j], rates[0, j], 0.0])
+        est[0, :, j] = x[:2]
+        for k in range(1, r.t.size):
             p = F @ x
-            nu = np.array([m[k, i] - p[0], m[k, N_LINKS + i] - p[1]])
-            if not sensors.measures_rate[i]:
+            nu = np.array([angles[k, j] - p[0], rates[k, j] - p[1]])
+            if not sensors.measures_rate[j]:
                 nu[1] = 0.0
             x = p + K @ nu
-            est.append((ahead @ x)[:2])
-        est = np.array(est)
-        np.testing.assert_allclose(r.estimated[:, i], est[:, 0], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(r.estimated[:, N_LINKS + i], est[:, 1], rtol=0, atol=1e-10)
+            est[k, :, j] = (ahead @ x)[:2]
+    np.testing.assert_allclose(r.estimated[:, :N_LINKS], est[:, 0] @ to_links.T, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.estimated[:, N_LINKS:], est[:, 1] @ to_links.T, rtol=0, atol=1e-9)
 
 
 def _truth_run(duration=0.4, **sensing):
@@ -213,8 +226,9 @@ def test_latency_encoders_differences_and_imu_bias():
     np.testing.assert_array_equal(delayed.measured[:2], plain.measured[[0, 0]])
 
     counts = 16384
-    coded = _truth_run(encoder_counts=counts, rates="difference", imu_angle_bias=0.01,
-                       imu_rate_bias=-0.02)
+    coded = _truth_run(
+        encoder_counts=counts, rates="difference", imu_angle_bias=0.01, imu_rate_bias=-0.02
+    )
     np.testing.assert_array_equal(plain.q, coded.q)
     to_joints, _ = angle_map()
     step = 2 * np.pi / (counts * 10.0)
@@ -227,11 +241,15 @@ def test_latency_encoders_differences_and_imu_bias():
     # the IMU: the pitch off by its bias, the pitch rate by its own
     np.testing.assert_allclose(joints[:, BODY_LINK] - true_joints[:, BODY_LINK], 0.01, atol=1e-12)
     rate = coded.measured[:, N_LINKS:]
-    np.testing.assert_allclose(rate[:, BODY_LINK] - coded.qd[:, 2 + BODY_LINK], -0.02, atol=1e-12)
-    # joint rates: backward differences of the measured angles (the first: the true rate)
-    diff = np.diff(coded.measured[:, :N_LINKS], axis=0) / DT
-    np.testing.assert_allclose(rate[1:, :BODY_LINK], diff[:, :BODY_LINK], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(rate[0, :BODY_LINK], coded.qd[0, 2:2 + BODY_LINK], atol=1e-9)
+    true_rates = coded.qd[:, 2:] @ to_joints.T
+    np.testing.assert_allclose(
+        (rate @ to_joints.T)[:, BODY_LINK] - true_rates[:, BODY_LINK], -0.02, atol=1e-12
+    )
+    # joint rates: backward differences of the measured joints (the first: the true rate)
+    joint_rates = rate @ to_joints.T
+    diff = np.diff(joints, axis=0) / DT
+    np.testing.assert_allclose(joint_rates[1:, :N_MOTORS], diff[:, :N_MOTORS], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(joint_rates[0, :N_MOTORS], true_rates[0, :N_MOTORS], atol=1e-9)
 
 
 def test_estimation_error_summary():

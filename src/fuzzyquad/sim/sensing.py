@@ -16,8 +16,9 @@ true link angles and rates into what the controller reads:
    estimator reads the one ``delay_samples`` old.
 4. **Estimator**: ``none`` (the measurement), ``lowpass`` (a Butterworth filter from
    :func:`scipy.signal.butter` run per channel as a cascade of direct-form-II-transposed
-   sections, the form of :func:`scipy.signal.sosfilt`), ``kalman`` (per link, state
-   angle, rate and acceleration on a constant-acceleration model driven by white jerk;
+   sections, the form of :func:`scipy.signal.sosfilt`), ``kalman`` (per joint, the eight
+   joints and the body's pitch, state angle, rate and acceleration on a
+   constant-acceleration model driven by white jerk;
    its steady-state gain from :func:`scipy.linalg.solve_discrete_are`, the measurement
    noise from the sensor settings and the run's noise; the estimate is predicted across
    the known latency) or ``truth`` (the plant's state: a reference).
@@ -58,6 +59,8 @@ __all__ = [
 
 #: Channels of a measurement: the nine angles, then the nine rates.
 N_CHANNELS = 2 * N_LINKS
+#: Columns of the noise array: the channels, then the IMU's pitch and pitch rate.
+NOISE_COLUMNS = N_CHANNELS + 2
 #: Second-order sections of the longest low-pass filter.
 MAX_SECTIONS = (MAX_FILTER_ORDER + 1) // 2
 #: Rows of the latency ring buffer.
@@ -75,7 +78,7 @@ class SensorArrays(NamedTuple):
 
     dt: float
     estimator: int  # EST_*
-    passthrough: bool  # ideal sensors: the measurement is the state plus the noise
+    passthrough: bool  # ideal sensors: the measurement is the link state plus the noise
     encoder: bool  # quantize the joint angles
     difference: bool  # joint rates by backward difference
     step: np.ndarray  # (8,) joint-side encoder resolution, rad
@@ -88,8 +91,8 @@ class SensorArrays(NamedTuple):
     zi: np.ndarray  # (MAX_SECTIONS, 2) the filter's steady state for a unit input
     transition: np.ndarray  # (3, 3) the Kalman model's F
     ahead: np.ndarray  # (3, 3) F ** delay: the estimate predicted across the latency
-    gain: np.ndarray  # (9, 3, 2) steady-state Kalman gain per link (angle, rate)
-    measures_rate: np.ndarray  # (9,) int, 1: the link's rate is a Kalman measurement
+    gain: np.ndarray  # (9, 3, 2) steady-state Kalman gain per joint (angle, rate columns)
+    measures_rate: np.ndarray  # (9,) int, 1: the joint's rate is a Kalman measurement
 
 
 def angle_map() -> tuple[np.ndarray, np.ndarray]:
@@ -165,6 +168,27 @@ def _reading_sigmas(reading: str, sigma: tuple[float, float]) -> tuple[np.ndarra
     return angles, rates
 
 
+def measurement_variances(
+    cfg: Config, gear_ratio, sigma: tuple[float, float] = (0.0, 0.0)
+) -> tuple[np.ndarray, np.ndarray]:
+    """Variances of the measured joint angles and rates (the eight joints, then the
+    body's pitch): the run's noise (``sigma`` on the link angles and rates, under the
+    reading) carried to the joints, the encoders' quantization (``step^2 / 12``) and the
+    IMU's noise. The rates' are those of measured rates (a gyro, or ``rates = "sensor"``)."""
+    s = cfg.sensing
+    to_joints, _ = angle_map()
+    gear = np.broadcast_to(np.asarray(gear_ratio, dtype=float), (N_MOTORS,))
+    angles, rates = _reading_sigmas(s.noise_reading, sigma)
+    angle_var = (to_joints**2) @ angles**2
+    rate_var = (to_joints**2) @ rates**2
+    if s.encoder_counts > 0:
+        step = 2 * math.pi / (s.encoder_counts * gear)
+        angle_var[:N_MOTORS] += step**2 / 12.0
+    angle_var[BODY_LINK] += s.imu_angle_noise**2
+    rate_var[BODY_LINK] += s.imu_rate_noise**2
+    return angle_var, rate_var
+
+
 def sensor_arrays(cfg: Config, gear_ratio, sigma: tuple[float, float] = (0.0, 0.0)) -> np.record:
     """The :class:`SensorArrays` record of a run.
 
@@ -193,28 +217,19 @@ def sensor_arrays(cfg: Config, gear_ratio, sigma: tuple[float, float] = (0.0, 0.
     gain = np.zeros((N_LINKS, 3, 2))
     measures_rate = np.zeros(N_LINKS, dtype=np.int64)
     if s.estimator == "kalman":
-        noise_angle, noise_rate = _reading_sigmas(s.noise_reading, sigma)
-        # the angle errors the encoders and the IMU make, carried to the link angles
-        joint_var = np.append(step**2 / 12.0, s.imu_angle_noise**2)
-        link_var = (to_links**2) @ joint_var
-        for i in range(N_LINKS):
-            body = i == BODY_LINK
-            rate_measured = body or not difference
-            rate_var = noise_rate[i] ** 2 + (s.imu_rate_noise**2 if body else 0.0)
-            K, _ = kalman_gain(
-                dt,
-                s.jerk_psd,
-                noise_angle[i] ** 2 + link_var[i],
-                rate_var if rate_measured else None,
-            )
-            gain[i, :, : K.shape[1]] = K
-            measures_rate[i] = int(rate_measured)
+        angle_var, rate_var = measurement_variances(cfg, gear, sigma)
+        for j in range(N_LINKS):  # the eight joints, then the body's pitch
+            rate_measured = j == BODY_LINK or not difference
+            K, _ = kalman_gain(dt, s.jerk_psd, angle_var[j], rate_var[j] if rate_measured else None)
+            gain[j, :, : K.shape[1]] = K
+            measures_rate[j] = int(rate_measured)
     passthrough = not (
         encoder
         or difference
         or s.imu_angle_bias != 0.0
         or s.imu_rate_bias != 0.0
-        or s.delay_samples
+        or s.imu_angle_noise > 0.0
+        or s.imu_rate_noise > 0.0
     )
     return as_record(
         SensorArrays(
@@ -241,17 +256,18 @@ def sensor_arrays(cfg: Config, gear_ratio, sigma: tuple[float, float] = (0.0, 0.
 
 
 def measurement_noise(cfg: Config, plan, perturbations, n: int, seed: int):
-    """The noise of every sample, (n + 1, 18), drawn up front from ``seed``, and the std
+    """The noise of every sample, (n + 1, 20), drawn up front from ``seed``, and the std
     ``(angles, rates)`` of the run's :class:`~fuzzyquad.sim.SensorNoise` as it acts.
 
     Independent noises add in quadrature; a level ``p`` is a std of ``p`` times the
     planned motion's RMS (:mod:`fuzzyquad.sim.scenario`), ``sqrt(p)`` times it under
     the ``power`` reading. The readings ``angles``, ``rates`` and ``body`` keep some
-    columns; ``band`` holds each draw for ``1 / noise_hz``. The IMU's noise is drawn
-    from a second stream of the seed, so it leaves the run's noise unchanged.
+    columns; ``band`` holds each draw for ``1 / noise_hz``. Columns: the nine link angles'
+    and the nine rates' noise, then the IMU's pitch and pitch-rate noise, drawn from a
+    second stream of the seed (so they leave the run's noise unchanged).
     """
     s = cfg.sensing
-    noise = np.zeros((n + 1, N_CHANNELS))
+    noise = np.zeros((n + 1, NOISE_COLUMNS))
     level = math.sqrt(sum(p.level**2 for p in perturbations if isinstance(p, SensorNoise)))
     sigma = (0.0, 0.0)
     if level > 0:
@@ -269,52 +285,73 @@ def measurement_noise(cfg: Config, plan, perturbations, n: int, seed: int):
             z = z[hold]
         angles, rates = _reading_sigmas(s.noise_reading, sigma)
         noise[:, :N_LINKS] = angles * z[:, :N_LINKS]
-        noise[:, N_LINKS:] = rates * z[:, N_LINKS:]
+        noise[:, N_LINKS:N_CHANNELS] = rates * z[:, N_LINKS:]
     if s.imu_angle_noise > 0 or s.imu_rate_noise > 0:
         imu = np.random.default_rng([seed, 1]).standard_normal((n + 1, 2))
-        noise[:, BODY_LINK] += s.imu_angle_noise * imu[:, 0]
-        noise[:, N_LINKS + BODY_LINK] += s.imu_rate_noise * imu[:, 1]
+        noise[:, N_CHANNELS] = s.imu_angle_noise * imu[:, 0]
+        noise[:, N_CHANNELS + 1] = s.imu_rate_noise * imu[:, 1]
     return noise, sigma
 
 
 # ----------------------------------------------------------------------------- the kernel
 @njit(error_model="numpy", inline="always")
+def _mat_vec_k(A, x, out):
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for j in range(A.shape[1]):
+            acc += A[i, j] * x[j]
+        out[i] = acc
+
+
+@njit(error_model="numpy", inline="always")
 def _measure_k(sensors, noise, k, state, q, qd, y):
-    """The sensors' reading of sample ``k`` into ``y`` (18): angles, then rates."""
-    if sensors.passthrough:
-        for i in range(N_LINKS):
-            y[i] = q[FIRST_ANGLE_Q + i] + noise[k, i]
-            y[N_LINKS + i] = qd[FIRST_ANGLE_Q + i] + noise[k, N_LINKS + i]
-        return
+    """The sensors' reading of sample ``k`` into ``y`` (18, link angles then rates).
+
+    In joint coordinates (the eight joints, then the body's pitch): the encoders
+    quantize the joints, the IMU adds its bias and noise to the pitch and its rate; the
+    run's noise, defined on the link angles, is carried there too. Joint rates are
+    backward differences of the measured joints, or measured; the pitch rate is the IMU's.
+    """
+    theta = np.empty(N_LINKS)
+    link_noise = np.empty(N_LINKS)
+    joints = np.empty(N_LINKS)
+    joint_noise = np.empty(N_LINKS)
+    for i in range(N_LINKS):
+        theta[i] = q[FIRST_ANGLE_Q + i]
+        link_noise[i] = noise[k, i]
+    _mat_vec_k(sensors.to_joints, theta, joints)
+    _mat_vec_k(sensors.to_joints, link_noise, joint_noise)
     if sensors.encoder:
-        joints = np.empty(N_LINKS)
-        for r in range(N_LINKS):
-            acc = 0.0
-            for j in range(N_LINKS):
-                acc += sensors.to_joints[r, j] * q[FIRST_ANGLE_Q + j]
-            joints[r] = acc
         for r in range(N_MOTORS):
             joints[r] = math.floor(joints[r] / sensors.step[r] + 0.5) * sensors.step[r]
-        joints[BODY_LINK] += sensors.bias[0]
-        for i in range(N_LINKS):
-            acc = 0.0
+    joints[BODY_LINK] += sensors.bias[0] + noise[k, N_CHANNELS]
+    for r in range(N_LINKS):
+        joints[r] += joint_noise[r]
+    # rates: measured, in link coordinates, or the joints' differences and the gyro
+    rates = np.empty(N_LINKS)
+    if sensors.difference:
+        if state.sense_count == 0:  # no previous sample: the first difference is the true rate
+            for i in range(N_LINKS):
+                theta[i] = qd[FIRST_ANGLE_Q + i]
+            _mat_vec_k(sensors.to_joints, theta, rates)
             for r in range(N_LINKS):
-                acc += sensors.to_links[i, r] * joints[r]
-            y[i] = acc + noise[k, i]
+                state.sense_prev[r] = joints[r] - sensors.dt * rates[r]
+        for r in range(N_LINKS):
+            rates[r] = (joints[r] - state.sense_prev[r]) / sensors.dt
+        rates[BODY_LINK] = qd[FIRST_ANGLE_Q + BODY_LINK] + noise[k, N_LINKS + BODY_LINK]
     else:
         for i in range(N_LINKS):
-            y[i] = q[FIRST_ANGLE_Q + i] + noise[k, i]
-        y[BODY_LINK] += sensors.bias[0]
-    if state.sense_count == 0:  # no previous angle: the first difference is the true rate
-        for i in range(N_LINKS):
-            state.sense_prev[i] = y[i] - sensors.dt * qd[FIRST_ANGLE_Q + i]
+            theta[i] = qd[FIRST_ANGLE_Q + i] + noise[k, N_LINKS + i]
+        _mat_vec_k(sensors.to_joints, theta, rates)
+    rates[BODY_LINK] += sensors.bias[1] + noise[k, N_CHANNELS + 1]
+    for r in range(N_LINKS):
+        state.sense_prev[r] = joints[r]
+    _mat_vec_k(sensors.to_links, joints, theta)
     for i in range(N_LINKS):
-        if sensors.difference and i != BODY_LINK:
-            y[N_LINKS + i] = (y[i] - state.sense_prev[i]) / sensors.dt
-        else:
-            y[N_LINKS + i] = qd[FIRST_ANGLE_Q + i] + noise[k, N_LINKS + i]
-        state.sense_prev[i] = y[i]
-    y[N_LINKS + BODY_LINK] += sensors.bias[1]
+        y[i] = theta[i]
+    _mat_vec_k(sensors.to_links, rates, theta)
+    for i in range(N_LINKS):
+        y[N_LINKS + i] = theta[i]
 
 
 @njit(error_model="numpy", inline="always")
@@ -327,30 +364,40 @@ def _start_estimator_k(sensors, state, y):
         for s in range(sensors.n_sections):
             state.sense_filter[c, s, 0] = sensors.zi[s, 0] * y[c]
             state.sense_filter[c, s, 1] = sensors.zi[s, 1] * y[c]
-    for i in range(N_LINKS):
-        state.sense_kalman[i, 0] = y[i]
-        state.sense_kalman[i, 1] = y[N_LINKS + i]
-        state.sense_kalman[i, 2] = 0.0
+    angles = np.empty(N_LINKS)
+    rates = np.empty(N_LINKS)
+    _mat_vec_k(sensors.to_joints, y[:N_LINKS], angles)
+    _mat_vec_k(sensors.to_joints, y[N_LINKS:], rates)
+    for j in range(N_LINKS):
+        state.sense_kalman[j, 0] = angles[j]
+        state.sense_kalman[j, 1] = rates[j]
+        state.sense_kalman[j, 2] = 0.0
 
 
 @njit(error_model="numpy", inline="always")
 def _kalman_k(sensors, state, y, estimate):
-    """Predict, update with the angle (and the rate where measured), predict ahead."""
-    F = sensors.transition
-    for i in range(N_LINKS):
-        x = state.sense_kalman[i]
+    """Per joint: predict, update with the angle (and the rate where measured), predict
+    across the latency; the estimate back in link coordinates."""
+    F, A = sensors.transition, sensors.ahead
+    angles = np.empty(N_LINKS)
+    rates = np.empty(N_LINKS)
+    _mat_vec_k(sensors.to_joints, y[:N_LINKS], angles)
+    _mat_vec_k(sensors.to_joints, y[N_LINKS:], rates)
+    for j in range(N_LINKS):
+        x = state.sense_kalman[j]
         p0 = F[0, 0] * x[0] + F[0, 1] * x[1] + F[0, 2] * x[2]
         p1 = F[1, 1] * x[1] + F[1, 2] * x[2]
         p2 = x[2]
-        nu0 = y[i] - p0
-        nu1 = y[N_LINKS + i] - p1 if sensors.measures_rate[i] == 1 else 0.0
-        K = sensors.gain[i]
+        nu0 = angles[j] - p0
+        nu1 = rates[j] - p1 if sensors.measures_rate[j] == 1 else 0.0
+        K = sensors.gain[j]
         x[0] = p0 + K[0, 0] * nu0 + K[0, 1] * nu1
         x[1] = p1 + K[1, 0] * nu0 + K[1, 1] * nu1
         x[2] = p2 + K[2, 0] * nu0 + K[2, 1] * nu1
-        A = sensors.ahead
-        estimate[i] = A[0, 0] * x[0] + A[0, 1] * x[1] + A[0, 2] * x[2]
-        estimate[N_LINKS + i] = A[1, 1] * x[1] + A[1, 2] * x[2]
+        angles[j] = A[0, 0] * x[0] + A[0, 1] * x[1] + A[0, 2] * x[2]
+        rates[j] = A[1, 1] * x[1] + A[1, 2] * x[2]
+    _mat_vec_k(sensors.to_links, angles, estimate[:N_LINKS])
+    _mat_vec_k(sensors.to_links, rates, estimate[N_LINKS:])
 
 
 @njit(error_model="numpy", inline="always")
@@ -358,7 +405,8 @@ def sense_k(sensors, noise, k, state, measured, estimated):
     """One sample of the stage: ``measured`` (18) the delayed measurement the estimator
     reads, ``estimated`` (18) what the controller reads; both angles, then rates."""
     q, qd = state.q, state.qd
-    if sensors.passthrough and sensors.estimator == EST_NONE:  # the paper's ideal sensors
+    if sensors.passthrough and sensors.delay == 0 and sensors.estimator == EST_NONE:
+        # the paper's ideal sensors
         for i in range(N_LINKS):
             measured[i] = q[FIRST_ANGLE_Q + i] + noise[k, i]
             measured[N_LINKS + i] = qd[FIRST_ANGLE_Q + i] + noise[k, N_LINKS + i]
@@ -366,7 +414,12 @@ def sense_k(sensors, noise, k, state, measured, estimated):
             estimated[N_LINKS + i] = measured[N_LINKS + i]
         return
     y = np.empty(N_CHANNELS)
-    _measure_k(sensors, noise, k, state, q, qd, y)
+    if sensors.passthrough:
+        for i in range(N_LINKS):
+            y[i] = q[FIRST_ANGLE_Q + i] + noise[k, i]
+            y[N_LINKS + i] = qd[FIRST_ANGLE_Q + i] + noise[k, N_LINKS + i]
+    else:
+        _measure_k(sensors, noise, k, state, q, qd, y)
     first = state.sense_count == 0
     if first:
         _start_estimator_k(sensors, state, y)
@@ -392,13 +445,8 @@ def sense_k(sensors, noise, k, state, measured, estimated):
                 z[1] = b[2] * v - b[5] * out
                 v = out
             estimated[c] = v
-    elif sensors.estimator == EST_KALMAN:
-        if first:
-            for i in range(N_LINKS):
-                estimated[i] = state.sense_kalman[i, 0]
-                estimated[N_LINKS + i] = state.sense_kalman[i, 1]
-        else:
-            _kalman_k(sensors, state, measured, estimated)
-    else:
+    elif sensors.estimator == EST_KALMAN and not first:
+        _kalman_k(sensors, state, measured, estimated)
+    else:  # none, or the Kalman filter's first sample: its state is the measurement
         for c in range(N_CHANNELS):
             estimated[c] = measured[c]
