@@ -61,6 +61,7 @@ nav:
   - Studies:
       - The paper's scenarios: scenarios.md
       - Stability and margins: stability.md
+      - Sensing and estimation: sensing.md
       - Sensitivity of the verdicts: sensitivity.md
       - Motors and the 48 V rating: motors.md
       - Performance: performance.md

@@ -218,10 +218,16 @@ def test_painleve_case_is_reported_not_solved():
 
 
 def _config(preset="paper", **simulation):
-    """A preset with unilateral contacts (unless ``strict_contacts`` is given)."""
+    """A preset with unilateral contacts (unless ``strict_contacts`` is given) and the
+    ideal sensors of the paper's law (these tests are about the contacts: the cases
+    below were found with them)."""
     cfg = fq.load_config(preset)
     simulation = {"strict_contacts": False, **simulation}
-    return dataclasses.replace(cfg, simulation=dataclasses.replace(cfg.simulation, **simulation))
+    return dataclasses.replace(
+        cfg,
+        simulation=dataclasses.replace(cfg.simulation, **simulation),
+        sensing=fq.config.Sensing(),
+    )
 
 
 @pytest.fixture(scope="module")

@@ -364,25 +364,19 @@ def test_touchdowns_are_located_in_few_steps(walks, monkeypatch):
 
 
 def test_noisy_rates_keep_the_plant_on_its_own_model(monkeypatch):
-    """Exact angles but noisy rates (a noise the public API does not make: the measured
+    """Exact angles but noisy rates (``sensing.noise_reading = "rates"``: the measured
     rates then change h and qdd_p): the first RK4 stage must not take the controller's
     model (counted: never), and the run is the one with the reuse switched off, bit for
     bit, 2 s at level 0.05 (the noise moves the walk by 3e-4 rad)."""
-    real = fq.sim.driver._noise
-
-    def rates_only(*args):
-        noise, sigma = real(*args)
-        noise[:, :9] = 0.0
-        return noise, sigma
-
     counts = _counting(monkeypatch)
     cfg = fq.load_config("paper", STRICT)  # every clean sample shares (no bounce)
     clean = simulate(cfg, "fuzzy", 2.0)
     assert counts[-1] == 2000
-    monkeypatch.setattr(fq.sim.driver, "_noise", rates_only)
+    cfg = fq.load_config("paper", {**STRICT, "sensing.noise_reading": "rates"})
     noisy = (fq.SensorNoise(0.05),)
     allowed = simulate(cfg, "fuzzy", 2.0, noisy)
     assert counts[-1] == 0
+    np.testing.assert_array_equal(allowed.measured[:, :9], allowed.theta)  # exact angles
     monkeypatch.setattr(fq.sim.driver, "same_model", lambda a, b: False)
     off = simulate(cfg, "fuzzy", 2.0, noisy)
     assert allowed.status == off.status == "ok"

@@ -5,6 +5,7 @@ docs/data/rated-gait-search.csv)."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import importlib.util
 from pathlib import Path
 
@@ -23,7 +24,8 @@ RATED_PEAKS_V = [18.1262, 44.7841, 18.7766, 40.5707, 20.9848, 39.4198, 24.2765, 
 
 @pytest.mark.parametrize("controller", ["fuzzy", "backstepping"])
 def test_rated_walk_stays_within_the_rating(controller):
-    """20 s, status ok, the controller's own voltages within the rating: the CoM advances
+    """With ideal sensors (the gait search's, docs/rated_gait.py; the preset's own sensors
+    are the next test's): 20 s, status ok, the controller's own voltages within the rating: the CoM advances
     S_L = 0.3 m per 6.8 s cycle (measured 0.3000012-0.3000016; bound 1e-5); worst
     tracking error 9.6e-5 rad (bound 3e-4).
 
@@ -33,7 +35,7 @@ def test_rated_walk_stays_within_the_rating(controller):
     QP never ran (no actuator_limited event) and no QP failed (whose fallback clips). Each
     motor's peak is the measured one to 1e-3 V (printed to 1e-4, deterministic), and they
     span the 18-45 V docs/motors.md states: 18.13 V (hip A) to 44.78 V (knee A)."""
-    cfg = fq.load_config("rated")
+    cfg = dataclasses.replace(fq.load_config("rated"), sensing=fq.config.Sensing())
     assert cfg.robot.motors.saturate and cfg.control.voltage_aware
     assert cfg.robot.motors.V_t == 48.0
     r = fq.simulate(cfg, controller, 20.0)
@@ -48,6 +50,27 @@ def test_rated_walk_stays_within_the_rating(controller):
     marks = np.searchsorted(r.t, np.arange(0.0, 20.0, cfg.gait.cycle_time))
     np.testing.assert_allclose(np.diff(com[marks]), 0.3, atol=1e-5)
     assert np.abs(r.tracking_error).max() < 3e-4
+
+
+@pytest.mark.parametrize("controller", ["fuzzy", "backstepping"])
+def test_rated_sensors_use_up_the_voltage_headroom(controller):
+    """The preset's own sensors (14-bit encoders differenced, an IMU with a 2 mrad pitch
+    bias, 1 ms latency, the Kalman filter): the walk still advances as planned, but the
+    3.2 V the ideal walk leaves below 48 V go to the estimate's noise: the voltage-aware
+    QP meets the rating in 8.7 s (fuzzy) and 8.2 s (fixed gains) of the 20 (bound: more
+    than 4 s). The estimate's angle error is the IMU's bias carried to every link
+    (measured RMS 2.31e-3 rad; within 5 %), and the tracking error follows it (RMS
+    1.97e-3 and 1.94e-3 rad; bound 3e-3)."""
+    cfg = fq.load_config("rated")
+    assert cfg.sensing.estimator == "kalman" and cfg.sensing.imu_angle_bias == 2e-3
+    r = fq.simulate(cfg, controller, 20.0)
+    assert r.status == "ok"
+    s = r.summary()
+    assert s["actuator_limited_s"] > 4.0
+    assert s["estimation_rms_angle_rad"] == pytest.approx(2.31e-3, rel=0.05)
+    assert np.sqrt(np.mean(r.tracking_error**2)) < 3e-3
+    com = r.center_of_mass()[:, 0]
+    assert com[-1] - com[0] == pytest.approx(0.883, abs=0.005)
 
 
 def test_the_voltage_aware_controller_only_delays_the_end_of_a_saturated_gait():

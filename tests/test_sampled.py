@@ -61,7 +61,7 @@ def test_the_sampled_loop_predicts_the_walk(cutoff, delay, walks):
 
 
 def test_stable_cutoffs_and_the_kalman_loop():
-    f, radius = stable_cutoffs("paper", [10.0, 30.0, 100.0, 300.0])
+    _, radius = stable_cutoffs("paper", [10.0, 30.0, 100.0, 300.0])
     assert list(radius < 1) == [False, False, True, True]
     kalman = joint_loop("rated", 0)
     assert kalman.estimator == "kalman" and kalman.delay_samples == 1 and kalman.difference
@@ -73,5 +73,5 @@ def test_stable_cutoffs_and_the_kalman_loop():
     )
     with pytest.raises(InputError, match="link"):
         joint_loop("paper", 9)
-    with pytest.raises(InputError, match="sensing.cutoff_hz"):
+    with pytest.raises(InputError, match=r"sensing\.cutoff_hz"):
         joint_loop("paper", 0, estimator="lowpass", cutoff_hz=600.0)

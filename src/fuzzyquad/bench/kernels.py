@@ -24,6 +24,7 @@ from ..model.dynamics import (
     reduced_dynamics_k,
 )
 from ..model.layout import FIRST_ANGLE_Q, N_LEGS, N_LINKS, N_MOTORS, N_Q
+from ..sim.sensing import sense_k
 from .timing import interleaved, median, spread
 
 __all__ = ["walk_states", "bench_kernels", "mujoco_steps", "bench_mujoco_floor"]
@@ -147,6 +148,42 @@ def _states_fuzzy(fuzzy, e, edot, k1, k2):
     return total
 
 
+@njit(error_model="numpy")
+def _states_sensing(sensors, noise, state, q, qd, measured, estimated):
+    """The sensing stage at each state, one sample after another (its memory carried)."""
+    total = 0.0
+    for k in range(q.shape[0]):
+        for i in range(N_Q):  # the loop's state is the plant's: no copy there
+            state.q[i] = q[k, i]
+            state.qd[i] = qd[k, i]
+        sense_k(sensors, noise, k, state, measured, estimated)
+        total += estimated[0]
+    return total
+
+
+def _sensing_call(result, calls: int) -> Callable[[], object]:
+    """The ``rated`` preset's sensing (encoders, differences, IMU, latency, the Kalman
+    filter) over the walk's states, its memory restarted at each call."""
+    from ..config import load_config
+    from ..control.gait import PS_SIZE
+    from ..sim.loop import run_state
+    from ..sim.sensing import NOISE_COLUMNS, sensor_arrays
+
+    cfg = load_config("rated")
+    states = walk_states(result, calls)
+    q, qd = states["q"], states["qd"]
+    sensors = sensor_arrays(cfg, cfg.robot.motors.gear_ratio, (1e-3, 1e-2))
+    noise = np.random.default_rng(0).standard_normal((calls, NOISE_COLUMNS)) * 1e-3
+    measured, estimated = np.empty(2 * N_LINKS), np.empty(2 * N_LINKS)
+    state = run_state(q[0], np.zeros((N_LEGS, 2)), np.zeros(PS_SIZE), 1)
+
+    def call() -> float:
+        state.sense_count = 0
+        return _states_sensing(sensors, noise, state, q, qd, measured, estimated)
+
+    return call
+
+
 def walk_states(result, calls: int) -> dict[str, np.ndarray]:
     """``calls`` samples of a walk, evenly spread: the states the kernels see in a run.
 
@@ -237,6 +274,8 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
         same by the full KKT system; ``impact_us``: the plastic impact map onto four
         feet; ``controller_step_us``: the whole control step (fuzzy bank, backstepping,
         inverse dynamics, internal-force QP); ``fuzzy_us``: the bank of fuzzy systems;
+        ``sensing_us``: the sensing stage of the ``rated`` preset (encoders, backward
+        differences, IMU, a sample of latency, the Kalman filter per joint);
         ``kernel_spread_us``: each one's spread over the runs; ``four_feet_fraction``:
         the share of the states with every foot down.
     """
@@ -269,6 +308,7 @@ def bench_kernels(result, robot, controller, calls: int, repeats: int) -> dict:
         "fuzzy_us": lambda: _states_fuzzy(
             controller.fuzzy.arrays, states["e"], states["edot"], k1, k2
         ),
+        "sensing_us": _sensing_call(result, calls),
     }
     for function in functions.values():
         function()  # compile the wrapper, load the kernels

@@ -143,6 +143,7 @@ REQUIRED_KEYS = (
     "impact_us",
     "controller_step_us",
     "fuzzy_us",
+    "sensing_us",
     "loop_us_per_sample",
     "stride_map_s",
     "poincare_s",

@@ -492,7 +492,7 @@ BLOCK_CODE = {
         "sim.loop.touchdown_k",
         "model.dynamics.impact_k",
     ),
-    "sensing": ("sim.loop._control_step_k", "sim.driver._noise"),
+    "sensing": ("sim.sensing.sense_k", "sim.sensing.measurement_noise"),
     "odometry": ("control.backstepping.reconstruct_base_k",),
     "perturbations": ("sim.scenario.TorquePulse", "sim.scenario.MassChange"),
 }

@@ -307,6 +307,7 @@ class SimulationResult:
         # a decimated result keeps its derived arrays: they cannot be recomputed from its rows
         names = _ARRAYS if self.meta.get("decimated", 1) > 1 else _STORED
         arrays = {name: getattr(self, name) for name in names}
+        _elide_exact_sensing(arrays, self.q, self.qd)
         if self.meta.get("decimated", 1) > 1:
             arrays["com"] = self.center_of_mass()
         npz = write_atomic(_with(path, ".npz"), lambda fh: np.savez_compressed(fh, **arrays))
@@ -492,8 +493,7 @@ def load_result(path) -> SimulationResult:
             f"{arrays['t'].shape}"
         )
     n = arrays["t"].shape[0]
-    for k in _OPTIONAL:  # saved before the sensing stage recorded them
-        arrays.setdefault(k, np.full((n, 2 * N_LINKS), np.nan))
+    _restore_exact_sensing(npz, arrays, n)
     if header["decimated"] == 1 and n > header["samples"] + 1:
         raise InputError(
             f"{js}: meta.requested_duration: {header['samples']} samples at meta.sample_time = "
@@ -677,6 +677,47 @@ def _checked_header(js, meta: dict) -> dict:
             )
         out["samples"] = int(round(samples))
     return out
+
+
+def _truth_channels(q, qd) -> np.ndarray:
+    return np.concatenate([q[:, FIRST_ANGLE_Q:], qd[:, FIRST_ANGLE_Q:]], axis=1)
+
+
+def _elide_exact_sensing(arrays: dict, q, qd) -> None:
+    """Exact sensing records the state itself: saved as the rows without a command only
+    (``NAME_no_command``, bool), so that ideal sensors cost no space. Bit for bit: the
+    rows with a command must equal the state's, sign of zero included."""
+    truth = _truth_channels(np.asarray(q), np.asarray(qd))
+    for name in _OPTIONAL:
+        arr = np.asarray(arrays[name])
+        empty = np.all(np.isnan(arr), axis=1)
+        same = np.array_equal(
+            arr[~empty].view(np.int64), np.ascontiguousarray(truth[~empty]).view(np.int64)
+        )
+        if same:
+            del arrays[name]
+            arrays[f"{name}_no_command"] = empty
+
+
+def _restore_exact_sensing(npz, arrays: dict, n: int) -> None:
+    """The sensing records of a saved result (:func:`_elide_exact_sensing`); NaN for a
+    result saved before the sensing stage recorded them."""
+    for name in _OPTIONAL:
+        mask = arrays.pop(f"{name}_no_command", None)
+        if name in arrays:
+            continue
+        if mask is None:
+            arrays[name] = np.full((n, 2 * N_LINKS), np.nan)
+            continue
+        if mask.shape != (n,) or mask.dtype != np.bool_:
+            raise InputError(
+                f"{npz}: {name}_no_command: expected ({n},) booleans, got {mask.shape} {mask.dtype}"
+            )
+        q = _conforming(npz, "q", arrays["q"], n)
+        qd = _conforming(npz, "qd", arrays["qd"], n)
+        values = _truth_channels(q, qd)
+        values[mask] = np.nan
+        arrays[name] = values
 
 
 def _conforming(npz, name, arr, n) -> np.ndarray:

@@ -24,6 +24,7 @@ from .poincare import (
     regression_jacobian,
     return_map,
 )
+from .sampled import JointLoop, joint_loop, stable_cutoffs
 from .stride import COORDINATES, StrideMap
 
 __all__ = [
@@ -35,6 +36,9 @@ __all__ = [
     "regression_jacobian",
     "StrideMap",
     "COORDINATES",
+    "joint_loop",
+    "JointLoop",
+    "stable_cutoffs",
     "survives",
     "margin",
     "margins",

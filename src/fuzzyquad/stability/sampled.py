@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -129,7 +130,7 @@ def joint_loop(
     cfg = resolve_config(config)
     if isinstance(link, bool) or not isinstance(link, int) or not 0 <= link < N_LINKS:
         raise InputError(f"link: expected 0..{N_LINKS - 1}, got {link!r}")
-    changes = {
+    changes: dict[str, Any] = {
         name: value
         for name, value in (
             ("estimator", estimator),
@@ -178,6 +179,7 @@ def _transition(cfg: Config, link: int, kp: float, kd: float) -> np.ndarray:
     d = s.delay_samples
     sos = butterworth(s.filter_order, s.cutoff_hz, dt) if s.estimator == "lowpass" else None
     n_sec = 0 if sos is None else sos.shape[0]
+    sections = np.zeros((0, 6)) if sos is None else sos
     F, _ = kalman_model(dt, s.jerk_psd)
     K, rate_measured = _kalman_for(cfg, link) if s.estimator == "kalman" else (None, False)
     ahead = np.linalg.matrix_power(F, d)
@@ -221,7 +223,7 @@ def _transition(cfg: Config, link: int, kp: float, kd: float) -> np.ndarray:
             for c in range(2):
                 v = measured[c]
                 for sec in range(n_sec):
-                    b = sos[sec]
+                    b = sections[sec]
                     zz = filt[c, sec]
                     y = b[0] * v + zz[0]
                     filt[c, sec] = (b[1] * v - b[4] * y + zz[1], b[2] * v - b[5] * y)
