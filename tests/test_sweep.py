@@ -834,6 +834,31 @@ def test_no_worker_outlives_a_killed_driver(tmp_path):
     assert sweep_status(out)["missing"] == 0
 
 
+def test_a_sweep_on_mujoco():
+    """``engine = "mujoco"``: the cases run on MuJoCo (a 0.3 s walk: the row's status and
+    tracking error are those of fq.simulate(..., engine="mujoco")), their ids differ from
+    the native ones, which keep the ids of specs without the key; the native-only
+    measures are refused."""
+    require_module("mujoco")
+    base = {"config": "paper", "controllers": ["fuzzy"], "duration": 0.3}
+    native = spec_from_dict(base).cases()[0]
+    assert spec_from_dict({**base, "engine": "native"}).cases()[0]["case_id"] == native["case_id"]
+    spec = spec_from_dict(
+        {**base, "engine": "mujoco", "measures": ["status", "max_tracking_error_rad"]}
+    )
+    case = spec.cases()[0]
+    assert case["engine"] == "mujoco" and case["case_id"] != native["case_id"]
+    row = run_case(case)
+    r = fq.simulate("paper", "fuzzy", 0.3, engine="mujoco")
+    assert row["engine"] == "mujoco" and row["status"] == r.status == "ok"
+    assert row["max_tracking_error_rad"] == r.summary()["max_tracking_error_rad"]
+    for measure in ("noise_margin", "spectral_radius"):
+        with pytest.raises(fq.InputError, match="native engine only"):
+            spec_from_dict({**base, "engine": "mujoco", "measures": [measure]})
+    with pytest.raises(fq.InputError, match="engine"):
+        spec_from_dict({**base, "engine": "bullet"})
+
+
 def test_case_ids_of_an_expansion_are_those_of_case_id():
     """cases() serializes each config's part of the ids once (4.5 us a case, a million cases
     in 4.5 s on the machine of docs/performance.md, against 85 us when every id hashed the
@@ -865,6 +890,7 @@ def test_case_ids_of_an_expansion_are_those_of_case_id():
         ("parameters", {}),
         ("config", "rated"),
         ("measures", ["status"]),
+        ("engine", "mujoco"),
     ):
         assert case_id({**base, field: value}, resolved) != base["case_id"], field
     other = dict(resolved, name="other")

@@ -53,6 +53,7 @@ def _row_head(case: dict) -> dict:
         **{f"perturbation:{k}": v for k, v in case["perturbation"].items()},
         "seed": case["seed"],
         "duration": case["duration"],
+        "engine": case.get("engine", "native"),
         "version": __version__,
         "source": source_hash()[:16],
         **{f"param:{k}": v for k, v in sorted(case["parameters"].items())},
@@ -80,7 +81,14 @@ def run_case(case: dict) -> dict:
         perturbations = tuple(
             p for kind, value in case["perturbation"].items() for p in perturbations_of(kind, value)
         )
-        r = simulate(cfg, case["controller"], case["duration"], perturbations, case["seed"])
+        r = simulate(
+            cfg,
+            case["controller"],
+            case["duration"],
+            perturbations,
+            case["seed"],
+            engine=case.get("engine", "native"),
+        )
         s = r.summary()
         row["status"] = r.status
         row["message"] = ""
@@ -230,6 +238,7 @@ def spec_record(spec: SweepSpec, cases: list[dict]) -> dict:
         "baseline_parameters": list(spec.baseline_parameters),
         "seeds": spec.seeds,
         "duration": spec.duration,
+        "engine": spec.engine,
         "measures": list(spec.measures),
         "perturbation": {k: list(v) for k, v in spec.perturbation},
         "parameters": {k: list(v) for k, v in spec.parameters},

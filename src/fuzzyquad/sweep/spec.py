@@ -9,6 +9,7 @@ Example (``examples/`` has more)::
     baseline = []                    # controllers run without the [parameters] grid ...
     baseline_parameters = []         # ... except over these of its paths
     duration = 20.0
+    engine = "native"                # the plant: "native" or "mujoco" (the mujoco extra)
     seeds = 1                        # seeds 0 .. seeds-1 per case
     measures = ["status", "max_tracking_error_rad", "peak_voltage_V", "min_normal_force_N"]
 
@@ -86,8 +87,12 @@ MEASURES = (
     "peak_voltage_V",
     "time_at_voltage_limit_s",
     "actuator_limited_s",
+    "estimation_rms_angle_rad",
+    "estimation_rms_rate_rad_s",
     "spectral_radius",
 ) + MARGIN_MEASURES
+#: Plants a sweep can run on (:func:`fuzzyquad.simulate`'s ``engine``).
+ENGINES = ("native", "mujoco")
 #: Most seeds per case: 10000 already pin a survival fraction to within 1% (the 95% Wilson
 #: interval's half-width is at most 0.98 / sqrt(seeds)).
 MAX_SEEDS = 10_000
@@ -106,6 +111,7 @@ _KEYS = (
     "baseline",
     "baseline_parameters",
     "duration",
+    "engine",
     "seeds",
     "measures",
     "overrides",
@@ -132,6 +138,7 @@ class SweepSpec:
     perturbation: tuple  # ((kind, (v1, v2, ...)), ...), kinds in KINDS order
     parameters: tuple  # ((path, (v1, v2, ...)), ...)
     source: str = "<dict>"
+    engine: str = "native"
 
     @property
     def values(self) -> tuple:
@@ -180,6 +187,7 @@ class SweepSpec:
                             "perturbation": pert,
                             "seed": seed,
                             "duration": self.duration,
+                            "engine": self.engine,
                             "parameters": params,
                             "measures": list(self.measures),
                             "case_id": _case_digest(
@@ -189,7 +197,9 @@ class SweepSpec:
                     )
 
         for config in self.configs:
-            head = _config_head(config, load_config(config).to_dict(), self.duration, self.measures)
+            head = _config_head(
+                config, load_config(config).to_dict(), self.duration, self.measures, self.engine
+            )
             for combo in grid:
                 params = dict(self.overrides) | dict(zip(names, combo))
                 for controller in self.controllers:
@@ -222,7 +232,9 @@ def case_id(case: dict, resolved: dict) -> str:
     flag too: they are columns of the row) and the code that computes it: the hash of the
     package's source files and the releases of its libraries
     (:func:`fuzzyquad._code.code_identity`), so that a row of other code is never reused."""
-    head = _config_head(case["config"], resolved, case["duration"], case["measures"])
+    head = _config_head(
+        case["config"], resolved, case["duration"], case["measures"], case.get("engine", "native")
+    )
     return _case_digest(
         head,
         case["controller"],
@@ -237,7 +249,7 @@ def _canonical(value) -> str:
     return json.dumps(value, sort_keys=True)
 
 
-def _config_head(config, resolved: dict, duration, measures) -> bytes:
+def _config_head(config, resolved: dict, duration, measures, engine: str = "native") -> bytes:
     """The digest of a case's fields that a sweep's cases of one config share."""
     from .._code import code_identity
 
@@ -248,6 +260,8 @@ def _config_head(config, resolved: dict, duration, measures) -> bytes:
             "code": code_identity(),
             "duration": duration,
             "measures": list(measures),
+            # the native engine's cases keep the ids they had before engines were an option
+            **({"engine": engine} if engine != "native" else {}),
         }
     )
     return hashlib.sha256(blob.encode()).digest()
@@ -477,6 +491,9 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
             "duration",
             f"at most {MAX_DURATION:g} s of simulated time per run, got {duration:g}",
         )
+    engine = data.get("engine", "native")
+    if engine not in ENGINES:
+        _fail(source, "engine", f"expected one of {', '.join(map(repr, ENGINES))}, got {engine!r}")
     seeds = data.get("seeds", 1)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         _fail(source, "seeds", f"expected a positive integer, got {seeds!r}")
@@ -491,6 +508,14 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
     overrides = data.get("overrides", {})
     if not isinstance(overrides, dict):
         _fail(source, "overrides", f"expected a table of parameter paths, got {overrides!r}")
+    if engine != "native":
+        native_only = [m for m in measures if m in MARGIN_MEASURES or m == "spectral_radius"]
+        if native_only:
+            _fail(
+                source,
+                "measures",
+                f"{native_only[0]!r} is computed on the native engine only (engine = {engine!r})",
+            )
     perturbation = _perturbation(source, data.get("perturbation", {"kind": "none"}))
     if perturbation and any(m in MARGIN_MEASURES for m in measures):
         _fail(
@@ -612,6 +637,7 @@ def spec_from_dict(data: dict, *, source: str = "<dict>") -> SweepSpec:
         perturbation=perturbation,
         parameters=parameters,
         source=source,
+        engine=engine,
     )
     return spec
 
