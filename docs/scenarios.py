@@ -62,9 +62,10 @@ name for it, where the ground would have had to pull), of slides beyond the slip
 relaxed).
 
 Two presets: `paper` (the paper's robot with unsaturated motors and our default gait) and
-`rated` (the motors saturate at 48 V, the controller keeps its voltages within them, and
-the gait is the one of the documented search in `docs/rated_gait.py`, slower: a 6.8 s
-cycle instead of 3.4 s).
+`rated` (the motors saturate at 48 V, the controller keeps its voltages within them, the
+gait is the one of the documented search in `docs/rated_gait.py`, slower: a 6.8 s cycle
+instead of 3.4 s, and the controller reads a robot's sensors through a Kalman filter:
+encoders, an IMU, 1 ms of latency, [sensing](sensing.md)).
 """
 
 TABLE_HEAD = """
@@ -191,14 +192,14 @@ def findings(runs) -> str:
             x, y = s[lo, ctrl], s[hi, ctrl]
             if x["status"] == y["status"]:
                 verdict = (
-                    f"both end {x['status']}: no threshold between them "
+                    f"{lo} and {hi} both end {x['status']}: no threshold between them "
                     f"(worst errors {x['max_tracking_error_rad']:.2e} and {y['max_tracking_error_rad']:.2e} rad)"
                 )
             else:
                 verdict = (
                     f"{lo} ends {x['status']}, {hi} ends {y['status']}: a threshold between them"
                 )
-            lines.append(f"- {what.capitalize()}, {ctrl}: {lo} and {hi} {verdict}.")
+            lines.append(f"- {what.capitalize()}, {ctrl}: {verdict}.")
     # 4. the fixed-gain baselines the paper calls unstable
     base = [n for n, sc in fq.SCENARIOS.items() if sc.controller == "backstepping"]
     walked = [n for n in base if _walks(s[n, "backstepping"])]
@@ -324,7 +325,7 @@ def findings(runs) -> str:
     return "\n".join(lines) + "\n"
 
 
-def render() -> str:
+def render(with_figures: bool = True) -> str:  # the page has no figures
     out = HEAD.format(duration=DURATION)
     for preset, runs in run_all().items():
         out += f"\n## `{preset}`\n" + TABLE_HEAD + table(runs) + findings(runs)

@@ -1,8 +1,9 @@
 """Regenerate docs/sensing.md: the sensing stage, the sampled loop, the estimators at 8%
-noise (python docs/sensing.py).
+noise (python docs/sensing.py; ``--render`` rewrites the page from the committed runs).
 
-Every number of the page is computed here; ``tests/test_docs.py`` checks that the
-committed page equals a fresh generation (with the figure left out).
+Every number of the page is computed here. The walks (about two minutes) are kept in
+docs/data/sensing-runs.json; ``tests/test_docs.py`` checks that the committed page is
+the rendering of that file and of the sampled loop, and reruns some of the walks.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from fuzzyquad.config import Sensing
 from fuzzyquad.stability.sampled import joint_loop, stable_cutoffs
 
 DOCS = Path(__file__).parent
+RUNS = DOCS / "data" / "sensing-runs.json"
 FIGURE = DOCS / "figures" / "sampled-loop.png"
 CONTROLLERS = ("fuzzy", "backstepping")
 ESTIMATORS = ("none", "lowpass", "kalman")
@@ -73,9 +75,10 @@ could exist, carries what a practitioner would fit to it: 14-bit magnetic encode
 motor shafts ({step:.1e} rad at the joint), joint rates by differencing them (no
 tachometers), an IMU with {imu_angle:.0e} rad and {imu_rate:.0e} rad/s of noise and
 biases of {bias_angle:.0e} rad and {bias_rate:.0e} rad/s (a calibrated MEMS unit), one
-sample (1 ms) of latency, and the Kalman filter, because it is the one estimator here
-that keeps the sampled loop stable with the latency and the differences (below) while
-using the IMU's gyro for the pitch rate.
+sample (1 ms) of latency, and the Kalman filter: it takes the pitch rate from the gyro,
+predicts across the latency, and keeps the sampled loop (below) stable behind the
+latency and the differences (spectral radius {rho_kalman:.4f}), where the low-pass filter
+at its default 50 Hz does not ({rho_50:.4f}; at 100 Hz {rho_100:.4f}).
 
 What the sensors cost the `rated` walk (20 s, no perturbation; "limited" is the time
 the voltage-aware controller met the 48 V rating, "at limit" the time some motor was
@@ -84,6 +87,11 @@ commanded the full 48 V):
 | sensing | controller | status | RMS err (rad) | max err (rad) | angle est. RMS (rad) | rate est. RMS (rad/s) | limited (s) | at limit (s) |
 | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |
 """
+
+
+def _radius(cfg) -> float:
+    """The sampled loop's spectral radius, the largest over the links."""
+    return max(joint_loop(cfg, j).spectral_radius for j in range(9))
 
 
 def _with(cfg, **sensing):
@@ -110,22 +118,36 @@ def _simulate(cfg, controller, level, engine):
     return _row(fq.simulate(cfg, controller, DURATION, perturbations, engine=engine))
 
 
-def runs():
-    """The walks of the page, in worker processes."""
+def run_configs() -> dict:
+    """``{key: (config, controller, level, engine)}`` of every walk of the page."""
     rated = fq.load_config("rated")
-    jobs = {}
+    out = {}
+    for ctrl in CONTROLLERS:
+        out[f"ideal/{ctrl}"] = (dataclasses.replace(rated, sensing=Sensing()), ctrl, 0.0, "native")
+        out[f"preset/{ctrl}"] = (rated, ctrl, 0.0, "native")
+        for engine in ("mujoco", "native"):
+            for est in ESTIMATORS:
+                out[f"{engine}/{est}/{ctrl}"] = (_with(rated, estimator=est), ctrl, LEVEL, engine)
+    return out
+
+
+def compute_runs() -> dict:
+    """The walks of the page, in worker processes, written to :data:`RUNS`."""
+    import json
+
     with worker_pool(usable_cores()) as pool:
-        for ctrl in CONTROLLERS:
-            jobs["ideal", ctrl] = pool.submit(
-                _simulate, dataclasses.replace(rated, sensing=Sensing()), ctrl, 0.0, "native"
-            )
-            jobs["preset", ctrl] = pool.submit(_simulate, rated, ctrl, 0.0, "native")
-            for engine in ("mujoco", "native"):
-                for est in ESTIMATORS:
-                    jobs[engine, est, ctrl] = pool.submit(
-                        _simulate, _with(rated, estimator=est), ctrl, LEVEL, engine
-                    )
-        return {key: job.result() for key, job in jobs.items()}
+        jobs = {key: pool.submit(_simulate, *args) for key, args in run_configs().items()}
+        results = {key: job.result() for key, job in jobs.items()}
+    RUNS.parent.mkdir(exist_ok=True)
+    RUNS.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
+    return results
+
+
+def read_runs() -> dict:
+    import json
+
+    raw = json.loads(RUNS.read_text())
+    return {tuple(key.split("/")): value for key, value in raw.items()}
 
 
 def _fmt(x, spec):
@@ -142,9 +164,12 @@ def render(with_figures: bool = True) -> str:
             imu_rate=s.imu_rate_noise,
             bias_angle=s.imu_angle_bias,
             bias_rate=s.imu_rate_bias,
+            rho_kalman=_radius(rated),
+            rho_50=_radius(_with(rated, estimator="lowpass", cutoff_hz=50.0)),
+            rho_100=_radius(_with(rated, estimator="lowpass", cutoff_hz=100.0)),
         )
     ]
-    results = runs()
+    results = read_runs()
     for label, key in (("ideal (the gait search's)", "ideal"), ("the preset's", "preset")):
         for ctrl in CONTROLLERS:
             r = results[key, ctrl]
@@ -220,10 +245,14 @@ rates at each cutoff:
 
 """
     ]
-    head = "| order | delay (samples) | " + " | ".join(f"{f:g} Hz" for f in CUTOFFS) + " | stable from |\n"
+    head = (
+        "| order | delay (samples) | "
+        + " | ".join(f"{f:g} Hz" for f in CUTOFFS)
+        + " | stable from |\n"
+    )
     lines.append(head)
     lines.append("| ---: | ---: | " + " | ".join("---:" for _ in CUTOFFS) + " | ---: |\n")
-    fine = np.geomspace(5.0, 480.0, 120)
+    fine = np.geomspace(5.0, 480.0, 60)
     for o in orders:
         for d in delays:
             cells = " | ".join(f"{r:.4f}" for r in radius[o, d])
@@ -232,7 +261,7 @@ rates at each cutoff:
             lowest = f"{stable.min():.0f} Hz" if stable.size else "none"
             lines.append(f"| {o} | {d} | {cells} | {lowest} |\n")
     lines.append(
-        "\n\"Stable from\" is the lowest stable cutoff of 120 between 5 and 480 Hz (every "
+        '\n"Stable from" is the lowest stable cutoff of 60 between 5 and 480 Hz (every '
         "higher one of them is stable too). A filter slow enough to take out much noise "
         "puts its lag inside a loop whose natural frequency is sqrt(7500) = 87 rad/s (14 "
         "Hz): a second-order filter needs about 50 Hz without latency and more with it. "
@@ -267,7 +296,10 @@ rates at each cutoff:
     )
     if with_figures:
         _figure(paper, orders, delays)
-    lines.append("\n![The sampled loop's spectral radius against the cutoff](figures/sampled-loop.png)\n")
+    lines.append(
+        "\n![The sampled loop's spectral radius against the cutoff, and the poles of link 1]"
+        "(figures/sampled-loop.png)\n"
+    )
     return "".join(lines)
 
 
@@ -277,19 +309,37 @@ def _figure(paper, orders, delays) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fine = np.geomspace(5.0, 480.0, 120)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
-    for ax, o in zip(axes, orders):
+    fine = np.geomspace(5.0, 480.0, 60)
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    for ax, o in zip(axes[:2], orders):
         for d in delays:
             _, r = stable_cutoffs(paper, fine, filter_order=o, delay_samples=d)
             ax.semilogx(fine, r, label=f"{d} sample{'s' if d != 1 else ''} of latency")
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
-        ax.set_title(f"Butterworth, order {o}")
+        ax.set_title(f"Butterworth, order {o}: spectral radius")
         ax.set_xlabel("cutoff (Hz)")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("spectral radius (max over links)")
     axes[0].legend(fontsize=8)
-    fig.suptitle("paper preset's fixed gains at 1 kHz: stable below the dashed line")
+    # the poles themselves: link 1 (k1 k2 = 7500, k1 + k2 = 325), second order, 1 sample
+    ax = axes[2]
+    circle = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
+    ax.plot(circle.real, circle.imag, "k", lw=0.8)
+    cutoffs = np.geomspace(10.0, 480.0, 40)
+    for f in cutoffs:
+        poles = joint_loop(paper, 0, estimator="lowpass", cutoff_hz=float(f), delay_samples=1).poles
+        colour = plt.cm.viridis(np.log(f / cutoffs[0]) / np.log(cutoffs[-1] / cutoffs[0]))
+        ax.plot(poles.real, poles.imag, ".", color=colour, ms=4)
+    ax.set_xlim(-0.2, 1.15)
+    ax.set_ylim(-0.65, 0.65)
+    ax.set_aspect("equal")
+    ax.set_title("link 1 poles, order 2, 1 sample (10 Hz dark, 480 Hz light)", fontsize=9)
+    ax.set_xlabel("Re z")
+    ax.set_ylabel("Im z")
+    ax.grid(alpha=0.3)
+    fig.suptitle(
+        "paper preset's fixed gains at 1 kHz: stable inside the unit circle, below the dashed line"
+    )
     fig.tight_layout()
     FIGURE.parent.mkdir(exist_ok=True)
     fig.savefig(FIGURE, dpi=110)
@@ -297,6 +347,8 @@ def _figure(paper, orders, delays) -> None:
 
 
 if __name__ == "__main__":
+    if "--render" not in sys.argv:
+        compute_runs()
     text = render(with_figures="--no-figures" not in sys.argv)
     (DOCS / "sensing.md").write_text(text)
     print(f"wrote {DOCS / 'sensing.md'}")

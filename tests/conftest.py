@@ -60,17 +60,25 @@ def pytest_sessionstart(session):
 
 #: The generated pages rendered in a process of their own while the suite runs: the suite
 #: runs on one core, and a 2-core machine has another. Started after collection when their
-#: test is selected (and two cores are usable); ``{name: (process, output file)}``.
+#: test is selected (and two cores are usable), one after the other in one process held
+#: to one core (a page's own worker pool then has one worker); ``{name: (process, output
+#: file)}``.
 BACKGROUND_PAGES: dict = {}
-#: The tests whose page renders in the background, and the page's name.
-_BACKGROUND_TESTS = {"test_stability_page_is_up_to_date": "stability"}
+#: The tests whose page renders in the background, and the page's name, in render order.
+_BACKGROUND_TESTS = {
+    "test_stability_page_is_up_to_date": "stability",
+    "test_scenarios_page_is_up_to_date": "scenarios",
+}
 _RENDER_SCRIPT = """
-import importlib.util, sys
-spec = importlib.util.spec_from_file_location("page", sys.argv[1])
-page = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(page)
-with open(sys.argv[2], "w") as out:
-    out.write(page.render(with_figures=False))
+import importlib.util, os, sys
+os.sched_setaffinity(0, {max(os.sched_getaffinity(0))})
+for script, target in zip(sys.argv[1::2], sys.argv[2::2]):
+    spec = importlib.util.spec_from_file_location("page", script)
+    page = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(page)
+    with open(target + ".part", "w") as out:
+        out.write(page.render(with_figures=False))
+    os.replace(target + ".part", target)  # whole, or not there
 """
 
 
@@ -80,30 +88,49 @@ def pytest_collection_modifyitems(session, config, items):
 
     from fuzzyquad._cores import usable_cores
 
-    if usable_cores() < 2:
+    if usable_cores() < 2 or not hasattr(os, "sched_setaffinity"):
         return
+    # their tests last, so that the suite waits for the background as little as it can
+    items.sort(key=lambda item: item.name in _BACKGROUND_TESTS)
     docs = Path(__file__).resolve().parents[1] / "docs"
-    for name in sorted({_BACKGROUND_TESTS[i.name] for i in items if i.name in _BACKGROUND_TESTS}):
-        out = Path(tempfile.mkdtemp(prefix="fuzzyquad-page-")) / f"{name}.md"
-        process = subprocess.Popen(
-            [sys.executable, "-c", _RENDER_SCRIPT, str(docs / f"{name}.py"), str(out)],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        BACKGROUND_PAGES[name] = (process, out)
+    selected = {_BACKGROUND_TESTS[i.name] for i in items if i.name in _BACKGROUND_TESTS}
+    names = [name for name in _BACKGROUND_TESTS.values() if name in selected]
+    if not names:
+        return
+    folder = Path(tempfile.mkdtemp(prefix="fuzzyquad-page-"))
+    args = []
+    for name in names:
+        args += [str(docs / f"{name}.py"), str(folder / f"{name}.md")]
+    process = subprocess.Popen(
+        [sys.executable, "-c", _RENDER_SCRIPT, *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    for name in names:
+        BACKGROUND_PAGES[name] = (process, folder / f"{name}.md")
 
 
 def background_page(name: str) -> str | None:
     """The page ``name`` rendered in the background (waiting for it), or None when it was
     not started; a render that failed is this test's failure, with its stderr."""
+    import time
+
     if name not in BACKGROUND_PAGES:
         return None
     process, out = BACKGROUND_PAGES.pop(name)
-    _, err = process.communicate(timeout=900)
-    assert process.returncode == 0, f"rendering docs/{name}.py failed:\n{err[-3000:]}"
+    deadline = time.monotonic() + 900
+    while not out.exists() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    if not out.exists():
+        if process.poll() is None:
+            process.kill()
+        _, err = process.communicate()
+        raise AssertionError(f"rendering docs/{name}.py failed:\n{(err or '')[-3000:]}")
     text = out.read_text()
-    shutil.rmtree(out.parent, ignore_errors=True)
+    if not any(p is process for p, _ in BACKGROUND_PAGES.values()):  # its last page
+        process.communicate()
+        shutil.rmtree(out.parent, ignore_errors=True)
     return text
 
 

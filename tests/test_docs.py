@@ -72,8 +72,10 @@ def _page(name: str):
 
 def test_scenarios_page_is_up_to_date():
     """Every number and sentence of docs/scenarios.md comes from docs/scenarios.py; if the
-    model changes, regenerate it (python docs/scenarios.py)."""
-    differences = page_differences(_page("scenarios").render(), (DOCS / "scenarios.md").read_text())
+    model changes, regenerate it (python docs/scenarios.py). Rendered in the background
+    after the stability page (conftest.background_page), on the core the suite leaves idle."""
+    new = background_page("scenarios") or _page("scenarios").render()
+    differences = page_differences(new, (DOCS / "scenarios.md").read_text())
     assert not differences, "docs/scenarios.md is stale (python docs/scenarios.py):\n" + "\n".join(
         differences[:10]
     )
@@ -122,6 +124,29 @@ def test_page_comparison_tolerates_round_off(new, old):
 )
 def test_page_comparison_finds_a_change(new, old):
     assert page_differences(new, old) != []
+
+
+def test_sensing_page_is_up_to_date_and_its_runs_follow_the_model():
+    """docs/sensing.md is the rendering of docs/data/sensing-runs.json and of the sampled
+    loop (python docs/sensing.py --render); the runs themselves (two minutes: python
+    docs/sensing.py) are spot-checked here: the `rated` walk with its sensors, and the
+    8% walks with the Kalman filter on both engines, rerun now, give the recorded status,
+    end and errors (printed to three digits)."""
+    page = _page("sensing")
+    differences = page_differences(
+        page.render(with_figures=False), (DOCS / "sensing.md").read_text()
+    )
+    assert not differences, "docs/sensing.md is stale (python docs/sensing.py):\n" + "\n".join(
+        differences[:10]
+    )
+    recorded = page.read_runs()
+    configs = page.run_configs()
+    for key in ("preset/fuzzy", "native/kalman/fuzzy", "mujoco/kalman/backstepping"):
+        fresh = page._simulate(*configs[key])
+        old = recorded[tuple(key.split("/"))]
+        assert fresh["status"] == old["status"], key
+        for name in ("ended", "rms", "max", "angle", "rate", "limited"):
+            assert fresh[name] == pytest.approx(old[name], rel=2e-3, abs=1e-9), (key, name)
 
 
 def test_the_committed_phase_margins_follow_the_model():

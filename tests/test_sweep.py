@@ -853,9 +853,9 @@ def test_a_sweep_on_mujoco():
     assert row["engine"] == "mujoco" and row["status"] == r.status == "ok"
     assert row["max_tracking_error_rad"] == r.summary()["max_tracking_error_rad"]
     for measure in ("noise_margin", "spectral_radius"):
-        with pytest.raises(fq.InputError, match="native engine only"):
+        with pytest.raises(fq.ConfigError, match="native engine only"):
             spec_from_dict({**base, "engine": "mujoco", "measures": [measure]})
-    with pytest.raises(fq.InputError, match="engine"):
+    with pytest.raises(fq.ConfigError, match="engine"):
         spec_from_dict({**base, "engine": "bullet"})
 
 

@@ -21,6 +21,7 @@ stride map's section is ``rho ** N`` of itself after the stride's ``N`` samples.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -148,9 +149,9 @@ def joint_loop(
         except ConfigError as exc:
             raise InputError(str(exc)) from None
     s = cfg.sensing
-    gains = Backstepping(cfg.robot, cfg)
-    g1 = float(gains.k1[link]) if k1 is None else float(k1)
-    g2 = float(gains.k2[link]) if k2 is None else float(k2)
+    fixed = _fixed_gains(cfg)
+    g1 = fixed[link][0] if k1 is None else float(k1)
+    g2 = fixed[link][1] if k2 is None else float(k2)
     kp, kd = g1 * g2, g1 + g2
     dt = cfg.control.sample_time
     M = _transition(cfg, link, kp, kd)
@@ -170,6 +171,20 @@ def joint_loop(
     )
 
 
+@functools.lru_cache(maxsize=64)
+def _fixed_gains(cfg: Config) -> tuple[tuple[float, float], ...]:
+    """``(k1, k2)`` of each link: the fixed gains (the fuzzy bank's at zero error)."""
+    gains = Backstepping(cfg.robot, cfg)
+    return tuple((float(a), float(b)) for a, b in zip(gains.k1, gains.k2))
+
+
+@functools.lru_cache(maxsize=1024)
+def _sections(order: int, cutoff_hz: float, dt: float) -> np.ndarray:
+    sos = butterworth(order, cutoff_hz, dt)
+    sos.setflags(write=False)
+    return sos
+
+
 def _transition(cfg: Config, link: int, kp: float, kd: float) -> np.ndarray:
     """The closed loop's transition matrix, column by column from one sample's step."""
     s = cfg.sensing
@@ -177,7 +192,7 @@ def _transition(cfg: Config, link: int, kp: float, kd: float) -> np.ndarray:
     assert s.estimator in ESTIMATORS
     difference = s.rates == "difference"
     d = s.delay_samples
-    sos = butterworth(s.filter_order, s.cutoff_hz, dt) if s.estimator == "lowpass" else None
+    sos = _sections(s.filter_order, s.cutoff_hz, dt) if s.estimator == "lowpass" else None
     n_sec = 0 if sos is None else sos.shape[0]
     sections = np.zeros((0, 6)) if sos is None else sos
     F, _ = kalman_model(dt, s.jerk_psd)
@@ -263,13 +278,16 @@ def stable_cutoffs(
         cutoffs = np.geomspace(1.0, 0.95 * nyquist, 200)
     cutoffs = np.asarray(cutoffs, dtype=float)
     links = range(N_LINKS) if link is None else (link,)
+    # the low-pass loop depends on the link through its gains only: one per distinct pair
+    fixed = _fixed_gains(cfg)
+    distinct = {fixed[j]: j for j in links}
     radius = np.array(
         [
             max(
                 joint_loop(
                     cfg, j, estimator="lowpass", cutoff_hz=float(f), **options
                 ).spectral_radius
-                for j in links
+                for j in distinct.values()
             )
             for f in cutoffs
         ]

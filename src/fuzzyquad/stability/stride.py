@@ -24,6 +24,7 @@ admissible state has one ``x``: perturbations never leave the set on which the g
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
@@ -104,6 +105,14 @@ class StrideMap:
     state ``x`` (:data:`COORDINATES`) to the same touchdown one cycle later and returns
     its section coordinates, translation removed. A cycle that fails (a failure status,
     a leg out of reach) raises :class:`~fuzzyquad.errors.AnalysisError`.
+
+    The cycle runs the configuration's sensing stage without noise (the map is
+    deterministic) and without the encoders' quantization: a quantized loop's map is a
+    staircase (Jacobian zero or infinite) with no exact fixed point, and the
+    quantization, half a count (1.9e-5 rad on `rated`), is a bounded error about the
+    smooth loop's orbit. Biases, differences, latency and the estimator stay in. The
+    estimator starts afresh at the section (docs/sensing.md shows it is forgotten
+    within a stride).
     """
 
     dimension = len(COORDINATES)
@@ -132,8 +141,13 @@ class StrideMap:
         self.n_max = int(round(max_cycles * cfg.gait.cycle_time / cfg.control.sample_time))
         self._limits = limits_record(cfg, self.plant, self.plan)
         # the sensing stage starts afresh at the section (docs/sensing.md: it forgets its
-        # start within a stride)
-        self._sensors = sensor_arrays(cfg, self.plant.motors.gear_ratio)
+        # start within a stride); the map is of the loop without the encoders'
+        # quantization, a bounded error (half a count) that makes the map a staircase
+        # whose Jacobian is zero or infinite, and leaves no exact fixed point to find
+        smooth = dataclasses.replace(
+            cfg, sensing=dataclasses.replace(cfg.sensing, encoder_counts=0)
+        )
+        self._sensors = sensor_arrays(smooth, self.plant.motors.gear_ratio)
         self._lanes = [self._lane()]
         self.evaluations = 0
         self.last_cycle_time = np.nan
