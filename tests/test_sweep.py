@@ -834,6 +834,19 @@ def test_no_worker_outlives_a_killed_driver(tmp_path):
     assert sweep_status(out)["missing"] == 0
 
 
+def test_every_shipped_spec_is_valid():
+    """Each study in examples/ loads and counts its cases (its values are checked by
+    building their configurations)."""
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "examples"
+    specs = sorted(folder.glob("*.toml"))
+    assert len(specs) >= 5
+    for path in specs:
+        spec = load_spec(path)
+        assert spec.n_cases == len(spec.cases()) > 0, path.name
+
+
 def test_a_sweep_on_mujoco():
     """``engine = "mujoco"``: the cases run on MuJoCo (a 0.3 s walk: the row's status and
     tracking error are those of fq.simulate(..., engine="mujoco")), their ids differ from
