@@ -71,6 +71,13 @@ def test_stable_cutoffs_and_the_kalman_loop():
     assert body.samples_to_forget(1e-9) == pytest.approx(
         np.log(1e-9) / np.log(body.spectral_radius)
     )
+    # the body's rate is the gyro's under differenced encoders too: the same loop
+    measured = fq.load_config("rated", {"sensing.rates": "sensor"})
+    assert not body.difference
+    assert body.spectral_radius == joint_loop(measured, 8).spectral_radius
+    # the run's noise narrows the Kalman filter's band: a slower, different loop
+    noisy = joint_loop("rated", 0, sigma=(5e-3, 1e-2))
+    assert noisy.spectral_radius != kalman.spectral_radius
     with pytest.raises(InputError, match="link"):
         joint_loop("paper", 9)
     with pytest.raises(InputError, match=r"sensing\.cutoff_hz"):

@@ -141,6 +141,17 @@ def test_noise_readings_keep_their_channels():
     )
 
 
+def test_power_reading_adds_the_powers_of_several_noises():
+    """Two independent noises of power ratios 0.04 each: power 0.08, std sqrt(0.08) RMS."""
+    cfg = _config(noise_reading="power")
+    plan = _plan(cfg)
+    _, two = measurement_noise(cfg, plan, [fq.SensorNoise(0.04), fq.SensorNoise(0.04)], 10, 0)
+    _, one = measurement_noise(cfg, plan, [fq.SensorNoise(0.08)], 10, 0)
+    np.testing.assert_allclose(two, one, rtol=1e-15)
+    _, amplitude = measurement_noise(_config(), plan, [fq.SensorNoise(0.08)], 10, 0)
+    np.testing.assert_allclose(np.array(one) / np.array(amplitude), 0.08**-0.5, rtol=1e-12)
+
+
 def test_snr_in_decibels():
     assert fq.SensorNoise.from_snr_db(20.0).level == pytest.approx(0.1, rel=1e-12)
     assert fq.SensorNoise(0.08).snr_db == pytest.approx(21.938, abs=1e-3)
@@ -155,14 +166,23 @@ def test_snr_in_decibels():
         ("filter_order", 0, "sensing.filter_order"),
         ("encoder_counts", -1, "sensing.encoder_counts"),
         ("cutoff_hz", 500.0, "Nyquist"),
-        ("noise_hz", 5.0, "sensing.noise_hz"),
+        ("noise_hz", 5.0, r"sensing\.noise_hz"),
         ("jerk_psd", float("nan"), "sensing.jerk_psd"),
         ("rates", "gyro", "sensing.rates"),
     ],
 )
 def test_bad_sensing_settings_are_named(field, value, words):
+    # the cutoff is checked where the low-pass filter uses it, the noise rate where the
+    # band-limited reading does
+    context = {
+        "cutoff_hz": {"sensing.estimator": "lowpass"},
+        "noise_hz": {"sensing.noise_reading": "band"},
+    }
     with pytest.raises(ConfigError, match=words):
+        fq.load_config("paper", {**context.get(field, {}), f"sensing.{field}": value})
+    if field in context:  # unused, it is not checked: a 100 ms sample time needs no cutoff
         fq.load_config("paper", {f"sensing.{field}": value})
+        fq.load_config("paper", {"control.sample_time": 0.1, "simulation.violation_window": 0.5})
 
 
 # ----------------------------------------------------------------------------- in the loop

@@ -359,8 +359,8 @@ class Sensing:
     Parameters
     ----------
     estimator : "none" (the measurement as is), "lowpass" (Butterworth on the angles and
-        rates), "kalman" (a steady-state Kalman filter per link on a constant-acceleration
-        model) or "truth" (the true state, noise and latency bypassed: a reference).
+        rates), "kalman" (a steady-state Kalman filter per joint coordinate, the eight
+        joints and the body's pitch, on a constant-acceleration model) or "truth" (the true state, noise and latency bypassed: a reference).
     noise_reading : how a ``SensorNoise(level)`` acts, std ``level`` times the planned
         motion's RMS: "all" (white on the nine angles and rates), "angles", "rates",
         "body" (the body's pitch and pitch rate only), "band" (all, each sample held for
@@ -454,13 +454,14 @@ class Config:
                 f"{MAX_WINDOW_SAMPLES} allowed (a shorter window or a longer control.sample_time)"
             )
         nyquist = 0.5 / self.control.sample_time
-        if self.sensing.cutoff_hz >= nyquist:
+        if self.sensing.estimator == "lowpass" and self.sensing.cutoff_hz >= nyquist:
             raise ConfigError(
                 f"sensing.cutoff_hz: must be below the Nyquist frequency {nyquist:g} Hz "
                 f"(control.sample_time = {self.control.sample_time:g} s), got {self.sensing.cutoff_hz:g}"
             )
         rate = 1.0 / self.control.sample_time
-        if not 10.0 <= self.sensing.noise_hz <= rate * (1 + 1e-12):
+        band = self.sensing.noise_reading == "band"
+        if band and not 10.0 <= self.sensing.noise_hz <= rate * (1 + 1e-12):
             raise ConfigError(
                 f"sensing.noise_hz: expected 10 Hz to the sample rate {rate:g} Hz, "
                 f"got {self.sensing.noise_hz:g}"

@@ -268,7 +268,9 @@ def measurement_noise(cfg: Config, plan, perturbations, n: int, seed: int):
     """
     s = cfg.sensing
     noise = np.zeros((n + 1, NOISE_COLUMNS))
-    level = math.sqrt(sum(p.level**2 for p in perturbations if isinstance(p, SensorNoise)))
+    levels = [p.level for p in perturbations if isinstance(p, SensorNoise)]
+    # independent noises add their powers: the power reading's levels are powers already
+    level = sum(levels) if s.noise_reading == "power" else math.sqrt(sum(v * v for v in levels))
     sigma = (0.0, 0.0)
     if level > 0:
         dt = cfg.control.sample_time

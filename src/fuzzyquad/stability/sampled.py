@@ -9,8 +9,11 @@ for one link as a linear discrete-time system, the exact zero-order-hold plant
 (:mod:`fuzzyquad.sim.sensing`): the backward difference of the measured angle (when
 ``sensing.rates = "difference"``), the latency's delay line, and the estimator (the
 Butterworth sections, or the steady-state Kalman filter with its prediction across the
-latency). The transition matrix is assembled column by column from that step, so it is
-the kernel's order of operations, not a transfer-function approximation of it.
+latency). The transition matrix is assembled column by column from that step, in the
+kernel's order of operations. One approximation: the link is given its own joint's
+filter and differences (its hip or knee; the body its IMU, whose pitch rate is measured,
+not differenced), while the kernel's estimate of a leg link's absolute angle combines
+its joint's with its parents' and the body's, loops of the same form.
 
 Its eigenvalues are the loop's poles at the sample rate; the loop is stable when their
 largest modulus (the spectral radius) is below one. The same radius says how fast the
@@ -88,11 +91,11 @@ def _joint_of(link: int) -> int:
     return BODY_LINK
 
 
-def _kalman_for(cfg: Config, link: int) -> tuple[np.ndarray, bool]:
-    """The steady-state gain of the link's joint (:func:`_joint_of`) and whether it
-    measures the rate."""
+def _kalman_for(cfg: Config, link: int, sigma) -> tuple[np.ndarray, bool]:
+    """The steady-state gain of the link's joint (:func:`_joint_of`) for noise ``sigma``
+    and whether it measures the rate."""
     s = cfg.sensing
-    angle_var, rate_var = measurement_variances(cfg, cfg.robot.motors.gear_ratio)
+    angle_var, rate_var = measurement_variances(cfg, cfg.robot.motors.gear_ratio, sigma)
     j = _joint_of(link)
     rate = j == BODY_LINK or s.rates != "difference"
     K, _ = kalman_gain(
@@ -113,6 +116,7 @@ def joint_loop(
     delay_samples: int | None = None,
     k1: float | None = None,
     k2: float | None = None,
+    sigma: tuple[float, float] = (0.0, 0.0),
 ) -> JointLoop:
     """The sampled loop of ``link`` under a configuration's sensing and fixed gains.
 
@@ -123,6 +127,9 @@ def joint_loop(
     estimator, cutoff_hz, filter_order, delay_samples : override ``config.sensing``
     k1, k2 : override the link's gains (default the fixed gains, which the fuzzy bank
         gives at zero error)
+    sigma : the std of a run's noise on the angles and rates (as
+        :func:`~fuzzyquad.sim.sensing.measurement_noise` returns it), which the Kalman
+        filter's design includes, as in that run; default none (the noise-free design)
 
     Returns
     -------
@@ -154,7 +161,7 @@ def joint_loop(
     g2 = fixed[link][1] if k2 is None else float(k2)
     kp, kd = g1 * g2, g1 + g2
     dt = cfg.control.sample_time
-    M = _transition(cfg, link, kp, kd)
+    M = _transition(cfg, link, kp, kd, (float(sigma[0]), float(sigma[1])))
     poles = np.linalg.eigvals(M)
     return JointLoop(
         link=link,
@@ -164,7 +171,7 @@ def joint_loop(
         cutoff_hz=s.cutoff_hz,
         filter_order=s.filter_order,
         delay_samples=s.delay_samples,
-        difference=s.rates == "difference",
+        difference=s.rates == "difference" and link != BODY_LINK,
         dt=dt,
         poles=poles,
         spectral_radius=float(np.abs(poles).max()),
@@ -185,18 +192,18 @@ def _sections(order: int, cutoff_hz: float, dt: float) -> np.ndarray:
     return sos
 
 
-def _transition(cfg: Config, link: int, kp: float, kd: float) -> np.ndarray:
+def _transition(cfg: Config, link: int, kp: float, kd: float, sigma) -> np.ndarray:
     """The closed loop's transition matrix, column by column from one sample's step."""
     s = cfg.sensing
     dt = cfg.control.sample_time
     assert s.estimator in ESTIMATORS
-    difference = s.rates == "difference"
+    difference = s.rates == "difference" and link != BODY_LINK  # the body's rate: the gyro
     d = s.delay_samples
     sos = _sections(s.filter_order, s.cutoff_hz, dt) if s.estimator == "lowpass" else None
     n_sec = 0 if sos is None else sos.shape[0]
     sections = np.zeros((0, 6)) if sos is None else sos
     F, _ = kalman_model(dt, s.jerk_psd)
-    K, rate_measured = _kalman_for(cfg, link) if s.estimator == "kalman" else (None, False)
+    K, rate_measured = _kalman_for(cfg, link, sigma) if s.estimator == "kalman" else (None, False)
     ahead = np.linalg.matrix_power(F, d)
     # state layout: plant (2), previous angle (1), delay line (2 d), filters (2 x n_sec x
     # 2), Kalman (3)
@@ -278,9 +285,10 @@ def stable_cutoffs(
         cutoffs = np.geomspace(1.0, 0.95 * nyquist, 200)
     cutoffs = np.asarray(cutoffs, dtype=float)
     links = range(N_LINKS) if link is None else (link,)
-    # the low-pass loop depends on the link through its gains only: one per distinct pair
+    # the low-pass loop depends on the link through its gains and whether it is the body
+    # (its rate is the gyro's) only: one link per distinct pair
     fixed = _fixed_gains(cfg)
-    distinct = {fixed[j]: j for j in links}
+    distinct = {(fixed[j], j == BODY_LINK): j for j in links}
     radius = np.array(
         [
             max(
