@@ -150,10 +150,6 @@ def read_runs() -> dict:
     return {tuple(key.split("/")): value for key, value in raw.items()}
 
 
-def _fmt(x, spec):
-    return "n/a" if x is None else format(x, spec)
-
-
 def render(with_figures: bool = True) -> str:
     rated = fq.load_config("rated")
     s = rated.sensing

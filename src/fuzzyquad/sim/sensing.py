@@ -39,7 +39,7 @@ import numpy as np
 
 from .._jit import njit
 from .._records import as_record
-from ..config import MAX_DELAY_SAMPLES, MAX_FILTER_ORDER, Config
+from ..config import ESTIMATORS, MAX_DELAY_SAMPLES, MAX_FILTER_ORDER, Config
 from ..model.layout import BODY_LINK, FIRST_ANGLE_Q, N_LINKS, N_MOTORS, selection_matrix
 from .scenario import SensorNoise
 
@@ -234,7 +234,7 @@ def sensor_arrays(cfg: Config, gear_ratio, sigma: tuple[float, float] = (0.0, 0.
     return as_record(
         SensorArrays(
             dt=dt,
-            estimator=("none", "lowpass", "kalman", "truth").index(s.estimator),
+            estimator=ESTIMATORS.index(s.estimator),
             passthrough=passthrough,
             encoder=encoder,
             difference=difference,
@@ -259,9 +259,10 @@ def measurement_noise(cfg: Config, plan, perturbations, n: int, seed: int):
     """The noise of every sample, (n + 1, 20), drawn up front from ``seed``, and the std
     ``(angles, rates)`` of the run's :class:`~fuzzyquad.sim.SensorNoise` as it acts.
 
-    Independent noises add in quadrature; a level ``p`` is a std of ``p`` times the
-    planned motion's RMS (:mod:`fuzzyquad.sim.scenario`), ``sqrt(p)`` times it under
-    the ``power`` reading. The readings ``angles``, ``rates`` and ``body`` keep some
+    A level ``p`` is a std of ``p`` times the planned motion's RMS
+    (:mod:`fuzzyquad.sim.scenario`), independent noises adding in quadrature; under the
+    ``power`` reading ``p`` is a power ratio, the levels add, and the std is ``sqrt(p)``
+    times the RMS. The readings ``angles``, ``rates`` and ``body`` keep some
     columns; ``band`` holds each draw for ``1 / noise_hz``. Columns: the nine link angles'
     and the nine rates' noise, then the IMU's pitch and pitch-rate noise, drawn from a
     second stream of the seed (so they leave the run's noise unchanged).
